@@ -1,0 +1,208 @@
+"""Reader and writer for Acclaim motion (AMC) files.
+
+Each value maps to the bone's ``dof`` token (the root's to ``:root order``),
+never to a fixed position. Large files take a vectorised path; any file it
+cannot take whole is read line by line, which also produces the error
+messages with their line numbers.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import warnings
+from collections.abc import Iterable
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ._text import MAX_LINE_BYTES, PathLike, iter_lines, open_text_source, parse_float
+from .errors import ParseError
+from .skeleton import ROTATION_DOFS, Motion, Pose, Skeleton
+
+
+def _angle_scale(header: Iterable[str], skeleton: Skeleton) -> float:
+    unit = skeleton.angle_unit
+    for key in header:
+        if key == ":degrees":
+            unit = "deg"
+        elif key == ":radians":
+            unit = "rad"
+    return math.pi / 180.0 if unit == "deg" else 1.0
+
+
+def _to_internal(values: NDArray[np.float64], skeleton: Skeleton, scale: float) -> NDArray[np.float64]:
+    if scale != 1.0:
+        values[:, skeleton.rotation_mask()] *= scale
+    return values
+
+
+def load_amc(path: PathLike, skeleton: Skeleton) -> Motion:
+    """Read an AMC motion for a skeleton.
+
+    Args:
+        path: The ``.amc`` file.
+        skeleton: The skeleton it animates.
+
+    Returns:
+        A :class:`Motion`; rotations converted to radians (``:DEGREES``, or the
+        ASF's ``angle`` unit when the AMC names none).
+
+    Raises:
+        ParseError: On any malformed input, naming the file and the line.
+    """
+    p = str(path)
+    with open_text_source(path) as f:
+        head = f.read(MAX_LINE_BYTES)
+        if b"\0" not in head and (b"\n" in head or len(head) < MAX_LINE_BYTES):
+            data = head + f.read()
+            fast = _read_fast(data, skeleton)
+            if fast is not None:
+                return fast
+        f.seek(0)
+        return _read_lines(f, p, skeleton)
+
+
+def _read_fast(data: bytes, skeleton: Skeleton) -> Motion | None:
+    """Whole-file path for well-formed files: same bone lines in every frame.
+
+    Returns None whenever the file is not in that shape; the line reader then
+    either reads it or says exactly what is wrong.
+    """
+    text = data.decode("utf-8", errors="replace")
+    lines = [s for s in map(str.strip, text.replace("\r", "\n").split("\n")) if s and s[0] != "#"]
+    first = next((k for k, s in enumerate(lines) if s[0] != ":"), None)
+    if first is None or not lines[first].isdigit():
+        return None
+    header, body = [s.lower() for s in lines[:first]], lines[first:]
+    if any(not s.startswith(":") for s in header):
+        return None
+    k = next((j for j in range(1, len(body)) if body[j].isdigit()), len(body))
+    if len(body) % k or not all(s.isdigit() for s in body[::k]):
+        return None
+    n_frames = len(body) // k
+    values = np.zeros((n_frames, skeleton.n_dofs))
+    seen: set[int] = set()
+    for j in range(1, k):
+        name = body[j].split(None, 1)[0]
+        bone = skeleton._by_name.get(name.lower())
+        if bone is None or bone in seen:
+            return None
+        seen.add(bone)
+        b = skeleton.bones[bone]
+        col = body[j::k]
+        if not all(s.startswith(name) and (len(s) == len(name) or s[len(name)] in " \t") for s in col):
+            return None
+        n_values = len(b.dofs)
+        if n_values == 0:
+            if any(len(s) != len(name) for s in col):
+                return None
+            continue
+        joined = " ".join(s[len(name) :] for s in col)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            try:
+                flat = np.fromstring(joined, sep=" ")  # noqa: NPY201 - text mode is not deprecated
+            except (ValueError, DeprecationWarning):
+                return None
+        if flat.size != n_frames * n_values or not np.isfinite(flat).all():
+            return None
+        block = flat.reshape(n_frames, n_values)
+        # a line with too many values and the next with too few would pass the count check
+        if any(len(s.split()) != n_values + 1 for s in col[:: max(1, n_frames // 64)]):
+            return None
+        values[:, b.dof_slice] = block
+    numbers = np.array([int(s) for s in body[::k]], dtype=np.int64)
+    return Motion(_to_internal(values, skeleton, _angle_scale(header, skeleton)), numbers)
+
+
+def _read_lines(f, path: str, skeleton: Skeleton) -> Motion:  # type: ignore[no-untyped-def]
+    header: list[str] = []
+    rows: list[NDArray[np.float64]] = []
+    numbers: list[int] = []
+    frame_lines: list[int] = []
+    present: list[set[int]] = []
+    row: NDArray[np.float64] | None = None
+    last = 0
+    for line, text in iter_lines(f, path):
+        last = line
+        toks = text.split("#", 1)[0].split() if not text.lstrip().startswith("#") else []
+        if not toks:
+            continue
+        if len(toks) == 1 and toks[0].isdigit():
+            row = np.zeros(skeleton.n_dofs)
+            rows.append(row)
+            numbers.append(int(toks[0]))
+            frame_lines.append(line)
+            present.append(set())
+            continue
+        if row is None:
+            if toks[0].startswith(":"):
+                header.append(toks[0].lower())
+                continue
+            raise ParseError(
+                path, line, f"expected a ':' keyword or a frame number before the first frame, got {toks[0][:40]!r}"
+            )
+        if toks[0].startswith(":"):
+            raise ParseError(path, line, f"keyword {toks[0]!r} inside frame {numbers[-1]}; expected a bone line")
+        name = toks[0]
+        i = skeleton._by_name.get(name.lower())
+        if i is None:
+            valid = ", ".join(b.name for b in skeleton.bones if b.dofs)
+            raise ParseError(path, line, f"unknown bone {name!r}; the skeleton's bones with dofs are: {valid}")
+        b = skeleton.bones[i]
+        if i in present[-1]:
+            raise ParseError(path, line, f"bone {name!r} appears twice in frame {numbers[-1]}")
+        present[-1].add(i)
+        vals = toks[1:]
+        if len(vals) != len(b.dofs):
+            raise ParseError(
+                path,
+                line,
+                f"bone {b.name!r} has {len(b.dofs)} dofs ({' '.join(b.dofs) or 'none'}) "
+                f"but the line gives {len(vals)} values",
+            )
+        row[b.dof_slice] = [parse_float(v, path, line, f"{b.name} {d}") for v, d in zip(vals, b.dofs)]
+    if not rows:
+        if last == 0:
+            raise ParseError(path, 1, "empty file; expected an AMC motion")
+        raise ParseError(path, last, "no frames: expected a frame number line followed by bone lines")
+    expected = present[0]
+    for n, bones, line in zip(numbers, present, frame_lines[1:] + [last]):
+        missing = expected - bones
+        if missing:
+            names = ", ".join(skeleton.bones[i].name for i in sorted(missing))
+            raise ParseError(path, line, f"frame {n} has no line for bone(s) {names} (given in the first frame)")
+    values = _to_internal(np.array(rows), skeleton, _angle_scale(header, skeleton))
+    return Motion(values, np.array(numbers, dtype=np.int64))
+
+
+def format_amc(skeleton: Skeleton, motion: Motion | Pose, first_frame: int = 1) -> str:
+    """AMC text (``:FULLY-SPECIFIED``, ``:DEGREES``) for a motion or a single pose.
+
+    A motion keeps its own frame numbers; a pose is written as frame ``first_frame``.
+    Values are written with 17 significant digits, so reading them back gives the
+    same numbers to the last bit of the degree value.
+    """
+    if isinstance(motion, Pose):
+        values, numbers = motion.values[None, :], [first_frame]
+    else:
+        values, numbers = motion.values, [int(n) for n in motion.frame_numbers]
+    deg = np.where(skeleton.rotation_mask(), 180.0 / math.pi, 1.0)
+    out_values = values * deg
+    lines = ["# written by ik-viewer", ":FULLY-SPECIFIED", ":DEGREES"]
+    bones = [b for b in skeleton.bones if b.dofs]
+    for n, row in zip(numbers, out_values):
+        lines.append(str(n))
+        for b in bones:
+            lines.append(b.name + " " + " ".join(f"{v:.17g}" for v in row[b.dof_slice]))
+    return "\n".join(lines) + "\n"
+
+
+def write_amc(path: PathLike, skeleton: Skeleton, motion: Motion | Pose, first_frame: int = 1) -> None:
+    """Write a motion or a single pose as an AMC file (see :func:`format_amc`)."""
+    text = format_amc(skeleton, motion, first_frame)
+    tmp = f"{os.fspath(path)}.tmp"
+    with open(tmp, "w", encoding="utf-8", newline="\n") as f:
+        f.write(text)
+    os.replace(tmp, path)

@@ -1,0 +1,195 @@
+"""The ``ik-viewer`` command line.
+
+Subcommands: ``view`` (the default), ``fk``, ``solve`` and ``render``. Every
+error a user can cause prints one line, ``error: FILE:LINE: message`` for a
+bad file, to stderr and exits with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from collections.abc import Sequence
+
+from .amc import load_amc
+from .asf import load_asf
+from .errors import IKViewerError
+from .fk import bone_frames
+from .resources import default_motion_path, default_skeleton_path
+from .skeleton import Motion, Pose, Skeleton
+
+SUBCOMMANDS = ("view", "fk", "solve", "render")
+
+
+def parse_lock(text: str) -> tuple[str, tuple[str, ...]]:
+    """``"BONE:rx,ry"`` -> ``("BONE", ("rx", "ry"))``; ``"BONE"`` alone locks every DOF."""
+    bone, _, dofs = text.partition(":")
+    if not bone:
+        raise argparse.ArgumentTypeError(f"expected BONE:rx,ry..., got {text!r}")
+    return bone, tuple(d.strip().lower() for d in dofs.split(",") if d.strip())
+
+
+def parse_size(text: str) -> tuple[int, int]:
+    """``"1280x720"`` -> ``(1280, 720)``."""
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}") from None
+    if w <= 0 or h <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive size, got {text!r}")
+    return w, h
+
+
+def load_inputs(
+    skeleton: str | None, motion: str | None, use_default_motion: bool = False
+) -> tuple[Skeleton, Motion | None, str, str | None]:
+    """Load the given files, or the bundled ones when no skeleton is given.
+
+    Returns:
+        ``(skeleton, motion or None, skeleton path, motion path or None)``.
+    """
+    if skeleton is None:
+        skeleton = str(default_skeleton_path())
+        if use_default_motion and motion is None:
+            motion = str(default_motion_path())
+    skel = load_asf(skeleton)
+    mot = load_amc(motion, skel) if motion else None
+    return skel, mot, skeleton, motion
+
+
+def start_pose(skel: Skeleton, motion: Motion | None, frame: int | None) -> tuple[Pose, int | None]:
+    """The pose of frame number ``frame`` (as written), the first frame, or the rest pose."""
+    if motion is None:
+        if frame is not None:
+            raise IKViewerError("--frame needs a motion (AMC) file")
+        return skel.rest_pose(), None
+    i = 0 if frame is None else motion.index_of_frame(frame)
+    return motion[i], int(motion.frame_numbers[i])
+
+
+def fk_json(skel: Skeleton, pose: Pose, frame: int | None) -> dict[str, object]:
+    """The ``ik-viewer fk --json`` object."""
+    fr = bone_frames(skel, pose.values)
+    bones = {
+        b.name: {"start": fr.start_world[b.index].tolist(), "end": fr.end_world[b.index].tolist()}
+        for b in skel.bones
+    }
+    return {"frame": frame, "bones": bones}
+
+
+def _cmd_fk(args: argparse.Namespace) -> int:
+    skel, motion, _, _ = load_inputs(args.skeleton, args.motion)
+    pose, frame = start_pose(skel, motion, args.frame)
+    out = fk_json(skel, pose, frame)
+    if args.json:
+        print(json.dumps(out))
+    else:
+        bones: dict[str, dict[str, list[float]]] = out["bones"]  # type: ignore[assignment]
+        for name, se in bones.items():
+            end = se["end"]
+            print(f"{name:>20s}  {end[0]: .6f} {end[1]: .6f} {end[2]: .6f}")
+    return 0
+
+
+def _cmd_solve(args: argparse.Namespace) -> int:
+    from .solve_cli import run_solve
+
+    return run_solve(args)
+
+
+def _cmd_view(args: argparse.Namespace) -> int:
+    from .viewer.app import run_view
+
+    return run_view(args)
+
+
+def _cmd_render(args: argparse.Namespace) -> int:
+    from .viewer.offscreen import run_render
+
+    return run_render(args)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="ik-viewer",
+        description="Inverse-kinematics viewer for Acclaim ASF/AMC skeletons. "
+        "With no subcommand, opens the viewer on the bundled skeleton.",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="{view,fk,solve,render}")
+
+    def files(p: argparse.ArgumentParser) -> None:
+        p.add_argument("skeleton", nargs="?", metavar="SKELETON.asf", help="default: bundled humanoid")
+        p.add_argument("motion", nargs="?", metavar="MOTION.amc")
+
+    view = sub.add_parser("view", help="open the interactive viewer (the default)")
+    files(view)
+    view.add_argument("--end", metavar="BONE", help="effector bone")
+    view.add_argument("--start", metavar="BONE", help="last movable bone of the chain")
+    view.add_argument("--target", nargs=3, type=float, metavar=("X", "Y", "Z"), help="target, file units")
+    view.add_argument("--lock", action="append", type=parse_lock, default=[], metavar="BONE:rx,ry")
+    view.add_argument("--size", type=parse_size, default=(1280, 720), metavar="WxH")
+    view.add_argument("--no-vsync", action="store_true", help="do not wait for vertical sync")
+    view.add_argument("--dump-state", metavar="FILE", help="write the final state as JSON on exit")
+    view.set_defaults(func=_cmd_view)
+
+    fk = sub.add_parser("fk", help="print world joint positions for one frame")
+    files(fk)
+    fk.add_argument("--frame", type=int, metavar="N", help="frame number as written in the AMC")
+    fk.add_argument("--json", action="store_true", help="print one JSON object")
+    fk.set_defaults(func=_cmd_fk)
+
+    solve = sub.add_parser("solve", help="solve IK once and print the result")
+    solve.add_argument("skeleton", nargs="?", metavar="SKELETON.asf", help="default: bundled humanoid")
+    solve.add_argument("--amc", metavar="MOTION.amc", help="start from a frame of this motion")
+    solve.add_argument("--frame", type=int, metavar="N", help="frame number as written in the AMC")
+    solve.add_argument(
+        "--target",
+        nargs=4,
+        action="append",
+        required=True,
+        metavar=("BONE", "X", "Y", "Z"),
+        help="effector bone and its target, file units; repeat for several effectors",
+    )
+    solve.add_argument("--start", metavar="BONE", help="last movable bone (default: root)")
+    solve.add_argument("--lock", action="append", type=parse_lock, default=[], metavar="BONE:rx,ry")
+    solve.add_argument("--method", choices=("pinv", "dls", "sdls"), default="dls")
+    solve.add_argument("--step", type=float)
+    solve.add_argument("--epsilon", type=float)
+    solve.add_argument("--max-iterations", type=int)
+    solve.add_argument("--damping", type=float)
+    solve.add_argument("--no-limits", action="store_true", help="ignore the ASF joint limits")
+    solve.add_argument("--json", action="store_true", help="print one JSON object")
+    solve.add_argument("--out-amc", metavar="FILE", help="write the solved pose as a one-frame AMC")
+    solve.set_defaults(func=_cmd_solve)
+
+    render = sub.add_parser("render", help="draw the scene to a PNG offscreen (no display needed)")
+    files(render)
+    render.add_argument("--frame", type=int, metavar="N", help="frame number as written in the AMC")
+    render.add_argument("--target", nargs=3, type=float, metavar=("X", "Y", "Z"))
+    render.add_argument("--out", required=True, metavar="FILE.png")
+    render.add_argument("--size", type=parse_size, default=(1280, 720), metavar="WxH")
+    render.set_defaults(func=_cmd_render)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if not argv or (argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help")):
+        argv.insert(0, "view")
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args))
+    except IKViewerError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except KeyboardInterrupt:
+        return 130
+    except BrokenPipeError:
+        return 0
+
+
+
+
+if __name__ == "__main__":
+    sys.exit(main())
