@@ -51,12 +51,15 @@ def iter_lines(f: BinaryIO, path: str) -> Iterator[tuple[int, str]]:
             yield lineno, part
 
 
-def parse_float(token: str, path: str, line: int, what: str) -> float:
-    """``float(token)`` or a ParseError saying what number was expected."""
+def parse_float(token: str, path: str, line: int, what: str, allow_inf: bool = False) -> float:
+    """``float(token)`` or a ParseError saying what number was expected.
+
+    NaN is never accepted; infinities only with ``allow_inf`` (joint limits).
+    """
     try:
         value = float(token)
     except ValueError:
         raise ParseError(path, line, f"expected a number for {what}, got {token!r}") from None
-    if math.isnan(value):
-        raise ParseError(path, line, f"expected a number for {what}, got {token!r}")
+    if math.isnan(value) or (math.isinf(value) and not allow_inf):
+        raise ParseError(path, line, f"expected a finite number for {what}, got {token!r}")
     return value

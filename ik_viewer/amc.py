@@ -54,13 +54,25 @@ def load_amc(path: PathLike, skeleton: Skeleton) -> Motion:
     p = str(path)
     with open_text_source(path) as f:
         head = f.read(MAX_LINE_BYTES)
-        if b"\0" not in head and (b"\n" in head or len(head) < MAX_LINE_BYTES):
+        if _looks_like_amc(head):
             data = head + f.read()
             fast = _read_fast(data, skeleton)
             if fast is not None:
                 return fast
         f.seek(0)
         return _read_lines(f, p, skeleton)
+
+
+def _looks_like_amc(head: bytes) -> bool:
+    """Whether the first block of a file starts like an AMC (else read it line by line,
+    which fails on the first bad line without reading the rest)."""
+    if b"\0" in head or (b"\n" not in head and b"\r" not in head and len(head) >= MAX_LINE_BYTES):
+        return False
+    for raw in head.replace(b"\r", b"\n").split(b"\n"):
+        s = raw.strip()
+        if s and not s.startswith(b"#"):
+            return s.startswith(b":") or s.isdigit()
+    return True
 
 
 def _read_fast(data: bytes, skeleton: Skeleton) -> Motion | None:

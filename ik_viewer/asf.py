@@ -81,7 +81,7 @@ class _Reader:
     def floats(self, toks: list[str], n: int, line: int, what: str) -> tuple[float, ...]:
         if len(toks) < n:
             raise ParseError(self.path, line, f"expected {n} numbers for {what}, got {len(toks)}")
-        return tuple(parse_float(t, self.path, line, what) for t in toks[:n])
+        return tuple(parse_float(t, self.path, line, what, allow_inf=what == "limits") for t in toks[:n])
 
     def units(self, toks: list[str], line: int) -> None:
         key = toks[0].lower()

@@ -1,0 +1,73 @@
+"""Mutated real files: nothing but a loaded skeleton/motion or ParseError may come out."""
+
+from __future__ import annotations
+
+import random
+
+import pytest
+
+import ik_viewer
+from conftest import REAL_PAIRS, sample
+from ik_viewer import IKViewerError
+
+MUTATIONS = 300
+
+
+def _mutate(data: bytes, rng: random.Random) -> bytes:
+    lines = data.split(b"\n")
+    for _ in range(rng.randint(1, 4)):
+        i = rng.randrange(len(lines))
+        kind = rng.randrange(8)
+        line = lines[i]
+        if kind == 0:
+            del lines[i]
+        elif kind == 1:
+            lines.insert(i, lines[rng.randrange(len(lines))])
+        elif kind == 2 and line:
+            j = rng.randrange(len(line))
+            lines[i] = line[:j] + bytes([rng.randrange(256)]) + line[j + 1 :]
+        elif kind == 3:
+            toks = line.split()
+            if toks:
+                toks[rng.randrange(len(toks))] = rng.choice(
+                    [b"nan", b"inf", b"-", b"(", b"1e999", b"begin", b"end", b":root", b"root", b"xyz", b""]
+                )
+                lines[i] = b" ".join(toks)
+        elif kind == 4:
+            lines = lines[:i]  # truncate
+            if not lines:
+                lines = [b""]
+        elif kind == 5:
+            lines[i] = line.upper()
+        elif kind == 6:
+            lines[i] = line + b" " + rng.choice([b"1", b"x", b"(1 2)", b"#", b"\r"])
+        else:
+            lines[i], lines[-1] = lines[-1], lines[i]
+    return b"\n".join(lines)
+
+
+@pytest.mark.parametrize("asf,amc", REAL_PAIRS[2:5])
+def test_mutated_files_give_only_parse_errors(tmp_path, asf, amc):
+    rng = random.Random(f"{asf}{amc}")
+    asf_bytes = sample(asf).read_bytes()
+    amc_bytes = sample(amc).read_bytes()
+    skel = ik_viewer.load_asf(sample(asf))
+    outcomes = {"ok": 0, "error": 0}
+    for n in range(MUTATIONS):
+        p = tmp_path / f"m{n}"
+        if n % 2:
+            p.write_bytes(_mutate(asf_bytes, rng))
+            load = lambda: ik_viewer.load_asf(p)  # noqa: E731
+        else:
+            p.write_bytes(_mutate(amc_bytes, rng))
+            load = lambda: ik_viewer.load_amc(p, skel)  # noqa: E731
+        try:
+            result = load()
+        except IKViewerError as e:
+            assert isinstance(e, ik_viewer.ParseError)
+            assert e.line >= 0 and str(e).startswith(str(p))
+            outcomes["error"] += 1
+        else:
+            assert result is not None
+            outcomes["ok"] += 1
+    assert outcomes["error"] > MUTATIONS // 10  # the mutations really do break files

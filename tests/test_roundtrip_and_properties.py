@@ -1,0 +1,130 @@
+"""AMC round trips, and FK properties on random skeletons and poses (hypothesis)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+import ik_viewer
+from conftest import REAL_PAIRS, sample
+from ik_viewer.rotations import euler_matrix
+from ik_viewer.skeleton import Bone, Skeleton
+
+
+@pytest.mark.parametrize("asf,amc", REAL_PAIRS)
+def test_real_amc_round_trip(tmp_path, asf, amc):
+    skel = ik_viewer.load_asf(sample(asf))
+    motion = ik_viewer.load_amc(sample(amc), skel)
+    out = tmp_path / "out.amc"
+    ik_viewer.write_amc(out, skel, motion)
+    again = ik_viewer.load_amc(out, skel)
+    np.testing.assert_array_equal(again.frame_numbers, motion.frame_numbers)
+    np.testing.assert_allclose(again.values, motion.values, rtol=1e-15, atol=1e-15)
+
+
+@pytest.mark.parametrize("asf,amc", REAL_PAIRS)
+def test_fast_and_line_readers_agree(asf, amc):
+    from ik_viewer.amc import _read_lines
+
+    skel = ik_viewer.load_asf(sample(asf))
+    fast = ik_viewer.load_amc(sample(amc), skel)
+    with open(sample(amc), "rb") as f:
+        slow = _read_lines(f, str(amc), skel)
+    np.testing.assert_array_equal(fast.values, slow.values)
+    np.testing.assert_array_equal(fast.frame_numbers, slow.frame_numbers)
+
+
+def test_single_pose_round_trip_keeps_frame_number(tmp_path, write):
+    from conftest import MINI_ASF
+
+    skel = ik_viewer.load_asf(write("m.asf", MINI_ASF))
+    pose = ik_viewer.Pose(np.array([1.5, -2, 3, 0.1, -0.2, 3.0, 1e-17, 2.5, -1.25, 0.7]))
+    ik_viewer.write_amc(tmp_path / "p.amc", skel, pose, first_frame=42)
+    back = ik_viewer.load_amc(tmp_path / "p.amc", skel)
+    assert back.frame_numbers.tolist() == [42]
+    np.testing.assert_allclose(back[0].values, pose.values, rtol=1e-15, atol=1e-30)
+
+
+# ---- random skeletons --------------------------------------------------------
+
+unit = st.floats(-1, 1, allow_nan=False)
+angle = st.floats(-math.pi, math.pi, allow_nan=False)
+rot_tokens = st.lists(st.sampled_from(["rx", "ry", "rz"]), unique=True, max_size=3)
+
+
+@st.composite
+def skeletons(draw):
+    n = draw(st.integers(1, 12))
+    bones = [
+        Bone("root", 0, -1, np.zeros(3), 0.0, euler_matrix("xyz", draw(st.tuples(angle, angle, angle))),
+             ("tx", "ty", "tz", "rx", "ry", "rz"), np.full((6, 2), [-np.inf, np.inf]), 0)
+    ]
+    start = 6
+    for i in range(1, n + 1):
+        d = np.array(draw(st.tuples(unit, unit, unit)))
+        if np.linalg.norm(d) < 1e-3:
+            d = np.array([0.0, 1.0, 0.0])
+        dofs = tuple(draw(rot_tokens))
+        order = draw(st.permutations("xyz"))
+        bones.append(
+            Bone(f"b{i}", i, draw(st.integers(0, i - 1)), d / np.linalg.norm(d), draw(st.floats(0.01, 10)),
+                 euler_matrix(order, draw(st.tuples(angle, angle, angle))), dofs,
+                 np.full((len(dofs), 2), [-np.inf, np.inf]), start)
+        )
+        start += len(dofs)
+    skel = Skeleton(bones=tuple(bones), root_position=np.array(draw(st.tuples(unit, unit, unit))))
+    values = np.array(draw(st.lists(angle, min_size=skel.n_dofs, max_size=skel.n_dofs)))
+    return skel, ik_viewer.Pose(values)
+
+
+@settings(max_examples=150, deadline=None)
+@given(skeletons())
+def test_fk_preserves_bone_lengths(case):
+    skel, pose = case
+    frames = ik_viewer.bone_frames(skel, pose.values)
+    for b in skel.bones[1:]:
+        assert np.linalg.norm(frames.end_world[b.index] - frames.start_world[b.index]) == pytest.approx(b.length)
+        np.testing.assert_allclose(frames.start_world[b.index], frames.end_world[b.parent], atol=1e-12)
+        G = frames.G_world_bone[b.index]
+        np.testing.assert_allclose(G @ G.T, np.eye(3), atol=1e-12)
+
+
+@settings(max_examples=150, deadline=None)
+@given(skeletons())
+def test_rest_pose_is_sum_of_offsets(case):
+    skel, _ = case
+    ends = ik_viewer.forward_kinematics(skel, skel.rest_pose())
+    for b in skel.bones[1:]:
+        expected = skel.root_position + sum(skel.bones[j].offset_world for j in skel.ancestors(b.index)[:-1])
+        np.testing.assert_allclose(ends[b.index], expected, atol=1e-12)
+
+
+@settings(max_examples=60, deadline=None)
+@given(skeletons())
+def test_motion_fk_equals_per_pose_fk(case):
+    skel, pose = case
+    motion = ik_viewer.Motion(np.stack([pose.values, -pose.values, pose.values * 0.5]), [1, 2, 3])
+    batch = ik_viewer.forward_kinematics(skel, motion)
+    for i in range(3):
+        np.testing.assert_allclose(batch[i], ik_viewer.forward_kinematics(skel, motion[i]), atol=1e-12)
+
+
+@settings(max_examples=60, deadline=None)
+@given(skeletons())
+def test_random_skeleton_asf_amc_round_trip_through_text(tmp_path_factory, case):
+    """FK of a pose written to AMC and read back is unchanged (writer and reader agree)."""
+    skel, pose = case
+    path = tmp_path_factory.mktemp("rt") / "p.amc"
+    ik_viewer.write_amc(path, skel, pose)
+    back = ik_viewer.load_amc(path, skel)[0]
+    np.testing.assert_allclose(back.values, pose.values, rtol=1e-14, atol=1e-14)
+
+
+def test_pose_is_frozen():
+    pose = ik_viewer.Pose(np.zeros(3))
+    with pytest.raises(ValueError):
+        pose.values[0] = 1.0
