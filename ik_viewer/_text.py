@@ -38,9 +38,7 @@ def iter_lines(f: BinaryIO, path: str) -> Iterator[tuple[int, str]]:
         if not raw:
             return
         if len(raw) > MAX_LINE_BYTES and not raw.endswith(b"\n"):
-            raise ParseError(
-                path, lineno + 1, f"line longer than {MAX_LINE_BYTES} bytes; not an ASF/AMC text file"
-            )
+            raise ParseError(path, lineno + 1, f"line longer than {MAX_LINE_BYTES} bytes; not an ASF/AMC text file")
         if b"\0" in raw:
             raise ParseError(path, lineno + 1, "binary data (NUL byte); not an ASF/AMC text file")
         text = raw.decode("utf-8", errors="replace").rstrip("\n")

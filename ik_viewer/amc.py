@@ -12,13 +12,15 @@ import math
 import os
 import warnings
 from collections.abc import Iterable
+from itertools import repeat
+from typing import BinaryIO
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ._text import MAX_LINE_BYTES, PathLike, iter_lines, open_text_source, parse_float
 from .errors import ParseError
-from .skeleton import ROTATION_DOFS, Motion, Pose, Skeleton
+from .skeleton import Motion, Pose, Skeleton
 
 
 def _angle_scale(header: Iterable[str], skeleton: Skeleton) -> float:
@@ -103,32 +105,37 @@ def _read_fast(data: bytes, skeleton: Skeleton) -> Motion | None:
         seen.add(bone)
         b = skeleton.bones[bone]
         col = body[j::k]
-        if not all(s.startswith(name) and (len(s) == len(name) or s[len(name)] in " \t") for s in col):
-            return None
         n_values = len(b.dofs)
         if n_values == 0:
-            if any(len(s) != len(name) for s in col):
+            if col.count(name) != n_frames:
                 return None
             continue
-        joined = " ".join(s[len(name) :] for s in col)
+        # Single-space separated lines only (CMU's own format); anything else takes
+        # the line reader. Then every line has exactly n_values spaces and starts
+        # with "name ", which string counts check at C speed.
+        joined = "\n" + "\n".join(col)
+        prefix = "\n" + name + " "
+        if (
+            "\t" in joined
+            or "  " in joined
+            or joined.count(prefix) != n_frames
+            or list(map(str.count, col, repeat(" "))).count(n_values) != n_frames
+        ):
+            return None
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             try:
-                flat = np.fromstring(joined, sep=" ")  # noqa: NPY201 - text mode is not deprecated
+                flat = np.fromstring(joined.replace(prefix, " "), sep=" ")
             except (ValueError, DeprecationWarning):
                 return None
         if flat.size != n_frames * n_values or not np.isfinite(flat).all():
             return None
-        block = flat.reshape(n_frames, n_values)
-        # a line with too many values and the next with too few would pass the count check
-        if any(len(s.split()) != n_values + 1 for s in col[:: max(1, n_frames // 64)]):
-            return None
-        values[:, b.dof_slice] = block
+        values[:, b.dof_slice] = flat.reshape(n_frames, n_values)
     numbers = np.array([int(s) for s in body[::k]], dtype=np.int64)
     return Motion(_to_internal(values, skeleton, _angle_scale(header, skeleton)), numbers)
 
 
-def _read_lines(f, path: str, skeleton: Skeleton) -> Motion:  # type: ignore[no-untyped-def]
+def _read_lines(f: BinaryIO, path: str, skeleton: Skeleton) -> Motion:
     header: list[str] = []
     rows: list[NDArray[np.float64]] = []
     numbers: list[int] = []

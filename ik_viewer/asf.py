@@ -162,9 +162,7 @@ class _Reader:
             dofs = tuple(t.lower() for t in rest)
             for t in rest:
                 if t.lower() not in DOF_TOKENS:
-                    raise ParseError(
-                        self.path, line, f"unknown dof {t!r}; expected some of {' '.join(DOF_TOKENS)}"
-                    )
+                    raise ParseError(self.path, line, f"unknown dof {t!r}; expected some of {' '.join(DOF_TOKENS)}")
             if len(set(dofs)) != len(dofs):
                 raise ParseError(self.path, line, f"repeated dof token in {' '.join(rest)!r}")
             bone.dofs, bone.dof_line = dofs, line
@@ -198,7 +196,9 @@ class _Reader:
             )
         for lo, hi in zip(bone.limits[::2], bone.limits[1::2]):
             if lo > hi:
-                raise ParseError(self.path, bone.limits_line, f"bone {bone.name!r} has a limit ({lo} {hi}) with low > high")
+                raise ParseError(
+                    self.path, bone.limits_line, f"bone {bone.name!r} has a limit ({lo} {hi}) with low > high"
+                )
         self.drafts.append(bone)
 
     def hierarchy(self, toks: list[str], line: int) -> None:
@@ -215,13 +215,17 @@ class _Reader:
             else:
                 self.edges.extend((line, toks[0], child) for child in toks[1:])
         else:
-            raise ParseError(self.path, line, f"expected a section keyword after the hierarchy's 'end', got {toks[0]!r}")
+            raise ParseError(
+                self.path, line, f"expected a section keyword after the hierarchy's 'end', got {toks[0]!r}"
+            )
 
     # --- whole file ----------------------------------------------------
     def build(self, last_line: int) -> Skeleton:
         if self.current is not None:
             raise ParseError(
-                self.path, last_line, f"the bone block opened at line {self.current.line} has no 'end' (file truncated?)"
+                self.path,
+                last_line,
+                f"the bone block opened at line {self.current.line} has no 'end' (file truncated?)",
             )
         if self.hierarchy_state == "":
             raise ParseError(self.path, last_line, "missing :hierarchy section (expected ':hierarchy' then 'begin')")

@@ -72,8 +72,7 @@ def fk_json(skel: Skeleton, pose: Pose, frame: int | None) -> dict[str, object]:
     """The ``ik-viewer fk --json`` object."""
     fr = bone_frames(skel, pose.values)
     bones = {
-        b.name: {"start": fr.start_world[b.index].tolist(), "end": fr.end_world[b.index].tolist()}
-        for b in skel.bones
+        b.name: {"start": fr.start_world[b.index].tolist(), "end": fr.end_world[b.index].tolist()} for b in skel.bones
     }
     return {"frame": frame, "bones": bones}
 
@@ -187,8 +186,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
-
-
 
 
 if __name__ == "__main__":

@@ -18,7 +18,6 @@ from typing import overload
 import numpy as np
 from numpy.typing import NDArray
 
-from .rotations import euler_matrix
 from .skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Motion, Pose, Skeleton
 
 
@@ -51,41 +50,70 @@ def bone_frames(skeleton: Skeleton, values: NDArray[np.float64]) -> BoneFrames:
         :class:`BoneFrames` with leading shape ``values.shape[:-1]``.
     """
     values = np.asarray(values, dtype=np.float64)
-    if values.shape[-1:] != (skeleton.n_dofs,):
-        raise ValueError(f"expected values of shape (..., {skeleton.n_dofs}), got {values.shape}")
+    G, pre, start, end = _fk(skeleton, values, rotations=True)
     lead = values.shape[:-1]
-    n = len(skeleton.bones)
-    G = np.empty(lead + (n, 3, 3))
-    pre = np.empty(lead + (n, 3, 3))
-    start = np.empty(lead + (n, 3))
-    end = np.empty(lead + (n, 3))
+    n_bones = len(skeleton.bones)
+
+    def out(a: NDArray[np.float64], tail: tuple[int, ...]) -> NDArray[np.float64]:
+        return np.moveaxis(a, -1, 0).reshape(lead + (n_bones,) + tail)
+
+    assert G is not None and pre is not None
+    return BoneFrames(out(G, (3, 3)), out(pre, (3, 3)), out(start, (3,)), out(end, (3,)))
+
+
+def _rotate_columns(X: NDArray[np.float64], axis: int, c: NDArray[np.float64], s: NDArray[np.float64]) -> None:
+    """In place ``X <- X @ R_axis`` for rotations stored as ``(3, 3, n)``."""
+    j, k = (axis + 1) % 3, (axis + 2) % 3
+    xj, xk = X[:, j, :].copy(), X[:, k, :]
+    X[:, j, :] = xj * c + xk * s
+    X[:, k, :] = xk * c - xj * s
+
+
+def _fk(
+    skeleton: Skeleton, values: NDArray[np.float64], rotations: bool
+) -> tuple[NDArray[np.float64] | None, NDArray[np.float64] | None, NDArray[np.float64], NDArray[np.float64]]:
+    """FK over frames with rotations stored as ``(n_bones, 3, 3, n)``, points as ``(n_bones, 3, n)``.
+
+    Keeping the frame axis last makes every operation a long contiguous vector
+    operation; right-multiplying by one axis rotation touches two columns only.
+    """
+    n_dofs = skeleton.n_dofs
+    if values.shape[-1:] != (n_dofs,):
+        raise ValueError(f"expected values of shape (..., {n_dofs}), got {values.shape}")
+    V = np.ascontiguousarray(values.reshape(-1, n_dofs).T)  # (n_dofs, n)
+    n = V.shape[1]
+    cos, sin = np.cos(V), np.sin(V)
+    n_bones = len(skeleton.bones)
+    G = np.empty((n_bones, 3, 3, n))
+    pre = np.empty((n_bones, 3, 3, n)) if rotations else None
+    start = np.empty((n_bones, 3, n))
+    end = np.empty((n_bones, 3, n))
     for i in skeleton.fk_order:
         b = skeleton.bones[i]
-        v = values[..., b.dof_slice]
-        rot = [k for k, d in enumerate(b.dofs) if d in ROTATION_DOFS]
-        M = euler_matrix([b.dofs[k][1] for k in rot], v[..., rot])
         C = b.C_world_axis
         if b.parent < 0:
-            R_pre = np.broadcast_to(C, lead + (3, 3))
-            s = np.broadcast_to(skeleton.root_position, lead + (3,)).copy()
+            R_pre = np.repeat(C[:, :, None], n, axis=2)
+            s = np.repeat(skeleton.root_position[:, None], n, axis=1)
         else:
-            R_pre = G[..., b.parent, :, :] @ C
-            s = end[..., b.parent, :].copy()
-        t_local = np.zeros(lead + (3,))
-        for k, d in enumerate(b.dofs):
-            if d in TRANSLATION_DOFS:
-                t_local[..., TRANSLATION_DOFS.index(d)] = v[..., k]
-        if b.parent < 0:
-            s += t_local  # root translation is in world coordinates
-        elif b.dofs and any(d in TRANSLATION_DOFS for d in b.dofs):
-            s += np.einsum("...ij,...j->...i", R_pre, t_local)
-        length = b.length + (v[..., b.dofs.index("l")] if "l" in b.dofs else 0.0)
-        d_axis = C.T @ b.direction_world  # rest direction in the bone's axis frame
-        pre[..., i, :, :] = R_pre
-        G[..., i, :, :] = R_pre @ M @ C.T
-        start[..., i, :] = s
-        end[..., i, :] = s + np.einsum("...ij,j->...i", R_pre @ M, d_axis) * np.asarray(length)[..., None]
-    return BoneFrames(G, pre, start, end)
+            R_pre = np.matmul(C.T, G[b.parent])  # row a: C^T G_p[a] = (G_p C)[a]
+            s = end[b.parent].copy()
+        if pre is not None:
+            pre[i] = R_pre
+        length: float | NDArray[np.float64] = b.length
+        K = R_pre.copy()  # becomes R_pre M, M = R_k ... R_1
+        for k in reversed(range(len(b.dofs))):
+            d, row = b.dofs[k], b.dof_start + k
+            if d in ROTATION_DOFS:
+                _rotate_columns(K, "xyz".index(d[1]), cos[row], sin[row])
+            elif d in TRANSLATION_DOFS:
+                axis = TRANSLATION_DOFS.index(d)
+                s += V[row] * (R_pre[:, axis, :] if b.parent >= 0 else np.eye(3)[:, axis, None])
+            else:  # "l": stretch along the bone
+                length = b.length + V[row]
+        G[i] = np.matmul(C, K)  # row a: C K[a]^T ... = (K C^T)[a]
+        start[i] = s
+        end[i] = s + np.tensordot(K, C.T @ b.direction_world, axes=([1], [0])) * length
+    return G, pre, start, end
 
 
 @overload
@@ -103,4 +131,6 @@ def forward_kinematics(skeleton: Skeleton, pose: Pose | Motion) -> NDArray[np.fl
         ``(n_bones, 3)`` for a pose, ``(n_frames, n_bones, 3)`` for a motion, in
         the file's length units. The root's end point is its position.
     """
-    return bone_frames(skeleton, pose.values).end_world
+    values = np.asarray(pose.values, dtype=np.float64)
+    end = _fk(skeleton, values, rotations=False)[3]
+    return np.moveaxis(end, -1, 0).reshape(values.shape[:-1] + end.shape[:2])

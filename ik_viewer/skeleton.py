@@ -219,9 +219,7 @@ class Skeleton:
         try:
             return b.dof_start + b.dofs.index(token.lower())
         except ValueError:
-            raise BoneNameError(
-                f"bone {b.name!r} has no dof {token!r}; it has: {' '.join(b.dofs) or 'none'}"
-            ) from None
+            raise BoneNameError(f"bone {b.name!r} has no dof {token!r}; it has: {' '.join(b.dofs) or 'none'}") from None
 
     def rest_pose(self) -> Pose:
         """The all-zero pose."""
@@ -246,8 +244,7 @@ class Skeleton:
             if b.dofs:
                 vals = pose.values[b.dof_slice]
                 out[b.name] = {
-                    d: float(math.degrees(v)) if d in ROTATION_DOFS else float(v)
-                    for d, v in zip(b.dofs, vals)
+                    d: float(math.degrees(v)) if d in ROTATION_DOFS else float(v) for d, v in zip(b.dofs, vals)
                 }
         return out
 

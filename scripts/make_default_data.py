@@ -39,23 +39,52 @@ def _side(s: str, sign: float) -> list[dict]:
     a = 17.5 * sign
     return [
         _bone(f"{s}hipjoint", (sign * 0.55, -0.78, 0.22), 0.105),
-        _bone(f"{s}femur", leg, 0.43, (0, 0, a), ("rx", "ry", "rz"),
-              ((-150, 25), (-65, 65), (-55, 65) if sign > 0 else (-65, 55))),
+        _bone(
+            f"{s}femur",
+            leg,
+            0.43,
+            (0, 0, a),
+            ("rx", "ry", "rz"),
+            ((-150, 25), (-65, 65), (-55, 65) if sign > 0 else (-65, 55)),
+        ),
         _bone(f"{s}tibia", leg, 0.44, (0, 0, a), ("rx",), ((-5, 165),)),
-        _bone(f"{s}foot", (sign * 0.08, -0.24, 0.97), 0.14, (-90, 0, a), ("rx", "rz"),
-              ((-40, 85), (-65, 20) if sign > 0 else (-20, 65))),
+        _bone(
+            f"{s}foot",
+            (sign * 0.08, -0.24, 0.97),
+            0.14,
+            (-90, 0, a),
+            ("rx", "rz"),
+            ((-40, 85), (-65, 20) if sign > 0 else (-20, 65)),
+        ),
         _bone(f"{s}toes", (0.0, 0.0, 1.0), 0.065, (-90, 0, a), ("rx",), ((-85, 35),)),
-        _bone(f"{s}clavicle", (sign * 0.94, 0.34, 0.0), 0.17, (0, 0, 0), ("ry", "rz"),
-              ((-25, 25), (-15, 25) if sign > 0 else (-25, 15))),
-        _bone(f"{s}humerus", (sign * 1.0, 0.0, 0.0), 0.29, (0, 0, 90 * sign), ("rx", "ry", "rz"),
-              ((-60, 170), (-70, 70) if sign > 0 else (-70, 70), (-100, 60) if sign > 0 else (-60, 100))),
+        _bone(
+            f"{s}clavicle",
+            (sign * 0.94, 0.34, 0.0),
+            0.17,
+            (0, 0, 0),
+            ("ry", "rz"),
+            ((-25, 25), (-15, 25) if sign > 0 else (-25, 15)),
+        ),
+        _bone(
+            f"{s}humerus",
+            (sign * 1.0, 0.0, 0.0),
+            0.29,
+            (0, 0, 90 * sign),
+            ("rx", "ry", "rz"),
+            ((-60, 170), (-70, 70) if sign > 0 else (-70, 70), (-100, 60) if sign > 0 else (-60, 100)),
+        ),
         _bone(f"{s}radius", (sign * 1.0, 0.0, 0.0), 0.25, (0, 0, 90 * sign), ("rx",), ((-5, 165),)),
         _bone(f"{s}wrist", (sign * 1.0, 0.0, 0.0), 0.05, (0, 0, 90 * sign), ("ry",), ((-85, 85),)),
-        _bone(f"{s}hand", (sign * 1.0, 0.0, 0.0), 0.08, (0, 0, 90 * sign), ("rx", "rz"),
-              ((-80, 80), (-25, 35) if sign > 0 else (-35, 25))),
+        _bone(
+            f"{s}hand",
+            (sign * 1.0, 0.0, 0.0),
+            0.08,
+            (0, 0, 90 * sign),
+            ("rx", "rz"),
+            ((-80, 80), (-25, 35) if sign > 0 else (-35, 25)),
+        ),
         _bone(f"{s}fingers", (sign * 1.0, 0.0, 0.0), 0.07, (0, 0, 90 * sign), ("rx",), ((0, 100),)),
-        _bone(f"{s}thumb", (sign * 0.71, 0.0, 0.71), 0.05, (0, 0, 90 * sign), ("rx", "rz"),
-              ((-45, 45), (-45, 45))),
+        _bone(f"{s}thumb", (sign * 0.71, 0.0, 0.71), 0.05, (0, 0, 90 * sign), ("rx", "rz"), ((-45, 45), (-45, 45))),
     ]
 
 
@@ -63,31 +92,40 @@ def bones() -> list[dict]:
     """All bones, in the order the ASF lists them."""
     left, right = _side("l", 1.0), _side("r", -1.0)
     spine = [
-        _bone("lowerback", (0.0, 1.0, -0.05), 0.12, dofs=("rx", "ry", "rz"),
-              limits=((-25, 40), (-30, 30), (-25, 25))),
-        _bone("upperback", (0.0, 1.0, 0.02), 0.12, dofs=("rx", "ry", "rz"),
-              limits=((-25, 40), (-30, 30), (-25, 25))),
-        _bone("thorax", (0.0, 1.0, 0.04), 0.12, dofs=("rx", "ry", "rz"),
-              limits=((-20, 35), (-25, 25), (-20, 20))),
-        _bone("lowerneck", (0.0, 1.0, 0.1), 0.085, dofs=("rx", "ry", "rz"),
-              limits=((-40, 45), (-45, 45), (-35, 35))),
-        _bone("upperneck", (0.0, 1.0, 0.05), 0.085, dofs=("rx", "ry", "rz"),
-              limits=((-40, 45), (-45, 45), (-35, 35))),
-        _bone("head", (0.0, 1.0, 0.08), 0.10, dofs=("rx", "ry", "rz"),
-              limits=((-40, 45), (-45, 45), (-35, 35))),
+        _bone("lowerback", (0.0, 1.0, -0.05), 0.12, dofs=("rx", "ry", "rz"), limits=((-25, 40), (-30, 30), (-25, 25))),
+        _bone("upperback", (0.0, 1.0, 0.02), 0.12, dofs=("rx", "ry", "rz"), limits=((-25, 40), (-30, 30), (-25, 25))),
+        _bone("thorax", (0.0, 1.0, 0.04), 0.12, dofs=("rx", "ry", "rz"), limits=((-20, 35), (-25, 25), (-20, 20))),
+        _bone("lowerneck", (0.0, 1.0, 0.1), 0.085, dofs=("rx", "ry", "rz"), limits=((-40, 45), (-45, 45), (-35, 35))),
+        _bone("upperneck", (0.0, 1.0, 0.05), 0.085, dofs=("rx", "ry", "rz"), limits=((-40, 45), (-45, 45), (-35, 35))),
+        _bone("head", (0.0, 1.0, 0.08), 0.10, dofs=("rx", "ry", "rz"), limits=((-40, 45), (-45, 45), (-35, 35))),
     ]
     return left[:5] + right[:5] + spine + left[5:] + right[5:]
 
 
 HIERARCHY = [
     "root lhipjoint rhipjoint lowerback",
-    "lhipjoint lfemur", "lfemur ltibia", "ltibia lfoot", "lfoot ltoes",
-    "rhipjoint rfemur", "rfemur rtibia", "rtibia rfoot", "rfoot rtoes",
-    "lowerback upperback", "upperback thorax", "thorax lowerneck lclavicle rclavicle",
-    "lowerneck upperneck", "upperneck head",
-    "lclavicle lhumerus", "lhumerus lradius", "lradius lwrist", "lwrist lhand",
+    "lhipjoint lfemur",
+    "lfemur ltibia",
+    "ltibia lfoot",
+    "lfoot ltoes",
+    "rhipjoint rfemur",
+    "rfemur rtibia",
+    "rtibia rfoot",
+    "rfoot rtoes",
+    "lowerback upperback",
+    "upperback thorax",
+    "thorax lowerneck lclavicle rclavicle",
+    "lowerneck upperneck",
+    "upperneck head",
+    "lclavicle lhumerus",
+    "lhumerus lradius",
+    "lradius lwrist",
+    "lwrist lhand",
     "lhand lfingers lthumb",
-    "rclavicle rhumerus", "rhumerus rradius", "rradius rwrist", "rwrist rhand",
+    "rclavicle rhumerus",
+    "rhumerus rradius",
+    "rradius rwrist",
+    "rwrist rhand",
     "rhand rfingers rthumb",
 ]
 
@@ -141,8 +179,7 @@ def _walk_frame(t: float, hip_height: float) -> dict[str, list[float]]:
     s, c = math.sin(w), math.cos(w)
     speed = 1.3 / M_PER_UNIT  # 1.3 m/s forward along +z
     f = {
-        "root": [0.0, hip_height + 0.02 / M_PER_UNIT * math.cos(2 * w), speed * t,
-                 2.0, 4.0 * s, 2.0 * c],
+        "root": [0.0, hip_height + 0.02 / M_PER_UNIT * math.cos(2 * w), speed * t, 2.0, 4.0 * s, 2.0 * c],
         "lowerback": [4.0, -3.0 * s, 1.0 * c],
         "upperback": [2.0, -3.0 * s, 0.0],
         "thorax": [1.0, -2.0 * s, 0.0],
@@ -169,8 +206,12 @@ def _walk_frame(t: float, hip_height: float) -> dict[str, list[float]]:
 
 
 def amc_text(hip_height: float) -> str:
-    out = ["# Walk cycle written by ik-viewer's scripts/make_default_data.py",
-           f"# {FPS} frames per second", ":FULLY-SPECIFIED", ":DEGREES"]
+    out = [
+        "# Walk cycle written by ik-viewer's scripts/make_default_data.py",
+        f"# {FPS} frames per second",
+        ":FULLY-SPECIFIED",
+        ":DEGREES",
+    ]
     order = ["root"] + [b["name"] for b in bones() if b["dofs"]]
     for n in range(int(SECONDS * FPS)):
         frame = _walk_frame(n / FPS, hip_height)

@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 import pytest
+from conftest import MINI_ASF
 
 import ik_viewer
-from conftest import MINI_ASF
 
 FRAME = "1\nroot 1 2 3 10 20 30\nupper 5 6 7\nlower 40\n"
 
@@ -73,9 +73,11 @@ def test_keywords_and_tokens_in_any_case(write, mini):
 
 
 def test_bone_without_id_dof_or_limits_and_inf_limits(write):
-    text = MINI_ASF.replace("    id 1\n", "").replace(
-        "    dof rx\n    limits (0 150)\n", ""
-    ).replace("(-90 90)\n           (-90 90)", "(-inf inf)\n           (-INF 90)")
+    text = (
+        MINI_ASF.replace("    id 1\n", "")
+        .replace("    dof rx\n    limits (0 150)\n", "")
+        .replace("(-90 90)\n           (-90 90)", "(-inf inf)\n           (-INF 90)")
+    )
     skel = ik_viewer.load_asf(write("x.asf", text))
     assert skel.bone("lower").dofs == () and skel.bone("lower").limits.shape == (0, 2)
     lim = skel.bone("upper").limits
@@ -107,6 +109,7 @@ def test_dof_order_other_than_rx_ry_rz_composes_in_token_order(write):
     zyx = ik_viewer.load_asf(write("b.asf", MINI_ASF.replace("dof rx ry rz", "dof rz ry rx")))
     pa = ik_viewer.load_amc(write("a.amc", "1\nroot 0 0 0 0 0 0\nupper 30 40 50\nlower 0\n"), xyz)[0]
     pb = ik_viewer.load_amc(write("b.amc", "1\nroot 0 0 0 0 0 0\nupper 30 40 50\nlower 0\n"), zyx)[0]
+
     # a: Rz(50) Ry(40) Rx(30); b: Rx(50) Ry(40) Rz(30) — compute both by hand
     def R(axis, deg):
         from ik_viewer.rotations import axis_rotation
@@ -124,8 +127,10 @@ def test_l_dof_stretches_and_translation_dofs_on_bones(write):
     assert skel.bone("lower").dofs == ("rx", "l", "tx")
     motion = ik_viewer.load_amc(write("l.amc", "1\nroot 0 0 0 0 0 0\nupper 0 0 0\nlower 0 0.5 0.25\n"), skel)
     # lower's axis frame is rotated 90 degrees about z, so its local x is world +y
-    start, end = (ik_viewer.bone_frames(skel, motion[0].values).start_world[2],
-                  ik_viewer.bone_frames(skel, motion[0].values).end_world[2])
+    start, end = (
+        ik_viewer.bone_frames(skel, motion[0].values).start_world[2],
+        ik_viewer.bone_frames(skel, motion[0].values).end_world[2],
+    )
     np.testing.assert_allclose(start, [0, 2.25, 0], atol=1e-12)
     np.testing.assert_allclose(end - start, [1.5, 0, 0], atol=1e-12)
     assert skel.bone("lower").limits[1].tolist() == [-1, 1]  # not converted as an angle
@@ -172,8 +177,10 @@ def test_amc_bone_lines_any_order_exponents_and_big_angles(write, mini):
 
 
 def test_non_numeric_units_and_documentation_that_looks_like_keys(write, mini):
-    text = MINI_ASF.replace("length 1.0", "length m").replace("mass 1.0", "mass kg").replace(
-        ":root", ":documentation\n  fps:30\n  order: not a key\n  begin end\n:root"
+    text = (
+        MINI_ASF.replace("length 1.0", "length m")
+        .replace("mass 1.0", "mass kg")
+        .replace(":root", ":documentation\n  fps:30\n  order: not a key\n  begin end\n:root")
     )
     skel = ik_viewer.load_asf(write("u.asf", text))
     assert skel.length_unit is None

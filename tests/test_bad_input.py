@@ -9,9 +9,9 @@ import time
 import tracemalloc
 
 import pytest
+from conftest import MINI_ASF
 
 import ik_viewer
-from conftest import MINI_ASF
 from ik_viewer import ParseError
 
 FRAME = "1\nroot 1 2 3 10 20 30\nupper 5 6 7\nlower 40\n"

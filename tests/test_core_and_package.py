@@ -7,9 +7,9 @@ import subprocess
 import sys
 
 import numpy as np
+from conftest import REPO
 
 import ik_viewer
-from conftest import REPO
 from ik_viewer.resources import default_motion_path, default_skeleton_path
 
 

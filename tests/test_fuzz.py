@@ -5,9 +5,9 @@ from __future__ import annotations
 import random
 
 import pytest
+from conftest import REAL_PAIRS, sample
 
 import ik_viewer
-from conftest import REAL_PAIRS, sample
 from ik_viewer import IKViewerError
 
 MUTATIONS = 300
@@ -57,10 +57,10 @@ def test_mutated_files_give_only_parse_errors(tmp_path, asf, amc):
         p = tmp_path / f"m{n}"
         if n % 2:
             p.write_bytes(_mutate(asf_bytes, rng))
-            load = lambda: ik_viewer.load_asf(p)  # noqa: E731
+            load = lambda p=p: ik_viewer.load_asf(p)  # noqa: E731
         else:
             p.write_bytes(_mutate(amc_bytes, rng))
-            load = lambda: ik_viewer.load_amc(p, skel)  # noqa: E731
+            load = lambda p=p: ik_viewer.load_amc(p, skel)  # noqa: E731
         try:
             result = load()
         except IKViewerError as e:

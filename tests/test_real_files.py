@@ -8,10 +8,10 @@ import sys
 
 import numpy as np
 import pytest
-
-import ik_viewer
 from conftest import REAL_PAIRS, REAL_SKELETONS, sample
 from independent_fk import end_points
+
+import ik_viewer
 
 # (asf, amc or None, bone, "start"|"end", expected) from ACCLAIM.md, 4 decimals.
 GOLDEN = [

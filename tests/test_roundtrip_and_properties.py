@@ -6,11 +6,11 @@ import math
 
 import numpy as np
 import pytest
+from conftest import REAL_PAIRS, sample
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import ik_viewer
-from conftest import REAL_PAIRS, sample
 from ik_viewer.rotations import euler_matrix
 from ik_viewer.skeleton import Bone, Skeleton
 
@@ -60,8 +60,17 @@ rot_tokens = st.lists(st.sampled_from(["rx", "ry", "rz"]), unique=True, max_size
 def skeletons(draw):
     n = draw(st.integers(1, 12))
     bones = [
-        Bone("root", 0, -1, np.zeros(3), 0.0, euler_matrix("xyz", draw(st.tuples(angle, angle, angle))),
-             ("tx", "ty", "tz", "rx", "ry", "rz"), np.full((6, 2), [-np.inf, np.inf]), 0)
+        Bone(
+            "root",
+            0,
+            -1,
+            np.zeros(3),
+            0.0,
+            euler_matrix("xyz", draw(st.tuples(angle, angle, angle))),
+            ("tx", "ty", "tz", "rx", "ry", "rz"),
+            np.full((6, 2), [-np.inf, np.inf]),
+            0,
+        )
     ]
     start = 6
     for i in range(1, n + 1):
@@ -71,9 +80,17 @@ def skeletons(draw):
         dofs = tuple(draw(rot_tokens))
         order = draw(st.permutations("xyz"))
         bones.append(
-            Bone(f"b{i}", i, draw(st.integers(0, i - 1)), d / np.linalg.norm(d), draw(st.floats(0.01, 10)),
-                 euler_matrix(order, draw(st.tuples(angle, angle, angle))), dofs,
-                 np.full((len(dofs), 2), [-np.inf, np.inf]), start)
+            Bone(
+                f"b{i}",
+                i,
+                draw(st.integers(0, i - 1)),
+                d / np.linalg.norm(d),
+                draw(st.floats(0.01, 10)),
+                euler_matrix(order, draw(st.tuples(angle, angle, angle))),
+                dofs,
+                np.full((len(dofs), 2), [-np.inf, np.inf]),
+                start,
+            )
         )
         start += len(dofs)
     skel = Skeleton(bones=tuple(bones), root_position=np.array(draw(st.tuples(unit, unit, unit))))

@@ -1,0 +1,132 @@
+"""Load and FK speed on a CMU-sized motion, against a straightforward baseline.
+
+Target (issue #2): load the 3261-frame CMU motion 135_06 (about 2.5 MB) in
+60 ms or less and compute FK for all its frames in 30 ms or less. That file is
+not among the samples, so this script writes a synthetic AMC of the same shape
+(3261 frames for the CMU 07 skeleton, CMU number formatting) unless
+``--amc`` names a real one.
+
+The baseline, implemented here in the same run, is the straightforward
+approach: a per-line parser, then FK with per-frame, per-bone 3x3 matrix
+products in Python.
+
+    python benchmarks/bench_load.py [--amc FILE --asf FILE] [--repeats N]
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import tempfile
+from pathlib import Path
+
+import numpy as np
+from _common import REPO, SAMPLES, median_seconds
+
+sys.path.insert(0, str(REPO))
+import ik_viewer  # noqa: E402
+from ik_viewer.resources import default_skeleton_path  # noqa: E402
+
+N_FRAMES = 3261
+
+
+def synthetic_amc(skel: ik_viewer.Skeleton, path: Path, n_frames: int = N_FRAMES) -> None:
+    """A CMU-shaped AMC: header, then per frame its number and one line per bone."""
+    rng = np.random.default_rng(135)
+    bones = [b for b in skel.bones if b.dofs]
+    lines = ["#!OML:ASF H:", ":FULLY-SPECIFIED", ":DEGREES"]
+    t = np.arange(n_frames) / 120.0
+    for f in range(n_frames):
+        lines.append(str(f + 1))
+        for b in bones:
+            vals = 20 * np.sin(t[f] * (1 + rng.random(len(b.dofs)))) + rng.normal(0, 1, len(b.dofs))
+            lines.append(b.name + " " + " ".join(f"{v:.6f}" for v in vals))
+    path.write_text("\n".join(lines) + "\n")
+
+
+# ---- the baseline ------------------------------------------------------------
+
+
+def baseline_load(path: Path, skel: ik_viewer.Skeleton) -> list[dict[str, list[float]]]:
+    frames: list[dict[str, list[float]]] = []
+    with open(path) as f:
+        for line in f:
+            toks = line.split()
+            if not toks or toks[0].startswith(("#", ":")):
+                continue
+            if len(toks) == 1 and toks[0].isdigit():
+                frames.append({})
+            else:
+                frames[-1][toks[0]] = [float(v) for v in toks[1:]]
+    return frames
+
+
+def _rot(axis: str, deg: float) -> np.ndarray:
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    return {
+        "x": np.array([[1, 0, 0], [0, c, -s], [0, s, c]]),
+        "y": np.array([[c, 0, s], [0, 1, 0], [-s, 0, c]]),
+        "z": np.array([[c, -s, 0], [s, c, 0], [0, 0, 1]]),
+    }[axis]
+
+
+def baseline_fk(skel: ik_viewer.Skeleton, frames: list[dict[str, list[float]]]) -> np.ndarray:
+    out = np.zeros((len(frames), len(skel.bones), 3))
+    for f, frame in enumerate(frames):
+        G: dict[int, np.ndarray] = {}
+        for i in skel.fk_order:
+            b = skel.bones[i]
+            M = np.eye(3)
+            for tok, v in zip(b.dofs, frame.get(b.name, [])):
+                if tok[0] == "r":
+                    M = _rot(tok[1], v) @ M
+            C = b.C_world_axis
+            if b.parent < 0:
+                G[i] = C @ M @ C.T
+                tr = dict(zip(b.dofs, frame.get("root", [0.0] * 6)))
+                out[f, i] = skel.root_position + [tr.get("tx", 0), tr.get("ty", 0), tr.get("tz", 0)]
+            else:
+                G[i] = G[b.parent] @ C @ M @ C.T
+                out[f, i] = out[f, b.parent] + G[i] @ b.offset_world
+    return out
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--asf", type=Path, help="skeleton (default: CMU 07 sample, else the bundled humanoid)")
+    ap.add_argument("--amc", type=Path, help="motion (default: a synthetic 3261-frame AMC)")
+    ap.add_argument("--repeats", type=int, default=15)
+    args = ap.parse_args()
+    asf = args.asf or (SAMPLES / "cmu_07" / "07-walk.asf")
+    if not asf.exists():
+        asf = default_skeleton_path()
+    skel = ik_viewer.load_asf(asf)
+    with tempfile.TemporaryDirectory() as tmp:
+        amc = args.amc
+        if amc is None:
+            amc = Path(tmp) / "synthetic_135_06.amc"
+            synthetic_amc(skel, amc)
+        size_mb = amc.stat().st_size / 1e6
+        motion = ik_viewer.load_amc(amc, skel)
+        print(f"skeleton {asf.name}: {len(skel.bones)} bones, {skel.n_dofs} dofs")
+        print(f"motion   {amc.name}: {len(motion)} frames, {size_mb:.2f} MB")
+
+        load_ours = median_seconds(lambda: ik_viewer.load_amc(amc, skel), args.repeats)
+        load_base = median_seconds(lambda: baseline_load(amc, skel), max(3, args.repeats // 3))
+        fk_ours = median_seconds(lambda: ik_viewer.forward_kinematics(skel, motion), args.repeats)
+        frames = baseline_load(amc, skel)
+        fk_base = median_seconds(lambda: baseline_fk(skel, frames), 3)
+
+        ours = ik_viewer.forward_kinematics(skel, motion)
+        base = baseline_fk(skel, frames)
+        assert np.allclose(ours, base, atol=1e-9), "FK disagrees with the baseline"
+
+    print(f"{'':10s} {'ik-viewer':>12s} {'baseline':>12s} {'speed-up':>9s} {'target':>8s}")
+    for name, o, b, target in (("load", load_ours, load_base, 0.060), ("fk", fk_ours, fk_base, 0.030)):
+        verdict = "met" if o <= target else "MISSED"
+        print(f"{name:10s} {o * 1e3:10.1f}ms {b * 1e3:10.1f}ms {b / o:8.1f}x {target * 1e3:6.0f}ms {verdict}")
+
+
+if __name__ == "__main__":
+    main()
