@@ -60,3 +60,13 @@ def test_cli_fk_default_skeleton_rest_pose():
     skel = ik_viewer.load_asf(default_skeleton_path())
     rest = ik_viewer.forward_kinematics(skel, skel.rest_pose())
     np.testing.assert_allclose([data["bones"][n]["end"] for n in skel.bone_names], rest)
+
+
+def test_readme_quick_start_is_two_commands_and_ci_runs_the_test_one():
+    readme = (REPO / "README.md").read_text()
+    block = readme.split("## Quick start", 1)[1].split("```bash\n", 1)[1].split("```", 1)[0]
+    commands = [line for line in block.splitlines() if line.strip()]
+    assert commands == ["pip install . && ik-viewer", "pip install -e '.[test]' && pytest"]
+    ci = (REPO / ".ci" / "run").read_text()
+    install, run = commands[1].split(" && ")
+    assert install in ci and "\npytest\n" in ci
