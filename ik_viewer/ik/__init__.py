@@ -1,0 +1,24 @@
+"""Inverse kinematics for Acclaim skeletons (numpy and the standard library only).
+
+* :func:`solve_ik`: solve one IK problem (pure: returns a new pose).
+* :class:`IKSettings` / :class:`IKResult`: frozen settings and result.
+* :func:`chain_start_bones`: the valid start bones of an effector.
+* :func:`build_chain` / :func:`ik_jacobian`: the chain and its exact Jacobian.
+"""
+
+from .chain import Chain, build_chain, chain_jacobian, chain_start_bones, ik_jacobian
+from .settings import METHODS, REASONS, IKResult, IKSettings
+from .solver import solve_ik
+
+__all__ = [
+    "METHODS",
+    "REASONS",
+    "Chain",
+    "IKResult",
+    "IKSettings",
+    "build_chain",
+    "chain_jacobian",
+    "chain_start_bones",
+    "ik_jacobian",
+    "solve_ik",
+]

@@ -1,0 +1,713 @@
+"""IK chains: which DOFs move, and fast evaluators of FK and the exact Jacobian.
+
+A chain runs from one or more effector bones (their end points) up to a start
+bone, inclusive. Its *variables* are the rotation tokens of the bones on those
+paths (plus the root translation when the chain reaches the root); its
+*columns* are the variables that may move: not locked, and translation only
+when root translation is on.
+
+FK is written per bone in the form the evaluators use (column vectors):
+
+    T_b = F_parent · K_b · R_k ⋯ R_1,    K_b = C_parentᵀ C_b (the root: C_root),
+    start_b = end_parent + F_parent K_b t_b,  end_b = start_b + T_b (C_bᵀ d_b)(length_b + l),
+
+where ``F`` is ``T`` after all of a bone's rotations (``G_b = F_b C_bᵀ``) and the
+rotations ``R_i`` follow the bone's tokens in file order. It is the Acclaim
+FK of ``fk.py`` regrouped. The exact world axis of token ``i`` is column
+``axis_i`` of ``F_parent K_b R_k ⋯ R_i`` (a rotation leaves its own axis fixed),
+which is ``R_pre R_k ⋯ R_(i+1) e_i`` of ACCLAIM.md; its Jacobian column is
+``a_i × (p − start_b)``.
+
+Two evaluators share that data:
+    * :func:`python_kernel` generates straight-line Python over floats for
+      the chain (constants folded, zero terms dropped). Small numpy calls cost
+      about a microsecond each, so for the tens of DOFs of a real body this is
+      several times faster than numpy.
+    * :class:`SerialPlan` evaluates a single-effector chain with numpy: one
+      4x4 homogeneous transform per token, composed by a work-efficient
+      parallel prefix scan (``2 log2 n`` vectorised products), so the cost per
+      iteration grows about linearly with the chain length.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Mapping, Sequence
+from dataclasses import dataclass, field
+from functools import lru_cache
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from ik_viewer.errors import ChainError, IKViewerError
+from ik_viewer.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Pose, Skeleton
+
+Vec3 = tuple[float, float, float]
+Mat9 = tuple[float, float, float, float, float, float, float, float, float]
+"""A 3x3 matrix as 9 floats, row-major."""
+
+IDENTITY9: Mat9 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+
+#: Chains with more columns than this use the numpy evaluator when they are serial.
+NUMPY_MIN_COLUMNS = 64
+
+
+def _snap(x: float) -> float:
+    """Round float noise such as cos(90°) = 6e-17 to an exact 0 or ±1."""
+    for exact in (0.0, 1.0, -1.0):
+        if abs(x - exact) < 1e-14:
+            return exact
+    return float(x)
+
+
+# --------------------------------------------------------------------------- data
+
+
+@dataclass(frozen=True)
+class _Slot:
+    """One bone of a chain (or of the fixed prefix above its start)."""
+
+    bone: int
+    parent: int  # slot index in the same list, -1 for the base frame
+    K: Mat9  # C_parent^T C_b (root: C_root)
+    v_axis: Vec3  # C_b^T unit(direction): the rest direction in the bone's axis frame
+    length: float
+    l_dof: int  # pose index of the bone's "l" value, or -1
+    t_dofs: tuple[int, int, int]  # pose indices of tx, ty, tz (-1: absent)
+    rot_dofs: tuple[int, ...]  # pose indices of the rotation tokens, file order
+    rot_axes: tuple[int, ...]  # 0, 1, 2 for x, y, z, same order
+    rot_vars: tuple[int, ...]  # chain variable of each rotation token (chain slots only)
+    t_vars: tuple[int, int, int]  # root in a chain: chain variable of tx, ty, tz (-1: absent)
+
+    @property
+    def is_root(self) -> bool:
+        return self.bone == 0
+
+
+@dataclass(frozen=True, eq=False)
+class Chain:
+    """The DOFs an IK solve moves, resolved once and cached per skeleton.
+
+    Attributes:
+        skeleton: The skeleton.
+        effectors: Effector bone indices, ``(k,)``.
+        start: Index of the start bone (the last movable bone).
+        bones: Indices of the chain's bones, parents before children.
+        dofs: Pose-layout index of each Jacobian column (the free DOFs), ``(n,)``.
+        affects: ``(k, n)``: True where column ``j`` can move effector ``r``.
+        var_dofs: Pose-layout index of each chain variable, ``(n_vars,)``.
+        col_vars: Chain variable of each column, ``(n,)``.
+        col_translation: ``(n,)``: True for root translation columns.
+        reach: Per effector, the summed rest length of its bones in the chain.
+    """
+
+    skeleton: Skeleton
+    effectors: tuple[int, ...]
+    start: int
+    bones: tuple[int, ...]
+    dofs: NDArray[np.int64]
+    affects: NDArray[np.bool_]
+    var_dofs: NDArray[np.int64]
+    col_vars: NDArray[np.int64]
+    col_translation: NDArray[np.bool_]
+    reach: tuple[float, ...]
+    slots: tuple[_Slot, ...] = field(repr=False)
+    prefix: tuple[_Slot, ...] = field(repr=False)
+    eff_slots: tuple[int, ...] = field(repr=False)
+    _compiled: dict[str, object] = field(default_factory=dict, repr=False)
+
+    @property
+    def n_columns(self) -> int:
+        """Number of Jacobian columns (free DOFs)."""
+        return int(self.dofs.shape[0])
+
+    @property
+    def serial(self) -> bool:
+        """True for a single effector (one path, no branches)."""
+        return len(self.effectors) == 1
+
+    @property
+    def has_offsets(self) -> bool:
+        """True when some chain bone has ``l`` or translation DOFs (read per solve)."""
+        return any(s.l_dof >= 0 or (not s.is_root and max(s.t_dofs) >= 0) for s in self.slots)
+
+    def use_numpy(self) -> bool:
+        """The evaluator choice: numpy for long serial chains, Python floats otherwise."""
+        return self.serial and self.n_columns > NUMPY_MIN_COLUMNS
+
+    def python_kernel(self) -> Callable[..., tuple[tuple[float, ...], list[list[float]] | None]]:
+        """The generated straight-line evaluator (compiled on first use)."""
+        k = self._compiled.get("python")
+        if k is None:
+            k = _generate_python_kernel(self)
+            self._compiled["python"] = k
+        return k  # type: ignore[return-value]
+
+    def serial_plan(self) -> SerialPlan:
+        """The numpy evaluator for a serial chain (built on first use)."""
+        p = self._compiled.get("numpy")
+        if p is None:
+            p = SerialPlan(self)
+            self._compiled["numpy"] = p
+        return p  # type: ignore[return-value]
+
+
+def chain_start_bones(skel: Skeleton, effector: str | Sequence[str]) -> tuple[str, ...]:
+    """Valid start bones for an effector, or for several effectors solved together.
+
+    Args:
+        skel: The skeleton.
+        effector: A bone name, or several.
+
+    Returns:
+        Bone names from the effector itself up to the root (for several
+        effectors, their common ancestors, nearest first).
+
+    Raises:
+        BoneNameError: An unknown bone name (the message lists the valid ones).
+    """
+    names = [effector] if isinstance(effector, str) else list(effector)
+    if not names:
+        raise ChainError("at least one effector is needed")
+    common = list(skel.ancestors(skel.index(names[0])))
+    for n in names[1:]:
+        anc = set(skel.ancestors(skel.index(n)))
+        common = [i for i in common if i in anc]
+    return tuple(skel.bones[i].name for i in common)
+
+
+def _make_slot(skel: Skeleton, bone: int, parent_slot: int, var_of: Mapping[int, int] | None) -> _Slot:
+    b = skel.bones[bone]
+    C = b.C_world_axis
+    K = C if b.parent < 0 else skel.bones[b.parent].C_world_axis.T @ C
+    v = C.T @ b.direction_world
+    rot = [(b.dof_start + k, "xyz".index(d[1])) for k, d in enumerate(b.dofs) if d in ROTATION_DOFS]
+    t_dofs = tuple(b.dof_start + b.dofs.index(t) if t in b.dofs else -1 for t in TRANSLATION_DOFS)
+    var_of = var_of or {}
+    return _Slot(
+        bone=bone,
+        parent=parent_slot,
+        K=tuple(_snap(x) for x in K.reshape(-1)),  # type: ignore[arg-type]
+        v_axis=tuple(_snap(x) for x in v),  # type: ignore[arg-type]
+        length=float(b.length),
+        l_dof=b.dof_start + b.dofs.index("l") if "l" in b.dofs else -1,
+        t_dofs=t_dofs,  # type: ignore[arg-type]
+        rot_dofs=tuple(j for j, _ in rot),
+        rot_axes=tuple(a for _, a in rot),
+        rot_vars=tuple(var_of.get(j, -1) for j, _ in rot),
+        t_vars=tuple(var_of.get(j, -1) for j in t_dofs) if bone == 0 else (-1, -1, -1),  # type: ignore[arg-type]
+    )
+
+
+def build_chain(
+    skel: Skeleton,
+    effectors: Iterable[str],
+    start: str | None = None,
+    locked: Mapping[str, Iterable[str]] | None = None,
+    root_translation: bool = False,
+) -> Chain:
+    """Resolve names into a :class:`Chain` (cached: cheap to call every frame).
+
+    Args:
+        skel: The skeleton.
+        effectors: Effector bone names.
+        start: The last movable bone; default the root.
+        locked: ``{bone: {"rx", ...}}``; an empty set locks every DOF of the bone.
+        root_translation: Make the root translation DOFs free (needs the root).
+
+    Raises:
+        BoneNameError: An unknown bone or DOF token.
+        ChainError: ``start`` is not an ancestor of every effector; the message
+            lists the valid start bones.
+    """
+    eff = tuple(skel.index(e) for e in effectors)
+    if not eff:
+        raise ChainError("at least one target is needed")
+    if len(set(eff)) != len(eff):
+        raise ChainError("each effector bone may have only one target")
+    s = 0 if start is None else skel.index(start)
+    lock: set[int] = set()
+    for bone, tokens in (locked or {}).items():
+        b = skel.bone(bone)
+        toks = [tokens] if isinstance(tokens, str) else list(tokens)
+        for t in toks or b.dofs:
+            lock.add(skel.dof_index(b.name, t))
+    return _build_chain(skel, eff, s, frozenset(lock), bool(root_translation))
+
+
+@lru_cache(maxsize=128)
+def _build_chain(skel: Skeleton, eff: tuple[int, ...], s: int, lock: frozenset[int], root_translation: bool) -> Chain:
+    for e in eff:
+        if s not in skel.ancestors(e):
+            valid = ", ".join(chain_start_bones(skel, skel.bones[e].name))
+            raise ChainError(
+                f"start bone {skel.bones[s].name!r} is not an ancestor of effector "
+                f"{skel.bones[e].name!r}; valid start bones: {valid}"
+            )
+    if root_translation and s != 0:
+        raise ChainError(f"root translation needs a chain that reaches the root; start is {skel.bones[s].name!r}")
+    paths = []
+    for e in eff:
+        anc = skel.ancestors(e)
+        paths.append(anc[: anc.index(s) + 1])
+    order = {b: k for k, b in enumerate(skel.fk_order)}
+    bones = sorted({b for p in paths for b in p}, key=order.__getitem__)
+
+    # Chain variables: rotation tokens (and the root translation), bone by bone in file order.
+    var_dofs: list[int] = []
+    col_vars: list[int] = []
+    col_trans: list[bool] = []
+    var_of: dict[int, int] = {}
+    for i in bones:
+        b = skel.bones[i]
+        for k, d in enumerate(b.dofs):
+            is_t = i == 0 and d in TRANSLATION_DOFS
+            if d in ROTATION_DOFS or is_t:
+                j = b.dof_start + k
+                var_of[j] = len(var_dofs)
+                if j not in lock and (d in ROTATION_DOFS or root_translation):
+                    col_vars.append(len(var_dofs))
+                    col_trans.append(is_t)
+                var_dofs.append(j)
+    slot_of = {b: k for k, b in enumerate(bones)}
+    slots = tuple(_make_slot(skel, b, slot_of.get(skel.bones[b].parent, -1), var_of) for b in bones)
+    prefix_bones = list(reversed(skel.ancestors(s)[1:]))
+    prefix = tuple(_make_slot(skel, b, k - 1, None) for k, b in enumerate(prefix_bones))
+
+    dofs = np.array([var_dofs[v] for v in col_vars], dtype=np.int64)
+    bone_of_dof = {b.dof_start + k: b.index for b in skel.bones for k in range(len(b.dofs))}
+    affects = np.array([[bone_of_dof[int(j)] in set(p) for j in dofs] for p in paths], dtype=bool).reshape(
+        len(eff), len(dofs)
+    )
+    reach = tuple(float(sum(skel.bones[b].length for b in p)) for p in paths)
+    for a in (dofs, affects):
+        a.flags.writeable = False
+    return Chain(
+        skeleton=skel,
+        effectors=eff,
+        start=s,
+        bones=tuple(bones),
+        dofs=dofs,
+        affects=affects,
+        var_dofs=np.array(var_dofs, dtype=np.int64),
+        col_vars=np.array(col_vars, dtype=np.int64),
+        col_translation=np.array(col_trans, dtype=bool),
+        reach=reach,
+        slots=slots,
+        prefix=prefix,
+        eff_slots=tuple(slot_of[e] for e in eff),
+    )
+
+
+# --------------------------------------------------------------------------- per-solve constants
+
+
+def _mat9(A: Sequence[float], B: Sequence[float]) -> Mat9:
+    a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
+    b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
+    return (
+        a0 * b0 + a1 * b3 + a2 * b6,
+        a0 * b1 + a1 * b4 + a2 * b7,
+        a0 * b2 + a1 * b5 + a2 * b8,
+        a3 * b0 + a4 * b3 + a5 * b6,
+        a3 * b1 + a4 * b4 + a5 * b7,
+        a3 * b2 + a4 * b5 + a5 * b8,
+        a6 * b0 + a7 * b3 + a8 * b6,
+        a6 * b1 + a7 * b4 + a8 * b7,
+        a6 * b2 + a7 * b5 + a8 * b8,
+    )
+
+
+def _apply9(A: Sequence[float], v: Sequence[float]) -> Vec3:
+    return (
+        A[0] * v[0] + A[1] * v[1] + A[2] * v[2],
+        A[3] * v[0] + A[4] * v[1] + A[5] * v[2],
+        A[6] * v[0] + A[7] * v[1] + A[8] * v[2],
+    )
+
+
+def _rotate_right(T: Sequence[float], axis: int, angle: float) -> list[float]:
+    """``T · R_axis(angle)`` (only two columns change)."""
+    c, s = math.cos(angle), math.sin(angle)
+    j, k = (axis + 1) % 3, (axis + 2) % 3
+    out = list(T)
+    for r in range(3):
+        tj, tk = T[3 * r + j], T[3 * r + k]
+        out[3 * r + j] = tj * c + tk * s
+        out[3 * r + k] = tk * c - tj * s
+    return out
+
+
+def _offset_vectors(slot: _Slot, values: Sequence[float]) -> tuple[Vec3, Vec3]:
+    """``(t_b, v_b)``: the bone's translation values and its end offset in its axis frame."""
+    t = tuple(values[j] if j >= 0 else 0.0 for j in slot.t_dofs)
+    length = slot.length + (values[slot.l_dof] if slot.l_dof >= 0 else 0.0)
+    v = (slot.v_axis[0] * length, slot.v_axis[1] * length, slot.v_axis[2] * length)
+    return t, v  # type: ignore[return-value]
+
+
+def base_frame(chain: Chain, values: Sequence[float]) -> tuple[float, ...]:
+    """``F`` and end point of the start bone's parent: 12 floats (9 row-major, then x y z).
+
+    For a chain that starts at the root this is the identity and ``:root position``.
+    """
+    skel = chain.skeleton
+    pos: Vec3 = tuple(float(x) for x in skel.root_position)  # type: ignore[assignment]
+    F: Sequence[float] = IDENTITY9
+    for slot in chain.prefix:
+        t, v = _offset_vectors(slot, values)
+        T = _mat9(F, slot.K)
+        if slot.is_root:
+            start = (pos[0] + t[0], pos[1] + t[1], pos[2] + t[2])
+        else:
+            dt = _apply9(T, t)
+            start = (pos[0] + dt[0], pos[1] + dt[1], pos[2] + dt[2])
+        T9: Sequence[float] = T
+        for j, a in zip(reversed(slot.rot_dofs), reversed(slot.rot_axes), strict=True):
+            T9 = _rotate_right(T9, a, values[j])
+        dv = _apply9(T9, v)
+        pos = (start[0] + dv[0], start[1] + dv[1], start[2] + dv[2])
+        F = T9
+    return (*F, *pos)
+
+
+def slot_offsets(chain: Chain, values: Sequence[float]) -> list[tuple[float, ...]]:
+    """Per chain slot, ``(tx, ty, tz, vx, vy, vz)`` from the pose (only read when
+    :attr:`Chain.has_offsets`)."""
+    out: list[tuple[float, ...]] = []
+    for slot in chain.slots:
+        t, v = _offset_vectors(slot, values)
+        out.append((*t, *v))
+    return out
+
+
+# --------------------------------------------------------------------------- Python evaluator
+
+
+class _Emitter:
+    """Writes straight-line code in single-assignment form (every value a fresh name)."""
+
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+        self.count = 0
+
+    def let(self, expr: str) -> str:
+        name = f"v{self.count}"
+        self.count += 1
+        self.lines.append(f"    {name} = {expr}")
+        return name
+
+    def dot(self, terms: Sequence[tuple[str, float]], plus: str | None = None) -> str:
+        """``plus + Σ name·coef`` as a name, dropping zero terms; no new name when trivial."""
+        parts = [plus] if plus else []
+        for name, coef in terms:
+            if coef == 0.0:
+                continue
+            if coef == 1.0:
+                parts.append(name)
+            elif coef == -1.0:
+                parts.append(f"-{name}")
+            else:
+                parts.append(f"{name} * {coef!r}")
+        if not parts:
+            return self.let("0.0")
+        if len(parts) == 1 and not parts[0].startswith("-"):
+            return parts[0]
+        return self.let(" + ".join(parts).replace("+ -", "- "))
+
+
+def _generate_python_kernel(
+    chain: Chain,
+) -> Callable[..., tuple[tuple[float, ...], list[list[float]] | None]]:
+    """Generate ``kernel(q, base, offs, jac) -> (p, rows)`` for the chain.
+
+    ``q``: chain variable values (list of floats); ``base``: :func:`base_frame`;
+    ``offs``: :func:`slot_offsets` (or anything when the chain has no offsets);
+    ``p``: effector end points, 3 floats each; ``rows``: the Jacobian as ``3k``
+    lists of ``n`` floats, or None when ``jac`` is false.
+    """
+    em = _Emitter()
+    base9 = [f"b{i}" for i in range(9)]
+    em.lines.append(f"    {', '.join(base9)}, bx, by, bz = base")
+    frames: list[list[str]] = []
+    ends: list[list[str]] = []
+    starts: list[list[str]] = []
+    axis_of: dict[int, list[str]] = {}
+    col_of_var = {int(v): c for c, v in enumerate(chain.col_vars)}
+    const_v = not chain.has_offsets
+    for si, slot in enumerate(chain.slots):
+        F = base9 if slot.parent < 0 else frames[slot.parent]
+        E = ["bx", "by", "bz"] if slot.parent < 0 else ends[slot.parent]
+        T = [em.dot([(F[3 * r + k], slot.K[3 * k + c]) for k in range(3)]) for r in range(3) for c in range(3)]
+        if slot.is_root:
+            S = [em.dot([(f"q[{v}]", 1.0)], plus=E[r]) if v >= 0 else E[r] for r, v in enumerate(slot.t_vars)]
+        elif not const_v and max(slot.t_dofs) >= 0:
+            S = [em.let(E[r] + "".join(f" + {T[3 * r + k]} * offs[{si}][{k}]" for k in range(3))) for r in range(3)]
+        else:
+            S = list(E)
+        for var, a in zip(reversed(slot.rot_vars), reversed(slot.rot_axes), strict=True):
+            col = col_of_var.get(var, -1)
+            if col >= 0:
+                axis_of[col] = [T[a], T[3 + a], T[6 + a]]
+            c, s = em.let(f"cos(q[{var}])"), em.let(f"sin(q[{var}])")
+            j, k = (a + 1) % 3, (a + 2) % 3
+            T = list(T)
+            for r in range(3):
+                tj, tk = T[3 * r + j], T[3 * r + k]
+                T[3 * r + j] = em.let(f"{tj} * {c} + {tk} * {s}")
+                T[3 * r + k] = em.let(f"{tk} * {c} - {tj} * {s}")
+        if const_v:
+            v = [x * slot.length for x in slot.v_axis]
+            end = [em.dot([(T[3 * r + k], v[k]) for k in range(3)], plus=S[r]) for r in range(3)]
+        else:
+            end = [
+                em.let(S[r] + "".join(f" + {T[3 * r + k]} * offs[{si}][{3 + k}]" for k in range(3))) for r in range(3)
+            ]
+        frames.append(T)
+        ends.append(end)
+        starts.append(S)
+    p = [name for s in chain.eff_slots for name in ends[s]]
+    em.lines.append(f"    p = ({', '.join(p)},)")
+    em.lines.append("    if not jac:")
+    em.lines.append("        return p, None")
+    n = chain.n_columns
+    slot_of_var = {v: si for si, slot in enumerate(chain.slots) for v in (*slot.rot_vars, *slot.t_vars)}
+    rows: list[list[str]] = [["0.0"] * n for _ in range(3 * len(chain.effectors))]
+    for r, es in enumerate(chain.eff_slots):
+        P = ends[es]
+        d_of: dict[int, list[str]] = {}
+        for col in range(n):
+            if not chain.affects[r, col]:
+                continue
+            var = int(chain.col_vars[col])
+            if chain.col_translation[col]:
+                axis = chain.slots[slot_of_var[var]].t_vars.index(var)
+                rows[3 * r + axis][col] = "1.0"
+                continue
+            si = slot_of_var[var]
+            if si not in d_of:
+                d_of[si] = [em.let(f"{P[i]} - {starts[si][i]}") for i in range(3)]
+            dx, dy, dz = d_of[si]
+            ax, ay, az = axis_of[col]
+            rows[3 * r][col] = f"{ay} * {dz} - {az} * {dy}"
+            rows[3 * r + 1][col] = f"{az} * {dx} - {ax} * {dz}"
+            rows[3 * r + 2][col] = f"{ax} * {dy} - {ay} * {dx}"
+    em.lines.append("    return p, [")
+    em.lines.extend(f"        [{', '.join(row)}]," for row in rows)
+    em.lines.append("    ]")
+    source = "def kernel(q, base, offs, jac):\n" + "\n".join(em.lines) + "\n"
+    namespace: dict[str, object] = {"cos": math.cos, "sin": math.sin}
+    label = "+".join(chain.skeleton.bones[e].name for e in chain.effectors)
+    exec(compile(source, f"<ik chain {label}>", "exec"), namespace)
+    kernel = namespace["kernel"]
+    kernel.__doc__ = source
+    return kernel  # type: ignore[return-value]
+
+
+# --------------------------------------------------------------------------- numpy evaluator
+
+
+def _prefix_products(H: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Inclusive prefix products ``H[0] @ ... @ H[i]`` of ``(2**m, 4, 4)`` matrices.
+
+    Blelloch's scan: multiply neighbours pairwise up a tree (``n/2 + n/4 + ...``
+    products), then fill the prefixes back down, ``2 log2 n`` vectorised steps.
+    """
+    levels = [H]
+    while levels[-1].shape[0] > 1:
+        X = levels[-1]
+        levels.append(X[0::2] @ X[1::2])
+    P = levels[-1]
+    for X in reversed(levels[:-1]):
+        out = np.empty_like(X)
+        out[1::2] = P
+        out[0] = X[0]
+        out[2::2] = P[:-1] @ X[2::2]
+        P = out
+    return P
+
+
+def _skew(a: int) -> NDArray[np.float64]:
+    S = np.zeros((3, 3))
+    j, k = (a + 1) % 3, (a + 2) % 3
+    S[k, j], S[j, k] = 1.0, -1.0
+    return S
+
+
+class SerialPlan:
+    """Numpy evaluator of a single-effector chain, one homogeneous 4x4 node per token.
+
+    Node ``i`` is ``L_i = [[A0 + sin θ·A1 + (1 − cos θ)·A2, u], [0, 1]]``, with
+    ``A0 = K``, ``A1 = K S``, ``A2 = K S²`` (Rodrigues, ``S`` the axis' skew
+    matrix) for the first token of a bone and ``K = I`` for the others. The
+    first node of a bone carries its start offset ``u = v_parent + K t``. The
+    prefix products ``W_i`` then hold each token's frame in their rotation
+    part (its axis is column ``axis_i``) and the bone's start point in their
+    translation part.
+    """
+
+    def __init__(self, chain: Chain) -> None:
+        if not chain.serial:
+            raise IKViewerError("the numpy evaluator takes single-effector chains only")
+        self.chain = chain
+        nodes: list[tuple[int, int, int, bool]] = []  # (slot, variable or -1, axis, first)
+        for si, slot in enumerate(chain.slots):
+            toks = list(zip(reversed(slot.rot_vars), reversed(slot.rot_axes), strict=True))
+            if not toks:
+                nodes.append((si, -1, 0, True))
+            for k, (var, a) in enumerate(toks):
+                nodes.append((si, var, a, k == 0))
+        n = len(nodes)
+        size = 1 << max(0, (n - 1).bit_length())
+        A0 = np.broadcast_to(np.eye(3), (size, 3, 3)).copy()
+        A1 = np.zeros((size, 3, 3))
+        A2 = np.zeros((size, 3, 3))
+        var_of_node = np.zeros(size, dtype=np.int64)
+        self.first_node = np.zeros(len(chain.slots), dtype=np.int64)
+        col_of_var = {int(v): c for c, v in enumerate(chain.col_vars)}
+        col_node, col_axis, col_index = [], [], []
+        for i, (si, v, a, first) in enumerate(nodes):
+            K = np.array(chain.slots[si].K).reshape(3, 3) if first else np.eye(3)
+            if first:
+                self.first_node[si] = i
+            A0[i] = K
+            if v >= 0:
+                S = _skew(a)
+                A1[i], A2[i] = K @ S, K @ S @ S
+                var_of_node[i] = v
+                c = col_of_var.get(v, -1)
+                if c >= 0:
+                    col_node.append(i)
+                    col_axis.append(a)
+                    col_index.append(c)
+        self.size = size
+        self.H0 = np.zeros((size, 4, 4))
+        self.H0[:, :3, :3] = A0
+        self.H0[:, 3, 3] = 1.0
+        self.A1, self.A2, self.var = A1, A2, var_of_node
+        self.rot_nodes = np.flatnonzero(A1.any(axis=(1, 2)))
+        self.col_node = np.array(col_node, dtype=np.int64)
+        self.col_axis = np.array(col_axis, dtype=np.int64)
+        self.col_index = np.array(col_index, dtype=np.int64)
+        self.trans_cols = np.flatnonzero(chain.col_translation)
+        root = chain.slots[0] if chain.slots[0].is_root else None
+        self.root_t_vars = np.array([v for v in root.t_vars if v >= 0] if root else [], dtype=np.int64)
+        self.root_t_axes = np.array([a for a, v in enumerate(root.t_vars) if v >= 0] if root else [], dtype=np.int64)
+        self.trans_axes = np.array(
+            [root.t_vars.index(int(chain.col_vars[c])) for c in self.trans_cols] if root else [],
+            dtype=np.int64,
+        )
+        self.eff_node = n - 1
+
+    def constants(
+        self, values: Sequence[float]
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+        """Per-solve ``(H, base, v_eff)``: nodes with start offsets, base transform, end offset."""
+        chain = self.chain
+        H = self.H0.copy()
+        prev_v: Vec3 = (0.0, 0.0, 0.0)
+        for si, slot in enumerate(chain.slots):
+            t, v = _offset_vectors(slot, values)
+            if not slot.is_root:
+                u = np.array(prev_v) + np.array(slot.K).reshape(3, 3) @ np.array(t)
+                H[self.first_node[si], :3, 3] = u
+            prev_v = v
+        b = base_frame(chain, values)
+        base = np.eye(4)
+        base[:3, :3] = np.array(b[:9]).reshape(3, 3)
+        base[:3, 3] = b[9:]
+        return H, base, np.array([*prev_v, 1.0])
+
+    def evaluate(
+        self,
+        q: NDArray[np.float64],
+        consts: tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]],
+        jac: bool = True,
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
+        """End point ``(3,)`` and Jacobian ``(3, n)`` (or None) at chain variables ``q``."""
+        H0, base, v_eff = consts
+        ang = q[self.var]
+        H = H0.copy()
+        H[:, :3, :3] += np.sin(ang)[:, None, None] * self.A1 + (1.0 - np.cos(ang))[:, None, None] * self.A2
+        if self.root_t_vars.size:
+            H[0, self.root_t_axes, 3] = q[self.root_t_vars]
+        H[0] = base @ H[0]
+        W = _prefix_products(H)
+        p = W[self.eff_node] @ v_eff
+        p3 = p[:3]
+        if not jac:
+            return p3, None
+        Wc = W[self.col_node]
+        a = Wc[np.arange(len(self.col_node)), :3, self.col_axis]
+        d = p3 - Wc[:, :3, 3]
+        J = np.zeros((3, self.chain.n_columns))
+        J[0, self.col_index] = a[:, 1] * d[:, 2] - a[:, 2] * d[:, 1]
+        J[1, self.col_index] = a[:, 2] * d[:, 0] - a[:, 0] * d[:, 2]
+        J[2, self.col_index] = a[:, 0] * d[:, 1] - a[:, 1] * d[:, 0]
+        if self.trans_cols.size:
+            J[self.trans_axes, self.trans_cols] = 1.0
+        return p3, J
+
+
+# --------------------------------------------------------------------------- public Jacobian
+
+
+def pose_values(skel: Skeleton, pose: Pose | ArrayLike) -> NDArray[np.float64]:
+    """A pose as a fresh float64 vector, checked to be ``(n_dofs,)``."""
+    values = np.array(pose.values if isinstance(pose, Pose) else pose, dtype=np.float64)
+    if values.shape != (skel.n_dofs,):
+        raise IKViewerError(f"pose must have shape ({skel.n_dofs},), got {values.shape}")
+    return values
+
+
+def chain_jacobian(
+    chain: Chain, values: NDArray[np.float64], backend: str | None = None
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """Effector end points ``(k, 3)`` and Jacobian ``(3k, n)`` of the chain's columns.
+
+    Args:
+        chain: From :func:`build_chain`.
+        values: Pose values ``(n_dofs,)``, radians.
+        backend: ``"python"``, ``"numpy"`` (serial chains only) or None (automatic).
+    """
+    use_np = chain.use_numpy() if backend is None else backend == "numpy"
+    lst = values.tolist()
+    q = values[chain.var_dofs]
+    if use_np:
+        plan = chain.serial_plan()
+        p, J = plan.evaluate(q, plan.constants(lst))
+        assert J is not None
+        return p.reshape(1, 3), J
+    kern = chain.python_kernel()
+    offs = slot_offsets(chain, lst) if chain.has_offsets else None
+    p_t, rows = kern(q.tolist(), base_frame(chain, lst), offs, True)
+    return np.array(p_t).reshape(-1, 3), np.array(rows, dtype=np.float64).reshape(-1, chain.n_columns)
+
+
+def ik_jacobian(
+    skel: Skeleton,
+    pose: Pose | ArrayLike,
+    effectors: Iterable[str],
+    start: str | None = None,
+    locked: Mapping[str, Iterable[str]] | None = None,
+    root_translation: bool = False,
+    backend: str | None = None,
+) -> NDArray[np.float64]:
+    """The IK Jacobian in the full pose layout.
+
+    Args:
+        skel: The skeleton.
+        pose: A pose (radians).
+        effectors, start, locked, root_translation: As for :func:`build_chain`.
+        backend: ``"python"``, ``"numpy"`` or None (automatic), see :func:`chain_jacobian`.
+
+    Returns:
+        ``(3k, n_dofs)``: ∂(end point of each effector)/∂(pose value), file units
+        per radian, effectors in the given order; zero columns for DOFs outside
+        the chain and for locked DOFs.
+    """
+    chain = build_chain(skel, effectors, start, locked, root_translation)
+    _, Jc = chain_jacobian(chain, pose_values(skel, pose), backend)
+    J = np.zeros((Jc.shape[0], skel.n_dofs))
+    J[:, chain.dofs] = Jc
+    return J

@@ -1,0 +1,135 @@
+"""Solver settings and results: small frozen value types."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+from ik_viewer.errors import SettingsError
+from ik_viewer.skeleton import Pose
+
+METHODS = ("pinv", "dls", "sdls")
+REASONS = ("converged", "max_iterations", "stalled", "singular")
+
+
+def _check(ok: bool, message: str) -> None:
+    if not ok:
+        raise SettingsError(message)
+
+
+def _is_int(v: object) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+@dataclass(frozen=True)
+class IKSettings:
+    """Solver settings, validated on construction.
+
+    The defaults are tuned for interactive dragging: full Gauss-Newton steps
+    (``step=1``) with error-scaled damping, so a warm-started solve usually
+    finishes in one to three iterations.
+
+    Attributes:
+        method: ``"pinv"`` (the original ``Jᵀ(JJᵀ)⁻¹``), ``"dls"`` (damped least
+            squares, the default) or ``"sdls"`` (selectively damped least
+            squares, Buss and Kim 2005).
+        step: Fraction of the computed update applied per iteration, in (0, 1].
+            The original framework used 0.1.
+        epsilon: Convergence tolerance on the largest effector distance, in file
+            length units. The original framework used 1e-3.
+        max_iterations: Iteration budget of one solve, restarts included, >= 1.
+        damping: ``dls`` only: dimensionless factor ``d`` of the error-scaled
+            damping ``λ = d · |e|``, where ``|e|`` is the (weighted) error norm in
+            file units. Damping fades as the effector closes in (fast final
+            convergence) and grows when the target is out of reach (no jitter).
+        limits: Honour the ASF joint limits.
+        root_translation: Let the root translation DOFs move too (the chain
+            must then reach the root).
+        max_joint_step: Largest change of any one DOF per iteration, in radians
+            (file units for root translation); also the ``γ_max`` of ``sdls``.
+        restarts: Re-seeds allowed when a solve stalls short of a target that
+            is within the chain's reach (for example stuck at joint limits).
+        stall_tolerance: An iteration whose relative error decrease is below
+            this counts as a stalled iteration.
+        stall_iterations: This many stalled iterations in a row end an attempt.
+        seed: Seed of the re-seeding random generator; solves are deterministic.
+    """
+
+    method: str = "dls"
+    step: float = 1.0
+    epsilon: float = 1e-3
+    max_iterations: int = 100
+    damping: float = 0.3
+    limits: bool = True
+    root_translation: bool = False
+    max_joint_step: float = 0.5
+    restarts: int = 3
+    stall_tolerance: float = 1e-3
+    stall_iterations: int = 3
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        if self.method not in METHODS:
+            raise SettingsError(f"method must be one of {', '.join(METHODS)}, got {self.method!r}")
+        _check(0.0 < self.step <= 1.0, f"step must be in (0, 1], got {self.step}")
+        _check(
+            self.epsilon > 0.0 and math.isfinite(self.epsilon),
+            f"epsilon must be > 0 (file units), got {self.epsilon}",
+        )
+        _check(
+            _is_int(self.max_iterations) and self.max_iterations >= 1,
+            f"max_iterations must be an integer >= 1, got {self.max_iterations}",
+        )
+        _check(
+            self.damping >= 0.0 and math.isfinite(self.damping),
+            f"damping must be >= 0, got {self.damping}",
+        )
+        _check(
+            self.max_joint_step > 0.0,
+            f"max_joint_step must be > 0 (radians), got {self.max_joint_step}",
+        )
+        _check(
+            _is_int(self.restarts) and self.restarts >= 0,
+            f"restarts must be an integer >= 0, got {self.restarts}",
+        )
+        _check(
+            self.stall_tolerance >= 0.0,
+            f"stall_tolerance must be >= 0, got {self.stall_tolerance}",
+        )
+        _check(
+            _is_int(self.stall_iterations) and self.stall_iterations >= 1,
+            f"stall_iterations must be an integer >= 1, got {self.stall_iterations}",
+        )
+
+
+@dataclass(frozen=True)
+class IKResult:
+    """The outcome of one :func:`~ik_viewer.solve_ik` call.
+
+    Attributes:
+        converged: Every effector is within ``epsilon`` of its target (the
+            original framework's "stable").
+        iterations: Update steps taken, restarts included (0 when the start
+            pose had already converged).
+        error: Final largest effector distance, file units.
+        pose: The solved pose (a new object; the input pose is untouched).
+        history: Largest effector distance after each iteration, in order,
+            ``len(history) == iterations``.
+        reason: ``"converged"``, ``"max_iterations"``, ``"stalled"`` (no more
+            progress: out of reach, or stuck and out of restarts) or
+            ``"singular"`` (``pinv`` only: ``JJᵀ`` is singular).
+        initial_error: Largest effector distance at the start pose, file units.
+        positions: Final end point of each effector, ``{bone: (x, y, z)}``.
+        restarts: Re-seeds used.
+    """
+
+    converged: bool
+    iterations: int
+    error: float
+    pose: Pose
+    history: tuple[float, ...]
+    reason: str
+    initial_error: float
+    positions: Mapping[str, tuple[float, float, float]] = field(default_factory=dict)
+    restarts: int = 0
