@@ -1,0 +1,291 @@
+"""``ik-viewer view``: the GLFW window, the imgui panel and the render loop.
+
+Each frame, in a fixed order: poll events (mouse and keys become intents),
+apply them, draw the panel (more intents), apply those, advance the
+controller (playback, solver), draw the scene, draw the panel, swap.
+"""
+
+from __future__ import annotations
+
+# imgui-bundle must be imported before glfw: it points pyGLFW at its own GLFW
+# build so that the process has exactly one.
+from imgui_bundle import imgui, implot  # isort: skip
+import glfw  # isort: skip
+
+import argparse
+import ctypes
+import os
+import sys
+import time
+from collections.abc import Callable
+from typing import Any
+
+import moderngl
+import numpy as np
+
+from ik_viewer.errors import IKViewerError
+
+from . import intents as it
+from .camera import Viewport
+from .controller import Controller, build_state
+from .dump import state_json, write_state
+from .interaction import Pointer, key_intents
+from .panel import PANEL_WIDTH, Panel
+from .png import write_png
+from .renderer import MSAA_SAMPLES, BlitFn, Renderer
+from .scene import SceneData, build_scene
+
+KEY_NAMES = {glfw.KEY_Q: "q", glfw.KEY_SPACE: "space", glfw.KEY_R: "r", glfw.KEY_F: "f", glfw.KEY_HOME: "home"}
+
+
+GL_READ_FRAMEBUFFER, GL_DRAW_FRAMEBUFFER = 0x8CA8, 0x8CA9
+GL_COLOR_BUFFER_BIT, GL_NEAREST = 0x4000, 0x2600
+
+
+def gl_blit_function() -> BlitFn | None:
+    """``glBlitFramebuffer`` with explicit rectangles (moderngl only copies whole framebuffers)."""
+    blit_addr = glfw.get_proc_address("glBlitFramebuffer")
+    bind_addr = glfw.get_proc_address("glBindFramebuffer")
+    if not blit_addr or not bind_addr:
+        return None
+    i = ctypes.c_int
+    blit = ctypes.CFUNCTYPE(None, i, i, i, i, i, i, i, i, ctypes.c_uint, ctypes.c_uint)(blit_addr)
+    bind = ctypes.CFUNCTYPE(None, ctypes.c_uint, ctypes.c_uint)(bind_addr)
+
+    def run(src: int, dst: int, s: tuple[int, int, int, int], d: tuple[int, int, int, int]) -> None:
+        bind(GL_READ_FRAMEBUFFER, src)
+        bind(GL_DRAW_FRAMEBUFFER, dst)
+        blit(
+            s[0], s[1], s[0] + s[2], s[1] + s[3], d[0], d[1], d[0] + d[2], d[1] + d[3], GL_COLOR_BUFFER_BIT, GL_NEAREST
+        )
+
+    return run
+
+
+class Viewer:
+    """The window around a :class:`Controller`.
+
+    Args:
+        controller: Owns the state.
+        size: Window size in screen coordinates.
+        vsync: Wait for vertical sync on swap.
+        probe_path: UI probe file for tests (see :mod:`ik_viewer.viewer.panel`).
+        msaa: Samples per pixel of the scene (0 turns anti-aliasing off).
+    """
+
+    def __init__(
+        self,
+        controller: Controller,
+        size: tuple[int, int] = (1280, 720),
+        vsync: bool = True,
+        probe_path: str | None = None,
+        msaa: int = MSAA_SAMPLES,
+    ) -> None:
+        self.controller = controller
+        self.frame_ms: list[float] = []
+        self._pending: list[it.Intent] = []
+        self.pointer = Pointer()
+        self._scene: SceneData | None = None
+        if not glfw.init():
+            raise IKViewerError("cannot initialise GLFW (is there a display? set DISPLAY or use `ik-viewer render`)")
+        glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
+        glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
+        glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
+        glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
+        glfw.window_hint(glfw.SAMPLES, 0)  # the scene has its own MSAA framebuffer
+        glfw.window_hint(glfw.RESIZABLE, True)
+        glfw.window_hint(glfw.SCALE_TO_MONITOR, True)
+        self.window = glfw.create_window(size[0], size[1], "ik-viewer", None, None)
+        if not self.window:
+            glfw.terminate()
+            raise IKViewerError("cannot open a window with an OpenGL 3.3 core context")
+        glfw.make_context_current(self.window)
+        glfw.swap_interval(1 if vsync else 0)
+        self.ctx = moderngl.create_context(require=330)
+        self.renderer = Renderer(self.ctx, samples=msaa)
+        self._blit = gl_blit_function()
+
+        # Our callbacks first: imgui's GLFW backend chains to them.
+        glfw.set_mouse_button_callback(self.window, self._on_button)
+        glfw.set_cursor_pos_callback(self.window, self._on_cursor)
+        glfw.set_scroll_callback(self.window, self._on_scroll)
+        glfw.set_key_callback(self.window, self._on_key)
+        glfw.set_drop_callback(self.window, self._on_drop)
+        imgui.create_context()
+        implot.create_context()
+        io = imgui.get_io()
+        io.set_ini_filename("")
+        self.ui_scale = self._ui_scale()
+        imgui.get_style().scale_all_sizes(self.ui_scale)
+        imgui.get_style().font_scale_dpi = self.ui_scale
+        # Opaque: the panel and the scene cover the window, so it is never cleared.
+        imgui.get_style().set_color_(imgui.Col_.window_bg, imgui.ImVec4(0.11, 0.115, 0.13, 1.0))
+        self._addr = ctypes.cast(self.window, ctypes.c_void_p).value
+        imgui.backends.glfw_init_for_opengl(self._addr, True)
+        imgui.backends.opengl3_init("#version 330 core")
+        self.panel = Panel(self.ui_scale, probe_path)
+        self.controller.viewport = self.scene_viewport()
+        self._last = time.perf_counter()
+
+    # -- geometry ---------------------------------------------------------------------
+    def _ui_scale(self) -> float:
+        """Panel scale: the content scale, minus what the framebuffer already scales (macOS)."""
+        cs = max(glfw.get_window_content_scale(self.window))
+        fb_w, _ = glfw.get_framebuffer_size(self.window)
+        win_w, _ = glfw.get_window_size(self.window)
+        fb_ratio = fb_w / win_w if win_w else 1.0
+        return max(cs / fb_ratio, 0.5)
+
+    def scene_viewport(self) -> Viewport:
+        """The window area right of the panel, window pixels."""
+        w, h = glfw.get_window_size(self.window)
+        pw = float(int(min(self.panel.width, w * 0.6)))
+        return Viewport(pw, 0, max(w - pw, 1), max(h, 1))
+
+    # -- callbacks (run inside glfw.poll_events) ----------------------------------------
+    def _mouse_free(self) -> bool:
+        return self.pointer.active or not imgui.get_io().want_capture_mouse
+
+    def _on_button(self, window: Any, button: int, action: int, mods: int) -> None:
+        x, y = glfw.get_cursor_pos(window)
+        if action == glfw.PRESS and self._mouse_free() and self._scene is not None:
+            shift = bool(mods & glfw.MOD_SHIFT)
+            s = self.controller.state
+            self._pending += self.pointer.press(button, x, y, shift, s, self._scene, self.scene_viewport())
+        elif action == glfw.RELEASE:
+            self._pending += self.pointer.release(button, x, y)
+
+    def _on_cursor(self, window: Any, x: float, y: float) -> None:
+        if self.pointer.active:
+            self._pending += self.pointer.move(x, y, self.controller.state, self.scene_viewport())
+
+    def _on_scroll(self, window: Any, dx: float, dy: float) -> None:
+        if not imgui.get_io().want_capture_mouse:
+            self._pending += self.pointer.scroll(dy)
+
+    def _on_key(self, window: Any, key: int, scancode: int, action: int, mods: int) -> None:
+        if action == glfw.PRESS and key in KEY_NAMES:
+            typing = imgui.get_io().want_capture_keyboard
+            self._pending += key_intents(KEY_NAMES[key], bool(mods & glfw.MOD_CONTROL), typing)
+
+    def _on_drop(self, window: Any, paths: list[str]) -> None:
+        self._pending.append(it.LoadFiles(tuple(paths)))
+
+    # -- the loop ---------------------------------------------------------------------
+    def frame(self) -> None:
+        """One frame: events, panel, controller, scene, panel drawing, swap."""
+        t0 = time.perf_counter()
+        dt, self._last = t0 - self._last, t0
+        glfw.poll_events()
+        c = self.controller
+        viewport = self.scene_viewport()
+        c.viewport = viewport
+        c.apply_all(self._take_pending())
+
+        imgui.backends.opengl3_new_frame()
+        imgui.backends.glfw_new_frame()
+        imgui.new_frame()
+        c.apply_all(self.panel.draw(c.state, viewport.x, viewport.height))
+        imgui.render()
+
+        c.tick(dt)
+        state = c.state
+        self._scene = build_scene(state)
+        fb_w, fb_h = glfw.get_framebuffer_size(self.window)
+        win_w, _ = glfw.get_window_size(self.window)
+        screen = self.ctx.screen
+        screen.use()
+        screen.viewport = (0, 0, fb_w, fb_h)
+        if fb_w > 0 and fb_h > 0:  # the opaque panel and the scene cover every pixel: no clear
+            self.renderer.present(self._scene, state.camera, viewport, screen, fb_w / max(win_w, 1), self._blit)
+        screen.use()
+        screen.viewport = (0, 0, fb_w, fb_h)
+        imgui.backends.opengl3_render_draw_data(imgui.get_draw_data())
+        if state.pending_screenshot:
+            self._screenshot(state.pending_screenshot, fb_w, fb_h)
+            state.pending_screenshot = None
+        glfw.swap_buffers(self.window)
+        self.frame_ms.append((time.perf_counter() - t0) * 1000.0)
+        state.frame_ms.append(self.frame_ms[-1])
+
+    def _take_pending(self) -> list[it.Intent]:
+        out, self._pending = self._pending, []
+        return out
+
+    def _screenshot(self, path: str, w: int, h: int) -> None:
+        state = self.controller.state
+        raw = self.ctx.screen.read(viewport=(0, 0, w, h), components=3, alignment=1)
+        _ = self.ctx.error  # reading the screen can leave a GL error queued; clear it
+        pixels = np.frombuffer(raw, dtype=np.uint8).reshape(h, w, 3)[::-1]
+        try:
+            write_png(path, pixels)
+            state.message = f"saved screenshot to {path}"
+        except OSError as e:
+            state.error = f"cannot write {path}: {e.strerror or e}"
+
+    def should_close(self) -> bool:
+        """True once the window was closed or Quit was asked for."""
+        return bool(glfw.window_should_close(self.window)) or self.controller.state.quit_requested
+
+    def run(self, max_frames: int | None = None, on_frame: Callable[[Viewer, int], None] | None = None) -> None:
+        """Run frames until the window closes (or ``max_frames`` frames)."""
+        n = 0
+        while not self.should_close() and (max_frames is None or n < max_frames):
+            if on_frame is not None:
+                on_frame(self, n)
+            self.frame()
+            n += 1
+
+    def median_frame_ms(self, skip: int = 5) -> float:
+        """Median frame time, leaving out the first ``skip`` frames (start-up)."""
+        times = self.frame_ms[skip:] or self.frame_ms
+        return float(np.median(times)) if times else 0.0
+
+    def close(self) -> None:
+        """Release GL objects, imgui and the window."""
+        self.renderer.release()
+        imgui.backends.opengl3_shutdown()
+        imgui.backends.glfw_shutdown()
+        implot.destroy_context()
+        imgui.destroy_context()
+        self.ctx.release()
+        glfw.destroy_window(self.window)
+        glfw.terminate()
+
+
+def run_view(args: argparse.Namespace) -> int:
+    """Entry point of ``ik-viewer`` and ``ik-viewer view``."""
+    from ik_viewer.cli import load_inputs
+
+    skel, motion, skel_path, motion_path = load_inputs(args.skeleton, args.motion, use_default_motion=True)
+    size = tuple(args.size)
+    guess = Viewport(PANEL_WIDTH, 0, max(size[0] - PANEL_WIDTH, 1), size[1])
+    state = build_state(
+        skel,
+        skel_path,
+        motion,
+        motion_path,
+        end=args.end,
+        start=args.start,
+        target=args.target,
+        lock=args.lock,
+        viewport=guess,
+    )
+    controller = Controller(state, guess)
+    viewer = Viewer(
+        controller, (size[0], size[1]), vsync=not args.no_vsync, probe_path=os.environ.get("IK_VIEWER_UI_PROBE")
+    )
+    try:
+        controller.apply(it.FrameAll())  # now with the real viewport
+        viewer.run()
+        viewport = viewer.scene_viewport()
+        data = state_json(controller.state, viewport, viewer.frame_ms[5:] or viewer.frame_ms)
+    finally:
+        viewer.close()
+    if args.dump_state:
+        try:
+            write_state(args.dump_state, data)
+        except OSError as e:
+            raise IKViewerError(f"cannot write {args.dump_state}: {e.strerror or e}") from None
+    print(f"median frame time {data['frame_ms_median']:.2f} ms", file=sys.stderr)
+    return 0

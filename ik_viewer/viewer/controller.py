@@ -1,0 +1,423 @@
+"""Applies intents to the :class:`ViewerState`; no GL, no window.
+
+Every error a user can cause (a bad file, a bad name, a bad setting, a file
+that cannot be written) lands in ``state.error`` for the panel to show, and the
+state stays as it was. Nothing here raises out of :meth:`Controller.apply`.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Sequence
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import ArrayLike
+
+from ik_viewer import IKSettings, chain_start_bones, solve_ik
+from ik_viewer.amc import load_amc, write_amc
+from ik_viewer.asf import load_asf
+from ik_viewer.errors import ChainError, IKViewerError, SettingsError
+from ik_viewer.skeleton import Motion, Skeleton
+
+from . import intents as it
+from .camera import OrbitCamera, Viewport
+from .state import RECENT_MAX, SolverSettings, SolveStatus, ViewerState, display_scale
+
+PREFERRED_EFFECTORS = ("rfingers", "rhand", "rwrist", "rradius", "rhumerus")
+PREFERRED_START = "lowerback"
+
+
+def default_effector(skel: Skeleton) -> str:
+    """A hand when the skeleton has CMU names, else the deepest leaf bone."""
+    for name in PREFERRED_EFFECTORS:
+        try:
+            return skel.bones[skel.index(name)].name
+        except KeyError:
+            continue
+    if len(skel.bones) == 1:
+        return skel.bones[0].name
+    deepest = max(range(len(skel.bones)), key=lambda i: (len(skel.ancestors(i)), -i))
+    return skel.bones[deepest].name
+
+
+def default_start(skel: Skeleton, effector: str) -> str:
+    """``lowerback`` when it is an ancestor of the effector, else the root's child on the path."""
+    valid = chain_start_bones(skel, effector)
+    for name in valid:
+        if name.lower() == PREFERRED_START:
+            return name
+    return valid[-2] if len(valid) >= 2 else valid[-1]
+
+
+def _canonical(skel: Skeleton, name: str) -> str:
+    return skel.bones[skel.index(name)].name
+
+
+def build_state(
+    skel: Skeleton,
+    skeleton_path: str,
+    motion: Motion | None = None,
+    motion_path: str | None = None,
+    *,
+    end: str | None = None,
+    start: str | None = None,
+    target: ArrayLike | None = None,
+    lock: Iterable[tuple[str, Sequence[str]]] = (),
+    viewport: Viewport | None = None,
+) -> ViewerState:
+    """A fresh state for a skeleton (and motion), framed for ``viewport``.
+
+    Raises:
+        IKViewerError: An unknown bone or DOF, or a start bone that is not an
+            ancestor of the effector (the message lists the valid choices).
+    """
+    pose = motion[0] if motion is not None and len(motion) else skel.rest_pose()
+    end_bone = _canonical(skel, end) if end else default_effector(skel)
+    if start:
+        start_bone = _canonical(skel, start)
+        valid = chain_start_bones(skel, end_bone)
+        if start_bone not in valid:
+            raise ChainError(
+                f"start bone {start_bone!r} is not an ancestor of {end_bone!r}; valid start bones: {', '.join(valid)}"
+            )
+    else:
+        start_bone = default_start(skel, end_bone)
+    locked: dict[str, set[str]] = {}
+    for bone, dofs in lock:
+        b = skel.bone(bone)
+        for d in dofs:
+            skel.dof_index(b.name, d)  # raises with the valid tokens
+        chosen = set(dofs) if dofs else set(b.dofs)
+        if chosen:
+            locked.setdefault(b.name, set()).update(chosen)
+    scale, ground, height_m = display_scale(skel, pose)
+    state = ViewerState(
+        skeleton=skel,
+        skeleton_path=skeleton_path,
+        motion=motion,
+        motion_path=motion_path,
+        pose=pose,
+        base_pose=pose,
+        end_bone=end_bone,
+        start_bone=start_bone,
+        target=np.zeros(3),
+        scale=scale,
+        ground_y=ground,
+        height_m=height_m,
+        camera=OrbitCamera(center=np.zeros(3)),
+        locked=locked,
+        solver=default_solver_settings(),
+    )
+    if target is None:
+        state.target = state.effector_position
+    else:
+        state.target = np.array(target, dtype=np.float64).reshape(3)
+        if not np.all(np.isfinite(state.target)):
+            raise IKViewerError(f"--target must be finite, got {state.target.tolist()}")
+        state.needs_solve = True
+    frame_camera(state, viewport or Viewport(0, 0, 1280, 720))
+    return state
+
+
+def frame_camera(state: ViewerState, viewport: Viewport) -> None:
+    """Aim the camera at the skeleton and the target."""
+    fr = state.frames
+    pts = np.concatenate([fr.start_world, fr.end_world, state.target[None, :]]) * state.scale
+    state.camera.frame(pts, viewport)
+
+
+class Controller:
+    """The only code that changes a :class:`ViewerState`.
+
+    Attributes:
+        state: The state being driven.
+        viewport: Where the scene is drawn (for camera framing); the window
+            updates it when it resizes.
+    """
+
+    def __init__(self, state: ViewerState, viewport: Viewport | None = None) -> None:
+        self.state = state
+        self.viewport = viewport or Viewport(0, 0, 1280, 720)
+
+    # -- intents --------------------------------------------------------------
+    def apply_all(self, intents: Iterable[it.Intent]) -> None:
+        """Apply intents in order."""
+        for intent in intents:
+            self.apply(intent)
+
+    def apply(self, intent: it.Intent) -> None:
+        """Apply one intent; a failure is shown in ``state.error``, never raised."""
+        try:
+            self._apply(intent)
+        except IKViewerError as e:
+            self.state.error = str(e)
+        except OSError as e:
+            self.state.error = str(e)
+        except Exception as e:  # the window must never die on a user action
+            self.state.error = f"{type(e).__name__}: {e}"
+
+    def _apply(self, intent: it.Intent) -> None:
+        s = self.state
+        match intent:
+            case it.LoadSkeleton(path):
+                self._load_skeleton(path)
+            case it.LoadMotion(path):
+                self._load_motion(path)
+            case it.LoadFiles(paths):
+                self._load_files(paths)
+            case it.SetEffector(bone):
+                self._set_effector(bone)
+            case it.SetStart(bone):
+                name = _canonical(s.skeleton, bone)
+                valid = chain_start_bones(s.skeleton, s.end_bone)
+                if name not in valid:
+                    raise ChainError(
+                        f"start bone {name!r} is not an ancestor of {s.end_bone!r}; "
+                        f"valid start bones: {', '.join(valid)}"
+                    )
+                s.start_bone = name
+                s.needs_solve = True
+            case it.SetTarget(position):
+                p = np.array(position, dtype=np.float64).reshape(3)
+                if not np.all(np.isfinite(p)):
+                    raise IKViewerError(f"target must be finite, got {p.tolist()}")
+                s.target = p
+                s.needs_solve = True
+            case it.BeginDrag():
+                s.dragging = True
+                s.playing = False
+            case it.EndDrag():
+                s.dragging = False
+            case it.SetLock(bone, dof, locked):
+                b = s.skeleton.bone(bone)
+                s.skeleton.dof_index(b.name, dof)
+                dofs = s.locked.setdefault(b.name, set())
+                (dofs.add if locked else dofs.discard)(dof.lower())
+                if not dofs:
+                    del s.locked[b.name]
+            case it.LockAll():
+                s.locked = {b.name: set(b.dofs) for b in s.skeleton.bones if b.dofs}
+            case it.UnlockAll():
+                s.locked = {}
+            case it.SetSolver():
+                changes = {k: v for k, v in vars(intent).items() if v is not None}
+                new = replace(s.solver, **changes)
+                IKSettings(**vars(new))  # validates; SettingsError names the field
+                s.solver = new
+                s.needs_solve = True
+            case it.SetSolveContinuously(on):
+                s.solve_continuously = on
+                s.needs_solve = on
+            case it.StepSolver():
+                self.solve(max_iterations=1)
+            case it.Solve():
+                self.solve()
+            case it.ResetPose():
+                s.pose = s.base_pose
+                s.target = s.effector_position
+                s.needs_solve = False
+                s.status = SolveStatus()
+            case it.AddPin():
+                s.pins[s.end_bone] = s.effector_position
+                s.message = f"pinned {s.end_bone}"
+            case it.RemovePin(bone):
+                s.pins.pop(_canonical(s.skeleton, bone), None)
+            case it.ClearPins():
+                s.pins.clear()
+            case it.SetPlaying(playing):
+                s.playing = playing and s.motion is not None
+            case it.TogglePlay():
+                s.playing = (not s.playing) and s.motion is not None
+            case it.SetFrame(index):
+                self._show_frame(index)
+            case it.SetFps(fps):
+                if not (0.0 < fps <= 10000.0):
+                    raise SettingsError(f"fps must be in (0, 10000], got {fps}")
+                s.fps = float(fps)
+            case it.SetLoop(loop):
+                s.loop = loop
+            case it.SavePose(path):
+                if not path:
+                    raise IKViewerError("give a file name to save the pose to")
+                write_amc(path, s.skeleton, s.pose)
+                s.message = f"saved pose to {path}"
+                s.error = None
+            case it.Screenshot(path):
+                if not path:
+                    raise IKViewerError("give a file name for the screenshot")
+                s.pending_screenshot = path
+            case it.ShowAxes(on):
+                s.show_axes = on
+            case it.Orbit(dx, dy):
+                s.camera.orbit(dx, dy)
+            case it.Pan(dx, dy):
+                s.camera.pan(dx, dy, self.viewport)
+            case it.Zoom(steps):
+                s.camera.zoom(steps)
+            case it.FrameAll():
+                frame_camera(s, self.viewport)
+            case it.ResetCamera():
+                s.camera.reset()
+            case it.DismissError():
+                s.error = None
+            case it.Quit():
+                s.quit_requested = True
+            case _:
+                raise IKViewerError(f"unknown request {intent!r}")
+
+    # -- loading ----------------------------------------------------------------
+    def _remember(self, kind: str, path: str) -> None:
+        entry = (kind, str(Path(path)))
+        recent = [r for r in self.state.recent if r != entry]
+        self.state.recent = [entry, *recent][:RECENT_MAX]
+
+    def _load_skeleton(self, path: str) -> None:
+        path = os.path.expanduser(path.strip())
+        if not path:
+            raise IKViewerError("give the path of an ASF file")
+        skel = load_asf(path)  # raises ParseError / OSError: the old state stays
+        old = self.state
+        new = build_state(skel, path, viewport=self.viewport)
+        new.solver, new.solve_continuously = old.solver, old.solve_continuously
+        new.show_axes, new.recent, new.fps, new.loop = old.show_axes, old.recent, old.fps, old.loop
+        new.frame_ms = old.frame_ms
+        new.skeleton_generation = old.skeleton_generation + 1
+        new.message = f"loaded {Path(path).name}: {len(skel.bones)} bones"
+        self.state = new
+        self._remember("asf", path)
+
+    def _load_motion(self, path: str) -> None:
+        path = os.path.expanduser(path.strip())
+        if not path:
+            raise IKViewerError("give the path of an AMC file")
+        s = self.state
+        motion = load_amc(path, s.skeleton)
+        if len(motion) == 0:
+            raise IKViewerError(f"{path}: the motion has no frames")
+        s.motion, s.motion_path = motion, path
+        s.playing = False
+        s.play_clock = 0.0
+        self._show_frame(0)
+        s.error = None
+        s.message = f"loaded {Path(path).name}: {len(motion)} frames"
+        self._remember("amc", path)
+
+    def _load_files(self, paths: Sequence[str]) -> None:
+        asf = [p for p in paths if p.lower().endswith(".asf")]
+        amc = [p for p in paths if p.lower().endswith(".amc")]
+        other = [p for p in paths if p not in asf and p not in amc]
+        for p in asf[-1:]:
+            self._load_skeleton(p)
+        for p in amc[-1:]:
+            self._load_motion(p)
+        if other:
+            raise IKViewerError(f"not an .asf or .amc file: {', '.join(other)}")
+
+    # -- chain ----------------------------------------------------------------------
+    def _set_effector(self, bone: str) -> None:
+        s = self.state
+        name = _canonical(s.skeleton, bone)
+        s.end_bone = name
+        if s.start_bone not in chain_start_bones(s.skeleton, name):
+            s.start_bone = default_start(s.skeleton, name)
+        s.target = s.effector_position
+        s.needs_solve = False
+
+    def _show_frame(self, index: int) -> None:
+        s = self.state
+        if s.motion is None:
+            raise IKViewerError("no motion loaded")
+        n = len(s.motion)
+        s.frame_index = int(np.clip(index, 0, n - 1))
+        s.pose = s.base_pose = s.motion[s.frame_index]
+        s.target = s.effector_position
+        s.needs_solve = False
+
+    def solve_targets(self) -> tuple[dict[str, ArrayLike], str]:
+        """The solver's targets (effector and pins) and the start bone it uses.
+
+        When pins put effectors outside the chosen start bone's subtree, the
+        nearest common ancestor of all of them is used instead.
+        """
+        s = self.state
+        targets: dict[str, ArrayLike] = {s.end_bone: s.target}
+        for bone, pos in s.pins.items():
+            if bone != s.end_bone:
+                targets[bone] = pos
+        start = s.start_bone
+        if len(targets) > 1:
+            valid = chain_start_bones(s.skeleton, list(targets))
+            if start not in valid:
+                start = valid[0]
+        return targets, start
+
+    def solve(self, max_iterations: int | None = None) -> None:
+        """One solver run from the current pose (warm start)."""
+        s = self.state
+        targets, start = self.solve_targets()
+        cfg = s.solver
+        result = solve_ik(
+            s.skeleton,
+            s.pose,
+            targets,
+            start=start,
+            locked=s.locked_for_solver(),
+            method=cfg.method,
+            step=cfg.step,
+            epsilon=cfg.epsilon,
+            max_iterations=max_iterations or cfg.max_iterations,
+            limits=cfg.limits,
+            damping=cfg.damping,
+        )
+        s.pose = result.pose
+        history = tuple(result.history) if result.iterations > 0 else s.status.history
+        s.status = SolveStatus(
+            converged=result.converged,
+            iterations=result.iterations,
+            error=result.error,
+            reason=result.reason,
+            history=history,
+        )
+        # Only an exhausted budget is worth another run next frame.
+        s.needs_solve = result.reason == "max_iterations"
+
+    # -- per frame ------------------------------------------------------------------
+    def tick(self, dt: float) -> None:
+        """Advance playback and solve when something changed; ``dt`` in seconds."""
+        s = self.state
+        try:
+            if s.playing and s.motion is not None:
+                self._advance(dt)
+            elif s.needs_solve and s.solve_continuously:
+                self.solve()
+        except IKViewerError as e:
+            s.error = str(e)
+            s.needs_solve = False
+        except Exception as e:
+            s.error = f"{type(e).__name__}: {e}"
+            s.needs_solve = False
+
+    def _advance(self, dt: float) -> None:
+        s = self.state
+        assert s.motion is not None
+        n = len(s.motion)
+        s.play_clock += dt * s.fps
+        steps = int(s.play_clock)
+        if steps <= 0:
+            return
+        s.play_clock -= steps
+        index = s.frame_index + steps
+        if index >= n:
+            if s.loop:
+                index %= n
+            else:
+                index, s.playing = n - 1, False
+        self._show_frame(index)
+
+
+def default_solver_settings() -> SolverSettings:
+    """The solver's own defaults, as the panel shows them."""
+    d = IKSettings()
+    return SolverSettings(d.method, d.step, d.epsilon, d.max_iterations, d.damping, d.limits)

@@ -1,0 +1,65 @@
+"""The ``--dump-state`` JSON, numpy only (no GL)."""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .camera import Viewport
+from .state import ViewerState
+
+
+def _median(values: Sequence[float]) -> float:
+    if not values:
+        return 0.0
+    return float(np.median(np.asarray(values, dtype=np.float64)))
+
+
+def converged(state: ViewerState) -> bool:
+    """The solver's criterion on the state as it is: every target (and pin) within epsilon."""
+    eps = state.solver.epsilon
+    ends = state.frames.end_world
+    goals = {state.end_bone: state.target, **{b: p for b, p in state.pins.items() if b != state.end_bone}}
+    return all(float(np.linalg.norm(ends[state.skeleton.index(b)] - np.asarray(p))) < eps for b, p in goals.items())
+
+
+def state_json(state: ViewerState, viewport: Viewport, frame_ms: Sequence[float]) -> dict[str, Any]:
+    """The object ``--dump-state`` writes.
+
+    World coordinates are file units; ``target_screen`` is the target's centre
+    in window pixels with the origin at the top-left.
+
+    Args:
+        state: The viewer state at exit.
+        viewport: Where the scene was drawn.
+        frame_ms: Frame times in milliseconds (the median goes in ``frame_ms_median``).
+    """
+    px = state.camera.project(state.target * state.scale, viewport)
+    screen = [float(px[0]), float(px[1])] if math.isfinite(px[0]) and math.isfinite(px[1]) else None
+    return {
+        "skeleton": state.skeleton_path,
+        "end_bone": state.end_bone,
+        "start_bone": state.start_bone,
+        "target": [float(v) for v in state.target],
+        "target_screen": screen,
+        "effector": [float(v) for v in state.effector_position],
+        "converged": converged(state),
+        "locked": {
+            b: [d for d in state.skeleton.bone(b).dofs if d in dofs] for b, dofs in state.locked.items() if dofs
+        },
+        "pose": state.skeleton.pose_to_dict(state.pose),
+        "frame_ms_median": _median(frame_ms),
+    }
+
+
+def write_state(path: str | Path, data: dict[str, Any]) -> None:
+    """Write the JSON, via a temporary file so a reader never sees half of it."""
+    p = Path(path)
+    tmp = p.with_name(p.name + ".tmp")
+    tmp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
+    tmp.replace(p)

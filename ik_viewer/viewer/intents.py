@@ -1,0 +1,267 @@
+"""What the panel, the keyboard and the mouse ask for: small frozen values.
+
+The panel and the input handler *return* intents; only the
+:class:`~ik_viewer.viewer.controller.Controller` changes the state. That keeps
+every user action testable without a window.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True)
+class LoadSkeleton:
+    """Open an ASF file (the motion is dropped: it belongs to the old skeleton)."""
+
+    path: str
+
+
+@dataclass(frozen=True)
+class LoadMotion:
+    """Open an AMC file for the current skeleton."""
+
+    path: str
+
+
+@dataclass(frozen=True)
+class LoadFiles:
+    """Files dropped on the window: ASF files first, then AMC files."""
+
+    paths: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class SetEffector:
+    """Make a bone the effector (the target jumps to its end point)."""
+
+    bone: str
+
+
+@dataclass(frozen=True)
+class SetStart:
+    """Choose the last movable bone of the chain."""
+
+    bone: str
+
+
+@dataclass(frozen=True)
+class SetTarget:
+    """Move the target; world, file units."""
+
+    position: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class BeginDrag:
+    """The user pressed on the target: solve every frame until :class:`EndDrag`."""
+
+
+@dataclass(frozen=True)
+class EndDrag:
+    """The target was released."""
+
+
+@dataclass(frozen=True)
+class SetLock:
+    """Lock (``locked=True``) or free one DOF of one bone."""
+
+    bone: str
+    dof: str
+    locked: bool
+
+
+@dataclass(frozen=True)
+class LockAll:
+    """Lock every DOF of every bone."""
+
+
+@dataclass(frozen=True)
+class UnlockAll:
+    """Free every DOF."""
+
+
+@dataclass(frozen=True)
+class SetSolver:
+    """Change solver settings; ``None`` fields stay as they are."""
+
+    method: str | None = None
+    step: float | None = None
+    epsilon: float | None = None
+    max_iterations: int | None = None
+    damping: float | None = None
+    limits: bool | None = None
+
+
+@dataclass(frozen=True)
+class SetSolveContinuously:
+    """Solve every frame in which something changed."""
+
+    on: bool
+
+
+@dataclass(frozen=True)
+class StepSolver:
+    """Run one solver iteration."""
+
+
+@dataclass(frozen=True)
+class Solve:
+    """Run the solver to convergence (or its iteration budget)."""
+
+
+@dataclass(frozen=True)
+class ResetPose:
+    """Back to the motion frame (or the rest pose); the target returns to the effector."""
+
+
+@dataclass(frozen=True)
+class AddPin:
+    """Pin the current effector at its current position."""
+
+
+@dataclass(frozen=True)
+class RemovePin:
+    """Remove the pin on a bone."""
+
+    bone: str
+
+
+@dataclass(frozen=True)
+class ClearPins:
+    """Remove every pin."""
+
+
+@dataclass(frozen=True)
+class SetPlaying:
+    """Play or pause the motion."""
+
+    playing: bool
+
+
+@dataclass(frozen=True)
+class TogglePlay:
+    """Play when paused, pause when playing."""
+
+
+@dataclass(frozen=True)
+class SetFrame:
+    """Show the motion frame with this 0-based index."""
+
+    index: int
+
+
+@dataclass(frozen=True)
+class SetFps:
+    """Playback speed in frames per second."""
+
+    fps: float
+
+
+@dataclass(frozen=True)
+class SetLoop:
+    """Loop the motion at its end."""
+
+    loop: bool
+
+
+@dataclass(frozen=True)
+class SavePose:
+    """Write the current pose as a one-frame AMC."""
+
+    path: str
+
+
+@dataclass(frozen=True)
+class Screenshot:
+    """Write the next drawn frame as a PNG (done by the window, which owns GL)."""
+
+    path: str
+
+
+@dataclass(frozen=True)
+class ShowAxes:
+    """Draw the local joint axes."""
+
+    on: bool
+
+
+@dataclass(frozen=True)
+class Orbit:
+    """Turn the camera by a mouse motion in pixels."""
+
+    dx: float
+    dy: float
+
+
+@dataclass(frozen=True)
+class Pan:
+    """Slide the camera by a mouse motion in pixels."""
+
+    dx: float
+    dy: float
+
+
+@dataclass(frozen=True)
+class Zoom:
+    """Scroll-wheel steps: positive moves closer."""
+
+    steps: float
+
+
+@dataclass(frozen=True)
+class FrameAll:
+    """Aim the camera at the whole skeleton."""
+
+
+@dataclass(frozen=True)
+class ResetCamera:
+    """Back to the default view of the skeleton."""
+
+
+@dataclass(frozen=True)
+class DismissError:
+    """Hide the error shown in the panel."""
+
+
+@dataclass(frozen=True)
+class Quit:
+    """Close the viewer."""
+
+
+Intent = (
+    LoadSkeleton
+    | LoadMotion
+    | LoadFiles
+    | SetEffector
+    | SetStart
+    | SetTarget
+    | BeginDrag
+    | EndDrag
+    | SetLock
+    | LockAll
+    | UnlockAll
+    | SetSolver
+    | SetSolveContinuously
+    | StepSolver
+    | Solve
+    | ResetPose
+    | AddPin
+    | RemovePin
+    | ClearPins
+    | SetPlaying
+    | TogglePlay
+    | SetFrame
+    | SetFps
+    | SetLoop
+    | SavePose
+    | Screenshot
+    | ShowAxes
+    | Orbit
+    | Pan
+    | Zoom
+    | FrameAll
+    | ResetCamera
+    | DismissError
+    | Quit
+)

@@ -1,0 +1,172 @@
+"""Mouse and keyboard to intents, numpy only (no GL, no window).
+
+The window forwards only the events imgui does not want; this module decides
+what they mean:
+
+* left press on the target: drag it in the view plane through it;
+* left click (press and release without moving) on a bone: make it the effector;
+* left drag elsewhere: orbit; right or middle drag, or Shift + left drag: pan;
+* scroll: zoom.
+"""
+
+from __future__ import annotations
+
+import enum
+
+import numpy as np
+from numpy.typing import NDArray
+
+from . import intents as it
+from .camera import Viewport
+from .picking import DragPlane, pick_segment, ray_sphere
+from .scene import SceneData
+from .state import ViewerState
+
+Vec3 = NDArray[np.float64]
+
+LEFT, RIGHT, MIDDLE = 0, 1, 2
+CLICK_SLOP_PX = 4.0
+TARGET_PICK_MIN_PX = 10.0
+BONE_PICK_MIN_PX = 6.0
+
+
+class Mode(enum.Enum):
+    NONE = "none"
+    PRESSED = "pressed"  # left button down, not moved yet: a click or the start of an orbit
+    ORBIT = "orbit"
+    PAN = "pan"
+    DRAG_TARGET = "drag_target"
+
+
+class Pointer:
+    """What the mouse is doing, across press, move and release."""
+
+    def __init__(self) -> None:
+        self.mode = Mode.NONE
+        self.button = -1
+        self.press_px = (0.0, 0.0)
+        self.last_px = (0.0, 0.0)
+        self.pressed_bone: str | None = None
+        self.plane: DragPlane | None = None
+
+    @property
+    def active(self) -> bool:
+        """True while a button press that started in the scene is held."""
+        return self.mode is not Mode.NONE
+
+    # -- events ---------------------------------------------------------------------
+    def press(
+        self,
+        button: int,
+        px: float,
+        py: float,
+        shift: bool,
+        state: ViewerState,
+        scene: SceneData,
+        viewport: Viewport,
+    ) -> list[it.Intent]:
+        """A button went down at window pixel ``(px, py)``."""
+        if self.active or not viewport.contains(px, py):
+            return []
+        self.button, self.press_px, self.last_px = button, (px, py), (px, py)
+        if button in (RIGHT, MIDDLE) or (button == LEFT and shift):
+            self.mode = Mode.PAN
+            return []
+        if button != LEFT:
+            return []
+        origin, direction = state.camera.ray(px, py, viewport)
+        if self._hits_target(origin, direction, state, scene, viewport):
+            self.plane = DragPlane.start(scene.target, state.camera.forward, origin, direction)
+            self.mode = Mode.DRAG_TARGET
+            return [it.BeginDrag()]
+        self.pressed_bone = self._pick_bone(origin, direction, state, scene, viewport)
+        self.mode = Mode.PRESSED
+        return []
+
+    def move(self, px: float, py: float, state: ViewerState, viewport: Viewport) -> list[it.Intent]:
+        """The cursor moved to ``(px, py)``."""
+        dx, dy = px - self.last_px[0], py - self.last_px[1]
+        self.last_px = (px, py)
+        if self.mode is Mode.PRESSED:
+            if np.hypot(px - self.press_px[0], py - self.press_px[1]) <= CLICK_SLOP_PX:
+                return []
+            self.mode = Mode.ORBIT
+            dx, dy = px - self.press_px[0], py - self.press_px[1]
+        if self.mode is Mode.ORBIT:
+            return [it.Orbit(dx, dy)]
+        if self.mode is Mode.PAN:
+            return [it.Pan(dx, dy)]
+        if self.mode is Mode.DRAG_TARGET and self.plane is not None:
+            origin, direction = state.camera.ray(px, py, viewport)
+            p_display = self.plane.target_for(origin, direction)
+            if p_display is None:
+                return []
+            p_file = p_display / state.scale
+            return [it.SetTarget((float(p_file[0]), float(p_file[1]), float(p_file[2])))]
+        return []
+
+    def release(self, button: int, px: float, py: float) -> list[it.Intent]:
+        """A button went up."""
+        if not self.active or button != self.button:
+            return []
+        out: list[it.Intent] = []
+        if self.mode is Mode.DRAG_TARGET:
+            out.append(it.EndDrag())
+        elif self.mode is Mode.PRESSED and self.pressed_bone is not None:
+            out.append(it.SetEffector(self.pressed_bone))
+        self.mode, self.button, self.plane, self.pressed_bone = Mode.NONE, -1, None, None
+        return out
+
+    @staticmethod
+    def scroll(dy: float) -> list[it.Intent]:
+        """Wheel turned by ``dy`` notches (positive: away from the user, zoom in)."""
+        return [it.Zoom(dy)] if dy else []
+
+    # -- picking --------------------------------------------------------------------
+    @staticmethod
+    def _slack(state: ViewerState, viewport: Viewport, p: Vec3, min_px: float) -> float:
+        """World radius that covers ``min_px`` pixels at point ``p``."""
+        depth = max(float((p - state.camera.eye) @ state.camera.forward), 1e-6)
+        return min_px / state.camera.pixels_per_unit(depth, viewport)
+
+    def _hits_target(
+        self, origin: Vec3, direction: Vec3, state: ViewerState, scene: SceneData, viewport: Viewport
+    ) -> bool:
+        r = max(scene.target_radius * 1.25, self._slack(state, viewport, scene.target, TARGET_PICK_MIN_PX))
+        return ray_sphere(origin, direction, scene.target, r) is not None
+
+    def _pick_bone(
+        self, origin: Vec3, direction: Vec3, state: ViewerState, scene: SceneData, viewport: Viewport
+    ) -> str | None:
+        """Name of the bone under the ray, or ``None``."""
+        if not len(scene.capsules):
+            return None
+        a = scene.capsules[:, 0:3].astype(np.float64)
+        b = scene.capsules[:, 3:6].astype(np.float64)
+        mid = (a + b) / 2
+        slack = np.array([self._slack(state, viewport, m, BONE_PICK_MIN_PX) for m in mid])
+        radius = np.maximum(scene.capsules[:, 6] * 1.5, slack)
+        row = pick_segment(origin, direction, a, b, radius)
+        if row is None:
+            return None
+        return state.skeleton.bones[int(scene.capsule_bones[row])].name
+
+
+def key_intents(key: str, ctrl: bool, typing: bool) -> list[it.Intent]:
+    """Intents for a key press.
+
+    Args:
+        key: ``"q"``, ``"space"``, ``"r"``, ``"f"``, ``"home"`` or anything else.
+        ctrl: Control is held.
+        typing: imgui wants the keyboard (a text field is active); only Ctrl+Q counts then.
+    """
+    if ctrl and key == "q":
+        return [it.Quit()]
+    if typing or ctrl:
+        return []
+    return {
+        "space": [it.TogglePlay()],
+        "r": [it.ResetPose()],
+        "f": [it.FrameAll()],
+        "home": [it.ResetCamera()],
+    }.get(key, [])

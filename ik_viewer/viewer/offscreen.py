@@ -1,0 +1,107 @@
+"""``ik-viewer render``: the viewer's scene, without the panel, drawn offscreen through EGL."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import moderngl
+import numpy as np
+from numpy.typing import NDArray
+
+from ik_viewer.errors import IKViewerError
+
+from .camera import Viewport
+from .controller import Controller, build_state
+from .png import write_png
+from .renderer import MSAA_SAMPLES, Renderer, SceneTarget
+from .scene import build_scene
+from .state import ViewerState
+
+
+def create_egl_context() -> moderngl.Context:
+    """A standalone OpenGL 3.3+ context through EGL (needs no display).
+
+    Raises:
+        IKViewerError: EGL or a usable driver is missing.
+    """
+    try:
+        return moderngl.create_standalone_context(backend="egl", require=330)
+    except Exception as e:  # glcontext raises plain Exceptions
+        raise IKViewerError(
+            f"cannot create an EGL OpenGL context ({e}); install libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri"
+        ) from None
+
+
+def read_resolved(ctx: moderngl.Context, target: SceneTarget) -> NDArray[np.uint8]:
+    """Resolve the target's samples and read them: ``(h, w, 3)`` uint8, first row at the top."""
+    ctx.copy_framebuffer(target.resolved, target.fbo)
+    w, h = target.size
+    raw = target.resolved.read(components=3, alignment=1)
+    return np.frombuffer(raw, dtype=np.uint8).reshape(h, w, 3)[::-1].copy()
+
+
+def render_state(
+    ctx: moderngl.Context, state: ViewerState, size: tuple[int, int], renderer: Renderer | None = None
+) -> NDArray[np.uint8]:
+    """Draw the state's scene over the whole image; returns ``(h, w, 3)`` uint8 pixels."""
+    own = renderer is None
+    r = renderer or Renderer(ctx)
+    target = SceneTarget(ctx, size, MSAA_SAMPLES)
+    try:
+        viewport = Viewport(0, 0, size[0], size[1])
+        r.draw(build_scene(state), state.camera, viewport, target.fbo)
+        return read_resolved(ctx, target)
+    finally:
+        target.release()
+        if own:
+            r.release()
+
+
+def state_for_render(
+    skeleton: str | None,
+    motion: str | None,
+    frame: int | None,
+    target: tuple[float, float, float] | None,
+    size: tuple[int, int],
+) -> ViewerState:
+    """The state ``ik-viewer render`` draws: the frame, and the chain solved towards ``target``."""
+    from ik_viewer.cli import load_inputs
+
+    skel, mot, skel_path, mot_path = load_inputs(skeleton, motion, use_default_motion=True)
+    viewport = Viewport(0, 0, size[0], size[1])
+    state = build_state(skel, skel_path, mot, mot_path, viewport=viewport)
+    controller = Controller(state, viewport)
+    if mot is not None and frame is not None:
+        state.frame_index = mot.index_of_frame(frame)
+        state.pose = state.base_pose = mot[state.frame_index]
+        state.target = state.effector_position
+    elif mot is None and frame is not None:
+        raise IKViewerError("--frame needs a motion (AMC) file")
+    if target is not None:
+        p = np.array(target, dtype=np.float64)
+        if not np.all(np.isfinite(p)):
+            raise IKViewerError(f"--target must be finite, got {p.tolist()}")
+        state.target = p
+        controller.solve()
+    from .controller import frame_camera
+
+    frame_camera(state, viewport)
+    return state
+
+
+def run_render(args: argparse.Namespace) -> int:
+    """Entry point of ``ik-viewer render``."""
+    size = tuple(args.size)
+    state = state_for_render(args.skeleton, args.motion, args.frame, args.target, (size[0], size[1]))
+    ctx = create_egl_context()
+    try:
+        pixels = render_state(ctx, state, (size[0], size[1]))
+    finally:
+        ctx.release()
+    try:
+        write_png(args.out, pixels)
+    except OSError as e:
+        raise IKViewerError(f"cannot write {args.out}: {e.strerror or e}") from None
+    print(f"wrote {args.out} ({size[0]}x{size[1]})", file=sys.stderr)
+    return 0

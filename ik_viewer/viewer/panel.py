@@ -1,0 +1,401 @@
+"""The imgui panel: reads the state, returns intents. It never changes the state.
+
+Sections: Files, Chain, DOF locks, Solver (with the implot convergence plot),
+Pins, Motion (when a motion is loaded) and Output.
+
+For tests and scripts, setting ``IK_VIEWER_UI_PROBE=FILE`` makes the panel
+write the screen rectangles of its main widgets (and the error text) to FILE
+as JSON whenever they change; the end-to-end tests click real widgets there.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from imgui_bundle import imgui, implot
+
+from ik_viewer import chain_start_bones
+
+from . import intents as it
+from .state import ViewerState
+
+METHODS = ("dls", "pinv", "sdls")
+PANEL_WIDTH = 360.0
+ERROR_COLOR = imgui.ImVec4(1.0, 0.42, 0.38, 1.0)
+OK_COLOR = imgui.ImVec4(0.45, 0.9, 0.45, 1.0)
+DIM_COLOR = imgui.ImVec4(0.65, 0.66, 0.7, 1.0)
+
+
+class Probe:
+    """Records widget rectangles for the UI probe file (a test hook)."""
+
+    def __init__(self, path: str | None) -> None:
+        self.path = path
+        self.items: dict[str, dict[str, Any]] = {}
+        self._written = ""
+
+    def item(self, name: str, text: str | None = None) -> None:
+        """Record the last imgui item under ``name``."""
+        if self.path is None:
+            return
+        lo, hi = imgui.get_item_rect_min(), imgui.get_item_rect_max()
+        entry: dict[str, Any] = {
+            "rect": [round(lo.x, 1), round(lo.y, 1), round(hi.x, 1), round(hi.y, 1)],
+            "visible": bool(imgui.is_item_visible()),
+        }
+        if text is not None:
+            entry["text"] = text
+        self.items[name] = entry
+
+    def flush(self) -> None:
+        """Write the file when something changed since the last write."""
+        if self.path is None:
+            return
+        text = json.dumps(self.items, sort_keys=True)
+        self.items = {}
+        if text == self._written:
+            return
+        tmp = f"{self.path}.tmp"
+        Path(tmp).write_text(text, encoding="utf-8")
+        os.replace(tmp, self.path)
+        self._written = text
+
+
+def native_dialogs_available() -> bool:
+    """True when portable-file-dialogs has a backend (zenity or kdialog) to call."""
+    if os.environ.get("IK_VIEWER_NO_DIALOGS"):
+        return False
+    return bool(shutil.which("zenity") or shutil.which("kdialog"))
+
+
+class Panel:
+    """The panel's own widget state (text fields, open dialogs) and its drawing.
+
+    Args:
+        scale: The monitor's content scale (sizes the panel).
+        probe_path: Where to write the UI probe (see the module docstring).
+    """
+
+    def __init__(self, scale: float = 1.0, probe_path: str | None = None) -> None:
+        self.scale = scale
+        self.path_text = ""
+        self.save_path = "pose.amc"
+        self.shot_path = "screenshot.png"
+        self.probe = Probe(probe_path)
+        self._dialog: tuple[str, Any] | None = None
+        self._open_chain_for: str | None = None
+        self._dialogs = native_dialogs_available()
+
+    @property
+    def width(self) -> float:
+        """Panel width in window pixels."""
+        return PANEL_WIDTH * self.scale
+
+    # -- the panel -----------------------------------------------------------------
+    def draw(self, state: ViewerState, width: float, height: float) -> list[it.Intent]:
+        """Draw the panel docked on the left, ``width`` x ``height`` window pixels.
+
+        Returns:
+            What the user asked for, in order.
+        """
+        out: list[it.Intent] = []
+        imgui.set_next_window_pos(imgui.ImVec2(0, 0))
+        imgui.set_next_window_size(imgui.ImVec2(width, height))
+        flags = (
+            imgui.WindowFlags_.no_move
+            | imgui.WindowFlags_.no_resize
+            | imgui.WindowFlags_.no_collapse
+            | imgui.WindowFlags_.no_title_bar
+        )
+        imgui.begin("ik-viewer", None, flags)
+        self._header(state, out)
+        self._files(state, out)
+        self._chain(state, out)
+        self._locks(state, out)
+        self._solver(state, out)
+        self._pins(state, out)
+        if state.motion is not None:
+            self._motion(state, out)
+        self._output(state, out)
+        imgui.end()
+        self._poll_dialog(out)
+        self.probe.flush()
+        return out
+
+    def _section(self, label: str, key: str, default_open: bool) -> bool:
+        flags = imgui.TreeNodeFlags_.default_open if default_open else 0
+        opened = imgui.collapsing_header(label, flags)
+        self.probe.item(f"{key}.header")
+        return opened
+
+    def _header(self, state: ViewerState, out: list[it.Intent]) -> None:
+        name = state.skeleton.name or Path(state.skeleton_path).name
+        imgui.text(f"{name}  ({len(state.skeleton.bones)} bones)")
+        imgui.text_colored(DIM_COLOR, f"{state.fps_measured:5.1f} fps")
+        if state.error:
+            imgui.push_text_wrap_pos(self.width - 12 * self.scale)
+            imgui.text_colored(ERROR_COLOR, f"Error: {state.error}")
+            self.probe.item("error", text=state.error)
+            imgui.pop_text_wrap_pos()
+            if imgui.small_button("Dismiss"):
+                out.append(it.DismissError())
+        elif state.message:
+            imgui.push_text_wrap_pos(self.width - 12 * self.scale)
+            imgui.text_colored(DIM_COLOR, state.message)
+            imgui.pop_text_wrap_pos()
+        imgui.separator()
+
+    # -- Files ---------------------------------------------------------------------
+    def _files(self, state: ViewerState, out: list[it.Intent]) -> None:
+        if not self._section("Files", "files", False):
+            return
+        imgui.text_colored(DIM_COLOR, f"ASF: {Path(state.skeleton_path).name}")
+        imgui.text_colored(DIM_COLOR, f"AMC: {Path(state.motion_path).name if state.motion_path else '-'}")
+        if self._dialogs:
+            if imgui.button("Open ASF..."):
+                self._open_dialog("asf")
+            imgui.same_line()
+            if imgui.button("Open AMC..."):
+                self._open_dialog("amc")
+        imgui.set_next_item_width(-1)
+        enter, self.path_text = self._input_text("##path", self.path_text, hint="path to .asf or .amc")
+        self.probe.item("files.path")
+        if imgui.button("Load ASF"):
+            out.append(it.LoadSkeleton(self.path_text))
+        self.probe.item("files.load_asf")
+        imgui.same_line()
+        if imgui.button("Load AMC"):
+            out.append(it.LoadMotion(self.path_text))
+        self.probe.item("files.load_amc")
+        if enter and self.path_text.strip():
+            is_amc = self.path_text.strip().lower().endswith(".amc")
+            out.append((it.LoadMotion if is_amc else it.LoadSkeleton)(self.path_text))
+        imgui.text_colored(DIM_COLOR, "or drop files on the window")
+        if state.recent:
+            imgui.text("Recent:")
+            for i, (kind, path) in enumerate(state.recent):
+                if imgui.selectable(f"{kind.upper()}  {Path(path).name}##recent{i}", False)[0]:
+                    out.append(it.LoadSkeleton(path) if kind == "asf" else it.LoadMotion(path))
+                if imgui.is_item_hovered():
+                    imgui.set_tooltip(path)
+
+    def _input_text(self, label: str, text: str, hint: str = "") -> tuple[bool, str]:
+        flags = imgui.InputTextFlags_.enter_returns_true
+        enter, value = imgui.input_text_with_hint(label, hint, text, flags)
+        return bool(enter), value
+
+    def _open_dialog(self, kind: str) -> None:
+        from imgui_bundle import portable_file_dialogs as pfd
+
+        title = "Open ASF skeleton" if kind == "asf" else "Open AMC motion"
+        pattern = "*.asf *.ASF" if kind == "asf" else "*.amc *.AMC"
+        self._dialog = (kind, pfd.open_file(title, "", [f"{kind.upper()} files", pattern, "All files", "*"]))
+
+    def _poll_dialog(self, out: list[it.Intent]) -> None:
+        if self._dialog is None:
+            return
+        kind, dlg = self._dialog
+        if not dlg.ready(0):
+            return
+        self._dialog = None
+        files = dlg.result()
+        if files:
+            out.append(it.LoadSkeleton(files[0]) if kind == "asf" else it.LoadMotion(files[0]))
+
+    # -- Chain ---------------------------------------------------------------------
+    def _chain(self, state: ViewerState, out: list[it.Intent]) -> None:
+        if not self._section("Chain", "chain", True):
+            return
+        names = list(state.skeleton.bone_names)
+        self._name_combo("Effector", "chain.effector", state.end_bone, names, it.SetEffector, out)
+        starts = list(chain_start_bones(state.skeleton, state.end_bone))
+        self._name_combo("Start bone", "chain.start", state.start_bone, starts, it.SetStart, out)
+        changed, xyz = imgui.drag_float3("Target", [float(v) for v in state.target], 0.05)
+        self.probe.item("chain.target")
+        if changed:
+            out.append(it.SetTarget((xyz[0], xyz[1], xyz[2])))
+        e = state.effector_position
+        imgui.text_colored(DIM_COLOR, f"effector at {e[0]:.2f} {e[1]:.2f} {e[2]:.2f}")
+        imgui.text_colored(DIM_COLOR, "drag the green sphere; click a bone to pick it")
+
+    def _name_combo(
+        self,
+        label: str,
+        key: str,
+        current: str,
+        names: list[str],
+        make: Callable[[str], it.Intent],
+        out: list[it.Intent],
+    ) -> None:
+        if imgui.begin_combo(label, current):
+            for n in names:
+                if imgui.selectable(n, n == current)[0] and n != current:
+                    out.append(make(n))
+                if n == current:
+                    imgui.set_item_default_focus()
+            imgui.end_combo()
+        self.probe.item(key)
+
+    # -- DOF locks -----------------------------------------------------------------
+    def _locks(self, state: ViewerState, out: list[it.Intent]) -> None:
+        if not self._section("DOF locks", "locks", True):
+            return
+        if imgui.small_button("Lock all"):
+            out.append(it.LockAll())
+        imgui.same_line()
+        if imgui.small_button("Unlock all"):
+            out.append(it.UnlockAll())
+        skel = state.skeleton
+        path = set(skel.ancestors(skel.index(state.end_bone)))
+        open_path = self._open_chain_for != state.end_bone
+        self._open_chain_for = state.end_bone
+        children = [skel.children(i) for i in range(len(skel.bones))]
+
+        def node(i: int) -> None:
+            b = skel.bones[i]
+            flags = imgui.TreeNodeFlags_.span_avail_width | imgui.TreeNodeFlags_.allow_overlap
+            if not children[i]:
+                flags |= imgui.TreeNodeFlags_.leaf
+            if open_path and i in path and children[i]:
+                imgui.set_next_item_open(True, imgui.Cond_.always)
+            opened = imgui.tree_node_ex(f"{b.name}##node{i}", flags)
+            self.probe.item(f"locks.{b.name}")
+            for d in b.dofs:
+                imgui.same_line()
+                locked = state.is_locked(b.name, d)
+                changed, value = imgui.checkbox(f"{d}##{b.name}", locked)
+                self.probe.item(f"locks.{b.name}.{d}")
+                if changed:
+                    out.append(it.SetLock(b.name, d, value))
+            if opened:
+                for c in children[i]:
+                    node(c)
+                imgui.tree_pop()
+
+        node(0)
+
+    # -- Solver --------------------------------------------------------------------
+    def _solver(self, state: ViewerState, out: list[it.Intent]) -> None:
+        if not self._section("Solver", "solver", True):
+            return
+        cfg = state.solver
+        methods = list(METHODS)
+        changed, m = imgui.combo("Method", methods.index(cfg.method) if cfg.method in methods else 0, methods)
+        if changed:
+            out.append(it.SetSolver(method=methods[m]))
+        changed, v = imgui.slider_float("Step", float(cfg.step), 0.01, 1.0)
+        if changed:
+            out.append(it.SetSolver(step=max(v, 0.01)))
+        changed, v = imgui.input_double("Epsilon", float(cfg.epsilon), 0.0, 0.0, "%.2e")
+        if changed and v > 0:
+            out.append(it.SetSolver(epsilon=v))
+        changed, n = imgui.input_int("Max iterations", int(cfg.max_iterations))
+        if changed and n >= 1:
+            out.append(it.SetSolver(max_iterations=n))
+        changed, v = imgui.slider_float("Damping", float(cfg.damping), 0.0, 2.0)
+        if changed:
+            out.append(it.SetSolver(damping=max(v, 0.0)))
+        changed, b = imgui.checkbox("Joint limits", cfg.limits)
+        if changed:
+            out.append(it.SetSolver(limits=b))
+        imgui.same_line()
+        changed, b = imgui.checkbox("Solve continuously", state.solve_continuously)
+        self.probe.item("solver.continuous")
+        if changed:
+            out.append(it.SetSolveContinuously(b))
+        if imgui.button("Step"):
+            out.append(it.StepSolver())
+        self.probe.item("solver.step")
+        imgui.same_line()
+        if imgui.button("Solve"):
+            out.append(it.Solve())
+        self.probe.item("solver.solve")
+        imgui.same_line()
+        if imgui.button("Reset pose"):
+            out.append(it.ResetPose())
+        st = state.status
+        label, color = ("Stable", OK_COLOR) if st.converged else ("Unstable", ERROR_COLOR)
+        imgui.text_colored(color, label)
+        self.probe.item("solver.status", text=label)
+        imgui.same_line()
+        imgui.text(f"{st.iterations} it   error {st.error:.4g}   ({st.reason})")
+        hist = np.asarray(st.history, dtype=np.float64)
+        if implot.begin_plot("##convergence", imgui.ImVec2(-1, 150 * self.scale)):
+            implot.setup_axes("iteration", "error", implot.AxisFlags_.auto_fit, implot.AxisFlags_.auto_fit)
+            if hist.size:
+                xs = np.arange(1, hist.size + 1, dtype=np.float64)
+                implot.plot_line("error", xs, hist)
+            implot.end_plot()
+
+    # -- Pins ----------------------------------------------------------------------
+    def _pins(self, state: ViewerState, out: list[it.Intent]) -> None:
+        if not self._section("Pins", "pins", False):
+            return
+        if imgui.button(f"Pin {state.end_bone} here"):
+            out.append(it.AddPin())
+        if state.pins:
+            imgui.same_line()
+            if imgui.button("Remove all"):
+                out.append(it.ClearPins())
+        for bone, p in state.pins.items():
+            if imgui.small_button(f"x##pin{bone}"):
+                out.append(it.RemovePin(bone))
+            imgui.same_line()
+            note = " (active effector)" if bone == state.end_bone else ""
+            imgui.text(f"{bone}: {p[0]:.2f} {p[1]:.2f} {p[2]:.2f}{note}")
+
+    # -- Motion --------------------------------------------------------------------
+    def _motion(self, state: ViewerState, out: list[it.Intent]) -> None:
+        if not self._section("Motion", "motion", True):
+            return
+        assert state.motion is not None
+        if imgui.button("Pause" if state.playing else "Play"):
+            out.append(it.SetPlaying(not state.playing))
+        self.probe.item("motion.play")
+        imgui.same_line()
+        changed, loop = imgui.checkbox("Loop", state.loop)
+        if changed:
+            out.append(it.SetLoop(loop))
+        n = len(state.motion)
+        number = int(state.motion.frame_numbers[state.frame_index])
+        changed, i = imgui.slider_int("Frame", state.frame_index, 0, n - 1, f"%d / {n - 1}")
+        self.probe.item("motion.frame")
+        imgui.same_line()
+        imgui.text_colored(DIM_COLOR, f"#{number}")
+        if changed:
+            out.append(it.SetFrame(i))
+        changed, fps = imgui.input_float("fps", float(state.fps), 1.0, 10.0, "%.1f")
+        if changed and fps > 0:
+            out.append(it.SetFps(fps))
+
+    # -- Output --------------------------------------------------------------------
+    def _output(self, state: ViewerState, out: list[it.Intent]) -> None:
+        if not self._section("Output", "output", False):
+            return
+        imgui.set_next_item_width(200 * self.scale)
+        _, self.save_path = imgui.input_text("##save", self.save_path)
+        imgui.same_line()
+        if imgui.button("Save pose as AMC"):
+            out.append(it.SavePose(self.save_path))
+        imgui.set_next_item_width(200 * self.scale)
+        _, self.shot_path = imgui.input_text("##shot", self.shot_path)
+        imgui.same_line()
+        if imgui.button("Screenshot PNG"):
+            out.append(it.Screenshot(self.shot_path))
+        changed, b = imgui.checkbox("Joint axes", state.show_axes)
+        if changed:
+            out.append(it.ShowAxes(b))
+        imgui.same_line()
+        if imgui.button("Frame (F)"):
+            out.append(it.FrameAll())
+        imgui.same_line()
+        if imgui.button("Reset view"):
+            out.append(it.ResetCamera())
+        frame_ms = 1000.0 / state.fps_measured if state.fps_measured else 0.0
+        imgui.text(f"{state.fps_measured:.1f} fps  ({frame_ms:.2f} ms/frame)")

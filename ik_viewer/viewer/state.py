@@ -1,0 +1,151 @@
+"""The viewer's state: one mutable object that the controller owns.
+
+The renderer and the panel only read it; every change goes through
+:class:`~ik_viewer.viewer.controller.Controller`. Positions are world, file
+units; ``scale`` converts them to display metres for drawing.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ik_viewer.fk import BoneFrames, bone_frames
+from ik_viewer.skeleton import Motion, Pose, Skeleton, metres_per_unit
+
+from .camera import OrbitCamera
+
+RECENT_MAX = 8
+
+
+@dataclass(frozen=True)
+class SolverSettings:
+    """The panel's solver controls (validated by the solver when used)."""
+
+    method: str = "dls"
+    step: float = 1.0
+    epsilon: float = 1e-3
+    max_iterations: int = 200
+    damping: float = 0.1
+    limits: bool = True
+
+
+@dataclass(frozen=True)
+class SolveStatus:
+    """The last solver run, as the panel shows it.
+
+    Attributes:
+        converged: Every effector within epsilon (shown as "Stable").
+        iterations: Iterations of the last run.
+        error: Largest effector distance after it, file units.
+        reason: The solver's stop reason.
+        history: Error after each iteration of the last run that moved.
+    """
+
+    converged: bool = True
+    iterations: int = 0
+    error: float = 0.0
+    reason: str = "not run"
+    history: tuple[float, ...] = ()
+
+
+@dataclass
+class ViewerState:
+    """Everything the window shows.
+
+    Attributes:
+        skeleton, skeleton_path: The loaded skeleton and its file.
+        motion, motion_path: The loaded motion (or ``None``) and its file.
+        pose: The current pose.
+        base_pose: What Reset pose returns to: the motion frame or the rest pose.
+        end_bone, start_bone: The chain (names as written in the file).
+        target: The effector's target, world, file units, shape (3,).
+        locked: ``{bone: {dof, ...}}``; a bone has a key only while some DOF is locked.
+        pins: ``{bone: position}``, extra targets held where they were pinned.
+        scale: Display metres per file unit.
+        ground_y: Height of the ground grid, file units.
+        height_m: Height of the rest pose in metres (sizes the markers).
+    """
+
+    skeleton: Skeleton
+    skeleton_path: str
+    pose: Pose
+    base_pose: Pose
+    end_bone: str
+    start_bone: str
+    target: NDArray[np.float64]
+    scale: float
+    ground_y: float
+    camera: OrbitCamera
+    height_m: float = 1.75
+    motion: Motion | None = None
+    motion_path: str | None = None
+    locked: dict[str, set[str]] = field(default_factory=dict)
+    pins: dict[str, NDArray[np.float64]] = field(default_factory=dict)
+    solver: SolverSettings = field(default_factory=SolverSettings)
+    solve_continuously: bool = True
+    status: SolveStatus = field(default_factory=SolveStatus)
+    dragging: bool = False
+    needs_solve: bool = False
+    playing: bool = False
+    frame_index: int = 0
+    fps: float = 120.0
+    loop: bool = True
+    play_clock: float = 0.0
+    show_axes: bool = False
+    error: str | None = None
+    message: str | None = None
+    recent: list[tuple[str, str]] = field(default_factory=list)
+    pending_screenshot: str | None = None
+    camera_request: str | None = None
+    quit_requested: bool = False
+    skeleton_generation: int = 0
+    frame_ms: deque[float] = field(default_factory=lambda: deque(maxlen=240))
+    _frames_cache: tuple[int, BoneFrames] | None = field(default=None, repr=False)
+
+    @property
+    def frames(self) -> BoneFrames:
+        """Bone frames of the current pose (cached per pose object)."""
+        key = id(self.pose)
+        if self._frames_cache is None or self._frames_cache[0] != key:
+            self._frames_cache = (key, bone_frames(self.skeleton, self.pose.values))
+        return self._frames_cache[1]
+
+    @property
+    def effector_position(self) -> NDArray[np.float64]:
+        """End point of the effector bone, world, file units."""
+        return np.array(self.frames.end_world[self.skeleton.index(self.end_bone)])
+
+    def locked_for_solver(self) -> dict[str, set[str]]:
+        """``locked`` with no empty sets (an empty set would lock the whole bone)."""
+        return {b: set(d) for b, d in self.locked.items() if d}
+
+    def is_locked(self, bone: str, dof: str) -> bool:
+        """True when that DOF of that bone is locked."""
+        return dof in self.locked.get(bone, ())
+
+    @property
+    def fps_measured(self) -> float:
+        """Frames per second over the recent frames (0 before any)."""
+        if not self.frame_ms:
+            return 0.0
+        mean = sum(self.frame_ms) / len(self.frame_ms)
+        return 1000.0 / mean if mean > 0 else 0.0
+
+
+def display_scale(skeleton: Skeleton, pose: Pose) -> tuple[float, float, float]:
+    """``(metres per file unit, ground height in file units, rest height in metres)``.
+
+    The scale comes from the rest pose's height; the ground lies under the
+    lowest joint of ``pose`` (the first frame shown).
+    """
+    rest = bone_frames(skeleton, skeleton.rest_pose().values)
+    pts = np.concatenate([rest.start_world, rest.end_world])
+    height = float(pts[:, 1].max() - pts[:, 1].min())
+    fr = bone_frames(skeleton, pose.values)
+    ground = float(min(fr.start_world[:, 1].min(), fr.end_world[:, 1].min()))
+    scale = metres_per_unit(skeleton, height)
+    return scale, ground, max(height * scale, 0.01)
