@@ -99,7 +99,7 @@ def _read_fast(data: bytes, skeleton: Skeleton) -> Motion | None:
     seen: set[int] = set()
     for j in range(1, k):
         name = body[j].split(None, 1)[0]
-        bone = skeleton._by_name.get(name.lower())
+        bone = skeleton.find(name)
         if bone is None or bone in seen:
             return None
         seen.add(bone)
@@ -165,7 +165,7 @@ def _read_lines(f: BinaryIO, path: str, skeleton: Skeleton) -> Motion:
         if toks[0].startswith(":"):
             raise ParseError(path, line, f"keyword {toks[0]!r} inside frame {numbers[-1]}; expected a bone line")
         name = toks[0]
-        i = skeleton._by_name.get(name.lower())
+        i = skeleton.find(name)
         if i is None:
             valid = ", ".join(b.name for b in skeleton.bones if b.dofs)
             raise ParseError(path, line, f"unknown bone {name!r}; the skeleton's bones with dofs are: {valid}")

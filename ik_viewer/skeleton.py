@@ -190,13 +190,17 @@ class Skeleton:
         """Parent index per bone, ``-1`` for the root, shape (n_bones,)."""
         return np.array([b.parent for b in self.bones], dtype=np.int64)
 
+    def find(self, name: str) -> int | None:
+        """Bone index by name, case-insensitively, or None."""
+        return self._by_name.get(name.lower())
+
     def index(self, name: str) -> int:
         """Bone index by name, case-insensitively; the error lists the valid names."""
-        try:
-            return self._by_name[name.lower()]
-        except KeyError:
+        i = self.find(name)
+        if i is None:
             valid = ", ".join(self.bone_names)
-            raise BoneNameError(f"unknown bone {name!r}; valid bones: {valid}") from None
+            raise BoneNameError(f"unknown bone {name!r}; valid bones: {valid}")
+        return i
 
     def bone(self, name: str) -> Bone:
         """Bone by name, case-insensitively."""
