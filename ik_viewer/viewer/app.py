@@ -44,8 +44,8 @@ GL_COLOR_BUFFER_BIT, GL_NEAREST = 0x4000, 0x2600
 
 def gl_blit_function() -> BlitFn | None:
     """``glBlitFramebuffer`` with explicit rectangles (moderngl only copies whole framebuffers)."""
-    blit_addr = glfw.get_proc_address("glBlitFramebuffer")
-    bind_addr = glfw.get_proc_address("glBindFramebuffer")
+    blit_addr = ctypes.cast(glfw.get_proc_address("glBlitFramebuffer"), ctypes.c_void_p).value
+    bind_addr = ctypes.cast(glfw.get_proc_address("glBindFramebuffer"), ctypes.c_void_p).value
     if not blit_addr or not bind_addr:
         return None
     i = ctypes.c_int
@@ -110,7 +110,7 @@ class Viewer:
         glfw.set_cursor_pos_callback(self.window, self._on_cursor)
         glfw.set_scroll_callback(self.window, self._on_scroll)
         glfw.set_key_callback(self.window, self._on_key)
-        glfw.set_drop_callback(self.window, self._on_drop)
+        glfw.set_drop_callback(self.window, self._on_drop)  # type: ignore[arg-type]  # the stub is wrong
         imgui.create_context()
         implot.create_context()
         io = imgui.get_io()
@@ -120,7 +120,10 @@ class Viewer:
         imgui.get_style().font_scale_dpi = self.ui_scale
         # Opaque: the panel and the scene cover the window, so it is never cleared.
         imgui.get_style().set_color_(imgui.Col_.window_bg, imgui.ImVec4(0.11, 0.115, 0.13, 1.0))
-        self._addr = ctypes.cast(self.window, ctypes.c_void_p).value
+        addr = ctypes.cast(self.window, ctypes.c_void_p).value
+        if addr is None:
+            raise IKViewerError("GLFW returned no window")
+        self._addr = addr
         imgui.backends.glfw_init_for_opengl(self._addr, True)
         imgui.backends.opengl3_init("#version 330 core")
         self.panel = Panel(self.ui_scale, probe_path)
@@ -185,6 +188,9 @@ class Viewer:
         imgui.backends.opengl3_new_frame()
         imgui.backends.glfw_new_frame()
         imgui.new_frame()
+        if self.panel.probe.path is not None:
+            px = c.state.camera.project(c.state.target * c.state.scale, viewport)
+            self.panel.probe.value("scene.target", {"px": [round(float(px[0]), 2), round(float(px[1]), 2)]})
         c.apply_all(self.panel.draw(c.state, viewport.x, viewport.height))
         imgui.render()
 

@@ -192,11 +192,12 @@ class OrbitCamera:
         """Move closer (``steps`` > 0, scroll up) or farther away."""
         self.distance = float(np.clip(self.distance * factor**steps, 1e-3, 1e5))
 
-    def frame(self, points: ArrayLike, viewport: Viewport, margin: float = 1.15) -> None:
-        """Aim at the bounding sphere of ``points`` (``(n, 3)``, display units) and fit it.
+    def frame(self, points: ArrayLike, viewport: Viewport, margin: float = 1.12) -> None:
+        """Aim at the centre of ``points`` (``(n, 3)``, display units) and move in until they fit.
 
-        Keeps the direction of view; the fitted state becomes the new home for
-        :meth:`reset`.
+        Keeps the direction of view and picks the smallest distance at which
+        every point lies inside the viewport with ``margin`` to spare. The
+        fitted state becomes the new home for :meth:`reset`.
         """
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         pts = pts[np.all(np.isfinite(pts), axis=1)]
@@ -204,12 +205,17 @@ class OrbitCamera:
             return
         lo, hi = pts.min(axis=0), pts.max(axis=0)
         center = (lo + hi) / 2.0
-        radius = max(float(np.linalg.norm(pts - center, axis=1).max()), 1e-3)
-        half_v = math.radians(self.fov_y) / 2.0
-        half_h = math.atan(math.tan(half_v) * viewport.aspect)
-        half = min(half_v, half_h)
         self.center = center
-        self.distance = margin * radius / math.sin(half)
+        V = self.view_matrix()
+        right, up, back = V[0, :3], V[1, :3], V[2, :3]  # back points from the centre to the eye
+        rel = pts - center
+        x, y, z = rel @ right, rel @ up, rel @ back
+        tan_v = math.tan(math.radians(self.fov_y) / 2.0) / margin
+        tan_h = tan_v * viewport.aspect
+        # A point at camera depth (d - z) fits when |x| <= (d - z) tan_h and |y| <= (d - z) tan_v.
+        need = np.maximum(z + np.abs(x) / tan_h, z + np.abs(y) / tan_v)
+        radius = float(np.linalg.norm(rel, axis=1).max())
+        self.distance = max(float(need.max()), radius * 1.05, 1e-3)
         self._home = (self.center.copy(), self.distance, DEFAULT_YAW, DEFAULT_PITCH)
 
     def reset(self) -> None:

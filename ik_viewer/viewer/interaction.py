@@ -164,9 +164,10 @@ def key_intents(key: str, ctrl: bool, typing: bool) -> list[it.Intent]:
         return [it.Quit()]
     if typing or ctrl:
         return []
-    return {
+    keys: dict[str, list[it.Intent]] = {
         "space": [it.TogglePlay()],
         "r": [it.ResetPose()],
         "f": [it.FrameAll()],
         "home": [it.ResetCamera()],
-    }.get(key, [])
+    }
+    return keys.get(key, [])

@@ -26,7 +26,7 @@ def create_egl_context() -> moderngl.Context:
         IKViewerError: EGL or a usable driver is missing.
     """
     try:
-        return moderngl.create_standalone_context(backend="egl", require=330)
+        return moderngl.create_standalone_context(backend="egl", require=330)  # type: ignore[arg-type]
     except Exception as e:  # glcontext raises plain Exceptions
         raise IKViewerError(
             f"cannot create an EGL OpenGL context ({e}); install libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri"

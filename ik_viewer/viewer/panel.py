@@ -53,6 +53,11 @@ class Probe:
             entry["text"] = text
         self.items[name] = entry
 
+    def value(self, name: str, data: dict[str, Any]) -> None:
+        """Record something that is not a widget (for example the target's pixel)."""
+        if self.path is not None:
+            self.items[name] = data
+
     def flush(self) -> None:
         """Write the file when something changed since the last write."""
         if self.path is None:
@@ -270,7 +275,7 @@ class Panel:
                 imgui.same_line()
                 locked = state.is_locked(b.name, d)
                 changed, value = imgui.checkbox(f"{d}##{b.name}", locked)
-                self.probe.item(f"locks.{b.name}.{d}")
+                self.probe.item(f"locks.{b.name}.{d}", text="on" if locked else "off")
                 if changed:
                     out.append(it.SetLock(b.name, d, value))
             if opened:
@@ -309,7 +314,7 @@ class Panel:
         self.probe.item("solver.continuous")
         if changed:
             out.append(it.SetSolveContinuously(b))
-        if imgui.button("Step"):
+        if imgui.button("Step##one_iteration"):
             out.append(it.StepSolver())
         self.probe.item("solver.step")
         imgui.same_line()

@@ -14,6 +14,7 @@ Mesa llvmpipe that halves the frame time compared with a multisampled window.
 from __future__ import annotations
 
 from collections.abc import Callable
+from typing import cast
 
 import moderngl
 import numpy as np
@@ -34,6 +35,7 @@ class SceneTarget:
     """A multisampled colour+depth framebuffer and the texture it resolves into."""
 
     def __init__(self, ctx: moderngl.Context, size: tuple[int, int], samples: int) -> None:
+        self.ctx = ctx
         self.size = size
         self.samples = min(samples, int(ctx.max_samples)) if samples > 1 else 0
         self.color = ctx.renderbuffer(size, 4, samples=self.samples)
@@ -43,8 +45,17 @@ class SceneTarget:
         self.resolved = ctx.framebuffer(self.texture)
 
     def release(self) -> None:
+        ctx = self.ctx
+        if ctx.fbo is not None and ctx.fbo.glo in (self.fbo.glo, self.resolved.glo):
+            # Never leave a released framebuffer bound: the next one made would rebind it.
+            (ctx.screen or ctx.detect_framebuffer(0)).use()
         for obj in (self.fbo, self.resolved, self.color, self.depth, self.texture):
             obj.release()
+
+
+def _uniform(prog: moderngl.Program, name: str) -> moderngl.Uniform:
+    """A uniform of a program (KeyError when the shader has no such uniform)."""
+    return cast(moderngl.Uniform, prog[name])
 
 
 def gl_viewport_for(viewport: Viewport, fb_height: int, scale: float = 1.0) -> tuple[int, int, int, int]:
@@ -184,18 +195,18 @@ class Renderer:
             if self.capsule_inst.upload(scene.capsules):
                 self.capsule_vao.release()
                 self.capsule_vao = self._capsule_vao()
-            self.capsule_prog["u_view_proj"].write(mvp_bytes)
-            self.capsule_prog["u_eye"].value = eye
-            self.capsule_prog["u_ambient"].value = AMBIENT
+            _uniform(self.capsule_prog, "u_view_proj").write(mvp_bytes)
+            _uniform(self.capsule_prog, "u_eye").value = eye
+            _uniform(self.capsule_prog, "u_ambient").value = AMBIENT
             self.capsule_vao.render(moderngl.TRIANGLES, instances=len(scene.capsules))
 
         if len(scene.spheres):
             if self.sphere_inst.upload(scene.spheres):
                 self.sphere_vao.release()
                 self.sphere_vao = self._sphere_vao()
-            self.sphere_prog["u_view_proj"].write(mvp_bytes)
-            self.sphere_prog["u_eye"].value = eye
-            self.sphere_prog["u_ambient"].value = AMBIENT
+            _uniform(self.sphere_prog, "u_view_proj").write(mvp_bytes)
+            _uniform(self.sphere_prog, "u_eye").value = eye
+            _uniform(self.sphere_prog, "u_ambient").value = AMBIENT
             self.sphere_vao.render(moderngl.TRIANGLES, instances=len(scene.spheres))
 
         ctx.disable(moderngl.CULL_FACE)
@@ -203,15 +214,15 @@ class Renderer:
             if self.lines_buf.upload(scene.lines):
                 self.lines_vao.release()
                 self.lines_vao = self._lines_vao()
-            self.lines_prog["u_view_proj"].write(mvp_bytes)
+            _uniform(self.lines_prog, "u_view_proj").write(mvp_bytes)
             self.lines_vao.render(moderngl.LINES, vertices=len(scene.lines))
 
         ctx.enable(moderngl.BLEND)
         ctx.blend_func = moderngl.SRC_ALPHA, moderngl.ONE_MINUS_SRC_ALPHA
-        self.grid_prog["u_view_proj"].write(mvp_bytes)
-        self.grid_prog["u_ground_y"].value = scene.ground_y
-        self.grid_prog["u_color"].value = GRID
-        self.grid_prog["u_fade"].value = (GRID_HALF_EXTENT_M * 0.5, GRID_HALF_EXTENT_M)
+        _uniform(self.grid_prog, "u_view_proj").write(mvp_bytes)
+        _uniform(self.grid_prog, "u_ground_y").value = scene.ground_y
+        _uniform(self.grid_prog, "u_color").value = GRID
+        _uniform(self.grid_prog, "u_fade").value = (GRID_HALF_EXTENT_M * 0.5, GRID_HALF_EXTENT_M)
         self.grid_vao.render(moderngl.LINES)
         ctx.disable(moderngl.BLEND | moderngl.DEPTH_TEST)
 
@@ -248,7 +259,7 @@ class Renderer:
         screen.viewport = (x, y, w, h)
         self.ctx.disable(moderngl.DEPTH_TEST | moderngl.BLEND | moderngl.CULL_FACE)
         t.texture.use(0)
-        self.present_prog["u_image"].value = 0
+        _uniform(self.present_prog, "u_image").value = 0
         self.present_vao.render(moderngl.TRIANGLES, vertices=3)
 
     def release(self) -> None:

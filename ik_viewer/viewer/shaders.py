@@ -78,6 +78,6 @@ def load_program(ctx: moderngl.Context, name: str) -> moderngl.Program:
         raise ShaderError(f"cannot read shader {path}: {e.strerror or e}") from None
     stages = stage_sources(source, str(path))
     try:
-        return ctx.program(**stages)
+        return ctx.program(vertex_shader=stages["vertex_shader"], fragment_shader=stages.get("fragment_shader"))
     except moderngl.Error as e:
         raise ShaderError(f"{path}: {_name_lines(str(e), str(path))}") from None

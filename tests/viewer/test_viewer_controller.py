@@ -1,0 +1,383 @@
+"""The controller, intents, input handling and --dump-state, all without a window or GL."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ik_viewer import load_amc, load_asf
+from ik_viewer.errors import IKViewerError
+from ik_viewer.resources import default_motion_path, default_skeleton_path
+from ik_viewer.viewer import intents as it
+from ik_viewer.viewer.camera import Viewport
+from ik_viewer.viewer.controller import Controller, build_state, default_effector, default_start
+from ik_viewer.viewer.dump import state_json, write_state
+from ik_viewer.viewer.interaction import Mode, Pointer, key_intents
+from ik_viewer.viewer.scene import CHAIN, EFFECTOR, LOCKED, TARGET, bone_colors, build_scene, chain_bones
+
+VP = Viewport(360, 0, 920, 720)
+BAD_ASF = ":version 1.10\n:name bad\n:units\n  length 1\n:root\n  order TX TY TZ RX RY RZ\n  bogus line\n"
+
+
+@pytest.fixture(scope="module")
+def skel_and_motion():  # type: ignore[no-untyped-def]
+    skel = load_asf(default_skeleton_path())
+    return skel, load_amc(default_motion_path(), skel)
+
+
+@pytest.fixture
+def ctl(skel_and_motion) -> Controller:  # type: ignore[no-untyped-def]
+    skel, motion = skel_and_motion
+    state = build_state(skel, str(default_skeleton_path()), motion, str(default_motion_path()), viewport=VP)
+    return Controller(state, VP)
+
+
+def drag_target_by(c: Controller, offset: np.ndarray) -> None:
+    c.apply(it.BeginDrag())
+    c.apply(it.SetTarget(tuple(c.state.target + offset)))
+    for _ in range(5):
+        c.tick(1 / 60)
+    c.apply(it.EndDrag())
+
+
+# -- start-up ------------------------------------------------------------------------------
+def test_defaults_a_hand_effector_and_a_start_bone_that_is_its_ancestor(ctl: Controller) -> None:
+    s = ctl.state
+    assert s.end_bone == "rfingers" and s.start_bone == "lowerback"
+    assert s.skeleton.index(s.start_bone) in s.skeleton.ancestors(s.skeleton.index(s.end_bone))
+    assert np.allclose(s.target, s.effector_position)  # no jump at start
+    assert np.array_equal(s.pose.values, s.motion[0].values)  # type: ignore[index]
+    # CMU units: 1.75 m tall figure.
+    assert s.scale == pytest.approx(0.0254 / 0.45)
+    assert 1.5 < s.height_m < 2.0
+
+
+def test_default_effector_without_cmu_names_is_the_deepest_leaf() -> None:
+    from ik_viewer import Skeleton
+    from ik_viewer.skeleton import Bone
+
+    eye = np.eye(3)
+    lim = np.zeros((0, 2))
+    bones = (
+        Bone("root", 0, -1, np.array([0.0, 1.0, 0.0]), 0.0, eye, (), lim, 0),
+        Bone("a", 1, 0, np.array([0.0, 1.0, 0.0]), 1.0, eye, (), lim, 0),
+        Bone("b", 2, 1, np.array([0.0, 1.0, 0.0]), 1.0, eye, (), lim, 0),
+        Bone("c", 3, 0, np.array([1.0, 0.0, 0.0]), 1.0, eye, (), lim, 0),
+    )
+    sk = Skeleton(bones)
+    assert default_effector(sk) == "b"
+    assert default_start(sk, "b") == "a"
+
+
+def test_cli_options_end_start_target_lock(skel_and_motion) -> None:  # type: ignore[no-untyped-def]
+    skel, _ = skel_and_motion
+    s = build_state(
+        skel, "x.asf", end="lhand", start="lclavicle", target=(1, 2, 3), lock=[("lhumerus", ("rx",)), ("lradius", ())]
+    )
+    assert (s.end_bone, s.start_bone) == ("lhand", "lclavicle")
+    assert np.allclose(s.target, [1, 2, 3]) and s.needs_solve
+    assert s.locked == {"lhumerus": {"rx"}, "lradius": set(skel.bone("lradius").dofs)}
+
+
+@pytest.mark.parametrize(
+    "kwargs, message",
+    [
+        ({"end": "nope"}, "unknown bone"),
+        ({"end": "lhand", "start": "rclavicle"}, "valid start bones"),
+        ({"lock": [("lhumerus", ("tx",))]}, "has no dof"),
+    ],
+)
+def test_bad_cli_options_raise_project_errors(skel_and_motion, kwargs, message) -> None:  # type: ignore[no-untyped-def]
+    with pytest.raises(IKViewerError, match=message):
+        build_state(skel_and_motion[0], "x.asf", **kwargs)
+
+
+# -- the solver through intents --------------------------------------------------------
+def test_moving_the_target_makes_the_effector_follow(ctl: Controller) -> None:
+    s = ctl.state
+    start = s.effector_position.copy()
+    drag_target_by(ctl, np.array([1.0, 1.5, 1.0]))
+    assert np.linalg.norm(s.effector_position - start) > 1.5
+    assert np.linalg.norm(s.effector_position - s.target) < s.solver.epsilon
+    assert s.status.converged and s.status.iterations >= 0
+    assert len(s.status.history) >= 1 and s.status.history[-1] < s.solver.epsilon
+
+
+def test_locked_dof_does_not_change_while_dragging(ctl: Controller) -> None:
+    s = ctl.state
+    i = s.skeleton.dof_index("rhumerus", "rx")
+    before = s.pose.values.copy()
+    ctl.apply(it.SetLock("rhumerus", "rx", True))
+    drag_target_by(ctl, np.array([2.0, 2.0, 1.0]))
+    assert s.pose.values[i] == before[i]
+    moved = np.flatnonzero(~np.isclose(s.pose.values, before))
+    assert moved.size > 0 and i not in moved
+    ctl.apply(it.SetLock("rhumerus", "rx", False))
+    assert "rhumerus" not in s.locked  # no empty sets: they would lock the whole bone
+
+
+def test_lock_all_freezes_everything_and_unlock_all_frees_it(ctl: Controller) -> None:
+    s = ctl.state
+    ctl.apply(it.LockAll())
+    before = s.pose.values.copy()
+    drag_target_by(ctl, np.array([2.0, 0.0, 0.0]))
+    assert np.array_equal(s.pose.values, before)
+    ctl.apply(it.UnlockAll())
+    assert s.locked == {}
+    ctl.apply(it.Solve())
+    assert not np.array_equal(s.pose.values, before)
+
+
+def test_solve_continuously_off_leaves_solving_to_step_and_solve(ctl: Controller) -> None:
+    s = ctl.state
+    ctl.apply(it.SetSolveContinuously(False))
+    before = s.pose.values.copy()
+    ctl.apply(it.SetTarget(tuple(s.target + [0.0, 1.0, 1.0])))
+    ctl.tick(1 / 60)
+    assert np.array_equal(s.pose.values, before)
+    err0 = np.linalg.norm(s.effector_position - s.target)
+    ctl.apply(it.StepSolver())
+    assert s.status.iterations == 1
+    err1 = np.linalg.norm(s.effector_position - s.target)
+    assert err1 < err0
+    ctl.apply(it.Solve())
+    assert np.linalg.norm(s.effector_position - s.target) < s.solver.epsilon
+    ctl.apply(it.ResetPose())
+    assert np.array_equal(s.pose.values, before) and np.allclose(s.target, s.effector_position)
+
+
+def test_solver_settings_are_validated_and_bad_ones_shown(ctl: Controller) -> None:
+    ctl.apply(it.SetSolver(method="sdls", step=0.5, max_iterations=7, damping=0.2, epsilon=1e-2, limits=False))
+    cfg = ctl.state.solver
+    assert (cfg.method, cfg.step, cfg.max_iterations, cfg.damping, cfg.epsilon, cfg.limits) == (
+        "sdls",
+        0.5,
+        7,
+        0.2,
+        1e-2,
+        False,
+    )
+    ctl.apply(it.SetSolver(step=1.5))
+    assert ctl.state.solver.step == 0.5 and "step" in (ctl.state.error or "")
+
+
+def test_chain_selection(ctl: Controller) -> None:
+    s = ctl.state
+    ctl.apply(it.SetEffector("LHAND"))  # names are case-insensitive
+    assert s.end_bone == "lhand"
+    assert s.start_bone in ("lowerback",)  # still an ancestor, so kept
+    assert np.allclose(s.target, s.effector_position)
+    ctl.apply(it.SetStart("lclavicle"))
+    assert s.start_bone == "lclavicle"
+    ctl.apply(it.SetStart("rclavicle"))
+    assert s.start_bone == "lclavicle" and "valid start bones" in (s.error or "")
+    ctl.apply(it.SetEffector("rfoot"))  # lclavicle is not an ancestor: a valid default is chosen
+    assert s.skeleton.index(s.start_bone) in s.skeleton.ancestors(s.skeleton.index("rfoot"))
+
+
+def test_pins_hold_their_effectors_while_another_moves(ctl: Controller) -> None:
+    s = ctl.state
+    ctl.apply(it.SetEffector("lhand"))
+    ctl.apply(it.AddPin())
+    pinned = s.effector_position.copy()
+    ctl.apply(it.SetEffector("rhand"))
+    targets, start = ctl.solve_targets()
+    assert set(targets) == {"rhand", "lhand"}
+    assert s.skeleton.index(start) in s.skeleton.ancestors(s.skeleton.index("lhand"))
+    drag_target_by(ctl, np.array([0.0, 1.5, 1.0]))
+    lhand = s.frames.end_world[s.skeleton.index("lhand")]
+    assert np.linalg.norm(lhand - pinned) < 10 * s.solver.epsilon
+    assert np.linalg.norm(s.effector_position - s.target) < 10 * s.solver.epsilon
+    ctl.apply(it.RemovePin("lhand"))
+    assert s.pins == {}
+
+
+# -- files -------------------------------------------------------------------------------
+def test_a_bad_file_shows_its_error_and_keeps_the_skeleton(ctl: Controller, tmp_path: Path) -> None:
+    bad = tmp_path / "bad.asf"
+    bad.write_text(BAD_ASF)
+    before = ctl.state
+    ctl.apply(it.LoadSkeleton(str(bad)))
+    assert ctl.state is before
+    assert ctl.state.error and "bad.asf:" in ctl.state.error
+    ctl.apply(it.LoadSkeleton(str(tmp_path / "missing.asf")))
+    assert ctl.state is before and "missing.asf" in (ctl.state.error or "")
+    ctl.apply(it.LoadMotion(str(bad)))
+    assert ctl.state.motion is before.motion and ctl.state.error
+    ctl.apply(it.LoadFiles((str(tmp_path / "notes.txt"),)))
+    assert "not an .asf or .amc" in (ctl.state.error or "")
+    ctl.apply(it.DismissError())
+    assert ctl.state.error is None
+
+
+def test_loading_a_skeleton_replaces_the_state_and_keeps_settings(ctl: Controller) -> None:
+    ctl.apply(it.SetSolver(method="pinv"))
+    ctl.apply(it.SetLock("rhumerus", "rx", True))
+    old = ctl.state
+    ctl.apply(it.LoadSkeleton(str(default_skeleton_path())))
+    new = ctl.state
+    assert new is not old and new.error is None
+    assert new.motion is None and new.locked == {} and new.solver.method == "pinv"
+    assert new.skeleton_generation == old.skeleton_generation + 1
+    assert new.recent[0] == ("asf", str(default_skeleton_path()))
+    ctl.apply(it.LoadFiles((str(default_motion_path()),)))
+    assert ctl.state.motion is not None and ctl.state.recent[0][0] == "amc"
+
+
+def test_save_pose_writes_an_amc_that_reads_back(ctl: Controller, tmp_path: Path) -> None:
+    drag_target_by(ctl, np.array([0.5, 1.0, 0.5]))
+    out = tmp_path / "pose.amc"
+    ctl.apply(it.SavePose(str(out)))
+    assert ctl.state.error is None
+    back = load_amc(out, ctl.state.skeleton)
+    assert np.allclose(back[0].values, ctl.state.pose.values, atol=1e-5)
+    ctl.apply(it.SavePose(str(tmp_path / "no" / "such" / "dir.amc")))
+    assert ctl.state.error
+
+
+def test_screenshot_is_requested_from_the_window(ctl: Controller) -> None:
+    ctl.apply(it.Screenshot("shot.png"))
+    assert ctl.state.pending_screenshot == "shot.png"
+
+
+# -- motion ------------------------------------------------------------------------------
+def test_playback_advances_by_fps_and_loops(ctl: Controller) -> None:
+    s = ctl.state
+    assert s.motion is not None and s.fps == 120.0
+    ctl.apply(it.TogglePlay())
+    assert s.playing
+    ctl.tick(0.1)  # 12 frames at 120 fps
+    assert s.frame_index == 12
+    assert np.array_equal(s.pose.values, s.motion[12].values)
+    ctl.apply(it.SetFps(30))
+    ctl.tick(0.1)
+    assert s.frame_index == 15
+    ctl.apply(it.SetFrame(len(s.motion) - 1))
+    ctl.tick(1 / 30)  # one frame at 30 fps
+    assert s.frame_index == 0  # looped
+    ctl.apply(it.SetLoop(False))
+    ctl.apply(it.SetFrame(len(s.motion) - 2))
+    ctl.tick(1.0)
+    assert s.frame_index == len(s.motion) - 1 and not s.playing
+    ctl.apply(it.SetFps(-1))
+    assert "fps" in (s.error or "")
+
+
+# -- scene -------------------------------------------------------------------------------
+def test_scene_marks_chain_effector_locked_and_target(ctl: Controller) -> None:
+    s = ctl.state
+    ctl.apply(it.SetLock("thorax", "rx", True))
+    colors = bone_colors(s)
+    chain = chain_bones(s.skeleton, s.end_bone, s.start_bone)
+    assert s.skeleton.index("rhumerus") in chain and s.skeleton.index("lhumerus") not in chain
+    assert tuple(colors[s.skeleton.index("rhumerus")]) == pytest.approx(CHAIN)
+    assert tuple(colors[s.skeleton.index("thorax")]) == pytest.approx(LOCKED)
+    assert tuple(colors[s.skeleton.index("rfingers")]) == pytest.approx(EFFECTOR)
+    scene = build_scene(s)
+    assert tuple(scene.spheres[-1, 4:8]) == pytest.approx(TARGET)
+    assert np.allclose(scene.spheres[-1, :3], s.target * s.scale, atol=1e-5)
+    assert len(scene.capsules) == sum(1 for b in s.skeleton.bones if b.length > 0)
+    ctl.apply(it.ShowAxes(True))
+    assert len(build_scene(s).lines) == 6 * len(s.skeleton.bones)
+
+
+# -- input handling ------------------------------------------------------------------------
+def test_pressing_on_the_target_and_dragging_moves_it_under_the_cursor(ctl: Controller) -> None:
+    s, p = ctl.state, Pointer()
+    scene = build_scene(s)
+    px, py, _ = s.camera.project(scene.target, VP)
+    out = p.press(0, px + 2, py - 1, False, s, scene, VP)
+    assert out == [it.BeginDrag()] and p.mode is Mode.DRAG_TARGET
+    ctl.apply_all(out)
+    ctl.apply_all(p.move(px + 62, py - 41, s, VP))
+    moved = s.camera.project(s.target * s.scale, VP)
+    assert moved[0] == pytest.approx(px + 60, abs=1e-3) and moved[1] == pytest.approx(py - 40, abs=1e-3)
+    ctl.tick(1 / 60)
+    assert np.linalg.norm(s.effector_position - s.target) < s.solver.epsilon
+    assert p.release(0, px + 62, py - 41) == [it.EndDrag()] and not p.active
+
+
+def test_clicking_a_bone_makes_it_the_effector(ctl: Controller) -> None:
+    s, p = ctl.state, Pointer()
+    scene = build_scene(s)
+    i = s.skeleton.index("ltibia")
+    row = int(np.flatnonzero(scene.capsule_bones == i)[0])
+    mid = (scene.capsules[row, 0:3] + scene.capsules[row, 3:6]) / 2
+    px, py, _ = s.camera.project(mid, VP)
+    assert p.press(0, px, py, False, s, scene, VP) == []
+    assert p.move(px + 1, py, s, VP) == []  # within the click slop
+    out = p.release(0, px + 1, py)
+    assert out == [it.SetEffector("ltibia")]
+
+
+def test_dragging_empty_space_orbits_and_right_drag_pans(ctl: Controller) -> None:
+    s, p = ctl.state, Pointer()
+    scene = build_scene(s)
+    x, y = VP.x + 20, VP.y + 20
+    assert p.press(0, x, y, False, s, scene, VP) == []
+    assert p.move(x + 30, y, s, VP) == [it.Orbit(30, 0)]
+    assert p.move(x + 40, y + 5, s, VP) == [it.Orbit(10, 5)]
+    assert p.release(0, x + 40, y + 5) == []  # an orbit is not a click
+    assert p.press(1, x, y, False, s, scene, VP) == []
+    assert p.move(x + 3, y + 4, s, VP) == [it.Pan(3, 4)]
+    p.release(1, x, y)
+    assert p.press(0, 10, 10, False, s, scene, VP) == []  # under the panel: not ours
+    assert not p.active
+    assert Pointer.scroll(1.0) == [it.Zoom(1.0)]
+    yaw = s.camera.yaw
+    ctl.apply(it.Orbit(50, 0))
+    assert s.camera.yaw != yaw
+
+
+def test_keys() -> None:
+    assert key_intents("q", ctrl=True, typing=False) == [it.Quit()]
+    assert key_intents("q", ctrl=True, typing=True) == [it.Quit()]
+    assert key_intents("space", ctrl=False, typing=False) == [it.TogglePlay()]
+    assert key_intents("r", ctrl=False, typing=False) == [it.ResetPose()]
+    assert key_intents("f", ctrl=False, typing=False) == [it.FrameAll()]
+    assert key_intents("home", ctrl=False, typing=False) == [it.ResetCamera()]
+    assert key_intents("r", ctrl=False, typing=True) == []  # typing in a text field
+    assert key_intents("q", ctrl=False, typing=False) == []
+
+
+def test_quit_intent(ctl: Controller) -> None:
+    ctl.apply(it.Quit())
+    assert ctl.state.quit_requested
+
+
+# -- --dump-state ----------------------------------------------------------------------------
+def test_dump_state_json(ctl: Controller, tmp_path: Path) -> None:
+    ctl.apply(it.SetLock("rhumerus", "rz", True))
+    ctl.apply(it.SetLock("rhumerus", "rx", True))
+    drag_target_by(ctl, np.array([0.5, 1.0, 0.5]))
+    data = state_json(ctl.state, VP, [5.0, 7.0, 6.0])
+    path = tmp_path / "state.json"
+    write_state(path, data)
+    got = json.loads(path.read_text())
+    assert set(got) == {
+        "skeleton",
+        "end_bone",
+        "start_bone",
+        "target",
+        "target_screen",
+        "effector",
+        "converged",
+        "locked",
+        "pose",
+        "frame_ms_median",
+    }
+    s = ctl.state
+    assert got["skeleton"] == str(default_skeleton_path())
+    assert (got["end_bone"], got["start_bone"]) == ("rfingers", "lowerback")
+    assert got["locked"] == {"rhumerus": ["rx", "rz"]}  # in the bone's DOF order
+    assert got["converged"] is True
+    assert np.allclose(got["effector"], got["target"], atol=s.solver.epsilon)
+    px = s.camera.project(np.array(got["target"]) * s.scale, VP)
+    assert got["target_screen"] == pytest.approx([px[0], px[1]])
+    assert got["frame_ms_median"] == 6.0
+    rx = got["pose"]["rhumerus"]["rx"]
+    assert rx == pytest.approx(math.degrees(s.pose.values[s.skeleton.dof_index("rhumerus", "rx")]))

@@ -1,0 +1,195 @@
+"""End to end: the real ``ik-viewer`` window under Xvfb, driven by xdotool.
+
+The app is started as a user would start it. Two hooks make it observable:
+``--dump-state`` (the final state as JSON, written on exit) and
+``IK_VIEWER_UI_PROBE`` (the panel's widget rectangles, so the tests click the
+real checkbox and the real path field, wherever the layout puts them).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from ik_viewer import load_amc, load_asf
+from ik_viewer.fk import bone_frames
+from ik_viewer.resources import default_motion_path, default_skeleton_path
+
+STEP_S = 0.12  # between input events, so the app polls between press and release
+
+
+class App:
+    """One running ``ik-viewer view`` process."""
+
+    def __init__(self, display: str, tmp: Path, *args: str) -> None:
+        self.display = display
+        self.probe_path = tmp / "probe.json"
+        self.dump_path = tmp / "state.json"
+        env = {**os.environ, "DISPLAY": display, "IK_VIEWER_UI_PROBE": str(self.probe_path)}
+        env["IK_VIEWER_NO_DIALOGS"] = "1"  # never call zenity or kdialog
+        env.pop("WAYLAND_DISPLAY", None)
+        cmd = [sys.executable, "-m", "ik_viewer", "view", *args, "--no-vsync", "--dump-state", str(self.dump_path)]
+        self.log = tmp / "app.log"
+        self.proc = subprocess.Popen(cmd, env=env, cwd=tmp, stdout=self.log.open("w"), stderr=subprocess.STDOUT)
+
+    def probe(self) -> dict[str, Any]:
+        try:
+            return json.loads(self.probe_path.read_text())
+        except (OSError, ValueError):
+            return {}
+
+    def wait_probe(self, ok: Callable[[dict[str, Any]], bool], what: str, timeout: float = 30.0) -> dict[str, Any]:
+        deadline = time.monotonic() + timeout
+        while time.monotonic() < deadline:
+            if self.proc.poll() is not None:
+                pytest.fail(f"viewer exited ({self.proc.returncode}) while waiting for {what}:\n{self.log.read_text()}")
+            data = self.probe()
+            if data and ok(data):
+                return data
+            time.sleep(0.05)
+        pytest.fail(f"timed out waiting for {what}; probe: {sorted(self.probe())}\n{self.log.read_text()}")
+
+    def xdo(self, *args: str) -> None:
+        subprocess.run(["xdotool", *args], env={**os.environ, "DISPLAY": self.display}, check=True, timeout=10)
+
+    def centre(self, name: str) -> tuple[int, int]:
+        x0, y0, x1, y1 = self.probe()[name]["rect"]
+        return int((x0 + x1) / 2), int((y0 + y1) / 2)
+
+    def click(self, x: float, y: float) -> None:
+        self.xdo("mousemove", str(int(x)), str(int(y)))
+        time.sleep(STEP_S)
+        self.xdo("mousedown", "1")
+        time.sleep(STEP_S)
+        self.xdo("mouseup", "1")
+        time.sleep(STEP_S)
+
+    def drag(self, start: tuple[float, float], end: tuple[float, float], steps: int = 8) -> None:
+        self.xdo("mousemove", str(round(start[0])), str(round(start[1])))
+        time.sleep(STEP_S)
+        self.xdo("mousedown", "1")
+        time.sleep(STEP_S)
+        for k in range(1, steps + 1):
+            x = start[0] + (end[0] - start[0]) * k / steps
+            y = start[1] + (end[1] - start[1]) * k / steps
+            self.xdo("mousemove", str(round(x)), str(round(y)))
+            time.sleep(STEP_S / 2)
+        time.sleep(STEP_S)
+        self.xdo("mouseup", "1")
+        time.sleep(STEP_S)
+
+    def quit(self) -> dict[str, Any]:
+        self.xdo("key", "ctrl+q")
+        try:
+            code = self.proc.wait(timeout=20)
+        except subprocess.TimeoutExpired:
+            self.proc.kill()
+            pytest.fail("viewer did not quit on Ctrl+Q")
+        assert code == 0, self.log.read_text()
+        assert "Traceback" not in self.log.read_text()
+        return json.loads(self.dump_path.read_text())
+
+    def stop(self) -> None:
+        if self.proc.poll() is None:
+            self.proc.kill()
+            self.proc.wait(timeout=10)
+
+
+@pytest.fixture
+def app(xserver: str, tmp_path: Path):  # type: ignore[no-untyped-def]
+    apps: list[App] = []
+
+    def start(*args: str) -> App:
+        a = App(xserver, tmp_path, *args)
+        apps.append(a)
+        return a
+
+    yield start
+    for a in apps:
+        a.stop()
+
+
+@pytest.fixture(scope="module")
+def frame0():  # type: ignore[no-untyped-def]
+    """The bundled skeleton and the first pose of the bundled walk (what a plain ``ik-viewer`` shows)."""
+    skel = load_asf(default_skeleton_path())
+    pose = load_amc(default_motion_path(), skel)[0]
+    return skel, pose
+
+
+def test_dragging_the_target_makes_the_effector_follow(app, frame0) -> None:  # type: ignore[no-untyped-def]
+    skel, pose = frame0
+    a = app()  # no files: the bundled skeleton and motion
+    x, y = a.wait_probe(lambda d: "scene.target" in d, "the first frame")["scene.target"]["px"]
+    a.drag((x, y), (x + 90, y - 70))
+    time.sleep(0.3)
+    got = a.quit()
+    assert got["skeleton"] == str(default_skeleton_path())
+    assert got["end_bone"] == "rfingers" and got["start_bone"] == "lowerback"
+    # The target followed the mouse in the view plane ...
+    assert got["target_screen"] == pytest.approx([x + 90, y - 70], abs=1.5)
+    # ... and the effector followed the target, away from where it started.
+    start = bone_frames(skel, pose.values).end_world[skel.index("rfingers")]
+    effector, target = np.array(got["effector"]), np.array(got["target"])
+    assert np.linalg.norm(effector - start) > 2.0
+    assert np.linalg.norm(effector - target) < 1e-2
+    assert got["converged"] is True
+    assert got["frame_ms_median"] > 0
+
+
+def test_a_dof_locked_in_the_panel_does_not_move_when_dragging(app, frame0) -> None:  # type: ignore[no-untyped-def]
+    skel, pose = frame0
+    a = app()
+    a.wait_probe(lambda d: d.get("locks.rhumerus.rx", {}).get("visible"), "the rhumerus rx checkbox")
+    a.click(*a.centre("locks.rhumerus.rx"))
+    a.wait_probe(lambda d: d["locks.rhumerus.rx"].get("text") == "on", "the checkbox to be ticked", 10)
+    x, y = a.probe()["scene.target"]["px"]
+    a.drag((x, y), (x + 80, y - 90))
+    time.sleep(0.3)
+    got = a.quit()
+    assert got["locked"] == {"rhumerus": ["rx"]}
+    before = skel.pose_to_dict(pose)
+    assert got["pose"]["rhumerus"]["rx"] == pytest.approx(before["rhumerus"]["rx"], abs=1e-9)
+    # The drag did move the chain: the free DOFs changed.
+    changed = [
+        (b, d)
+        for b in ("rhumerus", "rradius", "rclavicle", "thorax", "upperback", "lowerback")
+        for d in before[b]
+        if not math.isclose(got["pose"][b][d], before[b][d], abs_tol=1e-6)
+    ]
+    assert len(changed) >= 2 and ("rhumerus", "rx") not in changed
+    start = bone_frames(skel, pose.values).end_world[skel.index("rfingers")]
+    assert np.linalg.norm(np.array(got["effector"]) - start) > 1.0
+
+
+def test_a_bad_file_from_the_path_field_shows_its_error_and_the_app_keeps_running(app, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    bad = tmp_path / "bad.asf"
+    bad.write_text(":version 1.10\n:name broken\n:root\n  order TX TY TZ\n  this is not ASF\n")
+    a = app()
+    a.wait_probe(lambda d: "files.header" in d, "the panel")
+    a.click(*a.centre("files.header"))
+    a.wait_probe(lambda d: d.get("files.path", {}).get("visible"), "the path field", 10)
+    a.click(*a.centre("files.path"))
+    a.xdo("type", "--delay", "10", str(bad))
+    time.sleep(STEP_S)
+    a.click(*a.centre("files.load_asf"))
+    err = a.wait_probe(lambda d: "error" in d, "the error message", 10)["error"]
+    assert err["visible"]
+    assert str(bad) in err["text"] and ":" in err["text"].replace(str(bad), "", 1)
+    assert a.proc.poll() is None  # still running
+    # Still interactive: the scene answers a drag after the error.
+    x, y = a.probe()["scene.target"]["px"]
+    a.drag((x, y), (x + 40, y + 30), steps=4)
+    got = a.quit()
+    assert got["skeleton"] == str(default_skeleton_path())  # the old skeleton stayed
+    assert got["target_screen"] == pytest.approx([x + 40, y + 30], abs=1.5)

@@ -1,0 +1,201 @@
+"""Offscreen GL through EGL: shaders compile, and pixels land where the Python maths says.
+
+No golden images: every expected pixel position comes from the camera's own
+projection, and every expected colour from the scene's colours and the
+shaders' lighting formula (colour * (ambient + (1 - ambient) * n.v)).
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ik_viewer import load_amc, load_asf
+from ik_viewer.resources import default_motion_path, default_skeleton_path, shader_dir
+from ik_viewer.viewer.camera import Viewport
+from ik_viewer.viewer.controller import build_state
+from ik_viewer.viewer.scene import BACKGROUND, LOCKED, TARGET, build_scene
+
+moderngl = pytest.importorskip("moderngl")
+
+from ik_viewer.viewer.offscreen import render_state, state_for_render  # noqa: E402
+from ik_viewer.viewer.png import read_png  # noqa: E402
+from ik_viewer.viewer.renderer import Renderer  # noqa: E402
+from ik_viewer.viewer.shaders import PROGRAMS, ShaderError, load_program, stage_sources  # noqa: E402
+
+SIZE = (640, 400)
+VP = Viewport(0, 0, *SIZE)
+
+
+def rgb8(c: tuple[float, ...]) -> np.ndarray:
+    return np.round(np.asarray(c[:3]) * 255).astype(int)
+
+
+BG = rgb8(BACKGROUND)
+
+
+@pytest.fixture(scope="module")
+def humanoid():  # type: ignore[no-untyped-def]
+    skel = load_asf(default_skeleton_path())
+    return skel, load_amc(default_motion_path(), skel)
+
+
+def make_state(humanoid, target=None):  # type: ignore[no-untyped-def]
+    skel, motion = humanoid
+    return build_state(skel, str(default_skeleton_path()), motion, None, target=target, viewport=VP)
+
+
+# -- shaders ---------------------------------------------------------------------------------
+def test_every_shader_file_is_a_listed_program() -> None:
+    files = sorted(p.stem for p in shader_dir().glob("*.glsl"))
+    assert files == sorted(PROGRAMS + ("present",))
+
+
+@pytest.mark.parametrize("name", sorted(p.stem for p in shader_dir().glob("*.glsl")))
+def test_every_shader_compiles_and_links(egl_ctx, name: str) -> None:  # type: ignore[no-untyped-def]
+    prog = load_program(egl_ctx, name)
+    try:
+        assert prog.glo > 0
+    finally:
+        prog.release()
+
+
+def test_stages_are_selected_by_defines_and_keep_line_numbers() -> None:
+    src = "// comment\n#version 330 core\n#if defined VERTEX_SHADER\nvoid main() {}\n#endif\n"
+    stages = stage_sources(src)
+    assert set(stages) == {"vertex_shader"}
+    vs = stages["vertex_shader"].splitlines()
+    assert vs[0] == "#version 330 core" and vs[1] == "#define VERTEX_SHADER" and vs[2] == "#line 1"
+    assert vs[3:] == ["// comment", "", "#if defined VERTEX_SHADER", "void main() {}", "#endif"]
+    with pytest.raises(ShaderError, match="no #version"):
+        stage_sources("void main() {}")
+
+
+def test_a_compile_error_names_the_file_and_line(egl_ctx, tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    (tmp_path / "broken.glsl").write_text(
+        "#version 330 core\n#if defined VERTEX_SHADER\nvoid main() {\n  gl_Position = oops;\n}\n#endif\n"
+        "#if defined FRAGMENT_SHADER\nout vec4 c;\nvoid main() { c = vec4(1.0); }\n#endif\n"
+    )
+    monkeypatch.setattr("ik_viewer.viewer.shaders.shader_dir", lambda: tmp_path)
+    with pytest.raises(ShaderError) as e:
+        load_program(egl_ctx, "broken")
+    assert f"{tmp_path / 'broken.glsl'}:4:" in str(e.value)
+    assert "oops" in str(e.value)
+    _ = egl_ctx.error
+
+
+# -- pixels ----------------------------------------------------------------------------------
+def test_skeleton_is_drawn_where_its_bones_project(egl_ctx, humanoid) -> None:  # type: ignore[no-untyped-def]
+    state = make_state(humanoid)
+    img = render_state(egl_ctx, state, SIZE).astype(int)
+    assert img.shape == (SIZE[1], SIZE[0], 3)
+    assert np.abs(img[2, 2] - BG).max() <= 2  # a corner is background
+    scene = build_scene(state)
+    mids = (scene.capsules[:, 0:3] + scene.capsules[:, 3:6]) / 2
+    a_px = state.camera.project(scene.capsules[:, 0:3], VP)[:, :2]
+    b_px = state.camera.project(scene.capsules[:, 3:6], VP)[:, :2]
+    lengths_px = np.linalg.norm(a_px - b_px, axis=1)
+    hits = 0
+    checked = 0
+    for mid, length in zip(mids, lengths_px):
+        if length < 8:  # too short to have a clear middle
+            continue
+        x, y = np.round(state.camera.project(mid, VP)[:2]).astype(int)
+        checked += 1
+        patch = img[y - 1 : y + 2, x - 1 : x + 2].reshape(-1, 3)
+        if np.abs(patch - BG).max(axis=1).max() > 40:
+            hits += 1
+    assert checked >= 15 and hits == checked
+    # The body covers a plausible area, not the whole image.
+    fg = np.abs(img - BG).max(axis=2) > 40
+    assert 0.005 < fg.mean() < 0.3
+
+
+def test_target_colour_is_at_its_projected_position(egl_ctx, humanoid) -> None:  # type: ignore[no-untyped-def]
+    skel, _ = humanoid
+    # A target well away from the body, so nothing covers it.
+    state = make_state(humanoid, target=(-30.0, 25.0, 10.0))
+    img = render_state(egl_ctx, state, SIZE).astype(int)
+    scene = build_scene(state)
+    cx, cy, _ = state.camera.project(scene.target, VP)
+    # The sphere's centre faces the eye (n.v = 1): its pixel is the plain target colour.
+    centre = img[int(round(cy)), int(round(cx))]
+    assert np.abs(centre - rgb8(TARGET)).max() <= 6
+    # All target-coloured pixels form a disc centred on the projection, of the projected radius.
+    hue = (img[:, :, 1] > 100) & (img[:, :, 1] > 2 * img[:, :, 0]) & (img[:, :, 1] > 2 * img[:, :, 2])
+    ys, xs = np.nonzero(hue)
+    assert xs.size > 20
+    assert xs.mean() + 0.5 == pytest.approx(cx, abs=1.0)
+    assert ys.mean() + 0.5 == pytest.approx(cy, abs=1.0)
+    depth = float((scene.target - state.camera.eye) @ state.camera.forward)
+    r_px = scene.target_radius * state.camera.pixels_per_unit(depth, VP)
+    assert np.sqrt(xs.size / np.pi) == pytest.approx(r_px, rel=0.2)
+
+
+def test_locked_bones_are_drawn_in_the_lock_colour(egl_ctx, humanoid) -> None:  # type: ignore[no-untyped-def]
+    state = make_state(humanoid)
+    state.locked = {"lfemur": {"rx"}}
+    img = render_state(egl_ctx, state, SIZE).astype(int)
+    scene = build_scene(state)
+    row = int(np.flatnonzero(scene.capsule_bones == state.skeleton.index("lfemur"))[0])
+    mid = (scene.capsules[row, 0:3] + scene.capsules[row, 3:6]) / 2
+    x, y = np.round(state.camera.project(mid, VP)[:2]).astype(int)
+    patch = img[y - 1 : y + 2, x - 1 : x + 2].reshape(-1, 3)
+    # Lit, so darker than the base colour, but blue-dominant like LOCKED and unlike every other bone colour.
+    best = patch[np.argmax(patch[:, 2])]
+    assert best[2] > best[0] + 60 and best[2] > best[1] + 30
+    assert best[2] <= rgb8(LOCKED)[2] + 2
+
+
+def test_renderer_resources_are_released(egl_ctx, humanoid) -> None:  # type: ignore[no-untyped-def]
+    state = make_state(humanoid)
+    r = Renderer(egl_ctx)
+    render_state(egl_ctx, state, SIZE, renderer=r)
+    objs = [r.capsule_prog, r.capsule_vao, r.capsule_inst.buffer, r.sphere_inst.buffer, r.grid_vbo]
+    r.release()
+    assert all(type(o.mglo).__name__ == "InvalidObject" for o in objs)
+    assert r.target is None
+
+
+def test_render_command_writes_the_png(tmp_path: Path) -> None:
+    out = tmp_path / "shot.png"
+    cmd = [
+        sys.executable,
+        "-m",
+        "ik_viewer",
+        "render",
+        "--target",
+        "-30",
+        "25",
+        "10",
+        "--out",
+        str(out),
+        "--size",
+        "320x200",
+    ]
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}  # needs no display
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=60, env=env)
+    if r.returncode == 2 and "EGL" in r.stderr:
+        pytest.skip(r.stderr.strip())
+    assert r.returncode == 0, r.stderr
+    img = read_png(out).astype(int)
+    assert img.shape == (200, 320, 3)
+    # Same scene as drawn in-process: the target is where the maths puts it.
+    state = state_for_render(None, None, None, (-30.0, 25.0, 10.0), (320, 200))
+    cx, cy, _ = state.camera.project(state.target * state.scale, Viewport(0, 0, 320, 200))
+    assert np.abs(img[int(round(cy)), int(round(cx))] - rgb8(TARGET)).max() <= 8
+    assert np.abs(img[1, 1] - BG).max() <= 2
+
+
+def test_render_command_reports_bad_input_in_one_line(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.asf"
+    bad.write_text(":version 1.10\n:root\n  order TX\n  nonsense\n")
+    cmd = [sys.executable, "-m", "ik_viewer", "render", str(bad), "--out", str(tmp_path / "x.png")]
+    r = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
+    assert r.returncode == 2
+    assert r.stderr.startswith("error: ") and "bad.asf" in r.stderr and "Traceback" not in r.stderr

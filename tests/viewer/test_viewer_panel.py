@@ -1,0 +1,146 @@
+"""The imgui panel, headless: it draws for real skeletons and turns clicks into intents."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterator
+from pathlib import Path
+
+import pytest
+from viewer_helpers import sample_file
+
+from ik_viewer import load_amc, load_asf
+from ik_viewer.resources import default_motion_path, default_skeleton_path
+from ik_viewer.viewer import intents as it
+from ik_viewer.viewer.camera import Viewport
+from ik_viewer.viewer.controller import Controller, build_state
+
+imgui = pytest.importorskip("imgui_bundle").imgui
+from imgui_bundle import implot  # noqa: E402
+
+from ik_viewer.viewer.panel import Panel  # noqa: E402
+
+W, H = 1280, 720
+VP = Viewport(360, 0, W - 360, H)
+
+
+@pytest.fixture
+def gui() -> Iterator[None]:
+    imgui.create_context()
+    implot.create_context()
+    io = imgui.get_io()
+    io.set_ini_filename("")
+    io.display_size = imgui.ImVec2(W, H)
+    io.backend_flags |= imgui.BackendFlags_.renderer_has_textures
+    yield
+    implot.destroy_context()
+    imgui.destroy_context()
+
+
+class Harness:
+    """Runs panel frames with scripted mouse input."""
+
+    def __init__(self, controller: Controller, probe: Path) -> None:
+        self.c = controller
+        self.panel = Panel(1.0, str(probe))
+        self.probe = probe
+        self.t = 0.0
+
+    def frame(self) -> list[it.Intent]:
+        io = imgui.get_io()
+        self.t += 1 / 60
+        io.delta_time = 1 / 60
+        imgui.new_frame()
+        out = self.panel.draw(self.c.state, VP.x, VP.height)
+        imgui.render()
+        self.c.apply_all(out)
+        return out
+
+    def rects(self) -> dict:  # type: ignore[type-arg]
+        return json.loads(self.probe.read_text())
+
+    def click(self, name: str) -> list[it.Intent]:
+        item = self.rects()[name]
+        assert item["visible"], f"{name} is scrolled out of view"
+        x0, y0, x1, y1 = item["rect"]
+        x, y = (x0 + x1) / 2, (y0 + y1) / 2
+        io = imgui.get_io()
+        io.add_mouse_pos_event(x, y)
+        self.frame()
+        io.add_mouse_button_event(0, True)
+        out = self.frame()
+        io.add_mouse_button_event(0, False)
+        out += self.frame()
+        out += self.frame()
+        return out
+
+
+def make(path: Path | None = None, motion: Path | None = None) -> Controller:
+    skel = load_asf(path or default_skeleton_path())
+    mot = load_amc(motion, skel) if motion else load_amc(default_motion_path(), skel) if path is None else None
+    return Controller(build_state(skel, str(path or default_skeleton_path()), mot, None, viewport=VP), VP)
+
+
+def test_panel_draws_for_the_bundled_and_real_skeletons(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    for asf, amc in [(None, None), ("cmu_07/07-walk.asf", "cmu_07/07_05-walk.amc"), ("tabs/test.asf", None)]:
+        c = make(sample_file(asf) if asf else None, sample_file(amc) if amc else None)
+        h = Harness(c, tmp_path / "probe.json")
+        for _ in range(3):
+            assert h.frame() == []  # drawing alone asks for nothing
+        rects = h.rects()
+        for key in ("files.header", "chain.header", "locks.header", "solver.header", "solver.status"):
+            assert key in rects
+        # One checkbox per DOF of every bone on the open effector path.
+        skel = c.state.skeleton
+        for i in skel.ancestors(skel.index(c.state.end_bone)):
+            for d in skel.bones[i].dofs:
+                assert f"locks.{skel.bones[i].name}.{d}" in rects
+        assert ("motion.header" in rects) == (c.state.motion is not None)
+
+
+def test_clicking_a_dof_checkbox_locks_that_dof(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    h = Harness(make(), tmp_path / "probe.json")
+    h.frame()
+    h.frame()
+    out = h.click("locks.rhumerus.rx")
+    assert it.SetLock("rhumerus", "rx", True) in out
+    assert h.c.state.locked == {"rhumerus": {"rx"}}
+    out = h.click("locks.rhumerus.rx")
+    assert it.SetLock("rhumerus", "rx", False) in out
+    assert h.c.state.locked == {}
+
+
+def test_solve_and_step_buttons(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    c = make()
+    c.apply(it.SetSolveContinuously(False))
+    c.apply(it.SetTarget(tuple(c.state.target + [0.0, 1.0, 1.0])))
+    h = Harness(c, tmp_path / "probe.json")
+    h.frame()
+    h.frame()
+    h.click("locks.header")  # fold the DOF tree so the solver buttons are in view
+    assert h.rects()["solver.status"]["text"] == "Stable"  # nothing was solved yet
+    assert it.StepSolver() in h.click("solver.step")
+    assert c.state.status.iterations == 1 and not c.state.status.converged
+    h.frame()
+    assert h.rects()["solver.status"]["text"] == "Unstable"
+    assert it.Solve() in h.click("solver.solve")
+    h.frame()
+    assert c.state.status.converged and h.rects()["solver.status"]["text"] == "Stable"
+
+
+def test_path_field_loads_and_shows_errors(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    bad = tmp_path / "bad.asf"
+    bad.write_text(":version 1.10\n:root\n  order TX\n  nonsense here\n")
+    h = Harness(make(), tmp_path / "probe.json")
+    h.frame()
+    h.frame()
+    h.click("files.header")
+    assert h.rects()["files.path"]["visible"]
+    h.panel.path_text = str(bad)  # typing is imgui's business; the field holds the text
+    skel = h.c.state.skeleton
+    out = h.click("files.load_asf")
+    assert it.LoadSkeleton(str(bad)) in out
+    assert h.c.state.skeleton is skel
+    h.frame()
+    err = h.rects()["error"]
+    assert err["visible"] and "bad.asf:" in err["text"]
