@@ -35,6 +35,7 @@ import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from functools import lru_cache
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -83,10 +84,19 @@ class _Slot:
     def is_root(self) -> bool:
         return self.bone == 0
 
+    @property
+    def has_offsets(self) -> bool:
+        """An ``l`` DOF, or translation DOFs on a bone other than the root."""
+        return self.l_dof >= 0 or (not self.is_root and max(self.t_dofs) >= 0)
+
 
 @dataclass(frozen=True, eq=False)
 class Chain:
     """The DOFs an IK solve moves, resolved once and cached per skeleton.
+
+    Chain *variables* are the values the evaluators read: the columns first
+    (variable ``j < n`` is column ``j``), then the chain's locked or fixed
+    values.
 
     Attributes:
         skeleton: The skeleton.
@@ -96,9 +106,10 @@ class Chain:
         dofs: Pose-layout index of each Jacobian column (the free DOFs), ``(n,)``.
         affects: ``(k, n)``: True where column ``j`` can move effector ``r``.
         var_dofs: Pose-layout index of each chain variable, ``(n_vars,)``.
-        col_vars: Chain variable of each column, ``(n,)``.
         col_translation: ``(n,)``: True for root translation columns.
         reach: Per effector, the summed rest length of its bones in the chain.
+        lower, upper: ASF limits of each column, radians (file units for
+            translation), ``±inf`` where unlimited.
     """
 
     skeleton: Skeleton
@@ -108,12 +119,14 @@ class Chain:
     dofs: NDArray[np.int64]
     affects: NDArray[np.bool_]
     var_dofs: NDArray[np.int64]
-    col_vars: NDArray[np.int64]
     col_translation: NDArray[np.bool_]
     reach: tuple[float, ...]
+    lower: tuple[float, ...]
+    upper: tuple[float, ...]
     slots: tuple[_Slot, ...] = field(repr=False)
     prefix: tuple[_Slot, ...] = field(repr=False)
     eff_slots: tuple[int, ...] = field(repr=False)
+    has_offsets: bool = field(repr=False)
     _compiled: dict[str, object] = field(default_factory=dict, repr=False)
 
     @property
@@ -126,22 +139,47 @@ class Chain:
         """True for a single effector (one path, no branches)."""
         return len(self.effectors) == 1
 
-    @property
-    def has_offsets(self) -> bool:
-        """True when some chain bone has ``l`` or translation DOFs (read per solve)."""
-        return any(s.l_dof >= 0 or (not s.is_root and max(s.t_dofs) >= 0) for s in self.slots)
-
     def use_numpy(self) -> bool:
         """The evaluator choice: numpy for long serial chains, Python floats otherwise."""
         return self.serial and self.n_columns > NUMPY_MIN_COLUMNS
 
-    def python_kernel(self) -> Callable[..., tuple[tuple[float, ...], list[list[float]] | None]]:
-        """The generated straight-line evaluator (compiled on first use)."""
+    def python_kernel(self) -> Callable[..., tuple[tuple[float, ...], Any]]:
+        """The generated evaluator ``kernel(q, base, v, jac)`` (compiled on first use).
+
+        See :func:`_generate_kernel`.
+        """
         k = self._compiled.get("python")
         if k is None:
-            k = _generate_python_kernel(self)
+            k = _generate_kernel(self)
             self._compiled["python"] = k
         return k  # type: ignore[return-value]
+
+    def base_frame(self, values: Sequence[float]) -> tuple[float, ...]:
+        """``F`` and end point of the start bone's parent, from pose values (a list).
+
+        Returns 12 floats: ``F`` row-major, then x y z. For a chain that starts at
+        the root, the identity and ``:root position``.
+        """
+        k = self._compiled.get("prefix")
+        if k is None:
+            k = _generate_prefix(self)
+            self._compiled["prefix"] = k
+        return k(values)  # type: ignore[operator]
+
+    def jacobian_index(self) -> NDArray[np.int64]:
+        """Several effectors: flat ``(3k, n)`` positions of the kernel's Jacobian values."""
+        self.python_kernel()
+        return self._compiled["jac_index"]  # type: ignore[return-value]
+
+    def dense_jacobian(self, values: Sequence[Any] | None) -> NDArray[np.float64] | None:
+        """The kernel's Jacobian output as a ``(3k, n)`` array (None stays None)."""
+        if values is None:
+            return None
+        if self.serial:
+            return np.array(values, dtype=np.float64).reshape(3, self.n_columns)
+        J = np.zeros((3 * len(self.effectors), self.n_columns))
+        J.reshape(-1)[self.jacobian_index()] = values
+        return J
 
     def serial_plan(self) -> SerialPlan:
         """The numpy evaluator for a serial chain (built on first use)."""
@@ -226,13 +264,16 @@ def build_chain(
     if len(set(eff)) != len(eff):
         raise ChainError("each effector bone may have only one target")
     s = 0 if start is None else skel.index(start)
-    lock: set[int] = set()
-    for bone, tokens in (locked or {}).items():
-        b = skel.bone(bone)
-        toks = [tokens] if isinstance(tokens, str) else list(tokens)
-        for t in toks or b.dofs:
-            lock.add(skel.dof_index(b.name, t))
-    return _build_chain(skel, eff, s, frozenset(lock), bool(root_translation))
+    lock: frozenset[int] = frozenset()
+    if locked:
+        found: set[int] = set()
+        for bone, tokens in locked.items():
+            b = skel.bone(bone)
+            toks = [tokens] if isinstance(tokens, str) else list(tokens)
+            for t in toks or b.dofs:
+                found.add(skel.dof_index(b.name, t))
+        lock = frozenset(found)
+    return _build_chain(skel, eff, s, lock, bool(root_translation))
 
 
 @lru_cache(maxsize=128)
@@ -253,89 +294,53 @@ def _build_chain(skel: Skeleton, eff: tuple[int, ...], s: int, lock: frozenset[i
     order = {b: k for k, b in enumerate(skel.fk_order)}
     bones = sorted({b for p in paths for b in p}, key=order.__getitem__)
 
-    # Chain variables: rotation tokens (and the root translation), bone by bone in file order.
-    var_dofs: list[int] = []
-    col_vars: list[int] = []
-    col_trans: list[bool] = []
-    var_of: dict[int, int] = {}
+    # Variables: rotation tokens (and the root translation), bone by bone in file
+    # order; the free ones (the columns) first.
+    free: list[tuple[int, bool]] = []
+    fixed: list[int] = []
     for i in bones:
         b = skel.bones[i]
         for k, d in enumerate(b.dofs):
             is_t = i == 0 and d in TRANSLATION_DOFS
             if d in ROTATION_DOFS or is_t:
                 j = b.dof_start + k
-                var_of[j] = len(var_dofs)
                 if j not in lock and (d in ROTATION_DOFS or root_translation):
-                    col_vars.append(len(var_dofs))
-                    col_trans.append(is_t)
-                var_dofs.append(j)
+                    free.append((j, is_t))
+                else:
+                    fixed.append(j)
+    var_dofs = [j for j, _ in free] + fixed
+    var_of = {j: v for v, j in enumerate(var_dofs)}
     slot_of = {b: k for k, b in enumerate(bones)}
     slots = tuple(_make_slot(skel, b, slot_of.get(skel.bones[b].parent, -1), var_of) for b in bones)
     prefix_bones = list(reversed(skel.ancestors(s)[1:]))
     prefix = tuple(_make_slot(skel, b, k - 1, None) for k, b in enumerate(prefix_bones))
 
-    dofs = np.array([var_dofs[v] for v in col_vars], dtype=np.int64)
+    dofs = np.array([j for j, _ in free], dtype=np.int64)
     bone_of_dof = {b.dof_start + k: b.index for b in skel.bones for k in range(len(b.dofs))}
     affects = np.array([[bone_of_dof[int(j)] in set(p) for j in dofs] for p in paths], dtype=bool).reshape(
         len(eff), len(dofs)
     )
     reach = tuple(float(sum(skel.bones[b].length for b in p)) for p in paths)
-    for a in (dofs, affects):
+    arrays = (dofs, affects, np.array(var_dofs, dtype=np.int64), np.array([t for _, t in free], dtype=bool))
+    for a in arrays:
         a.flags.writeable = False
     return Chain(
         skeleton=skel,
         effectors=eff,
         start=s,
         bones=tuple(bones),
-        dofs=dofs,
-        affects=affects,
-        var_dofs=np.array(var_dofs, dtype=np.int64),
-        col_vars=np.array(col_vars, dtype=np.int64),
-        col_translation=np.array(col_trans, dtype=bool),
+        dofs=arrays[0],
+        affects=arrays[1],
+        var_dofs=arrays[2],
+        col_translation=arrays[3],
         reach=reach,
+        lower=tuple(float(x) for x in skel.lower_limits()[dofs]),
+        upper=tuple(float(x) for x in skel.upper_limits()[dofs]),
         slots=slots,
         prefix=prefix,
         eff_slots=tuple(slot_of[e] for e in eff),
+        has_offsets=any(sl.has_offsets for sl in slots),
     )
-
-
-# --------------------------------------------------------------------------- per-solve constants
-
-
-def _mat9(A: Sequence[float], B: Sequence[float]) -> Mat9:
-    a0, a1, a2, a3, a4, a5, a6, a7, a8 = A
-    b0, b1, b2, b3, b4, b5, b6, b7, b8 = B
-    return (
-        a0 * b0 + a1 * b3 + a2 * b6,
-        a0 * b1 + a1 * b4 + a2 * b7,
-        a0 * b2 + a1 * b5 + a2 * b8,
-        a3 * b0 + a4 * b3 + a5 * b6,
-        a3 * b1 + a4 * b4 + a5 * b7,
-        a3 * b2 + a4 * b5 + a5 * b8,
-        a6 * b0 + a7 * b3 + a8 * b6,
-        a6 * b1 + a7 * b4 + a8 * b7,
-        a6 * b2 + a7 * b5 + a8 * b8,
-    )
-
-
-def _apply9(A: Sequence[float], v: Sequence[float]) -> Vec3:
-    return (
-        A[0] * v[0] + A[1] * v[1] + A[2] * v[2],
-        A[3] * v[0] + A[4] * v[1] + A[5] * v[2],
-        A[6] * v[0] + A[7] * v[1] + A[8] * v[2],
-    )
-
-
-def _rotate_right(T: Sequence[float], axis: int, angle: float) -> list[float]:
-    """``T · R_axis(angle)`` (only two columns change)."""
-    c, s = math.cos(angle), math.sin(angle)
-    j, k = (axis + 1) % 3, (axis + 2) % 3
-    out = list(T)
-    for r in range(3):
-        tj, tk = T[3 * r + j], T[3 * r + k]
-        out[3 * r + j] = tj * c + tk * s
-        out[3 * r + k] = tk * c - tj * s
-    return out
 
 
 def _offset_vectors(slot: _Slot, values: Sequence[float]) -> tuple[Vec3, Vec3]:
@@ -347,38 +352,8 @@ def _offset_vectors(slot: _Slot, values: Sequence[float]) -> tuple[Vec3, Vec3]:
 
 
 def base_frame(chain: Chain, values: Sequence[float]) -> tuple[float, ...]:
-    """``F`` and end point of the start bone's parent: 12 floats (9 row-major, then x y z).
-
-    For a chain that starts at the root this is the identity and ``:root position``.
-    """
-    skel = chain.skeleton
-    pos: Vec3 = tuple(float(x) for x in skel.root_position)  # type: ignore[assignment]
-    F: Sequence[float] = IDENTITY9
-    for slot in chain.prefix:
-        t, v = _offset_vectors(slot, values)
-        T = _mat9(F, slot.K)
-        if slot.is_root:
-            start = (pos[0] + t[0], pos[1] + t[1], pos[2] + t[2])
-        else:
-            dt = _apply9(T, t)
-            start = (pos[0] + dt[0], pos[1] + dt[1], pos[2] + dt[2])
-        T9: Sequence[float] = T
-        for j, a in zip(reversed(slot.rot_dofs), reversed(slot.rot_axes), strict=True):
-            T9 = _rotate_right(T9, a, values[j])
-        dv = _apply9(T9, v)
-        pos = (start[0] + dv[0], start[1] + dv[1], start[2] + dv[2])
-        F = T9
-    return (*F, *pos)
-
-
-def slot_offsets(chain: Chain, values: Sequence[float]) -> list[tuple[float, ...]]:
-    """Per chain slot, ``(tx, ty, tz, vx, vy, vz)`` from the pose (only read when
-    :attr:`Chain.has_offsets`)."""
-    out: list[tuple[float, ...]] = []
-    for slot in chain.slots:
-        t, v = _offset_vectors(slot, values)
-        out.append((*t, *v))
-    return out
+    """Shorthand for :meth:`Chain.base_frame`."""
+    return chain.base_frame(values)
 
 
 # --------------------------------------------------------------------------- Python evaluator
@@ -415,54 +390,115 @@ class _Emitter:
             return parts[0]
         return self.let(" + ".join(parts).replace("+ -", "- "))
 
+    def bone(
+        self,
+        slot: _Slot,
+        F: Sequence[str],
+        E: Sequence[str],
+        angle: Callable[[int], str],
+        root_t: Sequence[str] | None,
+        on_axis: Callable[[int, list[str], list[str]], None] | None = None,
+    ) -> tuple[list[str], list[str], list[str]]:
+        """Emit one bone: ``(T after its rotations, start, end)`` as names.
 
-def _generate_python_kernel(
-    chain: Chain,
-) -> Callable[..., tuple[tuple[float, ...], list[list[float]] | None]]:
-    """Generate ``kernel(q, base, offs, jac) -> (p, rows)`` for the chain.
+        Args:
+            slot: The bone.
+            F, E: Names of the parent's ``F`` (9, row-major) and end point (3).
+            angle: Expression of the k-th rotation token's angle.
+            root_t: Expressions of the root's tx, ty, tz (root only).
+            on_axis: Called as ``on_axis(k, axis, start)`` with the world axis of
+                token ``k`` (names), before that token's rotation is applied.
+        """
+        K = slot.K
+        T = [self.dot([(F[3 * r + k], K[3 * k + c]) for k in range(3)]) for r in range(3) for c in range(3)]
+        if slot.is_root and root_t is not None:
+            S = [self.let(f"{E[r]} + {root_t[r]}") if root_t[r] != "0.0" else E[r] for r in range(3)]
+        elif max(slot.t_dofs) >= 0:  # translation DOFs of a bone: in its pre-rotation frame
+            t = [f"v[{j}]" if j >= 0 else "0.0" for j in slot.t_dofs]
+            S = [
+                self.let(E[r] + "".join(f" + {T[3 * r + k]} * {t[k]}" for k in range(3) if t[k] != "0.0"))
+                for r in range(3)
+            ]
+        else:
+            S = list(E)
+        for k in reversed(range(len(slot.rot_axes))):
+            a = slot.rot_axes[k]
+            if on_axis is not None:
+                on_axis(k, [T[a], T[3 + a], T[6 + a]], S)
+            ang = angle(k)
+            c, s = self.let(f"cos({ang})"), self.let(f"sin({ang})")
+            j, m = (a + 1) % 3, (a + 2) % 3
+            T = list(T)
+            for r in range(3):
+                tj, tm = T[3 * r + j], T[3 * r + m]
+                T[3 * r + j] = self.let(f"{tj} * {c} + {tm} * {s}")
+                T[3 * r + m] = self.let(f"{tm} * {c} - {tj} * {s}")
+        if slot.l_dof >= 0:
+            length = self.let(f"{slot.length!r} + v[{slot.l_dof}]")
+            terms = [[(f"{T[3 * r + k]} * {length}", slot.v_axis[k]) for k in range(3)] for r in range(3)]
+        else:
+            terms = [[(T[3 * r + k], slot.v_axis[k] * slot.length) for k in range(3)] for r in range(3)]
+        end = [self.dot(terms[r], plus=S[r]) for r in range(3)]
+        return T, S, end
 
-    ``q``: chain variable values (list of floats); ``base``: :func:`base_frame`;
-    ``offs``: :func:`slot_offsets` (or anything when the chain has no offsets);
-    ``p``: effector end points, 3 floats each; ``rows``: the Jacobian as ``3k``
-    lists of ``n`` floats, or None when ``jac`` is false.
+
+def _generate_prefix(chain: Chain) -> Callable[[Sequence[float]], tuple[float, ...]]:
+    """Generate ``prefix(v) -> (F (9), end (3))`` of the start bone's parent."""
+    root = tuple(float(x) for x in chain.skeleton.root_position)
+    if not chain.prefix:
+        const = (*IDENTITY9, *root)
+        return lambda v: const
+    em = _Emitter()
+    F = [em.let(repr(x)) for x in IDENTITY9]
+    E = [em.let(repr(x)) for x in root]
+    for slot in chain.prefix:
+        t = [f"v[{j}]" if j >= 0 else "0.0" for j in slot.t_dofs]
+        F, _, E = em.bone(slot, F, E, lambda k, sl=slot: f"v[{sl.rot_dofs[k]}]", t)  # type: ignore[misc]
+    em.lines.append(f"    return ({', '.join(F + E)},)")
+    return _compile("prefix", "v", em, chain)
+
+
+def _compile(name: str, args: str, em: _Emitter, chain: Chain) -> Callable[..., Any]:
+    source = f"def {name}({args}):\n" + "\n".join(em.lines) + "\n"
+    namespace: dict[str, object] = {"cos": math.cos, "sin": math.sin}
+    label = "+".join(chain.skeleton.bones[e].name for e in chain.effectors)
+    exec(compile(source, f"<ik {name} {label}>", "exec"), namespace)
+    fn = namespace[name]
+    fn.__doc__ = source
+    return fn  # type: ignore[return-value]
+
+
+def _generate_kernel(chain: Chain) -> Callable[..., tuple[tuple[float, ...], Any]]:
+    """Generate ``kernel(q, base, v, jac) -> (p, jac_values)`` for the chain.
+
+    ``q``: chain variable values (a list); ``base``: :meth:`Chain.base_frame`;
+    ``v``: the pose values (a list; read for ``l`` and bone translation DOFs);
+    ``p``: effector end points, 3 floats each; ``jac_values``: None when ``jac``
+    is false; else for one effector the Jacobian as 3 lists of ``n`` floats, and
+    for several the entries that can be non-zero, at the flat positions
+    :meth:`Chain.jacobian_index` of a ``(3k, n)`` array.
     """
     em = _Emitter()
     base9 = [f"b{i}" for i in range(9)]
     em.lines.append(f"    {', '.join(base9)}, bx, by, bz = base")
+    n = chain.n_columns
     frames: list[list[str]] = []
     ends: list[list[str]] = []
     starts: list[list[str]] = []
     axis_of: dict[int, list[str]] = {}
-    col_of_var = {int(v): c for c, v in enumerate(chain.col_vars)}
-    const_v = not chain.has_offsets
+    slot_of_col: dict[int, int] = {}
     for si, slot in enumerate(chain.slots):
         F = base9 if slot.parent < 0 else frames[slot.parent]
         E = ["bx", "by", "bz"] if slot.parent < 0 else ends[slot.parent]
-        T = [em.dot([(F[3 * r + k], slot.K[3 * k + c]) for k in range(3)]) for r in range(3) for c in range(3)]
-        if slot.is_root:
-            S = [em.dot([(f"q[{v}]", 1.0)], plus=E[r]) if v >= 0 else E[r] for r, v in enumerate(slot.t_vars)]
-        elif not const_v and max(slot.t_dofs) >= 0:
-            S = [em.let(E[r] + "".join(f" + {T[3 * r + k]} * offs[{si}][{k}]" for k in range(3))) for r in range(3)]
-        else:
-            S = list(E)
-        for var, a in zip(reversed(slot.rot_vars), reversed(slot.rot_axes), strict=True):
-            col = col_of_var.get(var, -1)
-            if col >= 0:
-                axis_of[col] = [T[a], T[3 + a], T[6 + a]]
-            c, s = em.let(f"cos(q[{var}])"), em.let(f"sin(q[{var}])")
-            j, k = (a + 1) % 3, (a + 2) % 3
-            T = list(T)
-            for r in range(3):
-                tj, tk = T[3 * r + j], T[3 * r + k]
-                T[3 * r + j] = em.let(f"{tj} * {c} + {tk} * {s}")
-                T[3 * r + k] = em.let(f"{tk} * {c} - {tj} * {s}")
-        if const_v:
-            v = [x * slot.length for x in slot.v_axis]
-            end = [em.dot([(T[3 * r + k], v[k]) for k in range(3)], plus=S[r]) for r in range(3)]
-        else:
-            end = [
-                em.let(S[r] + "".join(f" + {T[3 * r + k]} * offs[{si}][{3 + k}]" for k in range(3))) for r in range(3)
-            ]
+        root_t = [f"q[{v}]" if v >= 0 else "0.0" for v in slot.t_vars] if slot.is_root else None
+
+        def on_axis(k: int, axis: list[str], start: list[str], slot: _Slot = slot, si: int = si) -> None:
+            var = slot.rot_vars[k]
+            if var < n:
+                axis_of[var] = axis
+                slot_of_col[var] = si
+
+        T, S, end = em.bone(slot, F, E, lambda k, sl=slot: f"q[{sl.rot_vars[k]}]", root_t, on_axis)  # type: ignore[misc]
         frames.append(T)
         ends.append(end)
         starts.append(S)
@@ -470,21 +506,19 @@ def _generate_python_kernel(
     em.lines.append(f"    p = ({', '.join(p)},)")
     em.lines.append("    if not jac:")
     em.lines.append("        return p, None")
-    n = chain.n_columns
-    slot_of_var = {v: si for si, slot in enumerate(chain.slots) for v in (*slot.rot_vars, *slot.t_vars)}
     rows: list[list[str]] = [["0.0"] * n for _ in range(3 * len(chain.effectors))]
+    root_slot = chain.slots[0] if chain.slots[0].is_root else None
     for r, es in enumerate(chain.eff_slots):
         P = ends[es]
         d_of: dict[int, list[str]] = {}
         for col in range(n):
             if not chain.affects[r, col]:
                 continue
-            var = int(chain.col_vars[col])
             if chain.col_translation[col]:
-                axis = chain.slots[slot_of_var[var]].t_vars.index(var)
-                rows[3 * r + axis][col] = "1.0"
+                assert root_slot is not None
+                rows[3 * r + root_slot.t_vars.index(col)][col] = "1.0"
                 continue
-            si = slot_of_var[var]
+            si = slot_of_col[col]
             if si not in d_of:
                 d_of[si] = [em.let(f"{P[i]} - {starts[si][i]}") for i in range(3)]
             dx, dy, dz = d_of[si]
@@ -493,38 +527,39 @@ def _generate_python_kernel(
             rows[3 * r + 1][col] = f"{az} * {dx} - {ax} * {dz}"
             rows[3 * r + 2][col] = f"{ax} * {dy} - {ay} * {dx}"
     em.lines.append("    return p, [")
-    em.lines.extend(f"        [{', '.join(row)}]," for row in rows)
+    if chain.serial:  # three full rows: the fast path reads them as lists
+        em.lines.extend(f"        [{', '.join(row)}]," for row in rows)
+    else:  # several effectors: only the entries that can be non-zero, row-major
+        nz = [(i * n + c, rows[i][c]) for i in range(len(rows)) for c in range(n) if rows[i][c] != "0.0"]
+        chain._compiled["jac_index"] = np.array([k for k, _ in nz], dtype=np.int64)
+        em.lines.extend(f"        {expr}," for _, expr in nz)
     em.lines.append("    ]")
-    source = "def kernel(q, base, offs, jac):\n" + "\n".join(em.lines) + "\n"
-    namespace: dict[str, object] = {"cos": math.cos, "sin": math.sin}
-    label = "+".join(chain.skeleton.bones[e].name for e in chain.effectors)
-    exec(compile(source, f"<ik chain {label}>", "exec"), namespace)
-    kernel = namespace["kernel"]
-    kernel.__doc__ = source
-    return kernel  # type: ignore[return-value]
+    return _compile("kernel", "q, base, v, jac", em, chain)
 
 
 # --------------------------------------------------------------------------- numpy evaluator
 
 
 def _prefix_products(H: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Inclusive prefix products ``H[0] @ ... @ H[i]`` of ``(2**m, 4, 4)`` matrices.
+    """Inclusive prefix products ``H[0] @ ... @ H[i]`` of ``(n, 4, 4)`` matrices.
 
-    Blelloch's scan: multiply neighbours pairwise up a tree (``n/2 + n/4 + ...``
-    products), then fill the prefixes back down, ``2 log2 n`` vectorised steps.
+    Blelloch's scan: multiply neighbours pairwise (``n/2`` products), scan the
+    half-length sequence the same way, then fill in the even positions (``n/2``
+    more): about ``2n`` products in ``2 log2 n`` vectorised steps.
     """
-    levels = [H]
-    while levels[-1].shape[0] > 1:
-        X = levels[-1]
-        levels.append(X[0::2] @ X[1::2])
-    P = levels[-1]
-    for X in reversed(levels[:-1]):
-        out = np.empty_like(X)
-        out[1::2] = P
-        out[0] = X[0]
-        out[2::2] = P[:-1] @ X[2::2]
-        P = out
-    return P
+    n = H.shape[0]
+    if n == 1:
+        return H
+    m = n // 2
+    pairs = H[0 : 2 * m : 2] @ H[1 : 2 * m : 2]
+    if n % 2:
+        pairs = np.concatenate([pairs, H[-1:]])
+    P = _prefix_products(pairs)
+    out = np.empty_like(H)
+    out[1::2] = P[:m]
+    out[0] = H[0]
+    out[2::2] = P[: (n - 1) // 2] @ H[2::2]
+    return out
 
 
 def _skew(a: int) -> NDArray[np.float64]:
@@ -558,13 +593,13 @@ class SerialPlan:
             for k, (var, a) in enumerate(toks):
                 nodes.append((si, var, a, k == 0))
         n = len(nodes)
-        size = 1 << max(0, (n - 1).bit_length())
+        size = n
         A0 = np.broadcast_to(np.eye(3), (size, 3, 3)).copy()
         A1 = np.zeros((size, 3, 3))
         A2 = np.zeros((size, 3, 3))
         var_of_node = np.zeros(size, dtype=np.int64)
         self.first_node = np.zeros(len(chain.slots), dtype=np.int64)
-        col_of_var = {int(v): c for c, v in enumerate(chain.col_vars)}
+        n_cols = chain.n_columns
         col_node, col_axis, col_index = [], [], []
         for i, (si, v, a, first) in enumerate(nodes):
             K = np.array(chain.slots[si].K).reshape(3, 3) if first else np.eye(3)
@@ -575,11 +610,10 @@ class SerialPlan:
                 S = _skew(a)
                 A1[i], A2[i] = K @ S, K @ S @ S
                 var_of_node[i] = v
-                c = col_of_var.get(v, -1)
-                if c >= 0:
+                if v < n_cols:
                     col_node.append(i)
                     col_axis.append(a)
-                    col_index.append(c)
+                    col_index.append(v)
         self.size = size
         self.H0 = np.zeros((size, 4, 4))
         self.H0[:, :3, :3] = A0
@@ -594,7 +628,7 @@ class SerialPlan:
         self.root_t_vars = np.array([v for v in root.t_vars if v >= 0] if root else [], dtype=np.int64)
         self.root_t_axes = np.array([a for a, v in enumerate(root.t_vars) if v >= 0] if root else [], dtype=np.int64)
         self.trans_axes = np.array(
-            [root.t_vars.index(int(chain.col_vars[c])) for c in self.trans_cols] if root else [],
+            [root.t_vars.index(int(c)) for c in self.trans_cols] if root else [],
             dtype=np.int64,
         )
         self.eff_node = n - 1
@@ -612,7 +646,7 @@ class SerialPlan:
                 u = np.array(prev_v) + np.array(slot.K).reshape(3, 3) @ np.array(t)
                 H[self.first_node[si], :3, 3] = u
             prev_v = v
-        b = base_frame(chain, values)
+        b = chain.base_frame(values)
         base = np.eye(4)
         base[:3, :3] = np.array(b[:9]).reshape(3, 3)
         base[:3, 3] = b[9:]
@@ -679,9 +713,10 @@ def chain_jacobian(
         assert J is not None
         return p.reshape(1, 3), J
     kern = chain.python_kernel()
-    offs = slot_offsets(chain, lst) if chain.has_offsets else None
-    p_t, rows = kern(q.tolist(), base_frame(chain, lst), offs, True)
-    return np.array(p_t).reshape(-1, 3), np.array(rows, dtype=np.float64).reshape(-1, chain.n_columns)
+    p_t, jac = kern(q.tolist(), chain.base_frame(lst), lst, True)
+    J = chain.dense_jacobian(jac)
+    assert J is not None
+    return np.array(p_t).reshape(-1, 3), J
 
 
 def ik_jacobian(

@@ -48,6 +48,11 @@ class IKSettings:
             must then reach the root).
         max_joint_step: Largest change of any one DOF per iteration, in radians
             (file units for root translation); also the ``γ_max`` of ``sdls``.
+        limit_bias: With limits on, the gain ``κ`` of a secondary task in the
+            Jacobian's null space that pulls each limited DOF towards the middle
+            of its range, ``z = κ (θ_mid − θ)`` per iteration, in [0, 1]; 0 turns
+            it off. It keeps limbs from folding into a limit on the wrong side of
+            a straight (singular) joint, where no first-order step can get out.
         restarts: Re-seeds allowed when a solve stalls short of a target that
             is within the chain's reach (for example stuck at joint limits).
         stall_tolerance: An iteration whose relative error decrease is below
@@ -63,7 +68,8 @@ class IKSettings:
     damping: float = 0.3
     limits: bool = True
     root_translation: bool = False
-    max_joint_step: float = 0.5
+    max_joint_step: float = 1.0
+    limit_bias: float = 0.5
     restarts: int = 3
     stall_tolerance: float = 1e-3
     stall_iterations: int = 3
@@ -88,6 +94,10 @@ class IKSettings:
         _check(
             self.max_joint_step > 0.0,
             f"max_joint_step must be > 0 (radians), got {self.max_joint_step}",
+        )
+        _check(
+            0.0 <= self.limit_bias <= 1.0,
+            f"limit_bias must be in [0, 1], got {self.limit_bias}",
         )
         _check(
             _is_int(self.restarts) and self.restarts >= 0,

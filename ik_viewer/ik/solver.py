@@ -2,22 +2,31 @@
 
 One iteration, for any method:
     1. Evaluate the effector end points ``p`` and the exact Jacobian ``J``
-       (rows weighted by ``√w`` per effector).
-    2. Compute the update ``Δθ`` from ``J`` and the error ``e = target − p``,
-       scale it by ``step`` and cap its largest entry at ``max_joint_step``.
-    3. Limits: every column whose DOF sits at a limit and whose update pushes
-       past it is removed (its column zeroed) and the update is recomputed
-       without it, until no such DOF is left.
-    4. Line search: take the update (DOFs that would cross a limit inside the
-       step stop at it) only if it lowers the weighted squared error and does
-       not take the largest distance above where the attempt started;
-       otherwise halve it, up to 8 times. No acceptable update = stalled.
+       (rows weighted by ``√w`` per effector); ``e = target − p``.
+    2. With limits on, a secondary task ``z = κ(θ_mid − θ)`` for each limited
+       DOF, pulling it towards the middle of its range, is projected into the
+       null space of ``J``: ``Δθ = z + J⁺(e − J z)``, where ``J⁺`` is the
+       method's inverse (``pinv``: ``Jᵀ(JJᵀ)⁻¹``; ``dls``: ``Jᵀ(JJᵀ + λ²I)⁻¹``
+       with ``λ = damping·|e|``; ``sdls``: Buss and Kim's per-singular-value
+       damping). ``κ`` fades as the error falls below half the chain's reach.
+    3. Limits, as an active set: every DOF that sits at a limit and whose
+       update pushes past it is removed (its column and its ``z`` zeroed) and
+       the update is recomputed without it, until no such DOF is left.
+    4. ``Δθ`` is scaled by ``step`` and capped at ``max_joint_step`` per DOF.
+    5. Line search: take the update (a DOF that would cross a limit inside
+       the step stops at it) only if it lowers ``Σ w|e|²`` and keeps the
+       largest distance at or below where the attempt started; otherwise halve
+       it, up to 8 times. No acceptable update means the attempt has stalled.
 
 So the error never rises and the solver cannot oscillate: at an unreachable
 target it stretches towards it and stops once progress stalls. A stalled
 solve whose targets lie within the chain's reach is re-seeded (a random pose
-around the best one, within limits) up to ``restarts`` times; the best
+around the middle of the joint ranges) up to ``restarts`` times; the best
 attempt is returned.
+
+Two implementations of that iteration: :func:`_attempt_fast` over Python
+floats for one effector with ``dls`` (the interactive case), and
+:func:`_attempt_numpy` for everything else.
 """
 
 from __future__ import annotations
@@ -25,7 +34,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, replace
-from operator import mul
+from operator import add, mul
 from typing import Any
 
 import numpy as np
@@ -34,12 +43,13 @@ from numpy.typing import ArrayLike, NDArray
 from ik_viewer.errors import IKViewerError, SettingsError
 from ik_viewer.skeleton import Pose, Skeleton
 
-from .chain import Chain, base_frame, build_chain, pose_values, slot_offsets
+from .chain import Chain, build_chain
 from .settings import IKResult, IKSettings
 
 _DEFAULT = IKSettings()
 _BACKTRACKS = 8
-_RESEED_SIGMA = 0.6  # radians: spread of a re-seed around the best pose
+
+Evaluate = Callable[[NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.float64]]]
 
 
 @dataclass
@@ -61,7 +71,7 @@ def _clamp_max_abs(w: NDArray[np.float64], d: float) -> NDArray[np.float64]:
 
 
 def _pinv_step(J: NDArray[np.float64], e: NDArray[np.float64]) -> NDArray[np.float64] | None:
-    """``Jᵀ(JJᵀ)⁻¹ e``, or None when ``JJᵀ`` is singular (relative eigenvalue < 1e-12)."""
+    """``Jᵀ(JJᵀ)⁻¹ e``, or None when ``JJᵀ`` is singular (eigenvalue ratio < 1e-12)."""
     A = J @ J.T
     w = np.linalg.eigvalsh(A)
     if not (w[-1] > 0.0 and w[0] > 1e-12 * w[-1]):
@@ -69,26 +79,18 @@ def _pinv_step(J: NDArray[np.float64], e: NDArray[np.float64]) -> NDArray[np.flo
     return J.T @ np.linalg.solve(A, e)
 
 
-def _dls_step(J: NDArray[np.float64], e: NDArray[np.float64], lam: float) -> NDArray[np.float64] | None:
-    """``Jᵀ(JJᵀ + λ²I)⁻¹ e``; None only if that matrix is singular (``λ = 0``)."""
-    A = J @ J.T
-    A[np.diag_indices_from(A)] += lam * lam
-    if lam == 0.0:
-        return _pinv_step(J, e)
-    return J.T @ np.linalg.solve(A, e)
-
-
 def _sdls_step(J: NDArray[np.float64], e: NDArray[np.float64], gamma_max: float) -> NDArray[np.float64]:
     """Selectively damped least squares (Buss and Kim, 2005), one update.
 
     Each singular direction ``i`` gets its own bound on the joint change,
-    ``γ_i = min(1, N_i / M_i) · γ_max``, where ``N_i`` is how far the effectors
-    move for a unit ``u_i`` and ``M_i`` how far the joints' update would move
-    them; the sum is clamped to ``γ_max`` as well.
+    ``γ_i = min(1, N_i / M_i) · γ_max``, where ``N_i = Σ_l ||u_i,l||`` measures
+    how far the effectors move along ``u_i`` and ``M_i = σ_i⁻¹ Σ_j |v_ji| Σ_l
+    ||J_l,j||`` how far the joint change ``σ_i⁻¹ v_i`` may move them; the sum is
+    clamped to ``γ_max`` as well.
     """
     k = J.shape[0] // 3
     U, S, Vt = np.linalg.svd(J, full_matrices=False)
-    rho = np.linalg.norm(J.reshape(k, 3, -1), axis=1).sum(axis=0)  # Σ_l ||ρ_lj||, (n,)
+    rho = np.linalg.norm(J.reshape(k, 3, -1), axis=1).sum(axis=0)  # Σ_l ||J_l,j||, (n,)
     out = np.zeros(J.shape[1])
     if S.size == 0 or S[0] <= 0.0:
         return out
@@ -105,33 +107,50 @@ def _sdls_step(J: NDArray[np.float64], e: NDArray[np.float64], gamma_max: float)
     return _clamp_max_abs(out, gamma_max)
 
 
+def _bias_gain(cfg: IKSettings, err: float, reach: float) -> float:
+    """``κ`` while the error is large, fading linearly below half the chain's reach:
+    it shapes big moves, not the final approach or small drags."""
+    if reach <= 0.0:
+        return cfg.limit_bias
+    return cfg.limit_bias * min(1.0, 2.0 * err / reach)
+
+
 # --------------------------------------------------------------------------- attempts
 
 
 def _attempt_fast(
     kern: Callable[..., Any],
     base: tuple[float, ...],
-    offs: object,
-    q: list[float],
-    cols: list[int],
+    values: list[float],
+    theta: list[float],
+    fixed: list[float],
     lo: list[float] | None,
     hi: list[float] | None,
+    mids: list[float] | None,
     goal: tuple[float, float, float],
     cfg: IKSettings,
     budget: int,
+    reach: float,
 ) -> _Attempt:
-    """One effector, ``dls``, plain Python floats: the interactive hot path."""
+    """One effector, ``dls``, plain Python floats: the interactive hot path.
+
+    The iteration of the module docstring written out for a 3-row Jacobian:
+    ``(JJᵀ + λ²I)`` is inverted by its adjugate. ``theta`` holds the columns'
+    values, ``fixed`` the chain's other variables; ``mids`` is NaN where a DOF
+    has no finite range.
+    """
     gx, gy, gz = goal
     eps, step, mjs = cfg.epsilon, cfg.step, cfg.max_joint_step
     damp2 = cfg.damping * cfg.damping
     tol, patience = cfg.stall_tolerance, cfg.stall_iterations
-    p, rows = kern(q, base, offs, True)
+    limited = lo is not None and hi is not None
+    lo_ = lo or []
+    hi_ = hi or []
+    p, rows = kern(theta + fixed, base, values, True)
     ex, ey, ez = gx - p[0], gy - p[1], gz - p[2]
     e2 = ex * ex + ey * ey + ez * ez
-    err0 = math.sqrt(e2)
-    err = err0
+    err0 = err = math.sqrt(e2)
     history: list[float] = []
-    n = len(cols)
     slow = 0
     reason = "max_iterations"
     it = 0
@@ -143,8 +162,19 @@ def _attempt_fast(
             break
         jx, jy, jz = rows
         lam2 = damp2 * e2
-        copied = False
+        z: list[float] | None = None
+        if mids is not None:
+            g = _bias_gain(cfg, err, reach)
+            if g > 0.0:
+                z = [0.0 if m != m else g * (m - t) for m, t in zip(mids, theta, strict=True)]
+        dropped = False
+        d: list[float] | None = None
         while True:  # active set: drop DOFs pushed into their limits, recompute
+            rx, ry, rz = ex, ey, ez
+            if z is not None:
+                rx -= sum(map(mul, jx, z))
+                ry -= sum(map(mul, jy, z))
+                rz -= sum(map(mul, jz, z))
             a00 = sum(map(mul, jx, jx)) + lam2
             a11 = sum(map(mul, jy, jy)) + lam2
             a22 = sum(map(mul, jz, jz)) + lam2
@@ -155,45 +185,46 @@ def _attempt_fast(
             c01 = a02 * a12 - a01 * a22
             c02 = a01 * a12 - a02 * a11
             det = a00 * c00 + a01 * c01 + a02 * c02
-            if not det > 1e-13 * (a00 + a11 + a22) ** 3:
+            if not det > 1e-12 * (a00 + a11 + a22) ** 3:
                 d = None
                 break
             c11 = a00 * a22 - a02 * a02
             c12 = a01 * a02 - a00 * a12
             c22 = a00 * a11 - a01 * a01
-            y0 = (c00 * ex + c01 * ey + c02 * ez) / det
-            y1 = (c01 * ex + c11 * ey + c12 * ez) / det
-            y2 = (c02 * ex + c12 * ey + c22 * ez) / det
-            d = [x * y0 + y * y1 + z * y2 for x, y, z in zip(jx, jy, jz, strict=True)]
-            if lo is None or hi is None:
+            y0 = (c00 * rx + c01 * ry + c02 * rz) / det
+            y1 = (c01 * rx + c11 * ry + c12 * rz) / det
+            y2 = (c02 * rx + c12 * ry + c22 * rz) / det
+            d = [x * y0 + y * y1 + w * y2 for x, y, w in zip(jx, jy, jz, strict=True)]
+            if z is not None:
+                d = list(map(add, d, z))
+            if not limited:
                 break
             pushed = [
-                j for j in range(n) if (d[j] < 0.0 and q[cols[j]] <= lo[j]) or (d[j] > 0.0 and q[cols[j]] >= hi[j])
+                j
+                for j, (dj, t, a, b) in enumerate(zip(d, theta, lo_, hi_, strict=True))
+                if (dj < 0.0 and t <= a) or (dj > 0.0 and t >= b)
             ]
             if not pushed:
                 break
-            if not copied:
-                jx, jy, jz, copied = list(jx), list(jy), list(jz), True
+            if not dropped:
+                jx, jy, jz, dropped = list(jx), list(jy), list(jz), True
+                z = None if z is None else list(z)
             for j in pushed:
                 jx[j] = jy[j] = jz[j] = 0.0
+                if z is not None:
+                    z[j] = 0.0
         if d is None:
-            reason = "singular" if not copied else "stalled"
+            reason = "stalled" if dropped else "singular"
             break
         m = max(map(abs, d)) if d else 0.0
         scale = step if m * step <= mjs else mjs / m
         accepted = False
         for _ in range(_BACKTRACKS):
-            qn = list(q)
-            for j in range(n):
-                c = cols[j]
-                v = q[c] + scale * d[j]
-                if lo is not None and hi is not None:
-                    if v < lo[j]:
-                        v = lo[j]
-                    elif v > hi[j]:
-                        v = hi[j]
-                qn[c] = v
-            pn, rn = kern(qn, base, offs, True)
+            if limited:
+                tn = [min(max(t + scale * dj, a), b) for t, dj, a, b in zip(theta, d, lo_, hi_, strict=True)]
+            else:
+                tn = [t + scale * dj for t, dj in zip(theta, d, strict=True)]
+            pn, rn = kern(tn + fixed, base, values, True)
             fx, fy, fz = gx - pn[0], gy - pn[1], gz - pn[2]
             f2 = fx * fx + fy * fy + fz * fz
             if f2 < e2 and f2 <= err0 * err0:
@@ -206,32 +237,44 @@ def _attempt_fast(
         it += 1
         new_err = math.sqrt(f2)
         slow = slow + 1 if err - new_err < tol * err else 0
-        q, p, rows, ex, ey, ez, e2, err = qn, pn, rn, fx, fy, fz, f2, new_err
+        theta, p, rows, ex, ey, ez, e2, err = tn, pn, rn, fx, fy, fz, f2, new_err
         history.append(err)
         if slow >= patience and err >= eps:
             reason = "stalled"
             break
-    return _Attempt(q, tuple(p), err, history, reason, err0)
+    return _Attempt(theta + fixed, tuple(p), err, history, reason, err0)
 
 
 def _attempt_numpy(
-    evaluate: Callable[[NDArray[np.float64], bool], tuple[NDArray[np.float64], Any]],
+    evaluate: Evaluate,
     q: NDArray[np.float64],
-    cols: NDArray[np.int64],
+    n: int,
     lo: NDArray[np.float64] | None,
     hi: NDArray[np.float64] | None,
+    mids: NDArray[np.float64] | None,
     goal: NDArray[np.float64],
-    w: NDArray[np.float64],
+    w: NDArray[np.float64] | None,
     cfg: IKSettings,
     budget: int,
+    reach: float,
 ) -> _Attempt:
-    """Any method, any number of effectors: numpy linear algebra."""
+    """Any method, any number of effectors: numpy linear algebra.
+
+    ``evaluate(q) -> (p (3k,), J (3k, n))``; ``q[:n]`` are the columns' values;
+    ``mids`` is NaN where a DOF has no finite range; ``w`` None means unit weights.
+    """
     k = goal.shape[0]
-    sw = np.repeat(np.sqrt(w), 3)
-    p, J = evaluate(q, True)
-    dist = np.linalg.norm(goal - p.reshape(k, 3), axis=1)
+    g_flat = goal.reshape(-1)
+    wk = np.ones(k) if w is None else w
+    sw = None if w is None else np.repeat(np.sqrt(w), 3)
+    bias_mask = np.ones(n) if mids is None else np.isfinite(mids).astype(np.float64)
+    mid0 = None if mids is None else np.where(bias_mask > 0.0, mids, 0.0)
+    method = cfg.method
+    p, J = evaluate(q)
+    diff = (g_flat - p).reshape(k, 3)
+    dist = np.sqrt((diff * diff).sum(axis=1))
     err0 = err = float(dist.max())
-    merit = float(w @ (dist * dist))
+    merit = float(wk @ (dist * dist))
     history: list[float] = []
     slow = 0
     reason = "max_iterations"
@@ -242,29 +285,52 @@ def _attempt_numpy(
             break
         if it >= budget:
             break
-        e = (goal.reshape(-1) - p) * sw
-        Jw = J * sw[:, None]
-        theta = q[cols]
+        e = g_flat - p
+        if sw is None:
+            Jw = J
+        else:
+            e = e * sw
+            Jw = J * sw[:, None]
+        theta = q[:n]
+        z = None
+        if mid0 is not None:
+            gain = _bias_gain(cfg, err, reach)
+            if gain > 0.0:
+                z = (mid0 - theta) * (bias_mask * gain)
+        lam = cfg.damping * math.sqrt(float(e @ e))
+        at_lo = at_hi = None
+        if lo is not None and hi is not None:
+            at_lo, at_hi = theta <= lo, theta >= hi
+            if not (at_lo.any() or at_hi.any()):
+                at_lo = at_hi = None
         d: NDArray[np.float64] | None = None
         dropped = False
-        for _ in range(len(cols) + 1):
-            if cfg.method == "pinv":
-                d = _pinv_step(Jw, e)
-            elif cfg.method == "dls":
-                d = _dls_step(Jw, e, cfg.damping * float(np.linalg.norm(e)))
+        for _ in range(n + 1):
+            r = e if z is None else e - Jw @ z
+            if method == "dls" and lam > 0.0:
+                A = Jw @ Jw.T
+                A.flat[:: A.shape[0] + 1] += lam * lam
+                d = Jw.T @ np.linalg.solve(A, r)
+            elif method == "sdls":
+                d = _sdls_step(Jw, r, cfg.max_joint_step)
             else:
-                d = _sdls_step(Jw, e, cfg.max_joint_step)
-            if d is None or lo is None or hi is None:
+                d = _pinv_step(Jw, r)
+            if d is not None and z is not None:
+                d = d + z
+            if d is None or at_lo is None or at_hi is None:
                 break
-            pushed = ((d < 0.0) & (theta <= lo)) | ((d > 0.0) & (theta >= hi))
+            pushed = ((d < 0.0) & at_lo) | ((d > 0.0) & at_hi)
             if not pushed.any():
                 break
+            Jw = Jw if dropped else Jw.copy()
             Jw[:, pushed] = 0.0
+            if z is not None:
+                z = np.where(pushed, 0.0, z)
             dropped = True
         if d is None:
             reason = "stalled" if dropped else "singular"
             break
-        m = float(np.max(np.abs(d))) if d.size else 0.0
+        m = float(np.abs(d).max()) if d.size else 0.0
         scale = cfg.step if m * cfg.step <= cfg.max_joint_step else cfg.max_joint_step / m
         accepted = False
         for _ in range(_BACKTRACKS):
@@ -272,10 +338,11 @@ def _attempt_numpy(
             if lo is not None and hi is not None:
                 cand = np.minimum(np.maximum(cand, lo), hi)
             qn = q.copy()
-            qn[cols] = cand
-            pn, Jn = evaluate(qn, True)
-            dn = np.linalg.norm(goal - pn.reshape(k, 3), axis=1)
-            merit_n = float(w @ (dn * dn))
+            qn[:n] = cand
+            pn, Jn = evaluate(qn)
+            diff = (g_flat - pn).reshape(k, 3)
+            dn = np.sqrt((diff * diff).sum(axis=1))
+            merit_n = float(wk @ (dn * dn))
             if merit_n < merit and float(dn.max()) <= err0:
                 accepted = True
                 break
@@ -284,7 +351,8 @@ def _attempt_numpy(
             reason = "stalled"
             break
         it += 1
-        slow = slow + 1 if math.sqrt(merit) - math.sqrt(merit_n) < cfg.stall_tolerance * math.sqrt(merit) else 0
+        gain = math.sqrt(merit) - math.sqrt(merit_n)
+        slow = slow + 1 if gain < cfg.stall_tolerance * math.sqrt(merit) else 0
         q, p, J, merit, err = qn, pn, Jn, merit_n, float(dn.max())
         history.append(err)
         if slow >= cfg.stall_iterations and err >= cfg.epsilon:
@@ -300,6 +368,16 @@ def _settings(settings: IKSettings | None, overrides: dict[str, Any]) -> IKSetti
     base = _DEFAULT if settings is None else settings
     given = {k: v for k, v in overrides.items() if v is not None and getattr(base, k) != v}
     return replace(base, **given) if given else base
+
+
+def _target(name: str, value: object) -> tuple[float, float, float]:
+    try:
+        x, y, z = (float(c) for c in value)  # type: ignore[attr-defined]
+    except (TypeError, ValueError):
+        raise IKViewerError(f"target of {name!r} must be three numbers, got {value!r}") from None
+    if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
+        raise IKViewerError(f"target of {name!r} must be finite, got {[x, y, z]}")
+    return x, y, z
 
 
 def solve_ik(
@@ -336,13 +414,14 @@ def solve_ik(
         locked: ``{bone: {"rx", ...}}``: DOFs that must not move; an empty set
             locks every DOF of the bone.
         method, step, epsilon, max_iterations, limits, damping, root_translation:
-            Override those fields of ``settings`` (see :class:`IKSettings`).
+            Override those fields of ``settings`` (see :class:`IKSettings`);
+            None keeps the setting.
         weights: ``{effector bone: weight > 0}``, default 1: the solver
             minimises ``Σ w_r |target_r − p_r|²``.
         settings: Base settings (default ``IKSettings()``).
-        restarts: Override ``settings.restarts`` (0 for no re-seeding).
-        backend: Force the evaluator, ``"python"`` or ``"numpy"`` (testing and
-            benchmarks); None chooses by chain size.
+        restarts: Override ``settings.restarts`` (0: no re-seeding).
+        backend: Force the evaluator, ``"python"`` or ``"numpy"`` (one effector
+            only); None chooses by chain size. For tests and benchmarks.
 
     Returns:
         An :class:`IKResult`.
@@ -367,107 +446,110 @@ def solve_ik(
             "restarts": restarts,
         },
     )
-    names = list(targets)
-    chain = build_chain(skel, names, start, locked, cfg.root_translation)
-    goal = np.empty((len(names), 3))
-    for r, n in enumerate(names):
-        try:
-            g = np.asarray(targets[n], dtype=np.float64).reshape(3)
-        except (TypeError, ValueError):
-            raise IKViewerError(f"target of {n!r} must be three numbers, got {targets[n]!r}") from None
-        if not np.all(np.isfinite(g)):
-            raise IKViewerError(f"target of {n!r} must be finite, got {g.tolist()}")
-        goal[r] = g
-    w = np.ones(len(names))
-    for n, v in (weights or {}).items():
-        i = skel.index(n)
-        if i not in chain.effectors:
-            raise IKViewerError(f"weight given for {n!r}, which has no target")
-        try:
-            fv = float(v)
-        except (TypeError, ValueError):
-            raise SettingsError(f"weight of {n!r} must be a number > 0, got {v!r}") from None
-        if not (fv > 0.0 and math.isfinite(fv)):
-            raise SettingsError(f"weight of {n!r} must be > 0, got {v}")
-        w[chain.effectors.index(i)] = fv
+    chain = build_chain(skel, targets, start, locked, cfg.root_translation)
+    goal = [_target(n, v) for n, v in targets.items()]
+    w: list[float] | None = None
+    if weights:
+        w = [1.0] * len(goal)
+        for n, v in weights.items():
+            i = skel.index(n)
+            if i not in chain.effectors:
+                raise IKViewerError(f"weight given for {n!r}, which has no target")
+            try:
+                fv = float(v)
+            except (TypeError, ValueError):
+                raise SettingsError(f"weight of {n!r} must be a number > 0, got {v!r}") from None
+            if not (fv > 0.0 and math.isfinite(fv)):
+                raise SettingsError(f"weight of {n!r} must be > 0, got {v}")
+            w[chain.effectors.index(i)] = fv
     if backend not in (None, "python", "numpy"):
         raise SettingsError(f"backend must be 'python', 'numpy' or None, got {backend!r}")
     if backend == "numpy" and not chain.serial:
         raise SettingsError("the numpy backend takes a single effector")
-    return _solve(chain, pose_values(skel, pose), goal, w, cfg, backend)
-
-
-def _limits_for(chain: Chain, q: list[float], cols: list[int]) -> tuple[list[float], list[float]]:
-    """Per column ``(lo, hi)``, widened to include the start value (no DOF is forced
-    back inside a limit it started outside of; it just cannot go further out)."""
-    lims = chain._compiled.get("limits")
-    if lims is None:
-        skel = chain.skeleton
-        lims = (skel.lower_limits()[chain.dofs].tolist(), skel.upper_limits()[chain.dofs].tolist())
-        chain._compiled["limits"] = lims
-    lo0: list[float]
-    hi0: list[float]
-    lo0, hi0 = lims  # type: ignore[misc]
-    lo = [min(a, q[c]) for a, c in zip(lo0, cols, strict=True)]
-    hi = [max(b, q[c]) for b, c in zip(hi0, cols, strict=True)]
-    return lo, hi
+    values = pose.values if isinstance(pose, Pose) else np.asarray(pose, dtype=np.float64)
+    if values.shape != (skel.n_dofs,):
+        raise IKViewerError(f"pose must have shape ({skel.n_dofs},), got {values.shape}")
+    return _solve(chain, values, goal, w, cfg, backend)
 
 
 def _solve(
     chain: Chain,
     values: NDArray[np.float64],
-    goal: NDArray[np.float64],
-    w: NDArray[np.float64],
+    goal: list[tuple[float, float, float]],
+    w: list[float] | None,
     cfg: IKSettings,
     backend: str | None,
 ) -> IKResult:
     skel = chain.skeleton
     lst = values.tolist()
     q0 = [lst[j] for j in chain.var_dofs]
-    cols = chain.col_vars.tolist()
-    lo, hi = _limits_for(chain, q0, cols) if cfg.limits else (None, None)
+    n = chain.n_columns
+    lo: list[float] | None = None
+    hi: list[float] | None = None
+    mids: list[float] | None = None
+    if cfg.limits:
+        lo, hi = list(chain.lower), list(chain.upper)
+        for j in range(n):  # a DOF that starts outside may stay there, not go further
+            if q0[j] < lo[j]:
+                lo[j] = q0[j]
+            elif q0[j] > hi[j]:
+                hi[j] = q0[j]
+        if cfg.limit_bias > 0.0:
+            mids = [
+                0.5 * (a + b) if math.isfinite(a) and math.isfinite(b) else math.nan
+                for a, b in zip(chain.lower, chain.upper, strict=True)
+            ]
+            if all(m != m for m in mids):
+                mids = None
     use_np = chain.use_numpy() if backend is None else backend == "numpy"
-    base = base_frame(chain, lst)
+    base = chain.base_frame(lst)
+    reach = max(chain.reach)
 
     attempt: Callable[[list[float], int], _Attempt]
-    if use_np:
-        plan = chain.serial_plan()
-        consts = plan.constants(lst)
-
-        def evaluate(q: NDArray[np.float64], jac: bool) -> tuple[NDArray[np.float64], Any]:
-            return plan.evaluate(q, consts, jac)
-
-    else:
+    if not use_np and chain.serial and cfg.method == "dls":
         kern = chain.python_kernel()
-        offs = slot_offsets(chain, lst) if chain.has_offsets else None
-        if chain.serial and cfg.method == "dls":
-            g3 = (float(goal[0, 0]), float(goal[0, 1]), float(goal[0, 2]))
-
-            def attempt(q: list[float], budget: int) -> _Attempt:
-                return _attempt_fast(kern, base, offs, q, cols, lo, hi, g3, cfg, budget)
-
-        def evaluate(q: NDArray[np.float64], jac: bool) -> tuple[NDArray[np.float64], Any]:
-            p, rows = kern(q.tolist(), base, offs, jac)
-            return np.array(p), None if rows is None else np.array(rows)
-
-    if use_np or not (chain.serial and cfg.method == "dls"):
-        cols_a = chain.col_vars
-        lo_a = None if lo is None else np.array(lo)
-        hi_a = None if hi is None else np.array(hi)
+        g3 = goal[0]
 
         def attempt(q: list[float], budget: int) -> _Attempt:
-            return _attempt_numpy(evaluate, np.array(q), cols_a, lo_a, hi_a, goal, w, cfg, budget)
+            return _attempt_fast(kern, base, lst, q[:n], q[n:], lo, hi, mids, g3, cfg, budget, reach)
+
+    else:
+        evaluate: Evaluate
+        if use_np:
+            plan = chain.serial_plan()
+            consts = plan.constants(lst)
+
+            def evaluate(q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+                p, J = plan.evaluate(q, consts)
+                return p, J  # type: ignore[return-value]
+
+        else:
+            kern = chain.python_kernel()
+            dense = chain.dense_jacobian
+
+            def evaluate(q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+                p, jac = kern(q.tolist(), base, lst, True)
+                return np.array(p), dense(jac)  # type: ignore[return-value]
+
+        goal_a = np.array(goal)
+        w_a = None if w is None else np.array(w)
+        lo_a = None if lo is None else np.array(lo)
+        hi_a = None if hi is None else np.array(hi)
+        mids_a = None if mids is None else np.array(mids)
+
+        def attempt(q: list[float], budget: int) -> _Attempt:
+            return _attempt_numpy(evaluate, np.array(q), n, lo_a, hi_a, mids_a, goal_a, w_a, cfg, budget, reach)
 
     best = attempt(q0, cfg.max_iterations)
     initial_error = best.err0
-    history = list(best.history)
+    history = best.history
     used = 0
-    last = best
-    if last.reason == "stalled" and cfg.restarts > 0 and _within_reach(chain, base, q0, goal, cfg):
+    if best.reason == "stalled" and cfg.restarts > 0 and _within_reach(chain, base, q0, goal, cfg):
+        history = list(history)
         rng = np.random.default_rng(cfg.seed)
+        last = best
         while last.reason == "stalled" and used < cfg.restarts and len(history) < cfg.max_iterations:
-            seed = _reseed(best.q, cols, lo, hi, rng)
-            last = attempt(seed, cfg.max_iterations - len(history))
+            last = attempt(_reseed(best.q, n, lo, hi, rng), cfg.max_iterations - len(history))
             history.extend(last.history)
             used += 1
             if last.err < best.err:
@@ -475,7 +557,8 @@ def _solve(
     out = values.copy()
     out[chain.var_dofs] = best.q
     p = best.p
-    positions = {skel.bones[e].name: (p[3 * r], p[3 * r + 1], p[3 * r + 2]) for r, e in enumerate(chain.effectors)}
+    names = skel.bone_names
+    positions = {names[e]: (p[3 * r], p[3 * r + 1], p[3 * r + 2]) for r, e in enumerate(chain.effectors)}
     return IKResult(
         converged=best.reason == "converged",
         iterations=len(history),
@@ -490,32 +573,37 @@ def _solve(
 
 
 def _within_reach(
-    chain: Chain, base: tuple[float, ...], q0: list[float], goal: NDArray[np.float64], cfg: IKSettings
+    chain: Chain,
+    base: tuple[float, ...],
+    q0: list[float],
+    goal: list[tuple[float, float, float]],
+    cfg: IKSettings,
 ) -> bool:
-    """Whether every target is within the summed bone lengths of its chain (necessary
-    for reachability, so a failure there is worth a re-seed)."""
+    """Whether every target is within the summed bone lengths of its chain: necessary
+    for it to be reachable, so a stall there is worth a re-seed."""
     if cfg.root_translation and chain.start == 0:
         return True
-    pivot = np.array(base[9:12])
+    pivot = list(base[9:12])
     root = chain.slots[0]
     if root.is_root:
-        pivot = pivot + np.array([q0[v] if v >= 0 else 0.0 for v in root.t_vars])
-    dist = np.linalg.norm(goal - pivot, axis=1)
-    return bool(np.all(dist <= np.array(chain.reach) * (1.0 + 1e-9)))
+        pivot = [c + (q0[v] if v >= 0 else 0.0) for c, v in zip(pivot, root.t_vars, strict=True)]
+    return all(math.dist(g, pivot) <= reach * (1.0 + 1e-9) for g, reach in zip(goal, chain.reach, strict=True))
 
 
 def _reseed(
     q: list[float],
-    cols: list[int],
+    n: int,
     lo: list[float] | None,
     hi: list[float] | None,
     rng: np.random.Generator,
 ) -> list[float]:
+    """A fresh start for a stalled solve: each free DOF drawn around the middle of
+    its range (``σ`` a quarter of the range, clipped to it), away from the limits
+    that trapped the last attempt. Unlimited DOFs use ``q ± π`` as their range."""
     out = list(q)
-    noise = rng.normal(0.0, _RESEED_SIGMA, len(cols))
-    for j, c in enumerate(cols):
-        v = q[c] + float(noise[j])
-        if lo is not None and hi is not None:
-            v = min(max(v, lo[j]), hi[j])
-        out[c] = v
+    for j in range(n):
+        a = lo[j] if lo is not None and math.isfinite(lo[j]) else q[j] - math.pi
+        b = hi[j] if hi is not None and math.isfinite(hi[j]) else q[j] + math.pi
+        v = 0.5 * (a + b) + 0.25 * (b - a) * float(rng.standard_normal())
+        out[j] = min(max(v, a), b)
     return out

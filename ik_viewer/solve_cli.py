@@ -1,0 +1,121 @@
+"""``ik-viewer solve``: one IK solve from the command line.
+
+The exit status is 0 whether or not the solve converged; bad input raises an
+:class:`~ik_viewer.errors.IKViewerError`, which ``cli.main`` prints as
+``error: ...`` with status 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+from collections.abc import Sequence
+
+from .amc import write_amc
+from .cli import load_inputs, start_pose
+from .errors import IKViewerError
+from .ik import IKResult, IKSettings, solve_ik
+from .skeleton import Skeleton
+
+
+def parse_targets(skel: Skeleton, raw: Sequence[Sequence[str]]) -> dict[str, tuple[float, float, float]]:
+    """``[[BONE, X, Y, Z], ...]`` -> ``{bone name as written: (x, y, z)}``.
+
+    Raises:
+        BoneNameError: An unknown bone.
+        IKViewerError: A coordinate that is not a finite number, or a bone given twice.
+    """
+    out: dict[str, tuple[float, float, float]] = {}
+    for item in raw:
+        bone, *coords = item
+        name = skel.bone(bone).name
+        xyz = []
+        for axis, text in zip("XYZ", coords, strict=True):
+            try:
+                v = float(text)
+            except ValueError:
+                raise IKViewerError(f"--target {bone}: {axis} must be a number, got {text!r}") from None
+            if not math.isfinite(v):
+                raise IKViewerError(f"--target {bone}: {axis} must be finite, got {text!r}")
+            xyz.append(v)
+        if name in out:
+            raise IKViewerError(f"--target {bone}: bone {name!r} has two targets")
+        out[name] = (xyz[0], xyz[1], xyz[2])
+    return out
+
+
+def parse_locks(skel: Skeleton, raw: Sequence[tuple[str, tuple[str, ...]]]) -> dict[str, set[str]]:
+    """``[(bone, (dof, ...)), ...]`` -> ``{bone: {dof, ...}}``; an empty tuple locks every DOF.
+
+    Raises:
+        BoneNameError: An unknown bone, or a DOF the bone does not have.
+    """
+    out: dict[str, set[str]] = {}
+    for bone, dofs in raw:
+        b = skel.bone(bone)
+        if not b.dofs:
+            raise IKViewerError(f"--lock {bone}: bone {b.name!r} has no DOFs")
+        for d in dofs:
+            skel.dof_index(b.name, d)
+        out.setdefault(b.name, set()).update(dofs or b.dofs)
+    return out
+
+
+def settings_from_args(args: argparse.Namespace) -> IKSettings:
+    """The solver settings from the command line (unset options keep the defaults)."""
+    given = {
+        "method": args.method,
+        "step": args.step,
+        "epsilon": args.epsilon,
+        "max_iterations": args.max_iterations,
+        "damping": args.damping,
+    }
+    return IKSettings(**{k: v for k, v in given.items() if v is not None}, limits=not args.no_limits)
+
+
+def result_json(skel: Skeleton, result: IKResult, targets: dict[str, tuple[float, float, float]]) -> dict[str, object]:
+    """The ``solve --json`` object."""
+    return {
+        "converged": result.converged,
+        "iterations": result.iterations,
+        "error": result.error,
+        "reason": result.reason,
+        "effectors": {
+            name: {"target": list(t), "position": list(result.positions[name])} for name, t in targets.items()
+        },
+        "pose": skel.pose_to_dict(result.pose),
+    }
+
+
+def run_solve(args: argparse.Namespace) -> int:
+    """Run ``ik-viewer solve``; returns the exit status."""
+    skel, motion, _, _ = load_inputs(args.skeleton, args.amc)
+    pose, _frame = start_pose(skel, motion, args.frame)
+    targets = parse_targets(skel, args.target)
+    locked = parse_locks(skel, args.lock)
+    cfg = settings_from_args(args)
+    result = solve_ik(skel, pose, targets, start=args.start, locked=locked, settings=cfg)
+    if args.out_amc:
+        try:
+            write_amc(args.out_amc, skel, result.pose)
+        except OSError as e:
+            raise IKViewerError(f"cannot write {args.out_amc}: {e.strerror or e}") from None
+    if args.json:
+        print(json.dumps(result_json(skel, result, targets)))
+        return 0
+    status = "converged" if result.converged else "did not converge"
+    print(
+        f"{status} ({result.reason}) after {result.iterations} iterations: "
+        f"error {result.error:.6g} (from {result.initial_error:.6g}), method {cfg.method}"
+    )
+    for name, t in targets.items():
+        p = result.positions[name]
+        dist = math.dist(p, t)
+        print(
+            f"  {name}: target ({t[0]:.6g}, {t[1]:.6g}, {t[2]:.6g})  "
+            f"reached ({p[0]:.6g}, {p[1]:.6g}, {p[2]:.6g})  distance {dist:.6g}"
+        )
+    if args.out_amc:
+        print(f"  wrote {args.out_amc}")
+    return 0
