@@ -14,6 +14,7 @@ import glfw  # isort: skip
 
 import argparse
 import ctypes
+from collections import deque
 import os
 import sys
 import time
@@ -35,6 +36,7 @@ from .png import write_png
 from .renderer import MSAA_SAMPLES, BlitFn, Renderer
 from .scene import SceneData, build_scene
 
+FRAME_HISTORY = 20_000
 KEY_NAMES = {glfw.KEY_Q: "q", glfw.KEY_SPACE: "space", glfw.KEY_R: "r", glfw.KEY_F: "f", glfw.KEY_HOME: "home"}
 
 
@@ -82,10 +84,13 @@ class Viewer:
         msaa: int = MSAA_SAMPLES,
     ) -> None:
         self.controller = controller
-        self.frame_ms: list[float] = []
+        # Bounded, so a viewer left open for hours does not grow: the median in
+        # --dump-state is over the last FRAME_HISTORY frames.
+        self.frame_ms: deque[float] = deque(maxlen=FRAME_HISTORY)
         self._pending: list[it.Intent] = []
         self.pointer = Pointer()
         self._scene: SceneData | None = None
+        self._rescale = False
         if not glfw.init():
             raise IKViewerError("cannot initialise GLFW (is there a display? set DISPLAY or use `ik-viewer render`)")
         glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
@@ -111,6 +116,7 @@ class Viewer:
         glfw.set_scroll_callback(self.window, self._on_scroll)
         glfw.set_key_callback(self.window, self._on_key)
         glfw.set_drop_callback(self.window, self._on_drop)  # type: ignore[arg-type]  # the stub is wrong
+        glfw.set_window_content_scale_callback(self.window, self._on_content_scale)
         imgui.create_context()
         implot.create_context()
         io = imgui.get_io()
@@ -174,12 +180,26 @@ class Viewer:
     def _on_drop(self, window: Any, paths: list[str]) -> None:
         self._pending.append(it.LoadFiles(tuple(paths)))
 
+    def _on_content_scale(self, window: Any, sx: float, sy: float) -> None:
+        self._rescale = True  # moved to a monitor with another DPI
+
+    def _apply_scale(self) -> None:
+        new = self._ui_scale()
+        if abs(new - self.ui_scale) > 1e-3:
+            style = imgui.get_style()
+            style.scale_all_sizes(new / self.ui_scale)
+            style.font_scale_dpi = new
+            self.ui_scale = self.panel.scale = new
+        self._rescale = False
+
     # -- the loop ---------------------------------------------------------------------
     def frame(self) -> None:
         """One frame: events, panel, controller, scene, panel drawing, swap."""
         t0 = time.perf_counter()
         dt, self._last = t0 - self._last, t0
         glfw.poll_events()
+        if self._rescale:
+            self._apply_scale()
         c = self.controller
         viewport = self.scene_viewport()
         c.viewport = viewport
@@ -243,8 +263,9 @@ class Viewer:
             n += 1
 
     def median_frame_ms(self, skip: int = 5) -> float:
-        """Median frame time, leaving out the first ``skip`` frames (start-up)."""
-        times = self.frame_ms[skip:] or self.frame_ms
+        """Median frame time, leaving out the first ``skip`` frames (start-up) when there are more."""
+        times = list(self.frame_ms)
+        times = times[skip:] or times
         return float(np.median(times)) if times else 0.0
 
     def close(self) -> None:
@@ -257,6 +278,20 @@ class Viewer:
         self.ctx.release()
         glfw.destroy_window(self.window)
         glfw.terminate()
+
+
+def msaa_from_env() -> int:
+    """Samples per pixel: ``IK_VIEWER_MSAA`` (0, 2, 4 or 8), default 4.
+
+    Software GL (Mesa llvmpipe) pays several milliseconds per frame for MSAA;
+    ``IK_VIEWER_MSAA=0`` turns it off there.
+    """
+    text = os.environ.get("IK_VIEWER_MSAA", "").strip()
+    if not text:
+        return MSAA_SAMPLES
+    if text not in ("0", "1", "2", "4", "8"):
+        raise IKViewerError(f"IK_VIEWER_MSAA must be 0, 2, 4 or 8, got {text!r}")
+    return int(text)
 
 
 def run_view(args: argparse.Namespace) -> int:
@@ -279,13 +314,17 @@ def run_view(args: argparse.Namespace) -> int:
     )
     controller = Controller(state, guess)
     viewer = Viewer(
-        controller, (size[0], size[1]), vsync=not args.no_vsync, probe_path=os.environ.get("IK_VIEWER_UI_PROBE")
+        controller,
+        (size[0], size[1]),
+        vsync=not args.no_vsync,
+        probe_path=os.environ.get("IK_VIEWER_UI_PROBE"),
+        msaa=msaa_from_env(),
     )
     try:
         controller.apply(it.FrameAll())  # now with the real viewport
         viewer.run()
         viewport = viewer.scene_viewport()
-        data = state_json(controller.state, viewport, viewer.frame_ms[5:] or viewer.frame_ms)
+        data = state_json(controller.state, viewport, [viewer.median_frame_ms()])
     finally:
         viewer.close()
     if args.dump_state:

@@ -261,18 +261,28 @@ class Panel:
         open_path = self._open_chain_for != state.end_bone
         self._open_chain_for = state.end_bone
         children = [skel.children(i) for i in range(len(skel.bones))]
+        flags = imgui.TableFlags_.row_bg | imgui.TableFlags_.borders_inner_v
+        if not imgui.begin_table("##locks", 2, flags):
+            return
+        imgui.push_style_var(imgui.StyleVar_.indent_spacing, 9 * self.scale)
+        imgui.table_setup_column("bone", imgui.TableColumnFlags_.width_stretch)
+        imgui.table_setup_column("dofs", imgui.TableColumnFlags_.width_fixed, 150 * self.scale)
 
         def node(i: int) -> None:
             b = skel.bones[i]
-            flags = imgui.TreeNodeFlags_.span_avail_width | imgui.TreeNodeFlags_.allow_overlap
+            imgui.table_next_row()
+            imgui.table_set_column_index(0)
+            tflags = imgui.TreeNodeFlags_.span_avail_width
             if not children[i]:
-                flags |= imgui.TreeNodeFlags_.leaf
+                tflags |= imgui.TreeNodeFlags_.leaf
             if open_path and i in path and children[i]:
                 imgui.set_next_item_open(True, imgui.Cond_.always)
-            opened = imgui.tree_node_ex(f"{b.name}##node{i}", flags)
+            opened = imgui.tree_node_ex(f"{b.name}##node{i}", tflags)
             self.probe.item(f"locks.{b.name}")
-            for d in b.dofs:
-                imgui.same_line()
+            imgui.table_set_column_index(1)
+            for k, d in enumerate(b.dofs):
+                if k % 3:  # three per line: the root's six take two lines
+                    imgui.same_line()
                 locked = state.is_locked(b.name, d)
                 changed, value = imgui.checkbox(f"{d}##{b.name}", locked)
                 self.probe.item(f"locks.{b.name}.{d}", text="on" if locked else "off")
@@ -284,6 +294,8 @@ class Panel:
                 imgui.tree_pop()
 
         node(0)
+        imgui.pop_style_var()
+        imgui.end_table()
 
     # -- Solver --------------------------------------------------------------------
     def _solver(self, state: ViewerState, out: list[it.Intent]) -> None:

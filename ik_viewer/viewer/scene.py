@@ -29,10 +29,10 @@ GRID: RGBA = (0.36, 0.37, 0.42, 1.0)
 AXIS_COLORS = ((0.95, 0.25, 0.25), (0.25, 0.9, 0.3), (0.3, 0.45, 1.0))
 
 # Sizes relative to the body height (metres), tuned for a 1.75 m figure.
-BONE_RADIUS = 0.011
-JOINT_RADIUS = 0.015
-TARGET_RADIUS = 0.022
-PIN_RADIUS = 0.018
+BONE_RADIUS = 0.016
+JOINT_RADIUS = 0.021
+TARGET_RADIUS = 0.034
+PIN_RADIUS = 0.028
 AXIS_LENGTH = 0.05
 
 GRID_SPACING_M = 0.5

@@ -1,0 +1,221 @@
+"""Frame time and memory of the interactive viewer, under Xvfb with the real window and panel.
+
+What it measures (issue #4, "Speed and resources"):
+
+1. The median frame time at 1280x720 with the panel, a full CMU skeleton and
+   the solver running every frame (the target moves on a circle, so every
+   frame has work to do), vsync off. For comparison, in the same run: the
+   same frames without the solver, and without MSAA.
+2. Memory over 10,000 frames: resident set size (RSS) sampled along the way.
+3. Memory over 100 skeleton reloads through the controller (the panel's Load
+   path), and the number of live moderngl buffers before and after, to show
+   that GPU buffers are released rather than piling up.
+
+Run:  python benchmarks/bench_render.py            (about 3-4 minutes)
+      python benchmarks/bench_render.py --quick    (fewer frames, for a smoke test)
+
+It starts its own Xvfb unless --display is given. Numbers on a shared 2-core
+machine are noisy: compare the ratios printed, which come from the same run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import gc
+import math
+import os
+import shutil
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+SAMPLES = Path(os.environ.get("IK_VIEWER_SAMPLES", REPO.parent / "shared" / "asf_amc"))
+
+
+def rss_mib() -> float:
+    """Resident set size of this process, MiB."""
+    for line in Path("/proc/self/status").read_text().splitlines():
+        if line.startswith("VmRSS:"):
+            return int(line.split()[1]) / 1024.0
+    return float("nan")
+
+
+def start_xvfb() -> tuple[subprocess.Popen[bytes], str]:
+    if shutil.which("Xvfb") is None:
+        sys.exit("Xvfb is not installed (apt-get install xvfb), or pass --display")
+    for n in range(200, 260):
+        if not Path(f"/tmp/.X11-unix/X{n}").exists() and not Path(f"/tmp/.X{n}-lock").exists():
+            break
+    proc = subprocess.Popen(
+        ["Xvfb", f":{n}", "-screen", "0", "1280x720x24", "-nolisten", "tcp"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    deadline = time.monotonic() + 10
+    while not Path(f"/tmp/.X11-unix/X{n}").exists():
+        if time.monotonic() > deadline or proc.poll() is not None:
+            sys.exit("Xvfb did not start")
+        time.sleep(0.05)
+    time.sleep(0.2)
+    return proc, f":{n}"
+
+
+def live_buffers() -> int:
+    """moderngl buffers that are still alive (not released)."""
+    import moderngl
+
+    gc.collect()
+    return sum(
+        1 for o in gc.get_objects() if isinstance(o, moderngl.Buffer) and type(o.mglo).__name__ != "InvalidObject"
+    )
+
+
+def main() -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--display", help="use this X display instead of starting Xvfb")
+    ap.add_argument("--timed-frames", type=int, default=2000)
+    ap.add_argument("--soak-frames", type=int, default=10_000)
+    ap.add_argument("--reloads", type=int, default=100)
+    ap.add_argument("--quick", action="store_true", help="300 timed frames, 1000 soak frames, 20 reloads")
+    args = ap.parse_args()
+    if args.quick:
+        args.timed_frames, args.soak_frames, args.reloads = 300, 1000, 20
+
+    xvfb = None
+    if args.display:
+        os.environ["DISPLAY"] = args.display
+    else:
+        xvfb, os.environ["DISPLAY"] = start_xvfb()
+    os.environ.pop("WAYLAND_DISPLAY", None)
+
+    from ik_viewer.viewer.app import Viewer  # imports imgui before glfw
+
+    from ik_viewer import load_asf
+    from ik_viewer.resources import default_skeleton_path
+    from ik_viewer.viewer import intents as it
+    from ik_viewer.viewer.camera import Viewport
+    from ik_viewer.viewer.controller import Controller, build_state
+
+    cmu = SAMPLES / "cmu_07" / "07-walk.asf"
+    asf = cmu if cmu.exists() else default_skeleton_path()
+    skel = load_asf(asf)
+    print(f"skeleton: {asf} ({len(skel.bones)} bones, {skel.n_dofs} dofs)")
+
+    def make_viewer(msaa: int) -> Viewer:
+        vp = Viewport(360, 0, 920, 720)
+        state = build_state(skel, str(asf), viewport=vp)
+        return Viewer(Controller(state, vp), (1280, 720), vsync=False, msaa=msaa)
+
+    viewer = make_viewer(4)
+    c = viewer.controller
+    gl = viewer.ctx.info
+    print(f"GL: {gl['GL_RENDERER']} | {gl['GL_VERSION']} | window 1280x720, MSAA 4x, vsync off, panel on")
+    home = c.state.target.copy()
+    reach = 0.25 * float(
+        np.linalg.norm(c.state.effector_position - c.state.frames.start_world[skel.index("lowerback")])
+    )
+    solve_ms: list[float] = []
+
+    def circle(v: Viewer, n: int) -> None:
+        """Move the target every frame (the solver always has work)."""
+        a = 2 * math.pi * n / 240
+        v.controller.apply(
+            it.SetTarget(tuple(home + reach * np.array([math.cos(a) - 1, math.sin(a), 0.3 * math.sin(a)])))
+        )
+
+    # Time the solver inside the frame by wrapping the controller's tick.
+    tick = c.tick
+
+    def timed_tick(dt: float) -> None:
+        t0 = time.perf_counter()
+        tick(dt)
+        solve_ms.append((time.perf_counter() - t0) * 1000)
+
+    c.tick = timed_tick  # type: ignore[method-assign]
+
+    def timed_run(v: Viewer, frames: int, solver: bool) -> float:
+        v.run(max_frames=60, on_frame=circle if solver else None)  # warm-up
+        v.frame_ms.clear()
+        solve_ms.clear()
+        v.run(max_frames=frames, on_frame=circle if solver else None)
+        return float(np.median(v.frame_ms))
+
+    # 1. Frame time.
+    with_solver = timed_run(viewer, args.timed_frames, True)
+    p90 = float(np.percentile(viewer.frame_ms, 90))
+    solver_share = float(np.median(solve_ms))
+    iters = c.state.status.iterations
+    c.apply(it.ResetPose())
+    without_solver = timed_run(viewer, args.timed_frames // 2, False)
+    print("\n1. frame time (median over %d frames)" % args.timed_frames)
+    print(
+        f"   solver every frame, MSAA 4x : {with_solver:6.2f} ms  (p90 {p90:.2f} ms; controller tick {solver_share:.2f} ms,"
+        f" last solve {iters} iterations)"
+    )
+    print(f"   no solver,          MSAA 4x : {without_solver:6.2f} ms")
+    verdict = "MET" if with_solver <= 8.0 else "MISSED"
+    print(f"   target <= 8 ms: {verdict}")
+
+    # 2. Soak: 10,000 frames with the solver.
+    print(f"\n2. memory over {args.soak_frames} frames (solver every frame)")
+    viewer.frame_ms.clear()
+    samples: list[tuple[int, float]] = []
+    t0 = time.perf_counter()
+    chunk = max(args.soak_frames // 10, 1)
+    done = 0
+    while done < args.soak_frames:
+        viewer.run(max_frames=chunk, on_frame=lambda v, n: circle(v, n + done))
+        done += chunk
+        samples.append((done, rss_mib()))
+    soak_s = time.perf_counter() - t0
+    first, last = samples[0][1], samples[-1][1]
+    print("   RSS MiB: " + "  ".join(f"{n}:{m:.1f}" for n, m in samples))
+    print(
+        f"   growth from frame {samples[0][0]} to {samples[-1][0]}: {last - first:+.1f} MiB"
+        f"  ({soak_s:.0f} s, median {np.median(viewer.frame_ms):.2f} ms/frame)"
+    )
+
+    # 3. Reloads.
+    print(f"\n3. memory over {args.reloads} skeleton reloads (alternating {asf.name} and the bundled humanoid)")
+    paths = [str(asf), str(default_skeleton_path())]
+    viewer.run(max_frames=5)
+    buf0, rss0 = live_buffers(), rss_mib()
+    rss_at: list[float] = []
+    for k in range(args.reloads):
+        c.apply(it.LoadSkeleton(paths[k % 2]))
+        if c.state.error:
+            print("   load failed:", c.state.error)
+            break
+        viewer.run(max_frames=3, on_frame=circle)
+        if (k + 1) % max(args.reloads // 5, 1) == 0:
+            rss_at.append(rss_mib())
+    buf1, rss1 = live_buffers(), rss_mib()
+    print("   RSS MiB after each fifth: " + "  ".join(f"{m:.1f}" for m in rss_at))
+    print(f"   RSS {rss0:.1f} -> {rss1:.1f} MiB ({rss1 - rss0:+.1f}); live moderngl buffers {buf0} -> {buf1}")
+    viewer.close()
+
+    # Baseline in the same run: the same frames without MSAA.
+    viewer = make_viewer(0)
+    c = viewer.controller
+    c.tick = timed_tick  # type: ignore[method-assign]
+    home = c.state.target.copy()
+    no_msaa = timed_run(viewer, args.timed_frames // 2, True)
+    viewer.close()
+    print(
+        "\nbaseline, same run: solver every frame, no MSAA: "
+        f"{no_msaa:.2f} ms  (MSAA costs {with_solver - no_msaa:+.2f} ms, x{with_solver / no_msaa:.2f})"
+    )
+    print(f"load average now: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
+
+    if xvfb is not None:
+        xvfb.terminate()
+        xvfb.wait(timeout=5)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,55 @@
+"""The real window (under the test Xvfb): layout, screenshot, resize and file drop.
+
+The checks run in a fresh process (window_probe.py): a GLX window and the
+EGL context of the offscreen tests must not share one process.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ik_viewer.viewer.png import read_png
+from ik_viewer.viewer.scene import BACKGROUND, TARGET
+
+PROBE = Path(__file__).with_name("window_probe.py")
+
+
+def test_window_layout_screenshot_resize_and_drop(xserver: str, tmp_path: Path) -> None:
+    shot = tmp_path / "shot.png"
+    env = {**os.environ, "DISPLAY": xserver}
+    env.pop("WAYLAND_DISPLAY", None)
+    r = subprocess.run(
+        [sys.executable, str(PROBE), str(shot)], env=env, capture_output=True, text=True, timeout=60, cwd=tmp_path
+    )
+    assert r.returncode == 0, r.stderr
+    facts = json.loads(r.stdout.strip().splitlines()[-1])
+
+    # The panel is docked on the left; the scene has the rest of the window.
+    x, y, w, h = facts["viewport"]
+    assert x == int(facts["panel_width"]) and (y, x + w, h) == (0, 1280, 720)
+    assert facts["controller_viewport_matches"] and facts["gl_error"] == "GL_NO_ERROR"
+
+    # The PNG screenshot is the whole window: target colour where the camera puts the target.
+    img = read_png(shot).astype(int)
+    assert img.shape == (720, 1280, 3) and facts["shot_shape"] == [720, 1280, 3]
+    tx, ty = facts["target_px"]
+    assert np.abs(img[round(ty), round(tx)] - np.round(np.array(TARGET[:3]) * 255)).max() <= 8
+    bg = np.round(np.array(BACKGROUND[:3]) * 255)
+    assert np.abs(img[5, 1275] - bg).max() <= 2
+    panel = img[:, : int(x)]
+    assert (np.abs(panel - bg).max(axis=2) > 30).mean() > 0.02  # text and widgets are drawn
+
+    # Resizing re-lays out the window and re-sizes the multisampled scene buffer.
+    x2, _, w2, h2 = facts["viewport_resized"]
+    assert (x2 + w2, h2) == (1000, 600)
+    assert facts["msaa_target_size"] == [int(w2), 600]
+
+    # A dropped AMC file is loaded for the current skeleton.
+    assert facts["dropped_motion_frames"] == 360 and facts["error"] is None
+    assert facts["median_ms"] > 0
