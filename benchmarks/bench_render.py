@@ -92,11 +92,10 @@ def main() -> int:
         xvfb, os.environ["DISPLAY"] = start_xvfb()
     os.environ.pop("WAYLAND_DISPLAY", None)
 
-    from ik_viewer.viewer.app import Viewer  # imports imgui before glfw
-
     from ik_viewer import load_asf
     from ik_viewer.resources import default_skeleton_path
     from ik_viewer.viewer import intents as it
+    from ik_viewer.viewer.app import Viewer  # imports imgui before glfw
     from ik_viewer.viewer.camera import Viewport
     from ik_viewer.viewer.controller import Controller, build_state
 
@@ -151,10 +150,10 @@ def main() -> int:
     iters = c.state.status.iterations
     c.apply(it.ResetPose())
     without_solver = timed_run(viewer, args.timed_frames // 2, False)
-    print("\n1. frame time (median over %d frames)" % args.timed_frames)
+    print(f"\n1. frame time (median over {args.timed_frames} frames)")
     print(
-        f"   solver every frame, MSAA 4x : {with_solver:6.2f} ms  (p90 {p90:.2f} ms; controller tick {solver_share:.2f} ms,"
-        f" last solve {iters} iterations)"
+        f"   solver every frame, MSAA 4x : {with_solver:6.2f} ms  (p90 {p90:.2f} ms;"
+        f" controller tick {solver_share:.2f} ms, last solve {iters} iterations)"
     )
     print(f"   no solver,          MSAA 4x : {without_solver:6.2f} ms")
     verdict = "MET" if with_solver <= 8.0 else "MISSED"
@@ -168,7 +167,11 @@ def main() -> int:
     chunk = max(args.soak_frames // 10, 1)
     done = 0
     while done < args.soak_frames:
-        viewer.run(max_frames=chunk, on_frame=lambda v, n: circle(v, n + done))
+
+        def shifted(v: Viewer, n: int, base: int = done) -> None:
+            circle(v, n + base)
+
+        viewer.run(max_frames=chunk, on_frame=shifted)
         done += chunk
         samples.append((done, rss_mib()))
     soak_s = time.perf_counter() - t0

@@ -14,10 +14,10 @@ import glfw  # isort: skip
 
 import argparse
 import ctypes
-from collections import deque
 import os
 import sys
 import time
+from collections import deque
 from collections.abc import Callable
 from typing import Any
 
