@@ -14,9 +14,11 @@ One iteration, for any method:
        the update is recomputed without it, until no such DOF is left.
     4. ``Δθ`` is scaled by ``step`` and capped at ``max_joint_step`` per DOF.
     5. Line search: take the update (a DOF that would cross a limit inside
-       the step stops at it) only if it lowers ``Σ w|e|²`` and keeps the
-       largest distance at or below where the attempt started; otherwise halve
-       it, up to 8 times. No acceptable update means the attempt has stalled.
+       the step stops at it) only if it lowers ``Σ w|e|²`` and keeps every
+       weighted distance ``√w|e|`` at or below the largest one at the start of
+       the attempt (equal weights: the error never rises above where it
+       started); otherwise halve it, up to 8 times. No acceptable update means
+       the attempt has stalled.
 
 So the error never rises and the solver cannot oscillate: at an unreachable
 target it stretches towards it and stops once progress stalls. A stalled
@@ -275,6 +277,10 @@ def _attempt_numpy(
     dist = np.sqrt((diff * diff).sum(axis=1))
     err0 = err = float(dist.max())
     merit = float(wk @ (dist * dist))
+    # No effector's weighted distance may end above the largest one at the start
+    # (with equal weights: the error never rises above where it started).
+    root_w = np.sqrt(wk)
+    bound = float((root_w * dist).max()) * (1.0 + 1e-12)
     history: list[float] = []
     slow = 0
     reason = "max_iterations"
@@ -343,7 +349,7 @@ def _attempt_numpy(
             diff = (g_flat - pn).reshape(k, 3)
             dn = np.sqrt((diff * diff).sum(axis=1))
             merit_n = float(wk @ (dn * dn))
-            if merit_n < merit and float(dn.max()) <= err0:
+            if merit_n < merit and float((root_w * dn).max()) <= bound:
                 accepted = True
                 break
             scale *= 0.5
