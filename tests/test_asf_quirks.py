@@ -6,7 +6,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import MINI_ASF
+from samples import MINI_ASF
 
 import ik_viewer
 

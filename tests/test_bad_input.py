@@ -9,7 +9,7 @@ import time
 import tracemalloc
 
 import pytest
-from conftest import MINI_ASF
+from samples import MINI_ASF
 
 import ik_viewer
 from ik_viewer import ParseError

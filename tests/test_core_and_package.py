@@ -7,7 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
-from conftest import REPO
+from samples import REPO
 
 import ik_viewer
 from ik_viewer.resources import default_motion_path, default_skeleton_path

@@ -5,7 +5,7 @@ from __future__ import annotations
 import random
 
 import pytest
-from conftest import REAL_PAIRS, sample
+from samples import REAL_PAIRS, sample
 
 import ik_viewer
 from ik_viewer import IKViewerError

@@ -8,8 +8,8 @@ import math
 
 import numpy as np
 import pytest
-from conftest import sample
 from independent_fk import end_points
+from samples import sample
 
 from ik_viewer import forward_kinematics, load_amc, load_asf
 from ik_viewer.cli import main

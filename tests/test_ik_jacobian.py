@@ -10,9 +10,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from conftest import REAL_SKELETONS, sample
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from samples import REAL_SKELETONS, sample
 
 from ik_viewer import Pose, build_chain, forward_kinematics, ik_jacobian, load_asf
 from ik_viewer.ik import chain_jacobian

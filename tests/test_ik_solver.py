@@ -7,9 +7,9 @@ import math
 
 import numpy as np
 import pytest
-from conftest import REAL_SKELETONS, sample
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from samples import REAL_SKELETONS, sample
 
 from ik_viewer import (
     BoneNameError,

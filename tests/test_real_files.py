@@ -8,8 +8,8 @@ import sys
 
 import numpy as np
 import pytest
-from conftest import REAL_PAIRS, REAL_SKELETONS, sample
 from independent_fk import end_points
+from samples import REAL_PAIRS, REAL_SKELETONS, sample
 
 import ik_viewer
 

@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 import pytest
-from conftest import REAL_PAIRS, sample
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from samples import REAL_PAIRS, sample
 
 import ik_viewer
 from ik_viewer.rotations import euler_matrix
@@ -39,7 +39,7 @@ def test_fast_and_line_readers_agree(asf, amc):
 
 
 def test_single_pose_round_trip_keeps_frame_number(tmp_path, write):
-    from conftest import MINI_ASF
+    from samples import MINI_ASF
 
     skel = ik_viewer.load_asf(write("m.asf", MINI_ASF))
     pose = ik_viewer.Pose(np.array([1.5, -2, 3, 0.1, -0.2, 3.0, 1e-17, 2.5, -1.25, 0.7]))

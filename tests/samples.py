@@ -1,0 +1,71 @@
+"""Where the real sample files are, and small inline files, for the tests to import."""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[1]
+SAMPLES = Path(os.environ.get("IK_VIEWER_SAMPLES", REPO.parent / "shared" / "asf_amc"))
+
+# (asf, amc or None) pairs of the real files, relative to SAMPLES.
+REAL_PAIRS = [
+    ("nctu_hw3/skeleton.asf", "nctu_hw3/IK.amc"),
+    ("nctu_hw3/skeleton.asf", "nctu_hw2/running.amc"),
+    ("cmu_07/07-walk.asf", "cmu_07/07_05-walk.amc"),
+    ("crlf_walk/walk.asf", "crlf_walk/walk_01.amc"),
+    ("endorphin/skeleton.asf", "endorphin/walking.amc"),
+    ("tabs/test.asf", "tabs/test.amc"),
+]
+REAL_SKELETONS = sorted({a for a, _ in REAL_PAIRS})
+
+
+def sample(rel: str) -> Path:
+    """Path of a real sample file; skips the test when the samples folder is absent."""
+    path = SAMPLES / rel
+    if not path.exists():
+        pytest.skip(f"real ASF/AMC samples not found at {SAMPLES} (set IK_VIEWER_SAMPLES)")
+    return path
+
+
+MINI_ASF = """\
+:version 1.10
+:name mini
+:units
+  mass 1.0
+  length 1.0
+  angle deg
+:root
+  order TX TY TZ RX RY RZ
+  axis XYZ
+  position 0 0 0
+  orientation 0 0 0
+:bonedata
+  begin
+    id 1
+    name upper
+    direction 0 1 0
+    length 2
+    axis 0 0 0 XYZ
+    dof rx ry rz
+    limits (-90 90)
+           (-90 90)
+           (-90 90)
+  end
+  begin
+    id 2
+    name lower
+    direction 1 0 0
+    length 1
+    axis 0 0 90 XYZ
+    dof rx
+    limits (0 150)
+  end
+:hierarchy
+  begin
+    root upper
+    upper lower
+  end
+"""
