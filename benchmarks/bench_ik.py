@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ik_viewer import IKSettings, Pose, Skeleton, build_chain, forward_kinematics, load_asf, solve_ik
-from ik_viewer.ik.chain import Chain, base_frame
+from ik_viewer.ik.chain import NUMPY_MIN_COLUMNS, Chain, base_frame
 from ik_viewer.resources import default_skeleton_path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -187,20 +187,24 @@ def bench_recovery(skel: Skeleton, n: int, rng: np.random.Generator) -> None:
     chain = build_chain(skel, ["rfingers"], "rclavicle")
     eff = skel.index("rfingers")
     rest = skel.rest_pose()
-    stalled = recovered = 0
-    for _ in range(n):
-        t = forward_kinematics(skel, random_chain_pose(skel, chain, rng))[eff]
-        r0 = solve_ik(skel, rest, {"rfingers": t}, start="rclavicle", restarts=0)
-        if r0.converged:
-            continue
-        stalled += 1
-        r = solve_ik(skel, rest, {"rfingers": t}, start="rclavicle", max_iterations=300, restarts=10)
-        recovered += r.converged
-    rate = 100 * recovered / stalled if stalled else float("nan")
-    print(
-        f"  {n} targets: {stalled} stalled without re-seeding; with up to 10 re-seeds "
-        f"{recovered} of them converged: recovery {rate:.1f} %"
-    )
+    targets = [forward_kinematics(skel, random_chain_pose(skel, chain, rng))[eff] for _ in range(n)]
+    for label, base in (
+        ("default settings (mid-range pull on)", IKSettings()),
+        ("mid-range pull off (limit_bias=0)", IKSettings(limit_bias=0.0)),
+    ):
+        stalled = recovered = 0
+        for t in targets:
+            r0 = solve_ik(skel, rest, {"rfingers": t}, start="rclavicle", settings=base, restarts=0)
+            if r0.converged:
+                continue
+            stalled += 1
+            r = solve_ik(skel, rest, {"rfingers": t}, start="rclavicle", settings=base, restarts=10, max_iterations=300)
+            recovered += r.converged
+        rate = f"{100 * recovered / stalled:.1f} %" if stalled else "n/a"
+        print(
+            f"  {label}: {stalled}/{n} stalled without re-seeding; "
+            f"re-seeding (up to 10) recovered {recovered}: recovery rate {rate}"
+        )
 
 
 def bench_drag(skel: Skeleton, n_frames: int, rng: np.random.Generator) -> None:
@@ -251,20 +255,24 @@ def bench_full_body(skel: Skeleton, n: int, rng: np.random.Generator) -> None:
     chain = build_chain(skel, names, None)
     idx = [skel.index(x) for x in names]
     rest = skel.rest_pose()
-    times, ok, iters = [], 0, []
-    for _ in range(n):
-        p = forward_kinematics(skel, random_chain_pose(skel, chain, rng))
-        targets = {x: p[i] for x, i in zip(names, idx, strict=True)}
-        t0 = time.perf_counter()
-        r = solve_ik(skel, rest, targets)
-        times.append(time.perf_counter() - t0)
-        ok += r.converged
-        iters.append(r.iterations)
-    print(
-        f"  ik-viewer dls, {len(chain.dofs)} DOFs, {3 * len(names)} rows: success {100 * ok / n:.1f} %, "
-        f"median {ms(times):.3f} ms, p90 {np.percentile(times, 90) * 1e3:.3f} ms, "
-        f"median iterations {statistics.median(iters):g}"
-    )
+    root_rot = [skel.dof_index("root", t) for t in ("rx", "ry", "rz") if t in skel.bones[0].dofs]
+    for label, spread in (("root rotation within ±0.5 rad", 0.5), ("root rotation uniform ±π", math.pi)):
+        times, ok, iters = [], 0, []
+        for _ in range(n):
+            v = random_chain_pose(skel, chain, rng).values.copy()
+            v[root_rot] = rng.uniform(-spread, spread, len(root_rot))
+            p = forward_kinematics(skel, Pose(v))
+            targets = {x: p[i] for x, i in zip(names, idx, strict=True)}
+            t0 = time.perf_counter()
+            r = solve_ik(skel, rest, targets)
+            times.append(time.perf_counter() - t0)
+            ok += r.converged
+            iters.append(r.iterations)
+        print(
+            f"  targets from random in-limit poses, {label}: {len(chain.dofs)} DOFs, {3 * len(names)} rows: "
+            f"success {100 * ok / n:.1f} %, median {ms(times):.3f} ms, p90 {np.percentile(times, 90) * 1e3:.3f} ms, "
+            f"median iterations {statistics.median(iters):g}"
+        )
     print("  (ikpy solves one effector per chain, so it has no counterpart here)")
 
 
@@ -309,19 +317,19 @@ def synthetic_asf(n_dofs: int) -> str:
     return "\n".join(lines)
 
 
-def per_iteration_ms(skel: Skeleton, backend: str | None, repeats: int) -> float:
+def per_iteration_s(skel: Skeleton, backend: str | None) -> float:
+    """Seconds per iteration of one 20-iteration solve (step 0.1: no early exit)."""
     last = skel.bones[-1].name
     chain = build_chain(skel, [last], "b1")
     rng = np.random.default_rng(1)
     start = random_chain_pose(skel, chain, rng)
     target = forward_kinematics(skel, random_chain_pose(skel, chain, rng))[-1]
     cfg = IKSettings(step=0.1, epsilon=1e-12, max_iterations=20, stall_tolerance=0.0, restarts=0)
-    per = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        r = solve_ik(skel, start, {last: target}, start="b1", settings=cfg, backend=backend)
-        per.append((time.perf_counter() - t0) / max(1, r.iterations))
-    return ms(per)
+    t0 = time.perf_counter()
+    r = solve_ik(skel, start, {last: target}, start="b1", settings=cfg, backend=backend)
+    elapsed = time.perf_counter() - t0
+    assert r.iterations == 20, r
+    return elapsed / r.iterations
 
 
 def slope(xs: Sequence[float], ys: Sequence[float]) -> float:
@@ -329,22 +337,33 @@ def slope(xs: Sequence[float], ys: Sequence[float]) -> float:
 
 
 def bench_scaling(sizes: Sequence[int], repeats: int) -> None:
-    print("\n(d) scaling: synthetic serial chains, one effector, time per iteration (step 0.1, 20 iterations)")
-    rows: dict[str, list[float]] = {"auto": [], "python": [], "numpy": []}
+    print(
+        "\n(d) scaling: synthetic serial chains, one effector, dls, time per iteration "
+        f"(20 iterations per solve, median of {repeats} solves, backends interleaved)"
+    )
+    backends = {"auto": None, "python": "python", "numpy": "numpy"}
+    rows: dict[str, list[float]] = {b: [] for b in backends}
     with tempfile.TemporaryDirectory() as tmp:
         for n in sizes:
             path = Path(tmp) / f"chain{n}.asf"
             path.write_text(synthetic_asf(n))
             skel = load_asf(path)
-            for backend in rows:
-                rows[backend].append(per_iteration_ms(skel, None if backend == "auto" else backend, repeats))
+            samples: dict[str, list[float]] = {b: [] for b in backends}
+            for be in backends.values():
+                per_iteration_s(skel, be)  # warm-up: compile and cache the chain
+            for _ in range(repeats):
+                for b, be in backends.items():
+                    samples[b].append(per_iteration_s(skel, be))
+            for b in backends:
+                rows[b].append(ms(samples[b]))
     print("  DOFs      " + "".join(f"{n:>9d}" for n in sizes))
-    for backend, ys in rows.items():
-        print(f"  {backend:<8s}  " + "".join(f"{y:9.4f}" for y in ys) + "  ms/iteration")
-    for backend, ys in rows.items():
-        print(f"  log-log slope {backend:<6s} {slope(sizes, ys):.2f}")
+    for b, ys in rows.items():
+        print(f"  {b:<8s}  " + "".join(f"{y:9.4f}" for y in ys) + "  ms/iteration")
+    for b, ys in rows.items():
+        print(f"  log-log slope {b:<6s} {slope(sizes, ys):.2f}  (10 to {sizes[-1]} DOFs)")
     if 300 in sizes:
-        print(f"  at 300 DOFs: {rows['auto'][sizes.index(300)]:.4f} ms per iteration (auto)")
+        k = sizes.index(300)
+        print(f"  at 300 DOFs: {rows['auto'][k]:.4f} ms per iteration (auto = numpy above {NUMPY_MIN_COLUMNS} DOFs)")
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -372,7 +391,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "body": lambda: bench_full_body(skel, 50 if args.quick else 300, rng),
         "scaling": lambda: bench_scaling(
             [10, 30, 100, 300, 1000] if args.quick else [10, 20, 50, 100, 200, 300, 500, 1000],
-            3 if args.quick else 7,
+            5 if args.quick else 15,
         ),
     }
     for name in args.only or list(run):

@@ -24,7 +24,7 @@ Two evaluators share that data:
       about a microsecond each, so for the tens of DOFs of a real body this is
       several times faster than numpy.
     * :class:`SerialPlan` evaluates a single-effector chain with numpy: one
-      4x4 homogeneous transform per token, composed by a work-efficient
+      4x4 homogeneous transform per bone, composed by a work-efficient
       parallel prefix scan (``2 log2 n`` vectorised products), so the cost per
       iteration grows about linearly with the chain length.
 """
@@ -50,7 +50,7 @@ Mat9 = tuple[float, float, float, float, float, float, float, float, float]
 IDENTITY9: Mat9 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 
 #: Chains with more columns than this use the numpy evaluator when they are serial.
-NUMPY_MIN_COLUMNS = 64
+NUMPY_MIN_COLUMNS = 80
 
 
 def _snap(x: float) -> float:
@@ -540,16 +540,26 @@ def _generate_kernel(chain: Chain) -> Callable[..., tuple[tuple[float, ...], Any
 # --------------------------------------------------------------------------- numpy evaluator
 
 
+_SCAN_DIRECT = 48
+
+
 def _prefix_products(H: NDArray[np.float64]) -> NDArray[np.float64]:
     """Inclusive prefix products ``H[0] @ ... @ H[i]`` of ``(n, 4, 4)`` matrices.
 
-    Blelloch's scan: multiply neighbours pairwise (``n/2`` products), scan the
-    half-length sequence the same way, then fill in the even positions (``n/2``
-    more): about ``2n`` products in ``2 log2 n`` vectorised steps.
+    Up to ``_SCAN_DIRECT`` nodes, Hillis and Steele's doubling (``log2 n``
+    vectorised products over the whole array: few numpy calls). Above it,
+    Blelloch's work-efficient step: multiply neighbours pairwise, scan the
+    half-length sequence, then fill in the even positions, so the total work
+    stays about ``2n`` products.
     """
     n = H.shape[0]
-    if n == 1:
-        return H
+    if n <= _SCAN_DIRECT:
+        W = H.copy()
+        s = 1
+        while s < n:
+            W[s:] = W[:-s] @ W[s:]
+            s *= 2
+        return W
     m = n // 2
     pairs = H[0 : 2 * m : 2] @ H[1 : 2 * m : 2]
     if n % 2:
@@ -570,86 +580,71 @@ def _skew(a: int) -> NDArray[np.float64]:
 
 
 class SerialPlan:
-    """Numpy evaluator of a single-effector chain, one homogeneous 4x4 node per token.
+    """Numpy evaluator of a single-effector chain: one homogeneous 4x4 node per bone.
 
-    Node ``i`` is ``L_i = [[A0 + sin θ·A1 + (1 − cos θ)·A2, u], [0, 1]]``, with
-    ``A0 = K``, ``A1 = K S``, ``A2 = K S²`` (Rodrigues, ``S`` the axis' skew
-    matrix) for the first token of a bone and ``K = I`` for the others. The
-    first node of a bone carries its start offset ``u = v_parent + K t``. The
-    prefix products ``W_i`` then hold each token's frame in their rotation
-    part (its axis is column ``axis_i``) and the bone's start point in their
-    translation part.
+    Every bone gets three token slots (missing ones are the identity), each
+    ``R = I + sin θ·S + (1 − cos θ)·S²`` (Rodrigues; ``S`` the axis' skew
+    matrix), so ``M_b = R_2 R_1 R_0`` for all bones at once. Node ``b`` is
+    ``[[K_b M_b, u_b], [0, 1]]`` with the bone's start offset
+    ``u_b = v_parent + K_b t_b``; the prefix products ``W_b`` hold ``F_b`` and
+    the start point of bone ``b``. The token axes come from the pre-rotation
+    frame ``P = F_parent K_b``: ``P e`` for the last token, ``P R_2 e`` and
+    ``P R_2 R_1 e`` for the earlier ones.
     """
 
     def __init__(self, chain: Chain) -> None:
         if not chain.serial:
             raise IKViewerError("the numpy evaluator takes single-effector chains only")
         self.chain = chain
-        nodes: list[tuple[int, int, int, bool]] = []  # (slot, variable or -1, axis, first)
-        for si, slot in enumerate(chain.slots):
-            toks = list(zip(reversed(slot.rot_vars), reversed(slot.rot_axes), strict=True))
-            if not toks:
-                nodes.append((si, -1, 0, True))
-            for k, (var, a) in enumerate(toks):
-                nodes.append((si, var, a, k == 0))
-        n = len(nodes)
-        size = n
-        A0 = np.broadcast_to(np.eye(3), (size, 3, 3)).copy()
-        A1 = np.zeros((size, 3, 3))
-        A2 = np.zeros((size, 3, 3))
-        var_of_node = np.zeros(size, dtype=np.int64)
-        self.first_node = np.zeros(len(chain.slots), dtype=np.int64)
+        B = len(chain.slots)
         n_cols = chain.n_columns
-        col_node, col_axis, col_index = [], [], []
-        for i, (si, v, a, first) in enumerate(nodes):
-            K = np.array(chain.slots[si].K).reshape(3, 3) if first else np.eye(3)
-            if first:
-                self.first_node[si] = i
-            A0[i] = K
-            if v >= 0:
+        self.S1 = np.zeros((B, 3, 3, 3))  # (bone, token slot, 3, 3)
+        self.S2 = np.zeros((B, 3, 3, 3))
+        self.var = np.zeros((B, 3), dtype=np.int64)
+        self.K = np.array([sl.K for sl in chain.slots], dtype=np.float64).reshape(B, 3, 3)
+        col_bone, col_slot, col_axis, col_index = [], [], [], []
+        for b, slot in enumerate(chain.slots):
+            if len(slot.rot_axes) > 3:
+                raise IKViewerError(f"bone {chain.skeleton.bones[slot.bone].name!r} has more than 3 rotation DOFs")
+            for k, (var, a) in enumerate(zip(slot.rot_vars, slot.rot_axes, strict=True)):
                 S = _skew(a)
-                A1[i], A2[i] = K @ S, K @ S @ S
-                var_of_node[i] = v
-                if v < n_cols:
-                    col_node.append(i)
+                self.S1[b, k], self.S2[b, k] = S, S @ S
+                self.var[b, k] = var
+                if var < n_cols:
+                    col_bone.append(b)
+                    col_slot.append(k)
                     col_axis.append(a)
-                    col_index.append(v)
-        self.size = size
-        self.H0 = np.zeros((size, 4, 4))
-        self.H0[:, :3, :3] = A0
-        self.H0[:, 3, 3] = 1.0
-        self.A1, self.A2, self.var = A1, A2, var_of_node
-        self.rot_nodes = np.flatnonzero(A1.any(axis=(1, 2)))
-        self.col_node = np.array(col_node, dtype=np.int64)
+                    col_index.append(var)
+        self.col_bone = np.array(col_bone, dtype=np.int64)
+        self.col_slot = np.array(col_slot, dtype=np.int64)
         self.col_axis = np.array(col_axis, dtype=np.int64)
         self.col_index = np.array(col_index, dtype=np.int64)
         self.trans_cols = np.flatnonzero(chain.col_translation)
         root = chain.slots[0] if chain.slots[0].is_root else None
         self.root_t_vars = np.array([v for v in root.t_vars if v >= 0] if root else [], dtype=np.int64)
         self.root_t_axes = np.array([a for a, v in enumerate(root.t_vars) if v >= 0] if root else [], dtype=np.int64)
-        self.trans_axes = np.array(
-            [root.t_vars.index(int(c)) for c in self.trans_cols] if root else [],
-            dtype=np.int64,
-        )
-        self.eff_node = n - 1
+        self.trans_axes = np.array([root.t_vars.index(int(c)) for c in self.trans_cols] if root else [], dtype=np.int64)
+        self.eye = np.broadcast_to(np.eye(3), (B, 3, 3, 3))
 
     def constants(
         self, values: Sequence[float]
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
-        """Per-solve ``(H, base, v_eff)``: nodes with start offsets, base transform, end offset."""
+        """Per-solve ``(H, base, v_eff)``: nodes with their start offsets, the base
+        transform (the start bone's parent), the effector's end offset."""
         chain = self.chain
-        H = self.H0.copy()
+        B = len(chain.slots)
+        H = np.zeros((B, 4, 4))
+        H[:, 3, 3] = 1.0
         prev_v: Vec3 = (0.0, 0.0, 0.0)
-        for si, slot in enumerate(chain.slots):
+        for b, slot in enumerate(chain.slots):
             t, v = _offset_vectors(slot, values)
             if not slot.is_root:
-                u = np.array(prev_v) + np.array(slot.K).reshape(3, 3) @ np.array(t)
-                H[self.first_node[si], :3, 3] = u
+                H[b, :3, 3] = np.array(prev_v) + self.K[b] @ np.array(t)
             prev_v = v
-        b = chain.base_frame(values)
+        f = chain.base_frame(values)
         base = np.eye(4)
-        base[:3, :3] = np.array(b[:9]).reshape(3, 3)
-        base[:3, 3] = b[9:]
+        base[:3, :3] = np.array(f[:9]).reshape(3, 3)
+        base[:3, 3] = f[9:]
         return H, base, np.array([*prev_v, 1.0])
 
     def evaluate(
@@ -660,27 +655,31 @@ class SerialPlan:
     ) -> tuple[NDArray[np.float64], NDArray[np.float64] | None]:
         """End point ``(3,)`` and Jacobian ``(3, n)`` (or None) at chain variables ``q``."""
         H0, base, v_eff = consts
-        ang = q[self.var]
+        ang = q[self.var]  # (B, 3); unused slots have S = 0, so their angle does not matter
+        R = self.eye + np.sin(ang)[..., None, None] * self.S1 + (1.0 - np.cos(ang))[..., None, None] * self.S2
+        R0, R1, R2 = R[:, 0], R[:, 1], R[:, 2]
+        R21 = R2 @ R1
         H = H0.copy()
-        H[:, :3, :3] += np.sin(ang)[:, None, None] * self.A1 + (1.0 - np.cos(ang))[:, None, None] * self.A2
+        H[:, :3, :3] = self.K @ (R21 @ R0)
         if self.root_t_vars.size:
             H[0, self.root_t_axes, 3] = q[self.root_t_vars]
         H[0] = base @ H[0]
         W = _prefix_products(H)
-        p = W[self.eff_node] @ v_eff
-        p3 = p[:3]
+        p = (W[-1] @ v_eff)[:3]
         if not jac:
-            return p3, None
-        Wc = W[self.col_node]
-        a = Wc[np.arange(len(self.col_node)), :3, self.col_axis]
-        d = p3 - Wc[:, :3, 3]
+            return p, None
+        F_parent = np.concatenate([base[None, :3, :3], W[:-1, :3, :3]])
+        P = F_parent @ self.K  # (B, 3, 3): each bone's pre-rotation frame
+        frames = np.stack([P @ R21, P @ R2, P])  # axis frame of token slot 0, 1, 2
+        a = frames[self.col_slot, self.col_bone, :, self.col_axis]  # (n_rot, 3)
+        d = p - W[self.col_bone, :3, 3]
         J = np.zeros((3, self.chain.n_columns))
         J[0, self.col_index] = a[:, 1] * d[:, 2] - a[:, 2] * d[:, 1]
         J[1, self.col_index] = a[:, 2] * d[:, 0] - a[:, 0] * d[:, 2]
         J[2, self.col_index] = a[:, 0] * d[:, 1] - a[:, 1] * d[:, 0]
         if self.trans_cols.size:
             J[self.trans_axes, self.trans_cols] = 1.0
-        return p3, J
+        return p, J
 
 
 # --------------------------------------------------------------------------- public Jacobian
