@@ -84,3 +84,20 @@ def test_settings_validation(kwargs, message):
     with pytest.raises(SettingsError) as info:
         IKSettings(**kwargs)
     assert message in str(info.value)
+
+
+def test_chain_start_bones_for_several_effectors(skel):
+    starts = chain_start_bones(skel, ["lhand", "rhand"])
+    assert starts == ("thorax", "upperback", "lowerback", "root")
+    assert chain_start_bones(skel, ["lhand", "rfoot"]) == ("root",)
+
+
+def test_root_translation_is_off_by_default_and_optional(skel):
+    rest = skel.rest_pose()
+    target = forward_kinematics(skel, rest)[skel.index("head")] + (30.0, 0.0, 0.0)  # beyond reach
+    fixed = solve_ik(skel, rest, {"head": target})
+    assert not fixed.converged
+    tx = [skel.dof_index("root", t) for t in ("tx", "ty", "tz")]
+    np.testing.assert_array_equal(fixed.pose.values[tx], 0.0)
+    moved = solve_ik(skel, rest, {"head": target}, root_translation=True)
+    assert moved.converged and np.abs(moved.pose.values[tx]).max() > 1.0

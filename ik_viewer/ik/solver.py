@@ -36,6 +36,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, replace
+from functools import lru_cache
 from operator import add, mul
 from typing import Any
 
@@ -372,8 +373,19 @@ def _attempt_numpy(
 
 def _settings(settings: IKSettings | None, overrides: dict[str, Any]) -> IKSettings:
     base = _DEFAULT if settings is None else settings
-    given = {k: v for k, v in overrides.items() if v is not None and getattr(base, k) != v}
-    return replace(base, **given) if given else base
+    given = tuple((k, v) for k, v in overrides.items() if v is not None and getattr(base, k) != v)
+    if not given:
+        return base
+    try:
+        return _replaced(base, given)
+    except TypeError:  # an unhashable value: let validation report it
+        return replace(base, **dict(given))
+
+
+@lru_cache(maxsize=64)
+def _replaced(base: IKSettings, given: tuple[tuple[str, Any], ...]) -> IKSettings:
+    """``replace(base, **given)``, cached: a viewer passes the same overrides every frame."""
+    return replace(base, **dict(given))
 
 
 def _target(name: str, value: object) -> tuple[float, float, float]:
