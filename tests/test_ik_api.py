@@ -10,6 +10,7 @@ from ik_viewer import (
     IKSettings,
     Pose,
     SettingsError,
+    build_chain,
     chain_start_bones,
     forward_kinematics,
     load_asf,
@@ -101,3 +102,19 @@ def test_root_translation_is_off_by_default_and_optional(skel):
     np.testing.assert_array_equal(fixed.pose.values[tx], 0.0)
     moved = solve_ik(skel, rest, {"head": target}, root_translation=True)
     assert moved.converged and np.abs(moved.pose.values[tx]).max() > 1.0
+
+
+def test_chain_cache_does_not_keep_skeletons_alive():
+    """A viewer reloading files must not accumulate skeletons in the IK caches."""
+    import gc
+    import weakref
+
+    refs = []
+    for _ in range(3):
+        s = load_asf(default_skeleton_path())
+        assert solve_ik(s, s.rest_pose(), {"lhand": (1.0, 2.0, 3.0)}, start="lclavicle").iterations > 0
+        assert build_chain(s, ["lhand"], "lclavicle") is build_chain(s, ["lhand"], "lclavicle")  # cached
+        refs.append(weakref.ref(s))
+    del s
+    gc.collect()
+    assert all(r() is None for r in refs)

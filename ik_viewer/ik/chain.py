@@ -34,7 +34,6 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
-from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -244,7 +243,7 @@ def build_chain(
     locked: Mapping[str, Iterable[str]] | None = None,
     root_translation: bool = False,
 ) -> Chain:
-    """Resolve names into a :class:`Chain` (cached: cheap to call every frame).
+    """Resolve names into a :class:`Chain` (cached per skeleton: cheap to call every frame).
 
     Args:
         skel: The skeleton.
@@ -273,10 +272,38 @@ def build_chain(
             for t in toks or b.dofs:
                 found.add(skel.dof_index(b.name, t))
         lock = frozenset(found)
-    return _build_chain(skel, eff, s, lock, bool(root_translation))
+    return _cached_chain(skel, (eff, s, lock, bool(root_translation)))
 
 
-@lru_cache(maxsize=128)
+_CACHE_ATTR = "_ik_chains"
+_CACHE_SIZE = 64
+
+
+def _cached_chain(skel: Skeleton, key: tuple[tuple[int, ...], int, frozenset[int], bool]) -> Chain:
+    """The chain for ``key``, from a small cache that lives on the skeleton object.
+
+    Keeping the cache on the skeleton (not in a module-level cache) lets a
+    skeleton and its compiled chains be garbage-collected together once the
+    caller drops the skeleton. At most ``_CACHE_SIZE`` chains per skeleton,
+    oldest evicted first.
+    """
+    cache: dict[tuple[tuple[int, ...], int, frozenset[int], bool], Chain] | None
+    cache = getattr(skel, _CACHE_ATTR, None)
+    if cache is None:
+        cache = {}
+        try:
+            object.__setattr__(skel, _CACHE_ATTR, cache)
+        except AttributeError:  # a skeleton without a __dict__: no caching
+            return _build_chain(skel, *key)
+    chain = cache.get(key)
+    if chain is None:
+        chain = _build_chain(skel, *key)
+        if len(cache) >= _CACHE_SIZE:
+            del cache[next(iter(cache))]
+        cache[key] = chain
+    return chain
+
+
 def _build_chain(skel: Skeleton, eff: tuple[int, ...], s: int, lock: frozenset[int], root_translation: bool) -> Chain:
     for e in eff:
         if s not in skel.ancestors(e):
