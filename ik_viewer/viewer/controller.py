@@ -372,7 +372,8 @@ class Controller:
             damping=cfg.damping,
         )
         s.pose = result.pose
-        history = tuple(result.history) if result.iterations > 0 else s.status.history
+        moved = result.iterations > 0
+        history = (float(result.initial_error), *map(float, result.history)) if moved else s.status.history
         s.status = SolveStatus(
             converged=result.converged,
             iterations=result.iterations,

@@ -336,18 +336,22 @@ class Panel:
         imgui.same_line()
         if imgui.button("Reset pose"):
             out.append(it.ResetPose())
+        self.probe.item("solver.reset")
         st = state.status
         label, color = ("Stable", OK_COLOR) if st.converged else ("Unstable", ERROR_COLOR)
         imgui.text_colored(color, label)
         self.probe.item("solver.status", text=label)
         imgui.same_line()
         imgui.text(f"{st.iterations} it   error {st.error:.4g}   ({st.reason})")
+        # Error after each iteration of the last solve that moved, from its start (x = 0), log scale.
         hist = np.asarray(st.history, dtype=np.float64)
-        if implot.begin_plot("##convergence", imgui.ImVec2(-1, 150 * self.scale)):
+        if implot.begin_plot("##convergence", imgui.ImVec2(-1, 150 * self.scale), implot.Flags_.no_legend):
             implot.setup_axes("iteration", "error", implot.AxisFlags_.auto_fit, implot.AxisFlags_.auto_fit)
+            implot.setup_axis_scale(implot.ImAxis_.y1, implot.Scale_.log10)
             if hist.size:
-                xs = np.arange(1, hist.size + 1, dtype=np.float64)
-                implot.plot_line("error", xs, hist)
+                ys = np.maximum(hist, 1e-12)  # log scale: no zeros
+                xs = np.arange(ys.size, dtype=np.float64)
+                implot.plot_line("error", xs, ys)
             implot.end_plot()
 
     # -- Pins ----------------------------------------------------------------------
@@ -356,6 +360,7 @@ class Panel:
             return
         if imgui.button(f"Pin {state.end_bone} here"):
             out.append(it.AddPin())
+        self.probe.item("pins.add")
         if state.pins:
             imgui.same_line()
             if imgui.button("Remove all"):
@@ -400,11 +405,13 @@ class Panel:
         imgui.same_line()
         if imgui.button("Save pose as AMC"):
             out.append(it.SavePose(self.save_path))
+        self.probe.item("output.save")
         imgui.set_next_item_width(200 * self.scale)
         _, self.shot_path = imgui.input_text("##shot", self.shot_path)
         imgui.same_line()
         if imgui.button("Screenshot PNG"):
             out.append(it.Screenshot(self.shot_path))
+        self.probe.item("output.screenshot")
         changed, b = imgui.checkbox("Joint axes", state.show_axes)
         if changed:
             out.append(it.ShowAxes(b))

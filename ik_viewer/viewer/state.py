@@ -42,7 +42,8 @@ class SolveStatus:
         iterations: Iterations of the last run.
         error: Largest effector distance after it, file units.
         reason: The solver's stop reason.
-        history: Error after each iteration of the last run that moved.
+        history: Error at the start and after each iteration of the last run that
+            moved (so ``len(history) == its iterations + 1``), file units.
     """
 
     converged: bool = True

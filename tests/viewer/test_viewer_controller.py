@@ -146,6 +146,10 @@ def test_solve_continuously_off_leaves_solving_to_step_and_solve(ctl: Controller
     assert err1 < err0
     ctl.apply(it.Solve())
     assert np.linalg.norm(s.effector_position - s.target) < s.solver.epsilon
+    # The plot's data: the error at the start of this solve, then after each iteration.
+    h = s.status.history
+    assert len(h) == s.status.iterations + 1 >= 2
+    assert h[0] == pytest.approx(err1) and h[-1] == pytest.approx(s.status.error) and h[-1] < h[0]
     ctl.apply(it.ResetPose())
     assert np.array_equal(s.pose.values, before) and np.allclose(s.target, s.effector_position)
 
