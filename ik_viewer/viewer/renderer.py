@@ -112,8 +112,8 @@ class Renderer:
         self.grid_prog = load_program(ctx, "grid")
         self.lines_prog = load_program(ctx, "lines")
 
-        cv, ci = capsule_mesh(segments=12, rings=3)
-        sv, si = sphere_mesh(segments=14, rings=8)
+        cv, ci = capsule_mesh(segments=10, rings=2)
+        sv, si = sphere_mesh(segments=12, rings=6)
         self.capsule_vbo = ctx.buffer(cv.tobytes())
         self.capsule_ibo = ctx.buffer(ci.tobytes())
         self.sphere_vbo = ctx.buffer(sv.tobytes())
