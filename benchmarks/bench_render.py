@@ -199,26 +199,13 @@ def main() -> int:
     buf1, rss1 = live_buffers(), rss_mib()
     print("   RSS MiB after each fifth: " + "  ".join(f"{m:.1f}" for m in rss_at))
     print(f"   RSS {rss0:.1f} -> {rss1:.1f} MiB ({rss1 - rss0:+.1f}); live moderngl buffers {buf0} -> {buf1}")
-    # Who keeps old skeletons alive? The IK module caches resolved chains per
-    # skeleton (an lru_cache of 128 entries), which holds up to 128 of them.
+    # Old skeletons must not stay alive (the viewer's state, its caches and the
+    # IK chain cache all drop them): one is current, one is this script's own.
     from ik_viewer import Skeleton
 
-    def live_skeletons() -> int:
-        gc.collect()
-        return sum(1 for o in gc.get_objects() if isinstance(o, Skeleton))
-
-    cached = None
-    try:
-        from ik_viewer.ik import chain as ik_chain
-
-        cache = ik_chain._build_chain  # private: diagnosis only
-        cached = cache.cache_info().currsize
-    except (ImportError, AttributeError):
-        cache = None
-    print(f"   live Skeleton objects: {live_skeletons()} (IK chain cache entries: {cached})")
-    if cache is not None:
-        cache.cache_clear()
-        print(f"   after clearing the IK chain cache: {live_skeletons()} live Skeleton objects (the viewer keeps 1)")
+    gc.collect()
+    alive = sum(1 for o in gc.get_objects() if isinstance(o, Skeleton))
+    print(f"   live Skeleton objects after the reloads: {alive} (the current one and this script's own)")
     viewer.close()
 
     # Baseline in the same run: the same frames without MSAA.

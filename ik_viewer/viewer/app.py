@@ -17,7 +17,6 @@ import ctypes
 import os
 import sys
 import time
-from collections import deque
 from collections.abc import Callable
 from typing import Any
 
@@ -35,6 +34,7 @@ from .panel import PANEL_WIDTH, Panel
 from .png import write_png
 from .renderer import MSAA_SAMPLES, BlitFn, Renderer
 from .scene import SceneData, build_scene
+from .timing import FrameTimes
 
 FRAME_HISTORY = 20_000
 KEY_NAMES = {glfw.KEY_Q: "q", glfw.KEY_SPACE: "space", glfw.KEY_R: "r", glfw.KEY_F: "f", glfw.KEY_HOME: "home"}
@@ -84,9 +84,9 @@ class Viewer:
         msaa: int = MSAA_SAMPLES,
     ) -> None:
         self.controller = controller
-        # Bounded, so a viewer left open for hours does not grow: the median in
-        # --dump-state is over the last FRAME_HISTORY frames.
-        self.frame_ms: deque[float] = deque(maxlen=FRAME_HISTORY)
+        # Preallocated, so a viewer left open for hours does not grow: the median
+        # in --dump-state is over the last FRAME_HISTORY frames.
+        self.frame_ms = FrameTimes(FRAME_HISTORY)
         self._pending: list[it.Intent] = []
         self.pointer = Pointer()
         self._scene: SceneData | None = None
@@ -264,9 +264,9 @@ class Viewer:
 
     def median_frame_ms(self, skip: int = 5) -> float:
         """Median frame time, leaving out the first ``skip`` frames (start-up) when there are more."""
-        times = list(self.frame_ms)
-        times = times[skip:] or times
-        return float(np.median(times)) if times else 0.0
+        times = self.frame_ms.values()
+        times = times[skip:] if times.size > skip else times
+        return float(np.median(times)) if times.size else 0.0
 
     def close(self) -> None:
         """Release GL objects, imgui and the window."""

@@ -385,3 +385,18 @@ def test_dump_state_json(ctl: Controller, tmp_path: Path) -> None:
     assert got["frame_ms_median"] == 6.0
     rx = got["pose"]["rhumerus"]["rx"]
     assert rx == pytest.approx(math.degrees(s.pose.values[s.skeleton.dof_index("rhumerus", "rx")]))
+
+
+def test_frame_times_keep_the_last_frames_in_constant_memory() -> None:
+    from ik_viewer.viewer.timing import FrameTimes
+
+    f = FrameTimes(4)
+    assert len(f) == 0 and f.values().size == 0
+    for ms in range(1, 8):
+        f.append(float(ms))
+    assert len(f) == 4 and list(f.values()) == [4.0, 5.0, 6.0, 7.0]
+    assert f[-1] == 7.0 and f[0] == 4.0 and float(np.median(f)) == 5.5
+    with pytest.raises(IndexError):
+        f[4]
+    f.clear()
+    assert len(f) == 0
