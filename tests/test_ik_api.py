@@ -93,6 +93,16 @@ def test_chain_start_bones_for_several_effectors(skel):
     assert chain_start_bones(skel, ["lhand", "rfoot"]) == ("root",)
 
 
+def test_bad_start_for_several_effectors_lists_only_common_ancestors(skel):
+    """The message lists the starts valid for all effectors together, not the
+    ancestors of the one effector that failed."""
+    with pytest.raises(ChainError) as info:
+        solve_ik(skel, skel.rest_pose(), {"lhand": (1, 2, 3), "rhand": (1, 2, 3)}, start="rclavicle")
+    message = str(info.value)
+    assert message.endswith("valid start bones: thorax, upperback, lowerback, root")
+    assert "lclavicle" not in message and "rclavicle'" in message
+
+
 def test_root_translation_is_off_by_default_and_optional(skel):
     rest = skel.rest_pose()
     target = forward_kinematics(skel, rest)[skel.index("head")] + (30.0, 0.0, 0.0)  # beyond reach

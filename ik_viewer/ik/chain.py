@@ -307,7 +307,8 @@ def _cached_chain(skel: Skeleton, key: tuple[tuple[int, ...], int, frozenset[int
 def _build_chain(skel: Skeleton, eff: tuple[int, ...], s: int, lock: frozenset[int], root_translation: bool) -> Chain:
     for e in eff:
         if s not in skel.ancestors(e):
-            valid = ", ".join(chain_start_bones(skel, skel.bones[e].name))
+            # valid for all effectors together, not just for the one that fails
+            valid = ", ".join(chain_start_bones(skel, [skel.bones[i].name for i in eff]))
             raise ChainError(
                 f"start bone {skel.bones[s].name!r} is not an ancestor of effector "
                 f"{skel.bones[e].name!r}; valid start bones: {valid}"
