@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from ik_viewer import IKSettings, Pose, Skeleton, build_chain, forward_kinematics, load_asf, solve_ik
-from ik_viewer.ik.chain import NUMPY_MIN_COLUMNS, Chain, base_frame
+from ik_viewer.ik.chain import NUMPY_MIN_COLUMNS, Chain
 from ik_viewer.resources import default_skeleton_path
 
 REPO = Path(__file__).resolve().parents[1]
@@ -77,7 +77,7 @@ def ikpy_chain(chain: Chain, rest_values: np.ndarray):  # type: ignore[no-untype
     from ikpy.chain import Chain as IkpyChain
     from ikpy.link import OriginLink, URDFLink
 
-    base = base_frame(chain, rest_values.tolist())
+    base = chain.base_frame(rest_values.tolist())
     F = np.array(base[:9]).reshape(3, 3)
     links = [
         OriginLink(),

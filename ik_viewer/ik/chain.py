@@ -83,11 +83,6 @@ class _Slot:
     def is_root(self) -> bool:
         return self.bone == 0
 
-    @property
-    def has_offsets(self) -> bool:
-        """An ``l`` DOF, or translation DOFs on a bone other than the root."""
-        return self.l_dof >= 0 or (not self.is_root and max(self.t_dofs) >= 0)
-
 
 @dataclass(frozen=True, eq=False)
 class Chain:
@@ -125,7 +120,6 @@ class Chain:
     slots: tuple[_Slot, ...] = field(repr=False)
     prefix: tuple[_Slot, ...] = field(repr=False)
     eff_slots: tuple[int, ...] = field(repr=False)
-    has_offsets: bool = field(repr=False)
     _compiled: dict[str, object] = field(default_factory=dict, repr=False)
 
     @property
@@ -367,7 +361,6 @@ def _build_chain(skel: Skeleton, eff: tuple[int, ...], s: int, lock: frozenset[i
         slots=slots,
         prefix=prefix,
         eff_slots=tuple(slot_of[e] for e in eff),
-        has_offsets=any(sl.has_offsets for sl in slots),
     )
 
 
@@ -377,11 +370,6 @@ def _offset_vectors(slot: _Slot, values: Sequence[float]) -> tuple[Vec3, Vec3]:
     length = slot.length + (values[slot.l_dof] if slot.l_dof >= 0 else 0.0)
     v = (slot.v_axis[0] * length, slot.v_axis[1] * length, slot.v_axis[2] * length)
     return t, v  # type: ignore[return-value]
-
-
-def base_frame(chain: Chain, values: Sequence[float]) -> tuple[float, ...]:
-    """Shorthand for :meth:`Chain.base_frame`."""
-    return chain.base_frame(values)
 
 
 # --------------------------------------------------------------------------- Python evaluator
