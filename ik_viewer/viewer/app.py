@@ -91,8 +91,13 @@ class Viewer:
         self.pointer = Pointer()
         self._scene: SceneData | None = None
         self._rescale = False
+        glfw.ERROR_REPORTING = "ignore"  # errors are reported below, in one line, not as warnings
         if not glfw.init():
-            raise IKViewerError("cannot initialise GLFW (is there a display? set DISPLAY or use `ik-viewer render`)")
+            _, desc = glfw.get_error()
+            why = desc.decode(errors="replace") if isinstance(desc, bytes) else str(desc or "")
+            raise IKViewerError(
+                f"cannot open a window: {why or 'GLFW failed'} (for a PNG without a display use `ik-viewer render`)"
+            )
         glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 3)
         glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
         glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
@@ -102,8 +107,10 @@ class Viewer:
         glfw.window_hint(glfw.SCALE_TO_MONITOR, True)
         self.window = glfw.create_window(size[0], size[1], "ik-viewer", None, None)
         if not self.window:
+            _, desc = glfw.get_error()
             glfw.terminate()
-            raise IKViewerError("cannot open a window with an OpenGL 3.3 core context")
+            why = desc.decode(errors="replace") if isinstance(desc, bytes) else str(desc or "")
+            raise IKViewerError(f"cannot open a window with an OpenGL 3.3 core context: {why}")
         glfw.make_context_current(self.window)
         glfw.swap_interval(1 if vsync else 0)
         self.ctx = moderngl.create_context(require=330)

@@ -193,3 +193,26 @@ def test_a_bad_file_from_the_path_field_shows_its_error_and_the_app_keeps_runnin
     got = a.quit()
     assert got["skeleton"] == str(default_skeleton_path())  # the old skeleton stayed
     assert got["target_screen"] == pytest.approx([x + 40, y + 30], abs=1.5)
+
+
+def test_without_a_display_the_viewer_says_so_in_one_line(tmp_path: Path) -> None:
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    r = subprocess.run(
+        [sys.executable, "-m", "ik_viewer"], env=env, capture_output=True, text=True, timeout=60, cwd=tmp_path
+    )
+    assert r.returncode == 2
+    lines = r.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith("error: cannot open a window") and "ik-viewer render" in lines[0]
+
+
+def test_bad_view_options_fail_before_a_window_opens(tmp_path: Path) -> None:
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    for args, message in [
+        (["--end", "nope"], "unknown bone 'nope'"),
+        (["--lock", "rhumerus:tx"], "has no dof 'tx'"),
+        (["--end", "lhand", "--start", "rclavicle"], "valid start bones"),
+    ]:
+        r = subprocess.run(
+            [sys.executable, "-m", "ik_viewer", "view", *args], env=env, capture_output=True, text=True, timeout=60
+        )
+        assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr
