@@ -6,6 +6,8 @@ is not ASF/AMC fails on its first lines without being read into memory.
 
 from __future__ import annotations
 
+import io
+import itertools
 import math
 import os
 from collections.abc import Iterator
@@ -13,7 +15,10 @@ from typing import BinaryIO
 
 from .errors import ParseError
 
-MAX_LINE_BYTES = 1 << 16
+MAX_LINE_CHARS = 1 << 16
+# Lines of comments and blanks allowed before the first keyword (ASF) or frame (AMC):
+# past that a file is not ASF/AMC, and it fails without being read to the end.
+MAX_PREAMBLE_LINES = 10_000
 PathLike = str | os.PathLike[str]
 
 
@@ -32,21 +37,16 @@ def iter_lines(f: BinaryIO, path: str) -> Iterator[tuple[int, str]]:
     example) are replaced, never fatal. NUL bytes and over-long lines raise
     :class:`ParseError`, because no ASF or AMC file has them.
     """
-    lineno = 0
-    while True:
-        raw = f.readline(MAX_LINE_BYTES + 1)
-        if not raw:
+    text = io.TextIOWrapper(f, encoding="utf-8", errors="replace", newline=None)
+    for lineno in itertools.count(1):
+        line = text.readline(MAX_LINE_CHARS + 1)
+        if not line:
             return
-        if len(raw) > MAX_LINE_BYTES and not raw.endswith(b"\n"):
-            raise ParseError(path, lineno + 1, f"line longer than {MAX_LINE_BYTES} bytes; not an ASF/AMC text file")
-        if b"\0" in raw:
-            raise ParseError(path, lineno + 1, "binary data (NUL byte); not an ASF/AMC text file")
-        text = raw.decode("utf-8", errors="replace").rstrip("\n")
-        if text.endswith("\r"):
-            text = text[:-1]
-        for part in text.split("\r"):  # bare-CR line endings
-            lineno += 1
-            yield lineno, part
+        if len(line) > MAX_LINE_CHARS and not line.endswith("\n"):
+            raise ParseError(path, lineno, f"line longer than {MAX_LINE_CHARS} characters; not an ASF/AMC text file")
+        if "\0" in line:
+            raise ParseError(path, lineno, "binary data (NUL byte); not an ASF/AMC text file")
+        yield lineno, line.rstrip("\n")
 
 
 def parse_float(token: str, path: str, line: int, what: str, allow_inf: bool = False) -> float:

@@ -8,8 +8,10 @@ messages with their line numbers.
 
 from __future__ import annotations
 
+import io
 import math
 import os
+import tempfile
 import warnings
 from collections.abc import Iterable
 from itertools import repeat
@@ -18,9 +20,12 @@ from typing import BinaryIO
 import numpy as np
 from numpy.typing import NDArray
 
-from ._text import MAX_LINE_BYTES, PathLike, iter_lines, open_text_source, parse_float
-from .errors import ParseError
+from ._text import MAX_PREAMBLE_LINES, PathLike, iter_lines, open_text_source, parse_float
+from .errors import IKViewerError, ParseError
 from .skeleton import Motion, Pose, Skeleton
+
+HEAD_BYTES = 1 << 16  # read line by line, as a check, before the whole file is read
+MAX_FRAME_DIGITS = 18  # frame numbers fit an int64
 
 
 def _angle_scale(header: Iterable[str], skeleton: Skeleton) -> float:
@@ -55,26 +60,22 @@ def load_amc(path: PathLike, skeleton: Skeleton) -> Motion:
     """
     p = str(path)
     with open_text_source(path) as f:
-        head = f.read(MAX_LINE_BYTES)
-        if _looks_like_amc(head):
-            data = head + f.read()
-            fast = _read_fast(data, skeleton)
-            if fast is not None:
-                return fast
+        head = f.read(HEAD_BYTES)
+        # The start of the file goes through the line reader first, so a file that
+        # is not an AMC fails on its first lines, before the rest is read.
+        cut = max(head.rfind(b"\n"), head.rfind(b"\r")) + 1 if len(head) == HEAD_BYTES else len(head)
+        _read_lines(io.BytesIO(head[: cut or len(head)]), p, skeleton, partial=True)
+        fast = _read_fast(head + f.read(), skeleton)
+        if fast is not None:
+            return fast
         f.seek(0)
-        return _read_lines(f, p, skeleton)
+        motion = _read_lines(f, p, skeleton)
+        assert motion is not None
+        return motion
 
 
-def _looks_like_amc(head: bytes) -> bool:
-    """Whether the first block of a file starts like an AMC (else read it line by line,
-    which fails on the first bad line without reading the rest)."""
-    if b"\0" in head or (b"\n" not in head and b"\r" not in head and len(head) >= MAX_LINE_BYTES):
-        return False
-    for raw in head.replace(b"\r", b"\n").split(b"\n"):
-        s = raw.strip()
-        if s and not s.startswith(b"#"):
-            return s.startswith(b":") or s.isdigit()
-    return True
+def _is_frame_number(token: str) -> bool:
+    return token.isascii() and token.isdigit()
 
 
 def _read_fast(data: bytes, skeleton: Skeleton) -> Motion | None:
@@ -86,13 +87,11 @@ def _read_fast(data: bytes, skeleton: Skeleton) -> Motion | None:
     text = data.decode("utf-8", errors="replace")
     lines = [s for s in map(str.strip, text.replace("\r", "\n").split("\n")) if s and s[0] != "#"]
     first = next((k for k, s in enumerate(lines) if s[0] != ":"), None)
-    if first is None or not lines[first].isdigit():
+    if first is None or not _is_frame_number(lines[first]):
         return None
-    header, body = [s.lower() for s in lines[:first]], lines[first:]
-    if any(not s.startswith(":") for s in header):
-        return None
-    k = next((j for j in range(1, len(body)) if body[j].isdigit()), len(body))
-    if len(body) % k or not all(s.isdigit() for s in body[::k]):
+    header, body = [s.split("#", 1)[0].split()[0].lower() for s in lines[:first]], lines[first:]
+    k = next((j for j in range(1, len(body)) if _is_frame_number(body[j])), len(body))
+    if len(body) % k or not all(_is_frame_number(s) and len(s) <= MAX_FRAME_DIGITS for s in body[::k]):
         return None
     n_frames = len(body) // k
     values = np.zeros((n_frames, skeleton.n_dofs))
@@ -135,7 +134,12 @@ def _read_fast(data: bytes, skeleton: Skeleton) -> Motion | None:
     return Motion(_to_internal(values, skeleton, _angle_scale(header, skeleton)), numbers)
 
 
-def _read_lines(f: BinaryIO, path: str, skeleton: Skeleton) -> Motion:
+def _read_lines(f: BinaryIO, path: str, skeleton: Skeleton, partial: bool = False) -> Motion | None:
+    """Read an AMC line by line; every problem is reported with its line.
+
+    With ``partial``, read only up to the second frame (the file's start, to
+    check it), with no end-of-file checks, and return None.
+    """
     header: list[str] = []
     rows: list[NDArray[np.float64]] = []
     numbers: list[int] = []
@@ -145,10 +149,16 @@ def _read_lines(f: BinaryIO, path: str, skeleton: Skeleton) -> Motion:
     last = 0
     for line, text in iter_lines(f, path):
         last = line
-        toks = text.split("#", 1)[0].split() if not text.lstrip().startswith("#") else []
+        toks = text.split("#", 1)[0].split()
         if not toks:
+            if row is None and line > MAX_PREAMBLE_LINES:
+                raise ParseError(path, line, f"no frame in the first {MAX_PREAMBLE_LINES} lines; not an AMC file")
             continue
-        if len(toks) == 1 and toks[0].isdigit():
+        if len(toks) == 1 and _is_frame_number(toks[0]):
+            if len(toks[0]) > MAX_FRAME_DIGITS:
+                raise ParseError(path, line, f"frame number {toks[0][:30]}... is too large")
+            if partial and len(rows) == 2:
+                return None
             row = np.zeros(skeleton.n_dofs)
             rows.append(row)
             numbers.append(int(toks[0]))
@@ -182,6 +192,8 @@ def _read_lines(f: BinaryIO, path: str, skeleton: Skeleton) -> Motion:
                 f"but the line gives {len(vals)} values",
             )
         row[b.dof_slice] = [parse_float(v, path, line, f"{b.name} {d}") for v, d in zip(vals, b.dofs)]
+    if partial:
+        return None
     if not rows:
         if last == 0:
             raise ParseError(path, 1, "empty file; expected an AMC motion")
@@ -219,9 +231,25 @@ def format_amc(skeleton: Skeleton, motion: Motion | Pose, first_frame: int = 1) 
 
 
 def write_amc(path: PathLike, skeleton: Skeleton, motion: Motion | Pose, first_frame: int = 1) -> None:
-    """Write a motion or a single pose as an AMC file (see :func:`format_amc`)."""
+    """Write a motion or a single pose as an AMC file (see :func:`format_amc`).
+
+    The file is written to a temporary file beside it and then renamed, so a
+    failed write never leaves half a file.
+
+    Raises:
+        IKViewerError: When the file cannot be written.
+    """
     text = format_amc(skeleton, motion, first_frame)
-    tmp = f"{os.fspath(path)}.tmp"
-    with open(tmp, "w", encoding="utf-8", newline="\n") as f:
-        f.write(text)
-    os.replace(tmp, path)
+    target = os.fspath(path)
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(target)), suffix=".amc.tmp")
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
+            f.write(text)
+        os.replace(tmp, target)
+        tmp = None
+    except OSError as e:
+        raise IKViewerError(f"cannot write {target}: {e.strerror or e}") from None
+    finally:
+        if tmp is not None:
+            os.unlink(tmp)

@@ -1,6 +1,6 @@
 """Reader for Acclaim skeleton (ASF) files, as real files write them.
 
-See ``docs`` in the README for the quirks handled: any case, tabs, CRLF,
+See "File-format notes" in the README for the quirks handled: any case, tabs, CRLF,
 comments, parentheses and commas as white space, optional ``id``/``dof``/
 ``limits``, limits split over continuation lines, ``inf`` limits, non-unit
 directions, hierarchy lines in any order and several per parent.
@@ -12,8 +12,9 @@ import math
 from dataclasses import dataclass, field
 
 import numpy as np
+from numpy.typing import NDArray
 
-from ._text import PathLike, iter_lines, open_text_source, parse_float
+from ._text import MAX_PREAMBLE_LINES, PathLike, iter_lines, open_text_source, parse_float
 from .errors import ParseError
 from .rotations import euler_matrix
 from .skeleton import DOF_TOKENS, ROTATION_DOFS, Bone, Skeleton
@@ -70,6 +71,7 @@ class _Reader:
     root_position: tuple[float, ...] = (0.0, 0.0, 0.0)
     root_orientation: tuple[float, ...] = (0.0, 0.0, 0.0)
     drafts: list[_BoneDraft] = field(default_factory=list)
+    names_lower: set[str] = field(default_factory=lambda: {"root"})
     current: _BoneDraft | None = None
     in_limits: bool = False
     edges: list[tuple[int, str, str]] = field(default_factory=list)
@@ -78,10 +80,10 @@ class _Reader:
     section: str = ""
 
     # --- per-section line handlers -------------------------------------
-    def floats(self, toks: list[str], n: int, line: int, what: str) -> tuple[float, ...]:
+    def floats(self, toks: list[str], n: int, line: int, what: str, allow_inf: bool = False) -> tuple[float, ...]:
         if len(toks) < n:
             raise ParseError(self.path, line, f"expected {n} numbers for {what}, got {len(toks)}")
-        return tuple(parse_float(t, self.path, line, what, allow_inf=what == "limits") for t in toks[:n])
+        return tuple(parse_float(t, self.path, line, what, allow_inf) for t in toks[:n])
 
     def units(self, toks: list[str], line: int) -> None:
         key = toks[0].lower()
@@ -137,7 +139,7 @@ class _Reader:
                 self.path, line, f"'begin' inside the bone block opened at line {bone.line}; expected 'end'"
             )
         if self.in_limits and _is_number(toks[0]):
-            bone.limits.extend(self.floats(toks, len(toks), line, "limits"))
+            bone.limits.extend(self.floats(toks, len(toks), line, "limits", allow_inf=True))
             return
         self.in_limits = False
         if key == "end":
@@ -167,7 +169,7 @@ class _Reader:
                 raise ParseError(self.path, line, f"repeated dof token in {' '.join(rest)!r}")
             bone.dofs, bone.dof_line = dofs, line
         elif key == "limits":
-            bone.limits = list(self.floats(rest, len(rest), line, "limits"))
+            bone.limits = list(self.floats(rest, len(rest), line, "limits", allow_inf=True))
             bone.limits_line, self.in_limits = line, True
         # id, bodymass, cofmass and vendor extras are ignored.
 
@@ -175,9 +177,7 @@ class _Reader:
         where = f"the bone block opened at line {bone.line}"
         if bone.name is None:
             raise ParseError(self.path, line, f"{where} has no 'name'")
-        if bone.name.lower() == "root" or any(
-            d.name is not None and d.name.lower() == bone.name.lower() for d in self.drafts
-        ):
+        if bone.name.lower() in self.names_lower:
             raise ParseError(self.path, bone.line, f"duplicate bone name {bone.name!r}")
         if bone.direction is None:
             raise ParseError(self.path, line, f"{where} ({bone.name}) has no 'direction'")
@@ -200,6 +200,7 @@ class _Reader:
                     self.path, bone.limits_line, f"bone {bone.name!r} has a limit ({lo} {hi}) with low > high"
                 )
         self.drafts.append(bone)
+        self.names_lower.add(bone.name.lower())
 
     def hierarchy(self, toks: list[str], line: int) -> None:
         key = toks[0].lower()
@@ -251,19 +252,24 @@ class _Reader:
                     f"bone {c!r} already has parent {names[parent[ci]]!r} (line {parent_line[ci]})",
                 )
             parent[ci], parent_line[ci] = pi, line
+        reaches_root = [True] + [False] * (len(names) - 1)
         for i in range(1, len(names)):
-            seen = [i]
-            while parent[seen[-1]] > 0:
-                seen.append(parent[seen[-1]])
-                if seen[-1] in seen[:-1]:
-                    loop = " -> ".join(names[j] for j in seen[seen.index(seen[-1]) :])
-                    raise ParseError(self.path, parent_line[i], f"cycle in :hierarchy: {loop}")
-            if parent[seen[-1]] < 0:
-                raise ParseError(
-                    self.path,
-                    self.drafts[seen[-1] - 1].line,
-                    f"bone {names[seen[-1]]!r} has no parent in :hierarchy; expected it to hang from root",
-                )
+            walk: dict[int, int] = {}  # bones from i upwards not yet known to hang from root -> step
+            j = i
+            while not reaches_root[j]:
+                if j in walk:
+                    loop = " -> ".join(names[q] for q in list(walk)[walk[j] :] + [j])
+                    raise ParseError(self.path, parent_line[j], f"cycle in :hierarchy: {loop}")
+                if parent[j] < 0:
+                    raise ParseError(
+                        self.path,
+                        self.drafts[j - 1].line,
+                        f"bone {names[j]!r} has no parent in :hierarchy; expected it to hang from root",
+                    )
+                walk[j] = len(walk)
+                j = parent[j]
+            for q in walk:
+                reaches_root[q] = True
         return self.skeleton(names, parent)
 
     def skeleton(self, names: list[str], parent: list[int]) -> Skeleton:
@@ -297,7 +303,7 @@ class _Reader:
                     name=d.name,
                     index=i,
                     parent=parent[i],
-                    direction_world=direction / np.linalg.norm(direction),
+                    direction_world=_unit(direction),
                     length=float(d.length),
                     C_world_axis=euler_matrix(d.axis_order, np.array(d.axis) * s),
                     dofs=d.dofs,
@@ -318,6 +324,12 @@ class _Reader:
             length_unit=self.length_unit,
             angle_unit=self.angle_unit,
         )
+
+
+def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``v / |v|`` without under- or overflow for tiny or huge components."""
+    scaled = v / np.abs(v).max()
+    return scaled / np.linalg.norm(scaled)
 
 
 def _is_number(token: str) -> bool:
@@ -349,6 +361,8 @@ def load_asf(path: PathLike) -> Skeleton:
             last = line
             toks = _tokens(text)
             if not toks:
+                if r.section == "" and line > MAX_PREAMBLE_LINES:
+                    raise ParseError(p, line, f"no section keyword in the first {MAX_PREAMBLE_LINES} lines; not an ASF")
                 continue
             head = toks[0].lower()
             if head.startswith(":") and (r.section != ":documentation" or head in SECTIONS):

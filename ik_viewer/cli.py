@@ -12,6 +12,8 @@ import json
 import sys
 from collections.abc import Sequence
 
+import numpy as np
+
 from .amc import load_amc
 from .asf import load_asf
 from .errors import IKViewerError
@@ -71,6 +73,8 @@ def start_pose(skel: Skeleton, motion: Motion | None, frame: int | None) -> tupl
 def fk_json(skel: Skeleton, pose: Pose, frame: int | None) -> dict[str, object]:
     """The ``ik-viewer fk --json`` object."""
     fr = bone_frames(skel, pose.values)
+    if not np.isfinite(fr.end_world).all():
+        raise IKViewerError(f"{skel.path}: positions overflow; the file's numbers are too large")
     bones = {
         b.name: {"start": fr.start_world[b.index].tolist(), "end": fr.end_world[b.index].tolist()} for b in skel.bones
     }
@@ -82,7 +86,7 @@ def _cmd_fk(args: argparse.Namespace) -> int:
     pose, frame = start_pose(skel, motion, args.frame)
     out = fk_json(skel, pose, frame)
     if args.json:
-        print(json.dumps(out))
+        print(json.dumps(out, allow_nan=False))
     else:
         bones: dict[str, dict[str, list[float]]] = out["bones"]  # type: ignore[assignment]
         for name, se in bones.items():

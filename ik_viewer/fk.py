@@ -12,6 +12,7 @@ Convention (column vectors, radians), from the Acclaim spec:
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import overload
 
@@ -80,7 +81,7 @@ def _fk(
     n_dofs = skeleton.n_dofs
     if values.shape[-1:] != (n_dofs,):
         raise ValueError(f"expected values of shape (..., {n_dofs}), got {values.shape}")
-    V = np.ascontiguousarray(values.reshape(-1, n_dofs).T)  # (n_dofs, n)
+    V = np.ascontiguousarray(values.reshape(math.prod(values.shape[:-1]), n_dofs).T)  # (n_dofs, n)
     n = V.shape[1]
     cos, sin = np.cos(V), np.sin(V)
     n_bones = len(skeleton.bones)

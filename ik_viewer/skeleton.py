@@ -72,11 +72,6 @@ class Bone:
         """Slice of this bone's values in a pose vector."""
         return slice(self.dof_start, self.dof_start + len(self.dofs))
 
-    @property
-    def rotation_dofs(self) -> tuple[str, ...]:
-        """The bone's rotation tokens, in order."""
-        return tuple(d for d in self.dofs if d in ROTATION_DOFS)
-
 
 @dataclass(frozen=True, eq=False)
 class Pose:

@@ -228,7 +228,8 @@ def write(folder: Path) -> None:
     folder.mkdir(parents=True, exist_ok=True)
     asf = folder / "humanoid.asf"
     asf.write_text(asf_text(), encoding="utf-8")
-    rest = ik_viewer.forward_kinematics(ik_viewer.load_asf(asf), ik_viewer.load_asf(asf).rest_pose())
+    skeleton = ik_viewer.load_asf(asf)
+    rest = ik_viewer.forward_kinematics(skeleton, skeleton.rest_pose())
     hip_height = round(-float(rest[:, 1].min()) + 0.02 / M_PER_UNIT, 4)  # toes 2 cm clear of y = 0
     (folder / "humanoid_walk.amc").write_text(amc_text(hip_height), encoding="utf-8")
 

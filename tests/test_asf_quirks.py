@@ -40,6 +40,57 @@ def test_bare_cr_line_endings(write, mini):
     np.testing.assert_allclose(_fk(skel), _fk(mini))
 
 
+def test_bare_cr_line_endings_in_files_larger_than_a_line_buffer(write, mini):
+    bones = "".join(
+        f"  begin\n    name b{i}\n    direction 0 1 0\n    length 1\n    dof rx\n  end\n" for i in range(2000)
+    )
+    chain = "".join(f"    b{i} b{i + 1}\n" for i in range(1999))
+    text = (
+        MINI_ASF.split(":bonedata")[0]
+        + ":bonedata\n"
+        + bones
+        + ":hierarchy\n  begin\n    root b0\n"
+        + chain
+        + "  end\n"
+    )
+    assert len(text) > 1 << 16
+    skel = ik_viewer.load_asf(write("cr.asf", text.replace("\n", "\r")))
+    assert len(skel.bones) == 2001
+    frames = "".join(f"{n}\nroot 0 0 0 0 0 0\n" + "".join(f"b{i}  {n}\n" for i in range(2000)) for n in (1, 2))
+    motion = ik_viewer.load_amc(write("cr.amc", frames.replace("\n", "\r")), skel)
+    assert motion.values[1, -1] == pytest.approx(math.radians(2))
+
+
+def test_deep_hierarchy_loads_and_chains_offsets(write):
+    n = 3000
+    bones = "".join(f"  begin\n    name b{i}\n    direction 1 0 0\n    length 1\n  end\n" for i in reversed(range(n)))
+    chain = "".join(f"    b{i} b{i + 1}\n" for i in range(n - 1))
+    text = (
+        MINI_ASF.split(":bonedata")[0]
+        + ":bonedata\n"
+        + bones
+        + ":hierarchy\n  begin\n    root b0\n"
+        + chain
+        + "  end\n"
+    )
+    skel = ik_viewer.load_asf(write("deep.asf", text))
+    np.testing.assert_allclose(_fk(skel)[skel.index(f"b{n - 1}")], [n, 0, 0])
+
+
+def test_tiny_and_huge_direction_components_normalise(write):
+    for d in ("1e-200 1e-200 0", "1e200 1e200 0"):
+        skel = ik_viewer.load_asf(write("d.asf", MINI_ASF.replace("direction 0 1 0", f"direction {d}")))
+        np.testing.assert_allclose(skel.bone("upper").direction_world, [2**-0.5, 2**-0.5, 0])
+
+
+def test_skeleton_without_any_dof(write):
+    text = MINI_ASF.replace("  order TX TY TZ RX RY RZ\n", "  order\n").replace("    dof rx\n    limits (0 150)\n", "")
+    text = text.replace("    dof rx ry rz\n    limits (-90 90)\n           (-90 90)\n           (-90 90)\n", "")
+    skel = ik_viewer.load_asf(write("z.asf", text))
+    assert skel.n_dofs == 0
+    np.testing.assert_allclose(_fk(skel), [[0, 0, 0], [0, 2, 0], [1, 2, 0]], atol=1e-12)
+
+
 def test_comments_everywhere_and_amc_without_header(write, mini):
     text = "# header comment\n" + MINI_ASF.replace("  begin\n", "  begin # trailing\n# full line\n", 1)
     skel = ik_viewer.load_asf(write("c.asf", text))

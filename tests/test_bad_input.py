@@ -120,7 +120,7 @@ def test_only_comments_and_blanks(write):
 
 def test_binary_garbage(write):
     e = _asf_error(write, bytes(range(256)) * 4)
-    assert e.line == 1 and ("binary" in e.message or "expected an ASF section" in e.message)
+    assert e.line == 1 and "binary data (NUL byte)" in e.message
 
 
 def test_text_that_is_not_asf(write):
@@ -152,6 +152,49 @@ def test_100_mb_non_asf_fails_fast_without_reading_it(tmp_path, newlines):
         assert info.value.line == 1
         assert peak < 4 * (1 << 20), f"read {peak} bytes into memory"
         assert elapsed < 2.0  # generous; reading 100 MB would also blow the memory bound
+
+
+def _fill(path, first: bytes, block: bytes, size: int = 100 * (1 << 20)) -> None:
+    with open(path, "wb") as f:
+        f.write(first)
+        while f.tell() < size:
+            f.write(block)
+
+
+@pytest.mark.parametrize(
+    "first,block,line",
+    [
+        (b"1\n", b"garbage line 1 2 3\n" * 4096, 2),
+        (b"", b"\n" * (1 << 16), 10_001),
+        (b":DEGREES\n", b"\n" * (1 << 16), 10_001),
+    ],
+    ids=["frame-then-garbage", "blank-lines", "header-then-blank-lines"],
+)
+def test_100_mb_non_amc_fails_fast_without_reading_it(tmp_path, first, block, line):
+    path = tmp_path / "big.amc"
+    _fill(path, first, block)
+    skel = ik_viewer.load_asf(_mini(tmp_path))
+    tracemalloc.start()
+    with pytest.raises(ParseError) as info:
+        ik_viewer.load_amc(path, skel)
+    peak = tracemalloc.get_traced_memory()[1]
+    tracemalloc.stop()
+    assert info.value.line == line
+    assert peak < 4 * (1 << 20), f"read {peak} bytes into memory"
+
+
+def test_100_mb_of_blank_lines_is_not_an_asf(tmp_path):
+    path = tmp_path / "blank.asf"
+    _fill(path, b"", b"\n" * (1 << 16))
+    with pytest.raises(ParseError) as info:
+        ik_viewer.load_asf(path)
+    assert info.value.line == 10_001 and "no section keyword" in info.value.message
+
+
+@pytest.mark.parametrize("frame", ["\u00b2", "99999999999999999999"], ids=["superscript-two", "huge"])
+def test_odd_frame_numbers(write, frame):
+    e = _amc_error(write, f":DEGREES\n{frame}\nroot 0 0 0 0 0 0\nupper 0 0 0\nlower 0\n")
+    assert e.line == 2
 
 
 def _mini(tmp_path):
@@ -227,6 +270,26 @@ def test_cli_prints_one_error_line_and_exits_2(write, asf_text):
     lines = out.stderr.splitlines()
     assert len(lines) == 1 and lines[0].startswith(f"error: {path}:")
     assert lines[0].split(":", 3)[2].isdigit()
+
+
+def test_cli_huge_numbers_give_an_error_not_invalid_json(write):
+    asf = write(
+        "huge.asf",
+        MINI_ASF.replace("length 2", "length 1e308").replace(
+            "direction 1 0 0\n    length 1\n", "direction 0 1 0\n    length 1e308\n"
+        ),
+    )
+    out = _cli("fk", str(asf), "--json")
+    assert out.returncode == 2 and out.stdout == "" and "overflow" in out.stderr
+
+
+def test_write_amc_failure_is_an_error_and_leaves_nothing(tmp_path, write):
+    skel = ik_viewer.load_asf(write("mini.asf", MINI_ASF))
+    target = tmp_path / "a_directory"
+    target.mkdir()
+    with pytest.raises(ik_viewer.IKViewerError, match="cannot write"):
+        ik_viewer.write_amc(target, skel, skel.rest_pose())
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["a_directory", "mini.asf"]
 
 
 def test_cli_bad_amc_and_bad_frame(write):

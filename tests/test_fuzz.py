@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import random
 
+import numpy as np
 import pytest
 from samples import REAL_PAIRS, sample
 
@@ -19,7 +20,7 @@ def _mutate(data: bytes, rng: random.Random) -> bytes:
         i = rng.randrange(len(lines))
         kind = rng.randrange(8)
         line = lines[i]
-        if kind == 0:
+        if kind == 0 and len(lines) > 1:
             del lines[i]
         elif kind == 1:
             lines.insert(i, lines[rng.randrange(len(lines))])
@@ -30,13 +31,26 @@ def _mutate(data: bytes, rng: random.Random) -> bytes:
             toks = line.split()
             if toks:
                 toks[rng.randrange(len(toks))] = rng.choice(
-                    [b"nan", b"inf", b"-", b"(", b"1e999", b"begin", b"end", b":root", b"root", b"xyz", b""]
+                    [
+                        b"nan",
+                        b"inf",
+                        b"-",
+                        b"(",
+                        b"1e999",
+                        b"1e-300",
+                        b"1e300",
+                        b"\xc2\xb2",
+                        b"begin",
+                        b"end",
+                        b":root",
+                        b"root",
+                        b"xyz",
+                        b"",
+                    ]
                 )
                 lines[i] = b" ".join(toks)
         elif kind == 4:
-            lines = lines[:i]  # truncate
-            if not lines:
-                lines = [b""]
+            lines = lines[:i] or [b""]  # truncate
         elif kind == 5:
             lines[i] = line.upper()
         elif kind == 6:
@@ -46,7 +60,7 @@ def _mutate(data: bytes, rng: random.Random) -> bytes:
     return b"\n".join(lines)
 
 
-@pytest.mark.parametrize("asf,amc", REAL_PAIRS[2:5])
+@pytest.mark.parametrize("asf,amc", REAL_PAIRS)
 def test_mutated_files_give_only_parse_errors(tmp_path, asf, amc):
     rng = random.Random(f"{asf}{amc}")
     asf_bytes = sample(asf).read_bytes()
@@ -68,6 +82,11 @@ def test_mutated_files_give_only_parse_errors(tmp_path, asf, amc):
             assert e.line >= 0 and str(e).startswith(str(p))
             outcomes["error"] += 1
         else:
-            assert result is not None
+            # whatever loads gives finite FK, unless a mutation wrote a number near overflow
+            if isinstance(result, ik_viewer.Skeleton):
+                positions = ik_viewer.forward_kinematics(result, result.rest_pose())
+            else:
+                positions = ik_viewer.forward_kinematics(skel, result)
+            assert np.isfinite(positions).all() or b"1e300" in p.read_bytes()
             outcomes["ok"] += 1
     assert outcomes["error"] > MUTATIONS // 10  # the mutations really do break files

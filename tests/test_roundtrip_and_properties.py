@@ -34,8 +34,42 @@ def test_fast_and_line_readers_agree(asf, amc):
     fast = ik_viewer.load_amc(sample(amc), skel)
     with open(sample(amc), "rb") as f:
         slow = _read_lines(f, str(amc), skel)
+    assert slow is not None
     np.testing.assert_array_equal(fast.values, slow.values)
     np.testing.assert_array_equal(fast.frame_numbers, slow.frame_numbers)
+
+
+AMC_VARIANTS = {
+    "header-comments": lambda t: t.replace(":DEGREES", ":DEGREES # exported by hand").replace(
+        ":FULLY-SPECIFIED", ":fully-specified\n# note"
+    ),
+    "double-spaces": lambda t: t.replace(" ", "  "),
+    "tabs": lambda t: t.replace(" ", "\t"),
+    "crlf": lambda t: t.replace("\n", "\r\n"),
+    "trailing-comments": lambda t: t.replace("\nlower 40", "\nlower 40 # elbow"),
+    "no-header": lambda t: t.split(":DEGREES\n", 1)[1],
+}
+
+
+@pytest.mark.parametrize("variant", sorted(AMC_VARIANTS))
+@pytest.mark.parametrize("angle", ["deg", "rad"])
+def test_fast_and_line_readers_agree_on_variants(write, variant, angle):
+    from samples import MINI_ASF
+
+    from ik_viewer.amc import _read_lines
+
+    skel = ik_viewer.load_asf(write("m.asf", MINI_ASF.replace("angle deg", f"angle {angle}")))
+    frames = "".join(f"{n}\nroot 1 2 3 10 20 {n}\nupper 5 6 7\nlower 40\n" for n in range(1, 200))
+    text = AMC_VARIANTS[variant]("# header\n:FULLY-SPECIFIED\n:DEGREES\n" + frames)
+    path = write("v.amc", text)
+    fast = ik_viewer.load_amc(path, skel)
+    with open(path, "rb") as f:
+        slow = _read_lines(f, str(path), skel)
+    assert slow is not None
+    np.testing.assert_array_equal(fast.values, slow.values)
+    np.testing.assert_array_equal(fast.frame_numbers, slow.frame_numbers)
+    degrees = variant != "no-header" or angle == "deg"
+    assert fast.values[0, -1] == pytest.approx(math.radians(40) if degrees else 40)
 
 
 def test_single_pose_round_trip_keeps_frame_number(tmp_path, write):
@@ -132,7 +166,7 @@ def test_motion_fk_equals_per_pose_fk(case):
 
 @settings(max_examples=60, deadline=None)
 @given(skeletons())
-def test_random_skeleton_asf_amc_round_trip_through_text(tmp_path_factory, case):
+def test_random_skeleton_amc_round_trip_through_text(tmp_path_factory, case):
     """FK of a pose written to AMC and read back is unchanged (writer and reader agree)."""
     skel, pose = case
     path = tmp_path_factory.mktemp("rt") / "p.amc"
