@@ -190,6 +190,29 @@ def test_unreachable_target_settles_without_oscillating(cmu, method, limits):
     assert r.error - again.error < 1e-2 * r.error
 
 
+@pytest.mark.parametrize("backend", ["python", "numpy"])
+@pytest.mark.parametrize("scale", [100, 1000])
+def test_far_target_stretches_the_chain_straight(backend, scale):
+    """A target 100 or 1000 reaches away: the solver keeps going until the arm is
+    straight, so the error left is the distance the chain cannot cover (it used
+    to stop while progress per iteration was still 1e-3 of the error)."""
+    skel = _humanoid()
+    chain = build_chain(skel, ["rfingers"])
+    reach = chain.reach[0]
+    base = forward_kinematics(skel, skel.rest_pose())[0]  # the root: the chain's pivot
+    for direction in ([1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.3, -0.5, 0.8]):
+        target = base + np.array(direction) / np.linalg.norm(direction) * scale * reach
+        floor = math.dist(target, base) - reach
+        r = solve_ik(skel, skel.rest_pose(), {"rfingers": target}, limits=False, backend=backend)
+        assert r.reason == "stalled" and r.restarts == 0
+        assert floor <= r.error < floor + 0.01 * reach, (direction, r.error - floor, r.iterations)
+        assert np.all(np.diff((r.initial_error, *r.history)) < 0.0)
+        # limits on: the elbow and wrist cannot straighten fully, but it still stretches
+        held = solve_ik(skel, skel.rest_pose(), {"rfingers": target}, backend=backend)
+        assert floor <= held.error < floor + 0.05 * reach, (direction, held.error - floor, held.iterations)
+        assert_within_limits(skel, skel.rest_pose().values, held.pose.values)
+
+
 def test_never_ends_farther_than_it_started(cmu):
     rng = np.random.default_rng(6)
     chain = build_chain(cmu, ["lfoot", "rhand"])

@@ -55,9 +55,11 @@ class IKSettings:
             a straight (singular) joint, where no first-order step can get out.
         restarts: Re-seeds allowed when a solve stalls short of a target that
             is within the chain's reach (for example stuck at joint limits).
-        stall_tolerance: An iteration whose relative error decrease is below
-            this counts as a stalled iteration.
-        stall_iterations: This many stalled iterations in a row end an attempt.
+        stall_tolerance: An iteration that lowers the error by less than
+            ``stall_tolerance · min(error, reach)`` counts as slow (``reach``:
+            the chain's summed bone length; relative to the error near the
+            target, to the reach far from it or out of reach).
+        stall_iterations: This many slow iterations in a row end an attempt.
         seed: Seed of the re-seeding random generator; solves are deterministic.
     """
 

@@ -9,6 +9,9 @@ One iteration, for any method:
        method's inverse (``pinv``: ``Jᵀ(JJᵀ)⁻¹``; ``dls``: ``Jᵀ(JJᵀ + λ²I)⁻¹``
        with ``λ = damping·|e|``; ``sdls``: Buss and Kim's per-singular-value
        damping). ``κ`` fades as the error falls below half the chain's reach.
+       The pull is for targets within reach: out of reach it only fights the
+       stretch, so it is off there. For a target out of reach, ``dls`` stops
+       growing ``λ`` at ``damping·reach`` (see ``lam_cap`` in :func:`_solve`).
     3. Limits, as an active set: every DOF that sits at a limit and whose
        update pushes past it is removed (its column and its ``z`` zeroed) and
        the update is recomputed without it, until no such DOF is left.
@@ -17,8 +20,15 @@ One iteration, for any method:
        the step stops at it) only if it lowers ``Σ w|e|²`` and keeps every
        weighted distance ``√w|e|`` at or below the largest one at the start of
        the attempt (equal weights: the error never rises above where it
-       started); otherwise halve it, up to 8 times. No acceptable update means
-       the attempt has stalled.
+       started); otherwise halve it, up to 8 times. If none is acceptable
+       with the pull ``z``, the update is recomputed without it and searched
+       again; no acceptable update then means the attempt has stalled.
+    6. Progress: an iteration is *slow* when it lowers the error by less than
+       ``stall_tolerance · min(error, reach)`` (see :func:`_progress_scale`);
+       ``stall_iterations`` slow iterations in a row end the attempt as
+       stalled. Far from a reachable target and at an unreachable one the
+       yardstick is the chain's reach, not the error, so a chain still
+       stretching towards a target 1000 reaches away keeps going.
 
 So the error never rises and the solver cannot oscillate: at an unreachable
 target it stretches towards it and stops once progress stalls. A stalled
@@ -118,6 +128,18 @@ def _bias_gain(cfg: IKSettings, err: float, reach: float) -> float:
     return cfg.limit_bias * min(1.0, 2.0 * err / reach)
 
 
+def _progress_scale(err: float, reach: float) -> float:
+    """The length an iteration's error decrease is compared with (times ``stall_tolerance``).
+
+    ``min(err, reach)``: relative to the error near the target (a fast final
+    approach is never "slow"), but never more than the chain's reach. With
+    the error alone, a target far out of reach made every useful stretching
+    step look negligible (1e-3 of a distance of 1000 is more than a whole
+    iteration's progress), and the arm stopped before it had straightened.
+    """
+    return min(err, reach) if reach > 0.0 else err
+
+
 # --------------------------------------------------------------------------- attempts
 
 
@@ -134,17 +156,20 @@ def _attempt_fast(
     cfg: IKSettings,
     budget: int,
     reach: float,
+    lam_cap: float,
 ) -> _Attempt:
     """One effector, ``dls``, plain Python floats: the interactive hot path.
 
     The iteration of the module docstring written out for a 3-row Jacobian:
     ``(JJᵀ + λ²I)`` is inverted by its adjugate. ``theta`` holds the columns'
     values, ``fixed`` the chain's other variables; ``mids`` is NaN where a DOF
-    has no finite range.
+    has no finite range; ``lam_cap`` caps the error in ``λ = damping·|e|``
+    (see :func:`_solve`).
     """
     gx, gy, gz = goal
     eps, step, mjs = cfg.epsilon, cfg.step, cfg.max_joint_step
     damp2 = cfg.damping * cfg.damping
+    cap2 = lam_cap * lam_cap
     tol, patience = cfg.stall_tolerance, cfg.stall_iterations
     limited = lo is not None and hi is not None
     lo_ = lo or []
@@ -163,83 +188,89 @@ def _attempt_fast(
             break
         if it >= budget:
             break
-        jx, jy, jz = rows
-        lam2 = damp2 * e2
-        z: list[float] | None = None
-        if mids is not None:
-            g = _bias_gain(cfg, err, reach)
-            if g > 0.0:
-                z = [0.0 if m != m else g * (m - t) for m, t in zip(mids, theta, strict=True)]
-        dropped = False
-        d: list[float] | None = None
-        while True:  # active set: drop DOFs pushed into their limits, recompute
-            rx, ry, rz = ex, ey, ez
-            if z is not None:
-                rx -= sum(map(mul, jx, z))
-                ry -= sum(map(mul, jy, z))
-                rz -= sum(map(mul, jz, z))
-            a00 = sum(map(mul, jx, jx)) + lam2
-            a11 = sum(map(mul, jy, jy)) + lam2
-            a22 = sum(map(mul, jz, jz)) + lam2
-            a01 = sum(map(mul, jx, jy))
-            a02 = sum(map(mul, jx, jz))
-            a12 = sum(map(mul, jy, jz))
-            c00 = a11 * a22 - a12 * a12
-            c01 = a02 * a12 - a01 * a22
-            c02 = a01 * a12 - a02 * a11
-            det = a00 * c00 + a01 * c01 + a02 * c02
-            if not det > 1e-12 * (a00 + a11 + a22) ** 3:
-                d = None
-                break
-            c11 = a00 * a22 - a02 * a02
-            c12 = a01 * a02 - a00 * a12
-            c22 = a00 * a11 - a01 * a01
-            y0 = (c00 * rx + c01 * ry + c02 * rz) / det
-            y1 = (c01 * rx + c11 * ry + c12 * rz) / det
-            y2 = (c02 * rx + c12 * ry + c22 * rz) / det
-            d = [x * y0 + y * y1 + w * y2 for x, y, w in zip(jx, jy, jz, strict=True)]
-            if z is not None:
-                d = list(map(add, d, z))
-            if not limited:
-                break
-            pushed = [
-                j
-                for j, (dj, t, a, b) in enumerate(zip(d, theta, lo_, hi_, strict=True))
-                if (dj < 0.0 and t <= a) or (dj > 0.0 and t >= b)
-            ]
-            if not pushed:
-                break
-            if not dropped:
-                jx, jy, jz, dropped = list(jx), list(jy), list(jz), True
-                z = None if z is None else list(z)
-            for j in pushed:
-                jx[j] = jy[j] = jz[j] = 0.0
+        lam2 = damp2 * min(e2, cap2)
+        # With the mid-range pull first; if no update with it is acceptable (far from
+        # the target the damped J⁺ hardly projects z out of the task), without it.
+        for bias in (True, False) if mids is not None else (False,):
+            jx, jy, jz = rows
+            z: list[float] | None = None
+            if bias and mids is not None:
+                g = _bias_gain(cfg, err, reach)
+                if g > 0.0:
+                    z = [0.0 if m != m else g * (m - t) for m, t in zip(mids, theta, strict=True)]
+            dropped = False
+            d: list[float] | None = None
+            while True:  # active set: drop DOFs pushed into their limits, recompute
+                rx, ry, rz = ex, ey, ez
                 if z is not None:
-                    z[j] = 0.0
+                    rx -= sum(map(mul, jx, z))
+                    ry -= sum(map(mul, jy, z))
+                    rz -= sum(map(mul, jz, z))
+                a00 = sum(map(mul, jx, jx)) + lam2
+                a11 = sum(map(mul, jy, jy)) + lam2
+                a22 = sum(map(mul, jz, jz)) + lam2
+                a01 = sum(map(mul, jx, jy))
+                a02 = sum(map(mul, jx, jz))
+                a12 = sum(map(mul, jy, jz))
+                c00 = a11 * a22 - a12 * a12
+                c01 = a02 * a12 - a01 * a22
+                c02 = a01 * a12 - a02 * a11
+                det = a00 * c00 + a01 * c01 + a02 * c02
+                if not det > 1e-12 * (a00 + a11 + a22) ** 3:
+                    d = None
+                    break
+                c11 = a00 * a22 - a02 * a02
+                c12 = a01 * a02 - a00 * a12
+                c22 = a00 * a11 - a01 * a01
+                y0 = (c00 * rx + c01 * ry + c02 * rz) / det
+                y1 = (c01 * rx + c11 * ry + c12 * rz) / det
+                y2 = (c02 * rx + c12 * ry + c22 * rz) / det
+                d = [x * y0 + y * y1 + w * y2 for x, y, w in zip(jx, jy, jz, strict=True)]
+                if z is not None:
+                    d = list(map(add, d, z))
+                if not limited:
+                    break
+                pushed = [
+                    j
+                    for j, (dj, t, a, b) in enumerate(zip(d, theta, lo_, hi_, strict=True))
+                    if (dj < 0.0 and t <= a) or (dj > 0.0 and t >= b)
+                ]
+                if not pushed:
+                    break
+                if not dropped:
+                    jx, jy, jz, dropped = list(jx), list(jy), list(jz), True
+                    z = None if z is None else list(z)
+                for j in pushed:
+                    jx[j] = jy[j] = jz[j] = 0.0
+                    if z is not None:
+                        z[j] = 0.0
+            accepted = False
+            if d is not None:
+                m = max(map(abs, d)) if d else 0.0
+                scale = step if m * step <= mjs else mjs / m
+                for _ in range(_BACKTRACKS):
+                    if limited:
+                        tn = [min(max(t + scale * dj, a), b) for t, dj, a, b in zip(theta, d, lo_, hi_, strict=True)]
+                    else:
+                        tn = [t + scale * dj for t, dj in zip(theta, d, strict=True)]
+                    pn, rn = kern(tn + fixed, base, values, True)
+                    fx, fy, fz = gx - pn[0], gy - pn[1], gz - pn[2]
+                    f2 = fx * fx + fy * fy + fz * fz
+                    if f2 < e2 and f2 <= err0 * err0:
+                        accepted = True
+                        break
+                    scale *= 0.5
+            if accepted or z is None:
+                break
         if d is None:
             reason = "stalled" if dropped else "singular"
             break
-        m = max(map(abs, d)) if d else 0.0
-        scale = step if m * step <= mjs else mjs / m
-        accepted = False
-        for _ in range(_BACKTRACKS):
-            if limited:
-                tn = [min(max(t + scale * dj, a), b) for t, dj, a, b in zip(theta, d, lo_, hi_, strict=True)]
-            else:
-                tn = [t + scale * dj for t, dj in zip(theta, d, strict=True)]
-            pn, rn = kern(tn + fixed, base, values, True)
-            fx, fy, fz = gx - pn[0], gy - pn[1], gz - pn[2]
-            f2 = fx * fx + fy * fy + fz * fz
-            if f2 < e2 and f2 <= err0 * err0:
-                accepted = True
-                break
-            scale *= 0.5
         if not accepted:
             reason = "stalled"
             break
         it += 1
         new_err = math.sqrt(f2)
-        slow = slow + 1 if err - new_err < tol * err else 0
+        slow = slow + 1 if err - new_err < tol * _progress_scale(err, reach) else 0
         theta, p, rows, ex, ey, ez, e2, err = tn, pn, rn, fx, fy, fz, f2, new_err
         history.append(err)
         if slow >= patience and err >= eps:
@@ -260,11 +291,13 @@ def _attempt_numpy(
     cfg: IKSettings,
     budget: int,
     reach: float,
+    lam_cap: float,
 ) -> _Attempt:
     """Any method, any number of effectors: numpy linear algebra.
 
     ``evaluate(q) -> (p (3k,), J (3k, n))``; ``q[:n]`` are the columns' values;
-    ``mids`` is NaN where a DOF has no finite range; ``w`` None means unit weights.
+    ``mids`` is NaN where a DOF has no finite range; ``w`` None means unit weights;
+    ``lam_cap`` as for :func:`_attempt_fast`.
     """
     k = goal.shape[0]
     g_flat = goal.reshape(-1)
@@ -282,6 +315,9 @@ def _attempt_numpy(
     # (with equal weights: the error never rises above where it started).
     root_w = np.sqrt(wk)
     bound = float((root_w * dist).max()) * (1.0 + 1e-12)
+    sum_w = math.sqrt(float(wk.sum()))
+    reach_w = reach * sum_w  # the reach in the units of √merit
+    cap_w = lam_cap * sum_w
     history: list[float] = []
     slow = 0
     reason = "max_iterations"
@@ -294,72 +330,79 @@ def _attempt_numpy(
             break
         e = g_flat - p
         if sw is None:
-            Jw = J
+            Jw0 = J
         else:
             e = e * sw
-            Jw = J * sw[:, None]
+            Jw0 = J * sw[:, None]
         theta = q[:n]
-        z = None
-        if mid0 is not None:
-            gain = _bias_gain(cfg, err, reach)
-            if gain > 0.0:
-                z = (mid0 - theta) * (bias_mask * gain)
-        lam = cfg.damping * math.sqrt(float(e @ e))
+        lam = cfg.damping * min(math.sqrt(float(e @ e)), cap_w)
         at_lo = at_hi = None
         if lo is not None and hi is not None:
             at_lo, at_hi = theta <= lo, theta >= hi
             if not (at_lo.any() or at_hi.any()):
                 at_lo = at_hi = None
-        d: NDArray[np.float64] | None = None
-        dropped = False
-        for _ in range(n + 1):
-            r = e if z is None else e - Jw @ z
-            if method == "dls" and lam > 0.0:
-                A = Jw @ Jw.T
-                A.flat[:: A.shape[0] + 1] += lam * lam
-                d = Jw.T @ np.linalg.solve(A, r)
-            elif method == "sdls":
-                d = _sdls_step(Jw, r, cfg.max_joint_step)
-            else:
-                d = _pinv_step(Jw, r)
-            if d is not None and z is not None:
-                d = d + z
-            if d is None or at_lo is None or at_hi is None:
+        # With the mid-range pull first; if no update with it is acceptable, without it
+        # (see _attempt_fast).
+        for bias in (True, False) if mid0 is not None else (False,):
+            Jw = Jw0
+            z = None
+            if bias and mid0 is not None:
+                gain = _bias_gain(cfg, err, reach)
+                if gain > 0.0:
+                    z = (mid0 - theta) * (bias_mask * gain)
+            d: NDArray[np.float64] | None = None
+            dropped = False
+            for _ in range(n + 1):
+                r = e if z is None else e - Jw @ z
+                if method == "dls" and lam > 0.0:
+                    A = Jw @ Jw.T
+                    A.flat[:: A.shape[0] + 1] += lam * lam
+                    d = Jw.T @ np.linalg.solve(A, r)
+                elif method == "sdls":
+                    d = _sdls_step(Jw, r, cfg.max_joint_step)
+                else:
+                    d = _pinv_step(Jw, r)
+                if d is not None and z is not None:
+                    d = d + z
+                if d is None or at_lo is None or at_hi is None:
+                    break
+                pushed = ((d < 0.0) & at_lo) | ((d > 0.0) & at_hi)
+                if not pushed.any():
+                    break
+                Jw = Jw if dropped else Jw.copy()
+                Jw[:, pushed] = 0.0
+                if z is not None:
+                    z = np.where(pushed, 0.0, z)
+                dropped = True
+            accepted = False
+            if d is not None:
+                m = float(np.abs(d).max()) if d.size else 0.0
+                scale = cfg.step if m * cfg.step <= cfg.max_joint_step else cfg.max_joint_step / m
+                for _ in range(_BACKTRACKS):
+                    cand = theta + scale * d
+                    if lo is not None and hi is not None:
+                        cand = np.minimum(np.maximum(cand, lo), hi)
+                    qn = q.copy()
+                    qn[:n] = cand
+                    pn, Jn = evaluate(qn)
+                    diff = (g_flat - pn).reshape(k, 3)
+                    dn = np.sqrt((diff * diff).sum(axis=1))
+                    merit_n = float(wk @ (dn * dn))
+                    if merit_n < merit and float((root_w * dn).max()) <= bound:
+                        accepted = True
+                        break
+                    scale *= 0.5
+            if accepted or z is None:
                 break
-            pushed = ((d < 0.0) & at_lo) | ((d > 0.0) & at_hi)
-            if not pushed.any():
-                break
-            Jw = Jw if dropped else Jw.copy()
-            Jw[:, pushed] = 0.0
-            if z is not None:
-                z = np.where(pushed, 0.0, z)
-            dropped = True
         if d is None:
             reason = "stalled" if dropped else "singular"
             break
-        m = float(np.abs(d).max()) if d.size else 0.0
-        scale = cfg.step if m * cfg.step <= cfg.max_joint_step else cfg.max_joint_step / m
-        accepted = False
-        for _ in range(_BACKTRACKS):
-            cand = theta + scale * d
-            if lo is not None and hi is not None:
-                cand = np.minimum(np.maximum(cand, lo), hi)
-            qn = q.copy()
-            qn[:n] = cand
-            pn, Jn = evaluate(qn)
-            diff = (g_flat - pn).reshape(k, 3)
-            dn = np.sqrt((diff * diff).sum(axis=1))
-            merit_n = float(wk @ (dn * dn))
-            if merit_n < merit and float((root_w * dn).max()) <= bound:
-                accepted = True
-                break
-            scale *= 0.5
         if not accepted:
             reason = "stalled"
             break
         it += 1
         gain = math.sqrt(merit) - math.sqrt(merit_n)
-        slow = slow + 1 if gain < cfg.stall_tolerance * math.sqrt(merit) else 0
+        slow = slow + 1 if gain < cfg.stall_tolerance * _progress_scale(math.sqrt(merit), reach_w) else 0
         q, p, J, merit, err = qn, pn, Jn, merit_n, float(dn.max())
         history.append(err)
         if slow >= cfg.stall_iterations and err >= cfg.epsilon:
@@ -505,6 +548,8 @@ def _solve(
     lo: list[float] | None = None
     hi: list[float] | None = None
     mids: list[float] | None = None
+    base = chain.base_frame(lst)
+    within = _within_reach(chain, base, q0, goal, cfg)
     if cfg.limits:
         lo, hi = list(chain.lower), list(chain.upper)
         for j in range(n):  # a DOF that starts outside may stay there, not go further
@@ -512,7 +557,7 @@ def _solve(
                 lo[j] = q0[j]
             elif q0[j] > hi[j]:
                 hi[j] = q0[j]
-        if cfg.limit_bias > 0.0:
+        if cfg.limit_bias > 0.0 and within:  # out of reach, the pull only fights the stretch
             mids = [
                 0.5 * (a + b) if math.isfinite(a) and math.isfinite(b) else math.nan
                 for a, b in zip(chain.lower, chain.upper, strict=True)
@@ -520,8 +565,12 @@ def _solve(
             if all(m != m for m in mids):
                 mids = None
     use_np = chain.use_numpy() if backend is None else backend == "numpy"
-    base = chain.base_frame(lst)
     reach = max(chain.reach)
+    # Out of reach, damping scaled by the whole error (λ = damping·|e|, far above
+    # every singular value of J) turns the step into a tiny gradient step and the
+    # arm takes hundreds of iterations to straighten; there λ stops growing at
+    # damping·reach. Within reach it is the plain error-scaled damping.
+    lam_cap = math.inf if within or reach <= 0.0 else reach
 
     attempt: Callable[[list[float], int], _Attempt]
     if not use_np and chain.serial and cfg.method == "dls":
@@ -529,7 +578,7 @@ def _solve(
         g3 = goal[0]
 
         def attempt(q: list[float], budget: int) -> _Attempt:
-            return _attempt_fast(kern, base, lst, q[:n], q[n:], lo, hi, mids, g3, cfg, budget, reach)
+            return _attempt_fast(kern, base, lst, q[:n], q[n:], lo, hi, mids, g3, cfg, budget, reach, lam_cap)
 
     else:
         evaluate: Evaluate
@@ -556,13 +605,15 @@ def _solve(
         mids_a = None if mids is None else np.array(mids)
 
         def attempt(q: list[float], budget: int) -> _Attempt:
-            return _attempt_numpy(evaluate, np.array(q), n, lo_a, hi_a, mids_a, goal_a, w_a, cfg, budget, reach)
+            return _attempt_numpy(
+                evaluate, np.array(q), n, lo_a, hi_a, mids_a, goal_a, w_a, cfg, budget, reach, lam_cap
+            )
 
     best = attempt(q0, cfg.max_iterations)
     initial_error = best.err0
     history = best.history
     used = 0
-    if best.reason == "stalled" and cfg.restarts > 0 and _within_reach(chain, base, q0, goal, cfg):
+    if best.reason == "stalled" and cfg.restarts > 0 and within:
         history = list(history)
         rng = np.random.default_rng(cfg.seed)
         last = best
