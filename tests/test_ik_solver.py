@@ -477,6 +477,26 @@ def test_result_fields(cmu):
     assert one.iterations == 1 and one.reason == "max_iterations" and one.error < one.initial_error
 
 
+def test_result_fields_after_restarts(cmu):
+    """Re-seeded solves: history is the best error so far over all attempts, so it
+    never rises, has one entry per iteration and ends at the returned error."""
+    chain = build_chain(cmu, ["rfingers"], "rclavicle")
+    rng = np.random.default_rng(5)
+    rest = cmu.rest_pose()
+    bare = IKSettings(limit_bias=0.0)  # stalls at the tight limits often: many restarts
+    restarted = 0
+    for _ in range(40):
+        target = end_of(cmu, random_chain_pose(cmu, chain, rng), "rfingers")
+        r = solve_ik(cmu, rest, {"rfingers": target}, start="rclavicle", settings=bare, max_iterations=300)
+        assert r.iterations == len(r.history)
+        if r.iterations:
+            assert r.history[-1] == r.error
+        assert np.all(np.diff((r.initial_error, *r.history)) <= 0.0)
+        assert math.dist(end_of(cmu, r.pose, "rfingers"), target) == pytest.approx(r.error, abs=1e-9)
+        restarted += r.restarts > 0
+    assert restarted >= 5, "the scenario no longer restarts; pick a harder one"
+
+
 def test_pure_for_arrays_too(cmu):
     values = np.zeros(cmu.n_dofs)
     target = end_of(cmu, cmu.rest_pose(), "head") + (1, -1, 1)

@@ -126,8 +126,13 @@ class IKResult:
             pose had already converged).
         error: Final largest effector distance, file units.
         pose: The solved pose (a new object; the input pose is untouched).
-        history: Largest effector distance after each iteration, in order,
-            ``len(history) == iterations``.
+        history: After each iteration, in order, the lowest error (largest
+            effector distance, file units) reached so far in this solve;
+            ``len(history) == iterations`` and ``history[-1] == error`` (empty
+            when no step was taken). Without restarts every step lowers the
+            error, so this is simply the error after each iteration. After a
+            re-seed, a flat stretch marks iterations of an attempt that had not
+            yet beaten the best one (discarded attempts are not shown as rises).
         reason: ``"converged"``, ``"max_iterations"``, ``"stalled"`` (no more
             progress: out of reach, or stuck and out of restarts) or
             ``"singular"`` (``pinv`` only: ``JJᵀ`` is singular).

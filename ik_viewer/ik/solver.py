@@ -34,7 +34,9 @@ So the error never rises and the solver cannot oscillate: at an unreachable
 target it stretches towards it and stops once progress stalls. A stalled
 solve whose targets lie within the chain's reach is re-seeded (a random pose
 around the middle of the joint ranges) up to ``restarts`` times; the best
-attempt is returned.
+attempt is returned. ``IKResult.history`` then holds the best error so far
+after each iteration of all attempts, so it never rises and ends at the
+returned error.
 
 Two implementations of that iteration: :func:`_attempt_fast` over Python
 floats for one effector with ``dls`` (the interactive case), and
@@ -619,9 +621,14 @@ def _solve(
         last = best
         while last.reason == "stalled" and used < cfg.restarts and len(history) < cfg.max_iterations:
             last = attempt(_reseed(best.q, n, lo, hi, rng), cfg.max_iterations - len(history))
-            history.extend(last.history)
             used += 1
-            if last.err < best.err:
+            # history holds the best error so far, so it never rises and ends at the
+            # returned error; a re-seed that takes no step is not a solve to return.
+            running = best.err
+            for e in last.history:
+                running = min(running, e)
+                history.append(running)
+            if last.history and last.err < best.err:
                 best = last
     out = values.copy()
     out[chain.var_dofs] = best.q
