@@ -19,46 +19,43 @@ from .ik import IKResult, IKSettings, solve_ik
 from .skeleton import Skeleton
 
 
-def parse_targets(skel: Skeleton, raw: Sequence[Sequence[str]]) -> dict[str, tuple[float, float, float]]:
-    """``[[BONE, X, Y, Z], ...]`` -> ``{bone name as written: (x, y, z)}``.
+def parse_targets(raw: Sequence[Sequence[str]]) -> dict[str, tuple[float, float, float]]:
+    """``[[BONE, X, Y, Z], ...]`` -> ``{BONE as given: (x, y, z)}``.
+
+    Only the command-line part: the coordinates as numbers. Bone names, finite
+    values and one target per bone are checked by :func:`~ik_viewer.solve_ik`.
 
     Raises:
-        BoneNameError: An unknown bone.
-        IKViewerError: A coordinate that is not a finite number, or a bone given twice.
+        IKViewerError: A coordinate that is not a number, or the same ``--target``
+            bone given twice (a dict cannot pass both on).
     """
     out: dict[str, tuple[float, float, float]] = {}
-    for item in raw:
-        bone, *coords = item
-        name = skel.bone(bone).name
+    for bone, *coords in raw:
         xyz = []
         for axis, text in zip("XYZ", coords, strict=True):
             try:
-                v = float(text)
+                xyz.append(float(text))
             except ValueError:
                 raise IKViewerError(f"--target {bone}: {axis} must be a number, got {text!r}") from None
-            if not math.isfinite(v):
-                raise IKViewerError(f"--target {bone}: {axis} must be finite, got {text!r}")
-            xyz.append(v)
-        if name in out:
-            raise IKViewerError(f"--target {bone}: bone {name!r} has two targets")
-        out[name] = (xyz[0], xyz[1], xyz[2])
+        if bone in out:
+            raise IKViewerError(f"--target {bone}: bone {bone!r} has two targets")
+        out[bone] = (xyz[0], xyz[1], xyz[2])
     return out
 
 
-def parse_locks(skel: Skeleton, raw: Sequence[tuple[str, tuple[str, ...]]]) -> dict[str, set[str]]:
-    """``[(bone, (dof, ...)), ...]`` -> ``{bone: {dof, ...}}``; an empty tuple locks every DOF.
+def parse_locks(raw: Sequence[tuple[str, tuple[str, ...]]]) -> dict[str, set[str]]:
+    """``[(bone, (dof, ...)), ...]`` -> ``{bone: {dof, ...}}``, merging repeated bones.
 
-    Raises:
-        BoneNameError: An unknown bone, or a DOF the bone does not have.
+    An empty tuple locks every DOF of the bone (an empty set, as
+    :func:`~ik_viewer.solve_ik` takes it), and wins over a partial lock of the
+    same bone. Bone and DOF names are checked by ``solve_ik``.
     """
     out: dict[str, set[str]] = {}
     for bone, dofs in raw:
-        b = skel.bone(bone)
-        if not b.dofs:
-            raise IKViewerError(f"--lock {bone}: bone {b.name!r} has no DOFs")
-        for d in dofs:
-            skel.dof_index(b.name, d)
-        out.setdefault(b.name, set()).update(dofs or b.dofs)
+        if not dofs:
+            out[bone] = set()
+        elif out.get(bone, True):  # not already locked whole
+            out.setdefault(bone, set()).update(dofs)
     return out
 
 
@@ -74,6 +71,14 @@ def settings_from_args(args: argparse.Namespace) -> IKSettings:
     return IKSettings(**{k: v for k, v in given.items() if v is not None}, limits=not args.no_limits)
 
 
+def _effectors(
+    result: IKResult, targets: dict[str, tuple[float, float, float]]
+) -> list[tuple[str, tuple[float, float, float], tuple[float, float, float]]]:
+    """``(bone name as the skeleton writes it, target, position)`` per effector,
+    in the order given (``result.positions`` keeps the targets' order)."""
+    return [(name, t, p) for (name, p), t in zip(result.positions.items(), targets.values(), strict=True)]
+
+
 def result_json(skel: Skeleton, result: IKResult, targets: dict[str, tuple[float, float, float]]) -> dict[str, object]:
     """The ``solve --json`` object."""
     return {
@@ -81,9 +86,7 @@ def result_json(skel: Skeleton, result: IKResult, targets: dict[str, tuple[float
         "iterations": result.iterations,
         "error": result.error,
         "reason": result.reason,
-        "effectors": {
-            name: {"target": list(t), "position": list(result.positions[name])} for name, t in targets.items()
-        },
+        "effectors": {name: {"target": list(t), "position": list(p)} for name, t, p in _effectors(result, targets)},
         "pose": skel.pose_to_dict(result.pose),
     }
 
@@ -92,8 +95,8 @@ def run_solve(args: argparse.Namespace) -> int:
     """Run ``ik-viewer solve``; returns the exit status."""
     skel, motion, _, _ = load_inputs(args.skeleton, args.amc)
     pose, _frame = start_pose(skel, motion, args.frame)
-    targets = parse_targets(skel, args.target)
-    locked = parse_locks(skel, args.lock)
+    targets = parse_targets(args.target)
+    locked = parse_locks(args.lock)
     cfg = settings_from_args(args)
     result = solve_ik(skel, pose, targets, start=args.start, locked=locked, settings=cfg)
     if args.out_amc:
@@ -109,8 +112,7 @@ def run_solve(args: argparse.Namespace) -> int:
         f"{status} ({result.reason}) after {result.iterations} iterations: "
         f"error {result.error:.6g} (from {result.initial_error:.6g}), method {cfg.method}"
     )
-    for name, t in targets.items():
-        p = result.positions[name]
+    for name, t, p in _effectors(result, targets):
         dist = math.dist(p, t)
         print(
             f"  {name}: target ({t[0]:.6g}, {t[1]:.6g}, {t[2]:.6g})  "

@@ -112,10 +112,13 @@ def test_human_summary_when_converged(capsys):
     [
         (["--target", "nose", "1", "2", "3"], "unknown bone 'nose'; valid bones: root"),
         (["--target", "lhand", "1", "two", "3"], "--target lhand: Y must be a number, got 'two'"),
-        (["--target", "lhand", "1", "inf", "3"], "must be finite"),
-        (["--target", "lhand", "1", "2", "3", "--target", "LHAND", "1", "2", "3"], "has two targets"),
+        (["--target", "lhand", "1", "inf", "3"], "target of 'lhand' must be finite"),
+        (["--target", "lhand", "1", "nan", "3"], "target of 'lhand' must be finite"),
+        (["--target", "lhand", "1", "2", "3", "--target", "lhand", "1", "2", "3"], "has two targets"),
+        (["--target", "lhand", "1", "2", "3", "--target", "LHAND", "1", "2", "3"], "only one target"),
         (["--target", "lhand", "1", "2", "3", "--lock", "lhumerus:rq"], "has no dof 'rq'"),
         (["--target", "lhand", "1", "2", "3", "--lock", "lhipjoint"], "has no DOFs"),
+        (["--target", "lhand", "1", "2", "3", "--lock", "nose:rx"], "unknown bone 'nose'"),
         (["--target", "lhand", "1", "2", "3", "--start", "rfemur"], "valid start bones: lhand, lwrist"),
         (["--target", "lhand", "1", "2", "3", "--step", "1.5"], "step must be in (0, 1], got 1.5"),
         (["--target", "lhand", "1", "2", "3", "--epsilon", "0"], "epsilon must be > 0"),
@@ -150,3 +153,25 @@ def test_out_amc_round_trips_exactly(capsys, tmp_path):
     np.testing.assert_allclose(
         forward_kinematics(skel, back)[skel.index("lfoot")], data["effectors"]["lfoot"]["position"], atol=1e-12
     )
+
+
+def test_repeated_locks_merge_and_a_whole_bone_lock_wins():
+    from ik_viewer.solve_cli import parse_locks
+
+    raw = [("lhumerus", ("rx",)), ("lhumerus", ("rz",)), ("rfemur", ()), ("rfemur", ("rx",)), ("lwrist", ())]
+    assert parse_locks(raw) == {"lhumerus": {"rx", "rz"}, "rfemur": set(), "lwrist": set()}
+    assert parse_locks([("rfemur", ("rx",)), ("rfemur", ())]) == {"rfemur": set()}
+
+
+def test_locks_given_twice_hold_in_the_solve(capsys):
+    skel = load_asf(default_skeleton_path())
+    rest = skel.rest_pose()
+    t = forward_kinematics(skel, rest)[skel.index("lhand")] + (3.0, -2.0, 1.0)
+    code, out, _ = run(
+        capsys, "--target", "lhand", *t, "--lock", "lhumerus", "--lock", "LHUMERUS:rx", "--lock", "lradius:rx", "--json"
+    )
+    assert code == 0
+    pose = json.loads(out)["pose"]
+    rest_deg = skel.pose_to_dict(rest)
+    assert pose["lhumerus"] == pytest.approx(rest_deg["lhumerus"], abs=1e-12)
+    assert pose["lradius"] == pytest.approx(rest_deg["lradius"], abs=1e-12)

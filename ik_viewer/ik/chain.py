@@ -248,8 +248,9 @@ def build_chain(
 
     Raises:
         BoneNameError: An unknown bone or DOF token.
-        ChainError: ``start`` is not an ancestor of every effector; the message
-            lists the valid start bones.
+        ChainError: ``start`` is not an ancestor of every effector (the message
+            lists the valid start bones); two targets for one bone; a whole
+            bone locked that has no DOFs.
     """
     eff = tuple(skel.index(e) for e in effectors)
     if not eff:
@@ -263,6 +264,8 @@ def build_chain(
         for bone, tokens in locked.items():
             b = skel.bone(bone)
             toks = [tokens] if isinstance(tokens, str) else list(tokens)
+            if not toks and not b.dofs:
+                raise ChainError(f"cannot lock bone {b.name!r}: it has no DOFs")
             for t in toks or b.dofs:
                 found.add(skel.dof_index(b.name, t))
         lock = frozenset(found)

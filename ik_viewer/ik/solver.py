@@ -58,7 +58,7 @@ from numpy.typing import ArrayLike, NDArray
 from ik_viewer.errors import IKViewerError, SettingsError
 from ik_viewer.skeleton import Pose, Skeleton
 
-from .chain import Chain, build_chain
+from .chain import Chain, build_chain, pose_values
 from .settings import IKResult, IKSettings
 
 _DEFAULT = IKSettings()
@@ -529,10 +529,7 @@ def solve_ik(
         raise SettingsError(f"backend must be 'python', 'numpy' or None, got {backend!r}")
     if backend == "numpy" and not chain.serial:
         raise SettingsError("the numpy backend takes a single effector")
-    values = pose.values if isinstance(pose, Pose) else np.asarray(pose, dtype=np.float64)
-    if values.shape != (skel.n_dofs,):
-        raise IKViewerError(f"pose must have shape ({skel.n_dofs},), got {values.shape}")
-    return _solve(chain, values, goal, w, cfg, backend)
+    return _solve(chain, pose_values(skel, pose), goal, w, cfg, backend)
 
 
 def _solve(
