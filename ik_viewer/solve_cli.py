@@ -105,7 +105,7 @@ def run_solve(args: argparse.Namespace) -> int:
         except OSError as e:
             raise IKViewerError(f"cannot write {args.out_amc}: {e.strerror or e}") from None
     if args.json:
-        print(json.dumps(result_json(skel, result, targets)))
+        print(json.dumps(result_json(skel, result, targets), allow_nan=False))
         return 0
     status = "converged" if result.converged else "did not converge"
     print(
