@@ -69,3 +69,35 @@ MINI_ASF = """\
     upper lower
   end
 """
+
+
+def asf_text(
+    bones: str,
+    hierarchy: list[str],
+    name: str = "test",
+    *,
+    root_order: str = "TX TY TZ RX RY RZ",
+    root_axis: str = "XYZ",
+    position: str = "0 0 0",
+    orientation: str = "0 0 0",
+) -> str:
+    """A complete inline ASF around a ``:bonedata`` block.
+
+    Args:
+        bones: The ``begin ... end`` blocks, indented or not (they are dedented
+            and re-indented by two spaces).
+        hierarchy: ``"parent child ..."`` lines, e.g. ``["root a", "a b"]``.
+        name: The ``:name``.
+        root_order, root_axis, position, orientation: The ``:root`` fields.
+
+    Units are ``length 1`` and ``angle deg``.
+    """
+    import textwrap
+
+    body = textwrap.indent(textwrap.dedent(bones).strip("\n"), "  ")
+    links = "\n".join(f"    {line}" for line in hierarchy)
+    return (
+        f":version 1.10\n:name {name}\n:units\n  length 1\n  angle deg\n"
+        f":root\n  order {root_order}\n  axis {root_axis}\n  position {position}\n  orientation {orientation}\n"
+        f":bonedata\n{body}\n:hierarchy\n  begin\n{links}\n  end\n"
+    )

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from samples import REAL_SKELETONS, sample
+from samples import REAL_SKELETONS, asf_text, sample
 
 from ik_viewer import Pose, build_chain, forward_kinematics, ik_jacobian, load_asf
 from ik_viewer.ik import chain_jacobian
@@ -103,61 +103,50 @@ def test_locked_dofs_get_zero_columns():
     assert_matches_fd(J, J_fd, free)
 
 
-TOKEN_ORDER_ASF = """\
-:version 1.10
-:name orders
-:units
+TOKEN_ORDER_ASF = asf_text(
+    """\
+begin
+  name a
+  direction 0.3 1 0.2
+  length 2
+  axis 15 -30 45 ZYX
+  dof rz rx ry
+end
+begin
+  name b
+  direction 1 0 0
+  length 1.5
+  axis 0 0 90 XYZ
+  dof ry rx
+end
+begin
+  name c
+  direction 0 0 1
   length 1
-  angle deg
-:root
-  order RZ TX RY TY RX TZ
-  axis ZXY
-  position 1 2 3
-  orientation 10 -20 30
-:bonedata
-  begin
-    name a
-    direction 0.3 1 0.2
-    length 2
-    axis 15 -30 45 ZYX
-    dof rz rx ry
-  end
-  begin
-    name b
-    direction 1 0 0
-    length 1.5
-    axis 0 0 90 XYZ
-    dof ry rx
-  end
-  begin
-    name c
-    direction 0 0 1
-    length 1
-    axis -40 10 5 YXZ
-    dof rz
-  end
-  begin
-    name d
-    direction 1 1 1
-    length 0.7
-    axis 5 5 5 XZY
-    dof rx rz ry
-  end
-  begin
-    name e
-    direction 0 -1 0
-    length 1.2
-    axis 0 0 0 XYZ
-  end
-:hierarchy
-  begin
-    root a
-    a b
-    b c
-    c d
-    d e
-  end
-"""
+  axis -40 10 5 YXZ
+  dof rz
+end
+begin
+  name d
+  direction 1 1 1
+  length 0.7
+  axis 5 5 5 XZY
+  dof rx rz ry
+end
+begin
+  name e
+  direction 0 -1 0
+  length 1.2
+  axis 0 0 0 XYZ
+end
+""",
+    ["root a", "a b", "b c", "c d", "d e"],
+    "orders",
+    root_order="RZ TX RY TY RX TZ",
+    root_axis="ZXY",
+    position="1 2 3",
+    orientation="10 -20 30",
+)
 
 
 def test_any_token_order_and_axis_order(write):
@@ -173,46 +162,33 @@ def test_any_token_order_and_axis_order(write):
             np.testing.assert_allclose(J, J_fd, atol=REL_TOL * np.abs(J_fd).max())
 
 
-STRETCH_ASF = """\
-:version 1.10
-:name stretch
-:units
+STRETCH_ASF = asf_text(
+    """\
+begin
+  name a
+  direction 0 1 0
+  length 2
+  axis 0 0 10 XYZ
+  dof rx ry rz l
+end
+begin
+  name b
+  direction 1 0 0
   length 1
-  angle deg
-:root
-  order TX TY TZ RX RY RZ
-  axis XYZ
-  position 0 0 0
-  orientation 0 0 0
-:bonedata
-  begin
-    name a
-    direction 0 1 0
-    length 2
-    axis 0 0 10 XYZ
-    dof rx ry rz l
-  end
-  begin
-    name b
-    direction 1 0 0
-    length 1
-    axis 0 20 0 XYZ
-    dof tx ty tz rz
-  end
-  begin
-    name c
-    direction 0 0 1
-    length 1
-    axis 30 0 0 XYZ
-    dof rx l
-  end
-:hierarchy
-  begin
-    root a
-    a b
-    b c
-  end
-"""
+  axis 0 20 0 XYZ
+  dof tx ty tz rz
+end
+begin
+  name c
+  direction 0 0 1
+  length 1
+  axis 30 0 0 XYZ
+  dof rx l
+end
+""",
+    ["root a", "a b", "b c"],
+    "stretch",
+)
 
 
 def test_bones_with_stretch_and_translation_dofs(write):

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from samples import REAL_SKELETONS, sample
+from samples import REAL_SKELETONS, asf_text, sample
 
 from ik_viewer import (
     BoneNameError,
@@ -226,46 +226,33 @@ def test_never_ends_farther_than_it_started(cmu):
 # --------------------------------------------------------------------------- singular
 
 
-STRAIGHT_ASF = """\
-:version 1.10
-:name straight
-:units
+STRAIGHT_ASF = asf_text(
+    """\
+begin
+  name a
+  direction 0 1 0
   length 1
-  angle deg
-:root
-  order TX TY TZ RX RY RZ
-  axis XYZ
-  position 0 0 0
-  orientation 0 0 0
-:bonedata
-  begin
-    name a
-    direction 0 1 0
-    length 1
-    axis 0 0 0 XYZ
-    dof rx ry rz
-  end
-  begin
-    name b
-    direction 0 1 0
-    length 1
-    axis 0 0 0 XYZ
-    dof rx rz
-  end
-  begin
-    name c
-    direction 0 1 0
-    length 1
-    axis 0 0 0 XYZ
-    dof rx
-  end
-:hierarchy
-  begin
-    root a
-    a b
-    b c
-  end
-"""
+  axis 0 0 0 XYZ
+  dof rx ry rz
+end
+begin
+  name b
+  direction 0 1 0
+  length 1
+  axis 0 0 0 XYZ
+  dof rx rz
+end
+begin
+  name c
+  direction 0 1 0
+  length 1
+  axis 0 0 0 XYZ
+  dof rx
+end
+""",
+    ["root a", "a b", "b c"],
+    "straight",
+)
 
 
 def test_pinv_reports_a_singular_straight_arm(write):
