@@ -30,6 +30,31 @@ from ik_viewer.resources import default_skeleton_path
 
 REPO = Path(__file__).resolve().parents[1]
 
+# (part, quantity, measured, target, "<=" or ">=", unit), filled by the parts and
+# printed against the targets of issue #3 at the end.
+RESULTS: list[tuple[str, str, float, float, str, str]] = []
+
+
+def check(part: str, quantity: str, value: float, target: float, sense: str, unit: str) -> str:
+    """Record a measured value against its target; returns ``met`` or ``MISSED``."""
+    ok = value <= target if sense == "<=" else value >= target
+    RESULTS.append((part, quantity, value, target, sense, unit))
+    return "met" if ok else "MISSED"
+
+
+def print_summary() -> None:
+    """The issue's targets, each with the value measured in this run."""
+    if not RESULTS:
+        return
+    print("\ntargets (issue #3), measured in this run:")
+    print(f"  {'part':<12s} {'quantity':<42s} {'measured':>12s} {'target':>12s}")
+    for part, quantity, value, target, sense, unit in RESULTS:
+        ok = value <= target if sense == "<=" else value >= target
+        print(
+            f"  {part:<12s} {quantity:<42s} {value:>10.3f}{unit:<2s} {sense} {target:>7.3g}{unit:<2s} "
+            f"{'met' if ok else 'MISSED'}"
+        )
+
 
 def samples_dir() -> Path:
     env = os.environ.get("IK_VIEWER_SAMPLES")
@@ -143,6 +168,10 @@ def bench_reach(skel: Skeleton, n: int, n_ikpy: int, rng: np.random.Generator) -
         f"median iterations {statistics.median(iters):g}"
     )
     print(f"  stalled on the first attempt: {first_stalled}, recovered by re-seeding: {recovered}")
+    print(
+        f"  target: success >= 99.5 % {check('(a) reach', 'success', 100 * ok / n, 99.5, '>=', '%')}, "
+        f"median <= 0.3 ms {check('(a) reach', 'median per solve', ours, 0.3, '<=', 'ms')}"
+    )
     out = {"reach_success": 100 * ok / n, "reach_ms": ours}
     try:
         import ikpy  # noqa: F401
@@ -170,7 +199,8 @@ def bench_reach(skel: Skeleton, n: int, n_ikpy: int, rng: np.random.Generator) -
         f"  ikpy {ikpy_version()}: first {n_ikpy} of the same targets: success "
         f"{100 * ok_i / n_ikpy:.1f} %, median {theirs:.3f} ms"
     )
-    print(f"  ratio ikpy / ik-viewer (median per solve): {theirs / ours:.0f}x")
+    verdict = check("(a) reach", "ikpy / ik-viewer (median per solve)", theirs / ours, 50.0, ">=", "x")
+    print(f"  ratio ikpy / ik-viewer (median per solve): {theirs / ours:.0f}x (target >= 50x: {verdict})")
     out["ikpy_ms"] = theirs
     out["ratio"] = theirs / ours
     return out
@@ -233,6 +263,7 @@ def bench_drag(skel: Skeleton, n_frames: int, rng: np.random.Generator) -> None:
         f"converged {ok}/{n_frames}, mean {np.mean(iters):.2f} iterations, "
         f"target moves {np.median(steps):.3f} units per frame (median)"
     )
+    print(f"  target: median <= 0.1 ms per frame {check('(b) drag', 'median per frame', ms(times), 0.1, '<=', 'ms')}")
     try:
         ikc, order = ikpy_chain(chain, skel.rest_pose().values)
     except ImportError:
@@ -273,6 +304,7 @@ def bench_full_body(skel: Skeleton, n: int, rng: np.random.Generator) -> None:
             f"success {100 * ok / n:.1f} %, median {ms(times):.3f} ms, p90 {np.percentile(times, 90) * 1e3:.3f} ms, "
             f"median iterations {statistics.median(iters):g}"
         )
+        print(f"    target: median <= 1 ms {check('(c) body', f'median, {label}', ms(times), 1.0, '<=', 'ms')}")
     print("  (ikpy solves one effector per chain, so it has no counterpart here)")
 
 
@@ -296,7 +328,7 @@ def synthetic_asf(n_dofs: int) -> str:
     left, i = n_dofs, 0
     while left > 0:
         i += 1
-        dofs = orders[(i - 1) % 3].split()[: min(3, left)]
+        dofs = orders[(i - 1) % len(orders)].split()[: min(3, left)]
         left -= len(dofs)
         d = rng.normal(size=3)
         d /= np.linalg.norm(d)
@@ -360,10 +392,18 @@ def bench_scaling(sizes: Sequence[int], repeats: int) -> None:
     for b, ys in rows.items():
         print(f"  {b:<8s}  " + "".join(f"{y:9.4f}" for y in ys) + "  ms/iteration")
     for b, ys in rows.items():
-        print(f"  log-log slope {b:<6s} {slope(sizes, ys):.2f}  (10 to {sizes[-1]} DOFs)")
+        s = slope(sizes, ys)
+        verdict = ""
+        if b == "auto":
+            verdict = f"  target <= 1.1: {check('(d) scaling', 'log-log slope (auto)', s, 1.1, '<=', '')}"
+        print(f"  log-log slope {b:<6s} {s:.2f}  (10 to {sizes[-1]} DOFs){verdict}")
     if 300 in sizes:
         k = sizes.index(300)
-        print(f"  at 300 DOFs: {rows['auto'][k]:.4f} ms per iteration (auto = numpy above {NUMPY_MIN_COLUMNS} DOFs)")
+        verdict = check("(d) scaling", "per iteration at 300 DOFs (auto)", rows["auto"][k], 0.25, "<=", "ms")
+        print(
+            f"  at 300 DOFs: {rows['auto'][k]:.4f} ms per iteration (auto = numpy above {NUMPY_MIN_COLUMNS} DOFs), "
+            f"target <= 0.25 ms: {verdict}"
+        )
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -396,6 +436,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     }
     for name in args.only or list(run):
         run[name]()
+    print_summary()
     return 0
 
 
