@@ -91,6 +91,8 @@ class Viewer:
         self.pointer = Pointer()
         self._scene: SceneData | None = None
         self._rescale = False
+        self._cursor: tuple[float, float] | None = None  # from the last motion event
+        self._frames_drawn = 0
         glfw.ERROR_REPORTING = "ignore"  # errors are reported below, in one line, not as warnings
         if not glfw.init():
             _, desc = glfw.get_error()
@@ -163,7 +165,10 @@ class Viewer:
         return self.pointer.active or not imgui.get_io().want_capture_mouse
 
     def _on_button(self, window: Any, button: int, action: int, mods: int) -> None:
-        x, y = glfw.get_cursor_pos(window)
+        # Where the pointer was when this press happened: the last motion event,
+        # not glfw.get_cursor_pos(), which asks the X server where it is *now*
+        # (on a busy machine the drag may be over by the time events are read).
+        x, y = self._cursor if self._cursor is not None else glfw.get_cursor_pos(window)
         if action == glfw.PRESS and self._mouse_free() and self._scene is not None:
             shift = bool(mods & glfw.MOD_SHIFT)
             s = self.controller.state
@@ -172,6 +177,7 @@ class Viewer:
             self._pending += self.pointer.release(button, x, y)
 
     def _on_cursor(self, window: Any, x: float, y: float) -> None:
+        self._cursor = (x, y)
         if self.pointer.active:
             self._pending += self.pointer.move(x, y, self.controller.state, self.scene_viewport())
 
@@ -216,6 +222,9 @@ class Viewer:
         imgui.backends.glfw_new_frame()
         imgui.new_frame()
         if self.panel.probe.path is not None:
+            self._frames_drawn += 1
+            focused = bool(glfw.get_window_attrib(self.window, glfw.FOCUSED))
+            self.panel.probe.value("app", {"focused": focused, "frames": min(self._frames_drawn, 10)})
             px = c.state.camera.project(c.state.target * c.state.scale, viewport)
             self.panel.probe.value("scene.target", {"px": [round(float(px[0]), 2), round(float(px[1]), 2)]})
         c.apply_all(self.panel.draw(c.state, viewport.x, viewport.height))

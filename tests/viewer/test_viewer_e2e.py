@@ -59,6 +59,12 @@ class App:
             time.sleep(0.05)
         pytest.fail(f"timed out waiting for {what}; probe: {sorted(self.probe())}\n{self.log.read_text()}")
 
+    def wait_ready(self) -> dict[str, Any]:
+        """Until the window has drawn a few frames and has the keyboard focus (it is mapped)."""
+        return self.wait_probe(
+            lambda d: d.get("app", {}).get("focused") and d["app"].get("frames", 0) >= 3, "the window to be ready"
+        )
+
     def xdo(self, *args: str) -> None:
         subprocess.run(["xdotool", *args], env={**os.environ, "DISPLAY": self.display}, check=True, timeout=10)
 
@@ -130,7 +136,7 @@ def frame0():  # type: ignore[no-untyped-def]
 def test_dragging_the_target_makes_the_effector_follow(app, frame0) -> None:  # type: ignore[no-untyped-def]
     skel, pose = frame0
     a = app()  # no files: the bundled skeleton and motion
-    x, y = a.wait_probe(lambda d: "scene.target" in d, "the first frame")["scene.target"]["px"]
+    x, y = a.wait_ready()["scene.target"]["px"]
     a.drag((x, y), (x + 90, y - 70))
     time.sleep(0.3)
     got = a.quit()
@@ -150,6 +156,7 @@ def test_dragging_the_target_makes_the_effector_follow(app, frame0) -> None:  # 
 def test_a_dof_locked_in_the_panel_does_not_move_when_dragging(app, frame0) -> None:  # type: ignore[no-untyped-def]
     skel, pose = frame0
     a = app()
+    a.wait_ready()
     a.wait_probe(lambda d: d.get("locks.rhumerus.rx", {}).get("visible"), "the rhumerus rx checkbox")
     a.click(*a.centre("locks.rhumerus.rx"))
     a.wait_probe(lambda d: d["locks.rhumerus.rx"].get("text") == "on", "the checkbox to be ticked", 10)
@@ -176,7 +183,7 @@ def test_a_bad_file_from_the_path_field_shows_its_error_and_the_app_keeps_runnin
     bad = tmp_path / "bad.asf"
     bad.write_text(":version 1.10\n:name broken\n:root\n  order TX TY TZ\n  this is not ASF\n")
     a = app()
-    a.wait_probe(lambda d: "files.header" in d, "the panel")
+    a.wait_ready()
     a.click(*a.centre("files.header"))
     a.wait_probe(lambda d: d.get("files.path", {}).get("visible"), "the path field", 10)
     a.click(*a.centre("files.path"))
