@@ -12,8 +12,6 @@ import json
 import sys
 from collections.abc import Sequence
 
-import numpy as np
-
 from .amc import load_amc
 from .asf import load_asf
 from .errors import IKViewerError
@@ -70,11 +68,18 @@ def start_pose(skel: Skeleton, motion: Motion | None, frame: int | None) -> tupl
     return motion[i], int(motion.frame_numbers[i])
 
 
+def print_json(obj: object) -> None:
+    """Print one JSON object; non-finite numbers (overflow) are a user error, not invalid JSON."""
+    try:
+        text = json.dumps(obj, allow_nan=False)
+    except ValueError:
+        raise IKViewerError("the result is not finite: numbers in the files overflow") from None
+    print(text)
+
+
 def fk_json(skel: Skeleton, pose: Pose, frame: int | None) -> dict[str, object]:
     """The ``ik-viewer fk --json`` object."""
     fr = bone_frames(skel, pose.values)
-    if not np.isfinite(fr.end_world).all():
-        raise IKViewerError(f"{skel.path}: positions overflow; the file's numbers are too large")
     bones = {
         b.name: {"start": fr.start_world[b.index].tolist(), "end": fr.end_world[b.index].tolist()} for b in skel.bones
     }
@@ -86,7 +91,7 @@ def _cmd_fk(args: argparse.Namespace) -> int:
     pose, frame = start_pose(skel, motion, args.frame)
     out = fk_json(skel, pose, frame)
     if args.json:
-        print(json.dumps(out, allow_nan=False))
+        print_json(out)
     else:
         bones: dict[str, dict[str, list[float]]] = out["bones"]  # type: ignore[assignment]
         for name, se in bones.items():

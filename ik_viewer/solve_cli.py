@@ -8,12 +8,11 @@ The exit status is 0 whether or not the solve converged; bad input raises an
 from __future__ import annotations
 
 import argparse
-import json
 import math
 from collections.abc import Sequence
 
 from .amc import write_amc
-from .cli import load_inputs, start_pose
+from .cli import load_inputs, print_json, start_pose
 from .errors import IKViewerError
 from .ik import IKResult, IKSettings, solve_ik
 from .skeleton import Skeleton
@@ -100,12 +99,9 @@ def run_solve(args: argparse.Namespace) -> int:
     cfg = settings_from_args(args)
     result = solve_ik(skel, pose, targets, start=args.start, locked=locked, settings=cfg)
     if args.out_amc:
-        try:
-            write_amc(args.out_amc, skel, result.pose)
-        except OSError as e:
-            raise IKViewerError(f"cannot write {args.out_amc}: {e.strerror or e}") from None
+        write_amc(args.out_amc, skel, result.pose)
     if args.json:
-        print(json.dumps(result_json(skel, result, targets), allow_nan=False))
+        print_json(result_json(skel, result, targets))
         return 0
     status = "converged" if result.converged else "did not converge"
     print(
