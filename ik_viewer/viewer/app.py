@@ -182,8 +182,8 @@ class Viewer:
             self._pending += self.pointer.move(x, y, self.controller.state, self.scene_viewport())
 
     def _on_scroll(self, window: Any, dx: float, dy: float) -> None:
-        if not imgui.get_io().want_capture_mouse:
-            self._pending += self.pointer.scroll(dy)
+        if self._mouse_free():
+            self._pending += self.pointer.scroll(dy, self.controller.state, self.scene_viewport())
 
     def _on_key(self, window: Any, key: int, scancode: int, action: int, mods: int) -> None:
         if action == glfw.PRESS and key in KEY_NAMES:

@@ -6,7 +6,7 @@ what they mean:
 * left press on the target: drag it in the view plane through it;
 * left click (press and release without moving) on a bone: make it the effector;
 * left drag elsewhere: orbit; right or middle drag, or Shift + left drag: pan;
-* scroll: zoom.
+* scroll: zoom; while dragging the target, scroll moves it in depth.
 """
 
 from __future__ import annotations
@@ -28,6 +28,7 @@ LEFT, RIGHT, MIDDLE = 0, 1, 2
 CLICK_SLOP_PX = 4.0
 TARGET_PICK_MIN_PX = 10.0
 BONE_PICK_MIN_PX = 6.0
+DEPTH_STEP = 0.05  # of the camera distance per wheel notch, while dragging the target
 
 
 class Mode(enum.Enum):
@@ -117,10 +118,21 @@ class Pointer:
         self.mode, self.button, self.plane, self.pressed_bone = Mode.NONE, -1, None, None
         return out
 
-    @staticmethod
-    def scroll(dy: float) -> list[it.Intent]:
-        """Wheel turned by ``dy`` notches (positive: away from the user, zoom in)."""
-        return [it.Zoom(dy)] if dy else []
+    def scroll(self, dy: float, state: ViewerState, viewport: Viewport) -> list[it.Intent]:
+        """Wheel turned by ``dy`` notches (positive: away from the user).
+
+        Zooms, except while the target is dragged: then it pushes the target
+        away from the camera (or pulls it closer), keeping it under the cursor.
+        """
+        if not dy:
+            return []
+        if self.mode is Mode.DRAG_TARGET and self.plane is not None:
+            step = DEPTH_STEP * state.camera.distance * dy
+            self.plane = DragPlane(
+                self.plane.point + step * self.plane.normal, self.plane.normal, self.plane.grab_offset
+            )
+            return self.move(*self.last_px, state, viewport)
+        return [it.Zoom(dy)]
 
     # -- picking --------------------------------------------------------------------
     @staticmethod

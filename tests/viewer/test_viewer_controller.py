@@ -305,6 +305,24 @@ def test_pressing_on_the_target_and_dragging_moves_it_under_the_cursor(ctl: Cont
     assert p.release(0, px + 62, py - 41) == [it.EndDrag()] and not p.active
 
 
+def test_scrolling_while_dragging_moves_the_target_in_depth_under_the_cursor(ctl: Controller) -> None:
+    s, p = ctl.state, Pointer()
+    scene = build_scene(s)
+    px, py, _ = s.camera.project(scene.target, VP)
+    ctl.apply_all(p.press(0, px, py, False, s, scene, VP))
+    ctl.apply_all(p.move(px + 30, py, s, VP))
+    depth0 = float((s.target * s.scale - s.camera.eye) @ s.camera.forward)
+    out = p.scroll(2.0, s, VP)
+    assert len(out) == 1 and isinstance(out[0], it.SetTarget)
+    ctl.apply_all(out)
+    depth1 = float((s.target * s.scale - s.camera.eye) @ s.camera.forward)
+    assert depth1 - depth0 == pytest.approx(2 * 0.05 * s.camera.distance, rel=1e-6)  # pushed away
+    now = s.camera.project(s.target * s.scale, VP)
+    assert now[0] == pytest.approx(px + 30, abs=1e-6) and now[1] == pytest.approx(
+        py, abs=1e-6
+    )  # still under the cursor
+
+
 def test_clicking_a_bone_makes_it_the_effector(ctl: Controller) -> None:
     s, p = ctl.state, Pointer()
     scene = build_scene(s)
@@ -331,7 +349,8 @@ def test_dragging_empty_space_orbits_and_right_drag_pans(ctl: Controller) -> Non
     p.release(1, x, y)
     assert p.press(0, 10, 10, False, s, scene, VP) == []  # under the panel: not ours
     assert not p.active
-    assert Pointer.scroll(1.0) == [it.Zoom(1.0)]
+    assert p.scroll(1.0, s, VP) == [it.Zoom(1.0)]
+    assert p.scroll(0.0, s, VP) == []
     yaw = s.camera.yaw
     ctl.apply(it.Orbit(50, 0))
     assert s.camera.yaw != yaw
