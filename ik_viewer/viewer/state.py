@@ -42,8 +42,10 @@ class SolveStatus:
         iterations: Iterations of the last run.
         error: Largest effector distance after it, file units.
         reason: The solver's stop reason.
-        history: Error at the start and after each iteration of the last run that
-            moved (so ``len(history) == its iterations + 1``), file units.
+        history: Error at the start, then the lowest error reached after each
+            iteration of the last run that moved (``IKResult.history``, which only
+            differs from the plain per-iteration error after a re-seed), so
+            ``len(history) == its iterations + 1``; file units.
     """
 
     converged: bool = True
