@@ -14,7 +14,6 @@ import os
 import tempfile
 import warnings
 from collections.abc import Iterable
-from itertools import repeat
 from typing import BinaryIO
 
 import numpy as np
@@ -109,27 +108,25 @@ def _read_fast(data: bytes, skeleton: Skeleton) -> Motion | None:
             if col.count(name) != n_frames:
                 return None
             continue
-        # Single-space separated lines only (CMU's own format); anything else takes
-        # the line reader. Then every line has exactly n_values spaces and starts
-        # with "name ", which string counts check at C speed.
+        # Every line must start with "name " (a string count checks that at C speed).
+        # The name becomes a NaN marker, so each parsed row must be [nan, v1 .. vn]:
+        # a line with one value too many or too few shifts every marker after it.
         joined = "\n" + "\n".join(col)
         prefix = "\n" + name + " "
-        if (
-            "\t" in joined
-            or "  " in joined
-            or joined.count(prefix) != n_frames
-            or list(map(str.count, col, repeat(" "))).count(n_values) != n_frames
-        ):
+        if joined.count(prefix) != n_frames:
             return None
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             try:
-                flat = np.fromstring(joined.replace(prefix, " "), sep=" ")
+                flat = np.fromstring(joined.replace(prefix, " nan "), sep=" ")
             except (ValueError, DeprecationWarning):
                 return None
-        if flat.size != n_frames * n_values or not np.isfinite(flat).all():
+        if flat.size != n_frames * (n_values + 1):
             return None
-        values[:, b.dof_slice] = flat.reshape(n_frames, n_values)
+        rows = flat.reshape(n_frames, n_values + 1)
+        if not (np.isnan(rows[:, 0]).all() and np.isfinite(rows[:, 1:]).all()):
+            return None
+        values[:, b.dof_slice] = rows[:, 1:]
     numbers = np.array([int(s) for s in body[::k]], dtype=np.int64)
     return Motion(_to_internal(values, skeleton, _angle_scale(header, skeleton)), numbers)
 

@@ -300,3 +300,13 @@ def test_cli_bad_amc_and_bad_frame(write):
     good = write("good.amc", FRAME)
     out = _cli("fk", str(asf), str(good), "--frame", "7")
     assert out.returncode == 2 and out.stderr.count("\n") == 1 and "no frame 7" in out.stderr
+
+
+def test_value_counts_that_cancel_out_across_lines_are_still_caught(write):
+    """One line with a value too many and a later one with a value too few (same bone)."""
+    frames = [f"{n}\nroot 1 2 3 10 20 30\nupper 5 6 7\nlower 40\n" for n in range(1, 200)]
+    frames[4] = frames[4].replace("upper 5 6 7", "upper 5 6 7 8")
+    frames[8] = frames[8].replace("upper 5 6 7", "upper 5 6")
+    text = "".join(frames)
+    e = _amc_error(write, text)
+    assert e.line == _line_of(text, "upper 5 6 7 8") and "gives 4 values" in e.message
