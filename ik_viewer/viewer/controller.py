@@ -108,7 +108,7 @@ def build_state(
         height_m=height_m,
         camera=OrbitCamera(center=np.zeros(3)),
         locked=locked,
-        solver=default_solver_settings(),
+        solver=SolverSettings(),
     )
     if target is None:
         state.target = state.effector_position
@@ -416,9 +416,3 @@ class Controller:
             else:
                 index, s.playing = n - 1, False
         self._show_frame(index)
-
-
-def default_solver_settings() -> SolverSettings:
-    """The solver's own defaults, as the panel shows them."""
-    d = IKSettings()
-    return SolverSettings(d.method, d.step, d.epsilon, d.max_iterations, d.damping, d.limits)

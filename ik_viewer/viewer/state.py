@@ -14,6 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.fk import BoneFrames, bone_frames
+from ik_viewer.ik import IKSettings
 from ik_viewer.skeleton import Motion, Pose, Skeleton, metres_per_unit
 
 from .camera import OrbitCamera
@@ -21,16 +22,19 @@ from .camera import OrbitCamera
 RECENT_MAX = 8
 
 
+_SOLVER_DEFAULTS = IKSettings()
+
+
 @dataclass(frozen=True)
 class SolverSettings:
-    """The panel's solver controls (validated by the solver when used)."""
+    """The panel's solver controls (validated by the solver when used); defaults are the solver's own."""
 
-    method: str = "dls"
-    step: float = 1.0
-    epsilon: float = 1e-3
-    max_iterations: int = 200
-    damping: float = 0.1
-    limits: bool = True
+    method: str = _SOLVER_DEFAULTS.method
+    step: float = _SOLVER_DEFAULTS.step
+    epsilon: float = _SOLVER_DEFAULTS.epsilon
+    max_iterations: int = _SOLVER_DEFAULTS.max_iterations
+    damping: float = _SOLVER_DEFAULTS.damping
+    limits: bool = _SOLVER_DEFAULTS.limits
 
 
 @dataclass(frozen=True)
