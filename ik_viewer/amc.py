@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ._text import MAX_PREAMBLE_LINES, PathLike, iter_lines, open_text_source, parse_float
-from .errors import IKViewerError, ParseError
+from .errors import ParseError, cannot_write
 from .skeleton import Motion, Pose, Skeleton
 
 HEAD_BYTES = 1 << 16  # read line by line, as a check, before the whole file is read
@@ -246,7 +246,7 @@ def write_amc(path: PathLike, skeleton: Skeleton, motion: Motion | Pose, first_f
         os.replace(tmp, target)
         tmp = None
     except OSError as e:
-        raise IKViewerError(f"cannot write {target}: {e.strerror or e}") from None
+        raise cannot_write(target, e) from None
     finally:
         if tmp is not None:
             os.unlink(tmp)

@@ -41,3 +41,8 @@ class ChainError(IKViewerError, ValueError):
 
 class SettingsError(IKViewerError, ValueError):
     """A solver or viewer setting outside its valid range."""
+
+
+def cannot_write(path: object, error: OSError) -> IKViewerError:
+    """The error for a file that could not be written (one message for every writer)."""
+    return IKViewerError(f"cannot write {path}: {error.strerror or error}")

@@ -23,7 +23,7 @@ from typing import Any
 import moderngl
 import numpy as np
 
-from ik_viewer.errors import IKViewerError
+from ik_viewer.errors import IKViewerError, cannot_write
 
 from . import intents as it
 from .camera import Viewport
@@ -263,7 +263,7 @@ class Viewer:
             write_png(path, pixels)
             state.message = f"saved screenshot to {path}"
         except OSError as e:
-            state.error = f"cannot write {path}: {e.strerror or e}"
+            state.error = str(cannot_write(path, e))
 
     def should_close(self) -> bool:
         """True once the window was closed or Quit was asked for."""
@@ -347,6 +347,6 @@ def run_view(args: argparse.Namespace) -> int:
         try:
             write_state(args.dump_state, data)
         except OSError as e:
-            raise IKViewerError(f"cannot write {args.dump_state}: {e.strerror or e}") from None
+            raise cannot_write(args.dump_state, e) from None
     print(f"median frame time {data['frame_ms_median']:.2f} ms", file=sys.stderr)
     return 0

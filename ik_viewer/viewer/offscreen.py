@@ -9,7 +9,7 @@ import moderngl
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer.errors import IKViewerError
+from ik_viewer.errors import IKViewerError, cannot_write
 
 from .camera import Viewport
 from .controller import Controller, build_state
@@ -102,6 +102,6 @@ def run_render(args: argparse.Namespace) -> int:
     try:
         write_png(args.out, pixels)
     except OSError as e:
-        raise IKViewerError(f"cannot write {args.out}: {e.strerror or e}") from None
+        raise cannot_write(args.out, e) from None
     print(f"wrote {args.out} ({size[0]}x{size[1]})", file=sys.stderr)
     return 0
