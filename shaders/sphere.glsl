@@ -21,18 +21,5 @@ void main() {
 #endif
 
 #if defined FRAGMENT_SHADER
-uniform vec3 u_eye;
-uniform float u_ambient;
-in vec3 v_world;
-in vec3 v_normal;
-in vec4 v_color;
-out vec4 f_color;
-
-void main() {
-    // Same headlight as capsule.glsl; the centre of a sphere shows its base colour.
-    vec3 n = normalize(v_normal);
-    vec3 v = normalize(u_eye - v_world);
-    float lit = u_ambient + (1.0 - u_ambient) * max(dot(n, v), 0.0);
-    f_color = vec4(v_color.rgb * lit, v_color.a);
-}
+#include "lit.glsl"  // the headlight, shared by capsule.glsl and sphere.glsl
 #endif

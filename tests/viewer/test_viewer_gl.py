@@ -8,6 +8,7 @@ shaders' lighting formula (colour * (ambient + (1 - ambient) * n.v)).
 from __future__ import annotations
 
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -26,7 +27,14 @@ moderngl = pytest.importorskip("moderngl")
 from ik_viewer.viewer.offscreen import render_state, state_for_render  # noqa: E402
 from ik_viewer.viewer.png import read_png  # noqa: E402
 from ik_viewer.viewer.renderer import Renderer  # noqa: E402
-from ik_viewer.viewer.shaders import PROGRAMS, ShaderError, load_program, stage_sources  # noqa: E402
+from ik_viewer.viewer.shaders import (  # noqa: E402
+    PROGRAMS,
+    ShaderError,
+    expand_includes,
+    load_program,
+    shader_path,
+    stage_sources,
+)
 
 SIZE = (640, 400)
 VP = Viewport(0, 0, *SIZE)
@@ -51,12 +59,25 @@ def make_state(humanoid, target=None):  # type: ignore[no-untyped-def]
 
 
 # -- shaders ---------------------------------------------------------------------------------
-def test_every_shader_file_is_a_listed_program() -> None:
+PROGRAM_FILES = sorted(PROGRAMS + ("present",))
+
+
+def included_files(name: str) -> set[str]:
+    """Names of the files that program NAME includes, directly or not."""
+    path = shader_path(name)
+    _, origin = expand_includes(path.read_text(encoding="utf-8"), path)
+    return {Path(f).stem for f, _ in origin} - {name}
+
+
+def test_every_shader_file_is_a_program_or_included_by_one() -> None:
     files = sorted(p.stem for p in shader_dir().glob("*.glsl"))
-    assert files == sorted(PROGRAMS + ("present",))
+    included = set().union(*(included_files(name) for name in PROGRAM_FILES))
+    assert files == sorted(set(PROGRAM_FILES) | included)
+    # The lit programs share one fragment stage.
+    assert included_files("capsule") == included_files("sphere") == {"lit"}
 
 
-@pytest.mark.parametrize("name", sorted(p.stem for p in shader_dir().glob("*.glsl")))
+@pytest.mark.parametrize("name", PROGRAM_FILES)
 def test_every_shader_compiles_and_links(egl_ctx, name: str) -> None:  # type: ignore[no-untyped-def]
     prog = load_program(egl_ctx, name)
     try:
@@ -72,6 +93,9 @@ def test_stages_are_selected_by_defines_and_keep_line_numbers() -> None:
     vs = stages["vertex_shader"].splitlines()
     assert vs[0] == "#version 330 core" and vs[1] == "#define VERTEX_SHADER" and vs[2] == "#line 1"
     assert vs[3:] == ["// comment", "", "#if defined VERTEX_SHADER", "void main() {}", "#endif"]
+    # Blank lines right before #version stay, so the numbers still match.
+    vs = stage_sources("\n\n" + src[src.index("#version") :])["vertex_shader"].splitlines()
+    assert vs[3:7] == ["", "", "", "#if defined VERTEX_SHADER"]
     with pytest.raises(ShaderError, match="no #version"):
         stage_sources("void main() {}")
 
@@ -85,6 +109,69 @@ def test_a_compile_error_names_the_file_and_line(egl_ctx, tmp_path: Path, monkey
     with pytest.raises(ShaderError) as e:
         load_program(egl_ctx, "broken")
     assert f"{tmp_path / 'broken.glsl'}:4:" in str(e.value)
+    assert "oops" in str(e.value)
+    _ = egl_ctx.error
+
+
+INCLUDING = (
+    "#version 330 core\n"  # 1
+    "#if defined VERTEX_SHADER\n"  # 2
+    "void main() { gl_Position = vec4(0.0); }\n"  # 3
+    "#endif\n"  # 4
+    "#if defined FRAGMENT_SHADER\n"  # 5
+    '#include "frag.glsl"\n'  # 6
+    "#endif\n"  # 7
+)
+
+
+def test_includes_are_expanded_with_each_line_traced_to_its_file(tmp_path: Path) -> None:
+    (tmp_path / "frag.glsl").write_text('out vec4 c;\n#include "colour.glsl"  // nested\nvoid main() { c = C; }\n')
+    (tmp_path / "colour.glsl").write_text("const vec4 C = vec4(1.0);\n")
+    main, frag, colour = (str(tmp_path / f) for f in ("main.glsl", "frag.glsl", "colour.glsl"))
+    text, origin = expand_includes(INCLUDING, tmp_path / "main.glsl")
+    assert text.split("\n")[5:9] == ["out vec4 c;", "const vec4 C = vec4(1.0);", "void main() { c = C; }", "#endif"]
+    assert len(origin) == len(text.split("\n"))
+    assert origin[4:9] == [(main, 5), (frag, 1), (colour, 1), (frag, 3), (main, 7)]
+    # Without includes nothing changes.
+    plain = "#version 330 core\nvoid main() {}\n"
+    assert expand_includes(plain, tmp_path / "p.glsl") == (plain, [(str(tmp_path / "p.glsl"), n) for n in (1, 2, 3)])
+
+
+@pytest.mark.parametrize(
+    ("files", "message"),
+    [
+        ({}, "main.glsl:6: cannot read shader"),
+        ({"frag.glsl": '#include "frag.glsl"\n'}, "frag.glsl:1: frag.glsl includes itself"),
+        ({"frag.glsl": "\n#version 330 core\n"}, "frag.glsl:2: an included file has no #version line"),
+        ({"frag.glsl": "#include <x.glsl>\n"}, 'frag.glsl:1: expected #include "FILE"'),
+    ],
+)
+def test_bad_includes_name_the_file_and_line(tmp_path: Path, files: dict[str, str], message: str) -> None:
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
+    with pytest.raises(ShaderError, match=re.escape(message)):
+        expand_includes(INCLUDING, tmp_path / "main.glsl")
+
+
+@pytest.mark.parametrize(
+    ("frag", "after", "where"),
+    [
+        # An error in the included file names that file and its own line (not line 9 of the whole).
+        ("out vec4 c;\n\nvoid main() {\n  c = oops;\n}\n", "", "frag.glsl:4:"),
+        # An error after the include names the including file's own line (not line 8 of the whole).
+        ("out vec4 c;\nvoid main() { c = vec4(1.0); }\n", "float f() { return oops; }\n", "main.glsl:7:"),
+    ],
+)
+def test_a_compile_error_in_or_after_an_included_file_names_the_right_file_and_line(  # type: ignore[no-untyped-def]
+    egl_ctx, tmp_path: Path, monkeypatch, frag: str, after: str, where: str
+) -> None:
+    main = INCLUDING.removesuffix("#endif\n") + after + "#endif\n"  # AFTER is line 7
+    (tmp_path / "main.glsl").write_text(main)
+    (tmp_path / "frag.glsl").write_text(frag)
+    monkeypatch.setattr("ik_viewer.viewer.shaders.shader_dir", lambda: tmp_path)
+    with pytest.raises(ShaderError) as e:
+        load_program(egl_ctx, "main")
+    assert f"{tmp_path / where}" in str(e.value)
     assert "oops" in str(e.value)
     _ = egl_ctx.error
 
