@@ -16,7 +16,7 @@ from numpy.typing import NDArray
 
 from ._text import MAX_PREAMBLE_LINES, PathLike, iter_lines, open_text_source, parse_float
 from .errors import ParseError
-from .rotations import euler_matrix
+from .rotations import AXIS_INDEX, euler_matrix
 from .skeleton import DOF_TOKENS, ROTATION_DOFS, Bone, Skeleton
 
 SECTIONS = (
@@ -44,10 +44,20 @@ def _axis_order(token: str, path: str, line: int) -> str:
     return order
 
 
+def _axis_frame(order: str, angles_xyz: tuple[float, ...], scale: float) -> NDArray[np.float64]:
+    """The frame of an ``axis ax ay az ORDER`` line (or the root's ``orientation``).
+
+    The three values are always the angles about x, y and z; ``order`` only says
+    which is applied first, so ``axis 10 20 30 ZYX`` is ``Rx(10)·Ry(20)·Rz(30)``.
+    """
+    return euler_matrix(order, np.array([angles_xyz[AXIS_INDEX[a]] for a in order]) * scale)
+
+
 @dataclass
 class _BoneDraft:
     line: int
     name: str | None = None
+    name_line: int = 0
     direction: tuple[float, float, float] | None = None
     direction_line: int = 0
     length: float | None = None
@@ -148,7 +158,7 @@ class _Reader:
         elif key == "name":
             if not rest:
                 raise ParseError(self.path, line, "expected a bone name after 'name'")
-            bone.name = rest[0]
+            bone.name, bone.name_line = rest[0], line
         elif key == "direction":
             bone.direction = self.floats(rest, 3, line, "direction")  # type: ignore[assignment]
             bone.direction_line = line
@@ -178,7 +188,7 @@ class _Reader:
         if bone.name is None:
             raise ParseError(self.path, line, f"{where} has no 'name'")
         if bone.name.lower() in self.names_lower:
-            raise ParseError(self.path, bone.line, f"duplicate bone name {bone.name!r}")
+            raise ParseError(self.path, bone.name_line, f"duplicate bone name {bone.name!r}")
         if bone.direction is None:
             raise ParseError(self.path, line, f"{where} ({bone.name}) has no 'direction'")
         if bone.length is None:
@@ -282,7 +292,7 @@ class _Reader:
                 parent=-1,
                 direction_world=np.zeros(3),
                 length=0.0,
-                C_world_axis=euler_matrix(self.root_axis_order, np.array(self.root_orientation) * s),
+                C_world_axis=_axis_frame(self.root_axis_order, self.root_orientation, s),
                 dofs=self.root_order,
                 limits=inf,
                 dof_start=0,
@@ -305,7 +315,7 @@ class _Reader:
                     parent=parent[i],
                     direction_world=_unit(direction),
                     length=float(d.length),
-                    C_world_axis=euler_matrix(d.axis_order, np.array(d.axis) * s),
+                    C_world_axis=_axis_frame(d.axis_order, d.axis, s),
                     dofs=d.dofs,
                     limits=limits,
                     dof_start=start,

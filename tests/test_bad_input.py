@@ -79,6 +79,21 @@ def test_duplicate_bone_name_in_any_case(write):
     text = MINI_ASF.replace("name lower", "name UPPER")
     e = _asf_error(write, text)
     assert "duplicate bone name 'UPPER'" in e.message
+    assert e.line == _line_of(text, "name UPPER") == 26  # the second 'name' line, not its block's 'begin'
+
+
+def test_duplicate_bone_name_reported_at_its_name_line(write):
+    """Lines between 'begin' and 'name' (id, comments, blank lines) do not move the reported line."""
+    text = MINI_ASF.replace("    id 2\n    name lower\n", "    id 2\n    # the second upper\n\n    name upper\n")
+    e = _asf_error(write, text)
+    assert "duplicate bone name 'upper'" in e.message
+    assert e.line == 28 and text.splitlines()[e.line - 1].strip() == "name upper"
+
+
+def test_bone_named_root_is_a_duplicate_at_its_name_line(write):
+    text = MINI_ASF.replace("name lower", "name Root").replace("upper lower", "upper Root")
+    e = _asf_error(write, text)
+    assert "duplicate bone name 'Root'" in e.message and e.line == 26
 
 
 def test_wrong_limit_count(write):
