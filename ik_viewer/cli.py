@@ -8,26 +8,24 @@ bad file, to stderr and exits with status 2.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from collections.abc import Sequence
 
-from .amc import load_amc
-from .asf import load_asf
 from .errors import IKViewerError
 from .fk import bone_frames
-from .resources import default_motion_path, default_skeleton_path
-from .skeleton import Motion, Pose, Skeleton
+from .inputs import LockSpec, load_inputs, parse_lock, start_pose
+from .skeleton import Pose, Skeleton
+from .solve_cli import print_json, run_solve
 
 SUBCOMMANDS = ("view", "fk", "solve", "render")
 
 
-def parse_lock(text: str) -> tuple[str, tuple[str, ...]]:
-    """``"BONE:rx,ry"`` -> ``("BONE", ("rx", "ry"))``; ``"BONE"`` alone locks every DOF."""
-    bone, _, dofs = text.partition(":")
-    if not bone:
-        raise argparse.ArgumentTypeError(f"expected BONE:rx,ry..., got {text!r}")
-    return bone, tuple(d.strip().lower() for d in dofs.split(",") if d.strip())
+def lock_argument(text: str) -> LockSpec:
+    """``--lock BONE:rx,ry`` for argparse (:func:`~ik_viewer.inputs.parse_lock`; names are checked later)."""
+    try:
+        return parse_lock(text)
+    except IKViewerError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def parse_size(text: str) -> tuple[int, int]:
@@ -41,40 +39,8 @@ def parse_size(text: str) -> tuple[int, int]:
     return w, h
 
 
-def load_inputs(
-    skeleton: str | None, motion: str | None, use_default_motion: bool = False
-) -> tuple[Skeleton, Motion | None, str, str | None]:
-    """Load the given files, or the bundled ones when no skeleton is given.
-
-    Returns:
-        ``(skeleton, motion or None, skeleton path, motion path or None)``.
-    """
-    if skeleton is None:
-        skeleton = str(default_skeleton_path())
-        if use_default_motion and motion is None:
-            motion = str(default_motion_path())
-    skel = load_asf(skeleton)
-    mot = load_amc(motion, skel) if motion else None
-    return skel, mot, skeleton, motion
-
-
-def start_pose(skel: Skeleton, motion: Motion | None, frame: int | None) -> tuple[Pose, int | None]:
-    """The pose of frame number ``frame`` (as written), the first frame, or the rest pose."""
-    if motion is None:
-        if frame is not None:
-            raise IKViewerError("--frame needs a motion (AMC) file")
-        return skel.rest_pose(), None
-    i = 0 if frame is None else motion.index_of_frame(frame)
-    return motion[i], int(motion.frame_numbers[i])
-
-
-def print_json(obj: object) -> None:
-    """Print one JSON object; non-finite numbers (overflow) are a user error, not invalid JSON."""
-    try:
-        text = json.dumps(obj, allow_nan=False)
-    except ValueError:
-        raise IKViewerError("the result is not finite: numbers in the files overflow") from None
-    print(text)
+def _xyz(values: Sequence[float] | None) -> tuple[float, float, float] | None:
+    return None if values is None else (values[0], values[1], values[2])
 
 
 def fk_json(skel: Skeleton, pose: Pose, frame: int | None) -> dict[str, object]:
@@ -87,9 +53,9 @@ def fk_json(skel: Skeleton, pose: Pose, frame: int | None) -> dict[str, object]:
 
 
 def _cmd_fk(args: argparse.Namespace) -> int:
-    skel, motion, _, _ = load_inputs(args.skeleton, args.motion)
-    pose, frame = start_pose(skel, motion, args.frame)
-    out = fk_json(skel, pose, frame)
+    inputs = load_inputs(args.skeleton, args.motion)
+    start = start_pose(inputs.skeleton, inputs.motion, args.frame)
+    out = fk_json(inputs.skeleton, start.pose, start.frame)
     if args.json:
         print_json(out)
     else:
@@ -100,22 +66,30 @@ def _cmd_fk(args: argparse.Namespace) -> int:
     return 0
 
 
-def _cmd_solve(args: argparse.Namespace) -> int:
-    from .solve_cli import run_solve
-
-    return run_solve(args)
-
-
 def _cmd_view(args: argparse.Namespace) -> int:
-    from .viewer.app import run_view
+    from .viewer.app import run_view  # GL and the window load only for this command
 
-    return run_view(args)
+    frame_ms = run_view(
+        args.skeleton,
+        args.motion,
+        end=args.end,
+        start=args.start,
+        target=_xyz(args.target),
+        locks=tuple(args.lock),
+        size=args.size,
+        vsync=not args.no_vsync,
+        dump_state=args.dump_state,
+    )
+    print(f"median frame time {frame_ms:.2f} ms", file=sys.stderr)
+    return 0
 
 
 def _cmd_render(args: argparse.Namespace) -> int:
-    from .viewer.offscreen import run_render
+    from .viewer.offscreen import render_png  # GL loads only for this command
 
-    return run_render(args)
+    render_png(args.skeleton, args.motion, frame=args.frame, target=_xyz(args.target), out=args.out, size=args.size)
+    print(f"wrote {args.out} ({args.size[0]}x{args.size[1]})", file=sys.stderr)
+    return 0
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -135,7 +109,7 @@ def build_parser() -> argparse.ArgumentParser:
     view.add_argument("--end", metavar="BONE", help="effector bone")
     view.add_argument("--start", metavar="BONE", help="last movable bone of the chain")
     view.add_argument("--target", nargs=3, type=float, metavar=("X", "Y", "Z"), help="target, file units")
-    view.add_argument("--lock", action="append", type=parse_lock, default=[], metavar="BONE:rx,ry")
+    view.add_argument("--lock", action="append", type=lock_argument, default=[], metavar="BONE:rx,ry")
     view.add_argument("--size", type=parse_size, default=(1280, 720), metavar="WxH")
     view.add_argument("--no-vsync", action="store_true", help="do not wait for vertical sync")
     view.add_argument("--dump-state", metavar="FILE", help="write the final state as JSON on exit")
@@ -160,7 +134,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="effector bone and its target, file units; repeat for several effectors",
     )
     solve.add_argument("--start", metavar="BONE", help="last movable bone (default: root)")
-    solve.add_argument("--lock", action="append", type=parse_lock, default=[], metavar="BONE:rx,ry")
+    solve.add_argument("--lock", action="append", type=lock_argument, default=[], metavar="BONE:rx,ry")
     solve.add_argument("--method", choices=("pinv", "dls", "sdls"), default="dls")
     solve.add_argument("--step", type=float)
     solve.add_argument("--epsilon", type=float)
@@ -169,7 +143,7 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--no-limits", action="store_true", help="ignore the ASF joint limits")
     solve.add_argument("--json", action="store_true", help="print one JSON object")
     solve.add_argument("--out-amc", metavar="FILE", help="write the solved pose as a one-frame AMC")
-    solve.set_defaults(func=_cmd_solve)
+    solve.set_defaults(func=run_solve)
 
     render = sub.add_parser("render", help="draw the scene to a PNG offscreen (no display needed)")
     files(render)

@@ -8,14 +8,25 @@ The exit status is 0 whether or not the solve converged; bad input raises an
 from __future__ import annotations
 
 import argparse
+import json
 import math
 from collections.abc import Sequence
 
 from .amc import write_amc
-from .cli import load_inputs, print_json, start_pose
 from .errors import IKViewerError
 from .ik import IKResult, IKSettings, solve_ik
+from .inputs import load_inputs, resolve_locks, start_pose
 from .skeleton import Skeleton
+
+
+def print_json(obj: object) -> None:
+    """Print one JSON object (``fk --json`` and ``solve --json``); non-finite numbers
+    (overflow) are a user error, not invalid JSON."""
+    try:
+        text = json.dumps(obj, allow_nan=False)
+    except ValueError:
+        raise IKViewerError("the result is not finite: numbers in the files overflow") from None
+    print(text)
 
 
 def parse_targets(raw: Sequence[Sequence[str]]) -> dict[str, tuple[float, float, float]]:
@@ -39,22 +50,6 @@ def parse_targets(raw: Sequence[Sequence[str]]) -> dict[str, tuple[float, float,
         if bone in out:
             raise IKViewerError(f"--target {bone}: bone {bone!r} has two targets")
         out[bone] = (xyz[0], xyz[1], xyz[2])
-    return out
-
-
-def parse_locks(raw: Sequence[tuple[str, tuple[str, ...]]]) -> dict[str, set[str]]:
-    """``[(bone, (dof, ...)), ...]`` -> ``{bone: {dof, ...}}``, merging repeated bones.
-
-    An empty tuple locks every DOF of the bone (an empty set, as
-    :func:`~ik_viewer.solve_ik` takes it), and wins over a partial lock of the
-    same bone. Bone and DOF names are checked by ``solve_ik``.
-    """
-    out: dict[str, set[str]] = {}
-    for bone, dofs in raw:
-        if not dofs:
-            out[bone] = set()
-        elif out.get(bone, True):  # not already locked whole
-            out.setdefault(bone, set()).update(dofs)
     return out
 
 
@@ -92,10 +87,11 @@ def result_json(skel: Skeleton, result: IKResult, targets: dict[str, tuple[float
 
 def run_solve(args: argparse.Namespace) -> int:
     """Run ``ik-viewer solve``; returns the exit status."""
-    skel, motion, _, _ = load_inputs(args.skeleton, args.amc)
-    pose, _frame = start_pose(skel, motion, args.frame)
+    inputs = load_inputs(args.skeleton, args.amc)
+    skel = inputs.skeleton
+    pose = start_pose(skel, inputs.motion, args.frame).pose
     targets = parse_targets(args.target)
-    locked = parse_locks(args.lock)
+    locked = resolve_locks(skel, args.lock)
     cfg = settings_from_args(args)
     result = solve_ik(skel, pose, targets, start=args.start, locked=locked, settings=cfg)
     if args.out_amc:

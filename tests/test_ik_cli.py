@@ -156,11 +156,18 @@ def test_out_amc_round_trips_exactly(capsys, tmp_path):
 
 
 def test_repeated_locks_merge_and_a_whole_bone_lock_wins():
-    from ik_viewer.solve_cli import parse_locks
+    from ik_viewer.inputs import parse_lock, resolve_locks
 
-    raw = [("lhumerus", ("rx",)), ("lhumerus", ("rz",)), ("rfemur", ()), ("rfemur", ("rx",)), ("lwrist", ())]
-    assert parse_locks(raw) == {"lhumerus": {"rx", "rz"}, "rfemur": set(), "lwrist": set()}
-    assert parse_locks([("rfemur", ("rx",)), ("rfemur", ())]) == {"rfemur": set()}
+    skel = load_asf(default_skeleton_path())
+    every = {name: set(skel.bone(name).dofs) for name in ("rfemur", "lwrist")}
+    raw = [("lhumerus", ("rx",)), ("LHUMERUS", ("rz",)), ("rfemur", ()), ("rfemur", ("rx",)), ("lwrist", ())]
+    assert resolve_locks(skel, raw) == {"lhumerus": {"rx", "rz"}, **every}
+    assert resolve_locks(skel, [("rfemur", ("rx",)), ("rfemur", ())]) == {"rfemur": every["rfemur"]}
+    assert len(every["rfemur"]) > 1  # so a whole-bone lock is more than the partial one
+    # solve_ik's own convention (an empty set locks the whole bone) means the same.
+    assert resolve_locks(skel, {"rfemur": set(), "lhumerus": {"rx"}}) == {"lhumerus": {"rx"}, "rfemur": every["rfemur"]}
+    assert parse_lock("rfemur") == ("rfemur", ())
+    assert parse_lock("lhumerus:RX, rz") == ("lhumerus", ("rx", "rz"))
 
 
 def test_locks_given_twice_hold_in_the_solve(capsys):

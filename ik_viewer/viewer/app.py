@@ -12,18 +12,17 @@ from __future__ import annotations
 from imgui_bundle import imgui, implot  # isort: skip
 import glfw  # isort: skip
 
-import argparse
 import ctypes
 import os
-import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 import moderngl
 import numpy as np
 
 from ik_viewer.errors import IKViewerError, cannot_write
+from ik_viewer.inputs import LockSpec, load_inputs
 
 from . import intents as it
 from .camera import Viewport
@@ -310,29 +309,56 @@ def msaa_from_env() -> int:
     return int(text)
 
 
-def run_view(args: argparse.Namespace) -> int:
-    """Entry point of ``ik-viewer`` and ``ik-viewer view``."""
-    from ik_viewer.cli import load_inputs
+def run_view(
+    skeleton: str | None,
+    motion: str | None,
+    *,
+    end: str | None = None,
+    start: str | None = None,
+    target: tuple[float, float, float] | None = None,
+    locks: Sequence[LockSpec] = (),
+    size: tuple[int, int] = (1280, 720),
+    vsync: bool = True,
+    dump_state: str | None = None,
+) -> float:
+    """Open the viewer and run it until the window closes (``ik-viewer`` and ``ik-viewer view``).
 
-    skel, motion, skel_path, motion_path = load_inputs(args.skeleton, args.motion, use_default_motion=True)
-    size = tuple(args.size)
+    Args:
+        skeleton: ASF file, or ``None`` for the bundled humanoid (and its walk).
+        motion: AMC file for that skeleton, or ``None``.
+        end: Effector bone (default: a hand, or the deepest leaf).
+        start: Last movable bone of the chain (default: ``lowerback`` or the root's child).
+        target: The effector's target, world, file units (default: where the effector is).
+        locks: DOFs locked at start; no DOFs locks the whole bone.
+        size: Window size in screen coordinates.
+        vsync: Wait for vertical sync on swap.
+        dump_state: Write the final state as JSON there on exit.
+
+    Returns:
+        The median frame time, milliseconds.
+
+    Raises:
+        IKViewerError: A bad file or option (before a window opens), no display,
+            or a dump file that cannot be written.
+    """
+    inputs = load_inputs(skeleton, motion, default_motion=True)
     guess = Viewport(PANEL_WIDTH, 0, max(size[0] - PANEL_WIDTH, 1), size[1])
     state = build_state(
-        skel,
-        skel_path,
-        motion,
-        motion_path,
-        end=args.end,
-        start=args.start,
-        target=args.target,
-        lock=args.lock,
+        inputs.skeleton,
+        inputs.skeleton_path,
+        inputs.motion,
+        inputs.motion_path,
+        end=end,
+        start=start,
+        target=target,
+        locks=locks,
         viewport=guess,
     )
     controller = Controller(state, guess)
     viewer = Viewer(
         controller,
-        (size[0], size[1]),
-        vsync=not args.no_vsync,
+        size,
+        vsync=vsync,
         probe_path=os.environ.get("IK_VIEWER_UI_PROBE"),
         msaa=msaa_from_env(),
     )
@@ -343,10 +369,9 @@ def run_view(args: argparse.Namespace) -> int:
         data = state_json(controller.state, viewport, [viewer.median_frame_ms()])
     finally:
         viewer.close()
-    if args.dump_state:
+    if dump_state:
         try:
-            write_state(args.dump_state, data)
+            write_state(dump_state, data)
         except OSError as e:
-            raise cannot_write(args.dump_state, e) from None
-    print(f"median frame time {data['frame_ms_median']:.2f} ms", file=sys.stderr)
-    return 0
+            raise cannot_write(dump_state, e) from None
+    return float(data["frame_ms_median"])

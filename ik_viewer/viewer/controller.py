@@ -19,6 +19,7 @@ from ik_viewer import IKSettings, chain_start_bones, solve_ik
 from ik_viewer.amc import load_amc, write_amc
 from ik_viewer.asf import load_asf
 from ik_viewer.errors import ChainError, IKViewerError, SettingsError
+from ik_viewer.inputs import LockSpec, resolve_locks
 from ik_viewer.skeleton import Motion, Skeleton
 
 from . import intents as it
@@ -64,7 +65,7 @@ def build_state(
     end: str | None = None,
     start: str | None = None,
     target: ArrayLike | None = None,
-    lock: Iterable[tuple[str, Sequence[str]]] = (),
+    locks: Sequence[LockSpec] = (),
     viewport: Viewport | None = None,
 ) -> ViewerState:
     """A fresh state for a skeleton (and motion), framed for ``viewport``.
@@ -84,14 +85,7 @@ def build_state(
             )
     else:
         start_bone = default_start(skel, end_bone)
-    locked: dict[str, set[str]] = {}
-    for bone, dofs in lock:
-        b = skel.bone(bone)
-        for d in dofs:
-            skel.dof_index(b.name, d)  # raises with the valid tokens
-        chosen = set(dofs) if dofs else set(b.dofs)
-        if chosen:
-            locked.setdefault(b.name, set()).update(chosen)
+    locked = resolve_locks(skel, locks)
     scale, ground, height_m = display_scale(skel, pose)
     state = ViewerState(
         skeleton=skel,
@@ -191,14 +185,9 @@ class Controller:
             case it.EndDrag():
                 s.dragging = False
             case it.SetLock(bone, dof, locked):
-                b = s.skeleton.bone(bone)
-                s.skeleton.dof_index(b.name, dof)
-                dofs = s.locked.setdefault(b.name, set())
-                (dofs.add if locked else dofs.discard)(dof.lower())
-                if not dofs:
-                    del s.locked[b.name]
+                self._set_lock(bone, dof, locked)
             case it.LockAll():
-                s.locked = {b.name: set(b.dofs) for b in s.skeleton.bones if b.dofs}
+                s.locked = resolve_locks(s.skeleton, [(b.name, ()) for b in s.skeleton.bones if b.dofs])
             case it.UnlockAll():
                 s.locked = {}
             case it.SetSolver():
@@ -315,6 +304,15 @@ class Controller:
         if other:
             raise IKViewerError(f"not an .asf or .amc file: {', '.join(other)}")
 
+    # -- locks ----------------------------------------------------------------------
+    def _set_lock(self, bone: str, dof: str, locked: bool) -> None:
+        s = self.state
+        ((name, dofs),) = resolve_locks(s.skeleton, [(bone, (dof,))]).items()  # checks and spells the names
+        kept = s.locked.get(name, frozenset())
+        now = kept | dofs if locked else kept - dofs
+        others = {b: d for b, d in s.locked.items() if b != name}
+        s.locked = resolve_locks(s.skeleton, {**others, name: now} if now else others)  # no empty sets
+
     # -- chain ----------------------------------------------------------------------
     def _set_effector(self, bone: str) -> None:
         s = self.state
@@ -363,7 +361,7 @@ class Controller:
             s.pose,
             targets,
             start=start,
-            locked=s.locked_for_solver(),
+            locked=s.locked,
             method=cfg.method,
             step=cfg.step,
             epsilon=cfg.epsilon,

@@ -2,14 +2,12 @@
 
 from __future__ import annotations
 
-import argparse
-import sys
-
 import moderngl
 import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.errors import IKViewerError, cannot_write
+from ik_viewer.inputs import load_inputs
 
 from .camera import Viewport
 from .controller import Controller, build_state
@@ -61,16 +59,15 @@ def render_state(
 def state_for_render(
     skeleton: str | None,
     motion: str | None,
-    frame: int | None,
-    target: tuple[float, float, float] | None,
-    size: tuple[int, int],
+    frame: int | None = None,
+    target: tuple[float, float, float] | None = None,
+    size: tuple[int, int] = (1280, 720),
 ) -> ViewerState:
     """The state ``ik-viewer render`` draws: the frame, and the chain solved towards ``target``."""
-    from ik_viewer.cli import load_inputs
-
-    skel, mot, skel_path, mot_path = load_inputs(skeleton, motion, use_default_motion=True)
+    inputs = load_inputs(skeleton, motion, default_motion=True)
+    mot = inputs.motion
     viewport = Viewport(0, 0, size[0], size[1])
-    state = build_state(skel, skel_path, mot, mot_path, viewport=viewport)
+    state = build_state(inputs.skeleton, inputs.skeleton_path, mot, inputs.motion_path, viewport=viewport)
     controller = Controller(state, viewport)
     if mot is not None and frame is not None:
         state.frame_index = mot.index_of_frame(frame)
@@ -90,18 +87,35 @@ def state_for_render(
     return state
 
 
-def run_render(args: argparse.Namespace) -> int:
-    """Entry point of ``ik-viewer render``."""
-    size = tuple(args.size)
-    state = state_for_render(args.skeleton, args.motion, args.frame, args.target, (size[0], size[1]))
+def render_png(
+    skeleton: str | None,
+    motion: str | None,
+    *,
+    frame: int | None = None,
+    target: tuple[float, float, float] | None = None,
+    out: str,
+    size: tuple[int, int] = (1280, 720),
+) -> None:
+    """Draw the scene without the panel to a PNG through EGL (``ik-viewer render``; needs no display).
+
+    Args:
+        skeleton: ASF file, or ``None`` for the bundled humanoid (and its walk).
+        motion: AMC file for that skeleton, or ``None``.
+        frame: Frame number as written in the AMC (default: the first frame).
+        target: Solve the chain towards this point first; world, file units.
+        out: The PNG file to write.
+        size: Image size in pixels.
+
+    Raises:
+        IKViewerError: A bad file, frame or target; no EGL; a PNG that cannot be written.
+    """
+    state = state_for_render(skeleton, motion, frame, target, size)
     ctx = create_egl_context()
     try:
-        pixels = render_state(ctx, state, (size[0], size[1]))
+        pixels = render_state(ctx, state, size)
     finally:
         ctx.release()
     try:
-        write_png(args.out, pixels)
+        write_png(out, pixels)
     except OSError as e:
-        raise cannot_write(args.out, e) from None
-    print(f"wrote {args.out} ({size[0]}x{size[1]})", file=sys.stderr)
-    return 0
+        raise cannot_write(out, e) from None

@@ -15,6 +15,7 @@ from numpy.typing import NDArray
 
 from ik_viewer.fk import BoneFrames, bone_frames
 from ik_viewer.ik import IKSettings
+from ik_viewer.inputs import Locks
 from ik_viewer.skeleton import Motion, Pose, Skeleton, metres_per_unit
 
 from .camera import OrbitCamera
@@ -70,7 +71,9 @@ class ViewerState:
         base_pose: What Reset pose returns to: the motion frame or the rest pose.
         end_bone, start_bone: The chain (names as written in the file).
         target: The effector's target, world, file units, shape (3,).
-        locked: ``{bone: {dof, ...}}``; a bone has a key only while some DOF is locked.
+        locked: ``{bone: frozenset of DOFs}`` (:func:`~ik_viewer.inputs.resolve_locks`):
+            every locked DOF listed, a bone has a key only while some DOF is
+            locked; passed to the solver as it is.
         pins: ``{bone: position}``, extra targets held where they were pinned.
         scale: Display metres per file unit.
         ground_y: Height of the ground grid, file units.
@@ -90,7 +93,7 @@ class ViewerState:
     height_m: float = 1.75
     motion: Motion | None = None
     motion_path: str | None = None
-    locked: dict[str, set[str]] = field(default_factory=dict)
+    locked: Locks = field(default_factory=dict)
     pins: dict[str, NDArray[np.float64]] = field(default_factory=dict)
     solver: SolverSettings = field(default_factory=SolverSettings)
     solve_continuously: bool = True
@@ -125,10 +128,6 @@ class ViewerState:
     def effector_position(self) -> NDArray[np.float64]:
         """End point of the effector bone, world, file units."""
         return np.array(self.frames.end_world[self.skeleton.index(self.end_bone)])
-
-    def locked_for_solver(self) -> dict[str, set[str]]:
-        """``locked`` with no empty sets (an empty set would lock the whole bone)."""
-        return {b: set(d) for b, d in self.locked.items() if d}
 
     def is_locked(self, bone: str, dof: str) -> bool:
         """True when that DOF of that bone is locked."""

@@ -76,7 +76,7 @@ def test_default_effector_without_cmu_names_is_the_deepest_leaf() -> None:
 def test_cli_options_end_start_target_lock(skel_and_motion) -> None:  # type: ignore[no-untyped-def]
     skel, _ = skel_and_motion
     s = build_state(
-        skel, "x.asf", end="lhand", start="lclavicle", target=(1, 2, 3), lock=[("lhumerus", ("rx",)), ("lradius", ())]
+        skel, "x.asf", end="lhand", start="lclavicle", target=(1, 2, 3), locks=[("lhumerus", ("rx",)), ("lradius", ())]
     )
     assert (s.end_bone, s.start_bone) == ("lhand", "lclavicle")
     assert np.allclose(s.target, [1, 2, 3]) and s.needs_solve
@@ -88,7 +88,7 @@ def test_cli_options_end_start_target_lock(skel_and_motion) -> None:  # type: ig
     [
         ({"end": "nope"}, "unknown bone"),
         ({"end": "lhand", "start": "rclavicle"}, "valid start bones"),
-        ({"lock": [("lhumerus", ("tx",))]}, "has no dof"),
+        ({"locks": [("lhumerus", ("tx",))]}, "has no dof"),
     ],
 )
 def test_bad_cli_options_raise_project_errors(skel_and_motion, kwargs, message) -> None:  # type: ignore[no-untyped-def]
