@@ -13,11 +13,13 @@ from collections.abc import Sequence
 
 from .errors import IKViewerError
 from .fk import bone_frames
+from .ik import METHODS, IKSettings
 from .inputs import LockSpec, load_inputs, parse_lock, start_pose
 from .skeleton import Pose, Skeleton
 from .solve_cli import print_json, run_solve
 
 SUBCOMMANDS = ("view", "fk", "solve", "render")
+SOLVER_DEFAULTS = IKSettings()  # shown in --help only; the defaults themselves are IKSettings'
 
 
 def lock_argument(text: str) -> LockSpec:
@@ -135,11 +137,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     solve.add_argument("--start", metavar="BONE", help="last movable bone (default: root)")
     solve.add_argument("--lock", action="append", type=lock_argument, default=[], metavar="BONE:rx,ry")
-    solve.add_argument("--method", choices=("pinv", "dls", "sdls"), default="dls")
-    solve.add_argument("--step", type=float)
-    solve.add_argument("--epsilon", type=float)
-    solve.add_argument("--max-iterations", type=int)
-    solve.add_argument("--damping", type=float)
+    # Every solver option defaults to None: unset ones keep IKSettings' own defaults.
+    solve.add_argument("--method", choices=METHODS, help=f"default: {SOLVER_DEFAULTS.method}")
+    solve.add_argument("--step", type=float, help=f"in (0, 1], default: {SOLVER_DEFAULTS.step}")
+    solve.add_argument("--epsilon", type=float, help=f"file units, default: {SOLVER_DEFAULTS.epsilon}")
+    solve.add_argument("--max-iterations", type=int, help=f"default: {SOLVER_DEFAULTS.max_iterations}")
+    solve.add_argument("--damping", type=float, help=f"dls damping factor, default: {SOLVER_DEFAULTS.damping}")
     solve.add_argument("--no-limits", action="store_true", help="ignore the ASF joint limits")
     solve.add_argument("--json", action="store_true", help="print one JSON object")
     solve.add_argument("--out-amc", metavar="FILE", help="write the solved pose as a one-frame AMC")

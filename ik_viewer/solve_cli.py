@@ -54,15 +54,20 @@ def parse_targets(raw: Sequence[Sequence[str]]) -> dict[str, tuple[float, float,
 
 
 def settings_from_args(args: argparse.Namespace) -> IKSettings:
-    """The solver settings from the command line (unset options keep the defaults)."""
+    """The solver settings from the command line: options left unset (None) keep IKSettings' defaults.
+
+    Raises:
+        SettingsError: A value out of range (the message names the setting).
+    """
     given = {
         "method": args.method,
         "step": args.step,
         "epsilon": args.epsilon,
         "max_iterations": args.max_iterations,
         "damping": args.damping,
+        "limits": False if args.no_limits else None,
     }
-    return IKSettings(**{k: v for k, v in given.items() if v is not None}, limits=not args.no_limits)
+    return IKSettings(**{k: v for k, v in given.items() if v is not None})
 
 
 def _effectors(

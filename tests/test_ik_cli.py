@@ -182,3 +182,33 @@ def test_locks_given_twice_hold_in_the_solve(capsys):
     rest_deg = skel.pose_to_dict(rest)
     assert pose["lhumerus"] == pytest.approx(rest_deg["lhumerus"], abs=1e-12)
     assert pose["lradius"] == pytest.approx(rest_deg["lradius"], abs=1e-12)
+
+
+def test_unset_solver_options_keep_the_iksettings_defaults():
+    from dataclasses import replace
+
+    from ik_viewer import IKSettings
+    from ik_viewer.cli import build_parser
+    from ik_viewer.ik import METHODS
+    from ik_viewer.solve_cli import settings_from_args
+
+    def settings(*extra: str) -> IKSettings:
+        return settings_from_args(build_parser().parse_args(["solve", "--target", "lhand", "1", "2", "3", *extra]))
+
+    assert settings() == IKSettings()
+    assert settings("--method", "pinv", "--no-limits", "--step", "0.5") == replace(
+        IKSettings(), method="pinv", limits=False, step=0.5
+    )
+    assert [settings("--method", m).method for m in METHODS] == list(METHODS)
+    with pytest.raises(SystemExit):
+        settings("--method", "newton")  # argparse's choices are METHODS
+
+
+def test_a_method_outside_the_list_is_a_usage_error(capsys):
+    code = None
+    try:
+        main(["solve", "--target", "lhand", "1", "2", "3", "--method", "newton"])
+    except SystemExit as e:
+        code = e.code
+    err = capsys.readouterr().err
+    assert code == 2 and "invalid choice: 'newton' (choose from" in err and "'pinv', 'dls', 'sdls'" in err

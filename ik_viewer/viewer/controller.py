@@ -24,7 +24,7 @@ from ik_viewer.skeleton import Motion, Skeleton
 
 from . import intents as it
 from .camera import OrbitCamera, Viewport
-from .state import RECENT_MAX, SolverSettings, SolveStatus, ViewerState, display_scale
+from .state import RECENT_MAX, SolveStatus, ViewerState, display_scale
 
 PREFERRED_EFFECTORS = ("rfingers", "rhand", "rwrist", "rradius", "rhumerus")
 PREFERRED_START = "lowerback"
@@ -102,7 +102,6 @@ def build_state(
         height_m=height_m,
         camera=OrbitCamera(center=np.zeros(3)),
         locked=locked,
-        solver=SolverSettings(),
     )
     if target is None:
         state.target = state.effector_position
@@ -190,19 +189,16 @@ class Controller:
                 s.locked = resolve_locks(s.skeleton, [(b.name, ()) for b in s.skeleton.bones if b.dofs])
             case it.UnlockAll():
                 s.locked = {}
-            case it.SetSolver():
-                changes = {k: v for k, v in vars(intent).items() if v is not None}
-                new = replace(s.solver, **changes)
-                IKSettings(**vars(new))  # validates; SettingsError names the field
-                s.solver = new
+            case it.SetSolver(settings):
+                s.solver = settings
                 s.needs_solve = True
             case it.SetSolveContinuously(on):
                 s.solve_continuously = on
                 s.needs_solve = on
             case it.StepSolver():
-                self.solve(max_iterations=1)
+                self.solve(replace(s.solver, max_iterations=1))
             case it.Solve():
-                self.solve()
+                self.solve(s.solver)
             case it.ResetPose():
                 s.pose = s.base_pose
                 s.target = s.effector_position
@@ -351,24 +347,11 @@ class Controller:
                 start = valid[0]
         return targets, start
 
-    def solve(self, max_iterations: int | None = None) -> None:
+    def solve(self, settings: IKSettings) -> None:
         """One solver run from the current pose (warm start)."""
         s = self.state
         targets, start = self.solve_targets()
-        cfg = s.solver
-        result = solve_ik(
-            s.skeleton,
-            s.pose,
-            targets,
-            start=start,
-            locked=s.locked,
-            method=cfg.method,
-            step=cfg.step,
-            epsilon=cfg.epsilon,
-            max_iterations=max_iterations or cfg.max_iterations,
-            limits=cfg.limits,
-            damping=cfg.damping,
-        )
+        result = solve_ik(s.skeleton, s.pose, targets, start=start, locked=s.locked, settings=settings)
         s.pose = result.pose
         moved = result.iterations > 0
         history = (float(result.initial_error), *map(float, result.history)) if moved else s.status.history
@@ -390,7 +373,7 @@ class Controller:
             if s.playing and s.motion is not None:
                 self._advance(dt)
             elif s.needs_solve and s.solve_continuously:
-                self.solve()
+                self.solve(s.solver)
         except IKViewerError as e:
             s.error = str(e)
             s.needs_solve = False

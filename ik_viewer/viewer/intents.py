@@ -9,6 +9,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ik_viewer.ik import IKSettings
+
 
 @dataclass(frozen=True)
 class LoadSkeleton:
@@ -83,14 +85,9 @@ class UnlockAll:
 
 @dataclass(frozen=True)
 class SetSolver:
-    """Change solver settings; ``None`` fields stay as they are."""
+    """Use these solver settings (valid by construction: :class:`IKSettings` checks itself)."""
 
-    method: str | None = None
-    step: float | None = None
-    epsilon: float | None = None
-    max_iterations: int | None = None
-    damping: float | None = None
-    limits: bool | None = None
+    settings: IKSettings
 
 
 @dataclass(frozen=True)

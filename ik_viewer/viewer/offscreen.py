@@ -80,7 +80,7 @@ def state_for_render(
         if not np.all(np.isfinite(p)):
             raise IKViewerError(f"--target must be finite, got {p.tolist()}")
         state.target = p
-        controller.solve()
+        controller.solve(state.solver)
     from .controller import frame_camera
 
     frame_camera(state, viewport)

@@ -14,18 +14,20 @@ import json
 import os
 import shutil
 from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 from imgui_bundle import imgui, implot
 
-from ik_viewer import chain_start_bones
+from ik_viewer import IKSettings, chain_start_bones
+from ik_viewer.errors import SettingsError
+from ik_viewer.ik import METHODS
 
 from . import intents as it
 from .state import ViewerState
 
-METHODS = ("dls", "pinv", "sdls")
 PANEL_WIDTH = 360.0
 ERROR_COLOR = imgui.ImVec4(1.0, 0.42, 0.38, 1.0)
 OK_COLOR = imgui.ImVec4(0.45, 0.9, 0.45, 1.0)
@@ -96,6 +98,7 @@ class Panel:
         self._dialog: tuple[str, Any] | None = None
         self._open_chain_for: str | None = None
         self._dialogs = native_dialogs_available()
+        self.settings_error: str | None = None
 
     @property
     def width(self) -> float:
@@ -298,34 +301,53 @@ class Panel:
         imgui.end_table()
 
     # -- Solver --------------------------------------------------------------------
+    def edit_solver(self, settings: IKSettings, **changes: Any) -> list[it.Intent]:
+        """``[SetSolver(copy of settings with the changes)]``, or ``[]`` when the copy is invalid.
+
+        The copy validates itself; its :class:`SettingsError` is kept in
+        ``settings_error`` and shown under the solver controls (cleared by the next
+        valid edit), so a half-typed value never reaches the controller.
+        """
+        try:
+            new = replace(settings, **changes)
+        except SettingsError as e:
+            self.settings_error = str(e)
+            return []
+        self.settings_error = None
+        return [it.SetSolver(new)]
+
     def _solver(self, state: ViewerState, out: list[it.Intent]) -> None:
         if not self._section("Solver", "solver", True):
             return
         cfg = state.solver
-        methods = list(METHODS)
-        changed, m = imgui.combo("Method", methods.index(cfg.method) if cfg.method in methods else 0, methods)
+        changed, m = imgui.combo("Method", METHODS.index(cfg.method), list(METHODS))
         if changed:
-            out.append(it.SetSolver(method=methods[m]))
+            out += self.edit_solver(cfg, method=METHODS[m])
         changed, v = imgui.slider_float("Step", float(cfg.step), 0.01, 1.0)
         if changed:
-            out.append(it.SetSolver(step=max(v, 0.01)))
+            out += self.edit_solver(cfg, step=v)
         changed, v = imgui.input_double("Epsilon", float(cfg.epsilon), 0.0, 0.0, "%.2e")
-        if changed and v > 0:
-            out.append(it.SetSolver(epsilon=v))
+        if changed:
+            out += self.edit_solver(cfg, epsilon=v)
         changed, n = imgui.input_int("Max iterations", int(cfg.max_iterations))
-        if changed and n >= 1:
-            out.append(it.SetSolver(max_iterations=n))
+        if changed:
+            out += self.edit_solver(cfg, max_iterations=n)
         changed, v = imgui.slider_float("Damping", float(cfg.damping), 0.0, 2.0)
         if changed:
-            out.append(it.SetSolver(damping=max(v, 0.0)))
+            out += self.edit_solver(cfg, damping=v)
         changed, b = imgui.checkbox("Joint limits", cfg.limits)
         if changed:
-            out.append(it.SetSolver(limits=b))
+            out += self.edit_solver(cfg, limits=b)
         imgui.same_line()
         changed, b = imgui.checkbox("Solve continuously", state.solve_continuously)
         self.probe.item("solver.continuous")
         if changed:
             out.append(it.SetSolveContinuously(b))
+        if self.settings_error:
+            imgui.push_text_wrap_pos(self.width - 12 * self.scale)
+            imgui.text_colored(ERROR_COLOR, self.settings_error)
+            self.probe.item("solver.error", text=self.settings_error)
+            imgui.pop_text_wrap_pos()
         if imgui.button("Step##one_iteration"):
             out.append(it.StepSolver())
         self.probe.item("solver.step")

@@ -23,21 +23,6 @@ from .camera import OrbitCamera
 RECENT_MAX = 8
 
 
-_SOLVER_DEFAULTS = IKSettings()
-
-
-@dataclass(frozen=True)
-class SolverSettings:
-    """The panel's solver controls (validated by the solver when used); defaults are the solver's own."""
-
-    method: str = _SOLVER_DEFAULTS.method
-    step: float = _SOLVER_DEFAULTS.step
-    epsilon: float = _SOLVER_DEFAULTS.epsilon
-    max_iterations: int = _SOLVER_DEFAULTS.max_iterations
-    damping: float = _SOLVER_DEFAULTS.damping
-    limits: bool = _SOLVER_DEFAULTS.limits
-
-
 @dataclass(frozen=True)
 class SolveStatus:
     """The last solver run, as the panel shows it.
@@ -75,6 +60,7 @@ class ViewerState:
             every locked DOF listed, a bone has a key only while some DOF is
             locked; passed to the solver as it is.
         pins: ``{bone: position}``, extra targets held where they were pinned.
+        solver: The solver settings the panel edits (validated on construction).
         scale: Display metres per file unit.
         ground_y: Height of the ground grid, file units.
         height_m: Height of the rest pose in metres (sizes the markers).
@@ -95,7 +81,7 @@ class ViewerState:
     motion_path: str | None = None
     locked: Locks = field(default_factory=dict)
     pins: dict[str, NDArray[np.float64]] = field(default_factory=dict)
-    solver: SolverSettings = field(default_factory=SolverSettings)
+    solver: IKSettings = field(default_factory=IKSettings)
     solve_continuously: bool = True
     status: SolveStatus = field(default_factory=SolveStatus)
     dragging: bool = False

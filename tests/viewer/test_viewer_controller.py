@@ -4,13 +4,14 @@ from __future__ import annotations
 
 import json
 import math
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from ik_viewer import load_amc, load_asf
-from ik_viewer.errors import IKViewerError
+from ik_viewer import IKSettings, load_amc, load_asf
+from ik_viewer.errors import IKViewerError, SettingsError
 from ik_viewer.resources import default_motion_path, default_skeleton_path
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
@@ -154,9 +155,12 @@ def test_solve_continuously_off_leaves_solving_to_step_and_solve(ctl: Controller
     assert np.array_equal(s.pose.values, before) and np.allclose(s.target, s.effector_position)
 
 
-def test_solver_settings_are_validated_and_bad_ones_shown(ctl: Controller) -> None:
-    ctl.apply(it.SetSolver(method="sdls", step=0.5, max_iterations=7, damping=0.2, epsilon=1e-2, limits=False))
+def test_solver_settings_are_one_iksettings_replaced_whole(ctl: Controller) -> None:
+    assert ctl.state.solver == IKSettings()  # the solver's own defaults, nothing of the viewer's
+    new = replace(ctl.state.solver, method="sdls", step=0.5, max_iterations=7, damping=0.2, epsilon=1e-2, limits=False)
+    ctl.apply(it.SetSolver(new))
     cfg = ctl.state.solver
+    assert cfg is new
     assert (cfg.method, cfg.step, cfg.max_iterations, cfg.damping, cfg.epsilon, cfg.limits) == (
         "sdls",
         0.5,
@@ -165,8 +169,15 @@ def test_solver_settings_are_validated_and_bad_ones_shown(ctl: Controller) -> No
         1e-2,
         False,
     )
-    ctl.apply(it.SetSolver(step=1.5))
-    assert ctl.state.solver.step == 0.5 and "step" in (ctl.state.error or "")
+    # An invalid copy cannot be made, so it never reaches the controller (the panel shows the error).
+    with pytest.raises(SettingsError, match=r"step must be in \(0, 1\], got 1.5"):
+        it.SetSolver(replace(cfg, step=1.5))
+    assert ctl.state.solver.step == 0.5 and ctl.state.error is None
+    # Step runs one iteration without changing the settings.
+    ctl.apply(it.SetSolveContinuously(False))
+    ctl.apply(it.SetTarget(tuple(ctl.state.target + [0.0, 1.0, 1.0])))
+    ctl.apply(it.StepSolver())
+    assert ctl.state.status.iterations == 1 and ctl.state.solver.max_iterations == 7
 
 
 def test_chain_selection(ctl: Controller) -> None:
@@ -219,7 +230,7 @@ def test_a_bad_file_shows_its_error_and_keeps_the_skeleton(ctl: Controller, tmp_
 
 
 def test_loading_a_skeleton_replaces_the_state_and_keeps_settings(ctl: Controller) -> None:
-    ctl.apply(it.SetSolver(method="pinv"))
+    ctl.apply(it.SetSolver(replace(ctl.state.solver, method="pinv")))
     ctl.apply(it.SetLock("rhumerus", "rx", True))
     old = ctl.state
     ctl.apply(it.LoadSkeleton(str(default_skeleton_path())))

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Iterator
+from dataclasses import replace
 from pathlib import Path
 
 import pytest
@@ -144,3 +145,27 @@ def test_path_field_loads_and_shows_errors(gui, tmp_path: Path) -> None:  # type
     h.frame()
     err = h.rects()["error"]
     assert err["visible"] and "bad.asf:" in err["text"]
+
+
+def test_an_invalid_setting_is_shown_in_the_panel_and_never_sent(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    h = Harness(make(), tmp_path / "probe.json")
+    h.frame()
+    h.frame()
+    cfg = h.c.state.solver
+    assert h.panel.edit_solver(cfg, epsilon=0.0) == []  # e.g. half-typed in the Epsilon field
+    h.click("locks.header")  # fold the DOF tree so the solver section is in view
+    h.frame()
+    err = h.rects()["solver.error"]
+    assert err["visible"] and err["text"].startswith("epsilon must be > 0")
+    assert h.c.state.solver is cfg and h.c.state.error is None
+    out = h.panel.edit_solver(cfg, epsilon=0.01, method="pinv")
+    assert out == [it.SetSolver(replace(cfg, epsilon=0.01, method="pinv"))]
+    h.c.apply_all(out)
+    h.frame()
+    assert "solver.error" not in h.rects() and h.c.state.solver.method == "pinv"
+
+
+def test_the_method_list_is_the_solvers() -> None:
+    from ik_viewer.ik import METHODS
+
+    assert METHODS == ("pinv", "dls", "sdls")  # one list; the panel's combo and --method use it
