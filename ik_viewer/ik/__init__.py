@@ -1,6 +1,7 @@
 """Inverse kinematics for Acclaim skeletons (numpy and the standard library only).
 
 * :func:`solve_ik`: solve one IK problem (pure: returns a new pose).
+* :func:`solve_ik_batch`: many problems on one chain at once (the frames of a clip).
 * :class:`IKSettings` / :class:`IKResult`: frozen settings and result.
 * :func:`chain_start_bones`: the valid start bones of an effector.
 * :func:`build_chain` / :func:`ik_jacobian`: the chain and its exact Jacobian.
@@ -8,7 +9,7 @@
 
 from .chain import Chain, build_chain, chain_jacobian, chain_start_bones, ik_jacobian
 from .settings import METHODS, REASONS, IKResult, IKSettings
-from .solver import solve_ik
+from .solver import solve_ik, solve_ik_batch
 
 __all__ = [
     "METHODS",
@@ -21,4 +22,5 @@ __all__ = [
     "chain_start_bones",
     "ik_jacobian",
     "solve_ik",
+    "solve_ik_batch",
 ]

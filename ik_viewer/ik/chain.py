@@ -147,6 +147,17 @@ class Chain:
             self._compiled["python"] = k
         return k  # type: ignore[return-value]
 
+    def mid_range(self) -> tuple[float, ...]:
+        """Per column, the middle of its limits (NaN where a limit is infinite)."""
+        m = self._compiled.get("mid_range")
+        if m is None:
+            m = tuple(
+                0.5 * (a + b) if math.isfinite(a) and math.isfinite(b) else math.nan
+                for a, b in zip(self.lower, self.upper, strict=True)
+            )
+            self._compiled["mid_range"] = m
+        return m  # type: ignore[return-value]
+
     def base_frame(self, values: Sequence[float]) -> tuple[float, ...]:
         """``F`` and end point of the start bone's parent, from pose values (a list).
 

@@ -1,0 +1,458 @@
+"""Backends of the solver loop (:mod:`ik_viewer.ik.loop`): evaluation, Jacobian, update.
+
+* :class:`FloatBackend`: one effector, ``dls``, plain Python floats. The
+  interactive hot path: for the tens of DOFs of a real body, small numpy
+  calls (about a microsecond each) would cost more than the arithmetic.
+* :class:`ArrayBackend`: one problem, any method and any number of
+  effectors, numpy linear algebra over the generated kernel's or the numpy
+  evaluator's Jacobian.
+* :class:`LaneBackend`: many problems on one chain at once (for example the
+  frames of a clip), numpy arrays with a leading lane axis; the lane values
+  of the loop are arrays.
+
+A backend owns the problem's data (targets, weights, limits, the middle of
+the ranges) and applies the rules the loop hands it (``λ``, the bias gain,
+the active set, the step scale); every decision stays in the loop.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from operator import add, mul
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from .loop import ARRAY_OPS, SCALAR_OPS
+
+Array = NDArray[np.float64]
+Evaluator = Callable[[Array], tuple[Array, Array]]
+"""``evaluate(q) -> (p (3k,), J (3k, n))`` at chain variables ``q``."""
+
+
+# --------------------------------------------------------------------------- linear algebra
+
+
+def _clamp_max_abs(w: Array, d: float) -> Array:
+    m = float(np.max(np.abs(w))) if w.size else 0.0
+    return w if m <= d else w * (d / m)
+
+
+def pinv_step(J: Array, e: Array) -> Array | None:
+    """``Jᵀ(JJᵀ)⁻¹ e``, or None when ``JJᵀ`` is singular (eigenvalue ratio < 1e-12)."""
+    A = J @ J.T
+    w = np.linalg.eigvalsh(A)
+    if not (w[-1] > 0.0 and w[0] > 1e-12 * w[-1]):
+        return None
+    return J.T @ np.linalg.solve(A, e)
+
+
+def dls_step(J: Array, e: Array, lam: float) -> Array:
+    """``Jᵀ(JJᵀ + λ²I)⁻¹ e`` (``λ > 0``)."""
+    A = J @ J.T
+    A.flat[:: A.shape[0] + 1] += lam * lam
+    return J.T @ np.linalg.solve(A, e)
+
+
+def sdls_step(J: Array, e: Array, gamma_max: float) -> Array:
+    """Selectively damped least squares (Buss and Kim, 2005), one update.
+
+    Each singular direction ``i`` gets its own bound on the joint change,
+    ``γ_i = min(1, N_i / M_i) · γ_max``, where ``N_i = Σ_l ||u_i,l||`` measures
+    how far the effectors move along ``u_i`` and ``M_i = σ_i⁻¹ Σ_j |v_ji| Σ_l
+    ||J_l,j||`` how far the joint change ``σ_i⁻¹ v_i`` may move them; the sum is
+    clamped to ``γ_max`` as well.
+    """
+    k = J.shape[0] // 3
+    U, S, Vt = np.linalg.svd(J, full_matrices=False)
+    rho = np.linalg.norm(J.reshape(k, 3, -1), axis=1).sum(axis=0)  # Σ_l ||J_l,j||, (n,)
+    out = np.zeros(J.shape[1])
+    if S.size == 0 or S[0] <= 0.0:
+        return out
+    for i in range(S.size):
+        s = float(S[i])
+        if s <= 1e-12 * float(S[0]):
+            break
+        u, v = U[:, i], Vt[i]
+        alpha = float(u @ e)
+        N = float(np.linalg.norm(u.reshape(k, 3), axis=1).sum())
+        M = float(np.abs(v) @ rho) / s
+        gamma = gamma_max * min(1.0, N / M) if M > 0.0 else gamma_max
+        out += _clamp_max_abs((alpha / s) * v, gamma)
+    return _clamp_max_abs(out, gamma_max)
+
+
+def method_step(method: str, J: Array, r: Array, lam: float, gamma_max: float) -> Array | None:
+    """The method's ``J⁺ r`` for one problem (None: ``pinv`` on a singular ``JJᵀ``)."""
+    if method == "dls" and lam > 0.0:
+        return dls_step(J, r, lam)
+    if method == "sdls":
+        return sdls_step(J, r, gamma_max)
+    return pinv_step(J, r)
+
+
+@dataclass(frozen=True)
+class Limits:
+    """Limits and the middle of the ranges of the columns (radians; file units for translation).
+
+    Attributes:
+        lower, upper: ``(n,)``, or ``(L, n)`` per lane: the ASF limits, widened to
+            the start value where a DOF starts outside them (it may stay there,
+            not go further).
+        mids: ``(n,)``: the middle of each finite range, 0 elsewhere.
+        biased: ``(n,)``: 1.0 where the range is finite (the bias pulls), else 0.
+    """
+
+    lower: Array
+    upper: Array
+    mids: Array
+    biased: Array
+
+    @classmethod
+    def widened(cls, lower: Sequence[float], upper: Sequence[float], mids: Sequence[float], theta0: Array) -> Limits:
+        """From the ASF limits and the middle of each range (NaN: none), widened to ``theta0``."""
+        m = np.array(mids)
+        finite = np.isfinite(m)
+        return cls(np.minimum(lower, theta0), np.maximum(upper, theta0), np.where(finite, m, 0.0), finite * 1.0)
+
+
+# --------------------------------------------------------------------------- one effector, floats
+
+
+class _FloatEval:
+    __slots__ = ("err", "ex", "ey", "ez", "merit", "p", "rows", "wmax")
+
+    def __init__(self, p: Sequence[float], rows: Any, ex: float, ey: float, ez: float) -> None:
+        self.p, self.rows, self.ex, self.ey, self.ez = p, rows, ex, ey, ez
+        self.merit = e2 = ex * ex + ey * ey + ez * ez
+        self.err = self.wmax = math.sqrt(e2)
+
+
+class FloatBackend:
+    """One effector, ``dls``, Python floats; ``q`` is a list of the columns' values.
+
+    ``(JJᵀ + λ²I)`` is 3x3 and inverted by its adjugate; a singular one (only
+    possible with ``λ = 0``) means no update.
+    """
+
+    ops = SCALAR_OPS
+
+    def __init__(
+        self,
+        kernel: Callable[..., Any],
+        base: tuple[float, ...],
+        values: list[float],
+        fixed: list[float],
+        goal: tuple[float, float, float],
+        limits: tuple[list[float], list[float], list[float]] | None,
+    ) -> None:
+        """``kernel``, ``base``, ``values``: the chain's generated evaluator and its
+        inputs (:meth:`~ik_viewer.ik.chain.Chain.python_kernel`); ``fixed``: the
+        chain variables after the columns; ``limits``: ``(lower, upper, middle of
+        the range or NaN)`` per column, as for :class:`Limits`."""
+        self.kernel, self.base, self.values, self.fixed, self.goal = kernel, base, values, fixed, goal
+        self.limited = limits is not None
+        self.lo, self.hi, self.mids = limits or ([], [], [])
+        self.n_columns = len(self.lo)  # only read by the active set, which needs limits
+
+    def evaluate(self, theta: list[float]) -> _FloatEval:
+        p, rows = self.kernel(theta + self.fixed, self.base, self.values, True)
+        gx, gy, gz = self.goal
+        return _FloatEval(p, rows, gx - p[0], gy - p[1], gz - p[2])
+
+    def update(
+        self, ev: _FloatEval, theta: list[float], lam: float, gain: float, free: tuple[int, ...] | None
+    ) -> tuple[list[float] | None, bool]:
+        jx, jy, jz = ev.rows
+        z: list[float] | None = None
+        if gain > 0.0:
+            z = [0.0 if m != m else gain * (m - t) for m, t in zip(self.mids, theta, strict=True)]
+        if free is not None:  # the DOFs dropped by the active set
+            jx, jy, jz = list(jx), list(jy), list(jz)
+            for j in free:
+                jx[j] = jy[j] = jz[j] = 0.0
+                if z is not None:
+                    z[j] = 0.0
+        rx, ry, rz = ev.ex, ev.ey, ev.ez
+        if z is not None:
+            rx -= sum(map(mul, jx, z))
+            ry -= sum(map(mul, jy, z))
+            rz -= sum(map(mul, jz, z))
+        lam2 = lam * lam
+        a00 = sum(map(mul, jx, jx)) + lam2
+        a11 = sum(map(mul, jy, jy)) + lam2
+        a22 = sum(map(mul, jz, jz)) + lam2
+        a01 = sum(map(mul, jx, jy))
+        a02 = sum(map(mul, jx, jz))
+        a12 = sum(map(mul, jy, jz))
+        c00 = a11 * a22 - a12 * a12
+        c01 = a02 * a12 - a01 * a22
+        c02 = a01 * a12 - a02 * a11
+        det = a00 * c00 + a01 * c01 + a02 * c02
+        if not det > 1e-12 * (a00 + a11 + a22) ** 3:
+            return None, False
+        c11 = a00 * a22 - a02 * a02
+        c12 = a01 * a02 - a00 * a12
+        c22 = a00 * a11 - a01 * a01
+        y0 = (c00 * rx + c01 * ry + c02 * rz) / det
+        y1 = (c01 * rx + c11 * ry + c12 * rz) / det
+        y2 = (c02 * rx + c12 * ry + c22 * rz) / det
+        d = [x * y0 + y * y1 + w * y2 for x, y, w in zip(jx, jy, jz, strict=True)]
+        if z is not None:
+            d = list(map(add, d, z))
+        return d, True
+
+    def pushed(
+        self, theta: list[float], d: list[float] | None, free: tuple[int, ...] | None
+    ) -> tuple[tuple[int, ...] | None, bool]:
+        if d is None:
+            return free, False
+        hit = tuple(
+            j
+            for j, (dj, t, a, b) in enumerate(zip(d, theta, self.lo, self.hi, strict=True))
+            if (dj < 0.0 and t <= a) or (dj > 0.0 and t >= b)
+        )
+        if not hit:
+            return free, False
+        return (free or ()) + hit, True
+
+    def max_abs(self, d: list[float] | None) -> float:
+        return max(map(abs, d)) if d else 0.0
+
+    def advance(self, theta: list[float], d: list[float], scale: float) -> list[float]:
+        if self.limited:
+            return [min(max(t + scale * dj, a), b) for t, dj, a, b in zip(theta, d, self.lo, self.hi, strict=True)]
+        return [t + scale * dj for t, dj in zip(theta, d, strict=True)]
+
+    @staticmethod
+    def select(mask: bool, new: Any, old: Any) -> Any:
+        return new if mask else old
+
+    def finish(self, theta: list[float], ev: _FloatEval) -> tuple[list[float], tuple[float, ...]]:
+        """``(chain variables, effector end points)`` of the loop's result."""
+        return theta + self.fixed, tuple(ev.p)
+
+
+# --------------------------------------------------------------------------- one problem, numpy
+
+
+class _ArrayEval:
+    __slots__ = ("Jw", "err", "ew", "merit", "p", "wmax")
+
+    def __init__(self, p: Array, Jw: Array, ew: Array, err: float, merit: float, wmax: float) -> None:
+        self.p, self.Jw, self.ew, self.err, self.merit, self.wmax = p, Jw, ew, err, merit, wmax
+
+
+class ArrayBackend:
+    """One problem, any method, any number of effectors; ``q`` is the chain variables ``(n_vars,)``.
+
+    The evaluation holds the weighted residual ``√w·e`` and Jacobian ``√w·J``.
+    """
+
+    ops = SCALAR_OPS
+
+    def __init__(
+        self,
+        evaluate: Evaluator,
+        n_columns: int,
+        goal: Array,
+        weights: Array | None,
+        limits: Limits | None,
+        method: str,
+        gamma_max: float,
+    ) -> None:
+        self._evaluate, self.n_columns, self.method, self.gamma_max = evaluate, n_columns, method, gamma_max
+        self.k = goal.shape[0]
+        self.g_flat = goal.reshape(-1)
+        self.wk = np.ones(self.k) if weights is None else weights
+        self.root_w = np.sqrt(self.wk)
+        self.sw = None if weights is None else np.repeat(self.root_w, 3)
+        self.limits = limits
+        self.limited = limits is not None
+
+    def evaluate(self, q: Array) -> _ArrayEval:
+        p, J = self._evaluate(q)
+        e = self.g_flat - p
+        diff = e.reshape(self.k, 3)
+        dist = np.sqrt((diff * diff).sum(axis=1))
+        merit = float(self.wk @ (dist * dist))
+        wmax = float((self.root_w * dist).max())
+        if self.sw is not None:
+            e, J = e * self.sw, J * self.sw[:, None]
+        return _ArrayEval(p, J, e, float(dist.max()), merit, wmax)
+
+    def update(
+        self, ev: _ArrayEval, q: Array, lam: float, gain: float, free: NDArray[np.bool_] | None
+    ) -> tuple[Array | None, bool]:
+        Jw = ev.Jw
+        z = None
+        if gain > 0.0 and self.limits is not None:
+            z = (self.limits.mids - q[: self.n_columns]) * (self.limits.biased * gain)
+        if free is not None:  # the DOFs dropped by the active set
+            Jw = Jw.copy()
+            Jw[:, free] = 0.0
+            if z is not None:
+                z[free] = 0.0
+        r = ev.ew if z is None else ev.ew - Jw @ z
+        d = method_step(self.method, Jw, r, lam, self.gamma_max)
+        if d is not None and z is not None:
+            d = d + z
+        return d, d is not None
+
+    def pushed(
+        self, q: Array, d: Array | None, free: NDArray[np.bool_] | None
+    ) -> tuple[NDArray[np.bool_] | None, bool]:
+        if d is None or self.limits is None:
+            return free, False
+        theta = q[: self.n_columns]
+        hit = ((d < 0.0) & (theta <= self.limits.lower)) | ((d > 0.0) & (theta >= self.limits.upper))
+        if not hit.any():
+            return free, False
+        return hit if free is None else (hit | free), True
+
+    def max_abs(self, d: Array | None) -> float:
+        return float(np.abs(d).max()) if d is not None and d.size else 0.0
+
+    def advance(self, q: Array, d: Array, scale: float) -> Array:
+        cand = q[: self.n_columns] + scale * d
+        if self.limits is not None:
+            cand = np.minimum(np.maximum(cand, self.limits.lower), self.limits.upper)
+        out = q.copy()
+        out[: self.n_columns] = cand
+        return out
+
+    @staticmethod
+    def select(mask: bool, new: Any, old: Any) -> Any:
+        return new if mask else old
+
+    def finish(self, q: Array, ev: _ArrayEval) -> tuple[list[float], tuple[float, ...]]:
+        return q.tolist(), tuple(ev.p.tolist())
+
+
+# --------------------------------------------------------------------------- many problems, numpy lanes
+
+
+class _LaneEval:
+    __slots__ = ("Jw", "err", "ew", "merit", "p", "wmax")
+
+    def __init__(self, p: Array, Jw: Array, ew: Array, err: Array, merit: Array, wmax: Array) -> None:
+        self.p, self.Jw, self.ew, self.err, self.merit, self.wmax = p, Jw, ew, err, merit, wmax
+
+
+class LaneBackend:
+    """Many problems on one chain: ``q`` is ``(L, n_vars)``, lane values ``(L,)``.
+
+    Each lane has its own targets, start values and limits (``Limits.lower``
+    and ``upper`` may be ``(L, n)``); weights are shared. ``dls`` solves all
+    lanes' ``(JJᵀ + λ²I)`` systems in one batched call; the other methods
+    solve lane by lane.
+
+    Args:
+        evaluate: ``evaluate(q (L, n_vars)) -> (p (L, 3k), J (L, 3k, n))``.
+        goal: ``(L, k, 3)``.
+    """
+
+    ops = ARRAY_OPS
+
+    def __init__(
+        self,
+        evaluate: Callable[[Array], tuple[Array, Array]],
+        n_columns: int,
+        goal: Array,
+        weights: Array | None,
+        limits: Limits | None,
+        method: str,
+        gamma_max: float,
+    ) -> None:
+        self._evaluate, self.n_columns, self.method, self.gamma_max = evaluate, n_columns, method, gamma_max
+        self.L, self.k = goal.shape[0], goal.shape[1]
+        self.g_flat = goal.reshape(self.L, -1)
+        self.wk = np.ones(self.k) if weights is None else weights
+        self.root_w = np.sqrt(self.wk)
+        self.sw = None if weights is None else np.repeat(self.root_w, 3)
+        self.limits = limits
+        self.limited = limits is not None
+
+    def evaluate(self, q: Array) -> _LaneEval:
+        p, J = self._evaluate(q)
+        e = self.g_flat - p
+        diff = e.reshape(self.L, self.k, 3)
+        dist = np.sqrt((diff * diff).sum(axis=2))
+        merit = (dist * dist) @ self.wk
+        wmax = (dist * self.root_w).max(axis=1)
+        if self.sw is not None:
+            e, J = e * self.sw, J * self.sw[:, None]
+        return _LaneEval(p, J, e, dist.max(axis=1), merit, wmax)
+
+    def update(
+        self, ev: _LaneEval, q: Array, lam: Array, gain: Array, free: NDArray[np.bool_] | None
+    ) -> tuple[Array, NDArray[np.bool_]]:
+        Jw = ev.Jw
+        z = None
+        if self.limits is not None and bool(np.any(gain > 0.0)):
+            z = (self.limits.mids - q[:, : self.n_columns]) * (self.limits.biased * gain[:, None])
+        if free is not None:
+            Jw = np.where(free[:, None, :], 0.0, Jw)
+            if z is not None:
+                z = np.where(free, 0.0, z)
+        r = ev.ew if z is None else ev.ew - np.einsum("lmn,ln->lm", Jw, z)
+        d = np.zeros((self.L, self.n_columns))
+        ok = np.ones(self.L, dtype=bool)
+        batched = (lam > 0.0) if self.method == "dls" else np.zeros(self.L, dtype=bool)
+        if batched.any():
+            Jb = Jw[batched]
+            A = Jb @ Jb.transpose(0, 2, 1)
+            A += (lam[batched] ** 2)[:, None, None] * np.eye(A.shape[1])
+            y = np.linalg.solve(A, r[batched][..., None])[..., 0]
+            d[batched] = np.einsum("lmn,lm->ln", Jb, y)
+        for i in np.flatnonzero(~batched):
+            di = method_step(self.method, Jw[i], r[i], float(lam[i]), self.gamma_max)
+            if di is None:
+                ok[i] = False
+            else:
+                d[i] = di
+        if z is not None:
+            d = d + z
+        return d, ok
+
+    def pushed(
+        self, q: Array, d: Array, free: NDArray[np.bool_] | None
+    ) -> tuple[NDArray[np.bool_] | None, NDArray[np.bool_]]:
+        if self.limits is None:
+            return free, np.zeros(self.L, dtype=bool)
+        theta = q[:, : self.n_columns]
+        hit = ((d < 0.0) & (theta <= self.limits.lower)) | ((d > 0.0) & (theta >= self.limits.upper))
+        any_hit = np.any(hit, axis=1)
+        if not any_hit.any():
+            return free, any_hit
+        return (hit if free is None else hit | free), any_hit
+
+    def max_abs(self, d: Array) -> Array:
+        return np.abs(d).max(axis=1) if d.shape[1] else np.zeros(self.L)
+
+    def advance(self, q: Array, d: Array, scale: Array) -> Array:
+        cand = q[:, : self.n_columns] + scale[:, None] * d
+        if self.limits is not None:
+            cand = np.minimum(np.maximum(cand, self.limits.lower), self.limits.upper)
+        out = q.copy()
+        out[:, : self.n_columns] = cand
+        return out
+
+    @staticmethod
+    def select(mask: NDArray[np.bool_], new: Any, old: Any) -> Any:
+        if new is old:
+            return old
+        if isinstance(new, np.ndarray):
+            return np.where(mask[:, None], new, old)
+        m2 = mask[:, None]
+        return _LaneEval(
+            np.where(m2, new.p, old.p),
+            np.where(m2[..., None], new.Jw, old.Jw),
+            np.where(m2, new.ew, old.ew),
+            np.where(mask, new.err, old.err),
+            np.where(mask, new.merit, old.merit),
+            np.where(mask, new.wmax, old.wmax),
+        )

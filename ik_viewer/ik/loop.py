@@ -1,0 +1,263 @@
+"""The solver's iteration, written once for every backend.
+
+One iteration, for any method (the rules of this module; backends only
+evaluate, give the Jacobian and compute the update):
+
+    1. Evaluate the effector end points ``p`` and the exact Jacobian ``J``
+       (rows weighted by ``√w`` per effector); ``e = target − p``.
+    2. With the limit bias on, a secondary task ``z = κ(θ_mid − θ)`` for each
+       limited DOF, pulling it towards the middle of its range, is projected
+       into the null space of ``J``: ``Δθ = z + J⁺(e − J z)``, where ``J⁺`` is
+       the method's inverse (``pinv``: ``Jᵀ(JJᵀ)⁻¹``; ``dls``: ``Jᵀ(JJᵀ + λ²I)⁻¹``
+       with ``λ = damping·min(|e|, cap)``; ``sdls``: Buss and Kim's per-singular
+       value damping). ``κ`` fades as the error falls below half the chain's
+       reach (:func:`bias_gain`).
+    3. Limits, as an active set: every DOF that sits at a limit and whose
+       update pushes past it is removed (its column and its ``z`` zeroed) and
+       the update is recomputed without it, until no such DOF is left.
+    4. ``Δθ`` is scaled by ``step`` and capped at ``max_joint_step`` per DOF.
+    5. Line search: take the update (a DOF that would cross a limit inside
+       the step stops at it) only if it lowers ``Σ w|e|²`` and keeps every
+       weighted distance ``√w|e|`` at or below the largest one at the start of
+       the attempt (times ``1 + 1e-12``); otherwise halve it, up to
+       :data:`BACKTRACKS` times. If none is acceptable with the pull ``z``, the
+       update is recomputed without it and searched again; no acceptable
+       update then means the attempt has stalled.
+    6. Progress: an iteration is *slow* when it lowers ``√(Σ w|e|²)`` by less
+       than ``stall_tolerance · min(√(Σ w|e|²), reach·√(Σ w))``
+       (:func:`progress_scale`); ``stall_iterations`` slow iterations in a row
+       end the attempt as stalled.
+
+The loop runs over *lanes*: independent problems on one chain, each with its
+own error, step scale, active set and stop reason. A backend of one problem
+has one lane, whose values are plain Python floats and bools
+(:data:`SCALAR_OPS`); a batched backend holds arrays with one entry per lane
+(:data:`ARRAY_OPS`). The loop only combines lane values with arithmetic,
+comparisons, ``&``, ``|`` and the few functions of :class:`LaneOps`.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Protocol
+
+import numpy as np
+
+from .settings import REASONS, IKSettings
+
+#: Halvings of the step the line search tries before the update is rejected.
+BACKTRACKS = 8
+#: Tolerance on the "never above the largest starting distance" bound.
+BOUND_SLACK = 1e-12
+
+#: Stop reasons as lane codes: ``REASONS[code]``.
+CONVERGED, MAX_ITERATIONS, STALLED, SINGULAR = (
+    REASONS.index(r) for r in ("converged", "max_iterations", "stalled", "singular")
+)
+
+
+@dataclass(frozen=True)
+class LaneOps:
+    """The lane functions the loop needs: plain Python for one lane, numpy for many."""
+
+    minimum: Any
+    maximum: Any
+    sqrt: Any
+    where: Any
+    any: Any
+    andnot: Any  # a & ~b
+    full_like: Any  # (lane values, v) -> v in every lane
+
+
+def _pick(c: bool, a: Any, b: Any) -> Any:
+    return a if c else b
+
+
+SCALAR_OPS = LaneOps(min, max, math.sqrt, _pick, bool, lambda a, b: a and not b, lambda x, v: v)
+ARRAY_OPS = LaneOps(
+    np.minimum, np.maximum, np.sqrt, np.where, np.any, lambda a, b: a & ~b, lambda x, v: np.full(np.shape(x), v)
+)
+
+
+class Evaluation(Protocol):
+    """What the loop reads of a backend's evaluation (lane values)."""
+
+    err: Any  # largest effector distance, file units
+    merit: Any  # Σ w |e|²
+    wmax: Any  # largest weighted distance √w |e|
+
+
+class Backend(Protocol):
+    """Evaluation, Jacobian and update of one or many problems on one chain.
+
+    ``q`` is the backend's own representation of the chain's values (one lane
+    or many); ``free`` its representation of the columns still in the active
+    set (None: all); ``d`` an update, ``ok`` a lane mask of updates that exist
+    (``pinv`` reports a singular ``JJᵀ`` as not ok).
+    """
+
+    ops: LaneOps
+    limited: bool
+    n_columns: int
+
+    def evaluate(self, q: Any) -> Evaluation: ...
+
+    def update(self, ev: Any, q: Any, lam: Any, gain: Any, free: Any) -> tuple[Any, Any]:
+        """``J⁺(e − J z) + z`` with ``z = gain·(θ_mid − θ)``; columns outside ``free`` are zero."""
+        ...
+
+    def pushed(self, q: Any, d: Any, free: Any) -> tuple[Any, Any]:
+        """``(free without the DOFs at a limit that d pushes past it, lane mask: any such DOF)``."""
+        ...
+
+    def max_abs(self, d: Any) -> Any: ...
+
+    def advance(self, q: Any, d: Any, scale: Any) -> Any:
+        """``q + scale·d``, each DOF stopped at its limits."""
+        ...
+
+    def select(self, mask: Any, new: Any, old: Any) -> Any:
+        """Per lane, ``new`` where ``mask`` else ``old`` (values of ``q`` or evaluations)."""
+        ...
+
+
+@dataclass
+class Run:
+    """The outcome of :func:`iterate`, lane values.
+
+    Attributes:
+        q: Final values (the backend's representation).
+        ev: Their evaluation.
+        err0: Largest effector distance at the start.
+        reason: Stop reason code (see :data:`REASONS`).
+        trace: Per iteration, ``(err, moved)``: the error after it, and the lanes
+            that took a step (a lane's history is its ``err`` where it moved).
+    """
+
+    q: Any
+    ev: Any
+    err0: Any
+    reason: Any
+    trace: list[tuple[Any, Any]]
+
+
+def bias_gain(cfg: IKSettings, err: Any, reach: float, ops: LaneOps) -> Any:
+    """``κ`` while the error is large, fading linearly below half the chain's reach:
+    it shapes big moves, not the final approach or small drags."""
+    if reach <= 0.0:
+        return ops.full_like(err, cfg.limit_bias)
+    return cfg.limit_bias * ops.minimum(1.0, 2.0 * err / reach)
+
+
+def progress_scale(merit_root: Any, reach_w: float, ops: LaneOps) -> Any:
+    """The length an iteration's decrease of ``√merit`` is compared with (times ``stall_tolerance``).
+
+    ``min(√merit, reach)``: relative to the error near the target (a fast final
+    approach is never "slow"), but never more than the chain's reach. With
+    the error alone, a target far out of reach made every useful stretching
+    step look negligible (1e-3 of a distance of 1000 is more than a whole
+    iteration's progress), and the arm stopped before it had straightened.
+    """
+    return ops.minimum(merit_root, reach_w) if reach_w > 0.0 else merit_root
+
+
+def iterate(
+    backend: Backend,
+    q: Any,
+    cfg: IKSettings,
+    *,
+    budget: Any,
+    reach: float,
+    sqrt_sum_w: float,
+    lam_cap: Any,
+    bias_on: Any,
+) -> Run:
+    """Run the iteration of the module docstring from ``q`` until every lane stops.
+
+    Args:
+        backend: The problem(s).
+        q: Start values.
+        cfg: Settings (method-independent rules read from it).
+        budget: Iterations allowed (lane ints).
+        reach: The chain's largest summed bone length, file units.
+        sqrt_sum_w: ``√(Σ w)`` over the effectors (1 for one effector).
+        lam_cap: Cap on ``|e|`` in ``λ = damping·|e|``, file units (lane values;
+            ``inf``: none).
+        bias_on: Lanes where the limit bias applies (lane bools).
+    """
+    ops = backend.ops
+    where, minimum, sqrt, any_, andnot = ops.where, ops.minimum, ops.sqrt, ops.any, ops.andnot
+    evaluate, update, select = backend.evaluate, backend.update, backend.select
+    eps, step, max_step = cfg.epsilon, cfg.step, cfg.max_joint_step
+    reach_w = reach * sqrt_sum_w
+    cap_w = lam_cap * sqrt_sum_w
+    ev = evaluate(q)
+    err0 = ev.err
+    bound = ev.wmax * (1.0 + BOUND_SLACK)
+    reason = ops.full_like(err0, MAX_ITERATIONS)
+    slow = ops.full_like(err0, 0)
+    it = ops.full_like(err0, 0)
+    live = ops.full_like(err0, True)
+    none = ops.full_like(err0, False)
+    trace: list[tuple[Any, Any]] = []
+    while True:
+        conv = ev.err < eps
+        reason = where(live & conv, CONVERGED, reason)
+        live = andnot(live, conv) & (it < budget)
+        if not any_(live):
+            break
+        lam = cfg.damping * minimum(sqrt(ev.merit), cap_w)
+        trying = live
+        accepted = none
+        ok_last = live
+        dropped_last = none
+        qn, evn = q, ev
+        # With the mid-range pull first; lanes with no acceptable update with it
+        # try again without it (far from the target the damped J⁺ hardly projects
+        # z out of the task).
+        for with_bias in (True, False):
+            gain = where(bias_on, bias_gain(cfg, ev.err, reach, ops), 0.0) if with_bias else ops.full_like(ev.err, 0.0)
+            free = None
+            d, ok = update(ev, q, lam, gain, free)
+            dropped = none
+            if backend.limited:
+                for _ in range(backend.n_columns + 1):  # the active set
+                    free, pushed = backend.pushed(q, d, free)
+                    pushed = pushed & ok & trying
+                    if not any_(pushed):
+                        break
+                    dropped = dropped | pushed
+                    d, ok = update(ev, q, lam, gain, free)
+            ok_last = where(trying, ok, ok_last)
+            dropped_last = where(trying, dropped, dropped_last)
+            pending = trying & ok
+            m = backend.max_abs(d)
+            scale = where(m * step <= max_step, step, max_step / ops.maximum(m, 1e-300))
+            for _ in range(BACKTRACKS):
+                if not any_(pending):
+                    break
+                qc = backend.advance(q, d, scale)
+                evc = evaluate(qc)
+                good = pending & (evc.merit < ev.merit) & (evc.wmax <= bound)
+                qn = select(good, qc, qn)
+                evn = select(good, evc, evn)
+                accepted = accepted | good
+                pending = andnot(pending, good)
+                scale = scale * 0.5
+            trying = andnot(trying, accepted) & (gain > 0.0)
+            if not any_(trying):
+                break
+        no_update = andnot(live, ok_last)
+        reason = where(no_update, where(dropped_last, STALLED, SINGULAR), reason)
+        reason = where(andnot(live, accepted | no_update), STALLED, reason)
+        it = it + accepted
+        merit_root = sqrt(ev.merit)
+        is_slow = merit_root - sqrt(evn.merit) < cfg.stall_tolerance * progress_scale(merit_root, reach_w, ops)
+        slow = where(accepted, where(is_slow, slow + 1, 0), slow)
+        q, ev = qn, evn
+        trace.append((ev.err, accepted))
+        stalled = accepted & (slow >= cfg.stall_iterations) & (ev.err >= eps)
+        reason = where(stalled, STALLED, reason)
+        live = andnot(accepted, stalled)
+    return Run(q, ev, err0, reason, trace)

@@ -1,0 +1,132 @@
+"""The solver loop is written once; its backends must give the same solve.
+
+``float`` (Python floats), ``python`` (numpy linear algebra on the generated
+evaluator), ``numpy`` (numpy linear algebra on the numpy evaluator) and the
+batched lanes of :func:`solve_ik_batch` run the same iteration, so they agree
+on iterations, stop reason and pose, under limits, far targets and restarts.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
+
+from ik_viewer import IKSettings, Pose, build_chain, forward_kinematics, load_asf, solve_ik
+from ik_viewer.errors import SettingsError
+from ik_viewer.ik import solve_ik_batch
+from ik_viewer.resources import default_skeleton_path
+
+SKEL = load_asf(default_skeleton_path())
+CHAINS = [("rfingers", "lowerback"), ("lfingers", None), ("head", "lowerback"), ("ltoes", "lfemur"), ("rtoes", None)]
+POSE_TOL = 1e-8
+
+
+def random_pose(chain_bones: tuple[str, str | None], rng: np.random.Generator) -> np.ndarray:
+    """The bundled skeleton's rest pose with the chain's DOFs drawn within their limits."""
+    chain = build_chain(SKEL, [chain_bones[0]], chain_bones[1])
+    lo, hi = SKEL.lower_limits()[chain.dofs], SKEL.upper_limits()[chain.dofs]
+    v = SKEL.rest_pose().values.copy()
+    v[chain.dofs] = rng.uniform(np.where(np.isfinite(lo), lo, -np.pi), np.where(np.isfinite(hi), hi, np.pi))
+    return v
+
+
+@st.composite
+def problems(draw: st.DrawFn) -> dict:
+    eff, start = draw(st.sampled_from(CHAINS))
+    rng = np.random.default_rng(draw(st.integers(0, 2**32 - 1)))
+    goal = forward_kinematics(SKEL, Pose(random_pose((eff, start), rng)))[SKEL.index(eff)]
+    far = draw(st.sampled_from([1.0, 1.0, 3.0, 100.0]))  # 1: reachable; 3, 100: mostly out of reach
+    return {
+        "eff": eff,
+        "start": start,
+        "pose": random_pose((eff, start), rng),
+        "target": goal * far,
+        "limits": draw(st.booleans()),
+        "restarts": draw(st.integers(0, 3)),
+        "stall_iterations": draw(st.integers(1, 4)),
+    }
+
+
+def assert_same(a, b) -> None:
+    assert (a.iterations, a.reason, a.restarts) == (b.iterations, b.reason, b.restarts)
+    assert np.abs(a.pose.values - b.pose.values).max() <= POSE_TOL
+    assert a.error == pytest.approx(b.error, rel=1e-9, abs=1e-12)
+
+
+@settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(problems(), st.sampled_from(["dls", "pinv"]))
+def test_backends_agree_on_iterations_reason_and_pose(prob, method):
+    cfg = IKSettings(
+        method=method, limits=prob["limits"], restarts=prob["restarts"], stall_iterations=prob["stall_iterations"]
+    )
+    backends = ["python", "numpy"] + (["float"] if method == "dls" else [])
+    results = {
+        b: solve_ik(SKEL, prob["pose"], {prob["eff"]: prob["target"]}, start=prob["start"], settings=cfg, backend=b)
+        for b in backends
+    }
+    for b in backends[1:]:
+        assert_same(results[b], results["python"])
+
+
+@settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(st.lists(problems(), min_size=1, max_size=6), st.sampled_from(["dls", "pinv", "sdls"]), st.booleans())
+def test_batched_lanes_solve_each_problem_as_alone(probs, method, limits):
+    """Each lane stops on its own (its own error, step scale, active set), exactly
+    as the problem solved alone without re-seeds (batched solves never re-seed)."""
+    eff, start = probs[0]["eff"], probs[0]["start"]
+    poses = np.array([random_pose((eff, start), np.random.default_rng(i)) for i in range(len(probs))])
+    poses[0] = probs[0]["pose"]
+    targets = np.array([p["target"] for p in probs])  # any points: reachable, far, other bones' positions
+    cfg = IKSettings(method=method, limits=limits)
+    batch = solve_ik_batch(SKEL, poses, {eff: targets}, start=start, settings=cfg)
+    for i, r in enumerate(batch):
+        alone = solve_ik(SKEL, poses[i], {eff: targets[i]}, start=start, settings=cfg, restarts=0, backend="python")
+        assert_same(r, alone)
+
+
+def test_batched_lanes_with_several_effectors_and_weights():
+    rng = np.random.default_rng(7)
+    poses = np.array([random_pose(("lfingers", None), rng) for _ in range(8)])
+    targets = {
+        "lfingers": np.array(
+            [
+                forward_kinematics(SKEL, Pose(random_pose(("lfingers", None), rng)))[SKEL.index("lfingers")]
+                for _ in range(8)
+            ]
+        ),
+        "rfingers": (1.0, 18.0, 2.0),  # one target shared by every lane
+    }
+    weights = {"lfingers": 2.0}
+    batch = solve_ik_batch(SKEL, poses, targets, weights=weights)
+    for i, r in enumerate(batch):
+        alone = solve_ik(
+            SKEL,
+            poses[i],
+            {"lfingers": targets["lfingers"][i], "rfingers": targets["rfingers"]},
+            weights=weights,
+            restarts=0,
+        )
+        assert_same(r, alone)
+    assert sum(r.converged for r in batch) >= 1
+
+
+def test_float_backend_takes_one_effector_and_dls_only():
+    pose = SKEL.rest_pose()
+    with pytest.raises(SettingsError, match="dls"):
+        solve_ik(SKEL, pose, {"rfingers": (0, 0, 0)}, method="pinv", backend="float")
+    with pytest.raises(SettingsError, match="single effector"):
+        solve_ik(SKEL, pose, {"rfingers": (0, 0, 0), "lfingers": (0, 0, 0)}, backend="float")
+    with pytest.raises(SettingsError, match="backend must be one of"):
+        solve_ik(SKEL, pose, {"rfingers": (0, 0, 0)}, backend="gpu")
+
+
+def test_unknown_setting_lists_the_settings():
+    with pytest.raises(SettingsError, match="unknown solver setting 'stepsize'.*step"):
+        solve_ik(SKEL, SKEL.rest_pose(), {"rfingers": (0, 0, 0)}, stepsize=0.5)
+
+
+def test_solve_ik_takes_its_options_as_keywords_only():
+    with pytest.raises(TypeError):
+        solve_ik(SKEL, SKEL.rest_pose(), {"rfingers": (0, 0, 0)}, "lowerback")  # type: ignore[misc]
