@@ -26,7 +26,7 @@ from ik_viewer.inputs import LockSpec, load_inputs
 
 from . import intents as it
 from .camera import Viewport
-from .controller import Controller, build_state
+from .controller import Controller, build_state, option_intents
 from .dump import state_json, write_state
 from .interaction import Pointer, key_intents
 from .panel import PANEL_WIDTH, Panel
@@ -243,26 +243,26 @@ class Viewer:
         screen.viewport = (0, 0, fb_w, fb_h)
         imgui.backends.opengl3_render_draw_data(imgui.get_draw_data())
         if state.pending_screenshot:
-            self._screenshot(state.pending_screenshot, fb_w, fb_h)
-            state.pending_screenshot = None
+            c.apply(self._screenshot(state.pending_screenshot, fb_w, fb_h))
         glfw.swap_buffers(self.window)
-        self.frame_ms.append((time.perf_counter() - t0) * 1000.0)
-        state.frame_ms.append(self.frame_ms[-1])
+        ms = (time.perf_counter() - t0) * 1000.0
+        self.frame_ms.append(ms)
+        c.apply(it.FrameTimed(ms))
 
     def _take_pending(self) -> list[it.Intent]:
         out, self._pending = self._pending, []
         return out
 
-    def _screenshot(self, path: str, w: int, h: int) -> None:
-        state = self.controller.state
+    def _screenshot(self, path: str, w: int, h: int) -> it.ScreenshotSaved | it.ScreenshotFailed:
+        """Write the window's pixels as a PNG; the result is reported to the controller."""
         raw = self.ctx.screen.read(viewport=(0, 0, w, h), components=3, alignment=1)
         _ = self.ctx.error  # reading the screen can leave a GL error queued; clear it
         pixels = np.frombuffer(raw, dtype=np.uint8).reshape(h, w, 3)[::-1]
         try:
             write_png(path, pixels)
-            state.message = f"saved screenshot to {path}"
         except OSError as e:
-            state.error = str(cannot_write(path, e))
+            return it.ScreenshotFailed(path, str(cannot_write(path, e)))
+        return it.ScreenshotSaved(path)
 
     def should_close(self) -> bool:
         """True once the window was closed or Quit was asked for."""
@@ -343,18 +343,10 @@ def run_view(
     """
     inputs = load_inputs(skeleton, motion, default_motion=True)
     guess = Viewport(PANEL_WIDTH, 0, max(size[0] - PANEL_WIDTH, 1), size[1])
-    state = build_state(
-        inputs.skeleton,
-        inputs.skeleton_path,
-        inputs.motion,
-        inputs.motion_path,
-        end=end,
-        start=start,
-        target=target,
-        locks=locks,
-        viewport=guess,
-    )
+    state = build_state(inputs.skeleton, inputs.skeleton_path, inputs.motion, inputs.motion_path, viewport=guess)
     controller = Controller(state, guess)
+    # Bad options fail here, before a window opens; a target is solved towards in the first frame.
+    controller.apply_all(option_intents(end=end, start=start, locks=locks, target=target), strict=True)
     viewer = Viewer(
         controller,
         size,
@@ -363,7 +355,7 @@ def run_view(
         msaa=msaa_from_env(),
     )
     try:
-        controller.apply(it.FrameAll())  # now with the real viewport
+        controller.apply(it.FrameAll(), strict=True)  # now with the real viewport
         viewer.run()
         viewport = viewer.scene_viewport()
         data = state_json(controller.state, viewport, [viewer.median_frame_ms()])

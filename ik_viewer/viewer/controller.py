@@ -2,7 +2,9 @@
 
 Every error a user can cause (a bad file, a bad name, a bad setting, a file
 that cannot be written) lands in ``state.error`` for the panel to show, and the
-state stays as it was. Nothing here raises out of :meth:`Controller.apply`.
+state stays as it was: nothing raises out of :meth:`Controller.apply`, unless
+the caller asks for ``strict=True`` (the command line, which turns the error
+into its one ``error: ...`` line).
 """
 
 from __future__ import annotations
@@ -19,12 +21,12 @@ from ik_viewer import IKSettings, chain_start_bones, solve_ik
 from ik_viewer.amc import load_amc, write_amc
 from ik_viewer.asf import load_asf
 from ik_viewer.errors import ChainError, IKViewerError, SettingsError
-from ik_viewer.inputs import LockSpec, resolve_locks
+from ik_viewer.inputs import LockSpec, resolve_locks, start_pose
 from ik_viewer.skeleton import Motion, Skeleton
 
 from . import intents as it
 from .camera import OrbitCamera, Viewport
-from .state import RECENT_MAX, SolveStatus, ViewerState, display_scale
+from .state import RECENT_MAX, PoseFrames, SolveStatus, ViewerState, display_scale
 
 PREFERRED_EFFECTORS = ("rfingers", "rhand", "rwrist", "rradius", "rhumerus")
 PREFERRED_START = "lowerback"
@@ -62,56 +64,69 @@ def build_state(
     motion: Motion | None = None,
     motion_path: str | None = None,
     *,
-    end: str | None = None,
-    start: str | None = None,
-    target: ArrayLike | None = None,
-    locks: Sequence[LockSpec] = (),
     viewport: Viewport | None = None,
 ) -> ViewerState:
     """A fresh state for a skeleton (and motion), framed for ``viewport``.
 
-    Raises:
-        IKViewerError: An unknown bone or DOF, or a start bone that is not an
-            ancestor of the effector (the message lists the valid choices).
+    The pose is the motion's first frame (or the rest pose), the chain the
+    default effector and start bone, and the target on the effector. Start-up
+    options are intents applied afterwards (see :func:`option_intents`).
     """
-    pose = motion[0] if motion is not None and len(motion) else skel.rest_pose()
-    end_bone = _canonical(skel, end) if end else default_effector(skel)
-    if start:
-        start_bone = _canonical(skel, start)
-        valid = chain_start_bones(skel, end_bone)
-        if start_bone not in valid:
-            raise ChainError(
-                f"start bone {start_bone!r} is not an ancestor of {end_bone!r}; valid start bones: {', '.join(valid)}"
-            )
-    else:
-        start_bone = default_start(skel, end_bone)
-    locked = resolve_locks(skel, locks)
-    scale, ground, height_m = display_scale(skel, pose)
+    shown = PoseFrames.of(skel, start_pose(skel, motion, None).pose)
+    end_bone = default_effector(skel)
+    scale, ground, height_m = display_scale(skel, shown.frames)
     state = ViewerState(
         skeleton=skel,
         skeleton_path=skeleton_path,
         motion=motion,
         motion_path=motion_path,
-        pose=pose,
-        base_pose=pose,
+        shown=shown,
+        base=shown,
         end_bone=end_bone,
-        start_bone=start_bone,
-        target=np.zeros(3),
+        start_bone=default_start(skel, end_bone),
+        target=np.array(shown.frames.end_world[skel.index(end_bone)]),
         scale=scale,
         ground_y=ground,
         height_m=height_m,
         camera=OrbitCamera(center=np.zeros(3)),
-        locked=locked,
     )
-    if target is None:
-        state.target = state.effector_position
-    else:
-        state.target = np.array(target, dtype=np.float64).reshape(3)
-        if not np.all(np.isfinite(state.target)):
-            raise IKViewerError(f"--target must be finite, got {state.target.tolist()}")
-        state.needs_solve = True
     frame_camera(state, viewport or Viewport(0, 0, 1280, 720))
     return state
+
+
+def option_intents(
+    *,
+    frame_index: int | None = None,
+    end: str | None = None,
+    start: str | None = None,
+    locks: Sequence[LockSpec] = (),
+    target: tuple[float, float, float] | None = None,
+) -> list[it.Intent]:
+    """The intents for start-up options (``view`` and ``render``), the same ones the panel sends.
+
+    In an order that keeps each option: a frame or an effector moves the
+    target onto the effector, so the target comes last. Options left out
+    (``None``, no locks) keep :func:`build_state`'s defaults.
+
+    Args:
+        frame_index: Show this motion frame (0-based).
+        end: Effector bone.
+        start: Start bone (an ancestor of the effector).
+        locks: DOFs to lock; no DOFs locks the whole bone.
+        target: The effector's target, world, file units.
+    """
+    out: list[it.Intent] = []
+    if frame_index is not None:
+        out.append(it.SetFrame(frame_index))
+    if end is not None:
+        out.append(it.SetEffector(end))
+    if start is not None:
+        out.append(it.SetStart(start))
+    if locks:
+        out.append(it.AddLocks(tuple(locks)))
+    if target is not None:
+        out.append(it.SetTarget(target))
+    return out
 
 
 def frame_camera(state: ViewerState, viewport: Viewport) -> None:
@@ -135,13 +150,26 @@ class Controller:
         self.viewport = viewport or Viewport(0, 0, 1280, 720)
 
     # -- intents --------------------------------------------------------------
-    def apply_all(self, intents: Iterable[it.Intent]) -> None:
-        """Apply intents in order."""
+    def apply_all(self, intents: Iterable[it.Intent], *, strict: bool = False) -> None:
+        """Apply intents in order (``strict``: as for :meth:`apply`; the first failure stops)."""
         for intent in intents:
-            self.apply(intent)
+            self.apply(intent, strict=strict)
 
-    def apply(self, intent: it.Intent) -> None:
-        """Apply one intent; a failure is shown in ``state.error``, never raised."""
+    def apply(self, intent: it.Intent, *, strict: bool = False) -> None:
+        """Apply one intent.
+
+        Args:
+            intent: What to do.
+            strict: Raise the failure instead of showing it in ``state.error``
+                (for the command line).
+
+        Raises:
+            IKViewerError: With ``strict``, a bad name, value or file (and
+                ``OSError`` for a file that cannot be read).
+        """
+        if strict:
+            self._apply(intent)
+            return
         try:
             self._apply(intent)
         except IKViewerError as e:
@@ -179,12 +207,13 @@ class Controller:
                 s.target = p
                 s.needs_solve = True
             case it.BeginDrag():
-                s.dragging = True
                 s.playing = False
             case it.EndDrag():
-                s.dragging = False
+                pass
             case it.SetLock(bone, dof, locked):
                 self._set_lock(bone, dof, locked)
+            case it.AddLocks(locks):
+                s.locked = resolve_locks(s.skeleton, [*s.locked.items(), *locks])
             case it.LockAll():
                 s.locked = resolve_locks(s.skeleton, [(b.name, ()) for b in s.skeleton.bones if b.dofs])
             case it.UnlockAll():
@@ -196,11 +225,11 @@ class Controller:
                 s.solve_continuously = on
                 s.needs_solve = on
             case it.StepSolver():
-                self.solve(replace(s.solver, max_iterations=1))
+                self._solve(replace(s.solver, max_iterations=1))
             case it.Solve():
-                self.solve(s.solver)
+                self._solve(s.solver)
             case it.ResetPose():
-                s.pose = s.base_pose
+                s.shown = s.base
                 s.target = s.effector_position
                 s.needs_solve = False
                 s.status = SolveStatus()
@@ -233,6 +262,14 @@ class Controller:
                 if not path:
                     raise IKViewerError("give a file name for the screenshot")
                 s.pending_screenshot = path
+            case it.ScreenshotSaved(path):
+                s.pending_screenshot = None
+                s.message = f"saved screenshot to {path}"
+            case it.ScreenshotFailed(_, message):
+                s.pending_screenshot = None
+                s.error = message
+            case it.FrameTimed(ms):
+                s.frame_ms.append(float(ms))
             case it.ShowAxes(on):
                 s.show_axes = on
             case it.Orbit(dx, dy):
@@ -268,7 +305,6 @@ class Controller:
         new.solver, new.solve_continuously = old.solver, old.solve_continuously
         new.show_axes, new.recent, new.fps, new.loop = old.show_axes, old.recent, old.fps, old.loop
         new.frame_ms = old.frame_ms
-        new.skeleton_generation = old.skeleton_generation + 1
         new.message = f"loaded {Path(path).name}: {len(skel.bones)} bones"
         self.state = new
         self._remember("asf", path)
@@ -325,7 +361,7 @@ class Controller:
             raise IKViewerError("no motion loaded")
         n = len(s.motion)
         s.frame_index = int(np.clip(index, 0, n - 1))
-        s.pose = s.base_pose = s.motion[s.frame_index]
+        s.shown = s.base = PoseFrames.of(s.skeleton, s.motion[s.frame_index])
         s.target = s.effector_position
         s.needs_solve = False
 
@@ -347,12 +383,12 @@ class Controller:
                 start = valid[0]
         return targets, start
 
-    def solve(self, settings: IKSettings) -> None:
+    def _solve(self, settings: IKSettings) -> None:
         """One solver run from the current pose (warm start)."""
         s = self.state
         targets, start = self.solve_targets()
         result = solve_ik(s.skeleton, s.pose, targets, start=start, locked=s.locked, settings=settings)
-        s.pose = result.pose
+        s.shown = PoseFrames.of(s.skeleton, result.pose)
         moved = result.iterations > 0
         history = (float(result.initial_error), *map(float, result.history)) if moved else s.status.history
         s.status = SolveStatus(
@@ -373,7 +409,7 @@ class Controller:
             if s.playing and s.motion is not None:
                 self._advance(dt)
             elif s.needs_solve and s.solve_continuously:
-                self.solve(s.solver)
+                self._solve(s.solver)
         except IKViewerError as e:
             s.error = str(e)
             s.needs_solve = False

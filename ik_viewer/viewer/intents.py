@@ -1,6 +1,8 @@
-"""What the panel, the keyboard and the mouse ask for: small frozen values.
+"""What the panel, the keyboard, the mouse and the window ask for or report: small frozen values.
 
-The panel and the input handler *return* intents; only the
+The panel and the input handler *return* intents, the window reports what it
+did (a frame was timed, a screenshot was saved) as intents, and the command
+line's start-up options are intents too; only the
 :class:`~ik_viewer.viewer.controller.Controller` changes the state. That keeps
 every user action testable without a window.
 """
@@ -10,6 +12,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ik_viewer.ik import IKSettings
+from ik_viewer.inputs import LockSpec
 
 
 @dataclass(frozen=True)
@@ -56,12 +59,12 @@ class SetTarget:
 
 @dataclass(frozen=True)
 class BeginDrag:
-    """The user pressed on the target: solve every frame until :class:`EndDrag`."""
+    """The user pressed on the target (playback pauses; each :class:`SetTarget` then solves)."""
 
 
 @dataclass(frozen=True)
 class EndDrag:
-    """The target was released."""
+    """The target was released (nothing to undo)."""
 
 
 @dataclass(frozen=True)
@@ -71,6 +74,13 @@ class SetLock:
     bone: str
     dof: str
     locked: bool
+
+
+@dataclass(frozen=True)
+class AddLocks:
+    """Lock these DOFs as well (``--lock``): ``((bone, (dof, ...)), ...)``; no DOFs locks the whole bone."""
+
+    locks: tuple[LockSpec, ...]
 
 
 @dataclass(frozen=True)
@@ -177,6 +187,28 @@ class Screenshot:
 
 
 @dataclass(frozen=True)
+class ScreenshotSaved:
+    """The window wrote the requested screenshot."""
+
+    path: str
+
+
+@dataclass(frozen=True)
+class ScreenshotFailed:
+    """The window could not write the requested screenshot; ``message`` says why."""
+
+    path: str
+    message: str
+
+
+@dataclass(frozen=True)
+class FrameTimed:
+    """The window drew a frame in ``ms`` milliseconds."""
+
+    ms: float
+
+
+@dataclass(frozen=True)
 class ShowAxes:
     """Draw the local joint axes."""
 
@@ -236,6 +268,7 @@ Intent = (
     | BeginDrag
     | EndDrag
     | SetLock
+    | AddLocks
     | LockAll
     | UnlockAll
     | SetSolver
@@ -253,6 +286,9 @@ Intent = (
     | SetLoop
     | SavePose
     | Screenshot
+    | ScreenshotSaved
+    | ScreenshotFailed
+    | FrameTimed
     | ShowAxes
     | Orbit
     | Pan

@@ -1,4 +1,8 @@
-"""``ik-viewer render``: the viewer's scene, without the panel, drawn offscreen through EGL."""
+"""``ik-viewer render``: the viewer's scene, without the panel, drawn offscreen through EGL.
+
+The state is built by the controller from intents, as in the window; this
+module only reads it.
+"""
 
 from __future__ import annotations
 
@@ -7,10 +11,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.errors import IKViewerError, cannot_write
-from ik_viewer.inputs import load_inputs
+from ik_viewer.inputs import load_inputs, start_pose
 
+from . import intents as it
 from .camera import Viewport
-from .controller import Controller, build_state
+from .controller import Controller, build_state, option_intents
 from .png import write_png
 from .renderer import MSAA_SAMPLES, Renderer, SceneTarget
 from .scene import build_scene
@@ -63,28 +68,28 @@ def state_for_render(
     target: tuple[float, float, float] | None = None,
     size: tuple[int, int] = (1280, 720),
 ) -> ViewerState:
-    """The state ``ik-viewer render`` draws: the frame, and the chain solved towards ``target``."""
-    inputs = load_inputs(skeleton, motion, default_motion=True)
-    mot = inputs.motion
-    viewport = Viewport(0, 0, size[0], size[1])
-    state = build_state(inputs.skeleton, inputs.skeleton_path, mot, inputs.motion_path, viewport=viewport)
-    controller = Controller(state, viewport)
-    if mot is not None and frame is not None:
-        state.frame_index = mot.index_of_frame(frame)
-        state.pose = state.base_pose = mot[state.frame_index]
-        state.target = state.effector_position
-    elif mot is None and frame is not None:
-        raise IKViewerError("--frame needs a motion (AMC) file")
-    if target is not None:
-        p = np.array(target, dtype=np.float64)
-        if not np.all(np.isfinite(p)):
-            raise IKViewerError(f"--target must be finite, got {p.tolist()}")
-        state.target = p
-        controller.solve(state.solver)
-    from .controller import frame_camera
+    """The state ``ik-viewer render`` draws: the frame, and the chain solved towards ``target``.
 
-    frame_camera(state, viewport)
-    return state
+    Built from the intents the panel sends (SetFrame, SetTarget, Solve,
+    FrameAll), applied strictly: a bad frame or target raises.
+
+    Raises:
+        IKViewerError: A bad file, a frame the motion does not have (or no
+            motion), a non-finite target.
+    """
+    inputs = load_inputs(skeleton, motion, default_motion=True)
+    first = start_pose(inputs.skeleton, inputs.motion, frame)
+    viewport = Viewport(0, 0, size[0], size[1])
+    controller = Controller(
+        build_state(inputs.skeleton, inputs.skeleton_path, inputs.motion, inputs.motion_path, viewport=viewport),
+        viewport,
+    )
+    intents = option_intents(frame_index=first.index, target=target)
+    if target is not None:
+        intents.append(it.Solve())
+    intents.append(it.FrameAll())
+    controller.apply_all(intents, strict=True)
+    return controller.state
 
 
 def render_png(

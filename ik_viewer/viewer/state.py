@@ -1,7 +1,8 @@
 """The viewer's state: one mutable object that the controller owns.
 
-The renderer and the panel only read it; every change goes through
-:class:`~ik_viewer.viewer.controller.Controller`. Positions are world, file
+The renderer, the panel, the window and the offscreen renderer only read it;
+every change goes through :class:`~ik_viewer.viewer.controller.Controller`,
+which the others send intents. Positions are world, file
 units; ``scale`` converts them to display metres for drawing.
 """
 
@@ -45,31 +46,61 @@ class SolveStatus:
     history: tuple[float, ...] = ()
 
 
+@dataclass(frozen=True)
+class PoseFrames:
+    """A pose and its bone frames, computed once, when the controller sets the pose.
+
+    Attributes:
+        pose: The pose.
+        frames: Its :func:`~ik_viewer.fk.bone_frames` (world, file units).
+    """
+
+    pose: Pose
+    frames: BoneFrames
+
+    @classmethod
+    def of(cls, skeleton: Skeleton, pose: Pose) -> PoseFrames:
+        """``pose`` with its frames on ``skeleton``."""
+        return cls(pose, bone_frames(skeleton, pose.values))
+
+
 @dataclass
 class ViewerState:
-    """Everything the window shows.
+    """Everything the window shows; only the controller writes it.
 
     Attributes:
         skeleton, skeleton_path: The loaded skeleton and its file.
         motion, motion_path: The loaded motion (or ``None``) and its file.
-        pose: The current pose.
-        base_pose: What Reset pose returns to: the motion frame or the rest pose.
+        shown: The current pose and its frames (read them as ``pose`` and ``frames``).
+        base: What Reset pose returns to: the motion frame or the rest pose.
         end_bone, start_bone: The chain (names as written in the file).
         target: The effector's target, world, file units, shape (3,).
+        scale: Display metres per file unit.
+        ground_y: Height of the ground grid, file units.
+        camera: The orbit camera (display metres).
+        height_m: Height of the rest pose in metres (sizes the markers).
         locked: ``{bone: frozenset of DOFs}`` (:func:`~ik_viewer.inputs.resolve_locks`):
             every locked DOF listed, a bone has a key only while some DOF is
             locked; passed to the solver as it is.
         pins: ``{bone: position}``, extra targets held where they were pinned.
         solver: The solver settings the panel edits (validated on construction).
-        scale: Display metres per file unit.
-        ground_y: Height of the ground grid, file units.
-        height_m: Height of the rest pose in metres (sizes the markers).
+        solve_continuously: Solve in every frame in which something changed.
+        status: The last solver run.
+        needs_solve: Something changed since the last solve.
+        playing, frame_index, fps, loop: Motion playback (``frame_index`` is 0-based).
+        play_clock: Fraction of a motion frame played but not shown yet.
+        show_axes: Draw the local joint axes.
+        error, message: What the panel shows at the top (an error wins).
+        recent: Recently loaded files, ``(kind, path)``, newest first.
+        pending_screenshot: The window saves the next frame there, then reports.
+        quit_requested: The window closes after this frame.
+        frame_ms: Recent frame times in milliseconds, as the window reports them.
     """
 
     skeleton: Skeleton
     skeleton_path: str
-    pose: Pose
-    base_pose: Pose
+    shown: PoseFrames
+    base: PoseFrames
     end_bone: str
     start_bone: str
     target: NDArray[np.float64]
@@ -84,7 +115,6 @@ class ViewerState:
     solver: IKSettings = field(default_factory=IKSettings)
     solve_continuously: bool = True
     status: SolveStatus = field(default_factory=SolveStatus)
-    dragging: bool = False
     needs_solve: bool = False
     playing: bool = False
     frame_index: int = 0
@@ -96,19 +126,18 @@ class ViewerState:
     message: str | None = None
     recent: list[tuple[str, str]] = field(default_factory=list)
     pending_screenshot: str | None = None
-    camera_request: str | None = None
     quit_requested: bool = False
-    skeleton_generation: int = 0
     frame_ms: deque[float] = field(default_factory=lambda: deque(maxlen=240))
-    _frames_cache: tuple[int, BoneFrames] | None = field(default=None, repr=False)
+
+    @property
+    def pose(self) -> Pose:
+        """The current pose."""
+        return self.shown.pose
 
     @property
     def frames(self) -> BoneFrames:
-        """Bone frames of the current pose (cached per pose object)."""
-        key = id(self.pose)
-        if self._frames_cache is None or self._frames_cache[0] != key:
-            self._frames_cache = (key, bone_frames(self.skeleton, self.pose.values))
-        return self._frames_cache[1]
+        """Bone frames of the current pose."""
+        return self.shown.frames
 
     @property
     def effector_position(self) -> NDArray[np.float64]:
@@ -128,16 +157,15 @@ class ViewerState:
         return 1000.0 / mean if mean > 0 else 0.0
 
 
-def display_scale(skeleton: Skeleton, pose: Pose) -> tuple[float, float, float]:
+def display_scale(skeleton: Skeleton, frames: BoneFrames) -> tuple[float, float, float]:
     """``(metres per file unit, ground height in file units, rest height in metres)``.
 
     The scale comes from the rest pose's height; the ground lies under the
-    lowest joint of ``pose`` (the first frame shown).
+    lowest joint of ``frames`` (the first pose shown).
     """
     rest = bone_frames(skeleton, skeleton.rest_pose().values)
     pts = np.concatenate([rest.start_world, rest.end_world])
     height = float(pts[:, 1].max() - pts[:, 1].min())
-    fr = bone_frames(skeleton, pose.values)
-    ground = float(min(fr.start_world[:, 1].min(), fr.end_world[:, 1].min()))
+    ground = float(min(frames.start_world[:, 1].min(), frames.end_world[:, 1].min()))
     scale = metres_per_unit(skeleton, height)
     return scale, ground, max(height * scale, 0.01)

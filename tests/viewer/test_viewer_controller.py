@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import math
+import re
 from dataclasses import replace
 from pathlib import Path
 
@@ -12,10 +13,11 @@ import pytest
 
 from ik_viewer import IKSettings, load_amc, load_asf
 from ik_viewer.errors import IKViewerError, SettingsError
+from ik_viewer.fk import bone_frames
 from ik_viewer.resources import default_motion_path, default_skeleton_path
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
-from ik_viewer.viewer.controller import Controller, build_state, default_effector, default_start
+from ik_viewer.viewer.controller import Controller, build_state, default_effector, default_start, option_intents
 from ik_viewer.viewer.dump import state_json, write_state
 from ik_viewer.viewer.interaction import Mode, Pointer, key_intents
 from ik_viewer.viewer.scene import CHAIN, EFFECTOR, LOCKED, TARGET, bone_colors, build_scene, chain_bones
@@ -76,12 +78,16 @@ def test_default_effector_without_cmu_names_is_the_deepest_leaf() -> None:
 
 def test_cli_options_end_start_target_lock(skel_and_motion) -> None:  # type: ignore[no-untyped-def]
     skel, _ = skel_and_motion
-    s = build_state(
-        skel, "x.asf", end="lhand", start="lclavicle", target=(1, 2, 3), locks=[("lhumerus", ("rx",)), ("lradius", ())]
+    c = Controller(build_state(skel, "x.asf"))
+    options = option_intents(
+        end="lhand", start="lclavicle", target=(1, 2, 3), locks=[("lhumerus", ("rx",)), ("lradius", ())]
     )
+    c.apply_all(options, strict=True)
+    s = c.state
     assert (s.end_bone, s.start_bone) == ("lhand", "lclavicle")
     assert np.allclose(s.target, [1, 2, 3]) and s.needs_solve
     assert s.locked == {"lhumerus": {"rx"}, "lradius": set(skel.bone("lradius").dofs)}
+    assert s.error is None
 
 
 @pytest.mark.parametrize(
@@ -90,11 +96,27 @@ def test_cli_options_end_start_target_lock(skel_and_motion) -> None:  # type: ig
         ({"end": "nope"}, "unknown bone"),
         ({"end": "lhand", "start": "rclavicle"}, "valid start bones"),
         ({"locks": [("lhumerus", ("tx",))]}, "has no dof"),
+        ({"locks": [("lhipjoint", ())]}, "cannot lock bone 'lhipjoint': it has no DOFs"),  # as solve says
+        ({"target": (1.0, float("nan"), 3.0)}, "target must be finite"),
     ],
 )
 def test_bad_cli_options_raise_project_errors(skel_and_motion, kwargs, message) -> None:  # type: ignore[no-untyped-def]
+    c = Controller(build_state(skel_and_motion[0], "x.asf"))
     with pytest.raises(IKViewerError, match=message):
-        build_state(skel_and_motion[0], "x.asf", **kwargs)
+        c.apply_all(option_intents(**kwargs), strict=True)
+    # Without strict, the same intents only show the error.
+    c.apply_all(option_intents(**kwargs))
+    assert c.state.error is not None and re.search(message, c.state.error)
+
+
+def test_strict_apply_raises_where_the_panel_shows_the_error(ctl: Controller, tmp_path: Path) -> None:
+    with pytest.raises(IKViewerError, match="missing.amc"):
+        ctl.apply(it.LoadMotion(str(tmp_path / "missing.amc")), strict=True)
+    with pytest.raises(SettingsError, match="fps must be"):
+        ctl.apply(it.SetFps(0), strict=True)
+    assert ctl.state.error is None and ctl.state.fps == 120.0  # nothing was changed or shown
+    ctl.apply(it.SetFps(0))
+    assert "fps must be" in (ctl.state.error or "")
 
 
 # -- the solver through intents --------------------------------------------------------
@@ -237,7 +259,7 @@ def test_loading_a_skeleton_replaces_the_state_and_keeps_settings(ctl: Controlle
     new = ctl.state
     assert new is not old and new.error is None
     assert new.motion is None and new.locked == {} and new.solver.method == "pinv"
-    assert new.skeleton_generation == old.skeleton_generation + 1
+    assert new.skeleton is not old.skeleton
     assert new.recent[0] == ("asf", str(default_skeleton_path()))
     ctl.apply(it.LoadFiles((str(default_motion_path()),)))
     assert ctl.state.motion is not None and ctl.state.recent[0][0] == "amc"
@@ -254,9 +276,85 @@ def test_save_pose_writes_an_amc_that_reads_back(ctl: Controller, tmp_path: Path
     assert ctl.state.error
 
 
-def test_screenshot_is_requested_from_the_window(ctl: Controller) -> None:
+def test_screenshot_is_requested_from_the_window_which_reports_back(ctl: Controller) -> None:
     ctl.apply(it.Screenshot("shot.png"))
     assert ctl.state.pending_screenshot == "shot.png"
+    ctl.apply(it.ScreenshotSaved("shot.png"))
+    assert ctl.state.pending_screenshot is None and ctl.state.message == "saved screenshot to shot.png"
+    ctl.apply(it.Screenshot("/no/such/dir/shot.png"))
+    ctl.apply(it.ScreenshotFailed("/no/such/dir/shot.png", "cannot write /no/such/dir/shot.png: No such file"))
+    assert (
+        ctl.state.pending_screenshot is None and ctl.state.error == "cannot write /no/such/dir/shot.png: No such file"
+    )
+
+
+def test_frame_times_reach_the_state_through_intents(ctl: Controller) -> None:
+    assert ctl.state.fps_measured == 0.0
+    ctl.apply_all([it.FrameTimed(10.0), it.FrameTimed(30.0)])
+    assert list(ctl.state.frame_ms) == [10.0, 30.0] and ctl.state.fps_measured == pytest.approx(50.0)
+    ctl.apply(it.LoadSkeleton(str(default_skeleton_path())))
+    assert ctl.state.fps_measured == pytest.approx(50.0)  # kept across a reload
+
+
+def test_frames_always_belong_to_the_pose_shown(ctl: Controller) -> None:
+    # The frames were cached by id(pose), and ids are reused once a pose is collected:
+    # a new pose could be drawn with the old one's frames. Now they are computed with the pose.
+    s = ctl.state
+    ctl.apply(it.SetSolveContinuously(False))
+
+    def check() -> None:
+        expected = bone_frames(s.skeleton, s.pose.values)
+        assert np.array_equal(s.frames.end_world, expected.end_world)
+        assert np.array_equal(s.frames.G_world_bone, expected.G_world_bone)
+
+    for k in range(10):
+        ctl.apply(it.SetFrame(3 * k))
+        check()
+        ctl.apply(it.SetTarget(tuple(s.target + [0.5, 0.5, 0.0])))
+        ctl.apply(it.StepSolver())
+        check()
+        ctl.apply(it.ResetPose())
+        check()
+    with pytest.raises(AttributeError):
+        s.pose = s.skeleton.rest_pose()  # type: ignore[misc]  # a pose is only set with its frames
+
+
+def test_state_for_render_is_built_from_intents_and_fails_strictly(tmp_path: Path) -> None:
+    from ik_viewer.viewer.offscreen import state_for_render
+
+    skel = load_asf(default_skeleton_path())
+    motion = load_amc(default_motion_path(), skel)
+    number = int(motion.frame_numbers[7])
+    s = state_for_render(None, None, number, None, (320, 200))
+    assert s.frame_index == 7 and np.array_equal(s.pose.values, motion[7].values)
+    assert np.allclose(s.target, s.effector_position)
+    s = state_for_render(None, None, None, (-30.0, 25.0, 10.0), (320, 200))
+    assert np.allclose(s.target, (-30.0, 25.0, 10.0)) and s.status.reason != "not run"
+    with pytest.raises(IKViewerError, match="no frame 99999"):
+        state_for_render(None, None, 99999, None, (320, 200))
+    with pytest.raises(IKViewerError, match="target must be finite"):
+        state_for_render(None, None, None, (0.0, float("inf"), 0.0), (320, 200))
+    with pytest.raises(IKViewerError, match="--frame needs a motion"):
+        state_for_render(str(default_skeleton_path()), None, 1, None, (320, 200))
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["--frame", "99999"], "error: no frame 99999 in the motion"),
+        (["--target", "1", "nan", "3"], "error: target must be finite"),
+        ([str(default_skeleton_path()), "--frame", "1"], "error: --frame needs a motion (AMC) file"),
+    ],
+)
+def test_render_with_a_bad_frame_or_target_is_one_error_line_and_status_2(
+    capsys, tmp_path: Path, args: list[str], message: str
+) -> None:  # type: ignore[no-untyped-def]
+    from ik_viewer.cli import main
+
+    out = tmp_path / "never.png"
+    assert main(["render", *args, "--out", str(out), "--size", "64x48"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith(message) and err.count("\n") == 1 and not out.exists()
 
 
 # -- motion ------------------------------------------------------------------------------
@@ -430,3 +528,49 @@ def test_frame_times_keep_the_last_frames_in_constant_memory() -> None:
         f[4]
     f.clear()
     assert len(f) == 0
+
+
+# -- one writer ------------------------------------------------------------------------------
+def test_only_the_controller_writes_viewer_state() -> None:
+    """No viewer module but the controller assigns a ViewerState field or mutates one in place
+    (``state.x = ...``, ``state.x += ...``, ``state.x.append(...)``): the others send intents."""
+    import ast
+    import dataclasses
+
+    from ik_viewer.viewer.state import ViewerState
+
+    fields = {f.name for f in dataclasses.fields(ViewerState)}
+    mutators = {"append", "clear", "update", "pop", "setdefault", "add", "discard", "remove", "extend"}
+
+    def state_field(node: ast.AST) -> str | None:
+        """``"x"`` for ``<...state>.x``, else None."""
+        if isinstance(node, ast.Attribute) and node.attr in fields:
+            base = node.value
+            name = base.id if isinstance(base, ast.Name) else base.attr if isinstance(base, ast.Attribute) else ""
+            if name.endswith("state"):
+                return node.attr
+        return None
+
+    viewer = Path(__file__).resolve().parents[2] / "ik_viewer" / "viewer"
+    writes = []
+    for path in sorted(viewer.glob("*.py")):
+        if path.name in ("controller.py", "state.py"):
+            continue
+        for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
+            targets: list[ast.AST] = []
+            if isinstance(node, ast.Assign):
+                targets = list(node.targets)
+            elif isinstance(node, ast.AugAssign | ast.AnnAssign):
+                targets = [node.target]
+            elif isinstance(node, ast.Call) and isinstance(node.func, ast.Attribute) and node.func.attr in mutators:
+                targets = [node.func.value]
+            for t in targets:
+                if (f := state_field(t)) is not None:
+                    writes.append(f"{path.name}:{node.lineno} writes state.{f}")
+    assert writes == []
+    # The check sees the kind of write it forbids.
+    sample = ast.parse("state.frame_ms.append(1.0)\nself.controller.state.error = 'x'\n")
+    calls = [n.func.value for n in ast.walk(sample) if isinstance(n, ast.Call)]  # type: ignore[attr-defined]
+    assert [state_field(c) for c in calls] == ["frame_ms"]
+    assign = next(n for n in ast.walk(sample) if isinstance(n, ast.Assign))
+    assert state_field(assign.targets[0]) == "error"

@@ -18,8 +18,9 @@ import pytest
 
 from ik_viewer import load_amc, load_asf
 from ik_viewer.resources import default_motion_path, default_skeleton_path, shader_dir
+from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
-from ik_viewer.viewer.controller import build_state
+from ik_viewer.viewer.controller import Controller, build_state, option_intents
 from ik_viewer.viewer.scene import BACKGROUND, LOCKED, TARGET, build_scene
 
 moderngl = pytest.importorskip("moderngl")
@@ -55,7 +56,9 @@ def humanoid():  # type: ignore[no-untyped-def]
 
 def make_state(humanoid, target=None):  # type: ignore[no-untyped-def]
     skel, motion = humanoid
-    return build_state(skel, str(default_skeleton_path()), motion, None, target=target, viewport=VP)
+    c = Controller(build_state(skel, str(default_skeleton_path()), motion, None, viewport=VP), VP)
+    c.apply_all([*option_intents(target=target), it.FrameAll()], strict=True)  # framed with the target
+    return c.state
 
 
 # -- shaders ---------------------------------------------------------------------------------
@@ -226,7 +229,7 @@ def test_target_colour_is_at_its_projected_position(egl_ctx, humanoid) -> None: 
 
 def test_locked_bones_are_drawn_in_the_lock_colour(egl_ctx, humanoid) -> None:  # type: ignore[no-untyped-def]
     state = make_state(humanoid)
-    state.locked = {"lfemur": {"rx"}}
+    Controller(state, VP).apply(it.SetLock("lfemur", "rx", True), strict=True)
     img = render_state(egl_ctx, state, SIZE).astype(int)
     scene = build_scene(state)
     row = int(np.flatnonzero(scene.capsule_bones == state.skeleton.index("lfemur"))[0])
