@@ -2,14 +2,15 @@
 
 from __future__ import annotations
 
-import os
 import statistics
 import time
 from collections.abc import Callable
 from pathlib import Path
 
+from ik_viewer.resources import samples_dir
+
 REPO = Path(__file__).resolve().parents[1]
-SAMPLES = Path(os.environ.get("IK_VIEWER_SAMPLES", REPO.parent / "shared" / "asf_amc"))
+SAMPLES = samples_dir()
 
 
 def median_seconds(fn: Callable[[], object], repeats: int) -> float:

@@ -26,7 +26,7 @@ import numpy as np
 
 from ik_viewer import IKSettings, Pose, Skeleton, build_chain, forward_kinematics, load_asf, solve_ik
 from ik_viewer.ik.chain import NUMPY_MIN_COLUMNS, Chain
-from ik_viewer.resources import default_skeleton_path
+from ik_viewer.resources import default_skeleton_path, samples_dir
 
 REPO = Path(__file__).resolve().parents[1]
 
@@ -54,11 +54,6 @@ def print_summary() -> None:
             f"  {part:<12s} {quantity:<42s} {value:>10.3f}{unit:<2s} {sense} {target:>7.3g}{unit:<2s} "
             f"{'met' if ok else 'MISSED'}"
         )
-
-
-def samples_dir() -> Path:
-    env = os.environ.get("IK_VIEWER_SAMPLES")
-    return Path(env) if env else REPO.parent / "shared" / "asf_amc"
 
 
 def load_skeleton() -> tuple[Skeleton, str]:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 _PACKAGE = Path(__file__).resolve().parent
@@ -32,3 +33,18 @@ def default_skeleton_path() -> Path:
 def default_motion_path() -> Path:
     """The bundled walk for :func:`default_skeleton_path`."""
     return data_dir() / "humanoid_walk.amc"
+
+
+#: Environment variable naming each folder of real sample files, by kind.
+SAMPLES_ENV = {"asf_amc": "IK_VIEWER_SAMPLES", "bvh": "IK_VIEWER_BVH_SAMPLES"}
+
+
+def samples_dir(kind: str = "asf_amc") -> Path:
+    """The folder of real sample files (CMU and others) that the tests and benchmarks read.
+
+    They are not part of the project: ``$IK_VIEWER_SAMPLES`` (``asf_amc``) or
+    ``$IK_VIEWER_BVH_SAMPLES`` (``bvh``), else ``../shared/<kind>`` next to the
+    source checkout. The folder may not exist.
+    """
+    env = os.environ.get(SAMPLES_ENV[kind])
+    return Path(env) if env else _PACKAGE.parent.parent / "shared" / kind

@@ -1,10 +1,30 @@
-"""Shared fixtures."""
+"""Shared fixtures, and the no-skip rule of CI.
+
+With ``IK_VIEWER_NO_SKIPS=1`` (``.ci/run`` sets it), a run in which any test
+skipped fails: there the samples folder, EGL and Xvfb are all present, so a
+skip can only mean something is missing that would turn the suite silently
+green. Without it, skips are allowed and each says why (``-ra``).
+"""
 
 from __future__ import annotations
 
+import os
 from pathlib import Path
 
 import pytest
+
+NO_SKIPS = os.environ.get("IK_VIEWER_NO_SKIPS") == "1"
+
+
+def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    reporter = session.config.pluginmanager.get_plugin("terminalreporter")
+    skipped = reporter.stats.get("skipped", []) if reporter is not None else []
+    if NO_SKIPS and skipped:
+        reporter.ensure_newline()
+        reporter.write_line(
+            f"IK_VIEWER_NO_SKIPS=1: {len(skipped)} test(s) skipped; every test must run here", red=True
+        )
+        session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 
 @pytest.fixture

@@ -2,13 +2,16 @@
 
 from __future__ import annotations
 
-import os
+from functools import cache
 from pathlib import Path
 
 import pytest
 
+from ik_viewer import Skeleton, load_asf
+from ik_viewer.resources import default_skeleton_path, samples_dir
+
 REPO = Path(__file__).resolve().parents[1]
-SAMPLES = Path(os.environ.get("IK_VIEWER_SAMPLES", REPO.parent / "shared" / "asf_amc"))
+SAMPLES = samples_dir()
 
 # (asf, amc or None) pairs of the real files, relative to SAMPLES.
 REAL_PAIRS = [
@@ -28,6 +31,12 @@ def sample(rel: str) -> Path:
     if not path.exists():
         pytest.skip(f"real ASF/AMC samples not found at {SAMPLES} (set IK_VIEWER_SAMPLES)")
     return path
+
+
+@cache
+def humanoid() -> Skeleton:
+    """The bundled humanoid, loaded once (tests never change it: skeletons are frozen)."""
+    return load_asf(default_skeleton_path())
 
 
 MINI_ASF = """\

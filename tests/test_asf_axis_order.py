@@ -278,6 +278,7 @@ def expected_end_points(root, bones, pose) -> dict[str, np.ndarray]:
     return end
 
 
+@pytest.mark.slow
 @settings(max_examples=200, deadline=None)
 @given(random_skeletons())
 def test_random_axis_orders_match_independent_fk(tmp_path_factory, case):

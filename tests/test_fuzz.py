@@ -11,6 +11,8 @@ from samples import REAL_PAIRS, sample
 import ik_viewer
 from ik_viewer import IKViewerError
 
+pytestmark = pytest.mark.slow
+
 MUTATIONS = 300
 
 

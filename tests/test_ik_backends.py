@@ -12,13 +12,13 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
+from samples import humanoid
 
-from ik_viewer import IKSettings, Pose, build_chain, forward_kinematics, load_asf, solve_ik
+from ik_viewer import IKSettings, Pose, build_chain, forward_kinematics, solve_ik
 from ik_viewer.errors import SettingsError
 from ik_viewer.ik import solve_ik_batch
-from ik_viewer.resources import default_skeleton_path
 
-SKEL = load_asf(default_skeleton_path())
+SKEL = humanoid()
 CHAINS = [("rfingers", "lowerback"), ("lfingers", None), ("head", "lowerback"), ("ltoes", "lfemur"), ("rtoes", None)]
 POSE_TOL = 1e-8
 
@@ -55,6 +55,7 @@ def assert_same(a, b) -> None:
     assert a.error == pytest.approx(b.error, rel=1e-9, abs=1e-12)
 
 
+@pytest.mark.slow
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(problems(), st.sampled_from(["dls", "pinv"]))
 def test_backends_agree_on_iterations_reason_and_pose(prob, method):
@@ -70,6 +71,7 @@ def test_backends_agree_on_iterations_reason_and_pose(prob, method):
         assert_same(results[b], results["python"])
 
 
+@pytest.mark.slow
 @settings(max_examples=40, deadline=None, suppress_health_check=[HealthCheck.too_slow])
 @given(st.lists(problems(), min_size=1, max_size=6), st.sampled_from(["dls", "pinv", "sdls"]), st.booleans())
 def test_batched_lanes_solve_each_problem_as_alone(probs, method, limits):

@@ -12,11 +12,10 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from samples import REAL_SKELETONS, asf_text, sample
+from samples import REAL_SKELETONS, asf_text, humanoid, sample
 
 from ik_viewer import Pose, build_chain, forward_kinematics, ik_jacobian, load_asf
 from ik_viewer.ik import chain_jacobian
-from ik_viewer.resources import default_skeleton_path
 
 H = 1e-6
 REL_TOL = 1e-6
@@ -53,6 +52,7 @@ def random_values(skel, rng, spread=1.5):
     return v
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("asf", REAL_SKELETONS)
 def test_stacked_jacobian_all_leaves_matches_fd(asf):
     skel = load_asf(sample(asf))
@@ -69,6 +69,7 @@ def test_stacked_jacobian_all_leaves_matches_fd(asf):
         np.testing.assert_allclose(J, J_fd, rtol=0, atol=REL_TOL * np.abs(J_fd).max())
 
 
+@pytest.mark.slow
 @pytest.mark.parametrize("asf", REAL_SKELETONS)
 @pytest.mark.parametrize("backend", ["python", "numpy"])
 def test_single_effector_chains_match_fd_both_backends(asf, backend):
@@ -211,17 +212,9 @@ def test_bones_with_stretch_and_translation_dofs(write):
 @settings(max_examples=40, deadline=None)
 @given(st.integers(0, 2**32 - 1), st.sampled_from(["lhand", "rfoot", "head", "rthumb"]))
 def test_backends_agree_with_each_other_and_fk(seed, eff):
-    skel = _humanoid()
+    skel = humanoid()
     v = random_values(skel, np.random.default_rng(seed), spread=3.0)
     J_py = ik_jacobian(skel, v, [eff], root_translation=True, backend="python")
     J_np = ik_jacobian(skel, v, [eff], root_translation=True, backend="numpy")
     np.testing.assert_allclose(J_py, J_np, rtol=0, atol=1e-12 * max(1.0, np.abs(J_py).max()))
 
-
-_HUMANOID = []
-
-
-def _humanoid():
-    if not _HUMANOID:
-        _HUMANOID.append(load_asf(default_skeleton_path()))
-    return _HUMANOID[0]

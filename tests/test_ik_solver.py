@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from samples import REAL_SKELETONS, asf_text, sample
+from samples import REAL_SKELETONS, asf_text, humanoid, sample
 
 from ik_viewer import (
     BoneNameError,
@@ -25,7 +25,6 @@ from ik_viewer import (
     solve_ik,
 )
 from ik_viewer.ik import REASONS
-from ik_viewer.resources import default_skeleton_path
 
 EPS = 1e-3
 
@@ -196,7 +195,7 @@ def test_far_target_stretches_the_chain_straight(backend, scale):
     """A target 100 or 1000 reaches away: the solver keeps going until the arm is
     straight, so the error left is the distance the chain cannot cover (it used
     to stop while progress per iteration was still 1e-3 of the error)."""
-    skel = _humanoid()
+    skel = humanoid()
     chain = build_chain(skel, ["rfingers"])
     reach = chain.reach[0]
     base = forward_kinematics(skel, skel.rest_pose())[0]  # the root: the chain's pivot
@@ -319,7 +318,7 @@ def test_dof_pushed_into_its_limit_leaves_the_jacobian(write):
     n_locks=st.integers(0, 4),
 )
 def test_limits_hold_and_locks_never_move(seed, eff, method, far, n_locks):
-    skel = _humanoid()
+    skel = humanoid()
     rng = np.random.default_rng(seed)
     chain = build_chain(skel, [eff])
     pose = random_chain_pose(skel, chain, rng)
@@ -513,11 +512,3 @@ def test_bad_input_raises_project_errors(cmu, kwargs, error, message):
         solve_ik(cmu, **args)
     assert message in str(info.value)
 
-
-_HUMANOID: list = []
-
-
-def _humanoid():
-    if not _HUMANOID:
-        _HUMANOID.append(load_asf(default_skeleton_path()))
-    return _HUMANOID[0]

@@ -132,6 +132,7 @@ def skeletons(draw):
     return skel, ik_viewer.Pose(values)
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None)
 @given(skeletons())
 def test_fk_preserves_bone_lengths(case):
@@ -144,6 +145,7 @@ def test_fk_preserves_bone_lengths(case):
         np.testing.assert_allclose(G @ G.T, np.eye(3), atol=1e-12)
 
 
+@pytest.mark.slow
 @settings(max_examples=150, deadline=None)
 @given(skeletons())
 def test_rest_pose_is_sum_of_offsets(case):
@@ -154,6 +156,7 @@ def test_rest_pose_is_sum_of_offsets(case):
         np.testing.assert_allclose(ends[b.index], expected, atol=1e-12)
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=None)
 @given(skeletons())
 def test_motion_fk_equals_per_pose_fk(case):
@@ -164,6 +167,7 @@ def test_motion_fk_equals_per_pose_fk(case):
         np.testing.assert_allclose(batch[i], ik_viewer.forward_kinematics(skel, motion[i]), atol=1e-12)
 
 
+@pytest.mark.slow
 @settings(max_examples=60, deadline=None)
 @given(skeletons())
 def test_random_skeleton_amc_round_trip_through_text(tmp_path_factory, case):
