@@ -21,9 +21,7 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
     skipped = reporter.stats.get("skipped", []) if reporter is not None else []
     if NO_SKIPS and skipped:
         reporter.ensure_newline()
-        reporter.write_line(
-            f"IK_VIEWER_NO_SKIPS=1: {len(skipped)} test(s) skipped; every test must run here", red=True
-        )
+        reporter.write_line(f"IK_VIEWER_NO_SKIPS=1: {len(skipped)} test(s) skipped; every test must run here", red=True)
         session.exitstatus = pytest.ExitCode.TESTS_FAILED
 
 

@@ -217,4 +217,3 @@ def test_backends_agree_with_each_other_and_fk(seed, eff):
     J_py = ik_jacobian(skel, v, [eff], root_translation=True, backend="python")
     J_np = ik_jacobian(skel, v, [eff], root_translation=True, backend="numpy")
     np.testing.assert_allclose(J_py, J_np, rtol=0, atol=1e-12 * max(1.0, np.abs(J_py).max()))
-

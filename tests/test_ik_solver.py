@@ -511,4 +511,3 @@ def test_bad_input_raises_project_errors(cmu, kwargs, error, message):
     with pytest.raises(error) as info:
         solve_ik(cmu, **args)
     assert message in str(info.value)
-

@@ -344,10 +344,7 @@ def solve_ik_batch(
     lists = values.tolist()
     bases = [chain.base_frame(v) for v in lists]
     within = np.array(
-        [
-            _within_reach(chain, b, q.tolist(), gl.tolist(), cfg)
-            for b, q, gl in zip(bases, Q0, goal, strict=True)
-        ],
+        [_within_reach(chain, b, q.tolist(), gl.tolist(), cfg) for b, q, gl in zip(bases, Q0, goal, strict=True)],
         dtype=bool,
     )
     limits = Limits.widened(chain.lower, chain.upper, chain.mid_range(), Q0[:, :n]) if cfg.limits else None
