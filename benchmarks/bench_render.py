@@ -31,9 +31,7 @@ import time
 from pathlib import Path
 
 import numpy as np
-
-REPO = Path(__file__).resolve().parents[1]
-SAMPLES = Path(os.environ.get("IK_VIEWER_SAMPLES", REPO.parent / "shared" / "asf_amc"))
+from _common import SAMPLES
 
 
 def rss_mib() -> float:

@@ -8,7 +8,7 @@ from .amc import format_amc, load_amc, write_amc
 from .asf import load_asf
 from .errors import BoneNameError, ChainError, IKViewerError, ParseError, SettingsError
 from .fk import BoneFrames, bone_frames, forward_kinematics
-from .ik import IKResult, IKSettings, build_chain, chain_start_bones, ik_jacobian, solve_ik
+from .ik import IKResult, IKSettings, build_chain, chain_start_bones, ik_jacobian, solve_ik, solve_ik_batch
 from .skeleton import Bone, Motion, Pose, Skeleton, metres_per_unit
 
 __version__ = "0.1.0"
@@ -36,5 +36,6 @@ __all__ = [
     "load_asf",
     "metres_per_unit",
     "solve_ik",
+    "solve_ik_batch",
     "write_amc",
 ]

@@ -81,7 +81,7 @@ def test_mutated_files_give_only_parse_errors(tmp_path, asf, amc):
             result = load()
         except IKViewerError as e:
             assert isinstance(e, ik_viewer.ParseError)
-            assert e.line >= 0 and str(e).startswith(str(p))
+            assert e.line >= 1 and str(e).startswith(f"{p}:{e.line}: ")
             outcomes["error"] += 1
         else:
             # whatever loads gives finite FK, unless a mutation wrote a number near overflow

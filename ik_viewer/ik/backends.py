@@ -398,18 +398,22 @@ class LaneBackend:
             Jw = np.where(free[:, None, :], 0.0, Jw)
             if z is not None:
                 z = np.where(free, 0.0, z)
-        r = ev.ew if z is None else ev.ew - np.einsum("lmn,ln->lm", Jw, z)
         d = np.zeros((self.L, self.n_columns))
         ok = np.ones(self.L, dtype=bool)
         batched = (lam > 0.0) if self.method == "dls" else np.zeros(self.L, dtype=bool)
         if batched.any():
-            Jb = Jw[batched]
+            Jb, rb = Jw[batched], ev.ew[batched]
+            if z is not None:
+                rb = rb - np.einsum("lmn,ln->lm", Jb, z[batched])
             A = Jb @ Jb.transpose(0, 2, 1)
             A += (lam[batched] ** 2)[:, None, None] * np.eye(A.shape[1])
-            y = np.linalg.solve(A, r[batched][..., None])[..., 0]
+            y = np.linalg.solve(A, rb[..., None])[..., 0]
             d[batched] = np.einsum("lmn,lm->ln", Jb, y)
+        # The other methods lane by lane, with the arithmetic of ArrayBackend: sdls's
+        # per-direction clamps make it sensitive to the last bit of J⁺'s input.
         for i in np.flatnonzero(~batched):
-            di = method_step(self.method, Jw[i], r[i], float(lam[i]), self.gamma_max)
+            r = ev.ew[i] if z is None else ev.ew[i] - Jw[i] @ z[i]
+            di = method_step(self.method, Jw[i], r, float(lam[i]), self.gamma_max)
             if di is None:
                 ok[i] = False
             else:

@@ -5,6 +5,9 @@
 * ``xserver``: a private Xvfb display (started here when the binary exists, so
   a plain ``pytest`` runs the end-to-end tests), with xdotool; skipped when no
   X server can be started or reached.
+
+Markers follow the fixtures: a test that uses ``egl_ctx`` is ``gl``; one that
+uses ``xserver`` (a real window) is ``gl``, ``e2e`` and ``slow``.
 """
 
 from __future__ import annotations
@@ -17,6 +20,16 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
+
+
+def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
+    for item in items:
+        fixtures = getattr(item, "fixturenames", ())
+        if "egl_ctx" in fixtures or "xserver" in fixtures:
+            item.add_marker(pytest.mark.gl)
+        if "xserver" in fixtures:
+            item.add_marker(pytest.mark.e2e)
+            item.add_marker(pytest.mark.slow)
 
 
 @pytest.fixture(scope="session")

@@ -126,7 +126,7 @@ def test_moving_the_target_makes_the_effector_follow(ctl: Controller) -> None:
     drag_target_by(ctl, np.array([1.0, 1.5, 1.0]))
     assert np.linalg.norm(s.effector_position - start) > 1.5
     assert np.linalg.norm(s.effector_position - s.target) < s.solver.epsilon
-    assert s.status.converged and s.status.iterations >= 0
+    assert s.status.converged and len(s.status.history) == s.status.iterations + 1
     assert len(s.status.history) >= 1 and s.status.history[-1] < s.solver.epsilon
 
 

@@ -202,6 +202,8 @@ def test_a_bad_file_from_the_path_field_shows_its_error_and_the_app_keeps_runnin
     assert got["target_screen"] == pytest.approx([x + 40, y + 30], abs=1.5)
 
 
+@pytest.mark.e2e
+@pytest.mark.slow
 def test_without_a_display_the_viewer_says_so_in_one_line(tmp_path: Path) -> None:
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     r = subprocess.run(
@@ -212,6 +214,8 @@ def test_without_a_display_the_viewer_says_so_in_one_line(tmp_path: Path) -> Non
     assert len(lines) == 1 and lines[0].startswith("error: cannot open a window") and "ik-viewer render" in lines[0]
 
 
+@pytest.mark.e2e
+@pytest.mark.slow
 def test_bad_view_options_fail_before_a_window_opens(tmp_path: Path) -> None:
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
     for args, message in [

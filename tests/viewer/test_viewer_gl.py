@@ -84,7 +84,12 @@ def test_every_shader_file_is_a_program_or_included_by_one() -> None:
 def test_every_shader_compiles_and_links(egl_ctx, name: str) -> None:  # type: ignore[no-untyped-def]
     prog = load_program(egl_ctx, name)
     try:
-        assert prog.glo > 0
+        # Every uniform the program (and what it includes) declares is active: the
+        # renderer writes each one, so a stage that dropped one would break drawing.
+        path = shader_dir() / f"{name}.glsl"
+        source, _ = expand_includes(path.read_text(), path)
+        declared = set(re.findall(r"^\s*uniform\s+\w+\s+(\w+)", source, re.MULTILINE))
+        assert declared and declared <= set(prog)
     finally:
         prog.release()
 
@@ -252,6 +257,7 @@ def test_renderer_resources_are_released(egl_ctx, humanoid) -> None:  # type: ig
     assert r.target is None
 
 
+@pytest.mark.gl
 def test_render_command_writes_the_png(tmp_path: Path) -> None:
     out = tmp_path / "shot.png"
     cmd = [

@@ -8,7 +8,7 @@ from dataclasses import replace
 from pathlib import Path
 
 import pytest
-from viewer_helpers import sample_file
+from samples import sample
 
 from ik_viewer import load_amc, load_asf
 from ik_viewer.resources import default_motion_path, default_skeleton_path
@@ -84,7 +84,7 @@ def make(path: Path | None = None, motion: Path | None = None) -> Controller:
 
 def test_panel_draws_for_the_bundled_and_real_skeletons(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     for asf, amc in [(None, None), ("cmu_07/07-walk.asf", "cmu_07/07_05-walk.amc"), ("tabs/test.asf", None)]:
-        c = make(sample_file(asf) if asf else None, sample_file(amc) if amc else None)
+        c = make(sample(asf) if asf else None, sample(amc) if amc else None)
         h = Harness(c, tmp_path / "probe.json")
         for _ in range(3):
             assert h.frame() == []  # drawing alone asks for nothing
