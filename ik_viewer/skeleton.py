@@ -49,6 +49,11 @@ class Bone:
             otherwise; ``-inf``/``inf`` when unlimited.
         dof_start: Offset of this bone's values in a :class:`Pose`.
         line: Line of the file where the bone is defined (for messages).
+        helper: ``""`` for a bone of the file (an ASF bone, a BVH joint). The BVH
+            reader adds zero-DOF helper bones where a joint's children sit at
+            different offsets: ``"offset"`` for one from a branching joint to one
+            child joint, ``"end"`` for one to an End Site. The BVH writer folds
+            them back into OFFSETs and End Sites; FK and IK treat them as bones.
     """
 
     name: str
@@ -61,6 +66,7 @@ class Bone:
     limits: NDArray[np.float64]
     dof_start: int
     line: int = 0
+    helper: str = ""
 
     @property
     def offset_world(self) -> NDArray[np.float64]:
@@ -95,11 +101,15 @@ class Motion:
 
     Attributes:
         values: ``(n_frames, n_dofs)`` in the skeleton layout.
-        frame_numbers: ``(n_frames,)`` frame numbers as written in the AMC.
+        frame_numbers: ``(n_frames,)`` frame numbers as written in the AMC
+            (BVH: 1 to n_frames in file order).
+        frame_time: Seconds per frame as the file gives it (BVH ``Frame Time``),
+            or None when the file has no rate (AMC).
     """
 
     values: NDArray[np.float64]
     frame_numbers: NDArray[np.int64]
+    frame_time: float | None = None
 
     def __post_init__(self) -> None:
         values = _frozen_array(self.values)
@@ -110,6 +120,10 @@ class Motion:
                 f"Motion needs values (frames, dofs) and frame_numbers (frames,), "
                 f"got {values.shape} and {numbers.shape}"
             )
+        if self.frame_time is not None and not (math.isfinite(self.frame_time) and self.frame_time > 0):
+            raise ValueError(f"frame_time must be a finite number of seconds > 0, got {self.frame_time}")
+        if self.frame_time is not None:
+            object.__setattr__(self, "frame_time", float(self.frame_time))
         object.__setattr__(self, "values", values)
         object.__setattr__(self, "frame_numbers", numbers)
 
@@ -171,7 +185,7 @@ class Skeleton:
 
     @property
     def bone_names(self) -> tuple[str, ...]:
-        """Names as written: ``"root"`` first, then bones in file order."""
+        """Names as written: the root first (``"root"`` in an ASF), then bones in file order."""
         return tuple(b.name for b in self.bones)
 
     @property

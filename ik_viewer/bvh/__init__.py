@@ -1,0 +1,27 @@
+"""Biovision Hierarchy (BVH) files: read, write, and convert to and from ASF/AMC.
+
+* :func:`load_bvh` reads a file into the project's model (a :class:`Skeleton`
+  and a :class:`Motion`), so FK and IK work on it as on an ASF skeleton.
+* :func:`write_bvh` writes any skeleton and motion (ASF/AMC or BVH) as BVH, in
+  any rotation order and with CMU or MotionBuilder joint names; :func:`to_bvh`
+  is the same conversion in memory.
+* :func:`to_acclaim` and :func:`write_asf` go the other way (the AMC with
+  :func:`ik_viewer.write_amc`).
+"""
+
+from ._euler import ORDERS, euler_angles, matrix_from_angles
+from ._read import MultipleRootsWarning, load_bvh
+from ._write import format_bvh, to_bvh, write_bvh
+from .names import MOTIONBUILDER_NAMES
+
+__all__ = [
+    "MOTIONBUILDER_NAMES",
+    "ORDERS",
+    "MultipleRootsWarning",
+    "euler_angles",
+    "format_bvh",
+    "load_bvh",
+    "matrix_from_angles",
+    "to_bvh",
+    "write_bvh",
+]

@@ -1,0 +1,181 @@
+"""The BVH hierarchy as a small tree, shared by the reader and the writer.
+
+A :class:`Joint` is one ``ROOT`` or ``JOINT`` block as the file writes it: its
+OFFSET, its channels in file order, and its children (joints and End Sites)
+in file order. :func:`skeleton_from_joint` turns one tree into the project's
+:class:`~ik_viewer.skeleton.Skeleton`; ``_write.py`` builds the tree back from
+any skeleton.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ik_viewer.skeleton import Bone, Skeleton
+
+#: BVH channel names, lower case, and the DOF token each becomes.
+CHANNEL_TOKENS = {
+    "xposition": "tx",
+    "yposition": "ty",
+    "zposition": "tz",
+    "xrotation": "rx",
+    "yrotation": "ry",
+    "zrotation": "rz",
+}
+#: The channel name for each DOF token, as BVH files write it.
+TOKEN_CHANNELS = {
+    "tx": "Xposition",
+    "ty": "Yposition",
+    "tz": "Zposition",
+    "rx": "Xrotation",
+    "ry": "Yrotation",
+    "rz": "Zrotation",
+}
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass
+class EndSite:
+    """An ``End Site { OFFSET x y z }`` block."""
+
+    offset: Vec3
+    line: int = 0
+
+
+@dataclass
+class Joint:
+    """A ``ROOT`` or ``JOINT`` block.
+
+    Attributes:
+        name: As written.
+        offset: OFFSET, in the parent joint's frame (file units).
+        channels: DOF tokens in the file's channel order (``Xposition`` is ``tx``).
+        children: Joints and End Sites, in file order.
+        line: The line of the ``ROOT``/``JOINT`` keyword.
+    """
+
+    name: str
+    offset: Vec3 = (0.0, 0.0, 0.0)
+    channels: tuple[str, ...] = ()
+    children: list[Joint | EndSite] = field(default_factory=list)
+    line: int = 0
+
+    def walk(self) -> list[Joint]:
+        """This joint and every joint below it, depth first in file order (the order of the values)."""
+        out: list[Joint] = []
+        stack: list[Joint] = [self]
+        while stack:
+            j = stack.pop()
+            out.append(j)
+            stack.extend(c for c in reversed(j.children) if isinstance(c, Joint))
+        return out
+
+
+def _unique(name: str, taken: set[str]) -> str:
+    out, k = name, 2
+    while out.lower() in taken:
+        out, k = f"{name}_{k}", k + 1
+    taken.add(out.lower())
+    return out
+
+
+def skeleton_from_joint(root: Joint, *, name: str = "", path: str = "") -> tuple[Skeleton, NDArray[np.intp]]:
+    """The skeleton of one BVH tree, and where each channel's values go.
+
+    The mapping, written once:
+
+    * Every joint is a bone that starts at the joint, with ``C = I`` (rest frames
+      are world aligned, as BVH's are). Its DOF tokens are its channels in
+      *reverse* order: BVH composes ``Zrotation Xrotation Yrotation`` as
+      ``Rz·Rx·Ry`` (the first listed is outermost), the model applies the first
+      token first (``M = R_last ... R_first``). Position channels are
+      translations in the parent's frame, which a bone's ``tx ty tz`` are too.
+    * A bone's vector is the OFFSET its children share: the one child's offset,
+      or the End Site's. The root's is always zero (its end is its position), and
+      the root OFFSET is the skeleton's ``root_position``.
+    * Where children sit at different offsets (or an End Site sits beside child
+      joints), the bone has length zero; each child with a non-zero offset hangs
+      from a zero-DOF helper bone (``helper="offset"``) whose vector is that
+      offset, and each End Site becomes a helper (``helper="end"``). Helpers are
+      named after what they lead to (``LeftUpLeg_offset``, ``Head_end``).
+
+    Returns:
+        The skeleton and ``(n_channels,)``: for each channel value of a frame
+        line (file order), its index in the pose vector.
+    """
+    joints = root.walk()
+    taken = {j.name.lower() for j in joints}
+    bones: list[Bone] = []
+    column: list[int] = []  # for each pose index, the channel it comes from
+    channel_start: dict[int, int] = {}
+    k = 0
+    for j in joints:
+        channel_start[id(j)] = k
+        k += len(j.channels)
+    inf = np.array([-np.inf, np.inf])
+    eye = np.eye(3)
+
+    def add(name: str, parent: int, vector: Vec3, dofs: tuple[str, ...], first: int, line: int, helper: str) -> int:
+        v = np.array(vector, dtype=np.float64)
+        length = float(np.linalg.norm(v))
+        index = len(bones)
+        bones.append(
+            Bone(
+                name=name,
+                index=index,
+                parent=parent,
+                direction_world=v / length if length > 0 else np.zeros(3),
+                length=length,
+                C_world_axis=eye,
+                dofs=dofs,
+                limits=np.tile(inf, (len(dofs), 1)),
+                dof_start=len(column),
+                line=line,
+                helper=helper,
+            )
+        )
+        column.extend(first + len(dofs) - 1 - i for i in range(len(dofs)))  # dofs are the channels reversed
+        return index
+
+    # Depth first in file order, so each bone's children (helpers included) keep the file's order.
+    stack: list[tuple[Joint | EndSite, int, str]] = [(root, -1, "")]
+    while stack:
+        item, parent, owner = stack.pop()
+        if isinstance(item, EndSite):
+            add(_unique(f"{owner}_end", taken), parent, item.offset, (), 0, item.line, "end")
+            continue
+        j = item
+        if parent >= 0 and owner == "offset":
+            parent = add(_unique(f"{j.name}_offset", taken), parent, j.offset, (), 0, j.line, "offset")
+        offsets = [c.offset for c in j.children]
+        sites = [c for c in j.children if isinstance(c, EndSite)]
+        kids = [c for c in j.children if isinstance(c, Joint)]
+        shared = parent >= 0 and len(set(offsets)) == 1 and (not sites or not kids) and len(sites) <= 1
+        me = add(
+            j.name,
+            parent,
+            offsets[0] if shared else (0.0, 0.0, 0.0),
+            tuple(reversed(j.channels)),
+            channel_start[id(j)],
+            j.line,
+            "",
+        )
+        later: list[tuple[Joint | EndSite, int, str]] = []
+        for c in j.children:
+            if isinstance(c, EndSite):
+                if not shared:
+                    later.append((c, me, j.name))
+            else:
+                later.append((c, me, "" if shared or not any(c.offset) else "offset"))
+        stack.extend(reversed(later))
+    for b in bones:
+        for arr in (b.direction_world, b.limits):
+            arr.flags.writeable = False
+    skel = Skeleton(bones=tuple(bones), root_position=np.array(root.offset), name=name, path=path)
+    pose_of_channel = np.empty(k, dtype=np.intp)
+    pose_of_channel[np.array(column, dtype=np.intp)] = np.arange(len(column))
+    return skel, pose_of_channel

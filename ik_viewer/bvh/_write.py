@@ -1,0 +1,342 @@
+"""Writing any skeleton and motion as BVH (from ASF/AMC, or a BVH re-written).
+
+The mapping, written once (its inverse is :func:`~ik_viewer.bvh._hierarchy.skeleton_from_joint`):
+
+* Every bone but the BVH helpers is a joint at the bone's start. Its OFFSET is
+  the parent bone's rest vector ``direction·length`` (plus the vectors of the
+  helpers in between); the root's is ``root_position``. Rest frames are world
+  aligned, so a joint's local rotation is ``C·M·C⁻¹`` (``G_parent⁻¹·G_bone``),
+  the same for the root.
+* A bone with no children ends in an End Site at its vector; a helper with
+  ``helper="end"`` is an End Site of its joint.
+* Rotation channels: with ``order`` (default ``"ZYX"``) every bone with rotation
+  DOFs, and the root, gets the three channels of that order. A bone whose axis
+  frame is the identity and whose rotation tokens, reversed, are a subsequence
+  of the order (a BVH bone in that order, CMU's ``rx ry rz``, ``rx rz``, ``rx``)
+  takes its values as they are; any other bone's rotation is decomposed by
+  :func:`~ik_viewer.bvh._euler.euler_angles`, continuous over the frames.
+  With ``order=None`` a bone with an identity axis frame keeps its own tokens,
+  reversed, as its channels (a BVH file re-written as it was); others get ZYX.
+* Position channels: the root always has ``Xposition Yposition Zposition``; any
+  other joint has them when its bone has ``tx ty tz`` (moved into the parent's
+  frame: ``C·t``) or its parent has an ``l`` stretch (``direction·l``).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import tempfile
+from collections.abc import Mapping
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ik_viewer._text import PathLike
+from ik_viewer.errors import IKViewerError, SettingsError, cannot_write
+from ik_viewer.rotations import euler_matrix
+from ik_viewer.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Bone, Motion, Pose, Skeleton
+
+from ._euler import check_order, euler_angles
+from ._hierarchy import TOKEN_CHANNELS, EndSite, Joint, Vec3, skeleton_from_joint
+from .names import name_table
+
+DEFAULT_FPS = 120.0
+_EYE = np.eye(3)
+
+
+def _is_helper(b: Bone) -> bool:
+    return b.helper in ("offset", "end") and b.parent >= 0 and not b.dofs and np.array_equal(b.C_world_axis, _EYE)
+
+
+def _vec(v: NDArray[np.float64]) -> Vec3:
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def _joint_names(skel: Skeleton, names: str | Mapping[str, str] | None) -> dict[int, str]:
+    table = name_table(names)
+    out = {b.index: table.get(b.name.lower(), b.name) for b in skel.bones if not _is_helper(b)}
+    seen: dict[str, str] = {}
+    for i, n in out.items():
+        if not n or any(ch.isspace() for ch in n) or "{" in n or "}" in n:
+            raise IKViewerError(f"joint name {n!r} (bone {skel.bones[i].name!r}) cannot be written in BVH")
+        other = seen.setdefault(n.lower(), skel.bones[i].name)
+        if other != skel.bones[i].name:
+            raise IKViewerError(f"bones {other!r} and {skel.bones[i].name!r} would both be BVH joint {n!r}")
+    return out
+
+
+def _rotation_values(
+    b: Bone, values: NDArray[np.float64], order: str | None
+) -> tuple[tuple[str, ...], NDArray[np.float64]]:
+    """The rotation channel tokens of a joint and their values in degrees, ``(n_frames, k)``."""
+    rot = [k for k, d in enumerate(b.dofs) if d in ROTATION_DOFS]
+    n = values.shape[0]
+    identity_axis = np.array_equal(b.C_world_axis, _EYE)
+    if order is None:
+        if identity_axis:
+            tokens = tuple(b.dofs[k] for k in reversed(rot))
+            return tokens, np.degrees(values[:, [b.dof_start + k for k in reversed(rot)]])
+        order = "ZYX"
+    if not rot and b.parent >= 0:
+        return (), np.zeros((n, 0))
+    wanted = tuple("r" + a for a in order.lower())
+    mine = tuple(b.dofs[k] for k in reversed(rot))  # outermost first
+    it = iter(wanted)
+    if identity_axis and all(t in it for t in mine):  # a subsequence: the values as they are
+        out = np.zeros((n, 3))
+        for t, k in zip(mine, reversed(rot)):
+            out[:, wanted.index(t)] = values[:, b.dof_start + k]
+        return wanted, np.degrees(out)
+    M = euler_matrix([b.dofs[k][1] for k in rot], values[:, [b.dof_start + k for k in rot]])
+    C = b.C_world_axis
+    return wanted, np.degrees(euler_angles(C @ M @ C.T, order))
+
+
+def _stretch(skel: Skeleton, b: Bone, values: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """``(n_frames, 3)``: how far the ``l`` dof of the joint above moves this joint's start, or None."""
+    owner = b.parent
+    while owner >= 0 and _is_helper(skel.bones[owner]):
+        owner = skel.bones[owner].parent
+    if owner < 0 or "l" not in skel.bones[owner].dofs:
+        return None
+    p = skel.bones[owner]
+    return values[:, p.dof_start + p.dofs.index("l")][:, None] * p.direction_world
+
+
+def _translation(skel: Skeleton, b: Bone, values: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """``(n_frames, 3)`` position channels of a joint in its parent joint's frame, or None if it has none."""
+    rows = [(TRANSLATION_DOFS.index(d), b.dof_start + k) for k, d in enumerate(b.dofs) if d in TRANSLATION_DOFS]
+    out: NDArray[np.float64] | None = None
+    if rows or b.parent < 0:
+        out = np.zeros((values.shape[0], 3))
+        for axis, row in rows:
+            out[:, axis] = values[:, row]
+        if b.parent >= 0:
+            out = out @ b.C_world_axis.T
+    stretch = _stretch(skel, b, values) if b.parent >= 0 else None
+    if stretch is not None:
+        out = stretch if out is None else out + stretch
+    return out
+
+
+def bvh_tree(
+    skel: Skeleton, values: NDArray[np.float64], order: str | None = "ZYX", names: str | Mapping[str, str] | None = None
+) -> tuple[Joint, NDArray[np.float64]]:
+    """The BVH hierarchy of a skeleton and its frame values.
+
+    Args:
+        skel: Any skeleton (ASF or BVH).
+        values: ``(n_frames, n_dofs)`` poses in the skeleton layout (radians).
+        order: Rotation channel order for every joint (see the module notes), or
+            None to keep each identity-frame bone's own channels.
+        names: Joint names: None (as written), ``"motionbuilder"`` or a mapping.
+
+    Returns:
+        The root joint and ``(n_frames, n_channels)`` channel values in file order
+        (file units, degrees).
+    """
+    if order is not None:
+        order = check_order(order)
+    joint_names = _joint_names(skel, names)
+    children: list[list[int]] = [[] for _ in skel.bones]
+    for b in skel.bones[1:]:
+        children[b.parent].append(b.index)
+    channel_values: dict[int, NDArray[np.float64]] = {}
+
+    def make(b: Bone, offset: NDArray[np.float64]) -> Joint:
+        identity = np.array_equal(b.C_world_axis, _EYE)
+        if order is None and identity and "l" not in b.dofs and (b.parent < 0 or _stretch(skel, b, values) is None):
+            channels = tuple(reversed(b.dofs))  # the bone's own channels, as a BVH file had them
+            v = values[:, [b.dof_start + k for k in reversed(range(len(b.dofs)))]]
+            v = v * np.array([180.0 / math.pi if c in ROTATION_DOFS else 1.0 for c in channels])
+            if b.parent < 0 and not any(c in TRANSLATION_DOFS for c in channels):
+                channels, v = ("tx", "ty", "tz") + channels, np.hstack([np.zeros((v.shape[0], 3)), v])
+        else:
+            t = _translation(skel, b, values)
+            channels, v = _rotation_values(b, values, order)
+            if t is not None:
+                channels, v = ("tx", "ty", "tz") + channels, np.hstack([t, v])
+        joint = Joint(name=joint_names[b.index], offset=_vec(offset), channels=channels, line=b.line)
+        channel_values[id(joint)] = v
+        return joint
+
+    root = make(skel.bones[0], skel.root_position)
+    stack: list[tuple[Joint, Bone]] = [(root, skel.bones[0])]
+    while stack:
+        joint, b = stack.pop()
+        vector = b.offset_world if b.parent >= 0 else np.zeros(3)
+        if not children[b.index]:
+            if "l" in b.dofs:
+                raise IKViewerError(f"bone {b.name!r} stretches ('l' dof) and has no child: a BVH End Site cannot")
+            joint.children.append(EndSite(_vec(vector)))
+            continue
+        # The bone's children with helpers opened up in place: (bone, its OFFSET here, an End Site?).
+        todo: list[tuple[int, NDArray[np.float64]]] = [(c, vector) for c in children[b.index]]
+        found: list[tuple[Bone, NDArray[np.float64], bool]] = []
+        while todo:
+            c, base = todo.pop(0)
+            cb = skel.bones[c]
+            if _is_helper(cb):
+                here = base + cb.offset_world
+                if cb.helper == "end" or not children[c]:
+                    found.append((cb, here, True))
+                else:
+                    todo[:0] = [(g, here) for g in children[c]]
+            else:
+                found.append((cb, base, False))
+        later: list[tuple[Joint, Bone]] = []
+        for cb, offset, is_end in found:
+            if is_end:
+                joint.children.append(EndSite(_vec(offset)))
+            else:
+                child = make(cb, offset)
+                joint.children.append(child)
+                later.append((child, cb))
+        stack.extend(reversed(later))
+    columns = [channel_values[id(j)] for j in root.walk()]
+    n = values.shape[0]
+    return root, np.hstack(columns) if columns else np.zeros((n, 0))
+
+
+def _frames(skel: Skeleton, motion: Motion | Pose) -> NDArray[np.float64]:
+    values = np.asarray(motion.values, dtype=np.float64)
+    values = values[None, :] if isinstance(motion, Pose) else values
+    if values.shape[-1] != skel.n_dofs:
+        raise IKViewerError(f"the motion has {values.shape[-1]} values per frame; the skeleton has {skel.n_dofs} dofs")
+    return values
+
+
+def to_bvh(
+    skel: Skeleton,
+    motion: Motion | Pose,
+    *,
+    order: str | None = "ZYX",
+    names: str | Mapping[str, str] | None = None,
+) -> tuple[Skeleton, Motion]:
+    """The skeleton and motion a BVH file written by :func:`write_bvh` reads back as.
+
+    Exact (no number formatting): FK of the result equals FK of the input to rounding.
+    Arguments as :func:`write_bvh`; the motion keeps its ``frame_time``.
+    """
+    root, channel_values = bvh_tree(skel, _frames(skel, motion), order, names)
+    out, pose_of_channel = skeleton_from_joint(root, name=skel.name, path="")
+    pose = np.zeros((channel_values.shape[0], out.n_dofs))
+    pose[:, pose_of_channel] = channel_values
+    pose[:, out.rotation_mask()] *= math.pi / 180.0
+    frame_time = motion.frame_time if isinstance(motion, Motion) else None
+    return out, Motion(pose, np.arange(1, pose.shape[0] + 1), frame_time=frame_time)
+
+
+def _number_format(decimals: int | None) -> str:
+    if decimals is None:
+        return "%r"
+    if not (isinstance(decimals, int) and 0 <= decimals <= 17):
+        raise SettingsError(f"decimals must be an integer in 0..17 or None, got {decimals!r}")
+    return f"%.{decimals}f"
+
+
+def format_bvh(
+    skel: Skeleton,
+    motion: Motion | Pose,
+    *,
+    fps: float | None = None,
+    order: str | None = "ZYX",
+    names: str | Mapping[str, str] | None = None,
+    decimals: int | None = None,
+) -> str:
+    """BVH text for a skeleton and a motion (or one pose). See :func:`write_bvh`."""
+    if fps is None:
+        frame_time = motion.frame_time if isinstance(motion, Motion) and motion.frame_time else 1.0 / DEFAULT_FPS
+    else:
+        try:
+            rate = float(fps)
+        except (TypeError, ValueError):
+            raise SettingsError(f"fps must be a number > 0, got {fps!r}") from None
+        if not (math.isfinite(rate) and rate > 0):
+            raise SettingsError(f"fps must be a number > 0, got {fps!r}")
+        frame_time = 1.0 / rate
+    number = _number_format(decimals)
+    root, channel_values = bvh_tree(skel, _frames(skel, motion), order, names)
+    lines = ["HIERARCHY"]
+
+    def offset_line(indent: str, v: Vec3) -> str:
+        return indent + "OFFSET " + " ".join(number % float(x) for x in v)
+
+    stack: list[tuple[Joint | EndSite | str, int]] = [(root, 0)]
+    while stack:
+        item, depth = stack.pop()
+        indent = "	" * depth
+        if isinstance(item, str):
+            lines.append(indent + item)
+        elif isinstance(item, EndSite):
+            lines += [indent + "End Site", indent + "{", offset_line(indent + "	", item.offset), indent + "}"]
+        else:
+            lines += [indent + ("ROOT " if depth == 0 else "JOINT ") + item.name, indent + "{"]
+            lines.append(offset_line(indent + "	", item.offset))
+            lines.append(
+                indent
+                + "	CHANNELS "
+                + " ".join([str(len(item.channels))] + [TOKEN_CHANNELS[c] for c in item.channels])
+            )
+            stack.append(("}", depth))
+            stack.extend((c, depth + 1) for c in reversed(item.children))
+    n_frames, n_values = channel_values.shape
+    lines += ["MOTION", f"Frames: {n_frames}", f"Frame Time: {frame_time!r}"]
+    row = " ".join([number] * n_values)
+    lines += [row % tuple(r) for r in channel_values.tolist()] if n_values else [""] * n_frames
+    return "\n".join(lines) + "\n"
+
+
+def write_bvh(
+    path: PathLike,
+    skel: Skeleton,
+    motion: Motion | Pose,
+    *,
+    fps: float | None = None,
+    order: str | None = "ZYX",
+    names: str | Mapping[str, str] | None = None,
+    decimals: int | None = None,
+) -> None:
+    """Write a skeleton and a motion (or a single pose) as a BVH file.
+
+    Any skeleton: one read by :func:`load_bvh` (re-written with the same joints,
+    End Sites and helpers folded back), or an ASF skeleton with its AMC motion
+    (a joint at each bone's start; see the notes of ``ik_viewer.bvh._write``).
+
+    Args:
+        path: The ``.bvh`` file (written to a temporary file, then renamed).
+        skel: The skeleton.
+        motion: A :class:`Motion` or one :class:`Pose` (a one-frame file).
+        fps: Frames per second for ``Frame Time``; None: the motion's
+            ``frame_time`` when it has one (a BVH read), else 120.
+        order: Rotation channel order of every joint, ``"ZYX"`` (the default:
+            ``Zrotation Yrotation Xrotation``, root ``Xposition Yposition
+            Zposition Zrotation Yrotation Xrotation``), any of ``XYZ XZY YXZ YZX
+            ZXY ZYX``, or None to keep a BVH skeleton's own channels.
+        names: Joint names: None (as written), ``"motionbuilder"`` (CMU names to
+            the MotionBuilder ones, root to ``Hips``; see :mod:`ik_viewer.bvh.names`)
+            or a mapping ``{bone name: joint name}``.
+        decimals: Digits after the point; None (the default) writes each number
+            with the fewest digits that read back to the same float, so a file
+            read back gives the same FK to rounding.
+
+    Raises:
+        SettingsError: A bad ``order``, ``fps`` or ``decimals``.
+        IKViewerError: Names that clash or cannot be written, a stretching leaf
+            bone, a motion of the wrong width, or a file that cannot be written.
+    """
+    text = format_bvh(skel, motion, fps=fps, order=order, names=names, decimals=decimals)
+    target = os.fspath(path)
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(target)), suffix=".bvh.tmp")
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
+            f.write(text)
+        os.replace(tmp, target)
+        tmp = None
+    except OSError as e:
+        raise cannot_write(target, e) from None
+    finally:
+        if tmp is not None:
+            os.unlink(tmp)
