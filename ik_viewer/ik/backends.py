@@ -147,7 +147,7 @@ class FloatBackend:
         values: list[float],
         fixed: list[float],
         goal: tuple[float, float, float],
-        limits: tuple[list[float], list[float], list[float]] | None,
+        limits: tuple[Sequence[float], Sequence[float], Sequence[float]] | None,
     ) -> None:
         """``kernel``, ``base``, ``values``: the chain's generated evaluator and its
         inputs (:meth:`~ik_viewer.ik.chain.Chain.python_kernel`); ``fixed``: the
@@ -155,7 +155,7 @@ class FloatBackend:
         the range or NaN)`` per column, as for :class:`Limits`."""
         self.kernel, self.base, self.values, self.fixed, self.goal = kernel, base, values, fixed, goal
         self.limited = limits is not None
-        self.lo, self.hi, self.mids = limits or ([], [], [])
+        self.lo, self.hi, self.mids = limits or ((), (), ())
         self.n_columns = len(self.lo)  # only read by the active set, which needs limits
 
     def evaluate(self, theta: list[float]) -> _FloatEval:

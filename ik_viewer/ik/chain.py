@@ -156,7 +156,14 @@ class Chain:
                 for a, b in zip(self.lower, self.upper, strict=True)
             )
             self._compiled["mid_range"] = m
+            self._compiled["any_mid_range"] = any(x == x for x in m)
         return m  # type: ignore[return-value]
+
+    @property
+    def any_mid_range(self) -> bool:
+        """True when some column has a finite range (so a pull to mid-range can act)."""
+        self.mid_range()
+        return self._compiled["any_mid_range"]  # type: ignore[return-value]
 
     def base_frame(self, values: Sequence[float]) -> tuple[float, ...]:
         """``F`` and end point of the start bone's parent, from pose values (a list).

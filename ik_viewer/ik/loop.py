@@ -66,7 +66,6 @@ class LaneOps:
     sqrt: Any
     where: Any
     any: Any
-    andnot: Any  # a & ~b
     full_like: Any  # (lane values, v) -> v in every lane
 
 
@@ -74,10 +73,8 @@ def _pick(c: bool, a: Any, b: Any) -> Any:
     return a if c else b
 
 
-SCALAR_OPS = LaneOps(min, max, math.sqrt, _pick, bool, lambda a, b: a and not b, lambda x, v: v)
-ARRAY_OPS = LaneOps(
-    np.minimum, np.maximum, np.sqrt, np.where, np.any, lambda a, b: a & ~b, lambda x, v: np.full(np.shape(x), v)
-)
+SCALAR_OPS = LaneOps(min, max, math.sqrt, _pick, bool, lambda x, v: v)
+ARRAY_OPS = LaneOps(np.minimum, np.maximum, np.sqrt, np.where, np.any, lambda x, v: np.full(np.shape(x), v))
 
 
 class Evaluation(Protocol):
@@ -187,7 +184,7 @@ def iterate(
         bias_on: Lanes where the limit bias applies (lane bools).
     """
     ops = backend.ops
-    where, minimum, sqrt, any_, andnot = ops.where, ops.minimum, ops.sqrt, ops.any, ops.andnot
+    where, minimum, maximum, sqrt, any_ = ops.where, ops.minimum, ops.maximum, ops.sqrt, ops.any
     evaluate, update, select = backend.evaluate, backend.update, backend.select
     eps, step, max_step = cfg.epsilon, cfg.step, cfg.max_joint_step
     reach_w = reach * sqrt_sum_w
@@ -196,28 +193,30 @@ def iterate(
     err0 = ev.err
     bound = ev.wmax * (1.0 + BOUND_SLACK)
     reason = ops.full_like(err0, MAX_ITERATIONS)
-    slow = ops.full_like(err0, 0)
-    it = ops.full_like(err0, 0)
+    slow = it = ops.full_like(err0, 0)
     live = ops.full_like(err0, True)
     none = ops.full_like(err0, False)
+    no_gain = ops.full_like(err0, 0.0)
     trace: list[tuple[Any, Any]] = []
+    # Lane masks combine with & and |; "x ^ True" is "not x" for Python bools and
+    # numpy bool arrays alike. Reasons change only where a lane stops.
     while True:
-        conv = ev.err < eps
-        reason = where(live & conv, CONVERGED, reason)
-        live = andnot(live, conv) & (it < budget)
+        done = live & (ev.err < eps)
+        if any_(done):
+            reason = where(done, CONVERGED, reason)
+        live = live & (done ^ True) & (it < budget)
         if not any_(live):
             break
         lam = cfg.damping * minimum(sqrt(ev.merit), cap_w)
         trying = live
-        accepted = none
+        accepted = dropped_last = none
         ok_last = live
-        dropped_last = none
         qn, evn = q, ev
         # With the mid-range pull first; lanes with no acceptable update with it
         # try again without it (far from the target the damped J⁺ hardly projects
         # z out of the task).
         for with_bias in (True, False):
-            gain = where(bias_on, bias_gain(cfg, ev.err, reach, ops), 0.0) if with_bias else ops.full_like(ev.err, 0.0)
+            gain = bias_gain(cfg, ev.err, reach, ops) * bias_on if with_bias else no_gain
             free = None
             d, ok = update(ev, q, lam, gain, free)
             dropped = none
@@ -229,11 +228,11 @@ def iterate(
                         break
                     dropped = dropped | pushed
                     d, ok = update(ev, q, lam, gain, free)
-            ok_last = where(trying, ok, ok_last)
-            dropped_last = where(trying, dropped, dropped_last)
+            idle = trying ^ True
+            ok_last = (trying & ok) | (ok_last & idle)
+            dropped_last = (trying & dropped) | (dropped_last & idle)
             pending = trying & ok
-            m = backend.max_abs(d)
-            scale = where(m * step <= max_step, step, max_step / ops.maximum(m, 1e-300))
+            scale = minimum(step, max_step / maximum(backend.max_abs(d), 1e-300))
             for _ in range(BACKTRACKS):
                 if not any_(pending):
                     break
@@ -243,21 +242,22 @@ def iterate(
                 qn = select(good, qc, qn)
                 evn = select(good, evc, evn)
                 accepted = accepted | good
-                pending = andnot(pending, good)
+                pending = pending & (good ^ True)
                 scale = scale * 0.5
-            trying = andnot(trying, accepted) & (gain > 0.0)
+            trying = trying & (accepted ^ True) & (gain > 0.0)
             if not any_(trying):
                 break
-        no_update = andnot(live, ok_last)
-        reason = where(no_update, where(dropped_last, STALLED, SINGULAR), reason)
-        reason = where(andnot(live, accepted | no_update), STALLED, reason)
+        failed = live & (accepted ^ True)
+        if any_(failed):  # no update (pinv: singular), or none that lowers the error
+            reason = where(failed, where(ok_last, STALLED, where(dropped_last, STALLED, SINGULAR)), reason)
         it = it + accepted
         merit_root = sqrt(ev.merit)
         is_slow = merit_root - sqrt(evn.merit) < cfg.stall_tolerance * progress_scale(merit_root, reach_w, ops)
-        slow = where(accepted, where(is_slow, slow + 1, 0), slow)
+        slow = (slow + 1) * is_slow  # read only where the lane moved
         q, ev = qn, evn
         trace.append((ev.err, accepted))
         stalled = accepted & (slow >= cfg.stall_iterations) & (ev.err >= eps)
-        reason = where(stalled, STALLED, reason)
-        live = andnot(accepted, stalled)
+        if any_(stalled):
+            reason = where(stalled, STALLED, reason)
+        live = accepted & (stalled ^ True)
     return Run(q, ev, err0, reason, trace)

@@ -61,12 +61,14 @@ class _Attempt:
 
 def _settings(settings: IKSettings | None, overrides: Mapping[str, Any]) -> IKSettings:
     """``settings`` (default ``IKSettings()``) with the overrides that are not None."""
+    base = _DEFAULT if settings is None else settings
+    if not overrides:
+        return base
     unknown = sorted(set(overrides) - _FIELDS)
     if unknown:
         raise SettingsError(
             f"unknown solver setting {unknown[0]!r}; settings are: {', '.join(f.name for f in fields(IKSettings))}"
         )
-    base = _DEFAULT if settings is None else settings
     given = tuple((k, v) for k, v in overrides.items() if v is not None and getattr(base, k) != v)
     if not given:
         return base
@@ -200,7 +202,7 @@ def _solve(
     if cfg.limits:  # a DOF that starts outside its limits may stay there, not go further
         lo, hi = list(map(min, chain.lower, q0)), list(map(max, chain.upper, q0))
     # Out of reach, the mid-range pull only fights the stretch.
-    bias_on = lo is not None and cfg.limit_bias > 0.0 and within and any(m == m for m in mids)
+    bias_on = lo is not None and cfg.limit_bias > 0.0 and within and chain.any_mid_range
     reach = max(chain.reach)
     # Out of reach, damping scaled by the whole error (λ = damping·|e|, far above
     # every singular value of J) turns the step into a tiny gradient step and the
@@ -212,7 +214,7 @@ def _solve(
     backend: FloatBackend | ArrayBackend
     to_q: Callable[[list[float]], Any]
     if kind == "float":
-        limits = None if lo is None or hi is None else (lo, hi, list(mids))
+        limits = None if lo is None or hi is None else (lo, hi, mids)
         backend = FloatBackend(chain.python_kernel(), base, lst, q0[n:], goal[0], limits)
 
         def to_q(q: list[float]) -> Any:
