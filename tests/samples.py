@@ -110,3 +110,48 @@ def asf_text(
         f":root\n  order {root_order}\n  axis {root_axis}\n  position {position}\n  orientation {orientation}\n"
         f":bonedata\n{body}\n:hierarchy\n  begin\n{links}\n  end\n"
     )
+
+
+# ---- BVH ---------------------------------------------------------------------
+
+BVH_SAMPLES = samples_dir("bvh")
+
+# Every file of the BVH samples folder (tests/test_bvh_real_files.py checks the list is complete).
+BVH_FILES = [
+    "bvh_example.bvh",
+    "bvh_test2.bvh",
+    "bvh_test3.bvh",
+    "cmu_12_01_walk.bvh",
+    "full_precision_frame_time.bvh",
+    "rotation_first_root.bvh",
+    "standard_skeleton.bvh",
+]
+
+# Every ASF/AMC pair of the samples: REAL_PAIRS and the two whole motions.
+ALL_PAIRS = REAL_PAIRS + [
+    ("cmu_11/11.asf", "cmu_11/11_01.amc"),
+    ("charleston/charleston.asf", "charleston/charleston1.amc"),
+]
+
+
+def bvh_sample(rel: str) -> Path:
+    """Path of a real BVH sample file; skips the test when the BVH samples folder is absent."""
+    path = BVH_SAMPLES / rel
+    if not path.exists():
+        pytest.skip(f"real BVH samples not found at {BVH_SAMPLES} (set IK_VIEWER_BVH_SAMPLES)")
+    return path
+
+
+def bvh_text(hierarchy: str, frames: list[str], frame_time: str = "0.04") -> str:
+    """A complete inline BVH: ``HIERARCHY``, the given ROOT block(s), then MOTION.
+
+    Args:
+        hierarchy: The ``ROOT ... { ... }`` text, indented or not.
+        frames: One string of values per frame line.
+        frame_time: The ``Frame Time`` text, written as given.
+    """
+    import textwrap
+
+    body = textwrap.dedent(hierarchy).strip("\n")
+    lines = "".join(f"{f}\n" for f in frames)
+    return f"HIERARCHY\n{body}\nMOTION\nFrames: {len(frames)}\nFrame Time: {frame_time}\n{lines}"

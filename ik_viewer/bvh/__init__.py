@@ -12,6 +12,7 @@
 from ._euler import ORDERS, euler_angles, matrix_from_angles
 from ._read import MultipleRootsWarning, load_bvh
 from ._write import format_bvh, to_bvh, write_bvh
+from .acclaim import format_asf, to_acclaim, write_asf
 from .names import MOTIONBUILDER_NAMES
 
 __all__ = [
@@ -19,9 +20,12 @@ __all__ = [
     "ORDERS",
     "MultipleRootsWarning",
     "euler_angles",
+    "format_asf",
     "format_bvh",
     "load_bvh",
     "matrix_from_angles",
+    "to_acclaim",
     "to_bvh",
+    "write_asf",
     "write_bvh",
 ]

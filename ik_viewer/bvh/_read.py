@@ -357,10 +357,9 @@ def _frame_error(
     if problems:
         line, message = min(problems)
         raise ParseError(path, first_line + line, message)
-    last = first_line + max(n_lines - 1 - (1 if data.endswith(b"\n") else 0), 0)
-    raise ParseError(
-        path, max(last, first_line - 1), f"'Frames: {n_frames}' but the file has {filled.size} frame lines"
-    )
+    lines_in_data = newlines.size + (1 if data and not data.endswith(b"\n") else 0)
+    last = first_line - 1 + lines_in_data  # the file's last line
+    raise ParseError(path, last, f"'Frames: {n_frames}' but the file has {filled.size} frame lines")
 
 
 def load_bvh(path: PathLike) -> tuple[Skeleton, Motion]:

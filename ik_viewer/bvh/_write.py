@@ -230,7 +230,7 @@ def to_bvh(
 
 def _number_format(decimals: int | None) -> str:
     if decimals is None:
-        return "%r"
+        return "%.15g"
     if not (isinstance(decimals, int) and 0 <= decimals <= 17):
         raise SettingsError(f"decimals must be an integer in 0..17 or None, got {decimals!r}")
     return f"%.{decimals}f"
@@ -317,9 +317,11 @@ def write_bvh(
         names: Joint names: None (as written), ``"motionbuilder"`` (CMU names to
             the MotionBuilder ones, root to ``Hips``; see :mod:`ik_viewer.bvh.names`)
             or a mapping ``{bone name: joint name}``.
-        decimals: Digits after the point; None (the default) writes each number
-            with the fewest digits that read back to the same float, so a file
-            read back gives the same FK to rounding.
+        decimals: Digits after the point. None (the default) writes 15
+            significant digits: every number within 5e-15 of its value (FK of the
+            file read back equals FK of ``skel`` to rounding), and a BVH file
+            re-written keeps the numbers it had (up to 15 digits), though the
+            model holds its angles in radians.
 
     Raises:
         SettingsError: A bad ``order``, ``fps`` or ``decimals``.

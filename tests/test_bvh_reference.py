@@ -1,0 +1,230 @@
+"""A plain BVH reader and FK straight from BVH.md, and every sample checked against it.
+
+The reference shares no code with ik_viewer: a recursive token parser and, per
+frame and per joint, ``G_j = G_parent · T(OFFSET_j + t_j) · R_j`` with 4x4
+matrices, ``R_j`` the product of the rotation channels in the order listed (the
+first outermost). A joint's position is the translation of ``G_j``; an End
+Site's is ``G_j · OFFSET``. Other BVH tests import :func:`parse` and
+:func:`positions` from here.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+
+import numpy as np
+import pytest
+from samples import BVH_FILES, BVH_SAMPLES, bvh_sample
+
+import ik_viewer
+from ik_viewer.bvh import load_bvh
+from ik_viewer.fk import bone_frames
+
+
+@dataclass
+class RefJoint:
+    name: str
+    parent: int
+    offset: np.ndarray
+    channels: list[str] = field(default_factory=list)
+    end_sites: list[np.ndarray] = field(default_factory=list)
+
+
+def parse(text: str) -> tuple[list[RefJoint], np.ndarray, str]:
+    """Joints (every root's, depth first), the frame values ``(n_frames, n_channels)`` and the Frame Time text."""
+    toks = text.replace("{", " { ").replace("}", " } ").split()
+    pos = 0
+
+    def take() -> str:
+        nonlocal pos
+        pos += 1
+        return toks[pos - 1]
+
+    joints: list[RefJoint] = []
+
+    def block(name: str, parent: int) -> None:
+        me = len(joints)
+        joints.append(RefJoint(name, parent, np.zeros(3)))
+        assert take() == "{"
+        while True:
+            t = take()
+            if t == "}":
+                return
+            if t == "OFFSET":
+                joints[me].offset = np.array([float(take()) for _ in range(3)])
+            elif t == "CHANNELS":
+                joints[me].channels = [take() for _ in range(int(take()))]
+            elif t == "JOINT":
+                block(take(), me)
+            elif t == "End":
+                assert take() == "Site" and take() == "{" and take() == "OFFSET"
+                joints[me].end_sites.append(np.array([float(take()) for _ in range(3)]))
+                assert take() == "}"
+            else:
+                raise AssertionError(t)
+
+    assert take() == "HIERARCHY"
+    while toks[pos] == "ROOT":
+        take()
+        block(take(), -1)
+    assert take() == "MOTION" and take() == "Frames:"
+    n_frames = int(take())
+    assert take() == "Frame" and take() == "Time:"
+    frame_time = take()
+    values = np.array([float(v) for v in toks[pos:]])
+    return joints, values.reshape(n_frames, -1), frame_time
+
+
+def _rot(axis: str, deg: float) -> np.ndarray:
+    c, s = math.cos(math.radians(deg)), math.sin(math.radians(deg))
+    m = np.eye(4)
+    i, j = {"X": (1, 2), "Y": (2, 0), "Z": (0, 1)}[axis]
+    m[i, i], m[i, j], m[j, i], m[j, j] = c, -s, s, c
+    return m
+
+
+def positions(joints: list[RefJoint], frame: np.ndarray) -> tuple[list[np.ndarray], list[list[np.ndarray]]]:
+    """World position of every joint and of every End Site of every joint, for one frame line."""
+    G: list[np.ndarray] = []
+    k = 0
+    ends: list[list[np.ndarray]] = []
+    for j in joints:
+        t = np.zeros(3)
+        R = np.eye(4)
+        for ch in j.channels:
+            v = frame[k]
+            k += 1
+            if ch.endswith("position"):
+                t["XYZ".index(ch[0])] = v
+            else:
+                R = R @ _rot(ch[0], v)
+        T = np.eye(4)
+        T[:3, 3] = j.offset + t
+        g = (G[j.parent] if j.parent >= 0 else np.eye(4)) @ T @ R
+        G.append(g)
+        ends.append([(g @ np.append(e, 1.0))[:3] for e in j.end_sites])
+    return [g[:3, 3] for g in G], ends
+
+
+def model_points(skel: ik_viewer.Skeleton, values: np.ndarray) -> tuple[dict[str, np.ndarray], dict[str, list]]:
+    """From the model: each joint's position (its bone's start) and its End Sites (bone or helper ends).
+
+    ``values`` is ``(n_frames, n_dofs)``; the result arrays are ``(n_frames, 3)``.
+    """
+    fr = bone_frames(skel, values)
+    joints = {b.name: fr.start_world[:, b.index] for b in skel.bones if not b.helper}
+    ends: dict[str, list] = {}
+    for b in skel.bones:
+        if b.helper:
+            continue
+        kids = skel.children(b.index)
+        if not kids:
+            ends[b.name] = [fr.end_world[:, b.index]]
+        else:
+            ends[b.name] = [fr.end_world[:, c] for c in kids if skel.bones[c].helper == "end"]
+    return joints, ends
+
+
+def check_against_reference(text: str, skel: ik_viewer.Skeleton, motion: ik_viewer.Motion, tol: float) -> None:
+    """Every joint and End Site of the first root, every frame, within ``tol`` of the reference."""
+    joints, values, _ = parse(text)
+    n_first = next((i for i, j in enumerate(joints) if i and j.parent < 0), len(joints))
+    got_joints, got_ends = model_points(skel, motion.values)
+    assert len(motion) == values.shape[0]
+    has_child = {j.parent for j in joints}
+    for f in range(values.shape[0]):
+        want, want_ends = positions(joints, values[f])
+        for i, (j, p, e) in enumerate(zip(joints[:n_first], want, want_ends)):
+            np.testing.assert_allclose(got_joints[j.name][f], p, rtol=0, atol=tol, err_msg=j.name)
+            got = [q[f] for q in got_ends[j.name]]
+            if not e and i not in has_child:  # a leaf without an End Site: its bone ends where it starts
+                e = [p]
+            assert len(got) == len(e), j.name
+            for a, b in zip(got, e):
+                np.testing.assert_allclose(a, b, rtol=0, atol=tol, err_msg=f"{j.name} End Site")
+
+
+def size_of(points: np.ndarray) -> float:
+    """The skeleton's size: the largest extent of a set of points ``(..., 3)``."""
+    flat = points.reshape(-1, 3)
+    return float(np.ptp(flat, axis=0).max()) or 1.0
+
+
+# --------------------------------------------------------------------------- tests of the reference itself
+
+
+def test_reference_rotation_order_is_first_listed_outermost():
+    text = """HIERARCHY
+ROOT a
+{
+  OFFSET 0 0 0
+  CHANNELS 2 Zrotation Xrotation
+  End Site
+  {
+    OFFSET 0 1 0
+  }
+}
+MOTION
+Frames: 1
+Frame Time: 1
+90 90
+"""
+    joints, values, _ = parse(text)
+    _, ends = positions(joints, values[0])
+    # R = Rz(90)·Rx(90): Rx takes (0,1,0) to (0,0,1), which Rz leaves; Rx·Rz would give (-1,0,0).
+    np.testing.assert_allclose(ends[0][0], [0, 0, 1], atol=1e-12)
+
+
+def test_reference_positions_are_translations_in_the_parent_frame():
+    text = """HIERARCHY
+ROOT a
+{
+  OFFSET 1 0 0
+  CHANNELS 4 Zrotation Xposition Yposition Zposition
+  JOINT b
+  {
+    OFFSET 0 2 0
+    CHANNELS 3 Xposition Yposition Zposition
+    End Site
+    {
+      OFFSET 0 0 1
+    }
+  }
+}
+MOTION
+Frames: 1
+Frame Time: 1
+90 10 0 0 0 1 0
+"""
+    joints, values, _ = parse(text)
+    p, ends = positions(joints, values[0])
+    np.testing.assert_allclose(p[0], [11, 0, 0], atol=1e-12)  # the root's channels add to its OFFSET
+    np.testing.assert_allclose(p[1], [11 - 3, 0, 0], atol=1e-12)  # Rz(90)·(0, 2+1, 0)
+    np.testing.assert_allclose(ends[1][0], [8, 0, 1], atol=1e-12)
+
+
+# --------------------------------------------------------------------------- every sample
+
+
+def test_sample_list_is_complete():
+    bvh_sample(BVH_FILES[0])
+    assert sorted(p.name for p in BVH_SAMPLES.glob("*.bvh")) == sorted(BVH_FILES)
+
+
+@pytest.mark.parametrize("name", BVH_FILES)
+def test_every_sample_loads_and_matches_the_reference_fk(name):
+    path = bvh_sample(name)
+    text = path.read_text()
+    skel, motion = load_bvh(path)
+    joints, values, frame_time = parse(text.replace("\r", "\n"))
+    assert [b.name for b in skel.bones if not b.helper] == [j.name for j in joints]
+    assert motion.frame_time == float(frame_time)
+    np.testing.assert_array_equal(motion.frame_numbers, np.arange(1, values.shape[0] + 1))
+    size = size_of(ik_viewer.forward_kinematics(skel, motion))
+    every = max(1, len(motion) // 40)  # the reference is slow: a spread of frames
+    sub = ik_viewer.Motion(motion.values[::every], motion.frame_numbers[::every])
+    lines = text.replace("\r\n", "\n").replace("\r", "\n").split("MOTION\n", 1)
+    frame_lines = [s for s in lines[1].split("\n")[2:] if s.strip()][::every]
+    head = lines[0] + f"MOTION\nFrames: {len(frame_lines)}\nFrame Time: {frame_time}\n"
+    check_against_reference(head + "\n".join(frame_lines) + "\n", skel, sub, 1e-9 * size)
