@@ -185,7 +185,7 @@ def test_names_as_a_mapping_and_clashes():
     with pytest.raises(IKViewerError, match="would both be BVH joint"):
         format_bvh(skel, motion[0], names={"lfemur": "x", "rfemur": "X"})
     with pytest.raises(IKViewerError, match="cannot be written"):
-        format_bvh(skel, motion[0], names={"lfemur": "left femur"})
+        format_bvh(skel, motion[0], names={"lfemur": "left\tfemur"})
     with pytest.raises(IKViewerError, match="unknown joint name table"):
         format_bvh(skel, motion[0], names="blender")
 

@@ -58,7 +58,7 @@ def _joint_names(skel: Skeleton, names: str | Mapping[str, str] | None) -> dict[
     out = {b.index: table.get(b.name.lower(), b.name) for b in skel.bones if not _is_helper(b)}
     seen: dict[str, str] = {}
     for i, n in out.items():
-        if not n or any(ch.isspace() for ch in n) or "{" in n or "}" in n:
+        if not n or n != " ".join(n.split()) or "{" in n or "}" in n:  # names with single spaces read back
             raise IKViewerError(f"joint name {n!r} (bone {skel.bones[i].name!r}) cannot be written in BVH")
         other = seen.setdefault(n.lower(), skel.bones[i].name)
         if other != skel.bones[i].name:
@@ -150,8 +150,6 @@ def bvh_tree(
             channels = tuple(reversed(b.dofs))  # the bone's own channels, as a BVH file had them
             v = values[:, [b.dof_start + k for k in reversed(range(len(b.dofs)))]]
             v = v * np.array([180.0 / math.pi if c in ROTATION_DOFS else 1.0 for c in channels])
-            if b.parent < 0 and not any(c in TRANSLATION_DOFS for c in channels):
-                channels, v = ("tx", "ty", "tz") + channels, np.hstack([np.zeros((v.shape[0], 3)), v])
         else:
             t = _translation(skel, b, values)
             channels, v = _rotation_values(b, values, order)

@@ -1,0 +1,229 @@
+"""Hypothesis: random BVH hierarchies, channel orders and poses; random ASF skeletons to BVH; the number reader.
+
+Each random hierarchy is written as text here (not by ik_viewer), loaded, and
+checked against the reference FK of test_bvh_reference; then re-written in a
+random order, and as ASF/AMC, and read back with the same FK.
+"""
+
+from __future__ import annotations
+
+import io
+import math
+import re
+import warnings
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+from test_bvh_reference import check_against_reference, parse, positions, size_of
+
+import ik_viewer
+from ik_viewer.bvh import ORDERS, format_asf, format_bvh, load_bvh, to_acclaim, to_bvh
+from ik_viewer.bvh._numbers import parse_numbers
+from ik_viewer.fk import bone_frames
+from ik_viewer.rotations import euler_matrix
+from ik_viewer.skeleton import Bone, Skeleton
+
+CHANNELS = ["Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation"]
+coordinate = st.one_of(st.just(0.0), st.floats(-10, 10, allow_nan=False).map(lambda v: round(v, 3)))
+offsets = st.tuples(coordinate, coordinate, coordinate)
+
+
+@st.composite
+def hierarchies(draw) -> str:
+    """A random BVH file: tree shape, channel subsets in any order, offsets (some zero or shared), End Sites."""
+    n = draw(st.integers(1, 10))
+    parents = [-1] + [draw(st.integers(0, i - 1)) for i in range(1, n)]
+    shared = draw(offsets)
+    lines = ["HIERARCHY"]
+    n_channels = 0
+
+    def block(i: int, depth: int) -> None:
+        nonlocal n_channels
+        pad = "  " * depth
+        lines.append(f"{pad}{'ROOT' if i == 0 else 'JOINT'} j{i}:{draw(st.sampled_from(['a', 'B_1', 'x2']))}")
+        lines.append(pad + "{")
+        off = shared if draw(st.booleans()) else draw(offsets)
+        lines.append(f"{pad}  OFFSET {off[0]!r} {off[1]!r} {off[2]!r}")
+        chans = draw(st.permutations(CHANNELS))[: draw(st.integers(0, 6))]
+        lines.append(f"{pad}  CHANNELS {len(chans)} {' '.join(chans)}".rstrip())
+        n_channels += len(chans)
+        kids = [k for k in range(n) if parents[k] == i]
+        sites = draw(st.integers(0 if kids else 1, 2 if kids else 1))
+        order = ["joint"] * len(kids) + ["site"] * sites
+        for kind in draw(st.permutations(order)):
+            if kind == "joint":
+                block(kids.pop(0), depth + 1)
+            else:
+                e = shared if draw(st.booleans()) else draw(offsets)
+                lines.extend(
+                    [f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET {e[0]!r} {e[1]!r} {e[2]!r}", f"{pad}  }}"]
+                )
+        lines.append(pad + "}")
+
+    block(0, 0)
+    n_frames = draw(st.integers(1, 3))
+    values = draw(
+        st.lists(
+            st.floats(-400, 400, allow_nan=False).map(lambda v: round(v, 4)),
+            min_size=n_frames * n_channels,
+            max_size=n_frames * n_channels,
+        )
+    )
+    lines += ["MOTION", f"Frames: {n_frames}", "Frame Time: 0.0333333"]
+    for f in range(n_frames):
+        lines.append(" ".join(repr(v) for v in values[f * n_channels : (f + 1) * n_channels]))
+    return "\n".join(lines) + "\n"
+
+
+def _fk_points(skel, motion):
+    fr = bone_frames(skel, motion.values)
+    return {b.name: np.stack([fr.start_world[:, b.index], fr.end_world[:, b.index]], 1) for b in skel.bones}
+
+
+@pytest.mark.slow
+@settings(max_examples=150, deadline=None)
+@given(hierarchies(), st.sampled_from([None, *ORDERS]))
+def test_random_hierarchies_load_exactly_and_rewrite_exactly(tmp_path_factory, text, order):
+    path = tmp_path_factory.mktemp("h") / "h.bvh"
+    path.write_text(text)
+    skel, motion = load_bvh(path)
+    joints, values, _ = parse(text)
+    size = size_of(np.array([p for f in values for p in positions(joints, f)[0]]))
+    check_against_reference(text, skel, motion, 1e-9 * size)
+    # re-written in another order (or as it was), read back: the same FK, the same joints
+    again = tmp_path_factory.mktemp("h") / "again.bvh"
+    again.write_text(format_bvh(skel, motion, order=order))
+    skel2, motion2 = load_bvh(again)
+    a, b = _fk_points(skel, motion), _fk_points(skel2, motion2)
+    assert set(a) == set(b)
+    for k in a:
+        np.testing.assert_allclose(b[k], a[k], rtol=0, atol=1e-9 * size)
+    if order is None:
+        np.testing.assert_allclose(parse(again.read_text())[1], values, rtol=1e-15, atol=0)
+    # as ASF/AMC
+    asf = to_acclaim(skel)
+    d = tmp_path_factory.mktemp("h")
+    (d / "h.asf").write_text(format_asf(asf))
+    ik_viewer.write_amc(d / "h.amc", asf, motion)
+    skel3 = ik_viewer.load_asf(d / "h.asf")
+    motion3 = ik_viewer.load_amc(d / "h.amc", skel3)
+    p1 = ik_viewer.forward_kinematics(asf, motion)
+    np.testing.assert_allclose(ik_viewer.forward_kinematics(skel3, motion3), p1, rtol=0, atol=1e-9 * size)
+
+
+unit = st.floats(-1, 1, allow_nan=False)
+angle = st.floats(-math.pi, math.pi, allow_nan=False)
+dof_lists = st.lists(st.sampled_from(["rx", "ry", "rz", "tx", "ty", "tz"]), unique=True, max_size=6)
+
+
+@st.composite
+def acclaim_skeletons(draw):
+    """Random ASF-style skeletons: any axis frame, any DOF subset and order (translations too)."""
+    n = draw(st.integers(1, 8))
+    root_dofs = tuple(draw(st.permutations(["tx", "ty", "tz", "rx", "ry", "rz"])))
+    bones = [
+        Bone(
+            "root",
+            0,
+            -1,
+            np.zeros(3),
+            0.0,
+            euler_matrix("xyz", draw(st.tuples(angle, angle, angle))),
+            root_dofs,
+            np.full((6, 2), [-np.inf, np.inf]),
+            0,
+        )
+    ]
+    start = 6
+    for i in range(1, n + 1):
+        d = np.array(draw(st.tuples(unit, unit, unit)))
+        if np.linalg.norm(d) < 1e-3:
+            d = np.array([0.0, 1.0, 0.0])
+        dofs = tuple(draw(dof_lists))
+        bones.append(
+            Bone(
+                f"b{i}",
+                i,
+                draw(st.integers(0, i - 1)),
+                d / np.linalg.norm(d),
+                draw(st.floats(0.01, 10)),
+                euler_matrix(draw(st.permutations("xyz")), draw(st.tuples(angle, angle, angle))),
+                dofs,
+                np.full((len(dofs), 2), [-np.inf, np.inf]),
+                start,
+            )
+        )
+        start += len(dofs)
+    skel = Skeleton(bones=tuple(bones), root_position=np.array(draw(st.tuples(unit, unit, unit))))
+    n_frames = draw(st.integers(1, 4))
+    values = np.array(draw(st.lists(angle, min_size=skel.n_dofs * n_frames, max_size=skel.n_dofs * n_frames)))
+    return skel, ik_viewer.Motion(values.reshape(n_frames, skel.n_dofs), np.arange(1, n_frames + 1))
+
+
+@pytest.mark.slow
+@settings(max_examples=150, deadline=None)
+@given(acclaim_skeletons(), st.sampled_from(ORDERS))
+def test_random_acclaim_skeletons_convert_exactly(tmp_path_factory, case, order):
+    skel, motion = case
+    bvh_skel, bvh_motion = to_bvh(skel, motion, order=order)
+    a, b = _fk_points(skel, motion), _fk_points(bvh_skel, bvh_motion)
+    for k in a:
+        np.testing.assert_allclose(b[k], a[k], rtol=0, atol=1e-11)
+    path = tmp_path_factory.mktemp("a") / "a.bvh"
+    path.write_text(format_bvh(skel, motion, order=order))
+    file_skel, file_motion = load_bvh(path)
+    c = _fk_points(file_skel, file_motion)
+    for k in a:
+        np.testing.assert_allclose(c[k], a[k], rtol=0, atol=1e-11)
+
+
+# --------------------------------------------------------------------------- the number reader
+
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
+finite = st.floats(allow_nan=False, allow_infinity=False, width=64)
+tokens = st.one_of(
+    finite.map(repr),
+    finite.map(lambda v: f"{v:.4f}"),
+    finite.map(lambda v: f"{v:.6e}"),
+    finite.map(lambda v: f"{v:.17g}"),
+    st.floats(-1e6, 1e6).map(lambda v: f"{v:.{abs(hash(v)) % 10}f}"),
+    st.integers(-(10**20), 10**20).map(str),
+    st.from_regex(r"[+-]?[0-9]{0,9}\.?[0-9]{0,9}([eE][+-]?[0-9]{1,3})?", fullmatch=True),
+    st.text(alphabet="0123456789.-+eE", min_size=1, max_size=12),
+)
+
+
+@pytest.mark.slow
+@settings(max_examples=300, deadline=None)
+@given(st.lists(st.lists(tokens, max_size=8), min_size=1, max_size=20), st.sampled_from([" ", "\t", "  "]))
+def test_number_reader_is_float_exactly(lines, sep):
+    data = "\n".join(sep.join(line) for line in lines).encode()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = parse_numbers(data)
+    flat = [t for line in lines for t in line if t]
+    assert got.starts.size == len(flat)
+    for t, v, ok, s, e in zip(flat, got.values.tolist(), got.valid.tolist(), got.starts.tolist(), got.ends.tolist()):
+        assert data[s:e].decode() == t
+        want = bool(_NUMBER.fullmatch(t))
+        assert ok == want, t
+        if ok:
+            f = float(t)
+            assert v == f and math.copysign(1, v) == math.copysign(1, f), (t, v, f)
+
+
+def test_number_reader_on_tokens_at_the_edges_of_its_pieces(monkeypatch):
+    import ik_viewer.bvh._numbers as numbers
+
+    monkeypatch.setattr(numbers, "CHUNK_BYTES", 64)
+    rng = np.random.default_rng(5)
+    vals = rng.normal(0, 100, 3000)
+    text = io.StringIO()
+    for i, v in enumerate(vals):
+        text.write(f"{v:.{i % 9}f}" + ("\n" if i % 7 == 6 else " " * (1 + i % 3)))
+    data = text.getvalue().encode()
+    got = parse_numbers(data)
+    np.testing.assert_array_equal(got.values, [float(t) for t in data.split()])
+    assert got.valid.all()
