@@ -89,6 +89,8 @@ class Viewer:
         self._pending: list[it.Intent] = []
         self.pointer = Pointer()
         self._scene: SceneData | None = None
+        # The scene rectangle of the frame on screen: the mouse picks in what the user sees.
+        self._drawn_viewport: Viewport | None = None
         self._rescale = False
         self._cursor: tuple[float, float] | None = None  # from the last motion event
         self._frames_drawn = 0
@@ -159,6 +161,10 @@ class Viewer:
         pw = float(int(min(self.panel.width, w * 0.6)))
         return Viewport(pw, 0, max(w - pw, 1), max(h, 1))
 
+    def _picking_viewport(self) -> Viewport:
+        """The scene rectangle of the frame the user sees (the current one before the first frame)."""
+        return self._drawn_viewport or self.scene_viewport()
+
     # -- callbacks (run inside glfw.poll_events) ----------------------------------------
     def _mouse_free(self) -> bool:
         return self.pointer.active or not imgui.get_io().want_capture_mouse
@@ -171,18 +177,18 @@ class Viewer:
         if action == glfw.PRESS and self._mouse_free() and self._scene is not None:
             shift = bool(mods & glfw.MOD_SHIFT)
             s = self.controller.state
-            self._pending += self.pointer.press(button, x, y, shift, s, self._scene, self.scene_viewport())
+            self._pending += self.pointer.press(button, x, y, shift, s, self._scene, self._picking_viewport())
         elif action == glfw.RELEASE:
             self._pending += self.pointer.release(button, x, y)
 
     def _on_cursor(self, window: Any, x: float, y: float) -> None:
         self._cursor = (x, y)
         if self.pointer.active:
-            self._pending += self.pointer.move(x, y, self.controller.state, self.scene_viewport())
+            self._pending += self.pointer.move(x, y, self.controller.state, self._picking_viewport())
 
     def _on_scroll(self, window: Any, dx: float, dy: float) -> None:
         if self._mouse_free():
-            self._pending += self.pointer.scroll(dy, self.controller.state, self.scene_viewport())
+            self._pending += self.pointer.scroll(dy, self.controller.state, self._picking_viewport())
 
     def _on_key(self, window: Any, key: int, scancode: int, action: int, mods: int) -> None:
         if action == glfw.PRESS and key in KEY_NAMES:
@@ -223,7 +229,8 @@ class Viewer:
         if self.panel.probe.path is not None:
             self._frames_drawn += 1
             focused = bool(glfw.get_window_attrib(self.window, glfw.FOCUSED))
-            self.panel.probe.value("app", {"focused": focused, "frames": min(self._frames_drawn, 10)})
+            size = list(glfw.get_window_size(self.window))
+            self.panel.probe.value("app", {"focused": focused, "frames": min(self._frames_drawn, 10), "size": size})
             px = c.state.camera.project(c.state.target * c.state.scale, viewport)
             self.panel.probe.value("scene.target", {"px": [round(float(px[0]), 2), round(float(px[1]), 2)]})
         c.apply_all(self.panel.draw(c.state, viewport.x, viewport.height))
@@ -238,7 +245,10 @@ class Viewer:
         screen.use()
         screen.viewport = (0, 0, fb_w, fb_h)
         if fb_w > 0 and fb_h > 0:  # the opaque panel and the scene cover every pixel: no clear
-            self.renderer.present(self._scene, state.camera, viewport, screen, fb_w / max(win_w, 1), self._blit)
+            self.renderer.present(
+                self._scene, state.camera, viewport, screen, (fb_w, fb_h), fb_w / max(win_w, 1), self._blit
+            )
+        self._drawn_viewport = viewport
         screen.use()
         screen.viewport = (0, 0, fb_w, fb_h)
         imgui.backends.opengl3_render_draw_data(imgui.get_draw_data())

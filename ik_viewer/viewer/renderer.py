@@ -232,18 +232,23 @@ class Renderer:
         camera: OrbitCamera,
         viewport: Viewport,
         screen: moderngl.Framebuffer,
+        screen_size: tuple[int, int],
         framebuffer_scale: float = 1.0,
         blit: BlitFn | None = None,
     ) -> None:
         """Draw the scene anti-aliased into ``viewport`` of the window's ``screen``.
 
         Args:
+            screen_size: The window's framebuffer size now, pixels
+                (``glfw.get_framebuffer_size``). Not ``screen.size``: moderngl
+                reads that once, when the context is made, so after a resize it
+                is stale and the scene would land off by the change in height.
             blit: ``glBlitFramebuffer`` bound for this context, when available:
                 the samples are then resolved straight into the window, which
                 on llvmpipe saves about 4 ms over resolving into a texture and
                 drawing it.
         """
-        x, y, w, h = gl_viewport_for(viewport, screen.height, framebuffer_scale)
+        x, y, w, h = gl_viewport_for(viewport, screen_size[1], framebuffer_scale)
         if self.target is None or self.target.size != (w, h):
             if self.target is not None:
                 self.target.release()

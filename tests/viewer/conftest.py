@@ -21,6 +21,9 @@ from pathlib import Path
 
 import pytest
 
+SCREEN = (1920, 1080)
+"""Size of the test Xvfb's screen, pixels."""
+
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:
     for item in items:
@@ -77,7 +80,8 @@ def xserver() -> Iterator[str]:
     if shutil.which("Xvfb"):
         n = _free_display()
         proc = subprocess.Popen(
-            ["Xvfb", f":{n}", "-screen", "0", "1280x720x24", "-nolisten", "tcp"],
+            # Larger than the 1280x720 window, so that a test can make it bigger and still see all of it.
+            ["Xvfb", f":{n}", "-screen", "0", f"{SCREEN[0]}x{SCREEN[1]}x24", "-nolisten", "tcp"],
             stdout=subprocess.DEVNULL,
             stderr=subprocess.DEVNULL,
         )

@@ -20,10 +20,13 @@ from typing import Any
 
 import numpy as np
 import pytest
+import xscreen
+from conftest import SCREEN
 
 from ik_viewer import load_amc, load_asf
 from ik_viewer.fk import bone_frames
 from ik_viewer.resources import default_motion_path, default_skeleton_path
+from ik_viewer.viewer.scene import BACKGROUND, TARGET
 
 STEP_S = 0.12  # between input events, so the app polls between press and release
 
@@ -67,6 +70,27 @@ class App:
 
     def xdo(self, *args: str) -> None:
         subprocess.run(["xdotool", *args], env={**os.environ, "DISPLAY": self.display}, check=True, timeout=10)
+
+    def window_id(self) -> str:
+        r = subprocess.run(
+            ["xdotool", "search", "--onlyvisible", "--name", "^ik-viewer$"],
+            env={**os.environ, "DISPLAY": self.display},
+            capture_output=True,
+            text=True,
+            timeout=10,
+            check=True,
+        )
+        return r.stdout.split()[0]
+
+    def resize(self, width: int, height: int) -> dict[str, Any]:
+        """Resize the window as a user would; returns the probe once the app has drawn that size."""
+        self.xdo("windowsize", self.window_id(), str(width), str(height))
+        return self.wait_probe(lambda d: d.get("app", {}).get("size") == [width, height], f"a {width}x{height} frame")
+
+    def screen(self) -> np.ndarray:
+        """What the display shows now, ``(h, w, 3)`` RGB."""
+        time.sleep(0.3)  # let the frame after the last event reach the screen
+        return xscreen.grab(self.display, 0, 0, *SCREEN)
 
     def centre(self, name: str) -> tuple[int, int]:
         x0, y0, x1, y1 = self.probe()[name]["rect"]
@@ -151,6 +175,54 @@ def test_dragging_the_target_makes_the_effector_follow(app, frame0) -> None:  # 
     assert np.linalg.norm(effector - target) < 1e-2
     assert got["converged"] is True
     assert got["frame_ms_median"] > 0
+
+
+def rgb8(c: tuple[float, ...]) -> np.ndarray:
+    return np.round(np.asarray(c[:3]) * 255).astype(int)
+
+
+def target_pixels(shot: np.ndarray, x: float, y: float, half: int = 20) -> tuple[np.ndarray, int]:
+    """Centroid (window pixels) and count of the target-green pixels within ``half`` of ``(x, y)``.
+
+    The lit sphere is TARGET times a factor in [ambient, 1]; bones that poke out
+    of it hide a few of its pixels, so the centroid is compared, not one pixel.
+    """
+    x0, y0 = int(x) - half, int(y) - half
+    patch = shot[max(y0, 0) : int(y) + half + 1, max(x0, 0) : int(x) + half + 1].astype(float)
+    t = rgb8(TARGET).astype(float)
+    k = (patch @ t) / (t @ t)  # the shading factor of the best-fitting shade of the target colour
+    green = (k > 0.5) & (np.linalg.norm(patch - k[..., None] * t, axis=2) < 12)
+    rows, cols = np.nonzero(green)
+    if not rows.size:
+        return np.array([np.nan, np.nan]), 0
+    return np.array([cols.mean() + max(x0, 0) + 0.5, rows.mean() + max(y0, 0) + 0.5]), int(rows.size)
+
+
+def test_after_a_resize_the_scene_fills_the_window_and_the_drawn_target_is_grabbed(app) -> None:  # type: ignore[no-untyped-def]
+    # The scene was placed with the framebuffer height read at start-up: a band of
+    # the old height difference (230 px at 1500x950) stayed black, everything was
+    # drawn shifted by it, and a press on the visible target orbited instead.
+    a = app()
+    a.wait_ready()
+    for width, height in [(1500, 950), (800, 500)]:
+        x, y = a.resize(width, height)["scene.target"]["px"]
+        shot = a.screen().astype(int)
+        # The target is drawn where the camera maths puts it ...
+        centroid, count = target_pixels(shot, x, y)
+        # (The bug moved it by the change in height, 230 px here; the hand's bones hide part of it.)
+        assert count >= 12 and np.linalg.norm(centroid - (x, y)) < 6, (width, height, centroid, count)
+        # ... and the scene reaches every edge of the window right of the panel: no band.
+        for px, py in [(width - 3, 2), (width - 3, height - 3), (width - 3, height // 2)]:
+            assert np.abs(shot[py, px] - rgb8(BACKGROUND)).max() <= 2, (width, height, px, py)
+        assert np.abs(shot[height + 5, width // 2]).max() <= 2  # nothing drawn outside the window (black root)
+        # A drag from the drawn target moves it (an orbit would leave it elsewhere).
+        end = (x + 60, y - 45)
+        a.drag((x, y), end)
+        moved = a.wait_probe(lambda d, e=end: d["scene.target"]["px"] == pytest.approx(list(e), abs=1.5), "the drag")
+        assert moved["app"]["size"] == [width, height]
+    got = a.quit()
+    assert got["target_screen"] == pytest.approx(list(end), abs=1.5)
+    assert np.linalg.norm(np.array(got["effector"]) - np.array(got["target"])) < 1e-2
 
 
 def test_a_dof_locked_in_the_panel_does_not_move_when_dragging(app, frame0) -> None:  # type: ignore[no-untyped-def]
