@@ -20,7 +20,7 @@ from test_bvh_reference import check_against_reference, parse, positions, size_o
 
 import ik_viewer
 from ik_viewer.bvh import ORDERS, format_asf, format_bvh, load_bvh, to_acclaim, to_bvh
-from ik_viewer.bvh._numbers import parse_numbers
+from ik_viewer.bvh._numbers import padded, parse_numbers, token_at
 from ik_viewer.fk import bone_frames
 from ik_viewer.rotations import euler_matrix
 from ik_viewer.skeleton import Bone, Skeleton
@@ -197,21 +197,30 @@ tokens = st.one_of(
 
 @pytest.mark.slow
 @settings(max_examples=300, deadline=None)
-@given(st.lists(st.lists(tokens, max_size=8), min_size=1, max_size=20), st.sampled_from([" ", "\t", "  "]))
-def test_number_reader_is_float_exactly(lines, sep):
-    data = "\n".join(sep.join(line) for line in lines).encode()
+@given(
+    st.lists(st.lists(tokens, max_size=8), min_size=1, max_size=20),
+    st.sampled_from([" ", "\t", "  "]),
+    st.sampled_from(["\n", "\r\n", "\r"]),
+)
+def test_number_reader_is_float_exactly(lines, sep, end):
+    data = end.join(sep.join(line) for line in lines).encode()
+    b = padded(data)
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        got = parse_numbers(data)
+        got = parse_numbers(b)
     flat = [t for line in lines for t in line if t]
-    assert got.starts.size == len(flat)
-    for t, v, ok, s, e in zip(flat, got.values.tolist(), got.valid.tolist(), got.starts.tolist(), got.ends.tolist()):
-        assert data[s:e].decode() == t
-        want = bool(_NUMBER.fullmatch(t))
-        assert ok == want, t
+    assert got.values.size == len(flat)
+    assert got.per_line.tolist() == [len([t for t in line if t]) for line in lines]
+    bad = set(got.bad.tolist())
+    for i, (t, v) in enumerate(zip(flat, got.values.tolist())):
+        ok = bool(_NUMBER.fullmatch(t)) and math.isfinite(float(t))
+        assert (i not in bad) == ok, t
         if ok:
             f = float(t)
             assert v == f and math.copysign(1, v) == math.copysign(1, f), (t, v, f)
+    if flat:
+        line, text = token_at(b, got, len(flat) - 1)
+        assert text == flat[-1] and line == max(k for k, ln in enumerate(lines) if any(ln))
 
 
 def test_number_reader_on_tokens_at_the_edges_of_its_pieces(monkeypatch):
@@ -222,8 +231,10 @@ def test_number_reader_on_tokens_at_the_edges_of_its_pieces(monkeypatch):
     vals = rng.normal(0, 100, 3000)
     text = io.StringIO()
     for i, v in enumerate(vals):
-        text.write(f"{v:.{i % 9}f}" + ("\n" if i % 7 == 6 else " " * (1 + i % 3)))
+        text.write(f"{v:.{i % 9}f}" + ("\r\n" if i % 7 == 6 else " " * (1 + i % 3)))
+    text.write("x" * 1000 + " 1e999")  # a long token, a piece's end inside it, and one too large
     data = text.getvalue().encode()
-    got = parse_numbers(data)
-    np.testing.assert_array_equal(got.values, [float(t) for t in data.split()])
-    assert got.valid.all()
+    got = parse_numbers(padded(data))
+    np.testing.assert_array_equal(got.values[:-2], [float(t) for t in data.split()[:-2]])
+    assert got.bad.tolist() == [3000, 3001]
+    assert got.per_line.sum() == 3002 and got.per_line.size == data.count(b"\n") + 1

@@ -3,18 +3,22 @@
 :func:`parse_numbers` gives, for every token it accepts, the same float as
 Python's ``float(token)``, without a Python-level loop over the tokens. A token
 must be ``[+-]digits[.digits][(e|E)[+-]digits]``, with digits on at least one
-side of the point.
+side of the point. It also counts the tokens of every line, which is what a
+BVH reader checks; where a token is, and its text, are found again only for an
+error message (:func:`token_at`).
 
-Two paths, both exact:
+The bytes go through in pieces of CHUNK_BYTES, so that every array of a piece
+stays in the processor's cache and no large temporary array is allocated. Two
+paths, both exact:
 
-* **Plain decimals** (``-25.4911``: a sign, at most 8 digits before the point
-  and 8 after, 15 in all), the shape of nearly every BVH value. Tokens are
-  found from a byte mask; the 8 bytes before each point and the 8 bytes that
-  end each token are read as little-endian 64-bit words, and each word becomes
-  its 8-digit integer in a few multiplications (the SWAR method of Lemire's
-  "Quickly parsing eight digits"). The integer ``M`` of all the digits is then
-  exact (below 2**53) and ``M / 10**k`` is one correctly rounded division: the
-  same rounding as ``float``.
+* **Plain decimals** (``-25.4911``: a sign, at most 7 digits after the point,
+  13 in all), the shape of nearly every BVH value. The last 7 bytes of each
+  token and the white space after it are read as one little-endian 64-bit
+  word (and the 8 bytes before, for longer tokens); the point is taken out and
+  each word becomes its 8-digit integer in a few multiplications (the SWAR
+  method of Lemire's "Quickly parsing eight digits"). That integer is exact
+  (below 2**53), and over a power of ten it is one correctly rounded division:
+  the same rounding as ``float``.
 * **Everything else** (exponents, more digits, invalid tokens): each token
   becomes a column of a ``(width, n)`` byte matrix, checked and accumulated row
   by row; ``M * 10**E`` or ``M / 10**-E`` for ``|E| <= 22`` (exact powers of
@@ -30,9 +34,8 @@ import numpy as np
 from numpy.lib.stride_tricks import sliding_window_view
 from numpy.typing import NDArray
 
-CHUNK_BYTES = 1 << 17  # bytes per piece: the arrays of a piece stay in cache
+CHUNK_BYTES = 1 << 16  # bytes per piece: the arrays of a piece stay in cache
 MAX_WIDTH = 24  # the matrix path takes tokens up to this length; longer ones go one by one
-_SPACE = re.compile(rb"[\x00-\x20]")
 _NUMBER = re.compile(rb"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _POW10 = np.array([10.0**k for k in range(23)])  # exact
 _U = np.uint64
@@ -40,77 +43,113 @@ _LOW7 = _U(0x7F7F7F7F7F7F7F7F)
 _ZEROS = _U(0x3030303030303030)
 # _KEEP_HIGH[k] keeps the k bytes of a word that come last in memory (little-endian: the high ones).
 _KEEP_HIGH = np.array([(~((1 << (8 * (8 - k))) - 1)) & (2**64 - 1) for k in range(9)], dtype=np.uint64)
-_ZERO_FILL = np.array([0x3030303030303030 & ~int(m) for m in _KEEP_HIGH], dtype=np.uint64)
-# Indexed by the byte j of a word that holds the point (8: none): the bytes above and below
-# it, the factor that moves the bytes below up one place, whether a byte comes in from the
-# word before, and 10 ** (number of decimals).
-_ABOVE = np.array([(2**64 - 1) ^ ((1 << (8 * (j + 1))) - 1) for j in range(8)] + [2**64 - 1], dtype=np.uint64)
-_BELOW = np.array([(1 << (8 * j)) - 1 for j in range(8)] + [0], dtype=np.uint64)
-_SHIFT = np.array([256] * 8 + [1], dtype=np.uint64)
-_CARRY = np.array([1] * 8 + [0], dtype=np.uint64)
-_POW10_FRAC = np.array([10.0 ** (7 - j) for j in range(8)] + [1.0])
+# _KEEP_LAST7[k] keeps bytes 7-k..6 of a word: a token's last k bytes before the white space.
+_KEEP_LAST7 = np.array([(((1 << (8 * k)) - 1) << (8 * (7 - k))) for k in range(8)], dtype=np.uint64)
+_POW256 = np.array([1 << (8 * j) for j in range(8)], dtype=np.uint64)
+# 10 ** (8 - j) for a point at byte j (the digits read as M·10**(8 - j - n_decimals)), then negated.
+_DIVISOR = np.array([10.0 ** (8 - j) for j in range(8)] + [-(10.0 ** (8 - j)) for j in range(8)])
 
 
 @dataclass(frozen=True)
 class Numbers:
-    """The tokens of a text block.
+    """The tokens of a block of text.
 
     Attributes:
-        values: ``(n_tokens,)`` the value of each token (NaN where ``valid`` is False).
-        valid: ``(n_tokens,)`` whether each token is a decimal number.
-        starts, ends: ``(n_tokens,)`` byte range of each token in the block.
+        values: ``(n_tokens,)`` the value of each token, in order.
+        bad: Indices of the tokens that are not finite decimal numbers, in order.
+        per_line: ``(n_lines,)`` the number of tokens on each line.
+        breaks: ``(n_lines - 1,)`` the position of each line break (LF, CR or CRLF: its last byte).
     """
 
     values: NDArray[np.float64]
-    valid: NDArray[np.bool_]
-    starts: NDArray[np.intp]
-    ends: NDArray[np.intp]
+    bad: NDArray[np.intp]
+    per_line: NDArray[np.intp]
+    breaks: NDArray[np.intp]
 
 
-def parse_numbers(data: bytes) -> Numbers:
-    """Split ``data`` at white space (every byte up to 32 separates) and convert every token.
+PAD = 32  # white space the buffer must start and end with (at least MAX_WIDTH bytes)
 
-    Token offsets are into ``data``. The fast path wants ``data`` to start and
-    end with PAD bytes of white space (see :func:`padded`); without them ``data``
-    is copied once. The data goes through in pieces of about CHUNK_BYTES, so
-    that every array of a piece stays in the processor's cache.
+
+def padded(data: bytes) -> NDArray[np.uint8]:
+    """``data`` between PAD spaces on each side, as the byte array :func:`parse_numbers` reads."""
+    out = np.full(len(data) + 2 * PAD, 32, dtype=np.uint8)
+    out[PAD : PAD + len(data)] = np.frombuffer(data, dtype=np.uint8)
+    return out
+
+
+def line_breaks(b: NDArray[np.uint8]) -> NDArray[np.intp]:
+    """Positions of the line breaks of a byte array: every LF, and every CR not followed by LF."""
+    lf = b == 10
+    breaks = np.flatnonzero(lf)
+    cr = np.flatnonzero(b[:-1] == 13)
+    if cr.size:
+        lone = cr[~lf[cr + 1]]
+        if lone.size:
+            breaks = np.union1d(breaks, lone)
+    return breaks
+
+
+def parse_numbers(b: NDArray[np.uint8]) -> Numbers:
+    """Split the bytes ``b`` at white space (every byte up to 32) and convert every token.
+
+    Args:
+        b: ``(n,)`` uint8, starting and ending with at least PAD bytes of white
+            space (see :func:`padded`).
     """
-    offset = 0
-    if len(data) < 2 * PAD or data[:PAD].strip() or data[-PAD:].strip():
-        offset, data = PAD, padded(data)
-    b = np.frombuffer(data, dtype=np.uint8)
-    words = np.ndarray((b.size - 7,), dtype="<u8", buffer=data, strides=(1,))  # words[i]: bytes i..i+7
-    parts: list[tuple[NDArray[np.intp], NDArray[np.intp], NDArray[np.float64], NDArray[np.intp]]] = []
-    lo = PAD - 1  # b[lo] is white space, and so is the byte at every piece's end
-    while lo < b.size - 1:
-        hi = b.size - 1
-        if lo + CHUNK_BYTES < hi:
-            found = _SPACE.search(data, lo + CHUNK_BYTES)
-            hi = found.start() if found else hi
+    if b.size < 2 * PAD or (b[:PAD] > 32).any() or (b[-PAD:] > 32).any():
+        raise ValueError(f"parse_numbers needs {PAD} bytes of white space at each end")
+    b = np.ascontiguousarray(b)
+    words = np.ndarray((b.size - 7,), dtype="<u8", buffer=b, strides=(1,))  # words[i]: bytes i..i+7
+    breaks = line_breaks(b)
+    values = np.empty(b.size // 2 + 1)  # at most one token in two bytes; pages are touched as filled
+    n = 0
+    bad: list[NDArray[np.intp]] = []
+    before: list[NDArray[np.intp]] = []  # for each line break, the number of tokens before it
+    lo, end = PAD - 1, b.size - PAD  # b[lo] is white space, and so is b[end]
+    while lo < end:
+        hi = _next_space(b, min(lo + CHUNK_BYTES, end))
         m = b[lo : hi + 1] > 32
-        edges = np.flatnonzero(m[1:] != m[:-1]) + (lo + 1)
+        edges = np.flatnonzero(m[1:] != m[:-1])
+        edges += lo + 1
         starts, ends = edges[0::2], edges[1::2]
-        values = np.empty(starts.size)
-        others = _plain_block(b, words, starts, ends, values) if starts.size else starts
-        parts.append((starts, ends, values, others))
+        k = starts.size
+        if k:
+            out = values[n : n + k]
+            others = _plain_block(b, words, starts, ends, out)
+            if others.size:
+                bad.append(_general(b, starts[others], ends[others], out, others) + n)
+        i0, i1 = np.searchsorted(breaks, (lo + 1, hi + 1))
+        before.append(np.searchsorted(starts, breaks[i0:i1]) + n)
+        n += k
         lo = hi
-    starts = np.concatenate([q[0] for q in parts])
-    ends = np.concatenate([q[1] for q in parts])
-    values = np.concatenate([q[2] for q in parts])
-    first = np.cumsum([0] + [q[0].size for q in parts[:-1]])
-    others = np.concatenate([q[3] + k for q, k in zip(parts, first)])
-    valid = np.ones(starts.size, dtype=bool)
-    if others.size:
-        _general(data, b, starts[others], ends[others], values, valid, others)
-    return Numbers(values, valid, starts - offset, ends - offset)
+    counts = np.concatenate([[0], *before, [n]])
+    return Numbers(
+        values=values[:n],
+        bad=np.concatenate(bad) if bad else np.zeros(0, dtype=np.intp),
+        per_line=np.diff(counts),
+        breaks=breaks,
+    )
 
 
-PAD = 16
+def _next_space(b: NDArray[np.uint8], i: int) -> int:
+    """The first position at or after ``i`` holding white space (the buffer ends with some)."""
+    width = 64
+    while True:
+        found = np.flatnonzero(b[i : i + width] <= 32)
+        if found.size:
+            return i + int(found[0])
+        i, width = i + width, width * 2
 
 
-def padded(data: bytes) -> bytes:
-    """``data`` between PAD spaces on each side, the layout :func:`parse_numbers` reads fastest."""
-    return b" " * PAD + data + b" " * PAD
+def token_at(b: NDArray[np.uint8], numbers: Numbers, index: int) -> tuple[int, str]:
+    """The 0-based line and the text of token ``index`` (for error messages)."""
+    lines_before = np.cumsum(numbers.per_line)
+    line = int(np.searchsorted(lines_before, index, side="right"))
+    first = int(lines_before[line - 1]) if line else 0
+    lo = int(numbers.breaks[line - 1]) + 1 if line else 0
+    hi = int(numbers.breaks[line]) if line < numbers.breaks.size else b.size
+    text = b[lo:hi].tobytes().split()[index - first]
+    return line, text.decode("utf-8", errors="replace")
 
 
 def _parse8(x: NDArray[np.uint64]) -> NDArray[np.uint64]:
@@ -144,66 +183,62 @@ def _plain_block(
     """Fill ``out`` for the plain-decimal tokens of one block; return the indices (in the
     block) of the other tokens, whose ``out`` entries are left to the caller.
 
-    ``last`` is the 8 bytes that end a token: they hold its point when it has at
-    most 7 decimals. Removing the point (the bytes before it move up one place,
-    the byte before ``last`` comes in) leaves the digits right-aligned in one
-    word, or two for tokens over 8 bytes. Every byte left must be a digit but the
-    sign, which is the first byte; no other token is plain.
+    ``last`` is the word of a token's last 7 bytes and the white space after it.
+    The sign, the bytes before the token and that white space become '0'; a
+    point among the 7 bytes is taken out (the bytes after it move down one
+    place, so a token without one has its "point" in the white space). The digits
+    then read as ``M·10`` or ``M·100`` in one word (and the word before, for
+    tokens over 7 digits), and the value is that over ``10**(8 - j)``, j the
+    point's byte: one correctly rounded division. Every byte left must be a
+    digit, so no other token is plain.
     """
     lengths = ends - starts
     first = b[starts]
-    signed = (first == 45) | (first == 43)
-    last = words[ends - 8]
-    x = (last & _KEEP_HIGH[np.minimum(lengths, 8)]) ^ _U(0x2E2E2E2E2E2E2E2E)
-    points = ~(((x & _LOW7) + _LOW7) | x | _LOW7)  # the high bit of every '.' in the token's last 8 bytes
-    j = _first_marked_byte(points)
-    n_digits = lengths - signed - (j < 8)
-    k_low = np.clip(n_digits, 0, 8)
-    low = (last & _ABOVE[j]) | ((last & _BELOW[j]) * _SHIFT[j])
-    plain = (n_digits >= 1) & (n_digits <= 15) & ((points & (points - _U(1))) == 0)
-    wide = lengths.max() > 8
-    if wide:
-        prev = words[ends - 16]
-        low |= (prev >> _U(56)) * _CARRY[j]
-        k_high = np.clip(n_digits - 8, 0, 8)
-        high = (((prev * _SHIFT[j]) ^ _ZEROS) & _KEEP_HIGH[k_high]) ^ _ZEROS
-        plain &= _all_digits(high)
-    low = ((low ^ _ZEROS) & _KEEP_HIGH[k_low]) ^ _ZEROS  # bytes before the digits become '0'
-    plain &= _all_digits(low)
+    minus = first == 45
+    n_chars = lengths - (minus | (first == 43))  # digits and the point
+    last = words[ends - 7]
+    low = ((last ^ _ZEROS) & _KEEP_LAST7[np.minimum(n_chars, 7)]) ^ _ZEROS
+    x = low ^ _U(0x2E2E2E2E2E2E2E2E)
+    points = ~(((x & _LOW7) + _LOW7) | x | _LOW7)  # the high bit of every '.'
+    j = np.minimum(_first_marked_byte(points), 7)  # 7: no point, the white space after the token
+    below = _POW256[j] - _U(1)
+    low = (low & below) | ((low >> _U(8)) & ~below) | _U(0x30 << 56)
+    plain = _all_digits(low) & (n_chars > (j < 7))
     M = _parse8(low)
-    if wide:
+    if n_chars.max() > 7:
+        k_high = np.clip(n_chars - 7, 0, 8)  # the token's bytes in the word before
+        high = ((words[ends - 15] ^ _ZEROS) & _KEEP_HIGH[k_high]) ^ _ZEROS
+        plain &= _all_digits(high) & (n_chars - (j < 7) <= 13)  # M·100 stays below 2**53
         M += _parse8(high) * _U(10**8)
-    value = M.astype(np.float64)
-    value *= 1.0 - 2.0 * (first == 45)  # exact, and "-0" gives -0.0 as float() does
-    np.divide(value, _POW10_FRAC[j], out=out)
+    np.divide(M.astype(np.float64), _DIVISOR[j + 8 * minus], out=out)  # "-0" gives -0.0, as float() does
     return np.flatnonzero(~plain)
 
 
 def _general(
-    data: bytes,
     b: NDArray[np.uint8],
     starts: NDArray[np.intp],
     ends: NDArray[np.intp],
-    values: NDArray[np.float64],
-    valid: NDArray[np.bool_],
+    out: NDArray[np.float64],
     where: NDArray[np.intp],
-) -> None:
-    """Fill ``values`` and ``valid`` at ``where`` for the tokens ``starts``/``ends``."""
+) -> NDArray[np.intp]:
+    """Fill ``out`` at ``where`` for the tokens ``starts``/``ends``; return the ``where`` of the
+    tokens that are not finite decimal numbers (their ``out`` is NaN)."""
     lengths = ends - starts
     short = np.flatnonzero(lengths <= MAX_WIDTH)
-    sub_values = np.full(starts.size, np.nan)
-    sub_valid = np.zeros(starts.size, dtype=bool)
+    values = np.full(starts.size, np.nan)
+    valid = np.zeros(starts.size, dtype=bool)
     if short.size:
-        v, ok = _matrix(b, starts[short], lengths[short])
-        sub_values[short], sub_valid[short] = v, ok
-    checked = np.flatnonzero(sub_valid & np.isnan(sub_values))  # valid, beyond the exact fast path
-    if checked.size:
-        sub_values[checked] = [float(data[i:k]) for i, k in zip(starts[checked].tolist(), ends[checked].tolist())]
+        values[short], valid[short] = _matrix(b, starts[short], lengths[short])
+    checked = np.flatnonzero(valid & np.isnan(values))  # valid, beyond the exact fast path
+    for i in checked.tolist():
+        values[i] = float(b[starts[i] : ends[i]].tobytes())
     for i in np.flatnonzero(lengths > MAX_WIDTH).tolist():
-        token = data[starts[i] : ends[i]]
+        token = b[starts[i] : ends[i]].tobytes()
         if _NUMBER.fullmatch(token):
-            sub_values[i], sub_valid[i] = float(token), True
-    values[where], valid[where] = sub_values, sub_valid
+            values[i], valid[i] = float(token), True
+    valid &= np.isfinite(values)
+    out[where] = np.where(valid, values, np.nan)
+    return where[~valid]
 
 
 def _matrix(
@@ -215,8 +250,7 @@ def _matrix(
     is valid with a NaN value, for the caller to convert with ``float``.
     """
     width = int(lengths.max())
-    padded = np.concatenate([b, np.full(width, 32, dtype=np.uint8)])
-    T = np.ascontiguousarray(sliding_window_view(padded, width)[starts].T)  # (width, n)
+    T = np.ascontiguousarray(sliding_window_view(b, width)[starts].T)  # (width, n); b ends with PAD spaces
     row = np.arange(width)[:, None]
     T[row >= lengths] = 32  # bytes past a token's end become padding
     digit = T - np.uint8(48)

@@ -10,6 +10,7 @@ Every problem is a :class:`~ik_viewer.errors.ParseError` with its line.
 from __future__ import annotations
 
 import math
+import os
 import re
 import warnings
 from collections import deque
@@ -24,7 +25,7 @@ from ik_viewer.errors import ParseError
 from ik_viewer.skeleton import Motion, Skeleton
 
 from ._hierarchy import CHANNEL_TOKENS, EndSite, Joint, Vec3, skeleton_from_joint
-from ._numbers import PAD, parse_numbers
+from ._numbers import PAD, line_breaks, parse_numbers, token_at
 
 MAX_LINE_CHARS = 1 << 16
 READ_BYTES = 1 << 16
@@ -32,6 +33,7 @@ _BREAK = re.compile(rb"\r\n?|\n")
 _FRAMES = re.compile(r"frames\s*:?\s*(\S*)", re.IGNORECASE)
 _FRAME_TIME = re.compile(r"frame\s*time\s*:?\s*(\S*)", re.IGNORECASE)
 _KEYWORDS = {"HIERARCHY", "ROOT", "JOINT", "OFFSET", "CHANNELS", "END", "ENDSITE", "MOTION"}
+_NUMBER = re.compile(r"[+-]?(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")
 _CHANNEL_LIST = "Xposition, Yposition, Zposition, Xrotation, Yrotation or Zrotation"
 
 
@@ -83,9 +85,29 @@ class _Source:
             raise ParseError(self.path, self.line, "binary data (NUL byte); not a BVH text file")
         return raw.decode("utf-8", errors="replace")
 
-    def rest(self) -> bytes:
-        """Everything after the last line read."""
-        return self.buf[self.pos :] + self.f.read()
+    def rest(self, pad: int) -> NDArray[np.uint8]:
+        """Everything after the last line read, as bytes between ``pad`` spaces on each side.
+
+        Read straight into one array: no copy of the data is made.
+        """
+        tail = self.buf[self.pos :]
+        try:
+            size = os.fstat(self.f.fileno()).st_size - self.f.tell()
+        except (OSError, AttributeError, ValueError):
+            size = -1
+        if size < 0:
+            tail += self.f.read()
+            size = 0
+        out = np.empty(pad + len(tail) + size + pad, dtype=np.uint8)
+        out[:pad] = 32
+        out[pad : pad + len(tail)] = np.frombuffer(tail, dtype=np.uint8)
+        got = 0
+        if size:
+            readinto = self.f.readinto  # type: ignore[attr-defined]  # every binary file has it
+            got = readinto(out[pad + len(tail) : pad + len(tail) + size].data) or 0
+        end = pad + len(tail) + got
+        out[end:] = 32
+        return out[: end + pad]
 
 
 class _Tokens:
@@ -294,71 +316,37 @@ def _check_names(path: str, root: Joint) -> None:
             raise ParseError(path, j.line, f"duplicate joint name {j.name!r} (first at line {first.line})")
 
 
-def _frame_values(path: str, data: bytes, first_line: int, n_frames: int, n_values: int) -> NDArray[np.float64]:
-    """``(n_frames, n_values)`` from the frame lines; any problem names its line."""
-    if b"\r" in data:
-        data = data.replace(b"\r\n", b"\n").replace(b"\r", b"\n")
-    raw = np.frombuffer(data, dtype=np.uint8)
-    newlines = np.flatnonzero(raw == 10)
-    nul = np.flatnonzero(raw == 0)
+def _frame_values(
+    path: str, b: NDArray[np.uint8], first_line: int, n_frames: int, n_values: int
+) -> NDArray[np.float64]:
+    """``(n_frames, n_values)`` from the frame lines (``b``: their bytes, padded); a problem names its line."""
+    nul = np.flatnonzero(b == 0)
     if nul.size:
-        line = first_line + int(np.searchsorted(newlines, nul[0]))
+        line = first_line + int(np.searchsorted(line_breaks(b), nul[0]))
         raise ParseError(path, line, "binary data (NUL byte); not a BVH text file")
-    nums = parse_numbers(b" " * PAD + data + b" " * PAD)
-    starts, ends = nums.starts - PAD, nums.ends - PAD
-    if starts.size == n_frames * n_values and nums.valid.all() and np.isfinite(nums.values).all():
-        if n_frames == 0 or n_values == 0:
-            return nums.values.reshape(n_frames, n_values)
-        first = np.searchsorted(newlines, starts[::n_values])
-        last = np.searchsorted(newlines, ends[n_values - 1 :: n_values] - 1)
-        if np.array_equal(first, last) and (np.diff(first) > 0).all():
-            return nums.values.reshape(n_frames, n_values)
-    _frame_error(path, data, starts, ends, nums.values, nums.valid, newlines, first_line, n_frames, n_values)
-    raise AssertionError("unreachable")  # pragma: no cover
-
-
-def _frame_error(
-    path: str,
-    data: bytes,
-    starts: NDArray[np.intp],
-    ends: NDArray[np.intp],
-    values: NDArray[np.float64],
-    valid: NDArray[np.bool_],
-    newlines: NDArray[np.intp],
-    first_line: int,
-    n_frames: int,
-    n_values: int,
-) -> None:
-    """Raise the error of the first frame line that is wrong."""
-    line_of = np.searchsorted(newlines, starts)
-    n_lines = newlines.size + 1
-    per_line = np.bincount(line_of, minlength=n_lines)
-    filled = np.flatnonzero(per_line)
+    nums = parse_numbers(b)
+    filled = nums.per_line[nums.per_line != 0]
+    if not nums.bad.size and (filled.size == n_frames or n_values == 0) and (filled == n_values).all():
+        return nums.values.reshape(n_frames, n_values)  # (no channels: the frame lines are blank)
     problems: list[tuple[int, str]] = []
-    bad = np.flatnonzero(~valid | ~np.isfinite(values))
-    if bad.size:
-        i = int(bad[0])
-        token = data[starts[i] : ends[i]].decode("utf-8", errors="replace")
-        kind = "a number" if not valid[i] else "a finite number"
-        problems.append((int(line_of[i]), f"expected {kind} in frame line, got {token[:40]!r}"))
-    wrong = np.flatnonzero((per_line != 0) & (per_line != n_values))
+    if nums.bad.size:
+        line, token = token_at(b, nums, int(nums.bad[0]))
+        kind = "a finite number" if _NUMBER.fullmatch(token) else "a number"
+        problems.append((line, f"expected {kind} in frame line, got {token[:40]!r}"))
+    lines = np.flatnonzero(nums.per_line)
+    wrong = np.flatnonzero(filled != n_values)
     if wrong.size:
         k = int(wrong[0])
-        frame = int(np.searchsorted(filled, k)) + 1
-        problems.append(
-            (
-                k,
-                f"frame {frame} has {int(per_line[k])} values; expected {n_values} (one per channel of the hierarchy)",
-            )
-        )
+        message = f"frame {k + 1} has {int(filled[k])} values; expected {n_values} (one per channel of the hierarchy)"
+        problems.append((int(lines[k]), message))
     if filled.size > n_frames:
-        k = int(filled[n_frames])
-        problems.append((k, f"'Frames: {n_frames}' but here is frame line {n_frames + 1}"))
+        problems.append((int(lines[n_frames]), f"'Frames: {n_frames}' but here is frame line {n_frames + 1}"))
     if problems:
         line, message = min(problems)
         raise ParseError(path, first_line + line, message)
-    lines_in_data = newlines.size + (1 if data and not data.endswith(b"\n") else 0)
-    last = first_line - 1 + lines_in_data  # the file's last line
+    # Too few lines: name the file's last line (a final line break ends it, it starts none).
+    text = b[PAD:-PAD]
+    last = first_line - 1 + nums.breaks.size + (1 if text.size and text[-1] not in (10, 13) else 0)
     raise ParseError(path, last, f"'Frames: {n_frames}' but the file has {filled.size} frame lines")
 
 
@@ -390,7 +378,7 @@ def load_bvh(path: PathLike) -> tuple[Skeleton, Motion]:
         _check_names(p, roots[0])
         first_line = src.line + 1
         n_values = sum(len(j.channels) for r in roots for j in r.walk())
-        values = _frame_values(p, src.rest(), first_line, n_frames, n_values)
+        values = _frame_values(p, src.rest(PAD), first_line, n_frames, n_values)
     if len(roots) > 1:
         warnings.warn(
             f"{p}: {len(roots)} ROOTs ({', '.join(r.name for r in roots)}); loaded only the first, {roots[0].name}",
@@ -398,7 +386,7 @@ def load_bvh(path: PathLike) -> tuple[Skeleton, Motion]:
             stacklevel=2,
         )
     skel, pose_of_channel = skeleton_from_joint(roots[0], name=Path(p).stem, path=p)
-    pose = np.zeros((n_frames, skel.n_dofs))
-    pose[:, pose_of_channel] = values[:, : pose_of_channel.size]
-    pose[:, skel.rotation_mask()] *= math.pi / 180.0
+    channel_of_pose = np.argsort(pose_of_channel)  # every pose value is one channel of the first ROOT
+    pose = values.take(channel_of_pose, axis=1)
+    pose *= np.where(skel.rotation_mask(), math.pi / 180.0, 1.0)
     return skel, Motion(pose, np.arange(1, n_frames + 1), frame_time=frame_time)
