@@ -3,13 +3,18 @@
 What it measures (issue #4, "Speed and resources"):
 
 1. The median frame time at 1280x720 with the panel, a full CMU skeleton and
-   the solver running every frame (the target moves on a circle, so every
-   frame has work to do), vsync off. For comparison, in the same run: the
-   same frames without the solver, and without MSAA.
+   the target dragged with the mouse: the pointer events go through the
+   window's own input path (imgui's GLFW callbacks, which chain to the
+   viewer's), and the pointer circles, so the solver has work in every frame.
+   vsync off. For comparison, in the same run: the same drag without the
+   solver, and without MSAA. A frame's time is its work (events, panel,
+   solve, draw, swap); the viewer draws only when a frame is due and never
+   counts the time it waits for events.
 2. Memory over 10,000 frames: resident set size (RSS) sampled along the way.
 3. Memory over 100 skeleton reloads through the controller (the panel's Load
    path), and the number of live moderngl buffers before and after, to show
    that GPU buffers are released rather than piling up.
+4. Idle: CPU time and frames drawn over a few seconds with no input.
 
 Run:  python benchmarks/bench_render.py            (about 3-4 minutes)
       python benchmarks/bench_render.py --quick    (fewer frames, for a smoke test)
@@ -29,6 +34,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from _common import SAMPLES
@@ -72,16 +78,69 @@ def live_buffers() -> int:
     )
 
 
+class Drag:
+    """A mouse drag of the target through the window's input path, one pointer event per frame.
+
+    The events go to imgui's GLFW callbacks, which chain to the viewer's, exactly
+    as a real pointer's do; the real pointer is warped along so that imgui's own
+    per-frame cursor query agrees.
+    """
+
+    RADIUS_PX = 60.0
+    PERIOD = 240  # frames per circle
+
+    def __init__(self, viewer: Any) -> None:
+        self.v = viewer
+        self.grab = (0.0, 0.0)
+        self.k = 0  # pointer events so far: the circle goes on across runs
+
+    def _pointer(self, x: float, y: float) -> None:
+        import glfw
+        from imgui_bundle import imgui
+
+        glfw.set_cursor_pos(self.v.window, x, y)
+        imgui.backends.glfw_cursor_pos_callback(self.v._addr, x, y)
+
+    def press(self) -> None:
+        """Put the pointer on the target and press the left button."""
+        import glfw
+        from imgui_bundle import imgui
+
+        self.v.run(max_frames=3)  # the start-up frames: the target's pixel is known
+        s = self.v.controller.state
+        px = s.camera.project(s.target * s.scale, self.v.scene_viewport())
+        self.grab = (float(px[0]), float(px[1]))
+        self._pointer(*self.grab)
+        imgui.backends.glfw_mouse_button_callback(self.v._addr, glfw.MOUSE_BUTTON_LEFT, glfw.PRESS, 0)
+        self.v.run(max_frames=1)
+        if self.v.pointer.mode.value != "drag_target":
+            sys.exit(f"the press at {self.grab} did not grab the target ({self.v.pointer.mode})")
+
+    def step(self, v: Any, n: int) -> None:
+        """Move the pointer to the next point of the circle (``on_frame`` of ``Viewer.run``)."""
+        self.k += 1
+        a = 2 * math.pi * self.k / self.PERIOD
+        self._pointer(self.grab[0] + self.RADIUS_PX * (math.cos(a) - 1), self.grab[1] + self.RADIUS_PX * math.sin(a))
+
+    def release(self) -> None:
+        import glfw
+        from imgui_bundle import imgui
+
+        imgui.backends.glfw_mouse_button_callback(self.v._addr, glfw.MOUSE_BUTTON_LEFT, glfw.RELEASE, 0)
+        self.v.run(max_frames=1)
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--display", help="use this X display instead of starting Xvfb")
     ap.add_argument("--timed-frames", type=int, default=2000)
     ap.add_argument("--soak-frames", type=int, default=10_000)
     ap.add_argument("--reloads", type=int, default=100)
-    ap.add_argument("--quick", action="store_true", help="300 timed frames, 1000 soak frames, 20 reloads")
+    ap.add_argument("--idle-seconds", type=float, default=5.0)
+    ap.add_argument("--quick", action="store_true", help="300 timed frames, 1000 soak frames, 20 reloads, 3 s idle")
     args = ap.parse_args()
     if args.quick:
-        args.timed_frames, args.soak_frames, args.reloads = 300, 1000, 20
+        args.timed_frames, args.soak_frames, args.reloads, args.idle_seconds = 300, 1000, 20, 3.0
 
     xvfb = None
     if args.display:
@@ -111,18 +170,7 @@ def main() -> int:
     c = viewer.controller
     gl = viewer.ctx.info
     print(f"GL: {gl['GL_RENDERER']} | {gl['GL_VERSION']} | window 1280x720, MSAA 4x, vsync off, panel on")
-    home = c.state.target.copy()
-    reach = 0.25 * float(
-        np.linalg.norm(c.state.effector_position - c.state.frames.start_world[skel.index("lowerback")])
-    )
     solve_ms: list[float] = []
-
-    def circle(v: Viewer, n: int) -> None:
-        """Move the target every frame (the solver always has work)."""
-        a = 2 * math.pi * n / 240
-        v.controller.apply(
-            it.SetTarget(tuple(home + reach * np.array([math.cos(a) - 1, math.sin(a), 0.3 * math.sin(a)])))
-        )
 
     # Time the solver inside the frame by wrapping the controller's tick.
     tick = c.tick
@@ -133,22 +181,25 @@ def main() -> int:
         solve_ms.append((time.perf_counter() - t0) * 1000)
 
     c.tick = timed_tick  # type: ignore[method-assign]
+    drag = Drag(viewer)
 
-    def timed_run(v: Viewer, frames: int, solver: bool) -> float:
-        v.run(max_frames=60, on_frame=circle if solver else None)  # warm-up
+    def timed_run(v: Viewer, frames: int) -> float:
+        v.run(max_frames=60, on_frame=drag.step)  # warm-up
         v.frame_ms.clear()
         solve_ms.clear()
-        v.run(max_frames=frames, on_frame=circle if solver else None)
+        v.run(max_frames=frames, on_frame=drag.step)
         return float(np.median(v.frame_ms))
 
     # 1. Frame time.
-    with_solver = timed_run(viewer, args.timed_frames, True)
+    drag.press()
+    with_solver = timed_run(viewer, args.timed_frames)
     p90 = float(np.percentile(viewer.frame_ms, 90))
     solver_share = float(np.median(solve_ms))
     iters = c.state.status.iterations
-    c.apply(it.ResetPose())
-    without_solver = timed_run(viewer, args.timed_frames // 2, False)
-    print(f"\n1. frame time (median over {args.timed_frames} frames)")
+    c.apply(it.SetSolveContinuously(False))
+    without_solver = timed_run(viewer, args.timed_frames // 2)
+    c.apply(it.SetSolveContinuously(True))
+    print(f"\n1. frame time while dragging the target (median over {args.timed_frames} frames)")
     print(
         f"   solver every frame, MSAA 4x : {with_solver:6.2f} ms  (p90 {p90:.2f} ms;"
         f" controller tick {solver_share:.2f} ms, last solve {iters} iterations)"
@@ -165,11 +216,7 @@ def main() -> int:
     chunk = max(args.soak_frames // 10, 1)
     done = 0
     while done < args.soak_frames:
-
-        def shifted(v: Viewer, n: int, base: int = done) -> None:
-            circle(v, n + base)
-
-        viewer.run(max_frames=chunk, on_frame=shifted)
+        viewer.run(max_frames=chunk, on_frame=drag.step)
         done += chunk
         samples.append((done, rss_mib()))
     soak_s = time.perf_counter() - t0
@@ -183,7 +230,7 @@ def main() -> int:
     # 3. Reloads.
     print(f"\n3. memory over {args.reloads} skeleton reloads (alternating {asf.name} and the bundled humanoid)")
     paths = [str(asf), str(default_skeleton_path())]
-    viewer.run(max_frames=5)
+    viewer.run(max_frames=5, on_frame=drag.step)
     buf0, rss0 = live_buffers(), rss_mib()
     rss_at: list[float] = []
     for k in range(args.reloads):
@@ -191,7 +238,7 @@ def main() -> int:
         if c.state.error:
             print("   load failed:", c.state.error)
             break
-        viewer.run(max_frames=3, on_frame=circle)
+        viewer.run(max_frames=3, on_frame=drag.step)
         if (k + 1) % max(args.reloads // 5, 1) == 0:
             rss_at.append(rss_mib())
     buf1, rss1 = live_buffers(), rss_mib()
@@ -204,14 +251,25 @@ def main() -> int:
     gc.collect()
     alive = sum(1 for o in gc.get_objects() if isinstance(o, Skeleton))
     print(f"   live Skeleton objects after the reloads: {alive} (the current one and this script's own)")
+    drag.release()
+
+    # 4. Idle.
+    viewer.run(max_seconds=1.0)  # the frames owed after the last input
+    drawn0, cpu0, t0 = len(viewer.frame_ms), time.process_time(), time.perf_counter()
+    viewer.run(max_seconds=args.idle_seconds)
+    idle_s = time.perf_counter() - t0
+    cpu = (time.process_time() - cpu0) / idle_s
+    print(f"\n4. idle for {idle_s:.1f} s: {100 * cpu:.2f} % of one core, {len(viewer.frame_ms) - drawn0} frames drawn")
+    print(f"   target <= 2 %: {'MET' if cpu <= 0.02 else 'MISSED'}")
     viewer.close()
 
     # Baseline in the same run: the same frames without MSAA.
     viewer = make_viewer(0)
     c = viewer.controller
     c.tick = timed_tick  # type: ignore[method-assign]
-    home = c.state.target.copy()
-    no_msaa = timed_run(viewer, args.timed_frames // 2, True)
+    drag = Drag(viewer)
+    drag.press()
+    no_msaa = timed_run(viewer, args.timed_frames // 2)
     viewer.close()
     print(
         "\nbaseline, same run: solver every frame, no MSAA: "

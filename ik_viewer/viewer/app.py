@@ -3,6 +3,10 @@
 Each frame, in a fixed order: poll events (mouse and keys become intents),
 apply them, draw the panel (more intents), apply those, advance the
 controller (playback, solver), draw the scene, draw the panel, swap.
+
+Frames are drawn only when one is due (:mod:`ik_viewer.viewer.redraw`); in
+between, the loop sleeps in ``glfw.wait_events_timeout``, so an idle window
+costs almost no CPU. Frame times count a frame's work, never that sleep.
 """
 
 from __future__ import annotations
@@ -31,6 +35,7 @@ from .dump import state_json, write_state
 from .interaction import Pointer, key_intents
 from .panel import PANEL_WIDTH, Panel
 from .png import write_png
+from .redraw import Redraw, animating
 from .renderer import MSAA_SAMPLES, BlitFn, Renderer
 from .scene import SceneData, build_scene
 from .timing import FrameTimes
@@ -94,6 +99,8 @@ class Viewer:
         self._rescale = False
         self._cursor: tuple[float, float] | None = None  # from the last motion event
         self._frames_drawn = 0
+        self.redraw = Redraw()
+        self._playing = False  # playback ran through the last frame: its dt counts
         glfw.ERROR_REPORTING = "ignore"  # errors are reported below, in one line, not as warnings
         if not glfw.init():
             _, desc = glfw.get_error()
@@ -120,17 +127,23 @@ class Viewer:
         self.renderer = Renderer(self.ctx, samples=msaa)
         self._blit = gl_blit_function()
 
-        # Our callbacks first: imgui's GLFW backend chains to them.
+        # Our callbacks first: imgui's GLFW backend chains to them. Every event owes frames.
         glfw.set_mouse_button_callback(self.window, self._on_button)
         glfw.set_cursor_pos_callback(self.window, self._on_cursor)
         glfw.set_scroll_callback(self.window, self._on_scroll)
         glfw.set_key_callback(self.window, self._on_key)
+        glfw.set_char_callback(self.window, lambda *_: self._event())
+        glfw.set_window_focus_callback(self.window, lambda *_: self._event())
+        glfw.set_cursor_enter_callback(self.window, lambda *_: self._event())
+        glfw.set_window_refresh_callback(self.window, lambda *_: self._event())  # exposed
+        glfw.set_framebuffer_size_callback(self.window, lambda *_: self._event())
         glfw.set_drop_callback(self.window, self._on_drop)  # type: ignore[arg-type]  # the stub is wrong
         glfw.set_window_content_scale_callback(self.window, self._on_content_scale)
         imgui.create_context()
         implot.create_context()
         io = imgui.get_io()
         io.set_ini_filename("")
+        io.config_input_text_cursor_blink = False  # a blinking cursor would need frames while idle
         self.ui_scale = self._ui_scale()
         imgui.get_style().scale_all_sizes(self.ui_scale)
         imgui.get_style().font_scale_dpi = self.ui_scale
@@ -165,11 +178,15 @@ class Viewer:
         """The scene rectangle of the frame the user sees (the current one before the first frame)."""
         return self._drawn_viewport or self.scene_viewport()
 
-    # -- callbacks (run inside glfw.poll_events) ----------------------------------------
+    # -- callbacks (run inside glfw.poll_events and glfw.wait_events_timeout) ------------
+    def _event(self) -> None:
+        self.redraw.input(time.perf_counter())
+
     def _mouse_free(self) -> bool:
         return self.pointer.active or not imgui.get_io().want_capture_mouse
 
     def _on_button(self, window: Any, button: int, action: int, mods: int) -> None:
+        self._event()
         # Where the pointer was when this press happened: the last motion event,
         # not glfw.get_cursor_pos(), which asks the X server where it is *now*
         # (on a busy machine the drag may be over by the time events are read).
@@ -182,23 +199,28 @@ class Viewer:
             self._pending += self.pointer.release(button, x, y)
 
     def _on_cursor(self, window: Any, x: float, y: float) -> None:
+        self._event()
         self._cursor = (x, y)
         if self.pointer.active:
             self._pending += self.pointer.move(x, y, self.controller.state, self._picking_viewport())
 
     def _on_scroll(self, window: Any, dx: float, dy: float) -> None:
+        self._event()
         if self._mouse_free():
             self._pending += self.pointer.scroll(dy, self.controller.state, self._picking_viewport())
 
     def _on_key(self, window: Any, key: int, scancode: int, action: int, mods: int) -> None:
+        self._event()
         if action == glfw.PRESS and key in KEY_NAMES:
             typing = imgui.get_io().want_capture_keyboard
             self._pending += key_intents(KEY_NAMES[key], bool(mods & glfw.MOD_CONTROL), typing)
 
     def _on_drop(self, window: Any, paths: list[str]) -> None:
+        self._event()
         self._pending.append(it.LoadFiles(tuple(paths)))
 
     def _on_content_scale(self, window: Any, sx: float, sy: float) -> None:
+        self._event()
         self._rescale = True  # moved to a monitor with another DPI
 
     def _apply_scale(self) -> None:
@@ -212,16 +234,24 @@ class Viewer:
 
     # -- the loop ---------------------------------------------------------------------
     def frame(self) -> None:
-        """One frame: events, panel, controller, scene, panel drawing, swap."""
+        """One frame: events, panel, controller, scene, panel drawing, swap.
+
+        Its time, from here to after the swap, goes into ``frame_ms`` (and the
+        controller's fps); the wait for events before it does not.
+        """
         t0 = time.perf_counter()
-        dt, self._last = t0 - self._last, t0
+        # Playback advances by the time since the last frame only if it was playing
+        # then too: after an idle minute, Play starts from the frame shown.
+        dt = t0 - self._last if self._playing else 0.0
+        self._last = t0
         glfw.poll_events()
         if self._rescale:
             self._apply_scale()
         c = self.controller
         viewport = self.scene_viewport()
         c.viewport = viewport
-        c.apply_all(self._take_pending())
+        applied = self._take_pending()
+        c.apply_all(applied)
 
         imgui.backends.opengl3_new_frame()
         imgui.backends.glfw_new_frame()
@@ -233,10 +263,13 @@ class Viewer:
             self.panel.probe.value("app", {"focused": focused, "frames": min(self._frames_drawn, 10), "size": size})
             px = c.state.camera.project(c.state.target * c.state.scale, viewport)
             self.panel.probe.value("scene.target", {"px": [round(float(px[0]), 2), round(float(px[1]), 2)]})
-        c.apply_all(self.panel.draw(c.state, viewport.x, viewport.height))
+        asked = self.panel.draw(c.state, viewport.x, viewport.height)
+        c.apply_all(asked)
         imgui.render()
 
+        busy = animating(c.state)
         c.tick(dt)
+        self._playing = c.state.playing
         state = c.state
         self._scene = build_scene(state)
         fb_w, fb_h = glfw.get_framebuffer_size(self.window)
@@ -252,12 +285,46 @@ class Viewer:
         screen.use()
         screen.viewport = (0, 0, fb_w, fb_h)
         imgui.backends.opengl3_render_draw_data(imgui.get_draw_data())
-        if state.pending_screenshot:
-            c.apply(self._screenshot(state.pending_screenshot, fb_w, fb_h))
+        shot = state.pending_screenshot
+        if shot:
+            c.apply(self._screenshot(shot, fb_w, fb_h))
         glfw.swap_buffers(self.window)
-        ms = (time.perf_counter() - t0) * 1000.0
+        t1 = time.perf_counter()
+        ms = (t1 - t0) * 1000.0
         self.frame_ms.append(ms)
         c.apply(it.FrameTimed(ms))
+        self.redraw.drawn(t1)
+        if applied or asked or busy or shot:
+            self.redraw.changed()  # the panel was drawn before these took effect
+
+    def frame_due(self) -> bool:
+        """Whether a frame is due now (see :mod:`ik_viewer.viewer.redraw`)."""
+        # imgui takes at most one press or release of each key and button per frame
+        # (its trickled input queue): typed text needs a frame per key.
+        backlog = len(imgui.get_current_context().input_events_queue) > 0
+        busy = backlog or bool(self._pending) or animating(self.controller.state)
+        return self.redraw.due(time.perf_counter(), busy, self.panel.busy)
+
+    def wait_for_frame(self, deadline: float | None = None) -> bool:
+        """Sleep in ``glfw.wait_events_timeout`` until a frame is due; True when one is.
+
+        Events are handled in there (their callbacks queue intents and owe
+        frames). Returns False when the window should close or, with a
+        ``deadline`` (``time.perf_counter`` seconds), when it passes first.
+        """
+        while not self.should_close():
+            if self.frame_due():
+                return True
+            now = time.perf_counter()
+            if deadline is not None and now >= deadline:
+                return False
+            timeout = self.redraw.timeout(now, self.panel.busy)
+            glfw.wait_events_timeout(timeout if deadline is None else min(timeout, deadline - now))
+        return False
+
+    def request_frame(self) -> None:
+        """Owe one frame (for scripts that change the controller's state directly)."""
+        self.redraw.changed()
 
     def _take_pending(self) -> list[it.Intent]:
         out, self._pending = self._pending, []
@@ -278,14 +345,33 @@ class Viewer:
         """True once the window was closed or Quit was asked for."""
         return bool(glfw.window_should_close(self.window)) or self.controller.state.quit_requested
 
-    def run(self, max_frames: int | None = None, on_frame: Callable[[Viewer, int], None] | None = None) -> None:
-        """Run frames until the window closes (or ``max_frames`` frames)."""
+    def run(
+        self,
+        max_frames: int | None = None,
+        on_frame: Callable[[Viewer, int], None] | None = None,
+        max_seconds: float | None = None,
+    ) -> int:
+        """Draw frames as they fall due until the window closes, ``max_frames`` were drawn or ``max_seconds`` passed.
+
+        Args:
+            max_frames: Stop after this many frames.
+            on_frame: Called before waiting for each frame, with the frame's number
+                (scripts and benchmarks inject input there).
+            max_seconds: Stop after this long, even while idle.
+
+        Returns:
+            The number of frames drawn.
+        """
+        deadline = None if max_seconds is None else time.perf_counter() + max_seconds
         n = 0
-        while not self.should_close() and (max_frames is None or n < max_frames):
+        while max_frames is None or n < max_frames:
             if on_frame is not None:
                 on_frame(self, n)
+            if not self.wait_for_frame(deadline):
+                break
             self.frame()
             n += 1
+        return n
 
     def median_frame_ms(self, skip: int = 5) -> float:
         """Median frame time, leaving out the first ``skip`` frames (start-up) when there are more."""

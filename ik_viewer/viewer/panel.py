@@ -101,6 +101,11 @@ class Panel:
         self.settings_error: str | None = None
 
     @property
+    def busy(self) -> bool:
+        """True while the panel waits on something outside the window (a file dialog)."""
+        return self._dialog is not None
+
+    @property
     def width(self) -> float:
         """Panel width in window pixels."""
         return PANEL_WIDTH * self.scale

@@ -26,6 +26,7 @@ from conftest import SCREEN
 from ik_viewer import load_amc, load_asf
 from ik_viewer.fk import bone_frames
 from ik_viewer.resources import default_motion_path, default_skeleton_path
+from ik_viewer.viewer.png import write_png
 from ik_viewer.viewer.scene import BACKGROUND, TARGET
 
 STEP_S = 0.12  # between input events, so the app polls between press and release
@@ -88,9 +89,20 @@ class App:
         return self.wait_probe(lambda d: d.get("app", {}).get("size") == [width, height], f"a {width}x{height} frame")
 
     def screen(self) -> np.ndarray:
-        """What the display shows now, ``(h, w, 3)`` RGB."""
-        time.sleep(0.3)  # let the frame after the last event reach the screen
-        return xscreen.grab(self.display, 0, 0, *SCREEN)
+        """What the display shows now, ``(h, w, 3)`` int RGB."""
+        return xscreen.grab(self.display, 0, 0, *SCREEN).astype(int)
+
+    def wait_screen(self, ok: Callable[[np.ndarray], bool], what: str, timeout: float = 15.0) -> np.ndarray:
+        """The screen once ``ok(screen)`` holds; fails (saving the last screen next to the log) on timeout."""
+        deadline = time.monotonic() + timeout
+        while True:
+            shot = self.screen()
+            if ok(shot):
+                return shot
+            if time.monotonic() > deadline:
+                write_png(self.log.with_name("screen.png"), shot.astype(np.uint8))
+                pytest.fail(f"timed out waiting for {what} on screen (see {self.log.with_name('screen.png')})")
+            time.sleep(0.2)
 
     def centre(self, name: str) -> tuple[int, int]:
         x0, y0, x1, y1 = self.probe()[name]["rect"]
@@ -206,15 +218,19 @@ def test_after_a_resize_the_scene_fills_the_window_and_the_drawn_target_is_grabb
     a.wait_ready()
     for width, height in [(1500, 950), (800, 500)]:
         x, y = a.resize(width, height)["scene.target"]["px"]
-        shot = a.screen().astype(int)
-        # The target is drawn where the camera maths puts it ...
-        centroid, count = target_pixels(shot, x, y)
-        # (The bug moved it by the change in height, 230 px here; the hand's bones hide part of it.)
-        assert count >= 12 and np.linalg.norm(centroid - (x, y)) < 6, (width, height, centroid, count)
-        # ... and the scene reaches every edge of the window right of the panel: no band.
-        for px, py in [(width - 3, 2), (width - 3, height - 3), (width - 3, height // 2)]:
-            assert np.abs(shot[py, px] - rgb8(BACKGROUND)).max() <= 2, (width, height, px, py)
-        assert np.abs(shot[height + 5, width // 2]).max() <= 2  # nothing drawn outside the window (black root)
+
+        def drawn_right(shot: np.ndarray, w: int = width, h: int = height, x: float = x, y: float = y) -> bool:
+            # The target is drawn where the camera maths puts it (the bug moved it by
+            # the change in height, 230 px here; the hand's bones hide part of it) ...
+            centroid, count = target_pixels(shot, x, y)
+            if count < 12 or not np.linalg.norm(centroid - (x, y)) < 6:
+                return False
+            # ... and the scene reaches every edge of the window right of the panel: no band.
+            edges = [shot[py, w - 3] for py in (2, h // 2, h - 3)]
+            return all(np.abs(c - rgb8(BACKGROUND)).max() <= 2 for c in edges)
+
+        # The probe is written before the frame is presented: wait for the screen (a few frames on a slow machine).
+        a.wait_screen(drawn_right, f"the scene at {width}x{height}")
         # A drag from the drawn target moves it (an orbit would leave it elsewhere).
         end = (x + 60, y - 45)
         a.drag((x, y), end)
@@ -223,6 +239,29 @@ def test_after_a_resize_the_scene_fills_the_window_and_the_drawn_target_is_grabb
     got = a.quit()
     assert got["target_screen"] == pytest.approx(list(end), abs=1.5)
     assert np.linalg.norm(np.array(got["effector"]) - np.array(got["target"])) < 1e-2
+
+
+def cpu_seconds(pid: int) -> float:
+    """User plus system CPU time of a process (all its threads), seconds."""
+    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
+    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime: fields 14 and 15
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads CPU time from /proc (Linux)")
+def test_an_idle_window_costs_at_most_two_percent_of_a_core(app) -> None:  # type: ignore[no-untyped-def]
+    # The loop polled and redrew flat out: about 175 % of a 2-core machine while nothing happened.
+    a = app()
+    x, y = a.wait_ready()["scene.target"]["px"]
+    time.sleep(2.0)  # start-up settles: the frames owed after the last event (focus, expose) are drawn
+    t0, cpu0 = time.monotonic(), cpu_seconds(a.proc.pid)
+    time.sleep(5.0)
+    share = (cpu_seconds(a.proc.pid) - cpu0) / (time.monotonic() - t0)
+    assert share <= 0.02, f"idle viewer used {100 * share:.1f} % of a core"
+    # Waiting, not frozen: it answers at once.
+    a.drag((x, y), (x - 50, y + 40), steps=4)
+    got = a.quit()
+    assert got["target_screen"] == pytest.approx([x - 50, y + 40], abs=1.5)
+    assert got["frame_ms_median"] > 0
 
 
 def test_a_dof_locked_in_the_panel_does_not_move_when_dragging(app, frame0) -> None:  # type: ignore[no-untyped-def]

@@ -22,18 +22,25 @@ def main(shot: str) -> None:
     skel = load_asf(default_skeleton_path())
     v = Viewer(Controller(build_state(skel, str(default_skeleton_path()))), (1280, 720), vsync=False)
     out: dict[str, object] = {}
+
+    def frames(n: int) -> None:
+        """Draw n frames now: the state was changed here, not by input, so none would be due."""
+        for _ in range(n):
+            v.request_frame()
+            v.run(max_frames=1)
+
     try:
         # A target in the open, away from the hand's joints, so nothing hides it.
         v.controller.apply(it.SetSolveContinuously(False))
         v.controller.apply(it.SetTarget((-25.0, 20.0, 8.0)))
         v.controller.apply(it.FrameAll())
-        v.run(max_frames=5)
+        frames(5)
         vp = v.scene_viewport()
         out["viewport"] = [vp.x, vp.y, vp.width, vp.height]
         out["panel_width"] = v.panel.width
         out["controller_viewport_matches"] = v.controller.viewport == vp
         v.controller.apply(it.Screenshot(shot))
-        v.run(max_frames=1)
+        frames(1)
         s = v.controller.state
         x, y, _ = s.camera.project(s.target * s.scale, vp)
         out["target_px"] = [float(x), float(y)]
@@ -41,14 +48,14 @@ def main(shot: str) -> None:
         out["gl_error"] = v.ctx.error
         glfw.set_window_size(v.window, 1000, 600)
         for _ in range(30):
-            v.run(max_frames=1)
+            frames(1)
             if v.scene_viewport().height == 600:
                 break
         vp2 = v.scene_viewport()
         out["viewport_resized"] = [vp2.x, vp2.y, vp2.width, vp2.height]
         out["msaa_target_size"] = list(v.renderer.target.size) if v.renderer.target else None
         v._on_drop(v.window, [str(default_motion_path())])
-        v.run(max_frames=1)
+        frames(1)
         st = v.controller.state
         out["dropped_motion_frames"] = len(st.motion) if st.motion is not None else 0
         out["error"] = st.error
