@@ -20,6 +20,7 @@ from test_bvh_reference import check_against_reference, parse, positions, size_o
 
 import ik_viewer
 from ik_viewer.bvh import ORDERS, format_asf, format_bvh, load_bvh, to_acclaim, to_bvh
+from ik_viewer.bvh._format import format_rows
 from ik_viewer.bvh._numbers import padded, parse_numbers, token_at
 from ik_viewer.fk import bone_frames
 from ik_viewer.rotations import euler_matrix
@@ -238,3 +239,56 @@ def test_number_reader_on_tokens_at_the_edges_of_its_pieces(monkeypatch):
     np.testing.assert_array_equal(got.values[:-2], [float(t) for t in data.split()[:-2]])
     assert got.bad.tolist() == [3000, 3001]
     assert got.per_line.sum() == 3002 and got.per_line.size == data.count(b"\n") + 1
+
+
+# --------------------------------------------------------------------------- the frame line writer
+
+magnitudes = st.sampled_from([0.0, 1e-7, 1e-3, 1.0, 30.0, 360.0, 1e5, 1e12, 1e16])
+
+
+@st.composite
+def columns(draw):
+    """A block of frame values: each column of one magnitude, some rounded to a few decimals."""
+    n_rows, n_cols = draw(st.integers(1, 6)), draw(st.integers(1, 5))
+    out = np.zeros((n_rows, n_cols))
+    for c in range(n_cols):
+        scale = draw(magnitudes)
+        col = np.array(draw(st.lists(st.floats(-1, 1), min_size=n_rows, max_size=n_rows))) * scale
+        if draw(st.booleans()):
+            col = np.round(col, draw(st.integers(0, 8)))
+        out[:, c] = col
+    return out
+
+
+@pytest.mark.slow
+@settings(max_examples=300, deadline=None)
+@given(columns(), st.sampled_from([None, 0, 3, 6]))
+def test_frame_lines_read_back_within_the_15th_digit(values, decimals):
+    lines = format_rows(values, decimals)
+    assert len(lines) == values.shape[0]
+    back = np.array([[float(t) for t in line.split(" ")] for line in lines])
+    assert back.shape == values.shape
+    size = np.abs(values).max(axis=0)
+    if decimals is None:
+        assert (np.abs(back - values) <= 1.5e-14 * size + 1e-300).all()
+        for line in lines:  # the shortest form: no trailing zeros, no "-0", no lone point
+            for t in line.split(" "):
+                assert not t.startswith("-0") or t.startswith("-0.") or "e" in t, t
+                assert not ("." in t and "e" not in t and (t.endswith("0") or t.endswith("."))), t
+    else:
+        fits = size * 10.0**decimals < 1e15  # rounded to the decimals (a tie may go either way)
+        half = 0.5 * 10.0**-decimals * (1 + 1e-9) + 1e-15 * size
+        assert (np.abs(back - values)[:, fits] <= half[fits]).all()
+        for line in lines:
+            for t, keep in zip(line.split(" "), fits):
+                assert not keep or (len(t.split(".")[1]) if "." in t else 0) == decimals, t
+
+
+def test_frame_lines_keep_the_numbers_they_were_read_with():
+    rng = np.random.default_rng(11)
+    written = np.round(rng.normal(0, 60, (200, 9)), 4)
+    again = np.degrees(np.radians(written))  # what the model gives back
+    assert format_rows(again) == [" ".join(f"{v:.15g}" for v in row) for row in written]
+    assert format_rows(written, 6) == [" ".join(f"{v:.6f}" for v in row) for row in written]
+    with pytest.raises(ik_viewer.IKViewerError, match="finite"):
+        format_rows(np.array([[1.0, np.nan]]))

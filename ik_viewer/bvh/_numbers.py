@@ -46,8 +46,8 @@ _KEEP_HIGH = np.array([(~((1 << (8 * (8 - k))) - 1)) & (2**64 - 1) for k in rang
 # _KEEP_LAST7[k] keeps bytes 7-k..6 of a word: a token's last k bytes before the white space.
 _KEEP_LAST7 = np.array([(((1 << (8 * k)) - 1) << (8 * (7 - k))) for k in range(8)], dtype=np.uint64)
 _POW256 = np.array([1 << (8 * j) for j in range(8)], dtype=np.uint64)
-# 10 ** (8 - j) for a point at byte j (the digits read as M·10**(8 - j - n_decimals)), then negated.
-_DIVISOR = np.array([10.0 ** (8 - j) for j in range(8)] + [-(10.0 ** (8 - j)) for j in range(8)])
+# 10 ** (8 - j) for a point at byte j (the digits read as M·10**(8 - j - n_decimals)).
+_DIVISOR = np.array([10.0 ** (8 - j) for j in range(8)])
 
 
 @dataclass(frozen=True)
@@ -77,16 +77,20 @@ def padded(data: bytes) -> NDArray[np.uint8]:
     return out
 
 
-def line_breaks(b: NDArray[np.uint8]) -> NDArray[np.intp]:
-    """Positions of the line breaks of a byte array: every LF, and every CR not followed by LF."""
-    lf = b == 10
-    breaks = np.flatnonzero(lf)
-    cr = np.flatnonzero(b[:-1] == 13)
+def line_breaks(b: NDArray[np.uint8], offset: int = 0) -> NDArray[np.intp]:
+    """Positions (plus ``offset``) of the line breaks of bytes: every LF, and every CR not followed by LF.
+
+    A CR as the last byte counts as a break (the caller's pieces end in white space, so a
+    CR there is followed by the next piece, which this cannot see: see :func:`parse_numbers`).
+    """
+    breaks = np.flatnonzero(b == 10)
+    cr = np.flatnonzero(b == 13)
     if cr.size:
-        lone = cr[~lf[cr + 1]]
+        follows = cr + 1
+        lone = cr[(follows >= b.size) | (b[np.minimum(follows, b.size - 1)] != 10)]
         if lone.size:
             breaks = np.union1d(breaks, lone)
-    return breaks
+    return breaks + offset if offset else breaks
 
 
 def parse_numbers(b: NDArray[np.uint8]) -> Numbers:
@@ -100,17 +104,22 @@ def parse_numbers(b: NDArray[np.uint8]) -> Numbers:
         raise ValueError(f"parse_numbers needs {PAD} bytes of white space at each end")
     b = np.ascontiguousarray(b)
     words = np.ndarray((b.size - 7,), dtype="<u8", buffer=b, strides=(1,))  # words[i]: bytes i..i+7
-    breaks = line_breaks(b)
     values = np.empty(b.size // 2 + 1)  # at most one token in two bytes; pages are touched as filled
     n = 0
     bad: list[NDArray[np.intp]] = []
+    breaks: list[NDArray[np.intp]] = []
     before: list[NDArray[np.intp]] = []  # for each line break, the number of tokens before it
     lo, end = PAD - 1, b.size - PAD  # b[lo] is white space, and so is b[end]
     while lo < end:
         hi = _next_space(b, min(lo + CHUNK_BYTES, end))
-        m = b[lo : hi + 1] > 32
+        if b[hi] == 13 and b[hi + 1] == 10:  # keep a CRLF in one piece
+            hi += 1
+        piece = b[lo + 1 : hi + 1]
+        m = piece > 32
         edges = np.flatnonzero(m[1:] != m[:-1])
-        edges += lo + 1
+        edges += lo + 2
+        if m[0]:  # a token right at the piece's start (b[lo] is white space)
+            edges = np.concatenate([[lo + 1], edges])
         starts, ends = edges[0::2], edges[1::2]
         k = starts.size
         if k:
@@ -118,8 +127,9 @@ def parse_numbers(b: NDArray[np.uint8]) -> Numbers:
             others = _plain_block(b, words, starts, ends, out)
             if others.size:
                 bad.append(_general(b, starts[others], ends[others], out, others) + n)
-        i0, i1 = np.searchsorted(breaks, (lo + 1, hi + 1))
-        before.append(np.searchsorted(starts, breaks[i0:i1]) + n)
+        here = line_breaks(piece, lo + 1)
+        breaks.append(here)
+        before.append(np.searchsorted(starts, here) + n)
         n += k
         lo = hi
     counts = np.concatenate([[0], *before, [n]])
@@ -127,7 +137,7 @@ def parse_numbers(b: NDArray[np.uint8]) -> Numbers:
         values=values[:n],
         bad=np.concatenate(bad) if bad else np.zeros(0, dtype=np.intp),
         per_line=np.diff(counts),
-        breaks=breaks,
+        breaks=np.concatenate(breaks) if breaks else np.zeros(0, dtype=np.intp),
     )
 
 
@@ -190,28 +200,75 @@ def _plain_block(
     then read as ``M·10`` or ``M·100`` in one word (and the word before, for
     tokens over 7 digits), and the value is that over ``10**(8 - j)``, j the
     point's byte: one correctly rounded division. Every byte left must be a
-    digit, so no other token is plain.
+    digit, so no other token is plain. Files mostly write every number with the
+    same decimals: the tokens whose point is where the block's first point is
+    take one j for all; the others are done token by token.
     """
     lengths = ends - starts
     first = b[starts]
     minus = first == 45
     n_chars = lengths - (minus | (first == 43))  # digits and the point
-    last = words[ends - 7]
-    low = ((last ^ _ZEROS) & _KEEP_LAST7[np.minimum(n_chars, 7)]) ^ _ZEROS
+    low = ((words[ends - 7] ^ _ZEROS) & _KEEP_LAST7[np.minimum(n_chars, 7)]) ^ _ZEROS
     x = low ^ _U(0x2E2E2E2E2E2E2E2E)
     points = ~(((x & _LOW7) + _LOW7) | x | _LOW7)  # the high bit of every '.'
-    j = np.minimum(_first_marked_byte(points), 7)  # 7: no point, the white space after the token
-    below = _POW256[j] - _U(1)
-    low = (low & below) | ((low >> _U(8)) & ~below) | _U(0x30 << 56)
-    plain = _all_digits(low) & (n_chars > (j < 7))
-    M = _parse8(low)
+    high = None
     if n_chars.max() > 7:
         k_high = np.clip(n_chars - 7, 0, 8)  # the token's bytes in the word before
         high = ((words[ends - 15] ^ _ZEROS) & _KEEP_HIGH[k_high]) ^ _ZEROS
-        plain &= _all_digits(high) & (n_chars - (j < 7) <= 13)  # M·100 stays below 2**53
-        M += _parse8(high) * _U(10**8)
-    np.divide(M.astype(np.float64), _DIVISOR[j + 8 * minus], out=out)  # "-0" gives -0.0, as float() does
+    marked = np.flatnonzero(points)
+    common = points[marked[0]] if marked.size else _U(0)
+    if common and common & (common - _U(1)):  # two points in the block's first token with one
+        common = _U(0)
+    same = points == common
+    if same.all():
+        j = 7 if not common else int(_first_marked_byte(np.array([common]))[0])
+        return np.flatnonzero(~_finish(low, high, j, minus, n_chars, out))
+    plain = np.zeros(starts.size, dtype=bool)
+    for subset, scalar in ((np.flatnonzero(same), True), (np.flatnonzero(~same), False)):
+        if not subset.size:
+            continue
+        if scalar:
+            j_: int | NDArray[np.intp] = 7 if not common else int(_first_marked_byte(np.array([common]))[0])
+        else:
+            p = points[subset]
+            j_ = np.minimum(_first_marked_byte(p), 7)  # 7: no point, the white space after the token
+        sub_out = np.empty(subset.size)
+        ok = _finish(low[subset], None if high is None else high[subset], j_, minus[subset], n_chars[subset], sub_out)
+        if not scalar:
+            ok &= (p & (p - _U(1))) == 0
+        out[subset] = sub_out
+        plain[subset] = ok
     return np.flatnonzero(~plain)
+
+
+def _finish(
+    low: NDArray[np.uint64],
+    high: NDArray[np.uint64] | None,
+    j: int | NDArray[np.intp],
+    minus: NDArray[np.bool_],
+    n_chars: NDArray[np.intp],
+    out: NDArray[np.float64],
+) -> NDArray[np.bool_]:
+    """Take out the point at byte ``j`` (one for all, or per token), read the digits into
+    ``out``; return which tokens are plain."""
+    if isinstance(j, int):
+        below: NDArray[np.uint64] | np.uint64 = _U((1 << (8 * j)) - 1)
+        has_point: int | NDArray[np.bool_] = int(j < 7)
+        divisor: float | NDArray[np.float64] = 10.0 ** (8 - j)
+    else:
+        below = _POW256[j] - _U(1)
+        has_point = j < 7
+        divisor = _DIVISOR[j]
+    low = (low & below) | ((low >> _U(8)) & ~below) | _U(0x30 << 56)
+    plain = _all_digits(low) & (n_chars > has_point)
+    M = _parse8(low)
+    if high is not None:
+        plain &= _all_digits(high) & (n_chars - has_point <= 13)  # M·100 stays below 2**53
+        M += _parse8(high) * _U(10**8)
+    value = M.astype(np.float64)
+    value *= 1.0 - 2.0 * minus  # exact, and "-0" gives -0.0 as float() does
+    np.divide(value, divisor, out=out)
+    return plain
 
 
 def _general(

@@ -320,9 +320,9 @@ def _frame_values(
     path: str, b: NDArray[np.uint8], first_line: int, n_frames: int, n_values: int
 ) -> NDArray[np.float64]:
     """``(n_frames, n_values)`` from the frame lines (``b``: their bytes, padded); a problem names its line."""
-    nul = np.flatnonzero(b == 0)
-    if nul.size:
-        line = first_line + int(np.searchsorted(line_breaks(b), nul[0]))
+    if not b.all():
+        nul = int(np.flatnonzero(b == 0)[0])
+        line = first_line + int(np.searchsorted(line_breaks(b), nul))
         raise ParseError(path, line, "binary data (NUL byte); not a BVH text file")
     nums = parse_numbers(b)
     filled = nums.per_line[nums.per_line != 0]

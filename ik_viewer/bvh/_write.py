@@ -38,6 +38,7 @@ from ik_viewer.rotations import euler_matrix
 from ik_viewer.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Bone, Motion, Pose, Skeleton
 
 from ._euler import check_order, euler_angles
+from ._format import format_rows
 from ._hierarchy import TOKEN_CHANNELS, EndSite, Joint, Vec3, skeleton_from_joint
 from .names import name_table
 
@@ -226,12 +227,9 @@ def to_bvh(
     return out, Motion(pose, np.arange(1, pose.shape[0] + 1), frame_time=frame_time)
 
 
-def _number_format(decimals: int | None) -> str:
-    if decimals is None:
-        return "%.15g"
-    if not (isinstance(decimals, int) and 0 <= decimals <= 17):
+def _check_decimals(decimals: int | None) -> None:
+    if decimals is not None and not (isinstance(decimals, int) and 0 <= decimals <= 17):
         raise SettingsError(f"decimals must be an integer in 0..17 or None, got {decimals!r}")
-    return f"%.{decimals}f"
 
 
 def format_bvh(
@@ -254,12 +252,12 @@ def format_bvh(
         if not (math.isfinite(rate) and rate > 0):
             raise SettingsError(f"fps must be a number > 0, got {fps!r}")
         frame_time = 1.0 / rate
-    number = _number_format(decimals)
+    _check_decimals(decimals)
     root, channel_values = bvh_tree(skel, _frames(skel, motion), order, names)
     lines = ["HIERARCHY"]
 
     def offset_line(indent: str, v: Vec3) -> str:
-        return indent + "OFFSET " + " ".join(number % float(x) for x in v)
+        return indent + "OFFSET " + format_rows(np.array([v]), decimals)[0]
 
     stack: list[tuple[Joint | EndSite | str, int]] = [(root, 0)]
     while stack:
@@ -279,10 +277,9 @@ def format_bvh(
             )
             stack.append(("}", depth))
             stack.extend((c, depth + 1) for c in reversed(item.children))
-    n_frames, n_values = channel_values.shape
+    n_frames = channel_values.shape[0]
     lines += ["MOTION", f"Frames: {n_frames}", f"Frame Time: {frame_time!r}"]
-    row = " ".join([number] * n_values)
-    lines += [row % tuple(r) for r in channel_values.tolist()] if n_values else [""] * n_frames
+    lines += format_rows(channel_values, decimals)
     return "\n".join(lines) + "\n"
 
 
@@ -315,16 +312,18 @@ def write_bvh(
         names: Joint names: None (as written), ``"motionbuilder"`` (CMU names to
             the MotionBuilder ones, root to ``Hips``; see :mod:`ik_viewer.bvh.names`)
             or a mapping ``{bone name: joint name}``.
-        decimals: Digits after the point. None (the default) writes 15
-            significant digits: every number within 5e-15 of its value (FK of the
-            file read back equals FK of ``skel`` to rounding), and a BVH file
-            re-written keeps the numbers it had (up to 15 digits), though the
-            model holds its angles in radians.
+        decimals: Digits after the point, for every number. None (the
+            default): each channel gets the fewest decimals that keep all its
+            values within one unit of the 15th significant digit of its largest
+            (FK of the file read back equals FK of ``skel`` to rounding), so a
+            BVH file re-written keeps the numbers it had, though the model holds
+            its angles in radians.
 
     Raises:
         SettingsError: A bad ``order``, ``fps`` or ``decimals``.
         IKViewerError: Names that clash or cannot be written, a stretching leaf
-            bone, a motion of the wrong width, or a file that cannot be written.
+            bone, a motion of the wrong width, a value that is not finite, or a
+            file that cannot be written.
     """
     text = format_bvh(skel, motion, fps=fps, order=order, names=names, decimals=decimals)
     target = os.fspath(path)

@@ -1,0 +1,149 @@
+"""Vectorised formatting of the frame lines of a BVH file.
+
+Python formats one float in about a microsecond, so a 3000-frame file of 93
+channels would spend most of a second in ``"%.15g" %``. Here every value of a
+channel (a column) gets the same number of decimals ``D``, and ``round(|v|·10**D)``
+is split into an integer part and a fraction, whose digits come four at a time
+from a table of ``"0000"`` ... ``"9999"``. Each value is laid out in a fixed
+row of bytes (sign, 16 integer digits, point, 18 decimals, separator); its
+leading and trailing zeros are counted from the same four-digit groups, and one
+byte mask keeps what is written.
+
+* Default: ``D`` gives the column's largest value 15 significant digits, so
+  every value is within ``5e-15`` of that value's size (a BVH re-written keeps
+  the numbers it was read with, up to 15 digits; trailing zeros are dropped).
+* ``decimals=k``: ``D = k`` and zeros kept, like ``"%.{k}f"``.
+
+Columns the integer path cannot hold (values of 1e15 or more, or a magnitude
+that wants more than 18 decimals) are written with ``"%.15g"`` one by one.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ik_viewer.errors import IKViewerError
+
+_GROUPS = np.frombuffer(b"".join(b"%04d" % i for i in range(10000)), dtype="<u4")  # "0000".."9999"
+_LEADING = np.array([4 - len(str(i)) if i else 4 for i in range(10000)], dtype=np.int64)  # zeros before
+_TRAILING = np.array([len(str(i)) - len(str(i).rstrip("0")) if i else 4 for i in range(10000)], dtype=np.int64)
+_MAX_DECIMALS = 18
+_SAMPLE_ROWS = 64
+
+
+def _decimals(values: NDArray[np.float64], decimals: int | None) -> NDArray[np.int64]:
+    """``D`` per column; -1 for a column that needs the one-by-one path.
+
+    Without ``decimals``: the fewest decimals that keep every value of the column
+    within ``10**-D15`` of itself, where ``D15`` gives the column's largest value
+    15 significant digits (found on the first rows, checked on all).
+    """
+    magnitude = np.abs(values).max(axis=0)
+    scale = lambda D: 10.0 ** np.clip(D, 0, 22).astype(np.float64)  # noqa: E731
+    if decimals is not None:
+        D = np.full(magnitude.shape, decimals, dtype=np.int64)
+    else:
+        exponent = np.floor(np.log10(np.where(magnitude > 0, magnitude, 1.0)))
+        D = (14 - exponent).astype(np.int64)
+        D[magnitude == 0] = 0
+        D[np.rint(magnitude * scale(D)) >= 1e15] -= 1  # log10 may be off by one at powers of ten
+        tolerance = np.power(10.0, -D.astype(np.float64))  # a unit of the 15th digit
+        short = np.minimum(D, 0)
+        sample = values[:_SAMPLE_ROWS]
+        settled = np.zeros(D.shape, dtype=bool)
+        for d in range(int(np.clip(D.max(), 0, _MAX_DECIMALS)) + 1):
+            ok = ~settled & (d <= D) & (np.abs(np.rint(sample * 10.0**d) / 10.0**d - sample) <= tolerance).all(axis=0)
+            short[ok] = d
+            settled |= ok
+        close = (np.abs(np.rint(values * scale(short)) / scale(short) - values) <= tolerance).all(axis=0)
+        D = np.where(settled & close, short, D)
+    fits = (D >= 0) & (D <= _MAX_DECIMALS) & (np.rint(magnitude * scale(D)) < 1e16)
+    return np.where(fits, D, -1)
+
+
+def _digits(x: NDArray[np.int64], n_groups: int) -> tuple[list[NDArray[np.uint32]], list[NDArray[np.int64]]]:
+    """The four-digit groups of non-negative integers, most significant first, as text and as numbers."""
+    text, numbers = [], []
+    for _ in range(n_groups):
+        high = x // 10000
+        low = x - high * 10000
+        text.append(_GROUPS[low])
+        numbers.append(low)
+        x = high
+    return text[::-1], numbers[::-1]
+
+
+def format_rows(values: NDArray[np.float64], decimals: int | None = None) -> list[str]:
+    """One text line per row of ``values`` ``(n_rows, n_columns)``, values separated by spaces.
+
+    Raises:
+        IKViewerError: A value that is not finite (BVH has no NaN or infinity).
+    """
+    values = np.asarray(values, dtype=np.float64)
+    n_rows, n_cols = values.shape
+    if n_rows == 0 or n_cols == 0:
+        return [""] * n_rows
+    if not np.isfinite(values).all():
+        r, c = np.argwhere(~np.isfinite(values))[0]
+        raise IKViewerError(f"frame {r + 1}, channel {c + 1} is {values[r, c]}: BVH needs finite numbers")
+    D = _decimals(values, decimals)
+    slow = np.flatnonzero(D < 0)
+    D = np.maximum(D, 0)
+    magnitudes = np.abs(values)
+    if slow.size:
+        magnitudes[:, slow] = 0.0  # written one by one below
+    q = np.rint(magnitudes * 10.0 ** D.astype(np.float64)).astype(np.int64)  # below 10**16
+    unit = 10**D
+    integer = q // unit
+    n_int = max(1, len(str(int(integer.max()))))  # integer digits and decimals of the widest value
+    n_frac = int(D.max())
+    int_text, int_groups = _digits(integer, -(-n_int // 4))
+    shape = values.shape
+    width = 1 + n_int + 1 + n_frac + 1  # a byte for the sign, the digits and the point, the separator
+    point = 1 + n_int
+    out = np.empty(shape + (width,), dtype=np.uint8)
+    out[..., 1:point] = np.stack(int_text, axis=-1).view(np.uint8).reshape(shape + (-1,))[..., -n_int:]
+    out[..., point] = 46
+    if n_frac:
+        frac_groups = -(-n_frac // 4)
+        fraction = (q - integer * unit) * 10 ** (n_frac - D)  # the decimals, left-aligned: below 10**18
+        frac_text, frac_numbers = _digits(fraction, frac_groups)
+        digits = np.stack(frac_text, axis=-1).view(np.uint8).reshape(shape + (-1,))
+        out[..., point + 1 : point + 1 + n_frac] = digits[..., -n_frac:]
+        if decimals is None:  # zeros after the last decimal go
+            trail = np.zeros(shape, dtype=np.int64)
+            still = np.ones(shape, dtype=bool)
+            for g in frac_numbers[::-1]:
+                trail += np.where(still, _TRAILING[g], 0)
+                still &= g == 0
+            kept = np.maximum(n_frac - trail, 0)
+        else:
+            kept = np.broadcast_to(D, shape)
+    else:
+        kept = np.zeros(shape, dtype=np.int64)
+    lead = np.zeros(shape, dtype=np.int64)  # zeros before the first integer digit (one is kept)
+    still = np.ones(shape, dtype=bool)
+    for g in int_groups:
+        lead += np.where(still, _LEADING[g], 0)
+        still &= g == 0
+    lead = np.minimum(lead - (4 * len(int_groups) - n_int), n_int - 1)
+    out[..., -1] = 32
+    out[:, -1, -1] = 10
+    negative = (values < 0) & (q != 0)  # no "-0"
+    first = 1 + lead - negative  # the sign takes the byte before the first digit kept
+    flat = out.reshape(-1, width)
+    where = np.flatnonzero(negative)
+    flat[where, first.reshape(-1)[where]] = 45
+    last = point + kept - (kept == 0)  # the point only with decimals
+    position = np.arange(width)
+    keep = (position >= first[..., None]) & (position <= last[..., None])
+    keep[..., -1] = True
+    lines = out[keep].tobytes().decode("ascii")[:-1].split("\n")
+    if slow.size:
+        rows = [line.split(" ") for line in lines]
+        for c in slow.tolist():
+            for r in range(n_rows):
+                rows[r][c] = f"{values[r, c] + 0.0:.15g}"  # + 0.0: no "-0"
+        lines = [" ".join(row) for row in rows]
+    return lines
