@@ -11,21 +11,22 @@ from __future__ import annotations
 
 import os
 from collections.abc import Iterable, Sequence
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from pathlib import Path
 
 import numpy as np
-from numpy.typing import ArrayLike
+from numpy.typing import NDArray
 
 from ik_viewer import IKSettings, chain_start_bones, solve_ik
 from ik_viewer.amc import load_amc, write_amc
 from ik_viewer.asf import load_asf
 from ik_viewer.errors import ChainError, IKViewerError, SettingsError
-from ik_viewer.inputs import LockSpec, resolve_locks, start_pose
-from ik_viewer.skeleton import Motion, Skeleton
+from ik_viewer.inputs import Locks, LockSpec, resolve_locks, start_pose
+from ik_viewer.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Motion, Skeleton
 
 from . import intents as it
 from .camera import OrbitCamera, Viewport
+from .scene import chain_bones
 from .state import RECENT_MAX, PoseFrames, SolveStatus, ViewerState, display_scale
 
 PREFERRED_EFFECTORS = ("rfingers", "rhand", "rwrist", "rradius", "rhumerus")
@@ -127,6 +128,72 @@ def option_intents(
     if target is not None:
         out.append(it.SetTarget(target))
     return out
+
+
+@dataclass(frozen=True)
+class SolveProblem:
+    """What a solve is asked: targets, start bone and locked DOFs, for :func:`~ik_viewer.solve_ik`.
+
+    Attributes:
+        targets: ``{bone: position}``, world, file units: the effector's target
+            first, then the pins the chain moves.
+        start: The chain's start bone (the user's; pins never change it).
+        locked: The user's locks, plus every DOF that a pin's path to ``start``
+            would add outside the chain, so the solve moves only chain DOFs.
+        held: Pins the chain cannot move (no free chain DOF is an ancestor of
+            theirs): they stay where they are with nothing to solve.
+    """
+
+    targets: dict[str, NDArray[np.float64]]
+    start: str
+    locked: Locks
+    held: tuple[str, ...]
+
+
+def _moving_dofs(skel: Skeleton, bone: int, locked: Locks, root_translation: bool) -> bool:
+    """True when the solver may move some DOF of this bone (a free rotation, or the root translation)."""
+    b = skel.bones[bone]
+    kept = locked.get(b.name, frozenset())
+    for d in b.dofs:
+        if d in kept:
+            continue
+        if d in ROTATION_DOFS or (bone == 0 and root_translation and d in TRANSLATION_DOFS):
+            return True
+    return False
+
+
+def solve_problem(state: ViewerState) -> SolveProblem:
+    """The solve the state asks for: the highlighted chain, and only it, moves.
+
+    The chain runs from the effector up to the start bone (what the scene draws
+    in the chain colour). A pin on a bone below a free DOF of the chain is a
+    second target of the same chain: the DOFs on its own path to the start bone
+    that are not the chain's are locked for the solve, so it never adds DOFs
+    (nor the root, which would topple the body). A pin that nothing free in the
+    chain moves is held as it is and not solved for.
+    """
+    s = state
+    skel = s.skeleton
+    chain = chain_bones(skel, s.end_bone, s.start_bone)
+    in_chain = set(chain)
+    moving = {i for i in chain if _moving_dofs(skel, i, s.locked, s.solver.root_translation)}
+    targets: dict[str, NDArray[np.float64]] = {s.end_bone: np.asarray(s.target, dtype=np.float64)}
+    locked: dict[str, frozenset[str]] = dict(s.locked)
+    held: list[str] = []
+    start = skel.index(s.start_bone)
+    for bone, pos in s.pins.items():
+        if bone == s.end_bone:
+            continue  # the effector follows its target, not its pin
+        path = skel.ancestors(skel.index(bone))
+        if not moving.intersection(path):
+            held.append(bone)
+            continue
+        targets[bone] = np.asarray(pos, dtype=np.float64)
+        for i in path[: path.index(start)]:  # below the start bone (an ancestor: a chain bone moves the pin)
+            b = skel.bones[i]
+            if i not in in_chain and b.dofs:
+                locked[b.name] = frozenset(b.dofs)
+    return SolveProblem(targets, s.start_bone, locked, tuple(held))
 
 
 def frame_camera(state: ViewerState, viewport: Viewport) -> None:
@@ -365,29 +432,18 @@ class Controller:
         s.target = s.effector_position
         s.needs_solve = False
 
-    def solve_targets(self) -> tuple[dict[str, ArrayLike], str]:
-        """The solver's targets (effector and pins) and the start bone it uses.
-
-        When pins put effectors outside the chosen start bone's subtree, the
-        nearest common ancestor of all of them is used instead.
-        """
-        s = self.state
-        targets: dict[str, ArrayLike] = {s.end_bone: s.target}
-        for bone, pos in s.pins.items():
-            if bone != s.end_bone:
-                targets[bone] = pos
-        start = s.start_bone
-        if len(targets) > 1:
-            valid = chain_start_bones(s.skeleton, list(targets))
-            if start not in valid:
-                start = valid[0]
-        return targets, start
+    def solve_targets(self) -> tuple[dict[str, NDArray[np.float64]], str]:
+        """The solver's targets (the effector's and the pins the chain moves) and its start bone."""
+        problem = solve_problem(self.state)
+        return problem.targets, problem.start
 
     def _solve(self, settings: IKSettings) -> None:
         """One solver run from the current pose (warm start)."""
         s = self.state
-        targets, start = self.solve_targets()
-        result = solve_ik(s.skeleton, s.pose, targets, start=start, locked=s.locked, settings=settings)
+        problem = solve_problem(s)
+        result = solve_ik(
+            s.skeleton, s.pose, problem.targets, start=problem.start, locked=problem.locked, settings=settings
+        )
         s.shown = PoseFrames.of(s.skeleton, result.pose)
         moved = result.iterations > 0
         history = (float(result.initial_error), *map(float, result.history)) if moved else s.status.history

@@ -26,6 +26,7 @@ from ik_viewer.errors import SettingsError
 from ik_viewer.ik import METHODS
 
 from . import intents as it
+from .controller import solve_problem
 from .state import ViewerState
 
 PANEL_WIDTH = 360.0
@@ -392,11 +393,18 @@ class Panel:
             imgui.same_line()
             if imgui.button("Remove all"):
                 out.append(it.ClearPins())
+        held = set(solve_problem(state).held) if state.pins else set()
         for bone, p in state.pins.items():
             if imgui.small_button(f"x##pin{bone}"):
                 out.append(it.RemovePin(bone))
             imgui.same_line()
-            note = " (active effector)" if bone == state.end_bone else ""
+            note = (
+                " (active effector)"
+                if bone == state.end_bone
+                else " (held: the chain does not move it)"
+                if bone in held
+                else ""
+            )
             imgui.text(f"{bone}: {p[0]:.2f} {p[1]:.2f} {p[2]:.2f}{note}")
 
     # -- Motion --------------------------------------------------------------------

@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from samples import sample
 
 from ik_viewer import IKSettings, load_amc, load_asf
 from ik_viewer.errors import IKViewerError, SettingsError
@@ -17,7 +18,14 @@ from ik_viewer.fk import bone_frames
 from ik_viewer.resources import default_motion_path, default_skeleton_path
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
-from ik_viewer.viewer.controller import Controller, build_state, default_effector, default_start, option_intents
+from ik_viewer.viewer.controller import (
+    Controller,
+    build_state,
+    default_effector,
+    default_start,
+    option_intents,
+    solve_problem,
+)
 from ik_viewer.viewer.dump import state_json, write_state
 from ik_viewer.viewer.interaction import Mode, Pointer, key_intents
 from ik_viewer.viewer.scene import CHAIN, EFFECTOR, LOCKED, TARGET, bone_colors, build_scene, chain_bones
@@ -231,6 +239,121 @@ def test_pins_hold_their_effectors_while_another_moves(ctl: Controller) -> None:
     assert np.linalg.norm(s.effector_position - s.target) < 10 * s.solver.epsilon
     ctl.apply(it.RemovePin("lhand"))
     assert s.pins == {}
+
+
+@pytest.fixture(scope="module")
+def cmu_walk():  # type: ignore[no-untyped-def]
+    skel = load_asf(sample("cmu_07/07-walk.asf"))
+    return skel, load_amc(sample("cmu_07/07_05-walk.amc"), skel)
+
+
+def cmu_controller(cmu_walk) -> Controller:  # type: ignore[no-untyped-def]
+    skel, motion = cmu_walk
+    return Controller(build_state(skel, "07-walk.asf", motion, "07_05-walk.amc", viewport=VP), VP)
+
+
+def mouse_drag_target(c: Controller, dx: float, dy: float, steps: int = 10) -> None:
+    """Press on the drawn target and drag it by (dx, dy) pixels, a solve per step, as the window does."""
+    s, p = c.state, Pointer()
+    px, py, _ = s.camera.project(s.target * s.scale, VP)
+    out = p.press(0, px, py, False, s, build_scene(s), VP)
+    assert out == [it.BeginDrag()], "the press did not grab the target"
+    c.apply_all(out)
+    for k in range(1, steps + 1):
+        c.apply_all(p.move(px + dx * k / steps, py + dy * k / steps, s, VP))
+        c.tick(1 / 60)
+    c.apply_all(p.release(0, px + dx, py + dy))
+    for _ in range(20):
+        c.tick(1 / 60)
+
+
+def chain_dofs(s) -> set[int]:  # type: ignore[no-untyped-def]
+    """Pose indices of the DOFs of the highlighted chain (effector up to the start bone)."""
+    skel = s.skeleton
+    return {
+        skel.bones[i].dof_start + k
+        for i in chain_bones(skel, s.end_bone, s.start_bone)
+        for k in range(len(skel.bones[i].dofs))
+    }
+
+
+def test_a_pin_outside_the_chain_is_held_and_the_root_stays(cmu_walk) -> None:  # type: ignore[no-untyped-def]
+    # The user's report: pin the left foot, pick the right forearm (start still
+    # lowerback), drag ~200 px. The pin widened the start to the root, whose
+    # rotation went from (5.6, -12.3, -0.2) to (286, 178, 123) degrees.
+    c = cmu_controller(cmu_walk)
+    s = c.state
+    skel = s.skeleton
+    c.apply(it.SetPlaying(False))
+    c.apply(it.SetEffector("lfoot"))
+    c.apply(it.AddPin())
+    lfoot = s.effector_position.copy()
+    c.apply(it.SetEffector("rradius"))
+    assert s.start_bone == "lowerback"
+    before = s.pose.values.copy()
+    mouse_drag_target(c, 200.0, -60.0)
+    changed = set(np.flatnonzero(s.pose.values != before).tolist())
+    assert changed and changed <= chain_dofs(s)  # only the highlighted chain moved
+    root = skel.bones[0].dof_slice
+    assert np.array_equal(s.pose.values[root], before[root])
+    assert np.array_equal(s.frames.end_world[skel.index("lfoot")], lfoot)  # held: nothing that moves it is free
+    targets, start = c.solve_targets()
+    assert list(targets) == ["rradius"] and start == "lowerback"
+    assert np.linalg.norm(s.effector_position - s.target) < 1.0  # and the arm did follow
+
+
+def test_a_pin_the_chain_moves_constrains_that_chain_and_adds_no_dofs(cmu_walk) -> None:  # type: ignore[no-untyped-def]
+    c = cmu_controller(cmu_walk)
+    s = c.state
+    skel = s.skeleton
+    c.apply(it.SetEffector("lhand"))
+    c.apply(it.AddPin())
+    lhand = s.effector_position.copy()
+    c.apply(it.SetEffector("rhand"))
+    assert s.start_bone == "lowerback"
+    targets, start = c.solve_targets()
+    assert set(targets) == {"rhand", "lhand"} and start == "lowerback"  # the spine moves the left hand too
+    before = s.pose.values.copy()
+    mouse_drag_target(c, 120.0, -80.0)
+    changed = set(np.flatnonzero(s.pose.values != before).tolist())
+    assert changed and changed <= chain_dofs(s)
+    for bone in ("lclavicle", "lhumerus", "lradius", "lwrist", "lhand"):  # the pin's own arm is not the chain's
+        sl = skel.bone(bone).dof_slice
+        assert np.array_equal(s.pose.values[sl], before[sl]), bone
+    assert np.linalg.norm(s.frames.end_world[skel.index("lhand")] - lhand) < 10 * s.solver.epsilon
+    assert np.linalg.norm(s.effector_position - s.target) < 10 * s.solver.epsilon
+
+
+def test_a_chain_from_the_root_moves_the_root_but_not_a_pinned_leg(cmu_walk) -> None:  # type: ignore[no-untyped-def]
+    c = cmu_controller(cmu_walk)
+    s = c.state
+    skel = s.skeleton
+    c.apply(it.SetEffector("lfoot"))
+    c.apply(it.AddPin())
+    c.apply(it.SetEffector("rhand"))
+    c.apply(it.SetStart("root"))
+    targets, start = c.solve_targets()
+    assert set(targets) == {"rhand", "lfoot"} and start == "root"
+    before = s.pose.values.copy()
+    mouse_drag_target(c, 80.0, -40.0)
+    changed = set(np.flatnonzero(s.pose.values != before).tolist())
+    assert changed and changed <= chain_dofs(s)
+    for bone in ("lhipjoint", "lfemur", "ltibia", "lfoot"):
+        sl = skel.bone(bone).dof_slice
+        assert np.array_equal(s.pose.values[sl], before[sl]), bone
+
+
+def test_a_pin_below_only_locked_chain_dofs_is_held(cmu_walk) -> None:  # type: ignore[no-untyped-def]
+    c = cmu_controller(cmu_walk)
+    s = c.state
+    c.apply(it.SetEffector("lhand"))
+    c.apply(it.AddPin())
+    c.apply(it.SetEffector("rhand"))
+    for bone in ("lowerback", "upperback", "thorax"):
+        c.apply(it.AddLocks(((bone, ()),)))
+    targets, _ = c.solve_targets()
+    assert list(targets) == ["rhand"]  # only the locked spine moves the left hand: it is held
+    assert solve_problem(s).held == ("lhand",)
 
 
 # -- files -------------------------------------------------------------------------------

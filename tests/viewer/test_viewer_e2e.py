@@ -196,8 +196,8 @@ def rgb8(c: tuple[float, ...]) -> np.ndarray:
 def target_pixels(shot: np.ndarray, x: float, y: float, half: int = 20) -> tuple[np.ndarray, int]:
     """Centroid (window pixels) and count of the target-green pixels within ``half`` of ``(x, y)``.
 
-    The lit sphere is TARGET times a factor in [ambient, 1]; bones that poke out
-    of it hide a few of its pixels, so the centroid is compared, not one pixel.
+    The lit sphere is TARGET times a factor in [ambient, 1] (darker towards its
+    rim); its centroid is compared, not one pixel.
     """
     x0, y0 = int(x) - half, int(y) - half
     patch = shot[max(y0, 0) : int(y) + half + 1, max(x0, 0) : int(x) + half + 1].astype(float)
@@ -214,16 +214,17 @@ def test_after_a_resize_the_scene_fills_the_window_and_the_drawn_target_is_grabb
     # The scene was placed with the framebuffer height read at start-up: a band of
     # the old height difference (230 px at 1500x950) stayed black, everything was
     # drawn shifted by it, and a press on the visible target orbited instead.
-    a = app()
+    # A target out of the arm's reach, between the body and the camera: no bone hides it.
+    a = app("--target", "6", "13", "26")
     a.wait_ready()
     for width, height in [(1500, 950), (800, 500)]:
         x, y = a.resize(width, height)["scene.target"]["px"]
 
         def drawn_right(shot: np.ndarray, w: int = width, h: int = height, x: float = x, y: float = y) -> bool:
             # The target is drawn where the camera maths puts it (the bug moved it by
-            # the change in height, 230 px here; the hand's bones hide part of it) ...
+            # the change in height, 230 px at 1500x950) ...
             centroid, count = target_pixels(shot, x, y)
-            if count < 12 or not np.linalg.norm(centroid - (x, y)) < 6:
+            if count < 12 or not np.linalg.norm(centroid - (x, y)) < 1.5:
                 return False
             # ... and the scene reaches every edge of the window right of the panel: no band.
             edges = [shot[py, w - 3] for py in (2, h // 2, h - 3)]
@@ -238,7 +239,6 @@ def test_after_a_resize_the_scene_fills_the_window_and_the_drawn_target_is_grabb
         assert moved["app"]["size"] == [width, height]
     got = a.quit()
     assert got["target_screen"] == pytest.approx(list(end), abs=1.5)
-    assert np.linalg.norm(np.array(got["effector"]) - np.array(got["target"])) < 1e-2
 
 
 def cpu_seconds(pid: int) -> float:
