@@ -10,7 +10,7 @@ into its one ``error: ...`` line).
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Hashable, Iterable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -196,6 +196,20 @@ def solve_problem(state: ViewerState) -> SolveProblem:
     return SolveProblem(targets, s.start_bone, locked, tuple(held))
 
 
+def goal_error(state: ViewerState) -> float:
+    """Largest distance of a solve target (the effector's, a pin the chain moves) from its bone, file units."""
+    ends = state.frames.end_world
+    skel = state.skeleton
+    return max(float(np.linalg.norm(ends[skel.index(b)] - p)) for b, p in solve_problem(state).targets.items())
+
+
+def problem_key(state: ViewerState) -> Hashable:
+    """What a solve is about, hashable: the chain, target, pins, locks and settings (not the pose)."""
+    s = state
+    pins = tuple((b, np.asarray(p, dtype=np.float64).tobytes()) for b, p in s.pins.items())
+    return (s.end_bone, s.start_bone, s.target.tobytes(), pins, frozenset(s.locked.items()), s.solver)
+
+
 def frame_camera(state: ViewerState, viewport: Viewport) -> None:
     """Aim the camera at the skeleton and the target."""
     fr = state.frames
@@ -215,6 +229,7 @@ class Controller:
     def __init__(self, state: ViewerState, viewport: Viewport | None = None) -> None:
         self.state = state
         self.viewport = viewport or Viewport(0, 0, 1280, 720)
+        self._refresh_status()
 
     # -- intents --------------------------------------------------------------
     def apply_all(self, intents: Iterable[it.Intent], *, strict: bool = False) -> None:
@@ -234,17 +249,20 @@ class Controller:
             IKViewerError: With ``strict``, a bad name, value or file (and
                 ``OSError`` for a file that cannot be read).
         """
-        if strict:
-            self._apply(intent)
-            return
         try:
-            self._apply(intent)
-        except IKViewerError as e:
-            self.state.error = str(e)
-        except OSError as e:
-            self.state.error = str(e)
-        except Exception as e:  # the window must never die on a user action
-            self.state.error = f"{type(e).__name__}: {e}"
+            if strict:
+                self._apply(intent)
+                return
+            try:
+                self._apply(intent)
+            except IKViewerError as e:
+                self.state.error = str(e)
+            except OSError as e:
+                self.state.error = str(e)
+            except Exception as e:  # the window must never die on a user action
+                self.state.error = f"{type(e).__name__}: {e}"
+        finally:
+            self._refresh_status()
 
     def _apply(self, intent: it.Intent) -> None:
         s = self.state
@@ -279,12 +297,16 @@ class Controller:
                 pass
             case it.SetLock(bone, dof, locked):
                 self._set_lock(bone, dof, locked)
+                s.needs_solve = True
             case it.AddLocks(locks):
                 s.locked = resolve_locks(s.skeleton, [*s.locked.items(), *locks])
+                s.needs_solve = True
             case it.LockAll():
                 s.locked = resolve_locks(s.skeleton, [(b.name, ()) for b in s.skeleton.bones if b.dofs])
+                s.needs_solve = True
             case it.UnlockAll():
                 s.locked = {}
+                s.needs_solve = True  # what was held may now follow the target
             case it.SetSolver(settings):
                 s.solver = settings
                 s.needs_solve = True
@@ -292,21 +314,22 @@ class Controller:
                 s.solve_continuously = on
                 s.needs_solve = on
             case it.StepSolver():
-                self._solve(replace(s.solver, max_iterations=1))
+                self._solve(replace(s.solver, max_iterations=1), step=True)
             case it.Solve():
-                self._solve(s.solver)
+                self._solve(s.solver, fresh=True)
             case it.ResetPose():
                 s.shown = s.base
                 s.target = s.effector_position
                 s.needs_solve = False
-                s.status = SolveStatus()
             case it.AddPin():
                 s.pins[s.end_bone] = s.effector_position
                 s.message = f"pinned {s.end_bone}"
             case it.RemovePin(bone):
                 s.pins.pop(_canonical(s.skeleton, bone), None)
+                s.needs_solve = True
             case it.ClearPins():
                 s.pins.clear()
+                s.needs_solve = True
             case it.SetPlaying(playing):
                 s.playing = playing and s.motion is not None
             case it.TogglePlay():
@@ -437,22 +460,43 @@ class Controller:
         problem = solve_problem(self.state)
         return problem.targets, problem.start
 
-    def _solve(self, settings: IKSettings) -> None:
-        """One solver run from the current pose (warm start)."""
+    def _refresh_status(self) -> None:
+        """Replace the status with the error measured now if the problem or the pose changed since it was made."""
         s = self.state
+        key = problem_key(s)
+        if s.status.problem == key and s.status.pose is s.shown:
+            return
+        err = goal_error(s)
+        ok = err < s.solver.epsilon
+        s.status = SolveStatus(ok, 0, err, "converged" if ok else "not solved", (err,), key, s.shown)
+
+    def _solve(self, settings: IKSettings, *, step: bool = False, fresh: bool = False) -> None:
+        """Solver iterations from the current pose (warm start), added to the status of the current problem.
+
+        Args:
+            settings: The settings of this run (Step: one iteration).
+            step: A Step: a run that did not finish reports ``"stepped"``.
+            fresh: Start the status over from the pose shown (Solve).
+        """
+        s = self.state
+        self._refresh_status()
+        before = s.status
+        if fresh:
+            before = SolveStatus(history=before.history[-1:], problem=before.problem)
         problem = solve_problem(s)
         result = solve_ik(
             s.skeleton, s.pose, problem.targets, start=problem.start, locked=problem.locked, settings=settings
         )
         s.shown = PoseFrames.of(s.skeleton, result.pose)
-        moved = result.iterations > 0
-        history = (float(result.initial_error), *map(float, result.history)) if moved else s.status.history
+        reason = "stepped" if step and result.reason == "max_iterations" else result.reason
         s.status = SolveStatus(
             converged=result.converged,
-            iterations=result.iterations,
-            error=result.error,
-            reason=result.reason,
-            history=history,
+            iterations=before.iterations + result.iterations,
+            error=float(result.error),
+            reason=reason,
+            history=before.history + tuple(map(float, result.history)),
+            problem=before.problem,
+            pose=s.shown,
         )
         # Only an exhausted budget is worth another run next frame.
         s.needs_solve = result.reason == "max_iterations"
@@ -472,6 +516,8 @@ class Controller:
         except Exception as e:
             s.error = f"{type(e).__name__}: {e}"
             s.needs_solve = False
+        finally:
+            self._refresh_status()
 
     def _advance(self, dt: float) -> None:
         s = self.state

@@ -11,6 +11,7 @@ from typing import Any
 import numpy as np
 
 from .camera import Viewport
+from .controller import goal_error
 from .state import ViewerState
 
 
@@ -21,11 +22,12 @@ def _median(values: Sequence[float]) -> float:
 
 
 def converged(state: ViewerState) -> bool:
-    """The solver's criterion on the state as it is: every target (and pin) within epsilon."""
-    eps = state.solver.epsilon
-    ends = state.frames.end_world
-    goals = {state.end_bone: state.target, **{b: p for b, p in state.pins.items() if b != state.end_bone}}
-    return all(float(np.linalg.norm(ends[state.skeleton.index(b)] - np.asarray(p))) < eps for b, p in goals.items())
+    """The solver's criterion on the state as it is: every target of the solve (effector, moved pins) within epsilon.
+
+    Pins the chain cannot move are held, not solved for (see
+    :func:`~ik_viewer.viewer.controller.solve_problem`).
+    """
+    return goal_error(state) < state.solver.epsilon
 
 
 def state_json(state: ViewerState, viewport: Viewport, frame_ms: Sequence[float]) -> dict[str, Any]:

@@ -9,6 +9,7 @@ units; ``scale`` converts them to display metres for drawing.
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import Hashable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -26,17 +27,27 @@ RECENT_MAX = 8
 
 @dataclass(frozen=True)
 class SolveStatus:
-    """The last solver run, as the panel shows it.
+    """The solver's record of the current problem, as the panel shows it.
+
+    It always describes the pose shown and the current target: when either, the
+    pins, the locks, the chain or the settings change, the controller replaces it
+    with the error measured as it is (no iterations yet). Step adds one
+    iteration to it; Solve starts a new run from the pose shown; continuous
+    solving goes on adding to it while the problem stays the same.
 
     Attributes:
-        converged: Every effector within epsilon (shown as "Stable").
-        iterations: Iterations of the last run.
-        error: Largest effector distance after it, file units.
-        reason: The solver's stop reason.
-        history: Error at the start, then the lowest error reached after each
-            iteration of the last run that moved (``IKResult.history``, which only
-            differs from the plain per-iteration error after a re-seed), so
-            ``len(history) == its iterations + 1``; file units.
+        converged: Every target of the solve within epsilon (shown as "Stable").
+        iterations: Iterations run on this problem so far (since the last Solve).
+        error: Largest distance of an effector (or a pin the chain moves) from its
+            target, file units.
+        reason: The solver's stop reason; ``"stepped"`` after a Step that did not
+            finish; ``"not solved"`` (or ``"converged"``) before any iteration.
+        history: The error at the start, then the lowest error reached after each
+            iteration (``IKResult.history`` of each run, joined), so
+            ``len(history) == iterations + 1``; file units.
+        problem: What the record is about (chain, target, pins, locks, settings);
+            the controller compares it to tell a new problem.
+        pose: The pose the record ends at; another pose shown means a new problem.
     """
 
     converged: bool = True
@@ -44,6 +55,8 @@ class SolveStatus:
     error: float = 0.0
     reason: str = "not run"
     history: tuple[float, ...] = ()
+    problem: Hashable = field(default=None, compare=False, repr=False)
+    pose: PoseFrames | None = field(default=None, compare=False, repr=False)
 
 
 @dataclass(frozen=True)
@@ -85,7 +98,7 @@ class ViewerState:
         pins: ``{bone: position}``, extra targets held where they were pinned.
         solver: The solver settings the panel edits (validated on construction).
         solve_continuously: Solve in every frame in which something changed.
-        status: The last solver run.
+        status: The solver's record of the current problem (always about the pose shown and the target).
         needs_solve: Something changed since the last solve.
         playing, frame_index, fps, loop: Motion playback (``frame_index`` is 0-based).
         play_clock: Fraction of a motion frame played but not shown yet.

@@ -185,6 +185,82 @@ def test_solve_continuously_off_leaves_solving_to_step_and_solve(ctl: Controller
     assert np.array_equal(s.pose.values, before) and np.allclose(s.target, s.effector_position)
 
 
+def test_unlock_all_lets_the_arm_follow_with_continuous_solving(ctl: Controller) -> None:
+    # Lock all, drag, Unlock all: the arm stayed, "Unstable 0 it ... stalled", until the target moved.
+    s = ctl.state
+    ctl.apply(it.LockAll())
+    drag_target_by(ctl, np.array([1.0, 1.5, 1.0]))
+    assert not s.status.converged and s.status.iterations == 0
+    assert np.linalg.norm(s.effector_position - s.target) > 1.0
+    ctl.apply(it.UnlockAll())
+    assert s.status.reason == "not solved" and s.status.iterations == 0  # the locks changed: a new problem
+    ctl.tick(1 / 60)
+    assert np.linalg.norm(s.effector_position - s.target) < s.solver.epsilon
+    assert s.status.converged and s.status.iterations >= 1 and s.status.reason == "converged"
+
+
+def test_the_status_describes_the_current_pose_and_target_without_solving(ctl: Controller) -> None:
+    # Continuous solving off, drag: the status still said "Stable, converged", hand far from the target.
+    s = ctl.state
+    ctl.apply(it.SetSolveContinuously(False))
+    assert s.status.converged  # the target starts on the effector
+    drag_target_by(ctl, np.array([0.0, 2.0, 1.0]))
+    far = float(np.linalg.norm(s.effector_position - s.target))
+    assert far > 1.0
+    st = s.status
+    assert not st.converged and st.iterations == 0 and st.reason == "not solved"
+    assert st.error == pytest.approx(far) and st.history == pytest.approx((far,))
+    ctl.apply(it.Solve())
+    assert s.status.converged and s.status.error < s.solver.epsilon
+    # Anything that changes the pose or the problem re-measures it: a frame, a reset, a pin, a lock, settings.
+    ctl.apply(it.SetTarget(tuple(s.target + [1.0, 0.0, 0.0])))
+    assert not s.status.converged and s.status.error == pytest.approx(1.0, abs=s.solver.epsilon)
+    ctl.apply(it.ResetPose())
+    assert s.status.converged and s.status.error < 1e-9 and s.status.iterations == 0
+    ctl.apply(it.SetTarget(tuple(s.target + [1.0, 0.0, 0.0])))
+    ctl.apply(it.SetSolver(replace(s.solver, epsilon=2.0)))
+    assert s.status.converged and s.status.error == pytest.approx(1.0, abs=1e-3)  # within the new epsilon
+    ctl.apply(it.SetFrame(30))
+    assert s.status.converged and s.status.error < 1e-9  # the target jumped onto the effector
+
+
+def test_steps_add_iterations_to_one_history_until_the_target_moves(ctl: Controller) -> None:
+    s = ctl.state
+    ctl.apply(it.SetSolveContinuously(False))
+    ctl.apply(it.SetSolver(replace(s.solver, step=0.2)))  # the original's small steps: many to converge
+    ctl.apply(it.SetTarget(tuple(s.target + [0.0, 2.0, 2.0])))
+    err0 = s.status.error
+    errors = []
+    for k in range(1, 5):
+        ctl.apply(it.StepSolver())
+        st = s.status
+        errors.append(float(np.linalg.norm(s.effector_position - s.target)))
+        assert st.iterations == k and len(st.history) == k + 1  # each Step is one more point of the plot
+        assert st.history[0] == pytest.approx(err0) and st.history[-1] == pytest.approx(errors[-1])
+        assert st.error == pytest.approx(errors[-1]) and not st.converged and st.reason == "stepped"
+    assert all(b < a for a, b in zip([err0, *errors], errors))
+    ctl.tick(1 / 60)  # continuous solving is off: a frame changes nothing
+    assert s.status.iterations == 4
+    ctl.apply(it.SetTarget(tuple(s.target + [0.0, -0.5, 0.0])))  # the target moves: a new history
+    assert s.status.iterations == 0 and len(s.status.history) == 1
+    ctl.apply(it.StepSolver())
+    assert s.status.iterations == 1 and len(s.status.history) == 2
+    ctl.apply(it.StepSolver())
+    ctl.apply(it.ResetPose())  # and a reset starts over too
+    assert s.status.iterations == 0 and s.status.history == pytest.approx((0.0,), abs=1e-9)
+
+
+def test_a_continuing_solve_adds_to_its_history_across_frames(ctl: Controller) -> None:
+    s = ctl.state
+    ctl.apply(it.SetSolver(replace(s.solver, max_iterations=1, restarts=0)))
+    ctl.apply(it.SetTarget(tuple(s.target + [0.0, 2.0, 2.0])))
+    for _ in range(40):
+        ctl.tick(1 / 60)
+    st = s.status
+    assert st.converged and st.iterations >= 2 and len(st.history) == st.iterations + 1
+    assert list(st.history) == sorted(st.history, reverse=True)  # the lowest error so far: never rises
+
+
 def test_solver_settings_are_one_iksettings_replaced_whole(ctl: Controller) -> None:
     assert ctl.state.solver == IKSettings()  # the solver's own defaults, nothing of the viewer's
     new = replace(ctl.state.solver, method="sdls", step=0.5, max_iterations=7, damping=0.2, epsilon=1e-2, limits=False)

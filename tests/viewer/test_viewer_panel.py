@@ -119,7 +119,9 @@ def test_solve_and_step_buttons(gui, tmp_path: Path) -> None:  # type: ignore[no
     h.frame()
     h.frame()
     h.click("locks.header")  # fold the DOF tree so the solver buttons are in view
-    assert h.rects()["solver.status"]["text"] == "Stable"  # nothing was solved yet
+    # Nothing was solved yet and the hand is away from the target: the status says so
+    # (it said "Stable", describing a solve from before the target moved).
+    assert h.rects()["solver.status"]["text"] == "Unstable"
     assert it.StepSolver() in h.click("solver.step")
     assert c.state.status.iterations == 1 and not c.state.status.converged
     h.frame()
