@@ -263,14 +263,14 @@ def columns(draw):
 @pytest.mark.slow
 @settings(max_examples=300, deadline=None)
 @given(columns(), st.sampled_from([None, 0, 3, 6]))
-def test_frame_lines_read_back_within_the_15th_digit(values, decimals):
+def test_frame_lines_read_back_within_the_15th_digit_or_1e_18(values, decimals):
     lines = format_rows(values, decimals)
     assert len(lines) == values.shape[0]
     back = np.array([[float(t) for t in line.split(" ")] for line in lines])
     assert back.shape == values.shape
     size = np.abs(values).max(axis=0)
     if decimals is None:
-        assert (np.abs(back - values) <= 1.5e-14 * size + 1e-300).all()
+        assert (np.abs(back - values) <= np.maximum(1.5e-14 * size, 5.1e-19)).all()  # 18 decimals at most
         for line in lines:  # the shortest form: no trailing zeros, no "-0", no lone point
             for t in line.split(" "):
                 assert not t.startswith("-0") or t.startswith("-0.") or "e" in t, t

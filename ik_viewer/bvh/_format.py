@@ -9,13 +9,14 @@ row of bytes (sign, 16 integer digits, point, 18 decimals, separator); its
 leading and trailing zeros are counted from the same four-digit groups, and one
 byte mask keeps what is written.
 
-* Default: ``D`` gives the column's largest value 15 significant digits, so
-  every value is within ``5e-15`` of that value's size (a BVH re-written keeps
-  the numbers it was read with, up to 15 digits; trailing zeros are dropped).
+* Default: the fewest decimals that keep every value of the column within a
+  unit of the 15th significant digit of its largest (and at most 18: tiny
+  values, such as the rounding noise of a zero angle, are written to 1e-18), so
+  a BVH re-written keeps the numbers it was read with; trailing zeros are dropped.
 * ``decimals=k``: ``D = k`` and zeros kept, like ``"%.{k}f"``.
 
-Columns the integer path cannot hold (values of 1e15 or more, or a magnitude
-that wants more than 18 decimals) are written with ``"%.15g"`` one by one.
+Columns the integer path cannot hold (values of 1e15 or more) are written with
+``"%.15g"`` one by one.
 """
 
 from __future__ import annotations
@@ -58,7 +59,8 @@ def _decimals(values: NDArray[np.float64], decimals: int | None) -> NDArray[np.i
             settled |= ok
         close = (np.abs(np.rint(values * scale(short)) / scale(short) - values) <= tolerance).all(axis=0)
         D = np.where(settled & close, short, D)
-    fits = (D >= 0) & (D <= _MAX_DECIMALS) & (np.rint(magnitude * scale(D)) < 1e16)
+    D = np.minimum(D, _MAX_DECIMALS)  # tiny values (rounding noise of a zero angle): 18 decimals
+    fits = (D >= 0) & (np.rint(magnitude * scale(D)) < 1e16)
     return np.where(fits, D, -1)
 
 
@@ -136,10 +138,12 @@ def format_rows(values: NDArray[np.float64], decimals: int | None = None) -> lis
     where = np.flatnonzero(negative)
     flat[where, first.reshape(-1)[where]] = 45
     last = point + kept - (kept == 0)  # the point only with decimals
+    # which bytes of a value's row are written: a row of this table per (first, last)
     position = np.arange(width)
-    keep = (position >= first[..., None]) & (position <= last[..., None])
-    keep[..., -1] = True
-    lines = out[keep].tobytes().decode("ascii")[:-1].split("\n")
+    table = (position >= np.arange(width)[:, None, None]) & (position <= np.arange(width)[None, :, None])
+    table[..., -1] = True
+    keep = table.reshape(width * width, width)[(first * width + last).reshape(-1)]
+    lines = out.reshape(-1, width)[keep].tobytes().decode("ascii")[:-1].split("\n")
     if slow.size:
         rows = [line.split(" ") for line in lines]
         for c in slow.tolist():

@@ -77,13 +77,16 @@ def padded(data: bytes) -> NDArray[np.uint8]:
     return out
 
 
-def line_breaks(b: NDArray[np.uint8], offset: int = 0) -> NDArray[np.intp]:
+def line_breaks(b: NDArray[np.uint8], offset: int = 0, has_cr: bool = True) -> NDArray[np.intp]:
     """Positions (plus ``offset``) of the line breaks of bytes: every LF, and every CR not followed by LF.
 
     A CR as the last byte counts as a break (the caller's pieces end in white space, so a
     CR there is followed by the next piece, which this cannot see: see :func:`parse_numbers`).
+    ``has_cr=False``: the caller knows there is no CR.
     """
     breaks = np.flatnonzero(b == 10)
+    if not has_cr:
+        return breaks + offset if offset else breaks
     cr = np.flatnonzero(b == 13)
     if cr.size:
         follows = cr + 1
@@ -110,6 +113,7 @@ def parse_numbers(b: NDArray[np.uint8]) -> Numbers:
     breaks: list[NDArray[np.intp]] = []
     before: list[NDArray[np.intp]] = []  # for each line break, the number of tokens before it
     lo, end = PAD - 1, b.size - PAD  # b[lo] is white space, and so is b[end]
+    has_cr = bool((b == 13).any())
     while lo < end:
         hi = _next_space(b, min(lo + CHUNK_BYTES, end))
         if b[hi] == 13 and b[hi + 1] == 10:  # keep a CRLF in one piece
@@ -127,7 +131,7 @@ def parse_numbers(b: NDArray[np.uint8]) -> Numbers:
             others = _plain_block(b, words, starts, ends, out)
             if others.size:
                 bad.append(_general(b, starts[others], ends[others], out, others) + n)
-        here = line_breaks(piece, lo + 1)
+        here = line_breaks(piece, lo + 1, has_cr)
         breaks.append(here)
         before.append(np.searchsorted(starts, here) + n)
         n += k
@@ -215,8 +219,7 @@ def _plain_block(
     if n_chars.max() > 7:
         k_high = np.clip(n_chars - 7, 0, 8)  # the token's bytes in the word before
         high = ((words[ends - 15] ^ _ZEROS) & _KEEP_HIGH[k_high]) ^ _ZEROS
-    marked = np.flatnonzero(points)
-    common = points[marked[0]] if marked.size else _U(0)
+    common = points[int(np.argmax(points != 0))]  # the first token with a point (0 if none has one)
     if common and common & (common - _U(1)):  # two points in the block's first token with one
         common = _U(0)
     same = points == common
@@ -260,14 +263,15 @@ def _finish(
         has_point = j < 7
         divisor = _DIVISOR[j]
     low = (low & below) | ((low >> _U(8)) & ~below) | _U(0x30 << 56)
-    plain = _all_digits(low) & (n_chars > has_point)
+    plain = _all_digits(low)
+    if not (isinstance(j, int) and j < 6):  # a point before byte 6 has a digit after it
+        plain &= n_chars > has_point  # "-", "." and "-." are no numbers
     M = _parse8(low)
     if high is not None:
         plain &= _all_digits(high) & (n_chars - has_point <= 13)  # M·100 stays below 2**53
         M += _parse8(high) * _U(10**8)
-    value = M.astype(np.float64)
-    value *= 1.0 - 2.0 * minus  # exact, and "-0" gives -0.0 as float() does
-    np.divide(value, divisor, out=out)
+    np.divide(M.astype(np.float64), divisor, out=out)
+    out.view(np.uint64)[...] |= minus.astype(np.uint64) << _U(63)  # the sign bit: "-0" gives -0.0, as float()
     return plain
 
 

@@ -254,29 +254,29 @@ def format_bvh(
         frame_time = 1.0 / rate
     _check_decimals(decimals)
     root, channel_values = bvh_tree(skel, _frames(skel, motion), order, names)
-    lines = ["HIERARCHY"]
-
-    def offset_line(indent: str, v: Vec3) -> str:
-        return indent + "OFFSET " + format_rows(np.array([v]), decimals)[0]
-
+    # every OFFSET at once, in the order they are written
+    items: list[tuple[Joint | EndSite | str, int]] = []
     stack: list[tuple[Joint | EndSite | str, int]] = [(root, 0)]
     while stack:
         item, depth = stack.pop()
-        indent = "	" * depth
+        items.append((item, depth))
+        if isinstance(item, Joint):
+            stack.append(("}", depth))
+            stack.extend((c, depth + 1) for c in reversed(item.children))
+    offsets = [it.offset for it, _ in items if not isinstance(it, str)]
+    offset_text = iter(format_rows(np.array(offsets), decimals))
+    lines = ["HIERARCHY"]
+    for item, depth in items:
+        indent = "\t" * depth
         if isinstance(item, str):
             lines.append(indent + item)
         elif isinstance(item, EndSite):
-            lines += [indent + "End Site", indent + "{", offset_line(indent + "	", item.offset), indent + "}"]
+            lines += [indent + "End Site", indent + "{", f"{indent}\tOFFSET {next(offset_text)}", indent + "}"]
         else:
             lines += [indent + ("ROOT " if depth == 0 else "JOINT ") + item.name, indent + "{"]
-            lines.append(offset_line(indent + "	", item.offset))
-            lines.append(
-                indent
-                + "	CHANNELS "
-                + " ".join([str(len(item.channels))] + [TOKEN_CHANNELS[c] for c in item.channels])
-            )
-            stack.append(("}", depth))
-            stack.extend((c, depth + 1) for c in reversed(item.children))
+            lines.append(f"{indent}\tOFFSET {next(offset_text)}")
+            channels = " ".join([str(len(item.channels))] + [TOKEN_CHANNELS[c] for c in item.channels])
+            lines.append(f"{indent}\tCHANNELS {channels}")
     n_frames = channel_values.shape[0]
     lines += ["MOTION", f"Frames: {n_frames}", f"Frame Time: {frame_time!r}"]
     lines += format_rows(channel_values, decimals)
