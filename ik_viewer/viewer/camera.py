@@ -159,6 +159,21 @@ class OrbitCamera:
         py = viewport.y + (1.0 - ndc[..., 1]) * 0.5 * viewport.height
         return np.stack([px, py, ndc[..., 2]], axis=-1)
 
+    def sees(self, points: ArrayLike, viewport: Viewport) -> bool:
+        """True when every point (``(..., 3)``, display units) is in front of the eye and inside the viewport."""
+        px = self.project(points, viewport).reshape(-1, 3)
+        x, y, z = px[:, 0], px[:, 1], px[:, 2]
+        with np.errstate(invalid="ignore"):
+            inside = (
+                (x >= viewport.x)
+                & (x <= viewport.x + viewport.width)
+                & (y >= viewport.y)
+                & (y <= viewport.y + viewport.height)
+                & (z >= -1.0)
+                & (z <= 1.0)
+            )
+        return bool(np.all(inside))
+
     def ray(self, px: float, py: float, viewport: Viewport) -> tuple[Vec3, Vec3]:
         """The world ray through a window pixel: ``(origin, unit direction)``."""
         ndc_x = 2.0 * (px - viewport.x) / viewport.width - 1.0

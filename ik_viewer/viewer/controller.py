@@ -210,6 +210,12 @@ def problem_key(state: ViewerState) -> Hashable:
     return (s.end_bone, s.start_bone, s.target.tobytes(), pins, frozenset(s.locked.items()), s.solver)
 
 
+def skeleton_in_view(state: ViewerState, viewport: Viewport) -> bool:
+    """True when every joint of the pose shown is inside the view."""
+    fr = state.frames
+    return state.camera.sees(np.concatenate([fr.start_world, fr.end_world]) * state.scale, viewport)
+
+
 def frame_camera(state: ViewerState, viewport: Viewport) -> None:
     """Aim the camera at the skeleton and the target."""
     fr = state.frames
@@ -335,13 +341,15 @@ class Controller:
             case it.TogglePlay():
                 s.playing = (not s.playing) and s.motion is not None
             case it.SetFrame(index):
-                self._show_frame(index)
+                self._show_frame(index, follow=True)
             case it.SetFps(fps):
                 if not (0.0 < fps <= 10000.0):
                     raise SettingsError(f"fps must be in (0, 10000], got {fps}")
                 s.fps = float(fps)
             case it.SetLoop(loop):
                 s.loop = loop
+            case it.SetFollow(on):
+                s.follow = on
             case it.SavePose(path):
                 if not path:
                     raise IKViewerError("give a file name to save the pose to")
@@ -411,6 +419,8 @@ class Controller:
         s.playing = False
         s.play_clock = 0.0
         self._show_frame(0)
+        if not skeleton_in_view(s, self.viewport):  # a motion elsewhere in the world (nctu_hw3/IK.amc)
+            frame_camera(s, self.viewport)
         s.error = None
         s.message = f"loaded {Path(path).name}: {len(motion)} frames"
         self._remember("amc", path)
@@ -445,15 +455,21 @@ class Controller:
         s.target = s.effector_position
         s.needs_solve = False
 
-    def _show_frame(self, index: int) -> None:
+    def _show_frame(self, index: int, follow: bool = False) -> None:
+        """Show a motion frame; with ``follow`` (and ``state.follow``) the camera moves with the root."""
         s = self.state
         if s.motion is None:
             raise IKViewerError("no motion loaded")
         n = len(s.motion)
+        root_before = s.frames.start_world[0].copy()
         s.frame_index = int(np.clip(index, 0, n - 1))
         s.shown = s.base = PoseFrames.of(s.skeleton, s.motion[s.frame_index])
         s.target = s.effector_position
         s.needs_solve = False
+        if follow and s.follow:
+            step = (s.frames.start_world[0] - root_before) * s.scale
+            step[1] = 0.0  # horizontally: the ground stays put in the view
+            s.camera.center = s.camera.center + step
 
     def solve_targets(self) -> tuple[dict[str, NDArray[np.float64]], str]:
         """The solver's targets (the effector's and the pins the chain moves) and its start bone."""
@@ -534,4 +550,4 @@ class Controller:
                 index %= n
             else:
                 index, s.playing = n - 1, False
-        self._show_frame(index)
+        self._show_frame(index, follow=True)

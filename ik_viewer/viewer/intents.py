@@ -173,6 +173,13 @@ class SetLoop:
 
 
 @dataclass(frozen=True)
+class SetFollow:
+    """Let the camera follow the root (horizontally) when the motion frame changes."""
+
+    on: bool
+
+
+@dataclass(frozen=True)
 class SavePose:
     """Write the current pose as a one-frame AMC."""
 
@@ -284,6 +291,7 @@ Intent = (
     | SetFrame
     | SetFps
     | SetLoop
+    | SetFollow
     | SavePose
     | Screenshot
     | ScreenshotSaved

@@ -419,6 +419,13 @@ class Panel:
         changed, loop = imgui.checkbox("Loop", state.loop)
         if changed:
             out.append(it.SetLoop(loop))
+        imgui.same_line()
+        changed, follow = imgui.checkbox("Follow", state.follow)
+        self.probe.item("motion.follow", text="on" if state.follow else "off")
+        if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
+            imgui.set_tooltip("The camera follows the root as the frame changes, so a walk stays in view")
+        if changed:
+            out.append(it.SetFollow(follow))
         n = len(state.motion)
         number = int(state.motion.frame_numbers[state.frame_index])
         changed, i = imgui.slider_int("Frame", state.frame_index, 0, n - 1, f"%d / {n - 1}")

@@ -102,6 +102,8 @@ class ViewerState:
         needs_solve: Something changed since the last solve.
         playing, frame_index, fps, loop: Motion playback (``frame_index`` is 0-based).
         play_clock: Fraction of a motion frame played but not shown yet.
+        follow: The camera follows the root horizontally when the motion frame
+            changes (playback, the frame slider), so a walk stays in view.
         show_axes: Draw the local joint axes.
         error, message: What the panel shows at the top (an error wins).
         recent: Recently loaded files, ``(kind, path)``, newest first.
@@ -134,6 +136,7 @@ class ViewerState:
     fps: float = 120.0
     loop: bool = True
     play_clock: float = 0.0
+    follow: bool = True
     show_axes: bool = False
     error: str | None = None
     message: str | None = None

@@ -139,3 +139,12 @@ def test_pixels_per_unit_matches_the_projection() -> None:
     cam = OrbitCamera(center=np.zeros(3), distance=3.0, yaw=0.0, pitch=0.0)
     a, b = cam.project(np.array([[0, 0, 0], [0, 0.1, 0]]), VP)
     assert (a[1] - b[1]) / 0.1 == pytest.approx(cam.pixels_per_unit(3.0, VP), rel=1e-6)
+
+
+def test_sees_is_true_only_when_every_point_is_inside_the_viewport_and_in_front() -> None:
+    cam = OrbitCamera(center=np.zeros(3), distance=5.0)
+    assert cam.sees(np.array([[0.0, 0.0, 0.0], [0.3, -0.2, 0.1]]), VP)
+    right = cam.view_matrix()[0, :3]
+    edge = 5.0 * math.tan(math.radians(cam.fov_y) / 2) * VP.aspect  # half the view's width at the centre
+    assert cam.sees(0.99 * edge * right, VP) and not cam.sees(1.01 * edge * right, VP)
+    assert not cam.sees(np.array([[0.0, 0.0, 0.0], cam.eye + 2.0 * (cam.eye - cam.center)]), VP)  # behind the eye

@@ -24,6 +24,7 @@ from ik_viewer.viewer.controller import (
     default_effector,
     default_start,
     option_intents,
+    skeleton_in_view,
     solve_problem,
 )
 from ik_viewer.viewer.dump import state_json, write_state
@@ -577,6 +578,58 @@ def test_playback_advances_by_fps_and_loops(ctl: Controller) -> None:
     assert s.frame_index == len(s.motion) - 1 and not s.playing
     ctl.apply(it.SetFps(-1))
     assert "fps" in (s.error or "")
+
+
+def test_loading_a_motion_elsewhere_reframes_the_view(skel_and_motion) -> None:  # type: ignore[no-untyped-def]
+    # nctu_hw3/IK.amc puts the skeleton far from its rest place: it was loaded off-screen.
+    skel = load_asf(sample("nctu_hw3/skeleton.asf"))
+    c = Controller(build_state(skel, "skeleton.asf", viewport=VP), VP)
+    s = c.state
+    away = load_amc(sample("nctu_hw3/IK.amc"), skel)[0]
+    pts = np.concatenate([bone_frames(skel, away.values).start_world, bone_frames(skel, away.values).end_world])
+    assert not s.camera.sees(pts * s.scale, VP)  # where the old view would have left it
+    c.apply(it.LoadMotion(str(sample("nctu_hw3/IK.amc"))))
+    assert c.state.error is None and skeleton_in_view(c.state, VP)
+
+
+def test_loading_a_motion_in_view_keeps_the_camera(ctl: Controller) -> None:
+    s = ctl.state
+    ctl.apply(it.Orbit(40, 10))
+    ctl.apply(it.Zoom(-2))  # farther: the whole body stays in view
+    before = (s.camera.center.copy(), s.camera.distance, s.camera.yaw, s.camera.pitch)
+    ctl.apply(it.LoadMotion(str(default_motion_path())))
+    assert skeleton_in_view(s, VP)
+    assert (
+        np.array_equal(s.camera.center, before[0]) and (s.camera.distance, s.camera.yaw, s.camera.pitch) == before[1:]
+    )
+
+
+def test_follow_keeps_a_walk_in_view_during_playback(ctl: Controller) -> None:
+    s = ctl.state
+    assert s.follow  # on by default: a new user's walk must not leave the view
+    ctl.apply(it.Zoom(-1))  # a little room: frame 0 is framed tightly, and the stride is wider
+    home = (s.camera.center.copy(), s.camera.distance)
+    ctl.apply(it.SetFollow(False))
+    ctl.apply(it.SetPlaying(True))
+    seen = []
+    for _ in range(150):  # 2.5 s at 60 fps: the bundled walk covers about 3 m
+        ctl.tick(1 / 60)
+        seen.append(skeleton_in_view(s, VP))
+    assert not all(seen)  # without follow it walks out of the view
+    assert np.array_equal(s.camera.center, home[0])
+    ctl.apply(it.SetPlaying(False))
+    ctl.apply(it.SetFrame(0))
+    ctl.apply(it.SetFollow(True))
+    view = (s.camera.distance, s.camera.yaw, s.camera.pitch)
+    root_px = s.camera.project(s.frames.start_world[0] * s.scale, VP)
+    ctl.apply(it.SetPlaying(True))
+    for _ in range(150):
+        ctl.tick(1 / 60)
+        assert skeleton_in_view(s, VP)
+        px = s.camera.project(s.frames.start_world[0] * s.scale, VP)
+        assert abs(px[0] - root_px[0]) < 40  # the root stays about where it was on screen
+    assert (s.camera.distance, s.camera.yaw, s.camera.pitch) == view  # only the centre moves
+    assert s.frame_index > 100
 
 
 # -- scene -------------------------------------------------------------------------------

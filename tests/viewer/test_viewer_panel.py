@@ -171,3 +171,16 @@ def test_the_method_list_is_the_solvers() -> None:
     from ik_viewer.ik import METHODS
 
     assert METHODS == ("pinv", "dls", "sdls")  # one list; the panel's combo and --method use it
+
+
+def test_the_follow_checkbox_sends_its_intent(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    h = Harness(make(), tmp_path / "probe.json")
+    h.frame()
+    h.frame()
+    h.click("locks.header")  # fold the DOF tree so the motion section is in view
+    h.click("solver.header")
+    h.frame()
+    assert h.rects()["motion.follow"]["text"] == "on"
+    assert it.SetFollow(False) in h.click("motion.follow")
+    h.frame()
+    assert not h.c.state.follow and h.rects()["motion.follow"]["text"] == "off"
