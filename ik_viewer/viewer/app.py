@@ -32,7 +32,7 @@ from . import intents as it
 from .camera import Viewport
 from .controller import Controller, build_state, option_intents
 from .dump import state_json, write_state
-from .interaction import Pointer, key_intents
+from .interaction import Pointer, TargetTrail, key_intents
 from .panel import PANEL_WIDTH, Panel
 from .png import write_png
 from .redraw import Redraw, animating
@@ -93,6 +93,7 @@ class Viewer:
         self.frame_ms = FrameTimes(FRAME_HISTORY)
         self._pending: list[it.Intent] = []
         self.pointer = Pointer()
+        self._trail = TargetTrail()  # where a playing target was drawn: still grabbable
         self._scene: SceneData | None = None
         # The scene rectangle of the frame on screen: the mouse picks in what the user sees.
         self._drawn_viewport: Viewport | None = None
@@ -194,7 +195,9 @@ class Viewer:
         if action == glfw.PRESS and self._mouse_free() and self._scene is not None:
             shift = bool(mods & glfw.MOD_SHIFT)
             s = self.controller.state
-            self._pending += self.pointer.press(button, x, y, shift, s, self._scene, self._picking_viewport())
+            trail = self._trail.recent(time.perf_counter()) if s.playing else []
+            vp = self._picking_viewport()
+            self._pending += self.pointer.press(button, x, y, shift, s, self._scene, vp, trail)
         elif action == glfw.RELEASE:
             self._pending += self.pointer.release(button, x, y)
 
@@ -294,6 +297,11 @@ class Viewer:
         self.frame_ms.append(ms)
         c.apply(it.FrameTimed(ms))
         self.redraw.drawn(t1)
+        if state.playing:
+            tx, ty, _ = state.camera.project(self._scene.target, viewport)
+            self._trail.add(t1, float(tx), float(ty))
+        else:
+            self._trail.clear()
         if applied or asked or busy or shot:
             self.redraw.changed()  # the panel was drawn before these took effect
 

@@ -3,7 +3,9 @@
 The window forwards only the events imgui does not want; this module decides
 what they mean:
 
-* left press on the target: drag it in the view plane through it;
+* left press on the target: drag it in the view plane through it (during
+  playback also a press where the target was drawn a moment ago: it moves
+  faster than a hand can aim, see :class:`TargetTrail`);
 * left click (press and release without moving) on a bone: make it the effector;
 * left drag elsewhere: orbit; right or middle drag, or Shift + left drag: pan;
 * scroll: zoom; while dragging the target, scroll moves it in depth.
@@ -12,6 +14,8 @@ what they mean:
 from __future__ import annotations
 
 import enum
+from collections import deque
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import NDArray
@@ -29,6 +33,33 @@ CLICK_SLOP_PX = 4.0
 TARGET_PICK_MIN_PX = 10.0
 BONE_PICK_MIN_PX = 6.0
 DEPTH_STEP = 0.05  # of the camera distance per wheel notch, while dragging the target
+TRAIL_S = 0.75  # how long a moving target's drawn positions stay grabbable (aim, reaction, a slow frame)
+
+
+class TargetTrail:
+    """Where the target was drawn in the last :data:`TRAIL_S` seconds, window pixels.
+
+    During playback the target rides on the effector and moves every frame; by
+    the time a press arrives it is no longer where the user saw it. A press
+    near any of these positions grabs it.
+    """
+
+    def __init__(self, keep_s: float = TRAIL_S) -> None:
+        self.keep_s = keep_s
+        self._points: deque[tuple[float, float, float]] = deque()
+
+    def add(self, t: float, px: float, py: float) -> None:
+        """The target was drawn at ``(px, py)`` at time ``t`` (seconds)."""
+        self._points.append((t, px, py))
+        while self._points and self._points[0][0] < t - self.keep_s:
+            self._points.popleft()
+
+    def clear(self) -> None:
+        self._points.clear()
+
+    def recent(self, now: float) -> list[tuple[float, float]]:
+        """The positions drawn within ``keep_s`` before ``now``."""
+        return [(x, y) for t, x, y in self._points if t >= now - self.keep_s]
 
 
 class Mode(enum.Enum):
@@ -65,8 +96,14 @@ class Pointer:
         state: ViewerState,
         scene: SceneData,
         viewport: Viewport,
+        trail: Sequence[tuple[float, float]] = (),
     ) -> list[it.Intent]:
-        """A button went down at window pixel ``(px, py)``."""
+        """A button went down at window pixel ``(px, py)``.
+
+        Args:
+            trail: Where a moving target was drawn a moment ago (see
+                :class:`TargetTrail`); a press near one of them grabs it too.
+        """
         if self.active or not viewport.contains(px, py):
             return []
         self.button, self.press_px, self.last_px = button, (px, py), (px, py)
@@ -76,7 +113,9 @@ class Pointer:
         if button != LEFT:
             return []
         origin, direction = state.camera.ray(px, py, viewport)
-        if self._hits_target(origin, direction, state, scene, viewport):
+        if self._hits_target(origin, direction, state, scene, viewport) or self._near_trail(
+            px, py, trail, state, scene, viewport
+        ):
             self.plane = DragPlane.start(scene.target, state.camera.forward, origin, direction)
             self.mode = Mode.DRAG_TARGET
             return [it.BeginDrag()]
@@ -146,6 +185,22 @@ class Pointer:
     ) -> bool:
         r = max(scene.target_radius * 1.25, self._slack(state, viewport, scene.target, TARGET_PICK_MIN_PX))
         return ray_sphere(origin, direction, scene.target, r) is not None
+
+    def _near_trail(
+        self,
+        px: float,
+        py: float,
+        trail: Sequence[tuple[float, float]],
+        state: ViewerState,
+        scene: SceneData,
+        viewport: Viewport,
+    ) -> bool:
+        """True when ``(px, py)`` is within the target's pick radius of a recently drawn position."""
+        if not trail:
+            return False
+        depth = max(float((scene.target - state.camera.eye) @ state.camera.forward), 1e-6)
+        r_px = max(scene.target_radius * 1.25 * state.camera.pixels_per_unit(depth, viewport), TARGET_PICK_MIN_PX)
+        return any(np.hypot(px - x, py - y) <= r_px for x, y in trail)
 
     def _pick_bone(
         self, origin: Vec3, direction: Vec3, state: ViewerState, scene: SceneData, viewport: Viewport

@@ -412,9 +412,10 @@ class Panel:
         if not self._section("Motion", "motion", True):
             return
         assert state.motion is not None
-        if imgui.button("Pause" if state.playing else "Play"):
+        label = "Pause" if state.playing else "Play"
+        if imgui.button(label):
             out.append(it.SetPlaying(not state.playing))
-        self.probe.item("motion.play")
+        self.probe.item("motion.play", text=label)
         imgui.same_line()
         changed, loop = imgui.checkbox("Loop", state.loop)
         if changed:

@@ -28,7 +28,7 @@ from ik_viewer.viewer.controller import (
     solve_problem,
 )
 from ik_viewer.viewer.dump import state_json, write_state
-from ik_viewer.viewer.interaction import Mode, Pointer, key_intents
+from ik_viewer.viewer.interaction import Mode, Pointer, TargetTrail, key_intents
 from ik_viewer.viewer.scene import CHAIN, EFFECTOR, LOCKED, TARGET, bone_colors, build_scene, chain_bones
 
 VP = Viewport(360, 0, 920, 720)
@@ -664,6 +664,44 @@ def test_pressing_on_the_target_and_dragging_moves_it_under_the_cursor(ctl: Cont
     ctl.tick(1 / 60)
     assert np.linalg.norm(s.effector_position - s.target) < s.solver.epsilon
     assert p.release(0, px + 62, py - 41) == [it.EndDrag()] and not p.active
+
+
+def test_during_playback_a_press_where_the_target_was_just_drawn_grabs_it_and_pauses(ctl: Controller) -> None:
+    # The target rides on the hand and moves every frame; a press aimed at it
+    # arrives a few frames late and orbited the camera instead.
+    s = ctl.state
+    trail = TargetTrail()
+    ctl.apply(it.SetPlaying(True))
+    aimed = None
+    for k in range(40):  # 40 frames at 60 fps, 0.67 s
+        ctl.tick(1 / 60)
+        scene = build_scene(s)
+        px, py, _ = s.camera.project(scene.target, VP)
+        trail.add(k / 60, float(px), float(py))
+        if k == 25:
+            aimed = (float(px), float(py))  # what the user saw and aimed at, 0.23 s before the press
+    assert aimed is not None
+    now = 39 / 60
+    px, py, _ = s.camera.project(scene.target, VP)
+    assert np.hypot(px - aimed[0], py - aimed[1]) > 20  # it has moved on since
+    assert Pointer().press(0, *aimed, False, s, scene, VP) == []  # without the trail: an orbit
+    p = Pointer()
+    out = p.press(0, *aimed, False, s, scene, VP, trail.recent(now))
+    assert out == [it.BeginDrag()] and p.mode is Mode.DRAG_TARGET
+    ctl.apply_all(out)
+    frame = s.frame_index
+    assert not s.playing and np.array_equal(s.pose.values, s.motion[frame].values)  # type: ignore[index]
+    start = s.target.copy()
+    ctl.apply_all(p.move(aimed[0] + 40, aimed[1] - 30, s, VP))
+    moved = s.camera.project(s.target * s.scale, VP)
+    target_px = s.camera.project(start * s.scale, VP)
+    assert moved[:2] == pytest.approx(target_px[:2] + [40, -30], abs=1e-3)  # no jump: it moves with the cursor
+    for _ in range(10):
+        ctl.tick(1 / 60)
+    assert s.frame_index == frame  # paused on that frame, posed by IK
+    assert np.linalg.norm(s.effector_position - s.target) < s.solver.epsilon
+    # Long after, the trail no longer counts.
+    assert trail.recent(now + 1.0) == []
 
 
 def test_scrolling_while_dragging_moves_the_target_in_depth_under_the_cursor(ctl: Controller) -> None:

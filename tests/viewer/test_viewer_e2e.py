@@ -264,6 +264,25 @@ def test_an_idle_window_costs_at_most_two_percent_of_a_core(app) -> None:  # typ
     assert got["frame_ms_median"] > 0
 
 
+def test_during_playback_a_drag_from_the_target_grabs_it_and_pauses(app) -> None:  # type: ignore[no-untyped-def]
+    # It orbited: the target rides on the hand and had moved on by the time the press arrived.
+    a = app()
+    a.wait_ready()
+    a.xdo("key", "space")
+    a.wait_probe(lambda d: d.get("motion.play", {}).get("text") == "Pause", "playback to start")
+    time.sleep(0.5)
+    x, y = a.probe()["scene.target"]["px"]  # where it was drawn a moment ago
+    a.drag((x, y), (x + 60, y - 45))
+    paused = a.wait_probe(lambda d: d["motion.play"].get("text") == "Play", "playback to pause")
+    time.sleep(0.5)
+    assert a.probe()["scene.target"] == paused["scene.target"]  # paused: it stays
+    got = a.quit()
+    # The drag posed the paused frame: the hand is on the target, which moved with the cursor
+    # from wherever the hand was at the press (it keeps moving between the probe and the press).
+    assert np.linalg.norm(np.array(got["effector"]) - np.array(got["target"])) < 1e-2
+    assert got["target_screen"] == pytest.approx(paused["scene.target"]["px"], abs=1.5)
+
+
 def test_a_dof_locked_in_the_panel_does_not_move_when_dragging(app, frame0) -> None:  # type: ignore[no-untyped-def]
     skel, pose = frame0
     a = app()
