@@ -370,3 +370,18 @@ def test_a_stretching_leaf_cannot_be_written(write):
     skel = ik_viewer.load_asf(write("s.asf", STRETCHY.replace("dof rz rx", "dof rz rx l")))
     with pytest.raises(IKViewerError, match="End Site cannot"):
         format_bvh(skel, skel.rest_pose())
+
+
+def test_euler_angles_of_many_sequences_at_once_equal_one_by_one():
+    rng = np.random.default_rng(2)
+    t = np.linspace(0.0, 1.0, 60)[:, None]
+    paths = [
+        np.hstack([np.sin(3 * t), np.pi / 2 + (t - 0.5) * 0.6, 2 * t - 1]),  # through gimbal lock
+        np.hstack([4 * np.sin(t), 1.2 * np.pi * np.sin(2 * t), 7 * t]),  # past it, and round and round
+        rng.uniform(-np.pi, np.pi, (60, 3)),
+    ]
+    for order in ORDERS:
+        R = np.stack([matrix_from_angles(order, p) for p in paths], axis=1)  # (frames, sequences, 3, 3)
+        together = euler_angles(R, order)
+        for q in range(len(paths)):
+            np.testing.assert_array_equal(together[:, q], euler_angles(R[:, q], order))

@@ -58,13 +58,14 @@ def euler_angles(R: NDArray[np.float64], order: str) -> NDArray[np.float64]:
     """Angles of rotations in a BVH order, continuous along the first axis.
 
     Args:
-        R: ``(n_frames, 3, 3)`` rotation matrices, one per frame.
+        R: ``(n_frames, ..., 3, 3)`` rotation matrices: frames first, then any
+            number of independent sequences (joints, for example).
         order: One of :data:`ORDERS`, e.g. ``"ZYX"`` for ``Rz·Ry·Rx``.
 
     Returns:
-        ``(n_frames, 3)`` radians in the order's axis order. The first frame has
-        ``|b| <= π/2`` and ``a, c`` in ``(-π, π]``; each later frame is the triple
-        (of the two, shifted by multiples of 2π) nearest the frame before.
+        ``(n_frames, ..., 3)`` radians in the order's axis order. The first frame
+        has ``|b| <= π/2`` and ``a, c`` in ``(-π, π]``; each later frame is the
+        triple (of the two, shifted by multiples of 2π) nearest the frame before.
         ``matrix_from_angles(order, angles)`` gives ``R`` back to rounding.
     """
     axes = check_order(order).lower()
@@ -72,22 +73,29 @@ def euler_angles(R: NDArray[np.float64], order: str) -> NDArray[np.float64]:
     i, j, k = ("xyz".index(a) for a in axes)
     s = 1.0 if (i, j, k) in ((0, 1, 2), (1, 2, 0), (2, 0, 1)) else -1.0
     # R e_k = s sin(b) e_i + cos(b) (cos(a) e_k - s sin(a) e_j)
-    cos_b = np.hypot(R[:, j, k], R[:, k, k])
-    b = np.arctan2(s * R[:, i, k], cos_b)
-    a = np.arctan2(-s * R[:, j, k], R[:, k, k])
+    cos_b = np.hypot(R[..., j, k], R[..., k, k])
+    b = np.arctan2(s * R[..., i, k], cos_b)
+    a = np.arctan2(-s * R[..., j, k], R[..., k, k])
     lock = cos_b < LOCK_COS
     a = np.where(lock, 0.0, a)
     c = _inner(R, axes[0], axes[1], k, a, b)
     first = np.stack([a, b, c], axis=-1)
-    if lock[1:].any():
-        return _sequential(R, axes, k, first, lock)
     second = first + np.stack([np.full_like(b, math.pi), math.pi - 2 * b, np.full_like(b, math.pi)], axis=-1)
     # Switching triples between two frames is the same decision from either triple of the
     # frame before (the two distances swap with it), so it is one vector comparison.
     same = (_wrap(first[1:] - first[:-1]) ** 2).sum(axis=-1)
     cross = (_wrap(second[1:] - first[:-1]) ** 2).sum(axis=-1)
-    odd = np.concatenate([[False], np.cumsum(cross < same) % 2 == 1])
-    return np.unwrap(np.where(odd[:, None], second, first), axis=0)
+    odd = np.concatenate([np.zeros((1,) + b.shape[1:], dtype=bool), np.cumsum(cross < same, axis=0) % 2 == 1])
+    out = np.unwrap(np.where(odd[..., None], second, first), axis=0)
+    locked = lock[1:].any(axis=0).reshape(-1)
+    if locked.any():  # sequences that pass through gimbal lock: frame by frame
+        n = lock.shape[0]
+        flat_out = out.reshape(n, -1, 3)
+        flat_R, flat_first, flat_lock = R.reshape(n, -1, 3, 3), first.reshape(n, -1, 3), lock.reshape(n, -1)
+        for q in np.flatnonzero(locked).tolist():
+            flat_out[:, q] = _sequential(flat_R[:, q], axes, k, flat_first[:, q], flat_lock[:, q])
+        out = flat_out.reshape(out.shape)
+    return out
 
 
 def _sequential(

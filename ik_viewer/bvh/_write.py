@@ -28,6 +28,7 @@ import math
 import os
 import tempfile
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
@@ -67,10 +68,23 @@ def _joint_names(skel: Skeleton, names: str | Mapping[str, str] | None) -> dict[
     return out
 
 
+@dataclass
+class _Decompose:
+    """A joint whose rotation channels need the Euler decomposition of ``C·M·C⁻¹``."""
+
+    bone: Bone
+    rows: list[int]  # the pose rows of its rotation dofs, in token order
+    out: NDArray[np.float64]  # (n_frames, 3) degrees, filled by _decompose
+
+
 def _rotation_values(
-    b: Bone, values: NDArray[np.float64], order: str | None
+    b: Bone, values: NDArray[np.float64], order: str | None, jobs: list[_Decompose]
 ) -> tuple[tuple[str, ...], NDArray[np.float64]]:
-    """The rotation channel tokens of a joint and their values in degrees, ``(n_frames, k)``."""
+    """The rotation channel tokens of a joint and their values in degrees, ``(n_frames, k)``.
+
+    Values that need the Euler decomposition are filled later, all joints at once (see
+    :func:`_decompose`).
+    """
     rot = [k for k, d in enumerate(b.dofs) if d in ROTATION_DOFS]
     n = values.shape[0]
     identity_axis = np.array_equal(b.C_world_axis, _EYE)
@@ -84,14 +98,29 @@ def _rotation_values(
     wanted = tuple("r" + a for a in order.lower())
     mine = tuple(b.dofs[k] for k in reversed(rot))  # outermost first
     it = iter(wanted)
+    out = np.zeros((n, 3))
     if identity_axis and all(t in it for t in mine):  # a subsequence: the values as they are
-        out = np.zeros((n, 3))
         for t, k in zip(mine, reversed(rot)):
             out[:, wanted.index(t)] = values[:, b.dof_start + k]
         return wanted, np.degrees(out)
-    M = euler_matrix([b.dofs[k][1] for k in rot], values[:, [b.dof_start + k for k in rot]])
-    C = b.C_world_axis
-    return wanted, np.degrees(euler_angles(C @ M @ C.T, order))
+    jobs.append(_Decompose(b, [b.dof_start + k for k in rot], out))
+    return wanted, out
+
+
+def _decompose(jobs: list[_Decompose], values: NDArray[np.float64], order: str) -> None:
+    """Fill every job's angles: ``C·M·C⁻¹`` of all joints with the same tokens in one batch."""
+    groups: dict[tuple[str, ...], list[_Decompose]] = {}
+    for job in jobs:
+        groups.setdefault(tuple(job.bone.dofs[r - job.bone.dof_start] for r in job.rows), []).append(job)
+    for tokens, group in groups.items():
+        rows = np.array([job.rows for job in group], dtype=np.intp).reshape(len(group), len(tokens))
+        M = euler_matrix([t[1] for t in tokens], values[:, rows])  # (n_frames, n_joints, 3, 3)
+        C = np.stack([job.bone.C_world_axis for job in group])
+        if not np.array_equal(C, np.broadcast_to(_EYE, C.shape)):
+            M = C @ M @ C.transpose(0, 2, 1)
+        angles = np.degrees(euler_angles(M, order))
+        for q, job in enumerate(group):
+            job.out[:] = angles[:, q]
 
 
 def _stretch(skel: Skeleton, b: Bone, values: NDArray[np.float64]) -> NDArray[np.float64] | None:
@@ -143,21 +172,25 @@ def bvh_tree(
     children: list[list[int]] = [[] for _ in skel.bones]
     for b in skel.bones[1:]:
         children[b.parent].append(b.index)
-    channel_values: dict[int, NDArray[np.float64]] = {}
+    channel_values: dict[int, tuple[NDArray[np.float64], ...]] = {}  # a joint's columns, in parts
+    jobs: list[_Decompose] = []
 
     def make(b: Bone, offset: NDArray[np.float64]) -> Joint:
         identity = np.array_equal(b.C_world_axis, _EYE)
         if order is None and identity and "l" not in b.dofs and (b.parent < 0 or _stretch(skel, b, values) is None):
             channels = tuple(reversed(b.dofs))  # the bone's own channels, as a BVH file had them
             v = values[:, [b.dof_start + k for k in reversed(range(len(b.dofs)))]]
-            v = v * np.array([180.0 / math.pi if c in ROTATION_DOFS else 1.0 for c in channels])
+            parts: tuple[NDArray[np.float64], ...] = (
+                v * np.array([180.0 / math.pi if c in ROTATION_DOFS else 1.0 for c in channels]),
+            )
         else:
             t = _translation(skel, b, values)
-            channels, v = _rotation_values(b, values, order)
+            channels, rotations = _rotation_values(b, values, order, jobs)  # filled later if decomposed
+            parts = (rotations,) if t is None else (t, rotations)
             if t is not None:
-                channels, v = ("tx", "ty", "tz") + channels, np.hstack([t, v])
+                channels = ("tx", "ty", "tz") + channels
         joint = Joint(name=joint_names[b.index], offset=_vec(offset), channels=channels, line=b.line)
-        channel_values[id(joint)] = v
+        channel_values[id(joint)] = parts
         return joint
 
     root = make(skel.bones[0], skel.root_position)
@@ -193,7 +226,9 @@ def bvh_tree(
                 joint.children.append(child)
                 later.append((child, cb))
         stack.extend(reversed(later))
-    columns = [channel_values[id(j)] for j in root.walk()]
+    if jobs:
+        _decompose(jobs, values, order or "ZYX")
+    columns = [part for j in root.walk() for part in channel_values[id(j)]]
     n = values.shape[0]
     return root, np.hstack(columns) if columns else np.zeros((n, 0))
 
