@@ -459,7 +459,7 @@ def run_view(
         msaa=msaa_from_env(),
     )
     try:
-        controller.apply(it.FrameAll(), strict=True)  # now with the real viewport
+        controller.apply(it.FrameAll(home=True), strict=True)  # now with the real viewport: the start-up view
         viewer.run()
         viewport = viewer.scene_viewport()
         data = state_json(controller.state, viewport, [viewer.median_frame_ms()])

@@ -207,12 +207,12 @@ class OrbitCamera:
         """Move closer (``steps`` > 0, scroll up) or farther away."""
         self.distance = float(np.clip(self.distance * factor**steps, 1e-3, 1e5))
 
-    def frame(self, points: ArrayLike, viewport: Viewport, margin: float = 1.12) -> None:
+    def frame(self, points: ArrayLike, viewport: Viewport, margin: float = 1.12, *, home: bool = True) -> None:
         """Aim at the centre of ``points`` (``(n, 3)``, display units) and move in until they fit.
 
         Keeps the direction of view and picks the smallest distance at which
-        every point lies inside the viewport with ``margin`` to spare. The
-        fitted state becomes the new home for :meth:`reset`.
+        every point lies inside the viewport with ``margin`` to spare. With
+        ``home``, the fitted view becomes the one :meth:`reset` returns to.
         """
         pts = np.asarray(points, dtype=np.float64).reshape(-1, 3)
         pts = pts[np.all(np.isfinite(pts), axis=1)]
@@ -231,9 +231,10 @@ class OrbitCamera:
         need = np.maximum(z + np.abs(x) / tan_h, z + np.abs(y) / tan_v)
         radius = float(np.linalg.norm(rel, axis=1).max())
         self.distance = max(float(need.max()), radius * 1.05, 1e-3)
-        self._home = (self.center.copy(), self.distance, DEFAULT_YAW, DEFAULT_PITCH)
+        if home:
+            self._home = (self.center.copy(), self.distance, self.yaw, self.pitch)
 
     def reset(self) -> None:
-        """Back to the last framed (or initial) view, from the default direction."""
+        """Back to the home view, exactly: the last one framed with ``home`` (or the initial one)."""
         center, self.distance, self.yaw, self.pitch = self._home
         self.center = center.copy()

@@ -91,7 +91,7 @@ def build_state(
         height_m=height_m,
         camera=OrbitCamera(center=np.zeros(3)),
     )
-    frame_camera(state, viewport or Viewport(0, 0, 1280, 720))
+    frame_camera(state, viewport or Viewport(0, 0, 1280, 720), home=True)
     return state
 
 
@@ -216,11 +216,11 @@ def skeleton_in_view(state: ViewerState, viewport: Viewport) -> bool:
     return state.camera.sees(np.concatenate([fr.start_world, fr.end_world]) * state.scale, viewport)
 
 
-def frame_camera(state: ViewerState, viewport: Viewport) -> None:
-    """Aim the camera at the skeleton and the target."""
+def frame_camera(state: ViewerState, viewport: Viewport, home: bool = False) -> None:
+    """Aim the camera at the skeleton and the target (``home``: Home returns to this view)."""
     fr = state.frames
     pts = np.concatenate([fr.start_world, fr.end_world, state.target[None, :]]) * state.scale
-    state.camera.frame(pts, viewport)
+    state.camera.frame(pts, viewport, home=home)
 
 
 class Controller:
@@ -376,8 +376,8 @@ class Controller:
                 s.camera.pan(dx, dy, self.viewport)
             case it.Zoom(steps):
                 s.camera.zoom(steps)
-            case it.FrameAll():
-                frame_camera(s, self.viewport)
+            case it.FrameAll(home):
+                frame_camera(s, self.viewport, home)
             case it.ResetCamera():
                 s.camera.reset()
             case it.DismissError():
@@ -420,7 +420,7 @@ class Controller:
         s.play_clock = 0.0
         self._show_frame(0)
         if not skeleton_in_view(s, self.viewport):  # a motion elsewhere in the world (nctu_hw3/IK.amc)
-            frame_camera(s, self.viewport)
+            frame_camera(s, self.viewport, home=True)  # the start-up view of these files
         s.error = None
         s.message = f"loaded {Path(path).name}: {len(motion)} frames"
         self._remember("amc", path)

@@ -247,12 +247,14 @@ class Zoom:
 
 @dataclass(frozen=True)
 class FrameAll:
-    """Aim the camera at the whole skeleton."""
+    """Aim the camera at the whole skeleton (``home``: and make that the view Home returns to)."""
+
+    home: bool = False
 
 
 @dataclass(frozen=True)
 class ResetCamera:
-    """Back to the default view of the skeleton."""
+    """Back to the start-up view (the one framed when the files were loaded), exactly."""
 
 
 @dataclass(frozen=True)

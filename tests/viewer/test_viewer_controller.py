@@ -755,6 +755,18 @@ def test_dragging_empty_space_orbits_and_right_drag_pans(ctl: Controller) -> Non
     assert s.camera.yaw != yaw
 
 
+def test_home_returns_exactly_to_the_start_up_view_even_after_frame(ctl: Controller) -> None:
+    s = ctl.state
+    ctl.apply(it.FrameAll(home=True))  # what the window does once it knows its viewport
+    start = (s.camera.center.copy(), s.camera.distance, s.camera.yaw, s.camera.pitch)
+    ctl.apply_all([it.Orbit(220, -60), it.Pan(30, 10), it.Zoom(2)])
+    ctl.apply(it.FrameAll())  # F frames from the orbited direction: not a new home
+    assert (s.camera.yaw, s.camera.pitch) != start[2:]
+    ctl.apply(it.ResetCamera())
+    assert np.array_equal(s.camera.center, start[0])
+    assert (s.camera.distance, s.camera.yaw, s.camera.pitch) == start[1:]
+
+
 def test_keys() -> None:
     assert key_intents("q", ctrl=True, typing=False) == [it.Quit()]
     assert key_intents("q", ctrl=True, typing=True) == [it.Quit()]
