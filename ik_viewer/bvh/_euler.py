@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.errors import SettingsError
-from ik_viewer.rotations import axis_rotation, euler_matrix
+from ik_viewer.rotations import euler_matrix
 
 ORDERS = ("XYZ", "XZY", "YXZ", "YZX", "ZXY", "ZYX")
 #: ``cos b`` below this is gimbal lock: the outer angle is then not defined by the matrix.
@@ -45,11 +45,21 @@ def _wrap(x: NDArray[np.float64]) -> NDArray[np.float64]:
     return (x + math.pi) % (2 * math.pi) - math.pi
 
 
+def _turn_rows(M: NDArray[np.float64], axis: int, angle: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``R_axis(angle) @ M`` for matrices ``(..., 3, 3)``: only two rows change."""
+    p, q = (axis + 1) % 3, (axis + 2) % 3
+    c, s = np.cos(angle)[..., None], np.sin(angle)[..., None]
+    out = M.copy()
+    out[..., p, :] = c * M[..., p, :] - s * M[..., q, :]
+    out[..., q, :] = s * M[..., p, :] + c * M[..., q, :]
+    return out
+
+
 def _inner(
     R: NDArray[np.float64], i: str, j: str, k: int, a: NDArray[np.float64], b: NDArray[np.float64]
 ) -> NDArray[np.float64]:
     """The inner angle c of ``R = R_i(a) R_j(b) R_k(c)``, from ``R_j(b)ᵀ R_i(a)ᵀ R``."""
-    Q = axis_rotation(j, -b) @ axis_rotation(i, -a) @ R
+    Q = _turn_rows(_turn_rows(R, "xyz".index(i), -a), "xyz".index(j), -b)
     p, q = (k + 1) % 3, (k + 2) % 3
     return np.arctan2(Q[..., q, p] - Q[..., p, q], Q[..., p, p] + Q[..., q, q])
 

@@ -11,7 +11,7 @@ The bytes go through in pieces of CHUNK_BYTES, so that every array of a piece
 stays in the processor's cache and no large temporary array is allocated. Two
 paths, both exact:
 
-* **Plain decimals** (``-25.4911``: a sign, at most 7 digits after the point,
+* **Plain decimals** (``-25.4911``: a sign, at most 6 digits after the point,
   13 in all), the shape of nearly every BVH value. The last 7 bytes of each
   token and the white space after it are read as one little-endian 64-bit
   word (and the 8 bytes before, for longer tokens); the point is taken out and

@@ -161,7 +161,7 @@ class _Reader:
         out = []
         for _ in range(n):
             at, t = self.tok.take(f"{n} numbers after {what}")
-            if t in "{}" or t.upper() in _KEYWORDS:
+            if t in ("{", "}") or t.upper() in _KEYWORDS:
                 raise self.error(at, f"expected {n} numbers after {what}, got {t!r}")
             out.append(parse_float(t, self.path, at, what))
         return (out[0], out[1], out[2])
@@ -198,7 +198,7 @@ class _Reader:
 
     def open_joint(self, line: int, keyword: str) -> tuple[Joint, int]:
         parts = []
-        while (item := self.tok.peek()) is not None and item[0] == line and item[1] not in "{}":
+        while (item := self.tok.peek()) is not None and item[0] == line and item[1] not in ("{", "}"):
             parts.append(self.tok.take("a joint name")[1])
         if not parts:
             raise self.error(line, f"expected a joint name after {keyword}")
@@ -260,7 +260,7 @@ class _Reader:
         n = int(count) if len(count) < 4 else 10**4
         if len(names) != n:
             item = self.tok.peek()
-            if item is not None and item[0] == line and item[1] not in "{}" and item[1].upper() not in _KEYWORDS:
+            if item is not None and item[0] == line and item[1] not in ("{", "}") and item[1].upper() not in _KEYWORDS:
                 raise self.error(item[0], f"unknown channel name {item[1][:40]!r}; expected {_CHANNEL_LIST}")
             raise self.error(line, f"CHANNELS says {count} but {len(names)} channel names follow")
         tokens = tuple(CHANNEL_TOKENS[c.lower()] for c in names)
