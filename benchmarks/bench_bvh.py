@@ -7,8 +7,11 @@ Targets (the BVH issue), on a BVH of about 2750 frames and 2 MB (the CMU walk
   each line into tokens, ``float()`` each value;
 * FK of every frame at least 50x faster than per-frame, per-joint 4x4 matrix
   products (``G_j = G_parent·T(OFFSET + t)·R_j``, also implemented here);
-* write a 3000-frame BVH in under 0.5 s (re-writing the BVH, and converting an
-  ASF/AMC motion, which needs the Euler decomposition).
+* write a 3000-frame BVH in under 0.5 s: re-writing the BVH as it is (ZYX), in
+  another order (XYZ: every joint through the Euler decomposition), and
+  converting an ASF/AMC motion (CMU 11 tiled, which needs it too).
+
+Loads of ours and of the baseline alternate, so both see the same machine.
 
     python benchmarks/bench_bvh.py [--bvh FILE] [--frames N] [--repeats N]
 """
@@ -17,8 +20,10 @@ from __future__ import annotations
 
 import argparse
 import math
+import statistics
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 import numpy as np
@@ -108,6 +113,19 @@ def baseline_fk(joints: list[dict], frames: np.ndarray) -> np.ndarray:
     return out
 
 
+def alternating_medians(fns: list, repeats: int) -> list[float]:
+    """Median wall time of each function, calling them in turn ``repeats`` times (after one warm-up each)."""
+    for fn in fns:
+        fn()
+    times: list[list[float]] = [[] for _ in fns]
+    for _ in range(repeats):
+        for fn, out in zip(fns, times):
+            t0 = time.perf_counter()
+            fn()
+            out.append(time.perf_counter() - t0)
+    return [statistics.median(t) for t in times]
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--bvh", type=Path, help="source BVH to tile (default: the samples' cmu_12_01_walk.bvh)")
@@ -126,8 +144,10 @@ def main() -> None:
             f"{len(skel.bones)} bones, {skel.n_dofs} dofs"
         )
 
-        load_ours = median_seconds(lambda: load_bvh(path), args.repeats)
-        load_base = median_seconds(lambda: baseline_load(path), max(3, args.repeats // 3))
+        # ours and the baseline alternate, so that both see the same machine (a shared one is noisy)
+        load_ours, load_base = alternating_medians(
+            [lambda: load_bvh(path), lambda: baseline_load(path)], max(5, args.repeats // 2)
+        )
         fk_ours = median_seconds(lambda: ik_viewer.forward_kinematics(skel, motion), args.repeats)
         joints, frames = baseline_load(path)
         fk_base = median_seconds(lambda: baseline_fk(joints, frames), 1)
