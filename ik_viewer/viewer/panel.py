@@ -11,15 +11,17 @@ as JSON whenever they change; the end-to-end tests click real widgets there.
 from __future__ import annotations
 
 import json
+import math
 import os
 import shutil
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from imgui_bundle import imgui, implot
+from numpy.typing import NDArray
 
 from ik_viewer import IKSettings, chain_start_bones
 from ik_viewer.errors import SettingsError
@@ -33,6 +35,56 @@ PANEL_WIDTH = 360.0
 ERROR_COLOR = imgui.ImVec4(1.0, 0.42, 0.38, 1.0)
 OK_COLOR = imgui.ImVec4(0.45, 0.9, 0.45, 1.0)
 DIM_COLOR = imgui.ImVec4(0.65, 0.66, 0.7, 1.0)
+# The DOF-lock checkboxes: light boxes with a border on the dark panel, ticked in the
+# blue of locked bones (imgui's default boxes are dark blue on dark grey).
+LOCK_BOX = imgui.ImVec4(0.33, 0.35, 0.41, 1.0)
+LOCK_BOX_HOVERED = imgui.ImVec4(0.43, 0.46, 0.54, 1.0)
+LOCK_BOX_BORDER = imgui.ImVec4(0.62, 0.64, 0.70, 1.0)
+LOCK_CHECK = imgui.ImVec4(0.45, 0.65, 1.0, 1.0)
+
+SOLVER_TIPS = {
+    "method": "pinv: the original pseudo-inverse J^T (J J^T)^-1.\n"
+    "dls: damped least squares, steady near straight limbs (the default).\n"
+    "sdls: selectively damped least squares (Buss and Kim 2005).",
+    "step": "Fraction of each computed update that is applied, in (0, 1].\n1 takes full steps; the original used 0.1.",
+    "epsilon": "Converged when every effector (and pin) is closer than this to its target, in file length units.",
+    "max_iterations": "Iteration budget of one solve, restarts included.\n"
+    "With Solve continuously, a solve that used it all goes on in the next frame.",
+    "damping": "dls only: damping = this x the error. More is steadier but slower; it fades near the target.",
+    "limits": "Keep every DOF within the ASF joint limits.",
+    "continuous": "Solve in every frame in which the target, a lock, a pin or a setting changed.\n"
+    "Off: only Step and Solve move the chain.",
+    "step_button": "One solver iteration from the pose shown; each Step adds a point to the plot.",
+    "solve": "Solve from the pose shown until converged, stalled or out of iterations.",
+    "reset": "Back to the motion frame (or the rest pose); the target returns to the effector.",
+}
+"""Tooltips of the solver section, one per control."""
+
+
+class PlotAxes(NamedTuple):
+    """What the convergence plot draws (see :func:`convergence_axes`)."""
+
+    errors: NDArray[np.float64]
+    x_ticks: list[float]
+    x_max: float
+    y_min: float
+    y_max: float
+
+
+def convergence_axes(history: Sequence[float], epsilon: float) -> PlotAxes:
+    """The convergence plot's errors and axes for a status history (file units).
+
+    The x axis has whole iterations (at most about eight ticks); the log y axis
+    is clamped to ``epsilon / 100``, so a solve that ends far below epsilon (or
+    at 0) does not squash the rest of the curve, and it always spans epsilon.
+    """
+    floor = epsilon / 100.0
+    ys = np.maximum(np.asarray(history, dtype=np.float64), floor)
+    n = max(len(ys) - 1, 1)
+    every = max(1, math.ceil(n / 8))
+    ticks = [float(k) for k in range(0, n + 1, every)]
+    top = max(float(ys.max()) if ys.size else epsilon, epsilon) * 2.0
+    return PlotAxes(ys, ticks, float(n), floor, top)
 
 
 class Probe:
@@ -141,6 +193,13 @@ class Panel:
         self._poll_dialog(out)
         self.probe.flush()
         return out
+
+    def _tip(self, key: str) -> None:
+        """The tooltip of the last item (shown after imgui's hover delay), from :data:`SOLVER_TIPS`."""
+        text = SOLVER_TIPS[key]
+        self.probe.item(f"tip.{key}", text=text)
+        if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
+            imgui.set_tooltip(text)
 
     def _section(self, label: str, key: str, default_open: bool) -> bool:
         flags = imgui.TreeNodeFlags_.default_open if default_open else 0
@@ -274,6 +333,15 @@ class Panel:
         if not imgui.begin_table("##locks", 2, flags):
             return
         imgui.push_style_var(imgui.StyleVar_.indent_spacing, 9 * self.scale)
+        imgui.push_style_var(imgui.StyleVar_.frame_border_size, 1.0)
+        for col, value in (
+            (imgui.Col_.frame_bg, LOCK_BOX),
+            (imgui.Col_.frame_bg_hovered, LOCK_BOX_HOVERED),
+            (imgui.Col_.frame_bg_active, LOCK_BOX_HOVERED),
+            (imgui.Col_.border, LOCK_BOX_BORDER),
+            (imgui.Col_.check_mark, LOCK_CHECK),
+        ):
+            imgui.push_style_color(col, value)
         imgui.table_setup_column("bone", imgui.TableColumnFlags_.width_stretch)
         imgui.table_setup_column("dofs", imgui.TableColumnFlags_.width_fixed, 150 * self.scale)
 
@@ -303,7 +371,8 @@ class Panel:
                 imgui.tree_pop()
 
         node(0)
-        imgui.pop_style_var()
+        imgui.pop_style_color(5)
+        imgui.pop_style_var(2)
         imgui.end_table()
 
     # -- Solver --------------------------------------------------------------------
@@ -327,26 +396,33 @@ class Panel:
             return
         cfg = state.solver
         changed, m = imgui.combo("Method", METHODS.index(cfg.method), list(METHODS))
+        self._tip("method")
         if changed:
             out += self.edit_solver(cfg, method=METHODS[m])
         changed, v = imgui.slider_float("Step", float(cfg.step), 0.01, 1.0)
+        self._tip("step")
         if changed:
             out += self.edit_solver(cfg, step=v)
         changed, v = imgui.input_double("Epsilon", float(cfg.epsilon), 0.0, 0.0, "%.2e")
+        self._tip("epsilon")
         if changed:
             out += self.edit_solver(cfg, epsilon=v)
         changed, n = imgui.input_int("Max iterations", int(cfg.max_iterations))
+        self._tip("max_iterations")
         if changed:
             out += self.edit_solver(cfg, max_iterations=n)
         changed, v = imgui.slider_float("Damping", float(cfg.damping), 0.0, 2.0)
+        self._tip("damping")
         if changed:
             out += self.edit_solver(cfg, damping=v)
         changed, b = imgui.checkbox("Joint limits", cfg.limits)
+        self._tip("limits")
         if changed:
             out += self.edit_solver(cfg, limits=b)
         imgui.same_line()
         changed, b = imgui.checkbox("Solve continuously", state.solve_continuously)
         self.probe.item("solver.continuous")
+        self._tip("continuous")
         if changed:
             out.append(it.SetSolveContinuously(b))
         if self.settings_error:
@@ -357,30 +433,41 @@ class Panel:
         if imgui.button("Step##one_iteration"):
             out.append(it.StepSolver())
         self.probe.item("solver.step")
+        self._tip("step_button")
         imgui.same_line()
         if imgui.button("Solve"):
             out.append(it.Solve())
         self.probe.item("solver.solve")
+        self._tip("solve")
         imgui.same_line()
         if imgui.button("Reset pose"):
             out.append(it.ResetPose())
         self.probe.item("solver.reset")
+        self._tip("reset")
         st = state.status
         label, color = ("Stable", OK_COLOR) if st.converged else ("Unstable", ERROR_COLOR)
         imgui.text_colored(color, label)
         self.probe.item("solver.status", text=label)
         imgui.same_line()
         imgui.text(f"{st.iterations} it   error {st.error:.4g}   ({st.reason})")
-        # Error after each iteration of the last solve that moved, from its start (x = 0), log scale.
-        hist = np.asarray(st.history, dtype=np.float64)
+        # The error from the start of the current problem (x = 0) after each iteration, log scale, with epsilon.
+        axes = convergence_axes(st.history, cfg.epsilon)
         if implot.begin_plot("##convergence", imgui.ImVec2(-1, 150 * self.scale), implot.Flags_.no_legend):
-            implot.setup_axes("iteration", "error", implot.AxisFlags_.auto_fit, implot.AxisFlags_.auto_fit)
+            implot.setup_axes("iteration", "error")
             implot.setup_axis_scale(implot.ImAxis_.y1, implot.Scale_.log10)
-            if hist.size:
-                ys = np.maximum(hist, 1e-12)  # log scale: no zeros
-                xs = np.arange(ys.size, dtype=np.float64)
-                implot.plot_line("error", xs, ys)
+            always = implot.Cond_.always
+            implot.setup_axis_limits(implot.ImAxis_.x1, 0.0, axes.x_max, always)
+            implot.setup_axis_ticks(implot.ImAxis_.x1, axes.x_ticks, [str(int(t)) for t in axes.x_ticks])
+            implot.setup_axis_limits(implot.ImAxis_.y1, axes.y_min, axes.y_max, always)
+            dots = implot.Spec()
+            dots.marker = implot.Marker_.circle  # one dot per iteration: a single Step shows too
+            dots.marker_size = 2.5 * self.scale
+            implot.plot_line("error", np.arange(axes.errors.size, dtype=np.float64), axes.errors, dots)
+            eps_line = implot.Spec()
+            eps_line.flags = implot.InfLinesFlags_.horizontal
+            implot.plot_inf_lines("epsilon", np.array([cfg.epsilon]), eps_line)
             implot.end_plot()
+        self.probe.value("solver.plot", {"ticks": axes.x_ticks, "y": [axes.y_min, axes.y_max]})
 
     # -- Pins ----------------------------------------------------------------------
     def _pins(self, state: ViewerState, out: list[it.Intent]) -> None:

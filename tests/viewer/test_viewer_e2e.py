@@ -288,6 +288,14 @@ def test_a_dof_locked_in_the_panel_does_not_move_when_dragging(app, frame0) -> N
     a = app()
     a.wait_ready()
     a.wait_probe(lambda d: d.get("locks.rhumerus.rx", {}).get("visible"), "the rhumerus rx checkbox")
+    # The boxes stand out from the panel (they were dark blue on dark grey).
+    x0, y0, x1, y1 = a.probe()["locks.rhumerus.rx"]["rect"]
+    side = y1 - y0  # the box is square, at the left of the item; its label follows
+    shot = a.screen()
+    box = shot[int(y0) + 2 : int(y1) - 2, int(x0) + 2 : int(x0 + side) - 2].reshape(-1, 3)
+    beside = shot[int(y0) : int(y1), int(x0) - 6 : int(x0) - 2].reshape(-1, 3)  # the table cell around it
+    luma = np.array([0.2126, 0.7152, 0.0722])
+    assert float(np.median(box @ luma) - np.median(beside @ luma)) > 40
     a.click(*a.centre("locks.rhumerus.rx"))
     a.wait_probe(lambda d: d["locks.rhumerus.rx"].get("text") == "on", "the checkbox to be ticked", 10)
     x, y = a.probe()["scene.target"]["px"]

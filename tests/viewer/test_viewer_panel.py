@@ -7,6 +7,7 @@ from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 
+import numpy as np
 import pytest
 from samples import sample
 
@@ -19,7 +20,7 @@ from ik_viewer.viewer.controller import Controller, build_state
 imgui = pytest.importorskip("imgui_bundle").imgui
 from imgui_bundle import implot  # noqa: E402
 
-from ik_viewer.viewer.panel import Panel  # noqa: E402
+from ik_viewer.viewer.panel import SOLVER_TIPS, Panel, convergence_axes  # noqa: E402
 
 W, H = 1280, 720
 VP = Viewport(360, 0, W - 360, H)
@@ -184,3 +185,44 @@ def test_the_follow_checkbox_sends_its_intent(gui, tmp_path: Path) -> None:  # t
     assert it.SetFollow(False) in h.click("motion.follow")
     h.frame()
     assert not h.c.state.follow and h.rects()["motion.follow"]["text"] == "off"
+
+
+@pytest.mark.parametrize("n", [0, 1, 3, 8, 9, 17, 100, 1000])
+def test_the_plot_has_whole_iteration_ticks(n: int) -> None:
+    axes = convergence_axes([2.0**-k for k in range(n + 1)], 1e-3)
+    assert all(t == int(t) for t in axes.x_ticks) and axes.x_ticks[0] == 0.0
+    assert 2 <= len(axes.x_ticks) <= 9 and axes.x_ticks[-1] <= axes.x_max == max(n, 1)
+    steps = np.diff(axes.x_ticks)
+    assert np.all(steps == steps[0]) and steps[0] >= 1
+
+
+def test_the_plot_log_axis_is_clamped_to_a_hundredth_of_epsilon() -> None:
+    axes = convergence_axes([3.0, 0.1, 1e-5, 0.0], 1e-3)
+    assert axes.y_min == pytest.approx(1e-5)
+    assert list(axes.errors) == pytest.approx([3.0, 0.1, 1e-5, 1e-5])  # nothing below the floor (no log of 0)
+    assert axes.y_max >= 3.0
+    small = convergence_axes([1e-4], 1e-3)  # converged from the start: epsilon is still on the axis
+    assert small.y_min < 1e-3 < small.y_max
+    assert convergence_axes([], 1e-3).errors.size == 0
+
+
+def test_every_solver_control_has_a_tooltip_shown_on_hover(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    h = Harness(make(), tmp_path / "probe.json")
+    h.frame()
+    h.frame()
+    h.click("locks.header")  # fold the DOF tree so the solver section is in view
+    h.frame()
+    rects = h.rects()
+    assert {k[4:] for k in rects if k.startswith("tip.")} == set(SOLVER_TIPS)
+    for key, text in SOLVER_TIPS.items():
+        assert rects[f"tip.{key}"]["text"] == text and text.isascii()  # the default font has ASCII only
+    tip = imgui.internal.find_window_by_name("##Tooltip_00")
+    assert tip is None or not tip.active
+    # Resting on Step shows its tooltip after imgui's delay.
+    x0, y0, x1, y1 = rects["tip.step_button"]["rect"]
+    io = imgui.get_io()
+    io.add_mouse_pos_event((x0 + x1) / 2, (y0 + y1) / 2)
+    for _ in range(60):  # one second
+        h.frame()
+    tip = imgui.internal.find_window_by_name("##Tooltip_00")
+    assert tip is not None and tip.active
