@@ -150,6 +150,7 @@ class Panel:
         self.probe = Probe(probe_path)
         self._dialog: tuple[str, Any] | None = None
         self._open_chain_for: str | None = None
+        self._target_edit: dict[int, float] = {}  # target fields being typed in: axis -> value
         self._dialogs = native_dialogs_available()
         self.settings_error: str | None = None
 
@@ -289,13 +290,39 @@ class Panel:
         self._name_combo("Effector", "chain.effector", state.end_bone, names, it.SetEffector, out)
         starts = list(chain_start_bones(state.skeleton, state.end_bone))
         self._name_combo("Start bone", "chain.start", state.start_bone, starts, it.SetStart, out)
-        changed, xyz = imgui.drag_float3("Target", [float(v) for v in state.target], 0.05)
-        self.probe.item("chain.target")
-        if changed:
-            out.append(it.SetTarget((xyz[0], xyz[1], xyz[2])))
+        self._target_fields(state, out)
         e = state.effector_position
         imgui.text_colored(DIM_COLOR, f"effector at {e[0]:.2f} {e[1]:.2f} {e[2]:.2f}")
         imgui.text_colored(DIM_COLOR, "drag the green sphere; click a bone to pick it")
+
+    def _target_fields(self, state: ViewerState, out: list[it.Intent]) -> None:
+        """Target x, y, z as text fields: a click selects the number, typing replaces it.
+
+        A field's value is sent when it is left after an edit (Enter, Tab or a
+        click elsewhere), so a half-typed number never moves the target.
+        """
+        spacing = imgui.get_style().item_inner_spacing.x
+        width = (imgui.calc_item_width() - 2 * spacing) / 3
+        flags = imgui.InputTextFlags_.auto_select_all | imgui.InputTextFlags_.chars_scientific
+        for k, axis in enumerate("xyz"):
+            if k:
+                imgui.same_line(0, spacing)
+            imgui.set_next_item_width(width)
+            shown = self._target_edit.get(k, float(state.target[k]))
+            changed, v = imgui.input_double(f"##target_{axis}", shown, 0.0, 0.0, "%.3f", flags)
+            self.probe.item(f"chain.target.{axis}")
+            if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
+                imgui.set_tooltip(f"Target {axis}, file units: click and type a number, then Enter")
+            if changed:
+                self._target_edit[k] = v
+            if imgui.is_item_deactivated_after_edit() and k in self._target_edit:
+                xyz = [float(c) for c in state.target]
+                xyz[k] = self._target_edit.pop(k)
+                out.append(it.SetTarget((xyz[0], xyz[1], xyz[2])))
+            elif not imgui.is_item_active():
+                self._target_edit.pop(k, None)
+        imgui.same_line(0, spacing)
+        imgui.text("Target")
 
     def _name_combo(
         self,

@@ -226,3 +226,24 @@ def test_every_solver_control_has_a_tooltip_shown_on_hover(gui, tmp_path: Path) 
         h.frame()
     tip = imgui.internal.find_window_by_name("##Tooltip_00")
     assert tip is not None and tip.active
+
+
+def test_a_target_field_takes_a_typed_number_on_a_single_click(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    h = Harness(make(), tmp_path / "probe.json")
+    h.frame()
+    h.frame()
+    before = h.c.state.target.copy()
+    assert h.click("chain.target.y") == []  # one click: the field has the keyboard, its text selected
+    io = imgui.get_io()
+    for ch in "-12.5":  # replaces the selected text
+        io.add_input_character(ord(ch))
+        assert h.frame() == []  # nothing is sent while typing
+    assert h.c.state.target == pytest.approx(before)
+    io.add_key_event(imgui.Key.enter, True)
+    out = h.frame()
+    io.add_key_event(imgui.Key.enter, False)
+    out += h.frame()
+    assert out == [it.SetTarget((before[0], -12.5, before[2]))]
+    assert h.c.state.target == pytest.approx([before[0], -12.5, before[2]])
+    h.frame()
+    assert h.frame() == []  # sent once
