@@ -41,7 +41,16 @@ from .scene import SceneData, build_scene
 from .timing import FrameTimes
 
 FRAME_HISTORY = 20_000
-KEY_NAMES = {glfw.KEY_Q: "q", glfw.KEY_SPACE: "space", glfw.KEY_R: "r", glfw.KEY_F: "f", glfw.KEY_HOME: "home"}
+KEY_NAMES = {
+    glfw.KEY_Q: "q",
+    glfw.KEY_SPACE: "space",
+    glfw.KEY_R: "r",
+    glfw.KEY_F: "f",
+    glfw.KEY_HOME: "home",
+    glfw.KEY_F1: "f1",
+    glfw.KEY_ESCAPE: "escape",
+}
+CHAR_NAMES = {"?": "?"}  # characters whose key depends on the keyboard layout
 
 
 GL_READ_FRAMEBUFFER, GL_DRAW_FRAMEBUFFER = 0x8CA8, 0x8CA9
@@ -133,7 +142,7 @@ class Viewer:
         glfw.set_cursor_pos_callback(self.window, self._on_cursor)
         glfw.set_scroll_callback(self.window, self._on_scroll)
         glfw.set_key_callback(self.window, self._on_key)
-        glfw.set_char_callback(self.window, lambda *_: self._event())
+        glfw.set_char_callback(self.window, self._on_char)
         glfw.set_window_focus_callback(self.window, lambda *_: self._event())
         glfw.set_cursor_enter_callback(self.window, lambda *_: self._event())
         glfw.set_window_refresh_callback(self.window, lambda *_: self._event())  # exposed
@@ -217,6 +226,12 @@ class Viewer:
         if action == glfw.PRESS and key in KEY_NAMES:
             typing = imgui.get_io().want_capture_keyboard
             self._pending += key_intents(KEY_NAMES[key], bool(mods & glfw.MOD_CONTROL), typing)
+
+    def _on_char(self, window: Any, codepoint: int) -> None:
+        self._event()
+        name = CHAR_NAMES.get(chr(codepoint))
+        if name is not None:
+            self._pending += key_intents(name, False, imgui.get_io().want_capture_keyboard)
 
     def _on_drop(self, window: Any, paths: list[str]) -> None:
         self._event()

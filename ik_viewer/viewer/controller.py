@@ -380,6 +380,10 @@ class Controller:
                 frame_camera(s, self.viewport, home)
             case it.ResetCamera():
                 s.camera.reset()
+            case it.ToggleHelp():
+                s.show_help = not s.show_help
+            case it.ShowHelp(on):
+                s.show_help = on
             case it.DismissError():
                 s.error = None
             case it.Quit():
@@ -402,6 +406,7 @@ class Controller:
         new = build_state(skel, path, viewport=self.viewport)
         new.solver, new.solve_continuously = old.solver, old.solve_continuously
         new.show_axes, new.recent, new.fps, new.loop = old.show_axes, old.recent, old.fps, old.loop
+        new.follow, new.show_help = old.follow, old.show_help
         new.frame_ms = old.frame_ms
         new.message = f"loaded {Path(path).name}: {len(skel.bones)} bones"
         self.state = new

@@ -258,6 +258,18 @@ class ResetCamera:
 
 
 @dataclass(frozen=True)
+class ToggleHelp:
+    """Show the list of mouse actions and keys, or hide it (F1, ?)."""
+
+
+@dataclass(frozen=True)
+class ShowHelp:
+    """Show (``on``) or hide the list of mouse actions and keys."""
+
+    on: bool
+
+
+@dataclass(frozen=True)
 class DismissError:
     """Hide the error shown in the panel."""
 
@@ -305,6 +317,8 @@ Intent = (
     | Zoom
     | FrameAll
     | ResetCamera
+    | ToggleHelp
+    | ShowHelp
     | DismissError
     | Quit
 )

@@ -219,11 +219,45 @@ class Pointer:
         return state.skeleton.bones[int(scene.capsule_bones[row])].name
 
 
+CONTROLS: tuple[tuple[str, str], ...] = (
+    (
+        "Left-drag the green sphere",
+        "move the target in the view plane; the chain follows every frame, warm-started from the last pose."
+        " During playback this pauses on the frame shown and poses it (a press where the moving sphere was"
+        f" drawn in the last {TRAIL_S:g} s counts)",
+    ),
+    ("Scroll while dragging the target", "move it away from / towards the camera"),
+    ("Left-click a bone", "make it the effector"),
+    ("Left-drag empty space", "orbit"),
+    ("Right- or middle-drag, Shift + left-drag", "pan"),
+    ("Scroll", "zoom"),
+    ("`F` / `Home`", "frame the skeleton / back to the start-up view"),
+    ("`R`", "reset the pose (back to the motion frame or rest pose)"),
+    ("`Space`", "play / pause the motion"),
+    ("`F1` / `?`", "show / hide this list of controls (`Esc` hides it)"),
+    ("`Ctrl+Q`", "quit"),
+    ("Drop `.asf` / `.amc` files on the window", "load them"),
+)
+"""Every mouse action and key, ``(input, action)`` in Markdown: the help overlay and the README's table."""
+
+
+def controls_markdown() -> str:
+    """The README's table of :data:`CONTROLS` (``python -m ik_viewer.viewer.interaction`` prints it)."""
+    rows = ["| Input | Action |", "| --- | --- |", *(f"| {a} | {b} |" for a, b in CONTROLS)]
+    return "\n".join(rows) + "\n"
+
+
+def plain(markdown: str) -> str:
+    """Text of a :data:`CONTROLS` cell for the overlay (no Markdown code marks)."""
+    return markdown.replace("`", "")
+
+
 def key_intents(key: str, ctrl: bool, typing: bool) -> list[it.Intent]:
-    """Intents for a key press.
+    """Intents for a key press (each one listed in :data:`CONTROLS`).
 
     Args:
-        key: ``"q"``, ``"space"``, ``"r"``, ``"f"``, ``"home"`` or anything else.
+        key: ``"q"``, ``"space"``, ``"r"``, ``"f"``, ``"home"``, ``"f1"``, ``"?"``
+            (a typed character), ``"escape"`` or anything else.
         ctrl: Control is held.
         typing: imgui wants the keyboard (a text field is active); only Ctrl+Q counts then.
     """
@@ -236,5 +270,12 @@ def key_intents(key: str, ctrl: bool, typing: bool) -> list[it.Intent]:
         "r": [it.ResetPose()],
         "f": [it.FrameAll()],
         "home": [it.ResetCamera()],
+        "f1": [it.ToggleHelp()],
+        "?": [it.ToggleHelp()],
+        "escape": [it.ShowHelp(False)],
     }
     return keys.get(key, [])
+
+
+if __name__ == "__main__":
+    print(controls_markdown(), end="")

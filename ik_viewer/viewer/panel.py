@@ -29,6 +29,7 @@ from ik_viewer.ik import METHODS
 
 from . import intents as it
 from .controller import solve_problem
+from .interaction import CONTROLS, plain
 from .state import ViewerState
 
 PANEL_WIDTH = 360.0
@@ -191,9 +192,40 @@ class Panel:
             self._motion(state, out)
         self._output(state, out)
         imgui.end()
+        if state.show_help:
+            self._help(width, height, out)
         self._poll_dialog(out)
         self.probe.flush()
         return out
+
+    def _help(self, left: float, height: float, out: list[it.Intent]) -> None:
+        """The list of mouse actions and keys (:data:`~ik_viewer.viewer.interaction.CONTROLS`) over the scene."""
+        right = imgui.get_io().display_size.x
+        w = max(min(640 * self.scale, right - left - 24 * self.scale), 200 * self.scale)
+        imgui.set_next_window_pos(
+            imgui.ImVec2((left + right) / 2, height / 2), imgui.Cond_.always, imgui.ImVec2(0.5, 0.5)
+        )
+        imgui.set_next_window_size(imgui.ImVec2(w, 0))
+        flags = imgui.WindowFlags_.no_collapse | imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize
+        _, still_open = imgui.begin("Mouse and keys##help", True, flags)
+        if imgui.begin_table("##controls", 2, imgui.TableFlags_.row_bg | imgui.TableFlags_.borders_inner_h):
+            imgui.table_setup_column("Input", imgui.TableColumnFlags_.width_stretch, 0.4)
+            imgui.table_setup_column("Action", imgui.TableColumnFlags_.width_stretch, 0.6)
+            imgui.table_headers_row()
+            for what, does in CONTROLS:
+                imgui.table_next_row()
+                imgui.table_set_column_index(0)
+                imgui.text_wrapped(plain(what))
+                imgui.table_set_column_index(1)
+                imgui.text_wrapped(plain(does))
+            imgui.end_table()
+        imgui.text_colored(DIM_COLOR, "The mouse goes to the panel first whenever it is over it or typing.")
+        pos, size = imgui.get_window_pos(), imgui.get_window_size()
+        rect = [round(pos.x, 1), round(pos.y, 1), round(pos.x + size.x, 1), round(pos.y + size.y, 1)]
+        self.probe.value("help", {"rect": rect, "rows": [[plain(a), plain(b)] for a, b in CONTROLS]})
+        imgui.end()
+        if not still_open:
+            out.append(it.ShowHelp(False))
 
     def _tip(self, key: str) -> None:
         """The tooltip of the last item (shown after imgui's hover delay), from :data:`SOLVER_TIPS`."""
@@ -212,6 +244,10 @@ class Panel:
         name = state.skeleton.name or Path(state.skeleton_path).name
         imgui.text(f"{name}  ({len(state.skeleton.bones)} bones)")
         imgui.text_colored(DIM_COLOR, f"{state.fps_measured:5.1f} fps")
+        imgui.same_line()
+        if imgui.small_button("Hide help (F1)" if state.show_help else "Help (F1)"):
+            out.append(it.ToggleHelp())
+        self.probe.item("help.button")
         if state.error:
             imgui.push_text_wrap_pos(self.width - 12 * self.scale)
             imgui.text_colored(ERROR_COLOR, f"Error: {state.error}")

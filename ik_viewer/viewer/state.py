@@ -105,6 +105,7 @@ class ViewerState:
         follow: The camera follows the root horizontally when the motion frame
             changes (playback, the frame slider), so a walk stays in view.
         show_axes: Draw the local joint axes.
+        show_help: Show the list of mouse actions and keys over the scene.
         error, message: What the panel shows at the top (an error wins).
         recent: Recently loaded files, ``(kind, path)``, newest first.
         pending_screenshot: The window saves the next frame there, then reports.
@@ -138,6 +139,7 @@ class ViewerState:
     play_clock: float = 0.0
     follow: bool = True
     show_axes: bool = False
+    show_help: bool = False
     error: str | None = None
     message: str | None = None
     recent: list[tuple[str, str]] = field(default_factory=list)

@@ -28,7 +28,7 @@ from ik_viewer.viewer.controller import (
     solve_problem,
 )
 from ik_viewer.viewer.dump import state_json, write_state
-from ik_viewer.viewer.interaction import Mode, Pointer, TargetTrail, key_intents
+from ik_viewer.viewer.interaction import CONTROLS, Mode, Pointer, TargetTrail, controls_markdown, key_intents
 from ik_viewer.viewer.scene import CHAIN, EFFECTOR, LOCKED, TARGET, bone_colors, build_scene, chain_bones
 
 VP = Viewport(360, 0, 920, 720)
@@ -776,6 +776,29 @@ def test_keys() -> None:
     assert key_intents("home", ctrl=False, typing=False) == [it.ResetCamera()]
     assert key_intents("r", ctrl=False, typing=True) == []  # typing in a text field
     assert key_intents("q", ctrl=False, typing=False) == []
+    assert key_intents("f1", ctrl=False, typing=False) == [it.ToggleHelp()]
+    assert key_intents("?", ctrl=False, typing=False) == [it.ToggleHelp()]
+    assert key_intents("?", ctrl=False, typing=True) == []  # a question mark typed into a field
+    assert key_intents("escape", ctrl=False, typing=False) == [it.ShowHelp(False)]
+
+
+def test_the_help_lists_every_key_and_the_readme_table_is_the_same_list(ctl: Controller) -> None:
+    cells = " ".join(f"{a} {b}" for a, b in CONTROLS)
+    shown = {"space": "`Space`", "r": "`R`", "f": "`F`", "home": "`Home`", "f1": "`F1`", "?": "`?`"}
+    shown |= {"escape": "`Esc`", "q": "`Ctrl+Q`"}
+    for key, label in shown.items():
+        assert key_intents(key, ctrl=key == "q", typing=False), key  # a key that does something ...
+        assert label in cells, key  # ... is listed
+    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
+    section = readme[readme.index("### Mouse and keyboard") :]
+    table = section[section.index("| Input | Action |") :]
+    table = table[: table.index("\n\n") + 1]
+    assert table == controls_markdown(), "regenerate it: python -m ik_viewer.viewer.interaction"
+    assert not ctl.state.show_help
+    ctl.apply(it.ToggleHelp())
+    assert ctl.state.show_help
+    ctl.apply(it.ShowHelp(False))
+    assert not ctl.state.show_help
 
 
 def test_quit_intent(ctl: Controller) -> None:

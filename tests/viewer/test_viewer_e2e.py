@@ -283,6 +283,19 @@ def test_during_playback_a_drag_from_the_target_grabs_it_and_pauses(app) -> None
     assert got["target_screen"] == pytest.approx(paused["scene.target"]["px"], abs=1.5)
 
 
+def test_f1_and_question_mark_toggle_the_help_and_escape_hides_it(app) -> None:  # type: ignore[no-untyped-def]
+    from ik_viewer.viewer.interaction import CONTROLS
+
+    a = app()
+    a.wait_ready()
+    for key, shown in [("F1", True), ("question", False), ("question", True), ("Escape", False)]:
+        a.xdo("key", key)
+        data = a.wait_probe(lambda d, s=shown: ("help" in d) == s, f"{key} to {'show' if shown else 'hide'} the help")
+        if shown:
+            assert len(data["help"]["rows"]) == len(CONTROLS)
+    a.quit()
+
+
 def test_a_dof_locked_in_the_panel_does_not_move_when_dragging(app, frame0) -> None:  # type: ignore[no-untyped-def]
     skel, pose = frame0
     a = app()

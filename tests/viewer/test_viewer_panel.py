@@ -247,3 +247,29 @@ def test_a_target_field_takes_a_typed_number_on_a_single_click(gui, tmp_path: Pa
     assert h.c.state.target == pytest.approx([before[0], -12.5, before[2]])
     h.frame()
     assert h.frame() == []  # sent once
+
+
+def test_the_help_overlay_lists_the_controls_and_closes(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    from ik_viewer.viewer.interaction import CONTROLS, plain
+
+    h = Harness(make(), tmp_path / "probe.json")
+    h.frame()
+    h.frame()
+    assert "help" not in h.rects()
+    assert it.ToggleHelp() in h.click("help.button")
+    h.frame()
+    help_ = h.rects()["help"]
+    assert help_["rows"] == [[plain(a), plain(b)] for a, b in CONTROLS]
+    x0, y0, x1, y1 = help_["rect"]
+    assert x0 >= VP.x and x1 <= W and 0 <= y0 < y1 <= H  # over the scene, not the panel
+    # The title bar's close button.
+    io = imgui.get_io()
+    io.add_mouse_pos_event(x1 - 12, y0 + 9)
+    h.frame()
+    io.add_mouse_button_event(0, True)
+    out = h.frame()
+    io.add_mouse_button_event(0, False)
+    out += h.frame() + h.frame()
+    assert it.ShowHelp(False) in out and not h.c.state.show_help
+    h.frame()
+    assert "help" not in h.rects()
