@@ -77,7 +77,12 @@ def _digits(x: NDArray[np.int64], n_groups: int) -> tuple[list[NDArray[np.uint32
 
 
 def format_rows(values: NDArray[np.float64], decimals: int | None = None) -> list[str]:
-    """One text line per row of ``values`` ``(n_rows, n_columns)``, values separated by spaces.
+    """One text line per row of ``values`` ``(n_rows, n_columns)``, values separated by spaces."""
+    return format_block(values, decimals).split("\n") if len(values) else []
+
+
+def format_block(values: NDArray[np.float64], decimals: int | None = None) -> str:
+    """The lines of :func:`format_rows` as one text, joined by line feeds (none after the last).
 
     Raises:
         IKViewerError: A value that is not finite (BVH has no NaN or infinity).
@@ -85,7 +90,7 @@ def format_rows(values: NDArray[np.float64], decimals: int | None = None) -> lis
     values = np.asarray(values, dtype=np.float64)
     n_rows, n_cols = values.shape
     if n_rows == 0 or n_cols == 0:
-        return [""] * n_rows
+        return "\n" * (n_rows - 1) if n_rows else ""
     if not np.isfinite(values).all():
         r, c = np.argwhere(~np.isfinite(values))[0]
         raise IKViewerError(f"frame {r + 1}, channel {c + 1} is {values[r, c]}: BVH needs finite numbers")
@@ -142,12 +147,12 @@ def format_rows(values: NDArray[np.float64], decimals: int | None = None) -> lis
     position = np.arange(width)
     table = (position >= np.arange(width)[:, None, None]) & (position <= np.arange(width)[None, :, None])
     table[..., -1] = True
-    keep = table.reshape(width * width, width)[(first * width + last).reshape(-1)]
-    lines = out.reshape(-1, width)[keep].tobytes().decode("ascii")[:-1].split("\n")
+    keep = np.take(table.reshape(width * width, width), (first * width + last).reshape(-1), axis=0)
+    text = np.compress(keep.reshape(-1), out.reshape(-1)).tobytes().decode("ascii")[:-1]
     if slow.size:
-        rows = [line.split(" ") for line in lines]
+        rows = [line.split(" ") for line in text.split("\n")]
         for c in slow.tolist():
             for r in range(n_rows):
                 rows[r][c] = f"{values[r, c] + 0.0:.15g}"  # + 0.0: no "-0"
-        lines = [" ".join(row) for row in rows]
-    return lines
+        text = "\n".join(" ".join(row) for row in rows)
+    return text

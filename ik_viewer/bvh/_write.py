@@ -39,7 +39,7 @@ from ik_viewer.rotations import euler_matrix
 from ik_viewer.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Bone, Motion, Pose, Skeleton
 
 from ._euler import check_order, euler_angles
-from ._format import format_rows
+from ._format import format_block, format_rows
 from ._hierarchy import TOKEN_CHANNELS, EndSite, Joint, Vec3, skeleton_from_joint
 from .names import name_table
 
@@ -314,7 +314,8 @@ def format_bvh(
             lines.append(f"{indent}\tCHANNELS {channels}")
     n_frames = channel_values.shape[0]
     lines += ["MOTION", f"Frames: {n_frames}", f"Frame Time: {frame_time!r}"]
-    lines += format_rows(channel_values, decimals)
+    if n_frames:
+        lines.append(format_block(channel_values, decimals))
     return "\n".join(lines) + "\n"
 
 
