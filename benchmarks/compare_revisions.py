@@ -16,17 +16,32 @@ prints, per row, the median over the rounds on each side and the ratio
 from __future__ import annotations
 
 import argparse
+import contextlib
 import os
 import re
 import statistics
 import subprocess
 import sys
 import tempfile
-from collections.abc import Sequence
+from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
 ROW = re.compile(r"^\s{2}(\(\w\)\s.{0,10}?)\s{2,}(.+?)\s{2,}([-\d.]+)(ms|%|x|)\s+(<=|>=)")
+
+
+@contextlib.contextmanager
+def worktree(rev: str) -> Iterator[Path]:
+    """A temporary git worktree of ``rev`` (detached), removed afterwards."""
+    with tempfile.TemporaryDirectory() as tmp:
+        path = Path(tmp) / "rev"
+        subprocess.run(
+            ["git", "-C", str(REPO), "worktree", "add", "--detach", str(path), rev], check=True, capture_output=True
+        )
+        try:
+            yield path
+        finally:
+            subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(path)], check=False)
 
 
 def run_once(tree: Path, bench: str, args: Sequence[str]) -> dict[tuple[str, str], tuple[float, str]]:
@@ -53,23 +68,20 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("rev", help="the earlier git revision, for example HEAD~3 or a commit id")
     ap.add_argument("--bench", default="bench_ik.py", help="benchmark script in benchmarks/ (default bench_ik.py)")
     ap.add_argument("--rounds", type=int, default=5, help="runs on each side, alternating (default 5)")
-    ap.add_argument("args", nargs="*", help="arguments for the benchmark (after --)")
+    argv = list(sys.argv[1:] if argv is None else argv)
+    bench_args: list[str] = []
+    if "--" in argv:  # what follows goes to the benchmark
+        cut = argv.index("--")
+        argv, bench_args = argv[:cut], argv[cut + 1 :]
     opts = ap.parse_args(argv)
-    with tempfile.TemporaryDirectory() as tmp:
-        old = Path(tmp) / "old"
-        subprocess.run(
-            ["git", "-C", str(REPO), "worktree", "add", "--detach", str(old), opts.rev], check=True, capture_output=True
-        )
-        try:
-            sides: dict[str, list[dict[tuple[str, str], tuple[float, str]]]] = {"rev": [], "tree": []}
-            for k in range(opts.rounds):
-                for side, tree in (("rev", old), ("tree", REPO)) if k % 2 == 0 else (("tree", REPO), ("rev", old)):
-                    sides[side].append(run_once(tree, opts.bench, opts.args))
-                print(f"round {k + 1}/{opts.rounds} done", file=sys.stderr)
-        finally:
-            subprocess.run(["git", "-C", str(REPO), "worktree", "remove", "--force", str(old)], check=False)
+    sides: dict[str, list[dict[tuple[str, str], tuple[float, str]]]] = {"rev": [], "tree": []}
+    with worktree(opts.rev) as old:
+        for k in range(opts.rounds):
+            for side, tree in (("rev", old), ("tree", REPO)) if k % 2 == 0 else (("tree", REPO), ("rev", old)):
+                sides[side].append(run_once(tree, opts.bench, bench_args))
+            print(f"round {k + 1}/{opts.rounds} done", file=sys.stderr)
     print(
-        f"{opts.bench} {' '.join(opts.args)}: {opts.rev} against the working tree, "
+        f"{opts.bench} {' '.join(bench_args)}: {opts.rev} against the working tree, "
         f"{opts.rounds} alternating rounds each, medians over rounds"
     )
     print(f"  {'part':<12s} {'quantity':<44s} {opts.rev[:12]:>12s} {'tree':>12s} {'tree/rev':>9s}")

@@ -123,10 +123,10 @@ class Limits:
 
 
 class _FloatEval:
-    __slots__ = ("err", "ex", "ey", "ez", "merit", "p", "rows", "wmax")
+    __slots__ = ("err", "ex", "ey", "ez", "merit", "p", "q", "rows", "wmax")
 
-    def __init__(self, p: Sequence[float], rows: Any, ex: float, ey: float, ez: float) -> None:
-        self.p, self.rows, self.ex, self.ey, self.ez = p, rows, ex, ey, ez
+    def __init__(self, q: list[float], p: Sequence[float], rows: Any, ex: float, ey: float, ez: float) -> None:
+        self.q, self.p, self.rows, self.ex, self.ey, self.ez = q, p, rows, ex, ey, ez
         self.merit = e2 = ex * ex + ey * ey + ez * ez
         self.err = self.wmax = math.sqrt(e2)
 
@@ -161,15 +161,15 @@ class FloatBackend:
     def evaluate(self, theta: list[float]) -> _FloatEval:
         p, rows = self.kernel(theta + self.fixed, self.base, self.values, True)
         gx, gy, gz = self.goal
-        return _FloatEval(p, rows, gx - p[0], gy - p[1], gz - p[2])
+        return _FloatEval(theta, p, rows, gx - p[0], gy - p[1], gz - p[2])
 
     def update(
-        self, ev: _FloatEval, theta: list[float], lam: float, gain: float, free: tuple[int, ...] | None
+        self, ev: _FloatEval, lam: float, gain: float, free: tuple[int, ...] | None
     ) -> tuple[list[float] | None, bool]:
         jx, jy, jz = ev.rows
         z: list[float] | None = None
         if gain > 0.0:
-            z = [0.0 if m != m else gain * (m - t) for m, t in zip(self.mids, theta, strict=True)]
+            z = [0.0 if m != m else gain * (m - t) for m, t in zip(self.mids, ev.q, strict=True)]
         if free is not None:  # the DOFs dropped by the active set
             jx, jy, jz = list(jx), list(jy), list(jz)
             for j in free:
@@ -206,18 +206,18 @@ class FloatBackend:
         return d, True
 
     def pushed(
-        self, theta: list[float], d: list[float] | None, free: tuple[int, ...] | None
+        self, ev: _FloatEval, d: list[float] | None, free: tuple[int, ...] | None
     ) -> tuple[tuple[int, ...] | None, bool]:
         if d is None:
             return free, False
-        hit = tuple(
+        hit = [
             j
-            for j, (dj, t, a, b) in enumerate(zip(d, theta, self.lo, self.hi, strict=True))
+            for j, (dj, t, a, b) in enumerate(zip(d, ev.q, self.lo, self.hi, strict=True))
             if (dj < 0.0 and t <= a) or (dj > 0.0 and t >= b)
-        )
+        ]
         if not hit:
             return free, False
-        return (free or ()) + hit, True
+        return (free or ()) + tuple(hit), True
 
     def max_abs(self, d: list[float] | None) -> float:
         return max(map(abs, d)) if d else 0.0
@@ -231,19 +231,19 @@ class FloatBackend:
     def select(mask: bool, new: Any, old: Any) -> Any:
         return new if mask else old
 
-    def finish(self, theta: list[float], ev: _FloatEval) -> tuple[list[float], tuple[float, ...]]:
+    def finish(self, ev: _FloatEval) -> tuple[list[float], tuple[float, ...]]:
         """``(chain variables, effector end points)`` of the loop's result."""
-        return theta + self.fixed, tuple(ev.p)
+        return ev.q + self.fixed, tuple(ev.p)
 
 
 # --------------------------------------------------------------------------- one problem, numpy
 
 
 class _ArrayEval:
-    __slots__ = ("Jw", "err", "ew", "merit", "p", "wmax")
+    __slots__ = ("Jw", "err", "ew", "merit", "p", "q", "wmax")
 
-    def __init__(self, p: Array, Jw: Array, ew: Array, err: float, merit: float, wmax: float) -> None:
-        self.p, self.Jw, self.ew, self.err, self.merit, self.wmax = p, Jw, ew, err, merit, wmax
+    def __init__(self, q: Array, p: Array, Jw: Array, ew: Array, err: float, merit: float, wmax: float) -> None:
+        self.q, self.p, self.Jw, self.ew, self.err, self.merit, self.wmax = q, p, Jw, ew, err, merit, wmax
 
 
 class ArrayBackend:
@@ -282,15 +282,15 @@ class ArrayBackend:
         wmax = float((self.root_w * dist).max())
         if self.sw is not None:
             e, J = e * self.sw, J * self.sw[:, None]
-        return _ArrayEval(p, J, e, float(dist.max()), merit, wmax)
+        return _ArrayEval(q, p, J, e, float(dist.max()), merit, wmax)
 
     def update(
-        self, ev: _ArrayEval, q: Array, lam: float, gain: float, free: NDArray[np.bool_] | None
+        self, ev: _ArrayEval, lam: float, gain: float, free: NDArray[np.bool_] | None
     ) -> tuple[Array | None, bool]:
         Jw = ev.Jw
         z = None
         if gain > 0.0 and self.limits is not None:
-            z = (self.limits.mids - q[: self.n_columns]) * (self.limits.biased * gain)
+            z = (self.limits.mids - ev.q[: self.n_columns]) * (self.limits.biased * gain)
         if free is not None:  # the DOFs dropped by the active set
             Jw = Jw.copy()
             Jw[:, free] = 0.0
@@ -303,11 +303,11 @@ class ArrayBackend:
         return d, d is not None
 
     def pushed(
-        self, q: Array, d: Array | None, free: NDArray[np.bool_] | None
+        self, ev: _ArrayEval, d: Array | None, free: NDArray[np.bool_] | None
     ) -> tuple[NDArray[np.bool_] | None, bool]:
         if d is None or self.limits is None:
             return free, False
-        theta = q[: self.n_columns]
+        theta = ev.q[: self.n_columns]
         hit = ((d < 0.0) & (theta <= self.limits.lower)) | ((d > 0.0) & (theta >= self.limits.upper))
         if not hit.any():
             return free, False
@@ -328,18 +328,18 @@ class ArrayBackend:
     def select(mask: bool, new: Any, old: Any) -> Any:
         return new if mask else old
 
-    def finish(self, q: Array, ev: _ArrayEval) -> tuple[list[float], tuple[float, ...]]:
-        return q.tolist(), tuple(ev.p.tolist())
+    def finish(self, ev: _ArrayEval) -> tuple[list[float], tuple[float, ...]]:
+        return ev.q.tolist(), tuple(ev.p.tolist())
 
 
 # --------------------------------------------------------------------------- many problems, numpy lanes
 
 
 class _LaneEval:
-    __slots__ = ("Jw", "err", "ew", "merit", "p", "wmax")
+    __slots__ = ("Jw", "err", "ew", "merit", "p", "q", "wmax")
 
-    def __init__(self, p: Array, Jw: Array, ew: Array, err: Array, merit: Array, wmax: Array) -> None:
-        self.p, self.Jw, self.ew, self.err, self.merit, self.wmax = p, Jw, ew, err, merit, wmax
+    def __init__(self, q: Array, p: Array, Jw: Array, ew: Array, err: Array, merit: Array, wmax: Array) -> None:
+        self.q, self.p, self.Jw, self.ew, self.err, self.merit, self.wmax = q, p, Jw, ew, err, merit, wmax
 
 
 class LaneBackend:
@@ -385,15 +385,15 @@ class LaneBackend:
         wmax = (dist * self.root_w).max(axis=1)
         if self.sw is not None:
             e, J = e * self.sw, J * self.sw[:, None]
-        return _LaneEval(p, J, e, dist.max(axis=1), merit, wmax)
+        return _LaneEval(q, p, J, e, dist.max(axis=1), merit, wmax)
 
     def update(
-        self, ev: _LaneEval, q: Array, lam: Array, gain: Array, free: NDArray[np.bool_] | None
+        self, ev: _LaneEval, lam: Array, gain: Array, free: NDArray[np.bool_] | None
     ) -> tuple[Array, NDArray[np.bool_]]:
         Jw = ev.Jw
         z = None
         if self.limits is not None and bool(np.any(gain > 0.0)):
-            z = (self.limits.mids - q[:, : self.n_columns]) * (self.limits.biased * gain[:, None])
+            z = (self.limits.mids - ev.q[:, : self.n_columns]) * (self.limits.biased * gain[:, None])
         if free is not None:
             Jw = np.where(free[:, None, :], 0.0, Jw)
             if z is not None:
@@ -423,11 +423,11 @@ class LaneBackend:
         return d, ok
 
     def pushed(
-        self, q: Array, d: Array, free: NDArray[np.bool_] | None
+        self, ev: _LaneEval, d: Array, free: NDArray[np.bool_] | None
     ) -> tuple[NDArray[np.bool_] | None, NDArray[np.bool_]]:
         if self.limits is None:
             return free, np.zeros(self.L, dtype=bool)
-        theta = q[:, : self.n_columns]
+        theta = ev.q[:, : self.n_columns]
         hit = ((d < 0.0) & (theta <= self.limits.lower)) | ((d > 0.0) & (theta >= self.limits.upper))
         any_hit = np.any(hit, axis=1)
         if not any_hit.any():
@@ -449,10 +449,9 @@ class LaneBackend:
     def select(mask: NDArray[np.bool_], new: Any, old: Any) -> Any:
         if new is old:
             return old
-        if isinstance(new, np.ndarray):
-            return np.where(mask[:, None], new, old)
         m2 = mask[:, None]
         return _LaneEval(
+            np.where(m2, new.q, old.q),
             np.where(m2, new.p, old.p),
             np.where(m2[..., None], new.Jw, old.Jw),
             np.where(m2, new.ew, old.ew),

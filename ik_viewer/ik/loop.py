@@ -80,6 +80,7 @@ ARRAY_OPS = LaneOps(np.minimum, np.maximum, np.sqrt, np.where, np.any, lambda x,
 class Evaluation(Protocol):
     """What the loop reads of a backend's evaluation (lane values)."""
 
+    q: Any  # the values evaluated (the backend's representation)
     err: Any  # largest effector distance, file units
     merit: Any  # Σ w |e|²
     wmax: Any  # largest weighted distance √w |e|
@@ -89,9 +90,10 @@ class Backend(Protocol):
     """Evaluation, Jacobian and update of one or many problems on one chain.
 
     ``q`` is the backend's own representation of the chain's values (one lane
-    or many); ``free`` its representation of the columns still in the active
-    set (None: all); ``d`` an update, ``ok`` a lane mask of updates that exist
-    (``pinv`` reports a singular ``JJᵀ`` as not ok).
+    or many), ``ev`` an evaluation at ``ev.q``; ``free`` the backend's
+    representation of the columns still in the active set (None: all); ``d`` an
+    update, ``ok`` a lane mask of updates that exist (``pinv`` reports a
+    singular ``JJᵀ`` as not ok).
     """
 
     ops: LaneOps
@@ -100,11 +102,11 @@ class Backend(Protocol):
 
     def evaluate(self, q: Any) -> Evaluation: ...
 
-    def update(self, ev: Any, q: Any, lam: Any, gain: Any, free: Any) -> tuple[Any, Any]:
+    def update(self, ev: Any, lam: Any, gain: Any, free: Any) -> tuple[Any, Any]:
         """``J⁺(e − J z) + z`` with ``z = gain·(θ_mid − θ)``; columns outside ``free`` are zero."""
         ...
 
-    def pushed(self, q: Any, d: Any, free: Any) -> tuple[Any, Any]:
+    def pushed(self, ev: Any, d: Any, free: Any) -> tuple[Any, Any]:
         """``(free without the DOFs at a limit that d pushes past it, lane mask: any such DOF)``."""
         ...
 
@@ -115,7 +117,7 @@ class Backend(Protocol):
         ...
 
     def select(self, mask: Any, new: Any, old: Any) -> Any:
-        """Per lane, ``new`` where ``mask`` else ``old`` (values of ``q`` or evaluations)."""
+        """Per lane, the evaluation ``new`` where ``mask`` else ``old``."""
         ...
 
 
@@ -124,15 +126,13 @@ class Run:
     """The outcome of :func:`iterate`, lane values.
 
     Attributes:
-        q: Final values (the backend's representation).
-        ev: Their evaluation.
+        ev: The evaluation of the final values (``ev.q``).
         err0: Largest effector distance at the start.
         reason: Stop reason code (see :data:`REASONS`).
         trace: Per iteration, ``(err, moved)``: the error after it, and the lanes
             that took a step (a lane's history is its ``err`` where it moved).
     """
 
-    q: Any
     ev: Any
     err0: Any
     reason: Any
@@ -211,23 +211,23 @@ def iterate(
         trying = live
         accepted = dropped_last = none
         ok_last = live
-        qn, evn = q, ev
+        evn = ev
         # With the mid-range pull first; lanes with no acceptable update with it
         # try again without it (far from the target the damped J⁺ hardly projects
         # z out of the task).
         for with_bias in (True, False):
             gain = bias_gain(cfg, ev.err, reach, ops) * bias_on if with_bias else no_gain
             free = None
-            d, ok = update(ev, q, lam, gain, free)
+            d, ok = update(ev, lam, gain, free)
             dropped = none
             if backend.limited:
                 for _ in range(backend.n_columns + 1):  # the active set
-                    free, pushed = backend.pushed(q, d, free)
+                    free, pushed = backend.pushed(ev, d, free)
                     pushed = pushed & ok & trying
                     if not any_(pushed):
                         break
                     dropped = dropped | pushed
-                    d, ok = update(ev, q, lam, gain, free)
+                    d, ok = update(ev, lam, gain, free)
             idle = trying ^ True
             ok_last = (trying & ok) | (ok_last & idle)
             dropped_last = (trying & dropped) | (dropped_last & idle)
@@ -236,10 +236,8 @@ def iterate(
             for _ in range(BACKTRACKS):
                 if not any_(pending):
                     break
-                qc = backend.advance(q, d, scale)
-                evc = evaluate(qc)
+                evc = evaluate(backend.advance(ev.q, d, scale))
                 good = pending & (evc.merit < ev.merit) & (evc.wmax <= bound)
-                qn = select(good, qc, qn)
                 evn = select(good, evc, evn)
                 accepted = accepted | good
                 pending = pending & (good ^ True)
@@ -254,10 +252,10 @@ def iterate(
         merit_root = sqrt(ev.merit)
         is_slow = merit_root - sqrt(evn.merit) < cfg.stall_tolerance * progress_scale(merit_root, reach_w, ops)
         slow = (slow + 1) * is_slow  # read only where the lane moved
-        q, ev = qn, evn
+        ev = evn
         trace.append((ev.err, accepted))
         stalled = accepted & (slow >= cfg.stall_iterations) & (ev.err >= eps)
         if any_(stalled):
             reason = where(stalled, STALLED, reason)
         live = accepted & (stalled ^ True)
-    return Run(q, ev, err0, reason, trace)
+    return Run(ev, err0, reason, trace)

@@ -246,7 +246,7 @@ def _solve(
         run = iterate(
             backend, to_q(q), cfg, budget=budget, reach=reach, sqrt_sum_w=sqrt_sum_w, lam_cap=lam_cap, bias_on=bias_on
         )
-        q_vars, p = backend.finish(run.q, run.ev)
+        q_vars, p = backend.finish(run.ev)
         history = [e for e, moved in run.trace if moved]
         return _Attempt(q_vars, p, run.ev.err, history, REASONS[run.reason], run.err0)
 
@@ -377,7 +377,7 @@ def solve_ik_batch(
         bias_on=within & bias,
     )
     out = values.copy()
-    out[:, chain.var_dofs] = run.q
+    out[:, chain.var_dofs] = run.ev.q
     results = []
     for i in range(L):
         history = [float(e[i]) for e, moved in run.trace if moved[i]]
