@@ -10,10 +10,11 @@ import io
 import itertools
 import math
 import os
+import tempfile
 from collections.abc import Iterator
 from typing import BinaryIO
 
-from .errors import ParseError
+from .errors import ParseError, cannot_write
 
 MAX_LINE_CHARS = 1 << 16
 # Lines of comments and blanks allowed before the first keyword (ASF) or frame (AMC):
@@ -61,3 +62,26 @@ def parse_float(token: str, path: str, line: int, what: str, allow_inf: bool = F
     if math.isnan(value) or (math.isinf(value) and not allow_inf):
         raise ParseError(path, line, f"expected a finite number for {what}, got {token!r}")
     return value
+
+
+def write_text_atomic(path: PathLike, text: str) -> None:
+    """Write ``text`` (UTF-8, LF) to a temporary file beside ``path``, then rename it
+    over ``path``: a failed write never leaves half a file.
+
+    Raises:
+        IKViewerError: When the file cannot be written.
+    """
+    target = os.fspath(path)
+    suffix = os.path.splitext(target)[1] + ".tmp"
+    tmp = None
+    try:
+        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(target)), suffix=suffix)
+        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
+            f.write(text)
+        os.replace(tmp, target)
+        tmp = None
+    except OSError as e:
+        raise cannot_write(target, e) from None
+    finally:
+        if tmp is not None:
+            os.unlink(tmp)

@@ -10,8 +10,6 @@ from __future__ import annotations
 
 import io
 import math
-import os
-import tempfile
 import warnings
 from collections.abc import Iterable
 from typing import BinaryIO
@@ -19,8 +17,8 @@ from typing import BinaryIO
 import numpy as np
 from numpy.typing import NDArray
 
-from ._text import MAX_PREAMBLE_LINES, PathLike, iter_lines, open_text_source, parse_float
-from .errors import ParseError, cannot_write
+from ._text import MAX_PREAMBLE_LINES, PathLike, iter_lines, open_text_source, parse_float, write_text_atomic
+from .errors import ParseError
 from .skeleton import Motion, Pose, Skeleton
 
 HEAD_BYTES = 1 << 16  # read line by line, as a check, before the whole file is read
@@ -237,16 +235,4 @@ def write_amc(path: PathLike, skeleton: Skeleton, motion: Motion | Pose, first_f
         IKViewerError: When the file cannot be written.
     """
     text = format_amc(skeleton, motion, first_frame)
-    target = os.fspath(path)
-    tmp = None
-    try:
-        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(target)), suffix=".amc.tmp")
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write(text)
-        os.replace(tmp, target)
-        tmp = None
-    except OSError as e:
-        raise cannot_write(target, e) from None
-    finally:
-        if tmp is not None:
-            os.unlink(tmp)
+    write_text_atomic(path, text)

@@ -25,16 +25,14 @@ The mapping, written once (its inverse is :func:`~ik_viewer.bvh._hierarchy.skele
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from collections.abc import Mapping
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer._text import PathLike
-from ik_viewer.errors import IKViewerError, SettingsError, cannot_write
+from ik_viewer._text import PathLike, write_text_atomic
+from ik_viewer.errors import IKViewerError, SettingsError
 from ik_viewer.rotations import euler_matrix
 from ik_viewer.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Bone, Motion, Pose, Skeleton
 
@@ -362,16 +360,4 @@ def write_bvh(
             file that cannot be written.
     """
     text = format_bvh(skel, motion, fps=fps, order=order, names=names, decimals=decimals)
-    target = os.fspath(path)
-    tmp = None
-    try:
-        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(target)), suffix=".bvh.tmp")
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write(text)
-        os.replace(tmp, target)
-        tmp = None
-    except OSError as e:
-        raise cannot_write(target, e) from None
-    finally:
-        if tmp is not None:
-            os.unlink(tmp)
+    write_text_atomic(path, text)

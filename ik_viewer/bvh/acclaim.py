@@ -16,14 +16,12 @@ so ``load_asf`` gives the same skeleton to rounding.
 from __future__ import annotations
 
 import math
-import os
-import tempfile
 from dataclasses import replace
 
 import numpy as np
 
-from ik_viewer._text import PathLike
-from ik_viewer.errors import IKViewerError, cannot_write
+from ik_viewer._text import PathLike, write_text_atomic
+from ik_viewer.errors import IKViewerError
 from ik_viewer.skeleton import ROTATION_DOFS, Bone, Skeleton
 
 from ._euler import euler_angles
@@ -132,16 +130,4 @@ def write_asf(path: PathLike, skel: Skeleton) -> None:
             file that cannot be written.
     """
     text = format_asf(skel)
-    target = os.fspath(path)
-    tmp = None
-    try:
-        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(target)), suffix=".asf.tmp")
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write(text)
-        os.replace(tmp, target)
-        tmp = None
-    except OSError as e:
-        raise cannot_write(target, e) from None
-    finally:
-        if tmp is not None:
-            os.unlink(tmp)
+    write_text_atomic(path, text)
