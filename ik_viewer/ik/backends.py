@@ -246,17 +246,13 @@ class _ArrayEval:
         self.q, self.p, self.Jw, self.ew, self.err, self.merit, self.wmax = q, p, Jw, ew, err, merit, wmax
 
 
-class ArrayBackend:
-    """One problem, any method, any number of effectors; ``q`` is the chain variables ``(n_vars,)``.
-
-    The evaluation holds the weighted residual ``√w·e`` and Jacobian ``√w·J``.
-    """
-
-    ops = SCALAR_OPS
+class _NumpyProblems:
+    """What the numpy backends share: targets ``(..., k, 3)`` (one problem, or one
+    per lane), weights per effector, limits and the method's step."""
 
     def __init__(
         self,
-        evaluate: Evaluator,
+        evaluate: Callable[[Array], tuple[Array, Array]],
         n_columns: int,
         goal: Array,
         weights: Array | None,
@@ -265,13 +261,22 @@ class ArrayBackend:
         gamma_max: float,
     ) -> None:
         self._evaluate, self.n_columns, self.method, self.gamma_max = evaluate, n_columns, method, gamma_max
-        self.k = goal.shape[0]
-        self.g_flat = goal.reshape(-1)
+        self.k = goal.shape[-2]
+        self.g_flat = goal.reshape(*goal.shape[:-2], -1)
         self.wk = np.ones(self.k) if weights is None else weights
         self.root_w = np.sqrt(self.wk)
         self.sw = None if weights is None else np.repeat(self.root_w, 3)
         self.limits = limits
         self.limited = limits is not None
+
+
+class ArrayBackend(_NumpyProblems):
+    """One problem, any method, any number of effectors; ``q`` is the chain variables ``(n_vars,)``.
+
+    The evaluation holds the weighted residual ``√w·e`` and Jacobian ``√w·J``.
+    """
+
+    ops = SCALAR_OPS
 
     def evaluate(self, q: Array) -> _ArrayEval:
         p, J = self._evaluate(q)
@@ -342,7 +347,7 @@ class _LaneEval:
         self.q, self.p, self.Jw, self.ew, self.err, self.merit, self.wmax = q, p, Jw, ew, err, merit, wmax
 
 
-class LaneBackend:
+class LaneBackend(_NumpyProblems):
     """Many problems on one chain: ``q`` is ``(L, n_vars)``, lane values ``(L,)``.
 
     Each lane has its own targets, start values and limits (``Limits.lower``
@@ -357,24 +362,10 @@ class LaneBackend:
 
     ops = ARRAY_OPS
 
-    def __init__(
-        self,
-        evaluate: Callable[[Array], tuple[Array, Array]],
-        n_columns: int,
-        goal: Array,
-        weights: Array | None,
-        limits: Limits | None,
-        method: str,
-        gamma_max: float,
-    ) -> None:
-        self._evaluate, self.n_columns, self.method, self.gamma_max = evaluate, n_columns, method, gamma_max
-        self.L, self.k = goal.shape[0], goal.shape[1]
-        self.g_flat = goal.reshape(self.L, -1)
-        self.wk = np.ones(self.k) if weights is None else weights
-        self.root_w = np.sqrt(self.wk)
-        self.sw = None if weights is None else np.repeat(self.root_w, 3)
-        self.limits = limits
-        self.limited = limits is not None
+    @property
+    def L(self) -> int:
+        """Number of lanes."""
+        return int(self.g_flat.shape[0])
 
     def evaluate(self, q: Array) -> _LaneEval:
         p, J = self._evaluate(q)
