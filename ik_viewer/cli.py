@@ -1,6 +1,7 @@
 """The ``ik-viewer`` command line.
 
-Subcommands: ``view`` (the default), ``fk``, ``solve`` and ``render``. Every
+Subcommands: ``view`` (the default), ``fk``, ``solve``, ``render`` and
+``convert``. Every
 error a user can cause prints one line, ``error: FILE:LINE: message`` for a
 bad file, to stderr and exits with status 2.
 """
@@ -11,6 +12,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from .convert_cli import add_parser as add_convert_parser
 from .errors import IKViewerError
 from .fk import bone_frames
 from .ik import METHODS, IKSettings
@@ -18,7 +20,7 @@ from .inputs import LockSpec, load_inputs, parse_lock, start_pose
 from .skeleton import Pose, Skeleton
 from .solve_cli import print_json, run_solve
 
-SUBCOMMANDS = ("view", "fk", "solve", "render")
+SUBCOMMANDS = ("view", "fk", "solve", "render", "convert")
 SOLVER_DEFAULTS = IKSettings()  # shown in --help only; the defaults themselves are IKSettings'
 
 
@@ -45,11 +47,34 @@ def _xyz(values: Sequence[float] | None) -> tuple[float, float, float] | None:
     return None if values is None else (values[0], values[1], values[2])
 
 
+def _end_bone(skel: Skeleton, index: int) -> int:
+    """The bone whose end is where ``fk`` reports bone ``index`` ending.
+
+    A bone with length, or an ASF bone, ends at its own end. A BVH joint whose
+    children sit at different offsets has length zero (see ``ik_viewer.bvh``):
+    it ends at its End Site if it has one, else at its first child's position
+    (the end of the helper leading there, or its own end for a child at offset zero).
+    """
+    b = skel.bones[index]
+    kids = [skel.bones[c] for c in skel.children(index)]
+    if b.length > 0 or not kids:
+        return index
+    ends = [k for k in kids if k.helper == "end"]
+    first = ends[0] if ends else kids[0]
+    return first.index if first.helper else index
+
+
 def fk_json(skel: Skeleton, pose: Pose, frame: int | None) -> dict[str, object]:
-    """The ``ik-viewer fk --json`` object."""
+    """The ``ik-viewer fk --json`` object: ``{"frame", "bones": {name: {"start", "end"}}}``.
+
+    One entry per bone as the file names it (ASF bones, BVH joints; never the
+    BVH reader's helper bones).
+    """
     fr = bone_frames(skel, pose.values)
     bones = {
-        b.name: {"start": fr.start_world[b.index].tolist(), "end": fr.end_world[b.index].tolist()} for b in skel.bones
+        b.name: {"start": fr.start_world[b.index].tolist(), "end": fr.end_world[_end_bone(skel, b.index)].tolist()}
+        for b in skel.bones
+        if not b.helper
     }
     return {"frame": frame, "bones": bones}
 
@@ -100,10 +125,12 @@ def build_parser() -> argparse.ArgumentParser:
         description="Inverse-kinematics viewer for Acclaim ASF/AMC skeletons. "
         "With no subcommand, opens the viewer on the bundled skeleton.",
     )
-    sub = parser.add_subparsers(dest="command", metavar="{view,fk,solve,render}")
+    sub = parser.add_subparsers(dest="command", metavar="{view,fk,solve,render,convert}")
 
     def files(p: argparse.ArgumentParser) -> None:
-        p.add_argument("skeleton", nargs="?", metavar="SKELETON.asf", help="default: bundled humanoid")
+        p.add_argument(
+            "skeleton", nargs="?", metavar="SKELETON.asf|FILE.bvh", help="default: bundled humanoid; a .bvh holds both"
+        )
         p.add_argument("motion", nargs="?", metavar="MOTION.amc")
 
     view = sub.add_parser("view", help="open the interactive viewer (the default)")
@@ -119,14 +146,16 @@ def build_parser() -> argparse.ArgumentParser:
 
     fk = sub.add_parser("fk", help="print world joint positions for one frame")
     files(fk)
-    fk.add_argument("--frame", type=int, metavar="N", help="frame number as written in the AMC")
+    fk.add_argument("--frame", type=int, metavar="N", help="frame number as written in the AMC (BVH: 1..N)")
     fk.add_argument("--json", action="store_true", help="print one JSON object")
     fk.set_defaults(func=_cmd_fk)
 
     solve = sub.add_parser("solve", help="solve IK once and print the result")
-    solve.add_argument("skeleton", nargs="?", metavar="SKELETON.asf", help="default: bundled humanoid")
+    solve.add_argument(
+        "skeleton", nargs="?", metavar="SKELETON.asf|FILE.bvh", help="default: bundled humanoid; a .bvh holds both"
+    )
     solve.add_argument("--amc", metavar="MOTION.amc", help="start from a frame of this motion")
-    solve.add_argument("--frame", type=int, metavar="N", help="frame number as written in the AMC")
+    solve.add_argument("--frame", type=int, metavar="N", help="frame number as written in the AMC (BVH: 1..N)")
     solve.add_argument(
         "--target",
         nargs=4,
@@ -145,7 +174,9 @@ def build_parser() -> argparse.ArgumentParser:
     solve.add_argument("--damping", type=float, help=f"dls damping factor, default: {SOLVER_DEFAULTS.damping}")
     solve.add_argument("--no-limits", action="store_true", help="ignore the ASF joint limits")
     solve.add_argument("--json", action="store_true", help="print one JSON object")
-    solve.add_argument("--out-amc", metavar="FILE", help="write the solved pose as a one-frame AMC")
+    solve.add_argument(
+        "--out", "--out-amc", dest="out", metavar="FILE", help="write the solved pose as a one-frame .amc or .bvh"
+    )
     solve.set_defaults(func=run_solve)
 
     render = sub.add_parser("render", help="draw the scene to a PNG offscreen (no display needed)")
@@ -155,6 +186,8 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--out", required=True, metavar="FILE.png")
     render.add_argument("--size", type=parse_size, default=(1280, 720), metavar="WxH")
     render.set_defaults(func=_cmd_render)
+
+    add_convert_parser(sub)
     return parser
 
 

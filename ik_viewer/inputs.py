@@ -3,7 +3,9 @@
 Core (numpy and the standard library only). Each rule is written here once and
 used by ``fk``, ``solve``, ``view`` and ``render`` alike:
 
-* :func:`load_inputs`: the given ASF (and AMC), or the bundled humanoid.
+* :func:`load_inputs`: the given ASF (and AMC) or BVH file, or the bundled
+  humanoid; :func:`write_motion`: a pose or a motion as AMC or BVH, chosen by
+  the extension.
 * :func:`start_pose`: a frame numbered as written in the AMC, its first frame,
   or the rest pose.
 * :func:`parse_lock` and :func:`resolve_locks`: ``BONE:rx,ry`` text to a
@@ -21,9 +23,12 @@ from __future__ import annotations
 
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from pathlib import Path
 
-from .amc import load_amc
+from ._text import PathLike
+from .amc import load_amc, write_amc
 from .asf import load_asf
+from .bvh import load_bvh, write_bvh
 from .errors import ChainError, IKViewerError
 from .resources import default_motion_path, default_skeleton_path
 from .skeleton import Motion, Pose, Skeleton
@@ -42,14 +47,24 @@ class Inputs:
     Attributes:
         skeleton: The skeleton.
         motion: The motion, or ``None`` without an AMC.
-        skeleton_path: The ASF's path (the bundled one when none was given).
-        motion_path: The AMC's path, or ``None``.
+        skeleton_path: The ASF's or BVH file's path (the bundled ASF when none was given).
+        motion_path: The AMC's path, the BVH file's (it holds the motion too), or ``None``.
     """
 
     skeleton: Skeleton
     motion: Motion | None
     skeleton_path: str
     motion_path: str | None
+
+    @property
+    def is_bvh(self) -> bool:
+        """True when the skeleton and motion came from one BVH file."""
+        return is_bvh_path(self.skeleton_path)
+
+
+def is_bvh_path(path: PathLike) -> bool:
+    """True for a ``.bvh`` file name (any case): skeleton and motion in one file."""
+    return Path(path).suffix.lower() == ".bvh"
 
 
 @dataclass(frozen=True)
@@ -71,15 +86,23 @@ def load_inputs(skeleton_path: str | None, motion_path: str | None, *, default_m
     """Load the given files, or the bundled skeleton when no skeleton is given.
 
     Args:
-        skeleton_path: An ASF file, or ``None`` for the bundled humanoid.
-        motion_path: An AMC file for that skeleton, or ``None``.
+        skeleton_path: An ASF file, a BVH file (``.bvh`` in any case: skeleton
+            and motion, frames numbered 1 to N), or ``None`` for the bundled humanoid.
+        motion_path: An AMC file for that ASF skeleton, or ``None``.
         default_motion: With no skeleton and no motion given, also load the
             bundled walk (what the viewer opens on).
 
     Raises:
         ParseError: A malformed file (``FILE:LINE: message``).
-        IKViewerError: A file that cannot be read.
+        IKViewerError: A file that cannot be read, or a motion file beside a BVH file.
     """
+    if skeleton_path is not None and is_bvh_path(skeleton_path):
+        if motion_path is not None:
+            raise IKViewerError(f"{motion_path}: a BVH file holds its own motion; give {skeleton_path} alone")
+        bvh_skel, bvh_motion = load_bvh(skeleton_path)
+        return Inputs(bvh_skel, bvh_motion, skeleton_path, skeleton_path)
+    if motion_path is not None and is_bvh_path(motion_path):
+        raise IKViewerError(f"{motion_path}: a BVH file holds its own skeleton; give it alone, without an ASF")
     if skeleton_path is None:
         skeleton_path = str(default_skeleton_path())
         if default_motion and motion_path is None:
@@ -87,6 +110,54 @@ def load_inputs(skeleton_path: str | None, motion_path: str | None, *, default_m
     skel = load_asf(skeleton_path)
     motion = load_amc(motion_path, skel) if motion_path else None
     return Inputs(skel, motion, skeleton_path, motion_path)
+
+
+def write_motion(
+    path: PathLike,
+    skel: Skeleton,
+    motion: Motion | Pose,
+    *,
+    order: str | None = None,
+    fps: float | None = None,
+    names: str | None = None,
+) -> None:
+    """Write a pose or a motion as AMC or BVH, chosen by ``path``'s extension (any case).
+
+    Args:
+        path: ``*.amc`` or ``*.bvh``.
+        skel: The skeleton the values belong to.
+        motion: A motion (its frame numbers are kept in an AMC) or one pose.
+        order: BVH rotation order (``"ZYX"``...); None: a BVH skeleton keeps its
+            own channels, an ASF skeleton gets ZYX (see :func:`~ik_viewer.bvh.write_bvh`).
+        fps: BVH frame rate; None: the motion's own ``Frame Time``, else 120.
+        names: BVH joint names, None (as written) or ``"motionbuilder"``.
+
+    Raises:
+        IKViewerError: Another extension, an AMC for a BVH skeleton (its names
+            are BVH's; ``ik-viewer convert`` writes the ASF/AMC pair), or a
+            file that cannot be written.
+        SettingsError: A bad ``order`` or ``fps``.
+    """
+    if motion_format(path, skel) == "bvh":
+        if order is None and not is_bvh_path(skel.path):
+            order = "ZYX"
+        write_bvh(path, skel, motion, fps=fps, order=order, names=names)
+    else:
+        write_amc(path, skel, motion)
+
+
+def motion_format(path: PathLike, skel: Skeleton) -> str:
+    """``"amc"`` or ``"bvh"``: how :func:`write_motion` writes ``skel``'s motion to ``path``.
+
+    Raises:
+        IKViewerError: Another extension, or an AMC for a BVH skeleton.
+    """
+    suffix = Path(path).suffix.lower()
+    if suffix == ".amc" and is_bvh_path(skel.path):
+        raise IKViewerError(f"{path}: a BVH skeleton is saved as .bvh (`ik-viewer convert` writes ASF/AMC)")
+    if suffix not in (".amc", ".bvh"):
+        raise IKViewerError(f"{path}: expected a .amc or .bvh file name")
+    return suffix[1:]
 
 
 def start_pose(skel: Skeleton, motion: Motion | None, frame: int | None) -> StartPose:

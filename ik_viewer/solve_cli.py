@@ -11,11 +11,11 @@ import argparse
 import json
 import math
 from collections.abc import Sequence
+from pathlib import Path
 
-from .amc import write_amc
 from .errors import IKViewerError
 from .ik import IKResult, IKSettings, solve_ik
-from .inputs import load_inputs, resolve_locks, start_pose
+from .inputs import load_inputs, motion_format, resolve_locks, start_pose, write_motion
 from .skeleton import Skeleton
 
 
@@ -96,11 +96,13 @@ def run_solve(args: argparse.Namespace) -> int:
     skel = inputs.skeleton
     pose = start_pose(skel, inputs.motion, args.frame).pose
     targets = parse_targets(args.target)
+    if args.out:
+        motion_format(args.out, skel)  # a bad file name fails before the solve, not after
     locked = resolve_locks(skel, args.lock)
     cfg = settings_from_args(args)
     result = solve_ik(skel, pose, targets, start=args.start, locked=locked, settings=cfg)
-    if args.out_amc:
-        write_amc(args.out_amc, skel, result.pose)
+    if args.out:
+        write_motion(args.out, skel, result.pose)
     if args.json:
         print_json(result_json(skel, result, targets))
         return 0
@@ -115,6 +117,6 @@ def run_solve(args: argparse.Namespace) -> int:
             f"  {name}: target ({t[0]:.6g}, {t[1]:.6g}, {t[2]:.6g})  "
             f"reached ({p[0]:.6g}, {p[1]:.6g}, {p[2]:.6g})  distance {dist:.6g}"
         )
-    if args.out_amc:
-        print(f"  wrote {args.out_amc}")
+    if args.out:
+        print(f"  wrote {Path(args.out).resolve()}")
     return 0

@@ -1,0 +1,81 @@
+"""``ik-viewer convert``: ASF/AMC to BVH, BVH to BVH, and BVH to ASF/AMC.
+
+::
+
+    ik-viewer convert IN.asf IN.amc --out OUT.bvh [--fps F] [--order ZYX] [--names asf|motionbuilder]
+    ik-viewer convert IN.bvh --out OUT.bvh [--order ...]
+    ik-viewer convert IN.bvh --out OUT.asf --amc OUT.amc
+
+The conversions themselves are :mod:`ik_viewer.bvh`'s; this module only turns
+the command line into those calls. Every user error is an
+:class:`~ik_viewer.errors.IKViewerError` (``cli.main`` prints it and exits 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from .amc import write_amc
+from .bvh import ORDERS, to_acclaim, write_asf
+from .errors import IKViewerError
+from .inputs import load_inputs, write_motion
+
+
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``convert`` subcommand to ``sub``."""
+    p = sub.add_parser(
+        "convert",
+        help="convert between ASF/AMC and BVH",
+        description="Convert ASF/AMC to BVH, BVH to BVH (another rotation order or names) or BVH to ASF/AMC. "
+        "FK of the result equals FK of the input to rounding.",
+    )
+    p.add_argument("input", metavar="IN.asf|IN.bvh")
+    p.add_argument("motion", nargs="?", metavar="IN.amc", help="the motion of an ASF skeleton")
+    p.add_argument("--out", required=True, metavar="OUT.bvh|OUT.asf")
+    p.add_argument("--amc", metavar="OUT.amc", help="with --out OUT.asf: where the motion goes")
+    p.add_argument("--fps", type=float, help="BVH frames per second (default: the BVH's own Frame Time, else 120)")
+    p.add_argument(
+        "--order",
+        type=str.upper,
+        choices=ORDERS,
+        help="BVH rotation channel order (default: ZYX from ASF; a BVH keeps its own channels)",
+    )
+    p.add_argument(
+        "--names", choices=("asf", "motionbuilder"), default="asf", help="BVH joint names (default: as written)"
+    )
+    p.set_defaults(func=run_convert)
+
+
+def run_convert(args: argparse.Namespace) -> int:
+    """Run ``ik-viewer convert``; returns the exit status."""
+    if args.amc and Path(args.amc).suffix.lower() != ".amc":
+        raise IKViewerError(f"{args.amc}: --amc expects an .amc file name")
+    inputs = load_inputs(args.input, args.motion)
+    skel = inputs.skeleton
+    motion = inputs.motion if inputs.motion is not None else skel.rest_pose()
+    out = Path(args.out)
+    suffix = out.suffix.lower()
+    written = [out]
+    if suffix == ".bvh":
+        if args.amc:
+            raise IKViewerError("--amc goes with --out OUT.asf; a BVH file holds its own motion")
+        names = None if args.names == "asf" else args.names
+        write_motion(out, skel, motion, order=args.order, fps=args.fps, names=names)
+    elif suffix == ".asf":
+        if not inputs.is_bvh:
+            raise IKViewerError(f"{args.input}: already ASF/AMC; convert writes ASF/AMC from a BVH file")
+        if args.order or args.fps is not None or args.names != "asf":
+            raise IKViewerError("--order, --fps and --names apply to BVH output only")
+        asf_skel = to_acclaim(skel)
+        write_asf(out, asf_skel)
+        if args.amc:
+            write_amc(args.amc, asf_skel, motion)
+            written.append(Path(args.amc))
+        else:
+            print("note: no --amc given, so the motion was not written", file=sys.stderr)
+    else:
+        raise IKViewerError(f"{args.out}: expected an output file ending in .bvh or .asf")
+    print("wrote " + ", ".join(str(p.resolve()) for p in written), file=sys.stderr)
+    return 0
