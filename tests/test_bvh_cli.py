@@ -170,3 +170,16 @@ def test_malformed_bvh_names_file_and_line(capsys, tmp_path):
     bad.write_text("HIERARCHY\nROOT a\n{\n OFFSET 0 0 x\n}\nMOTION\nFrames: 0\nFrame Time: 0.1\n")
     code, _, err = run(capsys, "fk", bad)
     assert code == 2 and err.startswith(f"error: {bad}:4:"), err
+
+
+def test_several_roots_load_the_first_with_a_one_line_warning(capsys, tmp_path):
+    two = tmp_path / "two.bvh"
+    site = "End Site\n{\nOFFSET 0 1 0\n}\n"
+    two.write_text(
+        "HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 3 Xposition Yposition Zposition\n" + site + "}\n"
+        "ROOT b\n{\nOFFSET 0 0 0\nCHANNELS 1 Xrotation\n" + site + "}\nMOTION\nFrames: 1\nFrame Time: 0.1\n1 2 3 4\n"
+    )
+    code, out, err = run(capsys, "fk", two, "--json")
+    assert code == 0
+    assert json.loads(out)["bones"] == {"a": {"start": [1.0, 2.0, 3.0], "end": [1.0, 3.0, 3.0]}}
+    assert err == f"warning: {two}: 2 ROOTs (a, b); loaded only the first, a\n"

@@ -35,6 +35,7 @@ from .dump import state_json, write_state
 from .interaction import Pointer, TargetTrail, key_intents
 from .panel import PANEL_WIDTH, Panel
 from .png import write_png
+from .recent import recent_path
 from .redraw import Redraw, animating
 from .renderer import MSAA_SAMPLES, BlitFn, Renderer
 from .scene import SceneData, build_scene
@@ -326,7 +327,7 @@ class Viewer:
         # (its trickled input queue): typed text needs a frame per key.
         backlog = len(imgui.get_current_context().input_events_queue) > 0
         busy = backlog or bool(self._pending) or animating(self.controller.state)
-        return self.redraw.due(time.perf_counter(), busy, self.panel.busy)
+        return self.redraw.due(time.perf_counter(), busy)
 
     def wait_for_frame(self, deadline: float | None = None) -> bool:
         """Sleep in ``glfw.wait_events_timeout`` until a frame is due; True when one is.
@@ -341,7 +342,7 @@ class Viewer:
             now = time.perf_counter()
             if deadline is not None and now >= deadline:
                 return False
-            timeout = self.redraw.timeout(now, self.panel.busy)
+            timeout = self.redraw.timeout(now)
             glfw.wait_events_timeout(timeout if deadline is None else min(timeout, deadline - now))
         return False
 
@@ -443,8 +444,8 @@ def run_view(
     """Open the viewer and run it until the window closes (``ik-viewer`` and ``ik-viewer view``).
 
     Args:
-        skeleton: ASF file, or ``None`` for the bundled humanoid (and its walk).
-        motion: AMC file for that skeleton, or ``None``.
+        skeleton: ASF or BVH file, or ``None`` for the bundled humanoid (and its walk).
+        motion: AMC file for an ASF skeleton, or ``None``.
         end: Effector bone (default: a hand, or the deepest leaf).
         start: Last movable bone of the chain (default: ``lowerback`` or the root's child).
         target: The effector's target, world, file units (default: where the effector is).
@@ -463,7 +464,9 @@ def run_view(
     inputs = load_inputs(skeleton, motion, default_motion=True)
     guess = Viewport(PANEL_WIDTH, 0, max(size[0] - PANEL_WIDTH, 1), size[1])
     state = build_state(inputs.skeleton, inputs.skeleton_path, inputs.motion, inputs.motion_path, viewport=guess)
-    controller = Controller(state, guess)
+    controller = Controller(state, guess, recent_file=recent_path())
+    if skeleton is not None:  # files the user named are remembered as if opened in the panel
+        controller.remember(inputs)
     # Bad options fail here, before a window opens; a target is solved towards in the first frame.
     controller.apply_all(option_intents(end=end, start=start, locks=locks, target=target), strict=True)
     viewer = Viewer(

@@ -18,40 +18,49 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer import IKSettings, chain_start_bones, solve_ik
-from ik_viewer.amc import load_amc, write_amc
-from ik_viewer.asf import load_asf
+from ik_viewer.amc import load_amc
 from ik_viewer.errors import ChainError, IKViewerError, SettingsError
-from ik_viewer.inputs import Locks, LockSpec, resolve_locks, start_pose
-from ik_viewer.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Motion, Skeleton
+from ik_viewer.inputs import Inputs, Locks, LockSpec, is_bvh_path, load_inputs, resolve_locks, start_pose, write_motion
+from ik_viewer.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Motion, Pose, Skeleton
 
 from . import intents as it
 from .camera import OrbitCamera, Viewport
+from .recent import load_recent, remembered, save_recent
 from .scene import chain_bones
-from .state import RECENT_MAX, PoseFrames, SolveStatus, ViewerState, display_scale
+from .state import PoseFrames, SolveStatus, ViewerState, display_scale
 
-PREFERRED_EFFECTORS = ("rfingers", "rhand", "rwrist", "rradius", "rhumerus")
-PREFERRED_START = "lowerback"
+PREFERRED_EFFECTORS = ("rfingers", "rhand", "rwrist", "rradius", "rhumerus", "righthand", "rightforearm")
+"""Effector names tried in order (CMU ASF, then MotionBuilder/Mixamo BVH), case-insensitively."""
+PREFERRED_STARTS = ("lowerback", "spine")
+
+
+def _named(names: Iterable[str], preferred: str) -> str | None:
+    """The first of ``names`` that is ``preferred`` (any case), also after a namespace (``mixamorig:Spine``)."""
+    for name in names:
+        low = name.lower()
+        if low == preferred or low.rpartition(":")[2] == preferred:
+            return name
+    return None
 
 
 def default_effector(skel: Skeleton) -> str:
-    """A hand when the skeleton has CMU names, else the deepest leaf bone."""
-    for name in PREFERRED_EFFECTORS:
-        try:
-            return skel.bones[skel.index(name)].name
-        except KeyError:
-            continue
-    if len(skel.bones) == 1:
-        return skel.bones[0].name
-    deepest = max(range(len(skel.bones)), key=lambda i: (len(skel.ancestors(i)), -i))
-    return skel.bones[deepest].name
+    """A right hand when the skeleton has CMU, MotionBuilder or Mixamo names, else the deepest leaf joint."""
+    joints = [b for b in skel.bones if not b.helper]
+    for preferred in PREFERRED_EFFECTORS:
+        found = _named((b.name for b in joints), preferred)
+        if found:
+            return found
+    deepest = max(joints, key=lambda b: (len(skel.ancestors(b.index)), -b.index))
+    return deepest.name
 
 
 def default_start(skel: Skeleton, effector: str) -> str:
-    """``lowerback`` when it is an ancestor of the effector, else the root's child on the path."""
+    """``lowerback`` (or a BVH ``Spine``) when it is an ancestor of the effector, else the root's child on the path."""
     valid = chain_start_bones(skel, effector)
-    for name in valid:
-        if name.lower() == PREFERRED_START:
-            return name
+    for preferred in PREFERRED_STARTS:
+        found = _named(valid, preferred)
+        if found:
+            return found
     return valid[-2] if len(valid) >= 2 else valid[-1]
 
 
@@ -230,11 +239,17 @@ class Controller:
         state: The state being driven.
         viewport: Where the scene is drawn (for camera framing); the window
             updates it when it resizes.
+        recent_file: Where the recent-files list is read from at the start and
+            saved to after each load (:func:`~ik_viewer.viewer.recent.recent_path`
+            in the viewer), or None.
     """
 
-    def __init__(self, state: ViewerState, viewport: Viewport | None = None) -> None:
+    def __init__(self, state: ViewerState, viewport: Viewport | None = None, recent_file: Path | None = None) -> None:
         self.state = state
         self.viewport = viewport or Viewport(0, 0, 1280, 720)
+        self.recent_file = recent_file
+        if recent_file is not None:
+            state.recent = load_recent(recent_file)
         self._refresh_status()
 
     # -- intents --------------------------------------------------------------
@@ -351,18 +366,18 @@ class Controller:
             case it.SetFollow(on):
                 s.follow = on
             case it.SavePose(path):
-                if not path:
-                    raise IKViewerError("give a file name to save the pose to")
-                write_amc(path, s.skeleton, s.pose)
-                s.message = f"saved pose to {path}"
-                s.error = None
+                self._save(path, s.pose, "pose")
+            case it.SaveMotion(path):
+                if s.motion is None:
+                    raise IKViewerError("no motion is loaded: load an AMC (or a BVH file) first")
+                self._save(path, s.motion, "motion")
             case it.Screenshot(path):
                 if not path:
                     raise IKViewerError("give a file name for the screenshot")
                 s.pending_screenshot = path
             case it.ScreenshotSaved(path):
                 s.pending_screenshot = None
-                s.message = f"saved screenshot to {path}"
+                s.message = f"saved screenshot to {Path(path).absolute()}"
             case it.ScreenshotFailed(_, message):
                 s.pending_screenshot = None
                 s.error = message
@@ -391,32 +406,62 @@ class Controller:
             case _:
                 raise IKViewerError(f"unknown request {intent!r}")
 
-    # -- loading ----------------------------------------------------------------
-    def _remember(self, kind: str, path: str) -> None:
-        entry = (kind, str(Path(path)))
-        recent = [r for r in self.state.recent if r != entry]
-        self.state.recent = [entry, *recent][:RECENT_MAX]
-
-    def _load_skeleton(self, path: str) -> None:
+    # -- files ------------------------------------------------------------------
+    def _save(self, path: str, what: Motion | Pose, noun: str) -> None:
+        """Write a pose or the motion as AMC or BVH by the extension (``write_motion``)."""
         path = os.path.expanduser(path.strip())
         if not path:
-            raise IKViewerError("give the path of an ASF file")
-        skel = load_asf(path)  # raises ParseError / OSError: the old state stays
+            raise IKViewerError(f"give a file name (.amc or .bvh) to save the {noun} to")
+        write_motion(path, self.state.skeleton, what)
+        self.state.message = f"saved {noun} to {Path(path).absolute()}"
+        self.state.error = None
+
+    def remember(self, inputs: Inputs) -> None:
+        """Add files loaded outside the panel (the command line's) to the recent files."""
+        if inputs.is_bvh:
+            self._remember("bvh", inputs.skeleton_path)
+            return
+        self._remember("asf", inputs.skeleton_path)
+        if inputs.motion_path:
+            self._remember("amc", inputs.motion_path)
+
+    def _remember(self, kind: str, path: str) -> None:
+        self.state.recent = remembered(self.state.recent, kind, path)
+        if self.recent_file is not None:
+            problem = save_recent(self.recent_file, self.state.recent)
+            if problem:
+                self.state.message = problem
+
+    def _load_skeleton(self, path: str) -> None:
+        """An ASF (the motion goes) or a BVH file (its skeleton and motion)."""
+        path = os.path.expanduser(path.strip())
+        if not path:
+            raise IKViewerError("give the path of an ASF or BVH file")
+        loaded = load_inputs(path, None)  # raises ParseError / OSError: the old state stays
         old = self.state
-        new = build_state(skel, path, viewport=self.viewport)
+        new = build_state(loaded.skeleton, path, loaded.motion, loaded.motion_path, viewport=self.viewport)
         new.solver, new.solve_continuously = old.solver, old.solve_continuously
         new.show_axes, new.recent, new.fps, new.loop = old.show_axes, old.recent, old.fps, old.loop
         new.follow, new.show_help = old.follow, old.show_help
         new.frame_ms = old.frame_ms
-        new.message = f"loaded {Path(path).name}: {len(skel.bones)} bones"
+        what = f"{len(loaded.skeleton.bones)} bones"
+        if loaded.motion is not None:
+            what += f", {len(loaded.motion)} frames"
+        new.message = f"loaded {Path(path).absolute()}: {what}"
         self.state = new
-        self._remember("asf", path)
+        self._remember("bvh" if loaded.is_bvh else "asf", path)
 
     def _load_motion(self, path: str) -> None:
+        """An AMC for the skeleton shown (a BVH file brings its own skeleton)."""
         path = os.path.expanduser(path.strip())
         if not path:
             raise IKViewerError("give the path of an AMC file")
+        if is_bvh_path(path):
+            self._load_skeleton(path)
+            return
         s = self.state
+        if is_bvh_path(s.skeleton_path):
+            raise IKViewerError(f"{path}: the skeleton shown is a BVH file's; an AMC needs its ASF")
         motion = load_amc(path, s.skeleton)
         if len(motion) == 0:
             raise IKViewerError(f"{path}: the motion has no frames")
@@ -427,19 +472,24 @@ class Controller:
         if not skeleton_in_view(s, self.viewport):  # a motion elsewhere in the world (nctu_hw3/IK.amc)
             frame_camera(s, self.viewport, home=True)  # the start-up view of these files
         s.error = None
-        s.message = f"loaded {Path(path).name}: {len(motion)} frames"
+        s.message = f"loaded {Path(path).absolute()}: {len(motion)} frames"
         self._remember("amc", path)
 
     def _load_files(self, paths: Sequence[str]) -> None:
-        asf = [p for p in paths if p.lower().endswith(".asf")]
-        amc = [p for p in paths if p.lower().endswith(".amc")]
-        other = [p for p in paths if p not in asf and p not in amc]
-        for p in asf[-1:]:
+        """Dropped files: a BVH file, or an ASF and (or) an AMC (the last of each kind)."""
+        by_kind: dict[str, list[str]] = {}
+        for p in paths:
+            by_kind.setdefault(Path(p).suffix.lower(), []).append(p)
+        other = [p for k, ps in by_kind.items() if k not in (".asf", ".amc", ".bvh") for p in ps]
+        if other:
+            raise IKViewerError(f"not an .asf, .amc or .bvh file: {', '.join(other)}")
+        bvh, asf, amc = (by_kind.get(k, []) for k in (".bvh", ".asf", ".amc"))
+        if bvh and (asf or amc):
+            raise IKViewerError("drop a .bvh file alone, or an .asf with its .amc")
+        for p in (bvh or asf)[-1:]:
             self._load_skeleton(p)
         for p in amc[-1:]:
             self._load_motion(p)
-        if other:
-            raise IKViewerError(f"not an .asf or .amc file: {', '.join(other)}")
 
     # -- locks ----------------------------------------------------------------------
     def _set_lock(self, bone: str, dof: str, locked: bool) -> None:

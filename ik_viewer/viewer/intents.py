@@ -17,14 +17,15 @@ from ik_viewer.inputs import LockSpec
 
 @dataclass(frozen=True)
 class LoadSkeleton:
-    """Open an ASF file (the motion is dropped: it belongs to the old skeleton)."""
+    """Open an ASF file (the motion is dropped: it belongs to the old skeleton), or a BVH file
+    (its skeleton and motion)."""
 
     path: str
 
 
 @dataclass(frozen=True)
 class LoadMotion:
-    """Open an AMC file for the current skeleton."""
+    """Open an AMC file for the current skeleton (a BVH file: as :class:`LoadSkeleton`)."""
 
     path: str
 
@@ -181,7 +182,14 @@ class SetFollow:
 
 @dataclass(frozen=True)
 class SavePose:
-    """Write the current pose as a one-frame AMC."""
+    """Write the current pose as a one-frame AMC or BVH (by the extension)."""
+
+    path: str
+
+
+@dataclass(frozen=True)
+class SaveMotion:
+    """Write the whole motion as AMC (frame numbers kept) or BVH (by the extension)."""
 
     path: str
 
@@ -307,6 +315,7 @@ Intent = (
     | SetLoop
     | SetFollow
     | SavePose
+    | SaveMotion
     | Screenshot
     | ScreenshotSaved
     | ScreenshotFailed

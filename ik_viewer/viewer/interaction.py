@@ -236,7 +236,7 @@ CONTROLS: tuple[tuple[str, str], ...] = (
     ("`Space`", "play / pause the motion"),
     ("`F1` / `?`", "show / hide this list of controls (`Esc` hides it)"),
     ("`Ctrl+Q`", "quit"),
-    ("Drop `.asf` / `.amc` files on the window", "load them"),
+    ("Drop `.asf` / `.amc` / `.bvh` files on the window", "load them"),
 )
 """Every mouse action and key, ``(input, action)`` in Markdown: the help overlay and the README's table."""
 

@@ -13,7 +13,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import shutil
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -28,6 +27,7 @@ from ik_viewer.errors import SettingsError
 from ik_viewer.ik import METHODS
 
 from . import intents as it
+from .browse import Listing, list_directory
 from .controller import solve_problem
 from .interaction import CONTROLS, plain
 from .state import ViewerState
@@ -128,13 +128,6 @@ class Probe:
         self._written = text
 
 
-def native_dialogs_available() -> bool:
-    """True when portable-file-dialogs has a backend (zenity or kdialog) to call."""
-    if os.environ.get("IK_VIEWER_NO_DIALOGS"):
-        return False
-    return bool(shutil.which("zenity") or shutil.which("kdialog"))
-
-
 class Panel:
     """The panel's own widget state (text fields, open dialogs) and its drawing.
 
@@ -147,18 +140,14 @@ class Panel:
         self.scale = scale
         self.path_text = ""
         self.save_path = "pose.amc"
+        self.motion_save_path = "motion.amc"
         self.shot_path = "screenshot.png"
         self.probe = Probe(probe_path)
-        self._dialog: tuple[str, Any] | None = None
+        self._browse: Listing | None = None  # the open file browser's directory, or None when closed
+        self._picked: str | None = None  # the file selected in it
         self._open_chain_for: str | None = None
         self._target_edit: dict[int, float] = {}  # target fields being typed in: axis -> value
-        self._dialogs = native_dialogs_available()
         self.settings_error: str | None = None
-
-    @property
-    def busy(self) -> bool:
-        """True while the panel waits on something outside the window (a file dialog)."""
-        return self._dialog is not None
 
     @property
     def width(self) -> float:
@@ -194,20 +183,14 @@ class Panel:
         imgui.end()
         if state.show_help:
             self._help(width, height, out)
-        self._poll_dialog(out)
+        if self._browse is not None:
+            self._browser(width, height, out)
         self.probe.flush()
         return out
 
     def _help(self, left: float, height: float, out: list[it.Intent]) -> None:
         """The list of mouse actions and keys (:data:`~ik_viewer.viewer.interaction.CONTROLS`) over the scene."""
-        right = imgui.get_io().display_size.x
-        w = max(min(640 * self.scale, right - left - 24 * self.scale), 200 * self.scale)
-        imgui.set_next_window_pos(
-            imgui.ImVec2((left + right) / 2, height / 2), imgui.Cond_.always, imgui.ImVec2(0.5, 0.5)
-        )
-        imgui.set_next_window_size(imgui.ImVec2(w, 0))
-        flags = imgui.WindowFlags_.no_collapse | imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize
-        _, still_open = imgui.begin("Mouse and keys##help", True, flags)
+        _, still_open = self._begin_over_scene("Mouse and keys##help", left, height, 640, None)
         if imgui.begin_table("##controls", 2, imgui.TableFlags_.row_bg | imgui.TableFlags_.borders_inner_h):
             imgui.table_setup_column("Input", imgui.TableColumnFlags_.width_stretch, 0.4)
             imgui.table_setup_column("Action", imgui.TableColumnFlags_.width_stretch, 0.6)
@@ -226,6 +209,23 @@ class Panel:
         imgui.end()
         if not still_open:
             out.append(it.ShowHelp(False))
+
+    def _begin_over_scene(
+        self, title: str, left: float, height: float, width: float, tall: float | None
+    ) -> tuple[bool, bool]:
+        """``imgui.begin`` a fixed window centred over the scene, ``width`` x ``tall`` unscaled pixels
+        (``tall`` None: as tall as its content), shrunk to fit; returns imgui's ``(shown, still open)``."""
+        right = imgui.get_io().display_size.x
+        margin = 24 * self.scale
+        w = max(min(width * self.scale, right - left - margin), 200 * self.scale)
+        h = 0.0 if tall is None else max(min(tall * self.scale, height - margin), 200 * self.scale)
+        imgui.set_next_window_pos(
+            imgui.ImVec2((left + right) / 2, height / 2), imgui.Cond_.always, imgui.ImVec2(0.5, 0.5)
+        )
+        imgui.set_next_window_size(imgui.ImVec2(w, h))
+        flags = imgui.WindowFlags_.no_collapse | imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize
+        shown, still_open = imgui.begin(title, True, flags)
+        return bool(shown), bool(still_open)
 
     def _tip(self, key: str) -> None:
         """The tooltip of the last item (shown after imgui's hover delay), from :data:`SOLVER_TIPS`."""
@@ -248,50 +248,59 @@ class Panel:
         if imgui.small_button("Hide help (F1)" if state.show_help else "Help (F1)"):
             out.append(it.ToggleHelp())
         self.probe.item("help.button")
+        self._status_line(state, out)
+        imgui.separator()
+
+    def _status_line(self, state: ViewerState, out: list[it.Intent]) -> None:
+        """The error or the last message, in a box of fixed height: a message never moves the widgets below.
+
+        A text too long for two lines is cut; its tooltip shows it whole.
+        """
+        line = imgui.get_text_line_height_with_spacing()
+        imgui.begin_child("##status", imgui.ImVec2(0, 2 * line))
+        text = state.error or state.message or ""
         if state.error:
-            imgui.push_text_wrap_pos(self.width - 12 * self.scale)
-            imgui.text_colored(ERROR_COLOR, f"Error: {state.error}")
-            self.probe.item("error", text=state.error)
-            imgui.pop_text_wrap_pos()
             if imgui.small_button("Dismiss"):
                 out.append(it.DismissError())
-        elif state.message:
-            imgui.push_text_wrap_pos(self.width - 12 * self.scale)
-            imgui.text_colored(DIM_COLOR, state.message)
-            imgui.pop_text_wrap_pos()
-        imgui.separator()
+            imgui.same_line()
+        imgui.push_text_wrap_pos(0.0)
+        imgui.text_colored(ERROR_COLOR if state.error else DIM_COLOR, f"Error: {text}" if state.error else text)
+        imgui.pop_text_wrap_pos()
+        if state.error:
+            self.probe.item("error", text=state.error)
+        if text and imgui.is_window_hovered():
+            imgui.set_tooltip(text)
+        imgui.end_child()
+        self.probe.item("status")
 
     # -- Files ---------------------------------------------------------------------
     def _files(self, state: ViewerState, out: list[it.Intent]) -> None:
         if not self._section("Files", "files", False):
             return
-        imgui.text_colored(DIM_COLOR, f"ASF: {Path(state.skeleton_path).name}")
-        imgui.text_colored(DIM_COLOR, f"AMC: {Path(state.motion_path).name if state.motion_path else '-'}")
-        if self._dialogs:
-            if imgui.button("Open ASF..."):
-                self._open_dialog("asf")
-            imgui.same_line()
-            if imgui.button("Open AMC..."):
-                self._open_dialog("amc")
-        imgui.set_next_item_width(-1)
-        enter, self.path_text = self._input_text("##path", self.path_text, hint="path to .asf or .amc")
-        self.probe.item("files.path")
-        if imgui.button("Load ASF"):
-            out.append(it.LoadSkeleton(self.path_text))
-        self.probe.item("files.load_asf")
+        bvh = state.skeleton_path.lower().endswith(".bvh")
+        for label, path in (("BVH" if bvh else "ASF", state.skeleton_path), ("Motion", state.motion_path)):
+            imgui.text_colored(DIM_COLOR, f"{label}: {Path(path).name if path else '-'}")
+            if path and imgui.is_item_hovered():
+                imgui.set_tooltip(str(Path(path).absolute()))
+        if imgui.button("Open..."):
+            self._open_browser(state)
+        self.probe.item("files.open")
         imgui.same_line()
-        if imgui.button("Load AMC"):
-            out.append(it.LoadMotion(self.path_text))
-        self.probe.item("files.load_amc")
+        imgui.text_colored(DIM_COLOR, ".asf, .amc or .bvh; or drop files")
+        imgui.set_next_item_width(-1)
+        enter, self.path_text = self._input_text("##path", self.path_text, hint="path to .asf, .amc or .bvh")
+        self.probe.item("files.path")
+        if imgui.button("Load"):
+            out.append(it.LoadFiles((self.path_text,)))
+        self.probe.item("files.load")
         if enter and self.path_text.strip():
-            is_amc = self.path_text.strip().lower().endswith(".amc")
-            out.append((it.LoadMotion if is_amc else it.LoadSkeleton)(self.path_text))
-        imgui.text_colored(DIM_COLOR, "or drop files on the window")
+            out.append(it.LoadFiles((self.path_text,)))
         if state.recent:
             imgui.text("Recent:")
             for i, (kind, path) in enumerate(state.recent):
                 if imgui.selectable(f"{kind.upper()}  {Path(path).name}##recent{i}", False)[0]:
-                    out.append(it.LoadSkeleton(path) if kind == "asf" else it.LoadMotion(path))
+                    out.append(it.LoadFiles((path,)))
+                self.probe.item(f"files.recent.{i}")
                 if imgui.is_item_hovered():
                     imgui.set_tooltip(path)
 
@@ -300,31 +309,78 @@ class Panel:
         enter, value = imgui.input_text_with_hint(label, hint, text, flags)
         return bool(enter), value
 
-    def _open_dialog(self, kind: str) -> None:
-        from imgui_bundle import portable_file_dialogs as pfd
+    # -- the file browser ---------------------------------------------------------------
+    def _open_browser(self, state: ViewerState) -> None:
+        """Open the browser in the folder of the newest recent file, else the working directory."""
+        start = Path(state.recent[0][1]).parent if state.recent else Path.cwd()
+        self._browse = list_directory(start if start.is_dir() else Path.cwd())
+        self._picked = None
 
-        title = "Open ASF skeleton" if kind == "asf" else "Open AMC motion"
-        pattern = "*.asf *.ASF" if kind == "asf" else "*.amc *.AMC"
-        self._dialog = (kind, pfd.open_file(title, "", [f"{kind.upper()} files", pattern, "All files", "*"]))
-
-    def _poll_dialog(self, out: list[it.Intent]) -> None:
-        if self._dialog is None:
-            return
-        kind, dlg = self._dialog
-        if not dlg.ready(0):
-            return
-        self._dialog = None
-        files = dlg.result()
-        if files:
-            out.append(it.LoadSkeleton(files[0]) if kind == "asf" else it.LoadMotion(files[0]))
+    def _browser(self, left: float, height: float, out: list[it.Intent]) -> None:
+        """The in-window Open dialog over the scene (see :mod:`ik_viewer.viewer.browse`)."""
+        listing = self._browse
+        assert listing is not None
+        imgui.set_next_window_focus()
+        _, still_open = self._begin_over_scene("Open a skeleton or motion##browser", left, height, 560, 460)
+        go: Path | None = None
+        if imgui.button("Up"):
+            go = listing.parent
+        self.probe.item("browser.up")
+        imgui.same_line()
+        imgui.set_next_item_width(-1)
+        enter, typed = self._input_text("##browser_dir", str(listing.directory))
+        self.probe.item("browser.path")
+        if enter:
+            go = Path(typed)
+        footer = imgui.get_frame_height_with_spacing() * (2 if listing.error else 1)
+        imgui.begin_child("##browser_list", imgui.ImVec2(0, -footer), imgui.ChildFlags_.borders)
+        for name in listing.folders:
+            if imgui.selectable(f"[folder]  {name}##d", False)[0]:
+                go = listing.directory / name
+            self.probe.item(f"browser.folder.{name}")
+        opened: str | None = None
+        for name in listing.files:
+            clicked, _ = imgui.selectable(f"{name}##f", self._picked == name, imgui.SelectableFlags_.allow_double_click)
+            if clicked:
+                self._picked = name
+                if imgui.is_mouse_double_clicked(imgui.MouseButton_.left):
+                    opened = name
+            self.probe.item(f"browser.file.{name}")
+        if not listing.folders and not listing.files and not listing.error:
+            imgui.text_colored(DIM_COLOR, "no folders and no .asf, .amc or .bvh files here")
+        imgui.end_child()
+        if listing.error:
+            imgui.text_colored(ERROR_COLOR, listing.error)
+        imgui.begin_disabled(self._picked is None)
+        if imgui.button("Open"):
+            opened = self._picked
+        imgui.end_disabled()
+        self.probe.item("browser.open")
+        imgui.same_line()
+        if imgui.button("Cancel"):
+            still_open = False
+        self.probe.item("browser.cancel")
+        if self._picked:
+            imgui.same_line()
+            imgui.text_colored(DIM_COLOR, self._picked)
+        imgui.end()
+        if opened is not None:
+            out.append(it.LoadFiles((str(listing.directory / opened),)))
+            still_open = False
+        if not still_open:
+            self._browse = None
+        elif go is not None:
+            self._browse = list_directory(go)
+            self._picked = None
 
     # -- Chain ---------------------------------------------------------------------
     def _chain(self, state: ViewerState, out: list[it.Intent]) -> None:
         if not self._section("Chain", "chain", True):
             return
-        names = list(state.skeleton.bone_names)
+        skel = state.skeleton
+        names = [b.name for b in skel.bones if not b.helper]  # a BVH file's joints, an ASF's bones
         self._name_combo("Effector", "chain.effector", state.end_bone, names, it.SetEffector, out)
-        starts = list(chain_start_bones(state.skeleton, state.end_bone))
+        starts = [n for n in chain_start_bones(skel, state.end_bone) if not skel.bone(n).helper]
         self._name_combo("Start bone", "chain.start", state.start_bone, starts, it.SetStart, out)
         self._target_fields(state, out)
         e = state.effector_position
@@ -376,7 +432,8 @@ class Panel:
                 if n == current:
                     imgui.set_item_default_focus()
             imgui.end_combo()
-        self.probe.item(key)
+        self.probe.item(key, text=current)
+        self.probe.value(f"{key}.names", {"names": names})
 
     # -- DOF locks -----------------------------------------------------------------
     def _locks(self, state: ViewerState, out: list[it.Intent]) -> None:
@@ -410,10 +467,14 @@ class Panel:
 
         def node(i: int) -> None:
             b = skel.bones[i]
+            if b.helper:  # a BVH reader's helper (no DOFs): its joints hang from the joint above
+                for c in children[i]:
+                    node(c)
+                return
             imgui.table_next_row()
             imgui.table_set_column_index(0)
             tflags = imgui.TreeNodeFlags_.span_avail_width
-            if not children[i]:
+            if not any(not skel.bones[c].helper or children[c] for c in children[i]):
                 tflags |= imgui.TreeNodeFlags_.leaf
             if open_path and i in path and children[i]:
                 imgui.set_next_item_open(True, imgui.Cond_.always)
@@ -596,9 +657,20 @@ class Panel:
         imgui.set_next_item_width(200 * self.scale)
         _, self.save_path = imgui.input_text("##save", self.save_path)
         imgui.same_line()
-        if imgui.button("Save pose as AMC"):
+        if imgui.button("Save pose"):
             out.append(it.SavePose(self.save_path))
         self.probe.item("output.save")
+        if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
+            imgui.set_tooltip("The pose shown as a one-frame file: .amc, or .bvh (by the name's extension)")
+        if state.motion is not None:
+            imgui.set_next_item_width(200 * self.scale)
+            _, self.motion_save_path = imgui.input_text("##save_motion", self.motion_save_path)
+            imgui.same_line()
+            if imgui.button("Save motion"):
+                out.append(it.SaveMotion(self.motion_save_path))
+            self.probe.item("output.save_motion")
+            if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
+                imgui.set_tooltip("The whole motion: .amc (frame numbers kept) or .bvh (by the name's extension)")
         imgui.set_next_item_width(200 * self.scale)
         _, self.shot_path = imgui.input_text("##shot", self.shot_path)
         imgui.same_line()

@@ -26,8 +26,6 @@ LATER_FRAMES_S = (0.25, 0.6)
 """One frame each this long after the last input: imgui's tooltip delays (0.15 s resting, 0.4 s normal) have passed."""
 IDLE_WAKE_S = 1.0
 """Longest sleep in one wait; waking draws nothing unless a frame is due."""
-POLL_S = 0.1
-"""Frame interval while the panel waits on something outside the window (a file dialog)."""
 
 
 def animating(state: ViewerState) -> bool:
@@ -42,12 +40,10 @@ class Redraw:
     Attributes:
         owed: Frames to draw as soon as possible (a few at start-up).
         later: Times at which one frame is owed.
-        last_drawn: When the last frame was drawn.
     """
 
     owed: int = FRAMES_AFTER_INPUT
     later: list[float] = field(default_factory=list)
-    last_drawn: float = float("-inf")
 
     def input(self, now: float) -> None:
         """An input event arrived (any window callback)."""
@@ -58,29 +54,23 @@ class Redraw:
         """Something changed that the last frame did not show yet: one more frame."""
         self.owed = max(self.owed, 1)
 
-    def due(self, now: float, busy: bool, polling: bool = False) -> bool:
+    def due(self, now: float, busy: bool) -> bool:
         """Whether to draw now.
 
         Args:
             now: The time.
             busy: The state is animating or intents wait to be applied.
-            polling: The panel waits on something outside the window (a file dialog).
         """
-        if busy or self.owed > 0 or any(t <= now for t in self.later):
-            return True
-        return polling and now - self.last_drawn >= POLL_S
+        return busy or self.owed > 0 or any(t <= now for t in self.later)
 
-    def timeout(self, now: float, polling: bool = False) -> float:
+    def timeout(self, now: float) -> float:
         """How long to wait for events before :meth:`due` may change by itself, seconds (>= 0)."""
         t = IDLE_WAKE_S
         if self.later:
             t = min(t, min(self.later) - now)
-        if polling:
-            t = min(t, self.last_drawn + POLL_S - now)
         return max(t, 0.0)
 
     def drawn(self, now: float) -> None:
         """A frame was drawn at ``now``."""
         self.owed = max(self.owed - 1, 0)
         self.later = [t for t in self.later if t > now]
-        self.last_drawn = now

@@ -22,8 +22,6 @@ from ik_viewer.skeleton import Motion, Pose, Skeleton, metres_per_unit
 
 from .camera import OrbitCamera
 
-RECENT_MAX = 8
-
 
 @dataclass(frozen=True)
 class SolveStatus:

@@ -23,6 +23,24 @@ import pytest
 
 SCREEN = (1920, 1080)
 """Size of the test Xvfb's screen, pixels."""
+PANEL_SCREEN = (1280, 720)
+"""Display size of the headless imgui context of ``gui``, pixels."""
+
+
+@pytest.fixture
+def gui() -> Iterator[None]:
+    """A headless imgui and implot context (no window, no GL), for drawing the panel."""
+    imgui_bundle = pytest.importorskip("imgui_bundle")
+    imgui, implot = imgui_bundle.imgui, imgui_bundle.implot
+    imgui.create_context()
+    implot.create_context()
+    io = imgui.get_io()
+    io.set_ini_filename("")
+    io.display_size = imgui.ImVec2(*PANEL_SCREEN)
+    io.backend_flags |= imgui.BackendFlags_.renderer_has_textures
+    yield
+    implot.destroy_context()
+    imgui.destroy_context()
 
 
 def pytest_collection_modifyitems(items: list[pytest.Item]) -> None:

@@ -446,7 +446,7 @@ def test_a_bad_file_shows_its_error_and_keeps_the_skeleton(ctl: Controller, tmp_
     ctl.apply(it.LoadMotion(str(bad)))
     assert ctl.state.motion is before.motion and ctl.state.error
     ctl.apply(it.LoadFiles((str(tmp_path / "notes.txt"),)))
-    assert "not an .asf or .amc" in (ctl.state.error or "")
+    assert "not an .asf, .amc or .bvh" in (ctl.state.error or "")
     ctl.apply(it.DismissError())
     assert ctl.state.error is None
 
@@ -480,7 +480,8 @@ def test_screenshot_is_requested_from_the_window_which_reports_back(ctl: Control
     ctl.apply(it.Screenshot("shot.png"))
     assert ctl.state.pending_screenshot == "shot.png"
     ctl.apply(it.ScreenshotSaved("shot.png"))
-    assert ctl.state.pending_screenshot is None and ctl.state.message == "saved screenshot to shot.png"
+    assert ctl.state.pending_screenshot is None
+    assert ctl.state.message == f"saved screenshot to {Path('shot.png').absolute()}"
     ctl.apply(it.Screenshot("/no/such/dir/shot.png"))
     ctl.apply(it.ScreenshotFailed("/no/such/dir/shot.png", "cannot write /no/such/dir/shot.png: No such file"))
     assert (

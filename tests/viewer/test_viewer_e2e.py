@@ -40,7 +40,6 @@ class App:
         self.probe_path = tmp / "probe.json"
         self.dump_path = tmp / "state.json"
         env = {**os.environ, "DISPLAY": display, "IK_VIEWER_UI_PROBE": str(self.probe_path)}
-        env["IK_VIEWER_NO_DIALOGS"] = "1"  # never call zenity or kdialog
         env.pop("WAYLAND_DISPLAY", None)
         cmd = [sys.executable, "-m", "ik_viewer", "view", *args, "--no-vsync", "--dump-state", str(self.dump_path)]
         self.log = tmp / "app.log"
@@ -340,7 +339,7 @@ def test_a_bad_file_from_the_path_field_shows_its_error_and_the_app_keeps_runnin
     a.click(*a.centre("files.path"))
     a.xdo("type", "--delay", "10", str(bad))
     time.sleep(STEP_S)
-    a.click(*a.centre("files.load_asf"))
+    a.click(*a.centre("files.load"))
     err = a.wait_probe(lambda d: "error" in d, "the error message", 10)["error"]
     assert err["visible"]
     assert str(bad) in err["text"] and ":" in err["text"].replace(str(bad), "", 1)

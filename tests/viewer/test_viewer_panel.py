@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-from collections.abc import Iterator
 from dataclasses import replace
 from pathlib import Path
 
@@ -18,25 +17,11 @@ from ik_viewer.viewer.camera import Viewport
 from ik_viewer.viewer.controller import Controller, build_state
 
 imgui = pytest.importorskip("imgui_bundle").imgui
-from imgui_bundle import implot  # noqa: E402
 
 from ik_viewer.viewer.panel import SOLVER_TIPS, Panel, convergence_axes  # noqa: E402
 
 W, H = 1280, 720
 VP = Viewport(360, 0, W - 360, H)
-
-
-@pytest.fixture
-def gui() -> Iterator[None]:
-    imgui.create_context()
-    implot.create_context()
-    io = imgui.get_io()
-    io.set_ini_filename("")
-    io.display_size = imgui.ImVec2(W, H)
-    io.backend_flags |= imgui.BackendFlags_.renderer_has_textures
-    yield
-    implot.destroy_context()
-    imgui.destroy_context()
 
 
 class Harness:
@@ -142,8 +127,8 @@ def test_path_field_loads_and_shows_errors(gui, tmp_path: Path) -> None:  # type
     assert h.rects()["files.path"]["visible"]
     h.panel.path_text = str(bad)  # typing is imgui's business; the field holds the text
     skel = h.c.state.skeleton
-    out = h.click("files.load_asf")
-    assert it.LoadSkeleton(str(bad)) in out
+    out = h.click("files.load")
+    assert it.LoadFiles((str(bad),)) in out
     assert h.c.state.skeleton is skel
     h.frame()
     err = h.rects()["error"]

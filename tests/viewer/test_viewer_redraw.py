@@ -9,7 +9,7 @@ from ik_viewer import load_amc, load_asf
 from ik_viewer.resources import default_motion_path, default_skeleton_path
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.controller import Controller, build_state
-from ik_viewer.viewer.redraw import FRAMES_AFTER_INPUT, IDLE_WAKE_S, LATER_FRAMES_S, POLL_S, Redraw, animating
+from ik_viewer.viewer.redraw import FRAMES_AFTER_INPUT, IDLE_WAKE_S, LATER_FRAMES_S, Redraw, animating
 
 
 def frames_drawn(r: Redraw, t0: float, t1: float, step: float = 0.01, busy: bool = False) -> list[float]:
@@ -50,18 +50,6 @@ def test_a_busy_state_draws_every_frame_and_a_change_owes_one() -> None:
     assert len(frames_drawn(r, 1.0, 2.0, busy=True)) == 100
     r.changed()
     assert len(frames_drawn(r, 2.0, 3.0)) == 1
-
-
-def test_a_waiting_dialog_polls_a_few_times_a_second() -> None:
-    r = Redraw()
-    frames_drawn(r, 0.0, 1.0)
-    n = 0
-    for t in np.arange(1.0, 2.0, 0.01):
-        if r.due(float(t), False, polling=True):
-            r.drawn(float(t))
-            n += 1
-        assert r.timeout(float(t), polling=True) <= POLL_S + 1e-9
-    assert n == pytest.approx(1.0 / POLL_S, abs=1)
 
 
 def test_the_state_animates_while_playing_solving_or_taking_a_screenshot() -> None:
