@@ -44,6 +44,8 @@ from .timing import FrameTimes
 FRAME_HISTORY = 20_000
 KEY_NAMES = {
     glfw.KEY_Q: "q",
+    glfw.KEY_Z: "z",
+    glfw.KEY_Y: "y",
     glfw.KEY_SPACE: "space",
     glfw.KEY_R: "r",
     glfw.KEY_F: "f",
@@ -226,7 +228,8 @@ class Viewer:
         self._event()
         if action == glfw.PRESS and key in KEY_NAMES:
             typing = imgui.get_io().want_capture_keyboard
-            self._pending += key_intents(KEY_NAMES[key], bool(mods & glfw.MOD_CONTROL), typing)
+            ctrl, shift = bool(mods & glfw.MOD_CONTROL), bool(mods & glfw.MOD_SHIFT)
+            self._pending += key_intents(KEY_NAMES[key], ctrl, typing, shift)
 
     def _on_char(self, window: Any, codepoint: int) -> None:
         self._event()

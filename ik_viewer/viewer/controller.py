@@ -25,9 +25,28 @@ from ik_viewer.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Motion, Pose, Sk
 
 from . import intents as it
 from .camera import OrbitCamera, Viewport
+from .history import History, Snapshot
 from .recent import load_recent, remembered, save_recent
 from .scene import chain_bones
 from .state import PoseFrames, SolveStatus, ViewerState, display_scale
+
+UNDOABLE = (
+    it.SetEffector,
+    it.SetStart,
+    it.SetTarget,
+    it.SetLock,
+    it.AddLocks,
+    it.LockAll,
+    it.UnlockAll,
+    it.StepSolver,
+    it.Solve,
+    it.ResetPose,
+    it.AddPin,
+    it.RemovePin,
+    it.ClearPins,
+    it.SetFrame,
+)
+"""User actions that are one undo step each (outside a drag or a held widget, which are one step as a whole)."""
 
 PREFERRED_EFFECTORS = ("rfingers", "rhand", "rwrist", "rradius", "rhumerus", "righthand", "rightforearm")
 """Effector names tried in order (CMU ASF, then MotionBuilder/Mixamo BVH), case-insensitively."""
@@ -248,6 +267,8 @@ class Controller:
         self.state = state
         self.viewport = viewport or Viewport(0, 0, 1280, 720)
         self.recent_file = recent_file
+        self.history = History()
+        self._gesture: Snapshot | None = None  # the state at the press of a drag or a held widget
         if recent_file is not None:
             state.recent = load_recent(recent_file)
         self._refresh_status()
@@ -272,10 +293,10 @@ class Controller:
         """
         try:
             if strict:
-                self._apply(intent)
+                self._apply_recorded(intent)
                 return
             try:
-                self._apply(intent)
+                self._apply_recorded(intent)
             except IKViewerError as e:
                 self.state.error = str(e)
             except OSError as e:
@@ -284,6 +305,66 @@ class Controller:
                 self.state.error = f"{type(e).__name__}: {e}"
         finally:
             self._refresh_status()
+            self.state.undo_depth, self.state.redo_depth = self.history.undo_depth, self.history.redo_depth
+
+    # -- undo ----------------------------------------------------------------------
+    def _apply_recorded(self, intent: it.Intent) -> None:
+        """Apply an intent and keep an undo step when it is a user action that changed something."""
+        if isinstance(intent, it.BeginDrag | it.BeginEdit):
+            self._gesture = self._snapshot()
+        before = self._snapshot() if isinstance(intent, UNDOABLE) and self._gesture is None else None
+        self._apply(intent)
+        if isinstance(intent, it.EndDrag | it.EndEdit) and self._gesture is not None:
+            before, self._gesture = self._gesture, None
+        if before is not None:
+            self.history.record(before, self._snapshot())
+
+    def _snapshot(self) -> Snapshot:
+        s = self.state
+        return Snapshot(
+            pose_values=s.pose.values,  # frozen arrays: shared, not copied
+            base_values=s.base.pose.values,
+            frame_index=s.frame_index,
+            target_world=np.array(s.target, dtype=np.float64),
+            end_bone=s.end_bone,
+            start_bone=s.start_bone,
+            locked=dict(s.locked),
+            pins=tuple((b, (float(p[0]), float(p[1]), float(p[2]))) for b, p in s.pins.items()),
+        )
+
+    def _restore(self, snap: Snapshot) -> None:
+        s = self.state
+        if not np.array_equal(snap.base_values, s.base.pose.values):
+            s.base = PoseFrames.of(s.skeleton, Pose(snap.base_values))
+        s.shown = (
+            s.base
+            if np.array_equal(snap.pose_values, snap.base_values)
+            else PoseFrames.of(s.skeleton, Pose(snap.pose_values))
+        )
+        s.frame_index = snap.frame_index
+        s.target = np.array(snap.target_world)
+        s.end_bone, s.start_bone = snap.end_bone, snap.start_bone
+        s.locked = dict(snap.locked)
+        s.pins = {b: np.array(p, dtype=np.float64) for b, p in snap.pins}
+        s.playing = False
+        s.needs_solve = False  # the pose is the one that went with this target
+
+    def _undo_or_redo(self, redo: bool) -> None:
+        if self._gesture is not None:  # Ctrl+Z in the middle of a drag: the drag so far is a step
+            self.history.record(self._gesture, self._snapshot())
+            self._gesture = None
+        now = self._snapshot()
+        snap = self.history.redo(now) if redo else self.history.undo(now)
+        if snap is None:
+            self.state.message = "nothing to redo" if redo else "nothing to undo"
+            return
+        self._restore(snap)
+        self.state.message = ("redid" if redo else "undid") + " the last action"
+
+    def _forget_history(self) -> None:
+        """A file was loaded: a new history."""
+        self.history.clear()
+        self._gesture = None
 
     def _apply(self, intent: it.Intent) -> None:
         s = self.state
@@ -314,8 +395,12 @@ class Controller:
                 s.needs_solve = True
             case it.BeginDrag():
                 s.playing = False
-            case it.EndDrag():
-                pass
+            case it.EndDrag() | it.BeginEdit() | it.EndEdit():
+                pass  # undo steps: see _apply_recorded
+            case it.Undo():
+                self._undo_or_redo(redo=False)
+            case it.Redo():
+                self._undo_or_redo(redo=True)
             case it.SetLock(bone, dof, locked):
                 self._set_lock(bone, dof, locked)
                 s.needs_solve = True
@@ -449,6 +534,7 @@ class Controller:
             what += f", {len(loaded.motion)} frames"
         new.message = f"loaded {Path(path).absolute()}: {what}"
         self.state = new
+        self._forget_history()
         self._remember("bvh" if loaded.is_bvh else "asf", path)
 
     def _load_motion(self, path: str) -> None:
@@ -466,6 +552,7 @@ class Controller:
         if len(motion) == 0:
             raise IKViewerError(f"{path}: the motion has no frames")
         s.motion, s.motion_path = motion, path
+        self._forget_history()
         s.playing = False
         s.play_clock = 0.0
         self._show_frame(0)

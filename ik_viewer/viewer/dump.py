@@ -56,6 +56,7 @@ def state_json(state: ViewerState, viewport: Viewport, frame_ms: Sequence[float]
         },
         "pose": state.skeleton.pose_to_dict(state.pose),
         "frame_ms_median": _median(frame_ms),
+        "undo_depth": state.undo_depth,
     }
 
 

@@ -60,12 +60,35 @@ class SetTarget:
 
 @dataclass(frozen=True)
 class BeginDrag:
-    """The user pressed on the target (playback pauses; each :class:`SetTarget` then solves)."""
+    """The user pressed on the target (playback pauses; each :class:`SetTarget` then solves).
+
+    The whole drag, to :class:`EndDrag`, is one undo step."""
 
 
 @dataclass(frozen=True)
 class EndDrag:
-    """The target was released (nothing to undo)."""
+    """The target was released: the drag becomes one undo step (if it changed anything)."""
+
+
+@dataclass(frozen=True)
+class BeginEdit:
+    """A panel widget that sends intents while held (the frame slider) was pressed: until
+    :class:`EndEdit`, everything it sends is one undo step."""
+
+
+@dataclass(frozen=True)
+class EndEdit:
+    """The widget of :class:`BeginEdit` was released."""
+
+
+@dataclass(frozen=True)
+class Undo:
+    """Give back the pose, target, chain, locks, pins and frame before the last user action."""
+
+
+@dataclass(frozen=True)
+class Redo:
+    """Give back what the last :class:`Undo` undid."""
 
 
 @dataclass(frozen=True)
@@ -296,6 +319,10 @@ Intent = (
     | SetTarget
     | BeginDrag
     | EndDrag
+    | BeginEdit
+    | EndEdit
+    | Undo
+    | Redo
     | SetLock
     | AddLocks
     | LockAll

@@ -235,6 +235,8 @@ CONTROLS: tuple[tuple[str, str], ...] = (
     ("`R`", "reset the pose (back to the motion frame or rest pose)"),
     ("`Space`", "play / pause the motion"),
     ("`F1` / `?`", "show / hide this list of controls (`Esc` hides it)"),
+    ("`Ctrl+Z`", "undo the last action (a whole drag, a panel edit, a lock, a pin, a solve, Reset pose, a frame)"),
+    ("`Ctrl+Shift+Z` / `Ctrl+Y`", "redo"),
     ("`Ctrl+Q`", "quit"),
     ("Drop `.asf` / `.amc` / `.bvh` files on the window", "load them"),
 )
@@ -252,17 +254,21 @@ def plain(markdown: str) -> str:
     return markdown.replace("`", "")
 
 
-def key_intents(key: str, ctrl: bool, typing: bool) -> list[it.Intent]:
+def key_intents(key: str, ctrl: bool, typing: bool, shift: bool = False) -> list[it.Intent]:
     """Intents for a key press (each one listed in :data:`CONTROLS`).
 
     Args:
-        key: ``"q"``, ``"space"``, ``"r"``, ``"f"``, ``"home"``, ``"f1"``, ``"?"``
-            (a typed character), ``"escape"`` or anything else.
+        key: ``"q"``, ``"z"``, ``"y"``, ``"space"``, ``"r"``, ``"f"``, ``"home"``, ``"f1"``,
+            ``"?"`` (a typed character), ``"escape"`` or anything else.
         ctrl: Control is held.
-        typing: imgui wants the keyboard (a text field is active); only Ctrl+Q counts then.
+        typing: imgui wants the keyboard (a text field is active); only Ctrl+Q counts
+            then (Ctrl+Z in a text field is the field's own undo).
+        shift: Shift is held.
     """
     if ctrl and key == "q":
         return [it.Quit()]
+    if ctrl and not typing and key in ("z", "y"):
+        return [it.Redo() if key == "y" or shift else it.Undo()]
     if typing or ctrl:
         return []
     keys: dict[str, list[it.Intent]] = {

@@ -248,6 +248,19 @@ class Panel:
         if imgui.small_button("Hide help (F1)" if state.show_help else "Help (F1)"):
             out.append(it.ToggleHelp())
         self.probe.item("help.button")
+        for label, key, depth, intent in (
+            ("Undo", "undo", state.undo_depth, it.Undo()),
+            ("Redo", "redo", state.redo_depth, it.Redo()),
+        ):
+            imgui.same_line()
+            imgui.begin_disabled(depth == 0)
+            if imgui.small_button(f"{label}##{key}"):
+                out.append(intent)
+            imgui.end_disabled()
+            self.probe.item(f"history.{key}", text=str(depth))
+            if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip | imgui.HoveredFlags_.allow_when_disabled):
+                keys = "Ctrl+Z" if key == "undo" else "Ctrl+Shift+Z or Ctrl+Y"
+                imgui.set_tooltip(f"{label} ({keys}): {depth} step(s)")
         self._status_line(state, out)
         imgui.separator()
 
@@ -303,6 +316,14 @@ class Panel:
                 self.probe.item(f"files.recent.{i}")
                 if imgui.is_item_hovered():
                     imgui.set_tooltip(path)
+
+    @staticmethod
+    def _held_edit(out: list[it.Intent]) -> None:
+        """For a widget that sends intents while held (a slider): the press to the release is one undo step."""
+        if imgui.is_item_activated():
+            out.append(it.BeginEdit())
+        if imgui.is_item_deactivated():
+            out.append(it.EndEdit())
 
     def _input_text(self, label: str, text: str, hint: str = "") -> tuple[bool, str]:
         flags = imgui.InputTextFlags_.enter_returns_true
@@ -641,6 +662,7 @@ class Panel:
         n = len(state.motion)
         number = int(state.motion.frame_numbers[state.frame_index])
         changed, i = imgui.slider_int("Frame", state.frame_index, 0, n - 1, f"%d / {n - 1}")
+        self._held_edit(out)
         self.probe.item("motion.frame")
         imgui.same_line()
         imgui.text_colored(DIM_COLOR, f"#{number}")

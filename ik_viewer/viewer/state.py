@@ -109,6 +109,7 @@ class ViewerState:
         pending_screenshot: The window saves the next frame there, then reports.
         quit_requested: The window closes after this frame.
         frame_ms: Recent frame times in milliseconds, as the window reports them.
+        undo_depth, redo_depth: Steps that Undo and Redo can take (the controller's history).
     """
 
     skeleton: Skeleton
@@ -144,6 +145,8 @@ class ViewerState:
     pending_screenshot: str | None = None
     quit_requested: bool = False
     frame_ms: deque[float] = field(default_factory=lambda: deque(maxlen=240))
+    undo_depth: int = 0
+    redo_depth: int = 0
 
     @property
     def pose(self) -> Pose:

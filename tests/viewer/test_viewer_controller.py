@@ -827,7 +827,9 @@ def test_dump_state_json(ctl: Controller, tmp_path: Path) -> None:
         "locked",
         "pose",
         "frame_ms_median",
+        "undo_depth",
     }
+    assert got["undo_depth"] == 3  # two lock toggles and one drag
     s = ctl.state
     assert got["skeleton"] == str(default_skeleton_path())
     assert (got["end_bone"], got["start_bone"]) == ("rfingers", "lowerback")

@@ -188,6 +188,25 @@ def test_dragging_the_target_makes_the_effector_follow(app, frame0) -> None:  # 
     assert got["frame_ms_median"] > 0
 
 
+def test_two_drags_then_ctrl_z_twice_give_back_the_start_pose_exactly(app, frame0) -> None:  # type: ignore[no-untyped-def]
+    skel, pose = frame0
+    a = app()
+    x, y = a.wait_ready()["scene.target"]["px"]
+    a.drag((x, y), (x + 60, y - 50))
+    a.wait_probe(lambda d: d.get("history.undo", {}).get("text") == "1", "one undo step after a drag", 10)
+    x2, y2 = a.probe()["scene.target"]["px"]
+    a.drag((x2, y2), (x2 - 30, y2 - 60))
+    a.wait_probe(lambda d: d.get("history.undo", {}).get("text") == "2", "two undo steps", 10)
+    for _ in range(2):
+        a.xdo("key", "ctrl+z")
+        time.sleep(STEP_S)
+    a.wait_probe(lambda d: d.get("history.undo", {}).get("text") == "0", "the steps undone", 10)
+    got = a.quit()
+    assert got["undo_depth"] == 0
+    assert got["pose"] == skel.pose_to_dict(pose)  # exactly: the same floats
+    assert got["target_screen"] == pytest.approx([x, y], abs=0.5)
+
+
 def rgb8(c: tuple[float, ...]) -> np.ndarray:
     return np.round(np.asarray(c[:3]) * 255).astype(int)
 

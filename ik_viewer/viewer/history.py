@@ -1,0 +1,102 @@
+"""Undo and redo: what a user's action changed, as small snapshots; GL-free.
+
+A :class:`Snapshot` holds only what posing changes: the pose values, the
+motion frame and its base pose, the target, the chain, the locks and the
+pins (a few hundred numbers, never the skeleton or the motion). The
+controller takes one before each user action and, when the action changed
+something, :meth:`History.record` keeps it; a whole drag or slider move is
+one action (a *gesture*: one snapshot at the press, recorded at the release).
+"""
+
+from __future__ import annotations
+
+from collections import deque
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ik_viewer.inputs import Locks
+
+UNDO_LIMIT = 200
+"""Steps kept; the oldest are dropped first."""
+
+
+@dataclass(frozen=True, eq=False)
+class Snapshot:
+    """What one undo step gives back.
+
+    Attributes:
+        pose_values: ``(n_dofs,)`` the pose shown (the skeleton's layout).
+        base_values: ``(n_dofs,)`` the pose Reset pose returns to (the motion frame or the rest pose).
+        frame_index: The motion frame shown (0-based).
+        target_world: ``(3,)`` the effector's target, world, file units.
+        end_bone, start_bone: The chain.
+        locked: Locked DOFs per bone.
+        pins: ``((bone, (x, y, z)), ...)`` pinned positions, world, file units.
+    """
+
+    pose_values: NDArray[np.float64]
+    base_values: NDArray[np.float64]
+    frame_index: int
+    target_world: NDArray[np.float64]
+    end_bone: str
+    start_bone: str
+    locked: Locks
+    pins: tuple[tuple[str, tuple[float, float, float]], ...]
+
+    def same_as(self, other: Snapshot) -> bool:
+        """True when both give back exactly the same thing (bit for bit)."""
+        return (
+            np.array_equal(self.pose_values, other.pose_values)
+            and np.array_equal(self.base_values, other.base_values)
+            and np.array_equal(self.target_world, other.target_world)
+            and (self.frame_index, self.end_bone, self.start_bone, self.pins)
+            == (other.frame_index, other.end_bone, other.start_bone, other.pins)
+            and self.locked == other.locked
+        )
+
+
+class History:
+    """Two bounded stacks of snapshots: what undo and redo give back."""
+
+    def __init__(self, limit: int = UNDO_LIMIT) -> None:
+        self._undo: deque[Snapshot] = deque(maxlen=limit)
+        self._redo: list[Snapshot] = []
+
+    @property
+    def undo_depth(self) -> int:
+        """How many steps can be undone."""
+        return len(self._undo)
+
+    @property
+    def redo_depth(self) -> int:
+        """How many undone steps can be redone."""
+        return len(self._redo)
+
+    def record(self, before: Snapshot, after: Snapshot) -> bool:
+        """Keep ``before`` as one step when an action changed the state to ``after``; a new step clears redo."""
+        if before.same_as(after):
+            return False
+        self._undo.append(before)
+        self._redo.clear()
+        return True
+
+    def undo(self, now: Snapshot) -> Snapshot | None:
+        """The state before the last step (``now`` goes to redo), or None when there is none."""
+        if not self._undo:
+            return None
+        self._redo.append(now)
+        return self._undo.pop()
+
+    def redo(self, now: Snapshot) -> Snapshot | None:
+        """The state the last undo left (``now`` goes back to undo), or None."""
+        if not self._redo:
+            return None
+        self._undo.append(now)
+        return self._redo.pop()
+
+    def clear(self) -> None:
+        """Forget every step (a file was loaded)."""
+        self._undo.clear()
+        self._redo.clear()
