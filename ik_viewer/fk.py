@@ -19,6 +19,7 @@ from typing import overload
 import numpy as np
 from numpy.typing import NDArray
 
+from .rotations import axis_rotation
 from .skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Motion, Pose, Skeleton
 
 
@@ -60,6 +61,34 @@ def bone_frames(skeleton: Skeleton, values: NDArray[np.float64]) -> BoneFrames:
 
     assert G is not None and pre is not None
     return BoneFrames(out(G, (3, 3)), out(pre, (3, 3)), out(start, (3,)), out(end, (3,)))
+
+
+def dof_axes_world(
+    skeleton: Skeleton, frames: BoneFrames, values: NDArray[np.float64], bone: int
+) -> NDArray[np.float64]:
+    """World axis of each rotation DOF of one bone: its columns of the angular Jacobian.
+
+    With ``M = R_n ⋯ R_1`` (the first token applied first), turning token ``i``
+    turns the bone about ``G_parent C_b R_n ⋯ R_{i+1} e_i``.
+
+    Args:
+        skeleton: The skeleton.
+        frames: ``bone_frames(skeleton, values)`` of one pose.
+        values: ``(n_dofs,)`` that pose.
+        bone: The bone's index.
+
+    Returns:
+        ``(k, 3)`` unit axes, world, one per rotation token of the bone in token order.
+    """
+    b = skeleton.bones[bone]
+    rot = [(k, d) for k, d in enumerate(b.dofs) if d in ROTATION_DOFS]
+    R = np.array(frames.R_world_pre[bone], dtype=np.float64)
+    axes = np.empty((len(rot), 3))
+    for j in reversed(range(len(rot))):
+        k, d = rot[j]
+        axes[j] = R[:, "xyz".index(d[1])]
+        R = R @ axis_rotation(d[1], float(values[b.dof_start + k]))
+    return axes
 
 
 def _rotate_columns(X: NDArray[np.float64], axis: int, c: NDArray[np.float64], s: NDArray[np.float64]) -> None:

@@ -54,3 +54,21 @@ def euler_matrix(axes: Sequence[str], angles_rad: ArrayLike) -> NDArray[np.float
     for n, axis in enumerate(axes):
         out = axis_rotation(axis, angles[..., n]) @ out
     return out
+
+
+def rotation_vector(R: ArrayLike) -> NDArray[np.float64]:
+    """The axis-angle vector ``angle · unit axis`` (radians, angle in [0, π]) of a rotation matrix ``(3, 3)``."""
+    M = np.asarray(R, dtype=np.float64)
+    w = np.array([M[2, 1] - M[1, 2], M[0, 2] - M[2, 0], M[1, 0] - M[0, 1]])
+    s = 0.5 * float(np.linalg.norm(w))  # sin(angle)
+    c = 0.5 * (float(np.trace(M)) - 1.0)  # cos(angle)
+    angle = float(np.arctan2(s, c))
+    if s > 1e-7:
+        return w * (angle / (2.0 * s))
+    if c > 0:  # near the identity: the first-order term is exact enough
+        return 0.5 * w
+    # near a half turn: the axis from the symmetric part, R + I = 2 a aᵀ
+    B = 0.5 * (M + np.eye(3))
+    k = int(np.argmax(np.diag(B)))
+    axis = B[:, k] / np.sqrt(max(B[k, k], 1e-300))
+    return axis / np.linalg.norm(axis) * angle

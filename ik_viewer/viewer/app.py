@@ -32,6 +32,7 @@ from . import intents as it
 from .camera import Viewport
 from .controller import Controller, build_state, option_intents
 from .dump import state_json, write_state
+from .gizmos import Gizmos
 from .interaction import Pointer, TargetTrail, key_intents
 from .panel import PANEL_WIDTH, Panel
 from .png import write_png
@@ -169,6 +170,7 @@ class Viewer:
         imgui.backends.glfw_init_for_opengl(self._addr, True)
         imgui.backends.opengl3_init("#version 330 core")
         self.panel = Panel(self.ui_scale, probe_path)
+        self.gizmos = Gizmos(self.ui_scale)
         self.controller.viewport = self.scene_viewport()
         self._last = time.perf_counter()
 
@@ -196,7 +198,7 @@ class Viewer:
         self.redraw.input(time.perf_counter())
 
     def _mouse_free(self) -> bool:
-        return self.pointer.active or not imgui.get_io().want_capture_mouse
+        return self.pointer.active or not (imgui.get_io().want_capture_mouse or self.gizmos.wants_mouse)
 
     def _on_button(self, window: Any, button: int, action: int, mods: int) -> None:
         self._event()
@@ -251,7 +253,7 @@ class Viewer:
             style = imgui.get_style()
             style.scale_all_sizes(new / self.ui_scale)
             style.font_scale_dpi = new
-            self.ui_scale = self.panel.scale = new
+            self.ui_scale = self.panel.scale = self.gizmos.scale = new
         self._rescale = False
 
     # -- the loop ---------------------------------------------------------------------
@@ -286,6 +288,7 @@ class Viewer:
             px = c.state.camera.project(c.state.target * c.state.scale, viewport)
             self.panel.probe.value("scene.target", {"px": [round(float(px[0]), 2), round(float(px[1]), 2)]})
         asked = self.panel.draw(c.state, viewport.x, viewport.height)
+        asked += self.gizmos.draw(c.state, viewport)
         c.apply_all(asked)
         imgui.render()
 

@@ -196,6 +196,11 @@ class OrbitCamera:
         self.yaw -= dx_px * radians_per_px
         self.pitch = float(np.clip(self.pitch + dy_px * radians_per_px, MIN_PITCH, MAX_PITCH))
 
+    def look_from(self, yaw: float, pitch: float) -> None:
+        """Look at ``center`` from the direction ``yaw``, ``pitch`` (radians; pitch clamped to +-89 degrees)."""
+        self.yaw = float(yaw)
+        self.pitch = float(np.clip(pitch, MIN_PITCH, MAX_PITCH))
+
     def pan(self, dx_px: float, dy_px: float, viewport: Viewport) -> None:
         """Slide ``center`` so the point under the cursor follows the mouse."""
         scale = 1.0 / self.pixels_per_unit(self.distance, viewport)
@@ -238,3 +243,13 @@ class OrbitCamera:
         """Back to the home view, exactly: the last one framed with ``home`` (or the initial one)."""
         center, self.distance, self.yaw, self.pitch = self._home
         self.center = center.copy()
+
+
+def view_angles(view: ArrayLike) -> tuple[float, float]:
+    """``(yaw, pitch)`` of an :class:`OrbitCamera` that looks along the view matrix ``view`` (4x4, world to camera).
+
+    The camera's backward axis (row 2 of the rotation) points from ``center`` to the eye.
+    """
+    back = np.asarray(view, dtype=np.float64)[2, :3]
+    back = back / np.linalg.norm(back)
+    return math.atan2(back[0], back[2]), math.asin(float(np.clip(back[1], -1.0, 1.0)))

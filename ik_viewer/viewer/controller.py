@@ -20,6 +20,7 @@ from numpy.typing import NDArray
 from ik_viewer import IKSettings, chain_start_bones, solve_ik
 from ik_viewer.amc import load_amc
 from ik_viewer.errors import ChainError, IKViewerError, SettingsError
+from ik_viewer.fk import dof_axes_world
 from ik_viewer.inputs import Inputs, Locks, LockSpec, is_bvh_path, load_inputs, resolve_locks, start_pose, write_motion
 from ik_viewer.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Motion, Pose, Skeleton
 
@@ -28,7 +29,7 @@ from .camera import OrbitCamera, Viewport
 from .history import History, Snapshot
 from .recent import load_recent, remembered, save_recent
 from .scene import chain_bones
-from .state import PoseFrames, SolveStatus, ViewerState, display_scale
+from .state import GIZMOS, PoseFrames, SolveStatus, ViewerState, display_scale
 
 UNDOABLE = (
     it.SetEffector,
@@ -45,6 +46,7 @@ UNDOABLE = (
     it.RemovePin,
     it.ClearPins,
     it.SetFrame,
+    it.RotateBone,
 )
 """User actions that are one undo step each (outside a drag or a held widget, which are one step as a whole)."""
 
@@ -397,6 +399,14 @@ class Controller:
                 s.playing = False
             case it.EndDrag() | it.BeginEdit() | it.EndEdit():
                 pass  # undo steps: see _apply_recorded
+            case it.RotateBone(bone, rotvec):
+                self._rotate_bone(bone, np.array(rotvec, dtype=np.float64).reshape(3))
+            case it.SetGizmo(mode):
+                if mode not in GIZMOS:
+                    raise SettingsError(f"gizmo must be one of {', '.join(GIZMOS)}, got {mode!r}")
+                s.gizmo = mode
+            case it.SetViewAngles(yaw, pitch):
+                s.camera.look_from(yaw, pitch)
             case it.Undo():
                 self._undo_or_redo(redo=False)
             case it.Redo():
@@ -594,6 +604,32 @@ class Controller:
         s.end_bone = name
         if s.start_bone not in chain_start_bones(s.skeleton, name):
             s.start_bone = default_start(s.skeleton, name)
+        s.target = s.effector_position
+        s.needs_solve = False
+
+    def _rotate_bone(self, bone: str, rotvec_world: NDArray[np.float64]) -> None:
+        """FK posing: turn the bone's free rotation DOFs (least squares over their world axes), within limits.
+
+        The target follows the effector (nothing pulls the pose back), pins stay where they are.
+        """
+        s = self.state
+        if not np.all(np.isfinite(rotvec_world)):
+            raise IKViewerError(f"rotation must be finite, got {rotvec_world.tolist()}")
+        b = s.skeleton.bone(bone)
+        values = np.array(s.pose.values)
+        axes = dof_axes_world(s.skeleton, s.frames, values, b.index)
+        rows = [b.dof_start + k for k, d in enumerate(b.dofs) if d in ROTATION_DOFS]
+        free = [j for j, r in enumerate(rows) if not s.is_locked(b.name, b.dofs[r - b.dof_start])]
+        if not free:
+            raise ChainError(f"bone {b.name!r} has no free rotation DOF to turn")
+        A = axes[free].T  # (3, k): world angular velocity per unit of each free DOF
+        dtheta = np.linalg.lstsq(A, rotvec_world, rcond=None)[0]
+        idx = np.array(rows)[free]
+        values[idx] += dtheta
+        if s.solver.limits:
+            lo, hi = s.skeleton.lower_limits()[idx], s.skeleton.upper_limits()[idx]
+            values[idx] = np.clip(values[idx], lo, hi)
+        s.shown = PoseFrames.of(s.skeleton, Pose(values))
         s.target = s.effector_position
         s.needs_solve = False
 

@@ -71,6 +71,30 @@ class EndDrag:
 
 
 @dataclass(frozen=True)
+class RotateBone:
+    """Turn a bone by ``rotvec_world`` (axis times angle, radians, world axes), as far as its free
+    DOFs can (least squares over their axes) and within its limits: FK posing with the gizmo."""
+
+    bone: str
+    rotvec_world: tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class SetGizmo:
+    """Which gizmo shows in the scene: ``"none"``, ``"move"`` (the target) or ``"rotate"`` (the effector bone)."""
+
+    mode: str
+
+
+@dataclass(frozen=True)
+class SetViewAngles:
+    """Point the camera from this direction (the view cube): yaw about +Y and pitch, radians."""
+
+    yaw: float
+    pitch: float
+
+
+@dataclass(frozen=True)
 class BeginEdit:
     """A panel widget that sends intents while held (the frame slider) was pressed: until
     :class:`EndEdit`, everything it sends is one undo step."""
@@ -319,6 +343,9 @@ Intent = (
     | SetTarget
     | BeginDrag
     | EndDrag
+    | RotateBone
+    | SetGizmo
+    | SetViewAngles
     | BeginEdit
     | EndEdit
     | Undo

@@ -404,6 +404,18 @@ class Panel:
         starts = [n for n in chain_start_bones(skel, state.end_bone) if not skel.bone(n).helper]
         self._name_combo("Start bone", "chain.start", state.start_bone, starts, it.SetStart, out)
         self._target_fields(state, out)
+        imgui.text("Gizmo")
+        for mode, label, tip in (
+            ("none", "none", "No gizmo: drag the green sphere freely"),
+            ("move", "move target", "Arrows and squares on the target: move it along one axis or in one plane"),
+            ("rotate", "rotate bone", "Rings on the effector bone: turn it directly (FK), within its DOFs and limits"),
+        ):
+            imgui.same_line()
+            if imgui.radio_button(f"{label}##gizmo", state.gizmo == mode) and state.gizmo != mode:
+                out.append(it.SetGizmo(mode))
+            self.probe.item(f"chain.gizmo.{mode}", text="on" if state.gizmo == mode else "off")
+            if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
+                imgui.set_tooltip(tip)
         e = state.effector_position
         imgui.text_colored(DIM_COLOR, f"effector at {e[0]:.2f} {e[1]:.2f} {e[2]:.2f}")
         imgui.text_colored(DIM_COLOR, "drag the green sphere; click a bone to pick it")

@@ -75,6 +75,10 @@ class PoseFrames:
         return cls(pose, bone_frames(skeleton, pose.values))
 
 
+GIZMOS = ("none", "move", "rotate")
+"""The scene gizmo's modes (see :attr:`ViewerState.gizmo`)."""
+
+
 @dataclass
 class ViewerState:
     """Everything the window shows; only the controller writes it.
@@ -110,6 +114,7 @@ class ViewerState:
         quit_requested: The window closes after this frame.
         frame_ms: Recent frame times in milliseconds, as the window reports them.
         undo_depth, redo_depth: Steps that Undo and Redo can take (the controller's history).
+        gizmo: The scene gizmo: ``"none"``, ``"move"`` (the target) or ``"rotate"`` (the effector bone).
     """
 
     skeleton: Skeleton
@@ -147,6 +152,7 @@ class ViewerState:
     frame_ms: deque[float] = field(default_factory=lambda: deque(maxlen=240))
     undo_depth: int = 0
     redo_depth: int = 0
+    gizmo: str = "none"
 
     @property
     def pose(self) -> Pose:

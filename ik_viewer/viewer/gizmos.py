@@ -1,0 +1,121 @@
+"""ImGuizmo over the scene: it reads the state and returns intents, like the panel.
+
+* ``"move"``: a translate gizmo on the target (axis arrows and plane squares
+  for constrained moves), beside the free drag of the sphere.
+* ``"rotate"``: a rotate gizmo at the effector bone's start, in the bone's
+  axis frame ``G_b·C_b``: turning it poses that bone directly (FK), within its
+  free DOFs and its limits (:class:`~ik_viewer.viewer.intents.RotateBone`).
+* Always: a view cube in the scene's top-right corner (ImGuizmo's view
+  manipulator): click a face, an edge or a corner to look from there.
+
+A gizmo drag is one undo step (``BeginDrag`` at the press, ``EndDrag`` at the
+release). The window asks :attr:`Gizmos.wants_mouse` before it gives a press to
+the scene, so a press on a gizmo never also orbits the camera.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from imgui_bundle import imgui, imguizmo
+from numpy.typing import NDArray
+
+from ik_viewer.rotations import rotation_vector
+
+from . import intents as it
+from .camera import Viewport, view_angles
+from .state import ViewerState
+
+gizmo = imguizmo.im_guizmo
+VIEW_CUBE_PX = 96.0
+"""Side of the view cube, unscaled pixels."""
+
+
+def _m16(M: NDArray[np.float64]) -> imguizmo.im_guizmo.Matrix16:
+    """A 4x4 matrix as ImGuizmo takes it: 16 floats, column-major (OpenGL)."""
+    return gizmo.Matrix16([float(v) for v in np.asarray(M, dtype=np.float64).T.reshape(16)])
+
+
+def _mat(m: imguizmo.im_guizmo.Matrix16) -> NDArray[np.float64]:
+    return np.asarray(m.values, dtype=np.float64).reshape(4, 4).T
+
+
+def _pose_matrix(R: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
+    M = np.eye(4)
+    M[:3, :3], M[:3, 3] = R, t
+    return M
+
+
+class Gizmos:
+    """The scene's gizmos and the press-to-release bookkeeping that makes one drag one step.
+
+    Args:
+        scale: The monitor's content scale (sizes the view cube).
+    """
+
+    def __init__(self, scale: float = 1.0) -> None:
+        self.scale = scale
+        self._using = False
+        self._hovered = False
+
+    @property
+    def wants_mouse(self) -> bool:
+        """True while the mouse is over a gizmo or the view cube, or a gizmo is being dragged."""
+        return self._using or self._hovered
+
+    def draw(self, state: ViewerState, viewport: Viewport) -> list[it.Intent]:
+        """Draw this frame's gizmos in ``viewport`` (window pixels); returns what the user did with them."""
+        out: list[it.Intent] = []
+        gizmo.begin_frame()
+        gizmo.set_drawlist(imgui.get_background_draw_list())
+        gizmo.set_rect(viewport.x, viewport.y, viewport.width, viewport.height)
+        cam = state.camera
+        view = _m16(cam.view_matrix())
+        proj = _m16(cam.projection_matrix(viewport.aspect))
+        changed = False
+        op = {"move": gizmo.OPERATION.translate, "rotate": gizmo.OPERATION.rotate}.get(state.gizmo)
+        if state.gizmo == "move":
+            obj = _m16(_pose_matrix(np.eye(3), state.target * state.scale))
+            gizmo.push_id("move")
+            changed = gizmo.manipulate(view, proj, gizmo.OPERATION.translate, gizmo.MODE.world, obj)
+            gizmo.pop_id()
+            if changed:
+                shown = state.target * state.scale
+                moved = _mat(obj)[:3, 3]
+                # ImGuizmo works in float32: an axis it did not move keeps its float64 value exactly.
+                kept = moved.astype(np.float32) == shown.astype(np.float32)
+                p = np.where(kept, state.target, moved / state.scale)
+                out.append(it.SetTarget((float(p[0]), float(p[1]), float(p[2]))))
+        elif state.gizmo == "rotate":
+            b = state.skeleton.bone(state.end_bone)
+            frame_world = state.frames.G_world_bone[b.index] @ b.C_world_axis  # the bone's axis frame, world
+            start = state.frames.start_world[b.index] * state.scale
+            obj = _m16(_pose_matrix(frame_world, start))
+            gizmo.push_id("rotate")
+            changed = gizmo.manipulate(view, proj, gizmo.OPERATION.rotate, gizmo.MODE.local, obj)
+            gizmo.pop_id()
+            if changed:
+                R_new = _mat(obj)[:3, :3]
+                w = rotation_vector(R_new @ frame_world.T)
+                out.append(it.RotateBone(b.name, (float(w[0]), float(w[1]), float(w[2]))))
+        using = changed or bool(gizmo.is_using())  # a move can come a frame before is_using() says so
+        if using and not self._using:
+            out.insert(0, it.BeginDrag())
+        elif self._using and not using:
+            out.append(it.EndDrag())
+        self._using = using
+        # Asked per operation (the plain is_over() says False here), and before the cube resets ImGuizmo's context.
+        over_gizmo = op is not None and bool(gizmo.is_over(op))
+        out += self._view_cube(view, cam.distance, viewport)
+        self._hovered = over_gizmo or bool(gizmo.is_view_manipulate_hovered() or gizmo.is_using_view_manipulate())
+        return out
+
+    def _view_cube(self, view: imguizmo.im_guizmo.Matrix16, distance: float, viewport: Viewport) -> list[it.Intent]:
+        size = VIEW_CUBE_PX * self.scale
+        before = _mat(view)
+        pos = imgui.ImVec2(viewport.x + viewport.width - size - 8 * self.scale, viewport.y + 8 * self.scale)
+        gizmo.view_manipulate(view, distance, pos, imgui.ImVec2(size, size), 0x30FFFFFF)
+        after = _mat(view)
+        if np.allclose(after[:3, :3], before[:3, :3], atol=1e-7):
+            return []
+        yaw, pitch = view_angles(after)
+        return [it.SetViewAngles(yaw, pitch)]

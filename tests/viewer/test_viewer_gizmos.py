@@ -1,0 +1,217 @@
+"""Gizmos: the maths they rely on (DOF axes, axis-angle, view angles), FK posing through the controller,
+and ImGuizmo driven with imgui's own mouse input, headless, through the panel's intent path."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from samples import sample
+from test_viewer_panel import VP, Harness, make
+
+from ik_viewer import load_amc, load_asf
+from ik_viewer.fk import bone_frames, dof_axes_world
+from ik_viewer.rotations import axis_rotation, rotation_vector
+from ik_viewer.viewer import intents as it
+from ik_viewer.viewer.camera import OrbitCamera, view_angles
+from ik_viewer.viewer.controller import Controller, build_state
+
+
+def rodrigues(w: np.ndarray) -> np.ndarray:
+    a = float(np.linalg.norm(w))
+    if a == 0:
+        return np.eye(3)
+    k = w / a
+    K = np.array([[0, -k[2], k[1]], [k[2], 0, -k[0]], [-k[1], k[0], 0]])
+    return np.eye(3) + math.sin(a) * K + (1 - math.cos(a)) * K @ K
+
+
+@pytest.fixture(scope="module")
+def cmu():  # type: ignore[no-untyped-def]
+    skel = load_asf(sample("cmu_07/07-walk.asf"))
+    return skel, load_amc(sample("cmu_07/07_05-walk.amc"), skel)
+
+
+def test_dof_axes_are_the_angular_jacobian_by_finite_differences(cmu) -> None:  # type: ignore[no-untyped-def]
+    skel, motion = cmu
+    values = motion.values[40]
+    frames = bone_frames(skel, values)
+    h = 1e-6
+    for name in ("root", "lhumerus", "rfemur", "lowerback", "lradius", "head"):
+        b = skel.bone(name)
+        axes = dof_axes_world(skel, frames, values, b.index)
+        rot = [k for k, d in enumerate(b.dofs) if d.startswith("r")]
+        assert axes.shape == (len(rot), 3)
+        for j, k in enumerate(rot):
+            v = values.copy()
+            v[b.dof_start + k] += h
+            G1 = bone_frames(skel, v).G_world_bone[b.index]
+            w = rotation_vector(G1 @ frames.G_world_bone[b.index].T) / h
+            np.testing.assert_allclose(w, axes[j], atol=1e-5, err_msg=f"{name} {b.dofs[k]}")
+
+
+def test_rotation_vector_inverts_rodrigues_everywhere() -> None:
+    r = np.random.default_rng(3)
+    for _ in range(300):
+        axis = r.normal(size=3)
+        axis /= np.linalg.norm(axis)
+        for angle in (r.uniform(0, math.pi), 1e-9, 1e-4, math.pi - 1e-9, math.pi):
+            w = rotation_vector(rodrigues(axis * angle))
+            R = rodrigues(w)
+            np.testing.assert_allclose(R, rodrigues(axis * angle), atol=1e-7)
+            assert np.linalg.norm(w) <= math.pi + 1e-12
+    np.testing.assert_allclose(rotation_vector(axis_rotation("y", 0.3)), [0, 0.3, 0], atol=1e-15)
+
+
+@pytest.mark.parametrize(("yaw", "pitch"), [(0.0, 0.2), (2.5, -0.7), (-1.0, 1.3), (math.pi - 0.01, 0.0)])
+def test_view_angles_read_an_orbit_camera_back(yaw: float, pitch: float) -> None:
+    cam = OrbitCamera(center=np.array([1.0, 2.0, 3.0]), yaw=yaw, pitch=pitch)
+    got = view_angles(cam.view_matrix())
+    assert got == pytest.approx((yaw, pitch), abs=1e-9)
+
+
+def cmu_controller(cmu) -> Controller:  # type: ignore[no-untyped-def]
+    skel, motion = cmu
+    c = Controller(build_state(skel, "07-walk.asf", motion, "07_05-walk.amc", viewport=VP), VP)
+    c.apply(it.SetEffector("lhumerus"))
+    return c
+
+
+def test_rotate_bone_turns_only_its_free_dofs_within_limits_and_is_one_step(cmu) -> None:  # type: ignore[no-untyped-def]
+    c = cmu_controller(cmu)
+    skel = c.state.skeleton
+    b = skel.bone("lhumerus")
+    before = c.state.pose.values.copy()
+    depth = c.state.undo_depth
+    axes = dof_axes_world(skel, c.state.frames, before, b.index)
+    c.apply(it.RotateBone("lhumerus", tuple(axes[1] * 0.1)))  # about its second DOF's axis
+    after = c.state.pose.values
+    changed = np.flatnonzero(after != before)
+    assert set(changed) <= set(range(b.dof_start, b.dof_start + len(b.dofs)))
+    np.testing.assert_allclose(after[b.dof_start : b.dof_start + 3] - before[b.dof_start : b.dof_start + 3],
+                               [0, 0.1, 0], atol=1e-9)  # fmt: skip
+    np.testing.assert_allclose(c.state.target, c.state.effector_position)  # the target follows the bone
+    assert c.state.undo_depth == depth + 1
+    c.apply(it.SetLock("lhumerus", b.dofs[1], True))
+    locked_value = c.state.pose.values[b.dof_start + 1]
+    c.apply(it.RotateBone("lhumerus", tuple(axes[1] * 0.2 + axes[0] * 0.05)))
+    assert c.state.pose.values[b.dof_start + 1] == locked_value  # locked: never turned
+    for _ in range(40):  # far past the limits: they hold
+        c.apply(it.RotateBone("lhumerus", tuple(axes[0] * 0.5)))
+    v = c.state.pose.values[b.dof_slice]
+    assert np.all(v >= b.limits[:, 0] - 1e-12) and np.all(v <= b.limits[:, 1] + 1e-12)
+    while c.state.undo_depth > depth:
+        c.apply(it.Undo())
+    np.testing.assert_array_equal(c.state.pose.values, before)
+
+
+def test_rotating_a_bone_with_every_dof_locked_is_an_error(cmu) -> None:  # type: ignore[no-untyped-def]
+    c = cmu_controller(cmu)
+    c.apply(it.AddLocks((("lhumerus", ()),)))
+    before = c.state.pose.values.copy()
+    c.apply(it.RotateBone("lhumerus", (0.1, 0.0, 0.0)))
+    assert "no free rotation DOF" in (c.state.error or "")
+    np.testing.assert_array_equal(c.state.pose.values, before)
+
+
+class GizmoHarness(Harness):
+    """The panel harness, with the scene's gizmos drawn each frame as the window draws them."""
+
+    def __init__(self, controller: Controller, probe) -> None:  # type: ignore[no-untyped-def]
+        super().__init__(controller, probe)
+        from ik_viewer.viewer.gizmos import Gizmos
+
+        self.gizmos = Gizmos()
+        self.sent: list[it.Intent] = []
+
+    def frame(self) -> list[it.Intent]:
+        from imgui_bundle import imgui
+
+        io = imgui.get_io()
+        io.delta_time = 1 / 60
+        imgui.new_frame()
+        out = self.panel.draw(self.c.state, VP.x, VP.height)
+        out += self.gizmos.draw(self.c.state, VP)
+        imgui.render()
+        self.c.apply_all(out)
+        self.sent += out
+        return out
+
+
+def axis_handle(h: GizmoHarness, world_dir: np.ndarray, op) -> tuple[float, float]:  # type: ignore[no-untyped-def]
+    """A pixel on the gizmo's arrow along ``world_dir`` that ImGuizmo says is that handle."""
+    from imgui_bundle import imgui, imguizmo
+
+    s = h.c.state
+    p = s.target * s.scale
+    c0 = s.camera.project(p, VP)[:2]
+    c1 = s.camera.project(p + world_dir * 0.01, VP)[:2]
+    d = (c1 - c0) / np.linalg.norm(c1 - c0)
+    io = imgui.get_io()
+    for r in range(12, 200, 3):
+        x, y = c0 + d * r
+        io.add_mouse_pos_event(float(x), float(y))
+        h.frame()
+        if imguizmo.im_guizmo.is_over(op):
+            return float(x), float(y)
+    pytest.fail("no pixel of the gizmo's arrow found")
+
+
+def test_the_move_gizmo_moves_the_target_along_one_axis_in_one_undo_step(gui, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from imgui_bundle import imgui, imguizmo
+
+    h = GizmoHarness(make(), tmp_path / "probe.json")
+    h.frame()
+    h.frame()
+    h.click("chain.gizmo.move")
+    assert h.c.state.gizmo == "move"
+    start = h.c.state.target.copy()
+    x, y = axis_handle(h, np.array([1.0, 0.0, 0.0]), imguizmo.im_guizmo.OPERATION.translate_x)
+    io = imgui.get_io()
+    assert h.gizmos.wants_mouse  # the window gives this press to the gizmo, not to the orbit
+    assert not any(isinstance(i, it.SetTarget) for i in h.sent)  # hovering moves nothing
+    io.add_mouse_button_event(0, True)
+    h.frame()
+    s = h.c.state
+    d = (s.camera.project(s.target * s.scale + [0.01, 0, 0], VP) - s.camera.project(s.target * s.scale, VP))[:2]
+    d /= np.linalg.norm(d)
+    for k in range(1, 8):
+        io.add_mouse_pos_event(x + d[0] * 8 * k, y + d[1] * 8 * k + 5 * k)  # off the axis too: constrained
+        h.frame()
+    io.add_mouse_button_event(0, False)
+    h.frame()
+    h.frame()
+    moved = h.c.state.target - start
+    assert moved[0] > 0.05 and abs(moved[1]) < 1e-9 and abs(moved[2]) < 1e-9
+    kinds = [type(i).__name__ for i in h.sent if isinstance(i, it.BeginDrag | it.EndDrag | it.SetTarget)]
+    assert kinds[0] == "BeginDrag" and kinds[-1] == "EndDrag" and "SetTarget" in kinds
+    assert h.c.state.undo_depth == 1
+    h.c.apply(it.Undo())
+    np.testing.assert_array_equal(h.c.state.target, start)
+
+
+def test_dragging_the_view_cube_turns_the_camera(gui, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from imgui_bundle import imgui
+
+    from ik_viewer.viewer.gizmos import VIEW_CUBE_PX
+
+    h = GizmoHarness(make(), tmp_path / "probe.json")
+    h.frame()
+    h.frame()
+    yaw0, pitch0 = h.c.state.camera.yaw, h.c.state.camera.pitch
+    cx, cy = VP.x + VP.width - VIEW_CUBE_PX / 2 - 8, VP.y + 8 + VIEW_CUBE_PX / 2
+    io = imgui.get_io()
+    io.add_mouse_pos_event(cx, cy)
+    h.frame()
+    assert h.gizmos.wants_mouse  # a press here turns the view, it does not orbit or pick
+    io.add_mouse_button_event(0, True)
+    h.frame()
+    for k in range(1, 8):
+        io.add_mouse_pos_event(cx + 3 * k, cy)
+        h.frame()
+    io.add_mouse_button_event(0, False)
+    h.frame()
+    assert any(isinstance(i, it.SetViewAngles) for i in h.sent)
+    assert h.c.state.camera.yaw != pytest.approx(yaw0, abs=0.05)
+    assert h.c.state.camera.pitch == pytest.approx(pitch0, abs=0.05)  # a sideways drag: about the vertical
