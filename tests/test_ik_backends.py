@@ -132,3 +132,30 @@ def test_unknown_setting_lists_the_settings():
 def test_solve_ik_takes_its_options_as_keywords_only():
     with pytest.raises(TypeError):
         solve_ik(SKEL, SKEL.rest_pose(), {"rfingers": (0, 0, 0)}, "lowerback")  # type: ignore[misc]
+
+
+@pytest.mark.parametrize(
+    ("effectors", "start", "root_translation"),
+    [
+        (["rfingers"], "lowerback", False),
+        (["ltoes"], "lfemur", False),
+        (["ltibia", "lfoot", "ltoes", "rtibia", "rfoot", "rtoes"], None, True),
+        (["lfingers", "rfingers", "head"], None, False),
+    ],
+)
+def test_lane_evaluator_is_the_kernel_over_lanes(effectors, start, root_translation):
+    """The generated kernel run over numpy lanes gives, lane by lane, the kernel's own
+    end points and Jacobian (the same formula), and each lane's base frame."""
+    rng = np.random.default_rng(3)
+    chain = build_chain(SKEL, effectors, start, {"root": {"rx"}}, root_translation)
+    values = rng.uniform(-1.0, 1.0, (9, SKEL.n_dofs))
+    evaluate = chain.lane_evaluator(values)
+    P, J = evaluate(values[:, chain.var_dofs])
+    assert P.shape == (9, 3 * len(effectors)) and J.shape == (9, 3 * len(effectors), chain.n_columns)
+    kernel = chain.python_kernel()
+    for i, row in enumerate(values.tolist()):
+        base = chain.base_frame(row)
+        p, jac = kernel(values[i, chain.var_dofs].tolist(), base, row, True)
+        np.testing.assert_allclose(P[i], p, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(J[i], chain.dense_jacobian(jac), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(evaluate.base_frames()[i], base, rtol=0, atol=1e-12)

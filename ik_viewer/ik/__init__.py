@@ -1,7 +1,8 @@
 """Inverse kinematics for Acclaim skeletons (numpy and the standard library only).
 
 * :func:`solve_ik`: solve one IK problem (pure: returns a new pose).
-* :func:`solve_ik_batch`: many problems on one chain at once (the frames of a clip).
+* :func:`solve_ik_batch` / :func:`solve_ik_lanes`: many problems on one chain at once
+  (the frames of a clip), one result each or arrays.
 * :class:`IKSettings` / :class:`IKResult`: frozen settings and result.
 * :func:`chain_start_bones`: the valid start bones of an effector.
 * :func:`build_chain` / :func:`ik_jacobian`: the chain and its exact Jacobian.
@@ -9,7 +10,7 @@
 
 from .chain import Chain, build_chain, chain_jacobian, chain_start_bones, ik_jacobian
 from .settings import METHODS, REASONS, IKResult, IKSettings
-from .solver import solve_ik, solve_ik_batch
+from .solver import LaneResults, solve_ik, solve_ik_batch, solve_ik_lanes
 
 __all__ = [
     "METHODS",
@@ -17,10 +18,12 @@ __all__ = [
     "Chain",
     "IKResult",
     "IKSettings",
+    "LaneResults",
     "build_chain",
     "chain_jacobian",
     "chain_start_bones",
     "ik_jacobian",
     "solve_ik",
     "solve_ik_batch",
+    "solve_ik_lanes",
 ]

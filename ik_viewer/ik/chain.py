@@ -22,7 +22,10 @@ Two evaluators share that data:
     * :func:`python_kernel` generates straight-line Python over floats for
       the chain (constants folded, zero terms dropped). Small numpy calls cost
       about a microsecond each, so for the tens of DOFs of a real body this is
-      several times faster than numpy.
+      several times faster than numpy. The same generated text, compiled
+      with numpy's ``cos`` and ``sin``, evaluates many *lanes* at once (every
+      name a ``(L,)`` array instead of a float): :meth:`Chain.lane_evaluator`,
+      the evaluator of batched solves over the frames of a clip.
     * :class:`SerialPlan` evaluates a single-effector chain with numpy: one
       4x4 homogeneous transform per bone, composed by a work-efficient
       parallel prefix scan (``2 log2 n`` vectorised products), so the cost per
@@ -171,11 +174,14 @@ class Chain:
         Returns 12 floats: ``F`` row-major, then x y z. For a chain that starts at
         the root, the identity and ``:root position``.
         """
+        return self._prefix()(values)
+
+    def _prefix(self) -> Callable[[Any], tuple[Any, ...]]:
         k = self._compiled.get("prefix")
         if k is None:
             k = _generate_prefix(self)
             self._compiled["prefix"] = k
-        return k(values)  # type: ignore[operator]
+        return k  # type: ignore[return-value]
 
     def jacobian_index(self) -> NDArray[np.int64]:
         """Several effectors: flat ``(3k, n)`` positions of the kernel's Jacobian values."""
@@ -191,6 +197,29 @@ class Chain:
         J = np.zeros((3 * len(self.effectors), self.n_columns))
         J.reshape(-1)[self.jacobian_index()] = values
         return J
+
+    def lane_evaluator(self, values: NDArray[np.float64]) -> LaneEvaluator:
+        """FK and the exact Jacobian of many poses at once (see :class:`LaneEvaluator`).
+
+        Args:
+            values: ``(L, n_dofs)`` pose values, radians: one lane per row (the
+                values outside the chain fix each lane's base frame, ``l`` and
+                bone translations).
+        """
+        kern = self._compiled.get("lanes")
+        if kern is None:
+            kern = _recompile(self.python_kernel(), self, _LANE_MATH)
+            self._compiled["lanes"] = kern
+        return LaneEvaluator(self, values, kern)  # type: ignore[arg-type]
+
+    def lane_base_frames(self, values_T: NDArray[np.float64]) -> tuple[Any, ...]:
+        """:meth:`base_frame` of every lane: 12 entries, each a ``(L,)`` array or a
+        float shared by every lane, from ``values_T`` ``(n_dofs, L)``."""
+        k = self._compiled.get("lane_prefix")
+        if k is None:
+            k = _recompile(self._prefix(), self, _LANE_MATH) if self.prefix else self._prefix()
+            self._compiled["lane_prefix"] = k
+        return k(values_T)  # type: ignore[operator]
 
     def serial_plan(self) -> SerialPlan:
         """The numpy evaluator for a serial chain (built on first use)."""
@@ -495,9 +524,23 @@ def _generate_prefix(chain: Chain) -> Callable[[Sequence[float]], tuple[float, .
     return _compile("prefix", "v", em, chain)
 
 
+_FLOAT_MATH: dict[str, object] = {"cos": math.cos, "sin": math.sin}
+_LANE_MATH: dict[str, object] = {"cos": np.cos, "sin": np.sin}
+
+
 def _compile(name: str, args: str, em: _Emitter, chain: Chain) -> Callable[..., Any]:
     source = f"def {name}({args}):\n" + "\n".join(em.lines) + "\n"
-    namespace: dict[str, object] = {"cos": math.cos, "sin": math.sin}
+    return _exec(name, source, chain, _FLOAT_MATH)
+
+
+def _recompile(fn: Callable[..., Any], chain: Chain, math_ns: dict[str, object]) -> Callable[..., Any]:
+    """The same generated function (its source is its ``__doc__``) over other ``cos`` and ``sin``."""
+    assert fn.__doc__ is not None
+    return _exec(fn.__name__, fn.__doc__, chain, math_ns)
+
+
+def _exec(name: str, source: str, chain: Chain, math_ns: dict[str, object]) -> Callable[..., Any]:
+    namespace = dict(math_ns)
     label = "+".join(chain.skeleton.bones[e].name for e in chain.effectors)
     exec(compile(source, f"<ik {name} {label}>", "exec"), namespace)
     fn = namespace[name]
@@ -572,6 +615,57 @@ def _generate_kernel(chain: Chain) -> Callable[..., tuple[tuple[float, ...], Any
         em.lines.extend(f"        {expr}," for _, expr in nz)
     em.lines.append("    ]")
     return _compile("kernel", "q, base, v, jac", em, chain)
+
+
+# --------------------------------------------------------------------------- lanes
+
+
+class LaneEvaluator:
+    """FK and the exact Jacobian of ``L`` poses of one chain at once.
+
+    It runs the chain's generated kernel (:meth:`Chain.python_kernel`) once,
+    with every name a ``(L,)`` numpy array instead of a float (numpy's ``cos``
+    and ``sin``): one formula for both, vectorised over the lane axis, so the
+    cost of a call is that of the kernel's few hundred lines, whatever ``L``.
+
+    Args:
+        chain: The chain.
+        values: ``(L, n_dofs)`` pose values, radians (each lane's base frame,
+            ``l`` and bone translation values come from them).
+        kernel: The kernel compiled over numpy.
+    """
+
+    def __init__(self, chain: Chain, values: NDArray[np.float64], kernel: Callable[..., Any]) -> None:
+        if values.ndim != 2 or values.shape[1] != chain.skeleton.n_dofs:
+            raise IKViewerError(f"values must have shape (L, {chain.skeleton.n_dofs}), got {values.shape}")
+        self.chain, self.kernel = chain, kernel
+        self.L = int(values.shape[0])
+        self.values_T = np.ascontiguousarray(values.T)  # (n_dofs, L): row j is DOF j of every lane
+        self.base = chain.lane_base_frames(self.values_T)
+        self.k, self.n = len(chain.effectors), chain.n_columns
+        self.jac_index = None if chain.serial else chain.jacobian_index()
+
+    def base_frames(self) -> NDArray[np.float64]:
+        """``(L, 12)``: each lane's :meth:`Chain.base_frame` (``F`` row-major, then the point)."""
+        return np.stack([np.broadcast_to(np.asarray(x, dtype=np.float64), (self.L,)) for x in self.base], axis=1)
+
+    def __call__(self, Q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Effector end points ``(L, 3k)`` and Jacobian ``(L, 3k, n)`` at chain variables ``Q`` ``(L, n_vars)``."""
+        L, k, n = self.L, self.k, self.n
+        p, jac = self.kernel(np.ascontiguousarray(Q.T), self.base, self.values_T, True)
+        P_T = np.empty((3 * k, L))
+        for i, x in enumerate(p):
+            P_T[i] = x
+        if self.jac_index is None:  # serial: three full rows
+            J_T = np.empty((3 * n, L))
+            for r, row in enumerate(jac):
+                for c, x in enumerate(row):
+                    J_T[r * n + c] = x
+        else:  # the entries that can be non-zero, at their flat positions
+            J_T = np.zeros((3 * k * n, L))
+            for pos, x in zip(self.jac_index.tolist(), jac):
+                J_T[pos] = x
+        return np.ascontiguousarray(P_T.T), np.ascontiguousarray(J_T.T).reshape(L, 3 * k, n)
 
 
 # --------------------------------------------------------------------------- numpy evaluator

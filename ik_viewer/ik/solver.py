@@ -10,7 +10,8 @@ backends of :mod:`ik_viewer.ik.backends`:
   (any method, several effectors);
 * ``"numpy"``: numpy linear algebra over the numpy evaluator (long serial
   chains);
-* :func:`solve_ik_batch`: many problems on one chain at once, numpy lanes.
+* :func:`solve_ik_lanes` / :func:`solve_ik_batch`: many problems on one chain at
+  once, numpy lanes (arrays out / one ``IKResult`` per problem).
 
 The error never rises and the solver cannot oscillate: at an unreachable
 target it stretches towards it and stops once progress stalls. A stalled
@@ -26,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
-from dataclasses import dataclass, fields, replace
+from dataclasses import dataclass, field, fields, replace
 from functools import lru_cache
 from typing import Any
 
@@ -300,7 +301,38 @@ def _result(
     )
 
 
-def solve_ik_batch(
+@dataclass(frozen=True)
+class LaneResults:
+    """The outcome of :func:`solve_ik_lanes`: one row per problem, arrays only.
+
+    Attributes:
+        values: ``(L, n_dofs)`` solved poses, radians (only the chain's DOFs
+            differ from the start poses; locked ones are copied bit for bit).
+        error: ``(L,)`` final largest effector distance, file units.
+        initial_error: ``(L,)`` the same at the start poses.
+        iterations: ``(L,)`` update steps taken.
+        reason: ``(L,)`` stop reason codes, ``REASONS[code]``.
+        positions: ``(L, k, 3)`` final effector end points, effectors in the
+            order of ``targets``.
+        history: Per iteration of the batch, ``(error (L,), moved (L,))``: a
+            lane's history is its error where it moved.
+    """
+
+    values: NDArray[np.float64]
+    error: NDArray[np.float64]
+    initial_error: NDArray[np.float64]
+    iterations: NDArray[np.int64]
+    reason: NDArray[np.int64]
+    positions: NDArray[np.float64]
+    history: tuple[tuple[NDArray[np.float64], NDArray[np.bool_]], ...] = field(repr=False)
+
+    @property
+    def converged(self) -> NDArray[np.bool_]:
+        """``(L,)``: every effector within ``epsilon`` of its target."""
+        return self.reason == REASONS.index("converged")
+
+
+def solve_ik_lanes(
     skel: Skeleton,
     poses: ArrayLike,
     targets: Mapping[str, ArrayLike],
@@ -310,12 +342,15 @@ def solve_ik_batch(
     weights: Mapping[str, float] | None = None,
     settings: IKSettings | None = None,
     **overrides: Any,
-) -> list[IKResult]:
-    """Solve one IK problem per row of ``poses``, all at once, on one chain.
+) -> LaneResults:
+    """Solve one IK problem per row of ``poses``, all at once, on one chain; arrays out.
 
-    Each row is solved exactly as :func:`solve_ik` with ``restarts=0`` would
-    solve it alone (the same loop, on :class:`~ik_viewer.ik.backends.LaneBackend`):
-    its own error, step, active set and stop. Batched solves never re-seed.
+    Each row is solved as :func:`solve_ik` with ``restarts=0`` would solve it
+    alone (the same loop, on :class:`~ik_viewer.ik.backends.LaneBackend`, whose
+    FK and Jacobian are the chain's generated kernel vectorised over the rows,
+    :meth:`~ik_viewer.ik.chain.Chain.lane_evaluator`): its own error, step,
+    active set and stop. Batched solves never re-seed: a re-seeded frame of a
+    clip would jump away from its neighbours.
 
     Args:
         skel: The skeleton.
@@ -323,8 +358,8 @@ def solve_ik_batch(
         targets: ``{effector bone: (L, 3) or (3,)}``, world, file units.
         start, locked, weights, settings, **overrides: As for :func:`solve_ik`.
 
-    Returns:
-        One :class:`IKResult` per row (``restarts`` always 0).
+    Raises:
+        IKViewerError: Poses or targets of the wrong shape, or targets that are not finite.
     """
     cfg = _settings(settings, overrides)
     values = np.array(poses, dtype=np.float64)
@@ -343,28 +378,19 @@ def solve_ik_batch(
     w = _weights(skel, chain, weights)
     n = chain.n_columns
     Q0 = values[:, chain.var_dofs]
-    lists = values.tolist()
-    bases = [chain.base_frame(v) for v in lists]
-    within = np.array(
-        [_within_reach(chain, b, q.tolist(), gl.tolist(), cfg) for b, q, gl in zip(bases, Q0, goal, strict=True)],
-        dtype=bool,
-    )
+    evaluate = chain.lane_evaluator(values)
+    if cfg.root_translation and chain.start == 0:
+        within = np.ones(L, dtype=bool)  # what _within_reach says, without the loop over lanes
+    else:
+        bases = evaluate.base_frames().tolist()
+        within = np.array(
+            [_within_reach(chain, b, q.tolist(), gl.tolist(), cfg) for b, q, gl in zip(bases, Q0, goal, strict=True)],
+            dtype=bool,
+        )
     limits = Limits.widened(chain.lower, chain.upper, chain.mid_range(), Q0[:, :n]) if cfg.limits else None
     bias = limits is not None and cfg.limit_bias > 0.0 and bool(limits.biased.any())
     reach = max(chain.reach)
-    kern = chain.python_kernel()
-    dense = chain.dense_jacobian
     k = len(chain.effectors)
-
-    def evaluate(Q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        P = np.empty((L, 3 * k))
-        J = np.empty((L, 3 * k, n))
-        for i, (q, b, v) in enumerate(zip(Q.tolist(), bases, lists, strict=True)):
-            p, jac = kern(q, b, v, True)
-            P[i] = p
-            J[i] = dense(jac)
-        return P, J
-
     backend = LaneBackend(evaluate, n, goal, w, limits, cfg.method, cfg.max_joint_step)
     run = iterate(
         backend,
@@ -378,13 +404,55 @@ def solve_ik_batch(
     )
     out = values.copy()
     out[:, chain.var_dofs] = run.ev.q
+    moved = [m for _, m in run.trace]
+    iterations = np.array(np.sum(moved, axis=0) if moved else np.zeros(L), dtype=np.int64)
+    return LaneResults(
+        values=out,
+        error=np.asarray(run.ev.err, dtype=np.float64),
+        initial_error=np.asarray(run.err0, dtype=np.float64),
+        iterations=iterations,
+        reason=np.asarray(run.reason, dtype=np.int64),
+        positions=run.ev.p.reshape(L, k, 3),
+        history=tuple(run.trace),
+    )
+
+
+def solve_ik_batch(
+    skel: Skeleton,
+    poses: ArrayLike,
+    targets: Mapping[str, ArrayLike],
+    *,
+    start: str | None = None,
+    locked: Mapping[str, Iterable[str]] | None = None,
+    weights: Mapping[str, float] | None = None,
+    settings: IKSettings | None = None,
+    **overrides: Any,
+) -> list[IKResult]:
+    """:func:`solve_ik_lanes` with one :class:`IKResult` per row of ``poses`` (``restarts`` always 0).
+
+    Args:
+        skel, poses, targets, start, locked, weights, settings, **overrides: As for :func:`solve_ik_lanes`.
+    """
+    lanes = solve_ik_lanes(
+        skel, poses, targets, start=start, locked=locked, weights=weights, settings=settings, **overrides
+    )
+    chain = build_chain(skel, targets, start, locked, _settings(settings, overrides).root_translation)
     results = []
-    for i in range(L):
-        history = [float(e[i]) for e, moved in run.trace if moved[i]]
-        p = tuple(run.ev.p[i].tolist())
-        err = float(run.ev.err[i])
+    for i in range(lanes.values.shape[0]):
+        history = [float(e[i]) for e, moved in lanes.history if moved[i]]
+        p = tuple(lanes.positions[i].reshape(-1).tolist())
         results.append(
-            _result(skel, chain, out[i], p, err, history, REASONS[int(run.reason[i])], float(run.err0[i]), 0)
+            _result(
+                skel,
+                chain,
+                lanes.values[i],
+                p,
+                float(lanes.error[i]),
+                history,
+                REASONS[int(lanes.reason[i])],
+                float(lanes.initial_error[i]),
+                0,
+            )
         )
     return results
 
