@@ -1,0 +1,211 @@
+"""Foot contacts: the frames in which each foot point is planted on the ground.
+
+A *point* is the end point of a bone (the ankle is the end of ``ltibia``, the
+ball the end of ``lfoot``, the toe tip the end of ``ltoes``), named by its bone.
+A *span* is a run of frames ``(first, last)``, 0-based indices into the motion,
+inclusive at both ends.
+
+The rule, in metres (the skeleton's units through :func:`~ik_viewer.metres_per_unit`):
+
+* the point's ground level is a low percentile (:data:`GROUND_PERCENTILE`) of its
+  own height over the clip, so a clip recorded above or below ``y = 0`` works;
+* a point is planted only while it is within ``height`` of its ground and moves
+  slower than ``speed`` horizontally; it *enters* a contact only when it is within
+  :data:`ENTER_FRACTION` of both, and then *stays* in it while it is within both
+  (hysteresis: no flicker at the thresholds);
+* gaps shorter than ``min_frames`` between two spans are closed, then spans
+  shorter than ``min_frames`` are dropped (``min_frames`` defaults to
+  :data:`MIN_SPAN_SECONDS` of frames at ``fps``).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ik_viewer.errors import IKViewerError, SettingsError
+from ik_viewer.fk import bone_frames, forward_kinematics
+from ik_viewer.skeleton import Motion, Skeleton, metres_per_unit
+
+DEFAULT_POINTS = ("ltibia", "rtibia", "lfoot", "rfoot", "ltoes", "rtoes")
+"""CMU names of the ankle, ball and toe-tip bones; the defaults are those the skeleton has."""
+UP_AXES = ("x", "y", "z")
+GROUND_PERCENTILE = 5.0
+ENTER_FRACTION = 0.7
+MIN_SPAN_SECONDS = 0.05
+
+Span = tuple[int, int]
+"""``(first, last)`` frame indices (0-based), inclusive."""
+
+
+@dataclass(frozen=True, eq=False)
+class Contacts:
+    """Planted spans of each foot point of one motion.
+
+    Attributes:
+        points: Point names (bone names as the skeleton writes them), in order.
+        spans: ``{point: ((first, last), ...)}``: frame indices, 0-based, inclusive,
+            in time order, never overlapping.
+        n_frames: Frames of the motion they were detected on.
+        fps: Frames per second the speeds (and blend times) are measured with.
+    """
+
+    points: tuple[str, ...]
+    spans: Mapping[str, tuple[Span, ...]]
+    n_frames: int
+    fps: float
+
+    @property
+    def n_spans(self) -> int:
+        """Spans over all points."""
+        return sum(len(s) for s in self.spans.values())
+
+    def planted(self) -> NDArray[np.bool_]:
+        """``(n_points, n_frames)``: True where a point is planted."""
+        out = np.zeros((len(self.points), self.n_frames), dtype=bool)
+        for r, p in enumerate(self.points):
+            for first, last in self.spans[p]:
+                out[r, first : last + 1] = True
+        return out
+
+    def frame_numbers(self, motion: Motion) -> dict[str, list[list[int]]]:
+        """``{point: [[first, last], ...]}`` with frame numbers as written in the AMC."""
+        numbers = motion.frame_numbers
+        return {p: [[int(numbers[a]), int(numbers[b])] for a, b in self.spans[p]] for p in self.points}
+
+
+def default_points(skel: Skeleton) -> tuple[str, ...]:
+    """The :data:`DEFAULT_POINTS` the skeleton has, spelled as it writes them."""
+    return tuple(skel.bones[i].name for i in (skel.find(n) for n in DEFAULT_POINTS) if i is not None)
+
+
+def resolve_points(skel: Skeleton, points: Sequence[str] | None) -> tuple[str, ...]:
+    """Point names checked against the skeleton and spelled as it writes them.
+
+    Raises:
+        BoneNameError: An unknown bone (the message lists the valid ones).
+        IKViewerError: No points given and the skeleton has none of the defaults.
+    """
+    if points is None:
+        found = default_points(skel)
+        if not found:
+            raise IKViewerError(
+                f"the skeleton has none of the default foot points ({', '.join(DEFAULT_POINTS)}); name the foot bones"
+            )
+        return found
+    names = tuple(skel.bones[skel.index(p)].name for p in points)
+    if not names:
+        raise IKViewerError("at least one foot point is needed")
+    if len(set(names)) != len(names):
+        raise IKViewerError(f"a foot point is given twice: {', '.join(names)}")
+    return names
+
+
+def check_fps(fps: float) -> float:
+    """``fps`` as a float, checked to be a finite number > 0."""
+    if not (math.isfinite(fps) and fps > 0.0):
+        raise SettingsError(f"fps must be a number > 0, got {fps}")
+    return float(fps)
+
+
+def check_motion(motion: Motion) -> None:
+    """A motion to edit must have frames."""
+    if len(motion) == 0:
+        raise IKViewerError("the motion has no frames")
+
+
+def metres_per_unit_of(skel: Skeleton) -> float:
+    """The skeleton's metres per file unit, from its rest height (as the viewer measures it)."""
+    rest = bone_frames(skel, skel.rest_pose().values)
+    pts = np.concatenate([rest.start_world, rest.end_world])
+    return metres_per_unit(skel, float(pts[:, 1].max() - pts[:, 1].min()))
+
+
+def point_positions(skel: Skeleton, values: NDArray[np.float64], points: Sequence[str]) -> NDArray[np.float64]:
+    """``(n_frames, n_points, 3)`` world end points of the points' bones, file units."""
+    ends = forward_kinematics(skel, Motion(values, np.arange(len(values))))
+    return ends[:, [skel.index(p) for p in points]]
+
+
+def detect_contacts(
+    skel: Skeleton,
+    motion: Motion,
+    points: Sequence[str] | None = None,
+    height: float = 0.05,
+    speed: float = 0.5,
+    fps: float = 120.0,
+    min_frames: int | None = None,
+    up: str = "y",
+) -> Contacts:
+    """The planted spans of each foot point (the rule of the module docstring).
+
+    Args:
+        skel: The skeleton.
+        motion: The motion.
+        points: Bone names whose end points are the foot points; default the
+            :data:`DEFAULT_POINTS` the skeleton has.
+        height: Metres above the point's own ground level.
+        speed: Horizontal speed, metres per second.
+        fps: Frames per second of the motion (an AMC has no rate).
+        min_frames: Shortest span and shortest gap kept, frames; default
+            :data:`MIN_SPAN_SECONDS` at ``fps`` (at least 2).
+        up: The up axis, ``"x"``, ``"y"`` (CMU) or ``"z"``.
+
+    Raises:
+        BoneNameError: An unknown point.
+        SettingsError: A threshold, rate or axis out of range.
+        IKViewerError: A motion without frames.
+    """
+    check_motion(motion)
+    names = resolve_points(skel, points)
+    fps = check_fps(fps)
+    for label, v in (("height", height), ("speed", speed)):
+        if not (math.isfinite(v) and v > 0.0):
+            raise SettingsError(f"{label} must be a number > 0, got {v}")
+    if up not in UP_AXES:
+        raise SettingsError(f"up must be one of {', '.join(UP_AXES)}, got {up!r}")
+    if min_frames is None:
+        min_frames = max(2, round(MIN_SPAN_SECONDS * fps))
+    if isinstance(min_frames, bool) or not isinstance(min_frames, int) or min_frames < 1:
+        raise SettingsError(f"min_frames must be an integer >= 1, got {min_frames}")
+    m = metres_per_unit_of(skel)
+    pos = point_positions(skel, motion.values, names) * m  # (F, k, 3) metres
+    a = UP_AXES.index(up)
+    flat = [i for i in range(3) if i != a]
+    rel = pos[:, :, a] - np.percentile(pos[:, :, a], GROUND_PERCENTILE, axis=0)
+    if len(motion) > 1:
+        vel = np.gradient(pos[:, :, flat], axis=0) * fps
+        horizontal = np.sqrt((vel * vel).sum(axis=2))
+    else:
+        horizontal = np.zeros(rel.shape)
+    enter = (rel < ENTER_FRACTION * height) & (horizontal < ENTER_FRACTION * speed)
+    stay = (rel < height) & (horizontal < speed)
+    spans = {p: _spans(enter[:, r], stay[:, r], min_frames) for r, p in enumerate(names)}
+    return Contacts(names, spans, len(motion), fps)
+
+
+def _runs(mask: NDArray[np.bool_]) -> list[Span]:
+    """The runs of True in a 1-D mask, as inclusive ``(first, last)``."""
+    edges = np.flatnonzero(np.diff(np.concatenate([[False], mask, [False]]).astype(np.int8)))
+    return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2])]
+
+
+def _spans(enter: NDArray[np.bool_], stay: NDArray[np.bool_], min_frames: int) -> tuple[Span, ...]:
+    """Hysteresis (a span starts where ``enter`` holds and lasts while ``stay`` does),
+    then gaps under ``min_frames`` closed and spans under ``min_frames`` dropped."""
+    raw: list[Span] = []
+    for first, last in _runs(stay):
+        starts = np.flatnonzero(enter[first : last + 1])
+        if starts.size:
+            raw.append((first + int(starts[0]), last))
+    merged: list[Span] = []
+    for span in raw:
+        if merged and span[0] - merged[-1][1] - 1 < min_frames:
+            merged[-1] = (merged[-1][0], span[1])
+        else:
+            merged.append(span)
+    return tuple(s for s in merged if s[1] - s[0] + 1 >= min_frames)

@@ -1,0 +1,308 @@
+"""Non-destructive editing: the original motion and an ordered list of operations.
+
+A :class:`MotionEdit` never changes its motion. :meth:`MotionEdit.apply` runs
+its operations in order, each on the result of the ones before it, so the
+last key of overlapping keys meets its target exactly at its frame. Adding or
+removing an operation gives a new :class:`MotionEdit`; removing one and
+applying again gives exactly what applying without it gives. Results of
+leading runs of operations are cached and shared by the edits derived from one
+another, so adding a key to a long list solves only that key.
+
+The edits of ``walk.amc`` are saved beside it as ``walk.edits.json``
+(:func:`edits_path`)::
+
+    {"format": "ik-viewer-edits", "version": 1, "motion": "walk.amc", "fps": 120.0,
+     "ops": [{"op": "clean_feet", "blend": 0.1, "root": true, "points": null,
+              "height": 0.05, "speed": 0.5, "min_frames": null, "up": "y"},
+             {"op": "key_pose", "frame": 120, "targets": {"rfingers": [x, y, z]},
+              "start": "lowerback", "locked": {"rhumerus": ["rx"]},
+              "window": [30, 30], "falloff": "smooth"}]}
+
+``frame`` is the frame number as written in the AMC; targets are world
+positions in the file's units; blend is seconds, height metres, speed m/s.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections.abc import Iterable, Mapping
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+from numpy.typing import ArrayLike
+
+from ik_viewer._text import PathLike, write_text_atomic
+from ik_viewer.errors import IKViewerError, ParseError
+from ik_viewer.skeleton import Motion, Skeleton
+
+from .contacts import check_fps, check_motion, detect_contacts
+from .falloff import check_falloff
+from .feet import CleanupReport, clean_foot_skate
+from .keys import KeyResult, check_window, solve_key
+
+FORMAT = "ik-viewer-edits"
+VERSION = 1
+_CACHE_SIZE = 32
+
+Vec3 = tuple[float, float, float]
+
+
+@dataclass(frozen=True)
+class CleanFeet:
+    """A foot-skate cleanup (:func:`~ik_viewer.edit.clean_foot_skate`), its contacts
+    detected (:func:`~ik_viewer.edit.detect_contacts`) on the motion it is applied to."""
+
+    blend: float = 0.1
+    root: bool = True
+    points: tuple[str, ...] | None = None
+    height: float = 0.05
+    speed: float = 0.5
+    min_frames: int | None = None
+    up: str = "y"
+
+    def run(self, skel: Skeleton, motion: Motion, fps: float) -> tuple[Motion, CleanupReport]:
+        contacts = detect_contacts(skel, motion, self.points, self.height, self.speed, fps, self.min_frames, self.up)
+        return clean_foot_skate(skel, motion, contacts, self.blend, self.root)
+
+
+@dataclass(frozen=True)
+class KeyPose:
+    """A keyed pose edit (:func:`~ik_viewer.edit.key_pose`) at the frame numbered ``frame``.
+
+    Build one with :meth:`make` from the mappings that :func:`~ik_viewer.solve_ik` takes.
+    """
+
+    frame: int
+    targets: tuple[tuple[str, Vec3], ...]
+    start: str | None = None
+    locked: tuple[tuple[str, tuple[str, ...]], ...] = ()
+    window: tuple[int, int] = (30, 30)
+    falloff: str = "smooth"
+
+    @classmethod
+    def make(
+        cls,
+        frame: int,
+        targets: Mapping[str, ArrayLike],
+        *,
+        start: str | None = None,
+        locked: Mapping[str, Iterable[str]] | None = None,
+        window: tuple[int, int] = (30, 30),
+        falloff: str = "smooth",
+    ) -> KeyPose:
+        """A key from ``{bone: (x, y, z)}`` targets and ``{bone: dofs}`` locks (checked when applied)."""
+        tgt = tuple((str(b), _vec3(t, b)) for b, t in targets.items())
+        locks = tuple((str(b), tuple(sorted(d))) for b, d in (locked or {}).items())
+        return cls(int(frame), tgt, start, locks, check_window(window), check_falloff(falloff))
+
+    def run(self, skel: Skeleton, motion: Motion, fps: float) -> tuple[Motion, KeyResult]:
+        result = solve_key(
+            skel,
+            motion,
+            motion.index_of_frame(self.frame),
+            dict(self.targets),
+            start=self.start,
+            locked={b: set(d) for b, d in self.locked} or None,
+            window=self.window,
+            falloff=self.falloff,
+        )
+        return result.motion, result
+
+
+Op = CleanFeet | KeyPose
+Report = CleanupReport | KeyResult
+
+
+def _vec3(value: Any, bone: str) -> Vec3:
+    try:
+        x, y, z = (float(c) for c in value)
+    except (TypeError, ValueError):
+        raise IKViewerError(f"target of {bone!r} must be three numbers, got {value!r}") from None
+    if not all(math.isfinite(c) for c in (x, y, z)):
+        raise IKViewerError(f"target of {bone!r} must be finite, got {[x, y, z]}")
+    return x, y, z
+
+
+@dataclass(frozen=True, eq=False)
+class EditResult:
+    """:meth:`MotionEdit.run`: the edited motion and one report per operation, in order
+    (a :class:`~ik_viewer.edit.CleanupReport` or a :class:`~ik_viewer.edit.KeyResult`)."""
+
+    motion: Motion
+    reports: tuple[Report, ...]
+
+
+@dataclass(frozen=True, eq=False)
+class MotionEdit:
+    """The original motion and the operations applied to it, in order.
+
+    Attributes:
+        skeleton: The skeleton.
+        original: The motion as loaded; never changed.
+        ops: The operations (:class:`CleanFeet`, :class:`KeyPose`).
+        fps: Frames per second (an AMC has no rate): the cleanups' speeds and blends.
+    """
+
+    skeleton: Skeleton
+    original: Motion
+    ops: tuple[Op, ...] = ()
+    fps: float = 120.0
+    _cache: dict[tuple[Op, ...], tuple[Motion, Report]] = field(default_factory=dict, repr=False)
+
+    def __post_init__(self) -> None:
+        check_motion(self.original)
+        object.__setattr__(self, "fps", check_fps(self.fps))
+        object.__setattr__(self, "ops", tuple(self.ops))
+
+    def _with(self, ops: Iterable[Op]) -> MotionEdit:
+        return MotionEdit(self.skeleton, self.original, tuple(ops), self.fps, self._cache)
+
+    def add(self, op: Op) -> MotionEdit:
+        """A new edit with ``op`` last."""
+        return self._with((*self.ops, op))
+
+    def remove(self, index: int) -> MotionEdit:
+        """A new edit without the operation at ``index``."""
+        if not -len(self.ops) <= index < len(self.ops):
+            raise IKViewerError(f"no edit {index}: there are {len(self.ops)}")
+        ops = list(self.ops)
+        del ops[index]
+        return self._with(ops)
+
+    def replace(self, index: int, op: Op) -> MotionEdit:
+        """A new edit with the operation at ``index`` replaced by ``op``."""
+        if not -len(self.ops) <= index < len(self.ops):
+            raise IKViewerError(f"no edit {index}: there are {len(self.ops)}")
+        ops = list(self.ops)
+        ops[index] = op
+        return self._with(ops)
+
+    def run(self) -> EditResult:
+        """Apply every operation in order; the motion and each operation's report."""
+        motion = self.original
+        reports: list[Report] = []
+        for n in range(1, len(self.ops) + 1):
+            key = self.ops[:n]
+            hit = self._cache.get(key)
+            if hit is None:
+                hit = self.ops[n - 1].run(self.skeleton, motion, self.fps)
+                if len(self._cache) >= _CACHE_SIZE:
+                    del self._cache[next(iter(self._cache))]
+                self._cache[key] = hit
+            motion = hit[0]
+            reports.append(hit[1])
+        return EditResult(motion, tuple(reports))
+
+    def apply(self) -> Motion:
+        """The edited motion (the original itself without operations)."""
+        return self.run().motion
+
+    # ------------------------------------------------------------------ JSON
+
+    def to_json(self, motion_name: str = "") -> dict[str, Any]:
+        """The JSON object of the module docstring."""
+        return {
+            "format": FORMAT,
+            "version": VERSION,
+            "motion": motion_name,
+            "fps": self.fps,
+            "ops": [_op_json(op) for op in self.ops],
+        }
+
+    def save(self, path: PathLike, motion_name: str = "") -> None:
+        """Write :meth:`to_json` (atomically).
+
+        Raises:
+            IKViewerError: The file cannot be written.
+        """
+        write_text_atomic(path, json.dumps(self.to_json(motion_name), indent=1) + "\n")
+
+    @classmethod
+    def load(cls, path: PathLike, skeleton: Skeleton, original: Motion) -> MotionEdit:
+        """Read a file written by :meth:`save` for this skeleton and motion.
+
+        Raises:
+            ParseError: Not JSON, or not an edits file (``FILE:LINE: message``).
+            IKViewerError: The file cannot be read.
+        """
+        p = str(path)
+        try:
+            text = Path(path).read_text(encoding="utf-8")
+        except OSError as e:
+            raise IKViewerError(f"cannot read {p}: {e.strerror or e}") from None
+        except UnicodeDecodeError:
+            raise ParseError(p, 1, "not UTF-8 text; expected an edits JSON file") from None
+        try:
+            obj = json.loads(text)
+        except json.JSONDecodeError as e:
+            raise ParseError(p, e.lineno, f"not JSON: {e.msg}") from None
+        return cls.from_json(obj, skeleton, original, p)
+
+    @classmethod
+    def from_json(cls, obj: Any, skeleton: Skeleton, original: Motion, path: str = "<json>") -> MotionEdit:
+        """The edit of a :meth:`to_json` object (``path`` only names it in errors)."""
+        if not isinstance(obj, dict) or obj.get("format") != FORMAT:
+            raise ParseError(path, 1, f'expected an object with "format": "{FORMAT}"')
+        if obj.get("version") != VERSION:
+            raise ParseError(path, 1, f"unsupported version {obj.get('version')!r}; expected {VERSION}")
+        ops = obj.get("ops")
+        if not isinstance(ops, list):
+            raise ParseError(path, 1, '"ops" must be a list')
+        try:
+            fps = float(obj.get("fps", 120.0))
+            parsed = tuple(_op_from_json(o) for o in ops)
+        except (TypeError, ValueError, KeyError, IKViewerError) as e:
+            raise ParseError(path, 1, f"bad edit: {e}") from None
+        return cls(skeleton, original, parsed, fps)
+
+
+def edits_path(motion_path: PathLike) -> Path:
+    """Where the edits of a motion are saved: ``walk.amc`` -> ``walk.edits.json``."""
+    return Path(motion_path).with_suffix(".edits.json")
+
+
+def _op_json(op: Op) -> dict[str, Any]:
+    if isinstance(op, CleanFeet):
+        d = asdict(op)
+        d["points"] = None if op.points is None else list(op.points)
+        return {"op": "clean_feet", **d}
+    return {
+        "op": "key_pose",
+        "frame": op.frame,
+        "targets": {b: list(t) for b, t in op.targets},
+        "start": op.start,
+        "locked": {b: list(d) for b, d in op.locked},
+        "window": list(op.window),
+        "falloff": op.falloff,
+    }
+
+
+def _op_from_json(o: Any) -> Op:
+    if not isinstance(o, dict):
+        raise IKViewerError(f"an edit must be an object, got {o!r}")
+    kind = o.get("op")
+    if kind == "clean_feet":
+        points = o.get("points")
+        min_frames = o.get("min_frames")
+        return CleanFeet(
+            blend=float(o.get("blend", 0.1)),
+            root=bool(o.get("root", True)),
+            points=None if points is None else tuple(str(p) for p in points),
+            height=float(o.get("height", 0.05)),
+            speed=float(o.get("speed", 0.5)),
+            min_frames=None if min_frames is None else int(min_frames),
+            up=str(o.get("up", "y")),
+        )
+    if kind == "key_pose":
+        window = o.get("window", [30, 30])
+        return KeyPose.make(
+            int(o["frame"]),
+            dict(o["targets"]),
+            start=o.get("start"),
+            locked={str(b): [str(t) for t in d] for b, d in dict(o.get("locked") or {}).items()},
+            window=(int(window[0]), int(window[1])),
+            falloff=str(o.get("falloff", "smooth")),
+        )
+    raise IKViewerError(f"unknown edit {kind!r}; edits are clean_feet, key_pose")
