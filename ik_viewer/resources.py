@@ -35,6 +35,11 @@ def default_motion_path() -> Path:
     return data_dir() / "humanoid_walk.amc"
 
 
+def skate_motion_path() -> Path:
+    """The bundled walk with its root moving 10 % too fast: feet that slide, for the cleanup."""
+    return data_dir() / "humanoid_skate.amc"
+
+
 #: Environment variable naming each folder of real sample files, by kind.
 SAMPLES_ENV = {"asf_amc": "IK_VIEWER_SAMPLES", "bvh": "IK_VIEWER_BVH_SAMPLES"}
 

@@ -1,9 +1,11 @@
-"""Write the bundled humanoid skeleton and walk (data/asf_amc/humanoid*.asf/amc).
+"""Write the bundled humanoid skeleton, walk and skating walk (data/asf_amc/humanoid*.asf/amc).
 
 The skeleton uses the CMU bone names and hierarchy with this project's own
 proportions (a 1.75 m adult) and joint limits, in CMU-style units
 (``length 0.45``: one unit is 0.0254 / 0.45 m). The walk is a 3 s cycle at
-120 fps built from sinusoids that stay inside the limits.
+120 fps built from sinusoids that stay inside the limits. ``humanoid_skate.amc``
+is the same walk with the root moving 10 % too fast (``SKATE_SPEEDUP``), so its
+planted feet slide: the clip to try the foot-skate cleanup on.
 
     python scripts/make_default_data.py [OUTPUT_DIR]
 """
@@ -18,6 +20,7 @@ M_PER_UNIT = 0.0254 / 0.45
 FPS = 120
 SECONDS = 3.0
 STRIDE_HZ = 1.0  # one full gait cycle (two steps) per second
+SKATE_SPEEDUP = 1.1  # humanoid_skate.amc: the root moves this much too fast
 _INF = ("-inf", "inf")
 
 
@@ -173,11 +176,11 @@ def asf_text() -> str:
     return "\n".join(out) + "\n"
 
 
-def _walk_frame(t: float, hip_height: float) -> dict[str, list[float]]:
-    """Bone values (degrees, file units) at time t seconds."""
+def _walk_frame(t: float, hip_height: float, speedup: float = 1.0) -> dict[str, list[float]]:
+    """Bone values (degrees, file units) at time t seconds; ``speedup`` scales the root's speed."""
     w = 2 * math.pi * STRIDE_HZ * t
     s, c = math.sin(w), math.cos(w)
-    speed = 1.3 / M_PER_UNIT  # 1.3 m/s forward along +z
+    speed = speedup * 1.3 / M_PER_UNIT  # 1.3 m/s forward along +z
     f = {
         "root": [0.0, hip_height + 0.02 / M_PER_UNIT * math.cos(2 * w), speed * t, 2.0, 4.0 * s, 2.0 * c],
         "lowerback": [4.0, -3.0 * s, 1.0 * c],
@@ -205,23 +208,24 @@ def _walk_frame(t: float, hip_height: float) -> dict[str, list[float]]:
     return f
 
 
-def amc_text(hip_height: float) -> str:
+def amc_text(hip_height: float, speedup: float = 1.0) -> str:
+    title = "Walk cycle" if speedup == 1.0 else f"Walk cycle with the root {speedup:g}x too fast (foot skate)"
     out = [
-        "# Walk cycle written by ik-viewer's scripts/make_default_data.py",
+        f"# {title} written by ik-viewer's scripts/make_default_data.py",
         f"# {FPS} frames per second",
         ":FULLY-SPECIFIED",
         ":DEGREES",
     ]
     order = ["root"] + [b["name"] for b in bones() if b["dofs"]]
     for n in range(int(SECONDS * FPS)):
-        frame = _walk_frame(n / FPS, hip_height)
+        frame = _walk_frame(n / FPS, hip_height, speedup)
         out.append(str(n + 1))
         out += [name + " " + " ".join(_num(v) for v in frame[name]) for name in order]
     return "\n".join(out) + "\n"
 
 
 def write(folder: Path) -> None:
-    """Write humanoid.asf and humanoid_walk.amc into ``folder``."""
+    """Write humanoid.asf, humanoid_walk.amc and humanoid_skate.amc into ``folder``."""
     sys.path.insert(0, str(Path(__file__).resolve().parent.parent))
     import ik_viewer
 
@@ -232,6 +236,7 @@ def write(folder: Path) -> None:
     rest = ik_viewer.forward_kinematics(skeleton, skeleton.rest_pose())
     hip_height = round(-float(rest[:, 1].min()) + 0.02 / M_PER_UNIT, 4)  # toes 2 cm clear of y = 0
     (folder / "humanoid_walk.amc").write_text(amc_text(hip_height), encoding="utf-8")
+    (folder / "humanoid_skate.amc").write_text(amc_text(hip_height, SKATE_SPEEDUP), encoding="utf-8")
 
 
 if __name__ == "__main__":

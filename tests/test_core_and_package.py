@@ -25,7 +25,7 @@ def test_core_imports_no_gl_or_ui():
 
 def test_bundled_data_is_reproduced_by_its_script(tmp_path):
     subprocess.run([sys.executable, str(REPO / "scripts" / "make_default_data.py"), str(tmp_path)], check=True)
-    for name in ("humanoid.asf", "humanoid_walk.amc"):
+    for name in ("humanoid.asf", "humanoid_walk.amc", "humanoid_skate.amc"):
         assert filecmp.cmp(tmp_path / name, REPO / "data" / "asf_amc" / name, shallow=False), name
 
 
