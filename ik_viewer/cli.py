@@ -1,6 +1,7 @@
 """The ``ik-viewer`` command line.
 
-Subcommands: ``view`` (the default), ``fk``, ``solve`` and ``render``. Every
+Subcommands: ``view`` (the default), ``fk``, ``solve``, ``render``, and the motion
+edits ``contacts``, ``clean-feet`` and ``edit`` (:mod:`ik_viewer.edit_cli`). Every
 error a user can cause prints one line, ``error: FILE:LINE: message`` for a
 bad file, to stderr and exits with status 2.
 """
@@ -11,6 +12,7 @@ import argparse
 import sys
 from collections.abc import Sequence
 
+from .edit_cli import add_parsers as add_edit_parsers
 from .errors import IKViewerError
 from .fk import bone_frames
 from .ik import METHODS, IKSettings
@@ -18,7 +20,7 @@ from .inputs import LockSpec, load_inputs, parse_lock, start_pose
 from .skeleton import Pose, Skeleton
 from .solve_cli import print_json, run_solve
 
-SUBCOMMANDS = ("view", "fk", "solve", "render")
+SUBCOMMANDS = ("view", "fk", "solve", "render", "contacts", "clean-feet", "edit")
 SOLVER_DEFAULTS = IKSettings()  # shown in --help only; the defaults themselves are IKSettings'
 
 
@@ -100,7 +102,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Inverse-kinematics viewer for Acclaim ASF/AMC skeletons. "
         "With no subcommand, opens the viewer on the bundled skeleton.",
     )
-    sub = parser.add_subparsers(dest="command", metavar="{view,fk,solve,render}")
+    sub = parser.add_subparsers(dest="command", metavar="{" + ",".join(SUBCOMMANDS) + "}")
 
     def files(p: argparse.ArgumentParser) -> None:
         p.add_argument("skeleton", nargs="?", metavar="SKELETON.asf", help="default: bundled humanoid")
@@ -155,6 +157,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.add_argument("--out", required=True, metavar="FILE.png")
     render.add_argument("--size", type=parse_size, default=(1280, 720), metavar="WxH")
     render.set_defaults(func=_cmd_render)
+    add_edit_parsers(sub, lock_argument)
     return parser
 
 
