@@ -37,9 +37,10 @@ from .falloff import span_weights
 
 #: Convergence tolerance of the cleanup's solves, metres (converted to file units).
 EPSILON_M = 1e-4
-#: Weight of a point that is not planted in the rigid fit of its foot's targets
-#: (a planted point has ``FREE_WEIGHT + 1``).
-FREE_WEIGHT = 0.05
+#: Solver weight of a point that is a bone's end with a foot point below it (the
+#: ankle above the ball): where a rolling foot cannot meet every pin at once, the
+#: ball and the toe win.
+UPPER_POINT_WEIGHT = 0.1
 
 
 def cleanup_settings(skel: Skeleton, root: bool) -> IKSettings:
@@ -111,29 +112,6 @@ def _groups(skel: Skeleton, points: tuple[str, ...]) -> list[list[int]]:
     return [[r for r in range(len(points)) if group[r] == g] for g in sorted(set(group))]
 
 
-def rigid_fit(
-    points: NDArray[np.float64], goals: NDArray[np.float64], weights: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """Per frame, the rigid move ``R p + t`` of ``points`` nearest to ``goals`` in ``Σ w |R p + t − g|²``.
-
-    Args:
-        points, goals: ``(n_frames, m, 3)``, ``m >= 3``.
-        weights: ``(n_frames, m)``, > 0.
-
-    Returns:
-        ``(n_frames, m, 3)``: the moved points (Kabsch's weighted fit, a proper rotation).
-    """
-    w = weights[..., None] / weights.sum(axis=1)[:, None, None]
-    cp, cg = (w * points).sum(axis=1), (w * goals).sum(axis=1)
-    H = np.einsum("fmi,fmj->fij", w * (points - cp[:, None]), goals - cg[:, None])
-    U, _, Vt = np.linalg.svd(H)
-    flip = np.sign(np.linalg.det(Vt.transpose(0, 2, 1) @ U.transpose(0, 2, 1)))
-    D = np.ones((points.shape[0], 3))
-    D[:, 2] = np.where(flip == 0.0, 1.0, flip)
-    R = Vt.transpose(0, 2, 1) @ (D[:, :, None] * U.transpose(0, 2, 1))
-    return np.einsum("fij,fmj->fmi", R, points - cp[:, None]) + cg[:, None]
-
-
 @dataclass(frozen=True)
 class FootTargets:
     """The cleanup's targets (see the module docstring).
@@ -197,9 +175,14 @@ def foot_targets(skel: Skeleton, contacts: Contacts, original: NDArray[np.float6
         for r in group:  # a planted point meets its own pin; the others move with the foot
             w = weights[:, r, None]
             targets[:, r] += w * (pins[:, r] - original[:, r]) + (1.0 - w) * shared
-        if len(group) >= 3:  # the rigid move of the original foot nearest to them
-            targets[:, group] = rigid_fit(original[:, group], targets[:, group], FREE_WEIGHT + weights[:, group])
     return FootTargets(targets, weights, pins)
+
+
+def point_weights(skel: Skeleton, points: tuple[str, ...]) -> dict[str, float] | None:
+    """:data:`UPPER_POINT_WEIGHT` for each point that is an ancestor of another point, else 1."""
+    idx = [skel.index(p) for p in points]
+    upper = {p for p, i in zip(points, idx) if any(i != j and i in skel.ancestors(j) for j in idx)}
+    return {p: UPPER_POINT_WEIGHT for p in upper} if upper and len(points) > 1 else None
 
 
 #: Iterations of the first round of :func:`solve_in_rounds`; each later round doubles it.
@@ -212,6 +195,7 @@ def solve_in_rounds(
     points: tuple[str, ...],
     targets: NDArray[np.float64],
     locked: dict[str, list[str]] | None,
+    weights: dict[str, float] | None,
     cfg: IKSettings,
 ) -> NDArray[np.float64]:
     """:func:`~ik_viewer.ik.solve_ik_lanes` over all frames, then again, from where they
@@ -236,6 +220,7 @@ def solve_in_rounds(
             out[todo],
             {p: targets[todo, r] for r, p in enumerate(points)},
             locked=locked,
+            weights=weights,
             settings=replace(cfg, max_iterations=budget),
         )
         out[todo] = solved.values
@@ -292,7 +277,10 @@ def clean_foot_skate(
         fixed = [d for d in root_bone.dofs if d in ROTATION_DOFS or (not root and d in TRANSLATION_DOFS)]
         cfg = settings if settings is not None else cleanup_settings(skel, root)
         locked = {root_bone.name: fixed} if fixed else None
-        values[lanes] = solve_in_rounds(skel, values0[lanes], contacts.points, goal.targets[lanes], locked, cfg)
+        weights = point_weights(skel, contacts.points)
+        values[lanes] = solve_in_rounds(
+            skel, values0[lanes], contacts.points, goal.targets[lanes], locked, weights, cfg
+        )
     out = Motion(values, motion.frame_numbers, motion.frame_time)
     after = point_positions(skel, values, contacts.points) if lanes.size else before
     planted = contacts.planted().T  # (F, k)

@@ -1,0 +1,257 @@
+"""Motion editing: contacts, foot-skate cleanup, keyed edits, MotionEdit, whole-clip save."""
+
+from __future__ import annotations
+
+import math
+from functools import cache
+
+import numpy as np
+import pytest
+from samples import ALL_PAIRS, humanoid, sample
+
+from ik_viewer import IKViewerError, Motion, forward_kinematics, load_amc, load_asf, write_amc
+from ik_viewer.edit import (
+    CleanFeet,
+    KeyPose,
+    MotionEdit,
+    clean_foot_skate,
+    detect_contacts,
+    edits_path,
+    falloff_weights,
+    key_pose,
+    solve_key,
+)
+from ik_viewer.edit.keys import wrap_angles
+from ik_viewer.errors import BoneNameError, ParseError, SettingsError
+from ik_viewer.resources import default_motion_path, skate_motion_path
+
+SKEL = humanoid()
+LEG_BONES = ("lfemur", "ltibia", "lfoot", "ltoes", "rfemur", "rtibia", "rfoot", "rtoes")
+
+
+@cache
+def skate() -> Motion:
+    return load_amc(skate_motion_path(), SKEL)
+
+
+@cache
+def cleaned_skate():
+    return clean_foot_skate(SKEL, skate())
+
+
+def leg_mask(skel) -> np.ndarray:
+    mask = np.zeros(skel.n_dofs, dtype=bool)
+    for name in LEG_BONES:
+        mask[skel.bone(name).dof_slice] = True
+    root = skel.bones[0]
+    mask[[root.dof_start + k for k, d in enumerate(root.dofs) if d.startswith("t")]] = True
+    return mask
+
+
+# --------------------------------------------------------------------------- falloff
+
+
+@pytest.mark.parametrize("falloff", ["smooth", "smoother"])
+def test_falloff_is_one_to_zero_monotone_and_flat_at_both_ends(falloff):
+    d = np.linspace(0.0, 12.0, 1201)
+    w = falloff_weights(d, 10.0, falloff)
+    assert w[0] == 1.0 and np.all(w[d >= 10.0] == 0.0)
+    assert np.all(np.diff(w) <= 0.0)
+    slope = np.diff(w) / np.diff(d)
+    assert abs(slope[0]) < 1e-2 and abs(slope[999]) < 1e-2  # C1: zero slope at both ends
+    with pytest.raises(SettingsError, match="smooth"):
+        falloff_weights(d, 10.0, "linear")
+
+
+# --------------------------------------------------------------------------- contacts
+
+
+def test_contacts_on_the_bundled_clips_alternate_feet():
+    for path in (default_motion_path(), skate_motion_path()):
+        c = detect_contacts(SKEL, load_amc(path, SKEL))
+        assert c.points == ("ltibia", "rtibia", "lfoot", "rfoot", "ltoes", "rtoes")
+        for p in c.points:
+            assert len(c.spans[p]) == 3  # one step per foot per second of the 3 s walk
+            for a, b in c.spans[p]:
+                assert 0 <= a <= b < c.n_frames and b - a + 1 >= 6
+        left, right = c.spans["ltoes"][0][0], c.spans["rtoes"][0][0]
+        assert abs(left - right) == pytest.approx(60, abs=3)  # half a gait cycle apart
+
+
+@pytest.mark.parametrize(("asf", "amc"), [p for p in ALL_PAIRS if p[0].startswith(("cmu", "charleston", "nctu"))])
+def test_contacts_on_the_samples(asf, amc):
+    skel = load_asf(sample(asf))
+    motion = load_amc(sample(amc), skel)
+    c = detect_contacts(skel, motion)
+    planted = c.planted()
+    assert planted.shape == (6, len(motion))
+    for p in c.points:
+        spans = c.spans[p]
+        assert all(b1 < a2 for (_, b1), (a2, _) in zip(spans, spans[1:]))  # ordered, apart
+    if len(motion) > 100:  # whole clips: the feet are planted a good part of the time
+        assert 0.1 < planted.mean() < 0.95  # a run has flight phases
+
+
+def test_contacts_errors():
+    motion = skate()
+    with pytest.raises(BoneNameError):
+        detect_contacts(SKEL, motion, ["nosuchbone"])
+    with pytest.raises(SettingsError, match="height"):
+        detect_contacts(SKEL, motion, height=-1.0)
+    with pytest.raises(SettingsError, match="up"):
+        detect_contacts(SKEL, motion, up="w")
+    with pytest.raises(IKViewerError, match="no frames"):
+        detect_contacts(SKEL, Motion(np.zeros((0, SKEL.n_dofs)), np.zeros(0)))
+    empty = detect_contacts(SKEL, motion, height=1e-9)  # no span: not an error
+    assert empty.n_spans == 0
+    out, report = clean_foot_skate(SKEL, motion, empty)
+    np.testing.assert_array_equal(out.values, motion.values)
+    assert report.changed_frames == 0 and report.slide_before_mm == 0.0
+
+
+# --------------------------------------------------------------------------- cleanup
+
+
+def test_cleanup_cuts_the_slide_of_the_skating_clip():
+    out, report = cleaned_skate()
+    assert report.slide_before_mm > 1.0
+    assert report.slide_after_mm < 0.1 * report.slide_before_mm
+    assert report.max_drift_mm < 5.0
+    assert 0 < report.changed_frames < len(out) and report.seconds > 0
+    np.testing.assert_array_equal(out.frame_numbers, skate().frame_numbers)
+
+
+def test_cleanup_leaves_frames_outside_the_spans_and_blend_and_the_upper_body_bit_identical():
+    motion = skate()
+    out, report = cleaned_skate()
+    blend_frames = math.ceil(0.1 * 120)
+    near = np.zeros(len(motion), dtype=bool)
+    for spans in report.contacts.spans.values():
+        for a, b in spans:
+            near[max(0, a - blend_frames) : b + blend_frames + 1] = True
+    np.testing.assert_array_equal(out.values[~near], motion.values[~near])
+    legs = leg_mask(SKEL)
+    np.testing.assert_array_equal(out.values[:, ~legs], motion.values[:, ~legs])
+
+
+def test_cleanup_holds_limits_never_flips_and_stays_smooth():
+    motion = skate()
+    out, _ = cleaned_skate()
+    lo, hi = SKEL.lower_limits(), SKEL.upper_limits()
+    over_in = np.maximum(motion.values - hi, 0) + np.maximum(lo - motion.values, 0)
+    over_out = np.maximum(out.values - hi, 0) + np.maximum(lo - out.values, 0)
+    assert np.all(over_out <= over_in + 1e-12)
+    rot = SKEL.rotation_mask()
+    assert np.abs(out.values - motion.values)[:, rot].max() < math.radians(60)
+    # no pop: a jump of the change would give a second difference as large as the
+    # change itself (the synthetic input is too smooth for the acceleration ratio of
+    # tests/test_edit_cmu.py, which checks real walks)
+    change = (out.values - motion.values)[:, rot]
+    assert np.abs(np.diff(change, 2, axis=0)).max() <= 0.5 * np.abs(change).max()
+
+
+def test_cleanup_without_root_keeps_the_root():
+    motion = skate()
+    out, report = clean_foot_skate(SKEL, motion, root=False)
+    root = SKEL.bones[0].dof_slice
+    np.testing.assert_array_equal(out.values[:, root], motion.values[:, root])
+    assert report.slide_after_mm < 0.5 * report.slide_before_mm
+    with pytest.raises(SettingsError, match="blend"):
+        clean_foot_skate(SKEL, motion, blend=-0.1)
+
+
+# --------------------------------------------------------------------------- keys
+
+
+def reachable_target(motion: Motion, index: int, bone: str, offset=(1.0, 1.5, 0.5)) -> tuple[float, float, float]:
+    p = forward_kinematics(SKEL, motion[index])[SKEL.index(bone)]
+    return tuple(float(c) for c in p + np.array(offset))  # type: ignore[return-value]
+
+
+def test_key_meets_its_target_and_leaves_frames_outside_the_window_identical():
+    motion = skate()
+    i = 150
+    target = reachable_target(motion, i, "rfingers")
+    key = solve_key(SKEL, motion, i, {"rfingers": target}, start="lowerback", window=(40, 25))
+    assert key.ik.converged and (key.first, key.last) == (111, 174)
+    p = forward_kinematics(SKEL, key.motion[i])[SKEL.index("rfingers")]
+    assert np.linalg.norm(p - target) < 1e-3 + 1e-9
+    outside = np.ones(len(motion), dtype=bool)
+    outside[key.first : key.last + 1] = False
+    np.testing.assert_array_equal(key.motion.values[outside], motion.values[outside])
+    # the change falls monotonically away from the key on both sides
+    change = np.abs(key.motion.values - motion.values).max(axis=1)
+    assert np.all(np.diff(change[key.first : i + 1]) >= -1e-15)
+    assert np.all(np.diff(change[i : key.last + 1]) <= 1e-15)
+
+
+def test_key_angles_take_the_short_way():
+    rot = np.array([True, True, False])
+    wrapped = wrap_angles(np.array([math.radians(350), math.radians(-190), 400.0]), rot)
+    np.testing.assert_allclose(wrapped, [math.radians(-10), math.radians(170), 400.0])
+
+
+def test_key_errors():
+    motion = skate()
+    with pytest.raises(IKViewerError, match="frame index"):
+        key_pose(SKEL, motion, len(motion), {"rfingers": (0, 0, 0)})
+    with pytest.raises(IKViewerError, match="window"):
+        key_pose(SKEL, motion, 3, {"rfingers": (0, 0, 0)}, window=(-1, 3))
+    with pytest.raises(BoneNameError):
+        key_pose(SKEL, motion, 3, {"nosuch": (0, 0, 0)})
+
+
+# --------------------------------------------------------------------------- MotionEdit
+
+
+def two_keys(motion: Motion) -> tuple[KeyPose, KeyPose]:
+    n = motion.frame_numbers
+    a = KeyPose.make(int(n[100]), {"rfingers": reachable_target(motion, 100, "rfingers")}, start="lowerback")
+    b = KeyPose.make(
+        int(n[110]), {"rfingers": reachable_target(motion, 110, "rfingers", (-1.0, 2.0, 0.0))}, start="lowerback"
+    )
+    return a, b
+
+
+def test_layered_keys_the_last_meets_its_target_and_removing_one_restores():
+    motion = skate()
+    a, b = two_keys(motion)
+    edit = MotionEdit(SKEL, motion).add(CleanFeet()).add(a).add(b)
+    result = edit.run()
+    p = forward_kinematics(SKEL, result.motion[110])[SKEL.index("rfingers")]
+    assert np.linalg.norm(p - np.array(b.targets[0][1])) < 1e-3 + 1e-9
+    without_a = edit.remove(1).apply()
+    fresh = MotionEdit(SKEL, motion, (CleanFeet(), b)).apply()
+    np.testing.assert_array_equal(without_a.values, fresh.values)
+    np.testing.assert_array_equal(edit.remove(2).remove(1).remove(0).apply().values, motion.values)
+    np.testing.assert_array_equal(motion.values, skate().values)  # the original is never changed
+
+
+def test_motion_edit_json_round_trip(tmp_path):
+    motion = skate()
+    a, b = two_keys(motion)
+    edit = MotionEdit(SKEL, motion, (CleanFeet(blend=0.2, root=False, points=("ltoes", "rtoes")), a, b), fps=100.0)
+    path = edits_path(tmp_path / "walk.amc")
+    assert path.name == "walk.edits.json"
+    edit.save(path, "walk.amc")
+    back = MotionEdit.load(path, SKEL, motion)
+    assert back.ops == edit.ops and back.fps == 100.0
+    np.testing.assert_array_equal(back.apply().values, edit.apply().values)
+    path.write_text('{"format": "ik-viewer-edits", "version": 1, "ops": [{"op": "twist"}]}')
+    with pytest.raises(ParseError, match="unknown edit"):
+        MotionEdit.load(path, SKEL, motion)
+    path.write_text("{\n  nope")
+    with pytest.raises(ParseError, match=r"walk\.edits\.json:2"):
+        MotionEdit.load(path, SKEL, motion)
+
+
+def test_whole_clip_save_keeps_frame_numbers_and_values(tmp_path):
+    motion = skate()
+    shifted = Motion(motion.values, motion.frame_numbers + 40)
+    out, _ = clean_foot_skate(SKEL, shifted)
+    write_amc(tmp_path / "out.amc", SKEL, out)
+    back = load_amc(tmp_path / "out.amc", SKEL)
+    np.testing.assert_array_equal(back.frame_numbers, shifted.frame_numbers)
+    np.testing.assert_allclose(back.values, out.values, rtol=0, atol=1e-9)
+    untouched = np.all(out.values == shifted.values, axis=1)
+    np.testing.assert_allclose(back.values[untouched], shifted.values[untouched], rtol=0, atol=1e-9)
