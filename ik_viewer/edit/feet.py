@@ -49,7 +49,7 @@ def cleanup_settings(skel: Skeleton, root: bool) -> IKSettings:
     return IKSettings(
         method="dls",
         epsilon=EPSILON_M / metres_per_unit_of(skel),
-        max_iterations=40,
+        max_iterations=12,
         limit_bias=0.0,
         restarts=0,
         root_translation=root,

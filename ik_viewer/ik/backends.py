@@ -29,6 +29,9 @@ from numpy.typing import NDArray
 from .loop import ARRAY_OPS, SCALAR_OPS
 
 Array = NDArray[np.float64]
+#: A lane backend evaluates only the lanes the loop will read when they are fewer than this
+#: fraction of all (the line search's later halvings).
+SUBSET_FRACTION = 0.5
 Evaluator = Callable[[Array], tuple[Array, Array]]
 """``evaluate(q) -> (p (3k,), J (3k, n))`` at chain variables ``q``."""
 
@@ -158,7 +161,7 @@ class FloatBackend:
         self.lo, self.hi, self.mids = limits or ((), (), ())
         self.n_columns = len(self.lo)  # only read by the active set, which needs limits
 
-    def evaluate(self, theta: list[float]) -> _FloatEval:
+    def evaluate(self, theta: list[float], lanes: bool | None = None) -> _FloatEval:
         p, rows = self.kernel(theta + self.fixed, self.base, self.values, True)
         gx, gy, gz = self.goal
         return _FloatEval(theta, p, rows, gx - p[0], gy - p[1], gz - p[2])
@@ -252,7 +255,7 @@ class _NumpyProblems:
 
     def __init__(
         self,
-        evaluate: Callable[[Array], tuple[Array, Array]],
+        evaluate: Callable[..., tuple[Array, Array]],
         n_columns: int,
         goal: Array,
         weights: Array | None,
@@ -278,7 +281,7 @@ class ArrayBackend(_NumpyProblems):
 
     ops = SCALAR_OPS
 
-    def evaluate(self, q: Array) -> _ArrayEval:
+    def evaluate(self, q: Array, lanes: bool | None = None) -> _ArrayEval:
         p, J = self._evaluate(q)
         e = self.g_flat - p
         diff = e.reshape(self.k, 3)
@@ -356,7 +359,9 @@ class LaneBackend(_NumpyProblems):
     solve lane by lane.
 
     Args:
-        evaluate: ``evaluate(q (L, n_vars)) -> (p (L, 3k), J (L, 3k, n))``.
+        evaluate: ``evaluate(q (m, n_vars), rows) -> (p (m, 3k), J (m, 3k, n))`` for the
+            lanes ``rows`` (``(m,)`` indices; None: all ``L``), e.g.
+            :class:`~ik_viewer.ik.chain.LaneEvaluator`.
         goal: ``(L, k, 3)``.
     """
 
@@ -367,10 +372,23 @@ class LaneBackend(_NumpyProblems):
         """Number of lanes."""
         return int(self.g_flat.shape[0])
 
-    def evaluate(self, q: Array) -> _LaneEval:
-        p, J = self._evaluate(q)
-        e = self.g_flat - p
-        diff = e.reshape(self.L, self.k, 3)
+    def evaluate(self, q: Array, lanes: NDArray[np.bool_] | None = None) -> _LaneEval:
+        """All lanes, or (when ``lanes`` selects under :data:`SUBSET_FRACTION` of them)
+        only those: the others get merit, error and distance ``inf`` and zero values."""
+        if lanes is None or np.count_nonzero(lanes) >= SUBSET_FRACTION * self.L:
+            return self._evaluate_rows(q, self.g_flat, None)
+        idx = np.flatnonzero(lanes)
+        sub = self._evaluate_rows(q[idx], self.g_flat[idx], idx)
+        L, k, n = self.L, 3 * self.k, self.n_columns
+        p, Jw, ew = np.zeros((L, k)), np.zeros((L, k, n)), np.zeros((L, k))
+        err, merit, wmax = np.full(L, np.inf), np.full(L, np.inf), np.full(L, np.inf)
+        p[idx], Jw[idx], ew[idx], err[idx], merit[idx], wmax[idx] = sub.p, sub.Jw, sub.ew, sub.err, sub.merit, sub.wmax
+        return _LaneEval(q, p, Jw, ew, err, merit, wmax)
+
+    def _evaluate_rows(self, q: Array, g_flat: Array, rows: NDArray[np.int64] | None) -> _LaneEval:
+        p, J = self._evaluate(q, rows)
+        e = g_flat - p
+        diff = e.reshape(len(q), self.k, 3)
         dist = np.sqrt((diff * diff).sum(axis=2))
         merit = (dist * dist) @ self.wk
         wmax = (dist * self.root_w).max(axis=1)
@@ -392,14 +410,19 @@ class LaneBackend(_NumpyProblems):
         d = np.zeros((self.L, self.n_columns))
         ok = np.ones(self.L, dtype=bool)
         batched = (lam > 0.0) if self.method == "dls" else np.zeros(self.L, dtype=bool)
-        if batched.any():
-            Jb, rb = Jw[batched], ev.ew[batched]
+        every = bool(batched.all())
+        if every or batched.any():  # (all lanes: no copies by boolean indexing)
+            Jb, rb = (Jw, ev.ew) if every else (Jw[batched], ev.ew[batched])
             if z is not None:
-                rb = rb - np.einsum("lmn,ln->lm", Jb, z[batched])
+                rb = rb - np.einsum("lmn,ln->lm", Jb, z if every else z[batched])
             A = Jb @ Jb.transpose(0, 2, 1)
-            A += (lam[batched] ** 2)[:, None, None] * np.eye(A.shape[1])
+            A += ((lam if every else lam[batched]) ** 2)[:, None, None] * np.eye(A.shape[1])
             y = np.linalg.solve(A, rb[..., None])[..., 0]
-            d[batched] = np.einsum("lmn,lm->ln", Jb, y)
+            db = np.einsum("lmn,lm->ln", Jb, y)
+            if every:
+                d = db
+            else:
+                d[batched] = db
         # The other methods lane by lane, with the arithmetic of ArrayBackend: sdls's
         # per-direction clamps make it sensitive to the last bit of J⁺'s input.
         for i in np.flatnonzero(~batched):
@@ -438,8 +461,10 @@ class LaneBackend(_NumpyProblems):
 
     @staticmethod
     def select(mask: NDArray[np.bool_], new: Any, old: Any) -> Any:
-        if new is old:
+        if new is old or not mask.any():
             return old
+        if mask.all():
+            return new
         m2 = mask[:, None]
         return _LaneEval(
             np.where(m2, new.q, old.q),

@@ -649,10 +649,18 @@ class LaneEvaluator:
         """``(L, 12)``: each lane's :meth:`Chain.base_frame` (``F`` row-major, then the point)."""
         return np.stack([np.broadcast_to(np.asarray(x, dtype=np.float64), (self.L,)) for x in self.base], axis=1)
 
-    def __call__(self, Q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-        """Effector end points ``(L, 3k)`` and Jacobian ``(L, 3k, n)`` at chain variables ``Q`` ``(L, n_vars)``."""
-        L, k, n = self.L, self.k, self.n
-        p, jac = self.kernel(np.ascontiguousarray(Q.T), self.base, self.values_T, True)
+    def __call__(
+        self, Q: NDArray[np.float64], rows: NDArray[np.int64] | None = None
+    ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """Effector end points ``(m, 3k)`` and Jacobian ``(m, 3k, n)`` at chain variables ``Q``
+        ``(m, n_vars)`` of the lanes ``rows`` (``(m,)`` indices; None: all ``L`` lanes)."""
+        k, n = self.k, self.n
+        base, values_T = self.base, self.values_T
+        if rows is not None:
+            base = tuple(x if np.ndim(x) == 0 else x[rows] for x in base)
+            values_T = values_T[:, rows]
+        L = Q.shape[0]
+        p, jac = self.kernel(np.ascontiguousarray(Q.T), base, values_T, True)
         P_T = np.empty((3 * k, L))
         for i, x in enumerate(p):
             P_T[i] = x

@@ -100,7 +100,10 @@ class Backend(Protocol):
     limited: bool
     n_columns: int
 
-    def evaluate(self, q: Any) -> Evaluation: ...
+    def evaluate(self, q: Any, lanes: Any = None) -> Evaluation:
+        """The evaluation at ``q``; only the ``lanes`` (lane bools, None: all) are read,
+        so a backend of many lanes may leave the others out (merit ``inf``)."""
+        ...
 
     def update(self, ev: Any, lam: Any, gain: Any, free: Any) -> tuple[Any, Any]:
         """``J⁺(e − J z) + z`` with ``z = gain·(θ_mid − θ)``; columns outside ``free`` are zero."""
@@ -236,7 +239,7 @@ def iterate(
             for _ in range(BACKTRACKS):
                 if not any_(pending):
                     break
-                evc = evaluate(backend.advance(ev.q, d, scale))
+                evc = evaluate(backend.advance(ev.q, d, scale), pending)
                 good = pending & (evc.merit < ev.merit) & (evc.wmax <= bound)
                 evn = select(good, evc, evn)
                 accepted = accepted | good

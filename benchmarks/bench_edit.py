@@ -1,0 +1,104 @@
+"""Motion-editing benchmark: the batched foot-skate cleanup against the same cleanup
+done by calling ``solve_ik`` frame by frame, and a keyed edit, in the same run.
+
+A script, not a test: ``python benchmarks/bench_edit.py [--tiles N] [--repeats R]``.
+The clip is the bundled skating walk (``data/asf_amc/humanoid_skate.amc``, 360
+frames) tiled ``N`` times (default 8: 2880 frames, the root carried on so the
+walk continues). Both cleanups solve the same frames towards the same targets
+with the same settings, weights and locks (:func:`ik_viewer.edit.feet.foot_targets`);
+the baseline calls ``solve_ik`` once per frame (``restarts=0``, as a batch never
+re-seeds). It prints medians, their ratio, and the issue's targets.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+import numpy as np
+from _common import median_seconds
+
+from ik_viewer import Motion, forward_kinematics, load_amc, load_asf, solve_ik
+from ik_viewer.edit import clean_foot_skate, detect_contacts, key_pose
+from ik_viewer.edit.contacts import point_positions
+from ik_viewer.edit.feet import cleanup_settings, foot_targets, point_weights
+from ik_viewer.resources import default_skeleton_path, skate_motion_path
+
+
+def tiled_clip(tiles: int) -> tuple[object, Motion]:
+    """The skating walk repeated ``tiles`` times, each copy's root translation carried on."""
+    skel = load_asf(default_skeleton_path())
+    walk = load_amc(skate_motion_path(), skel)
+    v = walk.values
+    step = v[-1, :3] - v[-2, :3]  # the root's move per frame at the end
+    travel = v[-1, :3] - v[0, :3] + step
+    travel[1] = 0.0  # height repeats; only the horizontal travel carries on
+    parts = []
+    for k in range(tiles):
+        part = v.copy()
+        part[:, :3] += k * travel
+        parts.append(part)
+    values = np.concatenate(parts)
+    return skel, Motion(values, np.arange(1, len(values) + 1))
+
+
+def per_frame_cleanup(skel, motion: Motion, contacts, blend: float = 0.1) -> np.ndarray:
+    """The same cleanup as :func:`clean_foot_skate`, one ``solve_ik`` per frame."""
+    original = point_positions(skel, motion.values, contacts.points)
+    goal = foot_targets(skel, contacts, original, blend * contacts.fps)
+    cfg = cleanup_settings(skel, True)
+    root = skel.bones[0]
+    locked = {root.name: [d for d in root.dofs if d.startswith("r")]}
+    weights = point_weights(skel, contacts.points)
+    values = motion.values.copy()
+    for i in np.flatnonzero(goal.weights.max(axis=1) > 0.0):
+        targets = {p: goal.targets[i, r] for r, p in enumerate(contacts.points)}
+        values[i] = solve_ik(skel, values[i], targets, locked=locked, weights=weights, settings=cfg).pose.values
+    return values
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--tiles", type=int, default=8, help="copies of the 360-frame walk (8: 2880 frames)")
+    parser.add_argument("--repeats", type=int, default=3, help="timed runs of the batched cleanup")
+    args = parser.parse_args()
+    skel, motion = tiled_clip(args.tiles)
+    contacts = detect_contacts(skel, motion)
+    print(f"clip: bundled skating walk x{args.tiles} = {len(motion)} frames, {contacts.n_spans} planted spans")
+
+    batched = median_seconds(lambda: clean_foot_skate(skel, motion, contacts), args.repeats)
+    cleaned, report = clean_foot_skate(skel, motion, contacts)
+    t0 = time.perf_counter()
+    baseline_values = per_frame_cleanup(skel, motion, contacts)
+    per_frame = time.perf_counter() - t0
+    gap = np.abs(baseline_values - cleaned.values).max()
+    pts = [skel.index(p) for p in contacts.points]
+    p_gap = np.abs(forward_kinematics(skel, Motion(baseline_values, motion.frame_numbers))[:, pts]
+                   - forward_kinematics(skel, cleaned)[:, pts]).max()  # fmt: skip
+    print(f"cleanup, batched (solve_ik_lanes):   {batched * 1e3:9.1f} ms  (median of {args.repeats})")
+    print(f"cleanup, solve_ik frame by frame:    {per_frame * 1e3:9.1f} ms  (one run)")
+    print(f"ratio: batched is {per_frame / batched:.1f}x faster")
+    print(
+        f"slide {report.slide_before_mm:.3f} -> {report.slide_after_mm:.3f} mm per planted frame; "
+        f"{report.changed_frames} frames changed; largest difference batched vs per frame: "
+        f"{np.degrees(gap):.2g} deg-or-unit, foot points {p_gap:.2g} file units"
+    )
+
+    i = len(motion) // 2
+    target = forward_kinematics(skel, motion[i])[skel.index("rfingers")] + np.array([1.0, 1.5, 0.5])
+    key = median_seconds(
+        lambda: key_pose(skel, motion, i, {"rfingers": target}, start="lowerback", window=(60, 60)), 20
+    )
+    print(f"key edit, window +-60 frames:        {key * 1e3:9.2f} ms  (median of 20)")
+
+    print("\ntargets (issue #6), measured in this run:")
+    for label, value, target_value, ok in (
+        ("cleanup speed-up vs per-frame solve_ik", per_frame / batched, ">= 10x", per_frame / batched >= 10),
+        (f"cleanup of {len(motion)} frames", batched, "<= 0.5 s (guide)", batched <= 0.5),
+        ("key edit, +-60 window", key, "<= 0.020 s", key <= 0.020),
+    ):
+        print(f"  {label:<42s} {value:10.3f}  {target_value:<18s} {'met' if ok else 'MISSED'}")
+
+
+if __name__ == "__main__":
+    main()
