@@ -21,8 +21,8 @@ WALKS = [
         marks=pytest.mark.xfail(
             strict=True,
             reason="known gap: on this clip (standing, shuffling and turning on planted feet) the cut is about "
-            "70 %, not 85 %: where a pivoting foot cannot meet its three pins, frames stop at different "
-            "compromises and the points jitter by 0.1-1 mm per frame",
+            "79 %, not 85 %, and the legs' p99 acceleration rises 3.3x: where a pivoting foot cannot meet its "
+            "three pins, frames stop at different compromises and the points jitter by 0.1-1 mm per frame",
         ),
     ),
     ("cmu_07/07-walk.asf", "cmu_07/07_05-walk.amc"),
