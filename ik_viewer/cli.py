@@ -1,7 +1,8 @@
 """The ``ik-viewer`` command line.
 
-Subcommands: ``view`` (the default), ``fk``, ``solve``, ``render`` and
-``convert``. Every
+Subcommands: ``view`` (the default), ``fk``, ``solve``, ``render``, ``convert``
+(:mod:`ik_viewer.convert_cli`), and the motion edits ``contacts``, ``clean-feet``
+and ``edit`` (:mod:`ik_viewer.edit_cli`). Every
 error a user can cause prints one line, ``error: FILE:LINE: message`` for a
 bad file, to stderr and exits with status 2.
 """
@@ -14,6 +15,7 @@ import warnings
 from collections.abc import Sequence
 
 from .convert_cli import add_parser as add_convert_parser
+from .edit_cli import add_parsers as add_edit_parsers
 from .errors import IKViewerError
 from .fk import bone_frames
 from .ik import METHODS, IKSettings
@@ -21,7 +23,7 @@ from .inputs import LockSpec, load_inputs, parse_lock, start_pose
 from .skeleton import Pose, Skeleton
 from .solve_cli import print_json, run_solve
 
-SUBCOMMANDS = ("view", "fk", "solve", "render", "convert")
+SUBCOMMANDS = ("view", "fk", "solve", "render", "convert", "contacts", "clean-feet", "edit")
 SOLVER_DEFAULTS = IKSettings()  # shown in --help only; the defaults themselves are IKSettings'
 
 
@@ -126,7 +128,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Inverse-kinematics viewer for Acclaim ASF/AMC skeletons. "
         "With no subcommand, opens the viewer on the bundled skeleton.",
     )
-    sub = parser.add_subparsers(dest="command", metavar="{view,fk,solve,render,convert}")
+    sub = parser.add_subparsers(dest="command", metavar="{" + ",".join(SUBCOMMANDS) + "}")
 
     def files(p: argparse.ArgumentParser) -> None:
         p.add_argument(
@@ -189,6 +191,7 @@ def build_parser() -> argparse.ArgumentParser:
     render.set_defaults(func=_cmd_render)
 
     add_convert_parser(sub)
+    add_edit_parsers(sub, lock_argument)
     return parser
 
 

@@ -183,3 +183,18 @@ def test_several_roots_load_the_first_with_a_one_line_warning(capsys, tmp_path):
     assert code == 0
     assert json.loads(out)["bones"] == {"a": {"start": [1.0, 2.0, 3.0], "end": [1.0, 3.0, 3.0]}}
     assert err == f"warning: {two}: 2 ROOTs (a, b); loaded only the first, a\n"
+
+
+def test_motion_edits_take_a_bvh_file_and_its_frame_rate(capsys, tmp_path):
+    src = bvh_sample("cmu_12_01_walk.bvh")
+    code, out, err = run(capsys, "contacts", src, "--json")
+    assert code == 0, err
+    assert json.loads(out)["fps"] == pytest.approx(120.0, rel=1e-3)  # from the file's Frame Time
+    cleaned = tmp_path / "clean.bvh"
+    code, out, err = run(capsys, "clean-feet", src, "--out", cleaned, "--json")
+    assert code == 0, err
+    skel, motion = load_bvh(src)
+    back_skel, back = load_bvh(cleaned)
+    assert len(back) == len(motion) and [b.name for b in back_skel.bones] == [b.name for b in skel.bones]
+    code, _, err = run(capsys, "clean-feet", src, "--out", tmp_path / "clean.amc")
+    assert code == 2 and "saved as .bvh" in err and not (tmp_path / "clean.amc").exists()
