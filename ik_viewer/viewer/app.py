@@ -47,6 +47,7 @@ KEY_NAMES = {
     glfw.KEY_Q: "q",
     glfw.KEY_Z: "z",
     glfw.KEY_Y: "y",
+    glfw.KEY_S: "s",
     glfw.KEY_SPACE: "space",
     glfw.KEY_R: "r",
     glfw.KEY_F: "f",

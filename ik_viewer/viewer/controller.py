@@ -10,7 +10,7 @@ into its one ``error: ...`` line).
 from __future__ import annotations
 
 import os
-from collections.abc import Hashable, Iterable, Sequence
+from collections.abc import Callable, Hashable, Iterable, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path
 
@@ -19,6 +19,7 @@ from numpy.typing import NDArray
 
 from ik_viewer import IKSettings, chain_start_bones, solve_ik
 from ik_viewer.amc import load_amc
+from ik_viewer.edit import CleanFeet, CleanupReport, KeyPose, KeyResult, MotionEdit
 from ik_viewer.errors import ChainError, IKViewerError, SettingsError
 from ik_viewer.fk import dof_axes_world
 from ik_viewer.inputs import Inputs, Locks, LockSpec, is_bvh_path, load_inputs, resolve_locks, start_pose, write_motion
@@ -26,6 +27,7 @@ from ik_viewer.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Motion, Pose, Sk
 
 from . import intents as it
 from .camera import OrbitCamera, Viewport
+from .editing import contacts_to_show, key_window_frames, open_edit, saved_edits_path
 from .history import History, Snapshot
 from .recent import load_recent, remembered, save_recent
 from .scene import chain_bones
@@ -47,6 +49,9 @@ UNDOABLE = (
     it.ClearPins,
     it.SetFrame,
     it.RotateBone,
+    it.CleanFootSkate,
+    it.KeyCurrentPose,
+    it.RemoveEdit,
 )
 """User actions that are one undo step each (outside a drag or a held widget, which are one step as a whole)."""
 
@@ -103,6 +108,11 @@ def build_state(
     default effector and start bone, and the target on the effector. Start-up
     options are intents applied afterwards (see :func:`option_intents`).
     """
+    edit, reopened = (None, None)
+    fps = 1.0 / motion.frame_time if motion is not None and motion.frame_time else 120.0
+    if motion is not None:
+        edit, reopened = open_edit(skel, motion, motion_path, fps)
+        motion = edit.apply()
     shown = PoseFrames.of(skel, start_pose(skel, motion, None).pose)
     end_bone = default_effector(skel)
     scale, ground, height_m = display_scale(skel, shown.frames)
@@ -120,9 +130,21 @@ def build_state(
         ground_y=ground,
         height_m=height_m,
         camera=OrbitCamera(center=np.zeros(3)),
+        fps=fps,
+        message=reopened,
     )
+    if edit is not None:
+        _show_edit(state, edit)
     frame_camera(state, viewport or Viewport(0, 0, 1280, 720), home=True)
     return state
+
+
+def _show_edit(state: ViewerState, edit: MotionEdit) -> None:
+    """Make ``edit`` the motion's edits: the motion shown, the reports and the timeline's spans follow."""
+    result = edit.run()
+    state.edit, state.motion, state.edit_reports = edit, result.motion, result.reports
+    state.contacts = contacts_to_show(state.skeleton, edit, result.reports)
+    state.key_window = key_window_frames(edit.fps)
 
 
 def option_intents(
@@ -332,6 +354,7 @@ class Controller:
             start_bone=s.start_bone,
             locked=dict(s.locked),
             pins=tuple((b, (float(p[0]), float(p[1]), float(p[2]))) for b, p in s.pins.items()),
+            edit=s.edit,
         )
 
     def _restore(self, snap: Snapshot) -> None:
@@ -348,6 +371,8 @@ class Controller:
         s.end_bone, s.start_bone = snap.end_bone, snap.start_bone
         s.locked = dict(snap.locked)
         s.pins = {b: np.array(p, dtype=np.float64) for b, p in snap.pins}
+        if snap.edit is not s.edit and snap.edit is not None:
+            _show_edit(s, snap.edit)  # its results are cached: no solve
         s.playing = False
         s.needs_solve = False  # the pose is the one that went with this target
 
@@ -407,6 +432,32 @@ class Controller:
                 s.gizmo = mode
             case it.SetViewAngles(yaw, pitch):
                 s.camera.look_from(yaw, pitch)
+            case it.CleanFootSkate(blend, root, height, speed):
+                self._change_edit(lambda e: e.add(CleanFeet(blend=blend, root=root, height=height, speed=speed)))
+                report = s.edit_reports[-1]
+                assert isinstance(report, CleanupReport)
+                s.message = (
+                    f"cleaned {report.contacts.n_spans} planted span(s): slide {report.slide_before_mm:.3g} -> "
+                    f"{report.slide_after_mm:.3g} mm per planted frame, {report.changed_frames} frames changed"
+                )
+            case it.KeyCurrentPose():
+                self._key_current_pose()
+            case it.SetKeyWindow(frames):
+                if not (isinstance(frames, int) and frames >= 0):
+                    raise SettingsError(f"the key window must be a whole number of frames >= 0, got {frames!r}")
+                s.key_window = frames
+            case it.RemoveEdit(index):
+                self._change_edit(lambda e: e.remove(index))
+                s.message = f"removed edit {index + 1}"
+            case it.ShowOriginal(on):
+                s.show_original = on
+            case it.SaveEdits():
+                if s.edit is None:
+                    raise IKViewerError("no motion is loaded: there are no edits to save")
+                edits_file = saved_edits_path(s.motion_path)
+                s.edit.save(edits_file, Path(s.motion_path or "").name)
+                s.message = f"saved {len(s.edit.ops)} edit(s) to {edits_file.absolute()}"
+                s.error = None
             case it.Undo():
                 self._undo_or_redo(redo=False)
             case it.Redo():
@@ -536,13 +587,13 @@ class Controller:
         old = self.state
         new = build_state(loaded.skeleton, path, loaded.motion, loaded.motion_path, viewport=self.viewport)
         new.solver, new.solve_continuously = old.solver, old.solve_continuously
-        new.show_axes, new.recent, new.fps, new.loop = old.show_axes, old.recent, old.fps, old.loop
+        new.show_axes, new.recent, new.loop = old.show_axes, old.recent, old.loop
         new.follow, new.show_help = old.follow, old.show_help
         new.frame_ms = old.frame_ms
         what = f"{len(loaded.skeleton.bones)} bones"
         if loaded.motion is not None:
             what += f", {len(loaded.motion)} frames"
-        new.message = f"loaded {Path(path).absolute()}: {what}"
+        new.message = f"loaded {Path(path).absolute()}: {what}" + (f"; {new.message}" if new.message else "")
         self.state = new
         self._forget_history()
         self._remember("bvh" if loaded.is_bvh else "asf", path)
@@ -561,7 +612,9 @@ class Controller:
         motion = load_amc(path, s.skeleton)
         if len(motion) == 0:
             raise IKViewerError(f"{path}: the motion has no frames")
-        s.motion, s.motion_path = motion, path
+        edit, reopened = open_edit(s.skeleton, motion, path, s.fps)
+        s.motion_path = path
+        _show_edit(s, edit)
         self._forget_history()
         s.playing = False
         s.play_clock = 0.0
@@ -569,7 +622,7 @@ class Controller:
         if not skeleton_in_view(s, self.viewport):  # a motion elsewhere in the world (nctu_hw3/IK.amc)
             frame_camera(s, self.viewport, home=True)  # the start-up view of these files
         s.error = None
-        s.message = f"loaded {Path(path).absolute()}: {len(motion)} frames"
+        s.message = f"loaded {Path(path).absolute()}: {len(motion)} frames" + (f"; {reopened}" if reopened else "")
         self._remember("amc", path)
 
     def _load_files(self, paths: Sequence[str]) -> None:
@@ -606,6 +659,37 @@ class Controller:
             s.start_bone = default_start(s.skeleton, name)
         s.target = s.effector_position
         s.needs_solve = False
+
+    # -- motion edits ---------------------------------------------------------------
+    def _change_edit(self, change: Callable[[MotionEdit], MotionEdit]) -> None:
+        """Apply a change to the motion's edits; the frame shown is the same frame of the new motion."""
+        s = self.state
+        if s.edit is None:
+            raise IKViewerError("no motion is loaded: load an AMC (or a BVH file) first")
+        s.playing = False
+        _show_edit(s, change(s.edit))  # raises before anything changes: the state stays
+        self._show_frame(s.frame_index)
+
+    def _key_current_pose(self) -> None:
+        """A key at the frame shown, from what the user posed: the effector's target and the moved pins."""
+        s = self.state
+        if s.motion is None:
+            raise IKViewerError("no motion is loaded: a key goes on a frame of a motion")
+        problem = solve_problem(s)
+        frame = int(s.motion.frame_numbers[s.frame_index])
+        key = KeyPose.make(
+            frame,
+            problem.targets,
+            start=problem.start,
+            locked=problem.locked,
+            window=(s.key_window, s.key_window),
+        )
+        self._change_edit(lambda e: e.add(key))
+        result = s.edit_reports[-1]
+        assert isinstance(result, KeyResult)
+        numbers = s.motion.frame_numbers
+        first, last = int(numbers[result.first]), int(numbers[result.last])
+        s.message = f"keyed frame #{frame} (error {result.ik.error:.3g}): frames #{first}..#{last} changed"
 
     def _rotate_bone(self, bone: str, rotvec_world: NDArray[np.float64]) -> None:
         """FK posing: turn the bone's free rotation DOFs (least squares over their world axes), within limits.

@@ -1,8 +1,9 @@
 """Undo and redo: what a user's action changed, as small snapshots; GL-free.
 
-A :class:`Snapshot` holds only what posing changes: the pose values, the
-motion frame and its base pose, the target, the chain, the locks and the
-pins (a few hundred numbers, never the skeleton or the motion). The
+A :class:`Snapshot` holds only what posing and editing change: the pose
+values, the motion frame and its base pose, the target, the chain, the locks,
+the pins (a few hundred numbers, never the skeleton or the motion) and the
+motion's frozen edit list. The
 controller takes one before each user action and, when the action changed
 something, :meth:`History.record` keeps it; a whole drag or slider move is
 one action (a *gesture*: one snapshot at the press, recorded at the release).
@@ -16,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ik_viewer.edit import MotionEdit
 from ik_viewer.inputs import Locks
 
 UNDO_LIMIT = 200
@@ -34,6 +36,7 @@ class Snapshot:
         end_bone, start_bone: The chain.
         locked: Locked DOFs per bone.
         pins: ``((bone, (x, y, z)), ...)`` pinned positions, world, file units.
+        edit: The motion's edits (frozen, its results cached: keeping it costs nothing).
     """
 
     pose_values: NDArray[np.float64]
@@ -44,6 +47,7 @@ class Snapshot:
     start_bone: str
     locked: Locks
     pins: tuple[tuple[str, tuple[float, float, float]], ...]
+    edit: MotionEdit | None = None
 
     def same_as(self, other: Snapshot) -> bool:
         """True when both give back exactly the same thing (bit for bit)."""
@@ -54,6 +58,7 @@ class Snapshot:
             and (self.frame_index, self.end_bone, self.start_bone, self.pins)
             == (other.frame_index, other.end_bone, other.start_bone, other.pins)
             and self.locked == other.locked
+            and self.edit is other.edit
         )
 
 

@@ -95,6 +95,48 @@ class SetViewAngles:
 
 
 @dataclass(frozen=True)
+class CleanFootSkate:
+    """Add a foot-skate cleanup to the motion's edits (:class:`ik_viewer.edit.CleanFeet`)."""
+
+    blend: float = 0.1
+    root: bool = True
+    height: float = 0.05
+    speed: float = 0.5
+
+
+@dataclass(frozen=True)
+class KeyCurrentPose:
+    """Key the pose shown at the frame shown: its IK targets (the effector's, moved pins), faded
+    over ``state.key_window`` frames before and after."""
+
+
+@dataclass(frozen=True)
+class SetKeyWindow:
+    """How many frames before and after a new key its change reaches."""
+
+    frames: int
+
+
+@dataclass(frozen=True)
+class RemoveEdit:
+    """Remove the motion edit at ``index`` (the others are applied again, in order)."""
+
+    index: int
+
+
+@dataclass(frozen=True)
+class ShowOriginal:
+    """Draw the unedited pose as a translucent ghost."""
+
+    on: bool
+
+
+@dataclass(frozen=True)
+class SaveEdits:
+    """Write the edits beside the motion (``walk.amc`` -> ``walk.edits.json``), to reopen them later."""
+
+
+@dataclass(frozen=True)
 class BeginEdit:
     """A panel widget that sends intents while held (the frame slider) was pressed: until
     :class:`EndEdit`, everything it sends is one undo step."""
@@ -346,6 +388,12 @@ Intent = (
     | RotateBone
     | SetGizmo
     | SetViewAngles
+    | CleanFootSkate
+    | KeyCurrentPose
+    | SetKeyWindow
+    | RemoveEdit
+    | ShowOriginal
+    | SaveEdits
     | BeginEdit
     | EndEdit
     | Undo

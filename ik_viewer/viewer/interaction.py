@@ -237,6 +237,7 @@ CONTROLS: tuple[tuple[str, str], ...] = (
     ("`F1` / `?`", "show / hide this list of controls (`Esc` hides it)"),
     ("`Ctrl+Z`", "undo the last action (a whole drag, a panel edit, a lock, a pin, a solve, Reset pose, a frame)"),
     ("`Ctrl+Shift+Z` / `Ctrl+Y`", "redo"),
+    ("`Ctrl+S`", "save the motion's edits beside it (`walk.amc` -> `walk.edits.json`; reopened with the motion)"),
     ("`Ctrl+Q`", "quit"),
     ("Drop `.asf` / `.amc` / `.bvh` files on the window", "load them"),
 )
@@ -258,7 +259,7 @@ def key_intents(key: str, ctrl: bool, typing: bool, shift: bool = False) -> list
     """Intents for a key press (each one listed in :data:`CONTROLS`).
 
     Args:
-        key: ``"q"``, ``"z"``, ``"y"``, ``"space"``, ``"r"``, ``"f"``, ``"home"``, ``"f1"``,
+        key: ``"q"``, ``"z"``, ``"y"``, ``"s"``, ``"space"``, ``"r"``, ``"f"``, ``"home"``, ``"f1"``,
             ``"?"`` (a typed character), ``"escape"`` or anything else.
         ctrl: Control is held.
         typing: imgui wants the keyboard (a text field is active); only Ctrl+Q counts
@@ -269,6 +270,8 @@ def key_intents(key: str, ctrl: bool, typing: bool, shift: bool = False) -> list
         return [it.Quit()]
     if ctrl and not typing and key in ("z", "y"):
         return [it.Redo() if key == "y" or shift else it.Undo()]
+    if ctrl and key == "s":
+        return [it.SaveEdits()]
     if typing or ctrl:
         return []
     keys: dict[str, list[it.Intent]] = {

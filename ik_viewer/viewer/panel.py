@@ -23,12 +23,14 @@ from imgui_bundle import imgui, implot
 from numpy.typing import NDArray
 
 from ik_viewer import IKSettings, chain_start_bones
+from ik_viewer.edit import CleanupReport, KeyPose
 from ik_viewer.errors import SettingsError
 from ik_viewer.ik import METHODS
 
 from . import intents as it
 from .browse import Listing, list_directory
 from .controller import solve_problem
+from .editing import describe, timeline
 from .interaction import CONTROLS, plain
 from .state import ViewerState
 
@@ -42,6 +44,11 @@ LOCK_BOX = imgui.ImVec4(0.33, 0.35, 0.41, 1.0)
 LOCK_BOX_HOVERED = imgui.ImVec4(0.43, 0.46, 0.54, 1.0)
 LOCK_BOX_BORDER = imgui.ImVec4(0.62, 0.64, 0.70, 1.0)
 LOCK_CHECK = imgui.ImVec4(0.45, 0.65, 1.0, 1.0)
+# The timeline: planted spans in green, keys in orange, the frame shown in white.
+TIMELINE_BG = 0xFF2B2421  # ImU32 colours are 0xAABBGGRR
+SPAN_COLOR = 0xFF5FC26B
+KEY_COLOR = 0xFF3AA0FF
+FRAME_COLOR = 0xFFFFFFFF
 
 SOLVER_TIPS = {
     "method": "pinv: the original pseudo-inverse J^T (J J^T)^-1.\n"
@@ -148,6 +155,7 @@ class Panel:
         self._open_chain_for: str | None = None
         self._target_edit: dict[int, float] = {}  # target fields being typed in: axis -> value
         self.settings_error: str | None = None
+        self.cleanup = it.CleanFootSkate()  # the cleanup settings being set up
 
     @property
     def width(self) -> float:
@@ -683,6 +691,124 @@ class Panel:
         changed, fps = imgui.input_float("fps", float(state.fps), 1.0, 10.0, "%.1f")
         if changed and fps > 0:
             out.append(it.SetFps(fps))
+        if state.edit is not None:
+            self._timeline(state, out)
+            self._edits(state, out)
+
+    def _timeline(self, state: ViewerState, out: list[it.Intent]) -> None:
+        """The clip at a glance: a row of planted spans per foot point, the keys as markers, the frame shown.
+
+        A click or a drag on it goes to that frame (one undo step); a click on a key's marker goes to the key.
+        """
+        assert state.edit is not None
+        tl = timeline(state.edit, state.contacts)
+        row_h = 7.0 * self.scale
+        width = imgui.get_content_region_avail().x
+        height = row_h * max(len(tl.rows), 1) + 14.0 * self.scale
+        origin = imgui.get_cursor_screen_pos()
+        imgui.invisible_button("##timeline", imgui.ImVec2(width, height))
+        self.probe.item("motion.timeline")
+        self.probe.value("motion.timeline.keys", {"frames": [f for f, _ in tl.keys]})
+        self._held_edit(out)
+        n = max(tl.n_frames - 1, 1)
+
+        def x_of(index: float) -> float:
+            return origin.x + width * index / n
+
+        dl = imgui.get_window_draw_list()
+        dl.add_rect_filled(origin, imgui.ImVec2(origin.x + width, origin.y + height), TIMELINE_BG)
+        for r, (_, spans) in enumerate(tl.rows):
+            y0 = origin.y + 2.0 + r * row_h
+            for first, last in spans:
+                dl.add_rect_filled(
+                    imgui.ImVec2(x_of(first), y0), imgui.ImVec2(x_of(last) + 1, y0 + row_h - 2), SPAN_COLOR
+                )
+        base = origin.y + height - 6.0 * self.scale
+        half = 4.0 * self.scale
+        for f, _ in tl.keys:
+            x = x_of(f)
+            dl.add_triangle_filled(
+                imgui.ImVec2(x, base - half),
+                imgui.ImVec2(x - half, base + half),
+                imgui.ImVec2(x + half, base + half),
+                KEY_COLOR,
+            )
+        xf = x_of(state.frame_index)
+        dl.add_line(imgui.ImVec2(xf, origin.y), imgui.ImVec2(xf, origin.y + height), FRAME_COLOR, 2.0)
+        if imgui.is_item_hovered():
+            points = ", ".join(p for p, _ in tl.rows) or "no foot points"
+            imgui.set_tooltip(f"planted spans ({points}), keys (triangles); click or drag to go to a frame")
+        if imgui.is_item_active():
+            mx = imgui.get_io().mouse_pos.x
+            index = round(float(np.clip((mx - origin.x) / max(width, 1.0), 0.0, 1.0)) * n)
+            near = [f for f, _ in tl.keys if abs(x_of(f) - mx) <= 5.0 * self.scale]
+            if imgui.is_item_activated() and near:
+                index = near[0]  # a click on a key's marker: exactly its frame
+            if index != state.frame_index:
+                out.append(it.SetFrame(index))
+
+    def _edits(self, state: ViewerState, out: list[it.Intent]) -> None:
+        """Clean foot skate and Key pose, the list of edits, Save edits, show original."""
+        assert state.edit is not None
+        changed, on = imgui.checkbox("Show original", state.show_original)
+        self.probe.item("motion.show_original", text="on" if state.show_original else "off")
+        if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
+            imgui.set_tooltip("Draw the unedited pose of this frame as a translucent ghost")
+        if changed:
+            out.append(it.ShowOriginal(on))
+        opened = imgui.tree_node("Clean foot skate##clean")
+        self.probe.item("motion.clean_settings")
+        if opened:
+            c = self.cleanup
+            # The values as shown (the sliders hold float32): what the user reads is what is used.
+            _, blend = imgui.slider_float("blend (s)", c.blend, 0.0, 0.5, "%.2f")
+            _, height = imgui.slider_float("height (m)", c.height, 0.005, 0.2, "%.3f")
+            _, speed = imgui.slider_float("speed (m/s)", c.speed, 0.05, 2.0, "%.2f")
+            _, root = imgui.checkbox("move the root too", c.root)
+            self.cleanup = replace(c, blend=round(blend, 2), height=round(height, 3), speed=round(speed, 2), root=root)
+            if imgui.button("Clean foot skate"):
+                out.append(self.cleanup)
+            self.probe.item("motion.clean")
+            if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
+                imgui.set_tooltip(
+                    "Pin each planted foot point where it lands (legs and root translation move, nothing else);\n"
+                    "the change fades in and out over the blend time"
+                )
+            imgui.tree_pop()
+        for r in state.edit_reports:
+            if isinstance(r, CleanupReport):
+                imgui.text_colored(
+                    DIM_COLOR,
+                    f"slide {r.slide_before_mm:.3g} -> {r.slide_after_mm:.3g} mm/frame, "
+                    f"{r.contacts.n_spans} spans, {r.changed_frames} frames",
+                )
+        if imgui.button("Key pose"):
+            out.append(it.KeyCurrentPose())
+        self.probe.item("motion.key")
+        if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
+            imgui.set_tooltip("Keep the pose posed on this frame (its targets), faded in and out over the window")
+        imgui.same_line()
+        imgui.set_next_item_width(-1)
+        changed, w = imgui.slider_int("##key_window", state.key_window, 0, 240, "window +-%d frames")
+        self.probe.item("motion.key_window")
+        if changed:
+            out.append(it.SetKeyWindow(w))
+        for i, op in enumerate(state.edit.ops):
+            if imgui.small_button(f"x##edit{i}"):
+                out.append(it.RemoveEdit(i))
+            self.probe.item(f"motion.edit.{i}.remove")
+            imgui.same_line()
+            if imgui.selectable(f"{i + 1}. {describe(op)}##edit{i}", False)[0] and isinstance(op, KeyPose):
+                out.append(it.SetFrame(state.edit.original.index_of_frame(op.frame)))
+            self.probe.item(f"motion.edit.{i}")
+        if imgui.button("Save edits (Ctrl+S)"):
+            out.append(it.SaveEdits())
+        self.probe.item("motion.save_edits")
+        if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
+            imgui.set_tooltip(
+                "Write the list of edits beside the motion (walk.amc -> walk.edits.json);\n"
+                "loading the motion again reopens them"
+            )
 
     # -- Output --------------------------------------------------------------------
     def _output(self, state: ViewerState, out: list[it.Intent]) -> None:

@@ -15,6 +15,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from ik_viewer.edit import CleanupReport, Contacts, KeyResult, MotionEdit
 from ik_viewer.fk import BoneFrames, bone_frames
 from ik_viewer.ik import IKSettings
 from ik_viewer.inputs import Locks
@@ -115,6 +116,12 @@ class ViewerState:
         frame_ms: Recent frame times in milliseconds, as the window reports them.
         undo_depth, redo_depth: Steps that Undo and Redo can take (the controller's history).
         gizmo: The scene gizmo: ``"none"``, ``"move"`` (the target) or ``"rotate"`` (the effector bone).
+        edit: The motion's edits (:class:`~ik_viewer.edit.MotionEdit`: the original and its
+            operations); ``motion`` is always ``edit.apply()``. None without a motion.
+        edit_reports: One report per operation of ``edit`` (cleanup figures, key results).
+        contacts: The planted spans the timeline shows (None when the skeleton has no foot points).
+        show_original: Draw the unedited pose of the frame as a translucent ghost.
+        key_window: Frames before and after a new key that its change reaches.
     """
 
     skeleton: Skeleton
@@ -153,6 +160,11 @@ class ViewerState:
     undo_depth: int = 0
     redo_depth: int = 0
     gizmo: str = "none"
+    edit: MotionEdit | None = None
+    edit_reports: tuple[CleanupReport | KeyResult, ...] = ()
+    contacts: Contacts | None = None
+    show_original: bool = False
+    key_window: int = 30
 
     @property
     def pose(self) -> Pose:

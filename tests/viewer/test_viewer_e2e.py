@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import shutil
 import subprocess
 import sys
 import time
@@ -25,7 +26,7 @@ from conftest import SCREEN
 
 from ik_viewer import load_amc, load_asf
 from ik_viewer.fk import bone_frames
-from ik_viewer.resources import default_motion_path, default_skeleton_path
+from ik_viewer.resources import default_motion_path, default_skeleton_path, skate_motion_path
 from ik_viewer.viewer.png import write_png
 from ik_viewer.viewer.scene import BACKGROUND, TARGET
 
@@ -205,6 +206,43 @@ def test_two_drags_then_ctrl_z_twice_give_back_the_start_pose_exactly(app, frame
     assert got["undo_depth"] == 0
     assert got["pose"] == skel.pose_to_dict(pose)  # exactly: the same floats
     assert got["target_screen"] == pytest.approx([x, y], abs=0.5)
+
+
+def test_key_a_pose_then_save_the_edits_and_the_motion(app, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    asf, amc = tmp_path / "humanoid.asf", tmp_path / "skate.amc"
+    shutil.copy(default_skeleton_path(), asf)
+    shutil.copy(skate_motion_path(), amc)
+    a = app(str(asf), str(amc))
+    x, y = a.wait_ready()["scene.target"]["px"]
+    a.drag((x, y), (x + 50, y - 40))
+    for section in ("chain.header", "locks.header", "solver.header"):  # fold them: Motion comes into view
+        a.click(*a.centre(section))
+    a.wait_probe(lambda d: d.get("motion.key", {}).get("visible"), "the Key pose button", 10)
+    a.click(*a.centre("motion.key"))
+    a.wait_probe(lambda d: "motion.edit.0" in d, "the key in the list of edits", 30)
+    a.xdo("key", "ctrl+s")
+    saved = amc.with_name("skate.edits.json")
+    deadline = time.monotonic() + 10
+    while not saved.exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert saved.exists(), "Ctrl+S did not save the edits"
+    a.click(*a.centre("output.header"))
+    a.wait_probe(lambda d: d.get("output.save_motion", {}).get("visible"), "the Save motion button", 10)
+    a.click(*a.centre("output.save_motion"))
+    out = tmp_path / "motion.amc"  # the field's default, beside the viewer's working directory
+    deadline = time.monotonic() + 10
+    while not out.exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    got = a.quit()
+    assert [o["op"] for o in json.loads(saved.read_text())["ops"]] == ["key_pose"]
+    skel = load_asf(asf)
+    original, edited = load_amc(amc, skel), load_amc(out, skel)
+    assert len(edited) == len(original)
+    np.testing.assert_array_equal(edited.frame_numbers, original.frame_numbers)
+    end = bone_frames(skel, edited.values[0]).end_world[skel.index(got["end_bone"])]
+    assert np.linalg.norm(end - np.array(got["target"])) < 1e-2  # the keyed frame meets the dragged target
+    far = len(original) // 2  # outside the key's window: untouched
+    np.testing.assert_allclose(edited.values[far], original.values[far], rtol=0, atol=1e-9)
 
 
 def rgb8(c: tuple[float, ...]) -> np.ndarray:

@@ -1,0 +1,96 @@
+"""Motion editing in the viewer, GL-free: what the panel's timeline shows and the edit a key adds.
+
+The controller owns the :class:`~ik_viewer.edit.MotionEdit` (``state.edit``):
+the original motion and its operations. ``state.motion`` is always
+``state.edit.apply()``, so playback, the frame slider and Save motion show the
+edited clip; ``state.edit.original`` is the ghost that "show original" draws.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+
+from ik_viewer.edit import CleanFeet, CleanupReport, Contacts, KeyPose, MotionEdit, detect_contacts, edits_path
+from ik_viewer.errors import IKViewerError
+from ik_viewer.skeleton import Motion, Skeleton
+
+KEY_WINDOW_S = 0.25
+"""Default reach of a key before and after its frame, seconds."""
+
+
+@dataclass(frozen=True)
+class Timeline:
+    """What the Motion section's timeline draws, in frame indices (0-based).
+
+    Attributes:
+        n_frames: Frames of the motion.
+        rows: ``((point, ((first, last), ...)), ...)``: planted spans per foot point.
+        keys: ``((frame index, edit index), ...)``: the keyed frames and their place in the edit list.
+    """
+
+    n_frames: int
+    rows: tuple[tuple[str, tuple[tuple[int, int], ...]], ...]
+    keys: tuple[tuple[int, int], ...]
+
+
+def open_edit(skel: Skeleton, motion: Motion, motion_path: str | None, fps: float) -> tuple[MotionEdit, str | None]:
+    """A new edit of a loaded motion: the one saved beside it (``walk.edits.json``) if there is one.
+
+    Returns:
+        The edit and a message when one was reopened (or could not be: the file's error).
+    """
+    edit = MotionEdit(skel, motion, fps=fps)
+    if motion_path is None:
+        return edit, None
+    saved = edits_path(motion_path)
+    if not saved.exists():
+        return edit, None
+    try:
+        edit = MotionEdit.load(saved, skel, motion)
+    except (IKViewerError, OSError) as e:
+        return edit, f"the saved edits were not reopened: {e}"
+    return edit, f"reopened {len(edit.ops)} edit(s) from {saved.absolute()}"
+
+
+def key_window_frames(fps: float) -> int:
+    """:data:`KEY_WINDOW_S` in frames at ``fps``."""
+    return max(1, round(KEY_WINDOW_S * fps))
+
+
+def contacts_to_show(skel: Skeleton, edit: MotionEdit, reports: tuple[object, ...]) -> Contacts | None:
+    """The planted spans the timeline shows: the last cleanup's, else those detected on the original."""
+    for r in reversed(reports):
+        if isinstance(r, CleanupReport):
+            return r.contacts
+    try:
+        return detect_contacts(skel, edit.original, fps=edit.fps)
+    except IKViewerError:  # a skeleton without the default foot points
+        return None
+
+
+def timeline(edit: MotionEdit, contacts: Contacts | None) -> Timeline:
+    """The :class:`Timeline` of an edit."""
+    rows = () if contacts is None else tuple((p, tuple(contacts.spans[p])) for p in contacts.points)
+    numbers = edit.original.frame_numbers
+    keys = tuple((int((numbers == op.frame).argmax()), i) for i, op in enumerate(edit.ops) if isinstance(op, KeyPose))
+    return Timeline(len(edit.original), rows, keys)
+
+
+def describe(op: CleanFeet | KeyPose) -> str:
+    """One line for the list of edits."""
+    if isinstance(op, CleanFeet):
+        return f"clean feet (blend {op.blend:g} s{', root' if op.root else ''})"
+    bones = ", ".join(b for b, _ in op.targets)
+    return f"key #{op.frame}: {bones} (window -{op.window[0]}/+{op.window[1]})"
+
+
+def saved_edits_path(motion_path: str | None) -> Path:
+    """Where Save edits writes (beside the motion).
+
+    Raises:
+        IKViewerError: No motion file (the bundled data is read from the package).
+    """
+    if motion_path is None:
+        raise IKViewerError("no motion file to save the edits beside")
+    return edits_path(motion_path)

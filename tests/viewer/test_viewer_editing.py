@@ -1,0 +1,161 @@
+"""Motion editing in the viewer without a window: cleanup, keys, removal, undo, saving and
+reopening edits, and the timeline in the panel."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from ik_viewer import load_amc, load_asf
+from ik_viewer.edit import edits_path
+from ik_viewer.fk import bone_frames
+from ik_viewer.resources import default_skeleton_path, skate_motion_path
+from ik_viewer.viewer import intents as it
+from ik_viewer.viewer.camera import Viewport
+from ik_viewer.viewer.controller import Controller, build_state
+from ik_viewer.viewer.interaction import key_intents
+
+VP = Viewport(360, 0, 920, 720)
+
+
+@pytest.fixture
+def clip(tmp_path: Path) -> tuple[Path, Path]:
+    """The bundled skating walk, copied where edits can be saved beside it."""
+    asf, amc = tmp_path / "humanoid.asf", tmp_path / "skate.amc"
+    shutil.copy(default_skeleton_path(), asf)
+    shutil.copy(skate_motion_path(), amc)
+    return asf, amc
+
+
+def open_clip(asf: Path, amc: Path) -> Controller:
+    skel = load_asf(asf)
+    return Controller(build_state(skel, str(asf), load_amc(amc, skel), str(amc), viewport=VP), VP)
+
+
+def test_clean_foot_skate_cuts_the_slide_and_undo_gives_the_original_back(clip) -> None:  # type: ignore[no-untyped-def]
+    c = open_clip(*clip)
+    s = c.state
+    original = s.motion.values.copy()
+    assert s.contacts is not None and s.contacts.n_spans > 0  # the timeline shows the planted spans
+    c.apply(it.CleanFootSkate(blend=0.1))
+    s = c.state
+    assert s.error is None, s.error
+    report = s.edit_reports[-1]
+    assert report.slide_after_mm < 0.2 * report.slide_before_mm
+    assert "cleaned" in (s.message or "") and not np.array_equal(s.motion.values, original)
+    np.testing.assert_array_equal(s.edit.original.values, original)  # non-destructive
+    c.apply(it.Undo())
+    np.testing.assert_array_equal(c.state.motion.values, original)
+    c.apply(it.Redo())
+    assert len(c.state.edit.ops) == 1
+    c.apply(it.RemoveEdit(0))
+    np.testing.assert_array_equal(c.state.motion.values, original)
+
+
+def key_at(c: Controller, index: int, offset: tuple[float, float, float]) -> np.ndarray:
+    c.apply(it.SetFrame(index))
+    c.apply(it.BeginDrag())
+    target = c.state.target + np.array(offset)
+    c.apply(it.SetTarget(tuple(target)))
+    for _ in range(30):
+        c.tick(1 / 60)
+    c.apply(it.EndDrag())
+    c.apply(it.KeyCurrentPose())
+    return target
+
+
+def test_a_key_meets_its_target_and_leaves_frames_outside_its_window_alone(clip) -> None:  # type: ignore[no-untyped-def]
+    c = open_clip(*clip)
+    before = c.state.motion.values.copy()
+    c.apply(it.SetKeyWindow(20))
+    target = key_at(c, 150, (0.0, 2.0, 1.0))
+    s = c.state
+    assert s.error is None, s.error
+    after = s.motion.values
+    changed = np.flatnonzero(np.any(after != before, axis=1))
+    assert changed.min() >= 130 and changed.max() <= 170 and 150 in changed
+    ends = bone_frames(s.skeleton, after[150]).end_world
+    assert np.linalg.norm(ends[s.skeleton.index(s.end_bone)] - target) < s.solver.epsilon
+    assert s.frame_index == 150 and np.array_equal(s.pose.values, after[150])  # the keyed frame is shown
+    assert "keyed frame #151" in (s.message or "")  # AMC frames are numbered from 1
+
+
+def test_edits_are_saved_beside_the_motion_and_reopened_with_it(clip, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    asf, amc = clip
+    c = open_clip(asf, amc)
+    c.apply(it.CleanFootSkate())
+    key_at(c, 100, (0.5, 1.0, 0.0))
+    edited = c.state.motion.values.copy()
+    c.apply(it.SaveEdits())
+    saved = edits_path(amc)
+    assert c.state.message == f"saved 2 edit(s) to {saved.absolute()}"
+    assert [o["op"] for o in json.loads(saved.read_text())["ops"]] == ["clean_feet", "key_pose"]
+    out = tmp_path / "edited.amc"
+    c.apply(it.SaveMotion(str(out)))
+    back = load_amc(out, c.state.skeleton)
+    np.testing.assert_array_equal(back.frame_numbers, c.state.motion.frame_numbers)
+    np.testing.assert_allclose(back.values, edited, rtol=0, atol=1e-9)
+    again = open_clip(asf, amc)  # a new session on the same motion
+    assert len(again.state.edit.ops) == 2 and "reopened 2 edit(s)" in (again.state.message or "")
+    np.testing.assert_array_equal(again.state.motion.values, edited)
+    c.apply(it.LoadMotion(str(amc)))  # the panel's load reopens them too
+    assert "reopened 2 edit(s)" in (c.state.message or "") and c.state.undo_depth == 0
+
+
+def test_editing_needs_a_motion_and_bad_edits_change_nothing(clip) -> None:  # type: ignore[no-untyped-def]
+    c = Controller(build_state(load_asf(clip[0]), str(clip[0])), VP)
+    for intent in (it.CleanFootSkate(), it.KeyCurrentPose(), it.SaveEdits()):
+        c.apply(intent)
+        assert "no motion" in (c.state.error or ""), intent
+    c = open_clip(*clip)
+    before = c.state
+    c.apply(it.RemoveEdit(3))
+    assert "no edit 3" in (c.state.error or "") and c.state.edit is before.edit
+    c.apply(it.CleanFootSkate(blend=-1.0))
+    assert c.state.edit.ops == () and c.state.error
+    c.apply(it.SetKeyWindow(-2))
+    assert c.state.key_window == 30
+
+
+def test_ctrl_s_saves_the_edits() -> None:
+    assert key_intents("s", ctrl=True, typing=False) == [it.SaveEdits()]
+
+
+def test_the_timeline_shows_keys_and_a_click_on_a_marker_goes_to_its_frame(gui, clip, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from imgui_bundle import imgui
+    from test_viewer_panel import Harness
+
+    c = open_clip(*clip)
+    key_at(c, 200, (0.0, 1.0, 0.5))
+    c.apply(it.SetFrame(10))
+    h = Harness(c, tmp_path / "probe.json")
+    h.frame()
+    h.frame()
+    for section in ("chain.header", "locks.header", "solver.header"):  # folded: the Motion section is in view
+        h.click(section)
+    h.frame()
+    rects = h.rects()
+    assert rects["motion.timeline.keys"]["frames"] == [200]
+    x0, y0, x1, y1 = rects["motion.timeline"]["rect"]
+    assert rects["motion.timeline"]["visible"]
+    x = x0 + (x1 - x0) * 200 / (len(c.state.motion) - 1) + 2  # beside the marker, within its reach
+    io = imgui.get_io()
+    io.add_mouse_pos_event(x, y1 - 3)
+    h.frame()
+    io.add_mouse_button_event(0, True)
+    h.frame()
+    io.add_mouse_button_event(0, False)
+    h.frame()
+    h.frame()
+    assert c.state.frame_index == 200
+    h.click("motion.clean_settings")
+    assert it.CleanFootSkate() in h.click("motion.clean")
+    assert len(c.state.edit.ops) == 2
+    h.frame()
+    assert h.rects()["motion.edit.1"]["visible"]
+    assert it.RemoveEdit(0) in h.click("motion.edit.0.remove")
+    assert len(c.state.edit.ops) == 1
