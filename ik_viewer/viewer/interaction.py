@@ -206,13 +206,14 @@ class Pointer:
         self, origin: Vec3, direction: Vec3, state: ViewerState, scene: SceneData, viewport: Viewport
     ) -> str | None:
         """Name of the bone under the ray, or ``None``."""
-        if not len(scene.capsules):
+        n = len(scene.capsule_bones)  # the bones' rows; a ghost after them is not pickable
+        if not n:
             return None
-        a = scene.capsules[:, 0:3].astype(np.float64)
-        b = scene.capsules[:, 3:6].astype(np.float64)
+        a = scene.capsules[:n, 0:3].astype(np.float64)
+        b = scene.capsules[:n, 3:6].astype(np.float64)
         mid = (a + b) / 2
         slack = np.array([self._slack(state, viewport, m, BONE_PICK_MIN_PX) for m in mid])
-        radius = np.maximum(scene.capsules[:, 6] * 1.5, slack)
+        radius = np.maximum(scene.capsules[:n, 6] * 1.5, slack)
         row = pick_segment(origin, direction, a, b, radius)
         if row is None:
             return None

@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from ik_viewer.fk import bone_frames
 from ik_viewer.skeleton import Skeleton
 
 from .state import ViewerState
@@ -25,6 +26,8 @@ LOCKED: RGBA = (0.28, 0.45, 0.98, 1.0)
 JOINT: RGBA = (0.45, 0.46, 0.52, 1.0)
 TARGET: RGBA = (0.10, 0.92, 0.25, 1.0)
 PIN: RGBA = (0.98, 0.85, 0.12, 1.0)
+GHOST: RGBA = (0.62, 0.78, 1.0, 0.35)
+PLANTED: RGBA = (0.37, 0.76, 0.42, 1.0)
 GRID: RGBA = (0.36, 0.37, 0.42, 1.0)
 AXIS_COLORS = ((0.95, 0.25, 0.25), (0.25, 0.9, 0.3), (0.3, 0.45, 1.0))
 
@@ -33,6 +36,7 @@ BONE_RADIUS = 0.016
 JOINT_RADIUS = 0.021
 TARGET_RADIUS = 0.034
 PIN_RADIUS = 0.028
+PLANTED_RADIUS = 0.03
 AXIS_LENGTH = 0.05
 
 GRID_SPACING_M = 0.5
@@ -44,11 +48,13 @@ class SceneData:
     """One frame's instances, display metres.
 
     Attributes:
-        capsules: ``(n, 11)`` float32 rows ``start xyz, end xyz, radius, rgba``,
-            one per bone with a length, in bone order (see ``capsule_bones``).
-        capsule_bones: ``(n,)`` bone index of each capsule row.
+        capsules: ``(n, 11)`` float32 rows ``start xyz, end xyz, radius, rgba``:
+            one per bone with a length, in bone order (see ``capsule_bones``),
+            then the translucent ghost of the unedited pose (not pickable).
+        capsule_bones: ``(b,)`` bone index of each of the first ``b`` capsule rows (the pickable ones).
         spheres: ``(m, 8)`` float32 rows ``centre xyz, radius, rgba``: joints,
-            then pins, then the target (always the last row).
+            then pins, then the planted foot points of the frame (markers on the
+            ground), then the target (always the last row).
         lines: ``(k, 6)`` float32 line-list vertices ``xyz, rgb`` (joint axes).
         ground_y: Height of the grid, metres.
         target: The target centre, metres, shape (3,).
@@ -84,6 +90,16 @@ def bone_colors(state: ViewerState) -> NDArray[np.float32]:
     return colors
 
 
+def planted_points(state: ViewerState) -> list[int]:
+    """Bone indices of the foot points planted at the frame shown (the timeline's spans), while paused
+    or playing a motion; none without a motion or foot points."""
+    if state.contacts is None or state.motion is None or state.contacts.n_frames != len(state.motion):
+        return []
+    f = state.frame_index
+    skel = state.skeleton
+    return [skel.index(p) for p in state.contacts.points if any(a <= f <= b for a, b in state.contacts.spans[p])]
+
+
 def build_scene(state: ViewerState) -> SceneData:
     """The instances for the state's current pose (markers sized by ``state.height_m``)."""
     skel = state.skeleton
@@ -102,8 +118,18 @@ def build_scene(state: ViewerState) -> SceneData:
     caps[:, 6] = BONE_RADIUS * h
     caps[:, 7:11] = colors[bones]
 
+    if state.show_original and state.edit is not None:
+        ghost = bone_frames(skel, state.edit.original.values[state.frame_index])
+        g_start, g_end = ghost.start_world[bones] * k, ghost.end_world[bones] * k
+        ghost_caps = np.empty((bones.size, 11), dtype=np.float32)
+        ghost_caps[:, 0:3], ghost_caps[:, 3:6] = g_start, g_end
+        ghost_caps[:, 6] = BONE_RADIUS * h * 1.15
+        ghost_caps[:, 7:11] = GHOST
+        caps = np.concatenate([caps, ghost_caps])
+
     pins = list(state.pins.items())
-    n_sph = len(skel.bones) + len(pins) + 1
+    planted = planted_points(state)
+    n_sph = len(skel.bones) + len(pins) + len(planted) + 1
     sph = np.empty((n_sph, 8), dtype=np.float32)
     n = len(skel.bones)
     sph[:n, 0:3] = end
@@ -113,6 +139,12 @@ def build_scene(state: ViewerState) -> SceneData:
         sph[n + j, 0:3] = np.asarray(pos) * k
         sph[n + j, 3] = PIN_RADIUS * h
         sph[n + j, 4:8] = PIN
+    for j, index in enumerate(planted):
+        row = n + len(pins) + j
+        sph[row, 0:3] = (fr.end_world[index][0], state.ground_y, fr.end_world[index][2])
+        sph[row, 0:3] *= k
+        sph[row, 3] = PLANTED_RADIUS * h
+        sph[row, 4:8] = PLANTED
     target = state.target * k
     sph[-1, 0:3] = target
     sph[-1, 3] = TARGET_RADIUS * h

@@ -159,3 +159,28 @@ def test_the_timeline_shows_keys_and_a_click_on_a_marker_goes_to_its_frame(gui, 
     assert h.rects()["motion.edit.1"]["visible"]
     assert it.RemoveEdit(0) in h.click("motion.edit.0.remove")
     assert len(c.state.edit.ops) == 1
+
+
+def test_the_scene_draws_the_ghost_and_the_planted_points(clip) -> None:  # type: ignore[no-untyped-def]
+    from ik_viewer.viewer.scene import GHOST, PLANTED, build_scene, planted_points
+
+    c = open_clip(*clip)
+    c.apply(it.CleanFootSkate())
+    s = c.state
+    frame = next(a for a, _ in s.contacts.spans[s.contacts.points[0]])  # a frame where a point is planted
+    c.apply(it.SetFrame(frame + 2))
+    plain = build_scene(s)
+    n_bones = len(plain.capsule_bones)
+    assert len(plain.capsules) == n_bones  # no ghost unless asked
+    c.apply(it.ShowOriginal(True))
+    scene = build_scene(c.state)
+    ghost = scene.capsules[n_bones:]
+    assert len(ghost) == n_bones and np.allclose(ghost[:, 7:11], GHOST)
+    want = bone_frames(s.skeleton, s.edit.original.values[s.frame_index])
+    np.testing.assert_allclose(ghost[:, 0:3], want.start_world[scene.capsule_bones] * s.scale, atol=1e-5)
+    planted = planted_points(c.state)
+    assert s.skeleton.index(s.contacts.points[0]) in planted
+    markers = scene.spheres[np.all(np.isclose(scene.spheres[:, 4:8], PLANTED), axis=1)]
+    assert len(markers) == len(planted)
+    np.testing.assert_allclose(markers[:, 1], s.ground_y * s.scale, atol=1e-6)  # on the ground
+    np.testing.assert_allclose(scene.spheres[-1, 0:3], s.target * s.scale, atol=1e-5)  # the target stays last
