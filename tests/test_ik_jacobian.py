@@ -217,3 +217,45 @@ def test_backends_agree_with_each_other_and_fk(seed, eff):
     J_py = ik_jacobian(skel, v, [eff], root_translation=True, backend="python")
     J_np = ik_jacobian(skel, v, [eff], root_translation=True, backend="numpy")
     np.testing.assert_allclose(J_py, J_np, rtol=0, atol=1e-12 * max(1.0, np.abs(J_py).max()))
+
+
+def fd_angular_jacobian(skel, values, effectors):
+    """Central differences of the world rotation of each effector's frame ``G_b·C_b``:
+    ``(3k, n_dofs)``, the rotation vector of ``R(θ + h) R(θ − h)ᵀ`` over ``2h``."""
+    from ik_viewer.fk import bone_frames
+    from ik_viewer.rotations import rotation_log
+
+    idx = [skel.index(e) for e in effectors]
+    C = np.array([skel.bones[i].C_world_axis for i in idx])
+    J = np.zeros((3 * len(idx), skel.n_dofs))
+    for j in range(skel.n_dofs):
+        up, down = values.copy(), values.copy()
+        up[j] += H
+        down[j] -= H
+        Ru = bone_frames(skel, up).G_world_bone[idx] @ C
+        Rd = bone_frames(skel, down).G_world_bone[idx] @ C
+        J[:, j] = np.concatenate([rotation_log(a @ b.T) for a, b in zip(Ru, Rd, strict=True)]) / (2 * H)
+    return J
+
+
+@pytest.mark.parametrize("asf", REAL_SKELETONS)
+def test_angular_rows_match_fd(asf):
+    """The angular rows are the rotation axes a_i: ∂ω/∂θ_i of the bone frame ``G_b·C_b``."""
+    skel = load_asf(sample(asf))
+    rng = np.random.default_rng(5)
+    effs = leaves(skel)[:3]
+    v = random_values(skel, rng)
+    J = ik_jacobian(skel, v, effs, root_translation=True, orientation=True)
+    k = len(effs)
+    np.testing.assert_array_equal(J[: 3 * k], ik_jacobian(skel, v, effs, root_translation=True))
+    J_fd = fd_angular_jacobian(skel, v, effs)
+    np.testing.assert_allclose(J[3 * k :], J_fd, rtol=0, atol=REL_TOL * max(1.0, np.abs(J_fd).max()))
+    # one effector (the generated full rows) and a shorter chain with a lock
+    eff = effs[0]
+    start = skel.bones[skel.ancestors(skel.index(eff))[2]].name
+    locked = {skel.bones[skel.index(eff)].name: ()}
+    chain = build_chain(skel, [eff], start, locked)
+    J1 = ik_jacobian(skel, v, [eff], start, locked, orientation=True)
+    np.testing.assert_array_equal(J1[:, [j for j in range(skel.n_dofs) if j not in set(chain.dofs)]], 0.0)
+    J1_fd = fd_angular_jacobian(skel, v, [eff])
+    np.testing.assert_allclose(J1[3:, chain.dofs], J1_fd[:, chain.dofs], rtol=0, atol=REL_TOL * np.abs(J1_fd).max())

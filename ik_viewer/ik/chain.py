@@ -52,6 +52,31 @@ IDENTITY9: Mat9 = (1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 NUMPY_MIN_COLUMNS = 80
 
 
+@dataclass(frozen=True)
+class KernelOutputs:
+    """What a generated kernel computes besides the effector end points and their rows.
+
+    Attributes:
+        points: Chain slot indices whose end points are added, each with 3
+            position rows (for example the elbow of a pole target).
+        frames: Effector rows ``r`` whose frame ``F = G_b·C_b`` (9 floats,
+            row-major) is added, each with 3 angular rows: column ``j`` is the
+            world rotation axis ``a_j`` of a rotation DOF that moves the bone, 0
+            for the others.
+    """
+
+    points: tuple[int, ...] = ()
+    frames: tuple[int, ...] = ()
+
+    @property
+    def plain(self) -> bool:
+        """True when only the effector end points are asked for."""
+        return not self.points and not self.frames
+
+
+PLAIN = KernelOutputs()
+
+
 def _snap(x: float) -> float:
     """Round float noise such as cos(90°) = 6e-17 to an exact 0 or ±1."""
     for exact in (0.0, 1.0, -1.0):
@@ -120,7 +145,7 @@ class Chain:
     slots: tuple[_Slot, ...] = field(repr=False)
     prefix: tuple[_Slot, ...] = field(repr=False)
     eff_slots: tuple[int, ...] = field(repr=False)
-    _compiled: dict[str, object] = field(default_factory=dict, repr=False)
+    _compiled: dict[object, object] = field(default_factory=dict, repr=False)
 
     @property
     def n_columns(self) -> int:
@@ -136,16 +161,21 @@ class Chain:
         """The evaluator choice: numpy for long serial chains, Python floats otherwise."""
         return self.serial and self.n_columns > NUMPY_MIN_COLUMNS
 
-    def python_kernel(self) -> Callable[..., tuple[tuple[float, ...], Any]]:
+    def python_kernel(self, outputs: KernelOutputs = PLAIN) -> Callable[..., tuple[tuple[float, ...], Any]]:
         """The generated evaluator ``kernel(q, base, v, jac)`` (compiled on first use).
 
         See :func:`_generate_kernel`.
         """
-        k = self._compiled.get("python")
+        key = "python" if outputs.plain else ("python", outputs)
+        k = self._compiled.get(key)
         if k is None:
-            k = _generate_kernel(self)
-            self._compiled["python"] = k
+            k = _generate_kernel(self, outputs)
+            self._compiled[key] = k
         return k  # type: ignore[return-value]
+
+    def n_rows(self, outputs: KernelOutputs = PLAIN) -> int:
+        """Rows of the kernel's Jacobian: 3 per effector, point and frame."""
+        return 3 * (len(self.effectors) + len(outputs.points) + len(outputs.frames))
 
     def mid_range(self) -> tuple[float, ...]:
         """Per column, the middle of its limits (NaN where a limit is infinite)."""
@@ -177,19 +207,22 @@ class Chain:
             self._compiled["prefix"] = k
         return k(values)  # type: ignore[operator]
 
-    def jacobian_index(self) -> NDArray[np.int64]:
-        """Several effectors: flat ``(3k, n)`` positions of the kernel's Jacobian values."""
-        self.python_kernel()
-        return self._compiled["jac_index"]  # type: ignore[return-value]
+    def jacobian_index(self, outputs: KernelOutputs = PLAIN) -> NDArray[np.int64]:
+        """Several effectors: flat ``(n_rows, n)`` positions of the kernel's Jacobian values."""
+        self.python_kernel(outputs)
+        key = "jac_index" if outputs.plain else ("jac_index", outputs)
+        return self._compiled[key]  # type: ignore[return-value]
 
-    def dense_jacobian(self, values: Sequence[Any] | None) -> NDArray[np.float64] | None:
-        """The kernel's Jacobian output as a ``(3k, n)`` array (None stays None)."""
+    def dense_jacobian(
+        self, values: Sequence[Any] | None, outputs: KernelOutputs = PLAIN
+    ) -> NDArray[np.float64] | None:
+        """The kernel's Jacobian output as a ``(n_rows, n)`` array (None stays None)."""
         if values is None:
             return None
         if self.serial:
-            return np.array(values, dtype=np.float64).reshape(3, self.n_columns)
-        J = np.zeros((3 * len(self.effectors), self.n_columns))
-        J.reshape(-1)[self.jacobian_index()] = values
+            return np.array(values, dtype=np.float64).reshape(self.n_rows(outputs), self.n_columns)
+        J = np.zeros((self.n_rows(outputs), self.n_columns))
+        J.reshape(-1)[self.jacobian_index(outputs)] = values
         return J
 
     def serial_plan(self) -> SerialPlan:
@@ -505,15 +538,26 @@ def _compile(name: str, args: str, em: _Emitter, chain: Chain) -> Callable[..., 
     return fn  # type: ignore[return-value]
 
 
-def _generate_kernel(chain: Chain) -> Callable[..., tuple[tuple[float, ...], Any]]:
+def _slot_moved_by(chain: Chain) -> list[set[int]]:
+    """Per chain slot, the slots whose rotations move its end point (itself and its ancestors in the chain)."""
+    out: list[set[int]] = []
+    for si, slot in enumerate(chain.slots):
+        out.append({si} | (out[slot.parent] if slot.parent >= 0 else set()))
+    return out
+
+
+def _generate_kernel(chain: Chain, outputs: KernelOutputs = PLAIN) -> Callable[..., tuple[tuple[float, ...], Any]]:
     """Generate ``kernel(q, base, v, jac) -> (p, jac_values)`` for the chain.
 
     ``q``: chain variable values (a list); ``base``: :meth:`Chain.base_frame`;
     ``v``: the pose values (a list; read for ``l`` and bone translation DOFs);
-    ``p``: effector end points, 3 floats each; ``jac_values``: None when ``jac``
-    is false; else for one effector the Jacobian as 3 lists of ``n`` floats, and
-    for several the entries that can be non-zero, at the flat positions
-    :meth:`Chain.jacobian_index` of a ``(3k, n)`` array.
+    ``p``: effector end points, 3 floats each, then the end points of
+    ``outputs.points`` (3 each) and the frames of ``outputs.frames`` (9 each);
+    ``jac_values``: None when ``jac`` is false; else for one effector the
+    Jacobian as full lists of ``n`` floats (3 position rows, then 3 per point and
+    3 angular rows per frame), and for several the entries that can be
+    non-zero, at the flat positions :meth:`Chain.jacobian_index` of a
+    ``(n_rows, n)`` array.
     """
     em = _Emitter()
     base9 = [f"b{i}" for i in range(9)]
@@ -539,23 +583,26 @@ def _generate_kernel(chain: Chain) -> Callable[..., tuple[tuple[float, ...], Any
         frames.append(T)
         ends.append(end)
         starts.append(S)
-    p = [name for s in chain.eff_slots for name in ends[s]]
+    point_slots = list(chain.eff_slots) + list(outputs.points)
+    p = [name for s in point_slots for name in ends[s]]
+    p += [name for r in outputs.frames for name in frames[chain.eff_slots[r]]]
     em.lines.append(f"    p = ({', '.join(p)},)")
     em.lines.append("    if not jac:")
     em.lines.append("        return p, None")
-    rows: list[list[str]] = [["0.0"] * n for _ in range(3 * len(chain.effectors))]
+    rows: list[list[str]] = [["0.0"] * n for _ in range(chain.n_rows(outputs))]
     root_slot = chain.slots[0] if chain.slots[0].is_root else None
-    for r, es in enumerate(chain.eff_slots):
-        P = ends[es]
+    moved_by = _slot_moved_by(chain)
+    for r, ps in enumerate(point_slots):
+        P = ends[ps]
         d_of: dict[int, list[str]] = {}
         for col in range(n):
-            if not chain.affects[r, col]:
-                continue
             if chain.col_translation[col]:
                 assert root_slot is not None
                 rows[3 * r + root_slot.t_vars.index(col)][col] = "1.0"
                 continue
             si = slot_of_col[col]
+            if si not in moved_by[ps]:
+                continue
             if si not in d_of:
                 d_of[si] = [em.let(f"{P[i]} - {starts[si][i]}") for i in range(3)]
             dx, dy, dz = d_of[si]
@@ -563,12 +610,20 @@ def _generate_kernel(chain: Chain) -> Callable[..., tuple[tuple[float, ...], Any
             rows[3 * r][col] = f"{ay} * {dz} - {az} * {dy}"
             rows[3 * r + 1][col] = f"{az} * {dx} - {ax} * {dz}"
             rows[3 * r + 2][col] = f"{ax} * {dy} - {ay} * {dx}"
+    for f, r in enumerate(outputs.frames):  # angular rows: the rotation axes
+        top = 3 * (len(point_slots) + f)
+        es = chain.eff_slots[r]
+        for col in range(n):
+            if not chain.col_translation[col] and slot_of_col[col] in moved_by[es]:
+                for i in range(3):
+                    rows[top + i][col] = axis_of[col][i]
     em.lines.append("    return p, [")
-    if chain.serial:  # three full rows: the fast path reads them as lists
+    if chain.serial:  # full rows: the fast path reads them as lists
         em.lines.extend(f"        [{', '.join(row)}]," for row in rows)
     else:  # several effectors: only the entries that can be non-zero, row-major
         nz = [(i * n + c, rows[i][c]) for i in range(len(rows)) for c in range(n) if rows[i][c] != "0.0"]
-        chain._compiled["jac_index"] = np.array([k for k, _ in nz], dtype=np.int64)
+        key = "jac_index" if outputs.plain else ("jac_index", outputs)
+        chain._compiled[key] = np.array([k for k, _ in nz], dtype=np.int64)
         em.lines.extend(f"        {expr}," for _, expr in nz)
     em.lines.append("    ]")
     return _compile("kernel", "q, base, v, jac", em, chain)
@@ -731,16 +786,21 @@ def pose_values(skel: Skeleton, pose: Pose | ArrayLike) -> NDArray[np.float64]:
 
 
 def chain_jacobian(
-    chain: Chain, values: NDArray[np.float64], backend: str | None = None
+    chain: Chain, values: NDArray[np.float64], backend: str | None = None, outputs: KernelOutputs = PLAIN
 ) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
-    """Effector end points ``(k, 3)`` and Jacobian ``(3k, n)`` of the chain's columns.
+    """Kernel outputs and Jacobian ``(n_rows, n)`` of the chain's columns.
 
     Args:
         chain: From :func:`build_chain`.
         values: Pose values ``(n_dofs,)``, radians.
-        backend: ``"python"``, ``"numpy"`` (serial chains only) or None (automatic).
+        backend: ``"python"``, ``"numpy"`` (serial chains, plain outputs only) or None (automatic).
+        outputs: Extra points and frames (see :class:`KernelOutputs`).
+
+    Returns:
+        ``(values, J)``: the effector end points and extra points ``(k + n_points, 3)``
+        followed by the frames (three rows of 3 each, row-major), and the Jacobian.
     """
-    use_np = chain.use_numpy() if backend is None else backend == "numpy"
+    use_np = (chain.use_numpy() if backend is None else backend == "numpy") and outputs.plain
     lst = values.tolist()
     q = values[chain.var_dofs]
     if use_np:
@@ -748,9 +808,9 @@ def chain_jacobian(
         p, J = plan.evaluate(q, plan.constants(lst))
         assert J is not None
         return p.reshape(1, 3), J
-    kern = chain.python_kernel()
+    kern = chain.python_kernel(outputs)
     p_t, jac = kern(q.tolist(), chain.base_frame(lst), lst, True)
-    J = chain.dense_jacobian(jac)
+    J = chain.dense_jacobian(jac, outputs)
     assert J is not None
     return np.array(p_t).reshape(-1, 3), J
 
@@ -763,6 +823,7 @@ def ik_jacobian(
     locked: Mapping[str, Iterable[str]] | None = None,
     root_translation: bool = False,
     backend: str | None = None,
+    orientation: bool = False,
 ) -> NDArray[np.float64]:
     """The IK Jacobian in the full pose layout.
 
@@ -771,14 +832,18 @@ def ik_jacobian(
         pose: A pose (radians).
         effectors, start, locked, root_translation: As for :func:`build_chain`.
         backend: ``"python"``, ``"numpy"`` or None (automatic), see :func:`chain_jacobian`.
+        orientation: Add the angular rows: ∂(world rotation vector of each
+            effector's frame ``G_b·C_b``)/∂(pose value), radians per radian.
 
     Returns:
-        ``(3k, n_dofs)``: ∂(end point of each effector)/∂(pose value), file units
-        per radian, effectors in the given order; zero columns for DOFs outside
-        the chain and for locked DOFs.
+        ``(3k, n_dofs)`` (``(6k, n_dofs)`` with ``orientation``, the angular rows
+        after the position rows): ∂(end point of each effector)/∂(pose value),
+        file units per radian, effectors in the given order; zero columns for
+        DOFs outside the chain and for locked DOFs.
     """
     chain = build_chain(skel, effectors, start, locked, root_translation)
-    _, Jc = chain_jacobian(chain, pose_values(skel, pose), backend)
+    outputs = KernelOutputs(frames=tuple(range(len(chain.effectors)))) if orientation else PLAIN
+    _, Jc = chain_jacobian(chain, pose_values(skel, pose), backend, outputs)
     J = np.zeros((Jc.shape[0], skel.n_dofs))
     J[:, chain.dofs] = Jc
     return J
