@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .loop import ARRAY_OPS, SCALAR_OPS
+from .pose_tasks import PoseTasks, orientation_error
 
 Array = NDArray[np.float64]
 Evaluator = Callable[[Array], tuple[Array, Array]]
@@ -122,23 +123,58 @@ class Limits:
 # --------------------------------------------------------------------------- one effector, floats
 
 
-class _FloatEval:
-    __slots__ = ("err", "ex", "ey", "ez", "merit", "p", "q", "rows", "wmax")
+def _solve_spd(A: list[list[float]], r: list[float]) -> list[float] | None:
+    """``A⁻¹ r`` for a small symmetric positive definite ``A`` (Cholesky, Python floats);
+    None when ``det A ≤ 1e-12·(trace A)^m`` (singular for the solver)."""
+    m = len(r)
+    L = [[0.0] * m for _ in range(m)]
+    det = 1.0
+    for i in range(m):
+        Li = L[i]
+        for j in range(i + 1):
+            Lj = L[j]
+            v = A[i][j] - sum(map(mul, Li[:j], Lj[:j]))
+            if i == j:
+                if not v > 0.0:
+                    return None
+                det *= v
+                Li[i] = math.sqrt(v)
+            else:
+                Li[j] = v / Lj[j]
+    trace = sum(A[i][i] for i in range(m))
+    if not det > 1e-12 * trace**m:
+        return None
+    y = [0.0] * m
+    for i in range(m):
+        y[i] = (r[i] - sum(map(mul, L[i][:i], y[:i]))) / L[i][i]
+    for i in reversed(range(m)):
+        y[i] = (y[i] - sum(L[k][i] * y[k] for k in range(i + 1, m))) / L[i][i]
+    return y
 
-    def __init__(self, q: list[float], p: Sequence[float], rows: Any, ex: float, ey: float, ez: float) -> None:
-        self.q, self.p, self.rows, self.ex, self.ey, self.ez = q, p, rows, ex, ey, ez
-        self.merit = e2 = ex * ex + ey * ey + ez * ez
-        self.err = self.wmax = math.sqrt(e2)
+
+class _FloatEval:
+    __slots__ = ("e", "err", "merit", "p", "q", "rows", "sec", "wmax")
+
+    def __init__(
+        self, q: list[float], p: Sequence[float], rows: list[list[float]], e: list[float], err: float, merit: float
+    ) -> None:
+        self.q, self.p, self.rows, self.e, self.err, self.merit = q, p, rows, e, err, merit
+        self.wmax = err
+        self.sec = 0.0
 
 
 class FloatBackend:
     """One effector, ``dls``, Python floats; ``q`` is a list of the columns' values.
 
-    ``(JJᵀ + λ²I)`` is 3x3 and inverted by its adjugate; a singular one (only
-    possible with ``λ = 0``) means no update.
+    The effector has a position target, an orientation target or both: 3 or 6
+    rows. With stiffness, the update is the weighted damped least squares
+    ``W⁻¹Jᵀ(JW⁻¹Jᵀ + λ²I)⁻¹r`` (``W`` the diagonal of the stiffnesses) and the
+    mid-range pull is ``W⁻¹z``. ``(JW⁻¹Jᵀ + λ²I)`` is solved by Cholesky; a
+    singular one (only possible with ``λ = 0``) means no update.
     """
 
     ops = SCALAR_OPS
+    secondary = False
 
     def __init__(
         self,
@@ -146,61 +182,79 @@ class FloatBackend:
         base: tuple[float, ...],
         values: list[float],
         fixed: list[float],
-        goal: tuple[float, float, float],
+        goal: tuple[float, float, float] | None,
         limits: tuple[Sequence[float], Sequence[float], Sequence[float]] | None,
+        *,
+        R_world_target: Sequence[float] | None = None,
+        w_orientation: float = 0.0,
+        inverse_stiffness: Sequence[float] | None = None,
     ) -> None:
         """``kernel``, ``base``, ``values``: the chain's generated evaluator and its
-        inputs (:meth:`~ik_viewer.ik.chain.Chain.python_kernel`); ``fixed``: the
-        chain variables after the columns; ``limits``: ``(lower, upper, middle of
-        the range or NaN)`` per column, as for :class:`Limits`."""
+        inputs (:meth:`~ik_viewer.ik.chain.Chain.python_kernel`, with the
+        effector's frame when there is an orientation target); ``fixed``: the
+        chain variables after the columns; ``goal``: the position target or
+        None; ``limits``: ``(lower, upper, middle of the range or NaN)`` per
+        column, as for :class:`Limits`; ``R_world_target``: the orientation
+        target, 9 floats row-major, or None; ``w_orientation``: file units per
+        radian; ``inverse_stiffness``: ``1/stiffness`` per column, or None for 1."""
         self.kernel, self.base, self.values, self.fixed, self.goal = kernel, base, values, fixed, goal
         self.limited = limits is not None
         self.lo, self.hi, self.mids = limits or ((), (), ())
         self.n_columns = len(self.lo)  # only read by the active set, which needs limits
+        self.R_target = None if R_world_target is None else tuple(R_world_target)
+        self.w_o = w_orientation
+        self.winv = None if inverse_stiffness is None else list(inverse_stiffness)
 
     def evaluate(self, theta: list[float]) -> _FloatEval:
         p, rows = self.kernel(theta + self.fixed, self.base, self.values, True)
-        gx, gy, gz = self.goal
-        return _FloatEval(theta, p, rows, gx - p[0], gy - p[1], gz - p[2])
+        e: list[float] = []
+        out: list[list[float]] = []
+        d2 = o2 = 0.0
+        if self.goal is not None:
+            gx, gy, gz = self.goal
+            e = [gx - p[0], gy - p[1], gz - p[2]]
+            out = rows[:3]
+            d2 = e[0] * e[0] + e[1] * e[1] + e[2] * e[2]
+        if self.R_target is not None:
+            w = self.w_o
+            ox, oy, oz = orientation_error(self.R_target, p[3:12])
+            e = [*e, w * ox, w * oy, w * oz]
+            out = [*out, *([w * x for x in row] for row in rows[3:6])]
+            o2 = w * w * (ox * ox + oy * oy + oz * oz)
+        return _FloatEval(theta, p, out, e, math.sqrt(max(d2, o2)), d2 + o2)
 
     def update(
-        self, ev: _FloatEval, lam: float, gain: float, free: tuple[int, ...] | None
+        self, ev: _FloatEval, lam: float, gain: float, free: tuple[int, ...] | None, pull: bool = True
     ) -> tuple[list[float] | None, bool]:
-        jx, jy, jz = ev.rows
+        rows = ev.rows
+        winv = self.winv
         z: list[float] | None = None
         if gain > 0.0:
             z = [0.0 if m != m else gain * (m - t) for m, t in zip(self.mids, ev.q, strict=True)]
+            if winv is not None:
+                z = list(map(mul, z, winv))
         if free is not None:  # the DOFs dropped by the active set
-            jx, jy, jz = list(jx), list(jy), list(jz)
+            rows = [list(row) for row in rows]
             for j in free:
-                jx[j] = jy[j] = jz[j] = 0.0
+                for row in rows:
+                    row[j] = 0.0
                 if z is not None:
                     z[j] = 0.0
-        rx, ry, rz = ev.ex, ev.ey, ev.ez
+        r = ev.e
         if z is not None:
-            rx -= sum(map(mul, jx, z))
-            ry -= sum(map(mul, jy, z))
-            rz -= sum(map(mul, jz, z))
+            r = [ri - sum(map(mul, row, z)) for ri, row in zip(r, rows, strict=True)]
+        scaled = rows if winv is None else [list(map(mul, row, winv)) for row in rows]  # J W⁻¹
         lam2 = lam * lam
-        a00 = sum(map(mul, jx, jx)) + lam2
-        a11 = sum(map(mul, jy, jy)) + lam2
-        a22 = sum(map(mul, jz, jz)) + lam2
-        a01 = sum(map(mul, jx, jy))
-        a02 = sum(map(mul, jx, jz))
-        a12 = sum(map(mul, jy, jz))
-        c00 = a11 * a22 - a12 * a12
-        c01 = a02 * a12 - a01 * a22
-        c02 = a01 * a12 - a02 * a11
-        det = a00 * c00 + a01 * c01 + a02 * c02
-        if not det > 1e-12 * (a00 + a11 + a22) ** 3:
+        m = len(rows)
+        A = [[0.0] * m for _ in range(m)]
+        for i in range(m):
+            for j in range(i + 1):
+                A[i][j] = A[j][i] = sum(map(mul, scaled[i], rows[j]))
+            A[i][i] += lam2
+        y = _solve_spd(A, r)
+        if y is None:
             return None, False
-        c11 = a00 * a22 - a02 * a02
-        c12 = a01 * a02 - a00 * a12
-        c22 = a00 * a11 - a01 * a01
-        y0 = (c00 * rx + c01 * ry + c02 * rz) / det
-        y1 = (c01 * rx + c11 * ry + c12 * rz) / det
-        y2 = (c02 * rx + c12 * ry + c22 * rz) / det
-        d = [x * y0 + y * y1 + w * y2 for x, y, w in zip(jx, jy, jz, strict=True)]
+        d = [sum(map(mul, col, y)) for col in zip(*scaled, strict=True)]
         if z is not None:
             d = list(map(add, d, z))
         return d, True
@@ -240,15 +294,39 @@ class FloatBackend:
 
 
 class _ArrayEval:
-    __slots__ = ("Jw", "err", "ew", "merit", "p", "q", "wmax")
+    __slots__ = ("G", "Jw", "err", "ew", "merit", "p", "phi", "q", "sec", "wmax")
 
     def __init__(self, q: Array, p: Array, Jw: Array, ew: Array, err: float, merit: float, wmax: float) -> None:
         self.q, self.p, self.Jw, self.ew, self.err, self.merit, self.wmax = q, p, Jw, ew, err, merit, wmax
+        self.sec = 0.0
+        self.phi: Array | None = None  # pole swivel angles (n_poles,), NaN where undefined
+        self.G: Array | None = None  # their rows ∂φ/∂θ (n_poles, n)
+
+
+#: Weight of the poles' residual (the elbow's arc distance from the plane, squared) in the merit the
+#: line search lowers: small, so a step is judged by the effectors first.
+POLE_MERIT_WEIGHT = 0.01
+#: Largest swivel change a pole asks for in one iteration, and largest change of a DOF its step makes, radians.
+POLE_MAX_STEP = 0.5
+#: Damping of the poles' step (radians of swivel per radian of DOF): bounds it where the limits leave little room.
+POLE_DAMPING = 0.1
+
+
+def weighted_step(method: str, J: Array, r: Array, lam: float, gamma_max: float, sc: Array | None) -> Array | None:
+    """:func:`method_step` with per-column scales ``sc = 1/√stiffness`` (None: 1): the method's
+    ``J⁺`` of ``J·diag(sc)``, scaled back, so a stiff DOF moves less (for ``dls``,
+    ``W⁻¹Jᵀ(JW⁻¹Jᵀ + λ²I)⁻¹r``)."""
+    if sc is None:
+        return method_step(method, J, r, lam, gamma_max)
+    d = method_step(method, J * sc, r, lam, gamma_max)
+    return None if d is None else d * sc
 
 
 class _NumpyProblems:
     """What the numpy backends share: targets ``(..., k, 3)`` (one problem, or one
-    per lane), weights per effector, limits and the method's step."""
+    per lane), weights per effector, limits, stiffness and the method's step."""
+
+    secondary = False
 
     def __init__(
         self,
@@ -259,6 +337,7 @@ class _NumpyProblems:
         limits: Limits | None,
         method: str,
         gamma_max: float,
+        inverse_stiffness: Array | None = None,
     ) -> None:
         self._evaluate, self.n_columns, self.method, self.gamma_max = evaluate, n_columns, method, gamma_max
         self.k = goal.shape[-2]
@@ -268,44 +347,106 @@ class _NumpyProblems:
         self.sw = None if weights is None else np.repeat(self.root_w, 3)
         self.limits = limits
         self.limited = limits is not None
+        self.winv = inverse_stiffness
+        self.sc = None if inverse_stiffness is None else np.sqrt(inverse_stiffness)
+
+    def _pull(self, q: Array, gain: Any) -> Array:
+        """The mid-range pull ``W⁻¹·gain·(θ_mid − θ)`` on the limited columns (``q`` (..., n_vars))."""
+        assert self.limits is not None
+        z = (self.limits.mids - q[..., : self.n_columns]) * (self.limits.biased * gain)
+        return z if self.winv is None else z * self.winv
 
 
 class ArrayBackend(_NumpyProblems):
     """One problem, any method, any number of effectors; ``q`` is the chain variables ``(n_vars,)``.
 
-    The evaluation holds the weighted residual ``√w·e`` and Jacobian ``√w·J``.
+    The evaluation holds the weighted residual ``√w·e`` and Jacobian ``√w·J``:
+    the position rows, then (with :class:`~ik_viewer.ik.pose_tasks.PoseTasks`)
+    the orientation rows, weighted by ``w_o``. Pole targets are a secondary
+    objective: a pull in the null space of that Jacobian (see :meth:`update`).
     """
 
     ops = SCALAR_OPS
 
+    def __init__(self, *args: Any, tasks: PoseTasks | None = None, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.tasks = tasks
+        self.secondary = tasks is not None and bool(tasks.poles)
+
     def evaluate(self, q: Array) -> _ArrayEval:
         p, J = self._evaluate(q)
-        e = self.g_flat - p
+        tasks = self.tasks
+        kp = self.g_flat.shape[-1]
+        e = self.g_flat - p[:kp]
         diff = e.reshape(self.k, 3)
         dist = np.sqrt((diff * diff).sum(axis=1))
-        merit = float(self.wk @ (dist * dist))
-        wmax = float((self.root_w * dist).max())
+        Jp = J if tasks is None else J[:kp]
         if self.sw is not None:
-            e, J = e * self.sw, J * self.sw[:, None]
-        return _ArrayEval(q, p, J, e, float(dist.max()), merit, wmax)
+            e, Jp = e * self.sw, Jp * self.sw[:, None]
+        if tasks is None or not tasks.R_world_target.size:
+            norms, w, Jw, ew = dist, self.wk, Jp, e
+        else:
+            eo, Jo, angles = tasks.orientation_rows(p, J)
+            wf = tasks.frame_weights
+            swf = np.repeat(np.sqrt(wf), 3)
+            norms = np.concatenate([dist, tasks.w_orientation * angles])
+            w = np.concatenate([self.wk, wf])
+            Jw, ew = np.vstack([Jp, Jo * swf[:, None]]), np.concatenate([e, eo * swf])
+        merit = float(w @ (norms * norms))
+        ev = _ArrayEval(q, p, Jw, ew, float(norms.max()), merit, float((np.sqrt(w) * norms).max()))
+        if self.secondary:
+            assert tasks is not None
+            sws, ev.G = tasks.swivels(p, J)
+            ev.phi = np.array([math.nan if sw is None else sw.phi for sw in sws])
+            ev.sec = math.sqrt(sum(sw.arc * sw.arc for sw in sws if sw is not None))
+            ev.merit += POLE_MERIT_WEIGHT * ev.sec * ev.sec
+        return ev
 
     def update(
-        self, ev: _ArrayEval, lam: float, gain: float, free: NDArray[np.bool_] | None
+        self, ev: _ArrayEval, lam: float, gain: float, free: NDArray[np.bool_] | None, pull: bool = True
     ) -> tuple[Array | None, bool]:
+        """``J⁺(e − Jz) + z``; with ``pull``, the poles' swivel step in the null space of ``J`` is added."""
         Jw = ev.Jw
         z = None
         if gain > 0.0 and self.limits is not None:
-            z = (self.limits.mids - ev.q[: self.n_columns]) * (self.limits.biased * gain)
+            z = self._pull(ev.q, gain)
         if free is not None:  # the DOFs dropped by the active set
             Jw = Jw.copy()
             Jw[:, free] = 0.0
             if z is not None:
                 z[free] = 0.0
         r = ev.ew if z is None else ev.ew - Jw @ z
-        d = method_step(self.method, Jw, r, lam, self.gamma_max)
+        d = weighted_step(self.method, Jw, r, lam, self.gamma_max, self.sc)
         if d is not None and z is not None:
             d = d + z
+        if d is not None and pull and ev.G is not None:
+            d = d + self._swivel_step(ev, Jw, d, free)
         return d, d is not None
+
+    def _swivel_step(self, ev: _ArrayEval, Jw: Array, d: Array, free: NDArray[np.bool_] | None) -> Array:
+        """The poles' Gauss-Newton step, exactly in the null space of ``Jw`` (task priority,
+        Siciliano and Slotine 1991): in the stiffness-scaled columns, ``ĝ = g N`` with
+        ``N = I − Jw⁺Jw``, and ``Δ = ĝᵀ(ĝĝᵀ + μ²I)⁻¹(−φ − g d)`` (``μ``: :data:`POLE_DAMPING`;
+        the swivel asked for and the step capped at :data:`POLE_MAX_STEP`), so the
+        effectors do not feel it to first order."""
+        assert ev.G is not None and ev.phi is not None
+        n = self.n_columns
+        keep = np.ones(n) if free is None else (~free) * 1.0
+        sc = keep if self.sc is None else keep * self.sc
+        defined = np.isfinite(ev.phi)
+        if not defined.any():
+            return np.zeros(n)
+        G = ev.G[defined] * sc
+        Js = Jw * sc
+        N = np.diag(keep) - np.linalg.pinv(Js, rcond=1e-10) @ Js
+        Gh = G @ N
+        want = np.clip(-ev.phi[defined] - ev.G[defined] @ d, -POLE_MAX_STEP, POLE_MAX_STEP)
+        A = Gh @ Gh.T
+        A.flat[:: A.shape[0] + 1] += POLE_DAMPING**2
+        step = (Gh.T @ np.linalg.solve(A, want)) * sc
+        # Where the limits leave the swivel little room (ĝ small), the step would grow
+        # without bound and the loop's cap would shrink the effectors' step with it.
+        return _clamp_max_abs(step, POLE_MAX_STEP)
 
     def pushed(
         self, ev: _ArrayEval, d: Array | None, free: NDArray[np.bool_] | None
@@ -341,10 +482,11 @@ class ArrayBackend(_NumpyProblems):
 
 
 class _LaneEval:
-    __slots__ = ("Jw", "err", "ew", "merit", "p", "q", "wmax")
+    __slots__ = ("Jw", "err", "ew", "merit", "p", "q", "sec", "wmax")
 
     def __init__(self, q: Array, p: Array, Jw: Array, ew: Array, err: Array, merit: Array, wmax: Array) -> None:
         self.q, self.p, self.Jw, self.ew, self.err, self.merit, self.wmax = q, p, Jw, ew, err, merit, wmax
+        self.sec = 0.0  # no secondary objective in lanes
 
 
 class LaneBackend(_NumpyProblems):
@@ -379,12 +521,12 @@ class LaneBackend(_NumpyProblems):
         return _LaneEval(q, p, J, e, dist.max(axis=1), merit, wmax)
 
     def update(
-        self, ev: _LaneEval, lam: Array, gain: Array, free: NDArray[np.bool_] | None
+        self, ev: _LaneEval, lam: Array, gain: Array, free: NDArray[np.bool_] | None, pull: bool = True
     ) -> tuple[Array, NDArray[np.bool_]]:
         Jw = ev.Jw
         z = None
         if self.limits is not None and bool(np.any(gain > 0.0)):
-            z = (self.limits.mids - ev.q[:, : self.n_columns]) * (self.limits.biased * gain[:, None])
+            z = self._pull(ev.q, gain[:, None])
         if free is not None:
             Jw = np.where(free[:, None, :], 0.0, Jw)
             if z is not None:
@@ -396,15 +538,17 @@ class LaneBackend(_NumpyProblems):
             Jb, rb = Jw[batched], ev.ew[batched]
             if z is not None:
                 rb = rb - np.einsum("lmn,ln->lm", Jb, z[batched])
-            A = Jb @ Jb.transpose(0, 2, 1)
+            Jbs = Jb if self.sc is None else Jb * self.sc
+            A = Jbs @ Jbs.transpose(0, 2, 1)
             A += (lam[batched] ** 2)[:, None, None] * np.eye(A.shape[1])
             y = np.linalg.solve(A, rb[..., None])[..., 0]
-            d[batched] = np.einsum("lmn,lm->ln", Jb, y)
+            db = np.einsum("lmn,lm->ln", Jbs, y)
+            d[batched] = db if self.sc is None else db * self.sc
         # The other methods lane by lane, with the arithmetic of ArrayBackend: sdls's
         # per-direction clamps make it sensitive to the last bit of J⁺'s input.
         for i in np.flatnonzero(~batched):
             r = ev.ew[i] if z is None else ev.ew[i] - Jw[i] @ z[i]
-            di = method_step(self.method, Jw[i], r, float(lam[i]), self.gamma_max)
+            di = weighted_step(self.method, Jw[i], r, float(lam[i]), self.gamma_max, self.sc)
             if di is None:
                 ok[i] = False
             else:

@@ -27,6 +27,12 @@ evaluate, give the Jacobian and compute the update):
        than ``stall_tolerance · min(√(Σ w|e|²), reach·√(Σ w))``
        (:func:`progress_scale`); ``stall_iterations`` slow iterations in a row
        end the attempt as stalled.
+    7. A secondary objective (pole targets: ``ev.sec``, in file units, 0 when
+       there is none) is a pull in the null space of ``J``, added with the
+       mid-range pull and dropped with it (step 5). A lane converges when its
+       effectors are within ``epsilon`` *and* ``sec < epsilon``; a lane whose
+       effectors are within ``epsilon`` but whose secondary objective can make
+       no more progress (no acceptable update, or stalled) has converged too.
 
 The loop runs over *lanes*: independent problems on one chain, each with its
 own error, step scale, active set and stop reason. A backend of one problem
@@ -81,9 +87,10 @@ class Evaluation(Protocol):
     """What the loop reads of a backend's evaluation (lane values)."""
 
     q: Any  # the values evaluated (the backend's representation)
-    err: Any  # largest effector distance, file units
-    merit: Any  # Σ w |e|²
-    wmax: Any  # largest weighted distance √w |e|
+    err: Any  # largest effector error (distance; w_o·angle for an orientation), file units
+    merit: Any  # Σ w |e|² (plus a small multiple of sec²)
+    wmax: Any  # largest weighted error √w |e|
+    sec: Any  # the secondary objective's residual, file units (0: none or met)
 
 
 class Backend(Protocol):
@@ -99,11 +106,13 @@ class Backend(Protocol):
     ops: LaneOps
     limited: bool
     n_columns: int
+    secondary: bool  # it has a secondary objective (pulled with the mid-range pull)
 
     def evaluate(self, q: Any) -> Evaluation: ...
 
-    def update(self, ev: Any, lam: Any, gain: Any, free: Any) -> tuple[Any, Any]:
-        """``J⁺(e − J z) + z`` with ``z = gain·(θ_mid − θ)``; columns outside ``free`` are zero."""
+    def update(self, ev: Any, lam: Any, gain: Any, free: Any, pull: bool) -> tuple[Any, Any]:
+        """``J⁺(e − J z) + z`` with ``z = gain·(θ_mid − θ)`` (plus, with ``pull``, the secondary
+        objective's null-space step); columns outside ``free`` are zero."""
         ...
 
     def pushed(self, ev: Any, d: Any, free: Any) -> tuple[Any, Any]:
@@ -201,7 +210,7 @@ def iterate(
     # Lane masks combine with & and |; "x ^ True" is "not x" for Python bools and
     # numpy bool arrays alike. Reasons change only where a lane stops.
     while True:
-        done = live & (ev.err < eps)
+        done = live & (ev.err < eps) & (ev.sec < eps)
         if any_(done):
             reason = where(done, CONVERGED, reason)
         live = live & (done ^ True) & (it < budget)
@@ -218,7 +227,7 @@ def iterate(
         for with_bias in (True, False):
             gain = bias_gain(cfg, ev.err, reach, ops) * bias_on if with_bias else no_gain
             free = None
-            d, ok = update(ev, lam, gain, free)
+            d, ok = update(ev, lam, gain, free, with_bias)
             dropped = none
             if backend.limited:
                 for _ in range(backend.n_columns + 1):  # the active set
@@ -227,7 +236,7 @@ def iterate(
                     if not any_(pushed):
                         break
                     dropped = dropped | pushed
-                    d, ok = update(ev, lam, gain, free)
+                    d, ok = update(ev, lam, gain, free, with_bias)
             idle = trying ^ True
             ok_last = (trying & ok) | (ok_last & idle)
             dropped_last = (trying & dropped) | (dropped_last & idle)
@@ -242,20 +251,21 @@ def iterate(
                 accepted = accepted | good
                 pending = pending & (good ^ True)
                 scale = scale * 0.5
-            trying = trying & (accepted ^ True) & (gain > 0.0)
+            trying = trying & (accepted ^ True) & ((gain > 0.0) | backend.secondary)
             if not any_(trying):
                 break
         failed = live & (accepted ^ True)
         if any_(failed):  # no update (pinv: singular), or none that lowers the error
-            reason = where(failed, where(ok_last, STALLED, where(dropped_last, STALLED, SINGULAR)), reason)
+            stuck = where(ok_last, STALLED, where(dropped_last, STALLED, SINGULAR))
+            reason = where(failed, where(ev.err < eps, CONVERGED, stuck), reason)
         it = it + accepted
         merit_root = sqrt(ev.merit)
         is_slow = merit_root - sqrt(evn.merit) < cfg.stall_tolerance * progress_scale(merit_root, reach_w, ops)
         slow = (slow + 1) * is_slow  # read only where the lane moved
         ev = evn
         trace.append((ev.err, accepted))
-        stalled = accepted & (slow >= cfg.stall_iterations) & (ev.err >= eps)
+        stalled = accepted & (slow >= cfg.stall_iterations) & ((ev.err >= eps) | (ev.sec >= eps))
         if any_(stalled):
-            reason = where(stalled, STALLED, reason)
+            reason = where(stalled, where(ev.err < eps, CONVERGED, STALLED), reason)
         live = accepted & (stalled ^ True)
     return Run(ev, err0, reason, trace)

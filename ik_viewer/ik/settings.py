@@ -61,6 +61,17 @@ class IKSettings:
             target, to the reach far from it or out of reach).
         stall_iterations: This many slow iterations in a row end an attempt.
         seed: Seed of the re-seeding random generator; solves are deterministic.
+        orientation_weight: What one radian of an orientation target's error
+            weighs against a position error, in metres per radian (converted to
+            file units with the skeleton's scale, :func:`~ik_viewer.metres_per_unit`): the
+            orientation rows are ``w_o·a_i``, the error ``w_o·|ω|`` is compared
+            with ``epsilon``. 0.1 m/rad: one radian counts as 10 cm (about a
+            hand's length), so ``epsilon`` of 1e-3 CMU units is about 0.03°.
+        spine_stiffness: Default stiffness of the spine bones
+            (:func:`~ik_viewer.ik.stiffness.spine_bones`), >= 1 (1: as stiff as
+            every other DOF). A DOF of stiffness ``k`` gets ``1/k`` of the
+            update it would otherwise get (weighted least squares), so a hand
+            drag moves the arm first and the spine only when the arm cannot reach.
     """
 
     method: str = "dls"
@@ -76,6 +87,8 @@ class IKSettings:
     stall_tolerance: float = 1e-3
     stall_iterations: int = 3
     seed: int = 0
+    orientation_weight: float = 0.1
+    spine_stiffness: float = 20.0
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:
@@ -113,6 +126,14 @@ class IKSettings:
             _is_int(self.stall_iterations) and self.stall_iterations >= 1,
             f"stall_iterations must be an integer >= 1, got {self.stall_iterations}",
         )
+        _check(
+            self.orientation_weight > 0.0 and math.isfinite(self.orientation_weight),
+            f"orientation_weight must be > 0 (metres per radian), got {self.orientation_weight}",
+        )
+        _check(
+            self.spine_stiffness >= 1.0 and math.isfinite(self.spine_stiffness),
+            f"spine_stiffness must be >= 1, got {self.spine_stiffness}",
+        )
 
 
 @dataclass(frozen=True)
@@ -124,7 +145,9 @@ class IKResult:
             original framework's "stable").
         iterations: Update steps taken, restarts included (0 when the start
             pose had already converged).
-        error: Final largest effector distance, file units.
+        error: Final largest effector error, file units: a position target's
+            distance, or ``w_o·angle`` for an orientation target (see
+            ``IKSettings.orientation_weight``).
         pose: The solved pose (a new object; the input pose is untouched).
         history: After each iteration, in order, the lowest error (largest
             effector distance, file units) reached so far in this solve;
@@ -137,8 +160,14 @@ class IKResult:
             progress: out of reach, or stuck and out of restarts) or
             ``"singular"`` (``pinv`` only: ``JJᵀ`` is singular).
         initial_error: Largest effector distance at the start pose, file units.
-        positions: Final end point of each effector, ``{bone: (x, y, z)}``.
+        positions: Final end point of each effector, ``{bone: (x, y, z)}``
+            (orientation-only effectors included).
         restarts: Re-seeds used.
+        orientation_errors: Per orientation target, the angle left between the
+            bone's frame and its target, radians, ``{bone: angle}``.
+        pole_errors: Per pole target, the elbow's swivel angle from the pole's
+            plane, radians, ``{bone: |φ|}`` (NaN where undefined: a straight
+            limb, or a pole on the limb's axis).
     """
 
     converged: bool
@@ -150,3 +179,5 @@ class IKResult:
     initial_error: float
     positions: Mapping[str, tuple[float, float, float]] = field(default_factory=dict)
     restarts: int = 0
+    orientation_errors: Mapping[str, float] = field(default_factory=dict)
+    pole_errors: Mapping[str, float] = field(default_factory=dict)

@@ -33,13 +33,16 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ik_viewer.errors import IKViewerError, SettingsError
-from ik_viewer.skeleton import Pose, Skeleton
+from ik_viewer.errors import ChainError, IKViewerError, SettingsError
+from ik_viewer.fk import bone_frames
+from ik_viewer.skeleton import Pose, Skeleton, metres_per_unit
 
 from .backends import ArrayBackend, FloatBackend, LaneBackend, Limits
-from .chain import Chain, build_chain, pose_values
+from .chain import PLAIN, Chain, KernelOutputs, build_chain, pose_values
 from .loop import iterate
+from .pose_tasks import PoleTask, PoseTasks, orientation_error, swivel_angle
 from .settings import REASONS, IKResult, IKSettings
+from .stiffness import inverse_stiffness
 
 _DEFAULT = IKSettings()
 _FIELDS = frozenset(f.name for f in fields(IKSettings))
@@ -114,11 +117,87 @@ def _weights(skel: Skeleton, chain: Chain, weights: Mapping[str, float] | None) 
     return None if chain.serial else np.array(w)
 
 
+def _rotation(name: str, value: object) -> tuple[float, ...]:
+    """An orientation target as 9 floats, row-major, checked to be a rotation."""
+    try:
+        R = np.array(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise IKViewerError(f"orientation of {name!r} must be a 3x3 rotation matrix, got {value!r}") from None
+    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
+        raise IKViewerError(f"orientation of {name!r} must be a finite 3x3 rotation matrix, got shape {R.shape}")
+    if np.abs(R @ R.T - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0.0:
+        raise IKViewerError(f"orientation of {name!r} is not a rotation (RRᵀ ≠ I or det < 0)")
+    return tuple(R.reshape(9).tolist())
+
+
+@dataclass(frozen=True)
+class _Goals:
+    """One problem's targets, in the chain's effector order (position targets first).
+
+    Attributes:
+        position: Per position target, ``(x, y, z)`` (the first effectors).
+        frames: Per orientation target, ``(effector row, R_world_target as 9 floats)``.
+        poles: Per pole, ``(pole bone, elbow slot, root slot or -1, effector row, pole point)``.
+        outputs: What the kernel must compute for them.
+    """
+
+    position: list[tuple[float, float, float]]
+    frames: list[tuple[int, tuple[float, ...]]]
+    poles: list[tuple[int, int, int, int, tuple[float, float, float]]]
+    outputs: KernelOutputs
+
+
+def _effector_names(
+    skel: Skeleton, targets: Mapping[str, ArrayLike], orientations: Mapping[str, ArrayLike] | None
+) -> list[str]:
+    """The chain's effectors: the position targets, then the bones with an orientation only."""
+    names = list(targets)
+    have = {skel.index(n) for n in names}
+    for n in orientations or {}:
+        if skel.index(n) not in have:
+            names.append(n)
+            have.add(skel.index(n))
+    return names
+
+
+def _goals(
+    skel: Skeleton,
+    chain: Chain,
+    targets: Mapping[str, ArrayLike],
+    orientations: Mapping[str, ArrayLike] | None,
+    poles: Mapping[str, ArrayLike] | None,
+) -> _Goals:
+    position = [_target(n, v) for n, v in targets.items()]
+    row_of = {b: r for r, b in enumerate(chain.effectors)}
+    frames = [(row_of[skel.index(n)], _rotation(n, R)) for n, R in (orientations or {}).items()]
+    slot_of = {b: k for k, b in enumerate(chain.bones)}
+    pole_list = []
+    for name, point in (poles or {}).items():
+        bone = skel.bone(name)
+        parent = bone.parent
+        if parent <= 0 or parent not in slot_of:
+            raise ChainError(
+                f"pole on {bone.name!r}: its joint (the start of {bone.name!r}) must be moved by the chain; "
+                f"pick a bone whose parent is in the chain (start {skel.bones[chain.start].name!r})"
+            )
+        rows = [r for r in range(len(position)) if bone.index in skel.ancestors(chain.effectors[r])]
+        if not rows:
+            raise ChainError(f"pole on {bone.name!r} needs a position target on {bone.name!r} or a bone below it")
+        grand = skel.bones[parent].parent
+        pole_list.append((bone.index, slot_of[parent], slot_of.get(grand, -1), rows[0], _target(f"pole {name}", point)))
+    points = tuple(dict.fromkeys(k for _, e, g, _, _ in pole_list for k in (e, g) if k >= 0))
+    outputs = KernelOutputs(points=points, frames=tuple(r for r, _ in frames))
+    return _Goals(position, frames, pole_list, PLAIN if outputs.plain else outputs)
+
+
 def solve_ik(
     skel: Skeleton,
     pose: Pose | ArrayLike,
     targets: Mapping[str, ArrayLike],
     *,
+    orientations: Mapping[str, ArrayLike] | None = None,
+    poles: Mapping[str, ArrayLike] | None = None,
+    stiffness: Mapping[str, float] | None = None,
     start: str | None = None,
     locked: Mapping[str, Iterable[str]] | None = None,
     weights: Mapping[str, float] | None = None,
@@ -126,7 +205,7 @@ def solve_ik(
     backend: str | None = None,
     **overrides: Any,
 ) -> IKResult:
-    """Move the chain so that each effector's end point reaches its target.
+    """Move the chain so that each effector reaches its position and orientation targets.
 
     Pure: the input pose is not changed; the result holds a new pose.
 
@@ -135,63 +214,104 @@ def solve_ik(
         pose: Start pose (a :class:`Pose` or ``(n_dofs,)`` radians), for
             example the last solved pose when dragging.
         targets: ``{effector bone: (x, y, z)}``, world coordinates in file units.
-            Several effectors are solved together (stacked Jacobian).
+            Several effectors are solved together (stacked Jacobian). May be
+            empty when ``orientations`` are given.
+        orientations: ``{effector bone: R_world_target (3, 3)}``: the wanted world
+            rotation of the bone's frame ``G_b·C_b`` (at rest ``C_b``, its ASF axis
+            frame), with or without a position target for the same bone. The
+            error is the axis-angle vector ``log(R_world_target·(G_b C_b)ᵀ)``,
+            weighted by ``IKSettings.orientation_weight``.
+        poles: ``{bone: (x, y, z)}``: the joint at the bone's start (an elbow or a
+            knee: ``"rradius"``, ``"ltibia"``) bends towards the point; it comes to
+            lie in the plane through the limb's root (the start of the bone's
+            parent: shoulder or hip), the target of the effector below it and the
+            pole, on the pole's side. A secondary objective, in the null space of
+            the effectors' Jacobian: it never costs an effector its target. Needs
+            a position target on the bone or below it.
+        stiffness: ``{bone: k > 0}``: each DOF of the bone gets ``1/k`` of the
+            motion (weighted least squares); replaces the default of those bones
+            (:func:`~ik_viewer.ik.stiffness.default_stiffness`: the spine bones
+            ``IKSettings.spine_stiffness``, the others 1).
         start: The last movable bone, an ancestor of every effector (default:
             the root). See :func:`chain_start_bones`.
         locked: ``{bone: {"rx", ...}}``: DOFs that must not move; an empty set
             locks every DOF of the bone.
         weights: ``{effector bone: weight > 0}``, default 1: the solver
-            minimises ``Σ w_r |target_r − p_r|²``.
+            minimises ``Σ w_r (|target_r − p_r|² + w_o²|ω_r|²)``. Effector
+            weights, not DOF weights (those are ``stiffness``).
         settings: Base settings (default ``IKSettings()``).
         backend: Force the backend, one of :data:`BACKENDS` (``"float"``: one
-            effector with ``dls``; ``"numpy"``: one effector); None chooses by
-            chain size and method. For tests and benchmarks.
+            effector with ``dls``, no poles; ``"numpy"``: one effector, positions
+            only); None chooses by chain size, method and targets. For tests and
+            benchmarks.
         **overrides: :class:`IKSettings` fields (``method``, ``step``,
             ``epsilon``, ``max_iterations``, ``limits``, ``damping``,
-            ``root_translation``, ``restarts``, ...) that replace those of
-            ``settings``; None keeps the setting.
+            ``root_translation``, ``orientation_weight``, ``spine_stiffness``,
+            ``restarts``, ...) that replace those of ``settings``; None keeps
+            the setting.
 
     Returns:
-        An :class:`IKResult`.
+        An :class:`IKResult` (``orientation_errors`` and ``pole_errors`` in radians).
 
     Raises:
         BoneNameError: An unknown bone or DOF (the message lists valid names).
-        ChainError: ``start`` is not an ancestor of every effector.
-        SettingsError: A setting, weight or backend out of range.
-        IKViewerError: A target that is not three finite numbers, or a pose of
-            the wrong length.
+        ChainError: ``start`` is not an ancestor of every effector; a pole whose
+            joint the chain does not move, or with no position target below it.
+        SettingsError: A setting, weight, stiffness or backend out of range.
+        IKViewerError: A target that is not three finite numbers, an
+            orientation that is not a rotation, or a pose of the wrong length.
     """
     cfg = _settings(settings, overrides)
-    chain = build_chain(skel, targets, start, locked, cfg.root_translation)
-    goal = [_target(n, v) for n, v in targets.items()]
+    chain = build_chain(skel, _effector_names(skel, targets, orientations), start, locked, cfg.root_translation)
+    goals = _goals(skel, chain, targets, orientations, poles)
     w = _weights(skel, chain, weights)
-    kind = _backend_kind(chain, cfg, backend)
-    return _solve(chain, pose_values(skel, pose), goal, w, cfg, kind)
+    winv = inverse_stiffness(chain, cfg.spine_stiffness, stiffness)
+    kind = _backend_kind(chain, cfg, backend, goals)
+    return _solve(chain, pose_values(skel, pose), goals, w, winv, cfg, kind)
 
 
-def _backend_kind(chain: Chain, cfg: IKSettings, backend: str | None) -> str:
+def _backend_kind(chain: Chain, cfg: IKSettings, backend: str | None, goals: _Goals) -> str:
+    plain = goals.outputs.plain
     if backend is None:
-        if chain.use_numpy():
+        if chain.use_numpy() and plain:
             return "numpy"
-        return "float" if chain.serial and cfg.method == "dls" else "python"
+        return "float" if chain.serial and cfg.method == "dls" and not goals.poles else "python"
     if backend not in BACKENDS:
         raise SettingsError(f"backend must be one of {', '.join(BACKENDS)} or None, got {backend!r}")
     if backend != "python" and not chain.serial:
         raise SettingsError(f"the {backend} backend takes a single effector")
     if backend == "float" and cfg.method != "dls":
         raise SettingsError(f"the float backend takes method 'dls', got {cfg.method!r}")
+    if backend == "float" and goals.poles:
+        raise SettingsError("the float backend takes no pole targets")
+    if backend == "numpy" and not plain:
+        raise SettingsError("the numpy backend takes position targets only")
     return backend
+
+
+def units_per_metre(chain: Chain) -> float:
+    """File length units per metre of the chain's skeleton (:func:`~ik_viewer.metres_per_unit` of its rest height)."""
+    u = chain._compiled.get("units_per_metre")
+    if u is None:
+        skel = chain.skeleton
+        rest = bone_frames(skel, skel.rest_pose().values)
+        height = float(np.ptp(np.concatenate([rest.start_world, rest.end_world])[:, 1]))
+        u = 1.0 / metres_per_unit(skel, height)
+        chain._compiled["units_per_metre"] = u
+    return u  # type: ignore[return-value]
 
 
 def _solve(
     chain: Chain,
     values: NDArray[np.float64],
-    goal: list[tuple[float, float, float]],
+    goals: _Goals,
     w: NDArray[np.float64] | None,
+    winv: NDArray[np.float64] | None,
     cfg: IKSettings,
     kind: str,
 ) -> IKResult:
     skel = chain.skeleton
+    goal = goals.position
     lst = values.tolist()
     q0 = [lst[j] for j in chain.var_dofs]
     n = chain.n_columns
@@ -209,13 +329,29 @@ def _solve(
     # arm takes hundreds of iterations to straighten; there λ stops growing at
     # damping·reach. Within reach it is the plain error-scaled damping.
     lam_cap = math.inf if within or reach <= 0.0 else reach
-    sqrt_sum_w = math.sqrt(len(goal) if w is None else float(w.sum()))
+    w_eff = np.ones(len(chain.effectors)) if w is None else w
+    w_tasks = float(w_eff[: len(goal)].sum()) + sum(float(w_eff[r]) for r, _ in goals.frames)
+    sqrt_sum_w = math.sqrt(w_tasks)
+    w_o = cfg.orientation_weight * units_per_metre(chain) if goals.frames else 0.0
+    outputs = goals.outputs
 
-    backend: FloatBackend | ArrayBackend
     to_q: Callable[[list[float]], Any]
     if kind == "float":
         limits = None if lo is None or hi is None else (lo, hi, mids)
-        backend = FloatBackend(chain.python_kernel(), base, lst, q0[n:], goal[0], limits)
+        R_t = goals.frames[0][1] if goals.frames else None
+        inv_k = None if winv is None else winv.tolist()
+        backend: FloatBackend | ArrayBackend = FloatBackend(
+            chain.python_kernel(outputs),
+            base,
+            lst,
+            q0[n:],
+            goal[0] if goal else None,
+            limits,
+            R_world_target=R_t,
+            w_orientation=w_o,
+            inverse_stiffness=inv_k,
+        )
+        backends = (backend, backend)
 
         def to_q(q: list[float]) -> Any:
             return q[:n]
@@ -231,35 +367,73 @@ def _solve(
                 return p, J  # type: ignore[return-value]
 
         else:
-            kern = chain.python_kernel()
+            kern = chain.python_kernel(outputs)
             dense = chain.dense_jacobian
 
             def evaluate(q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
                 p, jac = kern(q.tolist(), base, lst, True)
-                return np.array(p), dense(jac)  # type: ignore[return-value]
+                return np.array(p), dense(jac, outputs)  # type: ignore[return-value]
 
         limits_a = None if lo is None else Limits.widened(lo, hi, mids, np.array(q0[:n]))  # type: ignore[arg-type]
-        backend = ArrayBackend(evaluate, n, np.array(goal), w, limits_a, cfg.method, cfg.max_joint_step)
+        k_pos = len(goal)
+        w_pos = None if w is None else w[:k_pos]
+        goal_a = np.array(goal, dtype=np.float64).reshape(k_pos, 3)
+        args = (evaluate, n, goal_a, w_pos, limits_a, cfg.method, cfg.max_joint_step, winv)
+
+        def numpy_backend(with_poles: bool) -> ArrayBackend:
+            if outputs.plain:
+                return ArrayBackend(*args)
+            frame_w = np.array([w_eff[r] for r, _ in goals.frames])
+            pole_tasks = tuple(
+                PoleTask(
+                    outputs.points.index(e),
+                    outputs.points.index(g) if g >= 0 else -1,
+                    (base[9], base[10], base[11]),
+                    goal[r],
+                    c,
+                )
+                for _, e, g, r, c in (goals.poles if with_poles else [])
+            )
+            tasks = PoseTasks(
+                k_pos,
+                len(chain.effectors),
+                len(outputs.points),
+                np.array([R for _, R in goals.frames]).reshape(-1, 3, 3),
+                frame_w,
+                w_o,
+                pole_tasks,
+            )
+            return ArrayBackend(*args, tasks=tasks)
+
+        backend = numpy_backend(True)
+        backends = (backend, numpy_backend(False) if goals.poles else backend)
         to_q = np.array
 
-    def attempt(q: list[float], budget: int) -> _Attempt:
+    def attempt(b: FloatBackend | ArrayBackend, q: list[float], budget: int) -> _Attempt:
         run = iterate(
-            backend, to_q(q), cfg, budget=budget, reach=reach, sqrt_sum_w=sqrt_sum_w, lam_cap=lam_cap, bias_on=bias_on
+            b, to_q(q), cfg, budget=budget, reach=reach, sqrt_sum_w=sqrt_sum_w, lam_cap=lam_cap, bias_on=bias_on
         )
-        q_vars, p = backend.finish(run.ev)
+        q_vars, p = b.finish(run.ev)
         history = [e for e, moved in run.trace if moved]
         return _Attempt(q_vars, p, run.ev.err, history, REASONS[run.reason], run.err0)
 
-    best = attempt(q0, cfg.max_iterations)
+    best = attempt(backend, q0, cfg.max_iterations)
     initial_error = best.err0
     history = best.history
+    if best.reason != "converged" and backends[1] is not backend and len(history) < cfg.max_iterations:
+        # The poles are secondary: an attempt they kept from converging is finished without them.
+        last = attempt(backends[1], best.q, cfg.max_iterations - len(history))
+        history = history + last.history
+        if last.err <= best.err:
+            best = last
+    backend = backends[1]
     used = 0
     if best.reason == "stalled" and cfg.restarts > 0 and within:
         history = list(history)
         rng = np.random.default_rng(cfg.seed)
         last = best
         while last.reason == "stalled" and used < cfg.restarts and len(history) < cfg.max_iterations:
-            last = attempt(_reseed(best.q, n, lo, hi, rng), cfg.max_iterations - len(history))
+            last = attempt(backend, _reseed(best.q, n, lo, hi, rng), cfg.max_iterations - len(history))
             used += 1
             # history holds the best error so far, so it never rises and ends at the
             # returned error; a re-seed that takes no step is not a solve to return.
@@ -271,7 +445,29 @@ def _solve(
                 best = last
     out = values.copy()
     out[chain.var_dofs] = best.q
-    return _result(skel, chain, out, best.p, best.err, history, best.reason, initial_error, used)
+    return _result(skel, chain, out, best.p, best.err, history, best.reason, initial_error, used, goals, base)
+
+
+def _task_errors(
+    skel: Skeleton, chain: Chain, p: tuple[float, ...], goals: _Goals, base: tuple[float, ...]
+) -> tuple[dict[str, float], dict[str, float]]:
+    """``(orientation angle per bone, pole swivel |φ| per bone)``, radians, from the kernel's final outputs."""
+    names = skel.bone_names
+    k, pts = len(chain.effectors), goals.outputs.points
+    top = 3 * (k + len(pts))
+    orient = {}
+    for f, (r, R) in enumerate(goals.frames):
+        w = orientation_error(R, p[top + 9 * f : top + 9 * f + 9])
+        orient[names[chain.effectors[r]]] = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+    poles = {}
+    for bone, e, g, r, c in goals.poles:
+
+        def point(i: int) -> tuple[float, ...]:
+            return p[3 * (k + pts.index(i)) : 3 * (k + pts.index(i)) + 3]
+
+        phi = swivel_angle(point(g) if g >= 0 else base[9:12], goals.position[r], c, point(e))
+        poles[names[bone]] = math.nan if phi is None else abs(phi)
+    return orient, poles
 
 
 def _result(
@@ -284,9 +480,12 @@ def _result(
     reason: str,
     initial_error: float,
     restarts: int,
+    goals: _Goals | None = None,
+    base: tuple[float, ...] = (),
 ) -> IKResult:
     names = skel.bone_names
     positions = {names[e]: (p[3 * r], p[3 * r + 1], p[3 * r + 2]) for r, e in enumerate(chain.effectors)}
+    orient, poles = ({}, {}) if goals is None or goals.outputs.plain else _task_errors(skel, chain, p, goals, base)
     return IKResult(
         converged=reason == "converged",
         iterations=len(history),
@@ -297,6 +496,8 @@ def _result(
         initial_error=initial_error,
         positions=positions,
         restarts=restarts,
+        orientation_errors=orient,
+        pole_errors=poles,
     )
 
 
@@ -308,6 +509,7 @@ def solve_ik_batch(
     start: str | None = None,
     locked: Mapping[str, Iterable[str]] | None = None,
     weights: Mapping[str, float] | None = None,
+    stiffness: Mapping[str, float] | None = None,
     settings: IKSettings | None = None,
     **overrides: Any,
 ) -> list[IKResult]:
@@ -321,7 +523,8 @@ def solve_ik_batch(
         skel: The skeleton.
         poses: ``(L, n_dofs)`` start poses, radians (for example the frames of a clip).
         targets: ``{effector bone: (L, 3) or (3,)}``, world, file units.
-        start, locked, weights, settings, **overrides: As for :func:`solve_ik`.
+        start, locked, weights, stiffness, settings, **overrides: As for :func:`solve_ik`
+            (position targets only: no orientation or pole targets here).
 
     Returns:
         One :class:`IKResult` per row (``restarts`` always 0).
@@ -365,7 +568,8 @@ def solve_ik_batch(
             J[i] = dense(jac)
         return P, J
 
-    backend = LaneBackend(evaluate, n, goal, w, limits, cfg.method, cfg.max_joint_step)
+    winv = inverse_stiffness(chain, cfg.spine_stiffness, stiffness)
+    backend = LaneBackend(evaluate, n, goal, w, limits, cfg.method, cfg.max_joint_step, winv)
     run = iterate(
         backend,
         Q0,
@@ -404,7 +608,8 @@ def _within_reach(
     root = chain.slots[0]
     if root.is_root:
         pivot = [c + (q0[v] if v >= 0 else 0.0) for c, v in zip(pivot, root.t_vars, strict=True)]
-    return all(math.dist(g, pivot) <= reach * (1.0 + 1e-9) for g, reach in zip(goal, chain.reach, strict=True))
+    reaches = chain.reach[: len(goal)]  # the position targets come first
+    return all(math.dist(g, pivot) <= reach * (1.0 + 1e-9) for g, reach in zip(goal, reaches, strict=True))
 
 
 def _reseed(

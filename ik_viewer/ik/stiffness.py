@@ -1,0 +1,101 @@
+"""Per-DOF stiffness: which bones are stiff by default, and the solver's column weights.
+
+A DOF of stiffness ``k`` (>= 1 by default, any value > 0 allowed) enters the
+solve as a weighted least-squares column: the update minimises
+``Σ k_j Δθ_j²`` among the updates that reach the target (damped, for ``dls``),
+so it gets ``1/k`` of the motion a unit-stiffness DOF of the same effect gets.
+Stiff DOFs still move when nothing else can reach.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ik_viewer.errors import SettingsError
+from ik_viewer.skeleton import Skeleton
+
+from .chain import Chain
+
+#: The spine and neck bones of the CMU (and VICON) skeletons, by name.
+CMU_SPINE = ("lowerback", "upperback", "thorax", "lowerneck", "upperneck")
+#: The number of leaf bones a bone's subtree must hold to be a spine bone (arms and head branch above it).
+SPINE_MIN_LEAVES = 3
+
+
+def spine_bones(skel: Skeleton) -> tuple[str, ...]:
+    """The skeleton's spine bones, stiff by default.
+
+    By name when the skeleton has the CMU spine (``lowerback``, ``upperback``,
+    ``thorax``, ``lowerneck``, ``upperneck``); otherwise by place in the
+    hierarchy: every bone other than the root whose subtree holds at least
+    :data:`SPINE_MIN_LEAVES` leaves (the chain from the hips up to where the
+    arms and the neck branch off; a limb holds one or two).
+    """
+    named = tuple(skel.bones[i].name for i in (skel.find(n) for n in CMU_SPINE) if i is not None)
+    if skel.find("lowerback") is not None and skel.find("thorax") is not None:
+        return named
+    leaves = [0] * len(skel.bones)
+    for i in reversed(skel.fk_order):  # children before parents
+        b = skel.bones[i]
+        if not skel.children(i):
+            leaves[i] = 1
+        if b.parent >= 0:
+            leaves[b.parent] += leaves[i]
+    return tuple(b.name for b in skel.bones[1:] if leaves[b.index] >= SPINE_MIN_LEAVES and b.dofs)
+
+
+def default_stiffness(skel: Skeleton, spine: float) -> dict[str, float]:
+    """``{bone: stiffness}`` the solver uses when none is given: ``spine`` for each of
+    :func:`spine_bones` (``IKSettings.spine_stiffness``), 1 for every other bone (not listed)."""
+    return {} if spine == 1.0 else dict.fromkeys(spine_bones(skel), float(spine))
+
+
+def _checked(skel: Skeleton, stiffness: Mapping[str, float]) -> dict[int, float]:
+    out: dict[int, float] = {}
+    for name, v in stiffness.items():
+        i = skel.index(name)
+        try:
+            k = float(v)
+        except (TypeError, ValueError):
+            raise SettingsError(f"stiffness of {name!r} must be a number > 0, got {v!r}") from None
+        if not (k > 0.0 and math.isfinite(k)):
+            raise SettingsError(f"stiffness of {name!r} must be > 0, got {v}")
+        out[i] = k
+    return out
+
+
+def inverse_stiffness(chain: Chain, spine: float, stiffness: Mapping[str, float] | None) -> NDArray[np.float64] | None:
+    """``1/k`` per column of the chain ``(n,)``, or None when every column has ``k = 1``.
+
+    Args:
+        chain: The chain.
+        spine: The default stiffness of the spine bones.
+        stiffness: ``{bone: k}`` that replace the defaults for those bones (names
+            checked, any bone of the skeleton).
+
+    Raises:
+        BoneNameError: An unknown bone.
+        SettingsError: A value that is not a finite number > 0.
+    """
+    key = ("inverse_stiffness", spine)
+    default = chain._compiled.get(key)
+    if default is None:
+        default = _checked(chain.skeleton, default_stiffness(chain.skeleton, spine))
+        chain._compiled[key] = default
+    per_bone: dict[int, float] = default  # type: ignore[assignment]
+    if stiffness:
+        per_bone = {**per_bone, **_checked(chain.skeleton, stiffness)}
+    if not per_bone:
+        return None
+    skel = chain.skeleton
+    bone_of = chain._compiled.get("column_bones")
+    if bone_of is None:
+        owner = {b.dof_start + k: b.index for b in skel.bones for k in range(len(b.dofs))}
+        bone_of = [owner[int(j)] for j in chain.dofs]
+        chain._compiled["column_bones"] = bone_of
+    k = np.array([per_bone.get(b, 1.0) for b in bone_of])  # type: ignore[attr-defined]
+    return None if bool(np.all(k == 1.0)) else 1.0 / k
