@@ -123,33 +123,50 @@ class Limits:
 # --------------------------------------------------------------------------- one effector, floats
 
 
-def _solve_spd(A: list[list[float]], r: list[float]) -> list[float] | None:
-    """``A⁻¹ r`` for a small symmetric positive definite ``A`` (Cholesky, Python floats);
-    None when ``det A ≤ 1e-12·(trace A)^m`` (singular for the solver)."""
-    m = len(r)
-    L = [[0.0] * m for _ in range(m)]
-    det = 1.0
-    for i in range(m):
-        Li = L[i]
-        for j in range(i + 1):
-            Lj = L[j]
-            v = A[i][j] - sum(map(mul, Li[:j], Lj[:j]))
-            if i == j:
-                if not v > 0.0:
-                    return None
-                det *= v
-                Li[i] = math.sqrt(v)
-            else:
-                Li[j] = v / Lj[j]
-    trace = sum(A[i][i] for i in range(m))
-    if not det > 1e-12 * trace**m:
+def _inverse3(A: Sequence[Sequence[float]]) -> list[list[float]] | None:
+    """The inverse of a 3x3 symmetric positive definite ``A`` (upper triangle read), by
+    its adjugate; None when ``det A ≤ 1e-12·(trace A)³`` (singular for the solver)."""
+    (a00, a01, a02), (_, a11, a12), (_, _, a22) = A
+    c00 = a11 * a22 - a12 * a12
+    c01 = a02 * a12 - a01 * a22
+    c02 = a01 * a12 - a02 * a11
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    if not det > 1e-12 * (a00 + a11 + a22) ** 3:
         return None
-    y = [0.0] * m
-    for i in range(m):
-        y[i] = (r[i] - sum(map(mul, L[i][:i], y[:i]))) / L[i][i]
-    for i in reversed(range(m)):
-        y[i] = (y[i] - sum(L[k][i] * y[k] for k in range(i + 1, m))) / L[i][i]
-    return y
+    c11 = a00 * a22 - a02 * a02
+    c12 = a01 * a02 - a00 * a12
+    c22 = a00 * a11 - a01 * a01
+    return [[c00 / det, c01 / det, c02 / det], [c01 / det, c11 / det, c12 / det], [c02 / det, c12 / det, c22 / det]]
+
+
+def _solve_normal(
+    rows: list[list[float]], r: list[float], lam2: float, winv: list[float] | None, winv_array: Array | None
+) -> list[float] | None:
+    """``W⁻¹Jᵀ(JW⁻¹Jᵀ + λ²I)⁻¹r`` for 3 rows (Python floats, the adjugate) or 6
+    (position and orientation: numpy, cheaper at that size than 21 Python dot
+    products); None when the system is singular (only possible with ``λ = 0``)."""
+    if len(rows) != 3:
+        J = np.array(rows)
+        Js = J if winv_array is None else J * winv_array
+        A = Js @ J.T
+        A.flat[:: A.shape[0] + 1] += lam2
+        # λ > 0: A's eigenvalues are at least λ², it is regular
+        if lam2 <= 0.0 and not np.linalg.det(A) > 1e-12 * float(np.trace(A)) ** A.shape[0]:
+            return None
+        return (np.linalg.solve(A, np.array(r)) @ Js).tolist()
+    scaled = rows if winv is None else [list(map(mul, row, winv)) for row in rows]  # J W⁻¹
+    jx, jy, jz = rows
+    sx, sy, sz = scaled
+    A3 = [
+        [sum(map(mul, sx, jx)) + lam2, sum(map(mul, sx, jy)), sum(map(mul, sx, jz))],
+        [0.0, sum(map(mul, sy, jy)) + lam2, sum(map(mul, sy, jz))],
+        [0.0, 0.0, sum(map(mul, sz, jz)) + lam2],
+    ]
+    inv = _inverse3(A3)
+    if inv is None:
+        return None
+    y0, y1, y2 = (sum(map(mul, row, r)) for row in inv)
+    return [x * y0 + v * y1 + w * y2 for x, v, w in zip(sx, sy, sz, strict=True)]
 
 
 class _FloatEval:
@@ -169,7 +186,8 @@ class FloatBackend:
     The effector has a position target, an orientation target or both: 3 or 6
     rows. With stiffness, the update is the weighted damped least squares
     ``W⁻¹Jᵀ(JW⁻¹Jᵀ + λ²I)⁻¹r`` (``W`` the diagonal of the stiffnesses) and the
-    mid-range pull is ``W⁻¹z``. ``(JW⁻¹Jᵀ + λ²I)`` is solved by Cholesky; a
+    mid-range pull is ``W⁻¹z``. ``(JW⁻¹Jᵀ + λ²I)`` is 3x3 and inverted by its
+    adjugate (6x6 with an orientation: numpy, :func:`_solve_normal`); a
     singular one (only possible with ``λ = 0``) means no update.
     """
 
@@ -204,6 +222,7 @@ class FloatBackend:
         self.R_target = None if R_world_target is None else tuple(R_world_target)
         self.w_o = w_orientation
         self.winv = None if inverse_stiffness is None else list(inverse_stiffness)
+        self.winv_array = None if inverse_stiffness is None else np.array(inverse_stiffness)
 
     def evaluate(self, theta: list[float]) -> _FloatEval:
         p, rows = self.kernel(theta + self.fixed, self.base, self.values, True)
@@ -243,18 +262,9 @@ class FloatBackend:
         r = ev.e
         if z is not None:
             r = [ri - sum(map(mul, row, z)) for ri, row in zip(r, rows, strict=True)]
-        scaled = rows if winv is None else [list(map(mul, row, winv)) for row in rows]  # J W⁻¹
-        lam2 = lam * lam
-        m = len(rows)
-        A = [[0.0] * m for _ in range(m)]
-        for i in range(m):
-            for j in range(i + 1):
-                A[i][j] = A[j][i] = sum(map(mul, scaled[i], rows[j]))
-            A[i][i] += lam2
-        y = _solve_spd(A, r)
-        if y is None:
+        d = _solve_normal(rows, r, lam * lam, winv, self.winv_array)
+        if d is None:
             return None, False
-        d = [sum(map(mul, col, y)) for col in zip(*scaled, strict=True)]
         if z is not None:
             d = list(map(add, d, z))
         return d, True

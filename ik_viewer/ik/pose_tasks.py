@@ -37,13 +37,21 @@ SWIVEL_MIN_OFFSET = 1e-6
 
 def orientation_error(R_world_target: Sequence[float], F_world_bone: Sequence[float]) -> Vec3:
     """``ω = log(R_world_target·F_world_boneᵀ)``, radians; both 9 floats, row-major."""
-    t, f = R_world_target, F_world_bone
-    m = [
-        t[3 * r] * f[3 * c] + t[3 * r + 1] * f[3 * c + 1] + t[3 * r + 2] * f[3 * c + 2]
-        for r in range(3)
-        for c in range(3)
-    ]
-    return rotation_log9(m)
+    t0, t1, t2, t3, t4, t5, t6, t7, t8 = R_world_target
+    f0, f1, f2, f3, f4, f5, f6, f7, f8 = F_world_bone
+    return rotation_log9(
+        (
+            t0 * f0 + t1 * f1 + t2 * f2,
+            t0 * f3 + t1 * f4 + t2 * f5,
+            t0 * f6 + t1 * f7 + t2 * f8,
+            t3 * f0 + t4 * f1 + t5 * f2,
+            t3 * f3 + t4 * f4 + t5 * f5,
+            t3 * f6 + t4 * f7 + t5 * f8,
+            t6 * f0 + t7 * f1 + t8 * f2,
+            t6 * f3 + t7 * f4 + t8 * f5,
+            t6 * f6 + t7 * f7 + t8 * f8,
+        )
+    )
 
 
 def _sub(a: Sequence[float], b: Sequence[float]) -> Vec3:

@@ -28,6 +28,7 @@ import math
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, fields, replace
 from functools import lru_cache
+from operator import mul
 from typing import Any
 
 import numpy as np
@@ -118,16 +119,26 @@ def _weights(skel: Skeleton, chain: Chain, weights: Mapping[str, float] | None) 
 
 
 def _rotation(name: str, value: object) -> tuple[float, ...]:
-    """An orientation target as 9 floats, row-major, checked to be a rotation."""
+    """An orientation target as 9 floats, row-major, checked to be a rotation (plain
+    Python: a drag passes one every frame)."""
     try:
-        R = np.array(value, dtype=np.float64)
+        if isinstance(value, np.ndarray) and value.shape == (3, 3):
+            rows = value.astype(np.float64).tolist()
+        else:
+            rows = [[float(x) for x in row] for row in value]  # type: ignore[attr-defined]
     except (TypeError, ValueError):
         raise IKViewerError(f"orientation of {name!r} must be a 3x3 rotation matrix, got {value!r}") from None
-    if R.shape != (3, 3) or not np.all(np.isfinite(R)):
-        raise IKViewerError(f"orientation of {name!r} must be a finite 3x3 rotation matrix, got shape {R.shape}")
-    if np.abs(R @ R.T - np.eye(3)).max() > 1e-6 or np.linalg.det(R) < 0.0:
-        raise IKViewerError(f"orientation of {name!r} is not a rotation (RRᵀ ≠ I or det < 0)")
-    return tuple(R.reshape(9).tolist())
+    if len(rows) != 3 or any(len(r) != 3 for r in rows):
+        raise IKViewerError(f"orientation of {name!r} must be a 3x3 rotation matrix, got {value!r}")
+    R = [x for row in rows for x in row]
+    if not all(map(math.isfinite, R)):
+        raise IKViewerError(f"orientation of {name!r} must be finite, got {rows}")
+    a, b, c = rows
+    gram = [sum(map(mul, u, v)) - (1.0 if u is v else 0.0) for u, v in ((a, a), (b, b), (c, c), (a, b), (a, c), (b, c))]
+    det = a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0]) + a[2] * (b[0] * c[1] - b[1] * c[0])
+    if max(map(abs, gram)) > 1e-6 or det < 0.0:
+        raise IKViewerError(f"orientation of {name!r} is not a rotation (RRᵀ ≠ I or det < 0): {rows}")
+    return tuple(R)
 
 
 @dataclass(frozen=True)
@@ -168,10 +179,12 @@ def _goals(
     poles: Mapping[str, ArrayLike] | None,
 ) -> _Goals:
     position = [_target(n, v) for n, v in targets.items()]
-    row_of = {b: r for r, b in enumerate(chain.effectors)}
-    frames = [(row_of[skel.index(n)], _rotation(n, R)) for n, R in (orientations or {}).items()]
-    slot_of = {b: k for k, b in enumerate(chain.bones)}
+    if not orientations and not poles:
+        return _Goals(position, [], [], PLAIN)
+    effectors = chain.effectors
+    frames = [(effectors.index(skel.index(n)), _rotation(n, R)) for n, R in (orientations or {}).items()]
     pole_list = []
+    slot_of = {b: k for k, b in enumerate(chain.bones)} if poles else {}
     for name, point in (poles or {}).items():
         bone = skel.bone(name)
         parent = bone.parent
@@ -329,9 +342,8 @@ def _solve(
     # arm takes hundreds of iterations to straighten; there λ stops growing at
     # damping·reach. Within reach it is the plain error-scaled damping.
     lam_cap = math.inf if within or reach <= 0.0 else reach
-    w_eff = np.ones(len(chain.effectors)) if w is None else w
-    w_tasks = float(w_eff[: len(goal)].sum()) + sum(float(w_eff[r]) for r, _ in goals.frames)
-    sqrt_sum_w = math.sqrt(w_tasks)
+    w_eff = [1.0] * len(chain.effectors) if w is None else w.tolist()
+    sqrt_sum_w = math.sqrt(sum(w_eff[: len(goal)]) + sum(w_eff[r] for r, _ in goals.frames))
     w_o = cfg.orientation_weight * units_per_metre(chain) if goals.frames else 0.0
     outputs = goals.outputs
 

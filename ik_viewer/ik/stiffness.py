@@ -81,21 +81,27 @@ def inverse_stiffness(chain: Chain, spine: float, stiffness: Mapping[str, float]
         BoneNameError: An unknown bone.
         SettingsError: A value that is not a finite number > 0.
     """
-    key = ("inverse_stiffness", spine)
-    default = chain._compiled.get(key)
-    if default is None:
-        default = _checked(chain.skeleton, default_stiffness(chain.skeleton, spine))
-        chain._compiled[key] = default
-    per_bone: dict[int, float] = default  # type: ignore[assignment]
-    if stiffness:
-        per_bone = {**per_bone, **_checked(chain.skeleton, stiffness)}
-    if not per_bone:
-        return None
+    if not stiffness:  # the defaults: the same for every solve on this chain
+        key = ("inverse_stiffness", spine)
+        cached = chain._compiled.get(key, False)
+        if cached is False:
+            cached = _columns(chain, _checked(chain.skeleton, default_stiffness(chain.skeleton, spine)))
+            chain._compiled[key] = cached
+        return cached  # type: ignore[return-value]
+    per_bone = {
+        **_checked(chain.skeleton, default_stiffness(chain.skeleton, spine)),
+        **_checked(chain.skeleton, stiffness),
+    }
+    return _columns(chain, per_bone)
+
+
+def _columns(chain: Chain, per_bone: Mapping[int, float]) -> NDArray[np.float64] | None:
+    """``1/k`` per column from ``{bone index: k}`` (None: all 1)."""
     skel = chain.skeleton
-    bone_of = chain._compiled.get("column_bones")
-    if bone_of is None:
-        owner = {b.dof_start + k: b.index for b in skel.bones for k in range(len(b.dofs))}
-        bone_of = [owner[int(j)] for j in chain.dofs]
-        chain._compiled["column_bones"] = bone_of
-    k = np.array([per_bone.get(b, 1.0) for b in bone_of])  # type: ignore[attr-defined]
-    return None if bool(np.all(k == 1.0)) else 1.0 / k
+    owner = {b.dof_start + k: b.index for b in skel.bones for k in range(len(b.dofs))}
+    k = np.array([per_bone.get(owner[int(j)], 1.0) for j in chain.dofs])
+    if bool(np.all(k == 1.0)):
+        return None
+    out = 1.0 / k
+    out.flags.writeable = False
+    return out
