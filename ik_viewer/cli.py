@@ -16,7 +16,7 @@ from .fk import bone_frames
 from .ik import METHODS, IKSettings
 from .inputs import LockSpec, load_inputs, parse_lock, start_pose
 from .skeleton import Pose, Skeleton
-from .solve_cli import print_json, run_solve
+from .solve_cli import add_pose_arguments, print_json, run_solve
 
 SUBCOMMANDS = ("view", "fk", "solve", "render")
 SOLVER_DEFAULTS = IKSettings()  # shown in --help only; the defaults themselves are IKSettings'
@@ -131,10 +131,10 @@ def build_parser() -> argparse.ArgumentParser:
         "--target",
         nargs=4,
         action="append",
-        required=True,
         metavar=("BONE", "X", "Y", "Z"),
         help="effector bone and its target, file units; repeat for several effectors",
     )
+    add_pose_arguments(solve)
     solve.add_argument("--start", metavar="BONE", help="last movable bone (default: root)")
     solve.add_argument("--lock", action="append", type=lock_argument, default=[], metavar="BONE:rx,ry")
     # Every solver option defaults to None: unset ones keep IKSettings' own defaults.

@@ -19,7 +19,8 @@ evaluate, give the Jacobian and compute the update):
     5. Line search: take the update (a DOF that would cross a limit inside
        the step stops at it) only if it lowers ``Σ w|e|²`` and keeps every
        weighted distance ``√w|e|`` at or below the largest one at the start of
-       the attempt (times ``1 + 1e-12``); otherwise halve it, up to
+       the attempt (or the secondary objective's residual there, if larger;
+       times ``1 + 1e-12``); otherwise halve it, up to
        :data:`BACKTRACKS` times. If none is acceptable with the pull ``z``, the
        update is recomputed without it and searched again; no acceptable
        update then means the attempt has stalled.
@@ -200,7 +201,8 @@ def iterate(
     cap_w = lam_cap * sqrt_sum_w
     ev = evaluate(q)
     err0 = ev.err
-    bound = ev.wmax * (1.0 + BOUND_SLACK)
+    # A secondary objective may move the effectors (second order) as far as its own residual.
+    bound = maximum(ev.wmax, ev.sec) * (1.0 + BOUND_SLACK)
     reason = ops.full_like(err0, MAX_ITERATIONS)
     slow = it = ops.full_like(err0, 0)
     live = ops.full_like(err0, True)

@@ -346,24 +346,28 @@ def _solve(
     sqrt_sum_w = math.sqrt(sum(w_eff[: len(goal)]) + sum(w_eff[r] for r, _ in goals.frames))
     w_o = cfg.orientation_weight * units_per_metre(chain) if goals.frames else 0.0
     outputs = goals.outputs
+    # Stiff DOFs (k > 1) are frozen in the first attempt, so they move only when the others cannot reach.
+    frozen = _frozen(winv)
 
     to_q: Callable[[list[float]], Any]
     if kind == "float":
         limits = None if lo is None or hi is None else (lo, hi, mids)
         R_t = goals.frames[0][1] if goals.frames else None
-        inv_k = None if winv is None else winv.tolist()
-        backend: FloatBackend | ArrayBackend = FloatBackend(
-            chain.python_kernel(outputs),
-            base,
-            lst,
-            q0[n:],
-            goal[0] if goal else None,
-            limits,
-            R_world_target=R_t,
-            w_orientation=w_o,
-            inverse_stiffness=inv_k,
-        )
-        backends = (backend, backend)
+        kernel = chain.python_kernel(outputs)
+
+        def make(first: bool) -> FloatBackend | ArrayBackend:
+            k = frozen if first else winv
+            return FloatBackend(
+                kernel,
+                base,
+                lst,
+                q0[n:],
+                goal[0] if goal else None,
+                limits,
+                R_world_target=R_t,
+                w_orientation=w_o,
+                inverse_stiffness=None if k is None else k.tolist(),
+            )
 
         def to_q(q: list[float]) -> Any:
             return q[:n]
@@ -390,11 +394,13 @@ def _solve(
         k_pos = len(goal)
         w_pos = None if w is None else w[:k_pos]
         goal_a = np.array(goal, dtype=np.float64).reshape(k_pos, 3)
-        args = (evaluate, n, goal_a, w_pos, limits_a, cfg.method, cfg.max_joint_step, winv)
+        args = (evaluate, n, goal_a, w_pos, limits_a, cfg.method, cfg.max_joint_step)
 
-        def numpy_backend(with_poles: bool) -> ArrayBackend:
+        def make(first: bool) -> FloatBackend | ArrayBackend:
+            with_poles = first
+            k = frozen if first else winv
             if outputs.plain:
-                return ArrayBackend(*args)
+                return ArrayBackend(*args, k)
             frame_w = np.array([w_eff[r] for r, _ in goals.frames])
             pole_tasks = tuple(
                 PoleTask(
@@ -415,11 +421,12 @@ def _solve(
                 w_o,
                 pole_tasks,
             )
-            return ArrayBackend(*args, tasks=tasks)
+            return ArrayBackend(*args, k, tasks=tasks)
 
-        backend = numpy_backend(True)
-        backends = (backend, numpy_backend(False) if goals.poles else backend)
         to_q = np.array
+
+    backend = make(True)
+    backends = (backend, make(False) if goals.poles or frozen is not None else backend)
 
     def attempt(b: FloatBackend | ArrayBackend, q: list[float], budget: int) -> _Attempt:
         run = iterate(
@@ -433,7 +440,8 @@ def _solve(
     initial_error = best.err0
     history = best.history
     if best.reason != "converged" and backends[1] is not backend and len(history) < cfg.max_iterations:
-        # The poles are secondary: an attempt they kept from converging is finished without them.
+        # The arm first: an attempt with the stiff DOFs frozen (and the poles, which are
+        # secondary) that does not converge is finished with every DOF and no poles.
         last = attempt(backends[1], best.q, cfg.max_iterations - len(history))
         history = history + last.history
         if last.err <= best.err:
@@ -458,6 +466,15 @@ def _solve(
     out = values.copy()
     out[chain.var_dofs] = best.q
     return _result(skel, chain, out, best.p, best.err, history, best.reason, initial_error, used, goals, base)
+
+
+def _frozen(winv: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
+    """The first attempt's ``1/k``: the stiff DOFs (``k > 1``) frozen (0), so they move
+    only in the second attempt, when the others cannot reach; None: no such attempt
+    (no stiff DOF, or only stiff ones)."""
+    if winv is None or not (winv < 1.0).any() or (winv < 1.0).all():
+        return None
+    return np.where(winv < 1.0, 0.0, winv)
 
 
 def _task_errors(
@@ -581,26 +598,45 @@ def solve_ik_batch(
         return P, J
 
     winv = inverse_stiffness(chain, cfg.spine_stiffness, stiffness)
-    backend = LaneBackend(evaluate, n, goal, w, limits, cfg.method, cfg.max_joint_step, winv)
-    run = iterate(
-        backend,
-        Q0,
-        cfg,
-        budget=np.full(L, cfg.max_iterations),
-        reach=reach,
-        sqrt_sum_w=math.sqrt(k if w is None else float(w.sum())),
-        lam_cap=np.where(within | (reach <= 0.0), math.inf, reach),  # as in _solve
-        bias_on=within & bias,
-    )
+    frozen = _frozen(winv)
+
+    def run_lanes(inverse_k: NDArray[np.float64] | None, Q: NDArray[np.float64], budget: NDArray[np.int64]) -> Any:
+        backend = LaneBackend(evaluate, n, goal, w, limits, cfg.method, cfg.max_joint_step, inverse_k)
+        return iterate(
+            backend,
+            Q,
+            cfg,
+            budget=budget,
+            reach=reach,
+            sqrt_sum_w=math.sqrt(k if w is None else float(w.sum())),
+            lam_cap=np.where(within | (reach <= 0.0), math.inf, reach),  # as in _solve
+            bias_on=within & bias,
+        )
+
+    def histories(run: Any) -> list[list[float]]:
+        return [[float(e[i]) for e, moved in run.trace if moved[i]] for i in range(L)]
+
+    run = run_lanes(winv if frozen is None else frozen, Q0, np.full(L, cfg.max_iterations))
+    hist = histories(run)
+    q_end, p_end, err_end, reason = run.ev.q, run.ev.p, run.ev.err, run.reason
+    if frozen is not None:  # as in _solve: lanes the arm alone did not solve go on with every DOF
+        used = np.array([len(h) for h in hist])
+        again = (run.reason != REASONS.index("converged")) & (used < cfg.max_iterations)
+        if again.any():
+            second = run_lanes(winv, run.ev.q, np.where(again, cfg.max_iterations - used, 0))
+            take = again & (second.ev.err <= run.ev.err)
+            hist = [h + h2 if a else h for h, h2, a in zip(hist, histories(second), again, strict=True)]
+            q_end = np.where(take[:, None], second.ev.q, q_end)
+            p_end = np.where(take[:, None], second.ev.p, p_end)
+            err_end = np.where(take, second.ev.err, err_end)
+            reason = np.where(take, second.reason, reason)
     out = values.copy()
-    out[:, chain.var_dofs] = run.ev.q
+    out[:, chain.var_dofs] = q_end
     results = []
     for i in range(L):
-        history = [float(e[i]) for e, moved in run.trace if moved[i]]
-        p = tuple(run.ev.p[i].tolist())
-        err = float(run.ev.err[i])
+        p = tuple(p_end[i].tolist())
         results.append(
-            _result(skel, chain, out[i], p, err, history, REASONS[int(run.reason[i])], float(run.err0[i]), 0)
+            _result(skel, chain, out[i], p, float(err_end[i]), hist[i], REASONS[int(reason[i])], float(run.err0[i]), 0)
         )
     return results
 
