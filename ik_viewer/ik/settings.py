@@ -18,6 +18,17 @@ def _check(ok: bool, message: str) -> None:
         raise SettingsError(message)
 
 
+def positive_value(what: str, name: str, v: object) -> float:
+    """``v`` as a finite float > 0 (a bone's weight or stiffness), or a :class:`SettingsError` naming it."""
+    try:
+        fv = float(v)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        raise SettingsError(f"{what} of {name!r} must be a number > 0, got {v!r}") from None
+    if not (fv > 0.0 and math.isfinite(fv)):
+        raise SettingsError(f"{what} of {name!r} must be > 0, got {v}")
+    return fv
+
+
 def _is_int(v: object) -> bool:
     return isinstance(v, int) and not isinstance(v, bool)
 

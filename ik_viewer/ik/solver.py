@@ -42,7 +42,7 @@ from .backends import ArrayBackend, FloatBackend, LaneBackend, Limits
 from .chain import PLAIN, Chain, KernelOutputs, build_chain, pose_values
 from .loop import iterate
 from .pose_tasks import PoleTask, PoseTasks, orientation_error, swivel_angle
-from .settings import REASONS, IKResult, IKSettings
+from .settings import REASONS, IKResult, IKSettings, positive_value
 from .stiffness import inverse_stiffness
 
 _DEFAULT = IKSettings()
@@ -108,13 +108,7 @@ def _weights(skel: Skeleton, chain: Chain, weights: Mapping[str, float] | None) 
         i = skel.index(n)
         if i not in chain.effectors:
             raise IKViewerError(f"weight given for {n!r}, which has no target")
-        try:
-            fv = float(v)
-        except (TypeError, ValueError):
-            raise SettingsError(f"weight of {n!r} must be a number > 0, got {v!r}") from None
-        if not (fv > 0.0 and math.isfinite(fv)):
-            raise SettingsError(f"weight of {n!r} must be > 0, got {v}")
-        w[chain.effectors.index(i)] = fv
+        w[chain.effectors.index(i)] = positive_value("weight", n, v)
     return None if chain.serial else np.array(w)
 
 

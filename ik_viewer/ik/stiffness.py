@@ -9,16 +9,15 @@ Stiff DOFs still move when nothing else can reach.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer.errors import SettingsError
 from ik_viewer.skeleton import Skeleton
 
 from .chain import Chain
+from .settings import positive_value
 
 #: The spine and neck bones of the CMU (and VICON) skeletons, by name.
 CMU_SPINE = ("lowerback", "upperback", "thorax", "lowerneck", "upperneck")
@@ -55,17 +54,7 @@ def default_stiffness(skel: Skeleton, spine: float) -> dict[str, float]:
 
 
 def _checked(skel: Skeleton, stiffness: Mapping[str, float]) -> dict[int, float]:
-    out: dict[int, float] = {}
-    for name, v in stiffness.items():
-        i = skel.index(name)
-        try:
-            k = float(v)
-        except (TypeError, ValueError):
-            raise SettingsError(f"stiffness of {name!r} must be a number > 0, got {v!r}") from None
-        if not (k > 0.0 and math.isfinite(k)):
-            raise SettingsError(f"stiffness of {name!r} must be > 0, got {v}")
-        out[i] = k
-    return out
+    return {skel.index(name): positive_value("stiffness", name, v) for name, v in stiffness.items()}
 
 
 def inverse_stiffness(chain: Chain, spine: float, stiffness: Mapping[str, float] | None) -> NDArray[np.float64] | None:
