@@ -422,9 +422,13 @@ def _solve(
     backend = make(True)
     backends = (backend, make(False) if goals.poles or frozen is not None else backend)
 
+    # The arm-first attempt gives up at its first slow iteration: the full chain is waiting.
+    first_cfg = cfg if frozen is None else _replaced(cfg, (("stall_iterations", 1),))
+
     def attempt(b: FloatBackend | ArrayBackend, q: list[float], budget: int) -> _Attempt:
+        c = first_cfg if b is backends[0] and frozen is not None else cfg
         run = iterate(
-            b, to_q(q), cfg, budget=budget, reach=reach, sqrt_sum_w=sqrt_sum_w, lam_cap=lam_cap, bias_on=bias_on
+            b, to_q(q), c, budget=budget, reach=reach, sqrt_sum_w=sqrt_sum_w, lam_cap=lam_cap, bias_on=bias_on
         )
         q_vars, p = b.finish(run.ev)
         history = [e for e, moved in run.trace if moved]
@@ -594,12 +598,14 @@ def solve_ik_batch(
     winv = inverse_stiffness(chain, cfg.spine_stiffness, stiffness)
     frozen = _frozen(winv)
 
-    def run_lanes(inverse_k: NDArray[np.float64] | None, Q: NDArray[np.float64], budget: NDArray[np.int64]) -> Any:
+    def run_lanes(
+        inverse_k: NDArray[np.float64] | None, Q: NDArray[np.float64], budget: NDArray[np.int64], c: IKSettings
+    ) -> Any:
         backend = LaneBackend(evaluate, n, goal, w, limits, cfg.method, cfg.max_joint_step, inverse_k)
         return iterate(
             backend,
             Q,
-            cfg,
+            c,
             budget=budget,
             reach=reach,
             sqrt_sum_w=math.sqrt(k if w is None else float(w.sum())),
@@ -610,14 +616,15 @@ def solve_ik_batch(
     def histories(run: Any) -> list[list[float]]:
         return [[float(e[i]) for e, moved in run.trace if moved[i]] for i in range(L)]
 
-    run = run_lanes(winv if frozen is None else frozen, Q0, np.full(L, cfg.max_iterations))
+    first_cfg = cfg if frozen is None else _replaced(cfg, (("stall_iterations", 1),))  # as in _solve
+    run = run_lanes(winv if frozen is None else frozen, Q0, np.full(L, cfg.max_iterations), first_cfg)
     hist = histories(run)
     q_end, p_end, err_end, reason = run.ev.q, run.ev.p, run.ev.err, run.reason
     if frozen is not None:  # as in _solve: lanes the arm alone did not solve go on with every DOF
         used = np.array([len(h) for h in hist])
         again = (run.reason != REASONS.index("converged")) & (used < cfg.max_iterations)
         if again.any():
-            second = run_lanes(winv, run.ev.q, np.where(again, cfg.max_iterations - used, 0))
+            second = run_lanes(winv, run.ev.q, np.where(again, cfg.max_iterations - used, 0), cfg)
             take = again & (second.ev.err <= run.ev.err)
             hist = [h + h2 if a else h for h, h2, a in zip(hist, histories(second), again, strict=True)]
             q_end = np.where(take[:, None], second.ev.q, q_end)
