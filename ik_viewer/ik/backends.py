@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from .loop import ARRAY_OPS, SCALAR_OPS
+from .pose_tasks import PoseTasks, orientation_error
 
 Array = NDArray[np.float64]
 #: A lane backend evaluates only the lanes the loop will read when they are fewer than this
@@ -125,23 +126,76 @@ class Limits:
 # --------------------------------------------------------------------------- one effector, floats
 
 
-class _FloatEval:
-    __slots__ = ("err", "ex", "ey", "ez", "merit", "p", "q", "rows", "wmax")
+def _inverse3(A: Sequence[Sequence[float]]) -> list[list[float]] | None:
+    """The inverse of a 3x3 symmetric positive definite ``A`` (upper triangle read), by
+    its adjugate; None when ``det A ≤ 1e-12·(trace A)³`` (singular for the solver)."""
+    (a00, a01, a02), (_, a11, a12), (_, _, a22) = A
+    c00 = a11 * a22 - a12 * a12
+    c01 = a02 * a12 - a01 * a22
+    c02 = a01 * a12 - a02 * a11
+    det = a00 * c00 + a01 * c01 + a02 * c02
+    if not det > 1e-12 * (a00 + a11 + a22) ** 3:
+        return None
+    c11 = a00 * a22 - a02 * a02
+    c12 = a01 * a02 - a00 * a12
+    c22 = a00 * a11 - a01 * a01
+    return [[c00 / det, c01 / det, c02 / det], [c01 / det, c11 / det, c12 / det], [c02 / det, c12 / det, c22 / det]]
 
-    def __init__(self, q: list[float], p: Sequence[float], rows: Any, ex: float, ey: float, ez: float) -> None:
-        self.q, self.p, self.rows, self.ex, self.ey, self.ez = q, p, rows, ex, ey, ez
-        self.merit = e2 = ex * ex + ey * ey + ez * ez
-        self.err = self.wmax = math.sqrt(e2)
+
+def _solve_normal(
+    rows: list[list[float]], r: list[float], lam2: float, winv: list[float] | None, winv_array: Array | None
+) -> list[float] | None:
+    """``W⁻¹Jᵀ(JW⁻¹Jᵀ + λ²I)⁻¹r`` for 3 rows (Python floats, the adjugate) or 6
+    (position and orientation: numpy, cheaper at that size than 21 Python dot
+    products); None when the system is singular (only possible with ``λ = 0``)."""
+    if len(rows) != 3:
+        J = np.array(rows)
+        Js = J if winv_array is None else J * winv_array
+        A = Js @ J.T
+        A.flat[:: A.shape[0] + 1] += lam2
+        # λ > 0: A's eigenvalues are at least λ², it is regular
+        if lam2 <= 0.0 and not np.linalg.det(A) > 1e-12 * float(np.trace(A)) ** A.shape[0]:
+            return None
+        return (np.linalg.solve(A, np.array(r)) @ Js).tolist()
+    scaled = rows if winv is None else [list(map(mul, row, winv)) for row in rows]  # J W⁻¹
+    jx, jy, jz = rows
+    sx, sy, sz = scaled
+    A3 = [
+        [sum(map(mul, sx, jx)) + lam2, sum(map(mul, sx, jy)), sum(map(mul, sx, jz))],
+        [0.0, sum(map(mul, sy, jy)) + lam2, sum(map(mul, sy, jz))],
+        [0.0, 0.0, sum(map(mul, sz, jz)) + lam2],
+    ]
+    inv = _inverse3(A3)
+    if inv is None:
+        return None
+    y0, y1, y2 = (sum(map(mul, row, r)) for row in inv)
+    return [x * y0 + v * y1 + w * y2 for x, v, w in zip(sx, sy, sz, strict=True)]
+
+
+class _FloatEval:
+    __slots__ = ("e", "err", "merit", "p", "q", "rows", "sec", "wmax")
+
+    def __init__(
+        self, q: list[float], p: Sequence[float], rows: list[list[float]], e: list[float], err: float, merit: float
+    ) -> None:
+        self.q, self.p, self.rows, self.e, self.err, self.merit = q, p, rows, e, err, merit
+        self.wmax = err
+        self.sec = 0.0
 
 
 class FloatBackend:
     """One effector, ``dls``, Python floats; ``q`` is a list of the columns' values.
 
-    ``(JJᵀ + λ²I)`` is 3x3 and inverted by its adjugate; a singular one (only
-    possible with ``λ = 0``) means no update.
+    The effector has a position target, an orientation target or both: 3 or 6
+    rows. With stiffness, the update is the weighted damped least squares
+    ``W⁻¹Jᵀ(JW⁻¹Jᵀ + λ²I)⁻¹r`` (``W`` the diagonal of the stiffnesses) and the
+    mid-range pull is ``W⁻¹z``. ``(JW⁻¹Jᵀ + λ²I)`` is 3x3 and inverted by its
+    adjugate (6x6 with an orientation: numpy, :func:`_solve_normal`); a
+    singular one (only possible with ``λ = 0``) means no update.
     """
 
     ops = SCALAR_OPS
+    secondary = False
 
     def __init__(
         self,
@@ -149,61 +203,71 @@ class FloatBackend:
         base: tuple[float, ...],
         values: list[float],
         fixed: list[float],
-        goal: tuple[float, float, float],
+        goal: tuple[float, float, float] | None,
         limits: tuple[Sequence[float], Sequence[float], Sequence[float]] | None,
+        *,
+        R_world_target: Sequence[float] | None = None,
+        w_orientation: float = 0.0,
+        inverse_stiffness: Sequence[float] | None = None,
     ) -> None:
         """``kernel``, ``base``, ``values``: the chain's generated evaluator and its
-        inputs (:meth:`~ik_viewer.ik.chain.Chain.python_kernel`); ``fixed``: the
-        chain variables after the columns; ``limits``: ``(lower, upper, middle of
-        the range or NaN)`` per column, as for :class:`Limits`."""
+        inputs (:meth:`~ik_viewer.ik.chain.Chain.python_kernel`, with the
+        effector's frame when there is an orientation target); ``fixed``: the
+        chain variables after the columns; ``goal``: the position target or
+        None; ``limits``: ``(lower, upper, middle of the range or NaN)`` per
+        column, as for :class:`Limits`; ``R_world_target``: the orientation
+        target, 9 floats row-major, or None; ``w_orientation``: file units per
+        radian; ``inverse_stiffness``: ``1/stiffness`` per column, or None for 1."""
         self.kernel, self.base, self.values, self.fixed, self.goal = kernel, base, values, fixed, goal
         self.limited = limits is not None
         self.lo, self.hi, self.mids = limits or ((), (), ())
         self.n_columns = len(self.lo)  # only read by the active set, which needs limits
+        self.R_target = None if R_world_target is None else tuple(R_world_target)
+        self.w_o = w_orientation
+        self.winv = None if inverse_stiffness is None else list(inverse_stiffness)
+        self.winv_array = None if inverse_stiffness is None else np.array(inverse_stiffness)
 
     def evaluate(self, theta: list[float], lanes: bool | None = None) -> _FloatEval:
         p, rows = self.kernel(theta + self.fixed, self.base, self.values, True)
-        gx, gy, gz = self.goal
-        return _FloatEval(theta, p, rows, gx - p[0], gy - p[1], gz - p[2])
+        e: list[float] = []
+        out: list[list[float]] = []
+        d2 = o2 = 0.0
+        if self.goal is not None:
+            gx, gy, gz = self.goal
+            e = [gx - p[0], gy - p[1], gz - p[2]]
+            out = rows[:3]
+            d2 = e[0] * e[0] + e[1] * e[1] + e[2] * e[2]
+        if self.R_target is not None:
+            w = self.w_o
+            ox, oy, oz = orientation_error(self.R_target, p[3:12])
+            e = [*e, w * ox, w * oy, w * oz]
+            out = [*out, *([w * x for x in row] for row in rows[3:6])]
+            o2 = w * w * (ox * ox + oy * oy + oz * oz)
+        return _FloatEval(theta, p, out, e, math.sqrt(max(d2, o2)), d2 + o2)
 
     def update(
-        self, ev: _FloatEval, lam: float, gain: float, free: tuple[int, ...] | None
+        self, ev: _FloatEval, lam: float, gain: float, free: tuple[int, ...] | None, pull: bool = True
     ) -> tuple[list[float] | None, bool]:
-        jx, jy, jz = ev.rows
+        rows = ev.rows
+        winv = self.winv
         z: list[float] | None = None
         if gain > 0.0:
             z = [0.0 if m != m else gain * (m - t) for m, t in zip(self.mids, ev.q, strict=True)]
+            if winv is not None:
+                z = list(map(mul, z, winv))
         if free is not None:  # the DOFs dropped by the active set
-            jx, jy, jz = list(jx), list(jy), list(jz)
+            rows = [list(row) for row in rows]
             for j in free:
-                jx[j] = jy[j] = jz[j] = 0.0
+                for row in rows:
+                    row[j] = 0.0
                 if z is not None:
                     z[j] = 0.0
-        rx, ry, rz = ev.ex, ev.ey, ev.ez
+        r = ev.e
         if z is not None:
-            rx -= sum(map(mul, jx, z))
-            ry -= sum(map(mul, jy, z))
-            rz -= sum(map(mul, jz, z))
-        lam2 = lam * lam
-        a00 = sum(map(mul, jx, jx)) + lam2
-        a11 = sum(map(mul, jy, jy)) + lam2
-        a22 = sum(map(mul, jz, jz)) + lam2
-        a01 = sum(map(mul, jx, jy))
-        a02 = sum(map(mul, jx, jz))
-        a12 = sum(map(mul, jy, jz))
-        c00 = a11 * a22 - a12 * a12
-        c01 = a02 * a12 - a01 * a22
-        c02 = a01 * a12 - a02 * a11
-        det = a00 * c00 + a01 * c01 + a02 * c02
-        if not det > 1e-12 * (a00 + a11 + a22) ** 3:
+            r = [ri - sum(map(mul, row, z)) for ri, row in zip(r, rows, strict=True)]
+        d = _solve_normal(rows, r, lam * lam, winv, self.winv_array)
+        if d is None:
             return None, False
-        c11 = a00 * a22 - a02 * a02
-        c12 = a01 * a02 - a00 * a12
-        c22 = a00 * a11 - a01 * a01
-        y0 = (c00 * rx + c01 * ry + c02 * rz) / det
-        y1 = (c01 * rx + c11 * ry + c12 * rz) / det
-        y2 = (c02 * rx + c12 * ry + c22 * rz) / det
-        d = [x * y0 + y * y1 + w * y2 for x, y, w in zip(jx, jy, jz, strict=True)]
         if z is not None:
             d = list(map(add, d, z))
         return d, True
@@ -243,15 +307,39 @@ class FloatBackend:
 
 
 class _ArrayEval:
-    __slots__ = ("Jw", "err", "ew", "merit", "p", "q", "wmax")
+    __slots__ = ("G", "Jw", "err", "ew", "merit", "p", "phi", "q", "sec", "wmax")
 
     def __init__(self, q: Array, p: Array, Jw: Array, ew: Array, err: float, merit: float, wmax: float) -> None:
         self.q, self.p, self.Jw, self.ew, self.err, self.merit, self.wmax = q, p, Jw, ew, err, merit, wmax
+        self.sec = 0.0
+        self.phi: Array | None = None  # pole swivel angles (n_poles,), NaN where undefined
+        self.G: Array | None = None  # their rows ∂φ/∂θ (n_poles, n)
+
+
+#: Weight of the poles' residual (the elbow's arc distance from the plane, squared) in the merit the
+#: line search lowers: small, so a step is judged by the effectors first.
+POLE_MERIT_WEIGHT = 0.01
+#: Largest swivel change a pole asks for in one iteration, and largest change of a DOF its step makes, radians.
+POLE_MAX_STEP = 0.5
+#: Damping of the poles' step (radians of swivel per radian of DOF): bounds it where the limits leave little room.
+POLE_DAMPING = 0.1
+
+
+def weighted_step(method: str, J: Array, r: Array, lam: float, gamma_max: float, sc: Array | None) -> Array | None:
+    """:func:`method_step` with per-column scales ``sc = 1/√stiffness`` (None: 1): the method's
+    ``J⁺`` of ``J·diag(sc)``, scaled back, so a stiff DOF moves less (for ``dls``,
+    ``W⁻¹Jᵀ(JW⁻¹Jᵀ + λ²I)⁻¹r``)."""
+    if sc is None:
+        return method_step(method, J, r, lam, gamma_max)
+    d = method_step(method, J * sc, r, lam, gamma_max)
+    return None if d is None else d * sc
 
 
 class _NumpyProblems:
     """What the numpy backends share: targets ``(..., k, 3)`` (one problem, or one
-    per lane), weights per effector, limits and the method's step."""
+    per lane), weights per effector, limits, stiffness and the method's step."""
+
+    secondary = False
 
     def __init__(
         self,
@@ -262,6 +350,7 @@ class _NumpyProblems:
         limits: Limits | None,
         method: str,
         gamma_max: float,
+        inverse_stiffness: Array | None = None,
     ) -> None:
         self._evaluate, self.n_columns, self.method, self.gamma_max = evaluate, n_columns, method, gamma_max
         self.k = goal.shape[-2]
@@ -271,44 +360,106 @@ class _NumpyProblems:
         self.sw = None if weights is None else np.repeat(self.root_w, 3)
         self.limits = limits
         self.limited = limits is not None
+        self.winv = inverse_stiffness
+        self.sc = None if inverse_stiffness is None else np.sqrt(inverse_stiffness)
+
+    def _pull(self, q: Array, gain: Any) -> Array:
+        """The mid-range pull ``W⁻¹·gain·(θ_mid − θ)`` on the limited columns (``q`` (..., n_vars))."""
+        assert self.limits is not None
+        z = (self.limits.mids - q[..., : self.n_columns]) * (self.limits.biased * gain)
+        return z if self.winv is None else z * self.winv
 
 
 class ArrayBackend(_NumpyProblems):
     """One problem, any method, any number of effectors; ``q`` is the chain variables ``(n_vars,)``.
 
-    The evaluation holds the weighted residual ``√w·e`` and Jacobian ``√w·J``.
+    The evaluation holds the weighted residual ``√w·e`` and Jacobian ``√w·J``:
+    the position rows, then (with :class:`~ik_viewer.ik.pose_tasks.PoseTasks`)
+    the orientation rows, weighted by ``w_o``. Pole targets are a secondary
+    objective: a pull in the null space of that Jacobian (see :meth:`update`).
     """
 
     ops = SCALAR_OPS
 
+    def __init__(self, *args: Any, tasks: PoseTasks | None = None, **kwargs: Any) -> None:
+        super().__init__(*args, **kwargs)
+        self.tasks = tasks
+        self.secondary = tasks is not None and bool(tasks.poles)
+
     def evaluate(self, q: Array, lanes: bool | None = None) -> _ArrayEval:
         p, J = self._evaluate(q)
-        e = self.g_flat - p
+        tasks = self.tasks
+        kp = self.g_flat.shape[-1]
+        e = self.g_flat - p[:kp]
         diff = e.reshape(self.k, 3)
         dist = np.sqrt((diff * diff).sum(axis=1))
-        merit = float(self.wk @ (dist * dist))
-        wmax = float((self.root_w * dist).max())
+        Jp = J if tasks is None else J[:kp]
         if self.sw is not None:
-            e, J = e * self.sw, J * self.sw[:, None]
-        return _ArrayEval(q, p, J, e, float(dist.max()), merit, wmax)
+            e, Jp = e * self.sw, Jp * self.sw[:, None]
+        if tasks is None or not tasks.R_world_target.size:
+            norms, w, Jw, ew = dist, self.wk, Jp, e
+        else:
+            eo, Jo, angles = tasks.orientation_rows(p, J)
+            wf = tasks.frame_weights
+            swf = np.repeat(np.sqrt(wf), 3)
+            norms = np.concatenate([dist, tasks.w_orientation * angles])
+            w = np.concatenate([self.wk, wf])
+            Jw, ew = np.vstack([Jp, Jo * swf[:, None]]), np.concatenate([e, eo * swf])
+        merit = float(w @ (norms * norms))
+        ev = _ArrayEval(q, p, Jw, ew, float(norms.max()), merit, float((np.sqrt(w) * norms).max()))
+        if self.secondary:
+            assert tasks is not None
+            sws, ev.G = tasks.swivels(p, J)
+            ev.phi = np.array([math.nan if sw is None else sw.phi for sw in sws])
+            ev.sec = math.sqrt(sum(sw.arc * sw.arc for sw in sws if sw is not None))
+            ev.merit += POLE_MERIT_WEIGHT * ev.sec * ev.sec
+        return ev
 
     def update(
-        self, ev: _ArrayEval, lam: float, gain: float, free: NDArray[np.bool_] | None
+        self, ev: _ArrayEval, lam: float, gain: float, free: NDArray[np.bool_] | None, pull: bool = True
     ) -> tuple[Array | None, bool]:
+        """``J⁺(e − Jz) + z``; with ``pull``, the poles' swivel step in the null space of ``J`` is added."""
         Jw = ev.Jw
         z = None
         if gain > 0.0 and self.limits is not None:
-            z = (self.limits.mids - ev.q[: self.n_columns]) * (self.limits.biased * gain)
+            z = self._pull(ev.q, gain)
         if free is not None:  # the DOFs dropped by the active set
             Jw = Jw.copy()
             Jw[:, free] = 0.0
             if z is not None:
                 z[free] = 0.0
         r = ev.ew if z is None else ev.ew - Jw @ z
-        d = method_step(self.method, Jw, r, lam, self.gamma_max)
+        d = weighted_step(self.method, Jw, r, lam, self.gamma_max, self.sc)
         if d is not None and z is not None:
             d = d + z
+        if d is not None and pull and ev.G is not None:
+            d = d + self._swivel_step(ev, Jw, d, free)
         return d, d is not None
+
+    def _swivel_step(self, ev: _ArrayEval, Jw: Array, d: Array, free: NDArray[np.bool_] | None) -> Array:
+        """The poles' Gauss-Newton step, exactly in the null space of ``Jw`` (task priority,
+        Siciliano and Slotine 1991): in the stiffness-scaled columns, ``ĝ = g N`` with
+        ``N = I − Jw⁺Jw``, and ``Δ = ĝᵀ(ĝĝᵀ + μ²I)⁻¹(−φ − g d)`` (``μ``: :data:`POLE_DAMPING`;
+        the swivel asked for and the step capped at :data:`POLE_MAX_STEP`), so the
+        effectors do not feel it to first order."""
+        assert ev.G is not None and ev.phi is not None
+        n = self.n_columns
+        keep = np.ones(n) if free is None else (~free) * 1.0
+        sc = keep if self.sc is None else keep * self.sc
+        defined = np.isfinite(ev.phi)
+        if not defined.any():
+            return np.zeros(n)
+        G = ev.G[defined] * sc
+        Js = Jw * sc
+        N = np.diag(keep) - np.linalg.pinv(Js, rcond=1e-10) @ Js
+        Gh = G @ N
+        want = np.clip(-ev.phi[defined] - ev.G[defined] @ d, -POLE_MAX_STEP, POLE_MAX_STEP)
+        A = Gh @ Gh.T
+        A.flat[:: A.shape[0] + 1] += POLE_DAMPING**2
+        step = (Gh.T @ np.linalg.solve(A, want)) * sc
+        # Where the limits leave the swivel little room (ĝ small), the step would grow
+        # without bound and the loop's cap would shrink the effectors' step with it.
+        return _clamp_max_abs(step, POLE_MAX_STEP)
 
     def pushed(
         self, ev: _ArrayEval, d: Array | None, free: NDArray[np.bool_] | None
@@ -344,10 +495,11 @@ class ArrayBackend(_NumpyProblems):
 
 
 class _LaneEval:
-    __slots__ = ("Jw", "err", "ew", "merit", "p", "q", "wmax")
+    __slots__ = ("Jw", "err", "ew", "merit", "p", "q", "sec", "wmax")
 
     def __init__(self, q: Array, p: Array, Jw: Array, ew: Array, err: Array, merit: Array, wmax: Array) -> None:
         self.q, self.p, self.Jw, self.ew, self.err, self.merit, self.wmax = q, p, Jw, ew, err, merit, wmax
+        self.sec = 0.0  # no secondary objective in lanes
 
 
 class LaneBackend(_NumpyProblems):
@@ -397,12 +549,12 @@ class LaneBackend(_NumpyProblems):
         return _LaneEval(q, p, J, e, dist.max(axis=1), merit, wmax)
 
     def update(
-        self, ev: _LaneEval, lam: Array, gain: Array, free: NDArray[np.bool_] | None
+        self, ev: _LaneEval, lam: Array, gain: Array, free: NDArray[np.bool_] | None, pull: bool = True
     ) -> tuple[Array, NDArray[np.bool_]]:
         Jw = ev.Jw
         z = None
         if self.limits is not None and bool(np.any(gain > 0.0)):
-            z = (self.limits.mids - ev.q[:, : self.n_columns]) * (self.limits.biased * gain[:, None])
+            z = self._pull(ev.q, gain[:, None])
         if free is not None:
             Jw = np.where(free[:, None, :], 0.0, Jw)
             if z is not None:
@@ -415,10 +567,13 @@ class LaneBackend(_NumpyProblems):
             Jb, rb = (Jw, ev.ew) if every else (Jw[batched], ev.ew[batched])
             if z is not None:
                 rb = rb - np.einsum("lmn,ln->lm", Jb, z if every else z[batched])
-            A = Jb @ Jb.transpose(0, 2, 1)
+            Jbs = Jb if self.sc is None else Jb * self.sc
+            A = Jbs @ Jbs.transpose(0, 2, 1)
             A += ((lam if every else lam[batched]) ** 2)[:, None, None] * np.eye(A.shape[1])
             y = np.linalg.solve(A, rb[..., None])[..., 0]
-            db = np.einsum("lmn,lm->ln", Jb, y)
+            db = np.einsum("lmn,lm->ln", Jbs, y)
+            if self.sc is not None:
+                db = db * self.sc
             if every:
                 d = db
             else:
@@ -427,7 +582,7 @@ class LaneBackend(_NumpyProblems):
         # per-direction clamps make it sensitive to the last bit of J⁺'s input.
         for i in np.flatnonzero(~batched):
             r = ev.ew[i] if z is None else ev.ew[i] - Jw[i] @ z[i]
-            di = method_step(self.method, Jw[i], r, float(lam[i]), self.gamma_max)
+            di = weighted_step(self.method, Jw[i], r, float(lam[i]), self.gamma_max, self.sc)
             if di is None:
                 ok[i] = False
             else:

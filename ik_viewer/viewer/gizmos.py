@@ -19,7 +19,7 @@ import numpy as np
 from imgui_bundle import imgui, imguizmo
 from numpy.typing import NDArray
 
-from ik_viewer.rotations import rotation_vector
+from ik_viewer.rotations import rotation_log
 
 from . import intents as it
 from .camera import Viewport, view_angles
@@ -95,7 +95,7 @@ class Gizmos:
             gizmo.pop_id()
             if changed:
                 R_new = _mat(obj)[:3, :3]
-                w = rotation_vector(R_new @ frame_world.T)
+                w = rotation_log(R_new @ frame_world.T)
                 out.append(it.RotateBone(b.name, (float(w[0]), float(w[1]), float(w[2]))))
         using = changed or bool(gizmo.is_using())  # a move can come a frame before is_using() says so
         if using and not self._using:

@@ -12,7 +12,7 @@ from test_viewer_panel import VP, Harness, make
 
 from ik_viewer import load_amc, load_asf
 from ik_viewer.fk import bone_frames, dof_axes_world
-from ik_viewer.rotations import axis_rotation, rotation_vector
+from ik_viewer.rotations import axis_rotation, rotation_log
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import OrbitCamera, view_angles
 from ik_viewer.viewer.controller import Controller, build_state
@@ -47,21 +47,21 @@ def test_dof_axes_are_the_angular_jacobian_by_finite_differences(cmu) -> None:  
             v = values.copy()
             v[b.dof_start + k] += h
             G1 = bone_frames(skel, v).G_world_bone[b.index]
-            w = rotation_vector(G1 @ frames.G_world_bone[b.index].T) / h
+            w = rotation_log(G1 @ frames.G_world_bone[b.index].T) / h
             np.testing.assert_allclose(w, axes[j], atol=1e-5, err_msg=f"{name} {b.dofs[k]}")
 
 
-def test_rotation_vector_inverts_rodrigues_everywhere() -> None:
+def test_rotation_log_inverts_rodrigues_everywhere() -> None:
     r = np.random.default_rng(3)
     for _ in range(300):
         axis = r.normal(size=3)
         axis /= np.linalg.norm(axis)
         for angle in (r.uniform(0, math.pi), 1e-9, 1e-4, math.pi - 1e-9, math.pi):
-            w = rotation_vector(rodrigues(axis * angle))
+            w = rotation_log(rodrigues(axis * angle))
             R = rodrigues(w)
             np.testing.assert_allclose(R, rodrigues(axis * angle), atol=1e-7)
             assert np.linalg.norm(w) <= math.pi + 1e-12
-    np.testing.assert_allclose(rotation_vector(axis_rotation("y", 0.3)), [0, 0.3, 0], atol=1e-15)
+    np.testing.assert_allclose(rotation_log(axis_rotation("y", 0.3)), [0, 0.3, 0], atol=1e-15)
 
 
 @pytest.mark.parametrize(("yaw", "pitch"), [(0.0, 0.2), (2.5, -0.7), (-1.0, 1.3), (math.pi - 0.01, 0.0)])
