@@ -9,9 +9,10 @@ into its one ``error: ...`` line).
 
 from __future__ import annotations
 
+import math
 import os
 from collections.abc import Callable, Hashable, Iterable, Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
@@ -23,6 +24,7 @@ from ik_viewer.edit import CleanFeet, CleanupReport, KeyPose, KeyResult, MotionE
 from ik_viewer.errors import ChainError, IKViewerError, SettingsError
 from ik_viewer.fk import dof_axes_world
 from ik_viewer.inputs import Inputs, Locks, LockSpec, is_bvh_path, load_inputs, resolve_locks, start_pose, write_motion
+from ik_viewer.rotations import rotation_log
 from ik_viewer.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Motion, Pose, Skeleton
 
 from . import intents as it
@@ -52,6 +54,10 @@ UNDOABLE = (
     it.CleanFootSkate,
     it.KeyCurrentPose,
     it.RemoveEdit,
+    it.SetOrientationTarget,
+    it.SetOrientation,
+    it.SetPole,
+    it.SetStiffness,
 )
 """User actions that are one undo step each (outside a drag or a held widget, which are one step as a whole)."""
 
@@ -88,6 +94,45 @@ def default_start(skel: Skeleton, effector: str) -> str:
         if found:
             return found
     return valid[-2] if len(valid) >= 2 else valid[-1]
+
+
+POLE_BONE_NAMES = ("radius", "tibia", "forearm", "lowerleg", "shin")
+"""Name parts of the bone whose start is an elbow or a knee (CMU, MotionBuilder, Mixamo)."""
+
+
+def default_pole_bone(skel: Skeleton, effector: str, start: str) -> str | None:
+    """The chain bone whose start joint a pole bends (the forearm for a hand, the shin for a foot), or None.
+
+    By name first (``rradius``, ``LeftForeArm``, ``RightLeg``); otherwise the second
+    bone with a length above the effector, when the chain has a joint to bend.
+    """
+    chain = [skel.bones[i] for i in chain_bones(skel, effector, start)][1:-1]  # neither the effector nor the start
+    for b in chain:
+        low = b.name.lower().rpartition(":")[2]
+        if any(part in low for part in POLE_BONE_NAMES) or low in ("leftleg", "rightleg"):
+            return b.name
+    long = [b for b in chain if b.length > 0]
+    return long[1].name if len(long) > 2 else None
+
+
+def default_pole_position(state: ViewerState, bone: str) -> NDArray[np.float64]:
+    """Where a new pole goes: in front of the joint at ``bone``'s start, on the side it bends to now,
+    as far from it as the bone above is long (world, file units)."""
+    skel = state.skeleton
+    b = skel.bone(bone)
+    fr = state.frames
+    joint, root = fr.start_world[b.index], fr.start_world[b.parent]
+    axis = state.target - root
+    n = float(np.linalg.norm(axis))
+    side = joint - root
+    if n > 1e-12:
+        side = side - axis * float(side @ axis) / (n * n)
+    if float(np.linalg.norm(side)) < 1e-9:  # a straight limb: towards the camera
+        side = state.camera.eye / state.scale - joint
+        if n > 1e-12:
+            side = side - axis * float(side @ axis) / (n * n)
+    length = max(float(np.linalg.norm(joint - root)), 1e-6)
+    return joint + side / max(float(np.linalg.norm(side)), 1e-12) * length
 
 
 def _canonical(skel: Skeleton, name: str) -> str:
@@ -194,12 +239,18 @@ class SolveProblem:
             would add outside the chain, so the solve moves only chain DOFs.
         held: Pins the chain cannot move (no free chain DOF is an ancestor of
             theirs): they stay where they are with nothing to solve.
+        orientations: The effector's orientation target, ``{bone: (3, 3)}``, if it has one.
+        poles: Pole targets on bones of the chain, ``{bone: (3,)}``.
+        stiffness: The user's stiffness per bone (the solver adds the skeleton's defaults).
     """
 
     targets: dict[str, NDArray[np.float64]]
     start: str
     locked: Locks
     held: tuple[str, ...]
+    orientations: dict[str, NDArray[np.float64]] = field(default_factory=dict)
+    poles: dict[str, NDArray[np.float64]] = field(default_factory=dict)
+    stiffness: dict[str, float] = field(default_factory=dict)
 
 
 def _moving_dofs(skel: Skeleton, bone: int, locked: Locks, root_translation: bool) -> bool:
@@ -245,21 +296,44 @@ def solve_problem(state: ViewerState) -> SolveProblem:
             b = skel.bones[i]
             if i not in in_chain and b.dofs:
                 locked[b.name] = frozenset(b.dofs)
-    return SolveProblem(targets, s.start_bone, locked, tuple(held))
+    orientations = {s.end_bone: s.orientations[s.end_bone]} if s.end_bone in s.orientations else {}
+    poles = {b: p for b, p in s.poles.items() if skel.index(b) in in_chain and skel.index(b) != chain[-1]}
+    return SolveProblem(targets, s.start_bone, locked, tuple(held), orientations, poles, dict(s.stiffness))
 
 
 def goal_error(state: ViewerState) -> float:
-    """Largest distance of a solve target (the effector's, a pin the chain moves) from its bone, file units."""
+    """The solver's error on the state as it is, file units: the largest distance of a position target
+    (the effector's, a pin the chain moves) from its bone, or of an orientation target's angle, as a
+    length (``orientation_weight`` metres per radian)."""
     ends = state.frames.end_world
     skel = state.skeleton
-    return max(float(np.linalg.norm(ends[skel.index(b)] - p)) for b, p in solve_problem(state).targets.items())
+    problem = solve_problem(state)
+    errors = [float(np.linalg.norm(ends[skel.index(b)] - p)) for b, p in problem.targets.items()]
+    units_per_radian = state.solver.orientation_weight / state.scale
+    for bone, R in problem.orientations.items():
+        b = skel.bone(bone)
+        angle = float(np.linalg.norm(rotation_log(R @ (state.frames.G_world_bone[b.index] @ b.C_world_axis).T)))
+        errors.append(angle * units_per_radian)
+    return max(errors)
 
 
 def problem_key(state: ViewerState) -> Hashable:
     """What a solve is about, hashable: the chain, target, pins, locks and settings (not the pose)."""
     s = state
     pins = tuple((b, np.asarray(p, dtype=np.float64).tobytes()) for b, p in s.pins.items())
-    return (s.end_bone, s.start_bone, s.target.tobytes(), pins, frozenset(s.locked.items()), s.solver)
+    orient = tuple((b, np.asarray(R, dtype=np.float64).tobytes()) for b, R in s.orientations.items())
+    poles = tuple((b, np.asarray(p, dtype=np.float64).tobytes()) for b, p in s.poles.items())
+    return (
+        s.end_bone,
+        s.start_bone,
+        s.target.tobytes(),
+        pins,
+        frozenset(s.locked.items()),
+        s.solver,
+        orient,
+        poles,
+        tuple(sorted(s.stiffness.items())),
+    )
 
 
 def skeleton_in_view(state: ViewerState, viewport: Viewport) -> bool:
@@ -355,6 +429,11 @@ class Controller:
             locked=dict(s.locked),
             pins=tuple((b, (float(p[0]), float(p[1]), float(p[2]))) for b, p in s.pins.items()),
             edit=s.edit,
+            orientations=tuple(
+                (b, tuple(np.asarray(R, dtype=np.float64).reshape(9).tolist())) for b, R in s.orientations.items()
+            ),
+            poles=tuple((b, (float(p[0]), float(p[1]), float(p[2]))) for b, p in s.poles.items()),
+            stiffness=tuple(s.stiffness.items()),
         )
 
     def _restore(self, snap: Snapshot) -> None:
@@ -371,6 +450,9 @@ class Controller:
         s.end_bone, s.start_bone = snap.end_bone, snap.start_bone
         s.locked = dict(snap.locked)
         s.pins = {b: np.array(p, dtype=np.float64) for b, p in snap.pins}
+        s.orientations = {b: np.array(R, dtype=np.float64).reshape(3, 3) for b, R in snap.orientations}
+        s.poles = {b: np.array(p, dtype=np.float64) for b, p in snap.poles}
+        s.stiffness = dict(snap.stiffness)
         if snap.edit is not s.edit and snap.edit is not None:
             _show_edit(s, snap.edit)  # its results are cached: no solve
         s.playing = False
@@ -432,6 +514,38 @@ class Controller:
                 s.gizmo = mode
             case it.SetViewAngles(yaw, pitch):
                 s.camera.look_from(yaw, pitch)
+            case it.SetOrientationTarget(bone, on):
+                b = s.skeleton.bone(bone)
+                if on:
+                    s.orientations[b.name] = np.array(s.frames.G_world_bone[b.index] @ b.C_world_axis)
+                else:
+                    s.orientations.pop(b.name, None)
+                s.needs_solve = True
+            case it.SetOrientation(bone, rotation):
+                R = np.array(rotation, dtype=np.float64).reshape(3, 3)
+                if not (np.all(np.isfinite(R)) and np.allclose(R @ R.T, np.eye(3), atol=1e-5)):
+                    raise IKViewerError("an orientation target must be a rotation matrix")
+                s.orientations[s.skeleton.bone(bone).name] = R
+                s.needs_solve = True
+            case it.SetPole(bone, position):
+                name = s.skeleton.bone(bone).name
+                if position is None:
+                    s.poles.pop(name, None)
+                else:
+                    p = np.array(position, dtype=np.float64).reshape(3)
+                    if not np.all(np.isfinite(p)):
+                        raise IKViewerError(f"a pole must be finite, got {p.tolist()}")
+                    s.poles[name] = p
+                s.needs_solve = True
+            case it.SetStiffness(bone, value):
+                name = s.skeleton.bone(bone).name
+                if value is None:
+                    s.stiffness.pop(name, None)
+                elif not (math.isfinite(value) and value > 0.0):
+                    raise SettingsError(f"stiffness must be a number > 0, got {value}")
+                else:
+                    s.stiffness[name] = float(value)
+                s.needs_solve = True
             case it.CleanFootSkate(blend, root, height, speed):
                 self._change_edit(lambda e: e.add(CleanFeet(blend=blend, root=root, height=height, speed=speed)))
                 report = s.edit_reports[-1]
@@ -763,7 +877,15 @@ class Controller:
             before = SolveStatus(history=before.history[-1:], problem=before.problem)
         problem = solve_problem(s)
         result = solve_ik(
-            s.skeleton, s.pose, problem.targets, start=problem.start, locked=problem.locked, settings=settings
+            s.skeleton,
+            s.pose,
+            problem.targets,
+            orientations=problem.orientations or None,
+            poles=problem.poles or None,
+            stiffness=problem.stiffness or None,
+            start=problem.start,
+            locked=problem.locked,
+            settings=settings,
         )
         s.shown = PoseFrames.of(s.skeleton, result.pose)
         reason = "stepped" if step and result.reason == "max_iterations" else result.reason

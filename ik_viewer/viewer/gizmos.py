@@ -71,12 +71,15 @@ class Gizmos:
         cam = state.camera
         view = _m16(cam.view_matrix())
         proj = _m16(cam.projection_matrix(viewport.aspect))
-        changed = False
-        op = {"move": gizmo.OPERATION.translate, "rotate": gizmo.OPERATION.rotate}.get(state.gizmo)
+        changed = hover = False
+        goal = state.orientations.get(state.end_bone)
         if state.gizmo == "move":
-            obj = _m16(_pose_matrix(np.eye(3), state.target * state.scale))
+            frame = np.eye(3) if goal is None else goal
+            obj = _m16(_pose_matrix(frame, state.target * state.scale))
             gizmo.push_id("move")
             changed = gizmo.manipulate(view, proj, gizmo.OPERATION.translate, gizmo.MODE.world, obj)
+            # Hover asked per operation (the plain is_over() says False here), before the next gizmo's.
+            hover = bool(gizmo.is_over(gizmo.OPERATION.translate))
             gizmo.pop_id()
             if changed:
                 shown = state.target * state.scale
@@ -85,6 +88,16 @@ class Gizmos:
                 kept = moved.astype(np.float32) == shown.astype(np.float32)
                 p = np.where(kept, state.target, moved / state.scale)
                 out.append(it.SetTarget((float(p[0]), float(p[1]), float(p[2]))))
+            if goal is not None:  # the goal's rings on the target (the binding cannot combine operations)
+                ring = _m16(_pose_matrix(goal, state.target * state.scale))
+                gizmo.push_id("goal")
+                turned = gizmo.manipulate(view, proj, gizmo.OPERATION.rotate, gizmo.MODE.local, ring)
+                hover = hover or bool(gizmo.is_over(gizmo.OPERATION.rotate))
+                gizmo.pop_id()
+                if turned:
+                    U, _, Vt = np.linalg.svd(_mat(ring)[:3, :3])  # the nearest rotation to float32's
+                    out.append(it.SetOrientation(state.end_bone, tuple(float(v) for v in (U @ Vt).reshape(9))))
+                changed = changed or turned
         elif state.gizmo == "rotate":
             b = state.skeleton.bone(state.end_bone)
             frame_world = state.frames.G_world_bone[b.index] @ b.C_world_axis  # the bone's axis frame, world
@@ -92,6 +105,7 @@ class Gizmos:
             obj = _m16(_pose_matrix(frame_world, start))
             gizmo.push_id("rotate")
             changed = gizmo.manipulate(view, proj, gizmo.OPERATION.rotate, gizmo.MODE.local, obj)
+            hover = bool(gizmo.is_over(gizmo.OPERATION.rotate))
             gizmo.pop_id()
             if changed:
                 R_new = _mat(obj)[:3, :3]
@@ -103,10 +117,8 @@ class Gizmos:
         elif self._using and not using:
             out.append(it.EndDrag())
         self._using = using
-        # Asked per operation (the plain is_over() says False here), and before the cube resets ImGuizmo's context.
-        over_gizmo = op is not None and bool(gizmo.is_over(op))
         out += self._view_cube(view, cam.distance, viewport)
-        self._hovered = over_gizmo or bool(gizmo.is_view_manipulate_hovered() or gizmo.is_using_view_manipulate())
+        self._hovered = hover or bool(gizmo.is_view_manipulate_hovered() or gizmo.is_using_view_manipulate())
         return out
 
     def _view_cube(self, view: imguizmo.im_guizmo.Matrix16, distance: float, viewport: Viewport) -> list[it.Intent]:

@@ -37,6 +37,9 @@ class Snapshot:
         locked: Locked DOFs per bone.
         pins: ``((bone, (x, y, z)), ...)`` pinned positions, world, file units.
         edit: The motion's edits (frozen, its results cached: keeping it costs nothing).
+        orientations: ``((bone, 9 floats row-major), ...)`` orientation targets.
+        poles: ``((bone, (x, y, z)), ...)`` pole targets.
+        stiffness: ``((bone, k), ...)`` the user's stiffness.
     """
 
     pose_values: NDArray[np.float64]
@@ -48,6 +51,9 @@ class Snapshot:
     locked: Locks
     pins: tuple[tuple[str, tuple[float, float, float]], ...]
     edit: MotionEdit | None = None
+    orientations: tuple[tuple[str, tuple[float, ...]], ...] = ()
+    poles: tuple[tuple[str, tuple[float, float, float]], ...] = ()
+    stiffness: tuple[tuple[str, float], ...] = ()
 
     def same_as(self, other: Snapshot) -> bool:
         """True when both give back exactly the same thing (bit for bit)."""
@@ -55,8 +61,9 @@ class Snapshot:
             np.array_equal(self.pose_values, other.pose_values)
             and np.array_equal(self.base_values, other.base_values)
             and np.array_equal(self.target_world, other.target_world)
-            and (self.frame_index, self.end_bone, self.start_bone, self.pins)
-            == (other.frame_index, other.end_bone, other.start_bone, other.pins)
+            and (self.frame_index, self.end_bone, self.start_bone, self.pins, self.orientations, self.poles)
+            == (other.frame_index, other.end_bone, other.start_bone, other.pins, other.orientations, other.poles)
+            and self.stiffness == other.stiffness
             and self.locked == other.locked
             and self.edit is other.edit
         )

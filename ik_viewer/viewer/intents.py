@@ -95,6 +95,38 @@ class SetViewAngles:
 
 
 @dataclass(frozen=True)
+class SetOrientationTarget:
+    """Give the effector ``bone`` an orientation target (its frame ``G_b·C_b`` as it is now), or remove it."""
+
+    bone: str
+    on: bool
+
+
+@dataclass(frozen=True)
+class SetOrientation:
+    """The orientation target of ``bone``: a world rotation, 9 floats row-major (the rotate gizmo)."""
+
+    bone: str
+    rotation_world: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class SetPole:
+    """A pole target for the joint at ``bone``'s start (an elbow, a knee), world, file units; None removes it."""
+
+    bone: str
+    position: tuple[float, float, float] | None
+
+
+@dataclass(frozen=True)
+class SetStiffness:
+    """The stiffness of ``bone``'s DOFs (1: as free as any, larger: moves less); None: the skeleton's default."""
+
+    bone: str
+    value: float | None
+
+
+@dataclass(frozen=True)
 class CleanFootSkate:
     """Add a foot-skate cleanup to the motion's edits (:class:`ik_viewer.edit.CleanFeet`)."""
 
@@ -388,6 +420,10 @@ Intent = (
     | RotateBone
     | SetGizmo
     | SetViewAngles
+    | SetOrientationTarget
+    | SetOrientation
+    | SetPole
+    | SetStiffness
     | CleanFootSkate
     | KeyCurrentPose
     | SetKeyWindow

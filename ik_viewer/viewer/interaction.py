@@ -68,6 +68,7 @@ class Mode(enum.Enum):
     ORBIT = "orbit"
     PAN = "pan"
     DRAG_TARGET = "drag_target"
+    DRAG_POLE = "drag_pole"
 
 
 class Pointer:
@@ -80,6 +81,7 @@ class Pointer:
         self.last_px = (0.0, 0.0)
         self.pressed_bone: str | None = None
         self.plane: DragPlane | None = None
+        self.pole: str | None = None  # the pole being dragged
 
     @property
     def active(self) -> bool:
@@ -113,6 +115,12 @@ class Pointer:
         if button != LEFT:
             return []
         origin, direction = state.camera.ray(px, py, viewport)
+        for bone, centre in scene.poles:
+            r = max(scene.target_radius, self._slack(state, viewport, centre, TARGET_PICK_MIN_PX))
+            if ray_sphere(origin, direction, centre, r) is not None:
+                self.plane = DragPlane.start(centre, state.camera.forward, origin, direction)
+                self.mode, self.pole = Mode.DRAG_POLE, bone
+                return [it.BeginDrag()]
         if self._hits_target(origin, direction, state, scene, viewport) or self._near_trail(
             px, py, trail, state, scene, viewport
         ):
@@ -136,13 +144,16 @@ class Pointer:
             return [it.Orbit(dx, dy)]
         if self.mode is Mode.PAN:
             return [it.Pan(dx, dy)]
-        if self.mode is Mode.DRAG_TARGET and self.plane is not None:
+        if self.mode in (Mode.DRAG_TARGET, Mode.DRAG_POLE) and self.plane is not None:
             origin, direction = state.camera.ray(px, py, viewport)
             p_display = self.plane.target_for(origin, direction)
             if p_display is None:
                 return []
-            p_file = p_display / state.scale
-            return [it.SetTarget((float(p_file[0]), float(p_file[1]), float(p_file[2])))]
+            p = p_display / state.scale
+            xyz = (float(p[0]), float(p[1]), float(p[2]))
+            if self.mode is Mode.DRAG_POLE and self.pole is not None:
+                return [it.SetPole(self.pole, xyz)]
+            return [it.SetTarget(xyz)]
         return []
 
     def release(self, button: int, px: float, py: float) -> list[it.Intent]:
@@ -150,11 +161,11 @@ class Pointer:
         if not self.active or button != self.button:
             return []
         out: list[it.Intent] = []
-        if self.mode is Mode.DRAG_TARGET:
+        if self.mode in (Mode.DRAG_TARGET, Mode.DRAG_POLE):
             out.append(it.EndDrag())
         elif self.mode is Mode.PRESSED and self.pressed_bone is not None:
             out.append(it.SetEffector(self.pressed_bone))
-        self.mode, self.button, self.plane, self.pressed_bone = Mode.NONE, -1, None, None
+        self.mode, self.button, self.plane, self.pressed_bone, self.pole = Mode.NONE, -1, None, None, None
         return out
 
     def scroll(self, dy: float, state: ViewerState, viewport: Viewport) -> list[it.Intent]:
@@ -165,7 +176,7 @@ class Pointer:
         """
         if not dy:
             return []
-        if self.mode is Mode.DRAG_TARGET and self.plane is not None:
+        if self.mode in (Mode.DRAG_TARGET, Mode.DRAG_POLE) and self.plane is not None:
             step = DEPTH_STEP * state.camera.distance * dy
             self.plane = DragPlane(
                 self.plane.point + step * self.plane.normal, self.plane.normal, self.plane.grab_offset
@@ -227,6 +238,7 @@ CONTROLS: tuple[tuple[str, str], ...] = (
         " During playback this pauses on the frame shown and poses it (a press where the moving sphere was"
         f" drawn in the last {TRAIL_S:g} s counts)",
     ),
+    ("Left-drag the purple sphere", "move the pole target (the elbow or knee bends towards it)"),
     ("Scroll while dragging the target", "move it away from / towards the camera"),
     ("Left-click a bone", "make it the effector"),
     ("Left-drag empty space", "orbit"),

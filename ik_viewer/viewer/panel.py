@@ -26,12 +26,14 @@ from ik_viewer import IKSettings, chain_start_bones
 from ik_viewer.edit import CleanupReport, KeyPose
 from ik_viewer.errors import SettingsError
 from ik_viewer.ik import METHODS
+from ik_viewer.ik.stiffness import default_stiffness
 
 from . import intents as it
 from .browse import Listing, list_directory
-from .controller import solve_problem
+from .controller import default_pole_bone, default_pole_position, solve_problem
 from .editing import describe, timeline
 from .interaction import CONTROLS, plain
+from .scene import chain_bones
 from .state import ViewerState
 
 PANEL_WIDTH = 360.0
@@ -156,6 +158,8 @@ class Panel:
         self._target_edit: dict[int, float] = {}  # target fields being typed in: axis -> value
         self.settings_error: str | None = None
         self.cleanup = it.CleanFootSkate()  # the cleanup settings being set up
+        self._stiffness_edit: dict[str, float] = {}  # stiffness sliders being dragged: bone -> value
+        self._default_stiffness: tuple[object, dict[str, float]] = (None, {})
 
     @property
     def width(self) -> float:
@@ -424,9 +428,43 @@ class Panel:
             self.probe.item(f"chain.gizmo.{mode}", text="on" if state.gizmo == mode else "off")
             if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
                 imgui.set_tooltip(tip)
+        self._pose_targets(state, out)
         e = state.effector_position
         imgui.text_colored(DIM_COLOR, f"effector at {e[0]:.2f} {e[1]:.2f} {e[2]:.2f}")
         imgui.text_colored(DIM_COLOR, "drag the green sphere; click a bone to pick it")
+
+    def _pose_targets(self, state: ViewerState, out: list[it.Intent]) -> None:
+        """The effector's orientation target and the chain's pole target, on or off."""
+        skel = state.skeleton
+        has = state.end_bone in state.orientations
+        changed, on = imgui.checkbox("Orientation", has)
+        self.probe.item("chain.orientation", text="on" if has else "off")
+        if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
+            imgui.set_tooltip(
+                "Hold the effector's rotation too (as it is now); with the move gizmo, its rings turn the goal"
+            )
+        if changed:
+            out.append(it.SetOrientationTarget(state.end_bone, on))
+        chain = {skel.bones[i].name for i in chain_bones(skel, state.end_bone, state.start_bone)}
+        poles = [b for b in state.poles if b in chain]
+        bone = poles[0] if poles else default_pole_bone(skel, state.end_bone, state.start_bone)
+        imgui.same_line()
+        imgui.begin_disabled(bone is None)
+        changed, on = imgui.checkbox(f"Pole ({bone})" if bone else "Pole", bool(poles))
+        imgui.end_disabled()
+        self.probe.item("chain.pole", text="on" if poles else "off")
+        if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip | imgui.HoveredFlags_.allow_when_disabled):
+            imgui.set_tooltip(
+                "A pole the elbow or knee bends towards (drag the purple sphere); it never costs the target"
+                if bone
+                else "This chain has no elbow or knee to bend"
+            )
+        if changed and bone is not None:
+            if on:
+                p = default_pole_position(state, bone)
+                out.append(it.SetPole(bone, (float(p[0]), float(p[1]), float(p[2]))))
+            else:
+                out += [it.SetPole(b, None) for b in poles]
 
     def _target_fields(self, state: ViewerState, out: list[it.Intent]) -> None:
         """Target x, y, z as text fields: a click selects the number, typing replaces it.
@@ -491,8 +529,9 @@ class Panel:
         self._open_chain_for = state.end_bone
         children = [skel.children(i) for i in range(len(skel.bones))]
         flags = imgui.TableFlags_.row_bg | imgui.TableFlags_.borders_inner_v
-        if not imgui.begin_table("##locks", 2, flags):
+        if not imgui.begin_table("##locks", 3, flags):
             return
+        stiffness = self._stiffness_of(state)
         imgui.push_style_var(imgui.StyleVar_.indent_spacing, 9 * self.scale)
         imgui.push_style_var(imgui.StyleVar_.frame_border_size, 1.0)
         for col, value in (
@@ -505,6 +544,7 @@ class Panel:
             imgui.push_style_color(col, value)
         imgui.table_setup_column("bone", imgui.TableColumnFlags_.width_stretch)
         imgui.table_setup_column("dofs", imgui.TableColumnFlags_.width_fixed, 150 * self.scale)
+        imgui.table_setup_column("stiff", imgui.TableColumnFlags_.width_fixed, 46 * self.scale)
 
         def node(i: int) -> None:
             b = skel.bones[i]
@@ -530,6 +570,9 @@ class Panel:
                 self.probe.item(f"locks.{b.name}.{d}", text="on" if locked else "off")
                 if changed:
                     out.append(it.SetLock(b.name, d, value))
+            if b.dofs:
+                imgui.table_set_column_index(2)
+                self._stiffness_field(b.name, stiffness.get(b.name, 1.0), out)
             if opened:
                 for c in children[i]:
                     node(c)
@@ -539,6 +582,29 @@ class Panel:
         imgui.pop_style_color(5)
         imgui.pop_style_var(2)
         imgui.end_table()
+
+    def _stiffness_of(self, state: ViewerState) -> dict[str, float]:
+        """Every bone's stiffness as the solver uses it: the user's, else the skeleton's default."""
+        key = (id(state.skeleton), state.solver.spine_stiffness)
+        if self._default_stiffness[0] != key:
+            self._default_stiffness = (key, default_stiffness(state.skeleton, state.solver.spine_stiffness))
+        return {**self._default_stiffness[1], **state.stiffness}
+
+    def _stiffness_field(self, bone: str, value: float, out: list[it.Intent]) -> None:
+        """A bone's stiffness: 1 moves as freely as any bone, more moves less (a drag sets it, log scale)."""
+        imgui.set_next_item_width(-1)
+        shown = self._stiffness_edit.get(bone, value)
+        flags = imgui.SliderFlags_.logarithmic | imgui.SliderFlags_.always_clamp
+        changed, v = imgui.slider_float(f"##stiff_{bone}", shown, 1.0, 100.0, "%.0f", flags)
+        self.probe.item(f"locks.{bone}.stiffness", text=f"{value:g}")
+        if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
+            imgui.set_tooltip(f"Stiffness of {bone}: 1 moves freely, higher moves less (the spine is stiff by default)")
+        if changed:
+            self._stiffness_edit[bone] = round(v, 1)
+        if imgui.is_item_deactivated_after_edit() and bone in self._stiffness_edit:
+            out.append(it.SetStiffness(bone, self._stiffness_edit.pop(bone)))
+        elif not imgui.is_item_active():
+            self._stiffness_edit.pop(bone, None)
 
     # -- Solver --------------------------------------------------------------------
     def edit_solver(self, settings: IKSettings, **changes: Any) -> list[it.Intent]:

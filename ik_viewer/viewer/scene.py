@@ -28,6 +28,7 @@ TARGET: RGBA = (0.10, 0.92, 0.25, 1.0)
 PIN: RGBA = (0.98, 0.85, 0.12, 1.0)
 GHOST: RGBA = (0.62, 0.78, 1.0, 0.35)
 PLANTED: RGBA = (0.37, 0.76, 0.42, 1.0)
+POLE: RGBA = (0.78, 0.35, 0.95, 1.0)
 GRID: RGBA = (0.36, 0.37, 0.42, 1.0)
 AXIS_COLORS = ((0.95, 0.25, 0.25), (0.25, 0.9, 0.3), (0.3, 0.45, 1.0))
 
@@ -37,6 +38,8 @@ JOINT_RADIUS = 0.021
 TARGET_RADIUS = 0.034
 PIN_RADIUS = 0.028
 PLANTED_RADIUS = 0.03
+POLE_RADIUS = 0.03
+GOAL_AXIS_LENGTH = 0.09
 AXIS_LENGTH = 0.05
 
 GRID_SPACING_M = 0.5
@@ -54,11 +57,13 @@ class SceneData:
         capsule_bones: ``(b,)`` bone index of each of the first ``b`` capsule rows (the pickable ones).
         spheres: ``(m, 8)`` float32 rows ``centre xyz, radius, rgba``: joints,
             then pins, then the planted foot points of the frame (markers on the
-            ground), then the target (always the last row).
-        lines: ``(k, 6)`` float32 line-list vertices ``xyz, rgb`` (joint axes).
+            ground), then the pole targets, then the target (always the last row).
+        lines: ``(k, 6)`` float32 line-list vertices ``xyz, rgb``: joint axes, the
+            orientation target's axes at the target, a line from each pole to its joint.
         ground_y: Height of the grid, metres.
         target: The target centre, metres, shape (3,).
         target_radius: Its radius, metres.
+        poles: ``((bone, centre (3,)), ...)`` the pole spheres, metres (the mouse drags them).
     """
 
     capsules: NDArray[np.float32]
@@ -68,6 +73,7 @@ class SceneData:
     ground_y: float
     target: NDArray[np.float64]
     target_radius: float
+    poles: tuple[tuple[str, NDArray[np.float64]], ...] = ()
 
 
 def chain_bones(skel: Skeleton, end_bone: str, start_bone: str) -> tuple[int, ...]:
@@ -129,7 +135,8 @@ def build_scene(state: ViewerState) -> SceneData:
 
     pins = list(state.pins.items())
     planted = planted_points(state)
-    n_sph = len(skel.bones) + len(pins) + len(planted) + 1
+    poles = [(b, np.asarray(p, dtype=np.float64) * k) for b, p in state.poles.items()]
+    n_sph = len(skel.bones) + len(pins) + len(planted) + len(poles) + 1
     sph = np.empty((n_sph, 8), dtype=np.float32)
     n = len(skel.bones)
     sph[:n, 0:3] = end
@@ -145,6 +152,11 @@ def build_scene(state: ViewerState) -> SceneData:
         sph[row, 0:3] *= k
         sph[row, 3] = PLANTED_RADIUS * h
         sph[row, 4:8] = PLANTED
+    for j, (_, centre) in enumerate(poles):
+        row = n + len(pins) + len(planted) + j
+        sph[row, 0:3] = centre
+        sph[row, 3] = POLE_RADIUS * h
+        sph[row, 4:8] = POLE
     target = state.target * k
     sph[-1, 0:3] = target
     sph[-1, 3] = TARGET_RADIUS * h
@@ -161,6 +173,15 @@ def build_scene(state: ViewerState) -> SceneData:
             lines[2 * a + 1 :: 6, 3:6] = AXIS_COLORS[a]
     else:
         lines = np.empty((0, 6), dtype=np.float32)
+    extra: list[tuple[NDArray[np.float64], NDArray[np.float64], tuple[float, ...]]] = []
+    goal = state.orientations.get(state.end_bone)
+    if goal is not None:  # the orientation target's axes, at the target
+        extra += [(target, target + GOAL_AXIS_LENGTH * h * goal[:, a], AXIS_COLORS[a]) for a in range(3)]
+    for bone, centre in poles:
+        extra.append((centre, start[skel.index(bone)], POLE[:3]))
+    if extra:
+        more = np.array([[*p, *c] for a, b, c in extra for p in (a, b)], dtype=np.float32)
+        lines = np.concatenate([lines, more])
 
     return SceneData(
         capsules=caps,
@@ -170,4 +191,5 @@ def build_scene(state: ViewerState) -> SceneData:
         ground_y=float(state.ground_y * k),
         target=target,
         target_radius=float(TARGET_RADIUS * h),
+        poles=tuple(poles),
     )

@@ -122,6 +122,9 @@ class ViewerState:
         contacts: The planted spans the timeline shows (None when the skeleton has no foot points).
         show_original: Draw the unedited pose of the frame as a translucent ghost.
         key_window: Frames before and after a new key that its change reaches.
+        orientations: Orientation targets, ``{bone: (3, 3)}`` world rotation of the bone's frame ``G_b·C_b``.
+        poles: Pole targets, ``{bone: (3,)}`` world, file units: the joint at the bone's start bends towards it.
+        stiffness: The user's stiffness per bone (the skeleton's defaults for the others).
     """
 
     skeleton: Skeleton
@@ -165,6 +168,9 @@ class ViewerState:
     contacts: Contacts | None = None
     show_original: bool = False
     key_window: int = 30
+    orientations: dict[str, NDArray[np.float64]] = field(default_factory=dict)
+    poles: dict[str, NDArray[np.float64]] = field(default_factory=dict)
+    stiffness: dict[str, float] = field(default_factory=dict)
 
     @property
     def pose(self) -> Pose:

@@ -162,8 +162,10 @@ def test_a_frame_drag_through_the_panel_slider_is_one_step(gui, tmp_path) -> Non
     h.frame()
     h.frame()
     assert h.rects()["history.undo"]["text"] == "0"
-    h.click("locks.header")  # fold the tree so the Motion section is in view
+    for section in ("chain.header", "locks.header", "solver.header"):  # folded: the Motion section is in view
+        h.click(section)
     h.frame()
+    assert h.rects()["motion.frame"]["visible"]
     x0, y0, x1, y1 = h.rects()["motion.frame"]["rect"]
     io = imgui.get_io()
     io.add_mouse_pos_event(x0 + 5, (y0 + y1) / 2)
