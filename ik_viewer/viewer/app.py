@@ -290,6 +290,10 @@ class Viewer:
             self.panel.probe.value("scene.target", {"px": [round(float(px[0]), 2), round(float(px[1]), 2)]})
         asked = self.panel.draw(c.state, viewport.x, viewport.height)
         asked += self.gizmos.draw(c.state, viewport)
+        if self.panel.probe.path is not None:
+            x_px = c.state.camera.project(c.state.target * c.state.scale + (0.05, 0.0, 0.0), viewport)
+            along = [round(float(x_px[0] - px[0]), 2), round(float(x_px[1] - px[1]), 2)]
+            self.panel.probe.value("gizmo", {"hover": self.gizmos.wants_mouse, "x_axis_px": along})
         c.apply_all(asked)
         imgui.render()
 

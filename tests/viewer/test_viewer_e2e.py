@@ -245,6 +245,31 @@ def test_key_a_pose_then_save_the_edits_and_the_motion(app, tmp_path: Path) -> N
     np.testing.assert_allclose(edited.values[far], original.values[far], rtol=0, atol=1e-9)
 
 
+def test_the_move_gizmo_drags_the_target_along_x_in_the_window(app, frame0) -> None:  # type: ignore[no-untyped-def]
+    skel, pose = frame0
+    start = bone_frames(skel, pose.values).end_world[skel.index("rfingers")]  # the target starts on the effector
+    a = app()
+    a.wait_ready()
+    a.click(*a.centre("chain.gizmo.move"))
+    probe = a.wait_probe(lambda d: d.get("chain.gizmo.move", {}).get("text") == "on", "the move gizmo", 10)
+    x, y = probe["scene.target"]["px"]
+    dx, dy = probe["gizmo"]["x_axis_px"]
+    ux, uy = dx / math.hypot(dx, dy), dy / math.hypot(dx, dy)
+    grab = None
+    for r in range(14, 160, 4):  # along world x on screen until ImGuizmo's arrow is under the mouse
+        a.xdo("mousemove", str(round(x + ux * r)), str(round(y + uy * r)))
+        time.sleep(STEP_S)
+        if a.probe().get("gizmo", {}).get("hover"):
+            grab = (x + ux * r, y + uy * r)
+            break
+    assert grab is not None, "the gizmo's x arrow was not found"
+    a.drag(grab, (grab[0] + ux * 60, grab[1] + uy * 60 + 25))  # off the axis too: only x may move
+    got = a.quit()
+    moved = np.array(got["target"]) - start
+    assert abs(moved[0]) > 0.1 and abs(moved[1]) < 1e-6 and abs(moved[2]) < 1e-6
+    assert got["undo_depth"] == 1  # the gizmo drag is one step
+
+
 def rgb8(c: tuple[float, ...]) -> np.ndarray:
     return np.round(np.asarray(c[:3]) * 255).astype(int)
 
