@@ -215,8 +215,9 @@ def test_key_a_pose_then_save_the_edits_and_the_motion(app, tmp_path: Path) -> N
     a = app(str(asf), str(amc))
     x, y = a.wait_ready()["scene.target"]["px"]
     a.drag((x, y), (x + 50, y - 40))
-    for section in ("chain.header", "locks.header", "solver.header"):  # fold them: Motion comes into view
-        a.click(*a.centre(section))
+    for section, inside in (("chain", "chain.effector"), ("locks", "locks.root"), ("solver", "solver.status")):
+        a.click(*a.centre(f"{section}.header"))  # folded: the Motion section comes into view
+        a.wait_probe(lambda d, k=inside: k not in d, f"the {section} section folded", 10)
     a.wait_probe(lambda d: d.get("motion.key", {}).get("visible"), "the Key pose button", 10)
     a.click(*a.centre("motion.key"))
     a.wait_probe(lambda d: "motion.edit.0" in d, "the key in the list of edits", 30)
