@@ -18,6 +18,7 @@ import pytest
 from samples import humanoid, sample
 
 from ik_viewer import IKSettings, Pose, build_chain, load_asf, solve_ik
+from ik_viewer.ik import solve_ik_batch
 from ik_viewer.amc import load_amc
 from ik_viewer.cli import main
 from ik_viewer.errors import ChainError, IKViewerError
@@ -239,6 +240,37 @@ def test_a_stiff_dof_moves_less():
         assert r.converged
         moved[k] = np.abs(r.pose.values[SKEL.bone("rhumerus").dof_slice]).max()
     assert moved[100.0] < 0.5 * moved[1.0]
+
+
+def drag_needing_the_spine(skel, seed, n=60):
+    """A smooth path of the fingers' targets (~0.1 units a step) read off poses that move the
+    spine too; each step solved warm from the last: ``[(start pose, target, result)]``."""
+    rng = np.random.default_rng(seed)
+    a, b = (random_chain_pose(skel, "rfingers", "lowerback", rng) for _ in range(2))
+    pose, out = a, []
+    for k in range(n):
+        s = 0.5 - 0.5 * math.cos(math.pi * k / (n - 1))
+        t = frame_of(skel, (1 - s) * a + s * b, "rfingers")[0]
+        r = solve_ik(skel, pose, {"rfingers": t}, start="lowerback", restarts=0, backend="python")
+        out.append((pose, t, r))
+        pose = r.pose.values
+    return out
+
+
+@pytest.mark.parametrize("seed", [0, 2])
+def test_a_drag_that_needs_the_spine_hands_over_early_and_lanes_agree(seed):
+    """Each step is a small move (the linear range): an arm at its limits that cannot halve
+    the error in an iteration hands over to the full chain, so a step costs a few
+    iterations, not the arm's creeping; the batched lanes make the same decisions."""
+    steps = drag_needing_the_spine(SKEL, seed)
+    assert all(r.converged for _, _, r in steps)
+    assert max(r.iterations for _, _, r in steps) <= 4
+    assert np.mean([r.iterations for _, _, r in steps]) < 2.5
+    starts = np.array([q for q, _, _ in steps])
+    batch = solve_ik_batch(SKEL, starts, {"rfingers": np.array([t for _, t, _ in steps])}, start="lowerback")
+    for (_, _, alone), lane in zip(steps, batch, strict=True):
+        assert (lane.iterations, lane.reason) == (alone.iterations, alone.reason)
+        assert np.abs(lane.pose.values - alone.pose.values).max() < 1e-8
 
 
 def raised_hand_spine_deg(skel, motion, frames, settings=None):

@@ -426,8 +426,7 @@ def _solve(
     # The arm-first attempt gives up at its first slow iteration: the full chain is waiting.
     first_cfg = cfg if frozen is None else _replaced(cfg, (("stall_iterations", 1),))
 
-    def attempt(b: FloatBackend | ArrayBackend, q: list[float], budget: int) -> _Attempt:
-        c = first_cfg if b is backends[0] and frozen is not None else cfg
+    def attempt(b: FloatBackend | ArrayBackend, q: list[float], budget: int, c: IKSettings = cfg) -> _Attempt:
         run = iterate(
             b, to_q(q), c, budget=budget, reach=reach, sqrt_sum_w=sqrt_sum_w, lam_cap=lam_cap, bias_on=bias_on
         )
@@ -435,7 +434,18 @@ def _solve(
         history = [e for e, moved in run.trace if moved]
         return _Attempt(q_vars, p, run.ev.err, history, REASONS[run.reason], run.err0)
 
-    best = attempt(backend, q0, cfg.max_iterations)
+    if frozen is None:
+        best = attempt(backend, q0, cfg.max_iterations)
+    elif goals.poles:  # the poles converge linearly: no early hand-over
+        best = attempt(backend, q0, cfg.max_iterations, first_cfg)
+    else:
+        best = attempt(backend, q0, 1, first_cfg)
+        go_on = _arm_first_goes_on(best.reason, len(best.history), best.err0, best.err, reach, cfg)
+        if go_on is not None:
+            rest = attempt(backend, best.q, cfg.max_iterations - 1, go_on)
+            best = replace(rest, history=best.history + rest.history, err0=best.err0)
+        elif best.reason == "max_iterations" and cfg.max_iterations > 1:
+            best = replace(best, reason="stalled")  # doomed: as a slow iteration would end it
     initial_error = best.err0
     history = best.history
     if best.reason != "converged" and backends[1] is not backend and len(history) < cfg.max_iterations:
@@ -465,6 +475,40 @@ def _solve(
     out = values.copy()
     out[chain.var_dofs] = best.q
     return _result(skel, chain, out, best.p, best.err, history, best.reason, initial_error, used, goals, base)
+
+
+#: The arm-first attempt (stiff DOFs frozen) with a start error below this fraction of the
+#: chain's reach is in the linear range: a damped Gauss-Newton step towards a target the
+#: arm can reach cuts the error far more than :data:`ARM_FIRST_PROGRESS` (a drag step).
+ARM_FIRST_LINEAR = 0.05
+#: There, the arm-first attempt hands over to the full chain at its first iteration that
+#: does not cut the error by this factor: the limits are closing in, the arm is creeping.
+ARM_FIRST_PROGRESS = 0.5
+
+
+def _arm_first_goes_on(
+    reason: str, moved: int, err0: float, err1: float, reach: float, cfg: IKSettings
+) -> IKSettings | None:
+    """After the arm-first attempt's first iteration: the settings to go on with, or None
+    to hand over to the full chain now (or to stop: converged, stalled, out of budget).
+
+    In the linear range (``err0 <= ARM_FIRST_LINEAR·reach``) an arm that cannot cut the
+    error by :data:`ARM_FIRST_PROGRESS` is doomed, and from there on every iteration
+    must cut it so; outside it (a big move: the first damped steps are partial) the
+    attempt goes on to its first slow iteration (``stall_tolerance``)."""
+    if reason != "max_iterations" or moved < 1 or cfg.max_iterations <= 1:
+        return None
+    if err0 > ARM_FIRST_LINEAR * reach:
+        return _replaced(cfg, (("stall_iterations", 1),))
+    if err1 > ARM_FIRST_PROGRESS * err0:
+        return None
+    return _arm_first_strict(cfg)
+
+
+def _arm_first_strict(cfg: IKSettings) -> IKSettings:
+    """The arm-first attempt's settings in the linear range: it stops at its first iteration
+    that does not cut the error by :data:`ARM_FIRST_PROGRESS`."""
+    return _replaced(cfg, (("stall_iterations", 1), ("stall_tolerance", max(cfg.stall_tolerance, ARM_FIRST_PROGRESS))))
 
 
 def _frozen(winv: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
@@ -644,14 +688,33 @@ def solve_ik_lanes(
         return np.array(np.sum(moved, axis=0) if moved else np.zeros(L), dtype=np.int64)
 
     first_cfg = cfg if frozen is None else _replaced(cfg, (("stall_iterations", 1),))  # as in _solve
-    run = run_lanes(winv if frozen is None else frozen, Q0, np.full(L, cfg.max_iterations), first_cfg)
+    run = run_lanes(
+        winv if frozen is None else frozen, Q0, np.full(L, 1 if frozen is not None else cfg.max_iterations), first_cfg
+    )
     trace = list(run.trace)
-    q_end, p_end, err_end, reason = run.ev.q, run.ev.p, np.asarray(run.ev.err, dtype=np.float64), run.reason
+    q_end, p_end, err_end = run.ev.q, run.ev.p, np.asarray(run.ev.err, dtype=np.float64)
+    reason = np.asarray(run.reason, dtype=np.int64)
     iterations = moves(run)
-    if frozen is not None:  # as in _solve: lanes the arm alone did not solve go on with every DOF
-        again = (np.asarray(run.reason) != REASONS.index("converged")) & (iterations < cfg.max_iterations)
+    if frozen is not None:
+        # After the arm-first attempt's first iteration, as in _solve (_arm_first_goes_on).
+        err0 = np.asarray(run.err0, dtype=np.float64)
+        out_of_budget = (reason == REASONS.index("max_iterations")) & (iterations >= 1) & (cfg.max_iterations > 1)
+        linear = err0 <= ARM_FIRST_LINEAR * reach
+        strict = out_of_budget & linear & (err_end <= ARM_FIRST_PROGRESS * err0)
+        reason = np.where(out_of_budget & linear & ~strict, REASONS.index("stalled"), reason)
+        for group, c in ((out_of_budget & ~linear, first_cfg), (strict, _arm_first_strict(cfg))):
+            if group.any():
+                rest = run_lanes(frozen, q_end, np.where(group, cfg.max_iterations - 1, 0), c)
+                trace += [(e, m & group) for e, m in rest.trace]
+                iterations = iterations + np.where(group, moves(rest), 0)
+                q_end = np.where(group[:, None], rest.ev.q, q_end)
+                p_end = np.where(group[:, None], rest.ev.p, p_end)
+                err_end = np.where(group, rest.ev.err, err_end)
+                reason = np.where(group, rest.reason, reason)
+        # As in _solve: lanes the arm alone did not solve go on with every DOF.
+        again = (reason != REASONS.index("converged")) & (iterations < cfg.max_iterations)
         if again.any():
-            second = run_lanes(winv, run.ev.q, np.where(again, cfg.max_iterations - iterations, 0), cfg)
+            second = run_lanes(winv, q_end, np.where(again, cfg.max_iterations - iterations, 0), cfg)
             take = again & (np.asarray(second.ev.err) <= err_end)
             trace += [(e, m & again) for e, m in second.trace]
             iterations = iterations + np.where(again, moves(second), 0)
