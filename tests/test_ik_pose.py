@@ -18,11 +18,11 @@ import pytest
 from samples import humanoid, sample
 
 from ik_viewer import IKSettings, Pose, build_chain, load_asf, solve_ik
-from ik_viewer.ik import solve_ik_batch
 from ik_viewer.amc import load_amc
 from ik_viewer.cli import main
 from ik_viewer.errors import ChainError, IKViewerError
 from ik_viewer.fk import bone_frames
+from ik_viewer.ik import solve_ik_batch
 from ik_viewer.ik.pose_tasks import swivel, swivel_angle
 from ik_viewer.ik.stiffness import default_stiffness, spine_bones
 
@@ -149,9 +149,9 @@ def test_swivel_gradient_matches_finite_differences():
 
 @pytest.mark.parametrize("method", METHODS)
 def test_pole_and_position_met_on_random_reachable_goals(method):
-    """With limits and a lock. Joint limits can trap the swivel short of the plane
-    (no path inside the limits), so most, not all, goals are met; the effector's
-    target is always met."""
+    """With limits and a lock. Joint limits can trap the swivel short of the plane on
+    the way there; the solver then turns the arm onto the plane from a swivel-aware
+    seed and solves again. The effector's target is always met."""
     rng = np.random.default_rng(5)
     eff, start = ARM
     locked = {"rhand": ()}
@@ -172,8 +172,8 @@ def test_pole_and_position_met_on_random_reachable_goals(method):
     assert met >= MIN_POLES_MET[method], met
 
 
-#: Measured on these seeds (10 goals): limits trap the swivel more often for pinv.
-MIN_POLES_MET = {"dls": 8, "pinv": 7, "sdls": 8}
+#: Measured on these seeds (10 goals): 10 on every method (8, 7 and 9 before the swivel-aware seed).
+MIN_POLES_MET = {"dls": 10, "pinv": 10, "sdls": 10}
 
 
 def test_an_unreachable_pole_never_costs_the_target():
@@ -344,7 +344,6 @@ def test_done_solve_orient_meets_position_and_orientation():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured 15/20 on rhand from rclavicle: joint limits trap the swivel")
 def test_done_solve_pole_puts_the_elbow_in_the_plane():
     asf, amc, skel, motion = held_out()
     eff, start = ARM

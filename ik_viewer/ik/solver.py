@@ -42,7 +42,7 @@ from ik_viewer.skeleton import Pose, Skeleton, metres_per_unit
 from .backends import ArrayBackend, FloatBackend, LaneBackend, Limits
 from .chain import PLAIN, Chain, KernelOutputs, build_chain, pose_values
 from .loop import iterate
-from .pose_tasks import PoleTask, PoseTasks, orientation_error, swivel_angle
+from .pose_tasks import PoleTask, PoseTasks, orientation_error, swivel, swivel_angle
 from .settings import REASONS, IKResult, IKSettings, positive_value
 from .stiffness import inverse_stiffness
 
@@ -235,7 +235,8 @@ def solve_ik(
             parent: shoulder or hip), the target of the effector below it and the
             pole, on the pole's side. A secondary objective, in the null space of
             the effectors' Jacobian: it never costs an effector its target. Needs
-            a position target on the bone or below it.
+            a position target on the bone or below it. An elbow the limits trap
+            off its plane is pulled onto it (a deterministic seed) and solved again.
         stiffness: ``{bone: k > 0}``: each DOF of the bone gets ``1/k`` of the
             motion (weighted least squares); replaces the default of those bones
             (:func:`~ik_viewer.ik.stiffness.default_stiffness`: the spine bones
@@ -275,7 +276,96 @@ def solve_ik(
     w = _weights(skel, chain, weights)
     winv = inverse_stiffness(chain, cfg.spine_stiffness, stiffness)
     kind = _backend_kind(chain, cfg, backend, goals)
-    return _solve(chain, pose_values(skel, pose), goals, w, winv, cfg, kind)
+    values = pose_values(skel, pose)
+    result = _solve(chain, values, goals, w, winv, cfg, kind)
+    if not goals.poles or not result.converged or not _elbows_on_planes(skel, result.pose.values, goals, cfg):
+        return result
+    # The limits trapped an elbow short of its pole's plane on the way there. Rotate the
+    # arm about the root-target axis onto the plane (a null-space motion: the elbows are
+    # pulled there as targets, with the effectors') from the start pose, then from the
+    # trapped one, and solve again from there; the best that meets the targets is kept.
+    spent = [result]
+    best = result
+    for seed_from in (values, result.pose.values):
+        elbows = _elbows_on_planes(skel, seed_from, goals, cfg)
+        budget = cfg.max_iterations - sum(r.iterations for r in spent)
+        if not elbows or any(n in targets for n in elbows) or budget < 2:
+            continue
+        seed = solve_ik(
+            skel,
+            seed_from,
+            {**targets, **elbows},
+            orientations=orientations,
+            stiffness=stiffness,
+            start=start,
+            locked=locked,
+            weights=weights,
+            settings=cfg,
+            backend=backend,
+            max_iterations=min(budget - 1, POLE_SEED_ITERATIONS),
+            restarts=0,
+        )
+        spent.append(seed)
+        again_cfg = _replaced(cfg, (("max_iterations", budget - seed.iterations),))
+        again = _solve(chain, seed.pose.values, goals, w, winv, again_cfg, kind)
+        spent.append(again)
+        if again.converged and _worst_pole(again) < _worst_pole(best):
+            best = again
+        if _worst_pole(best) * _limb_size(skel, best, goals) <= POLE_TRAPPED * cfg.epsilon:
+            break
+    if best is result:
+        return result
+    running, history = math.inf, []
+    for e in (x for r in spent for x in r.history):
+        running = min(running, e)
+        history.append(max(running, best.error))  # never rises, ends at the returned error
+    return replace(
+        best,
+        iterations=len(history),
+        history=tuple(history),
+        initial_error=result.initial_error,
+        restarts=sum(r.restarts for r in spent),
+    )
+
+
+#: Iterations of the seed solve that pulls the elbows onto their planes: it turns the arm, then
+#: the pole's own solve finishes (the seed need not meet its elbow targets, which the limits may forbid).
+POLE_SEED_ITERATIONS = 10
+#: A pole whose elbow ends farther than this many ``epsilon`` (arc length) from its plane while
+#: the effectors are met was trapped by the limits (the loop met the plane elsewhere to ``epsilon``).
+POLE_TRAPPED = 1.0
+
+
+def _elbows_on_planes(skel: Skeleton, values: NDArray[np.float64], goals: _Goals, cfg: IKSettings) -> dict[str, Any]:
+    """``{elbow's bone (the pole bone's parent): the elbow rotated onto the pole's plane}``
+    for each pole whose elbow is off its plane at ``values`` (by more than
+    :data:`POLE_TRAPPED` ``epsilon`` of arc): the elbow ``e`` turned by ``−φ`` about the
+    axis from the limb's root ``s`` to the effector's target ``t``, so that its distances
+    to both are kept (with the effector at ``t``, a motion in the null space)."""
+    out: dict[str, Any] = {}
+    fr = bone_frames(skel, values)
+    for bone, _, _, r, c in goals.poles:
+        parent = skel.bones[bone].parent
+        s, e, t = fr.start_world[parent], fr.start_world[bone], np.array(goals.position[r])
+        sw = swivel(tuple(s), tuple(t), c, tuple(e))
+        if sw is None or sw.arc <= POLE_TRAPPED * cfg.epsilon:
+            continue
+        u = (t - s) / np.linalg.norm(t - s)
+        d = e - s
+        a = -sw.phi
+        turned = d * math.cos(a) + np.cross(u, d) * math.sin(a) + u * (u @ d) * (1.0 - math.cos(a))
+        out[skel.bones[parent].name] = s + turned
+    return out
+
+
+def _limb_size(skel: Skeleton, result: IKResult, goals: _Goals) -> float:
+    """The largest pole bone's parent length (the elbow's lever about the swivel axis, at most)."""
+    return max(skel.bones[skel.bones[bone].parent].length for bone, *_ in goals.poles)
+
+
+def _worst_pole(result: IKResult) -> float:
+    """The largest swivel error of a result's poles (an undefined one counts as π)."""
+    return max((math.pi if math.isnan(v) else v for v in result.pole_errors.values()), default=0.0)
 
 
 def _backend_kind(chain: Chain, cfg: IKSettings, backend: str | None, goals: _Goals) -> str:
