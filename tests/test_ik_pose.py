@@ -22,6 +22,7 @@ from ik_viewer.amc import load_amc
 from ik_viewer.cli import main
 from ik_viewer.errors import ChainError, IKViewerError
 from ik_viewer.fk import bone_frames
+from ik_viewer.ik import solve_ik_batch
 from ik_viewer.ik.pose_tasks import swivel, swivel_angle
 from ik_viewer.ik.stiffness import default_stiffness, spine_bones
 
@@ -148,9 +149,9 @@ def test_swivel_gradient_matches_finite_differences():
 
 @pytest.mark.parametrize("method", METHODS)
 def test_pole_and_position_met_on_random_reachable_goals(method):
-    """With limits and a lock. Joint limits can trap the swivel short of the plane
-    (no path inside the limits), so most, not all, goals are met; the effector's
-    target is always met."""
+    """With limits and a lock. Joint limits can trap the swivel short of the plane on
+    the way there; the solver then turns the arm onto the plane from a swivel-aware
+    seed and solves again. The effector's target is always met."""
     rng = np.random.default_rng(5)
     eff, start = ARM
     locked = {"rhand": ()}
@@ -171,8 +172,8 @@ def test_pole_and_position_met_on_random_reachable_goals(method):
     assert met >= MIN_POLES_MET[method], met
 
 
-#: Measured on these seeds (10 goals): limits trap the swivel more often for pinv.
-MIN_POLES_MET = {"dls": 8, "pinv": 7, "sdls": 8}
+#: Measured on these seeds (10 goals): 10 on every method (8, 7 and 9 before the swivel-aware seed).
+MIN_POLES_MET = {"dls": 10, "pinv": 10, "sdls": 10}
 
 
 def test_an_unreachable_pole_never_costs_the_target():
@@ -239,6 +240,37 @@ def test_a_stiff_dof_moves_less():
         assert r.converged
         moved[k] = np.abs(r.pose.values[SKEL.bone("rhumerus").dof_slice]).max()
     assert moved[100.0] < 0.5 * moved[1.0]
+
+
+def drag_needing_the_spine(skel, seed, n=60):
+    """A smooth path of the fingers' targets (~0.1 units a step) read off poses that move the
+    spine too; each step solved warm from the last: ``[(start pose, target, result)]``."""
+    rng = np.random.default_rng(seed)
+    a, b = (random_chain_pose(skel, "rfingers", "lowerback", rng) for _ in range(2))
+    pose, out = a, []
+    for k in range(n):
+        s = 0.5 - 0.5 * math.cos(math.pi * k / (n - 1))
+        t = frame_of(skel, (1 - s) * a + s * b, "rfingers")[0]
+        r = solve_ik(skel, pose, {"rfingers": t}, start="lowerback", restarts=0, backend="python")
+        out.append((pose, t, r))
+        pose = r.pose.values
+    return out
+
+
+@pytest.mark.parametrize("seed", [0, 2])
+def test_a_drag_that_needs_the_spine_hands_over_early_and_lanes_agree(seed):
+    """Each step is a small move (the linear range): an arm at its limits that cannot halve
+    the error in an iteration hands over to the full chain, so a step costs a few
+    iterations, not the arm's creeping; the batched lanes make the same decisions."""
+    steps = drag_needing_the_spine(SKEL, seed)
+    assert all(r.converged for _, _, r in steps)
+    assert max(r.iterations for _, _, r in steps) <= 4
+    assert np.mean([r.iterations for _, _, r in steps]) < 2.5
+    starts = np.array([q for q, _, _ in steps])
+    batch = solve_ik_batch(SKEL, starts, {"rfingers": np.array([t for _, t, _ in steps])}, start="lowerback")
+    for (_, _, alone), lane in zip(steps, batch, strict=True):
+        assert (lane.iterations, lane.reason) == (alone.iterations, alone.reason)
+        assert np.abs(lane.pose.values - alone.pose.values).max() < 1e-8
 
 
 def raised_hand_spine_deg(skel, motion, frames, settings=None):
@@ -312,7 +344,6 @@ def test_done_solve_orient_meets_position_and_orientation():
 
 
 @pytest.mark.slow
-@pytest.mark.xfail(strict=True, reason="measured 15/20 on rhand from rclavicle: joint limits trap the swivel")
 def test_done_solve_pole_puts_the_elbow_in_the_plane():
     asf, amc, skel, motion = held_out()
     eff, start = ARM

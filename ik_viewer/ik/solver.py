@@ -42,7 +42,7 @@ from ik_viewer.skeleton import Pose, Skeleton, metres_per_unit
 from .backends import ArrayBackend, FloatBackend, LaneBackend, Limits
 from .chain import PLAIN, Chain, KernelOutputs, build_chain, pose_values
 from .loop import iterate
-from .pose_tasks import PoleTask, PoseTasks, orientation_error, swivel_angle
+from .pose_tasks import PoleTask, PoseTasks, orientation_error, swivel, swivel_angle
 from .settings import REASONS, IKResult, IKSettings, positive_value
 from .stiffness import inverse_stiffness
 
@@ -235,7 +235,8 @@ def solve_ik(
             parent: shoulder or hip), the target of the effector below it and the
             pole, on the pole's side. A secondary objective, in the null space of
             the effectors' Jacobian: it never costs an effector its target. Needs
-            a position target on the bone or below it.
+            a position target on the bone or below it. An elbow the limits trap
+            off its plane is pulled onto it (a deterministic seed) and solved again.
         stiffness: ``{bone: k > 0}``: each DOF of the bone gets ``1/k`` of the
             motion (weighted least squares); replaces the default of those bones
             (:func:`~ik_viewer.ik.stiffness.default_stiffness`: the spine bones
@@ -275,7 +276,96 @@ def solve_ik(
     w = _weights(skel, chain, weights)
     winv = inverse_stiffness(chain, cfg.spine_stiffness, stiffness)
     kind = _backend_kind(chain, cfg, backend, goals)
-    return _solve(chain, pose_values(skel, pose), goals, w, winv, cfg, kind)
+    values = pose_values(skel, pose)
+    result = _solve(chain, values, goals, w, winv, cfg, kind)
+    if not goals.poles or not result.converged or not _elbows_on_planes(skel, result.pose.values, goals, cfg):
+        return result
+    # The limits trapped an elbow short of its pole's plane on the way there. Rotate the
+    # arm about the root-target axis onto the plane (a null-space motion: the elbows are
+    # pulled there as targets, with the effectors') from the start pose, then from the
+    # trapped one, and solve again from there; the best that meets the targets is kept.
+    spent = [result]
+    best = result
+    for seed_from in (values, result.pose.values):
+        elbows = _elbows_on_planes(skel, seed_from, goals, cfg)
+        budget = cfg.max_iterations - sum(r.iterations for r in spent)
+        if not elbows or any(n in targets for n in elbows) or budget < 2:
+            continue
+        seed = solve_ik(
+            skel,
+            seed_from,
+            {**targets, **elbows},
+            orientations=orientations,
+            stiffness=stiffness,
+            start=start,
+            locked=locked,
+            weights=weights,
+            settings=cfg,
+            backend=backend,
+            max_iterations=min(budget - 1, POLE_SEED_ITERATIONS),
+            restarts=0,
+        )
+        spent.append(seed)
+        again_cfg = _replaced(cfg, (("max_iterations", budget - seed.iterations),))
+        again = _solve(chain, seed.pose.values, goals, w, winv, again_cfg, kind)
+        spent.append(again)
+        if again.converged and _worst_pole(again) < _worst_pole(best):
+            best = again
+        if _worst_pole(best) * _limb_size(skel, best, goals) <= POLE_TRAPPED * cfg.epsilon:
+            break
+    if best is result:
+        return result
+    running, history = math.inf, []
+    for e in (x for r in spent for x in r.history):
+        running = min(running, e)
+        history.append(max(running, best.error))  # never rises, ends at the returned error
+    return replace(
+        best,
+        iterations=len(history),
+        history=tuple(history),
+        initial_error=result.initial_error,
+        restarts=sum(r.restarts for r in spent),
+    )
+
+
+#: Iterations of the seed solve that pulls the elbows onto their planes: it turns the arm, then
+#: the pole's own solve finishes (the seed need not meet its elbow targets, which the limits may forbid).
+POLE_SEED_ITERATIONS = 10
+#: A pole whose elbow ends farther than this many ``epsilon`` (arc length) from its plane while
+#: the effectors are met was trapped by the limits (the loop met the plane elsewhere to ``epsilon``).
+POLE_TRAPPED = 1.0
+
+
+def _elbows_on_planes(skel: Skeleton, values: NDArray[np.float64], goals: _Goals, cfg: IKSettings) -> dict[str, Any]:
+    """``{elbow's bone (the pole bone's parent): the elbow rotated onto the pole's plane}``
+    for each pole whose elbow is off its plane at ``values`` (by more than
+    :data:`POLE_TRAPPED` ``epsilon`` of arc): the elbow ``e`` turned by ``−φ`` about the
+    axis from the limb's root ``s`` to the effector's target ``t``, so that its distances
+    to both are kept (with the effector at ``t``, a motion in the null space)."""
+    out: dict[str, Any] = {}
+    fr = bone_frames(skel, values)
+    for bone, _, _, r, c in goals.poles:
+        parent = skel.bones[bone].parent
+        s, e, t = fr.start_world[parent], fr.start_world[bone], np.array(goals.position[r])
+        sw = swivel(tuple(s), tuple(t), c, tuple(e))
+        if sw is None or sw.arc <= POLE_TRAPPED * cfg.epsilon:
+            continue
+        u = (t - s) / np.linalg.norm(t - s)
+        d = e - s
+        a = -sw.phi
+        turned = d * math.cos(a) + np.cross(u, d) * math.sin(a) + u * (u @ d) * (1.0 - math.cos(a))
+        out[skel.bones[parent].name] = s + turned
+    return out
+
+
+def _limb_size(skel: Skeleton, result: IKResult, goals: _Goals) -> float:
+    """The largest pole bone's parent length (the elbow's lever about the swivel axis, at most)."""
+    return max(skel.bones[skel.bones[bone].parent].length for bone, *_ in goals.poles)
+
+
+def _worst_pole(result: IKResult) -> float:
+    """The largest swivel error of a result's poles (an undefined one counts as π)."""
+    return max((math.pi if math.isnan(v) else v for v in result.pole_errors.values()), default=0.0)
 
 
 def _backend_kind(chain: Chain, cfg: IKSettings, backend: str | None, goals: _Goals) -> str:
@@ -426,8 +516,7 @@ def _solve(
     # The arm-first attempt gives up at its first slow iteration: the full chain is waiting.
     first_cfg = cfg if frozen is None else _replaced(cfg, (("stall_iterations", 1),))
 
-    def attempt(b: FloatBackend | ArrayBackend, q: list[float], budget: int) -> _Attempt:
-        c = first_cfg if b is backends[0] and frozen is not None else cfg
+    def attempt(b: FloatBackend | ArrayBackend, q: list[float], budget: int, c: IKSettings = cfg) -> _Attempt:
         run = iterate(
             b, to_q(q), c, budget=budget, reach=reach, sqrt_sum_w=sqrt_sum_w, lam_cap=lam_cap, bias_on=bias_on
         )
@@ -435,7 +524,18 @@ def _solve(
         history = [e for e, moved in run.trace if moved]
         return _Attempt(q_vars, p, run.ev.err, history, REASONS[run.reason], run.err0)
 
-    best = attempt(backend, q0, cfg.max_iterations)
+    if frozen is None:
+        best = attempt(backend, q0, cfg.max_iterations)
+    elif goals.poles:  # the poles converge linearly: no early hand-over
+        best = attempt(backend, q0, cfg.max_iterations, first_cfg)
+    else:
+        best = attempt(backend, q0, 1, first_cfg)
+        go_on = _arm_first_goes_on(best.reason, len(best.history), best.err0, best.err, reach, cfg)
+        if go_on is not None:
+            rest = attempt(backend, best.q, cfg.max_iterations - 1, go_on)
+            best = replace(rest, history=best.history + rest.history, err0=best.err0)
+        elif best.reason == "max_iterations" and cfg.max_iterations > 1:
+            best = replace(best, reason="stalled")  # doomed: as a slow iteration would end it
     initial_error = best.err0
     history = best.history
     if best.reason != "converged" and backends[1] is not backend and len(history) < cfg.max_iterations:
@@ -465,6 +565,40 @@ def _solve(
     out = values.copy()
     out[chain.var_dofs] = best.q
     return _result(skel, chain, out, best.p, best.err, history, best.reason, initial_error, used, goals, base)
+
+
+#: The arm-first attempt (stiff DOFs frozen) with a start error below this fraction of the
+#: chain's reach is in the linear range: a damped Gauss-Newton step towards a target the
+#: arm can reach cuts the error far more than :data:`ARM_FIRST_PROGRESS` (a drag step).
+ARM_FIRST_LINEAR = 0.05
+#: There, the arm-first attempt hands over to the full chain at its first iteration that
+#: does not cut the error by this factor: the limits are closing in, the arm is creeping.
+ARM_FIRST_PROGRESS = 0.5
+
+
+def _arm_first_goes_on(
+    reason: str, moved: int, err0: float, err1: float, reach: float, cfg: IKSettings
+) -> IKSettings | None:
+    """After the arm-first attempt's first iteration: the settings to go on with, or None
+    to hand over to the full chain now (or to stop: converged, stalled, out of budget).
+
+    In the linear range (``err0 <= ARM_FIRST_LINEAR·reach``) an arm that cannot cut the
+    error by :data:`ARM_FIRST_PROGRESS` is doomed, and from there on every iteration
+    must cut it so; outside it (a big move: the first damped steps are partial) the
+    attempt goes on to its first slow iteration (``stall_tolerance``)."""
+    if reason != "max_iterations" or moved < 1 or cfg.max_iterations <= 1:
+        return None
+    if err0 > ARM_FIRST_LINEAR * reach:
+        return _replaced(cfg, (("stall_iterations", 1),))
+    if err1 > ARM_FIRST_PROGRESS * err0:
+        return None
+    return _arm_first_strict(cfg)
+
+
+def _arm_first_strict(cfg: IKSettings) -> IKSettings:
+    """The arm-first attempt's settings in the linear range: it stops at its first iteration
+    that does not cut the error by :data:`ARM_FIRST_PROGRESS`."""
+    return _replaced(cfg, (("stall_iterations", 1), ("stall_tolerance", max(cfg.stall_tolerance, ARM_FIRST_PROGRESS))))
 
 
 def _frozen(winv: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
@@ -644,14 +778,33 @@ def solve_ik_lanes(
         return np.array(np.sum(moved, axis=0) if moved else np.zeros(L), dtype=np.int64)
 
     first_cfg = cfg if frozen is None else _replaced(cfg, (("stall_iterations", 1),))  # as in _solve
-    run = run_lanes(winv if frozen is None else frozen, Q0, np.full(L, cfg.max_iterations), first_cfg)
+    run = run_lanes(
+        winv if frozen is None else frozen, Q0, np.full(L, 1 if frozen is not None else cfg.max_iterations), first_cfg
+    )
     trace = list(run.trace)
-    q_end, p_end, err_end, reason = run.ev.q, run.ev.p, np.asarray(run.ev.err, dtype=np.float64), run.reason
+    q_end, p_end, err_end = run.ev.q, run.ev.p, np.asarray(run.ev.err, dtype=np.float64)
+    reason = np.asarray(run.reason, dtype=np.int64)
     iterations = moves(run)
-    if frozen is not None:  # as in _solve: lanes the arm alone did not solve go on with every DOF
-        again = (np.asarray(run.reason) != REASONS.index("converged")) & (iterations < cfg.max_iterations)
+    if frozen is not None:
+        # After the arm-first attempt's first iteration, as in _solve (_arm_first_goes_on).
+        err0 = np.asarray(run.err0, dtype=np.float64)
+        out_of_budget = (reason == REASONS.index("max_iterations")) & (iterations >= 1) & (cfg.max_iterations > 1)
+        linear = err0 <= ARM_FIRST_LINEAR * reach
+        strict = out_of_budget & linear & (err_end <= ARM_FIRST_PROGRESS * err0)
+        reason = np.where(out_of_budget & linear & ~strict, REASONS.index("stalled"), reason)
+        for group, c in ((out_of_budget & ~linear, first_cfg), (strict, _arm_first_strict(cfg))):
+            if group.any():
+                rest = run_lanes(frozen, q_end, np.where(group, cfg.max_iterations - 1, 0), c)
+                trace += [(e, m & group) for e, m in rest.trace]
+                iterations = iterations + np.where(group, moves(rest), 0)
+                q_end = np.where(group[:, None], rest.ev.q, q_end)
+                p_end = np.where(group[:, None], rest.ev.p, p_end)
+                err_end = np.where(group, rest.ev.err, err_end)
+                reason = np.where(group, rest.reason, reason)
+        # As in _solve: lanes the arm alone did not solve go on with every DOF.
+        again = (reason != REASONS.index("converged")) & (iterations < cfg.max_iterations)
         if again.any():
-            second = run_lanes(winv, run.ev.q, np.where(again, cfg.max_iterations - iterations, 0), cfg)
+            second = run_lanes(winv, q_end, np.where(again, cfg.max_iterations - iterations, 0), cfg)
             take = again & (np.asarray(second.ev.err) <= err_end)
             trace += [(e, m & again) for e, m in second.trace]
             iterations = iterations + np.where(again, moves(second), 0)
