@@ -17,6 +17,7 @@ the active set, the step scale); every decision stays in the loop.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -120,6 +121,16 @@ class Limits:
         m = np.array(mids)
         finite = np.isfinite(m)
         return cls(np.minimum(lower, theta0), np.maximum(upper, theta0), np.where(finite, m, 0.0), finite * 1.0)
+
+    def take(self, keep: NDArray[np.int64]) -> Limits:
+        """The limits of the lanes ``keep`` (shared ones as they are)."""
+        lower = self.lower[keep] if self.lower.ndim == 2 else self.lower
+        upper = self.upper[keep] if self.upper.ndim == 2 else self.upper
+        return Limits(lower, upper, self.mids, self.biased)
+
+
+def _one_lane(*_: Any) -> Any:
+    raise AssertionError("a backend of one problem is never narrowed")
 
 
 # --------------------------------------------------------------------------- one effector, floats
@@ -234,6 +245,8 @@ class FloatBackend:
     def select(mask: bool, new: Any, old: Any) -> Any:
         return new if mask else old
 
+    narrow = merge = staticmethod(_one_lane)
+
     def finish(self, ev: _FloatEval) -> tuple[list[float], tuple[float, ...]]:
         """``(chain variables, effector end points)`` of the loop's result."""
         return ev.q + self.fixed, tuple(ev.p)
@@ -336,6 +349,8 @@ class ArrayBackend(_NumpyProblems):
     def select(mask: bool, new: Any, old: Any) -> Any:
         return new if mask else old
 
+    narrow = merge = staticmethod(_one_lane)
+
     def finish(self, ev: _ArrayEval) -> tuple[list[float], tuple[float, ...]]:
         return ev.q.tolist(), tuple(ev.p.tolist())
 
@@ -348,6 +363,20 @@ class _LaneEval:
 
     def __init__(self, q: Array, p: Array, Jw: Array, ew: Array, err: Array, merit: Array, wmax: Array) -> None:
         self.q, self.p, self.Jw, self.ew, self.err, self.merit, self.wmax = q, p, Jw, ew, err, merit, wmax
+
+    def take(self, keep: NDArray[np.int64]) -> _LaneEval:
+        """The evaluation of the lanes ``keep``."""
+        return _LaneEval(*(getattr(self, f)[keep] for f in _LANE_FIELDS))
+
+    def put(self, rows: NDArray[np.int64], part: _LaneEval) -> _LaneEval:
+        """A copy with the lanes ``rows`` replaced by ``part``."""
+        out = _LaneEval(*(getattr(self, f).copy() for f in _LANE_FIELDS))
+        for f in _LANE_FIELDS:
+            getattr(out, f)[rows] = getattr(part, f)
+        return out
+
+
+_LANE_FIELDS = ("q", "p", "Jw", "ew", "err", "merit", "wmax")
 
 
 class LaneBackend(_NumpyProblems):
@@ -458,6 +487,24 @@ class LaneBackend(_NumpyProblems):
         out = q.copy()
         out[:, : self.n_columns] = cand
         return out
+
+    def narrow(self, ev: _LaneEval, keep: NDArray[np.int64]) -> tuple[LaneBackend, _LaneEval]:
+        """The problems of the lanes ``keep`` alone (sharing the evaluator), and ``ev`` of them."""
+        sub = copy.copy(self)
+        sub.g_flat = self.g_flat[keep]
+        if self.limits is not None:
+            sub.limits = self.limits.take(keep)
+        inner = self._evaluate
+
+        def evaluate(q: Array, rows: NDArray[np.int64] | None = None) -> tuple[Array, Array]:
+            return inner(q, keep if rows is None else keep[rows])
+
+        sub._evaluate = evaluate
+        return sub, ev.take(keep)
+
+    @staticmethod
+    def merge(ev: _LaneEval, rows: NDArray[np.int64], part: _LaneEval) -> _LaneEval:
+        return ev.put(rows, part)
 
     @staticmethod
     def select(mask: NDArray[np.bool_], new: Any, old: Any) -> Any:

@@ -34,6 +34,12 @@ has one lane, whose values are plain Python floats and bools
 (:data:`SCALAR_OPS`); a batched backend holds arrays with one entry per lane
 (:data:`ARRAY_OPS`). The loop only combines lane values with arithmetic,
 comparisons, ``&``, ``|`` and the few functions of :class:`LaneOps`.
+
+Once fewer than :data:`NARROW_FRACTION` of the lanes it works on are still
+live, the loop *narrows* to them (:meth:`Backend.narrow`): the stopped lanes'
+outcome is kept aside and merged back at the end, so an iteration costs what
+its live lanes cost. A lane's solve is the same either way (one lane is never
+narrowed).
 """
 
 from __future__ import annotations
@@ -50,6 +56,8 @@ from .settings import REASONS, IKSettings
 BACKTRACKS = 8
 #: Tolerance on the "never above the largest starting distance" bound.
 BOUND_SLACK = 1e-12
+#: The loop narrows to the live lanes when fewer than this fraction of those it works on are live.
+NARROW_FRACTION = 0.75
 
 #: Stop reasons as lane codes: ``REASONS[code]``.
 CONVERGED, MAX_ITERATIONS, STALLED, SINGULAR = (
@@ -67,14 +75,41 @@ class LaneOps:
     where: Any
     any: Any
     full_like: Any  # (lane values, v) -> v in every lane
+    count: Any  # (lane bools) -> how many are true
+    take: Any  # (lane values, indices) -> those lanes' values (a lane-independent value as it is)
+    put: Any  # (lane values, indices, values of those lanes) -> a copy with them replaced
 
 
 def _pick(c: bool, a: Any, b: Any) -> Any:
     return a if c else b
 
 
-SCALAR_OPS = LaneOps(min, max, math.sqrt, _pick, bool, lambda x, v: v)
-ARRAY_OPS = LaneOps(np.minimum, np.maximum, np.sqrt, np.where, np.any, lambda x, v: np.full(np.shape(x), v))
+def _take(x: Any, idx: Any) -> Any:
+    return x[idx] if np.ndim(x) else x
+
+
+def _put(full: Any, idx: Any, part: Any) -> Any:
+    out = np.array(full, copy=True)
+    out[idx] = part
+    return out
+
+
+def _one_lane(*_: Any) -> Any:
+    raise AssertionError("one lane is never narrowed")
+
+
+SCALAR_OPS = LaneOps(min, max, math.sqrt, _pick, bool, lambda x, v: v, int, _one_lane, _one_lane)
+ARRAY_OPS = LaneOps(
+    np.minimum,
+    np.maximum,
+    np.sqrt,
+    np.where,
+    np.any,
+    lambda x, v: np.full(np.shape(x), v),
+    np.count_nonzero,
+    _take,
+    _put,
+)
 
 
 class Evaluation(Protocol):
@@ -121,6 +156,15 @@ class Backend(Protocol):
 
     def select(self, mask: Any, new: Any, old: Any) -> Any:
         """Per lane, the evaluation ``new`` where ``mask`` else ``old``."""
+        ...
+
+    def narrow(self, ev: Any, keep: Any) -> tuple[Backend, Any]:
+        """The problems of the lanes ``keep`` (indices) alone, and ``ev`` of those lanes
+        (only called on a backend of several lanes)."""
+        ...
+
+    def merge(self, ev: Any, rows: Any, part: Any) -> Any:
+        """``ev`` with the lanes ``rows`` replaced by the evaluation ``part`` of them."""
         ...
 
 
@@ -201,6 +245,12 @@ def iterate(
     none = ops.full_like(err0, False)
     no_gain = ops.full_like(err0, 0.0)
     trace: list[tuple[Any, Any]] = []
+    # Narrowing: the lanes worked on are rows (indices into all lanes; None: all),
+    # the others' outcome is in kept_ev and kept_reason.
+    top, rows, width = backend, None, ops.count(live)
+    kept_ev: Any = None
+    kept_reason: Any = None
+    not_moved = none
     # Lane masks combine with & and |; "x ^ True" is "not x" for Python bools and
     # numpy bool arrays alike. Reasons change only where a lane stops.
     while True:
@@ -210,6 +260,17 @@ def iterate(
         live = live & (done ^ True) & (it < budget)
         if not any_(live):
             break
+        if ops.count(live) < NARROW_FRACTION * width:  # never with one lane
+            keep = np.flatnonzero(live)
+            kept_ev = ev if rows is None else top.merge(kept_ev, rows, ev)
+            kept_reason = reason if rows is None else ops.put(kept_reason, rows, reason)
+            rows = keep if rows is None else rows[keep]
+            backend, ev = backend.narrow(ev, keep)
+            evaluate, update, select = backend.evaluate, backend.update, backend.select
+            bound, reason, slow, it, live, budget, cap_w, bias_on, none, no_gain = (
+                ops.take(x, keep) for x in (bound, reason, slow, it, live, budget, cap_w, bias_on, none, no_gain)
+            )
+            width = keep.size
         lam = cfg.damping * minimum(sqrt(ev.merit), cap_w)
         trying = live
         accepted = dropped_last = none
@@ -256,9 +317,14 @@ def iterate(
         is_slow = merit_root - sqrt(evn.merit) < cfg.stall_tolerance * progress_scale(merit_root, reach_w, ops)
         slow = (slow + 1) * is_slow  # read only where the lane moved
         ev = evn
-        trace.append((ev.err, accepted))
+        if rows is None:
+            trace.append((ev.err, accepted))
+        else:
+            trace.append((ops.put(kept_ev.err, rows, ev.err), ops.put(not_moved, rows, accepted)))
         stalled = accepted & (slow >= cfg.stall_iterations) & (ev.err >= eps)
         if any_(stalled):
             reason = where(stalled, STALLED, reason)
         live = accepted & (stalled ^ True)
+    if rows is not None:
+        ev, reason = top.merge(kept_ev, rows, ev), ops.put(kept_reason, rows, reason)
     return Run(ev, err0, reason, trace)
