@@ -5,9 +5,9 @@ A script, not a test: ``python benchmarks/bench_edit.py [--tiles N] [--repeats R
 The clip is the bundled skating walk (``data/asf_amc/humanoid_skate.amc``, 360
 frames) tiled ``N`` times (default 8: 2880 frames, the root carried on so the
 walk continues). Both cleanups solve the same frames towards the same targets
-with the same settings, weights and locks (:func:`ik_viewer.edit.feet.foot_targets`);
-the baseline calls ``solve_ik`` once per frame (``restarts=0``, as a batch never
-re-seeds). It prints medians, their ratio, and the issue's targets.
+with the same settings, weights, locks, passes and smoothing
+(:func:`ik_viewer.edit.feet.solve_cleanup`); the baseline calls ``solve_ik`` once per
+frame in each pass (``restarts=0``, as a batch never re-seeds). It prints medians, their ratio, and the issue's targets.
 """
 
 from __future__ import annotations
@@ -21,7 +21,7 @@ from _common import median_seconds
 from ik_viewer import Motion, forward_kinematics, load_amc, load_asf, solve_ik
 from ik_viewer.edit import clean_foot_skate, detect_contacts, key_pose
 from ik_viewer.edit.contacts import point_positions
-from ik_viewer.edit.feet import cleanup_settings, foot_targets, point_weights
+from ik_viewer.edit.feet import foot_targets, solve_cleanup
 from ik_viewer.resources import default_skeleton_path, skate_motion_path
 
 
@@ -42,18 +42,25 @@ def tiled_clip(tiles: int) -> tuple[object, Motion]:
     return skel, Motion(values, np.arange(1, len(values) + 1))
 
 
+def solve_per_frame(skel, poses, targets, locked, weights, cfg) -> np.ndarray:
+    """The cleanup's pass solved by ``solve_ik`` once per frame (a :data:`~ik_viewer.edit.feet.Solver`)."""
+    out = poses.copy()
+    for i in range(len(poses)):
+        frame = {p: t[i] for p, t in targets.items()}
+        out[i] = solve_ik(skel, poses[i], frame, locked=locked, weights=weights, settings=cfg).pose.values
+    return out
+
+
 def per_frame_cleanup(skel, motion: Motion, contacts, blend: float = 0.1) -> np.ndarray:
-    """The same cleanup as :func:`clean_foot_skate`, one ``solve_ik`` per frame."""
+    """The same cleanup as :func:`clean_foot_skate` (same targets, passes, smoothing and
+    settings), each pass by ``solve_ik`` frame by frame."""
     original = point_positions(skel, motion.values, contacts.points)
     goal = foot_targets(skel, contacts, original, blend * contacts.fps)
-    cfg = cleanup_settings(skel, True)
-    root = skel.bones[0]
-    locked = {root.name: [d for d in root.dofs if d.startswith("r")]}
-    weights = point_weights(skel, contacts.points)
+    lanes = np.flatnonzero(goal.weights.max(axis=1) > 0.0)
     values = motion.values.copy()
-    for i in np.flatnonzero(goal.weights.max(axis=1) > 0.0):
-        targets = {p: goal.targets[i, r] for r, p in enumerate(contacts.points)}
-        values[i] = solve_ik(skel, values[i], targets, locked=locked, weights=weights, settings=cfg).pose.values
+    values[lanes] = solve_cleanup(
+        skel, motion.values, lanes, contacts.points, goal.targets[lanes], True, contacts.fps, solve=solve_per_frame
+    )
     return values
 
 

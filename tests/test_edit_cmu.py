@@ -15,16 +15,7 @@ from ik_viewer import Motion, forward_kinematics, load_amc, load_asf
 from ik_viewer.edit import clean_foot_skate
 
 WALKS = [
-    pytest.param(
-        "cmu_11/11.asf",
-        "cmu_11/11_01.amc",
-        marks=pytest.mark.xfail(
-            strict=True,
-            reason="known gap: on this clip (standing, shuffling and turning on planted feet) the cut is about "
-            "79 %, not 85 %, and the legs' p99 acceleration rises 3.3x: where a pivoting foot cannot meet its "
-            "three pins, frames stop at different compromises and the points jitter by 0.1-1 mm per frame",
-        ),
-    ),
+    ("cmu_11/11.asf", "cmu_11/11_01.amc"),  # standing, shuffling and turning on planted feet
     ("cmu_07/07-walk.asf", "cmu_07/07_05-walk.amc"),
 ]
 FPS = 120.0

@@ -1,35 +1,42 @@
 """Foot-skate cleanup: each planted foot point held at one world position per span.
 
 For every span of every point (:mod:`.contacts`) there is a *pin*, the one
-world position the point is held at. The point is moved towards it by the
-span's weight (1 on the span, fading to 0 over ``blend``
-seconds on each side with :func:`~ik_viewer.edit.falloff.span_weights`; the
-fades of two spans of one point never overlap). The other points of the same
-foot (points whose bones lie on one path, such as ankle, ball and toe) move
-with it: the targets of a foot are one rigid move of the original foot
-(:func:`foot_targets`), so they never contradict one another, and a foot with
-no span near keeps its original position.
+world position the point is held at. The points of one foot (points whose
+bones lie on one path, such as ankle, ball and toe) move together: in each
+frame the foot takes the rigid move (a rotation and a shift) that best fits
+its planted points to their pins, weighted by the spans' weights (1 on the
+span, fading to 0 over ``blend`` seconds on each side with
+:func:`~ik_viewer.edit.falloff.span_weights`; the fades of two spans of one
+point never overlap), and each planted point is then pulled the rest of the
+way onto its own pin by its weight (:func:`foot_targets`). A foot that turns
+or rolls on the floor therefore keeps its shape, its targets do not
+contradict one another, and a foot with no span near keeps its original
+position.
 
 All the frames whose weights are not all zero are solved together by
 :func:`~ik_viewer.ik.solve_ik_lanes` (the one solver loop over numpy lanes),
-each from its original pose, with no pull to mid-range and no re-seeding, so a
-frame's solution moves smoothly with its target. The chain runs from the root
-to the points: the legs' DOFs, and the root translation when ``root`` is
-true; the root rotation is locked. Every other value is copied bit for bit,
-and so is every frame outside the spans and their fades.
+each from its original pose, with no pull to mid-range and no re-seeding;
+the solved change is then low-passed in time and solved a few iterations
+more from there (:func:`solve_cleanup`), so that it is a displacement map
+that is smooth in time rather than a slightly different compromise in each
+frame. The chain runs from the root to the points: the legs' DOFs, and the
+root translation when ``root`` is true; the root rotation is locked. Every
+other value is copied bit for bit, and so is every frame outside the spans
+and their fades.
 """
 
 from __future__ import annotations
 
 import math
 import time
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, replace
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.errors import IKViewerError, SettingsError
-from ik_viewer.ik import REASONS, IKSettings, solve_ik_lanes
+from ik_viewer.ik import IKSettings, solve_ik_lanes
 from ik_viewer.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Motion, Skeleton
 
 from .contacts import Contacts, check_fps, check_motion, detect_contacts, metres_per_unit_of, point_positions
@@ -37,6 +44,11 @@ from .falloff import span_weights
 
 #: Convergence tolerance of the cleanup's solves, metres (converted to file units).
 EPSILON_M = 1e-4
+#: Damping of the cleanup's ``dls`` (``λ = damping·|e|``): ten times the solver's
+#: default. Mocap feet often sit at their joint limits; with little damping, the
+#: last millimetres of a pin were met by large swings of the root and both legs
+#: that differ from frame to frame.
+DAMPING = 3.0
 #: Solver weight of a point that is a bone's end with a foot point below it (the
 #: ankle above the ball): where a rolling foot cannot meet every pin at once, the
 #: ball and the toe win.
@@ -45,10 +57,12 @@ UPPER_POINT_WEIGHT = 0.1
 
 def cleanup_settings(skel: Skeleton, root: bool) -> IKSettings:
     """The solver settings of a cleanup: ``dls`` without the mid-range pull (a pull
-    per frame makes neighbouring frames differ), limits on, :data:`EPSILON_M`."""
+    per frame makes neighbouring frames differ), limits on, :data:`EPSILON_M`,
+    :data:`DAMPING`."""
     return IKSettings(
         method="dls",
         epsilon=EPSILON_M / metres_per_unit_of(skel),
+        damping=DAMPING,
         max_iterations=12,
         limit_bias=0.0,
         restarts=0,
@@ -128,16 +142,81 @@ class FootTargets:
     pins: NDArray[np.float64]
 
 
-def foot_targets(skel: Skeleton, contacts: Contacts, original: NDArray[np.float64], blend_frames: float) -> FootTargets:
-    """The cleanup's targets: every point of a foot moves by one displacement per frame.
+#: Regularisation of the foot's rigid fit, relative to the foot's size squared: the
+#: fit keeps the foot's original orientation about any axis the pins leave free.
+FIT_REGULARISATION = 0.01
 
-    A foot's displacement is ``D(t) = Σ_s w_s(t)·(pin_s − p_s(t)) / max(Σ_s w_s(t), 1)``
-    over the spans ``s`` of its points (``p_s`` the original position of the span's
-    point): a rigid move of the original foot, so its targets never contradict one
-    another. A span that starts while other spans of its foot hold is pinned so
-    that its move then is theirs, ``p(first) + Σ_s w_s (pin_s − p_s(first)) / Σ_s w_s``
-    (so, as long as the original foot slides without turning, they all agree and
-    every planted point meets its pin); one that starts alone is pinned at its
+
+def foot_moves(
+    original: NDArray[np.float64], weights: NDArray[np.float64], pins: NDArray[np.float64], size2: float
+) -> NDArray[np.float64]:
+    """The foot's rigid move in each frame, applied to its points.
+
+    The move is the weighted fit of the foot's planted points to their pins
+    (weights ``w``, the span weights): the rotation ``R`` about their weighted
+    centre ``c`` that maximises ``tr(R·(Σ w d bᵀ + ε I))`` (Kabsch, with ``d`` and
+    ``b`` the points and pins about their centres ``c`` and ``c*``; ``ε =``
+    :data:`FIT_REGULARISATION` ``· size2`` keeps the original orientation about an
+    axis the pins leave free, so that the fit is unique and moves smoothly with
+    the weights, and is the identity for one planted point), then the shift
+    ``min(Σ w, 1)·(c* − c)``. A whole foot that slides, turns or rolls on the
+    floor thus keeps its shape: its points' targets never contradict one another.
+
+    Args:
+        original: ``(m, g, 3)`` the foot's points, original positions.
+        weights: ``(m, g)`` their span weights.
+        pins: ``(m, g, 3)`` their pins (read where the weight is not 0).
+        size2: The foot's size squared (``Σ |p − mean p|²`` of its points), file units².
+
+    Returns:
+        ``(m, g, 3)`` the moved points.
+    """
+    total = weights.sum(axis=1)
+    norm = np.maximum(total, 1e-300)[:, None]
+    c = np.einsum("mg,mgi->mi", weights, original) / norm
+    c_pin = np.einsum("mg,mgi->mi", weights, pins) / norm
+    d = original - c[:, None]
+    b = pins - c_pin[:, None]
+    H = np.einsum("mg,mgi,mgj->mij", weights, d, b) + FIT_REGULARISATION * size2 * np.eye(3)
+    U, _, Vt = np.linalg.svd(H)
+    V = Vt.transpose(0, 2, 1)
+    flip = np.sign(np.linalg.det(V @ U.transpose(0, 2, 1)))
+    V[:, :, 2] *= flip[:, None]
+    pairs = (total * total - (weights * weights).sum(axis=1)) / 2.0  # Σ_{i<j} w_i w_j
+    R = _scaled_rotation(V @ U.transpose(0, 2, 1), np.minimum(pairs, 1.0))
+    shift = np.minimum(total, 1.0)[:, None] * (c_pin - c)
+    return (c + shift)[:, None] + np.einsum("mij,mgj->mgi", R, d)
+
+
+def _scaled_rotation(R: NDArray[np.float64], scale: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(m, 3, 3)``: each rotation's angle times its ``scale`` (``(m,)``), about its own axis
+    (the rotations turn by less than half a turn)."""
+    w = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
+    sin2 = np.sqrt((w * w).sum(axis=1))  # 2 sin(angle)
+    angle = np.arctan2(0.5 * sin2, 0.5 * (np.trace(R, axis1=1, axis2=2) - 1.0))
+    axis = w / np.maximum(sin2, 1e-300)[:, None]
+    a = scale * angle
+    K = np.zeros_like(R)
+    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
+    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = axis[:, 2], -axis[:, 1], axis[:, 0]
+    return np.eye(3) + np.sin(a)[:, None, None] * K + (1.0 - np.cos(a))[:, None, None] * (K @ K)
+
+
+def foot_targets(
+    skel: Skeleton, contacts: Contacts, original: NDArray[np.float64], blend_frames: float, up: str = "y"
+) -> FootTargets:
+    """The cleanup's targets: each foot moves rigidly, and its planted points onto their pins.
+
+    In each frame a foot's points take the foot's rigid move (:func:`foot_moves`,
+    fitted to the pins of its planted points), and each planted point is then
+    pulled the rest of the way onto its own pin by its weight ``w``:
+    ``target = M(p) + w·(pin − M(p))``. Where the pins agree with the foot's
+    shape (it slides and turns on the floor), every point meets its pin and the
+    targets are one rigid move; where they do not (a foot that rolls or flexes),
+    only the small rest is left to the solver, not a whole turn of the foot.
+
+    A span that starts while other spans of its foot hold is pinned where the
+    foot's move then puts its point; one that starts alone is pinned at its
     point's mean position over the span.
 
     Args:
@@ -146,6 +225,7 @@ def foot_targets(skel: Skeleton, contacts: Contacts, original: NDArray[np.float6
         original: ``(n_frames, k, 3)`` the points' original positions, file units.
         blend_frames: Fade length on each side of a span, frames (fades of two spans
             of one point stop halfway between them).
+        up: The up axis.
     """
     F, k = original.shape[0], len(contacts.points)
     weights = np.zeros((F, k))
@@ -155,26 +235,26 @@ def foot_targets(skel: Skeleton, contacts: Contacts, original: NDArray[np.float6
         spans = sorted(
             (first, last, r, s) for r in group for s, (first, last) in enumerate(contacts.spans[contacts.points[r]])
         )
-        pull = np.zeros((F, 3))  # Σ w_s (pin_s − p_s)
-        total = np.zeros(F)  # Σ w_s
+        col = {r: j for j, r in enumerate(group)}
+        foot, w_foot, pin_foot = original[:, group], np.zeros((F, len(group))), np.zeros((F, len(group), 3))
+        size2 = float(((foot - foot.mean(axis=1, keepdims=True)) ** 2).sum(axis=2).mean()) if len(group) > 1 else 1.0
         for first, last, r, s in spans:
             own = contacts.spans[contacts.points[r]]
             gap_before = first - own[s - 1][1] if s > 0 else math.inf
             gap_after = own[s + 1][0] - last if s + 1 < len(own) else math.inf
             w = span_weights(F, first, last, min(blend_frames, gap_before / 2), min(blend_frames, gap_after / 2))
-            if total[first] > 0.0:
-                pin = original[first, r] + pull[first] / total[first]
+            at = slice(first, first + 1)
+            if w_foot[first].sum() > 0.0:
+                pin = foot_moves(foot[at], w_foot[at], pin_foot[at], size2)[0, col[r]]
             else:
                 pin = original[first : last + 1, r].mean(axis=0)
             on = w > 0.0
-            weights[on, r] = w[on]
-            pins[on, r] = pin
-            pull += w[:, None] * (pin - original[:, r])
-            total += w
-        shared = pull / np.maximum(total, 1.0)[:, None]  # the foot's move, (F, 3)
-        for r in group:  # a planted point meets its own pin; the others move with the foot
-            w = weights[:, r, None]
-            targets[:, r] += w * (pins[:, r] - original[:, r]) + (1.0 - w) * shared
+            w_foot[on, col[r]] = w[on]
+            pin_foot[on, col[r]] = pin
+        weights[:, group], pins[:, group] = w_foot, pin_foot
+        on = w_foot.sum(axis=1) > 0.0
+        moved = foot_moves(foot[on], w_foot[on], pin_foot[on], size2)
+        targets[np.ix_(on, group)] = moved + w_foot[on][..., None] * (pin_foot[on] - moved)
     return FootTargets(targets, weights, pins)
 
 
@@ -185,49 +265,116 @@ def point_weights(skel: Skeleton, points: tuple[str, ...]) -> dict[str, float] |
     return {p: UPPER_POINT_WEIGHT for p in upper} if upper and len(points) > 1 else None
 
 
-#: Iterations of the first round of :func:`solve_in_rounds`; each later round doubles it.
-FIRST_ROUND = 4
+#: Standard deviation of the low-pass filter over the solved change, seconds.
+SMOOTH_SECONDS = 1.0 / 30.0
+#: Iterations of the solve from the smoothed change.
+RESOLVE_ITERATIONS = 3
 
 
-def solve_in_rounds(
-    skel: Skeleton,
-    values: NDArray[np.float64],
-    points: tuple[str, ...],
-    targets: NDArray[np.float64],
-    locked: dict[str, list[str]] | None,
-    weights: dict[str, float] | None,
-    cfg: IKSettings,
+def smooth_change(
+    values0: NDArray[np.float64],
+    solved: NDArray[np.float64],
+    lanes: NDArray[np.int64],
+    sigma: float,
+    lower: NDArray[np.float64],
+    upper: NDArray[np.float64],
 ) -> NDArray[np.float64]:
-    """:func:`~ik_viewer.ik.solve_ik_lanes` over all frames, then again, from where they
-    stopped, over only the frames that ran out of iterations: most frames converge in a
-    few iterations, and a batch costs as many iterations as its slowest lane.
+    """The solved change ``solved − values0`` low-passed in time, added back to ``values0``.
+
+    Each run of consecutive solved frames is filtered on its own by a Gaussian of
+    ``sigma`` frames, the change taken as 0 outside the run (it fades to 0 there),
+    and clipped to the limits (widened to the input's values, as the solver's are).
+    Only the ``lanes`` change: the filtered change of the neighbouring frames of one
+    frame is the change of a displacement map that is smooth in time, where a solve
+    per frame settles on a slightly different compromise in each frame.
 
     Args:
-        values: ``(L, n_dofs)`` start poses.
-        targets: ``(L, k, 3)`` the points' targets, file units.
-        cfg: Settings; ``max_iterations`` is the budget of a frame over all rounds.
+        values0: ``(L, n_dofs)`` the start poses of the solved frames.
+        solved: ``(L, n_dofs)`` their solved poses.
+        lanes: ``(L,)`` their frame indices, increasing.
+        sigma: The filter's standard deviation, frames (``<= 0``: ``solved`` as it is).
+        lower, upper: ``(n_dofs,)`` the limits.
+    """
+    if sigma <= 0.0 or lanes.size == 0:
+        return solved
+    radius = max(1, math.ceil(3.0 * sigma))
+    kernel = np.exp(-0.5 * (np.arange(-radius, radius + 1) / sigma) ** 2)
+    kernel /= kernel.sum()
+    change = solved - values0
+    out = solved.copy()
+    cuts = np.flatnonzero(np.diff(lanes) != 1) + 1
+    for a, b in zip(np.r_[0, cuts], np.r_[cuts, lanes.size], strict=True):
+        padded = np.zeros((b - a + 2 * radius, change.shape[1]))
+        padded[radius:-radius] = change[a:b]
+        filtered = sum(kernel[i] * padded[i : i + b - a] for i in range(2 * radius + 1))
+        out[a:b] = values0[a:b] + filtered
+    moved = np.any(change != 0.0, axis=0)  # DOFs the solve never moved keep their values bit for bit
+    out[:, ~moved] = solved[:, ~moved]
+    lo, hi = np.minimum(lower, values0), np.maximum(upper, values0)
+    return np.minimum(np.maximum(out, lo), hi)
+
+
+Solver = Callable[
+    [Skeleton, NDArray[np.float64], Mapping[str, NDArray[np.float64]], Mapping[str, list[str]] | None,
+     Mapping[str, float] | None, IKSettings],
+    NDArray[np.float64],
+]  # fmt: skip
+"""``solve(skel, poses (L, n_dofs), {point: (L, 3) targets}, locked, weights, settings) -> (L, n_dofs)``."""
+
+
+def solve_lanes(
+    skel: Skeleton,
+    poses: NDArray[np.float64],
+    targets: Mapping[str, NDArray[np.float64]],
+    locked: Mapping[str, list[str]] | None,
+    weights: Mapping[str, float] | None,
+    cfg: IKSettings,
+) -> NDArray[np.float64]:
+    """The cleanup's :data:`Solver`: :func:`~ik_viewer.ik.solve_ik_lanes`, all frames at once."""
+    return solve_ik_lanes(skel, poses, targets, locked=locked, weights=weights, settings=cfg).values
+
+
+def solve_cleanup(
+    skel: Skeleton,
+    values0: NDArray[np.float64],
+    lanes: NDArray[np.int64],
+    points: tuple[str, ...],
+    targets: NDArray[np.float64],
+    root: bool,
+    fps: float,
+    settings: IKSettings | None = None,
+    solve: Solver = solve_lanes,
+) -> NDArray[np.float64]:
+    """The cleanup's solve of the frames ``lanes``: each from its original pose, then the
+    change low-passed in time (:func:`smooth_change`, :data:`SMOOTH_SECONDS`), then
+    :data:`RESOLVE_ITERATIONS` more iterations from there.
+
+    Args:
+        values0: ``(n_frames, n_dofs)`` the original poses.
+        lanes: ``(L,)`` the frames to solve, increasing.
+        points: The foot points.
+        targets: ``(L, k, 3)`` their targets.
+        root: The root translation may move.
+        fps: Frames per second.
+        settings: Solver settings; default :func:`cleanup_settings`.
+        solve: How a pass is solved (default :func:`solve_lanes`; the benchmark's
+            baseline solves frame by frame).
 
     Returns:
-        ``(L, n_dofs)`` the solved poses.
+        ``(L, n_dofs)`` the solved poses of the frames ``lanes``.
     """
-    out = values.copy()
-    todo = np.arange(values.shape[0])
-    used, budget = 0, FIRST_ROUND
-    while todo.size and used < cfg.max_iterations:
-        budget = min(budget, cfg.max_iterations - used)
-        solved = solve_ik_lanes(
-            skel,
-            out[todo],
-            {p: targets[todo, r] for r, p in enumerate(points)},
-            locked=locked,
-            weights=weights,
-            settings=replace(cfg, max_iterations=budget),
-        )
-        out[todo] = solved.values
-        todo = todo[solved.reason == REASONS.index("max_iterations")]
-        used += budget
-        budget *= 2
-    return out
+    root_bone = skel.bones[0]
+    fixed = [d for d in root_bone.dofs if d in ROTATION_DOFS or (not root and d in TRANSLATION_DOFS)]
+    cfg = settings if settings is not None else cleanup_settings(skel, root)
+    locked = {root_bone.name: fixed} if fixed else None
+    weights = point_weights(skel, points)
+    goal = {p: targets[:, r] for r, p in enumerate(points)}
+    start = values0[lanes]
+    solved = solve(skel, start, goal, locked, weights, cfg)
+    smoothed = smooth_change(start, solved, lanes, SMOOTH_SECONDS * fps, skel.lower_limits(), skel.upper_limits())
+    if RESOLVE_ITERATIONS <= 0:
+        return smoothed
+    return solve(skel, smoothed, goal, locked, weights, replace(cfg, max_iterations=RESOLVE_ITERATIONS))
 
 
 def clean_foot_skate(
@@ -273,13 +420,8 @@ def clean_foot_skate(
     lanes = np.flatnonzero(goal.weights.max(axis=1) > 0.0) if goal.weights.size else np.zeros(0, dtype=np.int64)
     values = values0.copy()
     if lanes.size:
-        root_bone = skel.bones[0]
-        fixed = [d for d in root_bone.dofs if d in ROTATION_DOFS or (not root and d in TRANSLATION_DOFS)]
-        cfg = settings if settings is not None else cleanup_settings(skel, root)
-        locked = {root_bone.name: fixed} if fixed else None
-        weights = point_weights(skel, contacts.points)
-        values[lanes] = solve_in_rounds(
-            skel, values0[lanes], contacts.points, goal.targets[lanes], locked, weights, cfg
+        values[lanes] = solve_cleanup(
+            skel, values0, lanes, contacts.points, goal.targets[lanes], root, contacts.fps, settings
         )
     out = Motion(values, motion.frame_numbers, motion.frame_time)
     after = point_positions(skel, values, contacts.points) if lanes.size else before
