@@ -178,14 +178,56 @@ def foot_moves(
     d = original - c[:, None]
     b = pins - c_pin[:, None]
     H = np.einsum("mg,mgi,mgj->mij", weights, d, b) + FIT_REGULARISATION * size2 * np.eye(3)
-    U, _, Vt = np.linalg.svd(H)
-    V = Vt.transpose(0, 2, 1)
-    flip = np.sign(np.linalg.det(V @ U.transpose(0, 2, 1)))
-    V[:, :, 2] *= flip[:, None]
     pairs = (total * total - (weights * weights).sum(axis=1)) / 2.0  # Σ_{i<j} w_i w_j
-    R = _scaled_rotation(V @ U.transpose(0, 2, 1), np.minimum(pairs, 1.0))
+    R = _scaled_rotation(_kabsch(H), np.minimum(pairs, 1.0))
     shift = np.minimum(total, 1.0)[:, None] * (c_pin - c)
-    return (c + shift)[:, None] + np.einsum("mij,mgj->mgi", R, d)
+    return (c + shift)[:, None] + d @ R.transpose(0, 2, 1)
+
+
+#: Most Newton iterations of the polar decomposition in :func:`_kabsch`.
+POLAR_ITERATIONS = 12
+
+
+def _kabsch(H: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(m, 3, 3)``: the rotations ``R`` that maximise ``tr(R H)``.
+
+    ``R = Qᵀ`` for the polar decomposition ``H = Q P``, by Newton's iteration
+    ``X ← (ζX + (ζX)⁻ᵀ)/2`` with ``ζ = |det X|^(-1/3)`` (the inverse from the
+    cofactors, all frames at once: a batched SVD of many 3x3 matrices costs two to
+    three times more). A frame with ``det H <= 0`` or that has not converged, and
+    every frame of a call with only a few, takes the SVD (with Kabsch's reflection fix).
+    """
+    R = np.empty_like(H)
+    ok = np.linalg.det(H) > 0.0  # Newton's iteration keeps the sign of det X
+    if len(H) < 64:  # a few frames: the SVD costs less than the iteration's numpy calls
+        ok[:] = False
+    X = H[ok]
+    x = [[X[:, i, j] for j in range(3)] for i in range(3)]
+    for _ in range(POLAR_ITERATIONS):
+        cof = [
+            [x[(i + 1) % 3][(j + 1) % 3] * x[(i + 2) % 3][(j + 2) % 3]
+             - x[(i + 1) % 3][(j + 2) % 3] * x[(i + 2) % 3][(j + 1) % 3] for j in range(3)]
+            for i in range(3)
+        ]  # fmt: skip
+        det = x[0][0] * cof[0][0] + x[0][1] * cof[0][1] + x[0][2] * cof[0][2]
+        zeta = det ** (-1.0 / 3.0)
+        inv = 1.0 / (zeta * det)
+        new = [[0.5 * (zeta * x[i][j] + inv * cof[i][j]) for j in range(3)] for i in range(3)]
+        step = max(float(np.abs(new[i][j] - x[i][j]).max(initial=0.0)) for i in range(3) for j in range(3))
+        x = new
+        if step < 1e-15:
+            break
+    Q = np.stack([np.stack(row, axis=1) for row in x], axis=1)
+    R[ok] = Q.transpose(0, 2, 1)
+    err = np.abs(Q @ Q.transpose(0, 2, 1) - np.eye(3)).max(axis=(1, 2))
+    bad = ~ok
+    bad[ok] = ~(err < 1e-12)
+    if bad.any():
+        U, _, Vt = np.linalg.svd(H[bad])
+        V = Vt.transpose(0, 2, 1)
+        V[:, :, 2] *= np.sign(np.linalg.det(V @ U.transpose(0, 2, 1)))[:, None]
+        R[bad] = V @ U.transpose(0, 2, 1)
+    return R
 
 
 def _scaled_rotation(R: NDArray[np.float64], scale: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -200,6 +242,12 @@ def _scaled_rotation(R: NDArray[np.float64], scale: NDArray[np.float64]) -> NDAr
     K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
     K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = axis[:, 2], -axis[:, 1], axis[:, 0]
     return np.eye(3) + np.sin(a)[:, None, None] * K + (1.0 - np.cos(a))[:, None, None] * (K @ K)
+
+
+def _on_at(fade: tuple[int, NDArray[np.float64]], frame: int) -> bool:
+    """Whether a span's weight (``(lo, weights from frame lo)``) is above 0 at ``frame``."""
+    lo, w = fade
+    return 0 <= frame - lo < w.size and bool(w[frame - lo] > 0.0)
 
 
 def foot_targets(
@@ -236,21 +284,46 @@ def foot_targets(
             (first, last, r, s) for r in group for s, (first, last) in enumerate(contacts.spans[contacts.points[r]])
         )
         col = {r: j for j, r in enumerate(group)}
-        foot, w_foot, pin_foot = original[:, group], np.zeros((F, len(group))), np.zeros((F, len(group), 3))
+        foot = original[:, group]
         size2 = float(((foot - foot.mean(axis=1, keepdims=True)) ** 2).sum(axis=2).mean()) if len(group) > 1 else 1.0
+        fades = []  # per span: (lo, the weights on frames lo..)
         for first, last, r, s in spans:
             own = contacts.spans[contacts.points[r]]
             gap_before = first - own[s - 1][1] if s > 0 else math.inf
             gap_after = own[s + 1][0] - last if s + 1 < len(own) else math.inf
-            w = span_weights(F, first, last, min(blend_frames, gap_before / 2), min(blend_frames, gap_after / 2))
-            at = slice(first, first + 1)
-            if w_foot[first].sum() > 0.0:
-                pin = foot_moves(foot[at], w_foot[at], pin_foot[at], size2)[0, col[r]]
-            else:
-                pin = original[first : last + 1, r].mean(axis=0)
-            on = w > 0.0
-            w_foot[on, col[r]] = w[on]
-            pin_foot[on, col[r]] = pin
+            before, after = min(blend_frames, gap_before / 2), min(blend_frames, gap_after / 2)
+            lo, hi = max(0, math.floor(first - before)), min(F, math.ceil(last + after) + 1)  # where w may be > 0
+            fades.append((lo, span_weights(hi - lo, first - lo, last - lo, before, after)))
+        # The spans (earlier in time order) whose weight is on at each span's first frame:
+        # a span's pin follows from theirs, so pins are found in waves, one foot_moves call each.
+        holds = [[i for i in range(j) if _on_at(fades[i], first)] for j, (first, *_) in enumerate(spans)]
+        wave: list[int] = []
+        for j in range(len(spans)):
+            wave.append(1 + max((wave[i] for i in holds[j]), default=-1))
+        pin_of = np.zeros((len(spans), 3))
+        for k in range(max(wave, default=-1) + 1):
+            todo = [j for j in range(len(spans)) if wave[j] == k]
+            if k == 0:
+                for j in todo:
+                    first, last, r, _ = spans[j]
+                    pin_of[j] = original[first : last + 1, r].mean(axis=0)
+                continue
+            w_at, pin_at = np.zeros((len(todo), len(group))), np.zeros((len(todo), len(group), 3))
+            for m, j in enumerate(todo):
+                first = spans[j][0]
+                for i in holds[j]:
+                    w_at[m, col[spans[i][2]]] = fades[i][1][first - fades[i][0]]
+                    pin_at[m, col[spans[i][2]]] = pin_of[i]
+            at = [spans[j][0] for j in todo]
+            moved = foot_moves(foot[at], w_at, pin_at, size2)
+            for m, j in enumerate(todo):
+                pin_of[j] = moved[m, col[spans[j][2]]]
+        w_foot, pin_foot = np.zeros((F, len(group))), np.zeros((F, len(group), 3))
+        for j, (_, _, r, _) in enumerate(spans):
+            lo, w = fades[j]
+            on = lo + np.flatnonzero(w > 0.0)
+            w_foot[on, col[r]] = w[on - lo]
+            pin_foot[on, col[r]] = pin_of[j]
         weights[:, group], pins[:, group] = w_foot, pin_foot
         on = w_foot.sum(axis=1) > 0.0
         moved = foot_moves(foot[on], w_foot[on], pin_foot[on], size2)
@@ -424,7 +497,9 @@ def clean_foot_skate(
             skel, values0, lanes, contacts.points, goal.targets[lanes], root, contacts.fps, settings
         )
     out = Motion(values, motion.frame_numbers, motion.frame_time)
-    after = point_positions(skel, values, contacts.points) if lanes.size else before
+    after = before.copy()
+    if lanes.size:  # only the solved frames changed
+        after[lanes] = point_positions(skel, values[lanes], contacts.points)
     planted = contacts.planted().T  # (F, k)
     drift = np.sqrt(((after - goal.pins) ** 2).sum(axis=2))[planted]
     changed = np.any(values != values0, axis=1)
