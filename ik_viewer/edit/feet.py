@@ -342,6 +342,9 @@ def point_weights(skel: Skeleton, points: tuple[str, ...]) -> dict[str, float] |
 SMOOTH_SECONDS = 1.0 / 30.0
 #: Iterations of the solve from the smoothed change.
 RESOLVE_ITERATIONS = 3
+#: The first solve takes every so many frames of each run (and its last); the change
+#: is interpolated in between before it is smoothed.
+KEY_STRIDE = 3
 
 
 def smooth_change(
@@ -385,6 +388,27 @@ def smooth_change(
     out[:, ~moved] = solved[:, ~moved]
     lo, hi = np.minimum(lower, values0), np.maximum(upper, values0)
     return np.minimum(np.maximum(out, lo), hi)
+
+
+def key_lanes(lanes: NDArray[np.int64], stride: int) -> NDArray[np.int64]:
+    """Positions in ``lanes`` (frame indices, increasing) of every ``stride``-th frame of
+    each run of consecutive frames, and of each run's last frame."""
+    cuts = np.flatnonzero(np.diff(lanes) != 1) + 1
+    keys = [np.r_[np.arange(a, b, stride), b - 1] for a, b in zip(np.r_[0, cuts], np.r_[cuts, lanes.size], strict=True)]
+    return np.unique(np.concatenate(keys)) if keys else np.zeros(0, dtype=np.int64)
+
+
+def interpolate_change(n: int, keys: NDArray[np.int64], change: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(n, n_dofs)``: the ``change`` of the positions ``keys`` (from :func:`key_lanes`, so
+    that a run's ends are keys), linear in between."""
+    if keys.size == n:
+        return change
+    j = np.arange(n)
+    k = np.clip(np.searchsorted(keys, j, side="right") - 1, 0, max(keys.size - 2, 0))
+    if keys.size < 2:
+        return np.broadcast_to(change[k], (n, change.shape[1])).copy()
+    t = ((j - keys[k]) / (keys[k + 1] - keys[k]))[:, None]
+    return (1.0 - t) * change[k] + t * change[k + 1]
 
 
 Solver = Callable[
@@ -443,8 +467,12 @@ def solve_cleanup(
     weights = point_weights(skel, points)
     goal = {p: targets[:, r] for r, p in enumerate(points)}
     start = values0[lanes]
-    solved = solve(skel, start, goal, locked, weights, cfg)
-    smoothed = smooth_change(start, solved, lanes, SMOOTH_SECONDS * fps, skel.lower_limits(), skel.upper_limits())
+    keys = key_lanes(lanes, KEY_STRIDE)
+    solved = solve(skel, start[keys], {p: t[keys] for p, t in goal.items()}, locked, weights, cfg)
+    change = interpolate_change(lanes.size, keys, solved - start[keys])
+    smoothed = smooth_change(
+        start, start + change, lanes, SMOOTH_SECONDS * fps, skel.lower_limits(), skel.upper_limits()
+    )
     if RESOLVE_ITERATIONS <= 0:
         return smoothed
     return solve(skel, smoothed, goal, locked, weights, replace(cfg, max_iterations=RESOLVE_ITERATIONS))
