@@ -17,6 +17,7 @@ from samples import humanoid
 from ik_viewer import IKSettings, Pose, build_chain, forward_kinematics, solve_ik
 from ik_viewer.errors import SettingsError
 from ik_viewer.ik import solve_ik_batch
+from ik_viewer.ik.backends import CHOLESKY_LANES, lane_solve
 
 SKEL = humanoid()
 CHAINS = [("rfingers", "lowerback"), ("lfingers", None), ("head", "lowerback"), ("ltoes", "lfemur"), ("rtoes", None)]
@@ -112,6 +113,45 @@ def test_batched_lanes_with_several_effectors_and_weights():
         )
         assert_same(r, alone)
     assert sum(r.converged for r in batch) >= 1
+
+
+def test_many_lanes_factor_their_systems_and_still_solve_each_problem_as_alone():
+    """From CHOLESKY_LANES lanes on, dls's systems are factored over the lanes (not by LAPACK
+    one by one), and the loop narrows to the live lanes as they stop: each lane is still
+    the problem solved alone."""
+    n = CHOLESKY_LANES + 16
+    rng = np.random.default_rng(11)
+    poses = np.array([random_pose(("lfingers", None), rng) for _ in range(n)])
+    goals = [forward_kinematics(SKEL, Pose(random_pose(("lfingers", None), rng))) for _ in range(n)]
+    targets = {
+        "lfingers": np.array([g[SKEL.index("lfingers")] for g in goals]),
+        "rfingers": np.array([g[SKEL.index("rfingers")] * (3.0 if i % 4 == 0 else 1.0) for i, g in enumerate(goals)]),
+    }
+    cfg = IKSettings(limit_bias=0.0)
+    batch = solve_ik_batch(SKEL, poses, targets, weights={"lfingers": 2.0}, settings=cfg)
+    for i, r in enumerate(batch):
+        alone = solve_ik(
+            SKEL,
+            poses[i],
+            {name: t[i] for name, t in targets.items()},
+            weights={"lfingers": 2.0},
+            settings=cfg,
+            restarts=0,
+        )
+        assert_same(r, alone)
+    assert len({r.reason for r in batch}) >= 2  # lanes stop at different times, for different reasons
+
+
+def test_lane_solve_matches_numpy():
+    rng = np.random.default_rng(3)
+    for lanes in (CHOLESKY_LANES - 1, CHOLESKY_LANES, 200):
+        J = rng.standard_normal((lanes, 12, 9))
+        A = J @ J.transpose(0, 2, 1) + 0.05 * np.eye(12)
+        b = rng.standard_normal((lanes, 12))
+        expected = np.linalg.solve(A, b[..., None])[..., 0]
+        np.testing.assert_allclose(lane_solve(A, b), expected, rtol=1e-9, atol=1e-9 * np.abs(expected).max())
+    A[0] = np.diag(np.r_[-1.0, np.ones(11)])  # not positive definite: numpy's solve for that lane
+    np.testing.assert_allclose(lane_solve(A, b)[0], np.linalg.solve(A[0], b[0]), rtol=1e-12)
 
 
 def test_float_backend_takes_one_effector_and_dls_only():

@@ -133,6 +133,44 @@ def _one_lane(*_: Any) -> Any:
     raise AssertionError("a backend of one problem is never narrowed")
 
 
+#: From this many lanes on, :func:`lane_solve` factors the systems itself (below it, numpy's
+#: per-matrix LAPACK calls cost less than the factorisation's numpy calls).
+CHOLESKY_LANES = 64
+
+
+def lane_solve(A: Array, b: Array) -> Array:
+    """``(L, m)``: the solutions of the symmetric positive definite systems ``A x = b``
+    (``(L, m, m)``, ``(L, m)``).
+
+    For many lanes, a Cholesky factorisation vectorised over the lanes (the lane axis
+    last, one step per column): numpy's batched ``solve`` runs one LAPACK call per
+    small matrix, which costs more. A lane whose factorisation breaks down (not
+    positive definite in floating point) is solved by ``numpy.linalg.solve``.
+    """
+    L, m = b.shape
+    if L < CHOLESKY_LANES:
+        return np.linalg.solve(A, b[..., None])[..., 0]
+    At = np.ascontiguousarray(A.transpose(1, 2, 0))  # (m, m, L)
+    C = np.zeros_like(At)  # the factor, lower triangular: A = C Cᵀ
+    y, x, bt = np.empty((m, L)), np.empty((m, L)), b.T
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # a breakdown: NaN, solved below
+        for j in range(m):
+            row = C[j, :j]
+            C[j, j] = np.sqrt(At[j, j] - (row * row).sum(axis=0))
+            if j + 1 < m:
+                C[j + 1 :, j] = (At[j + 1 :, j] - (C[j + 1 :, :j] * row).sum(axis=1)) / C[j, j]
+        for j in range(m):
+            y[j] = (bt[j] - (C[j, :j] * y[:j]).sum(axis=0)) / C[j, j]
+        for j in range(m - 1, -1, -1):
+            x[j] = (y[j] - (C[j + 1 :, j] * x[j + 1 :]).sum(axis=0)) / C[j, j]
+    out = x.T
+    bad = ~np.all(np.isfinite(out), axis=1)
+    if bad.any():
+        out = out.copy()
+        out[bad] = np.linalg.solve(A[bad], b[bad][..., None])[..., 0]
+    return out
+
+
 # --------------------------------------------------------------------------- one effector, floats
 
 
@@ -446,7 +484,7 @@ class LaneBackend(_NumpyProblems):
                 rb = rb - np.einsum("lmn,ln->lm", Jb, z if every else z[batched])
             A = Jb @ Jb.transpose(0, 2, 1)
             A += ((lam if every else lam[batched]) ** 2)[:, None, None] * np.eye(A.shape[1])
-            y = np.linalg.solve(A, rb[..., None])[..., 0]
+            y = lane_solve(A, rb)
             db = np.einsum("lmn,lm->ln", Jb, y)
             if every:
                 d = db
