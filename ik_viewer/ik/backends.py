@@ -149,7 +149,8 @@ def lane_solve(A: Array, b: Array) -> Array:
     """
     L, m = b.shape
     if L < CHOLESKY_LANES:
-        return np.linalg.solve(A, b[..., None])[..., 0]
+        small: Array = np.linalg.solve(A, b[..., None])[..., 0]
+        return small
     At = np.ascontiguousarray(A.transpose(1, 2, 0))  # (m, m, L)
     C = np.zeros_like(At)  # the factor, lower triangular: A = C Cᵀ
     y, x, bt = np.empty((m, L)), np.empty((m, L)), b.T
