@@ -149,8 +149,7 @@ def lane_solve(A: Array, b: Array) -> Array:
     """
     L, m = b.shape
     if L < CHOLESKY_LANES:
-        small: Array = np.linalg.solve(A, b[..., None])[..., 0]
-        return small
+        return np.asarray(np.linalg.solve(A, b[..., None])[..., 0], dtype=np.float64)
     At = np.ascontiguousarray(A.transpose(1, 2, 0))  # (m, m, L)
     C = np.zeros_like(At)  # the factor, lower triangular: A = C Cᵀ
     y, x, bt = np.empty((m, L)), np.empty((m, L)), b.T
