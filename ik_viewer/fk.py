@@ -100,12 +100,14 @@ def _rotate_columns(X: NDArray[np.float64], axis: int, c: NDArray[np.float64], s
 
 
 def _fk(
-    skeleton: Skeleton, values: NDArray[np.float64], rotations: bool
+    skeleton: Skeleton, values: NDArray[np.float64], rotations: bool, only: frozenset[int] | None = None
 ) -> tuple[NDArray[np.float64] | None, NDArray[np.float64] | None, NDArray[np.float64], NDArray[np.float64]]:
     """FK over frames with rotations stored as ``(n_bones, 3, 3, n)``, points as ``(n_bones, 3, n)``.
 
     Keeping the frame axis last makes every operation a long contiguous vector
     operation; right-multiplying by one axis rotation touches two columns only.
+    With ``only`` (bone indices with all their ancestors), only those bones are
+    computed; the others' entries are left unset.
     """
     n_dofs = skeleton.n_dofs
     if values.shape[-1:] != (n_dofs,):
@@ -119,6 +121,8 @@ def _fk(
     start = np.empty((n_bones, 3, n))
     end = np.empty((n_bones, 3, n))
     for i in skeleton.fk_order:
+        if only is not None and i not in only:
+            continue
         b = skeleton.bones[i]
         C = b.C_world_axis
         if b.parent < 0:
@@ -164,3 +168,12 @@ def forward_kinematics(skeleton: Skeleton, pose: Pose | Motion) -> NDArray[np.fl
     values = np.asarray(pose.values, dtype=np.float64)
     end = _fk(skeleton, values, rotations=False)[3]
     return np.moveaxis(end, -1, 0).reshape(values.shape[:-1] + end.shape[:2])
+
+
+def bone_end_points(skeleton: Skeleton, values: NDArray[np.float64], bones: list[int]) -> NDArray[np.float64]:
+    """``(n_frames, len(bones), 3)``: the world end points of the ``bones`` (indices) in each
+    frame of ``values`` (``(n_frames, n_dofs)``), as :func:`forward_kinematics` gives them,
+    computing only those bones and their ancestors."""
+    only = frozenset(j for i in bones for j in skeleton.ancestors(i))
+    end = _fk(skeleton, np.asarray(values, dtype=np.float64), rotations=False, only=only)[3]
+    return np.moveaxis(end[bones], -1, 0)

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from ik_viewer.bvh.names import MOTIONBUILDER_NAMES
 from ik_viewer.errors import IKViewerError, SettingsError
-from ik_viewer.fk import bone_frames, forward_kinematics
+from ik_viewer.fk import bone_end_points, bone_frames
 from ik_viewer.skeleton import Motion, Skeleton, metres_per_unit
 
 DEFAULT_POINTS = ("ltibia", "rtibia", "lfoot", "rfoot", "ltoes", "rtoes")
@@ -133,8 +133,7 @@ def metres_per_unit_of(skel: Skeleton) -> float:
 
 def point_positions(skel: Skeleton, values: NDArray[np.float64], points: Sequence[str]) -> NDArray[np.float64]:
     """``(n_frames, n_points, 3)`` world end points of the points' bones, file units."""
-    ends = forward_kinematics(skel, Motion(values, np.arange(len(values))))
-    return ends[:, [skel.index(p) for p in points]]
+    return bone_end_points(skel, values, [skel.index(p) for p in points])
 
 
 def detect_contacts(

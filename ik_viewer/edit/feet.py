@@ -377,13 +377,16 @@ def smooth_change(
     kernel = np.exp(-0.5 * (np.arange(-radius, radius + 1) / sigma) ** 2)
     kernel /= kernel.sum()
     change = solved - values0
-    out = solved.copy()
-    cuts = np.flatnonzero(np.diff(lanes) != 1) + 1
-    for a, b in zip(np.r_[0, cuts], np.r_[cuts, lanes.size], strict=True):
-        padded = np.zeros((b - a + 2 * radius, change.shape[1]))
-        padded[radius:-radius] = change[a:b]
-        filtered = sum(kernel[i] * padded[i : i + b - a] for i in range(2 * radius + 1))
-        out[a:b] = values0[a:b] + filtered
+    # All runs in one array, each followed by `radius` zero rows (and the first preceded
+    # by them), so that one filter pass never mixes two runs.
+    run = np.r_[0, np.cumsum(np.diff(lanes) != 1)]  # each lane's run
+    rows = np.arange(lanes.size) + radius * (run + 1)
+    padded = np.zeros((rows[-1] + radius + 1, change.shape[1]))
+    padded[rows] = change
+    filtered = np.zeros((padded.shape[0] - 2 * radius, change.shape[1]))
+    for i in range(2 * radius + 1):
+        filtered += kernel[i] * padded[i : i + filtered.shape[0]]
+    out = values0 + filtered[rows - radius]
     moved = np.any(change != 0.0, axis=0)  # DOFs the solve never moved keep their values bit for bit
     out[:, ~moved] = solved[:, ~moved]
     lo, hi = np.minimum(lower, values0), np.maximum(upper, values0)
