@@ -344,7 +344,7 @@ SMOOTH_SECONDS = 1.0 / 30.0
 RESOLVE_ITERATIONS = 3
 #: The first solve takes every so many frames of each run (and its last); the change
 #: is interpolated in between before it is smoothed.
-KEY_STRIDE = 3
+KEY_STRIDE = 4
 
 
 def smooth_change(

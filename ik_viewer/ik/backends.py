@@ -428,7 +428,8 @@ class LaneBackend(_NumpyProblems):
     Args:
         evaluate: ``evaluate(q (m, n_vars), rows) -> (p (m, 3k), J (m, 3k, n))`` for the
             lanes ``rows`` (``(m,)`` indices; None: all ``L``), e.g.
-            :class:`~ik_viewer.ik.chain.LaneEvaluator`.
+            :class:`~ik_viewer.ik.chain.LaneEvaluator`; ``J`` a new array each call
+            (the backend weights it in place).
         goal: ``(L, k, 3)``.
     """
 
@@ -459,8 +460,9 @@ class LaneBackend(_NumpyProblems):
         dist = np.sqrt((diff * diff).sum(axis=2))
         merit = (dist * dist) @ self.wk
         wmax = (dist * self.root_w).max(axis=1)
-        if self.sw is not None:
-            e, J = e * self.sw, J * self.sw[:, None]
+        if self.sw is not None:  # J is the evaluator's new array: weighted in place
+            e = e * self.sw
+            J *= self.sw[:, None]
         return _LaneEval(q, p, J, e, dist.max(axis=1), merit, wmax)
 
     def update(
@@ -483,7 +485,8 @@ class LaneBackend(_NumpyProblems):
             if z is not None:
                 rb = rb - np.einsum("lmn,ln->lm", Jb, z if every else z[batched])
             A = Jb @ Jb.transpose(0, 2, 1)
-            A += ((lam if every else lam[batched]) ** 2)[:, None, None] * np.eye(A.shape[1])
+            diagonal = A.reshape(A.shape[0], -1)[:, :: A.shape[1] + 1]  # a view: + λ² on the diagonal only
+            diagonal += ((lam if every else lam[batched]) ** 2)[:, None]
             y = lane_solve(A, rb)
             db = np.einsum("lmn,lm->ln", Jb, y)
             if every:
