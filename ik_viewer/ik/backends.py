@@ -17,6 +17,7 @@ the active set, the step scale); every decision stays in the loop.
 
 from __future__ import annotations
 
+import copy
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
@@ -30,6 +31,13 @@ from .loop import ARRAY_OPS, SCALAR_OPS
 from .pose_tasks import PoseTasks, orientation_error
 
 Array = NDArray[np.float64]
+#: A DOF at a limit is pushed into it by a step only beyond this fraction of the step's largest
+#: component: a component at rounding level has no sign worth acting on (two evaluators of the
+#: same chain, equal to the last bits, then agree on the active set).
+PUSH_TOLERANCE = 1e-12
+#: A step that ends within this of a limit (radians, file units) ends on it: whether a DOF
+#: is at its limit must not hang on the last bit of the step.
+LIMIT_SNAP = 1e-12
 #: A lane backend evaluates only the lanes the loop will read when they are fewer than this
 #: fraction of all (the line search's later halvings).
 SUBSET_FRACTION = 0.5
@@ -121,6 +129,54 @@ class Limits:
         m = np.array(mids)
         finite = np.isfinite(m)
         return cls(np.minimum(lower, theta0), np.maximum(upper, theta0), np.where(finite, m, 0.0), finite * 1.0)
+
+    def take(self, keep: NDArray[np.int64]) -> Limits:
+        """The limits of the lanes ``keep`` (shared ones as they are)."""
+        lower = self.lower[keep] if self.lower.ndim == 2 else self.lower
+        upper = self.upper[keep] if self.upper.ndim == 2 else self.upper
+        return Limits(lower, upper, self.mids, self.biased)
+
+
+def _one_lane(*_: Any) -> Any:
+    raise AssertionError("a backend of one problem is never narrowed")
+
+
+#: From this many lanes on, :func:`lane_solve` factors the systems itself (below it, numpy's
+#: per-matrix LAPACK calls cost less than the factorisation's numpy calls).
+CHOLESKY_LANES = 64
+
+
+def lane_solve(A: Array, b: Array) -> Array:
+    """``(L, m)``: the solutions of the symmetric positive definite systems ``A x = b``
+    (``(L, m, m)``, ``(L, m)``).
+
+    For many lanes, a Cholesky factorisation vectorised over the lanes (the lane axis
+    last, one step per column): numpy's batched ``solve`` runs one LAPACK call per
+    small matrix, which costs more. A lane whose factorisation breaks down (not
+    positive definite in floating point) is solved by ``numpy.linalg.solve``.
+    """
+    L, m = b.shape
+    if L < CHOLESKY_LANES:
+        return np.asarray(np.linalg.solve(A, b[..., None])[..., 0], dtype=np.float64)
+    At = np.ascontiguousarray(A.transpose(1, 2, 0))  # (m, m, L)
+    C = np.zeros_like(At)  # the factor, lower triangular: A = C Cᵀ
+    y, x, bt = np.empty((m, L)), np.empty((m, L)), b.T
+    with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # a breakdown: NaN, solved below
+        for j in range(m):
+            row = C[j, :j]
+            C[j, j] = np.sqrt(At[j, j] - (row * row).sum(axis=0))
+            if j + 1 < m:
+                C[j + 1 :, j] = (At[j + 1 :, j] - (C[j + 1 :, :j] * row).sum(axis=1)) / C[j, j]
+        for j in range(m):
+            y[j] = (bt[j] - (C[j, :j] * y[:j]).sum(axis=0)) / C[j, j]
+        for j in range(m - 1, -1, -1):
+            x[j] = (y[j] - (C[j + 1 :, j] * x[j + 1 :]).sum(axis=0)) / C[j, j]
+    out = x.T
+    bad = ~np.all(np.isfinite(out), axis=1)
+    if bad.any():
+        out = out.copy()
+        out[bad] = np.linalg.solve(A[bad], b[bad][..., None])[..., 0]
+    return out
 
 
 # --------------------------------------------------------------------------- one effector, floats
@@ -277,10 +333,11 @@ class FloatBackend:
     ) -> tuple[tuple[int, ...] | None, bool]:
         if d is None:
             return free, False
+        tiny = PUSH_TOLERANCE * max(map(abs, d), default=0.0)
         hit = [
             j
             for j, (dj, t, a, b) in enumerate(zip(d, ev.q, self.lo, self.hi, strict=True))
-            if (dj < 0.0 and t <= a) or (dj > 0.0 and t >= b)
+            if (dj < -tiny and t <= a) or (dj > tiny and t >= b)
         ]
         if not hit:
             return free, False
@@ -291,12 +348,17 @@ class FloatBackend:
 
     def advance(self, theta: list[float], d: list[float], scale: float) -> list[float]:
         if self.limited:
-            return [min(max(t + scale * dj, a), b) for t, dj, a, b in zip(theta, d, self.lo, self.hi, strict=True)]
+            return [
+                b if c >= b - LIMIT_SNAP else a if c <= a + LIMIT_SNAP else c
+                for c, a, b in zip((t + scale * dj for t, dj in zip(theta, d, strict=True)), self.lo, self.hi)
+            ]
         return [t + scale * dj for t, dj in zip(theta, d, strict=True)]
 
     @staticmethod
     def select(mask: bool, new: Any, old: Any) -> Any:
         return new if mask else old
+
+    narrow = merge = staticmethod(_one_lane)
 
     def finish(self, ev: _FloatEval) -> tuple[list[float], tuple[float, ...]]:
         """``(chain variables, effector end points)`` of the loop's result."""
@@ -333,6 +395,12 @@ def weighted_step(method: str, J: Array, r: Array, lam: float, gamma_max: float,
         return method_step(method, J, r, lam, gamma_max)
     d = method_step(method, J * sc, r, lam, gamma_max)
     return None if d is None else d * sc
+
+
+def _onto_limits(cand: Array, limits: Limits) -> Array:
+    """``cand`` clamped to the limits, and snapped onto one it ends within :data:`LIMIT_SNAP` of."""
+    lo, hi = limits.lower, limits.upper
+    return np.where(cand >= hi - LIMIT_SNAP, hi, np.where(cand <= lo + LIMIT_SNAP, lo, cand))
 
 
 class _NumpyProblems:
@@ -467,7 +535,8 @@ class ArrayBackend(_NumpyProblems):
         if d is None or self.limits is None:
             return free, False
         theta = ev.q[: self.n_columns]
-        hit = ((d < 0.0) & (theta <= self.limits.lower)) | ((d > 0.0) & (theta >= self.limits.upper))
+        tiny = PUSH_TOLERANCE * (float(np.abs(d).max()) if d.size else 0.0)
+        hit = ((d < -tiny) & (theta <= self.limits.lower)) | ((d > tiny) & (theta >= self.limits.upper))
         if not hit.any():
             return free, False
         return hit if free is None else (hit | free), True
@@ -478,7 +547,7 @@ class ArrayBackend(_NumpyProblems):
     def advance(self, q: Array, d: Array, scale: float) -> Array:
         cand = q[: self.n_columns] + scale * d
         if self.limits is not None:
-            cand = np.minimum(np.maximum(cand, self.limits.lower), self.limits.upper)
+            cand = _onto_limits(cand, self.limits)
         out = q.copy()
         out[: self.n_columns] = cand
         return out
@@ -486,6 +555,8 @@ class ArrayBackend(_NumpyProblems):
     @staticmethod
     def select(mask: bool, new: Any, old: Any) -> Any:
         return new if mask else old
+
+    narrow = merge = staticmethod(_one_lane)
 
     def finish(self, ev: _ArrayEval) -> tuple[list[float], tuple[float, ...]]:
         return ev.q.tolist(), tuple(ev.p.tolist())
@@ -501,6 +572,20 @@ class _LaneEval:
         self.q, self.p, self.Jw, self.ew, self.err, self.merit, self.wmax = q, p, Jw, ew, err, merit, wmax
         self.sec = 0.0  # no secondary objective in lanes
 
+    def take(self, keep: NDArray[np.int64]) -> _LaneEval:
+        """The evaluation of the lanes ``keep``."""
+        return _LaneEval(*(getattr(self, f)[keep] for f in _LANE_FIELDS))
+
+    def put(self, rows: NDArray[np.int64], part: _LaneEval) -> _LaneEval:
+        """A copy with the lanes ``rows`` replaced by ``part``."""
+        out = _LaneEval(*(getattr(self, f).copy() for f in _LANE_FIELDS))
+        for f in _LANE_FIELDS:
+            getattr(out, f)[rows] = getattr(part, f)
+        return out
+
+
+_LANE_FIELDS = ("q", "p", "Jw", "ew", "err", "merit", "wmax")
+
 
 class LaneBackend(_NumpyProblems):
     """Many problems on one chain: ``q`` is ``(L, n_vars)``, lane values ``(L,)``.
@@ -513,7 +598,8 @@ class LaneBackend(_NumpyProblems):
     Args:
         evaluate: ``evaluate(q (m, n_vars), rows) -> (p (m, 3k), J (m, 3k, n))`` for the
             lanes ``rows`` (``(m,)`` indices; None: all ``L``), e.g.
-            :class:`~ik_viewer.ik.chain.LaneEvaluator`.
+            :class:`~ik_viewer.ik.chain.LaneEvaluator`; ``J`` a new array each call
+            (the backend weights it in place).
         goal: ``(L, k, 3)``.
     """
 
@@ -544,8 +630,9 @@ class LaneBackend(_NumpyProblems):
         dist = np.sqrt((diff * diff).sum(axis=2))
         merit = (dist * dist) @ self.wk
         wmax = (dist * self.root_w).max(axis=1)
-        if self.sw is not None:
-            e, J = e * self.sw, J * self.sw[:, None]
+        if self.sw is not None:  # J is the evaluator's new array: weighted in place
+            e = e * self.sw
+            J *= self.sw[:, None]
         return _LaneEval(q, p, J, e, dist.max(axis=1), merit, wmax)
 
     def update(
@@ -569,8 +656,9 @@ class LaneBackend(_NumpyProblems):
                 rb = rb - np.einsum("lmn,ln->lm", Jb, z if every else z[batched])
             Jbs = Jb if self.sc is None else Jb * self.sc
             A = Jbs @ Jbs.transpose(0, 2, 1)
-            A += ((lam if every else lam[batched]) ** 2)[:, None, None] * np.eye(A.shape[1])
-            y = np.linalg.solve(A, rb[..., None])[..., 0]
+            diagonal = A.reshape(A.shape[0], -1)[:, :: A.shape[1] + 1]  # a view: + λ² on the diagonal only
+            diagonal += ((lam if every else lam[batched]) ** 2)[:, None]
+            y = lane_solve(A, rb)
             db = np.einsum("lmn,lm->ln", Jbs, y)
             if self.sc is not None:
                 db = db * self.sc
@@ -597,7 +685,8 @@ class LaneBackend(_NumpyProblems):
         if self.limits is None:
             return free, np.zeros(self.L, dtype=bool)
         theta = ev.q[:, : self.n_columns]
-        hit = ((d < 0.0) & (theta <= self.limits.lower)) | ((d > 0.0) & (theta >= self.limits.upper))
+        tiny = PUSH_TOLERANCE * (np.abs(d).max(axis=1, keepdims=True) if d.shape[1] else 0.0)
+        hit = ((d < -tiny) & (theta <= self.limits.lower)) | ((d > tiny) & (theta >= self.limits.upper))
         any_hit = np.any(hit, axis=1)
         if not any_hit.any():
             return free, any_hit
@@ -609,10 +698,28 @@ class LaneBackend(_NumpyProblems):
     def advance(self, q: Array, d: Array, scale: Array) -> Array:
         cand = q[:, : self.n_columns] + scale[:, None] * d
         if self.limits is not None:
-            cand = np.minimum(np.maximum(cand, self.limits.lower), self.limits.upper)
+            cand = _onto_limits(cand, self.limits)
         out = q.copy()
         out[:, : self.n_columns] = cand
         return out
+
+    def narrow(self, ev: _LaneEval, keep: NDArray[np.int64]) -> tuple[LaneBackend, _LaneEval]:
+        """The problems of the lanes ``keep`` alone (sharing the evaluator), and ``ev`` of them."""
+        sub = copy.copy(self)
+        sub.g_flat = self.g_flat[keep]
+        if self.limits is not None:
+            sub.limits = self.limits.take(keep)
+        inner = self._evaluate
+
+        def evaluate(q: Array, rows: NDArray[np.int64] | None = None) -> tuple[Array, Array]:
+            return inner(q, keep if rows is None else keep[rows])
+
+        sub._evaluate = evaluate
+        return sub, ev.take(keep)
+
+    @staticmethod
+    def merge(ev: _LaneEval, rows: NDArray[np.int64], part: _LaneEval) -> _LaneEval:
+        return ev.put(rows, part)
 
     @staticmethod
     def select(mask: NDArray[np.bool_], new: Any, old: Any) -> Any:
