@@ -158,20 +158,31 @@ def lane_solve(A: Array, b: Array) -> Array:
     L, m = b.shape
     if L < CHOLESKY_LANES:
         return np.asarray(np.linalg.solve(A, b[..., None])[..., 0], dtype=np.float64)
-    At = np.ascontiguousarray(A.transpose(1, 2, 0))  # (m, m, L)
-    C = np.zeros_like(At)  # the factor, lower triangular: A = C Cᵀ
-    y, x, bt = np.empty((m, L)), np.empty((m, L)), b.T
+    # Right-looking: column j of the factor, then the rank-one update of the trailing
+    # block's lower triangle in place, row by row (long vector operations into one
+    # scratch array, no reductions over a middle axis); the forward substitution rides
+    # along on b's copy.
+    W = np.ascontiguousarray(A.transpose(1, 2, 0))  # (m, m, L), its lower triangle overwritten by the factor
+    y = np.array(b.T)  # (m, L)
+    tmp = np.empty((m, L))
     with np.errstate(invalid="ignore", divide="ignore", over="ignore"):  # a breakdown: NaN, solved below
         for j in range(m):
-            row = C[j, :j]
-            C[j, j] = np.sqrt(At[j, j] - (row * row).sum(axis=0))
+            np.sqrt(W[j, j], out=W[j, j])
+            piv = W[j, j]
+            col = W[j + 1 :, j]
+            col /= piv
+            y[j] /= piv
             if j + 1 < m:
-                C[j + 1 :, j] = (At[j + 1 :, j] - (C[j + 1 :, :j] * row).sum(axis=1)) / C[j, j]
-        for j in range(m):
-            y[j] = (bt[j] - (C[j, :j] * y[:j]).sum(axis=0)) / C[j, j]
-        for j in range(m - 1, -1, -1):
-            x[j] = (y[j] - (C[j + 1 :, j] * x[j + 1 :]).sum(axis=0)) / C[j, j]
-    out = x.T
+                y[j + 1 :] -= col * y[j]
+                for i in range(j + 1, m):
+                    t = tmp[: i - j]
+                    np.multiply(col[: i - j], W[i, j], out=t)
+                    W[i, j + 1 : i + 1] -= t
+        for j in range(m - 1, -1, -1):  # back substitution, column by column
+            y[j] /= W[j, j]
+            if j:
+                y[:j] -= W[j, :j] * y[j]
+    out = y.T
     bad = ~np.all(np.isfinite(out), axis=1)
     if bad.any():
         out = out.copy()

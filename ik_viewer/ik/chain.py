@@ -699,6 +699,11 @@ class LaneEvaluator:
         self.base = chain.lane_base_frames(self.values_T)
         self.k, self.n = len(chain.effectors), chain.n_columns
         self.jac_index = None if chain.serial else chain.jacobian_index()
+        # Set by the first call: the kernel's entries that vary by lane, their flat
+        # positions, and the Jacobian of the constant entries.
+        self._varying: list[int] | None = None
+        self._varying_pos = np.zeros(0, dtype=np.int64)
+        self._template = np.zeros(0)
 
     def base_frames(self) -> NDArray[np.float64]:
         """``(L, 12)``: each lane's :meth:`Chain.base_frame` (``F`` row-major, then the point)."""
@@ -724,11 +729,24 @@ class LaneEvaluator:
             for r, row in enumerate(jac):
                 for c, x in enumerate(row):
                     J_T[r * n + c] = x
-        else:  # the entries that can be non-zero, at their flat positions
-            J_T = np.zeros((3 * k * n, L))
+            return P_T.T.copy(), J_T.T.copy().reshape(L, 3 * k, n)
+        # The entries that can be non-zero: the ones that vary by lane gathered lane-last,
+        # then written at their flat positions into a copy of the constant ones (the
+        # root translation's 1s), so that no dense lane-last Jacobian is transposed.
+        if self._varying is None:
+            self._varying = [i for i, x in enumerate(jac) if np.ndim(x) > 0]
+            template = np.zeros(3 * k * n)
             for pos, x in zip(self.jac_index.tolist(), jac):
-                J_T[pos] = x
-        return np.ascontiguousarray(P_T.T), np.ascontiguousarray(J_T.T).reshape(L, 3 * k, n)
+                if np.ndim(x) == 0:
+                    template[pos] = x
+            self._template, self._varying_pos = template, self.jac_index[self._varying]
+        S_T = np.empty((len(self._varying), L))
+        for r, i in enumerate(self._varying):
+            S_T[r] = jac[i]
+        J = np.empty((L, 3 * k * n))
+        J[:] = self._template
+        J[:, self._varying_pos] = S_T.T
+        return P_T.T.copy(), J.reshape(L, 3 * k, n)
 
 
 # --------------------------------------------------------------------------- numpy evaluator
