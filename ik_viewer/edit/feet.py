@@ -55,13 +55,13 @@ DAMPING = 3.0
 UPPER_POINT_WEIGHT = 0.1
 
 
-def cleanup_settings(skel: Skeleton, root: bool) -> IKSettings:
+def cleanup_settings(skel: Skeleton, root: bool, metres: float | None = None) -> IKSettings:
     """The solver settings of a cleanup: ``dls`` without the mid-range pull (a pull
     per frame makes neighbouring frames differ), limits on, :data:`EPSILON_M`,
-    :data:`DAMPING`."""
+    :data:`DAMPING` (``metres``: the skeleton's metres per unit, when known)."""
     return IKSettings(
         method="dls",
-        epsilon=EPSILON_M / metres_per_unit_of(skel),
+        epsilon=EPSILON_M / (metres_per_unit_of(skel) if metres is None else metres),
         damping=DAMPING,
         max_iterations=12,
         limit_bias=0.0,
@@ -106,10 +106,11 @@ def slide_mm(positions: NDArray[np.float64], contacts: Contacts, metres: float, 
     """
     flat = [i for i in range(3) if i != "xyz".index(up)]
     travel, frames = 0.0, 0
+    step = np.diff(positions[:, :, flat], axis=0)  # (F - 1, k, 2)
+    length = np.ascontiguousarray(np.sqrt((step * step).sum(axis=2)).T)  # (k, F - 1): each point's steps
     for r, p in enumerate(contacts.points):
         for first, last in contacts.spans[p]:
-            step = np.diff(positions[first : last + 1, r][:, flat], axis=0)
-            travel += float(np.sqrt((step * step).sum(axis=1)).sum())
+            travel += float(length[r, first:last].sum())
             frames += last - first + 1
     return 1000.0 * metres * travel / frames if frames else 0.0
 
@@ -296,7 +297,11 @@ def foot_targets(
             fades.append((lo, span_weights(hi - lo, first - lo, last - lo, before, after)))
         # The spans (earlier in time order) whose weight is on at each span's first frame:
         # a span's pin follows from theirs, so pins are found in waves, one foot_moves call each.
-        holds = [[i for i in range(j) if _on_at(fades[i], first)] for j, (first, *_) in enumerate(spans)]
+        fade_lo = np.array([lo for lo, _ in fades], dtype=np.int64)
+        fade_hi = fade_lo + np.array([w.size for _, w in fades], dtype=np.int64)
+        firsts = [sp[0] for sp in spans]
+        near = [np.flatnonzero((fade_lo[:j] <= f) & (f < fade_hi[:j])).tolist() for j, f in enumerate(firsts)]
+        holds = [[i for i in near[j] if _on_at(fades[i], spans[j][0])] for j in range(len(spans))]
         wave: list[int] = []
         for j in range(len(spans)):
             wave.append(1 + max((wave[i] for i in holds[j]), default=-1))
@@ -377,18 +382,18 @@ def smooth_change(
     kernel = np.exp(-0.5 * (np.arange(-radius, radius + 1) / sigma) ** 2)
     kernel /= kernel.sum()
     change = solved - values0
+    moved = np.flatnonzero(np.any(change != 0.0, axis=0))  # the others keep their values bit for bit
     # All runs in one array, each followed by `radius` zero rows (and the first preceded
     # by them), so that one filter pass never mixes two runs.
     run = np.r_[0, np.cumsum(np.diff(lanes) != 1)]  # each lane's run
     rows = np.arange(lanes.size) + radius * (run + 1)
-    padded = np.zeros((rows[-1] + radius + 1, change.shape[1]))
-    padded[rows] = change
-    filtered = np.zeros((padded.shape[0] - 2 * radius, change.shape[1]))
+    padded = np.zeros((rows[-1] + radius + 1, moved.size))
+    padded[rows] = change[:, moved]
+    filtered = np.zeros((padded.shape[0] - 2 * radius, moved.size))
     for i in range(2 * radius + 1):
         filtered += kernel[i] * padded[i : i + filtered.shape[0]]
-    out = values0 + filtered[rows - radius]
-    moved = np.any(change != 0.0, axis=0)  # DOFs the solve never moved keep their values bit for bit
-    out[:, ~moved] = solved[:, ~moved]
+    out = solved.copy()
+    out[:, moved] = values0[:, moved] + filtered[rows - radius]
     lo, hi = np.minimum(lower, values0), np.maximum(upper, values0)
     return np.minimum(np.maximum(out, lo), hi)
 
@@ -525,8 +530,9 @@ def clean_foot_skate(
     values = values0.copy()
     if lanes.size:
         values[lanes] = solve_cleanup(
-            skel, values0, lanes, contacts.points, goal.targets[lanes], root, contacts.fps, settings
-        )
+            skel, values0, lanes, contacts.points, goal.targets[lanes], root, contacts.fps,
+            settings if settings is not None else cleanup_settings(skel, root, metres),
+        )  # fmt: skip
     out = Motion(values, motion.frame_numbers, motion.frame_time)
     after = before.copy()
     if lanes.size:  # only the solved frames changed
