@@ -36,7 +36,7 @@ from .interaction import Pointer, TargetTrail, key_intents
 from .panel import PANEL_WIDTH, Panel
 from .png import write_png
 from .redraw import Redraw, animating
-from .renderer import MSAA_SAMPLES, BlitFn, Renderer
+from .renderer import Renderer, gl_viewport_for
 from .scene import SceneData, build_scene
 from .timing import FrameTimes
 
@@ -53,30 +53,6 @@ KEY_NAMES = {
 CHAR_NAMES = {"?": "?"}  # characters whose key depends on the keyboard layout
 
 
-GL_READ_FRAMEBUFFER, GL_DRAW_FRAMEBUFFER = 0x8CA8, 0x8CA9
-GL_COLOR_BUFFER_BIT, GL_NEAREST = 0x4000, 0x2600
-
-
-def gl_blit_function() -> BlitFn | None:
-    """``glBlitFramebuffer`` with explicit rectangles (moderngl only copies whole framebuffers)."""
-    blit_addr = ctypes.cast(glfw.get_proc_address("glBlitFramebuffer"), ctypes.c_void_p).value
-    bind_addr = ctypes.cast(glfw.get_proc_address("glBindFramebuffer"), ctypes.c_void_p).value
-    if not blit_addr or not bind_addr:
-        return None
-    i = ctypes.c_int
-    blit = ctypes.CFUNCTYPE(None, i, i, i, i, i, i, i, i, ctypes.c_uint, ctypes.c_uint)(blit_addr)
-    bind = ctypes.CFUNCTYPE(None, ctypes.c_uint, ctypes.c_uint)(bind_addr)
-
-    def run(src: int, dst: int, s: tuple[int, int, int, int], d: tuple[int, int, int, int]) -> None:
-        bind(GL_READ_FRAMEBUFFER, src)
-        bind(GL_DRAW_FRAMEBUFFER, dst)
-        blit(
-            s[0], s[1], s[0] + s[2], s[1] + s[3], d[0], d[1], d[0] + d[2], d[1] + d[3], GL_COLOR_BUFFER_BIT, GL_NEAREST
-        )
-
-    return run
-
-
 class Viewer:
     """The window around a :class:`Controller`.
 
@@ -85,7 +61,7 @@ class Viewer:
         size: Window size in screen coordinates.
         vsync: Wait for vertical sync on swap.
         probe_path: UI probe file for tests (see :mod:`ik_viewer.viewer.panel`).
-        msaa: Samples per pixel of the scene (0 turns anti-aliasing off).
+        antialias: Anti-aliased edges (ray-cast impostors) or plain meshes.
     """
 
     def __init__(
@@ -94,7 +70,7 @@ class Viewer:
         size: tuple[int, int] = (1280, 720),
         vsync: bool = True,
         probe_path: str | None = None,
-        msaa: int = MSAA_SAMPLES,
+        antialias: bool = True,
     ) -> None:
         self.controller = controller
         # Preallocated, so a viewer left open for hours does not grow: the median
@@ -122,7 +98,7 @@ class Viewer:
         glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
         glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
         glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
-        glfw.window_hint(glfw.SAMPLES, 0)  # the scene has its own MSAA framebuffer
+        glfw.window_hint(glfw.SAMPLES, 0)  # the scene's edges are anti-aliased in its shader
         glfw.window_hint(glfw.RESIZABLE, True)
         glfw.window_hint(glfw.SCALE_TO_MONITOR, True)
         self.window = glfw.create_window(size[0], size[1], "ik-viewer", None, None)
@@ -134,8 +110,7 @@ class Viewer:
         glfw.make_context_current(self.window)
         glfw.swap_interval(1 if vsync else 0)
         self.ctx = moderngl.create_context(require=330)
-        self.renderer = Renderer(self.ctx, samples=msaa)
-        self._blit = gl_blit_function()
+        self.renderer = Renderer(self.ctx, antialias=antialias)
 
         # Our callbacks first: imgui's GLFW backend chains to them. Every event owes frames.
         glfw.set_mouse_button_callback(self.window, self._on_button)
@@ -296,9 +271,10 @@ class Viewer:
         screen.use()
         screen.viewport = (0, 0, fb_w, fb_h)
         if fb_w > 0 and fb_h > 0:  # the opaque panel and the scene cover every pixel: no clear
-            self.renderer.present(
-                self._scene, state.camera, viewport, screen, (fb_w, fb_h), fb_w / max(win_w, 1), self._blit
-            )
+            # The framebuffer's size now, not screen.size: moderngl reads that once, when the
+            # context is made, so after a resize the scene would land off by the change in height.
+            gl_vp = gl_viewport_for(viewport, fb_h, fb_w / max(win_w, 1))
+            self.renderer.draw(self._scene, state.camera, viewport, screen, gl_viewport=gl_vp)
         self._drawn_viewport = viewport
         screen.use()
         screen.viewport = (0, 0, fb_w, fb_h)
@@ -414,18 +390,12 @@ class Viewer:
         glfw.terminate()
 
 
-def msaa_from_env() -> int:
-    """Samples per pixel: ``IK_VIEWER_MSAA`` (0, 2, 4 or 8), default 4.
-
-    Software GL (Mesa llvmpipe) pays several milliseconds per frame for MSAA;
-    ``IK_VIEWER_MSAA=0`` turns it off there.
-    """
-    text = os.environ.get("IK_VIEWER_MSAA", "").strip()
-    if not text:
-        return MSAA_SAMPLES
-    if text not in ("0", "1", "2", "4", "8"):
-        raise IKViewerError(f"IK_VIEWER_MSAA must be 0, 2, 4 or 8, got {text!r}")
-    return int(text)
+def antialias_from_env() -> bool:
+    """Anti-aliased edges unless ``IK_VIEWER_AA=0`` (plain meshes, hard edges)."""
+    text = os.environ.get("IK_VIEWER_AA", "").strip()
+    if text not in ("", "0", "1"):
+        raise IKViewerError(f"IK_VIEWER_AA must be 0 or 1, got {text!r}")
+    return text != "0"
 
 
 def run_view(
@@ -471,7 +441,7 @@ def run_view(
         size,
         vsync=vsync,
         probe_path=os.environ.get("IK_VIEWER_UI_PROBE"),
-        msaa=msaa_from_env(),
+        antialias=antialias_from_env(),
     )
     try:
         controller.apply(it.FrameAll(home=True), strict=True)  # now with the real viewport: the start-up view

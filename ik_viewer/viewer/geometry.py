@@ -46,6 +46,22 @@ def capsule_mesh(segments: int = 16, rings: int = 4) -> tuple[NDArray[np.float32
     return verts, np.array(idx, dtype=np.uint32)
 
 
+def box_mesh() -> tuple[NDArray[np.float32], NDArray[np.uint32]]:
+    """The box around a unit capsule, for the ray-cast impostors (``impostor.glsl``).
+
+    Rows ``(ox, oy, oz, end)`` as in :func:`capsule_mesh`: the 8 corners of the
+    cube ``[-1, 1]^3``, the ``oz = -1`` face on the start cap (``end`` 0) and
+    the ``oz = +1`` face on the end cap (``end`` 1). 12 triangles, counter-clockwise
+    seen from outside.
+    """
+    corners = [(x, y, z) for z in (-1.0, 1.0) for y in (-1.0, 1.0) for x in (-1.0, 1.0)]
+    verts = np.array([(x, y, z, (z + 1.0) / 2.0) for x, y, z in corners], dtype=np.float32)
+    # Corner index = x + 2 y + 4 z (each 0 for -1, 1 for +1); faces as quads, CCW from outside.
+    quads = [(0, 2, 3, 1), (4, 5, 7, 6), (0, 1, 5, 4), (2, 6, 7, 3), (0, 4, 6, 2), (1, 3, 7, 5)]
+    idx = [i for a, b, c, d in quads for i in (a, b, c, a, c, d)]
+    return verts, np.array(idx, dtype=np.uint32)
+
+
 def sphere_mesh(segments: int = 20, rings: int = 12) -> tuple[NDArray[np.float32], NDArray[np.uint32]]:
     """A unit sphere: rows ``(x, y, z)``, which are also the normals."""
     rows = []

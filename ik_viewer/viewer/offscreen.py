@@ -17,7 +17,7 @@ from . import intents as it
 from .camera import Viewport
 from .controller import Controller, build_state, option_intents
 from .png import write_png
-from .renderer import MSAA_SAMPLES, Renderer, SceneTarget
+from .renderer import Renderer
 from .scene import build_scene
 from .state import ViewerState
 
@@ -36,27 +36,24 @@ def create_egl_context() -> moderngl.Context:
         ) from None
 
 
-def read_resolved(ctx: moderngl.Context, target: SceneTarget) -> NDArray[np.uint8]:
-    """Resolve the target's samples and read them: ``(h, w, 3)`` uint8, first row at the top."""
-    ctx.copy_framebuffer(target.resolved, target.fbo)
-    w, h = target.size
-    raw = target.resolved.read(components=3, alignment=1)
-    return np.frombuffer(raw, dtype=np.uint8).reshape(h, w, 3)[::-1].copy()
-
-
 def render_state(
     ctx: moderngl.Context, state: ViewerState, size: tuple[int, int], renderer: Renderer | None = None
 ) -> NDArray[np.uint8]:
-    """Draw the state's scene over the whole image; returns ``(h, w, 3)`` uint8 pixels."""
+    """Draw the state's scene over the whole image; returns ``(h, w, 3)`` uint8 pixels, first row at the top."""
     own = renderer is None
     r = renderer or Renderer(ctx)
-    target = SceneTarget(ctx, size, MSAA_SAMPLES)
+    color = ctx.renderbuffer(size, 4)
+    depth = ctx.depth_renderbuffer(size)
+    fbo = ctx.framebuffer(color, depth)
     try:
         viewport = Viewport(0, 0, size[0], size[1])
-        r.draw(build_scene(state), state.camera, viewport, target.fbo)
-        return read_resolved(ctx, target)
+        r.draw(build_scene(state), state.camera, viewport, fbo)
+        raw = fbo.read(components=3, alignment=1)
+        return np.frombuffer(raw, dtype=np.uint8).reshape(size[1], size[0], 3)[::-1].copy()
     finally:
-        target.release()
+        (ctx.screen or ctx.detect_framebuffer(0)).use()  # never leave a released framebuffer bound
+        for obj in (fbo, color, depth):
+            obj.release()
         if own:
             r.release()
 

@@ -62,7 +62,7 @@ def make_state(humanoid, target=None):  # type: ignore[no-untyped-def]
 
 
 # -- shaders ---------------------------------------------------------------------------------
-PROGRAM_FILES = sorted(PROGRAMS + ("present",))
+PROGRAM_FILES = sorted(PROGRAMS)
 
 
 def included_files(name: str) -> set[str]:
@@ -76,8 +76,9 @@ def test_every_shader_file_is_a_program_or_included_by_one() -> None:
     files = sorted(p.stem for p in shader_dir().glob("*.glsl"))
     included = set().union(*(included_files(name) for name in PROGRAM_FILES))
     assert files == sorted(set(PROGRAM_FILES) | included)
-    # The lit programs share one fragment stage.
-    assert included_files("capsule") == included_files("sphere") == {"lit"}
+    # The mesh programs share one fragment stage, and every lit program one headlight.
+    assert included_files("capsule") == included_files("sphere") == {"lit", "headlight"}
+    assert included_files("impostor") == {"headlight"}
 
 
 @pytest.mark.parametrize("name", PROGRAM_FILES)
@@ -251,10 +252,9 @@ def test_renderer_resources_are_released(egl_ctx, humanoid) -> None:  # type: ig
     state = make_state(humanoid)
     r = Renderer(egl_ctx)
     render_state(egl_ctx, state, SIZE, renderer=r)
-    objs = [r.capsule_prog, r.capsule_vao, r.capsule_inst.buffer, r.sphere_inst.buffer, r.grid_vbo]
+    objs = [r.impostors.prog, r.impostors.vao, r.impostors.inst.buffer, r.grid_vbo, r.lines_buf.buffer]
     r.release()
     assert all(type(o.mglo).__name__ == "InvalidObject" for o in objs)
-    assert r.target is None
 
 
 @pytest.mark.gl

@@ -45,10 +45,13 @@ def test_window_layout_screenshot_resize_and_drop(xserver: str, tmp_path: Path) 
     panel = img[:, : int(x)]
     assert (np.abs(panel - bg).max(axis=2) > 30).mean() > 0.02  # text and widgets are drawn
 
-    # Resizing re-lays out the window and re-sizes the multisampled scene buffer.
+    # Resizing re-lays out the window, and the scene is drawn into the new one.
     x2, _, w2, h2 = facts["viewport_resized"]
     assert (x2 + w2, h2) == (1000, 600)
-    assert facts["msaa_target_size"] == [int(w2), 600]
+    img = read_png(Path(f"{shot}.resized.png")).astype(int)
+    assert img.shape == (600, 1000, 3)
+    tx, ty = facts["target_px_resized"]
+    assert np.abs(img[round(ty), round(tx)] - np.round(np.array(TARGET[:3]) * 255)).max() <= 8
 
     # A dropped AMC file is loaded for the current skeleton.
     assert facts["dropped_motion_frames"] == 360 and facts["error"] is None

@@ -53,7 +53,10 @@ def main(shot: str) -> None:
                 break
         vp2 = v.scene_viewport()
         out["viewport_resized"] = [vp2.x, vp2.y, vp2.width, vp2.height]
-        out["msaa_target_size"] = list(v.renderer.target.size) if v.renderer.target else None
+        v.controller.apply(it.Screenshot(shot + ".resized.png"))
+        frames(1)
+        x, y, _ = s.camera.project(s.target * s.scale, vp2)
+        out["target_px_resized"] = [float(x), float(y)]
         v._on_drop(v.window, [str(default_motion_path())])
         frames(1)
         st = v.controller.state
