@@ -6,17 +6,25 @@ What it measures (issue #4, "Speed and resources"):
    the target dragged with the mouse: the pointer events go through the
    window's own input path (imgui's GLFW callbacks, which chain to the
    viewer's), and the pointer circles, so the solver has work in every frame.
-   vsync off. For comparison, in the same run: the same drag without the
-   solver, and without MSAA. A frame's time is its work (events, panel,
-   solve, draw, swap); the viewer draws only when a frame is due and never
-   counts the time it waits for events.
+   vsync off. A frame's time is its work (events, panel, solve, draw, swap);
+   the viewer draws only when a frame is due and never counts the time it
+   waits for events.
+
+   The floor, drawn by this script in the same run: a bare 1280x720 window
+   beside the viewer's (the Xvfb screen is two windows wide) that draws the
+   same instances (the scene of the viewer's last frame, over the whole
+   window, plain meshes, no anti-aliasing, no panel) and swaps. Blocks of
+   frames of each variant take turns (bare, viewer, bare, viewer with
+   anti-aliasing off, ...), so load from other processes falls on all of
+   them alike; the ratios printed are of medians over all their blocks.
 2. Memory over 10,000 frames: resident set size (RSS) sampled along the way.
 3. Memory over 100 skeleton reloads through the controller (the panel's Load
    path), and the number of live moderngl buffers before and after, to show
    that GPU buffers are released rather than piling up.
 4. Idle: CPU time and frames drawn over a few seconds with no input.
 
-Run:  python benchmarks/bench_render.py            (about 3-4 minutes)
+Run:  python benchmarks/bench_render.py            (about 5 minutes)
+      python benchmarks/bench_render.py --frames-only (1. only)
       python benchmarks/bench_render.py --quick    (fewer frames, for a smoke test)
 
 It starts its own Xvfb unless --display is given. Numbers on a shared 2-core
@@ -34,7 +42,7 @@ import subprocess
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from _common import SAMPLES
@@ -55,7 +63,8 @@ def start_xvfb() -> tuple[subprocess.Popen[bytes], str]:
         if not Path(f"/tmp/.X11-unix/X{n}").exists() and not Path(f"/tmp/.X{n}-lock").exists():
             break
     proc = subprocess.Popen(
-        ["Xvfb", f":{n}", "-screen", "0", "1280x720x24", "-nolisten", "tcp"],
+        # Two windows wide: the bare window sits beside the viewer's, neither covering the other.
+        ["Xvfb", f":{n}", "-screen", "0", "2560x720x24", "-nolisten", "tcp"],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )
@@ -130,17 +139,142 @@ class Drag:
         self.v.run(max_frames=1)
 
 
+TARGET_RATIO = 1.25
+"""Issue 10: the viewer's frame while dragging is at most this many times the bare-window floor."""
+VIEWER = "viewer, anti-aliased (default)"
+VIEWER_NO_AA = "viewer, IK_VIEWER_AA=0"
+BLOCK = 50
+"""Frames per block; the variants take turns block by block."""
+
+
+class BareWindow:
+    """The floor: a 1280x720 window with no panel that draws the viewer's scene over all of it, plain meshes.
+
+    Beside the viewer's window (x = 1280), with its own GL context; :meth:`frame`
+    makes that context current and :meth:`done` gives the viewer's back.
+    """
+
+    def __init__(self, viewer: Any, antialias: bool = False) -> None:
+        import glfw
+        import moderngl
+
+        from ik_viewer.viewer.renderer import Renderer
+
+        self.viewer = viewer
+        glfw.window_hint(glfw.RESIZABLE, False)
+        self.window = glfw.create_window(1280, 720, "bare", None, None)
+        glfw.set_window_pos(self.window, 1280, 0)
+        glfw.make_context_current(self.window)
+        glfw.swap_interval(0)
+        self.ctx = moderngl.create_context(require=330)
+        self.renderers = {False: Renderer(self.ctx, antialias=False), True: Renderer(self.ctx, antialias=True)}
+        self.done()
+
+    def frame(self, antialias: bool) -> float:
+        """One bare frame (poll, clear, draw, swap); its time, ms."""
+        import glfw
+
+        from ik_viewer.viewer.camera import Viewport
+
+        t0 = time.perf_counter()
+        glfw.poll_events()
+        s = self.viewer.controller.state
+        self.renderers[antialias].draw(self.viewer._scene, s.camera, Viewport(0, 0, 1280, 720), self.ctx.screen)
+        glfw.swap_buffers(self.window)
+        return (time.perf_counter() - t0) * 1000
+
+    def done(self) -> None:
+        import glfw
+
+        glfw.make_context_current(self.viewer.window)
+
+    def close(self) -> None:
+        import glfw
+
+        glfw.make_context_current(self.window)
+        for r in self.renderers.values():
+            r.release()
+        self.ctx.release()
+        glfw.destroy_window(self.window)
+        self.done()
+
+
+class Frames(NamedTuple):
+    median: float
+    p90: float
+    tick_ms: float  # the controller's tick (the solver), median; 0 for the bare window
+
+
+def compare_frames(viewer: Any, drag: Drag, bare: BareWindow, solve_ms: list[float], frames: int) -> dict[str, Frames]:
+    """Each variant's frames, in blocks that take turns, while the target is dragged."""
+    from ik_viewer.viewer import intents as it
+    from ik_viewer.viewer.renderer import Renderer
+
+    aa_renderer = viewer.renderer
+    plain_renderer = Renderer(viewer.ctx, antialias=False)
+    c = viewer.controller
+
+    def viewer_variant(renderer: Any, solve: bool, partial: bool = True) -> Any:
+        def run(n: int) -> tuple[list[float], list[float]]:
+            viewer.renderer = renderer
+            viewer.partial.allowed = partial
+            c.apply(it.SetSolveContinuously(solve))
+            viewer.run(max_frames=3, on_frame=drag.step)  # the switch settles
+            viewer.frame_ms.clear()
+            solve_ms.clear()
+            viewer.run(max_frames=n, on_frame=drag.step)
+            return list(viewer.frame_ms.values()), list(solve_ms)
+
+        return run
+
+    def bare_variant(antialias: bool) -> Any:
+        def run(n: int) -> tuple[list[float], list[float]]:
+            bare.frame(antialias)
+            out = [bare.frame(antialias) for _ in range(n)]
+            bare.done()
+            return out, []
+
+        return run
+
+    variants = {
+        "bare": bare_variant(False),
+        VIEWER: viewer_variant(aa_renderer, True),
+        VIEWER_NO_AA: viewer_variant(plain_renderer, True),
+        "viewer, anti-aliased, no solver": viewer_variant(aa_renderer, False),
+        "viewer, anti-aliased, IK_VIEWER_PARTIAL=0": viewer_variant(aa_renderer, True, partial=False),
+        "bare, anti-aliased (impostors), for reference": bare_variant(True),
+    }
+    times: dict[str, list[float]] = {k: [] for k in variants}
+    ticks: dict[str, list[float]] = {k: [] for k in variants}
+    viewer.run(max_frames=60, on_frame=drag.step)  # warm-up
+    for _ in range(max(frames // BLOCK, 1)):
+        for name, run in variants.items():
+            t, k = run(BLOCK)
+            times[name] += t
+            ticks[name] += k
+    viewer.renderer = aa_renderer
+    viewer.partial.allowed = True
+    c.apply(it.SetSolveContinuously(True))
+    plain_renderer.release()
+    out = {}
+    for k in variants:
+        tick = float(np.median(ticks[k])) if ticks[k] else 0.0
+        out[k] = Frames(float(np.median(times[k])), float(np.percentile(times[k], 90)), tick)
+    return out
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("--display", help="use this X display instead of starting Xvfb")
-    ap.add_argument("--timed-frames", type=int, default=2000)
+    ap.add_argument("--timed-frames", type=int, default=1000, help="frames of each variant")
     ap.add_argument("--soak-frames", type=int, default=10_000)
     ap.add_argument("--reloads", type=int, default=100)
     ap.add_argument("--idle-seconds", type=float, default=5.0)
-    ap.add_argument("--quick", action="store_true", help="300 timed frames, 1000 soak frames, 20 reloads, 3 s idle")
+    ap.add_argument("--quick", action="store_true", help="200 timed frames, 1000 soak frames, 20 reloads, 3 s idle")
+    ap.add_argument("--frames-only", action="store_true", help="measure the frame times (1.) only")
     args = ap.parse_args()
     if args.quick:
-        args.timed_frames, args.soak_frames, args.reloads, args.idle_seconds = 300, 1000, 20, 3.0
+        args.timed_frames, args.soak_frames, args.reloads, args.idle_seconds = 200, 1000, 20, 3.0
 
     xvfb = None
     if args.display:
@@ -161,15 +295,12 @@ def main() -> int:
     skel = load_asf(asf)
     print(f"skeleton: {asf} ({len(skel.bones)} bones, {skel.n_dofs} dofs)")
 
-    def make_viewer(msaa: int) -> Viewer:
-        vp = Viewport(360, 0, 920, 720)
-        state = build_state(skel, str(asf), viewport=vp)
-        return Viewer(Controller(state, vp), (1280, 720), vsync=False, msaa=msaa)
-
-    viewer = make_viewer(4)
+    vp = Viewport(360, 0, 920, 720)
+    viewer = Viewer(Controller(build_state(skel, str(asf), viewport=vp), vp), (1280, 720), vsync=False)
     c = viewer.controller
     gl = viewer.ctx.info
-    print(f"GL: {gl['GL_RENDERER']} | {gl['GL_VERSION']} | window 1280x720, MSAA 4x, vsync off, panel on")
+    print(f"GL: {gl['GL_RENDERER']} | {gl['GL_VERSION']} | window 1280x720, vsync off, panel on")
+
     solve_ms: list[float] = []
 
     # Time the solver inside the frame by wrapping the controller's tick.
@@ -182,31 +313,26 @@ def main() -> int:
 
     c.tick = timed_tick  # type: ignore[method-assign]
     drag = Drag(viewer)
-
-    def timed_run(v: Viewer, frames: int) -> float:
-        v.run(max_frames=60, on_frame=drag.step)  # warm-up
-        v.frame_ms.clear()
-        solve_ms.clear()
-        v.run(max_frames=frames, on_frame=drag.step)
-        return float(np.median(v.frame_ms))
+    drag.press()
+    print(f"partial redraws: {'on' if viewer.partial.active else 'off'} (on when the back buffer keeps the last frame)")
+    bare = BareWindow(viewer)
+    frames = compare_frames(viewer, drag, bare, solve_ms, args.timed_frames)
+    bare.close()
 
     # 1. Frame time.
-    drag.press()
-    with_solver = timed_run(viewer, args.timed_frames)
-    p90 = float(np.percentile(viewer.frame_ms, 90))
-    solver_share = float(np.median(solve_ms))
-    iters = c.state.status.iterations
-    c.apply(it.SetSolveContinuously(False))
-    without_solver = timed_run(viewer, args.timed_frames // 2)
-    c.apply(it.SetSolveContinuously(True))
-    print(f"\n1. frame time while dragging the target (median over {args.timed_frames} frames)")
-    print(
-        f"   solver every frame, MSAA 4x : {with_solver:6.2f} ms  (p90 {p90:.2f} ms;"
-        f" controller tick {solver_share:.2f} ms, last solve {iters} iterations)"
-    )
-    print(f"   no solver,          MSAA 4x : {without_solver:6.2f} ms")
-    verdict = "MET" if with_solver <= 8.0 else "MISSED"
-    print(f"   target <= 8 ms: {verdict}")
+    floor = frames["bare"].median
+    print(f"\n1. frame time while dragging the target (median over {args.timed_frames} frames each, in blocks)")
+    for name, f in frames.items():
+        extra = f"  controller tick {f.tick_ms:.2f} ms" if f.tick_ms else ""
+        print(f"   {name:44s} {f.median:6.2f} ms  x{f.median / floor:.2f}  (p90 {f.p90:.2f} ms){extra}")
+    ratio = frames[VIEWER].median / floor
+    verdict = "MET" if ratio <= TARGET_RATIO else "MISSED"
+    print(f"   viewer / bare floor: x{ratio:.2f}; target <= x{TARGET_RATIO}: {verdict}")
+    aa_cost = frames[VIEWER].median - frames[VIEWER_NO_AA].median
+    print(f"   anti-aliasing costs {aa_cost:+.2f} ms in the viewer")
+
+    if args.frames_only:
+        return finish(viewer, xvfb)
 
     # 2. Soak: 10,000 frames with the solver.
     print(f"\n2. memory over {args.soak_frames} frames (solver every frame)")
@@ -261,22 +387,13 @@ def main() -> int:
     cpu = (time.process_time() - cpu0) / idle_s
     print(f"\n4. idle for {idle_s:.1f} s: {100 * cpu:.2f} % of one core, {len(viewer.frame_ms) - drawn0} frames drawn")
     print(f"   target <= 2 %: {'MET' if cpu <= 0.02 else 'MISSED'}")
-    viewer.close()
 
-    # Baseline in the same run: the same frames without MSAA.
-    viewer = make_viewer(0)
-    c = viewer.controller
-    c.tick = timed_tick  # type: ignore[method-assign]
-    drag = Drag(viewer)
-    drag.press()
-    no_msaa = timed_run(viewer, args.timed_frames // 2)
+    return finish(viewer, xvfb)
+
+
+def finish(viewer: Any, xvfb: subprocess.Popen[bytes] | None) -> int:
     viewer.close()
-    print(
-        "\nbaseline, same run: solver every frame, no MSAA: "
-        f"{no_msaa:.2f} ms  (MSAA costs {with_solver - no_msaa:+.2f} ms, x{with_solver / no_msaa:.2f})"
-    )
     print(f"load average now: {os.getloadavg()[0]:.2f} on {os.cpu_count()} cores")
-
     if xvfb is not None:
         xvfb.terminate()
         xvfb.wait(timeout=5)

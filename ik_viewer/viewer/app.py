@@ -34,6 +34,7 @@ from .controller import Controller, build_state, option_intents
 from .dump import state_json, write_state
 from .interaction import Pointer, TargetTrail, key_intents
 from .panel import PANEL_WIDTH, Panel
+from .partial import PartialRedraw, gl_rect, partial_from_env, render_within
 from .png import write_png
 from .redraw import Redraw, animating
 from .renderer import Renderer, gl_viewport_for
@@ -62,6 +63,7 @@ class Viewer:
         vsync: Wait for vertical sync on swap.
         probe_path: UI probe file for tests (see :mod:`ik_viewer.viewer.panel`).
         antialias: Anti-aliased edges (ray-cast impostors) or plain meshes.
+        partial: Redraw only what changed where that works (:mod:`ik_viewer.viewer.partial`).
     """
 
     def __init__(
@@ -71,6 +73,7 @@ class Viewer:
         vsync: bool = True,
         probe_path: str | None = None,
         antialias: bool = True,
+        partial: bool = True,
     ) -> None:
         self.controller = controller
         # Preallocated, so a viewer left open for hours does not grow: the median
@@ -111,6 +114,7 @@ class Viewer:
         glfw.swap_interval(1 if vsync else 0)
         self.ctx = moderngl.create_context(require=330)
         self.renderer = Renderer(self.ctx, antialias=antialias)
+        self.partial = PartialRedraw(self.ctx, partial)
 
         # Our callbacks first: imgui's GLFW backend chains to them. Every event owes frames.
         glfw.set_mouse_button_callback(self.window, self._on_button)
@@ -270,18 +274,24 @@ class Viewer:
         screen = self.ctx.screen
         screen.use()
         screen.viewport = (0, 0, fb_w, fb_h)
+        draw_data = imgui.get_draw_data()
+        # Only what changed, when the back buffer keeps the last frame (None: everything).
+        boxes = self.partial.boxes(self._scene, state.camera, viewport, draw_data, (fb_w, fb_h))
         if fb_w > 0 and fb_h > 0:  # the opaque panel and the scene cover every pixel: no clear
             # The framebuffer's size now, not screen.size: moderngl reads that once, when the
             # context is made, so after a resize the scene would land off by the change in height.
-            gl_vp = gl_viewport_for(viewport, fb_h, fb_w / max(win_w, 1))
-            self.renderer.draw(self._scene, state.camera, viewport, screen, gl_viewport=gl_vp)
+            scale = fb_w / max(win_w, 1)
+            gl_vp = gl_viewport_for(viewport, fb_h, scale)
+            for scissor in [None] if boxes is None else [gl_rect(b, fb_h, scale) for b in boxes]:
+                self.renderer.draw(self._scene, state.camera, viewport, screen, gl_viewport=gl_vp, scissor=scissor)
         self._drawn_viewport = viewport
         screen.use()
         screen.viewport = (0, 0, fb_w, fb_h)
-        imgui.backends.opengl3_render_draw_data(imgui.get_draw_data())
+        render_within(draw_data, boxes)
         shot = state.pending_screenshot
         if shot:
             c.apply(self._screenshot(shot, fb_w, fb_h))
+        self.partial.before_swap(screen)
         glfw.swap_buffers(self.window)
         t1 = time.perf_counter()
         ms = (t1 - t0) * 1000.0
@@ -442,6 +452,7 @@ def run_view(
         vsync=vsync,
         probe_path=os.environ.get("IK_VIEWER_UI_PROBE"),
         antialias=antialias_from_env(),
+        partial=partial_from_env(),
     )
     try:
         controller.apply(it.FrameAll(home=True), strict=True)  # now with the real viewport: the start-up view
