@@ -125,7 +125,11 @@ class Viewer:
         glfw.set_window_focus_callback(self.window, lambda *_: self._event())
         glfw.set_cursor_enter_callback(self.window, lambda *_: self._event())
         glfw.set_window_refresh_callback(self.window, lambda *_: self._event())  # exposed
-        glfw.set_framebuffer_size_callback(self.window, lambda *_: self._event())
+        # The sizes are kept from these callbacks: asking GLFW is a round trip to the X server (a few ms when busy).
+        self._window_size: tuple[int, int] = tuple(glfw.get_window_size(self.window))  # type: ignore[assignment]
+        self._fb_size: tuple[int, int] = tuple(glfw.get_framebuffer_size(self.window))  # type: ignore[assignment]
+        glfw.set_framebuffer_size_callback(self.window, self._on_framebuffer_size)
+        glfw.set_window_size_callback(self.window, self._on_window_size)
         glfw.set_drop_callback(self.window, self._on_drop)  # type: ignore[arg-type]  # the stub is wrong
         glfw.set_window_content_scale_callback(self.window, self._on_content_scale)
         imgui.create_context()
@@ -152,14 +156,14 @@ class Viewer:
     def _ui_scale(self) -> float:
         """Panel scale: the content scale, minus what the framebuffer already scales (macOS)."""
         cs = max(glfw.get_window_content_scale(self.window))
-        fb_w, _ = glfw.get_framebuffer_size(self.window)
-        win_w, _ = glfw.get_window_size(self.window)
+        fb_w, _ = self._fb_size
+        win_w, _ = self._window_size
         fb_ratio = fb_w / win_w if win_w else 1.0
         return max(cs / fb_ratio, 0.5)
 
     def scene_viewport(self) -> Viewport:
         """The window area right of the panel, window pixels."""
-        w, h = glfw.get_window_size(self.window)
+        w, h = self._window_size
         pw = float(int(min(self.panel.width, w * 0.6)))
         return Viewport(pw, 0, max(w - pw, 1), max(h, 1))
 
@@ -212,6 +216,14 @@ class Viewer:
         if name is not None:
             self._pending += key_intents(name, False, imgui.get_io().want_capture_keyboard)
 
+    def _on_framebuffer_size(self, window: Any, w: int, h: int) -> None:
+        self._event()
+        self._fb_size = (w, h)
+
+    def _on_window_size(self, window: Any, w: int, h: int) -> None:
+        self._event()
+        self._window_size = (w, h)
+
     def _on_drop(self, window: Any, paths: list[str]) -> None:
         self._event()
         self._pending.append(it.LoadFiles(tuple(paths)))
@@ -256,7 +268,7 @@ class Viewer:
         if self.panel.probe.path is not None:
             self._frames_drawn += 1
             focused = bool(glfw.get_window_attrib(self.window, glfw.FOCUSED))
-            size = list(glfw.get_window_size(self.window))
+            size = list(self._window_size)
             self.panel.probe.value("app", {"focused": focused, "frames": min(self._frames_drawn, 10), "size": size})
             px = c.state.camera.project(c.state.target * c.state.scale, viewport)
             self.panel.probe.value("scene.target", {"px": [round(float(px[0]), 2), round(float(px[1]), 2)]})
@@ -269,8 +281,8 @@ class Viewer:
         self._playing = c.state.playing
         state = c.state
         self._scene = build_scene(state)
-        fb_w, fb_h = glfw.get_framebuffer_size(self.window)
-        win_w, _ = glfw.get_window_size(self.window)
+        fb_w, fb_h = self._fb_size
+        win_w, _ = self._window_size
         screen = self.ctx.screen
         screen.use()
         screen.viewport = (0, 0, fb_w, fb_h)

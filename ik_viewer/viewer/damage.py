@@ -57,25 +57,45 @@ class Triangles:
     boxes: NDArray[np.float32]
 
 
-def triangle_keys(words: NDArray[np.uint32]) -> NDArray[np.uint64]:
-    """A hash per row of ``words`` (``(n, k)`` uint32), made unique per repeat (the second equal row differs)."""
-    rng = np.random.default_rng(0x1D10)
-    coeffs = rng.integers(1, 2**63, size=words.shape[1], dtype=np.uint64) | np.uint64(1)
+_RNG = np.random.default_rng(0x1D10)
+HASH_COEFFS = _RNG.integers(1, 2**63, size=16, dtype=np.uint64) | np.uint64(1)
+"""Odd random multipliers of the hashes (a linear hash of 32-bit words, modulo 2^64)."""
+
+
+def word_hash(words: NDArray[np.uint32]) -> NDArray[np.uint64]:
+    """A hash per row of ``words`` (``(n, k)`` uint32, k <= 16)."""
+    h = np.zeros(len(words), dtype=np.uint64)
     with np.errstate(over="ignore"):
-        h = (words.astype(np.uint64) * coeffs).sum(axis=1, dtype=np.uint64)
-        order = np.argsort(h, kind="stable")
-        sorted_h = h[order]
-        starts = np.r_[True, sorted_h[1:] != sorted_h[:-1]] if h.size else np.zeros(0, dtype=bool)
-        run_start = np.maximum.accumulate(np.where(starts, np.arange(h.size), 0))
-        repeat = np.empty(h.size, dtype=np.uint64)
-        repeat[order] = (np.arange(h.size) - run_start).astype(np.uint64)
+        for j in range(words.shape[1]):
+            h += words[:, j].astype(np.uint64) * HASH_COEFFS[j]
+    return h
+
+
+def unique_keys(h: NDArray[np.uint64]) -> NDArray[np.uint64]:
+    """``h`` with each repeat of a value made different (the second equal value gets another key)."""
+    order = np.argsort(h, kind="stable")
+    sorted_h = h[order]
+    starts = np.r_[True, sorted_h[1:] != sorted_h[:-1]] if h.size else np.zeros(0, dtype=bool)
+    run_start = np.maximum.accumulate(np.where(starts, np.arange(h.size), 0))
+    repeat = np.empty(h.size, dtype=np.uint64)
+    repeat[order] = (np.arange(h.size) - run_start).astype(np.uint64)
+    with np.errstate(over="ignore"):
         return h + repeat * np.uint64(0x9E3779B97F4A7C15)
+
+
+def _member(a: NDArray[np.uint64], b: NDArray[np.uint64]) -> NDArray[np.bool_]:
+    """Which values of ``a`` are in ``b`` (as ``np.isin``, several times faster on these sizes)."""
+    if not b.size:
+        return np.zeros(a.shape, dtype=bool)
+    s = np.sort(b)
+    i = np.minimum(np.searchsorted(s, a), s.size - 1)
+    return s[i] == a
 
 
 def triangle_damage(prev: Triangles, cur: Triangles) -> list[Box] | None:
     """Rectangles of the triangles that appeared or went away, or None when the order changed."""
-    in_cur = np.isin(prev.keys, cur.keys)
-    in_prev = np.isin(cur.keys, prev.keys)
+    in_cur = _member(prev.keys, cur.keys)
+    in_prev = _member(cur.keys, prev.keys)
     if not np.array_equal(prev.keys[in_cur], cur.keys[in_prev]):
         return None
     return [tuple(b) for b in np.concatenate([prev.boxes[~in_cur], cur.boxes[~in_prev]]).tolist()]
@@ -181,20 +201,17 @@ def merge_boxes(
     origin = b[:, :2].min(axis=0)
     cells = np.floor((b - np.tile(origin, 2)) / tile).astype(np.int64)
     w, h = int(cells[:, 2].max()) + 1, int(cells[:, 3].max()) + 1
-    cover = np.zeros((h + 1, w + 1), dtype=np.int64)  # corner counts, summed into the cells each box covers
-    np.add.at(cover, (cells[:, 1], cells[:, 0]), 1)
-    np.add.at(cover, (cells[:, 1], cells[:, 2] + 1), -1)
-    np.add.at(cover, (cells[:, 3] + 1, cells[:, 0]), -1)
-    np.add.at(cover, (cells[:, 3] + 1, cells[:, 2] + 1), 1)
-    labels = _components(np.cumsum(np.cumsum(cover, axis=0), axis=1)[:h, :w] > 0)
-    _, group = np.unique(labels[cells[:, 1], cells[:, 0]], return_inverse=True)
-    n = int(group.max()) + 1
-    rects = np.empty((n, 4))
-    rects[:, :2], rects[:, 2:] = np.inf, -np.inf
-    np.minimum.at(rects[:, 0], group, b[:, 0])
-    np.minimum.at(rects[:, 1], group, b[:, 1])
-    np.maximum.at(rects[:, 2], group, b[:, 2])
-    np.maximum.at(rects[:, 3], group, b[:, 3])
+    # Corner counts, summed into the cells each box covers.
+    ys = np.concatenate([cells[:, 1], cells[:, 1], cells[:, 3] + 1, cells[:, 3] + 1])
+    xs = np.concatenate([cells[:, 0], cells[:, 2] + 1, cells[:, 0], cells[:, 2] + 1])
+    signs = np.repeat([1.0, -1.0, -1.0, 1.0], len(cells))
+    cover = np.bincount(ys * (w + 1) + xs, weights=signs, minlength=(h + 1) * (w + 1)).reshape(h + 1, w + 1)
+    labels = _components(np.cumsum(np.cumsum(cover, axis=0), axis=1)[:h, :w] > 0.5)
+    group = labels[cells[:, 1], cells[:, 0]]
+    order = np.argsort(group, kind="stable")
+    g, b = group[order], b[order]
+    first = np.flatnonzero(np.r_[True, g[1:] != g[:-1]])
+    rects = np.concatenate([np.minimum.reduceat(b[:, :2], first), np.maximum.reduceat(b[:, 2:], first)], axis=1)
     while len(rects) > 1:
         lo = np.minimum(rects[:, None, :2], rects[None, :, :2])
         hi = np.maximum(rects[:, None, 2:], rects[None, :, 2:])

@@ -14,11 +14,11 @@ from ik_viewer.errors import IKViewerError, cannot_write
 from ik_viewer.inputs import load_inputs, start_pose
 
 from . import intents as it
-from .camera import Viewport
+from .camera import OrbitCamera, Viewport
 from .controller import Controller, build_state, option_intents
 from .png import write_png
 from .renderer import Renderer
-from .scene import build_scene
+from .scene import SceneData, build_scene
 from .state import ViewerState
 
 
@@ -36,25 +36,32 @@ def create_egl_context() -> moderngl.Context:
         ) from None
 
 
-def render_state(
-    ctx: moderngl.Context, state: ViewerState, size: tuple[int, int], renderer: Renderer | None = None
+def render_scene(
+    ctx: moderngl.Context, scene: SceneData, camera: OrbitCamera, size: tuple[int, int], renderer: Renderer
 ) -> NDArray[np.uint8]:
-    """Draw the state's scene over the whole image; returns ``(h, w, 3)`` uint8 pixels, first row at the top."""
-    own = renderer is None
-    r = renderer or Renderer(ctx)
+    """Draw ``scene`` over a whole ``size`` image offscreen: ``(h, w, 3)`` uint8 pixels, first row at the top."""
     color = ctx.renderbuffer(size, 4)
     depth = ctx.depth_renderbuffer(size)
     fbo = ctx.framebuffer(color, depth)
     try:
-        viewport = Viewport(0, 0, size[0], size[1])
-        r.draw(build_scene(state), state.camera, viewport, fbo)
+        renderer.draw(scene, camera, Viewport(0, 0, size[0], size[1]), fbo)
         raw = fbo.read(components=3, alignment=1)
         return np.frombuffer(raw, dtype=np.uint8).reshape(size[1], size[0], 3)[::-1].copy()
     finally:
         (ctx.screen or ctx.detect_framebuffer(0)).use()  # never leave a released framebuffer bound
         for obj in (fbo, color, depth):
             obj.release()
-        if own:
+
+
+def render_state(
+    ctx: moderngl.Context, state: ViewerState, size: tuple[int, int], renderer: Renderer | None = None
+) -> NDArray[np.uint8]:
+    """Draw the state's scene over the whole image; returns ``(h, w, 3)`` uint8 pixels, first row at the top."""
+    r = renderer or Renderer(ctx)
+    try:
+        return render_scene(ctx, build_scene(state), state.camera, size, r)
+    finally:
+        if renderer is None:
             r.release()
 
 

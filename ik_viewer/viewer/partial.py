@@ -30,7 +30,7 @@ from numpy.typing import NDArray
 from ik_viewer.errors import IKViewerError
 
 from .camera import OrbitCamera, Viewport
-from .damage import Box, Damage, Triangles, triangle_keys
+from .damage import HASH_COEFFS, Box, Damage, Triangles, unique_keys, word_hash
 from .renderer import Rect
 from .scene import SceneData
 
@@ -58,31 +58,36 @@ def _array(address: int, count: int, dtype: np.dtype[Any]) -> NDArray[Any]:
 
 
 def panel_triangles(draw_data: imgui.ImDrawData) -> Triangles | None:
-    """The frame's triangles in drawing order, or None when a texture is changing (compare nothing)."""
+    """The frame's triangles in drawing order, or None when a texture is changing (compare nothing).
+
+    A triangle's key combines the hashes of its three vertices (position, uv,
+    colour) with its command's clip rectangle and texture.
+    """
     if any(t.status != imgui.ImTextureStatus.ok for t in draw_data.textures):
         return None
-    words: list[NDArray[np.uint32]] = []
+    keys: list[NDArray[np.uint64]] = []
     boxes: list[NDArray[np.float32]] = []
     for draw_list in draw_data.cmd_lists:
         vtx = _array(draw_list.vtx_buffer.data_address(), draw_list.vtx_buffer.size(), VERTEX)
         idx = _array(draw_list.idx_buffer.data_address(), draw_list.idx_buffer.size(), INDEX)
-        vtx_words = vtx.view(np.uint32).reshape(-1, 5)
+        vertex_hash = word_hash(vtx.view(np.uint32).reshape(-1, 5))
         for cmd in draw_list.cmd_buffer:
             if cmd.user_callback_data is not None or cmd.elem_count == 0:
                 continue
             tri = idx[cmd.idx_offset : cmd.idx_offset + cmd.elem_count].reshape(-1, 3).astype(np.int64) + cmd.vtx_offset
-            clip = cmd.clip_rect
-            clip_a = np.array([clip.x, clip.y, clip.z, clip.w], dtype=np.float32)
-            extra = np.array([*clip_a.view(np.uint32), *np.array([cmd.get_tex_id()], dtype=np.uint64).view(np.uint32)])
-            w = np.concatenate([vtx_words[tri].reshape(len(tri), 15), np.broadcast_to(extra, (len(tri), 6))], axis=1)
-            words.append(w.astype(np.uint32))
+            c = cmd.clip_rect
+            clip = np.array([c.x, c.y, c.z, c.w], dtype=np.float32)
+            tex = np.array([cmd.get_tex_id()], dtype=np.uint64).view(np.uint32)
+            cmd_hash = word_hash(np.concatenate([clip.view(np.uint32), tex])[None, :])[0]
+            with np.errstate(over="ignore"):
+                k = vertex_hash[tri] * HASH_COEFFS[5:8] + cmd_hash
+            keys.append(k.sum(axis=1, dtype=np.uint64))
             pos = vtx["pos"][tri]  # (n, 3, 2)
             lo, hi = pos.min(axis=1), pos.max(axis=1)
-            b = np.concatenate([np.maximum(lo, clip_a[:2]), np.minimum(hi, clip_a[2:])], axis=1)
-            boxes.append(b)
-    if not words:
+            boxes.append(np.concatenate([np.maximum(lo, clip[:2]), np.minimum(hi, clip[2:])], axis=1))
+    if not keys:
         return Triangles(np.zeros(0, dtype=np.uint64), np.zeros((0, 4), dtype=np.float32))
-    return Triangles(triangle_keys(np.concatenate(words)), np.concatenate(boxes).astype(np.float32))
+    return Triangles(unique_keys(np.concatenate(keys)), np.concatenate(boxes).astype(np.float32))
 
 
 def _clip_rects(draw_list: imgui.ImDrawList) -> NDArray[np.float32] | None:

@@ -25,7 +25,7 @@ from ik_viewer.viewer.scene import BACKGROUND, LOCKED, TARGET, build_scene
 
 moderngl = pytest.importorskip("moderngl")
 
-from ik_viewer.viewer.offscreen import render_state, state_for_render  # noqa: E402
+from ik_viewer.viewer.offscreen import render_scene, render_state, state_for_render  # noqa: E402
 from ik_viewer.viewer.png import read_png  # noqa: E402
 from ik_viewer.viewer.renderer import Renderer  # noqa: E402
 from ik_viewer.viewer.shaders import (  # noqa: E402
@@ -295,3 +295,67 @@ def test_render_command_reports_bad_input_in_one_line(tmp_path: Path) -> None:
     r = subprocess.run(cmd, capture_output=True, text=True, timeout=60)
     assert r.returncode == 2
     assert r.stderr.startswith("error: ") and "bad.asf" in r.stderr and "Traceback" not in r.stderr
+
+
+# -- anti-aliasing ---------------------------------------------------------------------------
+def coverage_column(egl_ctx, monkeypatch, antialias: bool, shift_px: float = 0.0):  # type: ignore[no-untyped-def]
+    """One white capsule across the middle of the image, unlit (ambient 1): each pixel is
+    background + coverage * (white - background). Returns the middle column's coverage and
+    the capsule's projected radius and centre row (pixels)."""
+    from ik_viewer.viewer import renderer as renderer_module
+    from ik_viewer.viewer.camera import OrbitCamera
+    from ik_viewer.viewer.scene import SceneData
+
+    monkeypatch.setattr(renderer_module, "AMBIENT", 1.0)
+    camera = OrbitCamera(center=(0.0, 1.0, 0.0), distance=2.0, yaw=0.0, pitch=0.0)
+    ppu = camera.pixels_per_unit(2.0, VP)
+    y = 1.0 + shift_px / ppu
+    caps = np.array([[-0.6, y, 0.0, 0.6, y, 0.0, 0.05, 1.0, 1.0, 1.0, 1.0]], dtype=np.float32)
+    scene = SceneData(
+        caps, np.zeros(1, np.int64), np.zeros((0, 8), np.float32), np.zeros((0, 6), np.float32), -50.0, np.zeros(3), 0.0
+    )
+    r = Renderer(egl_ctx, antialias=antialias)
+    try:
+        img = render_scene(egl_ctx, scene, camera, SIZE, r)
+    finally:
+        r.release()
+    column = img[:, SIZE[0] // 2].astype(float)
+    cov = ((column - BG) / (255.0 - BG)).mean(axis=1)
+    centre_row = camera.project(np.array([0.0, y, 0.0]), VP)[1]
+    return cov, 0.05 * ppu, centre_row
+
+
+@pytest.mark.parametrize("shift_px", [0.0, 0.3])
+def test_capsule_silhouette_has_fractional_coverage(egl_ctx, monkeypatch, shift_px: float) -> None:  # type: ignore[no-untyped-def]
+    cov, r_px, centre = coverage_column(egl_ctx, monkeypatch, antialias=True, shift_px=shift_px)
+    assert cov.min() > -0.02 and cov.max() < 1.02
+    partial = np.flatnonzero((cov > 0.03) & (cov < 0.97))
+    # Both edges blend: a pixel or two of fractional coverage at each, none inside.
+    top, bottom = partial[partial < centre], partial[partial > centre]
+    assert 1 <= top.size <= 2 and 1 <= bottom.size <= 2
+    assert np.all(cov[int(np.ceil(centre - r_px + 1)) : int(np.floor(centre + r_px - 1))] > 0.97)
+    # The coverage adds up to the projected diameter: the edges are where the geometry puts them.
+    assert cov.sum() == pytest.approx(2 * r_px, abs=0.35)
+
+
+def test_plain_meshes_have_hard_edges(egl_ctx, monkeypatch) -> None:  # type: ignore[no-untyped-def]
+    cov, r_px, _ = coverage_column(egl_ctx, monkeypatch, antialias=False)
+    assert np.all((cov < 0.03) | (cov > 0.97))
+    assert cov.sum() == pytest.approx(2 * r_px, abs=1.5)  # a polygon: close, not exact
+
+
+def test_impostor_and_mesh_pictures_agree(egl_ctx, humanoid) -> None:  # type: ignore[no-untyped-def]
+    """The anti-aliased scene is the plain one with smoother edges: the same pixels are covered."""
+    state = make_state(humanoid, target=(-30.0, 25.0, 10.0))
+    plain_r = Renderer(egl_ctx, antialias=False)
+    try:
+        plain = render_state(egl_ctx, state, SIZE, renderer=plain_r).astype(int)
+    finally:
+        plain_r.release()
+    smooth = render_state(egl_ctx, state, SIZE).astype(int)
+    fg_plain = np.abs(plain - BG).max(axis=2) > 40
+    fg_smooth = np.abs(smooth - BG).max(axis=2) > 40
+    assert (fg_plain != fg_smooth).mean() < 0.002
+    # And the smooth one has blended edge pixels the plain one lacks.
+    faint = lambda img: ((np.abs(img - BG).max(axis=2) > 6) & (np.abs(img - BG).max(axis=2) <= 40)).sum()  # noqa: E731
+    assert faint(smooth) > faint(plain)
