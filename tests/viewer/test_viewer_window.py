@@ -1,4 +1,4 @@
-"""The real window (under the test Xvfb): layout, screenshot, resize and file drop.
+"""The real window (under the test Xvfb): layout, screenshot, partial redraws, resize and file drop.
 
 The checks run in a fresh process (window_probe.py): a GLX window and the
 EGL context of the offscreen tests must not share one process.
@@ -44,6 +44,10 @@ def test_window_layout_screenshot_resize_and_drop(xserver: str, tmp_path: Path) 
     assert np.abs(img[5, 1275] - bg).max() <= 2
     panel = img[:, : int(x)]
     assert (np.abs(panel - bg).max(axis=2) > 30).mean() > 0.02  # text and widgets are drawn
+
+    # On llvmpipe only what changed is redrawn, and that gives the very pixels of a full redraw.
+    assert facts["partial_active"] and facts["partial_frames"] >= 3  # of 8 (a new glyph, say, redraws all)
+    assert facts["partial_diffs"] == [0] * len(facts["partial_diffs"])
 
     # Resizing re-lays out the window, and the scene is drawn into the new one.
     x2, _, w2, h2 = facts["viewport_resized"]

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 import sys
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -15,7 +17,46 @@ from ik_viewer import load_amc, load_asf
 from ik_viewer.resources import default_motion_path, default_skeleton_path
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.controller import Controller, build_state
+from ik_viewer.viewer.partial import render_within
 from ik_viewer.viewer.png import read_png
+
+
+def partial_frames_match_full_redraws(v: Viewer, frames: Callable[[int], None]) -> dict[str, object]:
+    """Move the target for a few frames; in each, compare the partly redrawn back buffer
+    with the same frame drawn in full (same scene, same imgui draw data)."""
+    seen: dict[str, Any] = {"diffs": [], "partial": 0}
+    boxes, before_swap = v.partial.boxes, v.partial.before_swap
+
+    def grab() -> np.ndarray:
+        w, h = v._fb_size
+        raw = v.ctx.screen.read(viewport=(0, 0, w, h), components=3, alignment=1)
+        _ = v.ctx.error
+        return np.frombuffer(raw, np.uint8).reshape(h, w, 3).astype(int)
+
+    def spy_boxes(*args: Any) -> Any:
+        seen["boxes"], seen["args"] = boxes(*args), args
+        return seen["boxes"]
+
+    def check(screen: Any) -> None:
+        if seen["boxes"] is not None:
+            seen["partial"] += 1
+            part = grab()
+            scene, camera, viewport, draw_data, _ = seen["args"]
+            v.renderer.draw(scene, camera, viewport, screen)
+            screen.use()
+            screen.viewport = (0, 0, *v._fb_size)
+            render_within(draw_data, None)
+            seen["diffs"].append(int(np.abs(part - grab()).max()))
+        before_swap(screen)
+
+    v.partial.boxes, v.partial.before_swap = spy_boxes, check  # type: ignore[method-assign]
+    try:
+        for k in range(8):
+            v.controller.apply(it.SetTarget((-25.0 + 0.7 * k, 20.0 - 0.4 * k, 8.0)))
+            frames(1)
+    finally:
+        v.partial.boxes, v.partial.before_swap = boxes, before_swap  # type: ignore[method-assign]
+    return {"partial_active": v.partial.active, "partial_frames": seen["partial"], "partial_diffs": seen["diffs"]}
 
 
 def main(shot: str) -> None:
@@ -46,6 +87,7 @@ def main(shot: str) -> None:
         out["target_px"] = [float(x), float(y)]
         out["shot_shape"] = list(read_png(shot).shape)
         out["gl_error"] = v.ctx.error
+        out.update(partial_frames_match_full_redraws(v, frames))
         glfw.set_window_size(v.window, 1000, 600)
         for _ in range(30):
             frames(1)
