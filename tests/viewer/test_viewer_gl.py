@@ -27,7 +27,7 @@ moderngl = pytest.importorskip("moderngl")
 
 from ik_viewer.viewer.offscreen import render_scene, render_state, state_for_render  # noqa: E402
 from ik_viewer.viewer.png import read_png  # noqa: E402
-from ik_viewer.viewer.renderer import Renderer  # noqa: E402
+from ik_viewer.viewer.renderer import AMBIENT, Renderer  # noqa: E402
 from ik_viewer.viewer.shaders import (  # noqa: E402
     PROGRAMS,
     ShaderError,
@@ -359,3 +359,27 @@ def test_impostor_and_mesh_pictures_agree(egl_ctx, humanoid) -> None:  # type: i
     # And the smooth one has blended edge pixels the plain one lacks.
     faint = lambda img: ((np.abs(img - BG).max(axis=2) > 6) & (np.abs(img - BG).max(axis=2) <= 40)).sum()  # noqa: E731
     assert faint(smooth) > faint(plain)
+
+
+def test_a_translucent_sphere_blends_over_what_is_behind(egl_ctx) -> None:  # type: ignore[no-untyped-def]
+    """Rows with alpha below 1 (a ghost skeleton, say) are drawn blended, after the opaque ones."""
+    from ik_viewer.viewer.camera import OrbitCamera
+    from ik_viewer.viewer.scene import SceneData
+
+    camera = OrbitCamera(center=(0.0, 1.0, 0.0), distance=2.0, yaw=0.0, pitch=0.0)
+    # An opaque red capsule across the middle, a half-transparent white sphere in front of it.
+    caps = np.array([[-0.6, 1.0, -0.2, 0.6, 1.0, -0.2, 0.05, 1.0, 0.0, 0.0, 1.0]], dtype=np.float32)
+    sph = np.array([[0.0, 1.0, 0.2, 0.1, 1.0, 1.0, 1.0, 0.5]], dtype=np.float32)
+    scene = SceneData(caps, np.zeros(1, np.int64), sph, np.zeros((0, 6), np.float32), -50.0, np.zeros(3), 0.0)
+    r = Renderer(egl_ctx)
+    try:
+        img = render_scene(egl_ctx, scene, camera, SIZE, r).astype(int)
+    finally:
+        r.release()
+    cx, cy = SIZE[0] // 2, SIZE[1] // 2
+    # The sphere's centre faces the eye (lit = 1): half white over the red capsule, half white over the background.
+    assert np.abs(img[cy, cx] - np.round(0.5 * 255 + 0.5 * np.array([255, 0, 0]))).max() <= 3
+    above = cy - 20  # inside the sphere's disc, off the capsule
+    n_z = np.sqrt(1 - (20 / (0.1 * camera.pixels_per_unit(1.8, VP))) ** 2)  # the normal faces the eye this much there
+    lit = AMBIENT + (1 - AMBIENT) * n_z
+    assert np.abs(img[above, cx] - (0.5 * 255 * lit + 0.5 * BG)).max() <= 6
