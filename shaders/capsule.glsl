@@ -4,6 +4,7 @@
 #version 330 core
 
 #if defined VERTEX_SHADER
+#include "capsule_frame.glsl"
 uniform mat4 u_view_proj;
 in vec4 in_offset_end;
 in vec3 i_start;
@@ -15,13 +16,7 @@ out vec3 v_normal;
 out vec4 v_color;
 
 void main() {
-    vec3 axis = i_end - i_start;
-    float len = length(axis);
-    vec3 z = len > 1e-8 ? axis / len : vec3(0.0, 1.0, 0.0);
-    vec3 helper = abs(z.y) < 0.99 ? vec3(0.0, 1.0, 0.0) : vec3(1.0, 0.0, 0.0);
-    vec3 x = normalize(cross(helper, z));
-    vec3 y = cross(z, x);
-    vec3 o = x * in_offset_end.x + y * in_offset_end.y + z * in_offset_end.z;
+    vec3 o = capsule_offset(i_start, i_end, in_offset_end.xyz);
     v_world = mix(i_start, i_end, in_offset_end.w) + i_radius * o;
     v_normal = o;
     v_color = i_color;

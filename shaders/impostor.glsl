@@ -14,6 +14,7 @@
 #version 330 core
 
 #if defined VERTEX_SHADER
+#include "capsule_frame.glsl"
 uniform mat4 u_view_proj;
 uniform vec3 u_eye;
 uniform vec3 u_forward;
@@ -31,16 +32,10 @@ flat out float v_radius;
 flat out vec4 v_color;
 
 void main() {
-    vec3 axis = i_end - i_start;
-    float len = length(axis);
-    vec3 z = len > 1e-8 ? axis / len : vec3(0.0, 1.0, 0.0);
-    vec3 helper = abs(z.y) < 0.99 ? vec3(0.0, 1.0, 0.0) : vec3(1.0, 0.0, 0.0);
-    vec3 x = normalize(cross(helper, z));
-    vec3 y = cross(z, x);
     // The farthest point has the largest pixels: a margin of u_margin_px there is at least that everywhere.
     float depth = max(dot(i_start - u_eye, u_forward), dot(i_end - u_eye, u_forward)) + i_radius;
     float r = i_radius + u_margin_px * max(depth, 1e-4) / u_px_per_unit;
-    vec3 o = x * in_offset_end.x + y * in_offset_end.y + z * in_offset_end.z;
+    vec3 o = capsule_offset(i_start, i_end, in_offset_end.xyz);
     v_world = mix(i_start, i_end, in_offset_end.w) + r * o;
     v_start = i_start;
     v_end = i_end;

@@ -77,8 +77,9 @@ def test_every_shader_file_is_a_program_or_included_by_one() -> None:
     included = set().union(*(included_files(name) for name in PROGRAM_FILES))
     assert files == sorted(set(PROGRAM_FILES) | included)
     # The mesh programs share one fragment stage, and every lit program one headlight.
-    assert included_files("capsule") == included_files("sphere") == {"lit", "headlight"}
-    assert included_files("impostor") == {"headlight"}
+    assert included_files("capsule") == {"capsule_frame", "lit", "headlight"}
+    assert included_files("sphere") == {"lit", "headlight"}
+    assert included_files("impostor") == {"capsule_frame", "headlight"}
 
 
 @pytest.mark.parametrize("name", PROGRAM_FILES)
