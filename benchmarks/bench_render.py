@@ -13,10 +13,11 @@ What it measures (issue #4, "Speed and resources"):
    The floor, drawn by this script in the same run: a bare 1280x720 window
    beside the viewer's (the Xvfb screen is two windows wide) that draws the
    same instances (the scene of the viewer's last frame, over the whole
-   window, plain meshes, no anti-aliasing, no panel) and swaps. Blocks of
-   frames of each variant take turns (bare, viewer, bare, viewer with
-   anti-aliasing off, ...), so load from other processes falls on all of
-   them alike; the ratios printed are of medians over all their blocks.
+   window, no panel) and swaps, once with plain meshes and no anti-aliasing
+   and once with the viewer's anti-aliased impostors; the floor is the
+   cheaper. Blocks of frames of each variant take turns (bare, viewer, bare,
+   viewer with anti-aliasing off, ...), so load from other processes falls on
+   all of them alike; the ratios printed are of medians over all their blocks.
 2. Memory over 10,000 frames: resident set size (RSS) sampled along the way.
 3. Memory over 100 skeleton reloads through the controller (the panel's Load
    path), and the number of live moderngl buffers before and after, to show
@@ -141,6 +142,8 @@ class Drag:
 
 TARGET_RATIO = 1.25
 """Issue 10: the viewer's frame while dragging is at most this many times the bare-window floor."""
+BARE = "bare window, plain meshes, no AA"
+BARE_AA = "bare window, anti-aliased impostors"
 VIEWER = "viewer, anti-aliased (default)"
 VIEWER_NO_AA = "viewer, IK_VIEWER_AA=0"
 BLOCK = 50
@@ -237,12 +240,12 @@ def compare_frames(viewer: Any, drag: Drag, bare: BareWindow, solve_ms: list[flo
         return run
 
     variants = {
-        "bare": bare_variant(False),
+        BARE: bare_variant(False),
         VIEWER: viewer_variant(aa_renderer, True),
         VIEWER_NO_AA: viewer_variant(plain_renderer, True),
         "viewer, anti-aliased, no solver": viewer_variant(aa_renderer, False),
         "viewer, anti-aliased, IK_VIEWER_PARTIAL=0": viewer_variant(aa_renderer, True, partial=False),
-        "bare, anti-aliased (impostors), for reference": bare_variant(True),
+        BARE_AA: bare_variant(True),
     }
     times: dict[str, list[float]] = {k: [] for k in variants}
     ticks: dict[str, list[float]] = {k: [] for k in variants}
@@ -320,14 +323,16 @@ def main() -> int:
     bare.close()
 
     # 1. Frame time.
-    floor = frames["bare"].median
+    # The floor: the cheaper bare window (the anti-aliased impostors may well cost less than the meshes).
+    floor = min(frames[BARE].median, frames[BARE_AA].median)
     print(f"\n1. frame time while dragging the target (median over {args.timed_frames} frames each, in blocks)")
     for name, f in frames.items():
         extra = f"  controller tick {f.tick_ms:.2f} ms" if f.tick_ms else ""
-        print(f"   {name:44s} {f.median:6.2f} ms  x{f.median / floor:.2f}  (p90 {f.p90:.2f} ms){extra}")
+        print(f"   {name:42s} {f.median:6.2f} ms  x{f.median / floor:.2f}  (p90 {f.p90:.2f} ms){extra}")
     ratio = frames[VIEWER].median / floor
     verdict = "MET" if ratio <= TARGET_RATIO else "MISSED"
     print(f"   viewer / bare floor: x{ratio:.2f}; target <= x{TARGET_RATIO}: {verdict}")
+    print(f"   viewer / bare window with plain meshes: x{frames[VIEWER].median / frames[BARE].median:.2f}")
     aa_cost = frames[VIEWER].median - frames[VIEWER_NO_AA].median
     print(f"   anti-aliasing costs {aa_cost:+.2f} ms in the viewer")
 
