@@ -35,10 +35,11 @@ from .dump import state_json, write_state
 from .gizmos import Gizmos
 from .interaction import Pointer, TargetTrail, key_intents
 from .panel import PANEL_WIDTH, Panel
+from .partial import PartialRedraw, gl_rect, partial_from_env, render_within
 from .png import write_png
 from .recent import recent_path
 from .redraw import Redraw, animating
-from .renderer import MSAA_SAMPLES, BlitFn, Renderer
+from .renderer import Renderer, gl_viewport_for
 from .scene import SceneData, build_scene
 from .timing import FrameTimes
 
@@ -58,30 +59,6 @@ KEY_NAMES = {
 CHAR_NAMES = {"?": "?"}  # characters whose key depends on the keyboard layout
 
 
-GL_READ_FRAMEBUFFER, GL_DRAW_FRAMEBUFFER = 0x8CA8, 0x8CA9
-GL_COLOR_BUFFER_BIT, GL_NEAREST = 0x4000, 0x2600
-
-
-def gl_blit_function() -> BlitFn | None:
-    """``glBlitFramebuffer`` with explicit rectangles (moderngl only copies whole framebuffers)."""
-    blit_addr = ctypes.cast(glfw.get_proc_address("glBlitFramebuffer"), ctypes.c_void_p).value
-    bind_addr = ctypes.cast(glfw.get_proc_address("glBindFramebuffer"), ctypes.c_void_p).value
-    if not blit_addr or not bind_addr:
-        return None
-    i = ctypes.c_int
-    blit = ctypes.CFUNCTYPE(None, i, i, i, i, i, i, i, i, ctypes.c_uint, ctypes.c_uint)(blit_addr)
-    bind = ctypes.CFUNCTYPE(None, ctypes.c_uint, ctypes.c_uint)(bind_addr)
-
-    def run(src: int, dst: int, s: tuple[int, int, int, int], d: tuple[int, int, int, int]) -> None:
-        bind(GL_READ_FRAMEBUFFER, src)
-        bind(GL_DRAW_FRAMEBUFFER, dst)
-        blit(
-            s[0], s[1], s[0] + s[2], s[1] + s[3], d[0], d[1], d[0] + d[2], d[1] + d[3], GL_COLOR_BUFFER_BIT, GL_NEAREST
-        )
-
-    return run
-
-
 class Viewer:
     """The window around a :class:`Controller`.
 
@@ -90,7 +67,8 @@ class Viewer:
         size: Window size in screen coordinates.
         vsync: Wait for vertical sync on swap.
         probe_path: UI probe file for tests (see :mod:`ik_viewer.viewer.panel`).
-        msaa: Samples per pixel of the scene (0 turns anti-aliasing off).
+        antialias: Anti-aliased edges (ray-cast impostors) or plain meshes.
+        partial: Redraw only what changed where that works (:mod:`ik_viewer.viewer.partial`).
     """
 
     def __init__(
@@ -99,7 +77,8 @@ class Viewer:
         size: tuple[int, int] = (1280, 720),
         vsync: bool = True,
         probe_path: str | None = None,
-        msaa: int = MSAA_SAMPLES,
+        antialias: bool = True,
+        partial: bool = True,
     ) -> None:
         self.controller = controller
         # Preallocated, so a viewer left open for hours does not grow: the median
@@ -127,7 +106,7 @@ class Viewer:
         glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
         glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
         glfw.window_hint(glfw.OPENGL_FORWARD_COMPAT, True)
-        glfw.window_hint(glfw.SAMPLES, 0)  # the scene has its own MSAA framebuffer
+        glfw.window_hint(glfw.SAMPLES, 0)  # the scene's edges are anti-aliased in its shader
         glfw.window_hint(glfw.RESIZABLE, True)
         glfw.window_hint(glfw.SCALE_TO_MONITOR, True)
         self.window = glfw.create_window(size[0], size[1], "ik-viewer", None, None)
@@ -139,8 +118,8 @@ class Viewer:
         glfw.make_context_current(self.window)
         glfw.swap_interval(1 if vsync else 0)
         self.ctx = moderngl.create_context(require=330)
-        self.renderer = Renderer(self.ctx, samples=msaa)
-        self._blit = gl_blit_function()
+        self.renderer = Renderer(self.ctx, antialias=antialias)
+        self.partial = PartialRedraw(self.ctx, partial)
 
         # Our callbacks first: imgui's GLFW backend chains to them. Every event owes frames.
         glfw.set_mouse_button_callback(self.window, self._on_button)
@@ -151,7 +130,11 @@ class Viewer:
         glfw.set_window_focus_callback(self.window, lambda *_: self._event())
         glfw.set_cursor_enter_callback(self.window, lambda *_: self._event())
         glfw.set_window_refresh_callback(self.window, lambda *_: self._event())  # exposed
-        glfw.set_framebuffer_size_callback(self.window, lambda *_: self._event())
+        # The sizes are kept from these callbacks: asking GLFW is a round trip to the X server (a few ms when busy).
+        self._window_size: tuple[int, int] = tuple(glfw.get_window_size(self.window))  # type: ignore[assignment]
+        self._fb_size: tuple[int, int] = tuple(glfw.get_framebuffer_size(self.window))  # type: ignore[assignment]
+        glfw.set_framebuffer_size_callback(self.window, self._on_framebuffer_size)
+        glfw.set_window_size_callback(self.window, self._on_window_size)
         glfw.set_drop_callback(self.window, self._on_drop)  # type: ignore[arg-type]  # the stub is wrong
         glfw.set_window_content_scale_callback(self.window, self._on_content_scale)
         imgui.create_context()
@@ -179,14 +162,14 @@ class Viewer:
     def _ui_scale(self) -> float:
         """Panel scale: the content scale, minus what the framebuffer already scales (macOS)."""
         cs = max(glfw.get_window_content_scale(self.window))
-        fb_w, _ = glfw.get_framebuffer_size(self.window)
-        win_w, _ = glfw.get_window_size(self.window)
+        fb_w, _ = self._fb_size
+        win_w, _ = self._window_size
         fb_ratio = fb_w / win_w if win_w else 1.0
         return max(cs / fb_ratio, 0.5)
 
     def scene_viewport(self) -> Viewport:
         """The window area right of the panel, window pixels."""
-        w, h = glfw.get_window_size(self.window)
+        w, h = self._window_size
         pw = float(int(min(self.panel.width, w * 0.6)))
         return Viewport(pw, 0, max(w - pw, 1), max(h, 1))
 
@@ -240,6 +223,14 @@ class Viewer:
         if name is not None:
             self._pending += key_intents(name, False, imgui.get_io().want_capture_keyboard)
 
+    def _on_framebuffer_size(self, window: Any, w: int, h: int) -> None:
+        self._event()
+        self._fb_size = (w, h)
+
+    def _on_window_size(self, window: Any, w: int, h: int) -> None:
+        self._event()
+        self._window_size = (w, h)
+
     def _on_drop(self, window: Any, paths: list[str]) -> None:
         self._event()
         self._pending.append(it.LoadFiles(tuple(paths)))
@@ -284,7 +275,7 @@ class Viewer:
         if self.panel.probe.path is not None:
             self._frames_drawn += 1
             focused = bool(glfw.get_window_attrib(self.window, glfw.FOCUSED))
-            size = list(glfw.get_window_size(self.window))
+            size = list(self._window_size)
             self.panel.probe.value("app", {"focused": focused, "frames": min(self._frames_drawn, 10), "size": size})
             px = c.state.camera.project(c.state.target * c.state.scale, viewport)
             self.panel.probe.value("scene.target", {"px": [round(float(px[0]), 2), round(float(px[1]), 2)]})
@@ -302,22 +293,29 @@ class Viewer:
         self._playing = c.state.playing
         state = c.state
         self._scene = build_scene(state)
-        fb_w, fb_h = glfw.get_framebuffer_size(self.window)
-        win_w, _ = glfw.get_window_size(self.window)
+        fb_w, fb_h = self._fb_size
+        win_w, _ = self._window_size
         screen = self.ctx.screen
         screen.use()
         screen.viewport = (0, 0, fb_w, fb_h)
+        draw_data = imgui.get_draw_data()
+        # Only what changed, when the back buffer keeps the last frame (None: everything).
+        boxes = self.partial.boxes(self._scene, state.camera, viewport, draw_data, (fb_w, fb_h))
         if fb_w > 0 and fb_h > 0:  # the opaque panel and the scene cover every pixel: no clear
-            self.renderer.present(
-                self._scene, state.camera, viewport, screen, (fb_w, fb_h), fb_w / max(win_w, 1), self._blit
-            )
+            # The framebuffer's size now, not screen.size: moderngl reads that once, when the
+            # context is made, so after a resize the scene would land off by the change in height.
+            scale = fb_w / max(win_w, 1)
+            gl_vp = gl_viewport_for(viewport, fb_h, scale)
+            for scissor in [None] if boxes is None else [gl_rect(b, fb_h, scale) for b in boxes]:
+                self.renderer.draw(self._scene, state.camera, viewport, screen, gl_viewport=gl_vp, scissor=scissor)
         self._drawn_viewport = viewport
         screen.use()
         screen.viewport = (0, 0, fb_w, fb_h)
-        imgui.backends.opengl3_render_draw_data(imgui.get_draw_data())
+        render_within(draw_data, boxes)
         shot = state.pending_screenshot
         if shot:
             c.apply(self._screenshot(shot, fb_w, fb_h))
+        self.partial.before_swap(screen)
         glfw.swap_buffers(self.window)
         t1 = time.perf_counter()
         ms = (t1 - t0) * 1000.0
@@ -426,18 +424,12 @@ class Viewer:
         glfw.terminate()
 
 
-def msaa_from_env() -> int:
-    """Samples per pixel: ``IK_VIEWER_MSAA`` (0, 2, 4 or 8), default 4.
-
-    Software GL (Mesa llvmpipe) pays several milliseconds per frame for MSAA;
-    ``IK_VIEWER_MSAA=0`` turns it off there.
-    """
-    text = os.environ.get("IK_VIEWER_MSAA", "").strip()
-    if not text:
-        return MSAA_SAMPLES
-    if text not in ("0", "1", "2", "4", "8"):
-        raise IKViewerError(f"IK_VIEWER_MSAA must be 0, 2, 4 or 8, got {text!r}")
-    return int(text)
+def antialias_from_env() -> bool:
+    """Anti-aliased edges unless ``IK_VIEWER_AA=0`` (plain meshes, hard edges)."""
+    text = os.environ.get("IK_VIEWER_AA", "").strip()
+    if text not in ("", "0", "1"):
+        raise IKViewerError(f"IK_VIEWER_AA must be 0 or 1, got {text!r}")
+    return text != "0"
 
 
 def run_view(
@@ -485,7 +477,8 @@ def run_view(
         size,
         vsync=vsync,
         probe_path=os.environ.get("IK_VIEWER_UI_PROBE"),
-        msaa=msaa_from_env(),
+        antialias=antialias_from_env(),
+        partial=partial_from_env(),
     )
     try:
         controller.apply(it.FrameAll(home=True), strict=True)  # now with the real viewport: the start-up view
