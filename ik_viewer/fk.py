@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from functools import lru_cache
 from typing import overload
 
 import numpy as np
@@ -52,6 +53,8 @@ def bone_frames(skeleton: Skeleton, values: NDArray[np.float64]) -> BoneFrames:
         :class:`BoneFrames` with leading shape ``values.shape[:-1]``.
     """
     values = np.asarray(values, dtype=np.float64)
+    if values.ndim == 1:  # one pose (the viewer, every frame): 3x3 products, not frame-long vectors
+        return _bone_frames_one(skeleton, values)
     G, pre, start, end = _fk(skeleton, values, rotations=True)
     lead = values.shape[:-1]
     n_bones = len(skeleton.bones)
@@ -97,6 +100,83 @@ def _rotate_columns(X: NDArray[np.float64], axis: int, c: NDArray[np.float64], s
     xj, xk = X[:, j, :].copy(), X[:, k, :]
     X[:, j, :] = xj * c + xk * s
     X[:, k, :] = xk * c - xj * s
+
+
+def _bone_frames_one(skeleton: Skeleton, values: NDArray[np.float64]) -> BoneFrames:
+    """:func:`bone_frames` of one pose ``(n_dofs,)``: the products of :func:`_fk` in Python floats.
+
+    For frame-long vectors numpy's per-call cost is nothing; for one pose (the viewer
+    draws one every frame) it is all there is, and plain floats take a fraction of it.
+    Matrices are row-major 9-lists.
+    """
+    if values.shape != (skeleton.n_dofs,):
+        raise ValueError(f"expected values of shape (..., {skeleton.n_dofs}), got {values.shape}")
+    n_bones = len(skeleton.bones)
+    v = values.tolist()
+    cos, sin = [math.cos(x) for x in v], [math.sin(x) for x in v]
+    G: list[list[float]] = [[]] * n_bones
+    pre: list[list[float]] = [[]] * n_bones
+    start: list[list[float]] = [[]] * n_bones
+    end: list[list[float]] = [[]] * n_bones
+    frames = _axis_frames(skeleton)
+    for i in skeleton.fk_order:
+        b = skeleton.bones[i]
+        C, u = frames[i]  # C_b row-major, and C_bᵀ·direction
+        if b.parent < 0:
+            R_pre = list(C)
+            s = skeleton.root_position.tolist()
+        else:
+            R_pre = _mul9(G[b.parent], C)
+            s = list(end[b.parent])
+        pre[i] = R_pre
+        length = b.length
+        K = list(R_pre)  # becomes R_pre M, M = R_k ... R_1
+        for k in reversed(range(len(b.dofs))):
+            d, row = b.dofs[k], b.dof_start + k
+            if d in ROTATION_DOFS:
+                j = ("xyz".index(d[1]) + 1) % 3
+                m = (j + 1) % 3
+                c, sn = cos[row], sin[row]
+                for r in (0, 3, 6):
+                    kj, km = K[r + j], K[r + m]
+                    K[r + j] = kj * c + km * sn
+                    K[r + m] = km * c - kj * sn
+            elif d in TRANSLATION_DOFS:
+                axis = TRANSLATION_DOFS.index(d)
+                t = v[row]
+                if b.parent >= 0:
+                    s = [s[r] + t * R_pre[3 * r + axis] for r in range(3)]
+                else:
+                    s[axis] += t
+            else:  # "l": stretch along the bone
+                length = b.length + v[row]
+        G[i] = _mul9T(K, C)
+        start[i] = s
+        end[i] = [s[r] + (K[3 * r] * u[0] + K[3 * r + 1] * u[1] + K[3 * r + 2] * u[2]) * length for r in range(3)]
+    return BoneFrames(
+        np.array(G).reshape(n_bones, 3, 3),
+        np.array(pre).reshape(n_bones, 3, 3),
+        np.array(start),
+        np.array(end),
+    )
+
+
+@lru_cache(maxsize=16)
+def _axis_frames(skeleton: Skeleton) -> tuple[tuple[list[float], list[float]], ...]:
+    """Per bone, ``C_b`` as a row-major 9-list and ``C_bᵀ·direction_b`` (a skeleton is frozen)."""
+    return tuple(
+        (b.C_world_axis.reshape(9).tolist(), (b.C_world_axis.T @ b.direction_world).tolist()) for b in skeleton.bones
+    )
+
+
+def _mul9(A: list[float], B: list[float]) -> list[float]:
+    """``A @ B`` of row-major 3x3 9-lists."""
+    return [A[r] * B[c] + A[r + 1] * B[c + 3] + A[r + 2] * B[c + 6] for r in (0, 3, 6) for c in (0, 1, 2)]
+
+
+def _mul9T(A: list[float], B: list[float]) -> list[float]:
+    """``A @ Bᵀ`` of row-major 3x3 9-lists."""
+    return [A[r] * B[c] + A[r + 1] * B[c + 1] + A[r + 2] * B[c + 2] for r in (0, 3, 6) for c in (0, 3, 6)]
 
 
 def _fk(
