@@ -66,6 +66,17 @@ def bone_frames(skeleton: Skeleton, values: NDArray[np.float64]) -> BoneFrames:
     return BoneFrames(out(G, (3, 3)), out(pre, (3, 3)), out(start, (3,)), out(end, (3,)))
 
 
+def rest_height(skeleton: Skeleton) -> float:
+    """Height of the rest pose, file units: the vertical (y) extent of every bone's start and end.
+
+    What :func:`~ik_viewer.skeleton.metres_per_unit` is given to size a skeleton
+    (the viewer's display scale, the solver's and the motion edits' metres).
+    """
+    rest = bone_frames(skeleton, skeleton.rest_pose().values)
+    y = np.concatenate([rest.start_world[:, 1], rest.end_world[:, 1]])
+    return float(y.max() - y.min())
+
+
 def dof_axes_world(
     skeleton: Skeleton, frames: BoneFrames, values: NDArray[np.float64], bone: int
 ) -> NDArray[np.float64]:

@@ -29,7 +29,7 @@ from numpy.typing import NDArray
 
 from ik_viewer.bvh.names import MOTIONBUILDER_NAMES
 from ik_viewer.errors import IKViewerError, SettingsError
-from ik_viewer.fk import bone_end_points, bone_frames
+from ik_viewer.fk import bone_end_points, rest_height
 from ik_viewer.skeleton import Motion, Skeleton, metres_per_unit
 
 DEFAULT_POINTS = ("ltibia", "rtibia", "lfoot", "rfoot", "ltoes", "rtoes")
@@ -126,9 +126,7 @@ def check_motion(motion: Motion) -> None:
 
 def metres_per_unit_of(skel: Skeleton) -> float:
     """The skeleton's metres per file unit, from its rest height (as the viewer measures it)."""
-    rest = bone_frames(skel, skel.rest_pose().values)
-    pts = np.concatenate([rest.start_world, rest.end_world])
-    return metres_per_unit(skel, float(pts[:, 1].max() - pts[:, 1].min()))
+    return metres_per_unit(skel, rest_height(skel))
 
 
 def point_positions(skel: Skeleton, values: NDArray[np.float64], points: Sequence[str]) -> NDArray[np.float64]:

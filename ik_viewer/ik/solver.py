@@ -36,7 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ik_viewer.errors import ChainError, IKViewerError, SettingsError
-from ik_viewer.fk import bone_frames
+from ik_viewer.fk import bone_frames, rest_height
 from ik_viewer.skeleton import Pose, Skeleton, metres_per_unit
 
 from .backends import ArrayBackend, FloatBackend, LaneBackend, Limits
@@ -391,10 +391,7 @@ def units_per_metre(chain: Chain) -> float:
     """File length units per metre of the chain's skeleton (:func:`~ik_viewer.metres_per_unit` of its rest height)."""
     u = chain._compiled.get("units_per_metre")
     if u is None:
-        skel = chain.skeleton
-        rest = bone_frames(skel, skel.rest_pose().values)
-        height = float(np.ptp(np.concatenate([rest.start_world, rest.end_world])[:, 1]))
-        u = 1.0 / metres_per_unit(skel, height)
+        u = 1.0 / metres_per_unit(chain.skeleton, rest_height(chain.skeleton))
         chain._compiled["units_per_metre"] = u
     return u  # type: ignore[return-value]
 

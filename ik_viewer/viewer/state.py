@@ -16,7 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.edit import CleanupReport, Contacts, KeyResult, MotionEdit
-from ik_viewer.fk import BoneFrames, bone_frames
+from ik_viewer.fk import BoneFrames, bone_frames, rest_height
 from ik_viewer.ik import IKSettings
 from ik_viewer.inputs import Locks
 from ik_viewer.skeleton import Motion, Pose, Skeleton, metres_per_unit
@@ -206,9 +206,7 @@ def display_scale(skeleton: Skeleton, frames: BoneFrames) -> tuple[float, float,
     The scale comes from the rest pose's height; the ground lies under the
     lowest joint of ``frames`` (the first pose shown).
     """
-    rest = bone_frames(skeleton, skeleton.rest_pose().values)
-    pts = np.concatenate([rest.start_world, rest.end_world])
-    height = float(pts[:, 1].max() - pts[:, 1].min())
+    height = rest_height(skeleton)
     ground = float(min(frames.start_world[:, 1].min(), frames.end_world[:, 1].min()))
     scale = metres_per_unit(skeleton, height)
     return scale, ground, max(height * scale, 0.01)
