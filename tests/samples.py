@@ -2,13 +2,18 @@
 
 from __future__ import annotations
 
+import math
 from functools import cache
 from pathlib import Path
 
+import numpy as np
 import pytest
+from hypothesis import strategies as st
 
 from ik_viewer import Skeleton, load_asf
 from ik_viewer.resources import default_skeleton_path, samples_dir
+from ik_viewer.rotations import euler_matrix
+from ik_viewer.skeleton import Bone
 
 REPO = Path(__file__).resolve().parents[1]
 SAMPLES = samples_dir()
@@ -155,3 +160,57 @@ def bvh_text(hierarchy: str, frames: list[str], frame_time: str = "0.04") -> str
     body = textwrap.dedent(hierarchy).strip("\n")
     lines = "".join(f"{f}\n" for f in frames)
     return f"HIERARCHY\n{body}\nMOTION\nFrames: {len(frames)}\nFrame Time: {frame_time}\n{lines}"
+
+
+# ---- random skeletons (hypothesis) ---------------------------------------------
+
+UNIT = st.floats(-1, 1, allow_nan=False)
+ANGLE = st.floats(-math.pi, math.pi, allow_nan=False)
+
+
+@st.composite
+def random_skeletons(
+    draw: st.DrawFn,
+    max_bones: int,
+    root_dofs: st.SearchStrategy[tuple[str, ...]],
+    bone_dofs: st.SearchStrategy[list[str]],
+) -> Skeleton:
+    """Random ASF-style skeletons: 1 to ``max_bones`` bones under the root, each with a random
+    parent before it, direction, length and axis frame (any order), DOFs from ``bone_dofs``
+    (the root's from ``root_dofs``), no limits."""
+    n = draw(st.integers(1, max_bones))
+    root = tuple(draw(root_dofs))
+    bones = [
+        Bone(
+            "root",
+            0,
+            -1,
+            np.zeros(3),
+            0.0,
+            euler_matrix("xyz", draw(st.tuples(ANGLE, ANGLE, ANGLE))),
+            root,
+            np.full((len(root), 2), [-np.inf, np.inf]),
+            0,
+        )
+    ]
+    start = len(root)
+    for i in range(1, n + 1):
+        d = np.array(draw(st.tuples(UNIT, UNIT, UNIT)))
+        if np.linalg.norm(d) < 1e-3:
+            d = np.array([0.0, 1.0, 0.0])
+        dofs = tuple(draw(bone_dofs))
+        bones.append(
+            Bone(
+                f"b{i}",
+                i,
+                draw(st.integers(0, i - 1)),
+                d / np.linalg.norm(d),
+                draw(st.floats(0.01, 10)),
+                euler_matrix(draw(st.permutations("xyz")), draw(st.tuples(ANGLE, ANGLE, ANGLE))),
+                dofs,
+                np.full((len(dofs), 2), [-np.inf, np.inf]),
+                start,
+            )
+        )
+        start += len(dofs)
+    return Skeleton(bones=tuple(bones), root_position=np.array(draw(st.tuples(UNIT, UNIT, UNIT))))

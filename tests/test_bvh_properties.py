@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from samples import ANGLE, random_skeletons
 from test_bvh_reference import check_against_reference, parse, positions, size_of
 
 import ik_viewer
@@ -23,8 +24,6 @@ from ik_viewer.bvh import ORDERS, format_asf, format_bvh, load_bvh, to_acclaim, 
 from ik_viewer.bvh._format import format_rows
 from ik_viewer.bvh._numbers import padded, parse_numbers, token_at
 from ik_viewer.fk import bone_frames
-from ik_viewer.rotations import euler_matrix
-from ik_viewer.skeleton import Bone, Skeleton
 
 CHANNELS = ["Xposition", "Yposition", "Zposition", "Xrotation", "Yrotation", "Zrotation"]
 coordinate = st.one_of(st.just(0.0), st.floats(-10, 10, allow_nan=False).map(lambda v: round(v, 3)))
@@ -114,52 +113,15 @@ def test_random_hierarchies_load_exactly_and_rewrite_exactly(tmp_path_factory, t
     np.testing.assert_allclose(ik_viewer.forward_kinematics(skel3, motion3), p1, rtol=0, atol=1e-9 * size)
 
 
-unit = st.floats(-1, 1, allow_nan=False)
-angle = st.floats(-math.pi, math.pi, allow_nan=False)
 dof_lists = st.lists(st.sampled_from(["rx", "ry", "rz", "tx", "ty", "tz"]), unique=True, max_size=6)
 
 
 @st.composite
 def acclaim_skeletons(draw):
     """Random ASF-style skeletons: any axis frame, any DOF subset and order (translations too)."""
-    n = draw(st.integers(1, 8))
-    root_dofs = tuple(draw(st.permutations(["tx", "ty", "tz", "rx", "ry", "rz"])))
-    bones = [
-        Bone(
-            "root",
-            0,
-            -1,
-            np.zeros(3),
-            0.0,
-            euler_matrix("xyz", draw(st.tuples(angle, angle, angle))),
-            root_dofs,
-            np.full((6, 2), [-np.inf, np.inf]),
-            0,
-        )
-    ]
-    start = 6
-    for i in range(1, n + 1):
-        d = np.array(draw(st.tuples(unit, unit, unit)))
-        if np.linalg.norm(d) < 1e-3:
-            d = np.array([0.0, 1.0, 0.0])
-        dofs = tuple(draw(dof_lists))
-        bones.append(
-            Bone(
-                f"b{i}",
-                i,
-                draw(st.integers(0, i - 1)),
-                d / np.linalg.norm(d),
-                draw(st.floats(0.01, 10)),
-                euler_matrix(draw(st.permutations("xyz")), draw(st.tuples(angle, angle, angle))),
-                dofs,
-                np.full((len(dofs), 2), [-np.inf, np.inf]),
-                start,
-            )
-        )
-        start += len(dofs)
-    skel = Skeleton(bones=tuple(bones), root_position=np.array(draw(st.tuples(unit, unit, unit))))
+    skel = draw(random_skeletons(8, st.permutations(["tx", "ty", "tz", "rx", "ry", "rz"]), dof_lists))
     n_frames = draw(st.integers(1, 4))
-    values = np.array(draw(st.lists(angle, min_size=skel.n_dofs * n_frames, max_size=skel.n_dofs * n_frames)))
+    values = np.array(draw(st.lists(ANGLE, min_size=skel.n_dofs * n_frames, max_size=skel.n_dofs * n_frames)))
     return skel, ik_viewer.Motion(values.reshape(n_frames, skel.n_dofs), np.arange(1, n_frames + 1))
 
 

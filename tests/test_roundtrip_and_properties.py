@@ -8,11 +8,9 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
-from samples import REAL_PAIRS, sample
+from samples import ANGLE, REAL_PAIRS, random_skeletons, sample
 
 import ik_viewer
-from ik_viewer.rotations import euler_matrix
-from ik_viewer.skeleton import Bone, Skeleton
 
 
 @pytest.mark.parametrize("asf,amc", REAL_PAIRS)
@@ -85,50 +83,14 @@ def test_single_pose_round_trip_keeps_frame_number(tmp_path, write):
 
 # ---- random skeletons --------------------------------------------------------
 
-unit = st.floats(-1, 1, allow_nan=False)
-angle = st.floats(-math.pi, math.pi, allow_nan=False)
+ROOT_DOFS = ("tx", "ty", "tz", "rx", "ry", "rz")
 rot_tokens = st.lists(st.sampled_from(["rx", "ry", "rz"]), unique=True, max_size=3)
 
 
 @st.composite
 def skeletons(draw):
-    n = draw(st.integers(1, 12))
-    bones = [
-        Bone(
-            "root",
-            0,
-            -1,
-            np.zeros(3),
-            0.0,
-            euler_matrix("xyz", draw(st.tuples(angle, angle, angle))),
-            ("tx", "ty", "tz", "rx", "ry", "rz"),
-            np.full((6, 2), [-np.inf, np.inf]),
-            0,
-        )
-    ]
-    start = 6
-    for i in range(1, n + 1):
-        d = np.array(draw(st.tuples(unit, unit, unit)))
-        if np.linalg.norm(d) < 1e-3:
-            d = np.array([0.0, 1.0, 0.0])
-        dofs = tuple(draw(rot_tokens))
-        order = draw(st.permutations("xyz"))
-        bones.append(
-            Bone(
-                f"b{i}",
-                i,
-                draw(st.integers(0, i - 1)),
-                d / np.linalg.norm(d),
-                draw(st.floats(0.01, 10)),
-                euler_matrix(order, draw(st.tuples(angle, angle, angle))),
-                dofs,
-                np.full((len(dofs), 2), [-np.inf, np.inf]),
-                start,
-            )
-        )
-        start += len(dofs)
-    skel = Skeleton(bones=tuple(bones), root_position=np.array(draw(st.tuples(unit, unit, unit))))
-    values = np.array(draw(st.lists(angle, min_size=skel.n_dofs, max_size=skel.n_dofs)))
+    skel = draw(random_skeletons(12, st.just(ROOT_DOFS), rot_tokens))
+    values = np.array(draw(st.lists(ANGLE, min_size=skel.n_dofs, max_size=skel.n_dofs)))
     return skel, ik_viewer.Pose(values)
 
 
