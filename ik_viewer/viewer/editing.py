@@ -9,6 +9,7 @@ edited clip; ``state.edit.original`` is the ghost that "show original" draws.
 from __future__ import annotations
 
 from dataclasses import dataclass
+from functools import lru_cache
 from pathlib import Path
 
 from ik_viewer.edit import CleanFeet, CleanupReport, Contacts, KeyPose, MotionEdit, detect_contacts, edits_path
@@ -63,8 +64,15 @@ def contacts_to_show(skel: Skeleton, edit: MotionEdit, reports: tuple[object, ..
     for r in reversed(reports):
         if isinstance(r, CleanupReport):
             return r.contacts
+    return _detected(skel, edit.original, edit.fps)
+
+
+@lru_cache(maxsize=4)
+def _detected(skel: Skeleton, original: Motion, fps: float) -> Contacts | None:
+    """The spans of the original motion (frozen, compared by identity): once per loaded motion,
+    not again at every key."""
     try:
-        return detect_contacts(skel, edit.original, fps=edit.fps)
+        return detect_contacts(skel, original, fps=fps)
     except IKViewerError:  # a skeleton without the default foot points
         return None
 
