@@ -198,3 +198,15 @@ def test_motion_edits_take_a_bvh_file_and_its_frame_rate(capsys, tmp_path):
     assert len(back) == len(motion) and [b.name for b in back_skel.bones] == [b.name for b in skel.bones]
     code, _, err = run(capsys, "clean-feet", src, "--out", tmp_path / "clean.amc")
     assert code == 2 and "saved as .bvh" in err and not (tmp_path / "clean.amc").exists()
+
+
+def test_an_acclaim_copy_of_a_bvh_skeleton_saves_as_amc(tmp_path):
+    from ik_viewer.bvh import to_acclaim, write_asf
+    from ik_viewer.inputs import write_motion
+
+    skel, motion = load_bvh(bvh_sample("bvh_example.bvh"))
+    asf_skel = to_acclaim(skel)  # no longer the BVH file's skeleton: an AMC is right for it
+    write_asf(tmp_path / "a.asf", asf_skel)
+    write_motion(tmp_path / "a.amc", asf_skel, motion)
+    back = load_amc(tmp_path / "a.amc", read_asf(tmp_path / "a.asf"))
+    np.testing.assert_allclose(back.values, motion.values, rtol=0, atol=1e-9)

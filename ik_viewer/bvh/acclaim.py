@@ -52,7 +52,7 @@ def to_acclaim(skel: Skeleton) -> Skeleton:
             name, k = f"{base}_{k}", k + 1
         taken.add(name.lower())
         bones.append(replace(b, name=name))
-    return replace(skel, bones=tuple(bones))
+    return replace(skel, bones=tuple(bones), path="")  # no longer the BVH file's (write_motion reads the suffix)
 
 
 def _check_names(skel: Skeleton) -> None:
