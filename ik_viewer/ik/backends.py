@@ -603,8 +603,9 @@ class LaneBackend(_NumpyProblems):
 
     Each lane has its own targets, start values and limits (``Limits.lower``
     and ``upper`` may be ``(L, n)``); weights are shared. ``dls`` solves all
-    lanes' ``(JJᵀ + λ²I)`` systems in one batched call; the other methods
-    solve lane by lane.
+    lanes' ``(JJᵀ + λ²I)`` systems in one batched call from
+    :data:`CHOLESKY_LANES` lanes on; below that, and for the other methods, it
+    solves lane by lane with :class:`ArrayBackend`'s arithmetic.
 
     Args:
         evaluate: ``evaluate(q (m, n_vars), rows) -> (p (m, 3k), J (m, 3k, n))`` for the
@@ -659,7 +660,9 @@ class LaneBackend(_NumpyProblems):
                 z = np.where(free, 0.0, z)
         d = np.zeros((self.L, self.n_columns))
         ok = np.ones(self.L, dtype=bool)
-        batched = (lam > 0.0) if self.method == "dls" else np.zeros(self.L, dtype=bool)
+        # dls in one batched solve from CHOLESKY_LANES lanes on (a clip's frames), where it pays;
+        # below that lane by lane too, so the lanes are the problems solved alone to the last bit.
+        batched = (lam > 0.0) if self.method == "dls" and self.L >= CHOLESKY_LANES else np.zeros(self.L, dtype=bool)
         every = bool(batched.all())
         if every or batched.any():  # (all lanes: no copies by boolean indexing)
             Jb, rb = (Jw, ev.ew) if every else (Jw[batched], ev.ew[batched])
@@ -677,8 +680,8 @@ class LaneBackend(_NumpyProblems):
                 d = db
             else:
                 d[batched] = db
-        # The other methods lane by lane, with the arithmetic of ArrayBackend: sdls's
-        # per-direction clamps make it sensitive to the last bit of J⁺'s input.
+        # The rest lane by lane, with the arithmetic of ArrayBackend: sdls's per-direction
+        # clamps make it sensitive to the last bit of J⁺'s input.
         for i in np.flatnonzero(~batched):
             r = ev.ew[i] if z is None else ev.ew[i] - Jw[i] @ z[i]
             di = weighted_step(self.method, Jw[i], r, float(lam[i]), self.gamma_max, self.sc)
