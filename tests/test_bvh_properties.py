@@ -20,7 +20,7 @@ from samples import ANGLE, random_skeletons
 from test_bvh_reference import check_against_reference, parse, positions, size_of
 
 import ik_viewer
-from ik_viewer.bvh import ORDERS, format_asf, format_bvh, load_bvh, to_acclaim, to_bvh
+from ik_viewer.bvh import ORDERS, PositionRuleWarning, format_asf, format_bvh, load_bvh, to_acclaim, to_bvh
 from ik_viewer.bvh._format import format_rows
 from ik_viewer.bvh._numbers import padded, parse_numbers, token_at
 from ik_viewer.fk import bone_frames
@@ -82,26 +82,62 @@ def _fk_points(skel, motion):
     return {b.name: np.stack([fr.start_world[:, b.index], fr.end_world[:, b.index]], 1) for b in skel.bones}
 
 
+def _recorded(fn, *args, **kwargs):
+    """``fn(...)`` and the PositionRuleWarning messages it gave."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        out = fn(*args, **kwargs)
+    return out, [str(w.message) for w in caught if issubclass(w.category, PositionRuleWarning)]
+
+
+def _assert_same_fk(skel, motion, skel2, motion2, tol, joints_only):
+    """Every bone of the first skeleton starts and ends alike in the second; or, where the writer wrote OFFSETs
+    as 0 (and said so), every joint's position alike (the ends and helpers of their parents then differ)."""
+    a, b = _fk_points(skel, motion), _fk_points(skel2, motion2)
+    if joints_only:
+        for name in (x.name for x in skel.bones if not x.helper):
+            np.testing.assert_allclose(b[name][:, 0], a[name][:, 0], rtol=0, atol=tol, err_msg=name)
+        return
+    for k in a:
+        np.testing.assert_allclose(b[k], a[k], rtol=0, atol=tol, err_msg=k)
+
+
 @pytest.mark.slow
 @settings(max_examples=150, deadline=None)
 @given(hierarchies(), st.sampled_from([None, *ORDERS]))
 def test_random_hierarchies_load_exactly_and_rewrite_exactly(tmp_path_factory, text, order):
     path = tmp_path_factory.mktemp("h") / "h.bvh"
     path.write_text(text)
-    skel, motion = load_bvh(path)
+    (skel, motion), said = _recorded(load_bvh, path)
+    # Random values are far from both rules' rest positions: check by the rule the reader says it chose.
+    rule = "add" if said and "read as added to OFFSET" in said[0] else "replace"
     joints, values, _ = parse(text)
-    size = size_of(np.array([p for f in values for p in positions(joints, f)[0]]))
-    check_against_reference(text, skel, motion, 1e-9 * size)
+    size = size_of(np.array([p for f in values for p in positions(joints, f, rule)[0]]))
+    check_against_reference(text, skel, motion, 1e-9 * size, rule)
     # re-written in another order (or as it was), read back: the same FK, the same joints
     again = tmp_path_factory.mktemp("h") / "again.bvh"
-    again.write_text(format_bvh(skel, motion, order=order))
-    skel2, motion2 = load_bvh(again)
-    a, b = _fk_points(skel, motion), _fk_points(skel2, motion2)
-    assert set(a) == set(b)
-    for k in a:
-        np.testing.assert_allclose(b[k], a[k], rtol=0, atol=1e-9 * size)
-    if order is None:
-        np.testing.assert_allclose(parse(again.read_text())[1], values, rtol=1e-15, atol=0)
+    text2, zeroed = _recorded(format_bvh, skel, motion, order=order)
+    again.write_text(text2)
+    (skel2, motion2), said2 = _recorded(load_bvh, again)
+    assert not any("added to OFFSET (" in m for m in said2)  # what the writer wrote reads by BVH.md's rule
+    _assert_same_fk(skel, motion, skel2, motion2, 1e-9 * size, bool(zeroed))
+    assert zeroed or {b.name for b in skel.bones} == {b.name for b in skel2.bones}
+    if order is None and not zeroed:
+        # as it was: the same channels and values (by BVH.md's rule), less position channels below the root
+        # that never leave OFFSET
+        joints2, values2, _ = parse(again.read_text())
+        assert [j.name for j in joints2] == [j.name for j in joints]
+        col, col2 = 0, 0
+        for j, j2 in zip(joints, joints2):
+            for c in j.channels:
+                if c in j2.channels:
+                    moved = values[:, col] + (j.offset["XYZ".index(c[0])] if rule == "add" and "pos" in c else 0)
+                    got = values2[:, col2 + j2.channels.index(c)]
+                    np.testing.assert_allclose(got, moved, rtol=1e-15, atol=1e-15 * size)
+                else:
+                    assert j.parent >= 0 and c.endswith("position"), (j.name, c)
+                col += 1
+            col2 += len(j2.channels)
     # as ASF/AMC
     asf = to_acclaim(skel)
     d = tmp_path_factory.mktemp("h")
@@ -130,16 +166,13 @@ def acclaim_skeletons(draw):
 @given(acclaim_skeletons(), st.sampled_from(ORDERS))
 def test_random_acclaim_skeletons_convert_exactly(tmp_path_factory, case, order):
     skel, motion = case
-    bvh_skel, bvh_motion = to_bvh(skel, motion, order=order)
-    a, b = _fk_points(skel, motion), _fk_points(bvh_skel, bvh_motion)
-    for k in a:
-        np.testing.assert_allclose(b[k], a[k], rtol=0, atol=1e-11)
+    (bvh_skel, bvh_motion), zeroed = _recorded(to_bvh, skel, motion, order=order)
+    _assert_same_fk(skel, motion, bvh_skel, bvh_motion, 1e-11, bool(zeroed))
     path = tmp_path_factory.mktemp("a") / "a.bvh"
     path.write_text(format_bvh(skel, motion, order=order))
-    file_skel, file_motion = load_bvh(path)
-    c = _fk_points(file_skel, file_motion)
-    for k in a:
-        np.testing.assert_allclose(c[k], a[k], rtol=0, atol=1e-11)
+    (file_skel, file_motion), said = _recorded(load_bvh, path)
+    assert not any("added to OFFSET (" in m for m in said)
+    _assert_same_fk(skel, motion, file_skel, file_motion, 1e-11, bool(zeroed))
 
 
 # --------------------------------------------------------------------------- the number reader

@@ -43,7 +43,8 @@ ROOT Hips
     }
   }
 }"""
-ARM_FRAMES = ["0.1 0.2 0.3 10 20 30 40 -50 60 -70 80 -90", "1 2 3 0 0 0 90 0 0 0 90 0"]
+# The root's positions replace its OFFSET (BVH.md): the hips move about their rest position 1.5 2 -3.
+ARM_FRAMES = ["1.6 2.2 -2.7 10 20 30 40 -50 60 -70 80 -90", "2.5 4 0 0 0 0 90 0 0 0 90 0"]
 
 
 def test_rotation_channels_compose_first_listed_outermost(write):
@@ -143,7 +144,7 @@ def test_positions_listed_after_rotations_on_root_and_joint(write):
         ["30 40 50 5 6 7 10 20 30 1 2 3"],
     )
     skel, motion = load_checked(write, text)
-    np.testing.assert_allclose(ik_viewer.forward_kinematics(skel, motion[0])[0], [6, 7, 8])
+    np.testing.assert_allclose(ik_viewer.forward_kinematics(skel, motion[0])[0], [5, 6, 7])  # replacing OFFSET
 
 
 def test_end_site_spacing_and_braces_sharing_lines(write):

@@ -1,10 +1,12 @@
 """A plain BVH reader and FK straight from BVH.md, and every sample checked against it.
 
 The reference shares no code with ik_viewer: a recursive token parser and, per
-frame and per joint, ``G_j = G_parent · T(OFFSET_j + t_j) · R_j`` with 4x4
-matrices, ``R_j`` the product of the rotation channels in the order listed (the
-first outermost). A joint's position is the translation of ``G_j``; an End
-Site's is ``G_j · OFFSET``. Other BVH tests import :func:`parse` and
+frame and per joint, ``G_j = G_parent · T(t_j) · R_j`` with 4x4 matrices, ``t_j``
+the OFFSET with each channelled component replaced by its position channel (as
+Blender reads it; ``rule="add"`` adds the channels instead, as some other tools
+do), ``R_j`` the product of the rotation channels in the order listed (the first
+outermost). A joint's position is the translation of ``G_j``; an End Site's is
+``G_j · OFFSET``. Other BVH tests import :func:`parse` and
 :func:`positions` from here.
 """
 
@@ -84,23 +86,29 @@ def _rot(axis: str, deg: float) -> np.ndarray:
     return m
 
 
-def positions(joints: list[RefJoint], frame: np.ndarray) -> tuple[list[np.ndarray], list[list[np.ndarray]]]:
-    """World position of every joint and of every End Site of every joint, for one frame line."""
+def positions(
+    joints: list[RefJoint], frame: np.ndarray, rule: str = "replace"
+) -> tuple[list[np.ndarray], list[list[np.ndarray]]]:
+    """World position of every joint and of every End Site of every joint, for one frame line.
+
+    ``rule``: position channels replace OFFSET's components (``"replace"``, Blender's) or add to them (``"add"``).
+    """
     G: list[np.ndarray] = []
     k = 0
     ends: list[list[np.ndarray]] = []
     for j in joints:
-        t = np.zeros(3)
+        t = j.offset.copy()
         R = np.eye(4)
         for ch in j.channels:
             v = frame[k]
             k += 1
             if ch.endswith("position"):
-                t["XYZ".index(ch[0])] = v
+                axis = "XYZ".index(ch[0])
+                t[axis] = v if rule == "replace" else t[axis] + v
             else:
                 R = R @ _rot(ch[0], v)
         T = np.eye(4)
-        T[:3, 3] = j.offset + t
+        T[:3, 3] = t
         g = (G[j.parent] if j.parent >= 0 else np.eye(4)) @ T @ R
         G.append(g)
         ends.append([(g @ np.append(e, 1.0))[:3] for e in j.end_sites])
@@ -126,15 +134,17 @@ def model_points(skel: ik_viewer.Skeleton, values: np.ndarray) -> tuple[dict[str
     return joints, ends
 
 
-def check_against_reference(text: str, skel: ik_viewer.Skeleton, motion: ik_viewer.Motion, tol: float) -> None:
-    """Every joint and End Site of the first root, every frame, within ``tol`` of the reference."""
+def check_against_reference(
+    text: str, skel: ik_viewer.Skeleton, motion: ik_viewer.Motion, tol: float, rule: str = "replace"
+) -> None:
+    """Every joint and End Site of the first root, every frame, within ``tol`` of the reference (by ``rule``)."""
     joints, values, _ = parse(text)
     n_first = next((i for i, j in enumerate(joints) if i and j.parent < 0), len(joints))
     got_joints, got_ends = model_points(skel, motion.values)
     assert len(motion) == values.shape[0]
     has_child = {j.parent for j in joints}
     for f in range(values.shape[0]):
-        want, want_ends = positions(joints, values[f])
+        want, want_ends = positions(joints, values[f], rule)
         for i, (j, p, e) in enumerate(zip(joints[:n_first], want, want_ends)):
             np.testing.assert_allclose(got_joints[j.name][f], p, rtol=0, atol=tol, err_msg=j.name)
             got = [q[f] for q in got_ends[j.name]]
@@ -199,7 +209,11 @@ Frame Time: 1
 """
     joints, values, _ = parse(text)
     p, ends = positions(joints, values[0])
-    np.testing.assert_allclose(p[0], [11, 0, 0], atol=1e-12)  # the root's channels add to its OFFSET
+    np.testing.assert_allclose(p[0], [10, 0, 0], atol=1e-12)  # the root's channels replace its OFFSET
+    np.testing.assert_allclose(p[1], [10 - 1, 0, 0], atol=1e-12)  # Rz(90)·(0, 1, 0): b's channels replace (0, 2, 0)
+    np.testing.assert_allclose(ends[1][0], [9, 0, 1], atol=1e-12)
+    p, ends = positions(joints, values[0], rule="add")
+    np.testing.assert_allclose(p[0], [11, 0, 0], atol=1e-12)  # added to OFFSET instead
     np.testing.assert_allclose(p[1], [11 - 3, 0, 0], atol=1e-12)  # Rz(90)·(0, 2+1, 0)
     np.testing.assert_allclose(ends[1][0], [8, 0, 1], atol=1e-12)
 

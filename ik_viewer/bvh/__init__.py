@@ -10,6 +10,7 @@
 """
 
 from ._euler import ORDERS, euler_angles, matrix_from_angles
+from ._hierarchy import PositionRuleWarning
 from ._read import MultipleRootsWarning, load_bvh
 from ._write import format_bvh, to_bvh, write_bvh
 from .acclaim import format_asf, to_acclaim, write_asf
@@ -19,6 +20,7 @@ __all__ = [
     "MOTIONBUILDER_NAMES",
     "ORDERS",
     "MultipleRootsWarning",
+    "PositionRuleWarning",
     "euler_angles",
     "format_asf",
     "format_bvh",

@@ -9,12 +9,13 @@ any skeleton.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer.skeleton import Bone, Skeleton
+from ik_viewer.skeleton import TRANSLATION_DOFS, Bone, Skeleton
 
 #: BVH channel names, lower case, and the DOF token each becomes.
 CHANNEL_TOKENS = {
@@ -36,6 +37,17 @@ TOKEN_CHANNELS = {
 }
 
 Vec3 = tuple[float, float, float]
+
+
+class PositionRuleWarning(UserWarning):
+    """Position channels that place joints differently by the two rules files are written by (BVH.md):
+    the reader names the rule it chose; the writer, the OFFSETs it wrote as 0 to keep them apart."""
+
+
+#: How position channels combine with OFFSET: ``"replace"`` (Blender's, BVH.md) or ``"add"``.
+PositionRule = str
+#: A file is read by the additive rule when its position channels sit this much nearer zero than OFFSET.
+ADDED_BELOW = 0.4
 
 
 @dataclass
@@ -73,6 +85,58 @@ class Joint:
             out.append(j)
             stack.extend(c for c in reversed(j.children) if isinstance(c, Joint))
         return out
+
+
+def channel_offsets(root: Joint) -> NDArray[np.float64]:
+    """``(n_channels,)``: for each channel of the tree in file order, the OFFSET component it replaces.
+
+    BVH.md's rule (Blender's): a position channel is that component of the joint's
+    whole local position, so the model's value (a move from the rest position, as an
+    ASF ``tx`` is) is the channel minus this. Rotation channels get 0.
+    """
+    return np.array(
+        [j.offset["xyz".index(c[1])] if c in TRANSLATION_DOFS else 0.0 for j in root.walk() for c in j.channels],
+        dtype=np.float64,
+    )
+
+
+def position_rule(root: Joint, values: NDArray[np.float64]) -> tuple[PositionRule, str | None]:
+    """The rule a file's position channels were written by, and, if the two rules place
+    any joint differently, the ``warning`` text that names the rule chosen.
+
+    By BVH.md (and Blender) a position channel replaces that component of OFFSET.
+    A file written by the additive rule (``T(OFFSET + channels)``, three.js's) has
+    position channels that stay near zero while the OFFSET components they would
+    replace do not: over every channelled component with a non-zero OFFSET, the
+    summed median of ``|channel|`` is under ``ADDED_BELOW`` (2/5) of that of
+    ``|channel - OFFSET|``. Below √2 - 1, a file that :func:`~ik_viewer.bvh.write_bvh`
+    writes (BVH.md's rule) of a motion read either way is never taken for an additive one.
+
+    Args:
+        root: The tree whose channels ``values`` holds.
+        values: ``(n_frames, n_channels)`` the frame values of that tree, file order.
+    """
+    offsets = channel_offsets(root)
+    moved = offsets != 0
+    if values.shape[0] == 0 or not moved.any():
+        return "replace", None  # the rules agree
+    v, o = values[:, moved], offsets[moved]
+    added = float(np.median(np.abs(v), axis=0).sum()) < ADDED_BELOW * float(np.median(np.abs(v - o), axis=0).sum())
+    # How far the other rule would move each joint (and all below it): its channelled part of OFFSET.
+    shift = {
+        j.name: math.hypot(*(j.offset["xyz".index(c[1])] for c in j.channels if c in TRANSLATION_DOFS))
+        for j in root.walk()
+    }
+    name = max(shift, key=shift.__getitem__)
+    if added:
+        return "add", (
+            "position channels read as added to OFFSET (they stay near zero while OFFSET does not, so the file "
+            f"was written that way); read as replacing OFFSET, as Blender does, {name} would move by {shift[name]:.6g}"
+        )
+    return "replace", (
+        "position channels read as replacing OFFSET, as Blender does (BVH.md); "
+        f"added to OFFSET instead, {name} would move by {shift[name]:.6g}"
+    )
 
 
 def _unique(name: str, taken: set[str]) -> str:

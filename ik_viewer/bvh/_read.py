@@ -24,7 +24,16 @@ from ik_viewer._text import MAX_PREAMBLE_LINES, PathLike, open_text_source, pars
 from ik_viewer.errors import ParseError
 from ik_viewer.skeleton import Motion, Skeleton
 
-from ._hierarchy import CHANNEL_TOKENS, EndSite, Joint, Vec3, skeleton_from_joint
+from ._hierarchy import (
+    CHANNEL_TOKENS,
+    EndSite,
+    Joint,
+    PositionRuleWarning,
+    Vec3,
+    channel_offsets,
+    position_rule,
+    skeleton_from_joint,
+)
 from ._numbers import PAD, line_breaks, parse_numbers, token_at
 
 MAX_LINE_CHARS = 1 << 16
@@ -363,8 +372,15 @@ def load_bvh(path: PathLike) -> tuple[Skeleton, Motion]:
         rotations are radians, its frames are numbered 1 to N in file order, and
         ``motion.frame_time`` is the ``Frame Time`` as written.
 
+    Position channels replace OFFSET's components, as Blender reads them, unless the
+    file was plainly written by the additive rule (see :func:`position_rule`). The
+    motion's translation values are moves from the rest position (the channel minus
+    OFFSET), as an ASF bone's ``tx ty tz`` are, so FK and IK work unchanged.
+
     Warns:
         MultipleRootsWarning: The file has several ROOTs; the first is loaded.
+        PositionRuleWarning: The two position rules would place a joint differently;
+            the message names the one chosen.
 
     Raises:
         ParseError: On any malformed input, naming the file and the line.
@@ -388,5 +404,10 @@ def load_bvh(path: PathLike) -> tuple[Skeleton, Motion]:
     skel, pose_of_channel = skeleton_from_joint(roots[0], name=Path(p).stem, path=p)
     channel_of_pose = np.argsort(pose_of_channel)  # every pose value is one channel of the first ROOT
     pose = values.take(channel_of_pose, axis=1)
+    rule, why = position_rule(roots[0], values[:, : pose.shape[1]])
+    if why is not None:
+        warnings.warn(f"{p}: {why}", PositionRuleWarning, stacklevel=2)
+    if rule == "replace":
+        pose -= channel_offsets(roots[0])[channel_of_pose]
     pose *= np.where(skel.rotation_mask(), math.pi / 180.0, 1.0)
     return skel, Motion(pose, np.arange(1, n_frames + 1), frame_time=frame_time)

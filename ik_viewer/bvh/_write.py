@@ -18,13 +18,18 @@ The mapping, written once (its inverse is :func:`~ik_viewer.bvh._hierarchy.skele
   With ``order=None`` a bone with an identity axis frame keeps its own tokens,
   reversed, as its channels (a BVH file re-written as it was); others get ZYX.
 * Position channels: the root always has ``Xposition Yposition Zposition``; any
-  other joint has them when its bone has ``tx ty tz`` (moved into the parent's
-  frame: ``C·t``) or its parent has an ``l`` stretch (``direction·l``).
+  other joint has them when its bone has ``tx ty tz`` that move in some frame
+  (moved into the parent's frame: ``C·t``) or its parent has an ``l`` stretch
+  (``direction·l``). They are written by BVH.md's rule, as Blender reads them:
+  the joint's whole local position, OFFSET plus the move. The root's OFFSET is
+  written as zero in its channelled components, so its channels are absolute and
+  a reader that adds channels to OFFSET reads the file the same way.
 """
 
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass
 
@@ -38,7 +43,16 @@ from ik_viewer.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Bone, Motion, Po
 
 from ._euler import check_order, euler_angles
 from ._format import format_block, format_rows
-from ._hierarchy import TOKEN_CHANNELS, EndSite, Joint, Vec3, skeleton_from_joint
+from ._hierarchy import (
+    TOKEN_CHANNELS,
+    EndSite,
+    Joint,
+    PositionRuleWarning,
+    Vec3,
+    channel_offsets,
+    position_rule,
+    skeleton_from_joint,
+)
 from .names import name_table
 
 DEFAULT_FPS = 120.0
@@ -132,9 +146,19 @@ def _stretch(skel: Skeleton, b: Bone, values: NDArray[np.float64]) -> NDArray[np
     return values[:, p.dof_start + p.dofs.index("l")][:, None] * p.direction_world
 
 
+def _still(b: Bone, values: NDArray[np.float64]) -> bool:
+    """Whether a bone below the root never moves from its rest position (no translation, or all zero):
+    its joint then needs no position channels."""
+    rows = [b.dof_start + k for k, d in enumerate(b.dofs) if d in TRANSLATION_DOFS]
+    return b.parent >= 0 and not values[:, rows].any()
+
+
 def _translation(skel: Skeleton, b: Bone, values: NDArray[np.float64]) -> NDArray[np.float64] | None:
-    """``(n_frames, 3)`` position channels of a joint in its parent joint's frame, or None if it has none."""
+    """``(n_frames, 3)`` moves of a joint from its OFFSET, in its parent joint's frame, or None if it needs
+    no position channels."""
     rows = [(TRANSLATION_DOFS.index(d), b.dof_start + k) for k, d in enumerate(b.dofs) if d in TRANSLATION_DOFS]
+    if _still(b, values):
+        rows = []
     out: NDArray[np.float64] | None = None
     if rows or b.parent < 0:
         out = np.zeros((values.shape[0], 3))
@@ -176,8 +200,12 @@ def bvh_tree(
     def make(b: Bone, offset: NDArray[np.float64]) -> Joint:
         identity = np.array_equal(b.C_world_axis, _EYE)
         if order is None and identity and "l" not in b.dofs and (b.parent < 0 or _stretch(skel, b, values) is None):
-            channels = tuple(reversed(b.dofs))  # the bone's own channels, as a BVH file had them
-            v = values[:, [b.dof_start + k for k in reversed(range(len(b.dofs)))]]
+            # The bone's own channels, as a BVH file had them (less positions that never move).
+            kept = [
+                k for k in reversed(range(len(b.dofs))) if b.dofs[k] not in TRANSLATION_DOFS or not _still(b, values)
+            ]
+            channels = tuple(b.dofs[k] for k in kept)
+            v = values[:, [b.dof_start + k for k in kept]]
             parts: tuple[NDArray[np.float64], ...] = (
                 v * np.array([180.0 / math.pi if c in ROTATION_DOFS else 1.0 for c in channels]),
             )
@@ -228,7 +256,26 @@ def bvh_tree(
         _decompose(jobs, values, order or "ZYX")
     columns = [part for j in root.walk() for part in channel_values[id(j)]]
     n = values.shape[0]
-    return root, np.hstack(columns) if columns else np.zeros((n, 0))
+    # BVH.md's rule: a position channel is the joint's whole local position, OFFSET plus the move. The
+    # root's channelled OFFSET components are then written as 0, so a reader that adds channels to
+    # OFFSET places the root where Blender does.
+    file_values = (np.hstack(columns) if columns else np.zeros((n, 0))) + channel_offsets(root)
+    root.offset = _vec(np.where([c in root.channels for c in TRANSLATION_DOFS], 0.0, root.offset))
+    if position_rule(root, file_values)[0] != "replace":
+        # The joints' channels would pass for a file of the additive rule (they stay near zero while
+        # OFFSET does not). Their channelled OFFSET components are written as 0 instead: every rule
+        # then places the joints alike, and the rest lengths of their parents are lost.
+        moved = [j for j in root.walk() if any(c in TRANSLATION_DOFS for c in j.channels) and any(j.offset)]
+        for j in moved:
+            j.offset = _vec(np.where([c in j.channels for c in TRANSLATION_DOFS], 0.0, j.offset))
+        warnings.warn(
+            f"position channels of {', '.join(j.name for j in moved)} stay near zero while their OFFSETs do not, "
+            "so a reader could take them as added to OFFSET: those OFFSETs are written as 0 (joint positions are "
+            "the same by every rule; the rest lengths of their parents are lost)",
+            PositionRuleWarning,
+            stacklevel=3,
+        )
+    return root, file_values
 
 
 def _frames(skel: Skeleton, motion: Motion | Pose) -> NDArray[np.float64]:
@@ -254,7 +301,7 @@ def to_bvh(
     root, channel_values = bvh_tree(skel, _frames(skel, motion), order, names)
     out, pose_of_channel = skeleton_from_joint(root, name=skel.name, path="")
     pose = np.zeros((channel_values.shape[0], out.n_dofs))
-    pose[:, pose_of_channel] = channel_values
+    pose[:, pose_of_channel] = channel_values - channel_offsets(root)
     pose[:, out.rotation_mask()] *= math.pi / 180.0
     frame_time = motion.frame_time if isinstance(motion, Motion) else None
     return out, Motion(pose, np.arange(1, pose.shape[0] + 1), frame_time=frame_time)
