@@ -197,7 +197,9 @@ def test_line_endings_and_tabs(write, ending):
 
 def test_scientific_notation_and_other_number_forms(write):
     text = bvh_text(
-        ARM.replace("OFFSET 0 2 0", "OFFSET 0 2e0 -0.0").replace("OFFSET 1 0 0", "OFFSET 1E+0 .0 0."),
+        ARM.replace("OFFSET 0 2 0", "OFFSET 0 2e0 -0.0")
+        .replace("OFFSET 1 0 0", "OFFSET 1E+0 .0 0.")
+        .replace("OFFSET 1.5 2 -3", "OFFSET 0 0 0"),  # the positions' values are then the pose's as written
         ["-1.2e-05 2.5E+1 +3 1e1 -.5 5. 6.0e-1 7 8 9 1e2 -1.5E-3", "0 0 0 0 0 0 0 0 0 0 0 -6.12195e-015"],
     )
     skel, motion = load_checked(write, text)
