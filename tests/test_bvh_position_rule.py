@@ -170,3 +170,18 @@ def test_a_moving_joint_that_would_pass_for_additive_is_written_with_offset_zero
     b = ik_viewer.bone_frames(skel2, motion2.values).start_world
     for name in ("Hips", "Chest", "Leg"):
         np.testing.assert_allclose(b[:, skel2.bone(name).index], a[:, skel.bone(name).index], atol=1e-9)
+
+
+def test_the_viewer_shows_the_rule_when_it_loads_the_file(write):
+    from ik_viewer.viewer import intents as it
+    from ik_viewer.viewer.camera import Viewport
+    from ik_viewer.viewer.controller import Controller, build_state
+
+    skel = humanoid()
+    vp = Viewport(0, 0, 800, 600)
+    c = Controller(build_state(skel, "humanoid.asf", None, None, viewport=vp), vp)
+    path = write("b.bvh", bvh_text(BLENDER_STYLE, frames("replace")))
+    c.apply(it.LoadSkeleton(str(path)))
+    assert c.state.error is None
+    assert "warning: " in c.state.message and "position channels read as replacing OFFSET" in c.state.message
+    assert len(c.state.motion) == len(HIPS)

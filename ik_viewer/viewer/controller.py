@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import math
 import os
+import warnings
 from collections.abc import Callable, Hashable, Iterable, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
@@ -697,7 +698,10 @@ class Controller:
         path = os.path.expanduser(path.strip())
         if not path:
             raise IKViewerError("give the path of an ASF or BVH file")
-        loaded = load_inputs(path, None)  # raises ParseError / OSError: the old state stays
+        with warnings.catch_warnings(record=True) as caught:  # a BVH file's position rule, its other ROOTs
+            warnings.simplefilter("always")
+            loaded = load_inputs(path, None)  # raises ParseError / OSError: the old state stays
+        said = "".join(f"; warning: {w.message}" for w in caught)
         old = self.state
         new = build_state(loaded.skeleton, path, loaded.motion, loaded.motion_path, viewport=self.viewport)
         new.solver, new.solve_continuously = old.solver, old.solve_continuously
@@ -707,7 +711,7 @@ class Controller:
         what = f"{len(loaded.skeleton.bones)} bones"
         if loaded.motion is not None:
             what += f", {len(loaded.motion)} frames"
-        new.message = f"loaded {Path(path).absolute()}: {what}" + (f"; {new.message}" if new.message else "")
+        new.message = f"loaded {Path(path).absolute()}: {what}{said}" + (f"; {new.message}" if new.message else "")
         self.state = new
         self._forget_history()
         self._remember("bvh" if loaded.is_bvh else "asf", path)
