@@ -51,7 +51,7 @@ CONVERSIONS = [
     ("nctu_hw3/skeleton.asf", "nctu_hw3/IK.amc", None, "ZXY"),
     (None, None, None, "ZYX"),
 ]
-EXPORTED = ["bvh_example.bvh", "cmu_12_01_walk.bvh"]  # samples that Blender exports again
+EXPORTED = ["bvh_example.bvh", "cmu_12_01_walk.bvh", "conversion 1"]  # files that Blender exports again
 
 
 def blender_python() -> str | None:
@@ -118,9 +118,9 @@ def blender(tmp_path_factory: pytest.TempPathFactory) -> dict[str, object]:
     for name in BVH_FILES:
         files[name] = bvh_sample(name)
     jobs = []
-    for path in files.values():
+    for key, path in files.items():
         n_frames = parse(path.read_text().replace("\r", "\n"))[1].shape[0]
-        export = str(folder / f"exported_{path.name}") if path.name in EXPORTED else None
+        export = str(folder / f"exported_{path.name}") if key in EXPORTED else None
         jobs.append({"bvh": str(path), "frames": frames_to_check(n_frames), "export": export})
     results = dict(zip(files, run_blender(python, jobs, folder)))
     exports = [Path(j["export"]) for j in jobs if j["export"]]
