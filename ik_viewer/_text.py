@@ -10,35 +10,51 @@ import io
 import itertools
 import math
 import os
-import tempfile
 from collections.abc import Iterator
 from typing import BinaryIO
 
-from .errors import ParseError, cannot_write
+from ._files import PathLike, not_regular, write_text_atomic
+from .errors import ParseError
+
+__all__ = ["PathLike", "write_text_atomic"]  # re-exported: every writer's one helper is _files'
 
 MAX_LINE_CHARS = 1 << 16
 # Lines of comments and blanks allowed before the first keyword (ASF) or frame (AMC):
 # past that a file is not ASF/AMC, and it fails without being read to the end.
 MAX_PREAMBLE_LINES = 10_000
-PathLike = str | os.PathLike[str]
 
 
 def open_text_source(path: PathLike) -> BinaryIO:
-    """Open a file for reading, turning OS errors into a ParseError at line 0."""
+    """Open a regular file for reading, turning OS errors into a ParseError at line 0.
+
+    Anything else (a FIFO, a device, a folder) is refused before it is read: it
+    could block forever or never end. The file is opened without blocking and
+    checked with ``fstat``, so a FIFO never waits for a writer.
+    """
     try:
-        return open(path, "rb")  # noqa: SIM115 - the caller closes it
+        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
     except OSError as e:
         raise ParseError(str(path), 0, f"cannot open file: {e.strerror or e}") from None
+    try:
+        why = not_regular(os.fstat(fd))
+        if why is not None:
+            raise ParseError(str(path), 0, f"cannot read {why}")
+        if hasattr(os, "set_blocking"):
+            os.set_blocking(fd, True)
+        return os.fdopen(fd, "rb")
+    except BaseException:
+        os.close(fd)
+        raise
 
 
 def iter_lines(f: BinaryIO, path: str) -> Iterator[tuple[int, str]]:
     """Yield ``(line_number, text)`` with line endings removed.
 
-    Handles LF, CRLF and bare CR. Bytes that are not UTF-8 (in comments, for
+    Handles LF, CRLF and bare CR, and a UTF-8 byte order mark at the start. Bytes that are not UTF-8 (in comments, for
     example) are replaced, never fatal. NUL bytes and over-long lines raise
     :class:`ParseError`, because no ASF or AMC file has them.
     """
-    text = io.TextIOWrapper(f, encoding="utf-8", errors="replace", newline=None)
+    text = io.TextIOWrapper(f, encoding="utf-8-sig", errors="replace", newline=None)
     for lineno in itertools.count(1):
         line = text.readline(MAX_LINE_CHARS + 1)
         if not line:
@@ -62,26 +78,3 @@ def parse_float(token: str, path: str, line: int, what: str, allow_inf: bool = F
     if math.isnan(value) or (math.isinf(value) and not allow_inf):
         raise ParseError(path, line, f"expected a finite number for {what}, got {token!r}")
     return value
-
-
-def write_text_atomic(path: PathLike, text: str) -> None:
-    """Write ``text`` (UTF-8, LF) to a temporary file beside ``path``, then rename it
-    over ``path``: a failed write never leaves half a file.
-
-    Raises:
-        IKViewerError: When the file cannot be written.
-    """
-    target = os.fspath(path)
-    suffix = os.path.splitext(target)[1] + ".tmp"
-    tmp = None
-    try:
-        fd, tmp = tempfile.mkstemp(dir=os.path.dirname(os.path.abspath(target)), suffix=suffix)
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
-            f.write(text)
-        os.replace(tmp, target)
-        tmp = None
-    except OSError as e:
-        raise cannot_write(target, e) from None
-    finally:
-        if tmp is not None:
-            os.unlink(tmp)

@@ -10,19 +10,28 @@ from __future__ import annotations
 
 import io
 import math
+import os
 import warnings
-from collections.abc import Iterable
+from collections.abc import Iterable, Iterator
 from typing import BinaryIO
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ._text import MAX_PREAMBLE_LINES, PathLike, iter_lines, open_text_source, parse_float, write_text_atomic
+from ._files import write_chunks_atomic
+from ._text import MAX_LINE_CHARS, MAX_PREAMBLE_LINES, PathLike, iter_lines, open_text_source, parse_float
 from .errors import ParseError
 from .skeleton import Motion, Pose, Skeleton
 
-HEAD_BYTES = 1 << 16  # read line by line, as a check, before the whole file is read
+HEAD_BYTES = 1 << 16  # read line by line, as a check, before the rest is read
+BLOCK_BYTES = 1 << 20  # the fast path reads and checks the file in blocks of this size
 MAX_FRAME_DIGITS = 18  # frame numbers fit an int64
+FRAMES_PER_CHUNK = 512  # the writer formats and writes this many frames at a time
+_BOM = b"\xef\xbb\xbf"
+
+
+class _NotFast(Exception):
+    """The file is not in the fast path's shape: the line reader reads it, or says what is wrong."""
 
 
 def _angle_scale(header: Iterable[str], skeleton: Skeleton) -> float:
@@ -45,7 +54,7 @@ def load_amc(path: PathLike, skeleton: Skeleton) -> Motion:
     """Read an AMC motion for a skeleton.
 
     Args:
-        path: The ``.amc`` file.
+        path: The ``.amc`` file (a UTF-8 byte order mark is allowed).
         skeleton: The skeleton it animates.
 
     Returns:
@@ -62,9 +71,11 @@ def load_amc(path: PathLike, skeleton: Skeleton) -> Motion:
         # is not an AMC fails on its first lines, before the rest is read.
         cut = max(head.rfind(b"\n"), head.rfind(b"\r")) + 1 if len(head) == HEAD_BYTES else len(head)
         _read_lines(io.BytesIO(head[: cut or len(head)]), p, skeleton, partial=True)
-        fast = _read_fast(head + f.read(), skeleton)
-        if fast is not None:
-            return fast
+        try:
+            size = os.fstat(f.fileno()).st_size
+            return _read_fast(_blocks(f, head), skeleton, size)
+        except _NotFast:
+            pass
         f.seek(0)
         motion = _read_lines(f, p, skeleton)
         assert motion is not None
@@ -75,36 +86,130 @@ def _is_frame_number(token: str) -> bool:
     return token.isascii() and token.isdigit()
 
 
-def _read_fast(data: bytes, skeleton: Skeleton) -> Motion | None:
-    """Whole-file path for well-formed files: same bone lines in every frame.
+def _blocks(f: BinaryIO, head: bytes) -> Iterator[tuple[int, list[str]]]:
+    """``(bytes read so far, lines)`` for each block of about BLOCK_BYTES: the lines stripped,
+    without blank lines and comments, every block ending at a line break.
 
-    Returns None whenever the file is not in that shape; the line reader then
-    either reads it or says exactly what is wrong.
+    Raises:
+        _NotFast: A line longer than MAX_LINE_CHARS (the line reader names it).
     """
+    carry = head.removeprefix(_BOM)
+    done = len(head)
+    while True:
+        chunk = f.read(BLOCK_BYTES)
+        done += len(chunk)
+        data = carry + chunk
+        if not chunk:
+            if data.strip():
+                yield done, _clean_lines(data)
+            return
+        cut = max(data.rfind(b"\n"), data.rfind(b"\r")) + 1
+        if cut == 0 and len(data) > MAX_LINE_CHARS:
+            raise _NotFast
+        carry = data[cut:]
+        if cut:
+            yield done, _clean_lines(data[:cut])
+
+
+def _clean_lines(data: bytes) -> list[str]:
     text = data.decode("utf-8", errors="replace")
-    lines = [s for s in map(str.strip, text.replace("\r", "\n").split("\n")) if s and s[0] != "#"]
-    first = next((k for k, s in enumerate(lines) if s[0] != ":"), None)
-    if first is None or not _is_frame_number(lines[first]):
-        return None
-    header, body = [s.split("#", 1)[0].split()[0].lower() for s in lines[:first]], lines[first:]
-    k = next((j for j in range(1, len(body)) if _is_frame_number(body[j])), len(body))
-    if len(body) % k or not all(_is_frame_number(s) and len(s) <= MAX_FRAME_DIGITS for s in body[::k]):
-        return None
-    n_frames = len(body) // k
-    values = np.zeros((n_frames, skeleton.n_dofs))
+    return [s for s in map(str.strip, text.replace("\r", "\n").split("\n")) if s and s[0] != "#"]
+
+
+def _read_fast(blocks: Iterator[tuple[int, list[str]]], skeleton: Skeleton, size: int) -> Motion:
+    """The fast path for well-formed files (the same bone lines in every frame), a block at a time.
+
+    Each block is checked as it is read, so a bad line stops the read there;
+    the values go into one array sized from the first block (grown if needed).
+
+    Raises:
+        _NotFast: The file is not in that shape; the line reader then either
+            reads it or says exactly what is wrong.
+    """
+    lines: list[str] = []
+    header: list[str] | None = None
+    k = 0
+    done = 0
+    eof = False
+    while not k:  # the header, and the lines of the first frame
+        item = next(blocks, None)
+        if item is None:
+            eof = True
+        else:
+            done, more = item
+            lines += more
+        if header is None:
+            first = next((i for i, s in enumerate(lines) if s[0] != ":"), None)
+            if first is None:
+                if eof:
+                    raise _NotFast
+                continue
+            if not _is_frame_number(lines[first]):
+                raise _NotFast
+            header = [s.split("#", 1)[0].split()[0].lower() for s in lines[:first]]
+            del lines[:first]
+        k = next((j for j in range(1, len(lines)) if _is_frame_number(lines[j])), len(lines) if eof else 0)
+    columns = _columns(lines[1:k], skeleton)
+    values = np.zeros((0, skeleton.n_dofs))
+    numbers = np.zeros(0, dtype=np.int64)
+    n = 0
+    while True:
+        m = len(lines) // k
+        if m:
+            if n + m > len(values):  # sized from the bytes per frame so far, grown by half when short
+                want = max(n + m, int(size / max(done, 1) * (n + m) * 1.02) + 16, len(values) * 3 // 2)
+                values = np.concatenate([values[:n], np.zeros((want - n, skeleton.n_dofs))])
+                numbers = np.concatenate([numbers[:n], np.zeros(want - n, dtype=np.int64)])
+            _parse_frames(lines[: m * k], k, columns, skeleton, values[n : n + m], numbers[n : n + m])
+            del lines[: m * k]
+            n += m
+        if eof:
+            break
+        item = next(blocks, None)
+        if item is None:
+            eof = True
+        else:
+            done, more = item
+            lines += more
+    if lines:
+        raise _NotFast
+    assert header is not None
+    return Motion(_to_internal(values[:n], skeleton, _angle_scale(header, skeleton)), numbers[:n])
+
+
+def _columns(bone_lines: list[str], skeleton: Skeleton) -> list[tuple[str, int]]:
+    """``(name as written, bone index)`` of each line of a frame, as the first frame gives them."""
+    out: list[tuple[str, int]] = []
     seen: set[int] = set()
-    for j in range(1, k):
-        name = body[j].split(None, 1)[0]
+    for text in bone_lines:
+        name = text.split(None, 1)[0]
         bone = skeleton.find(name)
         if bone is None or bone in seen:
-            return None
+            raise _NotFast
         seen.add(bone)
+        out.append((name, bone))
+    return out
+
+
+def _parse_frames(
+    body: list[str],
+    k: int,
+    columns: list[tuple[str, int]],
+    skeleton: Skeleton,
+    values: NDArray[np.float64],
+    numbers: NDArray[np.int64],
+) -> None:
+    """Whole frames of ``k`` lines into ``values`` and ``numbers`` (their rows), checked at C speed."""
+    n_frames = len(body) // k
+    if not all(_is_frame_number(s) and len(s) <= MAX_FRAME_DIGITS for s in body[::k]):
+        raise _NotFast
+    for j, (name, bone) in enumerate(columns, start=1):
         b = skeleton.bones[bone]
         col = body[j::k]
         n_values = len(b.dofs)
         if n_values == 0:
             if col.count(name) != n_frames:
-                return None
+                raise _NotFast
             continue
         # Every line must start with "name " (a string count checks that at C speed).
         # The name becomes a NaN marker, so each parsed row must be [nan, v1 .. vn]:
@@ -112,21 +217,20 @@ def _read_fast(data: bytes, skeleton: Skeleton) -> Motion | None:
         joined = "\n" + "\n".join(col)
         prefix = "\n" + name + " "
         if joined.count(prefix) != n_frames:
-            return None
+            raise _NotFast
         with warnings.catch_warnings():
             warnings.simplefilter("error")
             try:
                 flat = np.fromstring(joined.replace(prefix, " nan "), sep=" ")
             except (ValueError, DeprecationWarning):
-                return None
+                raise _NotFast from None
         if flat.size != n_frames * (n_values + 1):
-            return None
+            raise _NotFast
         rows = flat.reshape(n_frames, n_values + 1)
         if not (np.isnan(rows[:, 0]).all() and np.isfinite(rows[:, 1:]).all()):
-            return None
+            raise _NotFast
         values[:, b.dof_slice] = rows[:, 1:]
-    numbers = np.array([int(s) for s in body[::k]], dtype=np.int64)
-    return Motion(_to_internal(values, skeleton, _angle_scale(header, skeleton)), numbers)
+    numbers[:] = [int(s) for s in body[::k]]
 
 
 def _read_lines(f: BinaryIO, path: str, skeleton: Skeleton, partial: bool = False) -> Motion | None:
@@ -210,29 +314,38 @@ def format_amc(skeleton: Skeleton, motion: Motion | Pose, first_frame: int = 1) 
     Values are written with 17 significant digits, so reading them back gives the
     same numbers to the last bit of the degree value.
     """
+    return "".join(iter_amc(skeleton, motion, first_frame))
+
+
+def iter_amc(
+    skeleton: Skeleton, motion: Motion | Pose, first_frame: int = 1, frames: int = FRAMES_PER_CHUNK
+) -> Iterator[str]:
+    """The text of :func:`format_amc` in pieces of ``frames`` frames (the header first), so
+    that a long motion is never held as one text."""
     if isinstance(motion, Pose):
-        values, numbers = motion.values[None, :], [first_frame]
+        values, numbers = motion.values[None, :], np.array([first_frame])
     else:
-        values, numbers = motion.values, [int(n) for n in motion.frame_numbers]
+        values, numbers = motion.values, motion.frame_numbers
     deg = np.where(skeleton.rotation_mask(), 180.0 / math.pi, 1.0)
-    out_values = values * deg
-    lines = ["# written by ik-viewer", ":FULLY-SPECIFIED", ":DEGREES"]
     bones = [b for b in skeleton.bones if b.dofs]
-    for n, row in zip(numbers, out_values):
-        lines.append(str(n))
-        for b in bones:
-            lines.append(b.name + " " + " ".join(f"{v:.17g}" for v in row[b.dof_slice]))
-    return "\n".join(lines) + "\n"
+    yield "# written by ik-viewer\n:FULLY-SPECIFIED\n:DEGREES\n"
+    for start in range(0, len(values), frames):
+        lines: list[str] = []
+        for n, row in zip(numbers[start : start + frames].tolist(), (values[start : start + frames] * deg).tolist()):
+            lines.append(str(n))
+            for b in bones:
+                lines.append(b.name + " " + " ".join(f"{v:.17g}" for v in row[b.dof_slice]))
+        lines.append("")
+        yield "\n".join(lines)
 
 
 def write_amc(path: PathLike, skeleton: Skeleton, motion: Motion | Pose, first_frame: int = 1) -> None:
-    """Write a motion or a single pose as an AMC file (see :func:`format_amc`).
+    """Write a motion or a single pose as an AMC file (see :func:`format_amc`), a chunk of frames at a time.
 
-    The file is written to a temporary file beside it and then renamed, so a
-    failed write never leaves half a file.
+    The file is written to a hidden temporary file beside it and then renamed,
+    so a failed write never leaves half a file (see :mod:`ik_viewer._files`).
 
     Raises:
         IKViewerError: When the file cannot be written.
     """
-    text = format_amc(skeleton, motion, first_frame)
-    write_text_atomic(path, text)
+    write_chunks_atomic(path, iter_amc(skeleton, motion, first_frame))

@@ -21,6 +21,8 @@ Columns the integer path cannot hold (values of 1e15 or more) are written with
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+
 import numpy as np
 from numpy.typing import NDArray
 
@@ -31,6 +33,7 @@ _LEADING = np.array([4 - len(str(i)) if i else 4 for i in range(10000)], dtype=n
 _TRAILING = np.array([len(str(i)) - len(str(i).rstrip("0")) if i else 4 for i in range(10000)], dtype=np.int64)
 _MAX_DECIMALS = 18
 _SAMPLE_ROWS = 64
+BLOCK_ROWS = 2048  # rows formatted at a time: the byte arrays of a block stay small
 
 
 def _decimals(values: NDArray[np.float64], decimals: int | None) -> NDArray[np.int64]:
@@ -40,7 +43,9 @@ def _decimals(values: NDArray[np.float64], decimals: int | None) -> NDArray[np.i
     within ``10**-D15`` of itself, where ``D15`` gives the column's largest value
     15 significant digits (found on the first rows, checked on all).
     """
-    magnitude = np.abs(values).max(axis=0)
+    magnitude = np.zeros(values.shape[1])
+    for a in range(0, len(values), BLOCK_ROWS):
+        np.maximum(magnitude, np.abs(values[a : a + BLOCK_ROWS]).max(axis=0), out=magnitude)
     scale = lambda D: 10.0 ** np.clip(D, 0, 22).astype(np.float64)  # noqa: E731
     if decimals is not None:
         D = np.full(magnitude.shape, decimals, dtype=np.int64)
@@ -57,7 +62,10 @@ def _decimals(values: NDArray[np.float64], decimals: int | None) -> NDArray[np.i
             ok = ~settled & (d <= D) & (np.abs(np.rint(sample * 10.0**d) / 10.0**d - sample) <= tolerance).all(axis=0)
             short[ok] = d
             settled |= ok
-        close = (np.abs(np.rint(values * scale(short)) / scale(short) - values) <= tolerance).all(axis=0)
+        close = np.ones(D.shape, dtype=bool)
+        for a in range(0, len(values), BLOCK_ROWS):  # row blocks: no temporary array the size of the motion
+            part = values[a : a + BLOCK_ROWS]
+            close &= (np.abs(np.rint(part * scale(short)) / scale(short) - part) <= tolerance).all(axis=0)
         D = np.where(settled & close, short, D)
     D = np.minimum(D, _MAX_DECIMALS)  # tiny values (rounding noise of a zero angle): 18 decimals
     fits = (D >= 0) & (np.rint(magnitude * scale(D)) < 1e16)
@@ -87,14 +95,48 @@ def format_block(values: NDArray[np.float64], decimals: int | None = None) -> st
     Raises:
         IKViewerError: A value that is not finite (BVH has no NaN or infinity).
     """
+    return "\n".join(_blocks(values, decimals, max(len(values), 1)))
+
+
+def iter_blocks(values: NDArray[np.float64], decimals: int | None = None, rows: int = BLOCK_ROWS) -> Iterator[str]:
+    """The text of :func:`format_block` in pieces of ``rows`` lines, each line ending in a line feed.
+
+    Every piece has the decimals of the whole column, so the pieces are the
+    text of :func:`format_block` cut at line breaks; no piece holds more than
+    ``rows`` lines, so a long motion is never one text or one byte array.
+
+    Raises:
+        IKViewerError: A value that is not finite (before any piece).
+    """
+    for text in _blocks(values, decimals, rows):
+        yield text + "\n"
+
+
+def _blocks(values: NDArray[np.float64], decimals: int | None, rows: int) -> Iterator[str]:
     values = np.asarray(values, dtype=np.float64)
     n_rows, n_cols = values.shape
-    if n_rows == 0 or n_cols == 0:
-        return "\n" * (n_rows - 1) if n_rows else ""
-    if not np.isfinite(values).all():
-        r, c = np.argwhere(~np.isfinite(values))[0]
+    if n_rows == 0:
+        return
+    if n_cols == 0:
+        for a in range(0, n_rows, rows):
+            yield "\n" * (min(rows, n_rows - a) - 1)
+        return
+    finite = np.ones(n_rows, dtype=bool)
+    for a in range(0, n_rows, BLOCK_ROWS):
+        finite[a : a + BLOCK_ROWS] = np.isfinite(values[a : a + BLOCK_ROWS]).all(axis=1)
+    if not finite.all():
+        r = int(np.flatnonzero(~finite)[0])
+        c = int(np.flatnonzero(~np.isfinite(values[r]))[0])
         raise IKViewerError(f"frame {r + 1}, channel {c + 1} is {values[r, c]}: BVH needs finite numbers")
-    D = _decimals(values, decimals)
+    D_all = _decimals(values, decimals)
+    for a in range(0, n_rows, rows):
+        yield _format_part(values[a : a + rows], D_all, decimals)
+
+
+def _format_part(values: NDArray[np.float64], D_all: NDArray[np.int64], decimals: int | None) -> str:
+    """The lines of ``values`` (finite), each column with its decimals ``D_all`` (-1: one by one)."""
+    n_rows = len(values)
+    D = D_all
     slow = np.flatnonzero(D < 0)
     D = np.maximum(D, 0)
     magnitudes = np.abs(values)

@@ -25,19 +25,19 @@ The mapping, written once (its inverse is :func:`~ik_viewer.bvh._hierarchy.skele
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer._text import PathLike, write_text_atomic
+from ik_viewer._files import PathLike, write_chunks_atomic
 from ik_viewer.errors import IKViewerError, SettingsError
 from ik_viewer.rotations import euler_matrix
 from ik_viewer.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Bone, Motion, Pose, Skeleton
 
 from ._euler import check_order, euler_angles
-from ._format import format_block, format_rows
+from ._format import format_rows, iter_blocks
 from ._hierarchy import TOKEN_CHANNELS, EndSite, Joint, Vec3, skeleton_from_joint
 from .names import name_table
 
@@ -275,6 +275,23 @@ def format_bvh(
     decimals: int | None = None,
 ) -> str:
     """BVH text for a skeleton and a motion (or one pose). See :func:`write_bvh`."""
+    return "".join(_bvh_text(skel, motion, fps=fps, order=order, names=names, decimals=decimals))
+
+
+def _bvh_text(
+    skel: Skeleton,
+    motion: Motion | Pose,
+    *,
+    fps: float | None,
+    order: str | None,
+    names: str | Mapping[str, str] | None,
+    decimals: int | None,
+) -> Iterator[str]:
+    """The text of :func:`format_bvh`: the hierarchy, then the frame lines a block at a time.
+
+    Everything is checked before the first piece is given, so a bad argument
+    never leaves a writer with half a file.
+    """
     if fps is None:
         frame_time = motion.frame_time if isinstance(motion, Motion) and motion.frame_time else 1.0 / DEFAULT_FPS
     else:
@@ -282,9 +299,9 @@ def format_bvh(
             rate = float(fps)
         except (TypeError, ValueError):
             raise SettingsError(f"fps must be a number > 0, got {fps!r}") from None
-        if not (math.isfinite(rate) and rate > 0):
-            raise SettingsError(f"fps must be a number > 0, got {fps!r}")
-        frame_time = 1.0 / rate
+        frame_time = 1.0 / rate if math.isfinite(rate) and rate > 0 else math.nan
+        if not (math.isfinite(frame_time) and frame_time > 0):  # 1e-320 fps: a Frame Time of inf
+            raise SettingsError(f"fps must be a number > 0 whose frame time 1/fps is finite, got {fps!r}")
     _check_decimals(decimals)
     root, channel_values = bvh_tree(skel, _frames(skel, motion), order, names)
     # every OFFSET at once, in the order they are written
@@ -312,9 +329,11 @@ def format_bvh(
             lines.append(f"{indent}\tCHANNELS {channels}")
     n_frames = channel_values.shape[0]
     lines += ["MOTION", f"Frames: {n_frames}", f"Frame Time: {frame_time!r}"]
-    if n_frames:
-        lines.append(format_block(channel_values, decimals))
-    return "\n".join(lines) + "\n"
+    blocks = iter_blocks(channel_values, decimals)
+    first = next(blocks, "")  # the values' checks run before the hierarchy is given
+    yield "\n".join(lines) + "\n"
+    yield first
+    yield from blocks
 
 
 def write_bvh(
@@ -334,7 +353,8 @@ def write_bvh(
     (a joint at each bone's start; see the notes of ``ik_viewer.bvh._write``).
 
     Args:
-        path: The ``.bvh`` file (written to a temporary file, then renamed).
+        path: The ``.bvh`` file (written to a hidden temporary file a block of
+            frames at a time, then renamed; see :mod:`ik_viewer._files`).
         skel: The skeleton.
         motion: A :class:`Motion` or one :class:`Pose` (a one-frame file).
         fps: Frames per second for ``Frame Time``; None: the motion's
@@ -359,5 +379,4 @@ def write_bvh(
             bone, a motion of the wrong width, a value that is not finite, or a
             file that cannot be written.
     """
-    text = format_bvh(skel, motion, fps=fps, order=order, names=names, decimals=decimals)
-    write_text_atomic(path, text)
+    write_chunks_atomic(path, _bvh_text(skel, motion, fps=fps, order=order, names=names, decimals=decimals))

@@ -25,7 +25,7 @@ from typing import Any
 import moderngl
 import numpy as np
 
-from ik_viewer.errors import IKViewerError, cannot_write
+from ik_viewer.errors import IKViewerError
 from ik_viewer.inputs import LockSpec, load_inputs
 
 from . import intents as it
@@ -370,8 +370,8 @@ class Viewer:
         pixels = np.frombuffer(raw, dtype=np.uint8).reshape(h, w, 3)[::-1]
         try:
             write_png(path, pixels)
-        except OSError as e:
-            return it.ScreenshotFailed(path, str(cannot_write(path, e)))
+        except IKViewerError as e:
+            return it.ScreenshotFailed(path, str(e))
         return it.ScreenshotSaved(path)
 
     def should_close(self) -> bool:
@@ -488,8 +488,5 @@ def run_view(
     finally:
         viewer.close()
     if dump_state:
-        try:
-            write_state(dump_state, data)
-        except OSError as e:
-            raise cannot_write(dump_state, e) from None
+        write_state(dump_state, data)
     return float(data["frame_ms_median"])

@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from ik_viewer._files import write_text_atomic
+
 from .camera import Viewport
 from .controller import goal_error
 from .state import ViewerState
@@ -61,8 +63,9 @@ def state_json(state: ViewerState, viewport: Viewport, frame_ms: Sequence[float]
 
 
 def write_state(path: str | Path, data: dict[str, Any]) -> None:
-    """Write the JSON, via a temporary file so a reader never sees half of it."""
-    p = Path(path)
-    tmp = p.with_name(p.name + ".tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n", encoding="utf-8")
-    tmp.replace(p)
+    """Write the JSON atomically (:func:`~ik_viewer._files.write_text_atomic`): a reader never sees half of it.
+
+    Raises:
+        IKViewerError: When the file cannot be written.
+    """
+    write_text_atomic(path, json.dumps(data, indent=2) + "\n")

@@ -10,7 +10,7 @@ import moderngl
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer.errors import IKViewerError, cannot_write
+from ik_viewer.errors import IKViewerError
 from ik_viewer.inputs import load_inputs, start_pose
 
 from . import intents as it
@@ -124,7 +124,4 @@ def render_png(
         pixels = render_state(ctx, state, size)
     finally:
         ctx.release()
-    try:
-        write_png(out, pixels)
-    except OSError as e:
-        raise cannot_write(out, e) from None
+    write_png(out, pixels)

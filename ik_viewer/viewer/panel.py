@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import json
 import math
-import os
 from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
@@ -23,6 +22,7 @@ from imgui_bundle import imgui, implot
 from numpy.typing import NDArray
 
 from ik_viewer import IKSettings, chain_start_bones
+from ik_viewer._files import write_text_atomic
 from ik_viewer.edit import CleanupReport, KeyPose
 from ik_viewer.errors import SettingsError
 from ik_viewer.ik import METHODS
@@ -131,9 +131,7 @@ class Probe:
         self.items = {}
         if text == self._written:
             return
-        tmp = f"{self.path}.tmp"
-        Path(tmp).write_text(text, encoding="utf-8")
-        os.replace(tmp, self.path)
+        write_text_atomic(self.path, text)
         self._written = text
 
 

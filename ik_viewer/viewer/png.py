@@ -9,6 +9,8 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
+from ik_viewer._files import write_bytes_atomic
+
 
 def _chunk(kind: bytes, data: bytes) -> bytes:
     return struct.pack(">I", len(data)) + kind + data + struct.pack(">I", zlib.crc32(kind + data))
@@ -32,8 +34,13 @@ def encode_png(pixels: NDArray[np.uint8]) -> bytes:
 
 
 def write_png(path: str | Path, pixels: NDArray[np.uint8]) -> None:
-    """Write ``pixels`` (see :func:`encode_png`) to ``path``."""
-    Path(path).write_bytes(encode_png(pixels))
+    """Write ``pixels`` (see :func:`encode_png`) to ``path`` atomically: a failed write leaves no
+    truncated PNG (:func:`~ik_viewer._files.write_bytes_atomic`).
+
+    Raises:
+        IKViewerError: When the file cannot be written.
+    """
+    write_bytes_atomic(path, encode_png(pixels))
 
 
 def read_png(path: str | Path) -> NDArray[np.uint8]:
