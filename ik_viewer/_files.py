@@ -212,23 +212,6 @@ def same_file(a: PathLike, b: PathLike) -> bool:
         return os.path.normcase(os.path.realpath(a)) == os.path.normcase(os.path.realpath(b))
 
 
-def check_outputs(outputs: Iterable[PathLike | None], inputs: Iterable[PathLike | None]) -> None:
-    """Refuse an output that is one of the inputs, or two outputs that are one file, before anything is written.
-
-    Raises:
-        IKViewerError: Naming both paths.
-    """
-    ins = [i for i in inputs if i is not None]
-    outs = [o for o in outputs if o is not None]
-    for k, out in enumerate(outs):
-        for i in ins:
-            if same_file(out, i):
-                raise IKViewerError(f"{out}: is the input file {i}; refusing to overwrite an input")
-        for other in outs[:k]:
-            if same_file(out, other):
-                raise IKViewerError(f"{out}: written twice (also as {other}); refusing to lose one of them")
-
-
 _KINDS = (
     (stat.S_ISDIR, "a folder"),
     (stat.S_ISFIFO, "a FIFO"),

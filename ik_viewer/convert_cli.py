@@ -17,10 +17,12 @@ import argparse
 import sys
 from pathlib import Path
 
-from .amc import write_amc
-from .bvh import ORDERS, to_acclaim, write_asf
+import numpy as np
+
+from .bvh import ORDERS, frame_time_of, to_acclaim, write_asf
 from .errors import IKViewerError
-from .inputs import load_inputs, write_motion
+from .inputs import check_outputs, load_inputs, write_acclaim, write_motion
+from .skeleton import Motion, Pose
 
 
 def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -49,12 +51,28 @@ def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None
 
 
 def run_convert(args: argparse.Namespace) -> int:
-    """Run ``ik-viewer convert``; returns the exit status."""
+    """Run ``ik-viewer convert``; returns the exit status.
+
+    Every option and output name is checked before anything is written: no
+    output may be an input (or the other output), ``--fps`` must give a finite
+    ``Frame Time``, and the ASF/AMC pair is written both or neither. A BVH
+    input without frames converts to a BVH without frames; to ASF/AMC it is
+    refused with ``--amc`` (an AMC needs a frame), and gives the ASF alone without it.
+    """
     if args.amc and Path(args.amc).suffix.lower() != ".amc":
         raise IKViewerError(f"{args.amc}: --amc expects an .amc file name")
+    if args.fps is not None:
+        frame_time_of(args.fps)
     inputs = load_inputs(args.input, args.motion)
+    check_outputs([args.out, args.amc], [inputs.skeleton_path, inputs.motion_path])
     skel = inputs.skeleton
-    motion = inputs.motion if inputs.motion is not None else skel.rest_pose()
+    motion: Motion | Pose
+    if inputs.motion is not None:
+        motion = inputs.motion
+    elif inputs.is_bvh:  # a BVH file without frames
+        motion = Motion(np.zeros((0, skel.n_dofs)), np.zeros(0, dtype=np.int64))
+    else:
+        motion = skel.rest_pose()
     out = Path(args.out)
     suffix = out.suffix.lower()
     written = [out]
@@ -69,11 +87,15 @@ def run_convert(args: argparse.Namespace) -> int:
         if args.order or args.fps is not None or args.names != "asf":
             raise IKViewerError("--order, --fps and --names apply to BVH output only")
         asf_skel = to_acclaim(skel)
-        write_asf(out, asf_skel)
         if args.amc:
-            write_amc(args.amc, asf_skel, motion)
+            if isinstance(motion, Motion) and len(motion) == 0:
+                raise IKViewerError(
+                    f"{args.input}: has no frames, and an AMC needs at least one; give no --amc to write the ASF alone"
+                )
+            write_acclaim(out, args.amc, asf_skel, motion)
             written.append(Path(args.amc))
         else:
+            write_asf(out, asf_skel)
             print("note: no --amc given, so the motion was not written", file=sys.stderr)
     else:
         raise IKViewerError(f"{args.out}: expected an output file ending in .bvh or .asf")

@@ -9,19 +9,23 @@ the others, then exits with status 2.
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
 from .edit import clean_foot_skate, detect_contacts, solve_key
 from .errors import IKViewerError
 from .fk import forward_kinematics
-from .inputs import Inputs, is_bvh_path, load_inputs, motion_format, resolve_locks, write_motion
+from .inputs import Inputs, check_outputs, is_bvh_path, load_inputs, motion_format, resolve_locks, write_motion
 from .skeleton import Motion
 from .solve_cli import parse_targets, print_json
 
 DEFAULT_FPS = 120.0
+Job = tuple[str, str, str, list[str] | None, dict[str, Any]]
+"""One ``clean-feet`` file: skeleton, motion, output, foot points, settings."""
 
 
 def _points(text: str | None) -> list[str] | None:
@@ -93,11 +97,33 @@ def clean_file(
     }
 
 
-def _clean_or_error(job: tuple[str, str, str, list[str] | None, dict[str, Any]]) -> dict[str, Any] | str:
+def _clean_or_error(job: Job) -> dict[str, Any] | str:
     try:
         return clean_file(*job)
     except IKViewerError as e:
         return str(e)
+
+
+def worker_count(asked: int, files: int) -> int:
+    """Processes for ``clean-feet --jobs``: ``min(asked, files, CPUs this process may use)``."""
+    try:
+        cpus = len(os.sched_getaffinity(0))
+    except (AttributeError, OSError):
+        cpus = os.cpu_count() or 1
+    return max(1, min(asked, files, cpus))
+
+
+def _in_pool(workers: int, jobs: list[Job]) -> list[dict[str, Any] | str]:
+    """Each job's result (or error text) from a pool of ``workers`` processes.
+
+    Raises:
+        IKViewerError: The pool could not start its processes, or one died.
+    """
+    try:
+        with ProcessPoolExecutor(max_workers=workers) as pool:
+            return list(pool.map(_clean_or_error, jobs))
+    except (OSError, BrokenProcessPool) as e:
+        raise IKViewerError(f"cannot run {workers} worker processes: {getattr(e, 'strerror', None) or e}") from None
 
 
 def _summary(r: dict[str, Any]) -> str:
@@ -130,6 +156,16 @@ def cmd_clean_feet(args: argparse.Namespace) -> int:
         outs = [args.out]
     if args.jobs < 1:
         raise IKViewerError(f"--jobs must be >= 1, got {args.jobs}")
+    # Before anything is written: no two motions go to one output (A/walk.amc and
+    # B/walk.amc), and no output is an input (an --out-dir that is the inputs' folder).
+    first_to: dict[str, str] = {}
+    for m, o in zip(motions, outs):
+        other = first_to.setdefault(os.path.normcase(os.path.abspath(o)), m)
+        if other != m:
+            raise IKViewerError(
+                f"{other} and {m} would both be written to {o}; give the motions different names (nothing was written)"
+            )
+    check_outputs(outs, [None if is_bvh_path(args.skeleton) else args.skeleton, *motions])
     settings = {
         "height": args.height,
         "speed": args.speed,
@@ -140,11 +176,10 @@ def cmd_clean_feet(args: argparse.Namespace) -> int:
     jobs = [(args.skeleton, m, o, _points(args.points), settings) for m, o in zip(motions, outs)]
     if len(jobs) == 1:  # one file: its error is the command's error
         results: list[dict[str, Any] | str] = [clean_file(*jobs[0])]
-    elif args.jobs == 1:
+    elif (workers := worker_count(args.jobs, len(jobs))) == 1:
         results = [_clean_or_error(j) for j in jobs]
     else:
-        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-            results = list(pool.map(_clean_or_error, jobs))
+        results = _in_pool(workers, jobs)
     failed = 0
     for r in results:
         if isinstance(r, str):
@@ -167,6 +202,7 @@ def cmd_edit(args: argparse.Namespace) -> int:
     index = motion.index_of_frame(args.frame)
     targets = parse_targets(args.target)
     motion_format(args.out, skel)  # a bad output name fails before the solve
+    check_outputs([args.out], [inputs.skeleton_path, inputs.motion_path])
     key = solve_key(
         skel,
         motion,

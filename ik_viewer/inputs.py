@@ -5,7 +5,8 @@ used by ``fk``, ``solve``, ``view`` and ``render`` alike:
 
 * :func:`load_inputs`: the given ASF (and AMC) or BVH file, or the bundled
   humanoid; :func:`write_motion`: a pose or a motion as AMC or BVH, chosen by
-  the extension.
+  the extension; :func:`write_acclaim`: an ASF and its AMC, both or neither;
+  :func:`check_outputs`: no output overwrites an input or another output.
 * :func:`start_pose`: a frame numbered as written in the AMC, its first frame,
   or the rest pose.
 * :func:`parse_lock` and :func:`resolve_locks`: ``BONE:rx,ry`` text to a
@@ -25,10 +26,11 @@ from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
+from ._files import atomic_files, same_file
 from ._text import PathLike
-from .amc import load_amc, write_amc
+from .amc import iter_amc, load_amc, write_amc
 from .asf import load_asf
-from .bvh import load_bvh, write_bvh
+from .bvh import format_asf, load_bvh, write_bvh
 from .errors import ChainError, IKViewerError
 from .resources import default_motion_path, default_skeleton_path
 from .skeleton import Motion, Pose, Skeleton
@@ -144,6 +146,49 @@ def write_motion(
         write_bvh(path, skel, motion, fps=fps, order=order, names=names)
     else:
         write_amc(path, skel, motion)
+
+
+def write_acclaim(asf_path: PathLike, amc_path: PathLike, skel: Skeleton, motion: Motion | Pose) -> None:
+    """Write an ASF skeleton and its AMC motion together: both files or neither.
+
+    Args:
+        asf_path: The ``.asf`` file.
+        amc_path: The ``.amc`` file.
+        skel: An ASF skeleton (:func:`~ik_viewer.bvh.to_acclaim` of a BVH one).
+        motion: Its motion (at least one frame: an AMC without frames is not read back) or one pose.
+
+    Raises:
+        IKViewerError: A motion without frames, names an ASF cannot hold, or a
+            file that cannot be written (then neither file is changed).
+    """
+    if isinstance(motion, Motion) and len(motion) == 0:
+        raise IKViewerError(f"{amc_path}: the motion has no frames, and an AMC file needs at least one")
+    asf_text = format_asf(skel).encode("utf-8")
+    with atomic_files(asf_path, amc_path) as (asf, amc):
+        asf.write(asf_text)
+        for chunk in iter_amc(skel, motion):
+            amc.write(chunk.encode("utf-8"))
+
+
+def check_outputs(outputs: Iterable[PathLike | None], inputs: Iterable[PathLike | None]) -> None:
+    """Refuse, before anything is written, an output that is one of the inputs, or two outputs that are one file.
+
+    Files are compared with :func:`os.path.samefile` (hard links and symbolic
+    links too), and by their resolved paths when the output does not exist yet.
+    ``None`` entries (an option not given) are left out.
+
+    Raises:
+        IKViewerError: Naming both paths.
+    """
+    ins = [i for i in inputs if i is not None]
+    outs = [o for o in outputs if o is not None]
+    for k, out in enumerate(outs):
+        for i in ins:
+            if same_file(out, i):
+                raise IKViewerError(f"{out}: is the input {i}; refusing to overwrite an input (choose another name)")
+        for other in outs[:k]:
+            if same_file(out, other):
+                raise IKViewerError(f"{out}: would be written twice (also as {other}); refusing to lose one of them")
 
 
 def motion_format(path: PathLike, skel: Skeleton) -> str:

@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from .errors import IKViewerError
 from .ik import IKResult, IKSettings, solve_ik
-from .inputs import load_inputs, motion_format, resolve_locks, start_pose, write_motion
+from .inputs import check_outputs, load_inputs, motion_format, resolve_locks, start_pose, write_motion
 from .rotations import euler_matrix
 from .skeleton import Skeleton
 
@@ -185,6 +185,7 @@ def run_solve(args: argparse.Namespace) -> int:
         raise IKViewerError("solve needs at least one --target or --orient")
     if args.out:
         motion_format(args.out, skel)  # a bad file name fails before the solve, not after
+        check_outputs([args.out], [inputs.skeleton_path, inputs.motion_path])
     locked = resolve_locks(skel, args.lock)
     cfg = settings_from_args(args)
     result = solve_ik(

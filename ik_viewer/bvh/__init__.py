@@ -11,7 +11,7 @@
 
 from ._euler import ORDERS, euler_angles, matrix_from_angles
 from ._read import MultipleRootsWarning, load_bvh
-from ._write import format_bvh, to_bvh, write_bvh
+from ._write import format_bvh, frame_time_of, to_bvh, write_bvh
 from .acclaim import format_asf, to_acclaim, write_asf
 from .names import MOTIONBUILDER_NAMES
 
@@ -22,6 +22,7 @@ __all__ = [
     "euler_angles",
     "format_asf",
     "format_bvh",
+    "frame_time_of",
     "load_bvh",
     "matrix_from_angles",
     "to_acclaim",

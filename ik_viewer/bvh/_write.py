@@ -260,6 +260,23 @@ def to_bvh(
     return out, Motion(pose, np.arange(1, pose.shape[0] + 1), frame_time=frame_time)
 
 
+def frame_time_of(fps: float) -> float:
+    """The ``Frame Time`` of a rate: ``1/fps``, checked to be a finite number of seconds > 0.
+
+    Raises:
+        SettingsError: ``fps`` is not a number > 0, or so small that ``1/fps``
+            overflows (``1e-320``: a Frame Time of inf).
+    """
+    try:
+        rate = float(fps)
+    except (TypeError, ValueError):
+        raise SettingsError(f"fps must be a number > 0, got {fps!r}") from None
+    frame_time = 1.0 / rate if math.isfinite(rate) and rate > 0 else math.nan
+    if not (math.isfinite(frame_time) and frame_time > 0):
+        raise SettingsError(f"fps must be a number > 0 with a finite frame time 1/fps, got {fps!r}")
+    return frame_time
+
+
 def _check_decimals(decimals: int | None) -> None:
     if decimals is not None and not (isinstance(decimals, int) and 0 <= decimals <= 17):
         raise SettingsError(f"decimals must be an integer in 0..17 or None, got {decimals!r}")
@@ -295,13 +312,7 @@ def _bvh_text(
     if fps is None:
         frame_time = motion.frame_time if isinstance(motion, Motion) and motion.frame_time else 1.0 / DEFAULT_FPS
     else:
-        try:
-            rate = float(fps)
-        except (TypeError, ValueError):
-            raise SettingsError(f"fps must be a number > 0, got {fps!r}") from None
-        frame_time = 1.0 / rate if math.isfinite(rate) and rate > 0 else math.nan
-        if not (math.isfinite(frame_time) and frame_time > 0):  # 1e-320 fps: a Frame Time of inf
-            raise SettingsError(f"fps must be a number > 0 whose frame time 1/fps is finite, got {fps!r}")
+        frame_time = frame_time_of(fps)
     _check_decimals(decimals)
     root, channel_values = bvh_tree(skel, _frames(skel, motion), order, names)
     # every OFFSET at once, in the order they are written

@@ -11,7 +11,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.errors import IKViewerError
-from ik_viewer.inputs import load_inputs, start_pose
+from ik_viewer.inputs import check_outputs, load_inputs, start_pose
 
 from . import intents as it
 from .camera import OrbitCamera, Viewport
@@ -118,6 +118,7 @@ def render_png(
     Raises:
         IKViewerError: A bad file, frame or target; no EGL; a PNG that cannot be written.
     """
+    check_outputs([out], [skeleton, motion])
     state = state_for_render(skeleton, motion, frame, target, size)
     ctx = create_egl_context()
     try:
