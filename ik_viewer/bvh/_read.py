@@ -14,6 +14,7 @@ import os
 import re
 import warnings
 from collections import deque
+from collections.abc import Iterator
 from pathlib import Path
 from typing import BinaryIO
 
@@ -29,6 +30,7 @@ from ._numbers import PAD, line_breaks, parse_numbers, token_at
 
 MAX_LINE_CHARS = 1 << 16
 READ_BYTES = 1 << 16
+FRAME_BLOCK_BYTES = 1 << 20  # the frame lines are read and checked in blocks of this size
 _BREAK = re.compile(rb"\r\n?|\n")
 _FRAMES = re.compile(r"frames\s*:?\s*(\S*)", re.IGNORECASE)
 _FRAME_TIME = re.compile(r"frame\s*time\s*:?\s*(\S*)", re.IGNORECASE)
@@ -85,29 +87,65 @@ class _Source:
             raise ParseError(self.path, self.line, "binary data (NUL byte); not a BVH text file")
         return raw.decode("utf-8", errors="replace")
 
-    def rest(self, pad: int) -> NDArray[np.uint8]:
-        """Everything after the last line read, as bytes between ``pad`` spaces on each side.
+    def rest(self, pad: int) -> _Rest:
+        """Everything after the last line read: the frame lines, to be read in blocks."""
+        return _Rest(self, pad)
 
-        Read straight into one array: no copy of the data is made.
-        """
-        tail = self.buf[self.pos :]
+
+class _LongLine(Exception):
+    """A frame line longer than any frame line of the hierarchy could be."""
+
+
+class _Rest:
+    """The bytes after the last line of a :class:`_Source`, in blocks of whole lines.
+
+    Each block is about FRAME_BLOCK_BYTES, between ``pad`` spaces on each side
+    (as :func:`~ik_viewer.bvh._numbers.parse_numbers` reads it), so the frame
+    lines are checked as they are read and a bad line fails without the rest
+    of the file being read.
+    """
+
+    def __init__(self, src: _Source, pad: int) -> None:
+        self.src, self.pad = src, pad
+
+    def size(self) -> int:
+        """The bytes left (those buffered and the rest of the file), or -1 when unknown."""
         try:
-            size = os.fstat(self.f.fileno()).st_size - self.f.tell()
+            left = os.fstat(self.src.f.fileno()).st_size - self.src.f.tell()
         except (OSError, AttributeError, ValueError):
-            size = -1
-        if size < 0:
-            tail += self.f.read()
-            size = 0
-        out = np.empty(pad + len(tail) + size + pad, dtype=np.uint8)
-        out[:pad] = 32
-        out[pad : pad + len(tail)] = np.frombuffer(tail, dtype=np.uint8)
-        got = 0
-        if size:
-            readinto = self.f.readinto  # type: ignore[attr-defined]  # every binary file has it
-            got = readinto(out[pad + len(tail) : pad + len(tail) + size].data) or 0
-        end = pad + len(tail) + got
-        out[end:] = 32
-        return out[: end + pad]
+            return -1
+        return len(self.src.buf) - self.src.pos + max(left, 0)
+
+    def blocks(self, max_line: int) -> Iterator[NDArray[np.uint8]]:
+        """Padded blocks, each ending at a line break (the last: at the end of the file).
+
+        Raises:
+            _LongLine: More than ``max_line`` bytes without a line break.
+        """
+        src = self.src
+        carry = src.buf[src.pos :]
+        src.buf, src.pos = b"", 0
+        while True:
+            chunk = b"" if src.eof else src.f.read(FRAME_BLOCK_BYTES)
+            data = carry + chunk
+            if not chunk:
+                src.eof = True
+                if data:
+                    yield self._padded(data)
+                return
+            cut = max(data.rfind(b"\n"), data.rfind(b"\r", 0, len(data) - 1)) + 1  # a CR last may start a CRLF
+            if not cut:
+                if len(data) > max_line:
+                    raise _LongLine
+                carry = data
+                continue
+            carry = data[cut:]
+            yield self._padded(data[:cut])
+
+    def _padded(self, data: bytes) -> NDArray[np.uint8]:
+        out = np.full(len(data) + 2 * self.pad, 32, dtype=np.uint8)
+        out[self.pad : self.pad + len(data)] = np.frombuffer(data, dtype=np.uint8)
+        return out
 
 
 class _Tokens:
@@ -316,38 +354,63 @@ def _check_names(path: str, root: Joint) -> None:
             raise ParseError(path, j.line, f"duplicate joint name {j.name!r} (first at line {first.line})")
 
 
-def _frame_values(
-    path: str, b: NDArray[np.uint8], first_line: int, n_frames: int, n_values: int
-) -> NDArray[np.float64]:
-    """``(n_frames, n_values)`` from the frame lines (``b``: their bytes, padded); a problem names its line."""
-    if not b.all():
-        nul = int(np.flatnonzero(b == 0)[0])
-        line = first_line + int(np.searchsorted(line_breaks(b), nul))
-        raise ParseError(path, line, "binary data (NUL byte); not a BVH text file")
-    nums = parse_numbers(b)
-    filled = nums.per_line[nums.per_line != 0]
-    if not nums.bad.size and (filled.size == n_frames or n_values == 0) and (filled == n_values).all():
-        return nums.values.reshape(n_frames, n_values)  # (no channels: the frame lines are blank)
-    problems: list[tuple[int, str]] = []
-    if nums.bad.size:
-        line, token = token_at(b, nums, int(nums.bad[0]))
-        kind = "a finite number" if _NUMBER.fullmatch(token) else "a number"
-        problems.append((line, f"expected {kind} in frame line, got {token[:40]!r}"))
-    lines = np.flatnonzero(nums.per_line)
-    wrong = np.flatnonzero(filled != n_values)
-    if wrong.size:
-        k = int(wrong[0])
-        message = f"frame {k + 1} has {int(filled[k])} values; expected {n_values} (one per channel of the hierarchy)"
-        problems.append((int(lines[k]), message))
-    if filled.size > n_frames:
-        problems.append((int(lines[n_frames]), f"'Frames: {n_frames}' but here is frame line {n_frames + 1}"))
-    if problems:
-        line, message = min(problems)
-        raise ParseError(path, first_line + line, message)
+def _frame_values(path: str, rest: _Rest, first_line: int, n_frames: int, n_values: int) -> NDArray[np.float64]:
+    """``(n_frames, n_values)`` from the frame lines, read and checked a block at a time; a problem names its line.
+
+    The array is sized by ``Frames:``, but never larger than the bytes left
+    could fill (a value takes at least two), so a false ``Frames:`` costs nothing.
+    """
+    left = rest.size()
+    rows = n_frames if n_values == 0 or left < 0 else min(n_frames, left // (2 * n_values - 1) + 1)
+    values = np.empty((rows, n_values))
+    got = 0  # frame lines read so far
+    line0 = first_line  # the file's line number of the block's first line
+    last_byte = 10
+    # A frame line holds at most n_values tokens of at most a few hundred bytes each.
+    max_line = max(MAX_LINE_CHARS, 512 * n_values)
+    blocks = rest.blocks(max_line)
+    while True:
+        try:
+            b = next(blocks, None)
+        except _LongLine:
+            raise ParseError(
+                path, line0, f"frame line longer than {max_line} bytes; expected {n_values} values"
+            ) from None
+        if b is None:
+            break
+        if not b.all():
+            nul = int(np.flatnonzero(b == 0)[0])
+            line = line0 + int(np.searchsorted(line_breaks(b), nul))
+            raise ParseError(path, line, "binary data (NUL byte); not a BVH text file")
+        nums = parse_numbers(b)
+        lines = np.flatnonzero(nums.per_line)
+        filled = nums.per_line[lines]
+        problems: list[tuple[int, str]] = []
+        if nums.bad.size:
+            line, token = token_at(b, nums, int(nums.bad[0]))
+            kind = "a finite number" if _NUMBER.fullmatch(token) else "a number"
+            problems.append((line, f"expected {kind} in frame line, got {token[:40]!r}"))
+        wrong = np.flatnonzero(filled != n_values)
+        if wrong.size:
+            k = int(wrong[0])
+            message = f"frame {got + k + 1} has {int(filled[k])} values; expected {n_values}"
+            message += " (one per channel of the hierarchy)"
+            problems.append((int(lines[k]), message))
+        if got + filled.size > n_frames:
+            problems.append((int(lines[n_frames - got]), f"'Frames: {n_frames}' but here is frame line {n_frames + 1}"))
+        if problems:
+            line, message = min(problems)
+            raise ParseError(path, line0 + line, message)
+        if n_values and filled.size:
+            values[got : got + filled.size] = nums.values[: filled.size * n_values].reshape(-1, n_values)
+        got += filled.size
+        line0 += nums.breaks.size
+        last_byte = int(b[-rest.pad - 1])
+    if got == n_frames or n_values == 0:
+        return values  # (no channels: the frame lines are blank)
     # Too few lines: name the file's last line (a final line break ends it, it starts none).
-    text = b[PAD:-PAD]
-    last = first_line - 1 + nums.breaks.size + (1 if text.size and text[-1] not in (10, 13) else 0)
-    raise ParseError(path, last, f"'Frames: {n_frames}' but the file has {filled.size} frame lines")
+    last = line0 - 1 + (0 if last_byte in (10, 13) else 1)
+    raise ParseError(path, last, f"'Frames: {n_frames}' but the file has {got} frame lines")
 
 
 def load_bvh(path: PathLike) -> tuple[Skeleton, Motion]:
