@@ -13,7 +13,7 @@ import math
 import os
 import warnings
 from collections.abc import Iterable, Iterator
-from typing import BinaryIO
+from typing import BinaryIO, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -156,11 +156,12 @@ def _read_fast(blocks: Iterator[tuple[int, list[str]]], skeleton: Skeleton, size
     while True:
         m = len(lines) // k
         if m:
+            block, block_numbers = _parse_frames(lines[: m * k], k, columns, skeleton)  # checked before kept
             if n + m > len(values):  # sized from the bytes per frame so far, grown by half when short
                 want = max(n + m, int(size / max(done, 1) * (n + m) * 1.02) + 16, len(values) * 3 // 2)
-                values = np.concatenate([values[:n], np.zeros((want - n, skeleton.n_dofs))])
-                numbers = np.concatenate([numbers[:n], np.zeros(want - n, dtype=np.int64)])
-            _parse_frames(lines[: m * k], k, columns, skeleton, values[n : n + m], numbers[n : n + m])
+                values, numbers = _grown(values, n, want), _grown(numbers, n, want)
+            values[n : n + m] = block
+            numbers[n : n + m] = block_numbers
             del lines[: m * k]
             n += m
         if eof:
@@ -191,18 +192,24 @@ def _columns(bone_lines: list[str], skeleton: Skeleton) -> list[tuple[str, int]]
     return out
 
 
+_A = TypeVar("_A", bound=np.generic)
+
+
+def _grown(a: NDArray[_A], n: int, rows: int) -> NDArray[_A]:
+    """``a`` with room for ``rows`` rows, its first ``n`` kept (the rest not yet written)."""
+    out = np.empty((rows, *a.shape[1:]), dtype=a.dtype)
+    out[:n] = a[:n]
+    return out
+
+
 def _parse_frames(
-    body: list[str],
-    k: int,
-    columns: list[tuple[str, int]],
-    skeleton: Skeleton,
-    values: NDArray[np.float64],
-    numbers: NDArray[np.int64],
-) -> None:
-    """Whole frames of ``k`` lines into ``values`` and ``numbers`` (their rows), checked at C speed."""
+    body: list[str], k: int, columns: list[tuple[str, int]], skeleton: Skeleton
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+    """Values and frame numbers of whole frames of ``k`` lines, checked at C speed."""
     n_frames = len(body) // k
     if not all(_is_frame_number(s) and len(s) <= MAX_FRAME_DIGITS for s in body[::k]):
         raise _NotFast
+    values = np.zeros((n_frames, skeleton.n_dofs))
     for j, (name, bone) in enumerate(columns, start=1):
         b = skeleton.bones[bone]
         col = body[j::k]
@@ -230,7 +237,7 @@ def _parse_frames(
         if not (np.isnan(rows[:, 0]).all() and np.isfinite(rows[:, 1:]).all()):
             raise _NotFast
         values[:, b.dof_slice] = rows[:, 1:]
-    numbers[:] = [int(s) for s in body[::k]]
+    return values, np.array([int(s) for s in body[::k]], dtype=np.int64)
 
 
 def _read_lines(f: BinaryIO, path: str, skeleton: Skeleton, partial: bool = False) -> Motion | None:

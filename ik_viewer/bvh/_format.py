@@ -33,7 +33,7 @@ _LEADING = np.array([4 - len(str(i)) if i else 4 for i in range(10000)], dtype=n
 _TRAILING = np.array([len(str(i)) - len(str(i).rstrip("0")) if i else 4 for i in range(10000)], dtype=np.int64)
 _MAX_DECIMALS = 18
 _SAMPLE_ROWS = 64
-BLOCK_ROWS = 2048  # rows formatted at a time: the byte arrays of a block stay small
+BLOCK_ROWS = 512  # rows formatted at a time: the byte arrays of a block stay small (a few MB)
 
 
 def _decimals(values: NDArray[np.float64], decimals: int | None) -> NDArray[np.int64]:
