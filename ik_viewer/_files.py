@@ -72,7 +72,10 @@ def _temporary(target: str) -> tuple[BinaryIO, str]:
     folder, name = os.path.split(os.path.abspath(target))
     fd, tmp = tempfile.mkstemp(prefix=f".{name}.tmp-", dir=folder)
     try:
-        os.fchmod(fd, mode) if hasattr(os, "fchmod") else os.chmod(tmp, mode)
+        if hasattr(os, "fchmod"):
+            os.fchmod(fd, mode)
+        else:
+            os.chmod(tmp, mode)
         return os.fdopen(fd, "wb"), tmp
     except BaseException:
         os.close(fd)
@@ -91,7 +94,8 @@ def atomic_files(*paths: PathLike) -> Iterator[list[BinaryIO]]:
     an error, and none when it raises (each old file kept as it was).
 
     Raises:
-        IKViewerError: A file that cannot be written (the block's own errors pass through as they are).
+        IKViewerError: A file that cannot be written (an ``OSError`` of the block's writes too;
+            the block's other errors pass through as they are).
     """
     targets = [os.fspath(p) for p in paths]
     opened: list[tuple[BinaryIO, str]] = []

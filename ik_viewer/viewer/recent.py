@@ -13,7 +13,7 @@ import json
 import os
 from pathlib import Path
 
-from ik_viewer._text import write_text_atomic
+from ik_viewer._files import write_text_atomic
 from ik_viewer.errors import IKViewerError
 
 RECENT_MAX = 10
