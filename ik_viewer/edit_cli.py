@@ -16,6 +16,7 @@ from concurrent.futures.process import BrokenProcessPool
 from pathlib import Path
 from typing import Any
 
+from .bvh import frame_time_of
 from .edit import clean_foot_skate, detect_contacts, solve_key
 from .errors import IKViewerError
 from .fk import forward_kinematics
@@ -43,8 +44,10 @@ def _motion_inputs(skeleton: str | None, motion: str | None) -> tuple[Inputs, Mo
 
 
 def _fps(given: float | None, motion: Motion) -> float:
-    """``--fps``, else the motion's own rate (a BVH ``Frame Time``), else 120."""
+    """``--fps`` (checked as ``convert`` checks it: a finite frame time), else the motion's own rate
+    (a BVH ``Frame Time``), else 120."""
     if given is not None:
+        frame_time_of(given)
         return given
     return 1.0 / motion.frame_time if motion.frame_time else DEFAULT_FPS
 

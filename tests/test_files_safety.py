@@ -568,6 +568,7 @@ def test_small_blocks_read_the_same_values_and_errors(tmp_path, monkeypatch, new
         if block is not None:
             monkeypatch.setattr(amc, "BLOCK_BYTES", block)
             monkeypatch.setattr(bvh_read, "FRAME_BLOCK_BYTES", block)
+            monkeypatch.setattr(bvh_read, "READ_BYTES", 256)  # the hierarchy's reads leave little buffered
         for name, text in cases.items():
             p = tmp_path / name
             p.write_bytes(text.replace("\n", newline).encode())
@@ -595,6 +596,14 @@ def test_convert_refuses_an_fps_without_a_finite_frame_time(capsys, tmp_path, fp
     code, _, err = run(capsys, "convert", ASF, WALK, "--out", str(out), "--fps", fps)
     assert code == 2 and "fps must be a number > 0" in one_error(err)
     assert not out.exists()
+
+
+def test_contacts_and_clean_feet_check_fps_as_convert_does(capsys, tmp_path):
+    code, _, err = run(capsys, "contacts", ASF, WALK, "--fps", "1e-320")
+    assert code == 2 and "fps must be a number > 0" in one_error(err)
+    out = tmp_path / "c.amc"
+    code, _, err = run(capsys, "clean-feet", ASF, WALK, "--out", str(out), "--fps", "1e-320")
+    assert code == 2 and "fps must be a number > 0" in one_error(err) and not out.exists()
 
 
 def _no_frames_bvh(tmp_path: Path) -> Path:
