@@ -30,19 +30,19 @@ from __future__ import annotations
 
 import math
 import warnings
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer._text import PathLike, write_text_atomic
+from ik_viewer._files import PathLike, write_chunks_atomic
 from ik_viewer.errors import IKViewerError, SettingsError
 from ik_viewer.rotations import euler_matrix
 from ik_viewer.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Bone, Motion, Pose, Skeleton
 
 from ._euler import check_order, euler_angles
-from ._format import format_block, format_rows
+from ._format import format_rows, iter_blocks
 from ._hierarchy import (
     TOKEN_CHANNELS,
     EndSite,
@@ -307,6 +307,23 @@ def to_bvh(
     return out, Motion(pose, np.arange(1, pose.shape[0] + 1), frame_time=frame_time)
 
 
+def frame_time_of(fps: float) -> float:
+    """The ``Frame Time`` of a rate: ``1/fps``, checked to be a finite number of seconds > 0.
+
+    Raises:
+        SettingsError: ``fps`` is not a number > 0, or so small that ``1/fps``
+            overflows (``1e-320``: a Frame Time of inf).
+    """
+    try:
+        rate = float(fps)
+    except (TypeError, ValueError):
+        raise SettingsError(f"fps must be a number > 0, got {fps!r}") from None
+    frame_time = 1.0 / rate if math.isfinite(rate) and rate > 0 else math.nan
+    if not (math.isfinite(frame_time) and frame_time > 0):
+        raise SettingsError(f"fps must be a number > 0 with a finite frame time 1/fps, got {fps!r}")
+    return frame_time
+
+
 def _check_decimals(decimals: int | None) -> None:
     if decimals is not None and not (isinstance(decimals, int) and 0 <= decimals <= 17):
         raise SettingsError(f"decimals must be an integer in 0..17 or None, got {decimals!r}")
@@ -322,16 +339,27 @@ def format_bvh(
     decimals: int | None = None,
 ) -> str:
     """BVH text for a skeleton and a motion (or one pose). See :func:`write_bvh`."""
+    return "".join(_bvh_text(skel, motion, fps=fps, order=order, names=names, decimals=decimals))
+
+
+def _bvh_text(
+    skel: Skeleton,
+    motion: Motion | Pose,
+    *,
+    fps: float | None,
+    order: str | None,
+    names: str | Mapping[str, str] | None,
+    decimals: int | None,
+) -> Iterator[str]:
+    """The text of :func:`format_bvh`: the hierarchy, then the frame lines a block at a time.
+
+    Everything is checked before the first piece is given, so a bad argument
+    never leaves a writer with half a file.
+    """
     if fps is None:
         frame_time = motion.frame_time if isinstance(motion, Motion) and motion.frame_time else 1.0 / DEFAULT_FPS
     else:
-        try:
-            rate = float(fps)
-        except (TypeError, ValueError):
-            raise SettingsError(f"fps must be a number > 0, got {fps!r}") from None
-        if not (math.isfinite(rate) and rate > 0):
-            raise SettingsError(f"fps must be a number > 0, got {fps!r}")
-        frame_time = 1.0 / rate
+        frame_time = frame_time_of(fps)
     _check_decimals(decimals)
     root, channel_values = bvh_tree(skel, _frames(skel, motion), order, names)
     # every OFFSET at once, in the order they are written
@@ -359,9 +387,11 @@ def format_bvh(
             lines.append(f"{indent}\tCHANNELS {channels}")
     n_frames = channel_values.shape[0]
     lines += ["MOTION", f"Frames: {n_frames}", f"Frame Time: {frame_time!r}"]
-    if n_frames:
-        lines.append(format_block(channel_values, decimals))
-    return "\n".join(lines) + "\n"
+    blocks = iter_blocks(channel_values, decimals)
+    first = next(blocks, "")  # the values' checks run before the hierarchy is given
+    yield "\n".join(lines) + "\n"
+    yield first
+    yield from blocks
 
 
 def write_bvh(
@@ -381,7 +411,8 @@ def write_bvh(
     (a joint at each bone's start; see the notes of ``ik_viewer.bvh._write``).
 
     Args:
-        path: The ``.bvh`` file (written to a temporary file, then renamed).
+        path: The ``.bvh`` file (written to a hidden temporary file a block of
+            frames at a time, then renamed; see :mod:`ik_viewer._files`).
         skel: The skeleton.
         motion: A :class:`Motion` or one :class:`Pose` (a one-frame file).
         fps: Frames per second for ``Frame Time``; None: the motion's
@@ -406,5 +437,4 @@ def write_bvh(
             bone, a motion of the wrong width, a value that is not finite, or a
             file that cannot be written.
     """
-    text = format_bvh(skel, motion, fps=fps, order=order, names=names, decimals=decimals)
-    write_text_atomic(path, text)
+    write_chunks_atomic(path, _bvh_text(skel, motion, fps=fps, order=order, names=names, decimals=decimals))

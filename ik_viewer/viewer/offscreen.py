@@ -10,8 +10,8 @@ import moderngl
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer.errors import IKViewerError, cannot_write
-from ik_viewer.inputs import load_inputs, start_pose
+from ik_viewer.errors import IKViewerError
+from ik_viewer.inputs import check_outputs, load_inputs, start_pose
 
 from . import intents as it
 from .camera import OrbitCamera, Viewport
@@ -118,13 +118,11 @@ def render_png(
     Raises:
         IKViewerError: A bad file, frame or target; no EGL; a PNG that cannot be written.
     """
+    check_outputs([out], [skeleton, motion])
     state = state_for_render(skeleton, motion, frame, target, size)
     ctx = create_egl_context()
     try:
         pixels = render_state(ctx, state, size)
     finally:
         ctx.release()
-    try:
-        write_png(out, pixels)
-    except OSError as e:
-        raise cannot_write(out, e) from None
+    write_png(out, pixels)
