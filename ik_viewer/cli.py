@@ -13,6 +13,7 @@ import argparse
 import sys
 import warnings
 from collections.abc import Sequence
+from typing import NoReturn
 
 from .convert_cli import add_parser as add_convert_parser
 from .edit_cli import add_parsers as add_edit_parsers
@@ -35,14 +36,21 @@ def lock_argument(text: str) -> LockSpec:
         raise argparse.ArgumentTypeError(str(e)) from None
 
 
+MAX_SIZE = 16384
+"""The largest ``--size`` side: the largest image OpenGL drivers commonly allow
+(``render`` also checks the driver's own limits)."""
+
+
 def parse_size(text: str) -> tuple[int, int]:
-    """``"1280x720"`` -> ``(1280, 720)``."""
+    """``"1280x720"`` -> ``(1280, 720)``; each side 1 to :data:`MAX_SIZE`."""
     try:
         w, h = (int(v) for v in text.lower().split("x"))
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}") from None
     if w <= 0 or h <= 0:
         raise argparse.ArgumentTypeError(f"expected a positive size, got {text!r}")
+    if w > MAX_SIZE or h > MAX_SIZE:
+        raise argparse.ArgumentTypeError(f"expected at most {MAX_SIZE}x{MAX_SIZE}, got {text!r}")
     return w, h
 
 
@@ -86,6 +94,8 @@ def _cmd_fk(args: argparse.Namespace) -> int:
     inputs = load_inputs(args.skeleton, args.motion)
     start = start_pose(inputs.skeleton, inputs.motion, args.frame)
     out = fk_json(inputs.skeleton, start.pose, start.frame)
+    if inputs.warning:  # a BVH file without frames: the rest pose
+        print(f"warning: {inputs.warning}", file=sys.stderr)
     if args.json:
         print_json(out)
     else:
@@ -117,13 +127,29 @@ def _cmd_view(args: argparse.Namespace) -> int:
 def _cmd_render(args: argparse.Namespace) -> int:
     from .viewer.offscreen import render_png  # GL loads only for this command
 
-    render_png(args.skeleton, args.motion, frame=args.frame, target=_xyz(args.target), out=args.out, size=args.size)
+    warned = render_png(
+        args.skeleton, args.motion, frame=args.frame, target=_xyz(args.target), out=args.out, size=args.size
+    )
+    for warning in warned:
+        print(f"warning: {warning}", file=sys.stderr)
     print(f"wrote {args.out} ({args.size[0]}x{args.size[1]})", file=sys.stderr)
     return 0
 
 
+class UsageError(IKViewerError):
+    """A command line that argparse rejects (an unknown option, ``--frame 1.5``)."""
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse that raises :class:`UsageError` instead of printing the usage and exiting,
+    so a mistake is one ``error:`` line like every other (subparsers are of this class too)."""
+
+    def error(self, message: str) -> NoReturn:
+        raise UsageError(message)
+
+
 def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
+    parser: argparse.ArgumentParser = _Parser(
         prog="ik-viewer",
         description="Inverse-kinematics viewer for Acclaim ASF/AMC skeletons. "
         "With no subcommand, opens the viewer on the bundled skeleton.",
@@ -205,9 +231,13 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or (argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help")):
         argv.insert(0, "view")
-    args = build_parser().parse_args(argv)
     try:
+        args = build_parser().parse_args(argv)
         return int(args.func(args))
+    except UsageError as e:
+        command = argv[0] if argv[0] in SUBCOMMANDS else ""
+        print(f"error: {e} (see ik-viewer {command} --help)".replace("  ", " "), file=sys.stderr)
+        return 2
     except IKViewerError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2

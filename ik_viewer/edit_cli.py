@@ -33,9 +33,7 @@ def _motion_inputs(skeleton: str | None, motion: str | None) -> tuple[Inputs, Mo
     if motion is not None and is_bvh_path(motion):
         skeleton, motion = motion, None
     inputs = load_inputs(skeleton, motion)
-    if inputs.motion is None:
-        raise IKViewerError("a motion (AMC) file is needed")
-    return inputs, inputs.motion
+    return inputs, inputs.require_motion()
 
 
 def _fps(given: float | None, motion: Motion) -> float:

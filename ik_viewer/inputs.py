@@ -49,12 +49,29 @@ class Inputs:
         motion: The motion, or ``None`` without an AMC.
         skeleton_path: The ASF's or BVH file's path (the bundled ASF when none was given).
         motion_path: The AMC's path, the BVH file's (it holds the motion too), or ``None``.
+        warning: What the user is told when the files load but not as given, else ``None``:
+            a BVH file with ``Frames: 0`` is its skeleton alone (``motion`` is ``None``, the
+            rest pose is shown); ``fk``, ``solve``, ``render`` and the viewer say so, and the
+            edit commands refuse it (:meth:`require_motion`).
     """
 
     skeleton: Skeleton
     motion: Motion | None
     skeleton_path: str
     motion_path: str | None
+    warning: str | None = None
+
+    def require_motion(self) -> Motion:
+        """The motion, for the commands that edit one.
+
+        Raises:
+            IKViewerError: No motion file was given, or the BVH file has no frames.
+        """
+        if self.motion is not None:
+            return self.motion
+        if self.motion_path is not None:
+            raise IKViewerError(f"{self.motion_path}: the motion has no frames (Frames: 0)")
+        raise IKViewerError("a motion (AMC) file is needed")
 
     @property
     def is_bvh(self) -> bool:
@@ -92,6 +109,10 @@ def load_inputs(skeleton_path: str | None, motion_path: str | None, *, default_m
         default_motion: With no skeleton and no motion given, also load the
             bundled walk (what the viewer opens on).
 
+    Returns:
+        The :class:`Inputs`. A BVH file with ``Frames: 0`` gives ``motion=None``,
+        ``motion_path`` the BVH file's and a :attr:`~Inputs.warning`.
+
     Raises:
         ParseError: A malformed file (``FILE:LINE: message``).
         IKViewerError: A file that cannot be read, or a motion file beside a BVH file.
@@ -100,6 +121,9 @@ def load_inputs(skeleton_path: str | None, motion_path: str | None, *, default_m
         if motion_path is not None:
             raise IKViewerError(f"{motion_path}: a BVH file holds its own motion; give {skeleton_path} alone")
         bvh_skel, bvh_motion = load_bvh(skeleton_path)
+        if len(bvh_motion) == 0:  # a skeleton without motion: FK and IK start from the rest pose
+            warning = f"{skeleton_path}: the motion has no frames (Frames: 0); using the rest pose"
+            return Inputs(bvh_skel, None, skeleton_path, skeleton_path, warning)
         return Inputs(bvh_skel, bvh_motion, skeleton_path, skeleton_path)
     if motion_path is not None and is_bvh_path(motion_path):
         raise IKViewerError(f"{motion_path}: a BVH file holds its own skeleton; give it alone, without an ASF")

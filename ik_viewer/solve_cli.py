@@ -10,6 +10,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -200,6 +201,8 @@ def run_solve(args: argparse.Namespace) -> int:
     )
     if args.out:
         write_motion(args.out, skel, result.pose)
+    if inputs.warning:  # a BVH file without frames: said once the solve has gone through
+        print(f"warning: {inputs.warning}", file=sys.stderr)
     if args.json:
         print_json(result_json(skel, result, targets, poles))
         return 0

@@ -188,7 +188,7 @@ def test_unset_solver_options_keep_the_iksettings_defaults():
     from dataclasses import replace
 
     from ik_viewer import IKSettings
-    from ik_viewer.cli import build_parser
+    from ik_viewer.cli import UsageError, build_parser
     from ik_viewer.ik import METHODS
     from ik_viewer.solve_cli import settings_from_args
 
@@ -200,15 +200,12 @@ def test_unset_solver_options_keep_the_iksettings_defaults():
         IKSettings(), method="pinv", limits=False, step=0.5
     )
     assert [settings("--method", m).method for m in METHODS] == list(METHODS)
-    with pytest.raises(SystemExit):
+    with pytest.raises(UsageError):
         settings("--method", "newton")  # argparse's choices are METHODS
 
 
 def test_a_method_outside_the_list_is_a_usage_error(capsys):
-    code = None
-    try:
-        main(["solve", "--target", "lhand", "1", "2", "3", "--method", "newton"])
-    except SystemExit as e:
-        code = e.code
+    code = main(["solve", "--target", "lhand", "1", "2", "3", "--method", "newton"])
     err = capsys.readouterr().err
+    assert len(err.splitlines()) == 1 and err.startswith("error: argument --method: ")
     assert code == 2 and "invalid choice: 'newton' (choose from" in err and "'pinv', 'dls', 'sdls'" in err

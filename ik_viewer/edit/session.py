@@ -26,18 +26,20 @@ from __future__ import annotations
 
 import json
 import math
+import reprlib
 from collections.abc import Iterable, Mapping
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 from numpy.typing import ArrayLike
 
 from ik_viewer._text import PathLike, write_text_atomic
 from ik_viewer.errors import IKViewerError, ParseError
 from ik_viewer.skeleton import Motion, Skeleton
 
-from .contacts import check_fps, check_motion, detect_contacts
+from .contacts import UP_AXES, check_fps, check_motion, detect_contacts
 from .falloff import check_falloff
 from .feet import CleanupReport, clean_foot_skate
 from .keys import KeyResult, check_window, solve_key
@@ -118,8 +120,8 @@ Report = CleanupReport | KeyResult
 def _vec3(value: Any, bone: str) -> Vec3:
     try:
         x, y, z = (float(c) for c in value)
-    except (TypeError, ValueError):
-        raise IKViewerError(f"target of {bone!r} must be three numbers, got {value!r}") from None
+    except (TypeError, ValueError, OverflowError):
+        raise IKViewerError(f"target of {bone!r} must be three numbers, got {_show(value)}") from None
     if not all(math.isfinite(c) for c in (x, y, z)):
         raise IKViewerError(f"target of {bone!r} must be finite, got {[x, y, z]}")
     return x, y, z
@@ -224,7 +226,9 @@ class MotionEdit:
         """Read a file written by :meth:`save` for this skeleton and motion.
 
         Raises:
-            ParseError: Not JSON, or not an edits file (``FILE:LINE: message``).
+            ParseError: Not JSON, not an edits file, or an edit this skeleton and
+                motion cannot take: a wrong type or value, a bone or a frame
+                number they lack (``FILE:LINE: message``).
             IKViewerError: The file cannot be read.
         """
         p = str(path)
@@ -238,24 +242,40 @@ class MotionEdit:
             obj = json.loads(text)
         except json.JSONDecodeError as e:
             raise ParseError(p, e.lineno, f"not JSON: {e.msg}") from None
+        except ValueError as e:  # an integer of more than 4300 digits
+            raise ParseError(p, 1, f"not an edits file: {e}") from None
+        except RecursionError:
+            raise ParseError(p, 1, "not an edits file: JSON nested too deeply") from None
         return cls.from_json(obj, skeleton, original, p)
 
     @classmethod
     def from_json(cls, obj: Any, skeleton: Skeleton, original: Motion, path: str = "<json>") -> MotionEdit:
-        """The edit of a :meth:`to_json` object (``path`` only names it in errors)."""
+        """The edit of a :meth:`to_json` object (``path`` only names it in errors).
+
+        Every field is checked here, with the bones and frame numbers each edit
+        names against ``skeleton`` and ``original``.
+
+        Raises:
+            ParseError: Not an edits object, or an edit that is broken or not for this motion.
+        """
         if not isinstance(obj, dict) or obj.get("format") != FORMAT:
             raise ParseError(path, 1, f'expected an object with "format": "{FORMAT}"')
         if obj.get("version") != VERSION:
-            raise ParseError(path, 1, f"unsupported version {obj.get('version')!r}; expected {VERSION}")
+            raise ParseError(path, 1, f"unsupported version {_show(obj.get('version'))}; expected {VERSION}")
         ops = obj.get("ops")
         if not isinstance(ops, list):
             raise ParseError(path, 1, '"ops" must be a list')
         try:
-            fps = float(obj.get("fps", 120.0))
-            parsed = tuple(_op_from_json(o) for o in ops)
-        except (TypeError, ValueError, KeyError, IKViewerError) as e:
-            raise ParseError(path, 1, f"bad edit: {e}") from None
-        return cls(skeleton, original, parsed, fps)
+            fps = check_fps(_number(obj, "fps", 120.0))
+        except IKViewerError as e:
+            raise ParseError(path, 1, str(e)) from None
+        parsed: list[Op] = []
+        for n, o in enumerate(ops, 1):
+            try:
+                parsed.append(_op_from_json(o, skeleton, original))
+            except IKViewerError as e:
+                raise ParseError(path, 1, f"edit {n}: {e}") from None
+        return cls(skeleton, original, tuple(parsed), fps)
 
 
 def edits_path(motion_path: PathLike) -> Path:
@@ -279,30 +299,133 @@ def _op_json(op: Op) -> dict[str, Any]:
     }
 
 
-def _op_from_json(o: Any) -> Op:
+_MISSING: Any = object()
+_REPR = reprlib.Repr()
+_REPR.maxlevel, _REPR.maxstring, _REPR.maxother, _REPR.maxlong = 3, 40, 40, 40
+
+
+def _show(value: Any) -> str:
+    """A short repr of a JSON value for a message (deep or long values cut)."""
+    return _REPR.repr(value)
+
+
+def _value(o: dict[str, Any], key: str, default: Any) -> Any:
+    v = o.get(key, default)
+    if v is _MISSING:
+        raise IKViewerError(f'"{key}" is missing')
+    return v
+
+
+def _number(o: dict[str, Any], key: str, default: Any = _MISSING) -> float:
+    """``o[key]``: a finite JSON number (not a bool)."""
+    v = _value(o, key, default)
+    if isinstance(v, bool) or not isinstance(v, (int, float)):
+        raise IKViewerError(f'"{key}" must be a number, got {_show(v)}')
+    try:
+        out = float(v)
+    except OverflowError:
+        out = math.inf
+    if not math.isfinite(out):
+        raise IKViewerError(f'"{key}" must be a finite number, got {_show(v)}')
+    return out
+
+
+def _whole(o: dict[str, Any], key: str, value: Any) -> int:
+    """A JSON whole number (``120`` or ``120.0``) of at most 2**31 in size."""
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise IKViewerError(f'"{key}" must be a whole number, got {_show(value)}')
+    if isinstance(value, float) and not (math.isfinite(value) and value.is_integer()):
+        raise IKViewerError(f'"{key}" must be a whole number, got {_show(value)}')
+    if not -(2**31) <= value < 2**31:
+        raise IKViewerError(f'"{key}" is out of range: {_show(value)}')
+    return int(value)
+
+
+def _text(o: dict[str, Any], key: str, default: Any = _MISSING, *, null: bool = False) -> Any:
+    """``o[key]``: a string (or null when ``null``)."""
+    v = _value(o, key, default)
+    if not (isinstance(v, str) or (null and v is None)):
+        raise IKViewerError(f'"{key}" must be a {"string or null" if null else "string"}, got {_show(v)}')
+    return v
+
+
+def _bone(skeleton: Skeleton, key: str, name: str) -> str:
+    """A bone the skeleton has, as it writes the name."""
+    i = skeleton.find(name)
+    if i is None:
+        raise IKViewerError(f'"{key}" names bone {_show(name)}, which the skeleton does not have')
+    return skeleton.bones[i].name
+
+
+def _op_from_json(o: Any, skeleton: Skeleton, motion: Motion) -> Op:
+    """One edit of the JSON, every field checked, its bones and frame against ``skeleton`` and ``motion``."""
     if not isinstance(o, dict):
-        raise IKViewerError(f"an edit must be an object, got {o!r}")
+        raise IKViewerError(f"an edit must be an object, got {_show(o)}")
     kind = o.get("op")
     if kind == "clean_feet":
-        points = o.get("points")
-        min_frames = o.get("min_frames")
-        return CleanFeet(
-            blend=float(o.get("blend", 0.1)),
-            root=bool(o.get("root", True)),
-            points=None if points is None else tuple(str(p) for p in points),
-            height=float(o.get("height", 0.05)),
-            speed=float(o.get("speed", 0.5)),
-            min_frames=None if min_frames is None else int(min_frames),
-            up=str(o.get("up", "y")),
-        )
+        return _clean_feet_from_json(o, skeleton)
     if kind == "key_pose":
-        window = o.get("window", [30, 30])
-        return KeyPose.make(
-            int(o["frame"]),
-            dict(o["targets"]),
-            start=o.get("start"),
-            locked={str(b): [str(t) for t in d] for b, d in dict(o.get("locked") or {}).items()},
-            window=(int(window[0]), int(window[1])),
-            falloff=str(o.get("falloff", "smooth")),
-        )
-    raise IKViewerError(f"unknown edit {kind!r}; edits are clean_feet, key_pose")
+        return _key_pose_from_json(o, skeleton, motion)
+    raise IKViewerError(f"unknown edit {_show(kind)}; edits are clean_feet, key_pose")
+
+
+def _clean_feet_from_json(o: dict[str, Any], skeleton: Skeleton) -> CleanFeet:
+    points = o.get("points")
+    if points is not None:
+        if not isinstance(points, list) or not all(isinstance(p, str) for p in points):
+            raise IKViewerError(f'"points" must be a list of bone names or null, got {_show(points)}')
+        points = tuple(_bone(skeleton, "points", p) for p in points)
+    root = o.get("root", True)
+    if not isinstance(root, bool):
+        raise IKViewerError(f'"root" must be true or false, got {_show(root)}')
+    min_frames = o.get("min_frames")
+    if min_frames is not None:
+        min_frames = _whole(o, "min_frames", min_frames)
+        if min_frames < 1:
+            raise IKViewerError(f'"min_frames" must be >= 1 or null, got {min_frames}')
+    blend, height, speed = _number(o, "blend", 0.1), _number(o, "height", 0.05), _number(o, "speed", 0.5)
+    if blend < 0:
+        raise IKViewerError(f'"blend" must be >= 0 seconds, got {blend}')
+    for key, v in (("height", height), ("speed", speed)):
+        if v <= 0:
+            raise IKViewerError(f'"{key}" must be > 0, got {v}')
+    up = _text(o, "up", "y")
+    if up not in UP_AXES:
+        raise IKViewerError(f'"up" must be one of {", ".join(UP_AXES)}, got {_show(up)}')
+    return CleanFeet(blend, root, points, height, speed, min_frames, up)
+
+
+def _key_pose_from_json(o: dict[str, Any], skeleton: Skeleton, motion: Motion) -> KeyPose:
+    frame = _whole(o, "frame", _value(o, "frame", _MISSING))
+    if not np.any(motion.frame_numbers == frame):
+        first, last = int(motion.frame_numbers.min()), int(motion.frame_numbers.max())
+        raise IKViewerError(f"no frame {frame} in the motion (frames {first}..{last})")
+    targets = _value(o, "targets", _MISSING)
+    if not isinstance(targets, dict) or not targets:
+        raise IKViewerError(f'"targets" must be an object of bone: [x, y, z], got {_show(targets)}')
+    for bone, t in targets.items():
+        _bone(skeleton, "targets", bone)
+        if not isinstance(t, list) or len(t) != 3 or any(isinstance(c, (bool, str)) for c in t):
+            raise IKViewerError(f"target of {_show(bone)} must be three numbers, got {_show(t)}")
+    start = _text(o, "start", None, null=True)
+    if start is not None:
+        _bone(skeleton, "start", start)
+    locked = o.get("locked") or {}
+    if not isinstance(locked, dict):
+        raise IKViewerError(f'"locked" must be an object of bone: [dof, ...], got {_show(locked)}')
+    for bone, dofs in locked.items():
+        if not isinstance(dofs, list) or not all(isinstance(d, str) for d in dofs):
+            raise IKViewerError(f"the locked DOFs of {_show(bone)} must be a list of names, got {_show(dofs)}")
+        for d in dofs:
+            skeleton.dof_index(_bone(skeleton, "locked", bone), d)
+    window = o.get("window", [30, 30])
+    if not isinstance(window, list) or len(window) != 2:
+        raise IKViewerError(f'"window" must be two frame counts [before, after], got {_show(window)}')
+    return KeyPose.make(
+        frame,
+        targets,
+        start=start,
+        locked=locked,
+        window=(_whole(o, "window", window[0]), _whole(o, "window", window[1])),
+        falloff=_text(o, "falloff", "smooth"),
+    )

@@ -466,7 +466,14 @@ def run_view(
     """
     inputs = load_inputs(skeleton, motion, default_motion=True)
     guess = Viewport(PANEL_WIDTH, 0, max(size[0] - PANEL_WIDTH, 1), size[1])
-    state = build_state(inputs.skeleton, inputs.skeleton_path, inputs.motion, inputs.motion_path, viewport=guess)
+    state = build_state(
+        inputs.skeleton,
+        inputs.skeleton_path,
+        inputs.motion,
+        inputs.motion_path,
+        viewport=guess,
+        warnings=[inputs.warning] if inputs.warning else [],
+    )
     controller = Controller(state, guess, recent_file=recent_path())
     if skeleton is not None:  # files the user named are remembered as if opened in the panel
         controller.remember(inputs)

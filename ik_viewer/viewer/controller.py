@@ -146,17 +146,23 @@ def build_state(
     motion_path: str | None = None,
     *,
     viewport: Viewport | None = None,
+    warnings: Sequence[str] = (),
 ) -> ViewerState:
     """A fresh state for a skeleton (and motion), framed for ``viewport``.
 
     The pose is the motion's first frame (or the rest pose), the chain the
     default effector and start bone, and the target on the effector. Start-up
     options are intents applied afterwards (see :func:`option_intents`).
+    The edits saved beside the motion are reopened (:func:`~.editing.open_edit`).
+    ``warnings`` (loading's: :attr:`~ik_viewer.inputs.Inputs.warning`) and the
+    edits' go into ``state.warnings`` and the message.
     """
     edit, reopened = (None, None)
+    warned = list(warnings)
     fps = 1.0 / motion.frame_time if motion is not None and motion.frame_time else 120.0
     if motion is not None:
-        edit, reopened = open_edit(skel, motion, motion_path, fps)
+        edit, reopened, warning = open_edit(skel, motion, motion_path, fps)
+        warned += [warning] if warning else []
         motion = edit.apply()
     shown = PoseFrames.of(skel, start_pose(skel, motion, None).pose)
     end_bone = default_effector(skel)
@@ -176,12 +182,18 @@ def build_state(
         height_m=height_m,
         camera=OrbitCamera(center=np.zeros(3)),
         fps=fps,
-        message=reopened,
+        message=status_message(warned, reopened),
+        warnings=tuple(warned),
     )
     if edit is not None:
         _show_edit(state, edit)
     frame_camera(state, viewport or Viewport(0, 0, 1280, 720), home=True)
     return state
+
+
+def status_message(warnings: Sequence[str], message: str | None) -> str | None:
+    """The status line: each warning as ``warning: ...`` first, then the message."""
+    return "; ".join([f"warning: {w}" for w in warnings] + ([message] if message else [])) or None
 
 
 def _show_edit(state: ViewerState, edit: MotionEdit) -> None:
@@ -699,7 +711,14 @@ class Controller:
             raise IKViewerError("give the path of an ASF or BVH file")
         loaded = load_inputs(path, None)  # raises ParseError / OSError: the old state stays
         old = self.state
-        new = build_state(loaded.skeleton, path, loaded.motion, loaded.motion_path, viewport=self.viewport)
+        new = build_state(
+            loaded.skeleton,
+            path,
+            loaded.motion,
+            loaded.motion_path,
+            viewport=self.viewport,
+            warnings=[loaded.warning] if loaded.warning else [],
+        )
         new.solver, new.solve_continuously = old.solver, old.solve_continuously
         new.show_axes, new.recent, new.loop = old.show_axes, old.recent, old.loop
         new.follow, new.show_help = old.follow, old.show_help
@@ -707,7 +726,11 @@ class Controller:
         what = f"{len(loaded.skeleton.bones)} bones"
         if loaded.motion is not None:
             what += f", {len(loaded.motion)} frames"
-        new.message = f"loaded {Path(path).absolute()}: {what}" + (f"; {new.message}" if new.message else "")
+        loaded_text = f"loaded {Path(path).absolute()}: {what}"
+        if new.warnings:  # then no edits were reopened
+            new.message = status_message(new.warnings, loaded_text)
+        else:
+            new.message = loaded_text + (f"; {new.message}" if new.message else "")
         self.state = new
         self._forget_history()
         self._remember("bvh" if loaded.is_bvh else "asf", path)
@@ -726,7 +749,7 @@ class Controller:
         motion = load_amc(path, s.skeleton)
         if len(motion) == 0:
             raise IKViewerError(f"{path}: the motion has no frames")
-        edit, reopened = open_edit(s.skeleton, motion, path, s.fps)
+        edit, reopened, warning = open_edit(s.skeleton, motion, path, s.fps)
         s.motion_path = path
         _show_edit(s, edit)
         self._forget_history()
@@ -736,7 +759,9 @@ class Controller:
         if not skeleton_in_view(s, self.viewport):  # a motion elsewhere in the world (nctu_hw3/IK.amc)
             frame_camera(s, self.viewport, home=True)  # the start-up view of these files
         s.error = None
-        s.message = f"loaded {Path(path).absolute()}: {len(motion)} frames" + (f"; {reopened}" if reopened else "")
+        s.warnings = (warning,) if warning else ()
+        loaded = f"loaded {Path(path).absolute()}: {len(motion)} frames" + (f"; {reopened}" if reopened else "")
+        s.message = status_message(s.warnings, loaded)
         self._remember("amc", path)
 
     def _load_files(self, paths: Sequence[str]) -> None:

@@ -35,23 +35,35 @@ class Timeline:
     keys: tuple[tuple[int, int], ...]
 
 
-def open_edit(skel: Skeleton, motion: Motion, motion_path: str | None, fps: float) -> tuple[MotionEdit, str | None]:
+def open_edit(
+    skel: Skeleton, motion: Motion, motion_path: str | None, fps: float
+) -> tuple[MotionEdit, str | None, str | None]:
     """A new edit of a loaded motion: the one saved beside it (``walk.edits.json``) if there is one.
 
+    A saved edit that is broken or stale (not an edits file, a bad field, a bone
+    or frame the motion lacks, an edit that cannot be applied) never blocks the
+    motion: it opens without the edits, and the warning says which file and why.
+
     Returns:
-        The edit and a message when one was reopened (or could not be: the file's error).
+        The edit (applied once, so its results are cached), the message when one
+        was reopened, and the warning when the saved one was not.
     """
     edit = MotionEdit(skel, motion, fps=fps)
     if motion_path is None:
-        return edit, None
+        return edit, None, None
     saved = edits_path(motion_path)
     if not saved.exists():
-        return edit, None
+        return edit, None, None
+    without = "the motion opens without its saved edits"
     try:
-        edit = MotionEdit.load(saved, skel, motion)
-    except (IKViewerError, OSError) as e:
-        return edit, f"the saved edits were not reopened: {e}"
-    return edit, f"reopened {len(edit.ops)} edit(s) from {saved.absolute()}"
+        reopened = MotionEdit.load(saved, skel, motion)  # its errors name the file
+    except IKViewerError as e:
+        return edit, None, f"{e}; {without}"
+    try:
+        reopened.run()
+    except IKViewerError as e:  # checked as they were read, but the solve may still refuse one
+        return edit, None, f"{saved}: {e}; {without}"
+    return reopened, f"reopened {len(reopened.ops)} edit(s) from {saved.absolute()}", None
 
 
 def key_window_frames(fps: float) -> int:

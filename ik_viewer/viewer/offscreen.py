@@ -6,6 +6,9 @@ module only reads it.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
 import moderngl
 import numpy as np
 from numpy.typing import NDArray
@@ -34,6 +37,20 @@ def create_egl_context() -> moderngl.Context:
         raise IKViewerError(
             f"cannot create an EGL OpenGL context ({e}); install libegl1 libegl-mesa0 libgl1 libgl1-mesa-dri"
         ) from None
+
+
+def check_size(size: tuple[int, int], info: Mapping[str, Any]) -> None:
+    """Check an image size against the driver's limits (``ctx.info``) before any framebuffer is made.
+
+    Raises:
+        IKViewerError: A side larger than the largest renderbuffer or viewport the driver allows.
+    """
+    w, h = size
+    rb = int(info.get("GL_MAX_RENDERBUFFER_SIZE") or 2**31)  # unknown: no limit of its own
+    vw, vh = info.get("GL_MAX_VIEWPORT_DIMS") or (rb, rb)
+    max_w, max_h = min(rb, int(vw)), min(rb, int(vh))
+    if not (0 < w <= max_w and 0 < h <= max_h):
+        raise IKViewerError(f"--size {w}x{h}: this OpenGL driver draws images of at most {max_w}x{max_h}")
 
 
 def render_scene(
@@ -84,10 +101,15 @@ def state_for_render(
     inputs = load_inputs(skeleton, motion, default_motion=True)
     first = start_pose(inputs.skeleton, inputs.motion, frame)
     viewport = Viewport(0, 0, size[0], size[1])
-    controller = Controller(
-        build_state(inputs.skeleton, inputs.skeleton_path, inputs.motion, inputs.motion_path, viewport=viewport),
-        viewport,
+    state = build_state(
+        inputs.skeleton,
+        inputs.skeleton_path,
+        inputs.motion,
+        inputs.motion_path,
+        viewport=viewport,
+        warnings=[inputs.warning] if inputs.warning else [],
     )
+    controller = Controller(state, viewport)
     intents = option_intents(frame_index=first.index, target=target)
     if target is not None:
         intents.append(it.Solve())
@@ -104,7 +126,7 @@ def render_png(
     target: tuple[float, float, float] | None = None,
     out: str,
     size: tuple[int, int] = (1280, 720),
-) -> None:
+) -> tuple[str, ...]:
     """Draw the scene without the panel to a PNG through EGL (``ik-viewer render``; needs no display).
 
     Args:
@@ -115,12 +137,18 @@ def render_png(
         out: The PNG file to write.
         size: Image size in pixels.
 
+    Returns:
+        The warnings of opening the files (``state.warnings``: a BVH file without
+        frames, saved edits that were not reopened), for the caller to show.
+
     Raises:
-        IKViewerError: A bad file, frame or target; no EGL; a PNG that cannot be written.
+        IKViewerError: A bad file, frame or target; a size larger than the driver
+            draws; no EGL; a PNG that cannot be written.
     """
     state = state_for_render(skeleton, motion, frame, target, size)
     ctx = create_egl_context()
     try:
+        check_size(size, ctx.info)
         pixels = render_state(ctx, state, size)
     finally:
         ctx.release()
@@ -128,3 +156,4 @@ def render_png(
         write_png(out, pixels)
     except OSError as e:
         raise cannot_write(out, e) from None
+    return state.warnings

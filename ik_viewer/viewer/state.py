@@ -110,6 +110,8 @@ class ViewerState:
         show_axes: Draw the local joint axes.
         show_help: Show the list of mouse actions and keys over the scene.
         error, message: What the panel shows at the top (an error wins).
+        warnings: What opening the files warned about (a BVH file without frames, saved
+            edits that were not reopened); the message shows them, ``render`` prints them.
         recent: Recently loaded files, ``(kind, path)``, newest first.
         pending_screenshot: The window saves the next frame there, then reports.
         quit_requested: The window closes after this frame.
@@ -156,6 +158,7 @@ class ViewerState:
     show_help: bool = False
     error: str | None = None
     message: str | None = None
+    warnings: tuple[str, ...] = ()
     recent: list[tuple[str, str]] = field(default_factory=list)
     pending_screenshot: str | None = None
     quit_requested: bool = False
