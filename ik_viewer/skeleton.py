@@ -157,6 +157,7 @@ class Skeleton:
         length_unit: ``:units length`` when numeric, else ``None``.
         angle_unit: ``"deg"`` or ``"rad"``: how the file writes angles.
         fk_order: Bone indices with every parent before its children (derived).
+        depths: Per bone, the number of bones above it: 0 for the root (derived).
     """
 
     bones: tuple[Bone, ...]
@@ -166,22 +167,32 @@ class Skeleton:
     length_unit: float | None = None
     angle_unit: str = "deg"
     fk_order: tuple[int, ...] = field(init=False)
+    depths: tuple[int, ...] = field(init=False, repr=False)
     _by_name: Mapping[str, int] = field(init=False, repr=False)
+    _children: tuple[tuple[int, ...], ...] = field(init=False, repr=False)
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "root_position", _frozen_array(self.root_position, (3,)))
         object.__setattr__(self, "_by_name", {b.name.lower(): b.index for b in self.bones})
+        n = len(self.bones)
         children: list[list[int]] = [[] for _ in self.bones]
         for b in self.bones[1:]:
+            if not 0 <= b.parent < n:
+                raise ValueError(f"bone {b.name!r} has parent {b.parent}, not a bone")
             children[b.parent].append(b.index)
         order, stack = [], [0]
         while stack:
             i = stack.pop()
             order.append(i)
             stack.extend(reversed(children[i]))
-        if len(order) != len(self.bones):
+        if len(order) != n:
             raise ValueError("bones do not form a tree rooted at bone 0")
         object.__setattr__(self, "fk_order", tuple(order))
+        depths = [0] * n
+        for i in order[1:]:  # parents first
+            depths[i] = depths[self.bones[i].parent] + 1
+        object.__setattr__(self, "depths", tuple(depths))
+        object.__setattr__(self, "_children", tuple(tuple(c) for c in children))
 
     @property
     def bone_names(self) -> tuple[str, ...]:
@@ -216,8 +227,8 @@ class Skeleton:
         return self.bones[self.index(name)]
 
     def children(self, index: int) -> tuple[int, ...]:
-        """Indices of the direct children of a bone, in file order."""
-        return tuple(b.index for b in self.bones if b.parent == index)
+        """Indices of the direct children of a bone, in file order (kept, not searched for)."""
+        return self._children[index]
 
     def ancestors(self, index: int) -> tuple[int, ...]:
         """The bone itself, its parent, ... up to and including the root."""

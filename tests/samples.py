@@ -214,3 +214,57 @@ def random_skeletons(
         )
         start += len(dofs)
     return Skeleton(bones=tuple(bones), root_position=np.array(draw(st.tuples(UNIT, UNIT, UNIT))))
+
+
+# ---- large skeletons (tests/test_big_skeletons.py, benchmarks/bench_load.py) -------------
+
+
+def chain_bvh(n: int, frames: int = 2) -> str:
+    """A BVH chain of ``n`` joints (``J0`` to ``J{n-1}``, each one unit above its parent), End Site last."""
+    lines = [
+        "HIERARCHY",
+        "ROOT J0",
+        "{",
+        "OFFSET 0 0 0",
+        "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation",
+    ]
+    for i in range(1, n):
+        lines += [f"JOINT J{i}", "{", "OFFSET 0 1 0", "CHANNELS 3 Zrotation Xrotation Yrotation"]
+    lines += ["End Site", "{", "OFFSET 0 1 0", "}"] + ["}"] * n
+    lines += ["MOTION", f"Frames: {frames}", "Frame Time: 0.033333"]
+    lines += [" ".join(["0"] * (6 + 3 * (n - 1)))] * frames
+    return "\n".join(lines) + "\n"
+
+
+def end_sites_bvh(n: int, frames: int = 2) -> str:
+    """A BVH root joint ``Hips`` with ``n`` End Sites at different offsets (helpers ``Hips_end``, ``Hips_end_2``...)."""
+    lines = [
+        "HIERARCHY",
+        "ROOT Hips",
+        "{",
+        "OFFSET 0 0 0",
+        "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation",
+    ]
+    for i in range(n):
+        lines += ["End Site", "{", f"OFFSET {i % 7} 1 {i % 5}", "}"]
+    lines += ["}", "MOTION", f"Frames: {frames}", "Frame Time: 0.033333"]
+    lines += [" ".join(["0"] * 6)] * frames
+    return "\n".join(lines) + "\n"
+
+
+def chain_asf(n: int) -> str:
+    """An ASF chain: the root and bones ``b1`` to ``b{n-1}``, each one unit long, straight up."""
+    out = [":version 1.10", ":name chain", ":units", "  mass 1.0", "  length 1.0", "  angle deg", ":root"]
+    out += ["  order TX TY TZ RX RY RZ", "  axis XYZ", "  position 0 0 0", "  orientation 0 0 0", ":bonedata"]
+    for i in range(1, n):
+        out += ["  begin", f"    id {i}", f"    name b{i}", "    direction 0 1 0", "    length 1"]
+        out += [
+            "    axis 0 0 0 XYZ",
+            "    dof rx ry rz",
+            "    limits (-180 180)",
+            "      (-180 180)",
+            "      (-180 180)",
+            "  end",
+        ]
+    out += [":hierarchy", "  begin", "    root b1"] + [f"    b{i} b{i + 1}" for i in range(1, n - 1)] + ["  end"]
+    return "\n".join(out) + "\n"

@@ -75,12 +75,23 @@ class Joint:
         return out
 
 
-def _unique(name: str, taken: set[str]) -> str:
-    out, k = name, 2
-    while out.lower() in taken:
-        out, k = f"{name}_{k}", k + 1
-    taken.add(out.lower())
-    return out
+def _unique(name: str, taken: dict[str, int]) -> str:
+    """``name``, else ``name_2``, ``name_3``, ...: the first not taken (in any case), which it takes.
+
+    ``taken`` maps each name taken (lower case) to the first suffix not yet
+    tried after it, so a search never tries a suffix twice: n End Sites of one
+    joint (``Hand_end``, ``Hand_end_2``, ...) cost O(n), not O(n²).
+    """
+    stem = name.lower()
+    if stem not in taken:
+        taken[stem] = 2
+        return name
+    k = taken[stem]
+    while f"{stem}_{k}" in taken:
+        k += 1
+    taken[stem] = k + 1
+    taken[f"{stem}_{k}"] = 2
+    return f"{name}_{k}"
 
 
 def skeleton_from_joint(root: Joint, *, name: str = "", path: str = "") -> tuple[Skeleton, NDArray[np.intp]]:
@@ -108,7 +119,7 @@ def skeleton_from_joint(root: Joint, *, name: str = "", path: str = "") -> tuple
         line (file order), its index in the pose vector.
     """
     joints = root.walk()
-    taken = {j.name.lower() for j in joints}
+    taken = dict.fromkeys((j.name.lower() for j in joints), 2)
     bones: list[Bone] = []
     column: list[int] = []  # for each pose index, the channel it comes from
     channel_start: dict[int, int] = {}

@@ -82,7 +82,7 @@ def default_effector(skel: Skeleton) -> str:
         found = _named((b.name for b in joints), preferred)
         if found:
             return found
-    deepest = max(joints, key=lambda b: (len(skel.ancestors(b.index)), -b.index))
+    deepest = max(joints, key=lambda b: (skel.depths[b.index], -b.index))
     return deepest.name
 
 
