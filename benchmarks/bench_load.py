@@ -10,7 +10,13 @@ The baseline, implemented here in the same run, is the straightforward
 approach: a per-line parser, then FK with per-frame, per-bone 3x3 matrix
 products in Python.
 
-    python benchmarks/bench_load.py [--amc FILE --asf FILE] [--repeats N]
+Skeleton size (issue: loading was quadratic in the joints): a BVH chain, a BVH
+joint with that many End Sites and an ASF chain, of ``--joints`` and of 4x as
+many, loaded (``load_inputs``) and then what the commands do first (every
+bone's children, FK of the rest pose, the viewer's default effector), in the
+same run. Target: the 4x larger skeleton costs at most about 4x.
+
+    python benchmarks/bench_load.py [--amc FILE --asf FILE] [--repeats N] [--joints N]
 """
 
 from __future__ import annotations
@@ -25,8 +31,13 @@ import numpy as np
 from _common import REPO, SAMPLES, median_seconds
 
 sys.path.insert(0, str(REPO))
+sys.path.insert(0, str(REPO / "tests"))
+from samples import chain_asf, chain_bvh, end_sites_bvh  # noqa: E402
+
 import ik_viewer  # noqa: E402
+from ik_viewer.inputs import load_inputs  # noqa: E402
 from ik_viewer.resources import default_skeleton_path  # noqa: E402
+from ik_viewer.viewer.controller import default_effector  # noqa: E402
 
 N_FRAMES = 3261
 
@@ -92,11 +103,44 @@ def baseline_fk(skel: ik_viewer.Skeleton, frames: list[dict[str, list[float]]]) 
     return out
 
 
+def after_load(skel: ik_viewer.Skeleton) -> None:
+    """What the commands do first with a loaded skeleton."""
+    for i in range(len(skel.bones)):
+        skel.children(i)
+    ik_viewer.forward_kinematics(skel, skel.rest_pose())
+    default_effector(skel)
+
+
+def scale(joints: int, repeats: int) -> None:
+    """Load and first-pose times of skeletons of ``joints`` and ``4 * joints``, and their ratios."""
+    makers = (("BVH chain", chain_bvh, "bvh"), ("BVH End Sites", end_sites_bvh, "bvh"), ("ASF chain", chain_asf, "asf"))
+    print(f"\nskeleton size: {joints} and {4 * joints} joints, median of {repeats}")
+    head = ("load 1x", "load 4x", "ratio", "then 1x", "then 4x", "ratio")
+    print(f"{'':14s} " + " ".join(f"{h:>{6 if h == 'ratio' else 9}s}" for h in head) + "  target")
+    with tempfile.TemporaryDirectory() as tmp:
+        for label, make, ext in makers:
+            load, then = [], []
+            for n in (joints, 4 * joints):
+                path = Path(tmp) / f"{n}.{ext}"
+                path.write_text(make(n))
+                load.append(median_seconds(lambda p=path: load_inputs(str(p), None), repeats))
+                skel = load_inputs(str(path), None).skeleton
+                then.append(median_seconds(lambda s=skel: after_load(s), repeats))
+            r_load, r_then = load[1] / load[0], then[1] / then[0]
+            verdict = "met" if max(r_load, r_then) <= 4.4 else "MISSED"
+            print(
+                f"{label:14s} {load[0]:8.3f}s {load[1]:8.3f}s {r_load:5.2f}x "
+                f"{then[0]:8.3f}s {then[1]:8.3f}s {r_then:5.2f}x  <= ~4x {verdict}"
+            )
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--asf", type=Path, help="skeleton (default: CMU 07 sample, else the bundled humanoid)")
     ap.add_argument("--amc", type=Path, help="motion (default: a synthetic 3261-frame AMC)")
     ap.add_argument("--repeats", type=int, default=15)
+    ap.add_argument("--joints", type=int, default=5000, help="skeleton size of the scale test (and 4x as many)")
+    ap.add_argument("--scale-repeats", type=int, default=3)
     args = ap.parse_args()
     asf = args.asf or (SAMPLES / "cmu_07" / "07-walk.asf")
     if not asf.exists():
@@ -126,6 +170,7 @@ def main() -> None:
     for name, o, b, target in (("load", load_ours, load_base, 0.060), ("fk", fk_ours, fk_base, 0.030)):
         verdict = "met" if o <= target else "MISSED"
         print(f"{name:10s} {o * 1e3:10.1f}ms {b * 1e3:10.1f}ms {b / o:8.1f}x {target * 1e3:6.0f}ms {verdict}")
+    scale(args.joints, args.scale_repeats)
 
 
 if __name__ == "__main__":
