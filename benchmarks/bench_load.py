@@ -16,12 +16,13 @@ many, loaded (``load_inputs``) and then what the commands do first (every
 bone's children, FK of the rest pose, the viewer's default effector), in the
 same run. Target: the 4x larger skeleton costs at most about 4x.
 
-    python benchmarks/bench_load.py [--amc FILE --asf FILE] [--repeats N] [--joints N]
+    python benchmarks/bench_load.py [--amc FILE --asf FILE] [--repeats N] [--joints N] [--scale-only]
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import math
 import sys
 import tempfile
@@ -140,8 +141,17 @@ def main() -> None:
     ap.add_argument("--amc", type=Path, help="motion (default: a synthetic 3261-frame AMC)")
     ap.add_argument("--repeats", type=int, default=15)
     ap.add_argument("--joints", type=int, default=5000, help="skeleton size of the scale test (and 4x as many)")
-    ap.add_argument("--scale-repeats", type=int, default=3)
+    ap.add_argument("--scale-repeats", type=int, default=5)
+    ap.add_argument("--scale-only", action="store_true", help="only the skeleton-size test")
     args = ap.parse_args()
+    if not args.scale_only:
+        motion_benchmark(args)
+    gc.collect()  # the motion benchmark's objects are gone: the collector's passes do not walk them
+    scale(args.joints, args.scale_repeats)
+
+
+def motion_benchmark(args: argparse.Namespace) -> None:
+    """Load and FK of a CMU-sized motion against the baseline."""
     asf = args.asf or (SAMPLES / "cmu_07" / "07-walk.asf")
     if not asf.exists():
         asf = default_skeleton_path()
@@ -170,7 +180,6 @@ def main() -> None:
     for name, o, b, target in (("load", load_ours, load_base, 0.060), ("fk", fk_ours, fk_base, 0.030)):
         verdict = "met" if o <= target else "MISSED"
         print(f"{name:10s} {o * 1e3:10.1f}ms {b * 1e3:10.1f}ms {b / o:8.1f}x {target * 1e3:6.0f}ms {verdict}")
-    scale(args.joints, args.scale_repeats)
 
 
 if __name__ == "__main__":

@@ -235,8 +235,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         args = build_parser().parse_args(argv)
         return int(args.func(args))
     except UsageError as e:
-        command = argv[0] if argv[0] in SUBCOMMANDS else ""
-        print(f"error: {e} (see ik-viewer {command} --help)".replace("  ", " "), file=sys.stderr)
+        command = f"ik-viewer {argv[0]}" if argv[0] in SUBCOMMANDS else "ik-viewer"
+        print(f"error: {e} (see {command} --help)", file=sys.stderr)
         return 2
     except IKViewerError as e:
         print(f"error: {e}", file=sys.stderr)
