@@ -24,8 +24,11 @@ from __future__ import annotations
 import argparse
 import gc
 import math
+import statistics
 import sys
 import tempfile
+import time
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -112,10 +115,23 @@ def after_load(skel: ik_viewer.Skeleton) -> None:
     default_effector(skel)
 
 
+def median_cpu_seconds(fn: Callable[[], object], repeats: int) -> float:
+    """Median CPU time of this process over ``repeats`` calls of ``fn`` after a warm-up and a
+    collection: on a shared machine, wall time moves with the other processes' load."""
+    fn()
+    times = []
+    for _ in range(repeats):
+        gc.collect()
+        t0 = time.process_time()
+        fn()
+        times.append(time.process_time() - t0)
+    return statistics.median(times)
+
+
 def scale(joints: int, repeats: int) -> None:
-    """Load and first-pose times of skeletons of ``joints`` and ``4 * joints``, and their ratios."""
+    """Load and first-pose CPU times of skeletons of ``joints`` and ``4 * joints``, and their ratios."""
     makers = (("BVH chain", chain_bvh, "bvh"), ("BVH End Sites", end_sites_bvh, "bvh"), ("ASF chain", chain_asf, "asf"))
-    print(f"\nskeleton size: {joints} and {4 * joints} joints, median of {repeats}")
+    print(f"\nskeleton size: {joints} and {4 * joints} joints, median CPU seconds of {repeats}")
     head = ("load 1x", "load 4x", "ratio", "then 1x", "then 4x", "ratio")
     print(f"{'':14s} " + " ".join(f"{h:>{6 if h == 'ratio' else 9}s}" for h in head) + "  target")
     with tempfile.TemporaryDirectory() as tmp:
@@ -124,9 +140,9 @@ def scale(joints: int, repeats: int) -> None:
             for n in (joints, 4 * joints):
                 path = Path(tmp) / f"{n}.{ext}"
                 path.write_text(make(n))
-                load.append(median_seconds(lambda p=path: load_inputs(str(p), None), repeats))
+                load.append(median_cpu_seconds(lambda p=path: load_inputs(str(p), None), repeats))
                 skel = load_inputs(str(path), None).skeleton
-                then.append(median_seconds(lambda s=skel: after_load(s), repeats))
+                then.append(median_cpu_seconds(lambda s=skel: after_load(s), repeats))
             r_load, r_then = load[1] / load[0], then[1] / then[0]
             verdict = "met" if max(r_load, r_then) <= 4.4 else "MISSED"
             print(
