@@ -202,6 +202,7 @@ BROKEN = {
     "start a number": (edits(key(start=5)), '"start" must be a string or null'),
     "start of another skeleton": (edits(key(start="Spine")), "bone 'Spine', which the skeleton does not have"),
     "locked text": (edits(key(locked="rhumerus")), '"locked" must be an object'),
+    "locked a list": (edits(key(locked=[])), '"locked" must be an object'),
     "locked dofs text": (edits(key(locked={"rhumerus": "rx"})), "the locked DOFs of 'rhumerus' must be a list"),
     "locked dof unknown": (edits(key(locked={"rhumerus": ["tx"]})), "bone 'rhumerus' has no dof 'tx'"),
     "falloff unknown": (edits(key(falloff="steep")), "falloff must be one of"),

@@ -410,7 +410,8 @@ def _key_pose_from_json(o: dict[str, Any], skeleton: Skeleton, motion: Motion) -
     start = _text(o, "start", None, null=True)
     if start is not None:
         _bone(skeleton, "start", start)
-    locked = o.get("locked") or {}
+    locked = o.get("locked")
+    locked = {} if locked is None else locked
     if not isinstance(locked, dict):
         raise IKViewerError(f'"locked" must be an object of bone: [dof, ...], got {_show(locked)}')
     for bone, dofs in locked.items():
