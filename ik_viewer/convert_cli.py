@@ -70,7 +70,7 @@ def run_convert(args: argparse.Namespace) -> int:
     if inputs.motion is not None:
         motion = inputs.motion
     elif inputs.is_bvh:  # a BVH file without frames
-        motion = Motion(np.zeros((0, skel.n_dofs)), np.zeros(0, dtype=np.int64))
+        motion = Motion(np.zeros((0, skel.n_dofs)), np.zeros(0, dtype=np.int64), frame_time=inputs.frame_time)
     else:
         motion = skel.rest_pose()
     out = Path(args.out)

@@ -55,6 +55,8 @@ class Inputs:
             a BVH file with ``Frames: 0`` is its skeleton alone (``motion`` is ``None``, the
             rest pose is shown); ``fk``, ``solve``, ``render`` and the viewer say so, and the
             edit commands refuse it (:meth:`require_motion`).
+        frame_time: Such a file's ``Frame Time`` (seconds, as written), kept for a re-write;
+            else ``None`` (a motion has its own).
     """
 
     skeleton: Skeleton
@@ -62,6 +64,7 @@ class Inputs:
     skeleton_path: str
     motion_path: str | None
     warning: str | None = None
+    frame_time: float | None = None
 
     def require_motion(self) -> Motion:
         """The motion, for the commands that edit one.
@@ -125,7 +128,7 @@ def load_inputs(skeleton_path: str | None, motion_path: str | None, *, default_m
         bvh_skel, bvh_motion = load_bvh(skeleton_path)
         if len(bvh_motion) == 0:  # a skeleton without motion: FK and IK start from the rest pose
             warning = f"{skeleton_path}: the motion has no frames (Frames: 0); using the rest pose"
-            return Inputs(bvh_skel, None, skeleton_path, skeleton_path, warning)
+            return Inputs(bvh_skel, None, skeleton_path, skeleton_path, warning, bvh_motion.frame_time)
         return Inputs(bvh_skel, bvh_motion, skeleton_path, skeleton_path)
     if motion_path is not None and is_bvh_path(motion_path):
         raise IKViewerError(f"{motion_path}: a BVH file holds its own skeleton; give it alone, without an ASF")

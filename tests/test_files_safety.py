@@ -627,7 +627,8 @@ def test_convert_of_a_bvh_without_frames(capsys, tmp_path):
     out = tmp_path / "o.bvh"
     code, _, _ = run(capsys, "convert", str(src), "--out", str(out))
     motion = load_bvh(out)[1]
-    assert code == 0 and (motion is None or len(motion) == 0)
+    assert code == 0 and len(motion) == 0
+    assert motion.frame_time == 0.04  # the file's own Frame Time, as written
 
 
 def test_write_acclaim_refuses_a_motion_without_frames(tmp_path):

@@ -254,6 +254,9 @@ def test_a_good_edits_file_still_loads(tmp_path: Path, skate) -> None:  # type: 
         edit.ops[0].frame == 100 and edit.ops[0].window == (10, 10) and edit.ops[0].locked == (("rhumerus", ("rx",)),)
     )
 
+    path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())  # with a byte order mark, as every reader takes
+    assert MotionEdit.load(path, *skate).ops == edit.ops
+
 
 @pytest.fixture
 def clip(tmp_path: Path) -> tuple[Path, Path]:

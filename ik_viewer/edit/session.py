@@ -233,7 +233,7 @@ class MotionEdit:
         """
         p = str(path)
         try:
-            text = Path(path).read_text(encoding="utf-8")
+            text = Path(path).read_text(encoding="utf-8-sig")  # a byte order mark is allowed, as everywhere
         except OSError as e:
             raise IKViewerError(f"cannot read {p}: {e.strerror or e}") from None
         except UnicodeDecodeError:
