@@ -17,7 +17,8 @@ from samples import humanoid
 from ik_viewer import IKSettings, Pose, build_chain, forward_kinematics, solve_ik
 from ik_viewer.errors import SettingsError
 from ik_viewer.ik import solve_ik_batch
-from ik_viewer.ik.backends import CHOLESKY_LANES, lane_solve
+from ik_viewer.ik.backends import CHOLESKY_LANES, FloatBackend, LaneBackend, _FloatEval, dls_step, lane_solve
+from ik_viewer.ik.loop import CONVERGED, iterate
 
 SKEL = humanoid()
 CHAINS = [("rfingers", "lowerback"), ("lfingers", None), ("head", "lowerback"), ("ltoes", "lfemur"), ("rtoes", None)]
@@ -206,3 +207,77 @@ def test_lane_evaluator_is_the_kernel_over_lanes(effectors, start, root_translat
         np.testing.assert_allclose(P[i], p, rtol=0, atol=1e-12)
         np.testing.assert_allclose(J[i], chain.dense_jacobian(jac), rtol=0, atol=1e-12)
         np.testing.assert_allclose(evaluate.base_frames()[i], base, rtol=0, atol=1e-12)
+
+
+# --------------------------------------------------------------------------- singular systems
+
+# Two effectors that are the same point: J's rows repeat, so JJᵀ is singular to the last bit
+# (integer entries), and λ² of 1e-26 is lost against its diagonal: without the damping floor
+# numpy's solve raised LinAlgError: Singular matrix.
+J_ONE = np.array([[1.0, 2.0, 0.0, 1.0], [0.0, 1.0, 3.0, 0.0], [2.0, 0.0, 1.0, 1.0]])
+J_TWICE = np.vstack([J_ONE, J_ONE])
+TINY = 1e-13
+
+
+def linear_lanes(q: np.ndarray, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """A linear chain ``p = J q`` over lanes (the lane evaluator's signature)."""
+    return q @ J_TWICE.T, np.broadcast_to(J_TWICE, (len(q), *J_TWICE.shape)).copy()
+
+
+def test_dls_step_of_a_singular_system_is_a_finite_damped_step():
+    e = J_TWICE @ np.array([0.3, -0.2, 0.1, 0.4])  # reachable: in J's range
+    A = J_TWICE @ J_TWICE.T
+    assert A[0, 0] + TINY * TINY == A[0, 0]  # λ² is lost: the undamped system is singular in floats
+    d = dls_step(J_TWICE, e, TINY)
+    assert np.all(np.isfinite(d))
+    np.testing.assert_allclose(J_TWICE @ d, e, rtol=0, atol=1e-9)  # the least-squares step
+    np.testing.assert_allclose(d, np.linalg.pinv(J_TWICE) @ e, rtol=0, atol=1e-9)  # of least norm
+    # An ordinary λ: the floor does not touch the step, to the last bit.
+    ordinary = J_TWICE.T @ np.linalg.solve(A + 0.09 * np.eye(6), e)
+    assert np.array_equal(dls_step(J_TWICE, e, 0.3), ordinary)
+
+
+def test_float_backend_six_rows_of_a_singular_system_step_or_report():
+    """The float backend's 6-row (position and orientation) system: numpy's solve, floored too."""
+    rows = [list(r) for r in J_TWICE]
+    e = (J_TWICE @ np.array([0.3, -0.2, 0.1, 0.4])).tolist()
+    backend = FloatBackend(lambda *a: None, (), [], [], None, None)
+    ev = _FloatEval([0.0] * 4, [0.0] * 12, rows, e, 1.0, 1.0)
+    d, ok = backend.update(ev, TINY, 0.0, None)
+    assert ok and d is not None
+    np.testing.assert_allclose(J_TWICE @ np.array(d), e, rtol=0, atol=1e-9)
+
+
+@pytest.mark.parametrize("lanes", [CHOLESKY_LANES - 1, CHOLESKY_LANES + 16])
+def test_singular_lanes_take_a_damped_step_and_converge(lanes):
+    """Lanes whose JJᵀ + λ²I is singular in floating point (λ negligible: a tiny damping), lane by
+    lane (numpy's solve) and factored over the lanes (Cholesky, then its fallback): no exception,
+    each lane a damped step, and the linear problem is solved in one iteration."""
+    rng = np.random.default_rng(5)
+    q_goal = rng.uniform(-0.2, 0.2, (lanes, 4))  # steps within max_joint_step
+    goal = (q_goal @ J_TWICE.T).reshape(lanes, 2, 3)
+    backend = LaneBackend(linear_lanes, 4, goal, None, None, "dls", 1.0)
+    cfg = IKSettings(damping=1e-14)
+    run = iterate(
+        backend,
+        np.zeros((lanes, 4)),
+        cfg,
+        budget=np.full(lanes, 10),
+        reach=10.0,
+        sqrt_sum_w=np.sqrt(2.0),
+        lam_cap=np.full(lanes, np.inf),
+        bias_on=np.zeros(lanes, dtype=bool),
+    )
+    assert np.all(np.asarray(run.reason) == CONVERGED)
+    assert len(run.trace) == 1 and np.all(np.asarray(run.ev.err) < 1e-9)
+
+
+def test_lane_solve_of_a_singular_system_is_the_least_squares_solution():
+    A = np.broadcast_to(J_TWICE @ J_TWICE.T, (CHOLESKY_LANES, 6, 6)).copy()
+    b = np.broadcast_to(J_TWICE @ np.array([0.3, -0.2, 0.1, 0.4]), (CHOLESKY_LANES, 6)).copy()
+    for n in (1, CHOLESKY_LANES):  # LAPACK's solve, then the factorisation
+        x = lane_solve(A[:n], b[:n])
+        np.testing.assert_allclose(x @ A[0], b[:n], rtol=0, atol=1e-9)
+    A[1, 0, 0] = np.nan
+    x = lane_solve(A, b)
+    assert np.isnan(x[1]).all() and np.isfinite(np.delete(x, 1, axis=0)).all()

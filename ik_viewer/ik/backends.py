@@ -62,10 +62,28 @@ def pinv_step(J: Array, e: Array) -> Array | None:
     return J.T @ np.linalg.solve(A, e)
 
 
+#: ``dls``'s ``λ²`` is at least this fraction of the mean diagonal of ``JJᵀ``. A ``λ`` negligible
+#: against ``JJᵀ`` (a lane at its target, ``|e|`` ~ 1e-12, still solved with the live ones; a
+#: tiny ``damping``) left a rank-deficient ``JJᵀ + λ²I`` singular in floating point, and its
+#: solve raised. With the floor the system is positive definite with room to spare (its
+#: condition number at most ``m/SINGULAR_DAMPING``): a singular solve is a damped step. The
+#: floor is a continuous ``max``, far below ``λ`` in an ordinary solve (``λ = damping·|e|``,
+#: ``|e| >= epsilon``), where the step is the same to the last bit.
+SINGULAR_DAMPING = 1e-12
+
+
+def dls_damping(lam: float, diagonal_sum: float, m: int) -> float:
+    """``λ²`` for a system ``JJᵀ`` of ``m`` rows whose diagonal sums to ``diagonal_sum``,
+    floored at :data:`SINGULAR_DAMPING` of its mean diagonal."""
+    return max(lam * lam, SINGULAR_DAMPING * diagonal_sum / m) if m else lam * lam
+
+
 def dls_step(J: Array, e: Array, lam: float) -> Array:
-    """``Jᵀ(JJᵀ + λ²I)⁻¹ e`` (``λ > 0``)."""
+    """``Jᵀ(JJᵀ + λ²I)⁻¹ e`` (``λ > 0``, ``λ²`` floored by :func:`dls_damping`: a
+    rank-deficient ``J`` with a negligible ``λ`` gives a finite damped step)."""
     A = J @ J.T
-    A.flat[:: A.shape[0] + 1] += lam * lam
+    diagonal = A.flat[:: A.shape[0] + 1]
+    A.flat[:: A.shape[0] + 1] = diagonal + dls_damping(lam, float(diagonal.sum()), A.shape[0])
     return J.T @ np.linalg.solve(A, e)
 
 
@@ -153,11 +171,17 @@ def lane_solve(A: Array, b: Array) -> Array:
     For many lanes, a Cholesky factorisation vectorised over the lanes (the lane axis
     last, one step per column): numpy's batched ``solve`` runs one LAPACK call per
     small matrix, which costs more. A lane whose factorisation breaks down (not
-    positive definite in floating point) is solved by ``numpy.linalg.solve``.
+    positive definite in floating point) is solved by the pseudo-inverse (the
+    minimum-norm least-squares solution: a singular system has a defined one, and
+    a regular indefinite one its inverse's); a lane with a non-finite entry gets
+    NaN. The solver's systems are floored (:func:`dls_damping`) and never break down.
     """
     L, m = b.shape
     if L < CHOLESKY_LANES:
-        return np.asarray(np.linalg.solve(A, b[..., None])[..., 0], dtype=np.float64)
+        try:
+            return np.asarray(np.linalg.solve(A, b[..., None])[..., 0], dtype=np.float64)
+        except np.linalg.LinAlgError:  # a lane singular to the last bit
+            return _pinv_solve(A, b, np.ones(L, dtype=bool))
     # Right-looking: column j of the factor, then the rank-one update of the trailing
     # block's lower triangle in place, row by row (long vector operations into one
     # scratch array, no reductions over a middle axis); the forward substitution rides
@@ -186,7 +210,16 @@ def lane_solve(A: Array, b: Array) -> Array:
     bad = ~np.all(np.isfinite(out), axis=1)
     if bad.any():
         out = out.copy()
-        out[bad] = np.linalg.solve(A[bad], b[bad][..., None])[..., 0]
+        out[bad] = _pinv_solve(A[bad], b[bad], np.ones(int(bad.sum()), dtype=bool))
+    return out
+
+
+def _pinv_solve(A: Array, b: Array, lanes: NDArray[np.bool_]) -> Array:
+    """``A⁺b`` per lane (symmetric ``A``, by its eigenvalues), NaN for a lane with a non-finite entry."""
+    out = np.full(b.shape, np.nan)
+    finite = np.all(np.isfinite(A.reshape(len(A), -1)), axis=1) & np.all(np.isfinite(b), axis=1) & lanes
+    if finite.any():
+        out[finite] = (np.linalg.pinv(A[finite], hermitian=True) @ b[finite][..., None])[..., 0]
     return out
 
 
@@ -219,8 +252,10 @@ def _solve_normal(
         J = np.array(rows)
         Js = J if winv_array is None else J * winv_array
         A = Js @ J.T
-        A.flat[:: A.shape[0] + 1] += lam2
-        # λ > 0: A's eigenvalues are at least λ², it is regular
+        diagonal = A.flat[:: A.shape[0] + 1]
+        if lam2 > 0.0:  # floored (dls_damping): A is regular, a singular J gives a damped step
+            lam2 = max(lam2, SINGULAR_DAMPING * float(diagonal.sum()) / A.shape[0])
+        A.flat[:: A.shape[0] + 1] = diagonal + lam2
         if lam2 <= 0.0 and not np.linalg.det(A) > 1e-12 * float(np.trace(A)) ** A.shape[0]:
             return None
         return (np.linalg.solve(A, np.array(r)) @ Js).tolist()
@@ -670,12 +705,18 @@ class LaneBackend(_NumpyProblems):
                 rb = rb - np.einsum("lmn,ln->lm", Jb, z if every else z[batched])
             Jbs = Jb if self.sc is None else Jb * self.sc
             A = Jbs @ Jbs.transpose(0, 2, 1)
-            diagonal = A.reshape(A.shape[0], -1)[:, :: A.shape[1] + 1]  # a view: + λ² on the diagonal only
-            diagonal += ((lam if every else lam[batched]) ** 2)[:, None]
+            m = A.shape[1]
+            diagonal = A.reshape(A.shape[0], -1)[:, :: m + 1]  # a view: + λ² on the diagonal only
+            lam2 = np.maximum((lam if every else lam[batched]) ** 2, SINGULAR_DAMPING / m * diagonal.sum(axis=1))
+            diagonal += lam2[:, None]  # floored as in dls_damping
             y = lane_solve(A, rb)
             db = np.einsum("lmn,lm->ln", Jbs, y)
             if self.sc is not None:
                 db = db * self.sc
+            finite = np.all(np.isfinite(db), axis=1)
+            if not finite.all():  # a system with a non-finite entry: no update (singular)
+                db = np.where(finite[:, None], db, 0.0)
+                ok[np.flatnonzero(batched)[~finite]] = False
             if every:
                 d = db
             else:
