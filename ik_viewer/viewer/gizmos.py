@@ -9,8 +9,10 @@
   manipulator): click a face, an edge or a corner to look from there.
 
 A gizmo drag is one undo step (``BeginDrag`` at the press, ``EndDrag`` at the
-release). The window asks :attr:`Gizmos.wants_mouse` before it gives a press to
-the scene, so a press on a gizmo never also orbits the camera.
+release), also when it holds still for a while: ImGuizmo's ``is_using()`` is read
+inside each gizmo's id (after ``pop_id()`` it is always False). The window asks
+:attr:`Gizmos.wants_mouse` before it gives a press to the scene, so a press on a
+gizmo never also orbits the camera.
 """
 
 from __future__ import annotations
@@ -71,7 +73,7 @@ class Gizmos:
         cam = state.camera
         view = _m16(cam.view_matrix())
         proj = _m16(cam.projection_matrix(viewport.aspect))
-        changed = hover = False
+        changed = hover = using = False
         goal = state.orientations.get(state.end_bone)
         if state.gizmo == "move":
             frame = np.eye(3) if goal is None else goal
@@ -80,6 +82,7 @@ class Gizmos:
             changed = gizmo.manipulate(view, proj, gizmo.OPERATION.translate, gizmo.MODE.world, obj)
             # Hover asked per operation (the plain is_over() says False here), before the next gizmo's.
             hover = bool(gizmo.is_over(gizmo.OPERATION.translate))
+            using = bool(gizmo.is_using())  # inside the gizmo's id: after pop_id() it is always False
             gizmo.pop_id()
             if changed:
                 shown = state.target * state.scale
@@ -93,6 +96,7 @@ class Gizmos:
                 gizmo.push_id("goal")
                 turned = gizmo.manipulate(view, proj, gizmo.OPERATION.rotate, gizmo.MODE.local, ring)
                 hover = hover or bool(gizmo.is_over(gizmo.OPERATION.rotate))
+                using = using or bool(gizmo.is_using())
                 gizmo.pop_id()
                 if turned:
                     U, _, Vt = np.linalg.svd(_mat(ring)[:3, :3])  # the nearest rotation to float32's
@@ -106,12 +110,15 @@ class Gizmos:
             gizmo.push_id("rotate")
             changed = gizmo.manipulate(view, proj, gizmo.OPERATION.rotate, gizmo.MODE.local, obj)
             hover = bool(gizmo.is_over(gizmo.OPERATION.rotate))
+            using = bool(gizmo.is_using())
             gizmo.pop_id()
             if changed:
                 R_new = _mat(obj)[:3, :3]
                 w = rotation_log(R_new @ frame_world.T)
                 out.append(it.RotateBone(b.name, (float(w[0]), float(w[1]), float(w[2]))))
-        using = changed or bool(gizmo.is_using())  # a move can come a frame before is_using() says so
+        # A move can come a frame before is_using() says so; a drag that holds still changes
+        # nothing for a frame, and is_using() (read inside each gizmo's id) keeps it one drag.
+        using = changed or using
         if using and not self._using:
             out.insert(0, it.BeginDrag())
         elif self._using and not using:

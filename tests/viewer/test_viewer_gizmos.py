@@ -215,3 +215,83 @@ def test_dragging_the_view_cube_turns_the_camera(gui, tmp_path) -> None:  # type
     assert any(isinstance(i, it.SetViewAngles) for i in h.sent)
     assert h.c.state.camera.yaw != pytest.approx(yaw0, abs=0.05)
     assert h.c.state.camera.pitch == pytest.approx(pitch0, abs=0.05)  # a sideways drag: about the vertical
+
+
+def ring_handle(h: GizmoHarness) -> tuple[float, float]:
+    """A pixel on one of the rotate gizmo's rings (about the effector bone's start)."""
+    from imgui_bundle import imgui, imguizmo
+
+    s = h.c.state
+    c0 = s.camera.project(s.frames.start_world[s.skeleton.index(s.end_bone)] * s.scale, VP)[:2]
+    io = imgui.get_io()
+    for angle in np.linspace(0.3, 2 * math.pi + 0.3, 12, endpoint=False):
+        d = np.array([math.cos(angle), math.sin(angle)])
+        for r in range(10, 200, 2):
+            x, y = c0 + d * r
+            io.add_mouse_pos_event(float(x), float(y))
+            h.frame()
+            if imguizmo.im_guizmo.is_over(imguizmo.im_guizmo.OPERATION.rotate):
+                return float(x), float(y)
+    pytest.fail("no pixel of the rotate gizmo's rings found")
+
+
+class StillIsNoChange:
+    """ImGuizmo as on the machines where the move gizmo's float32 arithmetic leaves no residue:
+    ``manipulate`` reports no change in a frame the mouse did not move (the rotate gizmo does
+    that everywhere; the translate gizmo here reports a rounding-level move every frame)."""
+
+    def __init__(self, inner) -> None:  # type: ignore[no-untyped-def]
+        self._inner = inner
+
+    def __getattr__(self, name: str):  # type: ignore[no-untyped-def]
+        return getattr(self._inner, name)
+
+    def manipulate(self, *args):  # type: ignore[no-untyped-def]
+        from imgui_bundle import imgui
+
+        changed = self._inner.manipulate(*args)
+        d = imgui.get_io().mouse_delta
+        return changed and (d.x != 0.0 or d.y != 0.0)
+
+
+@pytest.mark.parametrize("mode", ["move", "rotate"])
+def test_a_gizmo_drag_that_holds_still_is_one_undo_step(gui, tmp_path, monkeypatch, mode) -> None:  # type: ignore[no-untyped-def]
+    """Press, move, hold still for 3 frames, move again, release: one drag, one undo step
+    (ImGuizmo's is_using() is read inside the gizmo's id; after pop_id() it is always False,
+    and a frame without a change ended the drag and the next move began another)."""
+    from imgui_bundle import imgui, imguizmo
+
+    from ik_viewer.viewer import gizmos
+
+    monkeypatch.setattr(gizmos, "gizmo", StillIsNoChange(gizmos.gizmo))
+    h = GizmoHarness(make(), tmp_path / "probe.json")
+    h.frame()
+    h.frame()
+    h.click(f"chain.gizmo.{mode}")
+    assert h.c.state.gizmo == mode
+    start_target, start_pose = h.c.state.target.copy(), h.c.state.pose.values.copy()
+    if mode == "move":
+        x, y = axis_handle(h, np.array([1.0, 0.0, 0.0]), imguizmo.im_guizmo.OPERATION.translate_x)
+    else:
+        x, y = ring_handle(h)
+    h.sent.clear()
+    io = imgui.get_io()
+    io.add_mouse_button_event(0, True)
+    h.frame()
+    path = [(x + 6 * k, y + 4 * k) for k in range(1, 5)] + [(x + 24, y + 16)] * 3
+    path += [(x + 24 + 6 * k, y + 16 + 4 * k) for k in range(1, 5)]
+    for px, py in path:
+        io.add_mouse_pos_event(px, py)
+        h.frame()
+    io.add_mouse_button_event(0, False)
+    h.frame()
+    h.frame()
+    change = it.SetTarget if mode == "move" else it.RotateBone
+    kinds = [type(i).__name__ for i in h.sent if isinstance(i, it.BeginDrag | it.EndDrag | change)]
+    assert kinds.count("BeginDrag") == 1 and kinds.count("EndDrag") == 1, kinds
+    assert kinds[0] == "BeginDrag" and kinds[-1] == "EndDrag" and len(kinds) > 2
+    assert h.c.state.undo_depth == 1
+    assert not np.array_equal(h.c.state.pose.values, start_pose) or not np.array_equal(h.c.state.target, start_target)
+    h.c.apply(it.Undo())
+    np.testing.assert_array_equal(h.c.state.target, start_target)
+    np.testing.assert_array_equal(h.c.state.pose.values, start_pose)
