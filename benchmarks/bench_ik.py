@@ -147,6 +147,8 @@ def bench_reach(skel: Skeleton, n: int, n_ikpy: int, rng: np.random.Generator) -
     targets = [forward_kinematics(skel, random_chain_pose(skel, chain, rng))[eff] for _ in range(n)]
     rest = skel.rest_pose()
     times, ok, first_stalled, recovered, iters = [], 0, 0, 0, []
+    flexible = IKSettings(spine_stiffness=1.0)
+    times_1, iters_1 = [], []
     for t in targets:
         t0 = time.perf_counter()
         r = solve_ik(skel, rest, {"rfingers": t}, start="lowerback", epsilon=1e-3)
@@ -156,6 +158,11 @@ def bench_reach(skel: Skeleton, n: int, n_ikpy: int, rng: np.random.Generator) -
         if r.restarts:
             first_stalled += 1
             recovered += r.converged
+        # The same solve with a spine as flexible as the arm, interleaved: the stiffness's cost.
+        t0 = time.perf_counter()
+        r1 = solve_ik(skel, rest, {"rfingers": t}, start="lowerback", epsilon=1e-3, settings=flexible)
+        times_1.append(time.perf_counter() - t0)
+        iters_1.append(r1.iterations)
     ours = ms(times)
     print(
         f"  ik-viewer dls: {n} targets, {len(chain.dofs)} DOFs: success {100 * ok / n:.1f} %, "
@@ -163,6 +170,15 @@ def bench_reach(skel: Skeleton, n: int, n_ikpy: int, rng: np.random.Generator) -
         f"median iterations {statistics.median(iters):g}"
     )
     print(f"  stalled on the first attempt: {first_stalled}, recovered by re-seeding: {recovered}")
+    flex = ms(times_1)
+    stiff_ratio = ours / flex
+    verdict = check("(a) reach", "stiff spine / spine_stiffness=1 (median)", stiff_ratio, 1.15, "<=", "x")
+    print(
+        f"  default spine_stiffness={IKSettings().spine_stiffness:g}: median {ours:.3f} ms, "
+        f"mean {np.mean(iters):.2f} iterations; spine_stiffness=1: median {flex:.3f} ms, "
+        f"mean {np.mean(iters_1):.2f} iterations; ratio {stiff_ratio:.3f}x "
+        f"(target <= 1.15x: {verdict})"
+    )
     print(
         f"  target: success >= 99.5 % {check('(a) reach', 'success', 100 * ok / n, 99.5, '>=', '%')}, "
         f"median <= 0.3 ms {check('(a) reach', 'median per solve', ours, 0.3, '<=', 'ms')}"

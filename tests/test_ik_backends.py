@@ -58,8 +58,8 @@ def assert_same(a, b) -> None:
 
 
 # derandomize: the same 120 problems in every run. The python and numpy evaluators round
-# differently in the last bit; over the longest solves (the stiff spine's two attempts, then a
-# re-seed, 80+ iterations of pinv) that can grow past 1e-9 of the error, so a freshly drawn
+# differently in the last bit; over the longest solves (the stiff spine's worse-conditioned
+# columns, then a re-seed, 80+ iterations of pinv) that can grow past 1e-9 of the error, so a freshly drawn
 # problem now and then makes CI red for rounding, not for a rule the backends disagree on.
 @pytest.mark.slow
 @settings(max_examples=120, deadline=None, suppress_health_check=[HealthCheck.too_slow], derandomize=True)
@@ -132,9 +132,8 @@ def test_many_lanes_factor_their_systems_and_still_solve_each_problem_as_alone()
         "lfingers": np.array([g[SKEL.index("lfingers")] for g in goals]),
         "rfingers": np.array([g[SKEL.index("rfingers")] * (3.0 if i % 4 == 0 else 1.0) for i, g in enumerate(goals)]),
     }
-    # spine_stiffness=1: one attempt per lane. With the stiff spine's arm-first attempts the
-    # stiffness-weighted systems are worse conditioned, and on a stalled, unreachable lane the
-    # factored solve's rounding (not LAPACK's) grows to ~1e-5 rad over 50 iterations.
+    # spine_stiffness=1: the stiffness-weighted systems are worse conditioned, and on a stalled,
+    # unreachable lane the factored solve's rounding (not LAPACK's) grew to ~1e-5 rad over 50 iterations.
     cfg = IKSettings(limit_bias=0.0, spine_stiffness=1.0)
     batch = solve_ik_batch(SKEL, poses, targets, weights={"lfingers": 2.0}, settings=cfg)
     for i, r in enumerate(batch):

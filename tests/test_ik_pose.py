@@ -258,10 +258,10 @@ def drag_needing_the_spine(skel, seed, n=60):
 
 
 @pytest.mark.parametrize("seed", [0, 2])
-def test_a_drag_that_needs_the_spine_hands_over_early_and_lanes_agree(seed):
-    """Each step is a small move (the linear range): an arm at its limits that cannot halve
-    the error in an iteration hands over to the full chain, so a step costs a few
-    iterations, not the arm's creeping; the batched lanes make the same decisions."""
+def test_a_drag_that_needs_the_spine_takes_a_few_iterations_a_step_and_lanes_agree(seed):
+    """Each step is a small move: where the arm is at its limits the weighted solve moves
+    the stiff spine at once (no arm creeping along its limits first), so a step costs a few
+    iterations; the batched lanes solve each step as it is solved alone."""
     steps = drag_needing_the_spine(SKEL, seed)
     assert all(r.converged for _, _, r in steps)
     assert max(r.iterations for _, _, r in steps) <= 4
@@ -271,6 +271,57 @@ def test_a_drag_that_needs_the_spine_hands_over_early_and_lanes_agree(seed):
     for (_, _, alone), lane in zip(steps, batch, strict=True):
         assert (lane.iterations, lane.reason) == (alone.iterations, alone.reason)
         assert np.abs(lane.pose.values - alone.pose.values).max() < 1e-8
+
+
+def reach_problems(n=60):
+    """Reach solves from the rest pose, ``lowerback`` -> ``rfingers`` (as in ``bench_ik.py``):
+    targets read off random poses of the whole chain, so most of them need the spine."""
+    rng = np.random.default_rng(2024)
+    return [frame_of(SKEL, random_chain_pose(SKEL, "rfingers", "lowerback", rng), "rfingers")[0] for _ in range(n)]
+
+
+def test_stiffness_is_one_weighted_solve(monkeypatch):
+    """One run of the loop per solve and per batch (no arm-first attempt, no hand-over),
+    and the stiff spine still moves less than with spine_stiffness=1."""
+    import ik_viewer.ik.solver as solver
+
+    runs = []
+    inner = solver.iterate
+
+    def counted(*args, **kwargs):
+        runs.append(args[0])
+        return inner(*args, **kwargs)
+
+    monkeypatch.setattr(solver, "iterate", counted)
+    targets = reach_problems(8)
+    spine = [j for b in ("lowerback", "upperback", "thorax") for j in range(SKEL.n_dofs)[SKEL.bone(b).dof_slice]]
+    moved = {}
+    for k in (1.0, IKSettings().spine_stiffness):
+        total = 0.0
+        for t in targets:
+            runs.clear()
+            r = solve_ik(SKEL, SKEL.rest_pose(), {"rfingers": t}, start="lowerback", restarts=0, spine_stiffness=k)
+            assert r.converged and len(runs) == 1
+            total += np.abs(r.pose.values[spine] - SKEL.rest_pose().values[spine]).sum()
+        moved[k] = total
+    assert moved[IKSettings().spine_stiffness] < 0.5 * moved[1.0]
+    runs.clear()
+    solve_ik_batch(SKEL, np.tile(SKEL.rest_pose().values, (8, 1)), {"rfingers": np.array(targets)}, start="lowerback")
+    assert len(runs) == 1
+
+
+def test_a_reach_with_the_stiff_spine_takes_no_more_iterations_than_without():
+    """The issue's cost: the default reach solve costs at most 1.15x the same solve with
+    spine_stiffness=1 (here in iterations, which do not depend on the machine's load; the arm-first
+    attempt and its hand-over took 9 against 4.8)."""
+    targets = reach_problems()
+    iterations = {}
+    for k in (1.0, IKSettings().spine_stiffness):
+        rest = SKEL.rest_pose()
+        results = [solve_ik(SKEL, rest, {"rfingers": t}, start="lowerback", spine_stiffness=k) for t in targets]
+        assert all(r.converged for r in results)
+        iterations[k] = np.mean([r.iterations for r in results])
+    assert iterations[IKSettings().spine_stiffness] <= 1.15 * iterations[1.0], iterations
 
 
 def raised_hand_spine_deg(skel, motion, frames, settings=None):

@@ -242,40 +242,35 @@ def _inverse3(A: Sequence[Sequence[float]]) -> list[list[float]] | None:
     return [[c00 / det, c01 / det, c02 / det], [c01 / det, c11 / det, c12 / det], [c02 / det, c12 / det, c22 / det]]
 
 
-def _solve_normal(
-    rows: list[list[float]], r: list[float], lam2: float, winv: list[float] | None, winv_array: Array | None
-) -> list[float] | None:
-    """``W⁻¹Jᵀ(JW⁻¹Jᵀ + λ²I)⁻¹r`` for 3 rows (Python floats, the adjugate) or 6
+def _solve_normal(rows: list[list[float]], r: list[float], lam2: float) -> list[float] | None:
+    """``Jᵀ(JJᵀ + λ²I)⁻¹r`` for 3 rows (Python floats, the adjugate) or 6
     (position and orientation: numpy, cheaper at that size than 21 Python dot
     products); None when the system is singular (only possible with ``λ = 0``)."""
     if len(rows) != 3:
         J = np.array(rows)
-        Js = J if winv_array is None else J * winv_array
-        A = Js @ J.T
+        A = J @ J.T
         diagonal = A.flat[:: A.shape[0] + 1]
         if lam2 > 0.0:  # floored (dls_damping): A is regular, a singular J gives a damped step
             lam2 = max(lam2, SINGULAR_DAMPING * float(diagonal.sum()) / A.shape[0])
         A.flat[:: A.shape[0] + 1] = diagonal + lam2
         if lam2 <= 0.0 and not np.linalg.det(A) > 1e-12 * float(np.trace(A)) ** A.shape[0]:
             return None
-        return (np.linalg.solve(A, np.array(r)) @ Js).tolist()
-    scaled = rows if winv is None else [list(map(mul, row, winv)) for row in rows]  # J W⁻¹
+        return (np.linalg.solve(A, np.array(r)) @ J).tolist()
     jx, jy, jz = rows
-    sx, sy, sz = scaled
     A3 = [
-        [sum(map(mul, sx, jx)) + lam2, sum(map(mul, sx, jy)), sum(map(mul, sx, jz))],
-        [0.0, sum(map(mul, sy, jy)) + lam2, sum(map(mul, sy, jz))],
-        [0.0, 0.0, sum(map(mul, sz, jz)) + lam2],
+        [sum(map(mul, jx, jx)) + lam2, sum(map(mul, jx, jy)), sum(map(mul, jx, jz))],
+        [0.0, sum(map(mul, jy, jy)) + lam2, sum(map(mul, jy, jz))],
+        [0.0, 0.0, sum(map(mul, jz, jz)) + lam2],
     ]
     inv = _inverse3(A3)
     if inv is None:
         return None
     y0, y1, y2 = (sum(map(mul, row, r)) for row in inv)
-    return [x * y0 + v * y1 + w * y2 for x, v, w in zip(sx, sy, sz, strict=True)]
+    return [x * y0 + v * y1 + w * y2 for x, v, w in zip(jx, jy, jz, strict=True)]
 
 
 class _FloatEval:
-    __slots__ = ("e", "err", "merit", "p", "q", "rows", "sec", "wmax")
+    __slots__ = ("e", "err", "merit", "p", "q", "rows", "scaled", "sec", "wmax")
 
     def __init__(
         self, q: list[float], p: Sequence[float], rows: list[list[float]], e: list[float], err: float, merit: float
@@ -283,6 +278,13 @@ class _FloatEval:
         self.q, self.p, self.rows, self.e, self.err, self.merit = q, p, rows, e, err, merit
         self.wmax = err
         self.sec = 0.0
+        self.scaled: list[list[float]] | None = None  # the rows times the column scales, once per evaluation
+
+    def scaled_rows(self, sc: list[float]) -> list[list[float]]:
+        """The rows times ``sc`` (``J·S``), computed on the first update that needs them."""
+        if self.scaled is None:
+            self.scaled = [list(map(mul, row, sc)) for row in self.rows]
+        return self.scaled
 
 
 class FloatBackend:
@@ -291,9 +293,11 @@ class FloatBackend:
     The effector has a position target, an orientation target or both: 3 or 6
     rows. With stiffness, the update is the weighted damped least squares
     ``W⁻¹Jᵀ(JW⁻¹Jᵀ + λ²I)⁻¹r`` (``W`` the diagonal of the stiffnesses) and the
-    mid-range pull is ``W⁻¹z``. ``(JW⁻¹Jᵀ + λ²I)`` is 3x3 and inverted by its
-    adjugate (6x6 with an orientation: numpy, :func:`_solve_normal`); a
-    singular one (only possible with ``λ = 0``) means no update.
+    mid-range pull is ``W⁻¹z``, solved as :func:`weighted_step` solves it: in the
+    scaled columns ``J·S`` (``S = W^-1/2``), the step scaled back by ``S``.
+    ``(JSSJᵀ + λ²I)`` is 3x3 and inverted by its adjugate (6x6 with an
+    orientation: numpy, :func:`_solve_normal`); a singular one (only possible
+    with ``λ = 0``) means no update.
     """
 
     ops = SCALAR_OPS
@@ -326,8 +330,7 @@ class FloatBackend:
         self.n_columns = len(self.lo)  # only read by the active set, which needs limits
         self.R_target = None if R_world_target is None else tuple(R_world_target)
         self.w_o = w_orientation
-        self.winv = None if inverse_stiffness is None else list(inverse_stiffness)
-        self.winv_array = None if inverse_stiffness is None else np.array(inverse_stiffness)
+        self.sc = None if inverse_stiffness is None else [math.sqrt(w) for w in inverse_stiffness]
 
     def evaluate(self, theta: list[float], lanes: bool | None = None) -> _FloatEval:
         p, rows = self.kernel(theta + self.fixed, self.base, self.values, True)
@@ -350,13 +353,15 @@ class FloatBackend:
     def update(
         self, ev: _FloatEval, lam: float, gain: float, free: tuple[int, ...] | None, pull: bool = True
     ) -> tuple[list[float] | None, bool]:
-        rows = ev.rows
-        winv = self.winv
+        # In the scaled columns (θ = S·φ): rows J·S, the pull S·gain·(θ_mid − θ), the step S·(…).
+        sc = self.sc
+        rows = ev.rows if sc is None else ev.scaled_rows(sc)
         z: list[float] | None = None
         if gain > 0.0:
-            z = [0.0 if m != m else gain * (m - t) for m, t in zip(self.mids, ev.q, strict=True)]
-            if winv is not None:
-                z = list(map(mul, z, winv))
+            if sc is None:
+                z = [0.0 if m != m else gain * (m - t) for m, t in zip(self.mids, ev.q, strict=True)]
+            else:
+                z = [0.0 if m != m else gain * (m - t) * c for m, t, c in zip(self.mids, ev.q, sc, strict=True)]
         if free is not None:  # the DOFs dropped by the active set
             rows = [list(row) for row in rows]
             for j in free:
@@ -367,11 +372,13 @@ class FloatBackend:
         r = ev.e
         if z is not None:
             r = [ri - sum(map(mul, row, z)) for ri, row in zip(r, rows, strict=True)]
-        d = _solve_normal(rows, r, lam * lam, winv, self.winv_array)
+        d = _solve_normal(rows, r, lam * lam)
         if d is None:
             return None, False
         if z is not None:
             d = list(map(add, d, z))
+        if sc is not None:
+            d = list(map(mul, d, sc))
         return d, True
 
     def pushed(

@@ -81,8 +81,9 @@ class IKSettings:
         spine_stiffness: Default stiffness of the spine bones
             (:func:`~ik_viewer.ik.stiffness.spine_bones`), >= 1 (1: as stiff as
             every other DOF). A DOF of stiffness ``k`` gets ``1/k`` of the
-            update it would otherwise get (weighted least squares), so a hand
-            drag moves the arm first and the spine only when the arm cannot reach.
+            update it would otherwise get: one weighted least-squares solve with
+            the stiff columns scaled by ``1/√k``, so a hand drag moves mostly the
+            arm, and the spine more where the arm reaches badly.
     """
 
     method: str = "dls"

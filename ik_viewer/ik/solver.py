@@ -428,8 +428,6 @@ def _solve(
     sqrt_sum_w = math.sqrt(sum(w_eff[: len(goal)]) + sum(w_eff[r] for r, _ in goals.frames))
     w_o = cfg.orientation_weight * units_per_metre(chain) if goals.frames else 0.0
     outputs = goals.outputs
-    # Stiff DOFs (k > 1) are frozen in the first attempt, so they move only when the others cannot reach.
-    frozen = _frozen(winv)
 
     to_q: Callable[[list[float]], Any]
     if kind == "float":
@@ -437,8 +435,7 @@ def _solve(
         R_t = goals.frames[0][1] if goals.frames else None
         kernel = chain.python_kernel(outputs)
 
-        def make(first: bool) -> FloatBackend | ArrayBackend:
-            k = frozen if first else winv
+        def make(with_poles: bool) -> FloatBackend | ArrayBackend:
             return FloatBackend(
                 kernel,
                 base,
@@ -448,7 +445,7 @@ def _solve(
                 limits,
                 R_world_target=R_t,
                 w_orientation=w_o,
-                inverse_stiffness=None if k is None else k.tolist(),
+                inverse_stiffness=None if winv is None else winv.tolist(),
             )
 
         def to_q(q: list[float]) -> Any:
@@ -478,11 +475,9 @@ def _solve(
         goal_a = np.array(goal, dtype=np.float64).reshape(k_pos, 3)
         args = (evaluate, n, goal_a, w_pos, limits_a, cfg.method, cfg.max_joint_step)
 
-        def make(first: bool) -> FloatBackend | ArrayBackend:
-            with_poles = first
-            k = frozen if first else winv
+        def make(with_poles: bool) -> FloatBackend | ArrayBackend:
             if outputs.plain:
-                return ArrayBackend(*args, k)
+                return ArrayBackend(*args, winv)
             frame_w = np.array([w_eff[r] for r, _ in goals.frames])
             pole_tasks = tuple(
                 PoleTask(
@@ -503,41 +498,28 @@ def _solve(
                 w_o,
                 pole_tasks,
             )
-            return ArrayBackend(*args, k, tasks=tasks)
+            return ArrayBackend(*args, winv, tasks=tasks)
 
         to_q = np.array
 
+    # Stiffness is in the backends' columns (one weighted least-squares solve); the poles, which are
+    # secondary, get a second backend without them to finish an attempt they keep from converging.
     backend = make(True)
-    backends = (backend, make(False) if goals.poles or frozen is not None else backend)
+    backends = (backend, make(False) if goals.poles else backend)
 
-    # The arm-first attempt gives up at its first slow iteration: the full chain is waiting.
-    first_cfg = cfg if frozen is None else _replaced(cfg, (("stall_iterations", 1),))
-
-    def attempt(b: FloatBackend | ArrayBackend, q: list[float], budget: int, c: IKSettings = cfg) -> _Attempt:
+    def attempt(b: FloatBackend | ArrayBackend, q: list[float], budget: int) -> _Attempt:
         run = iterate(
-            b, to_q(q), c, budget=budget, reach=reach, sqrt_sum_w=sqrt_sum_w, lam_cap=lam_cap, bias_on=bias_on
+            b, to_q(q), cfg, budget=budget, reach=reach, sqrt_sum_w=sqrt_sum_w, lam_cap=lam_cap, bias_on=bias_on
         )
         q_vars, p = b.finish(run.ev)
         history = [e for e, moved in run.trace if moved]
         return _Attempt(q_vars, p, run.ev.err, history, REASONS[run.reason], run.err0)
 
-    if frozen is None:
-        best = attempt(backend, q0, cfg.max_iterations)
-    elif goals.poles:  # the poles converge linearly: no early hand-over
-        best = attempt(backend, q0, cfg.max_iterations, first_cfg)
-    else:
-        best = attempt(backend, q0, 1, first_cfg)
-        go_on = _arm_first_goes_on(best.reason, len(best.history), best.err0, best.err, reach, cfg)
-        if go_on is not None:
-            rest = attempt(backend, best.q, cfg.max_iterations - 1, go_on)
-            best = replace(rest, history=best.history + rest.history, err0=best.err0)
-        elif best.reason == "max_iterations" and cfg.max_iterations > 1:
-            best = replace(best, reason="stalled")  # doomed: as a slow iteration would end it
+    best = attempt(backend, q0, cfg.max_iterations)
     initial_error = best.err0
     history = best.history
     if best.reason != "converged" and backends[1] is not backend and len(history) < cfg.max_iterations:
-        # The arm first: an attempt with the stiff DOFs frozen (and the poles, which are
-        # secondary) that does not converge is finished with every DOF and no poles.
+        # An attempt with the poles that does not converge is finished without them.
         last = attempt(backends[1], best.q, cfg.max_iterations - len(history))
         history = history + last.history
         if last.err <= best.err:
@@ -562,49 +544,6 @@ def _solve(
     out = values.copy()
     out[chain.var_dofs] = best.q
     return _result(skel, chain, out, best.p, best.err, history, best.reason, initial_error, used, goals, base)
-
-
-#: The arm-first attempt (stiff DOFs frozen) with a start error below this fraction of the
-#: chain's reach is in the linear range: a damped Gauss-Newton step towards a target the
-#: arm can reach cuts the error far more than :data:`ARM_FIRST_PROGRESS` (a drag step).
-ARM_FIRST_LINEAR = 0.05
-#: There, the arm-first attempt hands over to the full chain at its first iteration that
-#: does not cut the error by this factor: the limits are closing in, the arm is creeping.
-ARM_FIRST_PROGRESS = 0.5
-
-
-def _arm_first_goes_on(
-    reason: str, moved: int, err0: float, err1: float, reach: float, cfg: IKSettings
-) -> IKSettings | None:
-    """After the arm-first attempt's first iteration: the settings to go on with, or None
-    to hand over to the full chain now (or to stop: converged, stalled, out of budget).
-
-    In the linear range (``err0 <= ARM_FIRST_LINEAR·reach``) an arm that cannot cut the
-    error by :data:`ARM_FIRST_PROGRESS` is doomed, and from there on every iteration
-    must cut it so; outside it (a big move: the first damped steps are partial) the
-    attempt goes on to its first slow iteration (``stall_tolerance``)."""
-    if reason != "max_iterations" or moved < 1 or cfg.max_iterations <= 1:
-        return None
-    if err0 > ARM_FIRST_LINEAR * reach:
-        return _replaced(cfg, (("stall_iterations", 1),))
-    if err1 > ARM_FIRST_PROGRESS * err0:
-        return None
-    return _arm_first_strict(cfg)
-
-
-def _arm_first_strict(cfg: IKSettings) -> IKSettings:
-    """The arm-first attempt's settings in the linear range: it stops at its first iteration
-    that does not cut the error by :data:`ARM_FIRST_PROGRESS`."""
-    return _replaced(cfg, (("stall_iterations", 1), ("stall_tolerance", max(cfg.stall_tolerance, ARM_FIRST_PROGRESS))))
-
-
-def _frozen(winv: NDArray[np.float64] | None) -> NDArray[np.float64] | None:
-    """The first attempt's ``1/k``: the stiff DOFs (``k > 1``) frozen (0), so they move
-    only in the second attempt, when the others cannot reach; None: no such attempt
-    (no stiff DOF, or only stiff ones)."""
-    if winv is None or not (winv < 1.0).any() or (winv < 1.0).all():
-        return None
-    return np.where(winv < 1.0, 0.0, winv)
 
 
 def _task_errors(
@@ -753,72 +692,30 @@ def solve_ik_lanes(
     reach = max(chain.reach)
     k = len(chain.effectors)
     winv = inverse_stiffness(chain, cfg.spine_stiffness, stiffness)
-    frozen = _frozen(winv)
-
-    def run_lanes(
-        inverse_k: NDArray[np.float64] | None, Q: NDArray[np.float64], budget: NDArray[np.int64], c: IKSettings
-    ) -> Any:
-        backend = LaneBackend(evaluate, n, goal, w, limits, cfg.method, cfg.max_joint_step, inverse_k)
-        return iterate(
-            backend,
-            Q,
-            c,
-            budget=budget,
-            reach=reach,
-            sqrt_sum_w=math.sqrt(k if w is None else float(w.sum())),
-            lam_cap=np.where(within | (reach <= 0.0), math.inf, reach),  # as in _solve
-            bias_on=within & bias,
-        )
-
-    def moves(run: Any) -> NDArray[np.int64]:
-        moved = [m for _, m in run.trace]
-        return np.array(np.sum(moved, axis=0) if moved else np.zeros(L), dtype=np.int64)
-
-    first_cfg = cfg if frozen is None else _replaced(cfg, (("stall_iterations", 1),))  # as in _solve
-    run = run_lanes(
-        winv if frozen is None else frozen, Q0, np.full(L, 1 if frozen is not None else cfg.max_iterations), first_cfg
+    backend = LaneBackend(evaluate, n, goal, w, limits, cfg.method, cfg.max_joint_step, winv)
+    run = iterate(
+        backend,
+        Q0,
+        cfg,
+        budget=np.full(L, cfg.max_iterations),
+        reach=reach,
+        sqrt_sum_w=math.sqrt(k if w is None else float(w.sum())),
+        lam_cap=np.where(within | (reach <= 0.0), math.inf, reach),  # as in _solve
+        bias_on=within & bias,
     )
-    trace = list(run.trace)
-    q_end, p_end, err_end = run.ev.q, run.ev.p, np.asarray(run.ev.err, dtype=np.float64)
-    reason = np.asarray(run.reason, dtype=np.int64)
-    iterations = moves(run)
-    if frozen is not None:
-        # After the arm-first attempt's first iteration, as in _solve (_arm_first_goes_on).
-        err0 = np.asarray(run.err0, dtype=np.float64)
-        out_of_budget = (reason == REASONS.index("max_iterations")) & (iterations >= 1) & (cfg.max_iterations > 1)
-        linear = err0 <= ARM_FIRST_LINEAR * reach
-        strict = out_of_budget & linear & (err_end <= ARM_FIRST_PROGRESS * err0)
-        reason = np.where(out_of_budget & linear & ~strict, REASONS.index("stalled"), reason)
-        for group, c in ((out_of_budget & ~linear, first_cfg), (strict, _arm_first_strict(cfg))):
-            if group.any():
-                rest = run_lanes(frozen, q_end, np.where(group, cfg.max_iterations - 1, 0), c)
-                trace += [(e, m & group) for e, m in rest.trace]
-                iterations = iterations + np.where(group, moves(rest), 0)
-                q_end = np.where(group[:, None], rest.ev.q, q_end)
-                p_end = np.where(group[:, None], rest.ev.p, p_end)
-                err_end = np.where(group, rest.ev.err, err_end)
-                reason = np.where(group, rest.reason, reason)
-        # As in _solve: lanes the arm alone did not solve go on with every DOF.
-        again = (reason != REASONS.index("converged")) & (iterations < cfg.max_iterations)
-        if again.any():
-            second = run_lanes(winv, q_end, np.where(again, cfg.max_iterations - iterations, 0), cfg)
-            take = again & (np.asarray(second.ev.err) <= err_end)
-            trace += [(e, m & again) for e, m in second.trace]
-            iterations = iterations + np.where(again, moves(second), 0)
-            q_end = np.where(take[:, None], second.ev.q, q_end)
-            p_end = np.where(take[:, None], second.ev.p, p_end)
-            err_end = np.where(take, second.ev.err, err_end)
-            reason = np.where(take, second.reason, reason)
+    moved = [m for _, m in run.trace]
+    iterations = np.array(np.sum(moved, axis=0) if moved else np.zeros(L), dtype=np.int64)
+
     out = values.copy()
-    out[:, chain.var_dofs] = q_end
+    out[:, chain.var_dofs] = run.ev.q
     return LaneResults(
         values=out,
-        error=np.asarray(err_end, dtype=np.float64),
+        error=np.asarray(run.ev.err, dtype=np.float64),
         initial_error=np.asarray(run.err0, dtype=np.float64),
         iterations=iterations,
-        reason=np.asarray(reason, dtype=np.int64),
-        positions=np.asarray(p_end).reshape(L, k, 3),
-        history=tuple(trace),
+        reason=np.asarray(run.reason, dtype=np.int64),
+        positions=np.asarray(run.ev.p).reshape(L, k, 3),
+        history=tuple(run.trace),
     )
 
 

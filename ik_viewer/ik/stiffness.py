@@ -4,7 +4,9 @@ A DOF of stiffness ``k`` (>= 1 by default, any value > 0 allowed) enters the
 solve as a weighted least-squares column: the update minimises
 ``Σ k_j Δθ_j²`` among the updates that reach the target (damped, for ``dls``),
 so it gets ``1/k`` of the motion a unit-stiffness DOF of the same effect gets.
-Stiff DOFs still move when nothing else can reach.
+That is one solve, the backends' columns scaled by ``1/√k`` and the step by
+``1/√k`` again (:func:`~ik_viewer.ik.backends.weighted_step`); there is no
+second attempt. Stiff DOFs still move when nothing else can reach.
 """
 
 from __future__ import annotations
