@@ -24,7 +24,7 @@ from ik_viewer.errors import ChainError, IKViewerError
 from ik_viewer.fk import bone_frames
 from ik_viewer.ik import solve_ik_batch
 from ik_viewer.ik.pose_tasks import swivel, swivel_angle
-from ik_viewer.ik.stiffness import default_stiffness, spine_bones
+from ik_viewer.ik.stiffness import default_stiffness, faded, faded_scales, inverse_stiffness, spine_bones
 
 SKEL = humanoid()
 METHODS = ("dls", "pinv", "sdls")
@@ -308,6 +308,20 @@ def test_stiffness_is_one_weighted_solve(monkeypatch):
     runs.clear()
     solve_ik_batch(SKEL, np.tile(SKEL.rest_pose().values, (8, 1)), {"rfingers": np.array(targets)}, start="lowerback")
     assert len(runs) == 1
+
+
+def test_a_long_move_fades_the_stiffness_once_per_solve():
+    chain = build_chain(SKEL, ["rfingers"], "lowerback")
+    winv = inverse_stiffness(chain, 100.0, None)
+    reach = max(chain.reach)
+    k = 1.0 / winv
+    assert np.array_equal(faded(winv, 0.3 * reach, reach), winv)  # up to 0.3 of the reach: the full k
+    long = faded(winv, 0.6 * reach, reach)
+    np.testing.assert_allclose(1.0 / long, 1.0 + (k - 1.0) * 0.25, rtol=1e-12)  # (0.3/0.6)²
+    lanes = faded(winv, np.array([0.1, 0.6, 1.2]) * reach, reach)
+    assert lanes.shape == (3, winv.size) and np.array_equal(lanes[1], long)  # lanes: each its own, bit for bit
+    assert np.array_equal(np.array(faded_scales(winv, 0.6 * reach, reach)), np.sqrt(long))  # the float backend's
+    assert faded(None, 1.0, reach) is None
 
 
 def test_a_reach_with_the_stiff_spine_takes_no_more_iterations_than_without():

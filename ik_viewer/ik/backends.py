@@ -281,7 +281,7 @@ class _FloatEval:
         self.scaled: list[list[float]] | None = None  # the rows times the column scales, once per evaluation
 
     def scaled_rows(self, sc: list[float]) -> list[list[float]]:
-        """The rows times ``sc`` (``J·S``), computed on the first update that needs them."""
+        """The rows times the column scales ``sc`` (``J·S``), computed on the first update that needs them."""
         if self.scaled is None:
             self.scaled = [list(map(mul, row, sc)) for row in self.rows]
         return self.scaled
@@ -330,7 +330,12 @@ class FloatBackend:
         self.n_columns = len(self.lo)  # only read by the active set, which needs limits
         self.R_target = None if R_world_target is None else tuple(R_world_target)
         self.w_o = w_orientation
-        self.sc = None if inverse_stiffness is None else [math.sqrt(w) for w in inverse_stiffness]
+        self.stiffen(None if inverse_stiffness is None else [math.sqrt(w) for w in inverse_stiffness])
+
+    def stiffen(self, scales: list[float] | None) -> None:
+        """Set the column scales ``1/√stiffness`` (None: all 1) before a solve (evaluations do not
+        depend on them: one taken before stays valid)."""
+        self.sc = scales
 
     def evaluate(self, theta: list[float], lanes: bool | None = None) -> _FloatEval:
         p, rows = self.kernel(theta + self.fixed, self.base, self.values, True)
@@ -355,7 +360,7 @@ class FloatBackend:
     ) -> tuple[list[float] | None, bool]:
         # In the scaled columns (θ = S·φ): rows J·S, the pull S·gain·(θ_mid − θ), the step S·(…).
         sc = self.sc
-        rows = ev.rows if sc is None else ev.scaled_rows(sc)
+        rows = ev.rows if sc is None else ev.scaled if ev.scaled is not None else ev.scaled_rows(sc)
         z: list[float] | None = None
         if gain > 0.0:
             if sc is None:
@@ -375,10 +380,10 @@ class FloatBackend:
         d = _solve_normal(rows, r, lam * lam)
         if d is None:
             return None, False
-        if z is not None:
-            d = list(map(add, d, z))
         if sc is not None:
-            d = list(map(mul, d, sc))
+            d = list(map(mul, d, sc)) if z is None else [(x + y) * c for x, y, c in zip(d, z, sc, strict=True)]
+        elif z is not None:
+            d = list(map(add, d, z))
         return d, True
 
     def pushed(
@@ -655,6 +660,7 @@ class LaneBackend(_NumpyProblems):
             :class:`~ik_viewer.ik.chain.LaneEvaluator`; ``J`` a new array each call
             (the backend weights it in place).
         goal: ``(L, k, 3)``.
+        inverse_stiffness: ``1/k`` per column ``(n,)``, or per lane and column ``(L, n)``.
     """
 
     ops = ARRAY_OPS
@@ -710,7 +716,8 @@ class LaneBackend(_NumpyProblems):
             Jb, rb = (Jw, ev.ew) if every else (Jw[batched], ev.ew[batched])
             if z is not None:
                 rb = rb - np.einsum("lmn,ln->lm", Jb, z if every else z[batched])
-            Jbs = Jb if self.sc is None else Jb * self.sc
+            sc = self._lane_scales(None if every else batched)
+            Jbs = Jb if sc is None else Jb * sc
             A = Jbs @ Jbs.transpose(0, 2, 1)
             m = A.shape[1]
             diagonal = A.reshape(A.shape[0], -1)[:, :: m + 1]  # a view: + λ² on the diagonal only
@@ -718,8 +725,8 @@ class LaneBackend(_NumpyProblems):
             diagonal += lam2[:, None]  # floored as in dls_damping
             y = lane_solve(A, rb)
             db = np.einsum("lmn,lm->ln", Jbs, y)
-            if self.sc is not None:
-                db = db * self.sc
+            if sc is not None:
+                db = db * sc[:, 0, :]
             finite = np.all(np.isfinite(db), axis=1)
             if not finite.all():  # a system with a non-finite entry: no update (singular)
                 db = np.where(finite[:, None], db, 0.0)
@@ -732,7 +739,8 @@ class LaneBackend(_NumpyProblems):
         # clamps make it sensitive to the last bit of J⁺'s input.
         for i in np.flatnonzero(~batched):
             r = ev.ew[i] if z is None else ev.ew[i] - Jw[i] @ z[i]
-            di = weighted_step(self.method, Jw[i], r, float(lam[i]), self.gamma_max, self.sc)
+            sci = self.sc if self.sc is None or self.sc.ndim == 1 else self.sc[i]
+            di = weighted_step(self.method, Jw[i], r, float(lam[i]), self.gamma_max, sci)
             if di is None:
                 ok[i] = False
             else:
@@ -740,6 +748,13 @@ class LaneBackend(_NumpyProblems):
         if z is not None:
             d = d + z
         return d, ok
+
+    def _lane_scales(self, rows: NDArray[np.bool_] | None) -> Array | None:
+        """The column scales ``(m, 1, n)`` of the lanes ``rows`` (None: all), or None (no stiffness)."""
+        if self.sc is None:
+            return None
+        sc = self.sc if self.sc.ndim == 1 else self.sc if rows is None else self.sc[rows]
+        return np.broadcast_to(sc, (self.L if rows is None else int(np.count_nonzero(rows)), sc.shape[-1]))[:, None, :]
 
     def pushed(
         self, ev: _LaneEval, d: Array, free: NDArray[np.bool_] | None
@@ -771,6 +786,8 @@ class LaneBackend(_NumpyProblems):
         sub.g_flat = self.g_flat[keep]
         if self.limits is not None:
             sub.limits = self.limits.take(keep)
+        if self.winv is not None and self.winv.ndim == 2:  # stiffness per lane
+            sub.winv, sub.sc = self.winv[keep], self.sc[keep] if self.sc is not None else None
         inner = self._evaluate
 
         def evaluate(q: Array, rows: NDArray[np.int64] | None = None) -> tuple[Array, Array]:

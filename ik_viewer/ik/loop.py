@@ -226,6 +226,7 @@ def iterate(
     sqrt_sum_w: float,
     lam_cap: Any,
     bias_on: Any,
+    start: Any = None,
 ) -> Run:
     """Run the iteration of the module docstring from ``q`` until every lane stops.
 
@@ -239,6 +240,7 @@ def iterate(
         lam_cap: Cap on ``|e|`` in ``λ = damping·|e|``, file units (lane values;
             ``inf``: none).
         bias_on: Lanes where the limit bias applies (lane bools).
+        start: The evaluation at ``q``, when the caller has it (None: evaluated here).
     """
     ops = backend.ops
     where, minimum, maximum, sqrt, any_ = ops.where, ops.minimum, ops.maximum, ops.sqrt, ops.any
@@ -246,7 +248,7 @@ def iterate(
     eps, step, max_step = cfg.epsilon, cfg.step, cfg.max_joint_step
     reach_w = reach * sqrt_sum_w
     cap_w = lam_cap * sqrt_sum_w
-    ev = evaluate(q)
+    ev = evaluate(q) if start is None else start
     err0 = ev.err
     # A secondary objective may move the effectors (second order) as far as its own residual.
     bound = maximum(ev.wmax, ev.sec) * (1.0 + BOUND_SLACK)

@@ -82,8 +82,10 @@ class IKSettings:
             (:func:`~ik_viewer.ik.stiffness.spine_bones`), >= 1 (1: as stiff as
             every other DOF). A DOF of stiffness ``k`` gets ``1/k`` of the
             update it would otherwise get: one weighted least-squares solve with
-            the stiff columns scaled by ``1/√k``, so a hand drag moves mostly the
-            arm, and the spine more where the arm reaches badly.
+            the stiff columns scaled by ``1/√k``, so a hand drag moves the arm
+            and barely the spine. A move longer than 0.3 of the chain's reach
+            fades it (:func:`~ik_viewer.ik.stiffness.faded`): a long reach bends
+            the torso.
     """
 
     method: str = "dls"
@@ -100,7 +102,7 @@ class IKSettings:
     stall_iterations: int = 3
     seed: int = 0
     orientation_weight: float = 0.1
-    spine_stiffness: float = 20.0
+    spine_stiffness: float = 100.0
 
     def __post_init__(self) -> None:
         if self.method not in METHODS:

@@ -44,7 +44,7 @@ from .chain import PLAIN, Chain, KernelOutputs, build_chain, pose_values
 from .loop import iterate
 from .pose_tasks import PoleTask, PoseTasks, orientation_error, swivel, swivel_angle
 from .settings import REASONS, IKResult, IKSettings, positive_value
-from .stiffness import inverse_stiffness
+from .stiffness import faded, faded_scales, inverse_stiffness
 
 _DEFAULT = IKSettings()
 _FIELDS = frozenset(f.name for f in fields(IKSettings))
@@ -435,7 +435,7 @@ def _solve(
         R_t = goals.frames[0][1] if goals.frames else None
         kernel = chain.python_kernel(outputs)
 
-        def make(with_poles: bool) -> FloatBackend | ArrayBackend:
+        def make(with_poles: bool, k: NDArray[np.float64] | None) -> FloatBackend | ArrayBackend:
             return FloatBackend(
                 kernel,
                 base,
@@ -445,7 +445,7 @@ def _solve(
                 limits,
                 R_world_target=R_t,
                 w_orientation=w_o,
-                inverse_stiffness=None if winv is None else winv.tolist(),
+                inverse_stiffness=None if k is None else k.tolist(),
             )
 
         def to_q(q: list[float]) -> Any:
@@ -475,9 +475,9 @@ def _solve(
         goal_a = np.array(goal, dtype=np.float64).reshape(k_pos, 3)
         args = (evaluate, n, goal_a, w_pos, limits_a, cfg.method, cfg.max_joint_step)
 
-        def make(with_poles: bool) -> FloatBackend | ArrayBackend:
+        def make(with_poles: bool, k: NDArray[np.float64] | None) -> FloatBackend | ArrayBackend:
             if outputs.plain:
-                return ArrayBackend(*args, winv)
+                return ArrayBackend(*args, k)
             frame_w = np.array([w_eff[r] for r, _ in goals.frames])
             pole_tasks = tuple(
                 PoleTask(
@@ -498,24 +498,41 @@ def _solve(
                 w_o,
                 pole_tasks,
             )
-            return ArrayBackend(*args, winv, tasks=tasks)
+            return ArrayBackend(*args, k, tasks=tasks)
 
         to_q = np.array
 
-    # Stiffness is in the backends' columns (one weighted least-squares solve); the poles, which are
-    # secondary, get a second backend without them to finish an attempt they keep from converging.
-    backend = make(True)
-    backends = (backend, make(False) if goals.poles else backend)
+    # Stiffness is in the backends' columns (one weighted least-squares solve), set from the start
+    # error (an evaluation does not depend on it); the poles, which are secondary, get a second
+    # backend without them to finish an attempt they keep from converging.
+    backend = make(True, None)
+    ev0 = None
+    if winv is not None:
+        ev0 = backend.evaluate(to_q(q0))  # type: ignore[arg-type]
+        if isinstance(backend, FloatBackend):
+            backend.stiffen(faded_scales(winv, ev0.err, reach))
+        else:
+            winv = faded(winv, ev0.err, reach)
+            backend = make(True, winv)
+    backends = (backend, make(False, winv) if goals.poles else backend)
 
-    def attempt(b: FloatBackend | ArrayBackend, q: list[float], budget: int) -> _Attempt:
+    def attempt(b: FloatBackend | ArrayBackend, q: list[float], budget: int, start: Any = None) -> _Attempt:
         run = iterate(
-            b, to_q(q), cfg, budget=budget, reach=reach, sqrt_sum_w=sqrt_sum_w, lam_cap=lam_cap, bias_on=bias_on
+            b,
+            to_q(q),
+            cfg,
+            budget=budget,
+            reach=reach,
+            sqrt_sum_w=sqrt_sum_w,
+            lam_cap=lam_cap,
+            bias_on=bias_on,
+            start=start,
         )
         q_vars, p = b.finish(run.ev)
         history = [e for e, moved in run.trace if moved]
         return _Attempt(q_vars, p, run.ev.err, history, REASONS[run.reason], run.err0)
 
-    best = attempt(backend, q0, cfg.max_iterations)
+    best = attempt(backend, q0, cfg.max_iterations, ev0)
     initial_error = best.err0
     history = best.history
     if best.reason != "converged" and backends[1] is not backend and len(history) < cfg.max_iterations:
@@ -692,7 +709,12 @@ def solve_ik_lanes(
     reach = max(chain.reach)
     k = len(chain.effectors)
     winv = inverse_stiffness(chain, cfg.spine_stiffness, stiffness)
-    backend = LaneBackend(evaluate, n, goal, w, limits, cfg.method, cfg.max_joint_step, winv)
+    backend = LaneBackend(evaluate, n, goal, w, limits, cfg.method, cfg.max_joint_step)
+    ev0 = None
+    if winv is not None:  # each lane's stiffness from its start error, as in _solve
+        ev0 = backend.evaluate(Q0)
+        winv = faded(winv, ev0.err, reach)
+        backend = LaneBackend(evaluate, n, goal, w, limits, cfg.method, cfg.max_joint_step, winv)
     run = iterate(
         backend,
         Q0,
@@ -702,6 +724,7 @@ def solve_ik_lanes(
         sqrt_sum_w=math.sqrt(k if w is None else float(w.sum())),
         lam_cap=np.where(within | (reach <= 0.0), math.inf, reach),  # as in _solve
         bias_on=within & bias,
+        start=ev0,
     )
     moved = [m for _, m in run.trace]
     iterations = np.array(np.sum(moved, axis=0) if moved else np.zeros(L), dtype=np.int64)

@@ -7,11 +7,21 @@ so it gets ``1/k`` of the motion a unit-stiffness DOF of the same effect gets.
 That is one solve, the backends' columns scaled by ``1/√k`` and the step by
 ``1/√k`` again (:func:`~ik_viewer.ik.backends.weighted_step`); there is no
 second attempt. Stiff DOFs still move when nothing else can reach.
+
+A solve's stiffness is set once, from its start error (:func:`faded`): a move
+up to :data:`STIFF_REACH` of the chain's reach (a drag step, a raised hand)
+gets the full ``k``; a longer one ``1 + (k − 1)(ℓ/e₀)²`` (``ℓ`` that length,
+``e₀`` the start error), so a long reach bends the torso as a body does. A
+stiff spine kept at full ``k`` on a long reach made the arm contort through
+many nonlinear iterations (a reach from the rest pose: 1.3x the iterations at
+``k`` = 100).
 """
 
 from __future__ import annotations
 
+import math
 from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -53,6 +63,38 @@ def default_stiffness(skel: Skeleton, spine: float) -> dict[str, float]:
     """``{bone: stiffness}`` the solver uses when none is given: ``spine`` for each of
     :func:`spine_bones` (``IKSettings.spine_stiffness``), 1 for every other bone (not listed)."""
     return {} if spine == 1.0 else dict.fromkeys(spine_bones(skel), float(spine))
+
+
+#: A move whose start error is at most this fraction of the chain's reach gets the full stiffness.
+STIFF_REACH = 0.3
+
+
+def fade(err0: float, reach: float) -> float:
+    """The factor on ``k − 1`` of a problem that starts ``err0`` from its targets: 1 up to
+    :data:`STIFF_REACH` of ``reach``, ``(ℓ/err0)²`` beyond."""
+    near = STIFF_REACH * reach
+    if not err0 > near:
+        return 1.0
+    r = near / err0
+    return r * r
+
+
+def faded_scales(winv: NDArray[np.float64], err0: float, reach: float) -> list[float]:
+    """``1/√k`` per column of one problem with ``k`` :func:`faded` (plain floats: a drag solves one a frame)."""
+    f = fade(err0, reach)
+    return [math.sqrt(1.0 / (1.0 + (1.0 / w - 1.0) * f)) for w in winv.tolist()]
+
+
+def faded(winv: NDArray[np.float64] | None, err0: Any, reach: float) -> NDArray[np.float64] | None:
+    """The ``1/k`` of a solve that starts ``err0`` from its targets (file units; ``(L,)`` for
+    lanes, then ``(L, n)`` out): ``k`` itself up to :data:`STIFF_REACH` of ``reach``, beyond it
+    ``1 + (k − 1)(ℓ/err0)²`` (:func:`fade`). None stays None (no stiff column)."""
+    if winv is None:
+        return None
+    if np.ndim(err0) == 0:
+        return 1.0 / (1.0 + (1.0 / winv - 1.0) * fade(float(err0), reach))
+    f = np.array([fade(e, reach) for e in np.asarray(err0, dtype=np.float64).tolist()])
+    return 1.0 / (1.0 + (1.0 / winv - 1.0) * f[:, None])
 
 
 def _checked(skel: Skeleton, stiffness: Mapping[str, float]) -> dict[int, float]:

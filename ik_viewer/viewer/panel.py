@@ -595,7 +595,7 @@ class Panel:
         imgui.set_next_item_width(-1)
         shown = self._stiffness_edit.get(bone, value)
         flags = imgui.SliderFlags_.logarithmic | imgui.SliderFlags_.always_clamp
-        changed, v = imgui.slider_float(f"##stiff_{bone}", shown, 1.0, 100.0, "%.0f", flags)
+        changed, v = imgui.slider_float(f"##stiff_{bone}", shown, 1.0, 1000.0, "%.0f", flags)
         self.probe.item(f"locks.{bone}.stiffness", text=f"{value:g}")
         if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
             imgui.set_tooltip(f"Stiffness of {bone}: 1 moves freely, higher moves less (the spine is stiff by default)")

@@ -169,7 +169,7 @@ def test_the_panel_toggles_and_the_stiffness_slider(gui, cmu, tmp_path) -> None:
     h.frame()
     h.frame()
     rects = h.rects()
-    assert rects["locks.lowerback.stiffness"]["text"] == "20"  # the spine's default
+    assert rects["locks.lowerback.stiffness"]["text"] == "100"  # the spine's default
     assert rects["locks.rhumerus.stiffness"]["text"] == "1"
     assert it.SetOrientationTarget(c.state.end_bone, True) in h.click("chain.orientation")
     assert c.state.end_bone in c.state.orientations
