@@ -62,10 +62,28 @@ def pinv_step(J: Array, e: Array) -> Array | None:
     return J.T @ np.linalg.solve(A, e)
 
 
+#: ``dls``'s ``λ²`` is at least this fraction of the mean diagonal of ``JJᵀ``. A ``λ`` negligible
+#: against ``JJᵀ`` (a lane at its target, ``|e|`` ~ 1e-12, still solved with the live ones; a
+#: tiny ``damping``) left a rank-deficient ``JJᵀ + λ²I`` singular in floating point, and its
+#: solve raised. With the floor the system is positive definite with room to spare (its
+#: condition number at most ``m/SINGULAR_DAMPING``): a singular solve is a damped step. The
+#: floor is a continuous ``max``, far below ``λ`` in an ordinary solve (``λ = damping·|e|``,
+#: ``|e| >= epsilon``), where the step is the same to the last bit.
+SINGULAR_DAMPING = 1e-12
+
+
+def dls_damping(lam: float, diagonal_sum: float, m: int) -> float:
+    """``λ²`` for a system ``JJᵀ`` of ``m`` rows whose diagonal sums to ``diagonal_sum``,
+    floored at :data:`SINGULAR_DAMPING` of its mean diagonal."""
+    return max(lam * lam, SINGULAR_DAMPING * diagonal_sum / m) if m else lam * lam
+
+
 def dls_step(J: Array, e: Array, lam: float) -> Array:
-    """``Jᵀ(JJᵀ + λ²I)⁻¹ e`` (``λ > 0``)."""
+    """``Jᵀ(JJᵀ + λ²I)⁻¹ e`` (``λ > 0``, ``λ²`` floored by :func:`dls_damping`: a
+    rank-deficient ``J`` with a negligible ``λ`` gives a finite damped step)."""
     A = J @ J.T
-    A.flat[:: A.shape[0] + 1] += lam * lam
+    diagonal = A.flat[:: A.shape[0] + 1]
+    A.flat[:: A.shape[0] + 1] = diagonal + dls_damping(lam, float(diagonal.sum()), A.shape[0])
     return J.T @ np.linalg.solve(A, e)
 
 
@@ -153,11 +171,17 @@ def lane_solve(A: Array, b: Array) -> Array:
     For many lanes, a Cholesky factorisation vectorised over the lanes (the lane axis
     last, one step per column): numpy's batched ``solve`` runs one LAPACK call per
     small matrix, which costs more. A lane whose factorisation breaks down (not
-    positive definite in floating point) is solved by ``numpy.linalg.solve``.
+    positive definite in floating point) is solved by the pseudo-inverse (the
+    minimum-norm least-squares solution: a singular system has a defined one, and
+    a regular indefinite one its inverse's); a lane with a non-finite entry gets
+    NaN. The solver's systems are floored (:func:`dls_damping`) and never break down.
     """
     L, m = b.shape
     if L < CHOLESKY_LANES:
-        return np.asarray(np.linalg.solve(A, b[..., None])[..., 0], dtype=np.float64)
+        try:
+            return np.asarray(np.linalg.solve(A, b[..., None])[..., 0], dtype=np.float64)
+        except np.linalg.LinAlgError:  # a lane singular to the last bit
+            return _pinv_solve(A, b, np.ones(L, dtype=bool))
     # Right-looking: column j of the factor, then the rank-one update of the trailing
     # block's lower triangle in place, row by row (long vector operations into one
     # scratch array, no reductions over a middle axis); the forward substitution rides
@@ -186,7 +210,16 @@ def lane_solve(A: Array, b: Array) -> Array:
     bad = ~np.all(np.isfinite(out), axis=1)
     if bad.any():
         out = out.copy()
-        out[bad] = np.linalg.solve(A[bad], b[bad][..., None])[..., 0]
+        out[bad] = _pinv_solve(A[bad], b[bad], np.ones(int(bad.sum()), dtype=bool))
+    return out
+
+
+def _pinv_solve(A: Array, b: Array, lanes: NDArray[np.bool_]) -> Array:
+    """``A⁺b`` per lane (symmetric ``A``, by its eigenvalues), NaN for a lane with a non-finite entry."""
+    out = np.full(b.shape, np.nan)
+    finite = np.all(np.isfinite(A.reshape(len(A), -1)), axis=1) & np.all(np.isfinite(b), axis=1) & lanes
+    if finite.any():
+        out[finite] = (np.linalg.pinv(A[finite], hermitian=True) @ b[finite][..., None])[..., 0]
     return out
 
 
@@ -209,38 +242,35 @@ def _inverse3(A: Sequence[Sequence[float]]) -> list[list[float]] | None:
     return [[c00 / det, c01 / det, c02 / det], [c01 / det, c11 / det, c12 / det], [c02 / det, c12 / det, c22 / det]]
 
 
-def _solve_normal(
-    rows: list[list[float]], r: list[float], lam2: float, winv: list[float] | None, winv_array: Array | None
-) -> list[float] | None:
-    """``W⁻¹Jᵀ(JW⁻¹Jᵀ + λ²I)⁻¹r`` for 3 rows (Python floats, the adjugate) or 6
+def _solve_normal(rows: list[list[float]], r: list[float], lam2: float) -> list[float] | None:
+    """``Jᵀ(JJᵀ + λ²I)⁻¹r`` for 3 rows (Python floats, the adjugate) or 6
     (position and orientation: numpy, cheaper at that size than 21 Python dot
     products); None when the system is singular (only possible with ``λ = 0``)."""
     if len(rows) != 3:
         J = np.array(rows)
-        Js = J if winv_array is None else J * winv_array
-        A = Js @ J.T
-        A.flat[:: A.shape[0] + 1] += lam2
-        # λ > 0: A's eigenvalues are at least λ², it is regular
+        A = J @ J.T
+        diagonal = A.flat[:: A.shape[0] + 1]
+        if lam2 > 0.0:  # floored (dls_damping): A is regular, a singular J gives a damped step
+            lam2 = max(lam2, SINGULAR_DAMPING * float(diagonal.sum()) / A.shape[0])
+        A.flat[:: A.shape[0] + 1] = diagonal + lam2
         if lam2 <= 0.0 and not np.linalg.det(A) > 1e-12 * float(np.trace(A)) ** A.shape[0]:
             return None
-        return (np.linalg.solve(A, np.array(r)) @ Js).tolist()
-    scaled = rows if winv is None else [list(map(mul, row, winv)) for row in rows]  # J W⁻¹
+        return (np.linalg.solve(A, np.array(r)) @ J).tolist()
     jx, jy, jz = rows
-    sx, sy, sz = scaled
     A3 = [
-        [sum(map(mul, sx, jx)) + lam2, sum(map(mul, sx, jy)), sum(map(mul, sx, jz))],
-        [0.0, sum(map(mul, sy, jy)) + lam2, sum(map(mul, sy, jz))],
-        [0.0, 0.0, sum(map(mul, sz, jz)) + lam2],
+        [sum(map(mul, jx, jx)) + lam2, sum(map(mul, jx, jy)), sum(map(mul, jx, jz))],
+        [0.0, sum(map(mul, jy, jy)) + lam2, sum(map(mul, jy, jz))],
+        [0.0, 0.0, sum(map(mul, jz, jz)) + lam2],
     ]
     inv = _inverse3(A3)
     if inv is None:
         return None
     y0, y1, y2 = (sum(map(mul, row, r)) for row in inv)
-    return [x * y0 + v * y1 + w * y2 for x, v, w in zip(sx, sy, sz, strict=True)]
+    return [x * y0 + v * y1 + w * y2 for x, v, w in zip(jx, jy, jz, strict=True)]
 
 
 class _FloatEval:
-    __slots__ = ("e", "err", "merit", "p", "q", "rows", "sec", "wmax")
+    __slots__ = ("e", "err", "merit", "p", "q", "rows", "scaled", "sec", "wmax")
 
     def __init__(
         self, q: list[float], p: Sequence[float], rows: list[list[float]], e: list[float], err: float, merit: float
@@ -248,6 +278,13 @@ class _FloatEval:
         self.q, self.p, self.rows, self.e, self.err, self.merit = q, p, rows, e, err, merit
         self.wmax = err
         self.sec = 0.0
+        self.scaled: list[list[float]] | None = None  # the rows times the column scales, once per evaluation
+
+    def scaled_rows(self, sc: list[float]) -> list[list[float]]:
+        """The rows times the column scales ``sc`` (``J·S``), computed on the first update that needs them."""
+        if self.scaled is None:
+            self.scaled = [list(map(mul, row, sc)) for row in self.rows]
+        return self.scaled
 
 
 class FloatBackend:
@@ -256,9 +293,11 @@ class FloatBackend:
     The effector has a position target, an orientation target or both: 3 or 6
     rows. With stiffness, the update is the weighted damped least squares
     ``W⁻¹Jᵀ(JW⁻¹Jᵀ + λ²I)⁻¹r`` (``W`` the diagonal of the stiffnesses) and the
-    mid-range pull is ``W⁻¹z``. ``(JW⁻¹Jᵀ + λ²I)`` is 3x3 and inverted by its
-    adjugate (6x6 with an orientation: numpy, :func:`_solve_normal`); a
-    singular one (only possible with ``λ = 0``) means no update.
+    mid-range pull is ``W⁻¹z``, solved as :func:`weighted_step` solves it: in the
+    scaled columns ``J·S`` (``S = W^-1/2``), the step scaled back by ``S``.
+    ``(JSSJᵀ + λ²I)`` is 3x3 and inverted by its adjugate (6x6 with an
+    orientation: numpy, :func:`_solve_normal`); a singular one (only possible
+    with ``λ = 0``) means no update.
     """
 
     ops = SCALAR_OPS
@@ -291,8 +330,12 @@ class FloatBackend:
         self.n_columns = len(self.lo)  # only read by the active set, which needs limits
         self.R_target = None if R_world_target is None else tuple(R_world_target)
         self.w_o = w_orientation
-        self.winv = None if inverse_stiffness is None else list(inverse_stiffness)
-        self.winv_array = None if inverse_stiffness is None else np.array(inverse_stiffness)
+        self.stiffen(None if inverse_stiffness is None else [math.sqrt(w) for w in inverse_stiffness])
+
+    def stiffen(self, scales: list[float] | None) -> None:
+        """Set the column scales ``1/√stiffness`` (None: all 1) before a solve (evaluations do not
+        depend on them: one taken before stays valid)."""
+        self.sc = scales
 
     def evaluate(self, theta: list[float], lanes: bool | None = None) -> _FloatEval:
         p, rows = self.kernel(theta + self.fixed, self.base, self.values, True)
@@ -315,13 +358,15 @@ class FloatBackend:
     def update(
         self, ev: _FloatEval, lam: float, gain: float, free: tuple[int, ...] | None, pull: bool = True
     ) -> tuple[list[float] | None, bool]:
-        rows = ev.rows
-        winv = self.winv
+        # In the scaled columns (θ = S·φ): rows J·S, the pull S·gain·(θ_mid − θ), the step S·(…).
+        sc = self.sc
+        rows = ev.rows if sc is None else ev.scaled if ev.scaled is not None else ev.scaled_rows(sc)
         z: list[float] | None = None
         if gain > 0.0:
-            z = [0.0 if m != m else gain * (m - t) for m, t in zip(self.mids, ev.q, strict=True)]
-            if winv is not None:
-                z = list(map(mul, z, winv))
+            if sc is None:
+                z = [0.0 if m != m else gain * (m - t) for m, t in zip(self.mids, ev.q, strict=True)]
+            else:
+                z = [0.0 if m != m else gain * (m - t) * c for m, t, c in zip(self.mids, ev.q, sc, strict=True)]
         if free is not None:  # the DOFs dropped by the active set
             rows = [list(row) for row in rows]
             for j in free:
@@ -332,10 +377,12 @@ class FloatBackend:
         r = ev.e
         if z is not None:
             r = [ri - sum(map(mul, row, z)) for ri, row in zip(r, rows, strict=True)]
-        d = _solve_normal(rows, r, lam * lam, winv, self.winv_array)
+        d = _solve_normal(rows, r, lam * lam)
         if d is None:
             return None, False
-        if z is not None:
+        if sc is not None:
+            d = list(map(mul, d, sc)) if z is None else [(x + y) * c for x, y, c in zip(d, z, sc, strict=True)]
+        elif z is not None:
             d = list(map(add, d, z))
         return d, True
 
@@ -613,6 +660,7 @@ class LaneBackend(_NumpyProblems):
             :class:`~ik_viewer.ik.chain.LaneEvaluator`; ``J`` a new array each call
             (the backend weights it in place).
         goal: ``(L, k, 3)``.
+        inverse_stiffness: ``1/k`` per column ``(n,)``, or per lane and column ``(L, n)``.
     """
 
     ops = ARRAY_OPS
@@ -668,14 +716,21 @@ class LaneBackend(_NumpyProblems):
             Jb, rb = (Jw, ev.ew) if every else (Jw[batched], ev.ew[batched])
             if z is not None:
                 rb = rb - np.einsum("lmn,ln->lm", Jb, z if every else z[batched])
-            Jbs = Jb if self.sc is None else Jb * self.sc
+            sc = self._lane_scales(None if every else batched)
+            Jbs = Jb if sc is None else Jb * sc
             A = Jbs @ Jbs.transpose(0, 2, 1)
-            diagonal = A.reshape(A.shape[0], -1)[:, :: A.shape[1] + 1]  # a view: + λ² on the diagonal only
-            diagonal += ((lam if every else lam[batched]) ** 2)[:, None]
+            m = A.shape[1]
+            diagonal = A.reshape(A.shape[0], -1)[:, :: m + 1]  # a view: + λ² on the diagonal only
+            lam2 = np.maximum((lam if every else lam[batched]) ** 2, SINGULAR_DAMPING / m * diagonal.sum(axis=1))
+            diagonal += lam2[:, None]  # floored as in dls_damping
             y = lane_solve(A, rb)
             db = np.einsum("lmn,lm->ln", Jbs, y)
-            if self.sc is not None:
-                db = db * self.sc
+            if sc is not None:
+                db = db * sc[:, 0, :]
+            finite = np.all(np.isfinite(db), axis=1)
+            if not finite.all():  # a system with a non-finite entry: no update (singular)
+                db = np.where(finite[:, None], db, 0.0)
+                ok[np.flatnonzero(batched)[~finite]] = False
             if every:
                 d = db
             else:
@@ -684,7 +739,8 @@ class LaneBackend(_NumpyProblems):
         # clamps make it sensitive to the last bit of J⁺'s input.
         for i in np.flatnonzero(~batched):
             r = ev.ew[i] if z is None else ev.ew[i] - Jw[i] @ z[i]
-            di = weighted_step(self.method, Jw[i], r, float(lam[i]), self.gamma_max, self.sc)
+            sci = self.sc if self.sc is None or self.sc.ndim == 1 else self.sc[i]
+            di = weighted_step(self.method, Jw[i], r, float(lam[i]), self.gamma_max, sci)
             if di is None:
                 ok[i] = False
             else:
@@ -692,6 +748,13 @@ class LaneBackend(_NumpyProblems):
         if z is not None:
             d = d + z
         return d, ok
+
+    def _lane_scales(self, rows: NDArray[np.bool_] | None) -> Array | None:
+        """The column scales ``(m, 1, n)`` of the lanes ``rows`` (None: all), or None (no stiffness)."""
+        if self.sc is None:
+            return None
+        sc = self.sc if self.sc.ndim == 1 else self.sc if rows is None else self.sc[rows]
+        return np.broadcast_to(sc, (self.L if rows is None else int(np.count_nonzero(rows)), sc.shape[-1]))[:, None, :]
 
     def pushed(
         self, ev: _LaneEval, d: Array, free: NDArray[np.bool_] | None
@@ -723,6 +786,8 @@ class LaneBackend(_NumpyProblems):
         sub.g_flat = self.g_flat[keep]
         if self.limits is not None:
             sub.limits = self.limits.take(keep)
+        if self.winv is not None and self.winv.ndim == 2:  # stiffness per lane
+            sub.winv, sub.sc = self.winv[keep], self.sc[keep] if self.sc is not None else None
         inner = self._evaluate
 
         def evaluate(q: Array, rows: NDArray[np.int64] | None = None) -> tuple[Array, Array]:
