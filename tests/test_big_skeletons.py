@@ -21,7 +21,7 @@ from samples import chain_asf, chain_bvh, end_sites_bvh
 
 from ik_viewer import forward_kinematics, load_asf
 from ik_viewer.bvh import load_bvh
-from ik_viewer.bvh._hierarchy import _unique
+from ik_viewer.bvh._hierarchy import unique_name
 from ik_viewer.cli import fk_json, main
 from ik_viewer.inputs import load_inputs
 from ik_viewer.skeleton import Skeleton
@@ -95,11 +95,11 @@ def test_unique_names_cost_one_probe_each() -> None:
             return super().__contains__(key)
 
     taken = Probed.fromkeys(["hips", "hips_end_3"], 2)
-    names = [_unique("Hips_end", taken) for _ in range(8000)]
+    names = [unique_name("Hips_end", taken) for _ in range(8000)]
     assert names[:4] == ["Hips_end", "Hips_end_2", "Hips_end_4", "Hips_end_5"]  # _3 is a joint's
     assert len({n.lower() for n in names}) == 8000 and not {"hips", "hips_end_3"} & {n.lower() for n in names}
     assert Probed.probes <= 2 * 8000 + 2
-    assert _unique("HIPS", taken) == "HIPS_2"  # names are compared in any case
+    assert unique_name("HIPS", taken) == "HIPS_2"  # names are compared in any case
 
 
 def test_a_20000_joint_chain_loads_without_recursion(tmp_path: Path) -> None:

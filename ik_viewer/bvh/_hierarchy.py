@@ -139,7 +139,7 @@ def position_rule(root: Joint, values: NDArray[np.float64]) -> tuple[PositionRul
     )
 
 
-def _unique(name: str, taken: dict[str, int]) -> str:
+def unique_name(name: str, taken: dict[str, int]) -> str:
     """``name``, else ``name_2``, ``name_3``, ...: the first not taken (in any case), which it takes.
 
     ``taken`` maps each name taken (lower case) to the first suffix not yet
@@ -221,11 +221,11 @@ def skeleton_from_joint(root: Joint, *, name: str = "", path: str = "") -> tuple
     while stack:
         item, parent, owner = stack.pop()
         if isinstance(item, EndSite):
-            add(_unique(f"{owner}_end", taken), parent, item.offset, (), 0, item.line, "end")
+            add(unique_name(f"{owner}_end", taken), parent, item.offset, (), 0, item.line, "end")
             continue
         j = item
         if parent >= 0 and owner == "offset":
-            parent = add(_unique(f"{j.name}_offset", taken), parent, j.offset, (), 0, j.line, "offset")
+            parent = add(unique_name(f"{j.name}_offset", taken), parent, j.offset, (), 0, j.line, "offset")
         offsets = [c.offset for c in j.children]
         sites = [c for c in j.children if isinstance(c, EndSite)]
         kids = [c for c in j.children if isinstance(c, Joint)]

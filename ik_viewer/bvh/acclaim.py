@@ -25,6 +25,7 @@ from ik_viewer.errors import IKViewerError
 from ik_viewer.skeleton import ROTATION_DOFS, Bone, Skeleton
 
 from ._euler import euler_angles
+from ._hierarchy import unique_name
 
 _NOT_IN_NAMES = "()#,"
 
@@ -43,15 +44,9 @@ def to_acclaim(skel: Skeleton) -> Skeleton:
     and the pose layout are unchanged, so a motion of ``skel`` is a motion of
     the result.
     """
-    taken = {"root"}
-    bones = [replace(skel.bones[0], name="root")]
-    for b in skel.bones[1:]:
-        base = _asf_name(b.name)
-        name, k = base, 2
-        while name.lower() in taken:
-            name, k = f"{base}_{k}", k + 1
-        taken.add(name.lower())
-        bones.append(replace(b, name=name))
+    taken: dict[str, int] = {}
+    bones = [replace(skel.bones[0], name=unique_name("root", taken))]
+    bones += [replace(b, name=unique_name(_asf_name(b.name), taken)) for b in skel.bones[1:]]
     return replace(skel, bones=tuple(bones), path="")  # no longer the BVH file's (write_motion reads the suffix)
 
 
