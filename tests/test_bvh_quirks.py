@@ -11,13 +11,15 @@ from samples import bvh_text
 from test_bvh_reference import check_against_reference, parse
 
 import ik_viewer
-from ik_viewer.bvh import MultipleRootsWarning, format_bvh, load_bvh
+from ik_viewer.bvh import MultipleRootsWarning, PositionRuleWarning, format_bvh, load_bvh
 
 
 def load_checked(write, text: str, name: str = "t.bvh"):
     """Load an inline file and check every joint and End Site against the reference FK."""
     path = write(name, text)
-    skel, motion = load_bvh(path)
+    with warnings.catch_warnings():  # ARM's root OFFSET: the position rule is said (test_bvh_position_rule)
+        warnings.simplefilter("ignore", PositionRuleWarning)
+        skel, motion = load_bvh(path)
     plain = text.replace("\r\n", "\n").replace("\r", "\n").replace("\t", " ")
     check_against_reference(plain, skel, motion, 1e-12)
     return skel, motion
