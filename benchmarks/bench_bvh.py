@@ -31,7 +31,7 @@ from _common import REPO, SAMPLES, median_seconds
 
 sys.path.insert(0, str(REPO))
 import ik_viewer  # noqa: E402
-from ik_viewer.bvh import load_bvh, write_bvh  # noqa: E402
+from ik_viewer.formats.bvh import load_bvh, write_bvh  # noqa: E402
 from ik_viewer.resources import samples_dir  # noqa: E402
 
 N_FRAMES = 2750

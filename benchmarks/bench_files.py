@@ -66,9 +66,9 @@ def write_inputs(folder: Path, frames: int, junk_mb: int) -> dict[str, Path]:
     import numpy as np
 
     from ik_viewer import load_amc, load_asf, write_amc
-    from ik_viewer.bvh import write_bvh
+    from ik_viewer.formats.bvh import write_bvh
+    from ik_viewer.model.skeleton import Motion
     from ik_viewer.resources import default_motion_path, default_skeleton_path
-    from ik_viewer.skeleton import Motion
 
     skel = load_asf(default_skeleton_path())
     walk = load_amc(default_motion_path(), skel)

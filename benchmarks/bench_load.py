@@ -39,7 +39,7 @@ sys.path.insert(0, str(REPO / "tests"))
 from samples import chain_asf, chain_bvh, end_sites_bvh  # noqa: E402
 
 import ik_viewer  # noqa: E402
-from ik_viewer.inputs import load_inputs  # noqa: E402
+from ik_viewer.formats.inputs import load_inputs  # noqa: E402
 from ik_viewer.resources import default_skeleton_path  # noqa: E402
 from ik_viewer.viewer.controller import default_effector  # noqa: E402
 

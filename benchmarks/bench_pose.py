@@ -20,7 +20,7 @@ import numpy as np
 from _common import SAMPLES
 
 from ik_viewer import IKSettings, Pose, Skeleton, build_chain, load_asf, solve_ik
-from ik_viewer.fk import bone_frames
+from ik_viewer.model.fk import bone_frames
 from ik_viewer.resources import default_skeleton_path
 
 EFFECTOR, START, POLE_BONE = "rhand", "lowerback", "rradius"

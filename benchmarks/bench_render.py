@@ -161,7 +161,7 @@ class BareWindow:
         import glfw
         import moderngl
 
-        from ik_viewer.viewer.renderer import Renderer
+        from ik_viewer.viewer.render.renderer import Renderer
 
         self.viewer = viewer
         glfw.window_hint(glfw.RESIZABLE, False)
@@ -211,7 +211,7 @@ class Frames(NamedTuple):
 def compare_frames(viewer: Any, drag: Drag, bare: BareWindow, solve_ms: list[float], frames: int) -> dict[str, Frames]:
     """Each variant's frames, in blocks that take turns, while the target is dragged."""
     from ik_viewer.viewer import intents as it
-    from ik_viewer.viewer.renderer import Renderer
+    from ik_viewer.viewer.render.renderer import Renderer
 
     aa_renderer = viewer.renderer
     plain_renderer = Renderer(viewer.ctx, antialias=False)

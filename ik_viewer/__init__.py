@@ -1,15 +1,18 @@
-"""ik-viewer: inverse kinematics for Acclaim ASF/AMC motion-capture skeletons.
+"""ik-viewer: inverse kinematics and motion editing for ASF/AMC and BVH motion-capture skeletons.
 
-The core (this package minus ``ik_viewer.viewer``) imports only numpy and the
-standard library.
+The public API is here (the README shows it). The package is laid out as its
+architecture (docs/ARCHITECTURE.md): ``model`` (skeleton, rotations, FK),
+``formats`` (ASF, AMC, BVH, loading by extension), ``ik``, ``edit`` (the core:
+numpy and the standard library only), then ``viewer``, then ``cli``.
 """
 
-from .amc import format_amc, load_amc, write_amc
-from .asf import load_asf
 from .errors import BoneNameError, ChainError, IKViewerError, ParseError, SettingsError
-from .fk import BoneFrames, bone_frames, forward_kinematics
+from .formats.amc import format_amc, load_amc, write_amc
+from .formats.asf import load_asf
+from .formats.bvh import load_bvh, to_acclaim, to_bvh, write_asf, write_bvh
 from .ik import IKResult, IKSettings, build_chain, chain_start_bones, ik_jacobian, solve_ik, solve_ik_batch
-from .skeleton import Bone, Motion, Pose, Skeleton, metres_per_unit
+from .model.fk import BoneFrames, bone_frames, forward_kinematics
+from .model.skeleton import Bone, Motion, Pose, Skeleton, metres_per_unit
 
 __version__ = "0.1.0"
 
@@ -34,8 +37,13 @@ __all__ = [
     "ik_jacobian",
     "load_amc",
     "load_asf",
+    "load_bvh",
     "metres_per_unit",
     "solve_ik",
     "solve_ik_batch",
+    "to_acclaim",
+    "to_bvh",
     "write_amc",
+    "write_asf",
+    "write_bvh",
 ]

@@ -1,6 +1,6 @@
 """An independent FK for tests: the original C++ framework's per-bone local frames.
 
-It shares no code with ik_viewer.fk: plain Python lists, a recursive walk, and
+It shares no code with ik_viewer.model.fk: plain Python lists, a recursive walk, and
 the framework's form ``R_b = R_parent (C_parent^-1 C_b) M_b``,
 ``end = start + R_b (C_b^-1 d_b)`` instead of ``G_b = G_parent C_b M_b C_b^-1``.
 It reads only the skeleton's raw data (axis frames, directions, lengths, dof

@@ -11,9 +11,9 @@ import pytest
 from hypothesis import strategies as st
 
 from ik_viewer import Skeleton, load_asf
+from ik_viewer.model.rotations import euler_matrix
+from ik_viewer.model.skeleton import Bone
 from ik_viewer.resources import default_skeleton_path, samples_dir
-from ik_viewer.rotations import euler_matrix
-from ik_viewer.skeleton import Bone
 
 REPO = Path(__file__).resolve().parents[1]
 SAMPLES = samples_dir()

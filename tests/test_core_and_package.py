@@ -15,7 +15,7 @@ from ik_viewer.resources import default_motion_path, default_skeleton_path
 
 def test_core_imports_no_gl_or_ui():
     code = (
-        "import sys, ik_viewer, ik_viewer.cli, ik_viewer.fk, ik_viewer.asf, ik_viewer.amc;"
+        "import sys, ik_viewer, ik_viewer.cli, ik_viewer.model.fk, ik_viewer.formats.asf, ik_viewer.formats.amc;"
         "bad = [m for m in ('moderngl', 'glfw', 'imgui_bundle', 'OpenGL') if m in sys.modules];"
         "print(bad); sys.exit(1 if bad else 0)"
     )

@@ -3,7 +3,7 @@
 * core: every module of ``ik_viewer`` outside the two below (model, readers and
   writers, FK, IK, input loading, and future modules);
 * viewer: ``ik_viewer.viewer`` and everything in it;
-* command line: ``ik_viewer.cli``, ``ik_viewer.__main__`` and every ``*_cli`` module.
+* command line: ``ik_viewer.cli`` and everything in it, ``ik_viewer.__main__`` and every ``*_cli`` module.
 
 A layer may import its own layer and the ones before it, never a later one;
 the core imports only numpy and the standard library. Imports are read from
@@ -42,7 +42,11 @@ def find_modules(root: Path) -> dict[str, Path]:
 
 def layer(module: str) -> str:
     """The layer of one of the package's modules."""
-    if module in (f"{PACKAGE}.cli", f"{PACKAGE}.__main__") or module.endswith("_cli"):
+    if (
+        module in (f"{PACKAGE}.cli", f"{PACKAGE}.__main__")
+        or module.startswith(f"{PACKAGE}.cli.")
+        or module.endswith("_cli")
+    ):
         return "cli"
     if module == f"{PACKAGE}.viewer" or module.startswith(f"{PACKAGE}.viewer."):
         return "viewer"
@@ -176,7 +180,7 @@ def test_every_layer_has_modules_and_the_known_imports_are_seen(modules, edges) 
     # A few imports that must be there, or the reader sees nothing.
     assert "ik_viewer.viewer.intents" in edges["ik_viewer.viewer.app"]  # from . import intents as it
     assert "ik_viewer.viewer.app" in edges["ik_viewer.cli"]  # lazy, inside a function
-    assert "ik_viewer.inputs" in edges["ik_viewer.viewer.offscreen"]
+    assert "ik_viewer.formats.inputs" in edges["ik_viewer.viewer.render.offscreen"]
     assert "ik_viewer.ik" in edges["ik_viewer"]  # the package's __init__
 
 

@@ -27,10 +27,10 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer.bvh.names import MOTIONBUILDER_NAMES
 from ik_viewer.errors import IKViewerError, SettingsError
-from ik_viewer.fk import bone_end_points, rest_height
-from ik_viewer.skeleton import Motion, Skeleton, metres_per_unit
+from ik_viewer.formats.bvh.names import MOTIONBUILDER_NAMES
+from ik_viewer.model.fk import bone_end_points, rest_height
+from ik_viewer.model.skeleton import Motion, Skeleton, metres_per_unit
 
 DEFAULT_POINTS = ("ltibia", "rtibia", "lfoot", "rfoot", "ltoes", "rtoes")
 """CMU names of the ankle, ball and toe-tip bones; the defaults are those the skeleton has."""

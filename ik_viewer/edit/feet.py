@@ -37,7 +37,7 @@ from numpy.typing import NDArray
 
 from ik_viewer.errors import IKViewerError, SettingsError
 from ik_viewer.ik import IKSettings, solve_ik_lanes
-from ik_viewer.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Motion, Skeleton
+from ik_viewer.model.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Motion, Skeleton
 
 from .contacts import Contacts, check_fps, check_motion, detect_contacts, metres_per_unit_of, point_positions
 from .falloff import span_weights

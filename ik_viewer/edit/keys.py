@@ -19,7 +19,7 @@ from numpy.typing import ArrayLike
 
 from ik_viewer.errors import IKViewerError
 from ik_viewer.ik import IKResult, IKSettings, solve_ik
-from ik_viewer.skeleton import Motion, Skeleton
+from ik_viewer.model.skeleton import Motion, Skeleton
 
 from .contacts import check_motion
 from .falloff import check_falloff, falloff_weights

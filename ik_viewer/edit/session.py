@@ -35,9 +35,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ik_viewer._text import PathLike, write_text_atomic
 from ik_viewer.errors import IKViewerError, ParseError
-from ik_viewer.skeleton import Motion, Skeleton
+from ik_viewer.formats._text import PathLike, write_text_atomic
+from ik_viewer.model.skeleton import Motion, Skeleton
 
 from .contacts import UP_AXES, check_fps, check_motion, detect_contacts
 from .falloff import check_falloff

@@ -43,7 +43,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ik_viewer.errors import ChainError, IKViewerError
-from ik_viewer.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Pose, Skeleton
+from ik_viewer.model.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Pose, Skeleton
 
 Vec3 = tuple[float, float, float]
 Mat9 = tuple[float, float, float, float, float, float, float, float, float]

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer.rotations import rotation_log9
+from ik_viewer.model.rotations import rotation_log9
 
 Vec3 = tuple[float, float, float]
 

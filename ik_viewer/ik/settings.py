@@ -7,7 +7,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 from ik_viewer.errors import SettingsError
-from ik_viewer.skeleton import Pose
+from ik_viewer.model.skeleton import Pose
 
 METHODS = ("pinv", "dls", "sdls")
 REASONS = ("converged", "max_iterations", "stalled", "singular")

@@ -36,8 +36,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ik_viewer.errors import ChainError, IKViewerError, SettingsError
-from ik_viewer.fk import bone_frames, rest_height
-from ik_viewer.skeleton import Pose, Skeleton, metres_per_unit
+from ik_viewer.model.fk import bone_frames, rest_height
+from ik_viewer.model.skeleton import Pose, Skeleton, metres_per_unit
 
 from .backends import ArrayBackend, FloatBackend, LaneBackend, Limits
 from .chain import PLAIN, Chain, KernelOutputs, build_chain, pose_values

@@ -26,7 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer.skeleton import Skeleton
+from ik_viewer.model.skeleton import Skeleton
 
 from .chain import Chain
 from .settings import positive_value

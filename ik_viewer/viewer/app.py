@@ -26,7 +26,7 @@ import moderngl
 import numpy as np
 
 from ik_viewer.errors import IKViewerError
-from ik_viewer.inputs import LockSpec, load_inputs
+from ik_viewer.formats.inputs import LockSpec, load_inputs
 
 from . import intents as it
 from .camera import Viewport
@@ -35,12 +35,12 @@ from .dump import state_json, write_state
 from .gizmos import Gizmos
 from .interaction import Pointer, TargetTrail, key_intents
 from .panel import PANEL_WIDTH, Panel
-from .partial import PartialRedraw, gl_rect, partial_from_env, render_within
-from .png import write_png
 from .recent import recent_path
 from .redraw import Redraw, animating
-from .renderer import Renderer, gl_viewport_for
-from .scene import SceneData, build_scene
+from .render.partial import PartialRedraw, gl_rect, partial_from_env, render_within
+from .render.png import write_png
+from .render.renderer import Renderer, gl_viewport_for
+from .render.scene import SceneData, build_scene
 from .timing import FrameTimes
 
 FRAME_HISTORY = 20_000
@@ -68,7 +68,7 @@ class Viewer:
         vsync: Wait for vertical sync on swap.
         probe_path: UI probe file for tests (see :mod:`ik_viewer.viewer.panel`).
         antialias: Anti-aliased edges (ray-cast impostors) or plain meshes.
-        partial: Redraw only what changed where that works (:mod:`ik_viewer.viewer.partial`).
+        partial: Redraw only what changed where that works (:mod:`ik_viewer.viewer.render.partial`).
     """
 
     def __init__(

@@ -20,20 +20,29 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer import IKSettings, chain_start_bones, solve_ik
-from ik_viewer.amc import load_amc
 from ik_viewer.edit import CleanFeet, CleanupReport, KeyPose, KeyResult, MotionEdit
 from ik_viewer.errors import ChainError, IKViewerError, SettingsError
-from ik_viewer.fk import dof_axes_world
-from ik_viewer.inputs import Inputs, Locks, LockSpec, is_bvh_path, load_inputs, resolve_locks, start_pose, write_motion
-from ik_viewer.rotations import rotation_log
-from ik_viewer.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Motion, Pose, Skeleton
+from ik_viewer.formats.amc import load_amc
+from ik_viewer.formats.inputs import (
+    Inputs,
+    Locks,
+    LockSpec,
+    is_bvh_path,
+    load_inputs,
+    resolve_locks,
+    start_pose,
+    write_motion,
+)
+from ik_viewer.model.fk import dof_axes_world
+from ik_viewer.model.rotations import rotation_log
+from ik_viewer.model.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Motion, Pose, Skeleton
 
 from . import intents as it
 from .camera import OrbitCamera, Viewport
 from .editing import contacts_to_show, key_window_frames, open_edit, saved_edits_path
 from .history import History, Snapshot
 from .recent import load_recent, remembered, save_recent
-from .scene import chain_bones
+from .render.scene import chain_bones
 from .state import GIZMOS, PoseFrames, SolveStatus, ViewerState, display_scale
 
 UNDOABLE = (
@@ -156,7 +165,7 @@ def build_state(
     default effector and start bone, and the target on the effector. Start-up
     options are intents applied afterwards (see :func:`option_intents`).
     The edits saved beside the motion are reopened (:func:`~.editing.open_edit`).
-    ``warnings`` (loading's: :attr:`~ik_viewer.inputs.Inputs.warning`, the BVH
+    ``warnings`` (loading's: :attr:`~ik_viewer.formats.inputs.Inputs.warning`, the BVH
     reader's) and the edits' go into ``state.warnings`` and the message, before
     ``loaded`` (what was loaded) and what was reopened.
     """

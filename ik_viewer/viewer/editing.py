@@ -14,7 +14,7 @@ from pathlib import Path
 
 from ik_viewer.edit import CleanFeet, CleanupReport, Contacts, KeyPose, MotionEdit, detect_contacts, edits_path
 from ik_viewer.errors import IKViewerError
-from ik_viewer.skeleton import Motion, Skeleton
+from ik_viewer.model.skeleton import Motion, Skeleton
 
 KEY_WINDOW_S = 0.25
 """Default reach of a key before and after its frame, seconds."""

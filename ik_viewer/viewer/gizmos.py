@@ -21,7 +21,7 @@ import numpy as np
 from imgui_bundle import imgui, imguizmo
 from numpy.typing import NDArray
 
-from ik_viewer.rotations import rotation_log
+from ik_viewer.model.rotations import rotation_log
 
 from . import intents as it
 from .camera import Viewport, view_angles

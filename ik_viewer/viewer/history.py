@@ -18,7 +18,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.edit import MotionEdit
-from ik_viewer.inputs import Locks
+from ik_viewer.formats.inputs import Locks
 
 UNDO_LIMIT = 200
 """Steps kept; the oldest are dropped first."""

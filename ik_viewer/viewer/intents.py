@@ -11,8 +11,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from ik_viewer.formats.inputs import LockSpec
 from ik_viewer.ik import IKSettings
-from ik_viewer.inputs import LockSpec
 
 
 @dataclass(frozen=True)

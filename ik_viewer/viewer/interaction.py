@@ -23,7 +23,7 @@ from numpy.typing import NDArray
 from . import intents as it
 from .camera import Viewport
 from .picking import DragPlane, pick_segment, ray_sphere
-from .scene import SceneData
+from .render.scene import SceneData
 from .state import ViewerState
 
 Vec3 = NDArray[np.float64]

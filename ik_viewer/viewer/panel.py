@@ -22,9 +22,9 @@ from imgui_bundle import imgui, implot
 from numpy.typing import NDArray
 
 from ik_viewer import IKSettings, chain_start_bones
-from ik_viewer._files import write_text_atomic
 from ik_viewer.edit import CleanupReport, KeyPose
 from ik_viewer.errors import SettingsError
+from ik_viewer.formats._files import write_text_atomic
 from ik_viewer.ik import METHODS
 from ik_viewer.ik.stiffness import default_stiffness
 
@@ -33,7 +33,7 @@ from .browse import Listing, list_directory
 from .controller import default_pole_bone, default_pole_position, solve_problem
 from .editing import describe, timeline
 from .interaction import CONTROLS, plain
-from .scene import chain_bones
+from .render.scene import chain_bones
 from .state import ViewerState
 
 PANEL_WIDTH = 360.0

@@ -13,8 +13,8 @@ import json
 import os
 from pathlib import Path
 
-from ik_viewer._files import write_text_atomic
 from ik_viewer.errors import IKViewerError
+from ik_viewer.formats._files import write_text_atomic
 
 RECENT_MAX = 10
 KINDS = ("asf", "amc", "bvh")

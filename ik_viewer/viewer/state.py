@@ -16,10 +16,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.edit import CleanupReport, Contacts, KeyResult, MotionEdit
-from ik_viewer.fk import BoneFrames, bone_frames, rest_height
+from ik_viewer.formats.inputs import Locks
 from ik_viewer.ik import IKSettings
-from ik_viewer.inputs import Locks
-from ik_viewer.skeleton import Motion, Pose, Skeleton, metres_per_unit
+from ik_viewer.model.fk import BoneFrames, bone_frames, rest_height
+from ik_viewer.model.skeleton import Motion, Pose, Skeleton, metres_per_unit
 
 from .camera import OrbitCamera
 
@@ -64,7 +64,7 @@ class PoseFrames:
 
     Attributes:
         pose: The pose.
-        frames: Its :func:`~ik_viewer.fk.bone_frames` (world, file units).
+        frames: Its :func:`~ik_viewer.model.fk.bone_frames` (world, file units).
     """
 
     pose: Pose
@@ -95,7 +95,7 @@ class ViewerState:
         ground_y: Height of the ground grid, file units.
         camera: The orbit camera (display metres).
         height_m: Height of the rest pose in metres (sizes the markers).
-        locked: ``{bone: frozenset of DOFs}`` (:func:`~ik_viewer.inputs.resolve_locks`):
+        locked: ``{bone: frozenset of DOFs}`` (:func:`~ik_viewer.formats.inputs.resolve_locks`):
             every locked DOF listed, a bone has a key only while some DOF is
             locked; passed to the solver as it is.
         pins: ``{bone: position}``, extra targets held where they were pinned.

@@ -22,7 +22,7 @@ from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
 from ik_viewer.viewer.controller import Controller, build_state
 from ik_viewer.viewer.editing import open_edit
-from ik_viewer.viewer.png import read_png
+from ik_viewer.viewer.render.png import read_png
 
 VP = Viewport(360, 0, 920, 720)
 STILL = """\
@@ -144,7 +144,7 @@ def test_render_of_a_zero_frame_bvh_draws_the_rest_pose_and_warns(tmp_path: Path
 
 
 def test_a_size_beyond_the_drivers_limits_is_refused_before_drawing(egl_ctx) -> None:  # type: ignore[no-untyped-def]
-    from ik_viewer.viewer.offscreen import check_size
+    from ik_viewer.viewer.render.offscreen import check_size
 
     limit = int(egl_ctx.info["GL_MAX_RENDERBUFFER_SIZE"])
     check_size((limit, 1), egl_ctx.info)

@@ -14,7 +14,7 @@ from samples import sample
 
 from ik_viewer import IKSettings, load_amc, load_asf
 from ik_viewer.errors import IKViewerError, SettingsError
-from ik_viewer.fk import bone_frames
+from ik_viewer.model.fk import bone_frames
 from ik_viewer.resources import default_motion_path, default_skeleton_path
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
@@ -29,7 +29,7 @@ from ik_viewer.viewer.controller import (
 )
 from ik_viewer.viewer.dump import state_json, write_state
 from ik_viewer.viewer.interaction import CONTROLS, Mode, Pointer, TargetTrail, controls_markdown, key_intents
-from ik_viewer.viewer.scene import CHAIN, EFFECTOR, LOCKED, TARGET, bone_colors, build_scene, chain_bones
+from ik_viewer.viewer.render.scene import CHAIN, EFFECTOR, LOCKED, TARGET, bone_colors, build_scene, chain_bones
 
 VP = Viewport(360, 0, 920, 720)
 BAD_ASF = ":version 1.10\n:name bad\n:units\n  length 1\n:root\n  order TX TY TZ RX RY RZ\n  bogus line\n"
@@ -70,7 +70,7 @@ def test_defaults_a_hand_effector_and_a_start_bone_that_is_its_ancestor(ctl: Con
 
 def test_default_effector_without_cmu_names_is_the_deepest_leaf() -> None:
     from ik_viewer import Skeleton
-    from ik_viewer.skeleton import Bone
+    from ik_viewer.model.skeleton import Bone
 
     eye = np.eye(3)
     lim = np.zeros((0, 2))
@@ -521,7 +521,7 @@ def test_frames_always_belong_to_the_pose_shown(ctl: Controller) -> None:
 
 
 def test_state_for_render_is_built_from_intents_and_fails_strictly(tmp_path: Path) -> None:
-    from ik_viewer.viewer.offscreen import state_for_render
+    from ik_viewer.viewer.render.offscreen import state_for_render
 
     skel = load_asf(default_skeleton_path())
     motion = load_amc(default_motion_path(), skel)
@@ -881,8 +881,8 @@ def test_only_the_controller_writes_viewer_state() -> None:
 
     viewer = Path(__file__).resolve().parents[2] / "ik_viewer" / "viewer"
     writes = []
-    for path in sorted(viewer.glob("*.py")):
-        if path.name in ("controller.py", "state.py"):
+    for path in sorted(viewer.rglob("*.py")):
+        if path.name in ("controller.py", "state.py") or "controller" in path.relative_to(viewer).parts[:-1]:
             continue
         for node in ast.walk(ast.parse(path.read_text(encoding="utf-8"))):
             targets: list[ast.AST] = []

@@ -1,4 +1,4 @@
-"""What changed between frames (ik_viewer.viewer.damage): GL-free."""
+"""What changed between frames (ik_viewer.viewer.render.damage): GL-free."""
 
 from __future__ import annotations
 
@@ -12,8 +12,8 @@ from ik_viewer.resources import default_skeleton_path
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
 from ik_viewer.viewer.controller import Controller, build_state
-from ik_viewer.viewer.damage import Damage, Triangles, merge_boxes, triangle_damage, unique_keys, word_hash
-from ik_viewer.viewer.scene import build_scene
+from ik_viewer.viewer.render.damage import Damage, Triangles, merge_boxes, triangle_damage, unique_keys, word_hash
+from ik_viewer.viewer.render.scene import build_scene
 
 VP = Viewport(360, 0, 920, 720)
 

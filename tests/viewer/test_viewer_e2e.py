@@ -25,10 +25,10 @@ import xscreen
 from conftest import SCREEN
 
 from ik_viewer import load_amc, load_asf
-from ik_viewer.fk import bone_frames
+from ik_viewer.model.fk import bone_frames
 from ik_viewer.resources import default_motion_path, default_skeleton_path, skate_motion_path
-from ik_viewer.viewer.png import write_png
-from ik_viewer.viewer.scene import BACKGROUND, TARGET
+from ik_viewer.viewer.render.png import write_png
+from ik_viewer.viewer.render.scene import BACKGROUND, TARGET
 
 STEP_S = 0.12  # between input events, so the app polls between press and release
 

@@ -12,7 +12,7 @@ import pytest
 
 from ik_viewer import load_amc, load_asf
 from ik_viewer.edit import edits_path
-from ik_viewer.fk import bone_frames
+from ik_viewer.model.fk import bone_frames
 from ik_viewer.resources import default_skeleton_path, skate_motion_path
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
@@ -162,7 +162,7 @@ def test_the_timeline_shows_keys_and_a_click_on_a_marker_goes_to_its_frame(gui, 
 
 
 def test_the_scene_draws_the_ghost_and_the_planted_points(clip) -> None:  # type: ignore[no-untyped-def]
-    from ik_viewer.viewer.scene import GHOST, PLANTED, build_scene, planted_points
+    from ik_viewer.viewer.render.scene import GHOST, PLANTED, build_scene, planted_points
 
     c = open_clip(*clip)
     c.apply(it.CleanFootSkate())

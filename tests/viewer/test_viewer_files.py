@@ -14,7 +14,7 @@ from samples import bvh_sample
 from test_viewer_panel import VP, Harness, make
 
 from ik_viewer import forward_kinematics, load_amc, load_asf
-from ik_viewer.bvh import load_bvh
+from ik_viewer.formats.bvh import load_bvh
 from ik_viewer.resources import default_motion_path, default_skeleton_path
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.browse import list_directory

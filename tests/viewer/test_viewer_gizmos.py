@@ -11,8 +11,8 @@ from samples import sample
 from test_viewer_panel import VP, Harness, make
 
 from ik_viewer import load_amc, load_asf
-from ik_viewer.fk import bone_frames, dof_axes_world
-from ik_viewer.rotations import axis_rotation, rotation_log
+from ik_viewer.model.fk import bone_frames, dof_axes_world
+from ik_viewer.model.rotations import axis_rotation, rotation_log
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import OrbitCamera, view_angles
 from ik_viewer.viewer.controller import Controller, build_state

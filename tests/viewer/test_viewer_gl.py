@@ -21,14 +21,14 @@ from ik_viewer.resources import default_motion_path, default_skeleton_path, shad
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
 from ik_viewer.viewer.controller import Controller, build_state, option_intents
-from ik_viewer.viewer.scene import BACKGROUND, LOCKED, TARGET, build_scene
+from ik_viewer.viewer.render.scene import BACKGROUND, LOCKED, TARGET, build_scene
 
 moderngl = pytest.importorskip("moderngl")
 
-from ik_viewer.viewer.offscreen import render_scene, render_state, state_for_render  # noqa: E402
-from ik_viewer.viewer.png import read_png  # noqa: E402
-from ik_viewer.viewer.renderer import AMBIENT, Renderer  # noqa: E402
-from ik_viewer.viewer.shaders import (  # noqa: E402
+from ik_viewer.viewer.render.offscreen import render_scene, render_state, state_for_render  # noqa: E402
+from ik_viewer.viewer.render.png import read_png  # noqa: E402
+from ik_viewer.viewer.render.renderer import AMBIENT, Renderer  # noqa: E402
+from ik_viewer.viewer.render.shaders import (  # noqa: E402
     PROGRAMS,
     ShaderError,
     expand_includes,
@@ -115,7 +115,7 @@ def test_a_compile_error_names_the_file_and_line(egl_ctx, tmp_path: Path, monkey
         "#version 330 core\n#if defined VERTEX_SHADER\nvoid main() {\n  gl_Position = oops;\n}\n#endif\n"
         "#if defined FRAGMENT_SHADER\nout vec4 c;\nvoid main() { c = vec4(1.0); }\n#endif\n"
     )
-    monkeypatch.setattr("ik_viewer.viewer.shaders.shader_dir", lambda: tmp_path)
+    monkeypatch.setattr("ik_viewer.viewer.render.shaders.shader_dir", lambda: tmp_path)
     with pytest.raises(ShaderError) as e:
         load_program(egl_ctx, "broken")
     assert f"{tmp_path / 'broken.glsl'}:4:" in str(e.value)
@@ -178,7 +178,7 @@ def test_a_compile_error_in_or_after_an_included_file_names_the_right_file_and_l
     main = INCLUDING.removesuffix("#endif\n") + after + "#endif\n"  # AFTER is line 7
     (tmp_path / "main.glsl").write_text(main)
     (tmp_path / "frag.glsl").write_text(frag)
-    monkeypatch.setattr("ik_viewer.viewer.shaders.shader_dir", lambda: tmp_path)
+    monkeypatch.setattr("ik_viewer.viewer.render.shaders.shader_dir", lambda: tmp_path)
     with pytest.raises(ShaderError) as e:
         load_program(egl_ctx, "main")
     assert f"{tmp_path / where}" in str(e.value)
@@ -303,9 +303,9 @@ def coverage_column(egl_ctx, monkeypatch, antialias: bool, shift_px: float = 0.0
     """One white capsule across the middle of the image, unlit (ambient 1): each pixel is
     background + coverage * (white - background). Returns the middle column's coverage and
     the capsule's projected radius and centre row (pixels)."""
-    from ik_viewer.viewer import renderer as renderer_module
     from ik_viewer.viewer.camera import OrbitCamera
-    from ik_viewer.viewer.scene import SceneData
+    from ik_viewer.viewer.render import renderer as renderer_module
+    from ik_viewer.viewer.render.scene import SceneData
 
     monkeypatch.setattr(renderer_module, "AMBIENT", 1.0)
     camera = OrbitCamera(center=(0.0, 1.0, 0.0), distance=2.0, yaw=0.0, pitch=0.0)
@@ -365,7 +365,7 @@ def test_impostor_and_mesh_pictures_agree(egl_ctx, humanoid) -> None:  # type: i
 def test_a_translucent_sphere_blends_over_what_is_behind(egl_ctx) -> None:  # type: ignore[no-untyped-def]
     """Rows with alpha below 1 (a ghost skeleton, say) are drawn blended, after the opaque ones."""
     from ik_viewer.viewer.camera import OrbitCamera
-    from ik_viewer.viewer.scene import SceneData
+    from ik_viewer.viewer.render.scene import SceneData
 
     camera = OrbitCamera(center=(0.0, 1.0, 0.0), distance=2.0, yaw=0.0, pitch=0.0)
     # An opaque red capsule across the middle, a half-transparent white sphere in front of it.

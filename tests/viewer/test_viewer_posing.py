@@ -10,12 +10,12 @@ import pytest
 from samples import sample
 
 from ik_viewer import load_amc, load_asf
-from ik_viewer.rotations import rotation_log
+from ik_viewer.model.rotations import rotation_log
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
 from ik_viewer.viewer.controller import Controller, build_state, default_pole_bone
 from ik_viewer.viewer.interaction import LEFT, Mode, Pointer
-from ik_viewer.viewer.scene import POLE, build_scene
+from ik_viewer.viewer.render.scene import POLE, build_scene
 
 VP = Viewport(360, 0, 920, 720)
 

@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from ik_viewer.viewer.png import read_png
-from ik_viewer.viewer.scene import BACKGROUND, TARGET
+from ik_viewer.viewer.render.png import read_png
+from ik_viewer.viewer.render.scene import BACKGROUND, TARGET
 
 PROBE = Path(__file__).with_name("window_probe.py")
 

@@ -17,8 +17,8 @@ from ik_viewer import load_amc, load_asf
 from ik_viewer.resources import default_motion_path, default_skeleton_path
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.controller import Controller, build_state
-from ik_viewer.viewer.partial import render_within
-from ik_viewer.viewer.png import read_png
+from ik_viewer.viewer.render.partial import render_within
+from ik_viewer.viewer.render.png import read_png
 
 
 def partial_frames_match_full_redraws(v: Viewer, frames: Callable[[int], None]) -> dict[str, object]:

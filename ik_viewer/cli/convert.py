@@ -1,0 +1,103 @@
+"""``ik-viewer convert``: ASF/AMC to BVH, BVH to BVH, and BVH to ASF/AMC.
+
+::
+
+    ik-viewer convert IN.asf IN.amc --out OUT.bvh [--fps F] [--order ZYX] [--names asf|motionbuilder]
+    ik-viewer convert IN.bvh --out OUT.bvh [--order ...]
+    ik-viewer convert IN.bvh --out OUT.asf --amc OUT.amc
+
+The conversions themselves are :mod:`ik_viewer.formats.bvh`'s; this module only turns
+the command line into those calls. Every user error is an
+:class:`~ik_viewer.errors.IKViewerError` (``cli.main`` prints it and exits 2).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from ik_viewer.errors import IKViewerError
+from ik_viewer.formats.bvh import ORDERS, frame_time_of, to_acclaim, write_asf
+from ik_viewer.formats.inputs import check_outputs, load_inputs, write_acclaim, write_motion
+from ik_viewer.model.skeleton import Motion, Pose
+
+
+def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
+    """Add the ``convert`` subcommand to ``sub``."""
+    p = sub.add_parser(
+        "convert",
+        help="convert between ASF/AMC and BVH",
+        description="Convert ASF/AMC to BVH, BVH to BVH (another rotation order or names) or BVH to ASF/AMC. "
+        "FK of the result equals FK of the input to rounding.",
+    )
+    p.add_argument("input", metavar="IN.asf|IN.bvh")
+    p.add_argument("motion", nargs="?", metavar="IN.amc", help="the motion of an ASF skeleton")
+    p.add_argument("--out", required=True, metavar="OUT.bvh|OUT.asf")
+    p.add_argument("--amc", metavar="OUT.amc", help="with --out OUT.asf: where the motion goes")
+    p.add_argument("--fps", type=float, help="BVH frames per second (default: the BVH's own Frame Time, else 120)")
+    p.add_argument(
+        "--order",
+        type=str.upper,
+        choices=ORDERS,
+        help="BVH rotation channel order (default: ZYX from ASF; a BVH keeps its own channels)",
+    )
+    p.add_argument(
+        "--names", choices=("asf", "motionbuilder"), default="asf", help="BVH joint names (default: as written)"
+    )
+    p.set_defaults(func=run_convert)
+
+
+def run_convert(args: argparse.Namespace) -> int:
+    """Run ``ik-viewer convert``; returns the exit status.
+
+    Every option and output name is checked before anything is written: no
+    output may be an input (or the other output), ``--fps`` must give a finite
+    ``Frame Time``, and the ASF/AMC pair is written both or neither. A BVH
+    input without frames converts to a BVH without frames; to ASF/AMC it is
+    refused with ``--amc`` (an AMC needs a frame), and gives the ASF alone without it.
+    """
+    if args.amc and Path(args.amc).suffix.lower() != ".amc":
+        raise IKViewerError(f"{args.amc}: --amc expects an .amc file name")
+    if args.fps is not None:
+        frame_time_of(args.fps)
+    inputs = load_inputs(args.input, args.motion)
+    check_outputs([args.out, args.amc], [inputs.skeleton_path, inputs.motion_path])
+    skel = inputs.skeleton
+    motion: Motion | Pose
+    if inputs.motion is not None:
+        motion = inputs.motion
+    elif inputs.is_bvh:  # a BVH file without frames
+        motion = Motion(np.zeros((0, skel.n_dofs)), np.zeros(0, dtype=np.int64), frame_time=inputs.frame_time)
+    else:
+        motion = skel.rest_pose()
+    out = Path(args.out)
+    suffix = out.suffix.lower()
+    written = [out]
+    if suffix == ".bvh":
+        if args.amc:
+            raise IKViewerError("--amc goes with --out OUT.asf; a BVH file holds its own motion")
+        names = None if args.names == "asf" else args.names
+        write_motion(out, skel, motion, order=args.order, fps=args.fps, names=names)
+    elif suffix == ".asf":
+        if not inputs.is_bvh:
+            raise IKViewerError(f"{args.input}: already ASF/AMC; convert writes ASF/AMC from a BVH file")
+        if args.order or args.fps is not None or args.names != "asf":
+            raise IKViewerError("--order, --fps and --names apply to BVH output only")
+        asf_skel = to_acclaim(skel)
+        if args.amc:
+            if isinstance(motion, Motion) and len(motion) == 0:
+                raise IKViewerError(
+                    f"{args.input}: has no frames, and an AMC needs at least one; give no --amc to write the ASF alone"
+                )
+            write_acclaim(out, args.amc, asf_skel, motion)
+            written.append(Path(args.amc))
+        else:
+            write_asf(out, asf_skel)
+            print("note: no --amc given, so the motion was not written", file=sys.stderr)
+    else:
+        raise IKViewerError(f"{args.out}: expected an output file ending in .bvh or .asf")
+    print("wrote " + ", ".join(str(p.resolve()) for p in written), file=sys.stderr)
+    return 0

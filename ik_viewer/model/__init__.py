@@ -1,0 +1,1 @@
+"""The model: the frozen skeleton and motion, Euler rotations, forward kinematics."""

@@ -1,0 +1,81 @@
+"""bone_frames of one pose (Python floats, the viewer's every frame) equals the vectorised FK over
+frames and an independent FK, on every sample skeleton, with translation and stretch DOFs too."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from independent_fk import end_points
+from samples import ALL_PAIRS, BVH_FILES, asf_text, bvh_sample, sample
+
+from ik_viewer import load_amc, load_asf
+from ik_viewer.formats.bvh import load_bvh
+from ik_viewer.model.fk import bone_frames
+
+FIELDS = ("G_world_bone", "R_world_pre", "start_world", "end_world")
+
+
+def check_one_pose_against_frames(skel, values: np.ndarray) -> None:  # type: ignore[no-untyped-def]
+    one = bone_frames(skel, values)
+    many = bone_frames(skel, values[None])
+    size = max(1.0, float(np.abs(many.end_world).max()))
+    for f in FIELDS:
+        got, want = getattr(one, f), getattr(many, f)[0]
+        assert got.shape == want.shape, f
+        np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * size, err_msg=f)
+
+
+def jitter(skel, values: np.ndarray, rng: np.random.Generator) -> np.ndarray:  # type: ignore[no-untyped-def]
+    return values + rng.normal(0.0, 0.4, skel.n_dofs) * np.where(skel.rotation_mask(), 1.0, 2.0)
+
+
+@pytest.mark.parametrize(("asf", "amc"), ALL_PAIRS)
+def test_one_pose_equals_the_frames_fk_and_an_independent_fk(asf: str, amc: str) -> None:
+    skel = load_asf(sample(asf))
+    motion = load_amc(sample(amc), skel)
+    rng = np.random.default_rng(4)
+    for f in rng.integers(0, len(motion), 6):
+        values = jitter(skel, motion.values[f], rng)
+        check_one_pose_against_frames(skel, values)
+        ends = end_points(skel, values)
+        fr = bone_frames(skel, values)
+        for b in skel.bones:
+            np.testing.assert_allclose(
+                fr.end_world[b.index], ends[b.name], atol=1e-9 * max(1.0, abs(fr.end_world).max())
+            )
+
+
+@pytest.mark.parametrize("name", BVH_FILES)
+def test_one_pose_of_bvh_skeletons_with_translation_channels(name: str) -> None:
+    skel, motion = load_bvh(bvh_sample(name))
+    rng = np.random.default_rng(5)
+    for f in rng.integers(0, len(motion), 3):
+        check_one_pose_against_frames(skel, jitter(skel, motion.values[f], rng))
+
+
+def test_one_pose_with_bone_translation_and_stretch(write) -> None:  # type: ignore[no-untyped-def]
+    text = asf_text(
+        """
+        begin
+          name a
+          direction 0 1 0
+          length 2
+          axis 10 20 30 XYZ
+          dof tx ty rz l rx
+        end
+        begin
+          name b
+          direction 1 0 0
+          length 1
+          axis 0 45 0 ZYX
+          dof rx ry rz tz
+        end
+        """,
+        ["root a", "a b"],
+    )
+    skel = load_asf(write("t.asf", text))
+    rng = np.random.default_rng(6)
+    for _ in range(20):
+        check_one_pose_against_frames(skel, rng.normal(0.0, 0.8, skel.n_dofs))
+    with pytest.raises(ValueError):
+        bone_frames(skel, np.zeros(skel.n_dofs + 1))
