@@ -30,7 +30,7 @@ from ik_viewer.formats.inputs import LockSpec, load_inputs
 
 from . import intents as it
 from .camera import Viewport
-from .controller import Controller, build_state, option_intents
+from .controller import Controller, option_intents, state_from_inputs
 from .dump import state_json, write_state
 from .gizmos import Gizmos
 from .interaction import Pointer, TargetTrail, key_intents
@@ -466,14 +466,7 @@ def run_view(
     """
     inputs = load_inputs(skeleton, motion, default_motion=True)
     guess = Viewport(PANEL_WIDTH, 0, max(size[0] - PANEL_WIDTH, 1), size[1])
-    state = build_state(
-        inputs.skeleton,
-        inputs.skeleton_path,
-        inputs.motion,
-        inputs.motion_path,
-        viewport=guess,
-        warnings=[inputs.warning] if inputs.warning else [],
-    )
+    state = state_from_inputs(inputs, guess)
     controller = Controller(state, guess, recent_file=recent_path())
     if skeleton is not None:  # files the user named are remembered as if opened in the panel
         controller.remember(inputs)

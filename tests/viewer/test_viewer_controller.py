@@ -858,6 +858,36 @@ def test_frame_times_keep_the_last_frames_in_constant_memory() -> None:
     assert len(f) == 0
 
 
+# -- dispatch ---------------------------------------------------------------------------------
+def test_every_intent_has_one_area_that_applies_it() -> None:
+    """Each intent type is in one area's INTENTS (or is the controller's own: undo and gestures),
+    and each area's apply handles every type it lists."""
+    import typing
+
+    from ik_viewer.viewer.controller import DISPATCH
+    from ik_viewer.viewer.controller.apply import AREAS
+
+    own = {it.Undo, it.Redo, it.BeginDrag, it.EndDrag, it.BeginEdit, it.EndEdit}
+    kinds = set(typing.get_args(it.Intent))
+    assert set(DISPATCH) | own == kinds
+    assert not own & set(DISPATCH)
+    assert sum(len(a.INTENTS) for a in AREAS) == len(DISPATCH)  # no type in two areas
+    for area in AREAS:
+        assert all(DISPATCH[k] is area.apply for k in area.INTENTS)
+
+
+def test_an_area_given_an_intent_it_does_not_handle_says_so() -> None:
+    from ik_viewer.viewer.controller import posing, view
+
+    ctl = Controller(build_state(load_asf(default_skeleton_path()), "x.asf"), VP)
+    with pytest.raises(IKViewerError, match="unknown request"):
+        view.apply(ctl, it.SetFrame(0))
+    with pytest.raises(IKViewerError, match="unknown request"):
+        posing.apply(ctl, it.Quit())
+    ctl.apply(it.Quit())
+    assert ctl.state.quit_requested and ctl.state.error is None
+
+
 # -- one writer ------------------------------------------------------------------------------
 def test_only_the_controller_writes_viewer_state() -> None:
     """No viewer module but the controller assigns a ViewerState field or mutates one in place

@@ -17,7 +17,7 @@ from ik_viewer.errors import IKViewerError
 from ik_viewer.formats.inputs import check_outputs, load_inputs, start_pose
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import OrbitCamera, Viewport
-from ik_viewer.viewer.controller import Controller, build_state, option_intents
+from ik_viewer.viewer.controller import Controller, option_intents, state_from_inputs
 from ik_viewer.viewer.state import ViewerState
 
 from .png import write_png
@@ -101,14 +101,7 @@ def state_for_render(
     inputs = load_inputs(skeleton, motion, default_motion=True)
     first = start_pose(inputs.skeleton, inputs.motion, frame)
     viewport = Viewport(0, 0, size[0], size[1])
-    state = build_state(
-        inputs.skeleton,
-        inputs.skeleton_path,
-        inputs.motion,
-        inputs.motion_path,
-        viewport=viewport,
-        warnings=[inputs.warning] if inputs.warning else [],
-    )
+    state = state_from_inputs(inputs, viewport)
     controller = Controller(state, viewport)
     intents = option_intents(frame_index=first.index, target=target)
     if target is not None:

@@ -1,0 +1,208 @@
+"""A fresh state for loaded files: the default chain and pose, the edits reopened, the camera framed;
+and the start-up options as the intents the panel sends."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ik_viewer import chain_start_bones
+from ik_viewer.edit import MotionEdit
+from ik_viewer.formats.inputs import Inputs, LockSpec, start_pose
+from ik_viewer.model.skeleton import Motion, Skeleton
+from ik_viewer.viewer import intents as it
+from ik_viewer.viewer.camera import OrbitCamera, Viewport
+from ik_viewer.viewer.editing import contacts_to_show, key_window_frames, open_edit
+from ik_viewer.viewer.render.scene import chain_bones
+from ik_viewer.viewer.state import PoseFrames, ViewerState, display_scale
+
+from .view import frame_camera
+
+PREFERRED_EFFECTORS = ("rfingers", "rhand", "rwrist", "rradius", "rhumerus", "righthand", "rightforearm")
+"""Effector names tried in order (CMU ASF, then MotionBuilder/Mixamo BVH), case-insensitively."""
+PREFERRED_STARTS = ("lowerback", "spine")
+
+
+def _named(names: Iterable[str], preferred: str) -> str | None:
+    """The first of ``names`` that is ``preferred`` (any case), also after a namespace (``mixamorig:Spine``)."""
+    for name in names:
+        low = name.lower()
+        if low == preferred or low.rpartition(":")[2] == preferred:
+            return name
+    return None
+
+
+def default_effector(skel: Skeleton) -> str:
+    """A right hand when the skeleton has CMU, MotionBuilder or Mixamo names, else the deepest leaf joint."""
+    joints = [b for b in skel.bones if not b.helper]
+    for preferred in PREFERRED_EFFECTORS:
+        found = _named((b.name for b in joints), preferred)
+        if found:
+            return found
+    deepest = max(joints, key=lambda b: (skel.depths[b.index], -b.index))
+    return deepest.name
+
+
+def default_start(skel: Skeleton, effector: str) -> str:
+    """``lowerback`` (or a BVH ``Spine``) when it is an ancestor of the effector, else the root's child on the path."""
+    valid = chain_start_bones(skel, effector)
+    for preferred in PREFERRED_STARTS:
+        found = _named(valid, preferred)
+        if found:
+            return found
+    return valid[-2] if len(valid) >= 2 else valid[-1]
+
+
+POLE_BONE_NAMES = ("radius", "tibia", "forearm", "lowerleg", "shin")
+"""Name parts of the bone whose start is an elbow or a knee (CMU, MotionBuilder, Mixamo)."""
+
+
+def default_pole_bone(skel: Skeleton, effector: str, start: str) -> str | None:
+    """The chain bone whose start joint a pole bends (the forearm for a hand, the shin for a foot), or None.
+
+    By name first (``rradius``, ``LeftForeArm``, ``RightLeg``); otherwise the second
+    bone with a length above the effector, when the chain has a joint to bend.
+    """
+    chain = [skel.bones[i] for i in chain_bones(skel, effector, start)][1:-1]  # neither the effector nor the start
+    for b in chain:
+        low = b.name.lower().rpartition(":")[2]
+        if any(part in low for part in POLE_BONE_NAMES) or low in ("leftleg", "rightleg"):
+            return b.name
+    long = [b for b in chain if b.length > 0]
+    return long[1].name if len(long) > 2 else None
+
+
+def default_pole_position(state: ViewerState, bone: str) -> NDArray[np.float64]:
+    """Where a new pole goes: in front of the joint at ``bone``'s start, on the side it bends to now,
+    as far from it as the bone above is long (world, file units)."""
+    skel = state.skeleton
+    b = skel.bone(bone)
+    fr = state.frames
+    joint, root = fr.start_world[b.index], fr.start_world[b.parent]
+    axis = state.target - root
+    n = float(np.linalg.norm(axis))
+    side = joint - root
+    if n > 1e-12:
+        side = side - axis * float(side @ axis) / (n * n)
+    if float(np.linalg.norm(side)) < 1e-9:  # a straight limb: towards the camera
+        side = state.camera.eye / state.scale - joint
+        if n > 1e-12:
+            side = side - axis * float(side @ axis) / (n * n)
+    length = max(float(np.linalg.norm(joint - root)), 1e-6)
+    return joint + side / max(float(np.linalg.norm(side)), 1e-12) * length
+
+
+def build_state(
+    skel: Skeleton,
+    skeleton_path: str,
+    motion: Motion | None = None,
+    motion_path: str | None = None,
+    *,
+    viewport: Viewport | None = None,
+    warnings: Sequence[str] = (),
+    loaded: str | None = None,
+) -> ViewerState:
+    """A fresh state for a skeleton (and motion), framed for ``viewport``.
+
+    The pose is the motion's first frame (or the rest pose), the chain the
+    default effector and start bone, and the target on the effector. Start-up
+    options are intents applied afterwards (see :func:`option_intents`).
+    The edits saved beside the motion are reopened (:func:`~.editing.open_edit`).
+    ``warnings`` (loading's: :attr:`~ik_viewer.formats.inputs.Inputs.warning`, the BVH
+    reader's) and the edits' go into ``state.warnings`` and the message, before
+    ``loaded`` (what was loaded) and what was reopened.
+    """
+    edit, reopened = (None, None)
+    warned = list(warnings)
+    fps = 1.0 / motion.frame_time if motion is not None and motion.frame_time else 120.0
+    if motion is not None:
+        edit, reopened, warning = open_edit(skel, motion, motion_path, fps)
+        warned += [warning] if warning else []
+        motion = edit.apply()
+    shown = PoseFrames.of(skel, start_pose(skel, motion, None).pose)
+    end_bone = default_effector(skel)
+    scale, ground, height_m = display_scale(skel, shown.frames)
+    state = ViewerState(
+        skeleton=skel,
+        skeleton_path=skeleton_path,
+        motion=motion,
+        motion_path=motion_path,
+        shown=shown,
+        base=shown,
+        end_bone=end_bone,
+        start_bone=default_start(skel, end_bone),
+        target=np.array(shown.frames.end_world[skel.index(end_bone)]),
+        scale=scale,
+        ground_y=ground,
+        height_m=height_m,
+        camera=OrbitCamera(center=np.zeros(3)),
+        fps=fps,
+        message=status_message(warned, "; ".join(m for m in (loaded, reopened) if m)),
+        warnings=tuple(warned),
+    )
+    if edit is not None:
+        show_edit(state, edit)
+    frame_camera(state, viewport or Viewport(0, 0, 1280, 720), home=True)
+    return state
+
+
+def state_from_inputs(inputs: Inputs, viewport: Viewport) -> ViewerState:
+    """:func:`build_state` for what :func:`~ik_viewer.formats.inputs.load_inputs` loaded (its warning said)."""
+    return build_state(
+        inputs.skeleton,
+        inputs.skeleton_path,
+        inputs.motion,
+        inputs.motion_path,
+        viewport=viewport,
+        warnings=[inputs.warning] if inputs.warning else [],
+    )
+
+
+def status_message(warnings: Sequence[str], message: str | None) -> str | None:
+    """The status line: each warning as ``warning: ...`` first, then the message."""
+    return "; ".join([f"warning: {w}" for w in warnings] + ([message] if message else [])) or None
+
+
+def show_edit(state: ViewerState, edit: MotionEdit) -> None:
+    """Make ``edit`` the motion's edits: the motion shown, the reports and the timeline's spans follow."""
+    result = edit.run()
+    state.edit, state.motion, state.edit_reports = edit, result.motion, result.reports
+    state.contacts = contacts_to_show(state.skeleton, edit, result.reports)
+    state.key_window = key_window_frames(edit.fps)
+
+
+def option_intents(
+    *,
+    frame_index: int | None = None,
+    end: str | None = None,
+    start: str | None = None,
+    locks: Sequence[LockSpec] = (),
+    target: tuple[float, float, float] | None = None,
+) -> list[it.Intent]:
+    """The intents for start-up options (``view`` and ``render``), the same ones the panel sends.
+
+    In an order that keeps each option: a frame or an effector moves the
+    target onto the effector, so the target comes last. Options left out
+    (``None``, no locks) keep :func:`build_state`'s defaults.
+
+    Args:
+        frame_index: Show this motion frame (0-based).
+        end: Effector bone.
+        start: Start bone (an ancestor of the effector).
+        locks: DOFs to lock; no DOFs locks the whole bone.
+        target: The effector's target, world, file units.
+    """
+    out: list[it.Intent] = []
+    if frame_index is not None:
+        out.append(it.SetFrame(frame_index))
+    if end is not None:
+        out.append(it.SetEffector(end))
+    if start is not None:
+        out.append(it.SetStart(start))
+    if locks:
+        out.append(it.AddLocks(tuple(locks)))
+    if target is not None:
+        out.append(it.SetTarget(target))
+    return out

@@ -1,0 +1,83 @@
+"""The motion's edits: foot-skate cleanup, keys from the pose shown, removing one, saving them."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from ik_viewer.edit import CleanFeet, CleanupReport, KeyPose, KeyResult, MotionEdit
+from ik_viewer.errors import IKViewerError, SettingsError
+from ik_viewer.viewer import intents as it
+from ik_viewer.viewer.editing import saved_edits_path
+from ik_viewer.viewer.state import ViewerState
+
+from .build import show_edit
+from .host import Host, not_mine
+from .playback import show_frame
+from .problem import solve_problem
+
+INTENTS = (it.CleanFootSkate, it.KeyCurrentPose, it.SetKeyWindow, it.RemoveEdit, it.ShowOriginal, it.SaveEdits)
+
+
+def apply(c: Host, intent: it.Intent) -> None:
+    """Apply one of :data:`INTENTS`."""
+    s = c.state
+    match intent:
+        case it.CleanFootSkate(blend, root, height, speed):
+            change_edit(s, lambda e: e.add(CleanFeet(blend=blend, root=root, height=height, speed=speed)))
+            report = s.edit_reports[-1]
+            assert isinstance(report, CleanupReport)
+            s.message = (
+                f"cleaned {report.contacts.n_spans} planted span(s): slide {report.slide_before_mm:.3g} -> "
+                f"{report.slide_after_mm:.3g} mm per planted frame, {report.changed_frames} frames changed"
+            )
+        case it.KeyCurrentPose():
+            key_current_pose(s)
+        case it.SetKeyWindow(frames):
+            if not (isinstance(frames, int) and frames >= 0):
+                raise SettingsError(f"the key window must be a whole number of frames >= 0, got {frames!r}")
+            s.key_window = frames
+        case it.RemoveEdit(index):
+            change_edit(s, lambda e: e.remove(index))
+            s.message = f"removed edit {index + 1}"
+        case it.ShowOriginal(on):
+            s.show_original = on
+        case it.SaveEdits():
+            if s.edit is None:
+                raise IKViewerError("no motion is loaded: there are no edits to save")
+            edits_file = saved_edits_path(s.motion_path)
+            s.edit.save(edits_file, Path(s.motion_path or "").name)
+            s.message = f"saved {len(s.edit.ops)} edit(s) to {edits_file.absolute()}"
+            s.error = None
+        case _:
+            raise not_mine(intent)
+
+
+def change_edit(s: ViewerState, change: Callable[[MotionEdit], MotionEdit]) -> None:
+    """Apply a change to the motion's edits; the frame shown is the same frame of the new motion."""
+    if s.edit is None:
+        raise IKViewerError("no motion is loaded: load an AMC (or a BVH file) first")
+    s.playing = False
+    show_edit(s, change(s.edit))  # raises before anything changes: the state stays
+    show_frame(s, s.frame_index)
+
+
+def key_current_pose(s: ViewerState) -> None:
+    """A key at the frame shown, from what the user posed: the effector's target and the moved pins."""
+    if s.motion is None:
+        raise IKViewerError("no motion is loaded: a key goes on a frame of a motion")
+    problem = solve_problem(s)
+    frame = int(s.motion.frame_numbers[s.frame_index])
+    key = KeyPose.make(
+        frame,
+        problem.targets,
+        start=problem.start,
+        locked=problem.locked,
+        window=(s.key_window, s.key_window),
+    )
+    change_edit(s, lambda e: e.add(key))
+    result = s.edit_reports[-1]
+    assert isinstance(result, KeyResult)
+    numbers = s.motion.frame_numbers
+    first, last = int(numbers[result.first]), int(numbers[result.last])
+    s.message = f"keyed frame #{frame} (error {result.ik.error:.3g}): frames #{first}..#{last} changed"

@@ -1,0 +1,169 @@
+"""Files: loading a skeleton, a motion or dropped files, saving the pose or the motion, screenshots,
+the recent-files list."""
+
+from __future__ import annotations
+
+import os
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+
+from ik_viewer.errors import IKViewerError
+from ik_viewer.formats.amc import load_amc
+from ik_viewer.formats.inputs import Inputs, is_bvh_path, load_inputs, write_motion
+from ik_viewer.model.skeleton import Motion, Pose
+from ik_viewer.viewer import intents as it
+from ik_viewer.viewer.editing import open_edit
+from ik_viewer.viewer.recent import remembered, save_recent
+
+from .build import build_state, show_edit, status_message
+from .host import Host, not_mine
+from .playback import show_frame
+from .view import frame_camera, skeleton_in_view
+
+INTENTS = (
+    it.LoadSkeleton,
+    it.LoadMotion,
+    it.LoadFiles,
+    it.SavePose,
+    it.SaveMotion,
+    it.Screenshot,
+    it.ScreenshotSaved,
+    it.ScreenshotFailed,
+)
+
+
+def apply(c: Host, intent: it.Intent) -> None:
+    """Apply one of :data:`INTENTS`."""
+    s = c.state
+    match intent:
+        case it.LoadSkeleton(path):
+            load_skeleton(c, path)
+        case it.LoadMotion(path):
+            load_motion(c, path)
+        case it.LoadFiles(paths):
+            load_files(c, paths)
+        case it.SavePose(path):
+            save(c, path, s.pose, "pose")
+        case it.SaveMotion(path):
+            if s.motion is None:
+                raise IKViewerError("no motion is loaded: load an AMC (or a BVH file) first")
+            save(c, path, s.motion, "motion")
+        case it.Screenshot(path):
+            if not path:
+                raise IKViewerError("give a file name for the screenshot")
+            s.pending_screenshot = path
+        case it.ScreenshotSaved(path):
+            s.pending_screenshot = None
+            s.message = f"saved screenshot to {Path(path).absolute()}"
+        case it.ScreenshotFailed(_, message):
+            s.pending_screenshot = None
+            s.error = message
+        case _:
+            raise not_mine(intent)
+
+
+def save(c: Host, path: str, what: Motion | Pose, noun: str) -> None:
+    """Write a pose or the motion as AMC or BVH by the extension (``write_motion``)."""
+    path = os.path.expanduser(path.strip())
+    if not path:
+        raise IKViewerError(f"give a file name (.amc or .bvh) to save the {noun} to")
+    write_motion(path, c.state.skeleton, what)
+    c.state.message = f"saved {noun} to {Path(path).absolute()}"
+    c.state.error = None
+
+
+def remember(c: Host, inputs: Inputs) -> None:
+    """Add files loaded outside the panel (the command line's) to the recent files."""
+    if inputs.is_bvh:
+        _remember(c, "bvh", inputs.skeleton_path)
+        return
+    _remember(c, "asf", inputs.skeleton_path)
+    if inputs.motion_path:
+        _remember(c, "amc", inputs.motion_path)
+
+
+def _remember(c: Host, kind: str, path: str) -> None:
+    c.state.recent = remembered(c.state.recent, kind, path)
+    if c.recent_file is not None:
+        problem = save_recent(c.recent_file, c.state.recent)
+        if problem:
+            c.state.message = problem
+
+
+def load_skeleton(c: Host, path: str) -> None:
+    """An ASF (the motion goes) or a BVH file (its skeleton and motion)."""
+    path = os.path.expanduser(path.strip())
+    if not path:
+        raise IKViewerError("give the path of an ASF or BVH file")
+    with warnings.catch_warnings(record=True) as caught:  # a BVH file's position rule, its other ROOTs
+        warnings.simplefilter("always")
+        loaded = load_inputs(path, None)  # raises ParseError / OSError: the old state stays
+    said = [str(w.message) for w in caught] + ([loaded.warning] if loaded.warning else [])
+    what = f"{len(loaded.skeleton.bones)} bones"
+    if loaded.motion is not None:
+        what += f", {len(loaded.motion)} frames"
+    old = c.state
+    new = build_state(
+        loaded.skeleton,
+        path,
+        loaded.motion,
+        loaded.motion_path,
+        viewport=c.viewport,
+        warnings=said,
+        loaded=f"loaded {Path(path).absolute()}: {what}",
+    )
+    new.solver, new.solve_continuously = old.solver, old.solve_continuously
+    new.show_axes, new.recent, new.loop = old.show_axes, old.recent, old.loop
+    new.follow, new.show_help = old.follow, old.show_help
+    new.frame_ms = old.frame_ms
+    c.state = new
+    c.forget_history()
+    _remember(c, "bvh" if loaded.is_bvh else "asf", path)
+
+
+def load_motion(c: Host, path: str) -> None:
+    """An AMC for the skeleton shown (a BVH file brings its own skeleton)."""
+    path = os.path.expanduser(path.strip())
+    if not path:
+        raise IKViewerError("give the path of an AMC file")
+    if is_bvh_path(path):
+        load_skeleton(c, path)
+        return
+    s = c.state
+    if is_bvh_path(s.skeleton_path):
+        raise IKViewerError(f"{path}: the skeleton shown is a BVH file's; an AMC needs its ASF")
+    motion = load_amc(path, s.skeleton)
+    if len(motion) == 0:
+        raise IKViewerError(f"{path}: the motion has no frames")
+    edit, reopened, warning = open_edit(s.skeleton, motion, path, s.fps)
+    s.motion_path = path
+    show_edit(s, edit)
+    c.forget_history()
+    s.playing = False
+    s.play_clock = 0.0
+    show_frame(s, 0)
+    if not skeleton_in_view(s, c.viewport):  # a motion elsewhere in the world (nctu_hw3/IK.amc)
+        frame_camera(s, c.viewport, home=True)  # the start-up view of these files
+    s.error = None
+    s.warnings = (warning,) if warning else ()
+    loaded = f"loaded {Path(path).absolute()}: {len(motion)} frames" + (f"; {reopened}" if reopened else "")
+    s.message = status_message(s.warnings, loaded)
+    _remember(c, "amc", path)
+
+
+def load_files(c: Host, paths: Sequence[str]) -> None:
+    """Dropped files: a BVH file, or an ASF and (or) an AMC (the last of each kind)."""
+    by_kind: dict[str, list[str]] = {}
+    for p in paths:
+        by_kind.setdefault(Path(p).suffix.lower(), []).append(p)
+    other = [p for k, ps in by_kind.items() if k not in (".asf", ".amc", ".bvh") for p in ps]
+    if other:
+        raise IKViewerError(f"not an .asf, .amc or .bvh file: {', '.join(other)}")
+    bvh, asf, amc = (by_kind.get(k, []) for k in (".bvh", ".asf", ".amc"))
+    if bvh and (asf or amc):
+        raise IKViewerError("drop a .bvh file alone, or an .asf with its .amc")
+    for p in (bvh or asf)[-1:]:
+        load_skeleton(c, p)
+    for p in amc[-1:]:
+        load_motion(c, p)

@@ -1,0 +1,82 @@
+"""Undo bookkeeping: which intents are one undo step each, and the state to and from a
+:class:`~ik_viewer.viewer.history.Snapshot`."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from ik_viewer.model.skeleton import Pose
+from ik_viewer.viewer import intents as it
+from ik_viewer.viewer.history import Snapshot
+from ik_viewer.viewer.state import PoseFrames, ViewerState
+
+from .build import show_edit
+
+UNDOABLE = (
+    it.SetEffector,
+    it.SetStart,
+    it.SetTarget,
+    it.SetLock,
+    it.AddLocks,
+    it.LockAll,
+    it.UnlockAll,
+    it.StepSolver,
+    it.Solve,
+    it.ResetPose,
+    it.AddPin,
+    it.RemovePin,
+    it.ClearPins,
+    it.SetFrame,
+    it.RotateBone,
+    it.CleanFootSkate,
+    it.KeyCurrentPose,
+    it.RemoveEdit,
+    it.SetOrientationTarget,
+    it.SetOrientation,
+    it.SetPole,
+    it.SetStiffness,
+)
+"""User actions that are one undo step each (outside a drag or a held widget, which are one step as a whole)."""
+
+
+def snapshot(s: ViewerState) -> Snapshot:
+    """What undo keeps of the state: the pose, the chain, target, locks, pins, goals and the edits."""
+    return Snapshot(
+        pose_values=s.pose.values,  # frozen arrays: shared, not copied
+        base_values=s.base.pose.values,
+        frame_index=s.frame_index,
+        target_world=np.array(s.target, dtype=np.float64),
+        end_bone=s.end_bone,
+        start_bone=s.start_bone,
+        locked=dict(s.locked),
+        pins=tuple((b, (float(p[0]), float(p[1]), float(p[2]))) for b, p in s.pins.items()),
+        edit=s.edit,
+        orientations=tuple(
+            (b, tuple(np.asarray(R, dtype=np.float64).reshape(9).tolist())) for b, R in s.orientations.items()
+        ),
+        poles=tuple((b, (float(p[0]), float(p[1]), float(p[2]))) for b, p in s.poles.items()),
+        stiffness=tuple(s.stiffness.items()),
+    )
+
+
+def restore(s: ViewerState, snap: Snapshot) -> None:
+    """Put a snapshot back: the pose (and motion edits) as they were, paused, with nothing to solve."""
+    if not np.array_equal(snap.base_values, s.base.pose.values):
+        s.base = PoseFrames.of(s.skeleton, Pose(snap.base_values))
+    s.shown = (
+        s.base
+        if np.array_equal(snap.pose_values, snap.base_values)
+        else PoseFrames.of(s.skeleton, Pose(snap.pose_values))
+    )
+    s.frame_index = snap.frame_index
+    s.target = np.array(snap.target_world)
+    s.end_bone, s.start_bone = snap.end_bone, snap.start_bone
+    s.locked = dict(snap.locked)
+    s.pins = {b: np.array(p, dtype=np.float64) for b, p in snap.pins}
+    s.orientations = {b: np.array(R, dtype=np.float64).reshape(3, 3) for b, R in snap.orientations}
+    s.poles = {b: np.array(p, dtype=np.float64) for b, p in snap.poles}
+    s.stiffness = dict(snap.stiffness)
+    if snap.edit is not s.edit and snap.edit is not None:
+        show_edit(s, snap.edit)  # its results are cached: no solve
+    s.playing = False
+    s.needs_solve = False  # the pose is the one that went with this target
