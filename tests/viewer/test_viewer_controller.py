@@ -860,30 +860,33 @@ def test_frame_times_keep_the_last_frames_in_constant_memory() -> None:
 
 # -- dispatch ---------------------------------------------------------------------------------
 def test_every_intent_has_one_area_that_applies_it() -> None:
-    """Each intent type is in one area's INTENTS (or is the controller's own: undo and gestures),
-    and each area's apply handles every type it lists."""
+    """Each intent type is a case of one area's ``apply`` (or of the controller's own ``match``: undo
+    and gestures), read from the code; and an area given another area's intent leaves it alone."""
+    import ast
+    import inspect
+    import textwrap
     import typing
 
-    from ik_viewer.viewer.controller import DISPATCH
-    from ik_viewer.viewer.controller.apply import AREAS
+    from ik_viewer.viewer.controller import AREAS, Controller
 
-    own = {it.Undo, it.Redo, it.BeginDrag, it.EndDrag, it.BeginEdit, it.EndEdit}
-    kinds = set(typing.get_args(it.Intent))
-    assert set(DISPATCH) | own == kinds
-    assert not own & set(DISPATCH)
-    assert sum(len(a.INTENTS) for a in AREAS) == len(DISPATCH)  # no type in two areas
-    for area in AREAS:
-        assert all(DISPATCH[k] is area.apply for k in area.INTENTS)
+    def cases(function: typing.Any) -> list[str]:
+        tree = ast.parse(textwrap.dedent(inspect.getsource(function)))
+        out = []
+        for node in ast.walk(tree):
+            for pattern in ast.walk(node) if isinstance(node, ast.match_case) else ():
+                if isinstance(pattern, ast.MatchClass) and isinstance(pattern.cls, ast.Attribute):
+                    out.append(pattern.cls.attr)
+        return out
 
-
-def test_an_area_given_an_intent_it_does_not_handle_says_so() -> None:
-    from ik_viewer.viewer.controller import posing, view
+    handled = [name for area in AREAS for name in cases(area)] + cases(Controller._apply)
+    assert sorted(handled) == sorted(k.__name__ for k in typing.get_args(it.Intent))  # each once
 
     ctl = Controller(build_state(load_asf(default_skeleton_path()), "x.asf"), VP)
-    with pytest.raises(IKViewerError, match="unknown request"):
-        view.apply(ctl, it.SetFrame(0))
-    with pytest.raises(IKViewerError, match="unknown request"):
-        posing.apply(ctl, it.Quit())
+    before = state_json(ctl.state, VP, [])
+    for area in AREAS:
+        for intent in (it.Undo(), it.EndDrag()):
+            assert area(ctl, intent) is False
+    assert state_json(ctl.state, VP, []) == before
     ctl.apply(it.Quit())
     assert ctl.state.quit_requested and ctl.state.error is None
 

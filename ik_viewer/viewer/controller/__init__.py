@@ -12,11 +12,11 @@ Modules:
     undo: Which intents are undo steps; the state to and from a snapshot.
     build: A fresh state for loaded files (:func:`build_state`), the default chain, start-up options.
     problem: What a solve is asked (:func:`solve_problem`) and the error of the pose.
-    files, posing, constraints, solving, playback, edits, view: the areas, each with
-        ``INTENTS`` (the intent types it handles) and ``apply``.
+    files, posing, constraints, solving, playback, edits, view: the areas, each an
+        ``apply`` that handles its own intents (a ``match``) and returns False for the others.
 """
 
-from .apply import DISPATCH, Controller
+from .apply import AREAS, Controller
 from .build import (
     POLE_BONE_NAMES,
     PREFERRED_EFFECTORS,
@@ -35,7 +35,7 @@ from .undo import UNDOABLE
 from .view import frame_camera, skeleton_in_view
 
 __all__ = [
-    "DISPATCH",
+    "AREAS",
     "POLE_BONE_NAMES",
     "PREFERRED_EFFECTORS",
     "PREFERRED_STARTS",

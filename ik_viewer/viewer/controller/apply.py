@@ -21,21 +21,16 @@ from .host import Apply
 from .problem import solve_problem
 from .undo import UNDOABLE, restore, snapshot
 
-AREAS = (files, posing, constraints, solving, playback, edits, view)
-"""The modules that apply intents, each with its ``INTENTS`` and ``apply``."""
-
-
-def _dispatch_table() -> dict[type, Apply]:
-    table: dict[type, Apply] = {}
-    for area in AREAS:
-        for kind in area.INTENTS:
-            assert kind not in table, f"{kind.__name__} is in two areas"
-            table[kind] = area.apply
-    return table
-
-
-DISPATCH = _dispatch_table()
-"""Each intent type's ``apply`` (undo and redo are the controller's own)."""
+AREAS: tuple[Apply, ...] = (
+    view.apply,  # first: a frame time comes every frame
+    posing.apply,
+    constraints.apply,
+    solving.apply,
+    playback.apply,
+    edits.apply,
+    files.apply,
+)
+"""Each area's ``apply``; every intent but undo, redo and the gestures is one area's (and only one's)."""
 
 
 class Controller:
@@ -105,10 +100,8 @@ class Controller:
             case it.EndDrag() | it.BeginEdit() | it.EndEdit():
                 pass  # undo steps: see _apply_recorded
             case _:
-                area = DISPATCH.get(type(intent))
-                if area is None:
+                if not any(area(self, intent) for area in AREAS):
                     raise IKViewerError(f"unknown request {intent!r}")
-                area(self, intent)
 
     # -- undo ----------------------------------------------------------------------
     def _apply_recorded(self, intent: it.Intent) -> None:

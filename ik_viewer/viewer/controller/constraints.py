@@ -11,22 +11,11 @@ from ik_viewer.formats.inputs import resolve_locks
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.state import ViewerState
 
-from .host import Host, not_mine
-
-INTENTS = (
-    it.SetLock,
-    it.AddLocks,
-    it.LockAll,
-    it.UnlockAll,
-    it.SetOrientationTarget,
-    it.SetOrientation,
-    it.SetPole,
-    it.SetStiffness,
-)
+from .host import Host
 
 
-def apply(c: Host, intent: it.Intent) -> None:
-    """Apply one of :data:`INTENTS`; each asks for a solve."""
+def apply(c: Host, intent: it.Intent) -> bool:
+    """Apply the intent if it is this area's (each of them asks for a solve); False if it is not."""
     s = c.state
     match intent:
         case it.SetLock(bone, dof, locked):
@@ -66,8 +55,9 @@ def apply(c: Host, intent: it.Intent) -> None:
             else:
                 s.stiffness[name] = float(value)
         case _:
-            raise not_mine(intent)
+            return False
     s.needs_solve = True
+    return True
 
 
 def set_lock(s: ViewerState, bone: str, dof: str, locked: bool) -> None:

@@ -12,15 +12,13 @@ from ik_viewer.viewer.editing import saved_edits_path
 from ik_viewer.viewer.state import ViewerState
 
 from .build import show_edit
-from .host import Host, not_mine
+from .host import Host
 from .playback import show_frame
 from .problem import solve_problem
 
-INTENTS = (it.CleanFootSkate, it.KeyCurrentPose, it.SetKeyWindow, it.RemoveEdit, it.ShowOriginal, it.SaveEdits)
 
-
-def apply(c: Host, intent: it.Intent) -> None:
-    """Apply one of :data:`INTENTS`."""
+def apply(c: Host, intent: it.Intent) -> bool:
+    """Apply the intent if it is this area's; False if it is not."""
     s = c.state
     match intent:
         case it.CleanFootSkate(blend, root, height, speed):
@@ -50,7 +48,8 @@ def apply(c: Host, intent: it.Intent) -> None:
             s.message = f"saved {len(s.edit.ops)} edit(s) to {edits_file.absolute()}"
             s.error = None
         case _:
-            raise not_mine(intent)
+            return False
+    return True
 
 
 def change_edit(s: ViewerState, change: Callable[[MotionEdit], MotionEdit]) -> None:

@@ -17,24 +17,13 @@ from ik_viewer.viewer.editing import open_edit
 from ik_viewer.viewer.recent import remembered, save_recent
 
 from .build import build_state, show_edit, status_message
-from .host import Host, not_mine
+from .host import Host
 from .playback import show_frame
 from .view import frame_camera, skeleton_in_view
 
-INTENTS = (
-    it.LoadSkeleton,
-    it.LoadMotion,
-    it.LoadFiles,
-    it.SavePose,
-    it.SaveMotion,
-    it.Screenshot,
-    it.ScreenshotSaved,
-    it.ScreenshotFailed,
-)
 
-
-def apply(c: Host, intent: it.Intent) -> None:
-    """Apply one of :data:`INTENTS`."""
+def apply(c: Host, intent: it.Intent) -> bool:
+    """Apply the intent if it is this area's; False if it is not."""
     s = c.state
     match intent:
         case it.LoadSkeleton(path):
@@ -60,7 +49,8 @@ def apply(c: Host, intent: it.Intent) -> None:
             s.pending_screenshot = None
             s.error = message
         case _:
-            raise not_mine(intent)
+            return False
+    return True
 
 
 def save(c: Host, path: str, what: Motion | Pose, noun: str) -> None:

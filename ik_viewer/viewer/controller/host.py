@@ -1,8 +1,8 @@
 """What an intent handler is given and what it is: the controller, seen from its handlers.
 
-Each area (``files``, ``posing``, ``view``, ...) has ``INTENTS``, the intent types
-it handles, and ``apply(host, intent)``; :class:`~.apply.Controller` files each
-type under its area's ``apply`` and calls that one.
+Each area (``files``, ``posing``, ``view``, ...) has ``apply(host, intent)``, a
+``match`` over the intents it handles that returns False for any other;
+:class:`~.apply.Controller` offers an intent to the areas in turn.
 """
 
 from __future__ import annotations
@@ -11,7 +11,6 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Protocol
 
-from ik_viewer.errors import IKViewerError
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
 from ik_viewer.viewer.state import ViewerState
@@ -28,10 +27,5 @@ class Host(Protocol):
         """A file was loaded: start a new undo history."""
 
 
-Apply = Callable[[Host, it.Intent], None]
-"""An area's ``apply``: applies one of the area's ``INTENTS`` to the host's state; raises on a bad request."""
-
-
-def not_mine(intent: object) -> IKViewerError:
-    """The error for an intent an area's ``apply`` was given but does not handle (the tables disagree)."""
-    return IKViewerError(f"unknown request {intent!r}")
+Apply = Callable[[Host, it.Intent], bool]
+"""An area's ``apply``: applies the intent if it is the area's (raising on a bad request), False if it is not."""

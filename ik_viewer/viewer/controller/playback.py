@@ -8,13 +8,11 @@ from ik_viewer.errors import IKViewerError, SettingsError
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.state import PoseFrames, ViewerState
 
-from .host import Host, not_mine
-
-INTENTS = (it.SetPlaying, it.TogglePlay, it.SetFrame, it.SetFps, it.SetLoop, it.SetFollow)
+from .host import Host
 
 
-def apply(c: Host, intent: it.Intent) -> None:
-    """Apply one of :data:`INTENTS`."""
+def apply(c: Host, intent: it.Intent) -> bool:
+    """Apply the intent if it is this area's; False if it is not."""
     s = c.state
     match intent:
         case it.SetPlaying(playing):
@@ -32,7 +30,8 @@ def apply(c: Host, intent: it.Intent) -> None:
         case it.SetFollow(on):
             s.follow = on
         case _:
-            raise not_mine(intent)
+            return False
+    return True
 
 
 def show_frame(s: ViewerState, index: int, follow: bool = False) -> None:

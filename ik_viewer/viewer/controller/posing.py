@@ -13,26 +13,20 @@ from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.state import PoseFrames, ViewerState
 
 from .build import default_start
-from .host import Host, not_mine
-
-INTENTS = (
-    it.SetEffector,
-    it.SetStart,
-    it.SetTarget,
-    it.RotateBone,
-    it.ResetPose,
-    it.AddPin,
-    it.RemovePin,
-    it.ClearPins,
-)
+from .host import Host
 
 
-def apply(c: Host, intent: it.Intent) -> None:
-    """Apply one of :data:`INTENTS`."""
+def apply(c: Host, intent: it.Intent) -> bool:
+    """Apply the intent if it is this area's; False if it is not."""
     s = c.state
     match intent:
-        case it.SetEffector(bone):
-            set_effector(s, bone)
+        case it.SetEffector(bone):  # the start bone stays if it is still an ancestor
+            name = canonical(s.skeleton, bone)
+            s.end_bone = name
+            if s.start_bone not in chain_start_bones(s.skeleton, name):
+                s.start_bone = default_start(s.skeleton, name)
+            s.target = s.effector_position
+            s.needs_solve = False
         case it.SetStart(bone):
             name = canonical(s.skeleton, bone)
             valid = chain_start_bones(s.skeleton, s.end_bone)
@@ -64,22 +58,13 @@ def apply(c: Host, intent: it.Intent) -> None:
             s.pins.clear()
             s.needs_solve = True
         case _:
-            raise not_mine(intent)
+            return False
+    return True
 
 
 def canonical(skel: Skeleton, name: str) -> str:
     """The bone's name as the skeleton spells it (names are found in any case)."""
     return skel.bones[skel.index(name)].name
-
-
-def set_effector(s: ViewerState, bone: str) -> None:
-    """A new effector: the start bone stays if it is still an ancestor, the target goes onto the effector."""
-    name = canonical(s.skeleton, bone)
-    s.end_bone = name
-    if s.start_bone not in chain_start_bones(s.skeleton, name):
-        s.start_bone = default_start(s.skeleton, name)
-    s.target = s.effector_position
-    s.needs_solve = False
 
 
 def rotate_bone(s: ViewerState, bone: str, rotvec_world: NDArray[np.float64]) -> None:

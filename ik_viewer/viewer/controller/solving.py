@@ -8,14 +8,12 @@ from ik_viewer import IKSettings, solve_ik
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.state import PoseFrames, SolveStatus, ViewerState
 
-from .host import Host, not_mine
+from .host import Host
 from .problem import goal_error, problem_key, solve_problem
 
-INTENTS = (it.SetSolver, it.SetSolveContinuously, it.StepSolver, it.Solve)
 
-
-def apply(c: Host, intent: it.Intent) -> None:
-    """Apply one of :data:`INTENTS`."""
+def apply(c: Host, intent: it.Intent) -> bool:
+    """Apply the intent if it is this area's; False if it is not."""
     s = c.state
     match intent:
         case it.SetSolver(settings):
@@ -29,7 +27,8 @@ def apply(c: Host, intent: it.Intent) -> None:
         case it.Solve():
             solve(s, s.solver, fresh=True)
         case _:
-            raise not_mine(intent)
+            return False
+    return True
 
 
 def refresh_status(s: ViewerState) -> None:

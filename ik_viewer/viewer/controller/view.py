@@ -9,7 +9,7 @@ from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
 from ik_viewer.viewer.state import GIZMOS, ViewerState
 
-from .host import Host, not_mine
+from .host import Host
 
 
 def skeleton_in_view(state: ViewerState, viewport: Viewport) -> bool:
@@ -25,25 +25,8 @@ def frame_camera(state: ViewerState, viewport: Viewport, home: bool = False) -> 
     state.camera.frame(pts, viewport, home=home)
 
 
-INTENTS = (
-    it.SetGizmo,
-    it.SetViewAngles,
-    it.Orbit,
-    it.Pan,
-    it.Zoom,
-    it.FrameAll,
-    it.ResetCamera,
-    it.ShowAxes,
-    it.ToggleHelp,
-    it.ShowHelp,
-    it.DismissError,
-    it.Quit,
-    it.FrameTimed,
-)
-
-
-def apply(c: Host, intent: it.Intent) -> None:
-    """Apply one of :data:`INTENTS`."""
+def apply(c: Host, intent: it.Intent) -> bool:
+    """Apply the intent if it is this area's; False if it is not."""
     s = c.state
     match intent:
         case it.SetGizmo(mode):
@@ -75,4 +58,5 @@ def apply(c: Host, intent: it.Intent) -> None:
         case it.FrameTimed(ms):
             s.frame_ms.append(float(ms))
         case _:
-            raise not_mine(intent)
+            return False
+    return True
