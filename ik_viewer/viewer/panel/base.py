@@ -1,0 +1,89 @@
+"""What every section of the panel shares: its widget state, colours and size, section headers."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from imgui_bundle import imgui
+
+from ik_viewer.viewer import intents as it
+from ik_viewer.viewer.browse import Listing
+
+from .probe import Probe
+
+PANEL_WIDTH = 360.0
+ERROR_COLOR = imgui.ImVec4(1.0, 0.42, 0.38, 1.0)
+OK_COLOR = imgui.ImVec4(0.45, 0.9, 0.45, 1.0)
+DIM_COLOR = imgui.ImVec4(0.65, 0.66, 0.7, 1.0)
+
+
+class PanelBase:
+    """The panel's own widget state (text fields, open dialogs) and what the sections share.
+
+    Args:
+        scale: The monitor's content scale (sizes the panel).
+        probe_path: Where to write the UI probe (see :mod:`ik_viewer.viewer.panel`).
+    """
+
+    def __init__(self, scale: float = 1.0, probe_path: str | None = None) -> None:
+        self.scale = scale
+        self.path_text = ""
+        self.save_path = "pose.amc"
+        self.motion_save_path = "motion.amc"
+        self.shot_path = "screenshot.png"
+        self.probe = Probe(probe_path)
+        self._browse: Listing | None = None  # the open file browser's directory, or None when closed
+        self._picked: str | None = None  # the file selected in it
+        self._open_chain_for: str | None = None
+        self._target_edit: dict[int, float] = {}  # target fields being typed in: axis -> value
+        self.settings_error: str | None = None
+        self.cleanup = it.CleanFootSkate()  # the cleanup settings being set up
+        self._stiffness_edit: dict[str, float] = {}  # stiffness sliders being dragged: bone -> value
+        self._default_stiffness: tuple[object, dict[str, float]] = (None, {})
+
+    @property
+    def width(self) -> float:
+        """Panel width in window pixels."""
+        return PANEL_WIDTH * self.scale
+
+    def _begin_over_scene(
+        self, title: str, left: float, height: float, width: float, tall: float | None
+    ) -> tuple[bool, bool]:
+        """``imgui.begin`` a fixed window centred over the scene, ``width`` x ``tall`` unscaled pixels
+        (``tall`` None: as tall as its content), shrunk to fit; returns imgui's ``(shown, still open)``."""
+        right = imgui.get_io().display_size.x
+        margin = 24 * self.scale
+        w = max(min(width * self.scale, right - left - margin), 200 * self.scale)
+        h = 0.0 if tall is None else max(min(tall * self.scale, height - margin), 200 * self.scale)
+        imgui.set_next_window_pos(
+            imgui.ImVec2((left + right) / 2, height / 2), imgui.Cond_.always, imgui.ImVec2(0.5, 0.5)
+        )
+        imgui.set_next_window_size(imgui.ImVec2(w, h))
+        flags = imgui.WindowFlags_.no_collapse | imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize
+        shown, still_open = imgui.begin(title, True, flags)
+        return bool(shown), bool(still_open)
+
+    def _section(self, label: str, key: str, default_open: bool) -> bool:
+        flags = imgui.TreeNodeFlags_.default_open if default_open else 0
+        opened = imgui.collapsing_header(label, flags)
+        self.probe.item(f"{key}.header")
+        return opened
+
+    def _checkbox(
+        self, label: str, key: str, on: bool, tip: str, make: Callable[[bool], it.Intent], out: list[it.Intent]
+    ) -> None:
+        """A checkbox that sends ``make(ticked)`` when clicked, with its tooltip; probed as ``key`` (on or off)."""
+        changed, ticked = imgui.checkbox(label, on)
+        self.probe.item(key, text="on" if on else "off")
+        if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
+            imgui.set_tooltip(tip)
+        if changed:
+            out.append(make(ticked))
+
+    @staticmethod
+    def _held_edit(out: list[it.Intent]) -> None:
+        """For a widget that sends intents while held (a slider): the press to the release is one undo step."""
+        if imgui.is_item_activated():
+            out.append(it.BeginEdit())
+        if imgui.is_item_deactivated():
+            out.append(it.EndEdit())

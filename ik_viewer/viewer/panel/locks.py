@@ -1,0 +1,113 @@
+"""The DOF locks section: the bone tree with a checkbox per DOF and a stiffness slider per bone."""
+
+from __future__ import annotations
+
+from imgui_bundle import imgui
+
+from ik_viewer.ik.stiffness import default_stiffness
+from ik_viewer.viewer import intents as it
+from ik_viewer.viewer.state import ViewerState
+
+from .base import PanelBase
+
+# The DOF-lock checkboxes: light boxes with a border on the dark panel, ticked in the
+# blue of locked bones (imgui's default boxes are dark blue on dark grey).
+LOCK_BOX = imgui.ImVec4(0.33, 0.35, 0.41, 1.0)
+LOCK_BOX_HOVERED = imgui.ImVec4(0.43, 0.46, 0.54, 1.0)
+LOCK_BOX_BORDER = imgui.ImVec4(0.62, 0.64, 0.70, 1.0)
+LOCK_CHECK = imgui.ImVec4(0.45, 0.65, 1.0, 1.0)
+
+
+class LocksSection(PanelBase):
+    """The DOF locks section (a part of :class:`~.window.Panel`)."""
+
+    def _locks(self, state: ViewerState, out: list[it.Intent]) -> None:
+        if not self._section("DOF locks", "locks", True):
+            return
+        if imgui.small_button("Lock all"):
+            out.append(it.LockAll())
+        imgui.same_line()
+        if imgui.small_button("Unlock all"):
+            out.append(it.UnlockAll())
+        skel = state.skeleton
+        path = set(skel.ancestors(skel.index(state.end_bone)))
+        open_path = self._open_chain_for != state.end_bone
+        self._open_chain_for = state.end_bone
+        children = [skel.children(i) for i in range(len(skel.bones))]
+        flags = imgui.TableFlags_.row_bg | imgui.TableFlags_.borders_inner_v
+        if not imgui.begin_table("##locks", 3, flags):
+            return
+        stiffness = self._stiffness_of(state)
+        imgui.push_style_var(imgui.StyleVar_.indent_spacing, 9 * self.scale)
+        imgui.push_style_var(imgui.StyleVar_.frame_border_size, 1.0)
+        for col, value in (
+            (imgui.Col_.frame_bg, LOCK_BOX),
+            (imgui.Col_.frame_bg_hovered, LOCK_BOX_HOVERED),
+            (imgui.Col_.frame_bg_active, LOCK_BOX_HOVERED),
+            (imgui.Col_.border, LOCK_BOX_BORDER),
+            (imgui.Col_.check_mark, LOCK_CHECK),
+        ):
+            imgui.push_style_color(col, value)
+        imgui.table_setup_column("bone", imgui.TableColumnFlags_.width_stretch)
+        imgui.table_setup_column("dofs", imgui.TableColumnFlags_.width_fixed, 150 * self.scale)
+        imgui.table_setup_column("stiff", imgui.TableColumnFlags_.width_fixed, 46 * self.scale)
+
+        def node(i: int) -> None:
+            b = skel.bones[i]
+            if b.helper:  # a BVH reader's helper (no DOFs): its joints hang from the joint above
+                for c in children[i]:
+                    node(c)
+                return
+            imgui.table_next_row()
+            imgui.table_set_column_index(0)
+            tflags = imgui.TreeNodeFlags_.span_avail_width
+            if not any(not skel.bones[c].helper or children[c] for c in children[i]):
+                tflags |= imgui.TreeNodeFlags_.leaf
+            if open_path and i in path and children[i]:
+                imgui.set_next_item_open(True, imgui.Cond_.always)
+            opened = imgui.tree_node_ex(f"{b.name}##node{i}", tflags)
+            self.probe.item(f"locks.{b.name}")
+            imgui.table_set_column_index(1)
+            for k, d in enumerate(b.dofs):
+                if k % 3:  # three per line: the root's six take two lines
+                    imgui.same_line()
+                locked = state.is_locked(b.name, d)
+                changed, value = imgui.checkbox(f"{d}##{b.name}", locked)
+                self.probe.item(f"locks.{b.name}.{d}", text="on" if locked else "off")
+                if changed:
+                    out.append(it.SetLock(b.name, d, value))
+            if b.dofs:
+                imgui.table_set_column_index(2)
+                self._stiffness_field(b.name, stiffness.get(b.name, 1.0), out)
+            if opened:
+                for c in children[i]:
+                    node(c)
+                imgui.tree_pop()
+
+        node(0)
+        imgui.pop_style_color(5)
+        imgui.pop_style_var(2)
+        imgui.end_table()
+
+    def _stiffness_of(self, state: ViewerState) -> dict[str, float]:
+        """Every bone's stiffness as the solver uses it: the user's, else the skeleton's default."""
+        key = (id(state.skeleton), state.solver.spine_stiffness)
+        if self._default_stiffness[0] != key:
+            self._default_stiffness = (key, default_stiffness(state.skeleton, state.solver.spine_stiffness))
+        return {**self._default_stiffness[1], **state.stiffness}
+
+    def _stiffness_field(self, bone: str, value: float, out: list[it.Intent]) -> None:
+        """A bone's stiffness: 1 moves as freely as any bone, more moves less (a drag sets it, log scale)."""
+        imgui.set_next_item_width(-1)
+        shown = self._stiffness_edit.get(bone, value)
+        flags = imgui.SliderFlags_.logarithmic | imgui.SliderFlags_.always_clamp
+        changed, v = imgui.slider_float(f"##stiff_{bone}", shown, 1.0, 1000.0, "%.0f", flags)
+        self.probe.item(f"locks.{bone}.stiffness", text=f"{value:g}")
+        if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
+            imgui.set_tooltip(f"Stiffness of {bone}: 1 moves freely, higher moves less (the spine is stiff by default)")
+        if changed:
+            self._stiffness_edit[bone] = round(v, 1)
+        if imgui.is_item_deactivated_after_edit() and bone in self._stiffness_edit:
+            out.append(it.SetStiffness(bone, self._stiffness_edit.pop(bone)))
+        elif not imgui.is_item_active():
+            self._stiffness_edit.pop(bone, None)

@@ -1,0 +1,74 @@
+"""The motion's timeline: planted spans per foot point, the keys, the frame shown; a click goes to a frame."""
+
+from __future__ import annotations
+
+import numpy as np
+from imgui_bundle import imgui
+
+from ik_viewer.viewer import intents as it
+from ik_viewer.viewer.editing import timeline
+from ik_viewer.viewer.state import ViewerState
+
+from .base import PanelBase
+
+# The timeline: planted spans in green, keys in orange, the frame shown in white.
+TIMELINE_BG = 0xFF2B2421  # ImU32 colours are 0xAABBGGRR
+SPAN_COLOR = 0xFF5FC26B
+KEY_COLOR = 0xFF3AA0FF
+FRAME_COLOR = 0xFFFFFFFF
+
+
+class TimelineSection(PanelBase):
+    """The timeline in the Motion section."""
+
+    def _timeline(self, state: ViewerState, out: list[it.Intent]) -> None:
+        """The clip at a glance: a row of planted spans per foot point, the keys as markers, the frame shown.
+
+        A click or a drag on it goes to that frame (one undo step); a click on a key's marker goes to the key.
+        """
+        assert state.edit is not None
+        tl = timeline(state.edit, state.contacts)
+        row_h = 7.0 * self.scale
+        width = imgui.get_content_region_avail().x
+        height = row_h * max(len(tl.rows), 1) + 14.0 * self.scale
+        origin = imgui.get_cursor_screen_pos()
+        imgui.invisible_button("##timeline", imgui.ImVec2(width, height))
+        self.probe.item("motion.timeline")
+        self.probe.value("motion.timeline.keys", {"frames": [f for f, _ in tl.keys]})
+        self._held_edit(out)
+        n = max(tl.n_frames - 1, 1)
+
+        def x_of(index: float) -> float:
+            return origin.x + width * index / n
+
+        dl = imgui.get_window_draw_list()
+        dl.add_rect_filled(origin, imgui.ImVec2(origin.x + width, origin.y + height), TIMELINE_BG)
+        for r, (_, spans) in enumerate(tl.rows):
+            y0 = origin.y + 2.0 + r * row_h
+            for first, last in spans:
+                dl.add_rect_filled(
+                    imgui.ImVec2(x_of(first), y0), imgui.ImVec2(x_of(last) + 1, y0 + row_h - 2), SPAN_COLOR
+                )
+        base = origin.y + height - 6.0 * self.scale
+        half = 4.0 * self.scale
+        for f, _ in tl.keys:
+            x = x_of(f)
+            dl.add_triangle_filled(
+                imgui.ImVec2(x, base - half),
+                imgui.ImVec2(x - half, base + half),
+                imgui.ImVec2(x + half, base + half),
+                KEY_COLOR,
+            )
+        xf = x_of(state.frame_index)
+        dl.add_line(imgui.ImVec2(xf, origin.y), imgui.ImVec2(xf, origin.y + height), FRAME_COLOR, 2.0)
+        if imgui.is_item_hovered():
+            points = ", ".join(p for p, _ in tl.rows) or "no foot points"
+            imgui.set_tooltip(f"planted spans ({points}), keys (triangles); click or drag to go to a frame")
+        if imgui.is_item_active():
+            mx = imgui.get_io().mouse_pos.x
+            index = round(float(np.clip((mx - origin.x) / max(width, 1.0), 0.0, 1.0)) * n)
+            near = [f for f, _ in tl.keys if abs(x_of(f) - mx) <= 5.0 * self.scale]
+            if imgui.is_item_activated() and near:
+                index = near[0]  # a click on a key's marker: exactly its frame
+            if index != state.frame_index:
+                out.append(it.SetFrame(index))
