@@ -8,7 +8,7 @@ into its one ``error: ...`` line).
 
 Modules:
     apply: :class:`Controller`: each intent to its area's ``apply``, undo steps, the per-frame tick.
-    host: What an area's ``apply`` is given (:class:`~.host.Host`).
+    host: What an area's ``apply`` is given (:class:`~ik_viewer.viewer.controller.host.Host`).
     undo: Which intents are undo steps; the state to and from a snapshot.
     build: A fresh state for loaded files (:func:`build_state`), the default chain, start-up options.
     problem: What a solve is asked (:func:`solve_problem`) and the error of the pose.

@@ -109,7 +109,7 @@ def build_state(
     The pose is the motion's first frame (or the rest pose), the chain the
     default effector and start bone, and the target on the effector. Start-up
     options are intents applied afterwards (see :func:`option_intents`).
-    The edits saved beside the motion are reopened (:func:`~.editing.open_edit`).
+    The edits saved beside the motion are reopened (:func:`~ik_viewer.viewer.editing.open_edit`).
     ``warnings`` (loading's: :attr:`~ik_viewer.formats.inputs.Inputs.warning`, the BVH
     reader's) and the edits' go into ``state.warnings`` and the message, before
     ``loaded`` (what was loaded) and what was reopened.

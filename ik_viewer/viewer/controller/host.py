@@ -2,7 +2,7 @@
 
 Each area (``files``, ``posing``, ``view``, ...) has ``apply(host, intent)``, a
 ``match`` over the intents it handles that returns False for any other;
-:class:`~.apply.Controller` offers an intent to the areas in turn.
+:class:`~ik_viewer.viewer.controller.Controller` offers an intent to the areas in turn.
 """
 
 from __future__ import annotations

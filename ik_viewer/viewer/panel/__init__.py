@@ -9,7 +9,7 @@ as JSON whenever they change; the end-to-end tests click real widgets there.
 
 Modules:
     window: :class:`Panel`, the sections drawn in order, docked on the left.
-    base: :class:`~.base.PanelBase`: the widget state, colours, size and section headers the sections share.
+    base: :class:`PanelBase`: the widget state, colours, size and section headers the sections share.
     probe: :class:`Probe`, the UI probe file.
     header, files, chain, locks, solver, pins, motion (with timeline and edits), output:
         one section each, a class :class:`Panel` is made of.

@@ -16,7 +16,7 @@ from .base import DIM_COLOR, PanelBase
 
 
 class ChainSection(PanelBase):
-    """The Chain section (a part of :class:`~.window.Panel`, sharing its :class:`~.base.PanelBase` state)."""
+    """The Chain section (a part of :class:`~ik_viewer.viewer.panel.Panel`)."""
 
     def _chain(self, state: ViewerState, out: list[it.Intent]) -> None:
         if not self._section("Chain", "chain", True):

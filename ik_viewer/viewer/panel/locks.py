@@ -19,7 +19,7 @@ LOCK_CHECK = imgui.ImVec4(0.45, 0.65, 1.0, 1.0)
 
 
 class LocksSection(PanelBase):
-    """The DOF locks section (a part of :class:`~.window.Panel`)."""
+    """The DOF locks section (a part of :class:`~ik_viewer.viewer.panel.Panel`)."""
 
     def _locks(self, state: ViewerState, out: list[it.Intent]) -> None:
         if not self._section("DOF locks", "locks", True):

@@ -13,7 +13,7 @@ from .timeline import TimelineSection
 
 
 class MotionSection(TimelineSection, EditsSection):
-    """The Motion section (a part of :class:`~.window.Panel`), with its timeline and edits."""
+    """The Motion section (a part of :class:`~ik_viewer.viewer.panel.Panel`), with its timeline and edits."""
 
     def _motion(self, state: ViewerState, out: list[it.Intent]) -> None:
         if not self._section("Motion", "motion", True):

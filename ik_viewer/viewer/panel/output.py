@@ -17,7 +17,7 @@ SAVE_TIPS = {
 
 
 class OutputSection(PanelBase):
-    """The Output section (a part of :class:`~.window.Panel`)."""
+    """The Output section (a part of :class:`~ik_viewer.viewer.panel.Panel`)."""
 
     def _output(self, state: ViewerState, out: list[it.Intent]) -> None:
         if not self._section("Output", "output", False):

@@ -12,7 +12,7 @@ from .base import PanelBase
 
 
 class PinsSection(PanelBase):
-    """The Pins section (a part of :class:`~.window.Panel`)."""
+    """The Pins section (a part of :class:`~ik_viewer.viewer.panel.Panel`)."""
 
     def _pins(self, state: ViewerState, out: list[it.Intent]) -> None:
         if not self._section("Pins", "pins", False):

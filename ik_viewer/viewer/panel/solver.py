@@ -65,7 +65,7 @@ def convergence_axes(history: Sequence[float], epsilon: float) -> PlotAxes:
 
 
 class SolverSection(PanelBase):
-    """The Solver section (a part of :class:`~.window.Panel`)."""
+    """The Solver section (a part of :class:`~ik_viewer.viewer.panel.Panel`)."""
 
     def edit_solver(self, settings: IKSettings, **changes: Any) -> list[it.Intent]:
         """``[SetSolver(copy of settings with the changes)]``, or ``[]`` when the copy is invalid.

@@ -20,7 +20,7 @@ from .solver import SolverSection
 class Panel(
     HeaderSection, FilesSection, ChainSection, LocksSection, SolverSection, PinsSection, MotionSection, OutputSection
 ):
-    """The panel: its widget state (see :class:`~.base.PanelBase`) and its sections, drawn in order.
+    """The panel: its widget state (see :class:`~ik_viewer.viewer.panel.PanelBase`) and its sections, in order.
 
     Args:
         scale: The monitor's content scale (sizes the panel).
