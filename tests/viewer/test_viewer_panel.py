@@ -258,3 +258,15 @@ def test_the_help_overlay_lists_the_controls_and_closes(gui, tmp_path: Path) -> 
     assert it.ShowHelp(False) in out and not h.c.state.show_help
     h.frame()
     assert "help" not in h.rects()
+
+
+def test_the_panel_sections_share_no_method_name() -> None:
+    """Panel is its sections (one class a module, over PanelBase): none hides another's method."""
+    from collections import Counter
+
+    from ik_viewer.viewer.panel import PanelBase
+
+    sections = [k for k in Panel.__mro__ if issubclass(k, PanelBase) and k not in (Panel, PanelBase)]
+    assert len({k.__module__ for k in sections}) == len(sections) >= 8
+    names = Counter(n for k in (*sections, PanelBase) for n in vars(k) if not n.startswith("__"))
+    assert [n for n, count in names.items() if count > 1] == []
