@@ -1,4 +1,4 @@
-"""What an intent handler is given and what it is: the controller, seen from its handlers.
+"""What an area's ``apply`` is given: the controller as its areas see it (:class:`Host`).
 
 Each area (``files``, ``posing``, ``view``, ...) has ``apply(host, intent)``, a
 ``match`` over the intents it handles that returns False for any other;
