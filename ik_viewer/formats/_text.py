@@ -56,15 +56,21 @@ def iter_lines(f: BinaryIO, path: str) -> Iterator[tuple[int, str]]:
     :class:`ParseError`, because no ASF or AMC file has them.
     """
     text = io.TextIOWrapper(f, encoding="utf-8-sig", errors="replace", newline=None)
-    for lineno in itertools.count(1):
-        line = text.readline(MAX_LINE_CHARS + 1)
-        if not line:
-            return
-        if len(line) > MAX_LINE_CHARS and not line.endswith("\n"):
-            raise ParseError(path, lineno, f"line longer than {MAX_LINE_CHARS} characters; not an ASF/AMC text file")
-        if "\0" in line:
-            raise ParseError(path, lineno, "binary data (NUL byte); not an ASF/AMC text file")
-        yield lineno, line.rstrip("\n")
+    try:
+        for lineno in itertools.count(1):
+            line = text.readline(MAX_LINE_CHARS + 1)
+            if not line:
+                return
+            if len(line) > MAX_LINE_CHARS and not line.endswith("\n"):
+                raise ParseError(
+                    path, lineno, f"line longer than {MAX_LINE_CHARS} characters; not an ASF/AMC text file"
+                )
+            if "\0" in line:
+                raise ParseError(path, lineno, "binary data (NUL byte); not an ASF/AMC text file")
+            yield lineno, line.rstrip("\n")
+    finally:
+        if not f.closed:
+            text.detach()  # the caller owns and closes ``f``; the wrapper must not (nor warn that it did not)
 
 
 def parse_float(token: str, path: str, line: int, what: str, allow_inf: bool = False) -> float:

@@ -26,11 +26,11 @@ import moderngl
 import numpy as np
 
 from ik_viewer.errors import IKViewerError
-from ik_viewer.formats.inputs import LockSpec, load_inputs
+from ik_viewer.formats.inputs import LockSpec
 
 from . import intents as it
 from .camera import Viewport
-from .controller import Controller, option_intents, state_from_inputs
+from .controller import Controller, load_said, option_intents, state_from_inputs
 from .dump import state_json, write_state
 from .gizmos import Gizmos
 from .interaction import Pointer, TargetTrail, key_intents
@@ -464,9 +464,9 @@ def run_view(
         IKViewerError: A bad file or option (before a window opens), no display,
             or a dump file that cannot be written.
     """
-    inputs = load_inputs(skeleton, motion, default_motion=True)
+    inputs, said = load_said(skeleton, motion, default_motion=True)
     guess = Viewport(PANEL_WIDTH, 0, max(size[0] - PANEL_WIDTH, 1), size[1])
-    state = state_from_inputs(inputs, guess)
+    state = state_from_inputs(inputs, guess, said)
     controller = Controller(state, guess, recent_file=recent_path())
     if skeleton is not None:  # files the user named are remembered as if opened in the panel
         controller.remember(inputs)

@@ -185,3 +185,11 @@ def test_the_viewer_shows_the_rule_when_it_loads_the_file(write):
     assert c.state.error is None
     assert "warning: " in c.state.message and "position channels read as replacing OFFSET" in c.state.message
     assert len(c.state.motion) == len(HIPS)
+
+
+@pytest.mark.gl
+def test_render_says_the_rule_once(write, tmp_path, capsys):
+    path = write("b.bvh", bvh_text(BLENDER_STYLE, frames("replace")))
+    assert main(["render", str(path), "--out", str(tmp_path / "b.png"), "--size", "64x48"]) == 0
+    lines = [line for line in capsys.readouterr().err.splitlines() if line.startswith("warning:")]
+    assert len(lines) == 1 and "position channels read as replacing OFFSET" in lines[0], lines

@@ -26,6 +26,7 @@ from .build import (
     default_pole_bone,
     default_pole_position,
     default_start,
+    load_said,
     option_intents,
     state_from_inputs,
     status_message,
@@ -53,6 +54,7 @@ __all__ = [
     "problem_key",
     "skeleton_in_view",
     "solve_problem",
+    "load_said",
     "state_from_inputs",
     "status_message",
 ]

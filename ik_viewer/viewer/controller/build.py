@@ -3,6 +3,7 @@ and the start-up options as the intents the panel sends."""
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Iterable, Sequence
 
 import numpy as np
@@ -10,7 +11,7 @@ from numpy.typing import NDArray
 
 from ik_viewer import chain_start_bones
 from ik_viewer.edit import MotionEdit
-from ik_viewer.formats.inputs import Inputs, LockSpec, start_pose
+from ik_viewer.formats.inputs import Inputs, LockSpec, load_inputs, start_pose
 from ik_viewer.model.skeleton import Motion, Skeleton
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import OrbitCamera, Viewport
@@ -148,15 +149,21 @@ def build_state(
     return state
 
 
-def state_from_inputs(inputs: Inputs, viewport: Viewport) -> ViewerState:
-    """:func:`build_state` for what :func:`~ik_viewer.formats.inputs.load_inputs` loaded (its warning said)."""
+def load_said(
+    skeleton_path: str | None, motion_path: str | None, *, default_motion: bool = False
+) -> tuple[Inputs, list[str]]:
+    """:func:`~ik_viewer.formats.inputs.load_inputs`, and what the user is told of it: the readers'
+    warnings (a BVH file's position rule, its other ROOTs) and the inputs' own (a BVH without frames)."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", UserWarning)
+        inputs = load_inputs(skeleton_path, motion_path, default_motion=default_motion)
+    return inputs, [str(w.message) for w in caught] + ([inputs.warning] if inputs.warning else [])
+
+
+def state_from_inputs(inputs: Inputs, viewport: Viewport, said: Sequence[str] = ()) -> ViewerState:
+    """:func:`build_state` for what :func:`load_said` loaded, with what it said."""
     return build_state(
-        inputs.skeleton,
-        inputs.skeleton_path,
-        inputs.motion,
-        inputs.motion_path,
-        viewport=viewport,
-        warnings=[inputs.warning] if inputs.warning else [],
+        inputs.skeleton, inputs.skeleton_path, inputs.motion, inputs.motion_path, viewport=viewport, warnings=said
     )
 
 

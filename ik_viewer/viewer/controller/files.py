@@ -4,19 +4,18 @@ the recent-files list."""
 from __future__ import annotations
 
 import os
-import warnings
 from collections.abc import Sequence
 from pathlib import Path
 
 from ik_viewer.errors import IKViewerError
 from ik_viewer.formats.amc import load_amc
-from ik_viewer.formats.inputs import Inputs, is_bvh_path, load_inputs, write_motion
+from ik_viewer.formats.inputs import Inputs, is_bvh_path, write_motion
 from ik_viewer.model.skeleton import Motion, Pose
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.editing import open_edit
 from ik_viewer.viewer.recent import remembered, save_recent
 
-from .build import build_state, show_edit, status_message
+from .build import build_state, load_said, show_edit, status_message
 from .host import Host
 from .playback import show_frame
 from .view import frame_camera, skeleton_in_view
@@ -86,10 +85,7 @@ def load_skeleton(c: Host, path: str) -> None:
     path = os.path.expanduser(path.strip())
     if not path:
         raise IKViewerError("give the path of an ASF or BVH file")
-    with warnings.catch_warnings(record=True) as caught:  # a BVH file's position rule, its other ROOTs
-        warnings.simplefilter("always")
-        loaded = load_inputs(path, None)  # raises ParseError / OSError: the old state stays
-    said = [str(w.message) for w in caught] + ([loaded.warning] if loaded.warning else [])
+    loaded, said = load_said(path, None)  # raises ParseError / OSError: the old state stays
     what = f"{len(loaded.skeleton.bones)} bones"
     if loaded.motion is not None:
         what += f", {len(loaded.motion)} frames"

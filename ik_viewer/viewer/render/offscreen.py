@@ -14,10 +14,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.errors import IKViewerError
-from ik_viewer.formats.inputs import check_outputs, load_inputs, start_pose
+from ik_viewer.formats.inputs import check_outputs, start_pose
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import OrbitCamera, Viewport
-from ik_viewer.viewer.controller import Controller, option_intents, state_from_inputs
+from ik_viewer.viewer.controller import Controller, load_said, option_intents, state_from_inputs
 from ik_viewer.viewer.state import ViewerState
 
 from .png import write_png
@@ -98,10 +98,10 @@ def state_for_render(
         IKViewerError: A bad file, a frame the motion does not have (or no
             motion), a non-finite target.
     """
-    inputs = load_inputs(skeleton, motion, default_motion=True)
+    inputs, said = load_said(skeleton, motion, default_motion=True)
     first = start_pose(inputs.skeleton, inputs.motion, frame)
     viewport = Viewport(0, 0, size[0], size[1])
-    state = state_from_inputs(inputs, viewport)
+    state = state_from_inputs(inputs, viewport, said)
     controller = Controller(state, viewport)
     intents = option_intents(frame_index=first.index, target=target)
     if target is not None:
