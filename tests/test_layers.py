@@ -179,7 +179,7 @@ def test_every_layer_has_modules_and_the_known_imports_are_seen(modules, edges) 
     assert layers == set(LAYERS)
     # A few imports that must be there, or the reader sees nothing.
     assert "ik_viewer.viewer.intents" in edges["ik_viewer.viewer.app"]  # from . import intents as it
-    assert "ik_viewer.viewer.app" in edges["ik_viewer.cli"]  # lazy, inside a function
+    assert "ik_viewer.viewer.app" in edges["ik_viewer.cli.view"]  # lazy, inside a function
     assert "ik_viewer.formats.inputs" in edges["ik_viewer.viewer.render.offscreen"]
     assert "ik_viewer.ik" in edges["ik_viewer"]  # the package's __init__
 

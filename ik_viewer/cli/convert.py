@@ -20,37 +20,12 @@ from pathlib import Path
 import numpy as np
 
 from ik_viewer.errors import IKViewerError
-from ik_viewer.formats.bvh import ORDERS, frame_time_of, to_acclaim, write_asf
+from ik_viewer.formats.bvh import frame_time_of, to_acclaim, write_asf
 from ik_viewer.formats.inputs import check_outputs, load_inputs, write_acclaim, write_motion
 from ik_viewer.model.skeleton import Motion, Pose
 
 
-def add_parser(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
-    """Add the ``convert`` subcommand to ``sub``."""
-    p = sub.add_parser(
-        "convert",
-        help="convert between ASF/AMC and BVH",
-        description="Convert ASF/AMC to BVH, BVH to BVH (another rotation order or names) or BVH to ASF/AMC. "
-        "FK of the result equals FK of the input to rounding.",
-    )
-    p.add_argument("input", metavar="IN.asf|IN.bvh")
-    p.add_argument("motion", nargs="?", metavar="IN.amc", help="the motion of an ASF skeleton")
-    p.add_argument("--out", required=True, metavar="OUT.bvh|OUT.asf")
-    p.add_argument("--amc", metavar="OUT.amc", help="with --out OUT.asf: where the motion goes")
-    p.add_argument("--fps", type=float, help="BVH frames per second (default: the BVH's own Frame Time, else 120)")
-    p.add_argument(
-        "--order",
-        type=str.upper,
-        choices=ORDERS,
-        help="BVH rotation channel order (default: ZYX from ASF; a BVH keeps its own channels)",
-    )
-    p.add_argument(
-        "--names", choices=("asf", "motionbuilder"), default="asf", help="BVH joint names (default: as written)"
-    )
-    p.set_defaults(func=run_convert)
-
-
-def run_convert(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     """Run ``ik-viewer convert``; returns the exit status.
 
     Every option and output name is checked before anything is written: no

@@ -2,15 +2,13 @@
 
 The exit status is 0 whether or not the solve converged; bad input raises an
 :class:`~ik_viewer.errors.IKViewerError`, which ``cli.main`` prints as
-``error: ...`` with status 2.
+``error: ...`` with status 2 (:func:`~ik_viewer.cli.common.error`).
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
-import sys
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -23,39 +21,7 @@ from ik_viewer.ik import IKResult, IKSettings, solve_ik
 from ik_viewer.model.rotations import euler_matrix
 from ik_viewer.model.skeleton import Skeleton
 
-
-def print_json(obj: object) -> None:
-    """Print one JSON object (``fk --json`` and ``solve --json``); non-finite numbers
-    (overflow) are a user error, not invalid JSON."""
-    try:
-        text = json.dumps(obj, allow_nan=False)
-    except ValueError:
-        raise IKViewerError("the result is not finite: numbers in the files overflow") from None
-    print(text)
-
-
-def parse_targets(raw: Sequence[Sequence[str]]) -> dict[str, tuple[float, float, float]]:
-    """``[[BONE, X, Y, Z], ...]`` -> ``{BONE as given: (x, y, z)}``.
-
-    Only the command-line part: the coordinates as numbers. Bone names, finite
-    values and one target per bone are checked by :func:`~ik_viewer.solve_ik`.
-
-    Raises:
-        IKViewerError: A coordinate that is not a number, or the same ``--target``
-            bone given twice (a dict cannot pass both on).
-    """
-    out: dict[str, tuple[float, float, float]] = {}
-    for bone, *coords in raw:
-        xyz = []
-        for axis, text in zip("XYZ", coords, strict=True):
-            try:
-                xyz.append(float(text))
-            except ValueError:
-                raise IKViewerError(f"--target {bone}: {axis} must be a number, got {text!r}") from None
-        if bone in out:
-            raise IKViewerError(f"--target {bone}: bone {bone!r} has two targets")
-        out[bone] = (xyz[0], xyz[1], xyz[2])
-    return out
+from .common import parse_targets, print_json, warn
 
 
 def parse_orientations(raw: Sequence[Sequence[str]]) -> dict[str, NDArray[np.float64]]:
@@ -125,8 +91,8 @@ def settings_from_args(args: argparse.Namespace) -> IKSettings:
         "max_iterations": args.max_iterations,
         "damping": args.damping,
         "limits": False if args.no_limits else None,
-        "orientation_weight": getattr(args, "orientation_weight", None),
-        "spine_stiffness": getattr(args, "spine_stiffness", None),
+        "orientation_weight": args.orientation_weight,
+        "spine_stiffness": args.spine_stiffness,
     }
     return IKSettings(**{k: v for k, v in given.items() if v is not None})
 
@@ -173,15 +139,15 @@ def result_json(
     return out
 
 
-def run_solve(args: argparse.Namespace) -> int:
+def run(args: argparse.Namespace) -> int:
     """Run ``ik-viewer solve``; returns the exit status."""
     inputs = load_inputs(args.skeleton, args.amc)
     skel = inputs.skeleton
     pose = start_pose(skel, inputs.motion, args.frame).pose
     targets = parse_targets(args.target or [])
-    orientations = parse_orientations(getattr(args, "orient", None) or [])
-    poles = parse_poles(getattr(args, "pole", None) or [])
-    stiffness = parse_stiffness(getattr(args, "stiffness", None) or [])
+    orientations = parse_orientations(args.orient or [])
+    poles = parse_poles(args.pole or [])
+    stiffness = parse_stiffness(args.stiffness or [])
     if not targets and not orientations:
         raise IKViewerError("solve needs at least one --target or --orient")
     if args.out:
@@ -203,7 +169,7 @@ def run_solve(args: argparse.Namespace) -> int:
     if args.out:
         write_motion(args.out, skel, result.pose)
     if inputs.warning:  # a BVH file without frames: said once the solve has gone through
-        print(f"warning: {inputs.warning}", file=sys.stderr)
+        warn(inputs.warning)
     if args.json:
         print_json(result_json(skel, result, targets, poles))
         return 0
@@ -226,37 +192,3 @@ def run_solve(args: argparse.Namespace) -> int:
     if args.out:
         print(f"  wrote {Path(args.out).resolve()}")
     return 0
-
-
-def add_pose_arguments(solve: argparse.ArgumentParser) -> None:
-    """The posing options of ``solve``: ``--orient``, ``--pole``, ``--stiffness`` and their settings."""
-    defaults = IKSettings()
-    solve.add_argument(
-        "--orient",
-        nargs=4,
-        action="append",
-        metavar=("BONE", "RX", "RY", "RZ"),
-        help="orientation target of the bone's frame: XYZ Euler degrees about the world axes, x first "
-        "(as the ASF axis line); alone or with --target for the same bone",
-    )
-    solve.add_argument(
-        "--pole",
-        nargs=4,
-        action="append",
-        metavar=("BONE", "X", "Y", "Z"),
-        help="pole target: the joint at BONE's start (elbow, knee) bends towards the point, file units",
-    )
-    solve.add_argument(
-        "--stiffness",
-        action="append",
-        metavar="BONE=VALUE",
-        help=f"stiffness of the bone's DOFs (> 0; 1: normal); spine bones default to {defaults.spine_stiffness:g}",
-    )
-    solve.add_argument(
-        "--orientation-weight",
-        type=float,
-        help=f"metres per radian of orientation error, default: {defaults.orientation_weight}",
-    )
-    solve.add_argument(
-        "--spine-stiffness", type=float, help=f"default stiffness of spine bones, default: {defaults.spine_stiffness:g}"
-    )

@@ -18,7 +18,7 @@ import pytest
 from samples import bvh_sample, bvh_text, humanoid
 
 from ik_viewer import load_amc, load_asf
-from ik_viewer.cli import edit as edit_cli_module
+from ik_viewer.cli import clean_feet as clean_feet_cli
 from ik_viewer.cli import main
 from ik_viewer.errors import IKViewerError, ParseError
 from ik_viewer.formats import _files, amc
@@ -382,14 +382,14 @@ def test_jobs_are_capped_at_files_and_cpus(capsys, tmp_path, monkeypatch):
         def map(self, fn, jobs):
             return [fn(j) for j in jobs]
 
-    monkeypatch.setattr(edit_cli_module, "ProcessPoolExecutor", Pool)
-    monkeypatch.setattr(edit_cli_module.os, "sched_getaffinity", lambda pid: {0, 1, 2}, raising=False)
+    monkeypatch.setattr(clean_feet_cli, "ProcessPoolExecutor", Pool)
+    monkeypatch.setattr(clean_feet_cli.os, "sched_getaffinity", lambda pid: {0, 1, 2}, raising=False)
     a, b = tmp_path / "a.amc", tmp_path / "b.amc"
     for p in (a, b):
         p.write_bytes(Path(WALK).read_bytes())
     code, _, _ = run(capsys, "clean-feet", ASF, str(a), str(b), "--out-dir", str(tmp_path / "o"), "--jobs", "10000")
     assert code == 0 and asked == [2]
-    assert edit_cli_module.worker_count(256, 10) == 3 and edit_cli_module.worker_count(2, 10) == 2
+    assert clean_feet_cli.worker_count(256, 10) == 3 and clean_feet_cli.worker_count(2, 10) == 2
 
 
 def test_a_pool_that_cannot_start_is_one_error(capsys, tmp_path, monkeypatch):
@@ -397,8 +397,8 @@ def test_a_pool_that_cannot_start_is_one_error(capsys, tmp_path, monkeypatch):
         def __init__(self, max_workers: int) -> None:
             raise OSError(errno.EAGAIN, "Resource temporarily unavailable")
 
-    monkeypatch.setattr(edit_cli_module, "ProcessPoolExecutor", Pool)
-    monkeypatch.setattr(edit_cli_module.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    monkeypatch.setattr(clean_feet_cli, "ProcessPoolExecutor", Pool)
+    monkeypatch.setattr(clean_feet_cli.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
     a, b = tmp_path / "a.amc", tmp_path / "b.amc"
     for p in (a, b):
         p.write_bytes(Path(WALK).read_bytes())
