@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -71,7 +72,27 @@ def solve_key(
     falloff: str = "smooth",
     settings: IKSettings | None = None,
 ) -> KeyResult:
-    """:func:`key_pose`, with the solve and the frames it reaches."""
+    """Pose one frame with IK and fade the change in and out over a window.
+
+    Args:
+        skel: The skeleton.
+        motion: The motion (not changed).
+        frame_index: The keyed frame, a 0-based index (``motion.index_of_frame(n)``
+            for the frame numbered ``n`` in the file).
+        targets: ``{effector bone: (x, y, z)}``, world, file units (as for :func:`~ik_viewer.solve_ik`).
+        start, locked, settings: As for :func:`~ik_viewer.solve_ik`.
+        window: ``(before, after)``, frames: the change reaches 0 that many frames
+            before and after the keyed frame (0: only the keyed frame on that side).
+        falloff: One of :data:`~ik_viewer.edit.falloff.FALLOFFS`.
+
+    Returns:
+        A :class:`KeyResult`: the edited motion (frames outside the window bit for bit
+        the input's), the solve at the keyed frame and the frames that may have changed.
+
+    Raises:
+        IKViewerError: A frame index outside the motion, a negative window, or any
+            error of :func:`~ik_viewer.solve_ik` (unknown bone, bad target, ...).
+    """
     check_motion(motion)
     before, after = check_window(window)
     check_falloff(falloff)
@@ -92,45 +113,11 @@ def solve_key(
 
 
 def key_pose(
-    skel: Skeleton,
-    motion: Motion,
-    frame_index: int,
-    targets: Mapping[str, ArrayLike],
-    *,
-    start: str | None = None,
-    locked: Mapping[str, Iterable[str]] | None = None,
-    window: tuple[int, int] = (30, 30),
-    falloff: str = "smooth",
-    settings: IKSettings | None = None,
+    skel: Skeleton, motion: Motion, frame_index: int, targets: Mapping[str, ArrayLike], **options: Any
 ) -> Motion:
-    """Pose one frame with IK and fade the change in and out over a window.
+    """:func:`solve_key`'s edited motion alone: pose one frame with IK, the change faded over a window.
 
-    Args:
-        skel: The skeleton.
-        motion: The motion (not changed).
-        frame_index: The keyed frame, a 0-based index (``motion.index_of_frame(n)``
-            for the frame numbered ``n`` in the file).
-        targets: ``{effector bone: (x, y, z)}``, world, file units (as for :func:`~ik_viewer.solve_ik`).
-        start, locked, settings: As for :func:`~ik_viewer.solve_ik`.
-        window: ``(before, after)``, frames: the change reaches 0 that many frames
-            before and after the keyed frame (0: only the keyed frame on that side).
-        falloff: One of :data:`~ik_viewer.edit.falloff.FALLOFFS`.
-
-    Returns:
-        The edited motion; frames outside the window are bit for bit the input's.
-
-    Raises:
-        IKViewerError: A frame index outside the motion, a negative window, or any
-            error of :func:`~ik_viewer.solve_ik` (unknown bone, bad target, ...).
+    ``options`` are :func:`solve_key`'s keyword arguments (``start``, ``locked``,
+    ``window``, ``falloff``, ``settings``), so that both have one signature.
     """
-    return solve_key(
-        skel,
-        motion,
-        frame_index,
-        targets,
-        start=start,
-        locked=locked,
-        window=window,
-        falloff=falloff,
-        settings=settings,
-    ).motion
+    return solve_key(skel, motion, frame_index, targets, **options).motion
