@@ -117,6 +117,15 @@ def _clean_lines(data: bytes) -> list[str]:
     return [s for s in map(str.strip, text.replace("\r", "\n").split("\n")) if s and s[0] != "#"]
 
 
+def _pull(blocks: Iterator[tuple[int, list[str]]], lines: list[str], done: int) -> tuple[bool, int]:
+    """Add the next block's lines to ``lines``: ``(at the end, bytes read so far)``."""
+    item = next(blocks, None)
+    if item is None:
+        return True, done
+    lines += item[1]
+    return False, item[0]
+
+
 def _read_fast(blocks: Iterator[tuple[int, list[str]]], skeleton: Skeleton, size: int) -> Motion:
     """The fast path for well-formed files (the same bone lines in every frame), a block at a time.
 
@@ -133,12 +142,7 @@ def _read_fast(blocks: Iterator[tuple[int, list[str]]], skeleton: Skeleton, size
     done = 0
     eof = False
     while not k:  # the header, and the lines of the first frame
-        item = next(blocks, None)
-        if item is None:
-            eof = True
-        else:
-            done, more = item
-            lines += more
+        eof, done = _pull(blocks, lines, done)
         if header is None:
             first = next((i for i, s in enumerate(lines) if s[0] != ":"), None)
             if first is None:
@@ -167,12 +171,7 @@ def _read_fast(blocks: Iterator[tuple[int, list[str]]], skeleton: Skeleton, size
             n += m
         if eof:
             break
-        item = next(blocks, None)
-        if item is None:
-            eof = True
-        else:
-            done, more = item
-            lines += more
+        eof, done = _pull(blocks, lines, done)
     if lines:
         raise _NotFast
     assert header is not None
