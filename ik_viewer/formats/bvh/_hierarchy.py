@@ -254,3 +254,35 @@ def skeleton_from_joint(root: Joint, *, name: str = "", path: str = "") -> tuple
     pose_of_channel = np.empty(k, dtype=np.intp)
     pose_of_channel[np.array(column, dtype=np.intp)] = np.arange(len(column))
     return skel, pose_of_channel
+
+
+def tree_pose(
+    root: Joint, values: NDArray[np.float64], *, name: str = "", path: str = "", rule: PositionRule | None = None
+) -> tuple[Skeleton, NDArray[np.float64], str | None]:
+    """The skeleton of one BVH tree (:func:`skeleton_from_joint`) and its frames as the model's pose values.
+
+    The reader's and the writer's :func:`~ik_viewer.formats.bvh.to_bvh` one way from
+    channel values to poses: rotations from degrees to radians, and position
+    channels, by the rule they were written by, to moves from the rest position
+    (under BVH.md's rule, the channel minus the OFFSET component it replaces).
+
+    Args:
+        root: The tree.
+        values: ``(n_frames, n)`` frame values as the file writes them, the tree's
+            channels first (a file's other ROOTs may follow).
+        name, path: As for :func:`skeleton_from_joint`.
+        rule: The position rule of ``values``; None: found by :func:`position_rule`.
+
+    Returns:
+        ``(skeleton, (n_frames, n_dofs) pose values, the warning text of`` :func:`position_rule` ``or None)``.
+    """
+    skel, pose_of_channel = skeleton_from_joint(root, name=name, path=path)
+    channel_of_pose = np.argsort(pose_of_channel)  # every pose value is one channel of the tree
+    pose = values.take(channel_of_pose, axis=1)
+    why = None
+    if rule is None:
+        rule, why = position_rule(root, values[:, : pose.shape[1]])
+    if rule == "replace":
+        pose -= channel_offsets(root)[channel_of_pose]
+    pose *= np.where(skel.rotation_mask(), math.pi / 180.0, 1.0)
+    return skel, pose, why

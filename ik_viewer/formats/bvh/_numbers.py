@@ -130,7 +130,9 @@ def parse_numbers(b: NDArray[np.uint8]) -> Numbers:
             out = values[n : n + k]
             others = _plain_block(b, words, starts, ends, out)
             if others.size:
-                bad.append(_general(b, starts[others], ends[others], out, others) + n)
+                general = _general(b, starts[others], ends[others])
+                out[others] = general
+                bad.append(others[np.isnan(general)] + n)
         here = line_breaks(piece, lo + 1, has_cr)
         breaks.append(here)
         before.append(np.searchsorted(starts, here) + n)
@@ -275,15 +277,8 @@ def _finish(
     return plain
 
 
-def _general(
-    b: NDArray[np.uint8],
-    starts: NDArray[np.intp],
-    ends: NDArray[np.intp],
-    out: NDArray[np.float64],
-    where: NDArray[np.intp],
-) -> NDArray[np.intp]:
-    """Fill ``out`` at ``where`` for the tokens ``starts``/``ends``; return the ``where`` of the
-    tokens that are not finite decimal numbers (their ``out`` is NaN)."""
+def _general(b: NDArray[np.uint8], starts: NDArray[np.intp], ends: NDArray[np.intp]) -> NDArray[np.float64]:
+    """The values of the tokens ``starts``/``ends``, NaN for each that is not a finite decimal number."""
     lengths = ends - starts
     short = np.flatnonzero(lengths <= MAX_WIDTH)
     values = np.full(starts.size, np.nan)
@@ -298,8 +293,7 @@ def _general(
         if _NUMBER.fullmatch(token):
             values[i], valid[i] = float(token), True
     valid &= np.isfinite(values)
-    out[where] = np.where(valid, values, np.nan)
-    return where[~valid]
+    return np.where(valid, values, np.nan)
 
 
 def _matrix(

@@ -25,16 +25,7 @@ from ik_viewer.errors import ParseError
 from ik_viewer.formats._text import MAX_PREAMBLE_LINES, PathLike, open_text_source, parse_float
 from ik_viewer.model.skeleton import Motion, Skeleton
 
-from ._hierarchy import (
-    CHANNEL_TOKENS,
-    EndSite,
-    Joint,
-    PositionRuleWarning,
-    Vec3,
-    channel_offsets,
-    position_rule,
-    skeleton_from_joint,
-)
+from ._hierarchy import CHANNEL_TOKENS, EndSite, Joint, PositionRuleWarning, Vec3, tree_pose
 from ._numbers import PAD, line_breaks, parse_numbers, token_at
 
 MAX_LINE_CHARS = 1 << 16
@@ -464,13 +455,7 @@ def load_bvh(path: PathLike) -> tuple[Skeleton, Motion]:
             MultipleRootsWarning,
             stacklevel=2,
         )
-    skel, pose_of_channel = skeleton_from_joint(roots[0], name=Path(p).stem, path=p)
-    channel_of_pose = np.argsort(pose_of_channel)  # every pose value is one channel of the first ROOT
-    pose = values.take(channel_of_pose, axis=1)
-    rule, why = position_rule(roots[0], values[:, : pose.shape[1]])
+    skel, pose, why = tree_pose(roots[0], values, name=Path(p).stem, path=p)
     if why is not None:
         warnings.warn(f"{p}: {why}", PositionRuleWarning, stacklevel=2)
-    if rule == "replace":
-        pose -= channel_offsets(roots[0])[channel_of_pose]
-    pose *= np.where(skel.rotation_mask(), math.pi / 180.0, 1.0)
     return skel, Motion(pose, np.arange(1, n_frames + 1), frame_time=frame_time)

@@ -32,6 +32,7 @@ import math
 import warnings
 from collections.abc import Iterator, Mapping
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -51,7 +52,7 @@ from ._hierarchy import (
     Vec3,
     channel_offsets,
     position_rule,
-    skeleton_from_joint,
+    tree_pose,
 )
 from .names import name_table
 
@@ -299,10 +300,7 @@ def to_bvh(
     Arguments as :func:`write_bvh`; the motion keeps its ``frame_time``.
     """
     root, channel_values = bvh_tree(skel, _frames(skel, motion), order, names)
-    out, pose_of_channel = skeleton_from_joint(root, name=skel.name, path="")
-    pose = np.zeros((channel_values.shape[0], out.n_dofs))
-    pose[:, pose_of_channel] = channel_values - channel_offsets(root)
-    pose[:, out.rotation_mask()] *= math.pi / 180.0
+    out, pose, _ = tree_pose(root, channel_values, name=skel.name, rule="replace")  # the rule write_bvh writes
     frame_time = motion.frame_time if isinstance(motion, Motion) else None
     return out, Motion(pose, np.arange(1, pose.shape[0] + 1), frame_time=frame_time)
 
@@ -329,7 +327,13 @@ def _check_decimals(decimals: int | None) -> None:
         raise SettingsError(f"decimals must be an integer in 0..17 or None, got {decimals!r}")
 
 
-def format_bvh(
+def format_bvh(skel: Skeleton, motion: Motion | Pose, **options: Any) -> str:
+    """BVH text for a skeleton and a motion (or one pose): what :func:`write_bvh` writes,
+    with its keyword options (``fps``, ``order``, ``names``, ``decimals``)."""
+    return "".join(_bvh_text(skel, motion, **options))
+
+
+def _bvh_text(
     skel: Skeleton,
     motion: Motion | Pose,
     *,
@@ -337,21 +341,9 @@ def format_bvh(
     order: str | None = "ZYX",
     names: str | Mapping[str, str] | None = None,
     decimals: int | None = None,
-) -> str:
-    """BVH text for a skeleton and a motion (or one pose). See :func:`write_bvh`."""
-    return "".join(_bvh_text(skel, motion, fps=fps, order=order, names=names, decimals=decimals))
-
-
-def _bvh_text(
-    skel: Skeleton,
-    motion: Motion | Pose,
-    *,
-    fps: float | None,
-    order: str | None,
-    names: str | Mapping[str, str] | None,
-    decimals: int | None,
 ) -> Iterator[str]:
-    """The text of :func:`format_bvh`: the hierarchy, then the frame lines a block at a time.
+    """The text of :func:`write_bvh` and :func:`format_bvh` (the one signature of their
+    options, documented in :func:`write_bvh`): the hierarchy, then the frame lines a block at a time.
 
     Everything is checked before the first piece is given, so a bad argument
     never leaves a writer with half a file.
@@ -394,16 +386,7 @@ def _bvh_text(
     yield from blocks
 
 
-def write_bvh(
-    path: PathLike,
-    skel: Skeleton,
-    motion: Motion | Pose,
-    *,
-    fps: float | None = None,
-    order: str | None = "ZYX",
-    names: str | Mapping[str, str] | None = None,
-    decimals: int | None = None,
-) -> None:
+def write_bvh(path: PathLike, skel: Skeleton, motion: Motion | Pose, **options: Any) -> None:
     """Write a skeleton and a motion (or a single pose) as a BVH file.
 
     Any skeleton: one read by :func:`load_bvh` (re-written with the same joints,
@@ -415,6 +398,8 @@ def write_bvh(
             frames at a time, then renamed; see :mod:`ik_viewer.formats._files`).
         skel: The skeleton.
         motion: A :class:`Motion` or one :class:`Pose` (a one-frame file).
+        options: The keyword options below (keyword only; one signature for
+            :func:`write_bvh` and :func:`format_bvh`).
         fps: Frames per second for ``Frame Time``; None: the motion's
             ``frame_time`` when it has one (a BVH read), else 120.
         order: Rotation channel order of every joint, ``"ZYX"`` (the default:
@@ -437,4 +422,4 @@ def write_bvh(
             bone, a motion of the wrong width, a value that is not finite, or a
             file that cannot be written.
     """
-    write_chunks_atomic(path, _bvh_text(skel, motion, fps=fps, order=order, names=names, decimals=decimals))
+    write_chunks_atomic(path, _bvh_text(skel, motion, **options))
