@@ -255,3 +255,23 @@ def test_whole_clip_save_keeps_frame_numbers_and_values(tmp_path):
     np.testing.assert_allclose(back.values, out.values, rtol=0, atol=1e-9)
     untouched = np.all(out.values == shifted.values, axis=1)
     np.testing.assert_allclose(back.values[untouched], shifted.values[untouched], rtol=0, atol=1e-9)
+
+
+def test_key_pose_is_solve_keys_motion_with_the_same_options():
+    motion = skate()
+    options = {"start": "lowerback", "window": (10, 5), "falloff": "smoother"}
+    target = {"rfingers": reachable_target(motion, 50, "rfingers")}
+    keyed = solve_key(SKEL, motion, 50, target, **options).motion
+    np.testing.assert_array_equal(key_pose(SKEL, motion, 50, target, **options).values, keyed.values)
+    with pytest.raises(TypeError):  # the options are keywords, and only solve_key's
+        key_pose(SKEL, motion, 50, target, windows=(1, 1))
+
+
+def test_the_cleanup_names_stay_where_they_were():
+    from ik_viewer import edit
+    from ik_viewer.edit import feet
+    from ik_viewer.edit.feet import report, solve, targets
+
+    assert edit.clean_foot_skate is feet.clean_foot_skate and edit.CleanupReport is report.CleanupReport
+    assert feet.foot_targets is targets.foot_targets and feet.solve_cleanup is solve.solve_cleanup
+    assert feet.Solver is solve.Solver and feet.slide_mm is report.slide_mm
