@@ -193,3 +193,15 @@ def test_render_says_the_rule_once(write, tmp_path, capsys):
     assert main(["render", str(path), "--out", str(tmp_path / "b.png"), "--size", "64x48"]) == 0
     lines = [line for line in capsys.readouterr().err.splitlines() if line.startswith("warning:")]
     assert len(lines) == 1 and "position channels read as replacing OFFSET" in lines[0], lines
+
+
+def test_a_negligible_offset_component_does_not_count():
+    # An ASF direction's rounding residue (1e-148) is written as 0: the writer's decision must be the reader's.
+    from ik_viewer.formats.bvh._hierarchy import EndSite, Joint, position_rule
+
+    def tree(z: float) -> Joint:
+        b4 = Joint("b4", (0.0, -2.0, z), ("tx", "ty", "tz"), [EndSite((0.0, 1.0, 0.0))])
+        return Joint("root", (0.0, 0.0, 0.0), ("rx",), [b4])
+
+    values = np.array([[0.0, 0.0, -0.317, -1.0806]])
+    assert position_rule(tree(9.3e-149), values)[0] == position_rule(tree(0.0), values)[0] == "add"

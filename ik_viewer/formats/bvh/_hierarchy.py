@@ -48,6 +48,8 @@ class PositionRuleWarning(UserWarning):
 PositionRule = str
 #: A file is read by the additive rule when its position channels sit this much nearer zero than OFFSET.
 ADDED_BELOW = 0.4
+#: OFFSET components smaller than this fraction of the tree's largest do not count as OFFSET.
+NEGLIGIBLE = 1e-9
 
 
 @dataclass
@@ -117,7 +119,10 @@ def position_rule(root: Joint, values: NDArray[np.float64]) -> tuple[PositionRul
         values: ``(n_frames, n_channels)`` the frame values of that tree, file order.
     """
     offsets = channel_offsets(root)
-    moved = offsets != 0
+    # A component under 1e-9 of the tree's largest OFFSET component is no OFFSET (a direction's rounding
+    # residue): a writer keeps 15 digits of the largest, so a file read back sees what its writer saw.
+    scale = max((abs(c) for j in root.walk() for k in j.children + [j] for c in k.offset), default=0.0)
+    moved = np.abs(offsets) > NEGLIGIBLE * scale
     if values.shape[0] == 0 or not moved.any():
         return "replace", None  # the rules agree
     v, o = values[:, moved], offsets[moved]
