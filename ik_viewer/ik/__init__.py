@@ -8,7 +8,8 @@
 * :func:`build_chain` / :func:`ik_jacobian`: the chain and its exact Jacobian.
 """
 
-from .chain import Chain, build_chain, chain_jacobian, chain_start_bones, ik_jacobian
+from .chain import Chain, build_chain, chain_start_bones
+from .jacobian import chain_jacobian, ik_jacobian
 from .settings import METHODS, REASONS, IKResult, IKSettings
 from .solver import LaneResults, solve_ik, solve_ik_batch, solve_ik_lanes
 

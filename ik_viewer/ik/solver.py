@@ -40,7 +40,9 @@ from ik_viewer.model.fk import bone_frames, rest_height
 from ik_viewer.model.skeleton import Pose, Skeleton, metres_per_unit
 
 from .backends import ArrayBackend, FloatBackend, LaneBackend, Limits
-from .chain import PLAIN, Chain, KernelOutputs, build_chain, pose_values
+from .chain import Chain, build_chain
+from .jacobian import pose_values
+from .layout import PLAIN, KernelOutputs
 from .loop import iterate
 from .pose_tasks import PoleTask, PoseTasks, orientation_error, swivel, swivel_angle
 from .settings import REASONS, IKResult, IKSettings, positive_value
@@ -389,11 +391,8 @@ def _backend_kind(chain: Chain, cfg: IKSettings, backend: str | None, goals: _Go
 
 def units_per_metre(chain: Chain) -> float:
     """File length units per metre of the chain's skeleton (:func:`~ik_viewer.metres_per_unit` of its rest height)."""
-    u = chain._compiled.get("units_per_metre")
-    if u is None:
-        u = 1.0 / metres_per_unit(chain.skeleton, rest_height(chain.skeleton))
-        chain._compiled["units_per_metre"] = u
-    return u  # type: ignore[return-value]
+    skel = chain.skeleton
+    return chain.memo(("units_per_metre",), lambda: 1.0 / metres_per_unit(skel, rest_height(skel)))
 
 
 def _solve(

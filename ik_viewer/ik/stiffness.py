@@ -115,12 +115,10 @@ def inverse_stiffness(chain: Chain, spine: float, stiffness: Mapping[str, float]
         SettingsError: A value that is not a finite number > 0.
     """
     if not stiffness:  # the defaults: the same for every solve on this chain
-        key = ("inverse_stiffness", spine)
-        cached = chain._compiled.get(key, False)
-        if cached is False:
-            cached = _columns(chain, _checked(chain.skeleton, default_stiffness(chain.skeleton, spine)))
-            chain._compiled[key] = cached
-        return cached  # type: ignore[return-value]
+        return chain.memo(
+            ("inverse_stiffness", spine),
+            lambda: _columns(chain, _checked(chain.skeleton, default_stiffness(chain.skeleton, spine))),
+        )
     per_bone = {
         **_checked(chain.skeleton, default_stiffness(chain.skeleton, spine)),
         **_checked(chain.skeleton, stiffness),

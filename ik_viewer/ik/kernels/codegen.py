@@ -1,0 +1,239 @@
+"""The generated evaluator: straight-line Python for one chain's FK and exact Jacobian.
+
+:func:`generate_kernel` writes the chain's FK (the per-bone form of
+:mod:`ik_viewer.ik.chain`'s docstring) and its Jacobian columns
+``a_i × (p − start_b)`` as single-assignment Python over floats, constants
+folded and zero terms dropped; :func:`recompile` runs the same text over
+numpy's ``cos`` and ``sin``, so every name is a ``(L,)`` lane array
+(:class:`~ik_viewer.ik.kernels.lanes.LaneEvaluator`).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from ik_viewer.ik.layout import IDENTITY9, PLAIN, ChainLayout, KernelOutputs, Slot
+
+Kernel = Callable[..., tuple[tuple[Any, ...], Any]]
+"""``kernel(q, base, v, jac) -> (p, jac_values)``: see :func:`generate_kernel`."""
+
+
+class _Emitter:
+    """Writes straight-line code in single-assignment form (every value a fresh name)."""
+
+    def __init__(self) -> None:
+        self.lines: list[str] = []
+        self.count = 0
+
+    def let(self, expr: str) -> str:
+        name = f"v{self.count}"
+        self.count += 1
+        self.lines.append(f"    {name} = {expr}")
+        return name
+
+    def dot(self, terms: Sequence[tuple[str, float]], plus: str | None = None) -> str:
+        """``plus + Σ name·coef`` as a name, dropping zero terms; no new name when trivial."""
+        parts = [plus] if plus else []
+        for name, coef in terms:
+            if coef == 0.0:
+                continue
+            if coef == 1.0:
+                parts.append(name)
+            elif coef == -1.0:
+                parts.append(f"-{name}")
+            else:
+                parts.append(f"{name} * {coef!r}")
+        if not parts:
+            return self.let("0.0")
+        if len(parts) == 1 and not parts[0].startswith("-"):
+            return parts[0]
+        return self.let(" + ".join(parts).replace("+ -", "- "))
+
+    def bone(
+        self,
+        slot: Slot,
+        F: Sequence[str],
+        E: Sequence[str],
+        angle: Callable[[int], str],
+        root_t: Sequence[str] | None,
+        on_axis: Callable[[int, list[str], list[str]], None] | None = None,
+    ) -> tuple[list[str], list[str], list[str]]:
+        """Emit one bone: ``(T after its rotations, start, end)`` as names.
+
+        Args:
+            slot: The bone.
+            F, E: Names of the parent's ``F`` (9, row-major) and end point (3).
+            angle: Expression of the k-th rotation token's angle.
+            root_t: Expressions of the root's tx, ty, tz (root only).
+            on_axis: Called as ``on_axis(k, axis, start)`` with the world axis of
+                token ``k`` (names), before that token's rotation is applied.
+        """
+        K = slot.K
+        T = [self.dot([(F[3 * r + k], K[3 * k + c]) for k in range(3)]) for r in range(3) for c in range(3)]
+        if slot.is_root and root_t is not None:
+            S = [self.let(f"{E[r]} + {root_t[r]}") if root_t[r] != "0.0" else E[r] for r in range(3)]
+        elif max(slot.t_dofs) >= 0:  # translation DOFs of a bone: in its pre-rotation frame
+            t = [f"v[{j}]" if j >= 0 else "0.0" for j in slot.t_dofs]
+            S = [
+                self.let(E[r] + "".join(f" + {T[3 * r + k]} * {t[k]}" for k in range(3) if t[k] != "0.0"))
+                for r in range(3)
+            ]
+        else:
+            S = list(E)
+        for k in reversed(range(len(slot.rot_axes))):
+            a = slot.rot_axes[k]
+            if on_axis is not None:
+                on_axis(k, [T[a], T[3 + a], T[6 + a]], S)
+            ang = angle(k)
+            c, s = self.let(f"cos({ang})"), self.let(f"sin({ang})")
+            j, m = (a + 1) % 3, (a + 2) % 3
+            T = list(T)
+            for r in range(3):
+                tj, tm = T[3 * r + j], T[3 * r + m]
+                T[3 * r + j] = self.let(f"{tj} * {c} + {tm} * {s}")
+                T[3 * r + m] = self.let(f"{tm} * {c} - {tj} * {s}")
+        if slot.l_dof >= 0:
+            length = self.let(f"{slot.length!r} + v[{slot.l_dof}]")
+            terms = [[(f"{T[3 * r + k]} * {length}", slot.v_axis[k]) for k in range(3)] for r in range(3)]
+        else:
+            terms = [[(T[3 * r + k], slot.v_axis[k] * slot.length) for k in range(3)] for r in range(3)]
+        end = [self.dot(terms[r], plus=S[r]) for r in range(3)]
+        return T, S, end
+
+
+def generate_prefix(chain: ChainLayout) -> Callable[[Sequence[float]], tuple[float, ...]]:
+    """Generate ``prefix(v) -> (F (9), end (3))`` of the start bone's parent."""
+    root = tuple(float(x) for x in chain.skeleton.root_position)
+    if not chain.prefix:
+        const = (*IDENTITY9, *root)
+        return lambda v: const
+    em = _Emitter()
+    F = [em.let(repr(x)) for x in IDENTITY9]
+    E = [em.let(repr(x)) for x in root]
+    for slot in chain.prefix:
+        t = [f"v[{j}]" if j >= 0 else "0.0" for j in slot.t_dofs]
+        F, _, E = em.bone(slot, F, E, lambda k, sl=slot: f"v[{sl.rot_dofs[k]}]", t)  # type: ignore[misc]
+    em.lines.append(f"    return ({', '.join(F + E)},)")
+    return _compile("prefix", "v", em, chain)
+
+
+FLOAT_MATH: dict[str, object] = {"cos": math.cos, "sin": math.sin}
+LANE_MATH: dict[str, object] = {"cos": np.cos, "sin": np.sin}
+
+
+def _compile(name: str, args: str, em: _Emitter, chain: ChainLayout) -> Callable[..., Any]:
+    source = f"def {name}({args}):\n" + "\n".join(em.lines) + "\n"
+    label = "+".join(chain.skeleton.bones[e].name for e in chain.effectors)
+    return _exec(name, source, f"<ik {name} {label}>", FLOAT_MATH)
+
+
+def recompile(fn: Callable[..., Any], math_ns: dict[str, object]) -> Callable[..., Any]:
+    """The same generated function (its source is its ``__doc__``) over other ``cos`` and ``sin``
+    (:data:`LANE_MATH`: numpy's, for lanes)."""
+    assert fn.__doc__ is not None
+    return _exec(fn.__name__, fn.__doc__, fn.__code__.co_filename, math_ns)
+
+
+def _exec(name: str, source: str, filename: str, math_ns: dict[str, object]) -> Callable[..., Any]:
+    namespace = dict(math_ns)
+    exec(compile(source, filename, "exec"), namespace)
+    fn = namespace[name]
+    fn.__doc__ = source
+    return fn  # type: ignore[return-value]
+
+
+def _slot_moved_by(chain: ChainLayout) -> list[set[int]]:
+    """Per chain slot, the slots whose rotations move its end point (itself and its ancestors in the chain)."""
+    out: list[set[int]] = []
+    for si, slot in enumerate(chain.slots):
+        out.append({si} | (out[slot.parent] if slot.parent >= 0 else set()))
+    return out
+
+
+def generate_kernel(chain: ChainLayout, outputs: KernelOutputs = PLAIN) -> tuple[Kernel, NDArray[np.int64] | None]:
+    """Generate ``kernel(q, base, v, jac) -> (p, jac_values)`` for the chain, and its Jacobian index.
+
+    ``q``: chain variable values (a list); ``base``: :meth:`Chain.base_frame`;
+    ``v``: the pose values (a list; read for ``l`` and bone translation DOFs);
+    ``p``: effector end points, 3 floats each, then the end points of
+    ``outputs.points`` (3 each) and the frames of ``outputs.frames`` (9 each);
+    ``jac_values``: None when ``jac`` is false; else for one effector the
+    Jacobian as full lists of ``n`` floats (3 position rows, then 3 per point and
+    3 angular rows per frame), and for several the entries that can be
+    non-zero, at the flat positions of a ``(n_rows, n)`` array: the index
+    returned with the kernel (None for one effector).
+    """
+    em = _Emitter()
+    base9 = [f"b{i}" for i in range(9)]
+    em.lines.append(f"    {', '.join(base9)}, bx, by, bz = base")
+    n = chain.n_columns
+    frames: list[list[str]] = []
+    ends: list[list[str]] = []
+    starts: list[list[str]] = []
+    axis_of: dict[int, list[str]] = {}
+    slot_of_col: dict[int, int] = {}
+    for si, slot in enumerate(chain.slots):
+        F = base9 if slot.parent < 0 else frames[slot.parent]
+        E = ["bx", "by", "bz"] if slot.parent < 0 else ends[slot.parent]
+        root_t = [f"q[{v}]" if v >= 0 else "0.0" for v in slot.t_vars] if slot.is_root else None
+
+        def on_axis(k: int, axis: list[str], start: list[str], slot: Slot = slot, si: int = si) -> None:
+            var = slot.rot_vars[k]
+            if var < n:
+                axis_of[var] = axis
+                slot_of_col[var] = si
+
+        T, S, end = em.bone(slot, F, E, lambda k, sl=slot: f"q[{sl.rot_vars[k]}]", root_t, on_axis)  # type: ignore[misc]
+        frames.append(T)
+        ends.append(end)
+        starts.append(S)
+    point_slots = list(chain.eff_slots) + list(outputs.points)
+    p = [name for s in point_slots for name in ends[s]]
+    p += [name for r in outputs.frames for name in frames[chain.eff_slots[r]]]
+    em.lines.append(f"    p = ({', '.join(p)},)")
+    em.lines.append("    if not jac:")
+    em.lines.append("        return p, None")
+    rows: list[list[str]] = [["0.0"] * n for _ in range(chain.n_rows(outputs))]
+    root_slot = chain.slots[0] if chain.slots[0].is_root else None
+    moved_by = _slot_moved_by(chain)
+    for r, ps in enumerate(point_slots):
+        P = ends[ps]
+        d_of: dict[int, list[str]] = {}
+        for col in range(n):
+            if chain.col_translation[col]:
+                assert root_slot is not None
+                rows[3 * r + root_slot.t_vars.index(col)][col] = "1.0"
+                continue
+            si = slot_of_col[col]
+            if si not in moved_by[ps]:
+                continue
+            if si not in d_of:
+                d_of[si] = [em.let(f"{P[i]} - {starts[si][i]}") for i in range(3)]
+            dx, dy, dz = d_of[si]
+            ax, ay, az = axis_of[col]
+            rows[3 * r][col] = f"{ay} * {dz} - {az} * {dy}"
+            rows[3 * r + 1][col] = f"{az} * {dx} - {ax} * {dz}"
+            rows[3 * r + 2][col] = f"{ax} * {dy} - {ay} * {dx}"
+    for f, r in enumerate(outputs.frames):  # angular rows: the rotation axes
+        top = 3 * (len(point_slots) + f)
+        es = chain.eff_slots[r]
+        for col in range(n):
+            if not chain.col_translation[col] and slot_of_col[col] in moved_by[es]:
+                for i in range(3):
+                    rows[top + i][col] = axis_of[col][i]
+    em.lines.append("    return p, [")
+    index = None
+    if chain.serial:  # full rows: the fast path reads them as lists
+        em.lines.extend(f"        [{', '.join(row)}]," for row in rows)
+    else:  # several effectors: only the entries that can be non-zero, row-major
+        nz = [(i * n + c, rows[i][c]) for i in range(len(rows)) for c in range(n) if rows[i][c] != "0.0"]
+        index = np.array([k for k, _ in nz], dtype=np.int64)
+        index.flags.writeable = False
+        em.lines.extend(f"        {expr}," for _, expr in nz)
+    em.lines.append("    ]")
+    return _compile("kernel", "q, base, v, jac", em, chain), index
