@@ -39,7 +39,7 @@ from ik_viewer.errors import ChainError, IKViewerError, SettingsError
 from ik_viewer.model.fk import bone_frames, rest_height
 from ik_viewer.model.skeleton import Pose, Skeleton, metres_per_unit
 
-from .backends import ArrayBackend, FloatBackend, LaneBackend, Limits
+from .backends import ArrayBackend, FloatBackend, LaneBackend, Limits, NumpyProblem
 from .chain import Chain, build_chain
 from .jacobian import pose_values
 from .layout import PLAIN, KernelOutputs
@@ -436,12 +436,12 @@ def _solve(
 
         def make(with_poles: bool, k: NDArray[np.float64] | None) -> FloatBackend | ArrayBackend:
             return FloatBackend(
-                kernel,
-                base,
-                lst,
-                q0[n:],
-                goal[0] if goal else None,
-                limits,
+                kernel=kernel,
+                base=base,
+                values=lst,
+                fixed=q0[n:],
+                goal=goal[0] if goal else None,
+                limits=limits,
                 R_world_target=R_t,
                 w_orientation=w_o,
                 inverse_stiffness=None if k is None else k.tolist(),
@@ -472,11 +472,11 @@ def _solve(
         k_pos = len(goal)
         w_pos = None if w is None else w[:k_pos]
         goal_a = np.array(goal, dtype=np.float64).reshape(k_pos, 3)
-        args = (evaluate, n, goal_a, w_pos, limits_a, cfg.method, cfg.max_joint_step)
+        problem = NumpyProblem(evaluate, n, goal_a, cfg.method, cfg.max_joint_step, w_pos, limits_a)
 
         def make(with_poles: bool, k: NDArray[np.float64] | None) -> FloatBackend | ArrayBackend:
             if outputs.plain:
-                return ArrayBackend(*args, k)
+                return ArrayBackend(replace(problem, inverse_stiffness=k))
             frame_w = np.array([w_eff[r] for r, _ in goals.frames])
             pole_tasks = tuple(
                 PoleTask(
@@ -497,7 +497,7 @@ def _solve(
                 w_o,
                 pole_tasks,
             )
-            return ArrayBackend(*args, k, tasks=tasks)
+            return ArrayBackend(replace(problem, inverse_stiffness=k), tasks)
 
         to_q = np.array
 
@@ -708,12 +708,12 @@ def solve_ik_lanes(
     reach = max(chain.reach)
     k = len(chain.effectors)
     winv = inverse_stiffness(chain, cfg.spine_stiffness, stiffness)
-    backend = LaneBackend(evaluate, n, goal, w, limits, cfg.method, cfg.max_joint_step)
+    problem = NumpyProblem(evaluate, n, goal, cfg.method, cfg.max_joint_step, w, limits)
+    backend = LaneBackend(problem)
     ev0 = None
     if winv is not None:  # each lane's stiffness from its start error, as in _solve
         ev0 = backend.evaluate(Q0)
-        winv = faded(winv, ev0.err, reach)
-        backend = LaneBackend(evaluate, n, goal, w, limits, cfg.method, cfg.max_joint_step, winv)
+        backend = LaneBackend(replace(problem, inverse_stiffness=faded(winv, ev0.err, reach)))
     run = iterate(
         backend,
         Q0,

@@ -17,7 +17,8 @@ from samples import humanoid
 from ik_viewer import IKSettings, Pose, build_chain, forward_kinematics, solve_ik
 from ik_viewer.errors import SettingsError
 from ik_viewer.ik import solve_ik_batch
-from ik_viewer.ik.backends import CHOLESKY_LANES, FloatBackend, LaneBackend, _FloatEval, dls_step, lane_solve
+from ik_viewer.ik.backends import CHOLESKY_LANES, FloatBackend, LaneBackend, NumpyProblem, dls_step, lane_solve
+from ik_viewer.ik.backends.float import _FloatEval
 from ik_viewer.ik.loop import CONVERGED, iterate
 
 SKEL = humanoid()
@@ -240,7 +241,7 @@ def test_float_backend_six_rows_of_a_singular_system_step_or_report():
     """The float backend's 6-row (position and orientation) system: numpy's solve, floored too."""
     rows = [list(r) for r in J_TWICE]
     e = (J_TWICE @ np.array([0.3, -0.2, 0.1, 0.4])).tolist()
-    backend = FloatBackend(lambda *a: None, (), [], [], None, None)
+    backend = FloatBackend(kernel=lambda *a: None, base=(), values=[], fixed=[], goal=None, limits=None)
     ev = _FloatEval([0.0] * 4, [0.0] * 12, rows, e, 1.0, 1.0)
     d, ok = backend.update(ev, TINY, 0.0, None)
     assert ok and d is not None
@@ -255,7 +256,7 @@ def test_singular_lanes_take_a_damped_step_and_converge(lanes):
     rng = np.random.default_rng(5)
     q_goal = rng.uniform(-0.2, 0.2, (lanes, 4))  # steps within max_joint_step
     goal = (q_goal @ J_TWICE.T).reshape(lanes, 2, 3)
-    backend = LaneBackend(linear_lanes, 4, goal, None, None, "dls", 1.0)
+    backend = LaneBackend(NumpyProblem(linear_lanes, 4, goal, "dls", 1.0))
     cfg = IKSettings(damping=1e-14)
     run = iterate(
         backend,
