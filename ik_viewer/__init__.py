@@ -10,7 +10,18 @@ from .errors import BoneNameError, ChainError, IKViewerError, ParseError, Settin
 from .formats.amc import format_amc, load_amc, write_amc
 from .formats.asf import load_asf
 from .formats.bvh import load_bvh, to_acclaim, to_bvh, write_asf, write_bvh
-from .ik import IKResult, IKSettings, build_chain, chain_start_bones, ik_jacobian, solve_ik, solve_ik_batch
+from .ik import (
+    IKResult,
+    IKSettings,
+    OrientationGoal,
+    PoleGoal,
+    PositionGoal,
+    build_chain,
+    chain_start_bones,
+    ik_jacobian,
+    solve_ik,
+    solve_ik_batch,
+)
 from .model.fk import BoneFrames, bone_frames, forward_kinematics
 from .model.skeleton import Bone, Motion, Pose, Skeleton, metres_per_unit
 
@@ -25,8 +36,11 @@ __all__ = [
     "IKSettings",
     "IKViewerError",
     "Motion",
+    "OrientationGoal",
     "ParseError",
+    "PoleGoal",
     "Pose",
+    "PositionGoal",
     "SettingsError",
     "Skeleton",
     "bone_frames",

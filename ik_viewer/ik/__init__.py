@@ -1,6 +1,7 @@
 """Inverse kinematics for Acclaim skeletons (numpy and the standard library only).
 
-* :func:`solve_ik`: solve one IK problem (pure: returns a new pose).
+* :func:`solve_ik`: solve one IK problem (pure: returns a new pose), its goals
+  :class:`PositionGoal`, :class:`OrientationGoal` and :class:`PoleGoal` (or keywords).
 * :func:`solve_ik_batch` / :func:`solve_ik_lanes`: many problems on one chain at once
   (the frames of a clip), one result each or arrays.
 * :class:`IKSettings` / :class:`IKResult`: frozen settings and result.
@@ -8,18 +9,24 @@
 * :func:`build_chain` / :func:`ik_jacobian`: the chain and its exact Jacobian.
 """
 
+from .batch import LaneResults, solve_ik_batch, solve_ik_lanes
 from .chain import Chain, build_chain, chain_start_bones
+from .goals import Goal, OrientationGoal, PoleGoal, PositionGoal
 from .jacobian import chain_jacobian, ik_jacobian
 from .settings import METHODS, REASONS, IKResult, IKSettings
-from .solver import LaneResults, solve_ik, solve_ik_batch, solve_ik_lanes
+from .solve import solve_ik
 
 __all__ = [
     "METHODS",
     "REASONS",
     "Chain",
+    "Goal",
     "IKResult",
     "IKSettings",
     "LaneResults",
+    "OrientationGoal",
+    "PoleGoal",
+    "PositionGoal",
     "build_chain",
     "chain_jacobian",
     "chain_start_bones",

@@ -56,8 +56,16 @@ from dataclasses import dataclass
 from typing import Any, Protocol
 
 import numpy as np
+from numpy.typing import NDArray
 
 from .settings import REASONS, IKSettings
+
+LaneFloat = float | NDArray[np.float64]
+"""A lane value: a float for one problem, ``(L,)`` for lanes."""
+LaneBool = bool | NDArray[np.bool_]
+"""A lane mask: a bool for one problem, ``(L,)`` for lanes."""
+LaneInt = int | NDArray[np.int64]
+"""Lane counts or codes: an int for one problem, ``(L,)`` for lanes."""
 
 #: Halvings of the step the line search tries before the update is rejected.
 BACKTRACKS = 8

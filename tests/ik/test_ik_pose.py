@@ -283,7 +283,7 @@ def reach_problems(n=60):
 def test_stiffness_is_one_weighted_solve(monkeypatch):
     """One run of the loop per solve and per batch (no arm-first attempt, no hand-over),
     and the stiff spine still moves less than with spine_stiffness=1."""
-    import ik_viewer.ik.solver as solver
+    import ik_viewer.ik.attempts as solver
 
     runs = []
     inner = solver.iterate

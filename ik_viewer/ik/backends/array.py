@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -12,6 +13,7 @@ from ik_viewer.ik.backends.base import PUSH_TOLERANCE, Array, NumpyBackendBase, 
 from ik_viewer.ik.linalg import clamp_max_abs, weighted_step
 from ik_viewer.ik.loop import SCALAR_OPS
 from ik_viewer.ik.pose_tasks import PoseTasks
+from ik_viewer.ik.stiffness import faded
 
 
 class _ArrayEval:
@@ -48,6 +50,11 @@ class ArrayBackend(NumpyBackendBase):
         super().__init__(problem)
         self.tasks = tasks
         self.secondary = tasks is not None and bool(tasks.poles)
+
+    def with_stiffness(self, err0: float, reach: float, inverse_stiffness: Array) -> ArrayBackend:
+        """The problem with the stiffness ``1/k`` per column faded by the start error
+        (:func:`~ik_viewer.ik.stiffness.faded`)."""
+        return ArrayBackend(replace(self.problem, inverse_stiffness=faded(inverse_stiffness, err0, reach)), self.tasks)
 
     def evaluate(self, q: Array, lanes: bool | None = None) -> _ArrayEval:
         p, J = self._evaluate(q)

@@ -7,10 +7,14 @@ from collections.abc import Callable, Sequence
 from operator import add, mul
 from typing import Any
 
+import numpy as np
+from numpy.typing import NDArray
+
 from ik_viewer.ik.backends.base import LIMIT_SNAP, PUSH_TOLERANCE, one_lane
 from ik_viewer.ik.linalg import solve_normal
 from ik_viewer.ik.loop import SCALAR_OPS
 from ik_viewer.ik.pose_tasks import orientation_error
+from ik_viewer.ik.stiffness import faded_scales
 
 
 class _FloatEval:
@@ -75,6 +79,12 @@ class FloatBackend:
         self.R_target = None if R_world_target is None else tuple(R_world_target)
         self.w_o = w_orientation
         self.stiffen(None if inverse_stiffness is None else [math.sqrt(w) for w in inverse_stiffness])
+
+    def with_stiffness(self, err0: float, reach: float, inverse_stiffness: NDArray[np.float64]) -> FloatBackend:
+        """This backend with the stiffness ``1/k`` per column faded by the start error
+        (:func:`~ik_viewer.ik.stiffness.faded_scales`): set in place, an evaluation stays valid."""
+        self.stiffen(faded_scales(inverse_stiffness, err0, reach))
+        return self
 
     def stiffen(self, scales: list[float] | None) -> None:
         """Set the column scales ``1/√stiffness`` (None: all 1) before a solve (evaluations do not

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -11,6 +12,7 @@ from numpy.typing import NDArray
 from ik_viewer.ik.backends.base import PUSH_TOLERANCE, Array, NumpyBackendBase, onto_limits
 from ik_viewer.ik.linalg import CHOLESKY_LANES, SINGULAR_DAMPING, lane_solve, weighted_step
 from ik_viewer.ik.loop import ARRAY_OPS
+from ik_viewer.ik.stiffness import faded
 
 #: A lane backend evaluates only the lanes the loop will read when they are fewer than this
 #: fraction of all (the line search's later halvings).
@@ -60,6 +62,11 @@ class LaneBackend(NumpyBackendBase):
     def L(self) -> int:
         """Number of lanes."""
         return int(self.g_flat.shape[0])
+
+    def with_stiffness(self, err0: Array, reach: float, inverse_stiffness: Array) -> LaneBackend:
+        """The problems with the stiffness ``1/k`` per column faded by each lane's start error
+        ``(L,)`` (:func:`~ik_viewer.ik.stiffness.faded`: ``(L, n)``)."""
+        return LaneBackend(replace(self.problem, inverse_stiffness=faded(inverse_stiffness, err0, reach)))
 
     def evaluate(self, q: Array, lanes: NDArray[np.bool_] | None = None) -> _LaneEval:
         """All lanes, or (when ``lanes`` selects under :data:`SUBSET_FRACTION` of them)
