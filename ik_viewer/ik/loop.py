@@ -52,8 +52,9 @@ narrowed).
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, Protocol
+from typing import Any, Generic, Protocol, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -82,17 +83,32 @@ CONVERGED, MAX_ITERATIONS, STALLED, SINGULAR = (
 
 @dataclass(frozen=True)
 class LaneOps:
-    """The lane functions the loop needs: plain Python for one lane, numpy for many."""
+    """The lane functions the loop needs: plain Python for one lane, numpy for many.
 
-    minimum: Any
-    maximum: Any
-    sqrt: Any
-    where: Any
-    any: Any
-    full_like: Any  # (lane values, v) -> v in every lane
-    count: Any  # (lane bools) -> how many are true
-    take: Any  # (lane values, indices) -> those lanes' values (a lane-independent value as it is)
-    put: Any  # (lane values, indices, values of those lanes) -> a copy with them replaced
+    Every argument and result is a lane value (:data:`LaneFloat`, :data:`LaneBool`,
+    :data:`LaneInt`: a Python scalar for one problem, ``(L,)`` for lanes) unless said.
+
+    Attributes:
+        minimum, maximum: ``(a, b) -> `` the lane-wise min and max.
+        sqrt: ``(a) ->`` the lane-wise square root.
+        where: ``(mask, a, b) ->`` ``a`` where ``mask``, else ``b``.
+        any: ``(mask) -> bool``: some lane is true.
+        full_like: ``(lane values, v) ->`` ``v`` in every lane.
+        count: ``(mask) -> int``: how many lanes are true.
+        take: ``(lane values, indices (m,)) ->`` those lanes' values (a lane-independent
+            scalar as it is).
+        put: ``(lane values, indices (m,), values of those lanes) ->`` a copy with them replaced.
+    """
+
+    minimum: Callable[[Any, Any], Any]
+    maximum: Callable[[Any, Any], Any]
+    sqrt: Callable[[Any], Any]
+    where: Callable[[Any, Any, Any], Any]
+    any: Callable[[Any], bool]
+    full_like: Callable[[Any, Any], Any]
+    count: Callable[[Any], int]
+    take: Callable[[Any, NDArray[np.int64]], Any]
+    put: Callable[[Any, NDArray[np.int64], Any], Any]
 
 
 def _pick(c: bool, a: Any, b: Any) -> Any:
@@ -127,78 +143,119 @@ ARRAY_OPS = LaneOps(
 )
 
 
-class Evaluation(Protocol):
-    """What the loop reads of a backend's evaluation (lane values)."""
-
-    q: Any  # the values evaluated (the backend's representation)
-    err: Any  # largest effector error (distance; w_o·angle for an orientation), file units
-    merit: Any  # Σ w |e|² (plus a small multiple of sec²)
-    wmax: Any  # largest weighted error √w |e|
-    sec: Any  # the secondary objective's residual, file units (0: none or met)
+Q_co = TypeVar("Q_co", covariant=True)
 
 
-class Backend(Protocol):
+class Evaluation(Protocol[Q_co]):
+    """What the loop reads of a backend's evaluation, lane values (a float for one problem,
+    ``(L,)`` for lanes).
+
+    Attributes (read only):
+        q: The values evaluated, in the backend's representation (one problem: a list
+            of the columns or ``(n_vars,)``; lanes: ``(L, n_vars)``).
+        err: Largest effector error (a distance; ``w_o·angle`` for an orientation), file units.
+        merit: ``Σ w |e|²`` (plus a small multiple of ``sec²``), file units squared.
+        wmax: Largest weighted error ``√w |e|``, file units.
+        sec: The secondary objective's residual, file units (0: none or met).
+    """
+
+    @property
+    def q(self) -> Q_co: ...
+    @property
+    def err(self) -> LaneFloat: ...
+    @property
+    def merit(self) -> LaneFloat: ...
+    @property
+    def wmax(self) -> LaneFloat: ...
+    @property
+    def sec(self) -> LaneFloat: ...
+
+
+Q = TypeVar("Q")
+E = TypeVar("E", bound=Evaluation[Any])
+D = TypeVar("D")
+F = TypeVar("F")
+V = TypeVar("V")
+M = TypeVar("M")
+
+
+class Backend(Protocol[Q, E, D, F, V, M]):
     """Evaluation, Jacobian and update of one or many problems on one chain.
 
-    ``q`` is the backend's own representation of the chain's values (one lane
-    or many), ``ev`` an evaluation at ``ev.q``; ``free`` the backend's
-    representation of the columns still in the active set (None: all); ``d`` an
-    update, ``ok`` a lane mask of updates that exist (``pinv`` reports a
-    singular ``JJᵀ`` as not ok).
+    ``Backend[Q, E, D, F, V, M]``:
+
+    * ``Q``: the backend's values of the chain (one problem: the columns as a list,
+      or ``(n_vars,)``; lanes: ``(L, n_vars)``);
+    * ``E``: its :class:`Evaluation` at ``ev.q``;
+    * ``D``: an update (``(n,)``, a list, or ``(L, n)``; None where ``pinv`` finds
+      ``JJᵀ`` singular);
+    * ``F``: the columns the active set has dropped (indices, or an ``(n,)`` /
+      ``(L, n)`` mask); None: none dropped;
+    * ``V``, ``M``: lane values and lane masks (``float``, ``bool`` for one problem;
+      ``(L,)`` arrays for lanes), combined with :data:`SCALAR_OPS` or :data:`ARRAY_OPS`.
+
+    Attributes:
+        ops: The lane functions of ``V`` and ``M``.
+        limited: It has limits (the active set runs).
+        n_columns: ``n``, the free DOFs.
+        secondary: It has a secondary objective (pulled with the mid-range pull).
     """
 
     ops: LaneOps
     limited: bool
     n_columns: int
-    secondary: bool  # it has a secondary objective (pulled with the mid-range pull)
+    secondary: bool
 
-    def evaluate(self, q: Any, lanes: Any = None) -> Evaluation:
-        """The evaluation at ``q``; only the ``lanes`` (lane bools, None: all) are read,
-        so a backend of many lanes may leave the others out (merit ``inf``)."""
+    def evaluate(self, q: Q, lanes: M | None = None) -> E:
+        """The evaluation at ``q``; only the ``lanes`` (None: all) are read, so a backend of
+        many lanes may leave the others out (merit ``inf``)."""
         ...
 
-    def update(self, ev: Any, lam: Any, gain: Any, free: Any, pull: bool) -> tuple[Any, Any]:
-        """``J⁺(e − J z) + z`` with ``z = gain·(θ_mid − θ)`` (plus, with ``pull``, the secondary
-        objective's null-space step); columns outside ``free`` are zero."""
+    def update(self, ev: E, lam: V, gain: V, free: F | None, pull: bool) -> tuple[D, M]:
+        """``(J⁺(e − J z) + z, ok)`` with ``z = gain·(θ_mid − θ)`` (plus, with ``pull``, the
+        secondary objective's null-space step); columns in ``free`` are zero; ``ok``: the
+        lanes whose update exists (``pinv`` reports a singular ``JJᵀ`` as not ok)."""
         ...
 
-    def pushed(self, ev: Any, d: Any, free: Any) -> tuple[Any, Any]:
-        """``(free without the DOFs at a limit that d pushes past it, lane mask: any such DOF)``."""
+    def pushed(self, ev: E, d: D, free: F | None) -> tuple[F | None, M]:
+        """``(free with the DOFs at a limit that d pushes past it, lanes with any such DOF)``."""
         ...
 
-    def max_abs(self, d: Any) -> Any: ...
-
-    def advance(self, q: Any, d: Any, scale: Any) -> Any:
-        """``q + scale·d``, each DOF stopped at its limits."""
+    def max_abs(self, d: D) -> V:
+        """The largest ``|d_j|`` per lane (0 without columns)."""
         ...
 
-    def select(self, mask: Any, new: Any, old: Any) -> Any:
+    def advance(self, q: Q, d: D, scale: V) -> Q:
+        """``q + scale·d``, each DOF stopped at its limits (only called where ``d`` exists)."""
+        ...
+
+    def select(self, mask: M, new: E, old: E) -> E:
         """Per lane, the evaluation ``new`` where ``mask`` else ``old``."""
         ...
 
-    def narrow(self, ev: Any, keep: Any) -> tuple[Backend, Any]:
+    def narrow(self, ev: E, keep: NDArray[np.int64]) -> tuple[Backend[Q, E, D, F, V, M], E]:
         """The problems of the lanes ``keep`` (indices) alone, and ``ev`` of those lanes
         (only called on a backend of several lanes)."""
         ...
 
-    def merge(self, ev: Any, rows: Any, part: Any) -> Any:
+    def merge(self, ev: E, rows: NDArray[np.int64], part: E) -> E:
         """``ev`` with the lanes ``rows`` replaced by the evaluation ``part`` of them."""
         ...
 
 
 @dataclass
-class Run:
+class Run(Generic[E]):
     """The outcome of :func:`iterate`, lane values.
 
     Attributes:
         ev: The evaluation of the final values (``ev.q``).
-        err0: Largest effector distance at the start.
-        reason: Stop reason code (see :data:`REASONS`).
+        err0: Largest effector distance at the start (lane floats).
+        reason: Stop reason codes (lane ints, ``REASONS[code]``).
         trace: Per iteration, ``(err, moved)``: the error after it, and the lanes
             that took a step (a lane's history is its ``err`` where it moved).
     """
 
-    ev: Any
+    ev: E
     err0: Any
     reason: Any
     trace: list[tuple[Any, Any]]
@@ -225,8 +282,8 @@ def progress_scale(merit_root: Any, reach_w: float, ops: LaneOps) -> Any:
 
 
 def iterate(
-    backend: Backend,
-    q: Any,
+    backend: Backend[Q, E, Any, Any, Any, Any],
+    q: Q,
     cfg: IKSettings,
     *,
     budget: Any,
@@ -235,7 +292,7 @@ def iterate(
     lam_cap: Any,
     bias_on: Any,
     start: Any = None,
-) -> Run:
+) -> Run[E]:
     """Run the iteration of the module docstring from ``q`` until every lane stops.
 
     Args:

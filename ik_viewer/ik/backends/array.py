@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import math
 from dataclasses import replace
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.ik.backends.base import PUSH_TOLERANCE, Array, NumpyBackendBase, NumpyProblem, one_lane, onto_limits
 from ik_viewer.ik.linalg import clamp_max_abs, weighted_step
-from ik_viewer.ik.loop import SCALAR_OPS
+from ik_viewer.ik.loop import SCALAR_OPS, Backend
 from ik_viewer.ik.pose_tasks import PoseTasks
 from ik_viewer.ik.stiffness import faded
 
@@ -146,7 +145,8 @@ class ArrayBackend(NumpyBackendBase):
     def max_abs(self, d: Array | None) -> float:
         return float(np.abs(d).max()) if d is not None and d.size else 0.0
 
-    def advance(self, q: Array, d: Array, scale: float) -> Array:
+    def advance(self, q: Array, d: Array | None, scale: float) -> Array:
+        assert d is not None  # the loop advances only where the update exists
         cand = q[: self.n_columns] + scale * d
         if self.limits is not None:
             cand = onto_limits(cand, self.limits)
@@ -155,10 +155,15 @@ class ArrayBackend(NumpyBackendBase):
         return out
 
     @staticmethod
-    def select(mask: bool, new: Any, old: Any) -> Any:
+    def select(mask: bool, new: _ArrayEval, old: _ArrayEval) -> _ArrayEval:
         return new if mask else old
 
     narrow = merge = staticmethod(one_lane)
 
     def finish(self, ev: _ArrayEval) -> tuple[list[float], tuple[float, ...]]:
         return ev.q.tolist(), tuple(ev.p.tolist())
+
+
+def _is_a_backend(b: ArrayBackend) -> Backend[Array, _ArrayEval, Array | None, NDArray[np.bool_], float, bool]:
+    """For the type checker: :class:`ArrayBackend` is a :class:`~ik_viewer.ik.loop.Backend` of these types."""
+    return b

@@ -12,7 +12,7 @@ from numpy.typing import NDArray
 
 from ik_viewer.ik.backends.base import LIMIT_SNAP, PUSH_TOLERANCE, one_lane
 from ik_viewer.ik.linalg import solve_normal
-from ik_viewer.ik.loop import SCALAR_OPS
+from ik_viewer.ik.loop import SCALAR_OPS, Backend
 from ik_viewer.ik.pose_tasks import orientation_error
 from ik_viewer.ik.stiffness import faded_scales
 
@@ -158,7 +158,8 @@ class FloatBackend:
     def max_abs(self, d: list[float] | None) -> float:
         return max(map(abs, d)) if d else 0.0
 
-    def advance(self, theta: list[float], d: list[float], scale: float) -> list[float]:
+    def advance(self, theta: list[float], d: list[float] | None, scale: float) -> list[float]:
+        assert d is not None  # the loop advances only where the update exists
         if self.limited:
             return [
                 b if c >= b - LIMIT_SNAP else a if c <= a + LIMIT_SNAP else c
@@ -167,7 +168,7 @@ class FloatBackend:
         return [t + scale * dj for t, dj in zip(theta, d, strict=True)]
 
     @staticmethod
-    def select(mask: bool, new: Any, old: Any) -> Any:
+    def select(mask: bool, new: _FloatEval, old: _FloatEval) -> _FloatEval:
         return new if mask else old
 
     narrow = merge = staticmethod(one_lane)
@@ -175,3 +176,10 @@ class FloatBackend:
     def finish(self, ev: _FloatEval) -> tuple[list[float], tuple[float, ...]]:
         """``(chain variables, effector end points)`` of the loop's result."""
         return ev.q + self.fixed, tuple(ev.p)
+
+
+def _is_a_backend(
+    b: FloatBackend,
+) -> Backend[list[float], _FloatEval, list[float] | None, tuple[int, ...], float, bool]:
+    """For the type checker: :class:`FloatBackend` is a :class:`~ik_viewer.ik.loop.Backend` of these types."""
+    return b

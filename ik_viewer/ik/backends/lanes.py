@@ -4,14 +4,13 @@ from __future__ import annotations
 
 import copy
 from dataclasses import replace
-from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.ik.backends.base import PUSH_TOLERANCE, Array, NumpyBackendBase, onto_limits
 from ik_viewer.ik.linalg import CHOLESKY_LANES, SINGULAR_DAMPING, lane_solve, weighted_step
-from ik_viewer.ik.loop import ARRAY_OPS
+from ik_viewer.ik.loop import ARRAY_OPS, Backend
 from ik_viewer.ik.stiffness import faded
 
 #: A lane backend evaluates only the lanes the loop will read when they are fewer than this
@@ -199,7 +198,7 @@ class LaneBackend(NumpyBackendBase):
         return ev.put(rows, part)
 
     @staticmethod
-    def select(mask: NDArray[np.bool_], new: Any, old: Any) -> Any:
+    def select(mask: NDArray[np.bool_], new: _LaneEval, old: _LaneEval) -> _LaneEval:
         if new is old or not mask.any():
             return old
         if mask.all():
@@ -214,3 +213,8 @@ class LaneBackend(NumpyBackendBase):
             np.where(mask, new.merit, old.merit),
             np.where(mask, new.wmax, old.wmax),
         )
+
+
+def _is_a_backend(b: LaneBackend) -> Backend[Array, _LaneEval, Array, NDArray[np.bool_], Array, NDArray[np.bool_]]:
+    """For the type checker: :class:`LaneBackend` is a :class:`~ik_viewer.ik.loop.Backend` of these types."""
+    return b
