@@ -18,15 +18,16 @@ FK of ``fk.py`` regrouped. The exact world axis of token ``i`` is column
 which is ``R_pre R_k ⋯ R_(i+1) e_i`` of ACCLAIM.md; its Jacobian column is
 ``a_i × (p − start_b)``.
 
-Two evaluators share that data:
-    * :func:`python_kernel` generates straight-line Python over floats for
+Two evaluators share that data (:mod:`ik_viewer.ik.kernels`), built on first use
+and kept on the chain (:meth:`Chain.memo`):
+    * :meth:`Chain.python_kernel` (:mod:`~ik_viewer.ik.kernels.codegen`) generates straight-line Python over floats for
       the chain (constants folded, zero terms dropped). Small numpy calls cost
       about a microsecond each, so for the tens of DOFs of a real body this is
       several times faster than numpy. The same generated text, compiled
       with numpy's ``cos`` and ``sin``, evaluates many *lanes* at once (every
-      name a ``(L,)`` array instead of a float): :meth:`Chain.lane_evaluator`,
-      the evaluator of batched solves over the frames of a clip.
-    * :class:`SerialPlan` evaluates a single-effector chain with numpy: one
+      name a ``(L,)`` array instead of a float): :meth:`Chain.lane_evaluator`
+      (:mod:`~ik_viewer.ik.kernels.lanes`), the evaluator of batched solves over the frames of a clip.
+    * :meth:`Chain.serial_plan` (:mod:`~ik_viewer.ik.kernels.serial`) evaluates a single-effector chain with numpy: one
       4x4 homogeneous transform per bone, composed by a work-efficient
       parallel prefix scan (``2 log2 n`` vectorised products), so the cost per
       iteration grows about linearly with the chain length.
