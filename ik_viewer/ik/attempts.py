@@ -24,7 +24,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import Any, Protocol, TypeVar
+from typing import Any, NamedTuple, Protocol, TypeVar
 
 import numpy as np
 from numpy.typing import NDArray
@@ -53,9 +53,8 @@ class ProblemBackend(StiffBackend, Protocol):
         ...
 
 
-@dataclass(frozen=True)
-class Policy:
-    """How the attempts of a problem (or of each lane) run.
+class Policy(NamedTuple):
+    """How the attempts of a problem (or of each lane) run (a named tuple: one a solve).
 
     Attributes:
         reach: The chain's largest summed bone length, file units.
@@ -129,11 +128,15 @@ def first_run(
     """The first attempt, its stiffness (``1/k`` per column, None: none) faded by the start error:
     ``(the backend it ran on, its run)``. An evaluation does not depend on the stiffness, so
     the one that sets it is the attempt's first."""
-    ev0: Evaluation | None = None
+    ev0: Evaluation[Any] | None = None
     if inverse_stiffness is not None:
         ev0 = backend.evaluate(q0)
         backend = backend.with_stiffness(ev0.err, policy.reach, inverse_stiffness)
-    return backend, run(backend, q0, cfg, policy, budget, ev0)
+    reach, sqrt_sum_w, lam_cap, bias_on = policy
+    r = iterate(
+        backend, q0, cfg, budget=budget, reach=reach, sqrt_sum_w=sqrt_sum_w, lam_cap=lam_cap, bias_on=bias_on, start=ev0
+    )
+    return backend, r  # (run's call, inline: a drag solves one a frame)
 
 
 @dataclass

@@ -133,7 +133,8 @@ class Chain:
 
     def _kernel(self, outputs: KernelOutputs) -> tuple[Kernel, NDArray[np.int64] | None]:
         key = "python" if outputs.plain else ("python", outputs)
-        return self.memo(key, lambda: generate_kernel(self, outputs))
+        found = self._memo.get(key)  # the hot path: an evaluation per iteration asks
+        return self.memo(key, lambda: generate_kernel(self, outputs)) if found is None else found  # type: ignore[return-value]
 
     def n_rows(self, outputs: KernelOutputs = PLAIN) -> int:
         """Rows of the kernel's Jacobian: 3 per effector, point and frame."""

@@ -25,6 +25,7 @@ import math
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from operator import mul
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -39,7 +40,11 @@ from .layout import PLAIN, KernelOutputs, Mat9, Vec3
 def point3(name: str, value: object) -> Vec3:
     """``value`` as three finite floats, or an :class:`IKViewerError` naming ``name``."""
     try:
-        x, y, z = (float(c) for c in value)  # type: ignore[attr-defined]
+        if type(value) is np.ndarray and value.shape == (3,) and value.dtype.kind == "f":
+            x, y, z = value.tolist()  # the same floats, without a numpy scalar each (a drag: every frame)
+            x, y, z = float(x), float(y), float(z)
+        else:
+            x, y, z = (float(c) for c in value)  # type: ignore[attr-defined]
     except (TypeError, ValueError):
         raise IKViewerError(f"target of {name!r} must be three numbers, got {value!r}") from None
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
@@ -76,7 +81,7 @@ def rotation9(name: str, value: object) -> Mat9:
 # --------------------------------------------------------------------------- the goals
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class PositionGoal:
     """The end point of ``bone`` at ``target``.
 
@@ -88,11 +93,12 @@ class PositionGoal:
     bone: str
     target: Vec3
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "target", point3(self.bone, self.target))
+    def __init__(self, bone: str, target: ArrayLike) -> None:
+        object.__setattr__(self, "bone", bone)
+        object.__setattr__(self, "target", point3(bone, target))
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class OrientationGoal:
     """The frame of ``bone`` (``G_b·C_b``; at rest ``C_b``, its ASF axis frame) at ``rotation``.
 
@@ -108,8 +114,9 @@ class OrientationGoal:
     bone: str
     rotation: Mat9
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "rotation", rotation9(self.bone, self.rotation))
+    def __init__(self, bone: str, rotation: ArrayLike) -> None:
+        object.__setattr__(self, "bone", bone)
+        object.__setattr__(self, "rotation", rotation9(bone, rotation))
 
     @property
     def matrix(self) -> NDArray[np.float64]:
@@ -117,7 +124,7 @@ class OrientationGoal:
         return np.array(self.rotation, dtype=np.float64).reshape(3, 3)
 
 
-@dataclass(frozen=True)
+@dataclass(frozen=True, init=False)
 class PoleGoal:
     """The joint at the start of ``bone`` (an elbow or a knee: ``"rradius"``, ``"ltibia"``) bends
     towards ``point``.
@@ -136,8 +143,9 @@ class PoleGoal:
     bone: str
     point: Vec3
 
-    def __post_init__(self) -> None:
-        object.__setattr__(self, "point", point3(f"pole {self.bone}", self.point))
+    def __init__(self, bone: str, point: ArrayLike) -> None:
+        object.__setattr__(self, "bone", bone)
+        object.__setattr__(self, "point", point3(f"pole {bone}", point))
 
 
 Goal = PositionGoal | OrientationGoal | PoleGoal
@@ -152,7 +160,7 @@ def goals_of(
     """The goals of ``solve_ik``'s arguments: ``targets`` as goals (or ``{bone: (x, y, z)}``), then
     ``{bone: R}`` orientations and ``{bone: (x, y, z)}`` poles, in that order."""
     if isinstance(targets, Mapping):
-        out: list[Goal] = [PositionGoal(n, v) for n, v in targets.items()]  # type: ignore[arg-type]
+        out: list[Goal] = [PositionGoal(n, v) for n, v in targets.items()]
     else:
         out = list(targets)
         for g in out:
@@ -161,17 +169,16 @@ def goals_of(
                     f"a goal must be a PositionGoal, OrientationGoal or PoleGoal (or targets a mapping), got {g!r}"
                 )
     if orientations:
-        out += [OrientationGoal(n, R) for n, R in orientations.items()]  # type: ignore[arg-type]
+        out += [OrientationGoal(n, R) for n, R in orientations.items()]
     if poles:
-        out += [PoleGoal(n, c) for n, c in poles.items()]  # type: ignore[arg-type]
+        out += [PoleGoal(n, c) for n, c in poles.items()]
     return tuple(out)
 
 
 # --------------------------------------------------------------------------- on a chain
 
 
-@dataclass(frozen=True)
-class FrameGoal:
+class FrameGoal(NamedTuple):
     """An orientation goal on the chain.
 
     Attributes:
@@ -183,8 +190,7 @@ class FrameGoal:
     rotation: Mat9
 
 
-@dataclass(frozen=True)
-class ChainPole:
+class ChainPole(NamedTuple):
     """A pole goal on the chain.
 
     Attributes:
@@ -203,9 +209,9 @@ class ChainPole:
     point: Vec3
 
 
-@dataclass(frozen=True)
-class ChainGoals:
+class ChainGoals(NamedTuple):
     """One problem's goals on its chain, in the chain's effector order (position targets first).
+    (A named tuple, like :class:`FrameGoal` and :class:`ChainPole`: built every solve.)
 
     Attributes:
         position: Per position target, ``(x, y, z)`` (the first effectors).
@@ -219,7 +225,7 @@ class ChainGoals:
     frames: list[FrameGoal]
     poles: list[ChainPole]
     outputs: KernelOutputs
-    bones: tuple[str, ...] = ()
+    bones: tuple[str, ...]
 
 
 def effector_names(skel: Skeleton, goals: Sequence[Goal]) -> list[str]:
@@ -240,6 +246,8 @@ def resolve(skel: Skeleton, chain: Chain, goals: Sequence[Goal]) -> ChainGoals:
         ChainError: Two orientation or pole goals on one bone; a pole whose joint the
             chain does not move, or with no position target on its bone or below it.
     """
+    if len(goals) == 1 and type(goals[0]) is PositionGoal:  # a drag: one goal a frame
+        return ChainGoals([goals[0].target], [], [], PLAIN, (goals[0].bone,))
     position = [g.target for g in goals if type(g) is PositionGoal]
     bones = tuple(g.bone for g in goals if type(g) is PositionGoal)
     if len(position) == len(goals):

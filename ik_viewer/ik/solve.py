@@ -176,7 +176,7 @@ def _solve_goals(
         if not elbows or any(n in on_chain.bones for n in elbows) or budget < 2:
             continue
         seed_cfg = settings_with(cfg, {"max_iterations": min(budget - 1, POLE_SEED_ITERATIONS), "restarts": 0})
-        seed_goals = unpoled + tuple(PositionGoal(n, e) for n, e in elbows.items())  # type: ignore[arg-type]
+        seed_goals = unpoled + tuple(PositionGoal(n, e) for n, e in elbows.items())
         seed = _solve_goals(skel, seed_from, seed_goals, stiffness, start, locked, weights, seed_cfg, backend)
         spent.append(seed)
         again_cfg = replaced(cfg, (("max_iterations", budget - seed.iterations),))
