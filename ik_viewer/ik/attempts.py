@@ -160,8 +160,7 @@ class Attempt:
     err0: float
 
 
-@dataclass
-class Outcome:
+class Outcome(NamedTuple):
     """One problem's attempts: the best, the history of them all, and the re-seeds used.
 
     Attributes:

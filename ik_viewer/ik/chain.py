@@ -142,18 +142,24 @@ class Chain:
 
     def mid_range(self) -> tuple[float, ...]:
         """Per column, the middle of its limits (NaN where a limit is infinite)."""
-        return self.memo(
-            "mid_range",
-            lambda: tuple(
-                0.5 * (a + b) if math.isfinite(a) and math.isfinite(b) else math.nan
-                for a, b in zip(self.lower, self.upper, strict=True)
-            ),
-        )
+        found = self._memo.get("mid_range")  # read every solve
+        if found is None:
+            found = self.memo(
+                "mid_range",
+                lambda: tuple(
+                    0.5 * (a + b) if math.isfinite(a) and math.isfinite(b) else math.nan
+                    for a, b in zip(self.lower, self.upper, strict=True)
+                ),
+            )
+        return found  # type: ignore[return-value]
 
     @property
     def any_mid_range(self) -> bool:
         """True when some column has a finite range (so a pull to mid-range can act)."""
-        return self.memo("any_mid_range", lambda: any(x == x for x in self.mid_range()))
+        found = self._memo.get("any_mid_range")  # read every solve
+        if found is None:
+            found = self.memo("any_mid_range", lambda: any(x == x for x in self.mid_range()))
+        return found  # type: ignore[return-value]
 
     def base_frame(self, values: Sequence[float]) -> tuple[float, ...]:
         """``F`` and end point of the start bone's parent, from pose values (a list).
@@ -164,7 +170,8 @@ class Chain:
         return self._prefix()(values)
 
     def _prefix(self) -> Callable[[Any], tuple[Any, ...]]:
-        return self.memo("prefix", lambda: generate_prefix(self))
+        found = self._memo.get("prefix")  # read every solve
+        return self.memo("prefix", lambda: generate_prefix(self)) if found is None else found  # type: ignore[return-value]
 
     def jacobian_index(self, outputs: KernelOutputs = PLAIN) -> NDArray[np.int64]:
         """Several effectors: flat ``(n_rows, n)`` positions of the kernel's Jacobian values."""

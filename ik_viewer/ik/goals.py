@@ -159,7 +159,7 @@ def goals_of(
 ) -> tuple[Goal, ...]:
     """The goals of ``solve_ik``'s arguments: ``targets`` as goals (or ``{bone: (x, y, z)}``), then
     ``{bone: R}`` orientations and ``{bone: (x, y, z)}`` poles, in that order."""
-    if isinstance(targets, Mapping):
+    if type(targets) is dict or isinstance(targets, Mapping):
         out: list[Goal] = [PositionGoal(n, v) for n, v in targets.items()]
     else:
         out = list(targets)
@@ -230,6 +230,8 @@ class ChainGoals(NamedTuple):
 
 def effector_names(skel: Skeleton, goals: Sequence[Goal]) -> list[str]:
     """The chain's effectors: the position goals' bones, then the bones with an orientation only."""
+    if len(goals) == 1 and type(goals[0]) is PositionGoal:  # a drag: one goal a frame
+        return [goals[0].bone]
     names = [g.bone for g in goals if type(g) is PositionGoal]
     have = {skel.index(n) for n in names}
     for g in goals:

@@ -21,13 +21,13 @@ def task_errors(
 ) -> tuple[dict[str, float], dict[str, float]]:
     """``(orientation angle per bone, pole swivel |φ| per bone)``, radians, from the kernel's
     final outputs ``p`` (effector end points, extra points, frames) and the base frame."""
-    names = skel.bone_names
+    bones = skel.bones
     k, pts = len(chain.effectors), goals.outputs.points
     top = 3 * (k + len(pts))
     orient = {}
     for f, frame in enumerate(goals.frames):
         w = orientation_error(frame.rotation, p[top + 9 * f : top + 9 * f + 9])
-        orient[names[chain.effectors[frame.row]]] = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
+        orient[bones[chain.effectors[frame.row]].name] = math.sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2])
     poles = {}
     for pole in goals.poles:
 
@@ -36,7 +36,7 @@ def task_errors(
 
         root = point(pole.root) if pole.root >= 0 else base[9:12]
         phi = swivel_angle(root, goals.position[pole.row], pole.point, point(pole.elbow))
-        poles[names[pole.bone]] = math.nan if phi is None else abs(phi)
+        poles[bones[pole.bone].name] = math.nan if phi is None else abs(phi)
     return orient, poles
 
 
@@ -55,8 +55,8 @@ def make_result(
 ) -> IKResult:
     """The result of a solve that ended at pose ``values`` with kernel outputs ``p``
     (``goals`` None: position targets only, no orientation or pole errors)."""
-    names = skel.bone_names
-    positions = {names[e]: (p[3 * r], p[3 * r + 1], p[3 * r + 2]) for r, e in enumerate(chain.effectors)}
+    bones = skel.bones  # (not skel.bone_names, a new tuple of every name: a drag makes a result a frame)
+    positions = {bones[e].name: (p[3 * r], p[3 * r + 1], p[3 * r + 2]) for r, e in enumerate(chain.effectors)}
     orient, poles = ({}, {}) if goals is None or goals.outputs.plain else task_errors(skel, chain, p, goals, base)
     return IKResult(
         converged=reason == "converged",
