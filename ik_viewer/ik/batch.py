@@ -141,6 +141,8 @@ def solve_ik_lanes(
     )
 
 
+# solve_ik_batch repeats solve_ik_lanes's keyword list on purpose: both are public and typed, and Python 3.10
+# has no typed **kwargs without typing_extensions, which the core does not import.
 def solve_ik_batch(
     skel: Skeleton,
     poses: ArrayLike,

@@ -5,6 +5,10 @@ did (a frame was timed, a screenshot was saved) as intents, and the command
 line's start-up options are intents too; only the
 :class:`~ik_viewer.viewer.controller.Controller` changes the state. That keeps
 every user action testable without a window.
+
+Each intent is a small frozen dataclass of its own (so that the controller's
+areas match them by type); the `duplicates` tool pairs runs of them by their
+shape alone.
 """
 
 from __future__ import annotations

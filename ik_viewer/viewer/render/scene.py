@@ -17,6 +17,7 @@ from ik_viewer.viewer.state import ViewerState
 
 RGBA = tuple[float, float, float, float]
 
+# The palette: one named constant a colour (the `duplicates` tool pairs these lines by their shape alone).
 BACKGROUND: RGBA = (0.13, 0.14, 0.16, 1.0)
 BONE: RGBA = (0.80, 0.80, 0.82, 1.0)
 CHAIN: RGBA = (0.96, 0.62, 0.18, 1.0)
