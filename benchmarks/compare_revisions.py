@@ -7,10 +7,14 @@ A script, not a test::
 The earlier revision is checked out into a temporary git worktree. Rounds
 alternate between the two trees (each in a fresh process, importing its own
 ``ik_viewer``), so a machine that gets busier or quieter during the run slows
-both alike. The benchmark's summary table (the ``targets ... measured in this
-run`` rows that ``bench_ik.py`` prints) is parsed from every round; the script
-prints, per row, the median over the rounds on each side and the ratio
-``working tree / REV`` (above 1: the working tree is slower).
+both alike. Both sides read the same sample files, the working tree's
+(``$IK_VIEWER_SAMPLES`` and ``$IK_VIEWER_BVH_SAMPLES``, else ``../shared``
+next to it): the temporary worktree has no ``../shared``, and would otherwise
+time the bundled skeleton instead. The benchmark's summary table (the
+``targets ... measured in this run`` rows that ``bench_ik.py`` prints) is
+parsed from every round; the script prints, per row, the median over the
+rounds on each side and the ratio ``working tree / REV`` (above 1: the working
+tree is slower).
 """
 
 from __future__ import annotations
@@ -27,6 +31,13 @@ from collections.abc import Iterator, Sequence
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(REPO))
+from ik_viewer.resources import SAMPLES_ENV, samples_dir  # noqa: E402
+
+# The earlier revision's worktree sits in a temporary folder, where the samples'
+# default (``../shared`` next to the checkout) does not exist: without this, that
+# side would quietly fall back to the bundled skeleton and time other solves.
+SAMPLES = {var: str(samples_dir(kind)) for kind, var in SAMPLES_ENV.items()}
 ROW = re.compile(r"^\s{2}(\(\w\)\s.{0,10}?)\s{2,}(.+?)\s{2,}([-\d.]+)(ms|%|x|)\s+(<=|>=)")
 
 
@@ -46,7 +57,7 @@ def worktree(rev: str) -> Iterator[Path]:
 
 def run_once(tree: Path, bench: str, args: Sequence[str]) -> dict[tuple[str, str], tuple[float, str]]:
     """One run of the benchmark in ``tree``: ``{(part, quantity): (value, unit)}``."""
-    env = dict(os.environ, PYTHONPATH=str(tree))
+    env = dict(os.environ, PYTHONPATH=str(tree), **SAMPLES)  # both sides read the same sample files
     out = subprocess.run(
         [sys.executable, str(tree / "benchmarks" / bench), *args],
         cwd=tempfile.gettempdir(),  # so that the tree on PYTHONPATH, not the editable install, is imported
