@@ -202,9 +202,8 @@ def bvh_tree(
         identity = np.array_equal(b.C_world_axis, _EYE)
         if order is None and identity and "l" not in b.dofs and (b.parent < 0 or _stretch(skel, b, values) is None):
             # The bone's own channels, as a BVH file had them (less positions that never move).
-            kept = [
-                k for k in reversed(range(len(b.dofs))) if b.dofs[k] not in TRANSLATION_DOFS or not _still(b, values)
-            ]
+            still = _still(b, values)
+            kept = [k for k in reversed(range(len(b.dofs))) if not (still and b.dofs[k] in TRANSLATION_DOFS)]
             channels = tuple(b.dofs[k] for k in kept)
             v = values[:, [b.dof_start + k for k in kept]]
             parts: tuple[NDArray[np.float64], ...] = (
