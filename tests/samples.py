@@ -162,6 +162,66 @@ def bvh_text(hierarchy: str, frames: list[str], frame_time: str = "0.04") -> str
     return f"HIERARCHY\n{body}\nMOTION\nFrames: {len(frames)}\nFrame Time: {frame_time}\n{lines}"
 
 
+# ---- humanoid rigs with other naming schemes -----------------------------------
+
+#: ``{role: name}`` of a Mixamo rig (names as Mixamo writes them, before the ``mixamorig:`` prefix).
+MIXAMO_NAMES = {
+    "hips": "Hips", "spine": "Spine", "spine1": "Spine1", "spine2": "Spine2", "neck": "Neck", "head": "Head",
+    "clavicle": "{S}Shoulder", "upper_arm": "{S}Arm", "forearm": "{S}ForeArm", "hand": "{S}Hand",
+    "finger": "{S}HandIndex1", "thigh": "{S}UpLeg", "shin": "{S}Leg", "foot": "{S}Foot", "toes": "{S}ToeBase",
+}  # fmt: skip
+#: The same of an old Biovision rig, whose ``LeftShoulder`` is the upper arm and ``LeftHip`` the thigh.
+BIOVISION_NAMES = {
+    "hips": "Hips", "spine": "Chest", "spine1": "Chest2", "spine2": "Chest3", "neck": "Neck", "head": "Head",
+    "clavicle": "{S}Collar", "upper_arm": "{S}Shoulder", "forearm": "{S}Elbow", "hand": "{S}Wrist",
+    "finger": "{S}Finger", "thigh": "{S}Hip", "shin": "{S}Knee", "foot": "{S}Ankle", "toes": "{S}Toe",
+}  # fmt: skip
+
+
+def humanoid_bvh(names: dict[str, str], prefix: str = "", metres: float = 0.01, frames: int = 2) -> str:
+    """A standing humanoid as BVH text (Y up, facing +Z, the left side at +X, an A-pose-like rest),
+    with the joints named by ``names`` (``{S}`` is ``Left``/``Right``) behind ``prefix``, in units of
+    ``metres`` per unit (0.01: centimetres). Every frame is the rest pose."""
+
+    def n(role: str, side: str = "") -> str:
+        return prefix + names[role].replace("{S}", side)
+
+    def v(*xyz: float) -> str:
+        return " ".join(f"{c / metres:.6g}" for c in xyz)
+
+    def chain(parts: list[tuple[str, tuple[float, float, float]]], side: str, end: tuple[float, float, float]) -> str:
+        text, close = "", ""
+        for role, offset in parts:
+            text += f"JOINT {n(role, side)}\n{{\nOFFSET {v(*offset)}\nCHANNELS 3 Zrotation Xrotation Yrotation\n"
+            close += "}\n"
+        return text + f"End Site\n{{\nOFFSET {v(*end)}\n}}\n" + close
+
+    def leg(side: str, x: float) -> str:
+        parts = [("thigh", (x * 0.09, -0.05, 0.0)), ("shin", (0.0, -0.44, 0.0)), ("foot", (0.0, -0.42, 0.0)),
+                 ("toes", (0.0, -0.06, 0.13))]  # fmt: skip
+        return chain(parts, side, (0.0, 0.0, 0.06))
+
+    def arm(side: str, x: float) -> str:
+        parts = [("clavicle", (x * 0.03, 0.12, 0.0)), ("upper_arm", (x * 0.15, 0.0, 0.0)),
+                 ("forearm", (x * 0.27, -0.08, 0.0)), ("hand", (x * 0.24, -0.06, 0.0)),
+                 ("finger", (x * 0.09, 0.0, 0.0))]  # fmt: skip
+        return chain(parts, side, (x * 0.04, 0.0, 0.0))
+
+    spine = [("spine", (0.0, 0.1, 0.0)), ("spine1", (0.0, 0.12, 0.0)), ("spine2", (0.0, 0.12, 0.0))]
+    body = "".join(f"JOINT {n(r)}\n{{\nOFFSET {v(*o)}\nCHANNELS 3 Zrotation Xrotation Yrotation\n" for r, o in spine)
+    body += arm("Left", 1.0) + arm("Right", -1.0)
+    body += f"JOINT {n('neck')}\n{{\nOFFSET {v(0, 0.16, 0)}\nCHANNELS 3 Zrotation Xrotation Yrotation\n"
+    body += f"JOINT {n('head')}\n{{\nOFFSET {v(0, 0.1, 0)}\nCHANNELS 3 Zrotation Xrotation Yrotation\n"
+    body += f"End Site\n{{\nOFFSET {v(0, 0.18, 0)}\n}}\n}}\n}}\n" + "}\n" * len(spine)
+    root = (
+        f"ROOT {n('hips')}\n{{\nOFFSET 0 0 0\nCHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation\n"
+        + body + leg("Left", 1.0) + leg("Right", -1.0) + "}\n"
+    )  # fmt: skip
+    n_values = 6 + 3 * (len(spine) + 2 + 2 * 5 + 2 * 4)
+    first = [f"0 {0.97 / metres:.6g} 0"] + ["0"] * (n_values - 3)
+    return bvh_text(root, [" ".join(first)] * frames, "0.0333333")
+
+
 # ---- random skeletons (hypothesis) ---------------------------------------------
 
 UNIT = st.floats(-1, 1, allow_nan=False)

@@ -5,7 +5,7 @@ ball the end of ``lfoot``, the toe tip the end of ``ltoes``), named by its bone.
 A *span* is a run of frames ``(first, last)``, 0-based indices into the motion,
 inclusive at both ends.
 
-The rule, in metres (the skeleton's units through :func:`~ik_viewer.metres_per_unit`):
+The rule, in metres (the skeleton's units through :func:`~ik_viewer.model.humanoid.metres_per_unit_of`):
 
 * the point's ground level is a low percentile (:data:`GROUND_PERCENTILE`) of its
   own height over the clip, so a clip recorded above or below ``y = 0`` works;
@@ -28,12 +28,12 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.errors import IKViewerError, SettingsError
-from ik_viewer.formats.bvh.names import MOTIONBUILDER_NAMES
-from ik_viewer.model.fk import bone_end_points, rest_height
-from ik_viewer.model.skeleton import Motion, Skeleton, metres_per_unit
+from ik_viewer.model.fk import bone_end_points
+from ik_viewer.model.humanoid import SIDES, find_humanoid, metres_per_unit_of
+from ik_viewer.model.skeleton import Motion, Skeleton
 
 DEFAULT_POINTS = ("ltibia", "rtibia", "lfoot", "rfoot", "ltoes", "rtoes")
-"""CMU names of the ankle, ball and toe-tip bones; the defaults are those the skeleton has."""
+"""CMU names of the ankle, ball and toe-tip bones (:func:`default_points` finds them on any rig)."""
 UP_AXES = ("x", "y", "z")
 GROUND_PERCENTILE = 5.0
 ENTER_FRACTION = 0.7
@@ -80,13 +80,13 @@ class Contacts:
 
 
 def default_points(skel: Skeleton) -> tuple[str, ...]:
-    """The :data:`DEFAULT_POINTS` the skeleton has, spelled as it writes them: by their CMU names,
-    else by the MotionBuilder names of a CMU BVH conversion (``LeftLeg``, ``LeftFoot``, ``LeftToeBase``)."""
-    for names in (DEFAULT_POINTS, tuple(MOTIONBUILDER_NAMES[n] for n in DEFAULT_POINTS)):
-        found = tuple(skel.bones[i].name for i in (skel.find(n) for n in names) if i is not None)
-        if found:
-            return found
-    return ()
+    """The foot points a skeleton has, spelled as it writes them: the ankle (the shin's end),
+    the ball (the foot's end) and the toe tip (the toes' end) of each leg, in that order (both
+    ankles, both balls, both toe tips), the legs found by :func:`~ik_viewer.model.humanoid.find_humanoid`
+    (CMU, MotionBuilder, Mixamo and Biovision names, else the tree's shape)."""
+    h = find_humanoid(skel)
+    found = (h.roles.get(f"{side}_{part}") for part in ("shin", "foot", "toes") for side in SIDES)
+    return tuple(skel.bones[i].name for i in found if i is not None)
 
 
 def resolve_points(skel: Skeleton, points: Sequence[str] | None) -> tuple[str, ...]:
@@ -100,7 +100,8 @@ def resolve_points(skel: Skeleton, points: Sequence[str] | None) -> tuple[str, .
         found = default_points(skel)
         if not found:
             raise IKViewerError(
-                f"the skeleton has none of the default foot points ({', '.join(DEFAULT_POINTS)}); name the foot bones"
+                "no legs found by their names (CMU, MotionBuilder, Mixamo, Biovision) or their shape; "
+                "name the foot bones (--points, or the viewer's foot-point picker)"
             )
         return found
     names = tuple(skel.bones[skel.index(p)].name for p in points)
@@ -124,11 +125,6 @@ def check_motion(motion: Motion) -> None:
         raise IKViewerError("the motion has no frames")
 
 
-def metres_per_unit_of(skel: Skeleton) -> float:
-    """The skeleton's metres per file unit, from its rest height (as the viewer measures it)."""
-    return metres_per_unit(skel, rest_height(skel))
-
-
 def point_positions(skel: Skeleton, values: NDArray[np.float64], points: Sequence[str]) -> NDArray[np.float64]:
     """``(n_frames, n_points, 3)`` world end points of the points' bones, file units."""
     return bone_end_points(skel, values, [skel.index(p) for p in points])
@@ -150,7 +146,7 @@ def detect_contacts(
         skel: The skeleton.
         motion: The motion.
         points: Bone names whose end points are the foot points; default the
-            :data:`DEFAULT_POINTS` the skeleton has.
+            :func:`default_points`.
         height: Metres above the point's own ground level.
         speed: Horizontal speed, metres per second.
         fps: Frames per second of the motion (an AMC has no rate).

@@ -35,8 +35,8 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ik_viewer.errors import SettingsError
-from ik_viewer.model.fk import rest_height
-from ik_viewer.model.skeleton import Pose, Skeleton, metres_per_unit
+from ik_viewer.model.humanoid import metres_per_unit_of
+from ik_viewer.model.skeleton import Pose, Skeleton
 
 from .attempts import Policy, ProblemBackend, attempts, reseed, within_reach
 from .backends import ArrayBackend, FloatBackend, Limits, NumpyProblem
@@ -226,9 +226,9 @@ def backend_kind(chain: Chain, cfg: IKSettings, backend: str | None, goals: Chai
 
 
 def units_per_metre(chain: Chain) -> float:
-    """File length units per metre of the chain's skeleton (:func:`~ik_viewer.metres_per_unit` of its rest height)."""
+    """File length units per metre of the chain's skeleton (:func:`~ik_viewer.model.humanoid.metres_per_unit_of`)."""
     skel = chain.skeleton
-    return chain.memo(("units_per_metre",), lambda: 1.0 / metres_per_unit(skel, rest_height(skel)))
+    return chain.memo(("units_per_metre",), lambda: 1.0 / metres_per_unit_of(skel))
 
 
 def _solve(

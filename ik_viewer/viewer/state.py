@@ -19,7 +19,8 @@ from ik_viewer.edit import CleanupReport, Contacts, KeyResult, MotionEdit
 from ik_viewer.formats.inputs import Locks
 from ik_viewer.ik import IKSettings
 from ik_viewer.model.fk import BoneFrames, bone_frames, rest_height
-from ik_viewer.model.skeleton import Motion, Pose, Skeleton, metres_per_unit
+from ik_viewer.model.humanoid import metres_per_unit_of
+from ik_viewer.model.skeleton import Motion, Pose, Skeleton
 
 from .camera import OrbitCamera
 
@@ -206,10 +207,10 @@ class ViewerState:
 def display_scale(skeleton: Skeleton, frames: BoneFrames) -> tuple[float, float, float]:
     """``(metres per file unit, ground height in file units, rest height in metres)``.
 
-    The scale comes from the rest pose's height; the ground lies under the
-    lowest joint of ``frames`` (the first pose shown).
+    The scale is :func:`~ik_viewer.model.humanoid.metres_per_unit_of` (from the legs); the ground
+    lies under the lowest joint of ``frames`` (the first pose shown).
     """
     height = rest_height(skeleton)
     ground = float(min(frames.start_world[:, 1].min(), frames.end_world[:, 1].min()))
-    scale = metres_per_unit(skeleton, height)
+    scale = metres_per_unit_of(skeleton)
     return scale, ground, max(height * scale, 0.01)

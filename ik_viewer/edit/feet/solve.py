@@ -16,8 +16,8 @@ from dataclasses import replace
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer.edit.contacts import metres_per_unit_of
 from ik_viewer.ik import IKSettings, solve_ik_lanes
+from ik_viewer.model.humanoid import metres_per_unit_of
 from ik_viewer.model.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Skeleton
 
 #: Convergence tolerance of the cleanup's solves, metres (converted to file units).

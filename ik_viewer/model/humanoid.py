@@ -1,0 +1,302 @@
+"""Which bone of a skeleton is which part of a human body: names first, then the tree.
+
+A *role* is a body segment: ``"hips"`` (the root), ``"neck"``, ``"head"``, and per side
+(``left``, ``right``) ``f"{side}_{part}"`` for each of :data:`SIDE_PARTS`. A role's bone is the
+model's bone whose segment is that body part (an ASF bone runs from its start to its end; a BVH
+joint's bone from the joint to its next joint), so ``left_thigh`` is CMU's ``lfemur``,
+MotionBuilder's and Mixamo's ``LeftUpLeg`` and Biovision's ``LeftHip``.
+
+How the bones are found (:func:`find_humanoid`):
+
+* A name is read as ``[prefix:]`` + a side (``Left``/``Right``, ``l``/``r`` before a known part, or
+  ``_l``/``.L``/``_left`` after it) + a part, case and separators aside. BVH helper bones
+  (``Bone.helper``) are never a role.
+* Each limb is found from its middle: the forearm (``radius``, ``ForeArm``, ``LowerArm``, ``Elbow``)
+  and the shin (``tibia``, ``Leg``, ``LowerLeg``, ``Knee``, ``Calf``, ``Shin``) by name; the bone
+  above it is the upper arm or thigh, the one above that the clavicle (unless it is where the
+  spine branches), the bone below is the hand or foot and the one below that the toes. So an old
+  Biovision ``LeftShoulder`` (the upper arm there) and a MotionBuilder ``LeftShoulder`` (the
+  clavicle) both come out right, by the chain and not the name alone.
+* Without such names, the legs are the two longest chains hanging below the root, on either side
+  of it (``+x`` is the left, as in CMU and Mixamo files).
+* The spine is every bone from the root (exclusive) to where the arms and the neck branch off
+  (inclusive), the neck the first bone after it towards the head.
+
+:func:`metres_per_unit_of` sizes a skeleton by its legs.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .fk import bone_frames, rest_height
+from .skeleton import Skeleton, metres_per_unit
+
+SIDES = ("left", "right")
+SIDE_PARTS = ("clavicle", "upper_arm", "forearm", "hand", "thigh", "shin", "foot", "toes")
+ROLES = ("hips", "neck", "head", *(f"{s}_{p}" for s in SIDES for p in SIDE_PARTS))
+
+FOREARM_NAMES = frozenset({"radius", "forearm", "lowerarm", "elbow"})
+SHIN_NAMES = frozenset({"tibia", "leg", "lowerleg", "knee", "calf", "shin"})
+HEAD_NAMES = frozenset({"head"})
+NECK_NAMES = frozenset({"neck", "lowerneck", "neck1", "neck0"})
+#: Every side part a name may carry after its side (to read a leading ``l``/``r`` as a side only before one of these).
+_KNOWN_PARTS = FOREARM_NAMES | SHIN_NAMES | {
+    "clavicle", "collar", "shoulder", "humerus", "arm", "upperarm", "wrist", "hand", "femur", "upleg", "upperleg",
+    "thigh", "hip", "hipjoint", "foot", "ankle", "toes", "toe", "toebase", "forefoot", "ball", "thumb", "fingers",
+}  # fmt: skip
+
+#: The length ratios of hand to forearm and foot to shin above which a file's limb bones are
+#: taken to be named by the joints they end at (:func:`_start_named`).
+ARM_END_NAMED = 0.9
+LEG_END_NAMED = 0.6
+
+LEG_LENGTH_M = 0.86
+"""Thigh plus shin of an adult (a 1.75 m person), metres: what a leg is sized against."""
+CMU_METRES_PER_UNIT = 0.0254 / 0.45
+"""CMU's unit (``length 0.45``: lengths ÷ 0.45 are inches), also the unit of CMU's BVH conversions."""
+UNIT_CANDIDATES = (1.0, 0.1, 0.01, 0.001, 0.0254, CMU_METRES_PER_UNIT)
+"""Metres per unit a rig may be in: m, dm, cm, mm, inches and CMU's."""
+
+_SEPARATED_SUFFIX = re.compile(r"^(.*?)[_.\s-](left|right|l|r)$", re.IGNORECASE)
+
+
+def read_name(name: str) -> tuple[str | None, str]:
+    """``(side, part)`` of a bone name: side ``"left"``, ``"right"`` or None, the part lower-case
+    without separators or a ``Joint`` ending (``"mixamorig:LeftUpLeg"`` → ``("left", "upleg")``,
+    ``"lfemur"`` → ``("left", "femur")``, ``"thigh_R"`` → ``("right", "thigh")``,
+    ``"LeftKneeJoint"`` → ``("left", "knee")``, ``"Head"`` → ``(None, "head")``)."""
+    side, part = _split_side(name.rsplit(":", 1)[-1])
+    if part.endswith("joint") and len(part) > len("joint"):
+        part = part[: -len("joint")]
+    return side, part
+
+
+def _split_side(base: str) -> tuple[str | None, str]:
+    m = _SEPARATED_SUFFIX.match(base)
+    if m and m.group(1):
+        return ("left" if m.group(2).lower().startswith("l") else "right"), _squash(m.group(1))
+    flat = _squash(base)
+    for side in SIDES:
+        if flat.startswith(side) and len(flat) > len(side):
+            return side, flat[len(side) :]
+        if flat.endswith(side) and len(flat) > len(side):
+            return side, flat[: -len(side)]
+    if flat[:1] in ("l", "r") and flat[1:] in _KNOWN_PARTS:
+        return ("left" if flat[0] == "l" else "right"), flat[1:]
+    return None, flat
+
+
+def _squash(text: str) -> str:
+    return re.sub(r"[^a-z0-9]", "", text.lower())
+
+
+@dataclass(frozen=True)
+class Humanoid:
+    """The roles found on one skeleton.
+
+    Attributes:
+        roles: ``{role: bone index}`` for each role found (see :data:`ROLES`).
+        spine: Bone indices from the root (exclusive) up to where the arms and the neck branch
+            off (inclusive), lowest first; no helper bones. Empty when not found.
+    """
+
+    roles: Mapping[str, int] = field(default_factory=dict)
+    spine: tuple[int, ...] = ()
+
+    def bone(self, role: str) -> int | None:
+        """The bone index of a role, or None when the skeleton has none."""
+        if role not in ROLES:
+            raise ValueError(f"unknown role {role!r}; roles: {', '.join(ROLES)}")
+        return self.roles.get(role)
+
+    def leg(self, side: str) -> tuple[int, ...]:
+        """``(thigh, shin, foot[, toes])`` of one side as far as found in order, or ``()``."""
+        out = []
+        for part in ("thigh", "shin", "foot", "toes"):
+            i = self.roles.get(f"{side}_{part}")
+            if i is None:
+                break
+            out.append(i)
+        return tuple(out)
+
+
+def find_humanoid(skel: Skeleton) -> Humanoid:
+    """The roles of a skeleton's bones, by the module docstring's rules."""
+    tree = _Tree(skel)
+    roles: dict[str, int] = {"hips": 0}
+    branches: list[int] = []
+    for side in SIDES:
+        forearm = tree.named(FOREARM_NAMES, side)
+        if forearm is not None:
+            forearm = _start_named(tree, forearm, ARM_END_NAMED)
+            roles[f"{side}_forearm"] = forearm
+            upper = tree.up(forearm)
+            if upper is not None:
+                roles[f"{side}_upper_arm"] = upper
+                clavicle = tree.up(upper)
+                if clavicle is not None and len(tree.kids(clavicle)) == 1:
+                    roles[f"{side}_clavicle"] = clavicle
+                    clavicle = tree.up(clavicle)
+                branches.append(0 if clavicle is None else clavicle)
+            _below(roles, tree, forearm, ("hand",), side)
+        shin = tree.named(SHIN_NAMES, side)
+        if shin is not None:
+            _leg(roles, tree, side, _start_named(tree, shin, LEG_END_NAMED))
+    if not any(f"{s}_shin" in roles for s in SIDES):
+        for side, shin in _legs_by_shape(tree).items():
+            _leg(roles, tree, side, shin)
+    head = tree.named(HEAD_NAMES, None)
+    if head is not None:
+        roles["head"] = head
+    spine = _spine(tree, branches + ([head] if head is not None else []))
+    if spine and head is not None:
+        neck = tree.next_towards(spine[-1], head)
+        if neck is not None and neck != head:
+            roles["neck"] = neck
+    return Humanoid(roles, spine)
+
+
+class _Tree:
+    """The skeleton's tree with BVH helper bones skipped over."""
+
+    def __init__(self, skel: Skeleton) -> None:
+        self.skel = skel
+        self.real = [not b.helper for b in skel.bones]
+        self.read = [read_name(b.name) for b in skel.bones]
+
+    def up(self, i: int) -> int | None:
+        """The nearest real bone above ``i`` other than the root, or None."""
+        p = self.skel.bones[i].parent
+        while p > 0 and not self.real[p]:
+            p = self.skel.bones[p].parent
+        return p if p > 0 else None
+
+    def kids(self, i: int) -> list[int]:
+        """The real bones right below ``i`` (through helpers)."""
+        out: list[int] = []
+        for c in self.skel.children(i):
+            out.extend([c] if self.real[c] else self.kids(c))
+        return out
+
+    def down(self, i: int) -> int | None:
+        """The next bone of a limb below ``i``: its one child, or of several the one with most below it;
+        a twist bone (``ForearmTwist``) is passed through."""
+        below = self.kids(i)
+        if not below:
+            return None
+        nxt = max(below, key=lambda c: (self.size(c), -c))
+        return (self.down(nxt) or nxt) if "twist" in self.read[nxt][1] else nxt
+
+    def size(self, i: int) -> int:
+        return 1 + sum(self.size(c) for c in self.skel.children(i))
+
+    def named(self, names: frozenset[str], side: str | None) -> int | None:
+        """The highest real bone of that side whose part is one of ``names`` (a ``Leg`` below a
+        ``LowerLeg`` is not the shin)."""
+        hits = [i for i, (s, part) in enumerate(self.read) if i and self.real[i] and s == side and part in names]
+        return min(hits, key=lambda i: (self.skel.depths[i], i)) if hits else None
+
+    def next_towards(self, top: int, target: int) -> int | None:
+        """The first real bone below ``top`` on the way to ``target``."""
+        path = self.skel.ancestors(target)
+        if top not in path:
+            return None
+        below = [j for j in reversed(path[: path.index(top)]) if self.real[j]]
+        return below[0] if below else None
+
+
+def _start_named(tree: _Tree, middle: int, ratio: float) -> int:
+    """The limb's middle bone (forearm, shin) found by name, or the one below it when the file names
+    each bone by the joint it ends at (an ASF whose ``LeftKnee`` runs from the hip to the knee): then
+    the bone below is nearly as long as it (``ratio`` of its length or more), where a hand or a foot is
+    much shorter than the forearm or shin above it."""
+    nxt = tree.down(middle)
+    bones = tree.skel.bones
+    if nxt is not None and bones[nxt].length >= ratio * bones[middle].length > 0:
+        return nxt
+    return middle
+
+
+def _below(roles: dict[str, int], tree: _Tree, start: int, parts: tuple[str, ...], side: str) -> None:
+    """The bones of ``parts`` one after the other down the limb from ``start``."""
+    i: int | None = start
+    for part in parts:
+        i = tree.down(i) if i is not None else None
+        if i is None:
+            return
+        roles[f"{side}_{part}"] = i
+
+
+def _leg(roles: dict[str, int], tree: _Tree, side: str, shin: int) -> None:
+    roles[f"{side}_shin"] = shin
+    thigh = tree.up(shin)
+    if thigh is not None:
+        roles[f"{side}_thigh"] = thigh
+    _below(roles, tree, shin, ("foot", "toes"), side)
+
+
+def _spine(tree: _Tree, tops: list[int]) -> tuple[int, ...]:
+    """Root (exclusive) to the lowest bone every one of ``tops`` hangs from, no helpers."""
+    if len(tops) < 2:
+        return ()
+    paths = [set(tree.skel.ancestors(t)) for t in tops]
+    top = max(set.intersection(*paths), key=lambda i: tree.skel.depths[i])
+    out = []
+    i: int | None = top if top and tree.real[top] else (tree.up(top) if top else None)
+    while i is not None:
+        out.append(i)
+        i = tree.up(i)
+    return tuple(reversed(out))
+
+
+def _legs_by_shape(tree: _Tree) -> dict[str, int]:
+    """Without names: ``{side: shin}`` of the chains that end lowest below the root, one each side of it
+    (``+x`` the left): the bone two above the chain's tip when it is four deep, else one above."""
+    skel = tree.skel
+    rest = bone_frames(skel, skel.rest_pose().values)
+    ends = rest.end_world
+    leaves = [i for i in range(1, len(skel.bones)) if tree.real[i] and not tree.kids(i) and ends[i, 1] < ends[0, 1]]
+    out: dict[str, int] = {}
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        mine = [i for i in leaves if sign * (ends[i, 0] - ends[0, 0]) > 0]
+        if not mine:
+            continue
+        leaf = min(mine, key=lambda i: (ends[i, 1], i))
+        chain = [j for j in skel.ancestors(leaf) if j and tree.real[j]]  # the tip first
+        if len(chain) >= 3:
+            out[side] = chain[2] if len(chain) >= 4 else chain[1]
+    return out
+
+
+def leg_length(skel: Skeleton) -> float | None:
+    """Mean thigh plus shin length over the legs found, file units; None without both bones of a leg."""
+    legs = []
+    h = find_humanoid(skel)
+    for side in SIDES:
+        thigh, shin = h.roles.get(f"{side}_thigh"), h.roles.get(f"{side}_shin")
+        if thigh is not None and shin is not None:
+            legs.append(skel.bones[thigh].length + skel.bones[shin].length)
+    legs = [v for v in legs if v > 0]
+    return float(np.mean(legs)) if legs else None
+
+
+def metres_per_unit_of(skel: Skeleton) -> float:
+    """Metres per file unit of a skeleton.
+
+    An ASF with ``length 0.45`` is CMU's. Otherwise the unit of :data:`UNIT_CANDIDATES` that
+    makes the legs (thigh plus shin) nearest :data:`LEG_LENGTH_M`, so a CMU-sized BVH conversion
+    gets CMU's unit and a rig in metres, centimetres or inches its own. A skeleton without legs
+    is sized by its rest height (:func:`~ik_viewer.model.skeleton.metres_per_unit`).
+    """
+    if skel.length_unit is not None and abs(skel.length_unit - 0.45) < 1e-9:
+        return CMU_METRES_PER_UNIT
+    leg = leg_length(skel)
+    if leg is None:
+        return metres_per_unit(skel, rest_height(skel))
+    return min(UNIT_CANDIDATES, key=lambda s: abs(math.log(leg * s / LEG_LENGTH_M)))

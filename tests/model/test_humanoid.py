@@ -1,0 +1,125 @@
+"""Which bone is which body part (model/humanoid.py), and a skeleton's metres per unit from its legs."""
+
+from __future__ import annotations
+
+import re
+
+import pytest
+from samples import BIOVISION_NAMES, MIXAMO_NAMES, bvh_sample, humanoid_bvh, sample
+
+from ik_viewer import load_asf, load_bvh
+from ik_viewer.edit import default_points
+from ik_viewer.model.humanoid import CMU_METRES_PER_UNIT, find_humanoid, metres_per_unit_of, read_name
+
+
+def _roles(skel):
+    h = find_humanoid(skel)
+    return {r: skel.bones[i].name for r, i in h.roles.items()}, [skel.bones[i].name for i in h.spine]
+
+
+def _load_text(tmp_path, text, name="rig.bvh"):
+    path = tmp_path / name
+    path.write_text(text)
+    return load_bvh(path)[0]
+
+
+@pytest.mark.parametrize(
+    "name, expected",
+    [
+        ("mixamorig:LeftUpLeg", ("left", "upleg")),
+        ("lfemur", ("left", "femur")),
+        ("rtibia", ("right", "tibia")),
+        ("thigh_R", ("right", "thigh")),
+        ("upperarm.l", ("left", "upperarm")),
+        ("LeftKneeJoint", ("left", "knee")),
+        ("Head", (None, "head")),
+        ("root", (None, "root")),
+        ("lowerback", (None, "lowerback")),
+    ],
+)
+def test_names_are_read_as_side_and_part(name, expected):
+    assert read_name(name) == expected
+
+
+def test_cmu_asf_roles_and_spine():
+    skel = load_asf(sample("cmu_07/07-walk.asf"))
+    roles, spine = _roles(skel)
+    assert roles["left_thigh"] == "lfemur" and roles["left_shin"] == "ltibia"
+    assert roles["left_foot"] == "lfoot" and roles["left_toes"] == "ltoes"
+    assert roles["right_clavicle"] == "rclavicle" and roles["right_upper_arm"] == "rhumerus"
+    assert roles["right_forearm"] == "rradius" and roles["right_hand"] == "rwrist"
+    assert roles["neck"] == "lowerneck" and roles["head"] == "head"
+    assert spine == ["lowerback", "upperback", "thorax"]
+    assert metres_per_unit_of(skel) == CMU_METRES_PER_UNIT
+
+
+def test_motionbuilder_cmu_bvh_gets_cmu_units():
+    skel = load_bvh(bvh_sample("cmu_12_01_walk.bvh"))[0]
+    roles, spine = _roles(skel)
+    assert roles["left_thigh"] == "LeftUpLeg" and roles["left_clavicle"] == "LeftShoulder"
+    assert roles["left_upper_arm"] == "LeftArm" and roles["left_toes"] == "LeftToeBase"
+    assert spine == ["LowerBack", "Spine", "Spine1"]
+    # The CMU conversion keeps CMU's unit: a rest-height guess alone said 0.1 m (1.77x off).
+    assert metres_per_unit_of(skel) == CMU_METRES_PER_UNIT
+
+
+def test_biovision_shoulder_is_the_upper_arm_by_the_chain():
+    skel = load_bvh(bvh_sample("bvh_test2.bvh"))[0]
+    roles, spine = _roles(skel)
+    assert roles["left_clavicle"] == "LeftCollar" and roles["left_upper_arm"] == "LeftShoulder"
+    assert roles["left_forearm"] == "LeftElbow" and roles["left_hand"] == "LeftWrist"
+    assert roles["left_thigh"] == "LeftHip" and roles["left_shin"] == "LeftKnee"
+    assert roles["left_foot"] == "LeftAnkle" and roles["left_toes"] == "LeftToe"
+    assert spine == ["Chest", "Chest2", "Chest3", "Chest4"]  # no `_offset` helper bone
+    assert all(not skel.bones[i].helper for i in find_humanoid(skel).roles.values())
+    assert metres_per_unit_of(skel) == 0.01
+
+
+@pytest.mark.parametrize("prefix", ["", "mixamorig:", "Character1:"])
+@pytest.mark.parametrize("metres", [1.0, 0.01, 0.0254])
+def test_mixamo_rig_in_any_unit(tmp_path, prefix, metres):
+    skel = _load_text(tmp_path, humanoid_bvh(MIXAMO_NAMES, prefix, metres))
+    roles, spine = _roles(skel)
+    assert roles["left_clavicle"] == f"{prefix}LeftShoulder" and roles["left_upper_arm"] == f"{prefix}LeftArm"
+    assert roles["right_shin"] == f"{prefix}RightLeg" and roles["right_toes"] == f"{prefix}RightToeBase"
+    assert spine == [f"{prefix}Spine", f"{prefix}Spine1", f"{prefix}Spine2"]
+    assert metres_per_unit_of(skel) == metres
+    assert default_points(skel) == tuple(
+        f"{prefix}{s}{p}" for p in ("Leg", "Foot", "ToeBase") for s in ("Left", "Right")
+    )
+
+
+def test_biovision_rig_default_points(tmp_path):
+    skel = _load_text(tmp_path, humanoid_bvh(BIOVISION_NAMES, "", 0.0254))
+    assert default_points(skel) == ("LeftKnee", "RightKnee", "LeftAnkle", "RightAnkle", "LeftToe", "RightToe")
+    assert _roles(skel)[0]["left_upper_arm"] == "LeftShoulder"
+
+
+def test_nameless_legs_are_found_by_shape(tmp_path):
+    text = humanoid_bvh(MIXAMO_NAMES, "", 0.01)
+    taken: dict[str, str] = {}
+    renamed = re.sub(
+        r"(JOINT|ROOT) (\S+)", lambda m: f"{m.group(1)} j{taken.setdefault(m.group(2), str(len(taken)))}", text
+    )
+    skel = _load_text(tmp_path, renamed)
+    h = find_humanoid(skel)
+    by_name = {f"j{v}": k for k, v in taken.items()}
+    assert by_name[skel.bones[h.roles["left_shin"]].name] == "LeftLeg"
+    assert by_name[skel.bones[h.roles["right_thigh"]].name] == "RightUpLeg"
+    assert by_name[skel.bones[h.roles["left_toes"]].name] == "LeftToeBase"
+    assert metres_per_unit_of(skel) == 0.01
+
+
+def test_end_named_asf_bones_are_shifted_by_their_lengths():
+    # tabs/test.asf names each bone by the joint it ends at: its LeftKnee runs from the hip to the knee.
+    skel = load_asf(sample("tabs/test.asf"))
+    roles, _ = _roles(skel)
+    assert roles["left_thigh"] == "LeftKnee" and roles["left_shin"] == "LeftAnkle"
+    assert roles["left_upper_arm"] == "LeftElbow" and roles["left_forearm"] == "LeftWrist"
+    assert metres_per_unit_of(skel) == 0.001
+
+
+def test_a_skeleton_without_legs_is_sized_by_its_height(tmp_path):
+    skel = load_bvh(bvh_sample("full_precision_frame_time.bvh"))[0]
+    assert "left_shin" not in find_humanoid(skel).roles
+    assert metres_per_unit_of(skel) > 0
