@@ -9,10 +9,9 @@ The rule, in metres (the skeleton's units through :func:`~ik_viewer.model.humano
 
 * the point's ground level is a low percentile (:data:`GROUND_PERCENTILE`) of its
   own height over the clip, so a clip recorded above or below ``y = 0`` works;
-* a point is planted only while it is within ``height`` of its ground and moves
-  slower than ``speed`` horizontally; it *enters* a contact only when it is within
-  :data:`ENTER_FRACTION` of both, and then *stays* in it while it is within both
-  (hysteresis: no flicker at the thresholds);
+* a point is planted while it is within ``height`` of its ground and moves slower
+  than ``speed`` horizontally (one rule, no separate entry threshold: a contact that
+  hovers just under ``height`` is a contact);
 * gaps shorter than ``min_frames`` between two spans are closed, then spans
   shorter than ``min_frames`` are dropped (``min_frames`` defaults to
   :data:`MIN_SPAN_SECONDS` of frames at ``fps``).
@@ -36,7 +35,6 @@ DEFAULT_POINTS = ("ltibia", "rtibia", "lfoot", "rfoot", "ltoes", "rtoes")
 """CMU names of the ankle, ball and toe-tip bones (:func:`default_points` finds them on any rig)."""
 UP_AXES = ("x", "y", "z")
 GROUND_PERCENTILE = 5.0
-ENTER_FRACTION = 0.7
 MIN_SPAN_SECONDS = 0.05
 
 Span = tuple[int, int]
@@ -181,9 +179,8 @@ def detect_contacts(
         horizontal = np.sqrt((vel * vel).sum(axis=2))
     else:
         horizontal = np.zeros(rel.shape)
-    enter = (rel < ENTER_FRACTION * height) & (horizontal < ENTER_FRACTION * speed)
-    stay = (rel < height) & (horizontal < speed)
-    spans = {p: _spans(enter[:, r], stay[:, r], min_frames) for r, p in enumerate(names)}
+    planted = (rel < height) & (horizontal < speed)
+    spans = {p: _spans(planted[:, r], min_frames) for r, p in enumerate(names)}
     return Contacts(names, spans, len(motion), fps)
 
 
@@ -193,16 +190,10 @@ def _runs(mask: NDArray[np.bool_]) -> list[Span]:
     return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2])]
 
 
-def _spans(enter: NDArray[np.bool_], stay: NDArray[np.bool_], min_frames: int) -> tuple[Span, ...]:
-    """Hysteresis (a span starts where ``enter`` holds and lasts while ``stay`` does),
-    then gaps under ``min_frames`` closed and spans under ``min_frames`` dropped."""
-    raw: list[Span] = []
-    for first, last in _runs(stay):
-        starts = np.flatnonzero(enter[first : last + 1])
-        if starts.size:
-            raw.append((first + int(starts[0]), last))
+def _spans(planted: NDArray[np.bool_], min_frames: int) -> tuple[Span, ...]:
+    """The runs of ``planted``, gaps under ``min_frames`` closed, then spans under ``min_frames`` dropped."""
     merged: list[Span] = []
-    for span in raw:
+    for span in _runs(planted):
         if merged and span[0] - merged[-1][1] - 1 < min_frames:
             merged[-1] = (merged[-1][0], span[1])
         else:
