@@ -137,7 +137,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-limits", action="store_true", help="ignore the ASF joint limits")
     json_flag(p)
     p.add_argument(
-        "--out", "--out-amc", dest="out", metavar="FILE", help="write the solved pose as a one-frame .amc or .bvh"
+        "--out",
+        "--out-amc",
+        dest="out",
+        metavar="FILE",
+        help="write the solved pose as a one-frame .amc, .bvh, .glb or .gltf",
     )
 
     p = command("render", render.run, help="draw the scene to a PNG offscreen (no display needed)")
@@ -150,15 +154,19 @@ def build_parser() -> argparse.ArgumentParser:
     p = command(
         "convert",
         convert.run,
-        help="convert between ASF/AMC and BVH",
-        description="Convert ASF/AMC to BVH, BVH to BVH (another rotation order or names) or BVH to ASF/AMC. "
+        help="convert between ASF/AMC and BVH, or either to glTF 2.0",
+        description="Convert ASF/AMC to BVH, BVH to BVH (another rotation order or names), BVH to ASF/AMC, "
+        "or either to glTF 2.0 (.glb, or .gltf with a .bin beside it: joints, skin, animation, a simple body). "
         "FK of the result equals FK of the input to rounding.",
     )
     p.add_argument("input", metavar="IN.asf|IN.bvh")
     p.add_argument("motion", nargs="?", metavar="IN.amc", help="the motion of an ASF skeleton")
-    p.add_argument("--out", required=True, metavar="OUT.bvh|OUT.asf")
+    p.add_argument("--out", required=True, metavar="OUT.bvh|OUT.asf|OUT.glb|OUT.gltf")
     p.add_argument("--amc", metavar="OUT.amc", help="with --out OUT.asf: where the motion goes")
-    p.add_argument("--fps", type=float, help="BVH frames per second (default: the BVH's own Frame Time, else 120)")
+    p.add_argument(
+        "--fps", type=float, help="BVH or glTF frames per second (default: the BVH's own Frame Time, else 120)"
+    )
+    p.add_argument("--no-mesh", action="store_true", help="glTF: the skeleton and its animation without the body")
     p.add_argument(
         "--order",
         type=str.upper,
@@ -176,7 +184,11 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = command("clean-feet", clean_feet.run, help="pin planted feet that slide (foot-skate cleanup)")
     edit_files(p, several=True)
-    p.add_argument("--out", metavar="OUT.amc|OUT.bvh", help="the cleaned motion (one motion), AMC or BVH by extension")
+    p.add_argument(
+        "--out",
+        metavar="OUT.amc|OUT.bvh|OUT.glb",
+        help="the cleaned motion (one motion): AMC, BVH or glTF by extension",
+    )
     p.add_argument("--out-dir", metavar="DIR", help="folder for the cleaned motions (several)")
     p.add_argument("--jobs", type=int, default=1, metavar="N", help="processes for several motions (1)")
     detection(p)
@@ -191,7 +203,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--start", metavar="BONE", help="last movable bone (default: root)")
     lock(p)
     p.add_argument("--window", nargs=2, type=int, default=[30, 30], metavar=("BEFORE", "AFTER"), help="frames (30 30)")
-    p.add_argument("--out", required=True, metavar="OUT.amc|OUT.bvh")
+    p.add_argument("--out", required=True, metavar="OUT.amc|OUT.bvh|OUT.glb", help="AMC, BVH or glTF (.glb, .gltf)")
     json_flag(p)
     return parser
 

@@ -4,8 +4,8 @@ Core (numpy and the standard library only). Each rule is written here once and
 used by ``fk``, ``solve``, ``view`` and ``render`` alike:
 
 * :func:`load_inputs`: the given ASF (and AMC) or BVH file, or the bundled
-  humanoid; :func:`write_motion`: a pose or a motion as AMC or BVH, chosen by
-  the extension; :func:`write_acclaim`: an ASF and its AMC, both or neither;
+  humanoid; :func:`write_motion`: a pose or a motion as AMC, BVH or glTF
+  (``.glb``, ``.gltf``), chosen by the extension; :func:`write_acclaim`: an ASF and its AMC, both or neither;
   :func:`check_outputs`: no output overwrites an input or another output.
 * :func:`start_pose`: a frame numbered as written in the AMC, its first frame,
   or the rest pose.
@@ -35,6 +35,7 @@ from ._text import PathLike
 from .amc import iter_amc, load_amc, write_amc
 from .asf import load_asf
 from .bvh import format_asf, load_bvh, write_bvh
+from .gltf import GLTF_SUFFIXES, output_paths, write_gltf
 
 LockSpec = tuple[str, tuple[str, ...]]
 """One lock as a user gives it: ``(bone, (dof, ...))``; no DOFs locks every DOF of the bone."""
@@ -150,25 +151,34 @@ def write_motion(
     order: str | None = None,
     fps: float | None = None,
     names: str | None = None,
+    mesh: bool = True,
 ) -> None:
-    """Write a pose or a motion as AMC or BVH, chosen by ``path``'s extension (any case).
+    """Write a pose or a motion as AMC, BVH or glTF, chosen by ``path``'s extension (any case).
 
     Args:
-        path: ``*.amc`` or ``*.bvh``.
+        path: ``*.amc``, ``*.bvh``, ``*.glb`` or ``*.gltf`` (with ``*.bin`` beside it;
+            see :func:`~ik_viewer.formats.gltf.write_gltf`).
         skel: The skeleton the values belong to.
         motion: A motion (its frame numbers are kept in an AMC) or one pose.
         order: BVH rotation order (``"ZYX"``...); None: a BVH skeleton keeps its
             own channels, an ASF skeleton gets ZYX (see :func:`~ik_viewer.formats.bvh.write_bvh`).
-        fps: BVH frame rate; None: the motion's own ``Frame Time``, else 120.
+        fps: BVH or glTF frame rate; None: the motion's own ``Frame Time``, else 120.
         names: BVH joint names, None (as written) or ``"motionbuilder"``.
+        mesh: glTF only: add the simple skinned body.
 
     Raises:
         IKViewerError: Another extension, an AMC for a BVH skeleton (its names
-            are BVH's; ``ik-viewer convert`` writes the ASF/AMC pair), or a
-            file that cannot be written.
+            are BVH's; ``ik-viewer convert`` writes the ASF/AMC pair), ``order``
+            or ``names`` for glTF, a glTF motion without frames, or a file that
+            cannot be written.
         SettingsError: A bad ``order`` or ``fps``.
     """
-    if motion_format(path, skel) == "bvh":
+    kind = motion_format(path, skel)
+    if kind in ("glb", "gltf"):
+        if order is not None or names is not None:
+            raise IKViewerError(f"{path}: a rotation order and joint names apply to BVH output only")
+        write_gltf(path, skel, motion, mesh=mesh, fps=fps)
+    elif kind == "bvh":
         if order is None and not is_bvh_path(skel.path):
             order = "ZYX"
         write_bvh(path, skel, motion, fps=fps, order=order, names=names)
@@ -201,15 +211,16 @@ def write_acclaim(asf_path: PathLike, amc_path: PathLike, skel: Skeleton, motion
 def check_outputs(outputs: Iterable[PathLike | None], inputs: Iterable[PathLike | None]) -> None:
     """Refuse, before anything is written, an output that is one of the inputs, or two outputs that are one file.
 
-    Files are compared with :func:`os.path.samefile` (hard links and symbolic
-    links too), and by their resolved paths when the output does not exist yet.
+    A ``.gltf`` output counts with the ``.bin`` written beside it. Files are compared
+    with :func:`os.path.samefile` (hard links and symbolic links too), and by their
+    resolved paths when the output does not exist yet.
     ``None`` entries (an option not given) are left out.
 
     Raises:
         IKViewerError: Naming both paths.
     """
     ins = [i for i in inputs if i is not None]
-    outs = [o for o in outputs if o is not None]
+    outs = [p for o in outputs if o is not None for p in output_paths(o)]  # a .gltf's .bin too
     for k, out in enumerate(outs):
         for i in ins:
             if same_file(out, i):
@@ -220,7 +231,7 @@ def check_outputs(outputs: Iterable[PathLike | None], inputs: Iterable[PathLike 
 
 
 def motion_format(path: PathLike, skel: Skeleton) -> str:
-    """``"amc"`` or ``"bvh"``: how :func:`write_motion` writes ``skel``'s motion to ``path``.
+    """``"amc"``, ``"bvh"``, ``"glb"`` or ``"gltf"``: how :func:`write_motion` writes ``skel``'s motion to ``path``.
 
     Raises:
         IKViewerError: Another extension, or an AMC for a BVH skeleton.
@@ -228,8 +239,8 @@ def motion_format(path: PathLike, skel: Skeleton) -> str:
     suffix = Path(path).suffix.lower()
     if suffix == ".amc" and is_bvh_path(skel.path):
         raise IKViewerError(f"{path}: a BVH skeleton is saved as .bvh (`ik-viewer convert` writes ASF/AMC)")
-    if suffix not in (".amc", ".bvh"):
-        raise IKViewerError(f"{path}: expected a .amc or .bvh file name")
+    if suffix not in (".amc", ".bvh") + GLTF_SUFFIXES:
+        raise IKViewerError(f"{path}: expected a .amc, .bvh, .glb or .gltf file name")
     return suffix[1:]
 
 

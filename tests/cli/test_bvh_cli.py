@@ -148,9 +148,12 @@ def test_solve_on_bvh_writes_bvh_and_keeps_out_amc_alias(capsys, tmp_path):
     ("argv", "message"),
     [
         (["solve", "{bvh}", "--target", "Hips", "0", "0", "0", "--out", "{tmp}/x.amc"], "saved as .bvh"),
-        (["solve", "{bvh}", "--target", "Hips", "0", "0", "0", "--out", "{tmp}/x.txt"], "expected a .amc or .bvh"),
+        (
+            ["solve", "{bvh}", "--target", "Hips", "0", "0", "0", "--out", "{tmp}/x.txt"],
+            "expected a .amc, .bvh, .glb or .gltf",
+        ),
         (["fk", "{bvh}", "{bvh}"], "holds its own motion"),
-        (["convert", "{bvh}", "--out", "{tmp}/x.obj"], "ending in .bvh or .asf"),
+        (["convert", "{bvh}", "--out", "{tmp}/x.obj"], "ending in .bvh, .asf"),
         (["convert", "{bvh}", "--out", "{tmp}/x.asf", "--amc", "{tmp}/x.bvh"], "expects an .amc"),
         (["convert", "{bvh}", "--out", "{tmp}/x.asf", "--order", "XYZ"], "BVH output only"),
         (["convert", "{bvh}", "--out", "{tmp}/x.bvh", "--fps", "0"], "fps"),

@@ -148,7 +148,7 @@ def test_saving_without_a_motion_or_to_another_extension_is_an_error(tmp_path: P
     c.apply(it.SaveMotion(str(tmp_path / "m.amc")))
     assert "no motion" in (c.state.error or "")
     c.apply(it.SavePose(str(tmp_path / "p.txt")))
-    assert "expected a .amc or .bvh" in (c.state.error or "")
+    assert "expected a .amc, .bvh, .glb or .gltf" in (c.state.error or "")
     assert not list(tmp_path.iterdir())
 
 

@@ -11,7 +11,8 @@ from .base import PanelBase
 
 SAVE_TIPS = {
     "save": "The pose shown as a one-frame file: .amc, or .bvh (by the name's extension)",
-    "save_motion": "The whole motion: .amc (frame numbers kept) or .bvh (by the name's extension)",
+    "save_motion": "The whole motion: .amc (frame numbers kept), .bvh, or glTF 2.0 .glb/.gltf "
+    "(skeleton, skin, animation, a simple body; by the name's extension)",
 }
 """The tooltips of the Save buttons."""
 

@@ -1,0 +1,56 @@
+"""Blender's own glTF importer as a test client: run under a Python that has ``bpy`` (Blender 4.5).
+
+Usage: ``python blender_gltf_client.py JOBS.json OUT.json``. ``JOBS.json`` is a list of
+``{"gltf": path, "fps": frames per second, "frames": [0-based frame index, ...]}``. For
+each job the scene's frame rate is set to the clip's (``render.fps`` and ``fps_base``),
+the file is imported by ``bpy.ops.import_scene.gltf`` with its defaults, and the world
+position of every pose bone's head is read at each frame index ``k`` (Blender's frame
+``first + k``, ``first`` the action's first keyed frame). ``OUT.json`` gets one
+``{"range": [first, last], "fps": rate, "meshes": n, "heads": {k: {bone: [x, y, z]}}}``
+per job, in Blender's frame (Z up: Blender's ``(x, y, z)`` is glTF's ``(x, -z, y)``).
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+
+import bpy
+
+
+def run(job: dict) -> dict:
+    bpy.ops.wm.read_factory_settings(use_empty=True)
+    scene = bpy.context.scene
+    rate = float(job["fps"])
+    scene.render.fps = max(1, round(rate))
+    scene.render.fps_base = scene.render.fps / rate
+    bpy.ops.import_scene.gltf(filepath=job["gltf"])
+    ob = next(o for o in bpy.data.objects if o.type == "ARMATURE")
+    action = ob.animation_data.action
+    first, last = (float(f) for f in action.frame_range)
+    heads = {}
+    for k in job["frames"]:
+        frame = first + k
+        whole = int(frame // 1)
+        scene.frame_set(whole, subframe=frame - whole)
+        bpy.context.view_layer.update()
+        heads[str(k)] = {pb.name: list(ob.matrix_world @ pb.head) for pb in ob.pose.bones}
+    meshes = sum(1 for o in bpy.data.objects if o.type == "MESH")
+    return {
+        "range": [first, last],
+        "fps": scene.render.fps / scene.render.fps_base,
+        "meshes": meshes,
+        "heads": heads,
+    }
+
+
+def main() -> None:
+    with open(sys.argv[1], encoding="utf-8") as f:
+        jobs = json.load(f)
+    out = [run(job) for job in jobs]
+    with open(sys.argv[2], "w", encoding="utf-8") as f:
+        json.dump(out, f)
+
+
+if __name__ == "__main__":
+    main()
