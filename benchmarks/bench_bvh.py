@@ -20,14 +20,12 @@ from __future__ import annotations
 
 import argparse
 import math
-import statistics
 import sys
 import tempfile
-import time
 from pathlib import Path
 
 import numpy as np
-from _common import REPO, SAMPLES, median_seconds
+from _common import REPO, SAMPLES, alternating_medians, median_seconds
 
 sys.path.insert(0, str(REPO))
 import ik_viewer  # noqa: E402
@@ -111,19 +109,6 @@ def baseline_fk(joints: list[dict], frames: np.ndarray) -> np.ndarray:
             G.append(g)
             out[f, len(G) - 1] = g[:3, 3]
     return out
-
-
-def alternating_medians(fns: list, repeats: int) -> list[float]:
-    """Median wall time of each function, calling them in turn ``repeats`` times (after one warm-up each)."""
-    for fn in fns:
-        fn()
-    times: list[list[float]] = [[] for _ in fns]
-    for _ in range(repeats):
-        for fn, out in zip(fns, times):
-            t0 = time.perf_counter()
-            fn()
-            out.append(time.perf_counter() - t0)
-    return [statistics.median(t) for t in times]
 
 
 def main() -> None:

@@ -47,10 +47,12 @@ def run(job: dict) -> dict:
     return {"range": [first, last], "heads": heads}
 
 
-def main() -> None:
+def main(run_job=run) -> None:
+    """Run every job of ``sys.argv[1]`` with ``run_job`` and write the results to ``sys.argv[2]``
+    (``blender_gltf_client.py`` passes its own)."""
     with open(sys.argv[1], encoding="utf-8") as f:
         jobs = json.load(f)
-    out = [run(job) for job in jobs]
+    out = [run_job(job) for job in jobs]
     with open(sys.argv[2], "w", encoding="utf-8") as f:
         json.dump(out, f)
 

@@ -14,10 +14,8 @@ job, in Blender's frame (Z up: Blender's ``(x, y, z)`` is glTF's ``(x, -z, y)``)
 
 from __future__ import annotations
 
-import json
-import sys
-
 import bpy
+from blender_client import main  # the same jobs-in, results-out loop (this script's folder is on sys.path)
 
 
 def run(job: dict) -> dict:
@@ -49,13 +47,5 @@ def run(job: dict) -> dict:
     }
 
 
-def main() -> None:
-    with open(sys.argv[1], encoding="utf-8") as f:
-        jobs = json.load(f)
-    out = [run(job) for job in jobs]
-    with open(sys.argv[2], "w", encoding="utf-8") as f:
-        json.dump(out, f)
-
-
 if __name__ == "__main__":
-    main()
+    main(run)
