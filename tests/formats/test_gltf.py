@@ -336,6 +336,7 @@ def _umask() -> int:
         ("x.glb", lambda s, m: Motion(np.zeros((0, s.n_dofs)), np.zeros(0, dtype=np.int64)), "no frames"),
         ("x.glb", lambda s, m: Motion(np.zeros((2, 3)), np.arange(2)), "values per frame"),
         ("x.gltf", lambda s, m: Motion(np.full((2, s.n_dofs), np.nan), np.arange(2)), "not finite"),
+        ("x.glb", lambda s, m: Motion(m.values[:2] * 1e300, np.arange(2)), "float32"),
     ],
 )
 def test_bad_input_is_one_error_and_nothing_is_written(tmp_path, name, make, said):
@@ -351,6 +352,8 @@ def test_bad_settings_and_an_unwritable_folder_leave_nothing(tmp_path):
         write_gltf(tmp_path / "x.glb", skel, motion, fps=0)
     with pytest.raises(SettingsError, match="metres_per_unit"):
         write_gltf(tmp_path / "x.glb", skel, motion, metres_per_unit=-1)
+    with pytest.raises(IKViewerError, match="distinct float32 key times"):
+        write_gltf(tmp_path / "x.glb", skel, motion, fps=1e46)  # 1/fps is a float64, but every key would be at 0 s
     with pytest.raises(IKViewerError, match="cannot write"):
         write_gltf(tmp_path / "missing" / "x.gltf", skel, motion)
     assert not list(tmp_path.iterdir())

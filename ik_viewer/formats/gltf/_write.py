@@ -68,7 +68,13 @@ class _Buffer:
         self, data: NDArray[Any], component: int, kind: str, target: int | None = None, bounds: bool = False
     ) -> int:
         """Store ``data`` (``(count, k)`` or ``(count,)``) as ``component`` values; the accessor's index."""
-        raw = np.ascontiguousarray(data, dtype=_DTYPES[component])
+        if component == _FLOAT:
+            with np.errstate(over="ignore"):
+                raw = np.ascontiguousarray(data, dtype=_DTYPES[component])
+            if not np.isfinite(raw).all():
+                raise IKViewerError("a position in metres is beyond float32's range; glTF cannot hold it")
+        else:
+            raw = np.ascontiguousarray(data, dtype=_DTYPES[component])
         blob = raw.tobytes()
         view: dict[str, Any] = {"buffer": 0, "byteOffset": self.length, "byteLength": len(blob)}
         if target is not None:
@@ -168,6 +174,10 @@ def _document(
     skin = {"name": skel.name or "skeleton", "joints": list(range(n_nodes)), "skeleton": 0}
     skin["inverseBindMatrices"] = buf.add(ibm.reshape(n_nodes, 16), _FLOAT, "MAT4")
     # The animation: one sampler per channel, all on the one time accessor.
+    if (np.diff(rig.times_s.astype(np.float32)) <= 0).any():
+        raise IKViewerError(
+            f"{len(rig.times_s)} frames at {1.0 / rig.frame_time_s:.6g} fps do not have distinct float32 key times"
+        )
     times = buf.add(rig.times_s, _FLOAT, "SCALAR", bounds=True)
     samplers: list[dict[str, Any]] = []
     channels: list[dict[str, Any]] = []
