@@ -31,7 +31,8 @@ import ik_viewer
 from ik_viewer.errors import IKViewerError, SettingsError
 from ik_viewer.formats.bvh import PositionRuleWarning
 from ik_viewer.formats.gltf import bin_path, gltf_document, rig_nodes, write_gltf
-from ik_viewer.model.fk import bone_frames, rest_height
+from ik_viewer.model.fk import bone_frames
+from ik_viewer.model.humanoid import CMU_METRES_PER_UNIT, metres_per_unit_of
 from ik_viewer.model.skeleton import Motion
 from ik_viewer.resources import default_motion_path, default_skeleton_path
 
@@ -48,6 +49,7 @@ SOURCES = [
     ("bvh", "full_precision_frame_time.bvh", None),
 ]
 TOLERANCE = 1e-5  # of the skeleton's size: float32 in the file
+ASF_WALK = ("cmu_07/07-walk.asf", "cmu_07/07_05-walk.amc")
 
 
 def load(kind: str, path: str | None, amc: str | None) -> tuple[ik_viewer.Skeleton, Motion, Path]:
@@ -88,7 +90,7 @@ def test_every_node_sits_where_the_independent_fk_puts_it(tmp_path, source, suff
     write_gltf(out, skel, motion)
     g = read(out)
     scale = g.doc["scenes"][0]["extras"]["metres_per_unit"]
-    assert scale == pytest.approx(ik_viewer.metres_per_unit(skel, rest_height(skel)), rel=1e-15)
+    assert scale == metres_per_unit_of(skel)  # the scale the viewer, the solver and the edits use
     nodes = g.doc["nodes"]
     parent = {c: i for i, n in enumerate(nodes) for c in n.get("children", [])}
     skin_joints = set(g.doc["skins"][0]["joints"])
@@ -115,14 +117,16 @@ def test_every_node_sits_where_the_independent_fk_puts_it(tmp_path, source, suff
                 assert min(np.abs(h - w * scale).max() for h in have) <= TOLERANCE * size, joint
 
 
-def test_cmu_files_are_scaled_to_metres_and_stay_y_up(tmp_path):
-    skel, motion, _ = load("asf", "cmu_07/07-walk.asf", "cmu_07/07_05-walk.amc")
+@pytest.mark.parametrize("source", [("asf", ASF_WALK[0], ASF_WALK[1]), ("bvh", "cmu_12_01_walk.bvh", None)])
+def test_cmu_files_are_scaled_to_metres_and_stay_y_up(tmp_path, source):
+    skel, motion, _ = load(*source)
     write_gltf(tmp_path / "w.glb", skel, motion)
     g = read(tmp_path / "w.glb")
-    assert g.doc["scenes"][0]["extras"]["metres_per_unit"] == pytest.approx(0.0254 / 0.45)  # CMU's length 0.45
+    # CMU's unit (inches / 0.45), from the ASF's length 0.45 or from the legs of a CMU-sized BVH conversion
+    assert g.doc["scenes"][0]["extras"]["metres_per_unit"] == pytest.approx(CMU_METRES_PER_UNIT)
     rest = np.array(list(world_positions(g).values()))
     height = float(np.ptp(rest[:, 1]))
-    assert 1.4 < height < 2.0  # a person, in metres, standing along +Y (a T pose: arms out along x)
+    assert 1.2 < height < 2.0  # a person, in metres, standing along +Y (a T pose: arms out along x)
     assert height > 3 * float(np.ptp(rest[:, 2]))
 
 

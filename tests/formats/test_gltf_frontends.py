@@ -12,8 +12,8 @@ from samples import bvh_sample, bvh_text, sample
 from ik_viewer import load_amc, load_asf
 from ik_viewer.cli import main
 from ik_viewer.formats.bvh import load_bvh
-from ik_viewer.model.fk import bone_frames, rest_height
-from ik_viewer.model.skeleton import metres_per_unit
+from ik_viewer.model.fk import bone_frames
+from ik_viewer.model.humanoid import metres_per_unit_of
 from ik_viewer.resources import default_motion_path, default_skeleton_path
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
@@ -31,7 +31,7 @@ def run(capsys, *argv):
 def assert_joints_follow(path, skel, values) -> None:
     """Every joint node of ``path`` at every key where FK puts the bone's start, in metres."""
     g = read(path)
-    scale = metres_per_unit(skel, rest_height(skel))
+    scale = metres_per_unit_of(skel)
     fr = bone_frames(skel, values)
     for key in range(values.shape[0]):
         got = world_positions(g, key)

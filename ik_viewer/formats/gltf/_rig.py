@@ -20,7 +20,8 @@ The mapping, written once:
   predecessor (no sign flips). Translation channels: the root, and any node that
   moves from its rest offset (``tx ty tz`` DOFs that move, or an ``l`` stretch
   above it).
-* Lengths are metres: file units times ``metres_per_unit``. Axes are the file's
+* Lengths are metres: file units times ``metres_per_unit`` (by default the
+  skeleton's :func:`~ik_viewer.model.humanoid.metres_per_unit_of`). Axes are the file's
   (CMU and BVH files are Y up, as glTF is).
 """
 

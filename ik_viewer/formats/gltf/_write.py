@@ -27,9 +27,8 @@ from numpy.typing import NDArray
 from ik_viewer.errors import IKViewerError, SettingsError
 from ik_viewer.formats._files import PathLike, atomic_files
 from ik_viewer.formats.bvh import frame_time_of
-from ik_viewer.model.fk import rest_height
+from ik_viewer.model.humanoid import metres_per_unit_of
 from ik_viewer.model.skeleton import Motion, Pose, Skeleton
-from ik_viewer.model.skeleton import metres_per_unit as guessed_metres_per_unit
 
 from ._mesh import body
 from ._rig import Rig, build_rig
@@ -139,7 +138,7 @@ def gltf_document(
     else:
         frame_time = 1.0 / DEFAULT_FPS
     if metres_per_unit is None:
-        scale = guessed_metres_per_unit(skel, rest_height(skel))
+        scale = metres_per_unit_of(skel)
     else:
         scale = float(metres_per_unit)
     if not (math.isfinite(scale) and scale > 0):
@@ -285,8 +284,8 @@ def write_gltf(
         mesh: Add a simple skinned body (a box per bone) so that any viewer shows something.
         fps: Frames per second of the keys; None: the motion's ``frame_time`` (a BVH's), else 120.
         metres_per_unit: Metres per file unit; None: the skeleton's known or guessed
-            scale, :func:`~ik_viewer.metres_per_unit` of its rest height. Recorded in
-            the scene's ``extras``.
+            scale, :func:`~ik_viewer.model.humanoid.metres_per_unit_of` (what the viewer,
+            the solver and the motion edits use). Recorded in the scene's ``extras``.
 
     Raises:
         IKViewerError: Another extension, a motion without frames, of the wrong width or
