@@ -1,33 +1,18 @@
 """Foot-skate cleanup: each planted foot point held at one world position per span.
 
-For every span of every point (:mod:`ik_viewer.edit.contacts`) there is a *pin*, the one
-world position the point is held at. The points of one foot (points whose
-bones lie on one path, such as ankle, ball and toe) move together: in each
-frame the foot takes the rigid move (a rotation and a shift) that best fits
-its planted points to their pins, weighted by the spans' weights (1 on the
-span, fading to 0 over ``blend`` seconds on each side with
-:func:`~ik_viewer.edit.falloff.span_weights`; the fades of two spans of one
-point never overlap), and each planted point is then pulled the rest of the
-way onto its own pin by its weight (:func:`~ik_viewer.edit.feet.targets.foot_targets`). A foot that turns
-or rolls on the floor therefore keeps its shape, its targets do not
-contradict one another, and a foot with no span near keeps its original
-position.
+For every span of every point (:mod:`ik_viewer.edit.contacts`) there is a *pin*, the median of
+the point's positions over the span; the point's target eases from where the foot is to the pin
+over the span's first and last frames, and the points of one foot move together, rigidly
+(:mod:`~ik_viewer.edit.feet.targets`). Each leg is then solved alone, from its thigh to its
+points, each frame from its own original pose and to convergence, limits inside the solve; the
+root moves only where a pin is out of the leg's reach with its knee bent, by one smooth offset
+per run of planted frames; and the joint change fades in and out over ``blend`` around each run
+(:mod:`~ik_viewer.edit.feet.solve`). The upper body and the root rotation are never changed, and
+every frame further than ``blend`` from a span (and from a root offset) keeps every value bit for bit.
 
-All the frames whose weights are not all zero are solved together by
-:func:`~ik_viewer.ik.solve_ik_lanes` (the one solver loop over numpy lanes),
-each from its original pose, with no pull to mid-range and no re-seeding;
-the solved change is then low-passed in time and solved a few iterations
-more from there (:func:`~ik_viewer.edit.feet.solve.solve_cleanup`), so that it is a displacement map
-that is smooth in time rather than a slightly different compromise in each
-frame. The chain runs from the root to the points: the legs' DOFs, and the
-root translation when ``root`` is true; the root rotation is locked. Every
-other value is copied bit for bit, and so is every frame outside the spans
-and their fades.
-
-The modules: :mod:`~ik_viewer.edit.feet.targets` (the pins and the targets),
-:mod:`~ik_viewer.edit.feet.solve` (the solve of every frame at once) and
-:mod:`~ik_viewer.edit.feet.report` (what a cleanup did); :func:`clean_foot_skate`
-here runs the three.
+The modules: :mod:`~ik_viewer.edit.feet.targets` (the feet, the pins and the targets),
+:mod:`~ik_viewer.edit.feet.solve` (the legs' solves and the fades) and
+:mod:`~ik_viewer.edit.feet.report` (what a cleanup did); :func:`clean_foot_skate` here runs the three.
 """
 
 from __future__ import annotations
@@ -37,34 +22,29 @@ import time
 
 import numpy as np
 
-from ik_viewer.edit.contacts import (
-    Contacts,
-    check_fps,
-    check_motion,
-    detect_contacts,
-    metres_per_unit_of,
-    point_positions,
-)
+from ik_viewer.edit.contacts import Contacts, check_fps, check_motion, detect_contacts, point_positions
 from ik_viewer.errors import IKViewerError, SettingsError
 from ik_viewer.ik import IKSettings
+from ik_viewer.model.fk import bone_end_points
+from ik_viewer.model.humanoid import metres_per_unit_of
 from ik_viewer.model.skeleton import Motion, Skeleton
 
 from .report import CleanupReport, cleanup_report, slide_mm
-from .solve import Solver, cleanup_settings, solve_cleanup, solve_lanes
-from .targets import FootTargets, foot_moves, foot_targets
+from .solve import cleanup_settings, solve_feet
+from .targets import EASE_SECONDS, Foot, FootTargets, feet_of, foot_moves, foot_targets
 
 __all__ = [
     "CleanupReport",
+    "Foot",
     "FootTargets",
-    "Solver",
     "clean_foot_skate",
     "cleanup_report",
     "cleanup_settings",
+    "feet_of",
     "foot_moves",
     "foot_targets",
     "slide_mm",
-    "solve_cleanup",
-    "solve_lanes",
+    "solve_feet",
 ]
 
 
@@ -85,7 +65,8 @@ def clean_foot_skate(
         motion: The motion (not changed).
         contacts: The spans to pin; default :func:`detect_contacts` with its defaults at ``fps``.
         blend: Seconds over which the change fades in before and out after each span.
-        root: Let the root translation move too (a leg that cannot reach still can).
+        root: Let the root translation move where a pin is out of the leg's reach with its knee
+            bent (one smooth offset per run of planted frames); off, the root never moves.
         fps: Frames per second, when ``contacts`` is None (otherwise ``contacts.fps``).
         settings: Solver settings; default :func:`cleanup_settings`.
 
@@ -107,13 +88,14 @@ def clean_foot_skate(
     metres = metres_per_unit_of(skel)
     values0 = motion.values
     before = point_positions(skel, values0, contacts.points)
-    goal = foot_targets(skel, contacts, before, blend * contacts.fps)
-    lanes = np.flatnonzero(goal.weights.max(axis=1) > 0.0) if goal.weights.size else np.zeros(0, dtype=np.int64)
-    values = values0.copy()
-    if lanes.size:
-        values[lanes] = solve_cleanup(
-            skel, values0, lanes, contacts.points, goal.targets[lanes], root, contacts.fps,
-            settings if settings is not None else cleanup_settings(skel, root, metres),
-        )  # fmt: skip
+    feet = feet_of(skel, contacts.points)
+    shins = [f.shin if f.shin is not None else 0 for f in feet]
+    ankles = bone_end_points(skel, values0, shins)
+    goal = foot_targets(skel, contacts, feet, before, ankles, EASE_SECONDS * contacts.fps)
+    cfg = settings if settings is not None else cleanup_settings(skel, metres)
+    values = solve_feet(
+        skel, values0, contacts.points, feet, goal, blend * contacts.fps, root, contacts.fps, metres, cfg
+    )
     out = Motion(values, motion.frame_numbers, motion.frame_time)
-    return out, cleanup_report(skel, contacts, values0, values, lanes, before, goal.pins, metres, t0)
+    changed = np.flatnonzero(np.any(values != values0, axis=1))
+    return out, cleanup_report(skel, contacts, values0, values, changed, before, goal.pins, metres, t0)

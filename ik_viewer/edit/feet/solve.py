@@ -1,198 +1,216 @@
-"""The cleanup's solve: the frames of the spans and their fades, all at once.
+"""The cleanup's solve: each leg alone, every planted frame at once, then the change faded in time.
 
-Every frame whose weights are not all zero is solved by
-:func:`~ik_viewer.ik.solve_ik_lanes` from its original pose (key frames first, the
-change interpolated between them), the change low-passed in time and solved a few
-iterations more from there (:func:`solve_cleanup`): a displacement map that is smooth
-in time rather than a slightly different compromise in each frame.
+* **Each leg alone**, from its thigh to its points (:class:`~ik_viewer.edit.feet.targets.Foot`),
+  by :func:`~ik_viewer.ik.solve_ik_lanes`: every frame in which the foot has a weight, each from
+  its own original pose, solved to convergence (:func:`cleanup_settings`), limits clipped inside
+  the solve. The root, the other leg and the upper body are not in the chain.
+* **The root moves only when a pin is out of reach** (``root`` on): where the moved ankle is
+  further from the hip than the leg reaches with its knee kept bent (:data:`KNEE_KEEP_DEG`),
+  the root is shifted towards it by one constant offset per run of planted frames, the largest
+  that run needs, faded in and out over :data:`ROOT_FADE_SECONDS` (:func:`root_offsets`).
+* **The change fades in time**: outside a leg's solved frames its joint change goes to zero over
+  ``blend`` (C², :func:`fade_change`); between two runs closer than twice that it passes from one
+  run's change to the next. Frames further than ``blend`` from every run, without a root offset,
+  keep every value bit for bit.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
-from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ik_viewer.edit.falloff import falloff_weights
 from ik_viewer.ik import IKSettings, solve_ik_lanes
+from ik_viewer.model.fk import bone_end_points
 from ik_viewer.model.humanoid import metres_per_unit_of
-from ik_viewer.model.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Skeleton
+from ik_viewer.model.skeleton import TRANSLATION_DOFS, Skeleton
+
+from .targets import Foot, FootTargets
 
 #: Convergence tolerance of the cleanup's solves, metres (converted to file units).
-EPSILON_M = 1e-4
-#: Damping of the cleanup's ``dls`` (``λ = damping·|e|``): ten times the solver's
-#: default. Mocap feet often sit at their joint limits; with little damping, the
-#: last millimetres of a pin were met by large swings of the root and both legs
-#: that differ from frame to frame.
-DAMPING = 3.0
-#: Solver weight of a point that is a bone's end with a foot point below it (the
-#: ankle above the ball): where a rolling foot cannot meet every pin at once, the
-#: ball and the toe win.
-UPPER_POINT_WEIGHT = 0.1
+EPSILON_M = 2e-5
+#: Solver weight of a foot's points that are not planted while others are: they follow the
+#: foot's rigid move, and give way where it and the planted points disagree.
+FREE_POINT_WEIGHT = 0.1
+#: Most iterations of a frame's solve (a frame converges in a few; this bounds the odd one).
+MAX_ITERATIONS = 40
+#: A knee bent in the input stays bent at least this much (or as much as it was, if less): a
+#: pin further than the leg reaches so is met by moving the root, not by straightening the knee.
+KNEE_KEEP_DEG = 6.0
+#: Seconds over which a root offset fades in before and out after its run of planted frames.
+ROOT_FADE_SECONDS = 0.3
+#: A run whose pins are out of reach by less than this (metres) moves no root.
+ROOT_SLACK_M = 1e-4
 
 
-def cleanup_settings(skel: Skeleton, root: bool, metres: float | None = None) -> IKSettings:
-    """The solver settings of a cleanup: ``dls`` without the mid-range pull (a pull
-    per frame makes neighbouring frames differ), limits on, :data:`EPSILON_M`,
-    :data:`DAMPING` (``metres``: the skeleton's metres per unit, when known)."""
+def cleanup_settings(skel: Skeleton, metres: float | None = None) -> IKSettings:
+    """The solver settings of a cleanup: ``dls`` without the mid-range pull (a pull per frame
+    makes neighbouring frames differ), limits on, no re-seeds, no root translation,
+    :data:`EPSILON_M` (``metres``: the skeleton's metres per unit, when known)."""
     return IKSettings(
         method="dls",
         epsilon=EPSILON_M / (metres_per_unit_of(skel) if metres is None else metres),
-        damping=DAMPING,
-        max_iterations=12,
+        max_iterations=MAX_ITERATIONS,
         limit_bias=0.0,
         restarts=0,
-        root_translation=root,
+        root_translation=False,
     )
 
 
-def point_weights(skel: Skeleton, points: tuple[str, ...]) -> dict[str, float] | None:
-    """:data:`UPPER_POINT_WEIGHT` for each point that is an ancestor of another point, else 1."""
-    idx = [skel.index(p) for p in points]
-    upper = {p for p, i in zip(points, idx) if any(i != j and i in skel.ancestors(j) for j in idx)}
-    return {p: UPPER_POINT_WEIGHT for p in upper} if upper and len(points) > 1 else None
+def runs(frames: NDArray[np.int64]) -> list[tuple[int, int]]:
+    """The runs of consecutive frame indices (increasing) as inclusive ``(first, last)``."""
+    if frames.size == 0:
+        return []
+    cuts = np.flatnonzero(np.diff(frames) != 1)
+    firsts = np.r_[frames[0], frames[cuts + 1]]
+    lasts = np.r_[frames[cuts], frames[-1]]
+    return [(int(a), int(b)) for a, b in zip(firsts, lasts)]
 
 
-#: Standard deviation of the low-pass filter over the solved change, seconds.
-SMOOTH_SECONDS = 1.0 / 30.0
-#: Iterations of the solve from the smoothed change.
-RESOLVE_ITERATIONS = 3
-#: The first solve takes every so many frames of each run (and its last); the change
-#: is interpolated in between before it is smoothed.
-KEY_STRIDE = 4
+def chain_dofs(skel: Skeleton, start: str, points: list[str]) -> NDArray[np.int64]:
+    """The DOF columns of the bones from ``start`` down to each of ``points`` (a leg chain)."""
+    s = skel.index(start)
+    bones: set[int] = set()
+    for p in points:
+        path = skel.ancestors(skel.index(p))
+        bones.update(path[: path.index(s) + 1])
+    return np.array(sorted(d for b in bones for d in range(skel.bones[b].dof_start, skel.bones[b].dof_start + len(skel.bones[b].dofs))), dtype=np.int64)  # fmt: skip
 
 
-def smooth_change(
-    values0: NDArray[np.float64],
-    solved: NDArray[np.float64],
-    lanes: NDArray[np.int64],
-    sigma: float,
-    lower: NDArray[np.float64],
-    upper: NDArray[np.float64],
+def fade_change(
+    n_frames: int, lanes: NDArray[np.int64], change: NDArray[np.float64], width: float
 ) -> NDArray[np.float64]:
-    """The solved change ``solved − values0`` low-passed in time, added back to ``values0``.
+    """``(n_frames, c)``: ``change`` (``(L, c)``) on the frames ``lanes``, faded outside them.
 
-    Each run of consecutive solved frames is filtered on its own by a Gaussian of
-    ``sigma`` frames, the change taken as 0 outside the run (it fades to 0 there),
-    and clipped to the limits (widened to the input's values, as the solver's are).
-    Only the ``lanes`` change: the filtered change of the neighbouring frames of one
-    frame is the change of a displacement map that is smooth in time, where a solve
-    per frame settles on a slightly different compromise in each frame.
-
-    Args:
-        values0: ``(L, n_dofs)`` the start poses of the solved frames.
-        solved: ``(L, n_dofs)`` their solved poses.
-        lanes: ``(L,)`` their frame indices, increasing.
-        sigma: The filter's standard deviation, frames (``<= 0``: ``solved`` as it is).
-        lower, upper: ``(n_dofs,)`` the limits.
+    A frame between two runs of ``lanes`` closer than ``2·width`` passes from the first run's
+    last change to the next run's first (C², ``smoother``); otherwise each run's edge change
+    falls to 0 over ``width`` frames. Elsewhere the change is exactly 0.
     """
-    if sigma <= 0.0 or lanes.size == 0:
-        return solved
-    radius = max(1, math.ceil(3.0 * sigma))
-    kernel = np.exp(-0.5 * (np.arange(-radius, radius + 1) / sigma) ** 2)
-    kernel /= kernel.sum()
-    change = solved - values0
-    moved = np.flatnonzero(np.any(change != 0.0, axis=0))  # the others keep their values bit for bit
-    # All runs in one array, each followed by `radius` zero rows (and the first preceded
-    # by them), so that one filter pass never mixes two runs.
-    run = np.r_[0, np.cumsum(np.diff(lanes) != 1)]  # each lane's run
-    rows = np.arange(lanes.size) + radius * (run + 1)
-    padded = np.zeros((rows[-1] + radius + 1, moved.size))
-    padded[rows] = change[:, moved]
-    filtered = np.zeros((padded.shape[0] - 2 * radius, moved.size))
-    for i in range(2 * radius + 1):
-        filtered += kernel[i] * padded[i : i + filtered.shape[0]]
-    out = solved.copy()
-    out[:, moved] = values0[:, moved] + filtered[rows - radius]
-    lo, hi = np.minimum(lower, values0), np.maximum(upper, values0)
-    return np.minimum(np.maximum(out, lo), hi)
+    out = np.zeros((n_frames, change.shape[1]))
+    out[lanes] = change
+    if lanes.size == 0 or width <= 0.0:
+        return out
+    pos = {int(f): i for i, f in enumerate(lanes)}
+    spans = runs(lanes)
+    for j, (first, last) in enumerate(spans):
+        start = spans[j - 1][1] + 1 if j else max(0, math.floor(first - width) + 1)
+        if j:  # the gap before this run
+            prev = spans[j - 1][1]
+            gap = first - prev
+            frames = np.arange(prev + 1, first)
+            if frames.size == 0:
+                continue
+            if gap <= 2.0 * width:
+                s = 1.0 - falloff_weights((frames - prev) / gap, 1.0, "smoother")
+                out[frames] = (1.0 - s)[:, None] * change[pos[prev]] + s[:, None] * change[pos[first]]
+                continue
+            start = max(prev + 1, math.floor(first - width) + 1)
+            tail = np.arange(prev + 1, min(first, math.ceil(prev + width)))
+            out[tail] = falloff_weights(tail - prev, width, "smoother")[:, None] * change[pos[prev]]
+        head = np.arange(start, first)
+        out[head] = falloff_weights(first - head, width, "smoother")[:, None] * change[pos[first]]
+    last = spans[-1][1]
+    tail = np.arange(last + 1, min(n_frames, math.ceil(last + width)))
+    out[tail] = falloff_weights(tail - last, width, "smoother")[:, None] * change[pos[last]]
+    return out
 
 
-def key_lanes(lanes: NDArray[np.int64], stride: int) -> NDArray[np.int64]:
-    """Positions in ``lanes`` (frame indices, increasing) of every ``stride``-th frame of
-    each run of consecutive frames, and of each run's last frame."""
-    cuts = np.flatnonzero(np.diff(lanes) != 1) + 1
-    keys = [np.r_[np.arange(a, b, stride), b - 1] for a, b in zip(np.r_[0, cuts], np.r_[cuts, lanes.size], strict=True)]
-    return np.unique(np.concatenate(keys)) if keys else np.zeros(0, dtype=np.int64)
+def knee_angles(ends: NDArray[np.float64], hip: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(F,)`` radians between the thigh (hip → knee) and the shin (knee → ankle); ``ends`` is
+    ``(F, 2, 3)``: the knees and the ankles."""
+    a, b = ends[:, 0] - hip, ends[:, 1] - ends[:, 0]
+    cos = np.einsum("fi,fi->f", a, b) / np.maximum(np.linalg.norm(a, axis=1) * np.linalg.norm(b, axis=1), 1e-300)
+    return np.arccos(np.clip(cos, -1.0, 1.0))
 
 
-def interpolate_change(n: int, keys: NDArray[np.int64], change: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``(n, n_dofs)``: the ``change`` of the positions ``keys`` (from :func:`key_lanes`, so
-    that a run's ends are keys), linear in between."""
-    if keys.size == n:
-        return change
-    j = np.arange(n)
-    k = np.clip(np.searchsorted(keys, j, side="right") - 1, 0, max(keys.size - 2, 0))
-    if keys.size < 2:
-        return np.broadcast_to(change[k], (n, change.shape[1])).copy()
-    t = ((j - keys[k]) / (keys[k + 1] - keys[k]))[:, None]
-    return (1.0 - t) * change[k] + t * change[k + 1]
-
-
-Solver = Callable[
-    [Skeleton, NDArray[np.float64], Mapping[str, NDArray[np.float64]], Mapping[str, list[str]] | None,
-     Mapping[str, float] | None, IKSettings],
-    NDArray[np.float64],
-]  # fmt: skip
-"""``solve(skel, poses (L, n_dofs), {point: (L, 3) targets}, locked, weights, settings) -> (L, n_dofs)``."""
-
-
-def solve_lanes(
-    skel: Skeleton,
-    poses: NDArray[np.float64],
-    targets: Mapping[str, NDArray[np.float64]],
-    locked: Mapping[str, list[str]] | None,
-    weights: Mapping[str, float] | None,
-    cfg: IKSettings,
-) -> NDArray[np.float64]:
-    """The cleanup's :data:`Solver`: :func:`~ik_viewer.ik.solve_ik_lanes`, all frames at once."""
-    return solve_ik_lanes(skel, poses, targets, locked=locked, weights=weights, settings=cfg).values
-
-
-def solve_cleanup(
+def root_offsets(
     skel: Skeleton,
     values0: NDArray[np.float64],
-    lanes: NDArray[np.int64],
+    feet: tuple[Foot, ...],
+    goal: FootTargets,
+    fade_frames: float,
+    slack: float,
+) -> NDArray[np.float64]:
+    """``(n_frames, 3)`` world shifts of the root (file units): one per run of a foot's planted
+    frames whose moved ankle is out of the leg's reach with its knee kept bent, faded in and out
+    over ``fade_frames`` (see the module docstring); zero where none is needed."""
+    F = values0.shape[0]
+    total = np.zeros((F, 3))
+    for n, foot in enumerate(feet):
+        if foot.thigh is None or foot.shin is None:
+            continue
+        lanes = np.flatnonzero(goal.weights[:, list(foot.columns)].sum(axis=1) > 0.0)
+        if lanes.size == 0:
+            continue
+        thigh, shin = skel.bones[foot.thigh], skel.bones[foot.shin]
+        ends = bone_end_points(skel, values0[lanes], [thigh.parent, foot.thigh, foot.shin])
+        hip = ends[:, 0]
+        bend = np.minimum(knee_angles(ends[:, 1:], hip), math.radians(KNEE_KEEP_DEG))
+        l1, l2 = thigh.length, shin.length
+        reach = np.sqrt(l1 * l1 + l2 * l2 + 2.0 * l1 * l2 * np.cos(bend))
+        to_ankle = goal.ankles[lanes, n] - hip
+        dist = np.linalg.norm(to_ankle, axis=1)
+        excess = dist - reach
+        pos = {int(f): i for i, f in enumerate(lanes)}
+        for first, last in runs(lanes):
+            i = slice(pos[first], pos[last] + 1)
+            worst = pos[first] + int(np.argmax(excess[i]))
+            if excess[worst] <= slack:
+                continue
+            shift = excess[worst] * to_ankle[worst] / dist[worst]
+            frames = np.arange(max(0, math.floor(first - fade_frames) + 1), min(F, math.ceil(last + fade_frames)))
+            distance = np.maximum(np.maximum(first - frames, frames - last), 0)
+            total[frames] += falloff_weights(distance, fade_frames, "smoother")[:, None] * shift
+    return total
+
+
+def solve_feet(
+    skel: Skeleton,
+    values0: NDArray[np.float64],
     points: tuple[str, ...],
-    targets: NDArray[np.float64],
+    feet: tuple[Foot, ...],
+    goal: FootTargets,
+    blend_frames: float,
     root: bool,
     fps: float,
-    settings: IKSettings | None = None,
-    solve: Solver = solve_lanes,
+    metres: float,
+    settings: IKSettings,
 ) -> NDArray[np.float64]:
-    """The cleanup's solve of the frames ``lanes``: each from its original pose, then the
-    change low-passed in time (:func:`smooth_change`, :data:`SMOOTH_SECONDS`), then
-    :data:`RESOLVE_ITERATIONS` more iterations from there.
-
-    Args:
-        values0: ``(n_frames, n_dofs)`` the original poses.
-        lanes: ``(L,)`` the frames to solve, increasing.
-        points: The foot points.
-        targets: ``(L, k, 3)`` their targets.
-        root: The root translation may move.
-        fps: Frames per second.
-        settings: Solver settings; default :func:`cleanup_settings`.
-        solve: How a pass is solved (default :func:`solve_lanes`; the benchmark's
-            baseline solves frame by frame).
-
-    Returns:
-        ``(L, n_dofs)`` the solved poses of the frames ``lanes``.
-    """
-    root_bone = skel.bones[0]
-    fixed = [d for d in root_bone.dofs if d in ROTATION_DOFS or (not root and d in TRANSLATION_DOFS)]
-    cfg = settings if settings is not None else cleanup_settings(skel, root)
-    locked = {root_bone.name: fixed} if fixed else None
-    weights = point_weights(skel, points)
-    goal = {p: targets[:, r] for r, p in enumerate(points)}
-    start = values0[lanes]
-    keys = key_lanes(lanes, KEY_STRIDE)
-    solved = solve(skel, start[keys], {p: t[keys] for p, t in goal.items()}, locked, weights, cfg)
-    change = interpolate_change(lanes.size, keys, solved - start[keys])
-    smoothed = smooth_change(
-        start, start + change, lanes, SMOOTH_SECONDS * fps, skel.lower_limits(), skel.upper_limits()
-    )
-    if RESOLVE_ITERATIONS <= 0:
-        return smoothed
-    return solve(skel, smoothed, goal, locked, weights, replace(cfg, max_iterations=RESOLVE_ITERATIONS))
+    """``(n_frames, n_dofs)``: the cleaned poses (the module docstring's steps; ``metres`` per file unit)."""
+    values = values0.copy()
+    if root:
+        offsets = root_offsets(skel, values0, feet, goal, ROOT_FADE_SECONDS * fps, ROOT_SLACK_M / metres)
+        moved = np.flatnonzero(np.any(offsets != 0.0, axis=1))
+        if moved.size:
+            for axis, token in enumerate(("tx", "ty", "tz")):
+                if token in skel.bones[0].dofs and token in TRANSLATION_DOFS:
+                    values[moved, skel.dof_index(skel.bones[0].name, token)] += offsets[moved, axis]
+    start = values.copy()  # each frame's own pose (with its root offset): where every solve starts
+    lo, hi = skel.lower_limits(), skel.upper_limits()
+    for foot in feet:
+        cols = list(foot.columns)
+        lanes = np.flatnonzero(goal.weights[:, cols].sum(axis=1) > 0.0)
+        if lanes.size == 0:
+            continue
+        dofs = chain_dofs(skel, foot.start, [points[c] for c in cols])
+        solved = np.empty((lanes.size, skel.n_dofs))
+        planted = goal.weights[lanes][:, cols] > 0.0
+        # one solve for each set of planted points (a frame's targets are its planted points only)
+        sets, which = np.unique(planted, axis=0, return_inverse=True)
+        for j, chosen in enumerate(sets):
+            rows = np.flatnonzero(which.ravel() == j)
+            targets = {points[c]: goal.targets[lanes[rows], c] for c in cols}
+            weights = {points[c]: 1.0 if on else FREE_POINT_WEIGHT for c, on in zip(cols, chosen)}
+            solved[rows] = solve_ik_lanes(
+                skel, start[lanes[rows]], targets, start=foot.start, weights=weights, settings=settings
+            ).values
+        change = fade_change(len(values), lanes, solved[:, dofs] - start[lanes][:, dofs], blend_frames)
+        touched = np.flatnonzero(np.any(change != 0.0, axis=1))
+        q0 = start[np.ix_(touched, dofs)]
+        q = q0 + change[touched]
+        q = np.minimum(np.maximum(q, np.minimum(lo[dofs], q0)), np.maximum(hi[dofs], q0))
+        q[np.isin(touched, lanes)] = solved[np.searchsorted(lanes, touched[np.isin(touched, lanes)])][:, dofs]
+        values[np.ix_(touched, dofs)] = q
+    return values
