@@ -1,11 +1,11 @@
-import sys; sys.path.insert(0,'/work/main/tests')
+import sys; sys.path.insert(0,'/work/wt-feet/tests')
 import numpy as np, ik_viewer as ik
 from ik_viewer.edit import detect_contacts, clean_foot_skate
 from skate_measures import *
 clip=sys.argv[1]
 if clip.endswith('.bvh'): s,mo=ik.load_bvh(clip); legs=MOTIONBUILDER_LEGS
 else: s=ik.load_asf(clip); mo=ik.load_amc(sys.argv[2],s); legs=CMU_LEGS
-c=detect_contacts(s,mo,fps=120.0)
+c=detect_contacts(s,mo,[b for b in legs.bones if b[-4:] in ('foot','toes','Foot','Base')],fps=120.0)
 out,rep=clean_foot_skate(s,mo,c)
 M=0.0254/0.45
 e0=end_points(s,mo); e1=end_points(s,out); masks=planted(e0,s,legs,M,120.)

@@ -30,8 +30,8 @@ from ik_viewer.model.humanoid import metres_per_unit_of
 from ik_viewer.model.skeleton import Motion, Skeleton
 
 from .report import CleanupReport, cleanup_report, slide_mm
-from .solve import cleanup_settings, solve_feet
-from .targets import EASE_SECONDS, Foot, FootTargets, feet_of, foot_moves, foot_targets
+from .solve import ROOT_FADE_SECONDS, ROOT_SLACK_M, cleanup_settings, root_offsets, shift_root, solve_legs
+from .targets import Foot, FootTargets, feet_of, foot_moves, foot_targets
 
 __all__ = [
     "CleanupReport",
@@ -44,7 +44,8 @@ __all__ = [
     "foot_moves",
     "foot_targets",
     "slide_mm",
-    "solve_feet",
+    "root_offsets",
+    "solve_legs",
 ]
 
 
@@ -91,11 +92,19 @@ def clean_foot_skate(
     feet = feet_of(skel, contacts.points)
     shins = [f.shin if f.shin is not None else 0 for f in feet]
     ankles = bone_end_points(skel, values0, shins)
-    goal = foot_targets(skel, contacts, feet, before, ankles, EASE_SECONDS * contacts.fps)
+    frames = blend * contacts.fps
+    goal = foot_targets(skel, contacts, feet, before, before, ankles, frames)
     cfg = settings if settings is not None else cleanup_settings(skel, metres)
-    values = solve_feet(
-        skel, values0, contacts.points, feet, goal, blend * contacts.fps, root, contacts.fps, metres, cfg
-    )
+    values = solve_legs(skel, values0, contacts.points, feet, goal, cfg)
+    if root:
+        offsets = root_offsets(
+            skel, values, contacts.points, feet, goal, ROOT_FADE_SECONDS * contacts.fps, ROOT_SLACK_M / metres
+        )
+        if np.any(offsets != 0.0):  # again, the feet brought onto their pins from where the root now puts them
+            start = shift_root(skel, values0, offsets)
+            base = point_positions(skel, start, contacts.points)
+            goal = foot_targets(skel, contacts, feet, before, base, bone_end_points(skel, start, shins), frames)
+            values = solve_legs(skel, start, contacts.points, feet, goal, cfg)
     out = Motion(values, motion.frame_numbers, motion.frame_time)
     changed = np.flatnonzero(np.any(values != values0, axis=1))
     return out, cleanup_report(skel, contacts, values0, values, changed, before, goal.pins, metres, t0)

@@ -23,9 +23,6 @@ from ik_viewer.edit.falloff import falloff_weights
 from ik_viewer.model.humanoid import SIDES, find_humanoid
 from ik_viewer.model.skeleton import Skeleton
 
-#: Seconds over which a span's weight eases from 0 to 1 at its start (and back at its end).
-EASE_SECONDS = 0.02
-
 
 @dataclass(frozen=True)
 class Foot:
@@ -82,7 +79,7 @@ class FootTargets:
         targets: ``(n_frames, k, 3)`` each point's target, file units: where it is planted, its
             pin and eased path; where another point of its foot is, the foot's rigid move; else its
             original position.
-        weights: ``(n_frames, k)`` 1 where a point is planted, else 0.
+        weights: ``(n_frames, k)`` each point's weight: 1 on its spans, fading to 0 around them.
         pins: ``(n_frames, k, 3)`` the pin of the span a frame belongs to (read where
             ``weights > 0``), file units.
         ankles: ``(n_frames, n_feet, 3)`` each foot's ankle (the shin's end) moved with its
@@ -95,118 +92,79 @@ class FootTargets:
     ankles: NDArray[np.float64]
 
 
-def eased_weights(n_frames: int, spans: tuple[tuple[int, int], ...], ease_frames: float) -> NDArray[np.float64]:
-    """``(n_frames,)``: 0 outside the spans; inside, C² from near 0 at a span's first and last frame
-    to 1 at ``ease_frames`` from them (a short span peaks below 1 in its middle)."""
+def foot_moves(base: NDArray[np.float64], weights: NDArray[np.float64], goals: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(m, g, 3)``: a foot's points (``base``, ``(m, g, 3)``) moved by the weighted mean of the moves
+    that take them to their ``goals`` (weights ``(m, g)``, only their ratios count; a frame needs
+    one above 0): the foot keeps its shape and its turn, and the move passes smoothly from one
+    planted point's to another's as their weights rise and fall."""
+    w = weights / np.maximum(weights.sum(axis=1), 1e-300)[:, None]
+    return base + np.einsum("mg,mgi->mi", w, goals - base)[:, None]
+
+
+def fade_weights(n_frames: int, spans: tuple[tuple[int, int], ...], blend_frames: float) -> NDArray[np.float64]:
+    """``(n_frames,)``: 1 on the spans, falling to 0 over ``blend_frames`` on each side (C²,
+    ``smoother``); in a gap shorter than twice that the larger of the two fades."""
     w = np.zeros(n_frames)
+    i = np.arange(n_frames, dtype=np.float64)
     for first, last in spans:
-        i = np.arange(first, last + 1, dtype=np.float64)
-        edge = np.minimum(i - first, last - i) + 1.0  # 1 at the span's ends
-        w[first : last + 1] = 1.0 - falloff_weights(edge, ease_frames + 1.0, "smoother")
+        distance = np.maximum(np.maximum(first - i, i - last), 0.0)
+        w = np.maximum(w, falloff_weights(distance, blend_frames, "smoother"))
     return w
 
 
-#: Regularisation of the foot's rigid fit, relative to the foot's size squared: the
-#: fit keeps the foot's original orientation about any axis the pins leave free.
-FIT_REGULARISATION = 0.01
+def pin_path(n_frames: int, spans: tuple[tuple[int, int], ...], pins: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(n_frames, 3)``: each span's pin on the span (``pins``: ``(n_spans, 3)``); before the first
+    span and after the last, the nearest pin; in a gap, from one pin to the next (C², ``smoother``)."""
+    out = np.zeros((n_frames, 3))
+    if not spans:
+        return out
+    for (first, last), pin in zip(spans, pins):
+        out[first : last + 1] = pin
+    out[: spans[0][0]] = pins[0]
+    out[spans[-1][1] + 1 :] = pins[-1]
+    for j in range(len(spans) - 1):
+        prev, nxt = spans[j][1], spans[j + 1][0]
+        gap = np.arange(prev + 1, nxt)
+        if gap.size:
+            s = 1.0 - falloff_weights((gap - prev) / (nxt - prev), 1.0, "smoother")
+            out[gap] = (1.0 - s)[:, None] * pins[j] + s[:, None] * pins[j + 1]
+    return out
 
 
-def foot_moves(
-    original: NDArray[np.float64], weights: NDArray[np.float64], goals: NDArray[np.float64], size2: float
-) -> NDArray[np.float64]:
-    """The foot's rigid move in each frame, applied to its points.
+def consistent_pins(
+    contacts: Contacts, feet: tuple[Foot, ...], original: NDArray[np.float64], blend_frames: float
+) -> list[NDArray[np.float64]]:
+    """Each point's pins, ``(n_spans, 3)`` per point, in ``contacts.points`` order.
 
-    The move is the weighted fit of the foot's points to their goals (weights ``w``, only their
-    ratios count; a frame needs one above 0): the rotation ``R`` about the points' weighted centre
-    ``c`` that maximises ``tr(R·(Σ ŵ d bᵀ + ε I))`` (Kabsch, with ``ŵ = w / Σ w``, ``d`` and ``b``
-    the points and goals about their centres ``c`` and ``c*``; ``ε =`` :data:`FIT_REGULARISATION`
-    ``· size2`` keeps the original orientation about an axis the goals leave free, so that the
-    fit is unique and moves smoothly as a weight rises from 0, and is the identity for one
-    point), then the shift ``c* − c``. A whole foot that slides, turns or rolls on the floor thus
-    keeps its shape: its points' targets never contradict one another.
-
-    Args:
-        original: ``(m, g, 3)`` the foot's points, original positions.
-        weights: ``(m, g)`` their weights.
-        goals: ``(m, g, 3)`` their goals (read where the weight is not 0).
-        size2: The foot's size squared (``Σ |p − mean p|²`` of its points), file units².
-
-    Returns:
-        ``(m, g, 3)`` the moved points.
+    A span's pin is the median of its point's positions over the span, unless a span of another
+    point of the same foot began earlier and still holds at its start, or ended less than
+    ``blend_frames`` before it (the ball down when the toe lands, or just lifted): then the pin is
+    that span's pin plus the median of the point's original offset from that point over their
+    overlap (or over the frames between them), the one with the longest overlap; so the foot's
+    pins keep its shape and a leg can meet them all at once.
     """
-    w = weights / np.maximum(weights.sum(axis=1), 1e-300)[:, None]
-    c = np.einsum("mg,mgi->mi", w, original)
-    c_goal = np.einsum("mg,mgi->mi", w, goals)
-    d = original - c[:, None]
-    b = goals - c_goal[:, None]
-    R = _kabsch(np.einsum("mg,mgi,mgj->mij", w, d, b) + FIT_REGULARISATION * size2 * np.eye(3))
-    return c_goal[:, None] + d @ R.transpose(0, 2, 1)
-
-
-#: Most Newton iterations of the polar decomposition in :func:`_kabsch`.
-POLAR_ITERATIONS = 12
-
-
-def _kabsch(H: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``(m, 3, 3)``: the rotations ``R`` that maximise ``tr(R H)``.
-
-    ``R = Qᵀ`` for the polar decomposition ``H = Q P``, by Newton's iteration
-    ``X ← (ζX + (ζX)⁻ᵀ)/2`` with ``ζ = |det X|^(-1/3)`` (the inverse from the
-    cofactors, all frames at once: a batched SVD of many 3x3 matrices costs two to
-    three times more). A frame with ``det H <= 0`` or that has not converged, and
-    every frame of a call with only a few, takes the SVD (with Kabsch's reflection fix).
-    """
-    R = np.empty_like(H)
-    ok = np.linalg.det(H) > 0.0  # Newton's iteration keeps the sign of det X
-    if len(H) < 64:  # a few frames: the SVD costs less than the iteration's numpy calls
-        ok[:] = False
-    X = H[ok]
-    x = [[X[:, i, j] for j in range(3)] for i in range(3)]
-    for _ in range(POLAR_ITERATIONS):
-        cof = [
-            [x[(i + 1) % 3][(j + 1) % 3] * x[(i + 2) % 3][(j + 2) % 3]
-             - x[(i + 1) % 3][(j + 2) % 3] * x[(i + 2) % 3][(j + 1) % 3] for j in range(3)]
-            for i in range(3)
-        ]  # fmt: skip
-        det = x[0][0] * cof[0][0] + x[0][1] * cof[0][1] + x[0][2] * cof[0][2]
-        zeta = det ** (-1.0 / 3.0)
-        inv = 1.0 / (zeta * det)
-        new = [[0.5 * (zeta * x[i][j] + inv * cof[i][j]) for j in range(3)] for i in range(3)]
-        step = max(float(np.abs(new[i][j] - x[i][j]).max(initial=0.0)) for i in range(3) for j in range(3))
-        x = new
-        if step < 1e-15:
-            break
-    Q = np.stack([np.stack(row, axis=1) for row in x], axis=1)
-    R[ok] = Q.transpose(0, 2, 1)
-    err = np.abs(Q @ Q.transpose(0, 2, 1) - np.eye(3)).max(axis=(1, 2))
-    bad = ~ok
-    bad[ok] = ~(err < 1e-12)
-    if bad.any():
-        U, _, Vt = np.linalg.svd(H[bad])
-        V = Vt.transpose(0, 2, 1)
-        V[:, :, 2] *= np.sign(np.linalg.det(V @ U.transpose(0, 2, 1)))[:, None]
-        R[bad] = V @ U.transpose(0, 2, 1)
-    return R
-
-
-def eased_path(path: NDArray[np.float64], ease_frames: float) -> NDArray[np.float64]:
-    """``(n, 3)``: how far a planted point's goal is from its pin over a span whose original
-    positions are ``path`` (``(n, 3)``): it enters with the point's speed at the span's first
-    frame, slowing to rest over ``ease_frames`` (``v·(E/3)(1 − (1 − t/E)³)``, C² into the rest),
-    and leaves the same way at its last, 0 in between."""
-    n = len(path)
-    E = min(float(ease_frames), (n - 1) / 2.0)
-    if n < 2 or E <= 0.0:
-        return np.zeros_like(path)
-    rest = E / 3.0
-
-    def h(t: NDArray[np.float64]) -> NDArray[np.float64]:
-        u = np.clip(1.0 - t / E, 0.0, 1.0)
-        return rest * (1.0 - u * u * u)
-
-    t = np.arange(n, dtype=np.float64)
-    v_in, v_out = path[1] - path[0], path[-1] - path[-2]
-    return (h(t) - rest)[:, None] * v_in + (rest - h(n - 1 - t))[:, None] * v_out
+    out = [np.zeros((len(contacts.spans[p]), 3)) for p in contacts.points]
+    for foot in feet:
+        order = sorted(
+            (a, b, r, j) for r in foot.columns for j, (a, b) in enumerate(contacts.spans[contacts.points[r]])
+        )
+        done: list[tuple[int, int, int, int]] = []
+        for a, b, r, j in order:
+            best = None
+            for a2, b2, r2, j2 in done:
+                if r2 == r or a - b2 > blend_frames:
+                    continue
+                overlap = min(b, b2) - a + 1
+                if best is None or overlap > best[0]:
+                    best = (overlap, r2, j2, b2)
+            if best is None:
+                out[r][j] = np.median(original[a : b + 1, r], axis=0)
+            else:
+                overlap, r2, j2, b2 = best
+                frames = slice(a, a + overlap) if overlap > 0 else slice(b2, a + 1)
+                out[r][j] = out[r2][j2] + np.median(original[frames, r] - original[frames, r2], axis=0)
+            done.append((a, b, r, j))
+    return out
 
 
 def foot_targets(
@@ -214,55 +172,90 @@ def foot_targets(
     contacts: Contacts,
     feet: tuple[Foot, ...],
     original: NDArray[np.float64],
-    ankles: NDArray[np.float64],
-    ease_frames: float,
+    base: NDArray[np.float64],
+    base_ankles: NDArray[np.float64],
+    blend_frames: float,
 ) -> FootTargets:
-    """The cleanup's targets: each span's pin at its median, eased at the span's ends.
+    """The cleanup's targets: each span's pin at its median, the foot brought onto it and off it.
 
-    A planted point's target is its pin plus, near the span's ends, :func:`eased_path`: it keeps
-    its landing speed into the span and comes to rest on the pin over ``ease_frames``, and
-    leaves it the same way; the joint-space fade around the span takes the foot onto the path.
-    In a frame where some of a foot's points are planted, the foot takes the rigid move that best
-    fits them to their goals, weighted by their eased weights (:func:`foot_moves`, :func:`eased_weights`);
-    each point's target passes from that move to its own goal as its weight ``e`` rises
-    (``e·goal + (1 − e)·M(p)``), and the points that are not planted, and the ankle (what the
-    leg's reach is checked against before the solve), take the move. So a point that lands or
-    lifts while others of its foot hold changes nothing abruptly, and the foot keeps its shape.
+    Each point has a weight ``w``, 1 on its spans and falling to 0 over ``blend_frames`` around
+    them (C², :func:`fade_weights`), and a goal ``p + w·(pin − p)`` (:func:`pin_path`: the span's
+    pin, the nearest one around it, from one to the next across a gap; ``p`` the point where the
+    solve starts). So on a span the goal is the pin, and before it the goal comes to rest on the
+    pin as the weight rises: a foot that lands moving slows onto its pin over ``blend`` instead
+    of stopping dead on it, and it lifts off the same way. The pins come from the original
+    positions (:func:`consistent_pins`). In each frame the foot takes the move ``M``, the mean of its
+    points' moves to their goals by those weights (:func:`foot_moves`); a point's target is
+    ``w·goal + (1 − w)·M(p)``, and the whole foot's change is scaled by its largest weight ``W``:
+    ``p + W·(target − p)``. So a foot with no span near keeps its place (``W = 0``: the frame is
+    not solved), a point that lands or lifts while others of its foot hold changes nothing
+    abruptly, and the foot keeps its shape. The ankle (what the leg's reach is checked against)
+    moves with the foot the same way.
 
     Args:
         skel: The skeleton.
         contacts: The spans.
         feet: :func:`feet_of` the contacts' points.
-        original: ``(n_frames, k, 3)`` the points' original positions, file units.
-        ankles: ``(n_frames, n_feet, 3)`` each foot's original ankle (any value for a foot without a shin).
-        ease_frames: Frames over which a target eases from the foot's motion to its pin.
+        original: ``(n_frames, k, 3)`` the points' original positions, file units (the pins' source).
+        base: ``(n_frames, k, 3)`` the points where the solve starts (``original``, or moved with
+            the root's offsets), file units.
+        base_ankles: ``(n_frames, n_feet, 3)`` each foot's ankle where the solve starts (any value
+            for a foot without a shin).
+        blend_frames: Frames over which a foot is brought onto a pin before its span and off it after.
     """
     F, k = original.shape[0], len(contacts.points)
     weights = np.zeros((F, k))
-    eased = np.zeros((F, k))
     pins = np.zeros((F, k, 3))
-    goals = original.copy()
+    goals = base.copy()
+    span_pins = consistent_pins(contacts, feet, original, blend_frames)
     for r, p in enumerate(contacts.points):
-        eased[:, r] = eased_weights(F, contacts.spans[p], ease_frames)
-        for first, last in contacts.spans[p]:
-            i = np.arange(first, last + 1)
-            pins[i, r] = np.median(original[i, r], axis=0)
-            weights[i, r] = 1.0
-            goals[i, r] = pins[i, r] + eased_path(original[i, r], ease_frames)
-    targets = original.copy()
-    moved_ankles = ankles.copy()
+        spans = contacts.spans[p]
+        if not spans:
+            continue
+        weights[:, r] = fade_weights(F, spans, blend_frames)
+        path = pin_path(F, spans, span_pins[r])
+        for first, last in spans:
+            pins[first : last + 1, r] = path[first : last + 1]
+        goals[:, r] += weights[:, r, None] * (path - base[:, r])
+    targets = base.copy()
+    moved_ankles = base_ankles.copy()
     for n, foot in enumerate(feet):
         cols = list(foot.columns)
-        on = weights[:, cols].sum(axis=1) > 0.0
+        W = weights[:, cols].max(axis=1)
+        on = W > 0.0
         if not on.any():
             continue
         m = int(on.sum())
-        pts = np.concatenate([original[on][:, cols], ankles[on, n][:, None]], axis=1)  # the ankle last
-        e = np.concatenate([eased[on][:, cols], np.zeros((m, 1))], axis=1)
+        pts = np.concatenate([base[on][:, cols], base_ankles[on, n][:, None]], axis=1)  # the ankle last
+        w = np.concatenate([weights[on][:, cols], np.zeros((m, 1))], axis=1)
         goal = np.concatenate([goals[on][:, cols], np.zeros((m, 1, 3))], axis=1)
-        size2 = float(((pts - pts.mean(axis=1, keepdims=True)) ** 2).sum(axis=2).mean())
-        moved = foot_moves(pts, e, goal, max(size2, 1e-12))
-        own = e[:, :-1, None]
-        targets[np.ix_(on, cols)] = own * goal[:, :-1] + (1.0 - own) * moved[:, :-1]
-        moved_ankles[on, n] = moved[:, -1]
+        moved = foot_moves(pts, w, goal)
+        own = w[:, :, None]
+        blended = own * goal + (1.0 - own) * moved
+        scaled = pts + W[on][:, None, None] * (blended - pts)
+        targets[np.ix_(on, cols)] = _keep_lengths(skel, [contacts.points[c] for c in cols], scaled[:, :-1], w[:, :-1])
+        moved_ankles[on, n] = scaled[:, -1]
     return FootTargets(targets, weights, pins, moved_ankles)
+
+
+def _keep_lengths(
+    skel: Skeleton, names: list[str], targets: NDArray[np.float64], weights: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """``targets`` (``(m, g, 3)``) of one foot's points with each point whose bone is the child of
+    another point's bone (the toe tip below the ball) kept at its bone's length from it: the one of
+    the two with the smaller weight is moved along the line between them. Targets a leg can meet
+    exactly, so no compromise between them is left to the solver."""
+    out = targets.copy()
+    idx = [skel.index(p) for p in names]
+    for j, bone in enumerate(idx):
+        parent = skel.bones[bone].parent
+        if parent not in idx:
+            continue
+        i = idx.index(parent)
+        length = skel.bones[bone].length
+        d = out[:, j] - out[:, i]
+        unit = d / np.maximum(np.linalg.norm(d, axis=1), 1e-300)[:, None]
+        child_moves = weights[:, j] <= weights[:, i]
+        out[:, j] = np.where(child_moves[:, None], out[:, i] + length * unit, out[:, j])
+        out[:, i] = np.where(child_moves[:, None], out[:, i], out[:, j] - length * unit)
+    return out
