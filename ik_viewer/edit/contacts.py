@@ -1,7 +1,7 @@
 """Foot contacts: the frames in which each foot point is planted on the ground.
 
-A *point* is the end point of a bone (the ankle is the end of ``ltibia``, the
-ball the end of ``lfoot``, the toe tip the end of ``ltoes``), named by its bone.
+A *point* is the end point of a bone (the ball is the end of ``lfoot``, the toe tip the end of
+``ltoes``; the ankle, the end of ``ltibia``, may be named too), named by its bone.
 A *span* is a run of frames ``(first, last)``, 0-based indices into the motion,
 inclusive at both ends.
 
@@ -31,8 +31,8 @@ from ik_viewer.model.fk import bone_end_points
 from ik_viewer.model.humanoid import SIDES, find_humanoid, metres_per_unit_of
 from ik_viewer.model.skeleton import Motion, Skeleton
 
-DEFAULT_POINTS = ("ltibia", "rtibia", "lfoot", "rfoot", "ltoes", "rtoes")
-"""CMU names of the ankle, ball and toe-tip bones (:func:`default_points` finds them on any rig)."""
+DEFAULT_POINTS = ("lfoot", "rfoot", "ltoes", "rtoes")
+"""CMU names of the ball and toe-tip bones (:func:`default_points` finds them on any rig)."""
 UP_AXES = ("x", "y", "z")
 GROUND_PERCENTILE = 5.0
 MIN_SPAN_SECONDS = 0.05
@@ -51,12 +51,14 @@ class Contacts:
             in time order, never overlapping.
         n_frames: Frames of the motion they were detected on.
         fps: Frames per second the speeds (and blend times) are measured with.
+        up: The up axis the heights were measured along (``"x"``, ``"y"`` or ``"z"``).
     """
 
     points: tuple[str, ...]
     spans: Mapping[str, tuple[Span, ...]]
     n_frames: int
     fps: float
+    up: str = "y"
 
     @property
     def n_spans(self) -> int:
@@ -78,12 +80,13 @@ class Contacts:
 
 
 def default_points(skel: Skeleton) -> tuple[str, ...]:
-    """The foot points a skeleton has, spelled as it writes them: the ankle (the shin's end),
-    the ball (the foot's end) and the toe tip (the toes' end) of each leg, in that order (both
-    ankles, both balls, both toe tips), the legs found by :func:`~ik_viewer.model.humanoid.find_humanoid`
-    (CMU, MotionBuilder, Mixamo and Biovision names, else the tree's shape)."""
+    """The foot points a skeleton has, spelled as it writes them: the ball (the foot's end) and
+    the toe tip (the toes' end) of each leg, both balls first; a foot without toes (a Biovision
+    ``LeftAnkle`` and its End Site) gives its end alone. The legs are found by
+    :func:`~ik_viewer.model.humanoid.find_humanoid` (CMU, MotionBuilder, Mixamo and Biovision
+    names, else the tree's shape)."""
     h = find_humanoid(skel)
-    found = (h.roles.get(f"{side}_{part}") for part in ("shin", "foot", "toes") for side in SIDES)
+    found = (h.roles.get(f"{side}_{part}") for part in ("foot", "toes") for side in SIDES)
     return tuple(skel.bones[i].name for i in found if i is not None)
 
 
@@ -181,7 +184,7 @@ def detect_contacts(
         horizontal = np.zeros(rel.shape)
     planted = (rel < height) & (horizontal < speed)
     spans = {p: _spans(planted[:, r], min_frames) for r, p in enumerate(names)}
-    return Contacts(names, spans, len(motion), fps)
+    return Contacts(names, spans, len(motion), fps, up)
 
 
 def _runs(mask: NDArray[np.bool_]) -> list[Span]:

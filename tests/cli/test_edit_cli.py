@@ -25,7 +25,7 @@ def test_contacts_json_uses_frame_numbers_as_written(capsys):
     code, out, _ = run(capsys, "contacts", ASF, SKATE, "--json")
     obj = json.loads(out)
     assert code == 0 and obj["fps"] == 120.0
-    assert set(obj["points"]) == {"ltibia", "rtibia", "lfoot", "rfoot", "ltoes", "rtoes"}
+    assert set(obj["points"]) == {"lfoot", "rfoot", "ltoes", "rtoes"}
     first, last = obj["points"]["ltoes"][0]
     assert 1 <= first <= last <= 360  # the bundled clip numbers its frames from 1
 

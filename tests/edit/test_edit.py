@@ -69,7 +69,7 @@ def test_falloff_is_one_to_zero_monotone_and_flat_at_both_ends(falloff):
 def test_contacts_on_the_bundled_clips_alternate_feet():
     for path in (default_motion_path(), skate_motion_path()):
         c = detect_contacts(SKEL, load_amc(path, SKEL))
-        assert c.points == ("ltibia", "rtibia", "lfoot", "rfoot", "ltoes", "rtoes")
+        assert c.points == ("lfoot", "rfoot", "ltoes", "rtoes")
         for p in c.points:
             assert len(c.spans[p]) == 3  # one step per foot per second of the 3 s walk
             for a, b in c.spans[p]:
@@ -84,7 +84,7 @@ def test_contacts_on_the_samples(asf, amc):
     motion = load_amc(sample(amc), skel)
     c = detect_contacts(skel, motion)
     planted = c.planted()
-    assert planted.shape == (6, len(motion))
+    assert planted.shape == (4, len(motion))
     for p in c.points:
         spans = c.spans[p]
         assert all(b1 < a2 for (_, b1), (a2, _) in zip(spans, spans[1:]))  # ordered, apart
@@ -273,5 +273,5 @@ def test_the_cleanup_names_stay_where_they_were():
     from ik_viewer.edit.feet import report, solve, targets
 
     assert edit.clean_foot_skate is feet.clean_foot_skate and edit.CleanupReport is report.CleanupReport
-    assert feet.foot_targets is targets.foot_targets and feet.solve_cleanup is solve.solve_cleanup
-    assert feet.Solver is solve.Solver and feet.slide_mm is report.slide_mm
+    assert feet.foot_targets is targets.foot_targets and feet.solve_legs is solve.solve_legs
+    assert feet.slide_mm is report.slide_mm

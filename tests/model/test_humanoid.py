@@ -84,14 +84,12 @@ def test_mixamo_rig_in_any_unit(tmp_path, prefix, metres):
     assert roles["right_shin"] == f"{prefix}RightLeg" and roles["right_toes"] == f"{prefix}RightToeBase"
     assert spine == [f"{prefix}Spine", f"{prefix}Spine1", f"{prefix}Spine2"]
     assert metres_per_unit_of(skel) == metres
-    assert default_points(skel) == tuple(
-        f"{prefix}{s}{p}" for p in ("Leg", "Foot", "ToeBase") for s in ("Left", "Right")
-    )
+    assert default_points(skel) == tuple(f"{prefix}{s}{p}" for p in ("Foot", "ToeBase") for s in ("Left", "Right"))
 
 
 def test_biovision_rig_default_points(tmp_path):
     skel = _load_text(tmp_path, humanoid_bvh(BIOVISION_NAMES, "", 0.0254))
-    assert default_points(skel) == ("LeftKnee", "RightKnee", "LeftAnkle", "RightAnkle", "LeftToe", "RightToe")
+    assert default_points(skel) == ("LeftAnkle", "RightAnkle", "LeftToe", "RightToe")
     assert _roles(skel)[0]["left_upper_arm"] == "LeftShoulder"
 
 

@@ -25,7 +25,6 @@ import numpy as np
 from ik_viewer.edit.contacts import Contacts, check_fps, check_motion, detect_contacts, point_positions
 from ik_viewer.errors import IKViewerError, SettingsError
 from ik_viewer.ik import IKSettings
-from ik_viewer.model.fk import bone_end_points
 from ik_viewer.model.humanoid import metres_per_unit_of
 from ik_viewer.model.skeleton import Motion, Skeleton
 
@@ -90,20 +89,16 @@ def clean_foot_skate(
     values0 = motion.values
     before = point_positions(skel, values0, contacts.points)
     feet = feet_of(skel, contacts.points)
-    shins = [f.shin if f.shin is not None else 0 for f in feet]
-    ankles = bone_end_points(skel, values0, shins)
     frames = blend * contacts.fps
-    goal = foot_targets(skel, contacts, feet, before, before, ankles, frames)
+    goal = foot_targets(skel, contacts, feet, before, before, frames)
     cfg = settings if settings is not None else cleanup_settings(skel, metres)
     values = solve_legs(skel, values0, contacts.points, feet, goal, cfg)
     if root:
-        offsets = root_offsets(
-            skel, values, contacts.points, feet, goal, ROOT_FADE_SECONDS * contacts.fps, ROOT_SLACK_M / metres
-        )
+        fade = ROOT_FADE_SECONDS * contacts.fps
+        offsets = root_offsets(skel, values, contacts.points, feet, goal, fade, ROOT_SLACK_M / metres, contacts.up)
         if np.any(offsets != 0.0):  # again, the feet brought onto their pins from where the root now puts them
             start = shift_root(skel, values0, offsets)
-            base = point_positions(skel, start, contacts.points)
-            goal = foot_targets(skel, contacts, feet, before, base, bone_end_points(skel, start, shins), frames)
+            goal = foot_targets(skel, contacts, feet, before, point_positions(skel, start, contacts.points), frames)
             values = solve_legs(skel, start, contacts.points, feet, goal, cfg)
     out = Motion(values, motion.frame_numbers, motion.frame_time)
     changed = np.flatnonzero(np.any(values != values0, axis=1))

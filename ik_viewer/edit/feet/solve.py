@@ -1,17 +1,18 @@
-"""The cleanup's solve: each leg alone, every planted frame at once, then the change faded in time.
+"""The cleanup's solve: each leg alone, every frame near a contact at once, from its own pose.
 
 * **Each leg alone**, from its thigh to its points (:class:`~ik_viewer.edit.feet.targets.Foot`),
-  by :func:`~ik_viewer.ik.solve_ik_lanes`: every frame in which the foot has a weight, each from
-  its own original pose, solved to convergence (:func:`cleanup_settings`), limits clipped inside
-  the solve. The root, the other leg and the upper body are not in the chain.
-* **The root moves only when a pin is out of reach** (``root`` on): where the moved ankle is
-  further from the hip than the leg reaches with its knee kept bent (:data:`KNEE_KEEP_DEG`),
-  the root is shifted towards it by one constant offset per run of planted frames, the largest
-  that run needs, faded in and out over :data:`ROOT_FADE_SECONDS` (:func:`root_offsets`).
-* **The change fades in time**: outside a leg's solved frames its joint change goes to zero over
-  ``blend`` (C², :func:`fade_change`); between two runs closer than twice that it passes from one
-  run's change to the next. Frames further than ``blend`` from every run, without a root offset,
-  keep every value bit for bit.
+  by :func:`~ik_viewer.ik.solve_ik_lanes` (:func:`solve_legs`): every frame in which the foot has
+  a weight, each from its own original pose, solved to convergence (:func:`cleanup_settings`),
+  limits clipped inside the solve. The root, the other leg and the upper body are not in the
+  chain. The knee is stiffer than the hip and the ankle (:data:`KNEE_STIFFNESS`): a knee keeps
+  its bend, and of the many ways a leg with three-axis joints can meet two foot points the solve
+  takes the one that turns the hip and the ankle, not the one that swings the knee.
+* **The root moves only where a pin is out of reach** (``root`` on, :func:`root_offsets`): where
+  the legs' solve leaves a planted point further than :data:`ROOT_SLACK_M` from its target, the
+  root drops by one amount per contact, the largest miss of that contact, faded in and out over
+  :data:`ROOT_FADE_SECONDS`; the legs are then solved again from there.
+* The fade in time is in the targets (:mod:`~ik_viewer.edit.feet.targets`): a frame whose foot
+  has no weight is not solved, and keeps every value bit for bit.
 """
 
 from __future__ import annotations
@@ -29,6 +30,8 @@ from ik_viewer.model.skeleton import Skeleton
 
 from .targets import Foot, FootTargets
 
+#: Stiffness of the knee (the shin's DOFs) against the hip and the ankle in a leg's solve.
+KNEE_STIFFNESS = 10.0
 #: Convergence tolerance of the cleanup's solves, metres (converted to file units).
 EPSILON_M = 2e-5
 #: Most iterations of a frame's solve (a frame converges in a few; this bounds the odd one).
@@ -71,7 +74,9 @@ def chain_dofs(skel: Skeleton, start: str, points: list[str]) -> NDArray[np.int6
     for p in points:
         path = skel.ancestors(skel.index(p))
         bones.update(path[: path.index(s) + 1])
-    return np.array(sorted(d for b in bones for d in range(skel.bones[b].dof_start, skel.bones[b].dof_start + len(skel.bones[b].dofs))), dtype=np.int64)  # fmt: skip
+    return np.array(
+        sorted(skel.bones[b].dof_start + i for b in bones for i in range(len(skel.bones[b].dofs))), dtype=np.int64
+    )
 
 
 def root_offsets(
@@ -82,8 +87,9 @@ def root_offsets(
     goal: FootTargets,
     fade_frames: float,
     slack: float,
+    up: str = "y",
 ) -> NDArray[np.float64]:
-    """``(n_frames, 3)`` world shifts of the root (file units), straight down: for each contact
+    """``(n_frames, 3)`` world shifts of the root (file units), straight down (along ``-up``): for each contact
     of a foot (a run of frames in which one of its points is planted) whose planted points the
     legs' solve ``solved`` left further than ``slack`` from their targets (out of reach), one drop
     by the largest such miss, faded in and out over ``fade_frames``; where both feet ask, the
@@ -108,7 +114,7 @@ def root_offsets(
             distance = np.maximum(np.maximum(first - frames, frames - last), 0)
             drop[frames] = np.maximum(drop[frames], d * falloff_weights(distance, fade_frames, "smoother"))
     out = np.zeros((F, 3))
-    out[:, 1] = -drop
+    out[:, "xyz".index(up)] = -drop
     return out
 
 
@@ -142,6 +148,7 @@ def solve_legs(
             continue
         dofs = chain_dofs(skel, foot.start, [points[c] for c in cols])
         targets = {points[c]: goal.targets[lanes, c] for c in cols}
-        solved = solve_ik_lanes(skel, start[lanes], targets, start=foot.start, settings=settings).values
+        knee = {skel.bones[foot.shin].name: KNEE_STIFFNESS} if foot.shin is not None else None
+        solved = solve_ik_lanes(skel, start[lanes], targets, start=foot.start, stiffness=knee, settings=settings).values
         values[np.ix_(lanes, dofs)] = solved[:, dofs]
     return values

@@ -1,14 +1,15 @@
-"""The cleanup's targets: each span pinned at its median, eased in and out, each foot moved rigidly.
+"""The cleanup's targets: each span pinned at one point, the foot brought onto it and off it.
 
 For every span of every point (:mod:`ik_viewer.edit.contacts`) there is a *pin*, the one world
-position the point is held at: the median of its positions over the span. A span's *weight*
-eases from 0 to 1 over its first :data:`EASE_SECONDS` and back over its last, so a foot that
-lands moving is taken to its pin over a few frames instead of stopping dead. The points of one
-foot (points whose bones lie on one path, such as ankle, ball and toe) move together: in each
-frame the foot takes the rigid move that best fits its points to their pins by those weights
-(:func:`foot_moves`), and each planted point is then pulled the rest of the way onto its own pin
-by its weight (:func:`foot_targets`). The ankle (the start of the foot) is moved with its foot,
-so the leg's reach can be checked before the solve.
+position the point is held at: the median of its positions over the span, or, where another
+point of the same foot is already down, that point's pin plus the two points' median offset
+(:func:`consistent_pins`), so that a foot's pins keep its shape. Each point has a weight, 1 on
+its spans and falling to 0 over ``blend`` around them (:func:`fade_weights`, C²), and its goal
+moves from where the point is to the pin by that weight (:func:`pin_path`): a foot that lands
+moving slows onto its pin over ``blend`` instead of stopping dead on it, and lifts off the same
+way. The points of one foot (points whose bones lie on one path: ball and toe) move together
+(:func:`foot_moves`), and a toe is kept at its bone's length from its ball, so the targets are
+ones a leg can meet exactly (:func:`foot_targets`).
 """
 
 from __future__ import annotations
@@ -33,7 +34,7 @@ class Foot:
         start: The leg chain's first bone (the thigh where it is known, else the root's child
             towards the points): the chain runs from it to the points.
         thigh, shin: The leg's thigh and shin bones (indices), or None when the rig has no such
-            leg above the points: then the leg's reach is not checked.
+            leg above the points (the knee is then not made stiffer).
     """
 
     columns: tuple[int, ...]
@@ -76,23 +77,21 @@ class FootTargets:
     """The cleanup's targets (see the module docstring).
 
     Attributes:
-        targets: ``(n_frames, k, 3)`` each point's target, file units: where it is planted, its
-            pin and eased path; where another point of its foot is, the foot's rigid move; else its
-            original position.
+        targets: ``(n_frames, k, 3)`` each point's target, file units (where its foot's weights
+            are all 0, where the solve starts).
         weights: ``(n_frames, k)`` each point's weight: 1 on its spans, fading to 0 around them.
         pins: ``(n_frames, k, 3)`` the pin of the span a frame belongs to (read where
             ``weights > 0``), file units.
-        ankles: ``(n_frames, n_feet, 3)`` each foot's ankle (the shin's end) moved with its
-            foot, file units.
     """
 
     targets: NDArray[np.float64]
     weights: NDArray[np.float64]
     pins: NDArray[np.float64]
-    ankles: NDArray[np.float64]
 
 
-def foot_moves(base: NDArray[np.float64], weights: NDArray[np.float64], goals: NDArray[np.float64]) -> NDArray[np.float64]:
+def foot_moves(
+    base: NDArray[np.float64], weights: NDArray[np.float64], goals: NDArray[np.float64]
+) -> NDArray[np.float64]:
     """``(m, g, 3)``: a foot's points (``base``, ``(m, g, 3)``) moved by the weighted mean of the moves
     that take them to their ``goals`` (weights ``(m, g)``, only their ratios count; a frame needs
     one above 0): the foot keeps its shape and its turn, and the move passes smoothly from one
@@ -151,7 +150,7 @@ def consistent_pins(
         done: list[tuple[int, int, int, int]] = []
         for a, b, r, j in order:
             best = None
-            for a2, b2, r2, j2 in done:
+            for _, b2, r2, j2 in done:
                 if r2 == r or a - b2 > blend_frames:
                     continue
                 overlap = min(b, b2) - a + 1
@@ -173,24 +172,17 @@ def foot_targets(
     feet: tuple[Foot, ...],
     original: NDArray[np.float64],
     base: NDArray[np.float64],
-    base_ankles: NDArray[np.float64],
     blend_frames: float,
 ) -> FootTargets:
-    """The cleanup's targets: each span's pin at its median, the foot brought onto it and off it.
+    """The cleanup's targets (the module docstring).
 
-    Each point has a weight ``w``, 1 on its spans and falling to 0 over ``blend_frames`` around
-    them (C², :func:`fade_weights`), and a goal ``p + w·(pin − p)`` (:func:`pin_path`: the span's
-    pin, the nearest one around it, from one to the next across a gap; ``p`` the point where the
-    solve starts). So on a span the goal is the pin, and before it the goal comes to rest on the
-    pin as the weight rises: a foot that lands moving slows onto its pin over ``blend`` instead
-    of stopping dead on it, and it lifts off the same way. The pins come from the original
-    positions (:func:`consistent_pins`). In each frame the foot takes the move ``M``, the mean of its
-    points' moves to their goals by those weights (:func:`foot_moves`); a point's target is
-    ``w·goal + (1 − w)·M(p)``, and the whole foot's change is scaled by its largest weight ``W``:
-    ``p + W·(target − p)``. So a foot with no span near keeps its place (``W = 0``: the frame is
-    not solved), a point that lands or lifts while others of its foot hold changes nothing
-    abruptly, and the foot keeps its shape. The ankle (what the leg's reach is checked against)
-    moves with the foot the same way.
+    A point's goal is ``p + w·(pin − p)`` (``p`` where the solve starts, ``w`` its weight, the pin
+    :func:`pin_path`'s). In each frame its foot takes the move ``M``, the weighted mean of its
+    points' moves to their goals (:func:`foot_moves`); a point's target is ``w·goal + (1 − w)·M(p)``,
+    and the whole foot's change is scaled by its largest weight ``W``: ``p + W·(target − p)``. So
+    a foot with no span near keeps its place (``W = 0``: the frame is not solved), a point that
+    lands or lifts while another of its foot holds changes nothing abruptly, and the toe stays at
+    its bone's length from the ball (:func:`_keep_lengths`).
 
     Args:
         skel: The skeleton.
@@ -198,9 +190,7 @@ def foot_targets(
         feet: :func:`feet_of` the contacts' points.
         original: ``(n_frames, k, 3)`` the points' original positions, file units (the pins' source).
         base: ``(n_frames, k, 3)`` the points where the solve starts (``original``, or moved with
-            the root's offsets), file units.
-        base_ankles: ``(n_frames, n_feet, 3)`` each foot's ankle where the solve starts (any value
-            for a foot without a shin).
+            the root's drop), file units.
         blend_frames: Frames over which a foot is brought onto a pin before its span and off it after.
     """
     F, k = original.shape[0], len(contacts.points)
@@ -218,24 +208,18 @@ def foot_targets(
             pins[first : last + 1, r] = path[first : last + 1]
         goals[:, r] += weights[:, r, None] * (path - base[:, r])
     targets = base.copy()
-    moved_ankles = base_ankles.copy()
-    for n, foot in enumerate(feet):
+    for foot in feet:
         cols = list(foot.columns)
         W = weights[:, cols].max(axis=1)
         on = W > 0.0
         if not on.any():
             continue
-        m = int(on.sum())
-        pts = np.concatenate([base[on][:, cols], base_ankles[on, n][:, None]], axis=1)  # the ankle last
-        w = np.concatenate([weights[on][:, cols], np.zeros((m, 1))], axis=1)
-        goal = np.concatenate([goals[on][:, cols], np.zeros((m, 1, 3))], axis=1)
-        moved = foot_moves(pts, w, goal)
+        pts, w, goal = base[on][:, cols], weights[on][:, cols], goals[on][:, cols]
         own = w[:, :, None]
-        blended = own * goal + (1.0 - own) * moved
+        blended = own * goal + (1.0 - own) * foot_moves(pts, w, goal)
         scaled = pts + W[on][:, None, None] * (blended - pts)
-        targets[np.ix_(on, cols)] = _keep_lengths(skel, [contacts.points[c] for c in cols], scaled[:, :-1], w[:, :-1])
-        moved_ankles[on, n] = scaled[:, -1]
-    return FootTargets(targets, weights, pins, moved_ankles)
+        targets[np.ix_(on, cols)] = _keep_lengths(skel, [contacts.points[c] for c in cols], scaled, w)
+    return FootTargets(targets, weights, pins)
 
 
 def _keep_lengths(
