@@ -96,10 +96,11 @@ def clean_foot_skate(
     if root:
         fade = ROOT_FADE_SECONDS * contacts.fps
         offsets = root_offsets(skel, values, contacts.points, feet, goal, fade, ROOT_SLACK_M / metres, contacts.up)
-        if np.any(offsets != 0.0):  # again, the feet brought onto their pins from where the root now puts them
+        moved = np.any(offsets != 0.0, axis=1)
+        if moved.any():  # those frames again, the feet brought onto their pins from where the root now puts them
             start = shift_root(skel, values0, offsets)
-            goal = foot_targets(skel, contacts, feet, before, point_positions(skel, start, contacts.points), frames)
-            values = solve_legs(skel, start, contacts.points, feet, goal, cfg)
+            again = foot_targets(skel, contacts, feet, before, point_positions(skel, start, contacts.points), frames)
+            values[moved] = solve_legs(skel, start, contacts.points, feet, again, cfg, moved)[moved]
     out = Motion(values, motion.frame_numbers, motion.frame_time)
     changed = np.flatnonzero(np.any(values != values0, axis=1))
     return out, cleanup_report(skel, contacts, values0, values, changed, before, goal.pins, metres, t0)

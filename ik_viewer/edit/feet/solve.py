@@ -35,7 +35,7 @@ KNEE_STIFFNESS = 10.0
 #: Convergence tolerance of the cleanup's solves, metres (converted to file units).
 EPSILON_M = 2e-5
 #: Most iterations of a frame's solve (a frame converges in a few; this bounds the odd one).
-MAX_ITERATIONS = 40
+MAX_ITERATIONS = 20
 #: Seconds over which a root offset fades in before and out after its run of planted frames.
 ROOT_FADE_SECONDS = 0.3
 #: A contact whose planted points the legs' solve leaves at most this far from their targets
@@ -137,13 +137,16 @@ def solve_legs(
     feet: tuple[Foot, ...],
     goal: FootTargets,
     settings: IKSettings,
+    frames: NDArray[np.bool_] | None = None,
 ) -> NDArray[np.float64]:
     """``(n_frames, n_dofs)``: ``start`` with each leg solved onto its targets in every frame
-    where its foot has a weight, each frame from its own pose in ``start``; no other value changes."""
+    where its foot has a weight (and ``frames`` is True, when given), each frame from its own pose
+    in ``start``; no other value changes."""
     values = start.copy()
     for foot in feet:
         cols = list(foot.columns)
-        lanes = np.flatnonzero(goal.weights[:, cols].max(axis=1) > 0.0)
+        active = goal.weights[:, cols].max(axis=1) > 0.0
+        lanes = np.flatnonzero(active if frames is None else active & frames)
         if lanes.size == 0:
             continue
         dofs = chain_dofs(skel, foot.start, [points[c] for c in cols])
