@@ -74,7 +74,9 @@ def build_parser() -> argparse.ArgumentParser:
         p.add_argument("--json", action="store_true", help="print one JSON object")
 
     def detection(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--points", metavar="BONE,...", help="foot bones whose end points are tracked")
+        p.add_argument(
+            "--points", metavar="BONE,...", help="foot bones whose end points are tracked (default: balls and toe tips)"
+        )
         p.add_argument("--height", type=float, default=0.05, metavar="M", help="metres above the ground (0.05)")
         p.add_argument("--speed", type=float, default=0.5, metavar="M/S", help="horizontal speed (0.5)")
         p.add_argument("--fps", type=float, metavar="F", help="frames per second (default: a BVH's own, else 120)")
@@ -181,7 +183,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, default=1, metavar="N", help="processes for several motions (1)")
     detection(p)
     p.add_argument("--blend", type=float, default=0.1, metavar="SECONDS", help="fade around each span (0.1)")
-    p.add_argument("--no-root", action="store_true", help="keep the root translation")
+    p.add_argument(
+        "--no-root",
+        action="store_true",
+        help="never move the root (by default it drops only where a pin is out of reach)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON line per motion")
 
     p = command("edit", edit.run, help="key one frame with IK, faded over a window of frames")

@@ -43,8 +43,8 @@ class EditsSection(PanelBase):
             self.probe.item("motion.clean")
             if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
                 imgui.set_tooltip(
-                    "Pin each planted foot point where it lands (legs and root translation move, nothing else);\n"
-                    "the change fades in and out over the blend time"
+                    "Hold each planted ball and toe at one place per contact: each leg moves alone, the root\n"
+                    "drops only where a pin is out of reach; the feet are brought on and off over the blend time"
                 )
             imgui.tree_pop()
         for r in state.edit_reports:
