@@ -1,198 +1,157 @@
-"""The cleanup's solve: the frames of the spans and their fades, all at once.
+"""The cleanup's solve: each leg alone, every frame near a contact at once, from its own pose.
 
-Every frame whose weights are not all zero is solved by
-:func:`~ik_viewer.ik.solve_ik_lanes` from its original pose (key frames first, the
-change interpolated between them), the change low-passed in time and solved a few
-iterations more from there (:func:`solve_cleanup`): a displacement map that is smooth
-in time rather than a slightly different compromise in each frame.
+* **Each leg alone**, from its thigh to its points (:class:`~ik_viewer.edit.feet.targets.Foot`),
+  by :func:`~ik_viewer.ik.solve_ik_lanes` (:func:`solve_legs`): every frame in which the foot has
+  a weight, each from its own original pose, solved to convergence (:func:`cleanup_settings`),
+  limits clipped inside the solve. The root, the other leg and the upper body are not in the
+  chain. The knee is stiffer than the hip and the ankle (:data:`KNEE_STIFFNESS`): a knee keeps
+  its bend, and of the many ways a leg with three-axis joints can meet two foot points the solve
+  takes the one that turns the hip and the ankle, not the one that swings the knee.
+* **The root moves only where a pin is out of reach** (``root`` on, :func:`root_offsets`): where
+  the legs' solve leaves a planted point further than :data:`ROOT_SLACK_M` from its target, the
+  root drops by one amount per contact, the largest miss of that contact, faded in and out over
+  :data:`ROOT_FADE_SECONDS`; the legs are then solved again from there.
+* The fade in time is in the targets (:mod:`~ik_viewer.edit.feet.targets`): a frame whose foot
+  has no weight is not solved, and keeps every value bit for bit.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable, Mapping
-from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
 
+from ik_viewer.edit.falloff import falloff_weights
 from ik_viewer.ik import IKSettings, solve_ik_lanes
+from ik_viewer.model.fk import bone_end_points
 from ik_viewer.model.humanoid import metres_per_unit_of
-from ik_viewer.model.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Skeleton
+from ik_viewer.model.skeleton import Skeleton
 
+from .targets import Foot, FootTargets
+
+#: Stiffness of the knee (the shin's DOFs) against the hip and the ankle in a leg's solve.
+KNEE_STIFFNESS = 10.0
 #: Convergence tolerance of the cleanup's solves, metres (converted to file units).
-EPSILON_M = 1e-4
-#: Damping of the cleanup's ``dls`` (``λ = damping·|e|``): ten times the solver's
-#: default. Mocap feet often sit at their joint limits; with little damping, the
-#: last millimetres of a pin were met by large swings of the root and both legs
-#: that differ from frame to frame.
-DAMPING = 3.0
-#: Solver weight of a point that is a bone's end with a foot point below it (the
-#: ankle above the ball): where a rolling foot cannot meet every pin at once, the
-#: ball and the toe win.
-UPPER_POINT_WEIGHT = 0.1
+EPSILON_M = 2e-5
+#: Most iterations of a frame's solve (a frame converges in a few; this bounds the odd one).
+MAX_ITERATIONS = 20
+#: Seconds over which a root offset fades in before and out after its run of planted frames.
+ROOT_FADE_SECONDS = 0.3
+#: A contact whose planted points the legs' solve leaves at most this far from their targets
+#: (metres) moves no root.
+ROOT_SLACK_M = 1e-3
 
 
-def cleanup_settings(skel: Skeleton, root: bool, metres: float | None = None) -> IKSettings:
-    """The solver settings of a cleanup: ``dls`` without the mid-range pull (a pull
-    per frame makes neighbouring frames differ), limits on, :data:`EPSILON_M`,
-    :data:`DAMPING` (``metres``: the skeleton's metres per unit, when known)."""
+def cleanup_settings(skel: Skeleton, metres: float | None = None) -> IKSettings:
+    """The solver settings of a cleanup: ``dls`` without the mid-range pull (a pull per frame
+    makes neighbouring frames differ), limits on, no re-seeds, no root translation,
+    :data:`EPSILON_M` (``metres``: the skeleton's metres per unit, when known)."""
     return IKSettings(
         method="dls",
         epsilon=EPSILON_M / (metres_per_unit_of(skel) if metres is None else metres),
-        damping=DAMPING,
-        max_iterations=12,
+        max_iterations=MAX_ITERATIONS,
         limit_bias=0.0,
         restarts=0,
-        root_translation=root,
+        root_translation=False,
     )
 
 
-def point_weights(skel: Skeleton, points: tuple[str, ...]) -> dict[str, float] | None:
-    """:data:`UPPER_POINT_WEIGHT` for each point that is an ancestor of another point, else 1."""
-    idx = [skel.index(p) for p in points]
-    upper = {p for p, i in zip(points, idx) if any(i != j and i in skel.ancestors(j) for j in idx)}
-    return {p: UPPER_POINT_WEIGHT for p in upper} if upper and len(points) > 1 else None
+def runs(frames: NDArray[np.int64]) -> list[tuple[int, int]]:
+    """The runs of consecutive frame indices (increasing) as inclusive ``(first, last)``."""
+    if frames.size == 0:
+        return []
+    cuts = np.flatnonzero(np.diff(frames) != 1)
+    firsts = np.r_[frames[0], frames[cuts + 1]]
+    lasts = np.r_[frames[cuts], frames[-1]]
+    return [(int(a), int(b)) for a, b in zip(firsts, lasts)]
 
 
-#: Standard deviation of the low-pass filter over the solved change, seconds.
-SMOOTH_SECONDS = 1.0 / 30.0
-#: Iterations of the solve from the smoothed change.
-RESOLVE_ITERATIONS = 3
-#: The first solve takes every so many frames of each run (and its last); the change
-#: is interpolated in between before it is smoothed.
-KEY_STRIDE = 4
+def chain_dofs(skel: Skeleton, start: str, points: list[str]) -> NDArray[np.int64]:
+    """The DOF columns of the bones from ``start`` down to each of ``points`` (a leg chain)."""
+    s = skel.index(start)
+    bones: set[int] = set()
+    for p in points:
+        path = skel.ancestors(skel.index(p))
+        bones.update(path[: path.index(s) + 1])
+    return np.array(
+        sorted(skel.bones[b].dof_start + i for b in bones for i in range(len(skel.bones[b].dofs))), dtype=np.int64
+    )
 
 
-def smooth_change(
-    values0: NDArray[np.float64],
+def root_offsets(
+    skel: Skeleton,
     solved: NDArray[np.float64],
-    lanes: NDArray[np.int64],
-    sigma: float,
-    lower: NDArray[np.float64],
-    upper: NDArray[np.float64],
-) -> NDArray[np.float64]:
-    """The solved change ``solved − values0`` low-passed in time, added back to ``values0``.
-
-    Each run of consecutive solved frames is filtered on its own by a Gaussian of
-    ``sigma`` frames, the change taken as 0 outside the run (it fades to 0 there),
-    and clipped to the limits (widened to the input's values, as the solver's are).
-    Only the ``lanes`` change: the filtered change of the neighbouring frames of one
-    frame is the change of a displacement map that is smooth in time, where a solve
-    per frame settles on a slightly different compromise in each frame.
-
-    Args:
-        values0: ``(L, n_dofs)`` the start poses of the solved frames.
-        solved: ``(L, n_dofs)`` their solved poses.
-        lanes: ``(L,)`` their frame indices, increasing.
-        sigma: The filter's standard deviation, frames (``<= 0``: ``solved`` as it is).
-        lower, upper: ``(n_dofs,)`` the limits.
-    """
-    if sigma <= 0.0 or lanes.size == 0:
-        return solved
-    radius = max(1, math.ceil(3.0 * sigma))
-    kernel = np.exp(-0.5 * (np.arange(-radius, radius + 1) / sigma) ** 2)
-    kernel /= kernel.sum()
-    change = solved - values0
-    moved = np.flatnonzero(np.any(change != 0.0, axis=0))  # the others keep their values bit for bit
-    # All runs in one array, each followed by `radius` zero rows (and the first preceded
-    # by them), so that one filter pass never mixes two runs.
-    run = np.r_[0, np.cumsum(np.diff(lanes) != 1)]  # each lane's run
-    rows = np.arange(lanes.size) + radius * (run + 1)
-    padded = np.zeros((rows[-1] + radius + 1, moved.size))
-    padded[rows] = change[:, moved]
-    filtered = np.zeros((padded.shape[0] - 2 * radius, moved.size))
-    for i in range(2 * radius + 1):
-        filtered += kernel[i] * padded[i : i + filtered.shape[0]]
-    out = solved.copy()
-    out[:, moved] = values0[:, moved] + filtered[rows - radius]
-    lo, hi = np.minimum(lower, values0), np.maximum(upper, values0)
-    return np.minimum(np.maximum(out, lo), hi)
-
-
-def key_lanes(lanes: NDArray[np.int64], stride: int) -> NDArray[np.int64]:
-    """Positions in ``lanes`` (frame indices, increasing) of every ``stride``-th frame of
-    each run of consecutive frames, and of each run's last frame."""
-    cuts = np.flatnonzero(np.diff(lanes) != 1) + 1
-    keys = [np.r_[np.arange(a, b, stride), b - 1] for a, b in zip(np.r_[0, cuts], np.r_[cuts, lanes.size], strict=True)]
-    return np.unique(np.concatenate(keys)) if keys else np.zeros(0, dtype=np.int64)
-
-
-def interpolate_change(n: int, keys: NDArray[np.int64], change: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``(n, n_dofs)``: the ``change`` of the positions ``keys`` (from :func:`key_lanes`, so
-    that a run's ends are keys), linear in between."""
-    if keys.size == n:
-        return change
-    j = np.arange(n)
-    k = np.clip(np.searchsorted(keys, j, side="right") - 1, 0, max(keys.size - 2, 0))
-    if keys.size < 2:
-        return np.broadcast_to(change[k], (n, change.shape[1])).copy()
-    t = ((j - keys[k]) / (keys[k + 1] - keys[k]))[:, None]
-    return (1.0 - t) * change[k] + t * change[k + 1]
-
-
-Solver = Callable[
-    [Skeleton, NDArray[np.float64], Mapping[str, NDArray[np.float64]], Mapping[str, list[str]] | None,
-     Mapping[str, float] | None, IKSettings],
-    NDArray[np.float64],
-]  # fmt: skip
-"""``solve(skel, poses (L, n_dofs), {point: (L, 3) targets}, locked, weights, settings) -> (L, n_dofs)``."""
-
-
-def solve_lanes(
-    skel: Skeleton,
-    poses: NDArray[np.float64],
-    targets: Mapping[str, NDArray[np.float64]],
-    locked: Mapping[str, list[str]] | None,
-    weights: Mapping[str, float] | None,
-    cfg: IKSettings,
-) -> NDArray[np.float64]:
-    """The cleanup's :data:`Solver`: :func:`~ik_viewer.ik.solve_ik_lanes`, all frames at once."""
-    return solve_ik_lanes(skel, poses, targets, locked=locked, weights=weights, settings=cfg).values
-
-
-def solve_cleanup(
-    skel: Skeleton,
-    values0: NDArray[np.float64],
-    lanes: NDArray[np.int64],
     points: tuple[str, ...],
-    targets: NDArray[np.float64],
-    root: bool,
-    fps: float,
-    settings: IKSettings | None = None,
-    solve: Solver = solve_lanes,
+    feet: tuple[Foot, ...],
+    goal: FootTargets,
+    fade_frames: float,
+    slack: float,
+    up: str = "y",
 ) -> NDArray[np.float64]:
-    """The cleanup's solve of the frames ``lanes``: each from its original pose, then the
-    change low-passed in time (:func:`smooth_change`, :data:`SMOOTH_SECONDS`), then
-    :data:`RESOLVE_ITERATIONS` more iterations from there.
+    """``(n_frames, 3)`` world shifts of the root (file units), straight down (along ``-up``): for each contact
+    of a foot (a run of frames in which one of its points is planted) whose planted points the
+    legs' solve ``solved`` left further than ``slack`` from their targets (out of reach), one drop
+    by the largest such miss, faded in and out over ``fade_frames``; where both feet ask, the
+    larger drop. Zero where none is needed."""
+    F = solved.shape[0]
+    drop = np.zeros(F)
+    for foot in feet:
+        cols = list(foot.columns)
+        planted = goal.weights[:, cols] >= 1.0
+        contact = np.flatnonzero(planted.any(axis=1))
+        if contact.size == 0:
+            continue
+        reached = bone_end_points(skel, solved[contact], [skel.index(points[c]) for c in cols])
+        miss = np.linalg.norm(reached - goal.targets[contact][:, cols], axis=2)
+        miss = np.where(planted[contact], miss, 0.0).max(axis=1)
+        pos = {int(f): i for i, f in enumerate(contact)}
+        for first, last in runs(contact):
+            d = float(miss[pos[first] : pos[last] + 1].max())
+            if d <= slack:
+                continue
+            frames = np.arange(max(0, math.floor(first - fade_frames) + 1), min(F, math.ceil(last + fade_frames)))
+            distance = np.maximum(np.maximum(first - frames, frames - last), 0)
+            drop[frames] = np.maximum(drop[frames], d * falloff_weights(distance, fade_frames, "smoother"))
+    out = np.zeros((F, 3))
+    out[:, "xyz".index(up)] = -drop
+    return out
 
-    Args:
-        values0: ``(n_frames, n_dofs)`` the original poses.
-        lanes: ``(L,)`` the frames to solve, increasing.
-        points: The foot points.
-        targets: ``(L, k, 3)`` their targets.
-        root: The root translation may move.
-        fps: Frames per second.
-        settings: Solver settings; default :func:`cleanup_settings`.
-        solve: How a pass is solved (default :func:`solve_lanes`; the benchmark's
-            baseline solves frame by frame).
 
-    Returns:
-        ``(L, n_dofs)`` the solved poses of the frames ``lanes``.
-    """
-    root_bone = skel.bones[0]
-    fixed = [d for d in root_bone.dofs if d in ROTATION_DOFS or (not root and d in TRANSLATION_DOFS)]
-    cfg = settings if settings is not None else cleanup_settings(skel, root)
-    locked = {root_bone.name: fixed} if fixed else None
-    weights = point_weights(skel, points)
-    goal = {p: targets[:, r] for r, p in enumerate(points)}
-    start = values0[lanes]
-    keys = key_lanes(lanes, KEY_STRIDE)
-    solved = solve(skel, start[keys], {p: t[keys] for p, t in goal.items()}, locked, weights, cfg)
-    change = interpolate_change(lanes.size, keys, solved - start[keys])
-    smoothed = smooth_change(
-        start, start + change, lanes, SMOOTH_SECONDS * fps, skel.lower_limits(), skel.upper_limits()
-    )
-    if RESOLVE_ITERATIONS <= 0:
-        return smoothed
-    return solve(skel, smoothed, goal, locked, weights, replace(cfg, max_iterations=RESOLVE_ITERATIONS))
+def shift_root(skel: Skeleton, values: NDArray[np.float64], offsets: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``values`` with the root's translation moved by ``offsets`` (``(n_frames, 3)``, world,
+    file units; the root's ``tx ty tz`` are world moves), only in the frames where it is not zero."""
+    out = values.copy()
+    moved = np.flatnonzero(np.any(offsets != 0.0, axis=1))
+    root = skel.bones[0]
+    for axis, token in enumerate(("tx", "ty", "tz")):
+        if moved.size and token in root.dofs:
+            out[moved, root.dof_start + root.dofs.index(token)] += offsets[moved, axis]
+    return out
+
+
+def solve_legs(
+    skel: Skeleton,
+    start: NDArray[np.float64],
+    points: tuple[str, ...],
+    feet: tuple[Foot, ...],
+    goal: FootTargets,
+    settings: IKSettings,
+    frames: NDArray[np.bool_] | None = None,
+) -> NDArray[np.float64]:
+    """``(n_frames, n_dofs)``: ``start`` with each leg solved onto its targets in every frame
+    where its foot has a weight (and ``frames`` is True, when given), each frame from its own pose
+    in ``start``; no other value changes."""
+    values = start.copy()
+    for foot in feet:
+        cols = list(foot.columns)
+        active = goal.weights[:, cols].max(axis=1) > 0.0
+        lanes = np.flatnonzero(active if frames is None else active & frames)
+        if lanes.size == 0:
+            continue
+        dofs = chain_dofs(skel, foot.start, [points[c] for c in cols])
+        targets = {points[c]: goal.targets[lanes, c] for c in cols}
+        knee = {skel.bones[foot.shin].name: KNEE_STIFFNESS} if foot.shin is not None else None
+        solved = solve_ik_lanes(skel, start[lanes], targets, start=foot.start, stiffness=knee, settings=settings).values
+        values[np.ix_(lanes, dofs)] = solved[:, dofs]
+    return values

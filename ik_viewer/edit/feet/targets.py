@@ -1,28 +1,50 @@
-"""The cleanup's targets: each foot moves rigidly, and its planted points onto their pins.
+"""The cleanup's targets: each span pinned at one point, the foot brought onto it and off it.
 
-For every span of every point (:mod:`ik_viewer.edit.contacts`) there is a *pin*, the
-one world position the point is held at. The points of one foot (points whose bones
-lie on one path, such as ankle, ball and toe) move together: in each frame the foot
-takes the rigid move that best fits its planted points to their pins
-(:func:`foot_moves`), and each planted point is then pulled the rest of the way onto
-its own pin by its weight (:func:`foot_targets`).
+For every span of every point (:mod:`ik_viewer.edit.contacts`) there is a *pin*, the one world
+position the point is held at: the median of its positions over the span, or, where another
+point of the same foot is already down, that point's pin plus the two points' median offset
+(:func:`consistent_pins`), so that a foot's pins keep its shape. Each point has a weight, 1 on
+its spans and falling to 0 over ``blend`` around them (:func:`fade_weights`, C²), and its goal
+moves from where the point is to the pin by that weight (:func:`pin_path`): a foot that lands
+moving slows onto its pin over ``blend`` instead of stopping dead on it, and lifts off the same
+way. The points of one foot (points whose bones lie on one path: ball and toe) move together
+(:func:`foot_moves`), and a toe is kept at its bone's length from its ball, so the targets are
+ones a leg can meet exactly (:func:`foot_targets`).
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.edit.contacts import Contacts
-from ik_viewer.edit.falloff import span_weights
+from ik_viewer.edit.falloff import falloff_weights
+from ik_viewer.model.humanoid import SIDES, find_humanoid
 from ik_viewer.model.skeleton import Skeleton
 
 
-def _groups(skel: Skeleton, points: tuple[str, ...]) -> list[list[int]]:
-    """Points grouped by foot: two points are on one foot when one's bone is an ancestor of the other's."""
+@dataclass(frozen=True)
+class Foot:
+    """The points of one foot and the leg that carries them.
+
+    Attributes:
+        columns: The points' columns in ``Contacts.points``.
+        start: The leg chain's first bone (the thigh where it is known, else the root's child
+            towards the points): the chain runs from it to the points.
+        thigh, shin: The leg's thigh and shin bones (indices), or None when the rig has no such
+            leg above the points (the knee is then not made stiffer).
+    """
+
+    columns: tuple[int, ...]
+    start: str
+    thigh: int | None
+    shin: int | None
+
+
+def feet_of(skel: Skeleton, points: tuple[str, ...]) -> tuple[Foot, ...]:
+    """The points grouped by foot (one point's bone an ancestor of another's), with their legs."""
     idx = [skel.index(p) for p in points]
     group = list(range(len(points)))
     for a in range(len(points)):
@@ -30,7 +52,24 @@ def _groups(skel: Skeleton, points: tuple[str, ...]) -> list[list[int]]:
             if idx[b] in skel.ancestors(idx[a]) or idx[a] in skel.ancestors(idx[b]):
                 old, new = group[a], group[b]
                 group = [new if g == old else g for g in group]
-    return [[r for r in range(len(points)) if group[r] == g] for g in sorted(set(group))]
+    h = find_humanoid(skel)
+    out = []
+    for g in sorted(set(group)):
+        cols = tuple(r for r in range(len(points)) if group[r] == g)
+        above = set.intersection(*(set(skel.ancestors(idx[r])) for r in cols))
+        thigh = shin = None
+        for side in SIDES:
+            t, s = h.roles.get(f"{side}_thigh"), h.roles.get(f"{side}_shin")
+            if t is not None and s is not None and t in above and skel.bones[s].parent == t:
+                thigh, shin = t, s
+        if thigh is None:  # the root's child on the way to the points
+            deepest = max(above, key=lambda i: skel.depths[i])
+            first = [i for i in skel.ancestors(deepest) if skel.bones[i].parent == 0]
+            start = first[0] if first else deepest
+        else:
+            start = thigh
+        out.append(Foot(cols, skel.bones[start].name, thigh, shin))
+    return tuple(out)
 
 
 @dataclass(frozen=True)
@@ -38,10 +77,11 @@ class FootTargets:
     """The cleanup's targets (see the module docstring).
 
     Attributes:
-        targets: ``(n_frames, k, 3)`` each point's target, file units.
-        weights: ``(n_frames, k)`` each point's span weight.
-        pins: ``(n_frames, k, 3)`` the pin of the span a frame belongs to (read
-            where ``weights > 0``), file units.
+        targets: ``(n_frames, k, 3)`` each point's target, file units (where its foot's weights
+            are all 0, where the solve starts).
+        weights: ``(n_frames, k)`` each point's weight: 1 on its spans, fading to 0 around them.
+        pins: ``(n_frames, k, 3)`` the pin of the span a frame belongs to (read where
+            ``weights > 0``), file units.
     """
 
     targets: NDArray[np.float64]
@@ -49,194 +89,157 @@ class FootTargets:
     pins: NDArray[np.float64]
 
 
-#: Regularisation of the foot's rigid fit, relative to the foot's size squared: the
-#: fit keeps the foot's original orientation about any axis the pins leave free.
-FIT_REGULARISATION = 0.01
-
-
 def foot_moves(
-    original: NDArray[np.float64], weights: NDArray[np.float64], pins: NDArray[np.float64], size2: float
+    base: NDArray[np.float64], weights: NDArray[np.float64], goals: NDArray[np.float64]
 ) -> NDArray[np.float64]:
-    """The foot's rigid move in each frame, applied to its points.
+    """``(m, g, 3)``: a foot's points (``base``, ``(m, g, 3)``) moved by the weighted mean of the moves
+    that take them to their ``goals`` (weights ``(m, g)``, only their ratios count; a frame needs
+    one above 0): the foot keeps its shape and its turn, and the move passes smoothly from one
+    planted point's to another's as their weights rise and fall."""
+    w = weights / np.maximum(weights.sum(axis=1), 1e-300)[:, None]
+    return base + np.einsum("mg,mgi->mi", w, goals - base)[:, None]
 
-    The move is the weighted fit of the foot's planted points to their pins
-    (weights ``w``, the span weights): the rotation ``R`` about their weighted
-    centre ``c`` that maximises ``tr(R·(Σ w d bᵀ + ε I))`` (Kabsch, with ``d`` and
-    ``b`` the points and pins about their centres ``c`` and ``c*``; ``ε =``
-    :data:`FIT_REGULARISATION` ``· size2`` keeps the original orientation about an
-    axis the pins leave free, so that the fit is unique and moves smoothly with
-    the weights, and is the identity for one planted point), then the shift
-    ``min(Σ w, 1)·(c* − c)``. A whole foot that slides, turns or rolls on the
-    floor thus keeps its shape: its points' targets never contradict one another.
 
-    Args:
-        original: ``(m, g, 3)`` the foot's points, original positions.
-        weights: ``(m, g)`` their span weights.
-        pins: ``(m, g, 3)`` their pins (read where the weight is not 0).
-        size2: The foot's size squared (``Σ |p − mean p|²`` of its points), file units².
+def fade_weights(n_frames: int, spans: tuple[tuple[int, int], ...], blend_frames: float) -> NDArray[np.float64]:
+    """``(n_frames,)``: 1 on the spans, falling to 0 over ``blend_frames`` on each side (C²,
+    ``smoother``); in a gap shorter than twice that the larger of the two fades."""
+    w = np.zeros(n_frames)
+    i = np.arange(n_frames, dtype=np.float64)
+    for first, last in spans:
+        distance = np.maximum(np.maximum(first - i, i - last), 0.0)
+        w = np.maximum(w, falloff_weights(distance, blend_frames, "smoother"))
+    return w
 
-    Returns:
-        ``(m, g, 3)`` the moved points.
+
+def pin_path(n_frames: int, spans: tuple[tuple[int, int], ...], pins: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(n_frames, 3)``: each span's pin on the span (``pins``: ``(n_spans, 3)``); before the first
+    span and after the last, the nearest pin; in a gap, from one pin to the next (C², ``smoother``)."""
+    out = np.zeros((n_frames, 3))
+    if not spans:
+        return out
+    for (first, last), pin in zip(spans, pins):
+        out[first : last + 1] = pin
+    out[: spans[0][0]] = pins[0]
+    out[spans[-1][1] + 1 :] = pins[-1]
+    for j in range(len(spans) - 1):
+        prev, nxt = spans[j][1], spans[j + 1][0]
+        gap = np.arange(prev + 1, nxt)
+        if gap.size:
+            s = 1.0 - falloff_weights((gap - prev) / (nxt - prev), 1.0, "smoother")
+            out[gap] = (1.0 - s)[:, None] * pins[j] + s[:, None] * pins[j + 1]
+    return out
+
+
+def consistent_pins(
+    contacts: Contacts, feet: tuple[Foot, ...], original: NDArray[np.float64], blend_frames: float
+) -> list[NDArray[np.float64]]:
+    """Each point's pins, ``(n_spans, 3)`` per point, in ``contacts.points`` order.
+
+    A span's pin is the median of its point's positions over the span, unless a span of another
+    point of the same foot began earlier and still holds at its start, or ended less than
+    ``blend_frames`` before it (the ball down when the toe lands, or just lifted): then the pin is
+    that span's pin plus the median of the point's original offset from that point over their
+    overlap (or over the frames between them), the one with the longest overlap; so the foot's
+    pins keep its shape and a leg can meet them all at once.
     """
-    total = weights.sum(axis=1)
-    norm = np.maximum(total, 1e-300)[:, None]
-    c = np.einsum("mg,mgi->mi", weights, original) / norm
-    c_pin = np.einsum("mg,mgi->mi", weights, pins) / norm
-    d = original - c[:, None]
-    b = pins - c_pin[:, None]
-    H = np.einsum("mg,mgi,mgj->mij", weights, d, b) + FIT_REGULARISATION * size2 * np.eye(3)
-    pairs = (total * total - (weights * weights).sum(axis=1)) / 2.0  # Σ_{i<j} w_i w_j
-    R = _scaled_rotation(_kabsch(H), np.minimum(pairs, 1.0))
-    shift = np.minimum(total, 1.0)[:, None] * (c_pin - c)
-    return (c + shift)[:, None] + d @ R.transpose(0, 2, 1)
-
-
-#: Most Newton iterations of the polar decomposition in :func:`_kabsch`.
-POLAR_ITERATIONS = 12
-
-
-def _kabsch(H: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``(m, 3, 3)``: the rotations ``R`` that maximise ``tr(R H)``.
-
-    ``R = Qᵀ`` for the polar decomposition ``H = Q P``, by Newton's iteration
-    ``X ← (ζX + (ζX)⁻ᵀ)/2`` with ``ζ = |det X|^(-1/3)`` (the inverse from the
-    cofactors, all frames at once: a batched SVD of many 3x3 matrices costs two to
-    three times more). A frame with ``det H <= 0`` or that has not converged, and
-    every frame of a call with only a few, takes the SVD (with Kabsch's reflection fix).
-    """
-    R = np.empty_like(H)
-    ok = np.linalg.det(H) > 0.0  # Newton's iteration keeps the sign of det X
-    if len(H) < 64:  # a few frames: the SVD costs less than the iteration's numpy calls
-        ok[:] = False
-    X = H[ok]
-    x = [[X[:, i, j] for j in range(3)] for i in range(3)]
-    for _ in range(POLAR_ITERATIONS):
-        cof = [
-            [x[(i + 1) % 3][(j + 1) % 3] * x[(i + 2) % 3][(j + 2) % 3]
-             - x[(i + 1) % 3][(j + 2) % 3] * x[(i + 2) % 3][(j + 1) % 3] for j in range(3)]
-            for i in range(3)
-        ]  # fmt: skip
-        det = x[0][0] * cof[0][0] + x[0][1] * cof[0][1] + x[0][2] * cof[0][2]
-        zeta = det ** (-1.0 / 3.0)
-        inv = 1.0 / (zeta * det)
-        new = [[0.5 * (zeta * x[i][j] + inv * cof[i][j]) for j in range(3)] for i in range(3)]
-        step = max(float(np.abs(new[i][j] - x[i][j]).max(initial=0.0)) for i in range(3) for j in range(3))
-        x = new
-        if step < 1e-15:
-            break
-    Q = np.stack([np.stack(row, axis=1) for row in x], axis=1)
-    R[ok] = Q.transpose(0, 2, 1)
-    err = np.abs(Q @ Q.transpose(0, 2, 1) - np.eye(3)).max(axis=(1, 2))
-    bad = ~ok
-    bad[ok] = ~(err < 1e-12)
-    if bad.any():
-        U, _, Vt = np.linalg.svd(H[bad])
-        V = Vt.transpose(0, 2, 1)
-        V[:, :, 2] *= np.sign(np.linalg.det(V @ U.transpose(0, 2, 1)))[:, None]
-        R[bad] = V @ U.transpose(0, 2, 1)
-    return R
-
-
-def _scaled_rotation(R: NDArray[np.float64], scale: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``(m, 3, 3)``: each rotation's angle times its ``scale`` (``(m,)``), about its own axis
-    (the rotations turn by less than half a turn)."""
-    w = np.stack([R[:, 2, 1] - R[:, 1, 2], R[:, 0, 2] - R[:, 2, 0], R[:, 1, 0] - R[:, 0, 1]], axis=1)
-    sin2 = np.sqrt((w * w).sum(axis=1))  # 2 sin(angle)
-    angle = np.arctan2(0.5 * sin2, 0.5 * (np.trace(R, axis1=1, axis2=2) - 1.0))
-    axis = w / np.maximum(sin2, 1e-300)[:, None]
-    a = scale * angle
-    K = np.zeros_like(R)
-    K[:, 0, 1], K[:, 0, 2], K[:, 1, 2] = -axis[:, 2], axis[:, 1], -axis[:, 0]
-    K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = axis[:, 2], -axis[:, 1], axis[:, 0]
-    return np.eye(3) + np.sin(a)[:, None, None] * K + (1.0 - np.cos(a))[:, None, None] * (K @ K)
-
-
-def _on_at(fade: tuple[int, NDArray[np.float64]], frame: int) -> bool:
-    """Whether a span's weight (``(lo, weights from frame lo)``) is above 0 at ``frame``."""
-    lo, w = fade
-    return 0 <= frame - lo < w.size and bool(w[frame - lo] > 0.0)
+    out = [np.zeros((len(contacts.spans[p]), 3)) for p in contacts.points]
+    for foot in feet:
+        order = sorted(
+            (a, b, r, j) for r in foot.columns for j, (a, b) in enumerate(contacts.spans[contacts.points[r]])
+        )
+        done: list[tuple[int, int, int, int]] = []
+        for a, b, r, j in order:
+            best = None
+            for _, b2, r2, j2 in done:
+                if r2 == r or a - b2 > blend_frames:
+                    continue
+                overlap = min(b, b2) - a + 1
+                if best is None or overlap > best[0]:
+                    best = (overlap, r2, j2, b2)
+            if best is None:
+                out[r][j] = np.median(original[a : b + 1, r], axis=0)
+            else:
+                overlap, r2, j2, b2 = best
+                frames = slice(a, a + overlap) if overlap > 0 else slice(b2, a + 1)
+                out[r][j] = out[r2][j2] + np.median(original[frames, r] - original[frames, r2], axis=0)
+            done.append((a, b, r, j))
+    return out
 
 
 def foot_targets(
-    skel: Skeleton, contacts: Contacts, original: NDArray[np.float64], blend_frames: float, up: str = "y"
+    skel: Skeleton,
+    contacts: Contacts,
+    feet: tuple[Foot, ...],
+    original: NDArray[np.float64],
+    base: NDArray[np.float64],
+    blend_frames: float,
 ) -> FootTargets:
-    """The cleanup's targets: each foot moves rigidly, and its planted points onto their pins.
+    """The cleanup's targets (the module docstring).
 
-    In each frame a foot's points take the foot's rigid move (:func:`foot_moves`,
-    fitted to the pins of its planted points), and each planted point is then
-    pulled the rest of the way onto its own pin by its weight ``w``:
-    ``target = M(p) + w·(pin − M(p))``. Where the pins agree with the foot's
-    shape (it slides and turns on the floor), every point meets its pin and the
-    targets are one rigid move; where they do not (a foot that rolls or flexes),
-    only the small rest is left to the solver, not a whole turn of the foot.
-
-    A span that starts while other spans of its foot hold is pinned where the
-    foot's move then puts its point; one that starts alone is pinned at its
-    point's mean position over the span.
+    A point's goal is ``p + w·(pin − p)`` (``p`` where the solve starts, ``w`` its weight, the pin
+    :func:`pin_path`'s). In each frame its foot takes the move ``M``, the weighted mean of its
+    points' moves to their goals (:func:`foot_moves`); a point's target is ``w·goal + (1 − w)·M(p)``,
+    and the whole foot's change is scaled by its largest weight ``W``: ``p + W·(target − p)``. So
+    a foot with no span near keeps its place (``W = 0``: the frame is not solved), a point that
+    lands or lifts while another of its foot holds changes nothing abruptly, and the toe stays at
+    its bone's length from the ball (:func:`_keep_lengths`).
 
     Args:
         skel: The skeleton.
         contacts: The spans.
-        original: ``(n_frames, k, 3)`` the points' original positions, file units.
-        blend_frames: Fade length on each side of a span, frames (fades of two spans
-            of one point stop halfway between them).
-        up: The up axis.
+        feet: :func:`feet_of` the contacts' points.
+        original: ``(n_frames, k, 3)`` the points' original positions, file units (the pins' source).
+        base: ``(n_frames, k, 3)`` the points where the solve starts (``original``, or moved with
+            the root's drop), file units.
+        blend_frames: Frames over which a foot is brought onto a pin before its span and off it after.
     """
     F, k = original.shape[0], len(contacts.points)
     weights = np.zeros((F, k))
     pins = np.zeros((F, k, 3))
-    targets = original.copy()
-    for group in _groups(skel, contacts.points):
-        spans = sorted(
-            (first, last, r, s) for r in group for s, (first, last) in enumerate(contacts.spans[contacts.points[r]])
-        )
-        col = {r: j for j, r in enumerate(group)}
-        foot = original[:, group]
-        size2 = float(((foot - foot.mean(axis=1, keepdims=True)) ** 2).sum(axis=2).mean()) if len(group) > 1 else 1.0
-        fades = []  # per span: (lo, the weights on frames lo..)
-        for first, last, r, s in spans:
-            own = contacts.spans[contacts.points[r]]
-            gap_before = first - own[s - 1][1] if s > 0 else math.inf
-            gap_after = own[s + 1][0] - last if s + 1 < len(own) else math.inf
-            before, after = min(blend_frames, gap_before / 2), min(blend_frames, gap_after / 2)
-            lo, hi = max(0, math.floor(first - before)), min(F, math.ceil(last + after) + 1)  # where w may be > 0
-            fades.append((lo, span_weights(hi - lo, first - lo, last - lo, before, after)))
-        # The spans (earlier in time order) whose weight is on at each span's first frame:
-        # a span's pin follows from theirs, so pins are found in waves, one foot_moves call each.
-        fade_lo = np.array([lo for lo, _ in fades], dtype=np.int64)
-        fade_hi = fade_lo + np.array([w.size for _, w in fades], dtype=np.int64)
-        firsts = [sp[0] for sp in spans]
-        near = [np.flatnonzero((fade_lo[:j] <= f) & (f < fade_hi[:j])).tolist() for j, f in enumerate(firsts)]
-        holds = [[i for i in near[j] if _on_at(fades[i], spans[j][0])] for j in range(len(spans))]
-        wave: list[int] = []
-        for j in range(len(spans)):
-            wave.append(1 + max((wave[i] for i in holds[j]), default=-1))
-        pin_of = np.zeros((len(spans), 3))
-        for k in range(max(wave, default=-1) + 1):
-            todo = [j for j in range(len(spans)) if wave[j] == k]
-            if k == 0:
-                for j in todo:
-                    first, last, r, _ = spans[j]
-                    pin_of[j] = original[first : last + 1, r].mean(axis=0)
-                continue
-            w_at, pin_at = np.zeros((len(todo), len(group))), np.zeros((len(todo), len(group), 3))
-            for m, j in enumerate(todo):
-                first = spans[j][0]
-                for i in holds[j]:
-                    w_at[m, col[spans[i][2]]] = fades[i][1][first - fades[i][0]]
-                    pin_at[m, col[spans[i][2]]] = pin_of[i]
-            at = [spans[j][0] for j in todo]
-            moved = foot_moves(foot[at], w_at, pin_at, size2)
-            for m, j in enumerate(todo):
-                pin_of[j] = moved[m, col[spans[j][2]]]
-        w_foot, pin_foot = np.zeros((F, len(group))), np.zeros((F, len(group), 3))
-        for j, (_, _, r, _) in enumerate(spans):
-            lo, w = fades[j]
-            on = lo + np.flatnonzero(w > 0.0)
-            w_foot[on, col[r]] = w[on - lo]
-            pin_foot[on, col[r]] = pin_of[j]
-        weights[:, group], pins[:, group] = w_foot, pin_foot
-        on = w_foot.sum(axis=1) > 0.0
-        moved = foot_moves(foot[on], w_foot[on], pin_foot[on], size2)
-        targets[np.ix_(on, group)] = moved + w_foot[on][..., None] * (pin_foot[on] - moved)
+    goals = base.copy()
+    span_pins = consistent_pins(contacts, feet, original, blend_frames)
+    for r, p in enumerate(contacts.points):
+        spans = contacts.spans[p]
+        if not spans:
+            continue
+        weights[:, r] = fade_weights(F, spans, blend_frames)
+        path = pin_path(F, spans, span_pins[r])
+        for first, last in spans:
+            pins[first : last + 1, r] = path[first : last + 1]
+        goals[:, r] += weights[:, r, None] * (path - base[:, r])
+    targets = base.copy()
+    for foot in feet:
+        cols = list(foot.columns)
+        W = weights[:, cols].max(axis=1)
+        on = W > 0.0
+        if not on.any():
+            continue
+        pts, w, goal = base[on][:, cols], weights[on][:, cols], goals[on][:, cols]
+        own = w[:, :, None]
+        blended = own * goal + (1.0 - own) * foot_moves(pts, w, goal)
+        scaled = pts + W[on][:, None, None] * (blended - pts)
+        targets[np.ix_(on, cols)] = _keep_lengths(skel, [contacts.points[c] for c in cols], scaled, w)
     return FootTargets(targets, weights, pins)
+
+
+def _keep_lengths(
+    skel: Skeleton, names: list[str], targets: NDArray[np.float64], weights: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """``targets`` (``(m, g, 3)``) of one foot's points with each point whose bone is the child of
+    another point's bone (the toe tip below the ball) kept at its bone's length from it: the one of
+    the two with the smaller weight is moved along the line between them. Targets a leg can meet
+    exactly, so no compromise between them is left to the solver."""
+    out = targets.copy()
+    idx = [skel.index(p) for p in names]
+    for j, bone in enumerate(idx):
+        parent = skel.bones[bone].parent
+        if parent not in idx:
+            continue
+        i = idx.index(parent)
+        length = skel.bones[bone].length
+        d = out[:, j] - out[:, i]
+        unit = d / np.maximum(np.linalg.norm(d, axis=1), 1e-300)[:, None]
+        child_moves = weights[:, j] <= weights[:, i]
+        out[:, j] = np.where(child_moves[:, None], out[:, i] + length * unit, out[:, j])
+        out[:, i] = np.where(child_moves[:, None], out[:, i], out[:, j] - length * unit)
+    return out
