@@ -21,13 +21,13 @@ from ik_viewer.errors import IKViewerError
 from ik_viewer.formats.bvh import ORDERS
 from ik_viewer.ik import METHODS, IKSettings
 
-from . import clean_feet, contacts, convert, edit, fk, render, solve, view
+from . import clean_feet, contacts, convert, edit, fk, render, retarget, solve, view
 from .common import Parser, UsageError, error, lock_argument, parse_size, show_warning
 from .fk import fk_json
 
 __all__ = ["SUBCOMMANDS", "UsageError", "build_parser", "fk_json", "main"]
 
-SUBCOMMANDS = ("view", "fk", "solve", "render", "convert", "contacts", "clean-feet", "edit")
+SUBCOMMANDS = ("view", "fk", "solve", "render", "convert", "contacts", "clean-feet", "retarget", "edit")
 SOLVER_DEFAULTS = IKSettings()  # shown in --help only; the defaults themselves are IKSettings'
 
 
@@ -201,6 +201,19 @@ def build_parser() -> argparse.ArgumentParser:
         help="never move the root (by default it drops only where a pin is out of reach)",
     )
     p.add_argument("--json", action="store_true", help="print one JSON line per motion")
+
+    p = command("retarget", retarget.run, help="put a motion on another character's skeleton, feet kept planted")
+    p.add_argument("source", nargs="+", metavar="SOURCE", help="SOURCE.asf SOURCE.amc, or SOURCE.bvh")
+    p.add_argument("--to", required=True, metavar="TARGET.bvh|TARGET.asf", help="the character's skeleton")
+    p.add_argument(
+        "--out", required=True, metavar="OUT.bvh|OUT.amc|OUT.glb", help="the target's motion (AMC for an ASF target)"
+    )
+    p.add_argument("--map", metavar="MAP.json", help='bone map {"map": {"<source bone>": "<target bone>"}}')
+    p.add_argument("--save-map", metavar="MAP.json", help="write the map used (the automatic one, or --map's)")
+    p.add_argument("--no-feet", action="store_true", help="do not pin the target's feet on the source's contacts")
+    p.add_argument("--hands", action="store_true", help="hold the hands on the source's hand paths, scaled")
+    p.add_argument("--fps", type=float, metavar="F", help="frames per second (default: a BVH's own, else 120)")
+    json_flag(p)
 
     p = command("edit", edit.run, help="key one frame with IK, faded over a window of frames")
     edit_files(p)

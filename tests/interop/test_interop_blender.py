@@ -13,6 +13,8 @@ holds to 1e-5 of the skeleton's size:
 * each pose bone's head in Blender sits where ik-viewer's FK puts the joint, for
   ik-viewer's ASF/AMC to BVH conversions (and where the source ASF bone starts)
   and for every shared BVH sample;
+* a motion that ik-viewer retargets onto a BVH rig, written with that rig's hierarchy, reads in
+  Blender with its joints where ik-viewer's retarget put them;
 * a BVH that Blender exports (6 channels on its disconnected bones, positions
   that repeat OFFSET at rest) reads back with the positions Blender had.
 """
@@ -33,7 +35,9 @@ from bvh_reference import parse
 from samples import BVH_FILES, bvh_sample, sample
 
 import ik_viewer
+from ik_viewer.edit.retarget import retarget
 from ik_viewer.formats.bvh import MOTIONBUILDER_NAMES, PositionRuleWarning, load_bvh, write_bvh
+from ik_viewer.formats.inputs import write_motion
 from ik_viewer.model.fk import bone_frames
 from ik_viewer.resources import default_motion_path, default_skeleton_path
 
@@ -52,6 +56,11 @@ CONVERSIONS = [
     (None, None, None, "ZYX"),
 ]
 EXPORTED = ["bvh_example.bvh", "cmu_12_01_walk.bvh", "conversion 1"]  # files that Blender exports again
+# (ASF, AMC, target BVH) retargeted by ik-viewer, written as BVH with the target's hierarchy.
+RETARGETS = [
+    ("cmu_07/07-walk.asf", "cmu_07/07_05-walk.amc", "bvh_example.bvh"),
+    ("cmu_07/07-walk.asf", "cmu_07/07_05-walk.amc", "bvh_test2.bvh"),
+]
 
 
 def blender_python() -> str | None:
@@ -117,6 +126,11 @@ def blender(tmp_path_factory: pytest.TempPathFactory) -> dict[str, object]:
         write_bvh(files[f"conversion {k}"], skel, motion, order=order, names=names)
     for name in BVH_FILES:
         files[name] = bvh_sample(name)
+    for k, (asf, amc, target) in enumerate(RETARGETS):
+        skel = ik_viewer.load_asf(sample(asf))
+        out, _ = retarget(skel, ik_viewer.load_amc(sample(amc), skel), load_bvh(bvh_sample(target))[0])
+        files[f"retarget {k}"] = folder / f"retarget{k}.bvh"
+        write_motion(files[f"retarget {k}"], load_bvh(bvh_sample(target))[0], out)
     jobs = []
     for key, path in files.items():
         n_frames = parse(path.read_text().replace("\r", "\n"))[1].shape[0]
@@ -142,6 +156,20 @@ def test_blender_places_converted_joints_where_ik_viewer_and_the_asf_do(blender,
     starts = bone_frames(source, source_motion.values[np.array(frames) - 1]).start_world
     want = {rename.get(b.name, b.name): starts[:, b.index] for b in source.bones}
     assert_same_heads(result, want, frames, f"{key}, the source ASF/AMC")
+
+
+@pytest.mark.parametrize("k", range(len(RETARGETS)))
+def test_blender_places_retargeted_joints_where_ik_viewer_does(blender, k):
+    key = f"retarget {k}"
+    path, frames, result = blender["files"][key], blender["jobs"][key]["frames"], blender["results"][key]
+    skel, motion = load_bvh(path)
+    assert result["range"] == [1, len(motion)]
+    assert_same_heads(result, joint_positions(skel, motion, frames), frames, f"{key} read by ik-viewer")
+    asf, amc, target = RETARGETS[k]
+    source = ik_viewer.load_asf(sample(asf))
+    target_skel = load_bvh(bvh_sample(target))[0]
+    ours, _ = retarget(source, ik_viewer.load_amc(sample(amc), source), target_skel)
+    assert_same_heads(result, joint_positions(target_skel, ours, frames), frames, f"{key}, the retarget in memory")
 
 
 @pytest.mark.parametrize("name", BVH_FILES)

@@ -1,0 +1,98 @@
+"""``ik-viewer retarget``: the files it writes, its map file, and one clear error for each bad input."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from samples import bvh_sample, sample
+
+from ik_viewer import load_amc, load_asf, load_bvh
+from ik_viewer.cli import main
+from ik_viewer.edit.retarget import BoneMap, retarget
+
+
+def run(capsys, *argv: str) -> tuple[int, str, str]:
+    code = main(list(argv))
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+def walk() -> list[str]:
+    return [str(sample("cmu_07/07-walk.asf")), str(sample("cmu_07/07_05-walk.amc"))]
+
+
+def test_retarget_writes_the_targets_file_and_its_map(capsys, tmp_path):
+    target = bvh_sample("bvh_example.bvh")
+    out, saved = tmp_path / "out.bvh", tmp_path / "map.json"
+    code, text, err = run(
+        capsys, "retarget", *walk(), "--to", str(target), "--out", str(out), "--save-map", str(saved), "--json"
+    )
+    assert code == 0, err
+    report = json.loads(text)
+    assert report["frames"] == 60 and report["mapped"]["lhumerus"] == "LeftArm"
+    assert report["slide_target_mm"] <= 0.5 * report["slide_source_mm"]
+    skel, motion = load_bvh(out)
+    source_skel, source_motion = load_bvh(target)
+    # the target file's hierarchy, names, OFFSETs and channel orders, every frame
+    assert [b.name for b in skel.bones] == [b.name for b in source_skel.bones]
+    assert [b.dofs for b in skel.bones] == [b.dofs for b in source_skel.bones]
+    np.testing.assert_allclose([b.length for b in skel.bones], [b.length for b in source_skel.bones], atol=1e-5)
+    assert len(motion) == 60
+    # the saved map gives the same motion again
+    asf = load_asf(walk()[0])
+    again, _ = retarget(asf, load_amc(walk()[1], asf), source_skel, BoneMap.load(saved))
+    np.testing.assert_allclose(again.values, motion.values, atol=1e-4)
+
+
+def test_an_asf_target_gets_an_amc(capsys, tmp_path):
+    out = tmp_path / "out.amc"
+    target = sample("cmu_11/11.asf")
+    code, _, err = run(
+        capsys, "retarget", str(bvh_sample("cmu_12_01_walk.bvh")), "--to", str(target), "--out", str(out)
+    )
+    assert code == 0, err
+    skel = load_asf(target)
+    assert len(load_amc(out, skel)) == 524
+
+
+@pytest.mark.parametrize(
+    ("case", "message"),
+    [
+        ("unknown bone", "do not exist"),
+        ("no legs", "no legs"),
+        ("no frames", "no frames"),
+        ("output is input", "refusing to overwrite an input"),
+        ("amc for a bvh target", "saved as .bvh"),
+        ("broken map", "bone map"),
+    ],
+)
+def test_bad_input_is_one_line_status_2_and_nothing_written(capsys, tmp_path, case, message):
+    out = tmp_path / "out.bvh"
+    target = str(bvh_sample("bvh_example.bvh"))
+    src = walk()
+    extra: list[str] = []
+    if case == "unknown bone":
+        (tmp_path / "m.json").write_text('{"map": {"nosuch": "Hips"}}')
+        extra = ["--map", str(tmp_path / "m.json")]
+    elif case == "broken map":
+        (tmp_path / "m.json").write_text('{"map": [')
+        extra = ["--map", str(tmp_path / "m.json")]
+    elif case == "no legs":
+        target = str(bvh_sample("full_precision_frame_time.bvh"))
+    elif case == "no frames":
+        empty = tmp_path / "empty.bvh"
+        text = bvh_sample("bvh_example.bvh").read_text()
+        head = text[: text.index("MOTION")]
+        empty.write_text(head + "MOTION\nFrames: 0\nFrame Time: 0.0333333\n")
+        src = [str(empty)]
+    elif case == "output is input":
+        out = bvh_sample("bvh_example.bvh")
+    elif case == "amc for a bvh target":
+        out = tmp_path / "out.amc"
+    before = sorted(p.name for p in tmp_path.iterdir())
+    code, _, err = run(capsys, "retarget", *src, "--to", target, "--out", str(out), *extra)
+    assert code == 2 and err.count("\n") == 1 and err.startswith("error: ") and message in err, err
+    assert "Traceback" not in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
