@@ -148,3 +148,25 @@ def test_bad_inputs_are_one_clear_error():
     tgt = load_bvh(bvh_sample("bvh_example.bvh"))[0]
     with pytest.raises(IKViewerError, match="no frames"):
         retarget(src, Motion(np.zeros((0, src.n_dofs)), np.zeros(0, dtype=np.int64)), tgt)
+
+
+def test_onto_a_mixamo_rig_and_the_hands_held(tmp_path):
+    from samples import MIXAMO_NAMES
+
+    path = tmp_path / "mixamo.bvh"
+    path.write_text(humanoid_bvh(MIXAMO_NAMES, "mixamorig:", 0.01))
+    rig = load_bvh(path)[0]
+    src, sm = source("walk")
+    assert auto_map(src, rig).as_dict()["lhumerus"] == "mixamorig:LeftArm"
+    plain, _ = retarget(src, sm, rig)
+    assert max(role_angles(src, sm, rig, plain, ARMS).values()) <= 3.0
+    assert max(role_angles(src, sm, rig, plain, LEGS).values()) <= 6.0
+    out, report = retarget(src, sm, rig, hands=True)  # the arms then bend to put the hands there
+    # the hands: the source's hand paths about its root, scaled, in the rig's centimetres
+    hs, ht = find_humanoid(src), find_humanoid(rig)
+    fs, ft = bone_frames(src, sm.values), bone_frames(rig, out.values)
+    for side in ("left", "right"):
+        s, t = hs.roles[f"{side}_hand"], ht.roles[f"{side}_hand"]
+        want = (fs.end_world[:, s] - fs.start_world[:, 0]) * metres_per_unit_of(src) * report.scale
+        got = (ft.end_world[:, t] - ft.start_world[:, 0]) * metres_per_unit_of(rig)
+        assert np.percentile(np.linalg.norm(got - want, axis=1), 95) < 0.01  # metres
