@@ -130,6 +130,7 @@ REQUIRED = {  # each subcommand's required arguments, so that only the unknown o
     "contacts": ["a.asf"],
     "clean-feet": ["a.asf", "b.amc"],
     "edit": ["a.asf", "--frame", "1", "--target", "x", "0", "0", "0", "--out", "c.amc"],
+    "retarget": ["a.bvh", "--to", "b.bvh", "--out", "c.bvh"],
 }
 
 
