@@ -55,10 +55,11 @@ def build_parser() -> argparse.ArgumentParser:
             p.add_argument("motion", nargs="?", metavar="MOTION.amc")
 
     def edit_files(p: argparse.ArgumentParser, several: bool = False) -> None:
-        p.add_argument("skeleton", metavar="SKELETON.asf|FILE.bvh")
         if several:
-            p.add_argument("motions", nargs="*", metavar="MOTION.amc|FILE.bvh")
+            p.add_argument("skeleton", metavar="SKELETON.asf|FILE.bvh|FOLDER")
+            p.add_argument("motions", nargs="*", metavar="MOTION.amc|FILE.bvh|FOLDER")
         else:
+            p.add_argument("skeleton", metavar="SKELETON.asf|FILE.bvh")
             p.add_argument("motion", nargs="?", metavar="MOTION.amc")
 
     def per_bone(
@@ -72,6 +73,22 @@ def build_parser() -> argparse.ArgumentParser:
 
     def json_flag(p: argparse.ArgumentParser) -> None:
         p.add_argument("--json", action="store_true", help="print one JSON object")
+
+    def batch_options(p: argparse.ArgumentParser, outputs: str = "the outputs") -> None:
+        """The batch runner's options (``cli.batch.run_batch``): many files and folders into ``--out-dir``."""
+        g = p.add_argument_group("many files (cli.batch)")
+        g.add_argument("--out-dir", metavar="DIR", help=f"folder for {outputs}, mirroring the inputs' folders")
+        g.add_argument(
+            "--glob",
+            action="append",
+            metavar="PATTERN",
+            help="file names to take from input folders, any case; repeat for several (default: *.amc and *.bvh)",
+        )
+        g.add_argument("--jobs", type=int, default=1, metavar="N", help="local processes (1; at most the CPUs)")
+        g.add_argument(
+            "--scheduler", metavar="tcp://HOST:PORT", help="run on this Dask cluster (pip install 'ik-viewer[cluster]')"
+        )
+        g.add_argument("--force", action="store_true", help="redo files whose outputs are up to date")
 
     def detection(p: argparse.ArgumentParser) -> None:
         p.add_argument("--points", metavar="BONE,...", help="foot bones whose end points are tracked")
@@ -154,9 +171,13 @@ def build_parser() -> argparse.ArgumentParser:
         description="Convert ASF/AMC to BVH, BVH to BVH (another rotation order or names) or BVH to ASF/AMC. "
         "FK of the result equals FK of the input to rounding.",
     )
-    p.add_argument("input", metavar="IN.asf|IN.bvh")
-    p.add_argument("motion", nargs="?", metavar="IN.amc", help="the motion of an ASF skeleton")
-    p.add_argument("--out", required=True, metavar="OUT.bvh|OUT.asf")
+    p.add_argument(
+        "inputs",
+        nargs="+",
+        metavar="IN.asf [IN.amc] | IN.bvh | FOLDER",
+        help="an ASF and its AMC, or a BVH file; with --out-dir, any number of files and folders",
+    )
+    p.add_argument("--out", metavar="OUT.bvh|OUT.asf")
     p.add_argument("--amc", metavar="OUT.amc", help="with --out OUT.asf: where the motion goes")
     p.add_argument("--fps", type=float, help="BVH frames per second (default: the BVH's own Frame Time, else 120)")
     p.add_argument(
@@ -168,6 +189,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--names", choices=("asf", "motionbuilder"), default="asf", help="BVH joint names (default: as written)"
     )
+    batch_options(p, "the converted files")
+    p.add_argument(
+        "--to",
+        choices=("bvh", "asf"),
+        help="with --out-dir: the format of each output, bvh or asf (an .asf and its .amc; from BVH input)",
+    )
+    json_flag(p)
 
     p = command("contacts", contacts.run, help="print the planted spans of each foot point")
     edit_files(p)
@@ -177,21 +205,21 @@ def build_parser() -> argparse.ArgumentParser:
     p = command("clean-feet", clean_feet.run, help="pin planted feet that slide (foot-skate cleanup)")
     edit_files(p, several=True)
     p.add_argument("--out", metavar="OUT.amc|OUT.bvh", help="the cleaned motion (one motion), AMC or BVH by extension")
-    p.add_argument("--out-dir", metavar="DIR", help="folder for the cleaned motions (several)")
-    p.add_argument("--jobs", type=int, default=1, metavar="N", help="processes for several motions (1)")
+    batch_options(p, "the cleaned motions")
     detection(p)
     p.add_argument("--blend", type=float, default=0.1, metavar="SECONDS", help="fade around each span (0.1)")
     p.add_argument("--no-root", action="store_true", help="keep the root translation")
     p.add_argument("--json", action="store_true", help="print one JSON line per motion")
 
     p = command("edit", edit.run, help="key one frame with IK, faded over a window of frames")
-    edit_files(p)
+    edit_files(p, several=True)
     p.add_argument("--frame", type=int, required=True, metavar="N", help="frame number as written")
     per_bone(p, "--target", "XYZ", "file units", required=True)
     p.add_argument("--start", metavar="BONE", help="last movable bone (default: root)")
     lock(p)
     p.add_argument("--window", nargs=2, type=int, default=[30, 30], metavar=("BEFORE", "AFTER"), help="frames (30 30)")
-    p.add_argument("--out", required=True, metavar="OUT.amc|OUT.bvh")
+    p.add_argument("--out", metavar="OUT.amc|OUT.bvh")
+    batch_options(p, "the edited motions")
     json_flag(p)
     return parser
 

@@ -5,6 +5,7 @@
     ik-viewer convert IN.asf IN.amc --out OUT.bvh [--fps F] [--order ZYX] [--names asf|motionbuilder]
     ik-viewer convert IN.bvh --out OUT.bvh [--order ...]
     ik-viewer convert IN.bvh --out OUT.asf --amc OUT.amc
+    ik-viewer convert FILES_OR_FOLDERS... --out-dir DIR [--to bvh|asf] [--jobs N | --scheduler tcp://HOST:PORT]
 
 The conversions themselves are :mod:`ik_viewer.formats.bvh`'s; this module only turns
 the command line into those calls. Every user error is an
@@ -16,6 +17,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -24,9 +26,60 @@ from ik_viewer.formats.bvh import frame_time_of, to_acclaim, write_asf
 from ik_viewer.formats.inputs import check_outputs, load_inputs, write_acclaim, write_motion
 from ik_viewer.model.skeleton import Motion, Pose
 
+from .batch import Batch, Task, run_batch
+from .common import print_json
+
+SETTINGS = ("fps", "order", "names")
+"""The options that shape a conversion's output (the batch manifest records them)."""
+
 
 def run(args: argparse.Namespace) -> int:
-    """Run ``ik-viewer convert``; returns the exit status.
+    """Run ``ik-viewer convert``: one file with ``--out``, or many (files, folders) with ``--out-dir``."""
+    if args.out_dir:
+        if args.amc:
+            raise IKViewerError("--amc is for one file; with --out-dir --to asf, each .amc is named after its input")
+        to = args.to or "bvh"
+        settings = {**{k: getattr(args, k) for k in SETTINGS}, "to": to}
+        batch = Batch("convert", convert_task, settings, _summary, outputs=_OUTPUTS[to])
+        return run_batch(args, batch, args.inputs)
+    if len(args.inputs) > 2:
+        raise IKViewerError("several inputs need --out-dir DIR (and no --out)")
+    if not args.out:
+        raise IKViewerError("--out OUT.bvh|OUT.asf is needed (or --out-dir DIR for many files)")
+    if args.to:
+        raise IKViewerError("--to goes with --out-dir; with --out the extension says the format")
+    args.input, args.motion = args.inputs[0], (args.inputs[1] if len(args.inputs) == 2 else None)
+    written, frames = convert(args)
+    if args.json:
+        print_json({"input": args.motion or args.input, "frames": frames, "written": [str(p) for p in written]})
+    print("wrote " + ", ".join(str(p.resolve()) for p in written), file=sys.stderr)
+    return 0
+
+
+_OUTPUTS = {
+    "bvh": lambda p: (p.with_suffix(".bvh"),),
+    "asf": lambda p: (p.with_suffix(".asf"), p.with_suffix(".amc")),
+}
+"""``--to``: the files written for an input mirrored to ``DIR/REL``."""
+
+
+def convert_task(task: Task) -> dict[str, Any]:
+    """One file of a batch: :func:`convert` with the batch's settings; the manifest's report."""
+    s = task.settings
+    out, amc = task.outputs[0], (task.outputs[1] if len(task.outputs) > 1 else None)
+    args = argparse.Namespace(**{k: s[k] for k in SETTINGS}, input=task.skeleton or task.motion, out=out, amc=amc)
+    args.motion = task.motion if task.skeleton else None
+    written, frames = convert(args)
+    return {"input": task.motion, "frames": frames, "written": [str(p) for p in written]}
+
+
+def _summary(report: dict[str, Any]) -> str:
+    return f"{report['input']}: {report['frames']} frames; wrote {', '.join(report['written'])}"
+
+
+def convert(args: argparse.Namespace) -> tuple[list[Path], int]:
+    """Convert ``args.input`` (and ``args.motion``) to ``args.out`` (and ``args.amc``); the files written
+    and the motion's frames (a pose: 1).
 
     Every option and output name is checked before anything is written: no
     output may be an input (or the other output), ``--fps`` must give a finite
@@ -74,5 +127,4 @@ def run(args: argparse.Namespace) -> int:
             print("note: no --amc given, so the motion was not written", file=sys.stderr)
     else:
         raise IKViewerError(f"{args.out}: expected an output file ending in .bvh or .asf")
-    print("wrote " + ", ".join(str(p.resolve()) for p in written), file=sys.stderr)
-    return 0
+    return written, len(motion) if isinstance(motion, Motion) else 1

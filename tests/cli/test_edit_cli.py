@@ -43,9 +43,10 @@ def test_clean_feet_json_and_output(capsys, tmp_path):
 
 def test_clean_feet_many_files_one_line_each_with_a_pool(capsys, tmp_path):
     code, out, _ = run(capsys, "clean-feet", ASF, SKATE, WALK, "--out-dir", str(tmp_path), "--jobs", "2", "--json")
-    lines = [json.loads(line) for line in out.splitlines()]
-    assert code == 0 and [line["motion"] for line in lines] == [SKATE, WALK]
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["humanoid_skate.amc", "humanoid_walk.amc"]
+    lines = [json.loads(line) for line in out.splitlines()]  # the manifest's lines, in the order files finish
+    assert code == 0 and sorted(line["input"] for line in lines) == [SKATE, WALK]
+    assert {line["status"] for line in lines} == {"done"} and lines[0]["report"]["motion"] == lines[0]["input"]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["humanoid_skate.amc", "humanoid_walk.amc", "manifest.jsonl"]
 
 
 def test_edit_meets_the_target_and_changes_nothing_outside_the_window(capsys, tmp_path):

@@ -11,6 +11,7 @@ import subprocess
 import sys
 import time
 import tracemalloc
+from concurrent.futures import Future
 from pathlib import Path
 
 import numpy as np
@@ -18,7 +19,7 @@ import pytest
 from samples import bvh_sample, bvh_text, humanoid
 
 from ik_viewer import load_amc, load_asf
-from ik_viewer.cli import clean_feet as clean_feet_cli
+from ik_viewer.cli import batch as batch_cli
 from ik_viewer.cli import main
 from ik_viewer.errors import IKViewerError, ParseError
 from ik_viewer.formats import _files, amc
@@ -359,8 +360,8 @@ def test_a_fifo_among_several_motions_fails_alone_in_the_pool(capsys, tmp_path):
     out = tmp_path / "out"
     r = _cli("clean-feet", ASF, str(fifo), WALK, "--out-dir", str(out), "--jobs", "2", timeout=300)
     errors = [line for line in r.stderr.splitlines() if line.startswith("error: ")]
-    assert r.returncode == 2 and len(errors) == 1 and "a FIFO" in errors[0] and "Traceback" not in r.stderr
-    assert sorted(p.name for p in out.iterdir()) == [Path(WALK).name]
+    assert r.returncode == 1 and len(errors) == 1 and "a FIFO" in errors[0] and "Traceback" not in r.stderr
+    assert sorted(p.name for p in out.iterdir()) == [Path(WALK).name, "manifest.jsonl"]
 
 
 # --- workers -------------------------------------------------------------------------------
@@ -369,36 +370,35 @@ def test_a_fifo_among_several_motions_fails_alone_in_the_pool(capsys, tmp_path):
 def test_jobs_are_capped_at_files_and_cpus(capsys, tmp_path, monkeypatch):
     asked: list[int] = []
 
-    class Pool:
-        def __init__(self, max_workers: int) -> None:
+    class Pool:  # runs each file at once, here
+        def __init__(self, max_workers: int, initializer: object = None) -> None:
             asked.append(max_workers)
 
-        def __enter__(self) -> Pool:
-            return self
+        def submit(self, fn, *args):
+            f: Future = Future()
+            f.set_result(fn(*args))
+            return f
 
-        def __exit__(self, *exc: object) -> None:
+        def shutdown(self, wait: bool = True, cancel_futures: bool = False) -> None:
             return None
 
-        def map(self, fn, jobs):
-            return [fn(j) for j in jobs]
-
-    monkeypatch.setattr(clean_feet_cli, "ProcessPoolExecutor", Pool)
-    monkeypatch.setattr(clean_feet_cli.os, "sched_getaffinity", lambda pid: {0, 1, 2}, raising=False)
+    monkeypatch.setattr(batch_cli, "ProcessPoolExecutor", Pool)
+    monkeypatch.setattr(batch_cli.os, "sched_getaffinity", lambda pid: {0, 1, 2}, raising=False)
     a, b = tmp_path / "a.amc", tmp_path / "b.amc"
     for p in (a, b):
         p.write_bytes(Path(WALK).read_bytes())
     code, _, _ = run(capsys, "clean-feet", ASF, str(a), str(b), "--out-dir", str(tmp_path / "o"), "--jobs", "10000")
     assert code == 0 and asked == [2]
-    assert clean_feet_cli.worker_count(256, 10) == 3 and clean_feet_cli.worker_count(2, 10) == 2
+    assert batch_cli.worker_count(256, 10) == 3 and batch_cli.worker_count(2, 10) == 2
 
 
 def test_a_pool_that_cannot_start_is_one_error(capsys, tmp_path, monkeypatch):
     class Pool:
-        def __init__(self, max_workers: int) -> None:
+        def __init__(self, max_workers: int, initializer: object = None) -> None:
             raise OSError(errno.EAGAIN, "Resource temporarily unavailable")
 
-    monkeypatch.setattr(clean_feet_cli, "ProcessPoolExecutor", Pool)
-    monkeypatch.setattr(clean_feet_cli.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
+    monkeypatch.setattr(batch_cli, "ProcessPoolExecutor", Pool)
+    monkeypatch.setattr(batch_cli.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
     a, b = tmp_path / "a.amc", tmp_path / "b.amc"
     for p in (a, b):
         p.write_bytes(Path(WALK).read_bytes())
