@@ -852,26 +852,27 @@ def run_batch(args: argparse.Namespace, batch: Batch, inputs: Sequence[str]) -> 
             else:
                 assert workers is not None
                 run_pool(batch.job, todo, workers, record)
-        except KeyboardInterrupt:
+        except (KeyboardInterrupt, IKViewerError) as e:
             _remove_leftovers(finished)
             progress.close()
-            done = {o for o in finished}
+            done = set(finished)
             left = [t.motion for t in todo if t.out not in done]
             manifest.write(
                 {
                     "stopped": _now(),
-                    "why": "interrupted (Ctrl-C)",
+                    "why": str(e) if isinstance(e, IKViewerError) else "interrupted (Ctrl-C)",
                     "done": progress.done,
                     "failed": progress.failed,
                     "skipped": progress.skipped,
                     "not_finished": left,
                 }
             )
-            print(
-                f"{batch.command}: stopped; {progress.done} done, {len(left)} not finished "
-                f"(a run again goes on from there); manifest {manifest.path}",
-                file=sys.stderr,
-            )
+            if isinstance(e, KeyboardInterrupt):
+                print(
+                    f"{batch.command}: stopped; {progress.done} done, {len(left)} not finished "
+                    f"(a run again goes on from there); manifest {manifest.path}",
+                    file=sys.stderr,
+                )
             raise
         _remove_leftovers(finished)
         progress.close()
