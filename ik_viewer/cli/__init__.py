@@ -4,7 +4,8 @@ Each command is a module with one ``run(args) -> int``: :mod:`~ik_viewer.cli.vie
 (the default), :mod:`~ik_viewer.cli.fk`, :mod:`~ik_viewer.cli.solve`,
 :mod:`~ik_viewer.cli.render`, :mod:`~ik_viewer.cli.convert`, and the motion edits
 :mod:`~ik_viewer.cli.contacts`, :mod:`~ik_viewer.cli.clean_feet` and
-:mod:`~ik_viewer.cli.edit`; what they share is :mod:`~ik_viewer.cli.common`. Every
+:mod:`~ik_viewer.cli.edit`; what they share is :mod:`~ik_viewer.cli.common`, and the
+commands that write motions run many files with ``--out-dir`` through :mod:`~ik_viewer.cli.batch`. Every
 error a user can cause is an :class:`~ik_viewer.errors.IKViewerError`, printed as
 one line, ``error: FILE:LINE: message`` for a bad file, to stderr, with exit
 status 2 (:func:`~ik_viewer.cli.common.error`).

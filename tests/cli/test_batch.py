@@ -341,3 +341,16 @@ def test_no_scheduler_at_the_address_is_one_error_line(capsys, tmp_path, monkeyp
     code, _, err = run(capsys, "clean-feet", db, "--out-dir", tmp_path / "o", "--scheduler", "tcp://127.0.0.1:9")
     errors = [line for line in err.splitlines() if line.startswith("error: ")]
     assert code == 2 and errors == [errors[0]] and "cannot reach the Dask scheduler at tcp://127.0.0.1:9" in errors[0]
+
+
+def test_the_command_line_imports_dask_only_for_a_scheduler(tmp_path):
+    db = database(tmp_path)
+    code = (
+        "import sys; from ik_viewer.cli import main; "
+        f"status = main(['clean-feet', {str(db / 'bvh')!r}, '--out-dir', {str(tmp_path / 'o')!r}]); "
+        "assert status == 0 and 'distributed' not in sys.modules and 'dask' not in sys.modules, sorted(sys.modules)"
+    )
+    r = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(REPO)}
+    )
+    assert r.returncode == 0, r.stderr
