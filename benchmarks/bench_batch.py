@@ -149,7 +149,7 @@ def hms(seconds: float) -> str:
 def main_bench() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--files", type=int, default=100, help="motion files in the tiled folder (100)")
-    parser.add_argument("--repeats", type=int, default=3, help="runs of each configuration; medians (3)")
+    parser.add_argument("--repeats", type=int, default=3, help="rounds, each running every configuration (3)")
     parser.add_argument("--quick", action="store_true", help="20 files, one repeat")
     args = parser.parse_args()
     if args.quick:
@@ -159,24 +159,34 @@ def main_bench() -> None:
         root = Path(tmp)
         db, frames = tiled_database(root, args.files)
         print(f"folder: {args.files} files tiled from the shared clips, {frames} frames; {cpus} CPUs here")
-        print(f"each configuration: median of {args.repeats} runs (--force), seconds; rate: frames/s per core\n")
+        print(
+            f"each configuration: median of {args.repeats} rounds (--force), seconds; rate: frames/s per core\n",
+            flush=True,
+        )
         cluster = start_cluster()
         try:
             for command in COMMANDS:
                 out = root / f"out-{command.name}"
                 base = [command.name, str(db), "--out-dir", str(out), *command.argv]
-                rows: list[tuple[str, float, int]] = []
-                loop = timed(partial(loop_baseline, command, db, root / "loop"), args.repeats)
-                rows.append(("job in a loop here (baseline)", loop, 1))
-                for jobs in (1, 2):
-                    t = timed(partial(quiet_main, [*base, "--jobs", str(jobs), "--force"]), args.repeats)
-                    rows.append((f"local pool, --jobs {jobs}", t, min(jobs, cpus)))
-                resume = timed(partial(quiet_main, [*base, "--jobs", "2"]), args.repeats)
+                configs: list[tuple[str, Callable[[], object], int]] = [
+                    ("job in a loop here (baseline)", partial(loop_baseline, command, db, root / "loop"), 1),
+                    ("local pool, --jobs 1", partial(quiet_main, [*base, "--jobs", "1", "--force"]), 1),
+                    ("local pool, --jobs 2", partial(quiet_main, [*base, "--jobs", "2", "--force"]), min(2, cpus)),
+                    ("run again, every file skipped", partial(quiet_main, [*base, "--jobs", "2"]), 1),
+                ]
                 if cluster is not None:
                     address = cluster.scheduler_address
-                    t = timed(partial(quiet_main, [*base, "--scheduler", address, "--force"]), args.repeats)
-                    rows.append(("Dask, 2 workers on 127.0.0.1", t, 2))
-                print(f"{command.name}:")
+                    dask = partial(quiet_main, [*base, "--scheduler", address, "--force"])
+                    configs.append(("Dask, 2 workers on 127.0.0.1", dask, 2))
+                times: dict[str, list[float]] = {label: [] for label, _, _ in configs}
+                for _ in range(args.repeats):  # each round runs every configuration back to back (a shared machine)
+                    for label, fn, _ in configs:
+                        times[label].append(timed(fn, 1))
+                medians = {label: statistics.median(t) for label, t in times.items()}
+                loop = medians[configs[0][0]]
+                resume = medians.pop("run again, every file skipped")
+                rows = [(label, medians[label], cores) for label, _, cores in configs if label in medians]
+                print(f"{command.name}:", flush=True)
                 for label, seconds, cores in rows:
                     rate = frames / seconds / cores
                     print(
@@ -185,7 +195,7 @@ def main_bench() -> None:
                     )
                 if cluster is None:
                     print("  Dask, 2 workers: not run (pip install -e '.[cluster]')")
-                first = rows[2][1]
+                first = medians["local pool, --jobs 2"]
                 print(
                     f"  run again, every file skipped    {resume:8.2f} s  {resume / first:5.3f}x the --jobs 2 run "
                     "(target < 0.5x)"
@@ -198,7 +208,8 @@ def main_bench() -> None:
                 print(f"    2 cores  {hms(DATABASE_FRAMES / two):>9s}  (local pool, --jobs 2: {two:,.0f} frames/s)")
                 print(
                     f"    64 cores {hms(DATABASE_FRAMES / (64 * per_core)):>9s}  "
-                    f"({rows[-1][0]}: {per_core:,.0f} frames/s per core, times 64; assumes linear scaling)\n"
+                    f"({rows[-1][0]}: {per_core:,.0f} frames/s per core, times 64; assumes linear scaling)\n",
+                    flush=True,
                 )
         finally:
             if cluster is not None:

@@ -56,8 +56,6 @@ from typing import Any, TextIO
 
 from ik_viewer.errors import IKViewerError
 
-from .common import print_json
-
 MANIFEST = "manifest.jsonl"
 """The manifest's name in ``--out-dir``."""
 
@@ -399,17 +397,20 @@ class Manifest:
         except OSError as e:
             raise IKViewerError(f"cannot write {self.path}: {e.strerror or e}") from None
 
-    def write(self, obj: Mapping[str, Any]) -> None:
-        """Append one line and flush it."""
+    def write(self, obj: Mapping[str, Any]) -> str:
+        """Append one line and flush it; the line (a report with a non-finite number is left out, and the
+        line says so: JSON has no such numbers)."""
         assert self._file is not None
         try:
-            self._file.write(json.dumps(obj, allow_nan=False) + "\n")
-            self._file.flush()
-        except ValueError:  # a report with a non-finite number: the line says so
-            self._file.write(json.dumps({**obj, "report": None, "note": "the report was not finite"}) + "\n")
+            text = json.dumps(obj, allow_nan=False)
+        except ValueError:
+            text = json.dumps({**obj, "report": None, "note": "the report held a non-finite number"}, allow_nan=False)
+        try:
+            self._file.write(text + "\n")
             self._file.flush()
         except OSError as e:
             raise IKViewerError(f"cannot write {self.path}: {e.strerror or e}") from None
+        return text
 
     def close(self) -> None:
         if self._file is not None:
@@ -497,7 +498,7 @@ def run_pool(job: Job, tasks: Sequence[Task], workers: int, record: Record) -> N
     A worker process that dies breaks the pool: the files not finished are sent to a new
     one, each up to :data:`POOL_TRIES` times. On Ctrl-C (the pool's processes ignore it),
     files not started are dropped, the ones being written finish and are recorded, and
-    it is raised again; a second Ctrl-C stops the wait.
+    it is raised again.
 
     Raises:
         IKViewerError: The pool could not start its processes.
@@ -703,6 +704,21 @@ def _columns(stream: TextIO) -> int:
         return 100
 
 
+def refuse_batch_options(args: argparse.Namespace) -> None:
+    """For one file (no ``--out-dir``): the options that only a batch reads are a mistake, not ignored.
+
+    Raises:
+        IKViewerError: ``--glob``, ``--scheduler`` or ``--force`` without ``--out-dir``.
+    """
+    given = [
+        flag
+        for flag, value in (("--glob", args.glob), ("--scheduler", args.scheduler), ("--force", args.force))
+        if value
+    ]
+    if given:
+        raise IKViewerError(f"{' and '.join(given)} go with --out-dir DIR (many files)")
+
+
 # ---- the run --------------------------------------------------------------------------------
 
 
@@ -805,10 +821,9 @@ def run_batch(args: argparse.Namespace, batch: Batch, inputs: Sequence[str]) -> 
     status = {"failed": 0}
 
     def record(task: Task, outcome: Mapping[str, Any]) -> None:
-        line = _line(task, digest, outcome)
-        manifest.write(line)
+        text = manifest.write(_line(task, digest, outcome))
         if args.json:
-            print_json(line)
+            print(text, flush=True)
         if outcome["status"] == "error":
             status["failed"] += 1
             message = str(outcome["error"])

@@ -14,7 +14,7 @@ from ik_viewer.edit import clean_foot_skate, detect_contacts
 from ik_viewer.errors import IKViewerError
 from ik_viewer.formats.inputs import check_outputs, is_bvh_path, motion_format, write_motion
 
-from .batch import Batch, Task, run_batch
+from .batch import Batch, Task, refuse_batch_options, run_batch
 from .common import detection_fps, foot_points, motion_inputs, print_json
 
 
@@ -73,6 +73,7 @@ def run(args: argparse.Namespace) -> int:
     inputs = [args.skeleton, *args.motions]
     if args.out_dir:
         return run_batch(args, Batch("clean-feet", clean_task, settings, _summary), inputs)
+    refuse_batch_options(args)
     motions: list[str] = list(args.motions)
     if is_bvh_path(args.skeleton):  # a BVH file holds its own skeleton
         motions.insert(0, args.skeleton)

@@ -26,7 +26,7 @@ from ik_viewer.formats.bvh import frame_time_of, to_acclaim, write_asf
 from ik_viewer.formats.inputs import check_outputs, load_inputs, write_acclaim, write_motion
 from ik_viewer.model.skeleton import Motion, Pose
 
-from .batch import Batch, Task, run_batch
+from .batch import Batch, Task, refuse_batch_options, run_batch
 from .common import print_json
 
 SETTINGS = ("fps", "order", "names")
@@ -42,6 +42,7 @@ def run(args: argparse.Namespace) -> int:
         settings = {**{k: getattr(args, k) for k in SETTINGS}, "to": to}
         batch = Batch("convert", convert_task, settings, _summary, outputs=_OUTPUTS[to])
         return run_batch(args, batch, args.inputs)
+    refuse_batch_options(args)
     if len(args.inputs) > 2:
         raise IKViewerError("several inputs need --out-dir DIR (and no --out)")
     if not args.out:

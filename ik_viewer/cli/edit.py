@@ -14,7 +14,7 @@ from ik_viewer.errors import IKViewerError
 from ik_viewer.formats.inputs import check_outputs, motion_format, resolve_locks, write_motion
 from ik_viewer.model.fk import forward_kinematics
 
-from .batch import Batch, Task, run_batch
+from .batch import Batch, Task, refuse_batch_options, run_batch
 from .common import motion_inputs, parse_targets, print_json
 
 SETTINGS = ("frame", "target", "start", "lock", "window")
@@ -29,6 +29,7 @@ def run(args: argparse.Namespace) -> int:
         settings = {k: getattr(args, k) for k in SETTINGS}
         settings["lock"] = [[bone, list(dofs)] for bone, dofs in args.lock]
         return run_batch(args, Batch("edit", edit_task, settings, _summary), [args.skeleton, *args.motions])
+    refuse_batch_options(args)
     if len(args.motions) > 1:
         raise IKViewerError("several motions need --out-dir DIR (and no --out)")
     if not args.out:

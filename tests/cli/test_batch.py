@@ -144,6 +144,8 @@ def test_no_motion_found_and_bad_options_are_one_error_line(capsys, tmp_path):
         (["clean-feet", tmp_path / "a.asf", tmp_path / "b.asf", "--out-dir", tmp_path / "o"], "two skeletons"),
         (["convert", tmp_path / "x.bvh", "--out-dir", tmp_path / "o", "--amc", "y.amc"], "--amc is for one file"),
         (["convert", tmp_path / "x.bvh", "--out", tmp_path / "y.bvh", "--to", "asf"], "--to goes with --out-dir"),
+        (["clean-feet", tmp_path / "x.bvh", "--out", tmp_path / "y.bvh", "--force"], "--force go with --out-dir"),
+        (["edit", tmp_path / "x.bvh", "--frame", "1", "--target", "Hips", "0", "0", "0", "--glob", "*.bvh"], "--glob"),
     ]:
         code, out, err = run(capsys, *argv)
         assert code == 2 and out == "" and err.startswith("error: ") and message in err and err.count("\n") == 1
