@@ -66,7 +66,7 @@ def test_readme_quick_start_is_two_commands_and_ci_runs_the_test_one():
     readme = (REPO / "README.md").read_text()
     block = readme.split("## Quick start", 1)[1].split("```bash\n", 1)[1].split("```", 1)[0]
     commands = [line for line in block.splitlines() if line.strip()]
-    assert commands == ["pip install . && ik-viewer", "pip install -e '.[test]' && pytest"]
+    assert commands == ["pip install . && ik-viewer", "pip install -e '.[test,cluster]' && pytest"]
     ci = (REPO / ".ci" / "run").read_text()
     install, run = commands[1].split(" && ")
     assert install in ci and "\npytest\n" in ci
