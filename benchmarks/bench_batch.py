@@ -149,7 +149,7 @@ def hms(seconds: float) -> str:
 def main_bench() -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--files", type=int, default=100, help="motion files in the tiled folder (100)")
-    parser.add_argument("--repeats", type=int, default=3, help="rounds, each running every configuration (3)")
+    parser.add_argument("--repeats", type=int, default=2, help="rounds, each running every configuration (2)")
     parser.add_argument("--quick", action="store_true", help="20 files, one repeat")
     args = parser.parse_args()
     if args.quick:

@@ -817,11 +817,13 @@ def run_batch(args: argparse.Namespace, batch: Batch, inputs: Sequence[str]) -> 
     progress = Progress(
         batch.command, len(planned), sum(_size(t.motion) for t in todo), sys.stderr, sys.stderr.isatty()
     )
-    finished: list[str] = []
+    finished: list[str] = []  # the outputs done in this run
+    recorded: set[str] = set()  # the outputs with a line in this run, whatever its status
     status = {"failed": 0}
 
     def record(task: Task, outcome: Mapping[str, Any]) -> None:
         text = manifest.write(_line(task, digest, outcome))
+        recorded.add(task.out)
         if args.json:
             print(text, flush=True)
         if outcome["status"] == "error":
@@ -870,8 +872,7 @@ def run_batch(args: argparse.Namespace, batch: Batch, inputs: Sequence[str]) -> 
         except (KeyboardInterrupt, IKViewerError) as e:
             _remove_leftovers(finished)
             progress.close()
-            done = set(finished)
-            left = [t.motion for t in todo if t.out not in done]
+            left = [t.motion for t in todo if t.out not in recorded]
             manifest.write(
                 {
                     "stopped": _now(),
