@@ -112,13 +112,11 @@ def quiet_main(argv: list[str]) -> int:
     return code
 
 
-def timed(fn: Callable[[], object], repeats: int) -> float:
-    times = []
-    for _ in range(repeats):
-        t0 = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t0)
-    return statistics.median(times)
+def seconds_of(fn: Callable[[], object]) -> float:
+    """Wall time of one call (a configuration's run is seconds long: no warm-up is needed beyond the first round)."""
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
 
 
 def loop_baseline(command: Command, db: Path, out: Path) -> None:
@@ -181,7 +179,7 @@ def main_bench() -> None:
                 times: dict[str, list[float]] = {label: [] for label, _, _ in configs}
                 for _ in range(args.repeats):  # each round runs every configuration back to back (a shared machine)
                     for label, fn, _ in configs:
-                        times[label].append(timed(fn, 1))
+                        times[label].append(seconds_of(fn))
                 medians = {label: statistics.median(t) for label, t in times.items()}
                 loop = medians[configs[0][0]]
                 resume = medians.pop("run again, every file skipped")
