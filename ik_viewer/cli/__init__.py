@@ -92,7 +92,9 @@ def build_parser() -> argparse.ArgumentParser:
         g.add_argument("--force", action="store_true", help="redo files whose outputs are up to date")
 
     def detection(p: argparse.ArgumentParser) -> None:
-        p.add_argument("--points", metavar="BONE,...", help="foot bones whose end points are tracked")
+        p.add_argument(
+            "--points", metavar="BONE,...", help="foot bones whose end points are tracked (default: balls and toe tips)"
+        )
         p.add_argument("--height", type=float, default=0.05, metavar="M", help="metres above the ground (0.05)")
         p.add_argument("--speed", type=float, default=0.5, metavar="M/S", help="horizontal speed (0.5)")
         p.add_argument("--fps", type=float, metavar="F", help="frames per second (default: a BVH's own, else 120)")
@@ -155,7 +157,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-limits", action="store_true", help="ignore the ASF joint limits")
     json_flag(p)
     p.add_argument(
-        "--out", "--out-amc", dest="out", metavar="FILE", help="write the solved pose as a one-frame .amc or .bvh"
+        "--out",
+        "--out-amc",
+        dest="out",
+        metavar="FILE",
+        help="write the solved pose as a one-frame .amc, .bvh, .glb or .gltf",
     )
 
     p = command("render", render.run, help="draw the scene to a PNG offscreen (no display needed)")
@@ -168,8 +174,9 @@ def build_parser() -> argparse.ArgumentParser:
     p = command(
         "convert",
         convert.run,
-        help="convert between ASF/AMC and BVH",
-        description="Convert ASF/AMC to BVH, BVH to BVH (another rotation order or names) or BVH to ASF/AMC. "
+        help="convert between ASF/AMC and BVH, or either to glTF 2.0",
+        description="Convert ASF/AMC to BVH, BVH to BVH (another rotation order or names), BVH to ASF/AMC, "
+        "or either to glTF 2.0 (.glb, or .gltf with a .bin beside it: joints, skin, animation, a simple body). "
         "FK of the result equals FK of the input to rounding.",
     )
     p.add_argument(
@@ -178,9 +185,12 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="IN.asf [IN.amc] | IN.bvh | FOLDER",
         help="an ASF and its AMC, or a BVH file; with --out-dir, any number of files and folders",
     )
-    p.add_argument("--out", metavar="OUT.bvh|OUT.asf")
+    p.add_argument("--out", metavar="OUT.bvh|OUT.asf|OUT.glb|OUT.gltf")
     p.add_argument("--amc", metavar="OUT.amc", help="with --out OUT.asf: where the motion goes")
-    p.add_argument("--fps", type=float, help="BVH frames per second (default: the BVH's own Frame Time, else 120)")
+    p.add_argument(
+        "--fps", type=float, help="BVH or glTF frames per second (default: the BVH's own Frame Time, else 120)"
+    )
+    p.add_argument("--no-mesh", action="store_true", help="glTF: the skeleton and its animation without the body")
     p.add_argument(
         "--order",
         type=str.upper,
@@ -193,8 +203,9 @@ def build_parser() -> argparse.ArgumentParser:
     batch_options(p, "the converted files")
     p.add_argument(
         "--to",
-        choices=("bvh", "asf"),
-        help="with --out-dir: the format of each output, bvh or asf (an .asf and its .amc; from BVH input)",
+        choices=("bvh", "asf", "glb", "gltf"),
+        help="with --out-dir: the format of each output: bvh, asf (an .asf and its .amc; from BVH input), "
+        "glb or gltf (with its .bin)",
     )
     json_flag(p)
 
@@ -205,11 +216,19 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = command("clean-feet", clean_feet.run, help="pin planted feet that slide (foot-skate cleanup)")
     edit_files(p, several=True)
-    p.add_argument("--out", metavar="OUT.amc|OUT.bvh", help="the cleaned motion (one motion), AMC or BVH by extension")
+    p.add_argument(
+        "--out",
+        metavar="OUT.amc|OUT.bvh|OUT.glb",
+        help="the cleaned motion (one motion): AMC, BVH or glTF by extension",
+    )
     batch_options(p, "the cleaned motions")
     detection(p)
     p.add_argument("--blend", type=float, default=0.1, metavar="SECONDS", help="fade around each span (0.1)")
-    p.add_argument("--no-root", action="store_true", help="keep the root translation")
+    p.add_argument(
+        "--no-root",
+        action="store_true",
+        help="never move the root (by default it drops only where a pin is out of reach)",
+    )
     p.add_argument("--json", action="store_true", help="print one JSON line per motion")
 
     p = command("edit", edit.run, help="key one frame with IK, faded over a window of frames")
@@ -219,7 +238,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--start", metavar="BONE", help="last movable bone (default: root)")
     lock(p)
     p.add_argument("--window", nargs=2, type=int, default=[30, 30], metavar=("BEFORE", "AFTER"), help="frames (30 30)")
-    p.add_argument("--out", metavar="OUT.amc|OUT.bvh")
+    p.add_argument("--out", metavar="OUT.amc|OUT.bvh|OUT.glb", help="AMC, BVH or glTF (.glb, .gltf)")
     batch_options(p, "the edited motions")
     json_flag(p)
     return parser

@@ -1,13 +1,16 @@
-"""``ik-viewer convert``: ASF/AMC to BVH, BVH to BVH, and BVH to ASF/AMC.
+"""``ik-viewer convert``: ASF/AMC to BVH, BVH to BVH, BVH to ASF/AMC, and either to glTF 2.0.
 
 ::
 
     ik-viewer convert IN.asf IN.amc --out OUT.bvh [--fps F] [--order ZYX] [--names asf|motionbuilder]
     ik-viewer convert IN.bvh --out OUT.bvh [--order ...]
     ik-viewer convert IN.bvh --out OUT.asf --amc OUT.amc
-    ik-viewer convert FILES_OR_FOLDERS... --out-dir DIR [--to bvh|asf] [--jobs N | --scheduler tcp://HOST:PORT]
+    ik-viewer convert IN.asf IN.amc --out OUT.glb|OUT.gltf [--fps F] [--no-mesh]
+    ik-viewer convert IN.bvh --out OUT.glb|OUT.gltf [--no-mesh]
+    ik-viewer convert FILES_OR_FOLDERS... --out-dir DIR [--to bvh|asf|glb|gltf] [--jobs N | --scheduler tcp://HOST:PORT]
 
-The conversions themselves are :mod:`ik_viewer.formats.bvh`'s; this module only turns
+The conversions themselves are :mod:`ik_viewer.formats.bvh`'s and
+:mod:`ik_viewer.formats.gltf`'s; this module only turns
 the command line into those calls. Every user error is an
 :class:`~ik_viewer.errors.IKViewerError` (``cli.main`` prints it and exits 2).
 """
@@ -23,13 +26,14 @@ import numpy as np
 
 from ik_viewer.errors import IKViewerError
 from ik_viewer.formats.bvh import frame_time_of, to_acclaim, write_asf
+from ik_viewer.formats.gltf import GLTF_SUFFIXES, output_paths
 from ik_viewer.formats.inputs import check_outputs, load_inputs, write_acclaim, write_motion
 from ik_viewer.model.skeleton import Motion, Pose
 
 from .batch import Batch, Task, refuse_batch_options, run_batch
 from .common import print_json
 
-SETTINGS = ("fps", "order", "names")
+SETTINGS = ("fps", "order", "names", "no_mesh")
 """The options that shape a conversion's output (the batch manifest records them)."""
 
 
@@ -39,6 +43,7 @@ def run(args: argparse.Namespace) -> int:
         if args.amc:
             raise IKViewerError("--amc is for one file; with --out-dir --to asf, each .amc is named after its input")
         to = args.to or "bvh"
+        _check_to(args, to)
         settings = {**{k: getattr(args, k) for k in SETTINGS}, "to": to}
         batch = Batch("convert", convert_task, settings, _summary, outputs=_OUTPUTS[to])
         return run_batch(args, batch, args.inputs)
@@ -46,7 +51,7 @@ def run(args: argparse.Namespace) -> int:
     if len(args.inputs) > 2:
         raise IKViewerError("several inputs need --out-dir DIR (and no --out)")
     if not args.out:
-        raise IKViewerError("--out OUT.bvh|OUT.asf is needed (or --out-dir DIR for many files)")
+        raise IKViewerError("--out OUT.bvh|OUT.asf|OUT.glb|OUT.gltf is needed (or --out-dir DIR for many files)")
     if args.to:
         raise IKViewerError("--to goes with --out-dir; with --out the extension says the format")
     args.input, args.motion = args.inputs[0], (args.inputs[1] if len(args.inputs) == 2 else None)
@@ -60,14 +65,26 @@ def run(args: argparse.Namespace) -> int:
 _OUTPUTS = {
     "bvh": lambda p: (p.with_suffix(".bvh"),),
     "asf": lambda p: (p.with_suffix(".asf"), p.with_suffix(".amc")),
+    "glb": lambda p: tuple(output_paths(p.with_suffix(".glb"))),
+    "gltf": lambda p: tuple(output_paths(p.with_suffix(".gltf"))),  # and its .bin
 }
 """``--to``: the files written for an input mirrored to ``DIR/REL``."""
+
+
+def _check_to(args: argparse.Namespace, to: str) -> None:
+    """The options that ``--to`` cannot take, refused before any file (as :func:`convert` would refuse each)."""
+    if to == "asf" and (args.order or args.fps is not None or args.names != "asf" or args.no_mesh):
+        raise IKViewerError("--order, --fps and --names apply to BVH output only, --no-mesh to glTF")
+    if to in ("glb", "gltf") and (args.order or args.names != "asf"):
+        raise IKViewerError("--order and --names apply to BVH output only")
+    if to == "bvh" and args.no_mesh:
+        raise IKViewerError("--no-mesh applies to glTF output (--to glb, --to gltf) only")
 
 
 def convert_task(task: Task) -> dict[str, Any]:
     """One file of a batch: :func:`convert` with the batch's settings; the manifest's report."""
     s = task.settings
-    out, amc = task.outputs[0], (task.outputs[1] if len(task.outputs) > 1 else None)
+    out, amc = task.outputs[0], (task.outputs[1] if s["to"] == "asf" else None)
     args = argparse.Namespace(**{k: s[k] for k in SETTINGS}, input=task.skeleton or task.motion, out=out, amc=amc)
     args.motion = task.motion if task.skeleton else None
     written, frames = convert(args)
@@ -86,7 +103,8 @@ def convert(args: argparse.Namespace) -> tuple[list[Path], int]:
     output may be an input (or the other output), ``--fps`` must give a finite
     ``Frame Time``, and the ASF/AMC pair is written both or neither. A BVH
     input without frames converts to a BVH without frames; to ASF/AMC it is
-    refused with ``--amc`` (an AMC needs a frame), and gives the ASF alone without it.
+    refused with ``--amc`` (an AMC needs a frame), and gives the ASF alone without it;
+    to glTF it is refused (an animation needs a key). ``--no-mesh`` applies to glTF only.
     """
     if args.amc and Path(args.amc).suffix.lower() != ".amc":
         raise IKViewerError(f"{args.amc}: --amc expects an .amc file name")
@@ -104,8 +122,19 @@ def convert(args: argparse.Namespace) -> tuple[list[Path], int]:
         motion = skel.rest_pose()
     out = Path(args.out)
     suffix = out.suffix.lower()
-    written = [out]
-    if suffix == ".bvh":
+    written: list[Path] = [out]
+    if args.no_mesh and suffix not in GLTF_SUFFIXES:
+        raise IKViewerError("--no-mesh applies to glTF output (.glb, .gltf) only")
+    if suffix in GLTF_SUFFIXES:
+        if args.amc:
+            raise IKViewerError("--amc goes with --out OUT.asf; a glTF file holds its own motion")
+        if args.order or args.names != "asf":
+            raise IKViewerError("--order and --names apply to BVH output only")
+        if isinstance(motion, Motion) and len(motion) == 0:
+            raise IKViewerError(f"{args.input}: has no frames, and a glTF animation needs at least one")
+        write_motion(out, skel, motion, fps=args.fps, mesh=not args.no_mesh)
+        written = output_paths(out)
+    elif suffix == ".bvh":
         if args.amc:
             raise IKViewerError("--amc goes with --out OUT.asf; a BVH file holds its own motion")
         names = None if args.names == "asf" else args.names
@@ -127,5 +156,5 @@ def convert(args: argparse.Namespace) -> tuple[list[Path], int]:
             write_asf(out, asf_skel)
             print("note: no --amc given, so the motion was not written", file=sys.stderr)
     else:
-        raise IKViewerError(f"{args.out}: expected an output file ending in .bvh or .asf")
+        raise IKViewerError(f"{args.out}: expected an output file ending in .bvh, .asf, .glb or .gltf")
     return written, len(motion) if isinstance(motion, Motion) else 1

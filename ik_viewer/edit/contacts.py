@@ -1,18 +1,17 @@
 """Foot contacts: the frames in which each foot point is planted on the ground.
 
-A *point* is the end point of a bone (the ankle is the end of ``ltibia``, the
-ball the end of ``lfoot``, the toe tip the end of ``ltoes``), named by its bone.
+A *point* is the end point of a bone (the ball is the end of ``lfoot``, the toe tip the end of
+``ltoes``; the ankle, the end of ``ltibia``, may be named too), named by its bone.
 A *span* is a run of frames ``(first, last)``, 0-based indices into the motion,
 inclusive at both ends.
 
-The rule, in metres (the skeleton's units through :func:`~ik_viewer.metres_per_unit`):
+The rule, in metres (the skeleton's units through :func:`~ik_viewer.model.humanoid.metres_per_unit_of`):
 
 * the point's ground level is a low percentile (:data:`GROUND_PERCENTILE`) of its
   own height over the clip, so a clip recorded above or below ``y = 0`` works;
-* a point is planted only while it is within ``height`` of its ground and moves
-  slower than ``speed`` horizontally; it *enters* a contact only when it is within
-  :data:`ENTER_FRACTION` of both, and then *stays* in it while it is within both
-  (hysteresis: no flicker at the thresholds);
+* a point is planted while it is within ``height`` of its ground and moves slower
+  than ``speed`` horizontally (one rule, no separate entry threshold: a contact that
+  hovers just under ``height`` is a contact);
 * gaps shorter than ``min_frames`` between two spans are closed, then spans
   shorter than ``min_frames`` are dropped (``min_frames`` defaults to
   :data:`MIN_SPAN_SECONDS` of frames at ``fps``).
@@ -28,15 +27,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.errors import IKViewerError, SettingsError
-from ik_viewer.formats.bvh.names import MOTIONBUILDER_NAMES
-from ik_viewer.model.fk import bone_end_points, rest_height
-from ik_viewer.model.skeleton import Motion, Skeleton, metres_per_unit
+from ik_viewer.model.fk import bone_end_points
+from ik_viewer.model.humanoid import SIDES, find_humanoid, metres_per_unit_of
+from ik_viewer.model.skeleton import Motion, Skeleton
 
-DEFAULT_POINTS = ("ltibia", "rtibia", "lfoot", "rfoot", "ltoes", "rtoes")
-"""CMU names of the ankle, ball and toe-tip bones; the defaults are those the skeleton has."""
+DEFAULT_POINTS = ("lfoot", "rfoot", "ltoes", "rtoes")
+"""CMU names of the ball and toe-tip bones (:func:`default_points` finds them on any rig)."""
 UP_AXES = ("x", "y", "z")
 GROUND_PERCENTILE = 5.0
-ENTER_FRACTION = 0.7
 MIN_SPAN_SECONDS = 0.05
 
 Span = tuple[int, int]
@@ -53,12 +51,14 @@ class Contacts:
             in time order, never overlapping.
         n_frames: Frames of the motion they were detected on.
         fps: Frames per second the speeds (and blend times) are measured with.
+        up: The up axis the heights were measured along (``"x"``, ``"y"`` or ``"z"``).
     """
 
     points: tuple[str, ...]
     spans: Mapping[str, tuple[Span, ...]]
     n_frames: int
     fps: float
+    up: str = "y"
 
     @property
     def n_spans(self) -> int:
@@ -80,13 +80,14 @@ class Contacts:
 
 
 def default_points(skel: Skeleton) -> tuple[str, ...]:
-    """The :data:`DEFAULT_POINTS` the skeleton has, spelled as it writes them: by their CMU names,
-    else by the MotionBuilder names of a CMU BVH conversion (``LeftLeg``, ``LeftFoot``, ``LeftToeBase``)."""
-    for names in (DEFAULT_POINTS, tuple(MOTIONBUILDER_NAMES[n] for n in DEFAULT_POINTS)):
-        found = tuple(skel.bones[i].name for i in (skel.find(n) for n in names) if i is not None)
-        if found:
-            return found
-    return ()
+    """The foot points a skeleton has, spelled as it writes them: the ball (the foot's end) and
+    the toe tip (the toes' end) of each leg, both balls first; a foot without toes (a Biovision
+    ``LeftAnkle`` and its End Site) gives its end alone. The legs are found by
+    :func:`~ik_viewer.model.humanoid.find_humanoid` (CMU, MotionBuilder, Mixamo and Biovision
+    names, else the tree's shape)."""
+    h = find_humanoid(skel)
+    found = (h.roles.get(f"{side}_{part}") for part in ("foot", "toes") for side in SIDES)
+    return tuple(skel.bones[i].name for i in found if i is not None)
 
 
 def resolve_points(skel: Skeleton, points: Sequence[str] | None) -> tuple[str, ...]:
@@ -100,7 +101,8 @@ def resolve_points(skel: Skeleton, points: Sequence[str] | None) -> tuple[str, .
         found = default_points(skel)
         if not found:
             raise IKViewerError(
-                f"the skeleton has none of the default foot points ({', '.join(DEFAULT_POINTS)}); name the foot bones"
+                "no legs found by their names (CMU, MotionBuilder, Mixamo, Biovision) or their shape; "
+                "name the foot bones (--points, or the viewer's foot-point picker)"
             )
         return found
     names = tuple(skel.bones[skel.index(p)].name for p in points)
@@ -124,11 +126,6 @@ def check_motion(motion: Motion) -> None:
         raise IKViewerError("the motion has no frames")
 
 
-def metres_per_unit_of(skel: Skeleton) -> float:
-    """The skeleton's metres per file unit, from its rest height (as the viewer measures it)."""
-    return metres_per_unit(skel, rest_height(skel))
-
-
 def point_positions(skel: Skeleton, values: NDArray[np.float64], points: Sequence[str]) -> NDArray[np.float64]:
     """``(n_frames, n_points, 3)`` world end points of the points' bones, file units."""
     return bone_end_points(skel, values, [skel.index(p) for p in points])
@@ -150,7 +147,7 @@ def detect_contacts(
         skel: The skeleton.
         motion: The motion.
         points: Bone names whose end points are the foot points; default the
-            :data:`DEFAULT_POINTS` the skeleton has.
+            :func:`default_points`.
         height: Metres above the point's own ground level.
         speed: Horizontal speed, metres per second.
         fps: Frames per second of the motion (an AMC has no rate).
@@ -185,10 +182,9 @@ def detect_contacts(
         horizontal = np.sqrt((vel * vel).sum(axis=2))
     else:
         horizontal = np.zeros(rel.shape)
-    enter = (rel < ENTER_FRACTION * height) & (horizontal < ENTER_FRACTION * speed)
-    stay = (rel < height) & (horizontal < speed)
-    spans = {p: _spans(enter[:, r], stay[:, r], min_frames) for r, p in enumerate(names)}
-    return Contacts(names, spans, len(motion), fps)
+    planted = (rel < height) & (horizontal < speed)
+    spans = {p: _spans(planted[:, r], min_frames) for r, p in enumerate(names)}
+    return Contacts(names, spans, len(motion), fps, up)
 
 
 def _runs(mask: NDArray[np.bool_]) -> list[Span]:
@@ -197,16 +193,10 @@ def _runs(mask: NDArray[np.bool_]) -> list[Span]:
     return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2])]
 
 
-def _spans(enter: NDArray[np.bool_], stay: NDArray[np.bool_], min_frames: int) -> tuple[Span, ...]:
-    """Hysteresis (a span starts where ``enter`` holds and lasts while ``stay`` does),
-    then gaps under ``min_frames`` closed and spans under ``min_frames`` dropped."""
-    raw: list[Span] = []
-    for first, last in _runs(stay):
-        starts = np.flatnonzero(enter[first : last + 1])
-        if starts.size:
-            raw.append((first + int(starts[0]), last))
+def _spans(planted: NDArray[np.bool_], min_frames: int) -> tuple[Span, ...]:
+    """The runs of ``planted``, gaps under ``min_frames`` closed, then spans under ``min_frames`` dropped."""
     merged: list[Span] = []
-    for span in raw:
+    for span in _runs(planted):
         if merged and span[0] - merged[-1][1] - 1 < min_frames:
             merged[-1] = (merged[-1][0], span[1])
         else:

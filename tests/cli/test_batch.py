@@ -356,3 +356,20 @@ def test_the_command_line_imports_dask_only_for_a_scheduler(tmp_path):
         [sys.executable, "-c", code], capture_output=True, text=True, env={**os.environ, "PYTHONPATH": str(REPO)}
     )
     assert r.returncode == 0, r.stderr
+
+
+def test_convert_a_folder_to_gltf_as_one_file_would(capsys, tmp_path):
+    db = database(tmp_path)
+    out = tmp_path / "gltf"
+    code, _, err = run(capsys, "convert", db / "bvh", db / "acclaim/cmu_07", "--out-dir", out, "--to", "gltf")
+    assert code == 0, err
+    assert sorted(p.name for p in out.iterdir()) == [
+        "07_05-walk.bin", "07_05-walk.gltf", "example.bin", "example.gltf", "manifest.jsonl"
+    ]  # fmt: skip
+    one = tmp_path / "single" / "example.glb"  # the animation is named after the file
+    one.parent.mkdir()
+    assert run(capsys, "convert", db / "bvh/example.bvh", "--out", one, "--no-mesh")[0] == 0
+    assert run(capsys, "convert", db / "bvh", "--out-dir", tmp_path / "glb", "--to", "glb", "--no-mesh")[0] == 0
+    assert (tmp_path / "glb/example.glb").read_bytes() == one.read_bytes()
+    code, _, err = run(capsys, "convert", db / "bvh", "--out-dir", tmp_path / "x", "--to", "glb", "--order", "XYZ")
+    assert code == 2 and "apply to BVH output only" in err and not (tmp_path / "x").exists()
