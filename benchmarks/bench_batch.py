@@ -69,7 +69,7 @@ COMMANDS = [
         "convert",
         ["--order", "ZYX"],
         convert_task,
-        {"fps": None, "order": "ZYX", "names": "asf", "to": "bvh"},
+        {"fps": None, "order": "ZYX", "names": "asf", "no_mesh": False, "to": "bvh"},
         lambda p: (p.with_suffix(".bvh"),),
     ),
     # retarget (#15) goes here once it exists: Command("retarget", [...], retarget_task, {...}).
