@@ -24,6 +24,7 @@ import sys
 import tempfile
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from functools import partial
 from pathlib import Path
@@ -139,6 +140,27 @@ def start_cluster() -> Any:
     )
 
 
+def _spin(n: int) -> int:
+    total = 0
+    for i in range(n):
+        total += i
+    return total
+
+
+def parallel_control(n: int = 10_000_000) -> float:
+    """How much of two cores is free now: two pure-Python loops in 2 processes over the same two in a row
+    (0.5 on an idle 2-core machine; near 1.0 when other work holds a core, which then caps the pool too)."""
+    t0 = time.perf_counter()
+    _spin(n)
+    _spin(n)
+    serial = time.perf_counter() - t0
+    with ProcessPoolExecutor(2) as pool:
+        list(pool.map(_spin, [1, 1]))
+        t0 = time.perf_counter()
+        list(pool.map(_spin, [n, n]))
+        return (time.perf_counter() - t0) / serial
+
+
 def hms(seconds: float) -> str:
     h, rest = divmod(int(round(seconds)), 3600)
     return f"{h:d}:{rest // 60:02d}:{rest % 60:02d}"
@@ -157,6 +179,10 @@ def main_bench() -> None:
         root = Path(tmp)
         db, frames = tiled_database(root, args.files)
         print(f"folder: {args.files} files tiled from the shared clips, {frames} frames; {cpus} CPUs here")
+        print(
+            f"control: two pure-Python loops in 2 processes take {parallel_control():.2f}x "
+            "their serial time (0.5: 2 free cores)"
+        )
         print(
             f"each configuration: median of {args.repeats} rounds (--force), seconds; rate: frames/s per core\n",
             flush=True,
@@ -212,6 +238,7 @@ def main_bench() -> None:
         finally:
             if cluster is not None:
                 cluster.close(timeout=30)
+    print(f"control at the end: {parallel_control():.2f}x")
     print("retarget: not measured; the command does not exist yet (#15): add it to COMMANDS")
 
 
