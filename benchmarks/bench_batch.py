@@ -8,8 +8,8 @@ A script, not a test: ``python benchmarks/bench_batch.py [--files N] [--repeats 
 (``--quick``: 20 files, one repeat). Needs the samples (``../shared``) and, for the cluster, the
 ``cluster`` extra (``pip install -e '.[cluster]'``); without Dask the cluster rows say so.
 
-Each command is one entry of :data:`COMMANDS` (its ``ik-viewer`` arguments and its batch job), so a new
-batch command (``retarget``, #15) is one more entry.
+Each command is one entry of :data:`COMMANDS` (its ``ik-viewer`` arguments and its batch job):
+``clean-feet``, ``convert`` and ``retarget`` (onto ``bvh_example.bvh``'s skeleton).
 """
 
 from __future__ import annotations
@@ -33,6 +33,7 @@ from typing import Any
 from ik_viewer.cli import batch, main
 from ik_viewer.cli.clean_feet import clean_task
 from ik_viewer.cli.convert import convert_task
+from ik_viewer.cli.retarget import retarget_task
 from ik_viewer.resources import samples_dir
 
 CLIPS = [  # (folder in the samples, files): clips whose foot bones the cleanup finds, each with its skeleton
@@ -73,7 +74,19 @@ COMMANDS = [
         {"fps": None, "order": "ZYX", "names": "asf", "no_mesh": False, "to": "bvh"},
         lambda p: (p.with_suffix(".bvh"),),
     ),
-    # retarget (#15) goes here once it exists: Command("retarget", [...], retarget_task, {...}).
+    Command(
+        "retarget",
+        ["--to", str(samples_dir("bvh") / "bvh_example.bvh")],
+        retarget_task,
+        {
+            "to": str((samples_dir("bvh") / "bvh_example.bvh").resolve()),
+            "map": None,
+            "feet": True,
+            "hands": False,
+            "fps": None,
+        },
+        lambda p: (p.with_suffix(".bvh"),),
+    ),
 ]
 
 
@@ -239,7 +252,6 @@ def main_bench() -> None:
             if cluster is not None:
                 cluster.close(timeout=30)
     print(f"control at the end: {parallel_control():.2f}x")
-    print("retarget: not measured; the command does not exist yet (#15): add it to COMMANDS")
 
 
 if __name__ == "__main__":

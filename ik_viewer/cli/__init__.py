@@ -232,16 +232,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--json", action="store_true", help="print one JSON line per motion")
 
     p = command("retarget", retarget.run, help="put a motion on another character's skeleton, feet kept planted")
-    p.add_argument("source", nargs="+", metavar="SOURCE", help="SOURCE.asf SOURCE.amc, or SOURCE.bvh")
+    p.add_argument(
+        "source",
+        nargs="+",
+        metavar="SOURCE",
+        help="SOURCE.asf SOURCE.amc, or SOURCE.bvh; with --out-dir, files and folders",
+    )
     p.add_argument("--to", required=True, metavar="TARGET.bvh|TARGET.asf", help="the character's skeleton")
     p.add_argument(
-        "--out", required=True, metavar="OUT.bvh|OUT.amc|OUT.glb", help="the target's motion (AMC for an ASF target)"
+        "--out", metavar="OUT.bvh|OUT.amc|OUT.glb", help="the target's motion, one source (AMC for an ASF target)"
     )
     p.add_argument("--map", metavar="MAP.json", help='bone map {"map": {"<source bone>": "<target bone>"}}')
     p.add_argument("--save-map", metavar="MAP.json", help="write the map used (the automatic one, or --map's)")
     p.add_argument("--no-feet", action="store_true", help="do not pin the target's feet on the source's contacts")
     p.add_argument("--hands", action="store_true", help="hold the hands on the source's hand paths, scaled")
     p.add_argument("--fps", type=float, metavar="F", help="frames per second (default: a BVH's own, else 120)")
+    batch_options(p, "the retargeted motions")
     json_flag(p)
 
     p = command("edit", edit.run, help="key one frame with IK, faded over a window of frames")

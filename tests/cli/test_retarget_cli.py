@@ -96,3 +96,21 @@ def test_bad_input_is_one_line_status_2_and_nothing_written(capsys, tmp_path, ca
     assert code == 2 and err.count("\n") == 1 and err.startswith("error: ") and message in err, err
     assert "Traceback" not in err
     assert sorted(p.name for p in tmp_path.iterdir()) == before  # nothing written
+
+
+def test_many_sources_into_an_out_dir_then_a_rerun_skips_them(capsys, tmp_path):
+    db = tmp_path / "db"
+    (db / "a").mkdir(parents=True)
+    for f in ("07-walk.asf", "07_05-walk.amc"):
+        (db / "a" / f).write_bytes(sample(f"cmu_07/{f}").read_bytes())
+    (db / "walk.bvh").write_bytes(bvh_sample("cmu_12_01_walk.bvh").read_bytes())
+    out = tmp_path / "out"
+    argv = ["retarget", str(db), "--to", str(bvh_sample("bvh_test2.bvh")), "--out-dir", str(out), "--json"]
+    code, text, err = run(capsys, *argv)
+    assert code == 0, err
+    lines = [json.loads(line) for line in text.splitlines()]
+    assert sorted(line["status"] for line in lines) == ["done", "done"]
+    assert (out / "a" / "07_05-walk.bvh").exists() and (out / "walk.bvh").exists()
+    assert len(load_bvh(out / "walk.bvh")[1]) == 524
+    code, text, _ = run(capsys, *argv)
+    assert code == 0 and sorted(json.loads(line)["status"] for line in text.splitlines()) == ["skipped", "skipped"]
