@@ -158,12 +158,12 @@ def _angles(
     axes = [t[1] for t in tokens]
     if len(axes) == 3 and len(set(axes)) == 3:  # exact: M = R(t3) R(t2) R(t1)
         return euler_angles(M, "".join(reversed(axes)).upper())[..., ::-1]
-    full = axes + [a for a in "xyz" if a not in axes]  # the missing axes applied last, then dropped
-    if len(set(axes)) != len(axes):
-        full = list(dict.fromkeys(axes)) + [a for a in "xyz" if a not in axes]
+    # a start: the Euler angles with the missing axes applied last, then dropped (a repeated axis
+    # starts at 0), then the angles whose segment direction is nearest the wanted one (Gauss-Newton)
+    full = list(dict.fromkeys(axes)) + [a for a in "xyz" if a not in axes]
     start = euler_angles(M, "".join(reversed(full)).upper())[..., ::-1]
-    q = np.stack([start[:, full.index(a)] for a in axes], axis=1)
-    # then the angles whose segment direction is nearest the wanted one (Gauss-Newton)
+    first = [axes.index(a) == k for k, a in enumerate(axes)]
+    q = np.stack([start[:, full.index(a)] if f else np.zeros(len(M)) for a, f in zip(axes, first)], axis=1)
     if not np.linalg.norm(d_rest) > 0:
         return q
     local = G_rest.T @ d_rest  # the segment in the bone's own frame
