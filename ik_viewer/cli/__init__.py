@@ -85,9 +85,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--start", metavar="BONE", help="last movable bone of the chain")
     p.add_argument("--target", nargs=3, type=float, metavar=("X", "Y", "Z"), help="target, file units")
     lock(p)
-    p.add_argument("--size", type=parse_size, default=(1280, 720), metavar="WxH")
+    p.add_argument(
+        "--size", type=parse_size, metavar="WxH", help="window size (default: the size it had last, else 1280x720)"
+    )
     p.add_argument("--no-vsync", action="store_true", help="do not wait for vertical sync")
     p.add_argument("--dump-state", metavar="FILE", help="write the final state as JSON on exit")
+    p.add_argument("--verbose", action="store_true", help="print the median frame time on exit")
 
     p = command("fk", fk.run, help="print world joint positions for one frame")
     files(p)

@@ -23,5 +23,6 @@ def run(args: argparse.Namespace) -> int:
         vsync=not args.no_vsync,
         dump_state=args.dump_state,
     )
-    print(f"median frame time {frame_ms:.2f} ms", file=sys.stderr)
+    if args.verbose:
+        print(f"median frame time {frame_ms:.2f} ms", file=sys.stderr)
     return 0

@@ -18,8 +18,10 @@ import glfw  # isort: skip
 
 import ctypes
 import os
+import sys
 import time
 from collections.abc import Callable, Sequence
+from pathlib import Path
 from typing import Any
 
 import moderngl
@@ -33,8 +35,10 @@ from .camera import Viewport
 from .controller import Controller, load_said, option_intents, state_from_inputs
 from .dump import state_json, write_state
 from .gizmos import Gizmos
+from .ini import SavedLayout, ini_path, read_layout, write_layout
 from .interaction import Pointer, TargetTrail, key_intents
-from .panel import PANEL_WIDTH, Panel
+from .layout import PANEL_WIDTH, Layout, window_title
+from .panel import Panel
 from .recent import recent_path
 from .redraw import Redraw, animating
 from .render.partial import PartialRedraw, gl_rect, partial_from_env, render_within
@@ -69,6 +73,8 @@ class Viewer:
         probe_path: UI probe file for tests (see :mod:`ik_viewer.viewer.panel`).
         antialias: Anti-aliased edges (ray-cast impostors) or plain meshes.
         partial: Redraw only what changed where that works (:mod:`ik_viewer.viewer.render.partial`).
+        layout_file: Where the layout is kept between runs (:mod:`ik_viewer.viewer.ini`), or None.
+        saved: The layout read from there at start.
     """
 
     def __init__(
@@ -79,8 +85,12 @@ class Viewer:
         probe_path: str | None = None,
         antialias: bool = True,
         partial: bool = True,
+        layout_file: Path | None = None,
+        saved: SavedLayout | None = None,
     ) -> None:
         self.controller = controller
+        self.layout_file = layout_file
+        self._layout_warned = False
         # Preallocated, so a viewer left open for hours does not grow: the median
         # in --dump-state is over the last FRAME_HISTORY frames.
         self.frame_ms = FrameTimes(FRAME_HISTORY)
@@ -137,10 +147,14 @@ class Viewer:
         glfw.set_window_size_callback(self.window, self._on_window_size)
         glfw.set_drop_callback(self.window, self._on_drop)  # type: ignore[arg-type]  # the stub is wrong
         glfw.set_window_content_scale_callback(self.window, self._on_content_scale)
+        glfw.set_window_close_callback(self.window, self._on_close)
+        self._title = ""
         imgui.create_context()
         implot.create_context()
         io = imgui.get_io()
-        io.set_ini_filename("")
+        io.set_ini_filename("")  # the viewer reads and writes the layout itself (with the window's size)
+        if saved is not None and saved.imgui_text:
+            imgui.load_ini_settings_from_memory(saved.imgui_text)
         io.config_input_text_cursor_blink = False  # a blinking cursor would need frames while idle
         self.ui_scale = self._ui_scale()
         imgui.get_style().scale_all_sizes(self.ui_scale)
@@ -167,11 +181,14 @@ class Viewer:
         fb_ratio = fb_w / win_w if win_w else 1.0
         return max(cs / fb_ratio, 0.5)
 
-    def scene_viewport(self) -> Viewport:
-        """The window area right of the panel, window pixels."""
+    def layout(self) -> Layout:
+        """The window cut into the panel, the scene, the strip and the status bar (window pixels)."""
         w, h = self._window_size
-        pw = float(int(min(self.panel.width, w * 0.6)))
-        return Viewport(pw, 0, max(w - pw, 1), max(h, 1))
+        return self.panel.layout(self.controller.state.motion is not None, w, h)
+
+    def scene_viewport(self) -> Viewport:
+        """The scene's part of the window: right of the panel, above the strip and the status bar."""
+        return self.layout().scene
 
     def _picking_viewport(self) -> Viewport:
         """The scene rectangle of the frame the user sees (the current one before the first frame)."""
@@ -231,6 +248,12 @@ class Viewer:
         self._event()
         self._window_size = (w, h)
 
+    def _on_close(self, window: Any) -> None:
+        """The window's close button: a Quit, which asks first when edits are unsaved."""
+        self._event()
+        glfw.set_window_should_close(window, False)
+        self._pending.append(it.Quit())
+
     def _on_drop(self, window: Any, paths: list[str]) -> None:
         self._event()
         self._pending.append(it.LoadFiles(tuple(paths)))
@@ -278,8 +301,10 @@ class Viewer:
             size = list(self._window_size)
             self.panel.probe.value("app", {"focused": focused, "frames": min(self._frames_drawn, 10), "size": size})
             px = c.state.camera.project(c.state.target * c.state.scale, viewport)
+            xywh = [viewport.x, viewport.y, viewport.width, viewport.height]
+            self.panel.probe.value("scene.viewport", {"xywh": xywh})
             self.panel.probe.value("scene.target", {"px": [round(float(px[0]), 2), round(float(px[1]), 2)]})
-        asked = self.panel.draw(c.state, viewport.x, viewport.height)
+        asked = self.panel.draw(c.state, *self._window_size)
         asked += self.gizmos.draw(c.state, viewport)
         if self.panel.probe.path is not None:
             x_px = c.state.camera.project(c.state.target * c.state.scale + (0.05, 0.0, 0.0), viewport)
@@ -287,6 +312,14 @@ class Viewer:
             self.panel.probe.value("gizmo", {"hover": self.gizmos.wants_mouse, "x_axis_px": along})
         c.apply_all(asked)
         imgui.render()
+        if self.scene_viewport() != viewport:  # the panel's edge was dragged, the status bar grew
+            self.redraw.changed()
+        if imgui.get_io().want_save_ini_settings:
+            self.save_layout()
+        title = window_title(c.state.skeleton_path, c.state.motion_path, c.state.unsaved)
+        if title != self._title:
+            glfw.set_window_title(self.window, title)
+            self._title = title
 
         busy = animating(c.state)
         c.tick(dt)
@@ -412,8 +445,20 @@ class Viewer:
         times = times[skip:] if times.size > skip else times
         return float(np.median(times)) if times.size else 0.0
 
+    def save_layout(self) -> None:
+        """Write the layout (imgui's settings and the window's size) to :attr:`layout_file`."""
+        io = imgui.get_io()
+        io.want_save_ini_settings = False
+        if self.layout_file is None:
+            return
+        problem = write_layout(self.layout_file, imgui.save_ini_settings_to_memory(), self._window_size)
+        if problem and not self._layout_warned:  # once: it is a convenience, never an error
+            print(f"warning: {problem}", file=sys.stderr)
+            self._layout_warned = True
+
     def close(self) -> None:
-        """Release GL objects, imgui and the window."""
+        """Keep the layout, release GL objects, imgui and the window."""
+        self.save_layout()
         self.renderer.release()
         imgui.backends.opengl3_shutdown()
         imgui.backends.glfw_shutdown()
@@ -440,7 +485,7 @@ def run_view(
     start: str | None = None,
     target: tuple[float, float, float] | None = None,
     locks: Sequence[LockSpec] = (),
-    size: tuple[int, int] = (1280, 720),
+    size: tuple[int, int] | None = None,
     vsync: bool = True,
     dump_state: str | None = None,
 ) -> float:
@@ -453,9 +498,12 @@ def run_view(
         start: Last movable bone of the chain (default: ``lowerback`` or the root's child).
         target: The effector's target, world, file units (default: where the effector is).
         locks: DOFs locked at start; no DOFs locks the whole bone.
-        size: Window size in screen coordinates.
+        size: Window size in screen coordinates (None: the size it had when last closed, else 1280x720).
         vsync: Wait for vertical sync on swap.
         dump_state: Write the final state as JSON there on exit.
+
+    The layout (open sections, the panel's width, the window's size) is kept in
+    ``$XDG_CONFIG_HOME/ik-viewer/imgui.ini`` (:mod:`ik_viewer.viewer.ini`).
 
     Returns:
         The median frame time, milliseconds.
@@ -465,6 +513,9 @@ def run_view(
             or a dump file that cannot be written.
     """
     inputs, said = load_said(skeleton, motion, default_motion=True)
+    layout_file = ini_path()
+    saved = read_layout(layout_file)
+    size = size or saved.size or (1280, 720)
     guess = Viewport(PANEL_WIDTH, 0, max(size[0] - PANEL_WIDTH, 1), size[1])
     state = state_from_inputs(inputs, guess, said)
     controller = Controller(state, guess, recent_file=recent_path())
@@ -479,6 +530,8 @@ def run_view(
         probe_path=os.environ.get("IK_VIEWER_UI_PROBE"),
         antialias=antialias_from_env(),
         partial=partial_from_env(),
+        layout_file=layout_file,
+        saved=saved,
     )
     try:
         controller.apply(it.FrameAll(home=True), strict=True)  # now with the real viewport: the start-up view

@@ -71,22 +71,40 @@ def key_window_frames(fps: float) -> int:
     return max(1, round(KEY_WINDOW_S * fps))
 
 
-def contacts_to_show(skel: Skeleton, edit: MotionEdit, reports: tuple[object, ...]) -> Contacts | None:
-    """The planted spans the timeline shows: the last cleanup's, else those detected on the original."""
+def contacts_to_show(
+    skel: Skeleton, edit: MotionEdit, reports: tuple[object, ...], points: tuple[str, ...] | None = None
+) -> Contacts | None:
+    """The planted spans the timeline shows: the last cleanup's when it used ``points`` (None: the
+    defaults), else those of ``points`` detected on the original."""
     for r in reversed(reports):
         if isinstance(r, CleanupReport):
-            return r.contacts
-    return _detected(skel, edit.original, edit.fps)
+            if points is None or r.contacts.points == points:
+                return r.contacts
+            break
+    return _detected(skel, edit.original, edit.fps, points)
 
 
-@lru_cache(maxsize=4)
-def _detected(skel: Skeleton, original: Motion, fps: float) -> Contacts | None:
-    """The spans of the original motion (frozen, compared by identity): once per loaded motion,
-    not again at every key."""
+@lru_cache(maxsize=8)
+def _detected(skel: Skeleton, original: Motion, fps: float, points: tuple[str, ...] | None) -> Contacts | None:
+    """The spans of the original motion (frozen, compared by identity): once per loaded motion
+    and foot points, not again at every key."""
     try:
-        return detect_contacts(skel, original, fps=fps)
+        return detect_contacts(skel, original, points, fps=fps)
     except IKViewerError:  # a skeleton without the default foot points
         return None
+
+
+def saved_points(edit: MotionEdit) -> tuple[str, ...] | None:
+    """The foot points of the edit's last cleanup (how a reopened edit restores the picker), or None."""
+    for op in reversed(edit.ops):
+        if isinstance(op, CleanFeet):
+            return op.points
+    return None
+
+
+def foot_point_choices(skel: Skeleton) -> tuple[str, ...]:
+    """The bones a foot point can be: every joint with a length (a BVH reader's helpers and the root left out)."""
+    return tuple(b.name for b in skel.bones[1:] if not b.helper and b.length > 0)
 
 
 def timeline(edit: MotionEdit, contacts: Contacts | None) -> Timeline:

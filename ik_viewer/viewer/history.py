@@ -40,6 +40,7 @@ class Snapshot:
         orientations: ``((bone, 9 floats row-major), ...)`` orientation targets.
         poles: ``((bone, (x, y, z)), ...)`` pole targets.
         stiffness: ``((bone, k), ...)`` the user's stiffness.
+        foot_points: The cleanup's foot points (None: the skeleton's defaults).
     """
 
     pose_values: NDArray[np.float64]
@@ -54,6 +55,7 @@ class Snapshot:
     orientations: tuple[tuple[str, tuple[float, ...]], ...] = ()
     poles: tuple[tuple[str, tuple[float, float, float]], ...] = ()
     stiffness: tuple[tuple[str, float], ...] = ()
+    foot_points: tuple[str, ...] | None = None
 
     def same_as(self, other: Snapshot) -> bool:
         """True when both give back exactly the same thing (bit for bit)."""
@@ -64,6 +66,7 @@ class Snapshot:
             and (self.frame_index, self.end_bone, self.start_bone, self.pins, self.orientations, self.poles)
             == (other.frame_index, other.end_bone, other.start_bone, other.pins, other.orientations, other.poles)
             and self.stiffness == other.stiffness
+            and self.foot_points == other.foot_points
             and self.locked == other.locked
             and self.edit is other.edit
         )

@@ -409,7 +409,27 @@ class DismissError:
 
 @dataclass(frozen=True)
 class Quit:
-    """Close the viewer."""
+    """Close the viewer (asking first when that would drop unsaved edits)."""
+
+
+UNSAVED_ANSWERS = ("save", "discard", "cancel")
+"""The answers to "the edits are unsaved" before a load or a quit."""
+
+
+@dataclass(frozen=True)
+class AnswerUnsaved:
+    """The answer to the unsaved-edits prompt: ``"save"`` the edits, then go on; ``"discard"``
+    them and go on; ``"cancel"`` the load or the quit."""
+
+    choice: str
+
+
+@dataclass(frozen=True)
+class SetFootPoints:
+    """The bones whose end points are the foot points of the cleanup and the timeline
+    (None: the skeleton's defaults)."""
+
+    bones: tuple[str, ...] | None
 
 
 Intent = (
@@ -472,4 +492,6 @@ Intent = (
     | ShowHelp
     | DismissError
     | Quit
+    | AnswerUnsaved
+    | SetFootPoints
 )

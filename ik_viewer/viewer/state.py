@@ -22,6 +22,7 @@ from ik_viewer.model.fk import BoneFrames, bone_frames, rest_height
 from ik_viewer.model.skeleton import Motion, Pose, Skeleton, metres_per_unit
 
 from .camera import OrbitCamera
+from .intents import Intent
 
 
 @dataclass(frozen=True)
@@ -127,6 +128,12 @@ class ViewerState:
         orientations: Orientation targets, ``{bone: (3, 3)}`` world rotation of the bone's frame ``G_b·C_b``.
         poles: Pole targets, ``{bone: (3,)}`` world, file units: the joint at the bone's start bends towards it.
         stiffness: The user's stiffness per bone (the skeleton's defaults for the others).
+        saved_edit: ``edit`` as it was last opened or saved (Save edits, Save motion): ``edit`` is
+            unsaved while it is another object with operations (:attr:`unsaved`).
+        unsaved_prompt: A load or a quit waiting for the answer to "save, discard or cancel"
+            (asked when it would drop unsaved edits), or None.
+        foot_points: The bones whose end points are the foot points of the cleanup and the
+            timeline (None: the skeleton's defaults, :func:`~ik_viewer.edit.contacts.default_points`).
     """
 
     skeleton: Skeleton
@@ -174,6 +181,16 @@ class ViewerState:
     orientations: dict[str, NDArray[np.float64]] = field(default_factory=dict)
     poles: dict[str, NDArray[np.float64]] = field(default_factory=dict)
     stiffness: dict[str, float] = field(default_factory=dict)
+    saved_edit: MotionEdit | None = None
+    unsaved_prompt: Intent | None = None
+    foot_points: tuple[str, ...] | None = None
+
+    @property
+    def unsaved(self) -> bool:
+        """The edits changed since they were opened or saved (undoing back to that is saved again)."""
+        if self.edit is None or self.edit is self.saved_edit:
+            return False
+        return bool(self.edit.ops) or bool(self.saved_edit is not None and self.saved_edit.ops)
 
     @property
     def pose(self) -> Pose:

@@ -29,7 +29,16 @@ from ik_viewer.viewer.controller import (
 )
 from ik_viewer.viewer.dump import state_json, write_state
 from ik_viewer.viewer.interaction import CONTROLS, Mode, Pointer, TargetTrail, controls_markdown, key_intents
-from ik_viewer.viewer.render.scene import CHAIN, EFFECTOR, LOCKED, TARGET, bone_colors, build_scene, chain_bones
+from ik_viewer.viewer.render.scene import (
+    CHAIN,
+    EFFECTOR,
+    LOCKED,
+    PARTLY_LOCKED,
+    TARGET,
+    bone_colors,
+    build_scene,
+    chain_bones,
+)
 
 VP = Viewport(360, 0, 920, 720)
 BAD_ASF = ":version 1.10\n:name bad\n:units\n  length 1\n:root\n  order TX TY TZ RX RY RZ\n  bogus line\n"
@@ -641,7 +650,9 @@ def test_scene_marks_chain_effector_locked_and_target(ctl: Controller) -> None:
     chain = chain_bones(s.skeleton, s.end_bone, s.start_bone)
     assert s.skeleton.index("rhumerus") in chain and s.skeleton.index("lhumerus") not in chain
     assert tuple(colors[s.skeleton.index("rhumerus")]) == pytest.approx(CHAIN)
-    assert tuple(colors[s.skeleton.index("thorax")]) == pytest.approx(LOCKED)
+    assert tuple(colors[s.skeleton.index("thorax")]) == pytest.approx(PARTLY_LOCKED)  # one DOF of three
+    ctl.apply(it.AddLocks((("thorax", ()),)))  # every DOF: the full lock colour
+    assert tuple(bone_colors(s)[s.skeleton.index("thorax")]) == pytest.approx(LOCKED)
     assert tuple(colors[s.skeleton.index("rfingers")]) == pytest.approx(EFFECTOR)
     scene = build_scene(s)
     assert tuple(scene.spheres[-1, 4:8]) == pytest.approx(TARGET)

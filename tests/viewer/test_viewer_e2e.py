@@ -40,7 +40,14 @@ class App:
         self.display = display
         self.probe_path = tmp / "probe.json"
         self.dump_path = tmp / "state.json"
-        env = {**os.environ, "DISPLAY": display, "IK_VIEWER_UI_PROBE": str(self.probe_path)}
+        # A config folder of its own: the layout (imgui.ini) and the recent files of one test never reach another.
+        self.config = tmp / "config"
+        env = {
+            **os.environ,
+            "DISPLAY": display,
+            "IK_VIEWER_UI_PROBE": str(self.probe_path),
+            "XDG_CONFIG_HOME": str(self.config),
+        }
         env.pop("WAYLAND_DISPLAY", None)
         cmd = [sys.executable, "-m", "ik_viewer", "view", *args, "--no-vsync", "--dump-state", str(self.dump_path)]
         self.log = tmp / "app.log"
@@ -74,7 +81,7 @@ class App:
 
     def window_id(self) -> str:
         r = subprocess.run(
-            ["xdotool", "search", "--onlyvisible", "--name", "^ik-viewer$"],
+            ["xdotool", "search", "--onlyvisible", "--name", " - ik-viewer$"],
             env={**os.environ, "DISPLAY": self.display},
             capture_output=True,
             text=True,
@@ -308,8 +315,10 @@ def test_after_a_resize_the_scene_fills_the_window_and_the_drawn_target_is_grabb
             centroid, count = target_pixels(shot, x, y)
             if count < 12 or not np.linalg.norm(centroid - (x, y)) < 1.5:
                 return False
-            # ... and the scene reaches every edge of the window right of the panel: no band.
-            edges = [shot[py, w - 3] for py in (2, h // 2, h - 3)]
+            # ... and the scene reaches every edge of its part of the window (right of the panel,
+            # above the strip and the status bar): no band.
+            _, sy, _, sh = a.probe()["scene.viewport"]["xywh"]
+            edges = [shot[py, w - 3] for py in (int(sy) + 2, int(sy + sh / 2), int(sy + sh) - 3)]
             return all(np.abs(c - rgb8(BACKGROUND)).max() <= 2 for c in edges)
 
         # The probe is written before the frame is presented: wait for the screen (a few frames on a slow machine).
@@ -382,6 +391,7 @@ def test_a_dof_locked_in_the_panel_does_not_move_when_dragging(app, frame0) -> N
     skel, pose = frame0
     a = app()
     a.wait_ready()
+    a.click(*a.centre("files.header"))  # folded: the DOF tree comes into view
     a.wait_probe(lambda d: d.get("locks.rhumerus.rx", {}).get("visible"), "the rhumerus rx checkbox")
     # The boxes stand out from the panel (they were dark blue on dark grey).
     x0, y0, x1, y1 = a.probe()["locks.rhumerus.rx"]["rect"]
@@ -417,8 +427,7 @@ def test_a_bad_file_from_the_path_field_shows_its_error_and_the_app_keeps_runnin
     bad.write_text(":version 1.10\n:name broken\n:root\n  order TX TY TZ\n  this is not ASF\n")
     a = app()
     a.wait_ready()
-    a.click(*a.centre("files.header"))
-    a.wait_probe(lambda d: d.get("files.path", {}).get("visible"), "the path field", 10)
+    a.wait_probe(lambda d: d.get("files.path", {}).get("visible"), "the path field (Files starts open)", 10)
     a.click(*a.centre("files.path"))
     a.xdo("type", "--delay", "10", str(bad))
     time.sleep(STEP_S)

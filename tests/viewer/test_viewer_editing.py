@@ -162,7 +162,7 @@ def test_the_timeline_shows_keys_and_a_click_on_a_marker_goes_to_its_frame(gui, 
 
 
 def test_the_scene_draws_the_ghost_and_the_planted_points(clip) -> None:  # type: ignore[no-untyped-def]
-    from ik_viewer.viewer.render.scene import GHOST, PLANTED, build_scene, planted_points
+    from ik_viewer.viewer.render.scene import GHOST, GHOST_MIN_MOVE, PLANTED, build_scene, planted_points
 
     c = open_clip(*clip)
     c.apply(it.CleanFootSkate())
@@ -175,9 +175,18 @@ def test_the_scene_draws_the_ghost_and_the_planted_points(clip) -> None:  # type
     c.apply(it.ShowOriginal(True))
     scene = build_scene(c.state)
     ghost = scene.capsules[n_bones:]
-    assert len(ghost) == n_bones and np.allclose(ghost[:, 7:11], GHOST)
+    # In its own hue, and only the bones the cleanup moved (the legs), not over the whole skeleton.
+    assert 0 < len(ghost) < n_bones and np.allclose(ghost[:, 7:11], GHOST)
     want = bone_frames(s.skeleton, s.edit.original.values[s.frame_index])
-    np.testing.assert_allclose(ghost[:, 0:3], want.start_world[scene.capsule_bones] * s.scale, atol=1e-5)
+    a, b = want.start_world[scene.capsule_bones] * s.scale, want.end_world[scene.capsule_bones] * s.scale
+    moved = np.maximum(
+        np.linalg.norm(a - plain.capsules[:, 0:3], axis=1), np.linalg.norm(b - plain.capsules[:, 3:6], axis=1)
+    )
+    differs = moved > GHOST_MIN_MOVE * s.height_m / 1.75
+    assert differs.sum() == len(ghost)
+    np.testing.assert_allclose(ghost[:, 0:3], a[differs], atol=1e-5)
+    names = {s.skeleton.bones[i].name for i in scene.capsule_bones[differs]}
+    assert "head" not in names and {"ltibia", "rtibia"} & names
     planted = planted_points(c.state)
     assert s.skeleton.index(s.contacts.points[0]) in planted
     markers = scene.spheres[np.all(np.isclose(scene.spheres[:, 4:8], PLANTED), axis=1)]

@@ -176,7 +176,7 @@ def test_the_open_browser_walks_folders_and_loads_the_picked_file(gui, tmp_path:
     h = Harness(make(), tmp_path / "probe.json")
     h.frame()
     h.frame()
-    h.click("files.header")
+    assert "files.open" in h.rects()  # the Files section starts open
     h.click("files.open")
     h.frame()
     rects = h.rects()
@@ -201,7 +201,7 @@ def test_the_status_line_never_moves_the_widgets_below(gui, tmp_path: Path) -> N
     h = Harness(make(), tmp_path / "probe.json")
     h.frame()
     h.frame()
-    h.click("files.header")
+    assert "files.open" in h.rects()  # the Files section starts open
     h.frame()
     where = h.rects()["files.open"]["rect"]
     for intent in (

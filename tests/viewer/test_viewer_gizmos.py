@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 from samples import sample
-from test_viewer_panel import VP, Harness, make
+from test_viewer_panel import VP, H, Harness, W, make
 
 from ik_viewer import load_amc, load_asf
 from ik_viewer.model.fk import bone_frames, dof_axes_world
@@ -131,7 +131,7 @@ class GizmoHarness(Harness):
         io = imgui.get_io()
         io.delta_time = 1 / 60
         imgui.new_frame()
-        out = self.panel.draw(self.c.state, VP.x, VP.height)
+        out = self.panel.draw(self.c.state, W, H)
         out += self.gizmos.draw(self.c.state, VP)
         imgui.render()
         self.c.apply_all(out)

@@ -236,7 +236,7 @@ def test_target_colour_is_at_its_projected_position(egl_ctx, humanoid) -> None: 
 
 def test_locked_bones_are_drawn_in_the_lock_colour(egl_ctx, humanoid) -> None:  # type: ignore[no-untyped-def]
     state = make_state(humanoid)
-    Controller(state, VP).apply(it.SetLock("lfemur", "rx", True), strict=True)
+    Controller(state, VP).apply(it.AddLocks((("lfemur", ()),)), strict=True)  # every DOF
     img = render_state(egl_ctx, state, SIZE).astype(int)
     scene = build_scene(state)
     row = int(np.flatnonzero(scene.capsule_bones == state.skeleton.index("lfemur"))[0])

@@ -38,7 +38,7 @@ class Harness:
         self.t += 1 / 60
         io.delta_time = 1 / 60
         imgui.new_frame()
-        out = self.panel.draw(self.c.state, VP.x, VP.height)
+        out = self.panel.draw(self.c.state, W, H)
         imgui.render()
         self.c.apply_all(out)
         return out
@@ -123,7 +123,7 @@ def test_path_field_loads_and_shows_errors(gui, tmp_path: Path) -> None:  # type
     h = Harness(make(), tmp_path / "probe.json")
     h.frame()
     h.frame()
-    h.click("files.header")
+    assert "files.open" in h.rects()  # the Files section starts open
     assert h.rects()["files.path"]["visible"]
     h.panel.path_text = str(bad)  # typing is imgui's business; the field holds the text
     skel = h.c.state.skeleton

@@ -30,9 +30,12 @@ def test_window_layout_screenshot_resize_and_drop(xserver: str, tmp_path: Path) 
     assert r.returncode == 0, r.stderr
     facts = json.loads(r.stdout.strip().splitlines()[-1])
 
-    # The panel is docked on the left; the scene has the rest of the window.
+    # The panel is docked on the left, the status bar along the bottom; the scene has the rest
+    # (no motion here: no playback strip).
     x, y, w, h = facts["viewport"]
-    assert x == int(facts["panel_width"]) and (y, x + w, h) == (0, 1280, 720)
+    bar = facts["status_height"]
+    assert 15 < bar < 60
+    assert x == int(facts["panel_width"]) and (y, x + w, h) == (0, 1280, int(720 - bar))
     assert facts["controller_viewport_matches"] and facts["gl_error"] == "GL_NO_ERROR"
 
     # The PNG screenshot is the whole window: target colour where the camera puts the target.
@@ -51,7 +54,7 @@ def test_window_layout_screenshot_resize_and_drop(xserver: str, tmp_path: Path) 
 
     # Resizing re-lays out the window, and the scene is drawn into the new one.
     x2, _, w2, h2 = facts["viewport_resized"]
-    assert (x2 + w2, h2) == (1000, 600)
+    assert (x2 + w2, h2) == (1000, int(600 - bar))
     img = read_png(Path(f"{shot}.resized.png")).astype(int)
     assert img.shape == (600, 1000, 3)
     tx, ty = facts["target_px_resized"]

@@ -79,6 +79,7 @@ def main(shot: str) -> None:
         vp = v.scene_viewport()
         out["viewport"] = [vp.x, vp.y, vp.width, vp.height]
         out["panel_width"] = v.panel.width
+        out["status_height"] = v.panel.status_height
         out["controller_viewport_matches"] = v.controller.viewport == vp
         v.controller.apply(it.Screenshot(shot))
         frames(1)

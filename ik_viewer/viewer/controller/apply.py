@@ -32,6 +32,24 @@ AREAS: tuple[Apply, ...] = (
 )
 """Each area's ``apply``; every intent but undo, redo and the gestures is one area's (and only one's)."""
 
+KEEP_MESSAGE = (
+    it.FrameTimed,
+    it.ScreenshotSaved,
+    it.ScreenshotFailed,
+    it.EndDrag,
+    it.EndEdit,
+    it.Orbit,
+    it.Pan,
+    it.Zoom,
+    it.SetViewAngles,
+    it.FrameAll,
+    it.ResetCamera,
+    it.ToggleHelp,
+    it.ShowHelp,
+)
+"""Intents that leave the status bar's message as it is: what the window reports, the end of a
+gesture, looking around. Any other is the user's next action, and clears the message and the error."""
+
 
 class Controller:
     """The only code that changes a :class:`ViewerState`.
@@ -73,6 +91,8 @@ class Controller:
             IKViewerError: With ``strict``, a bad name, value or file (and
                 ``OSError`` for a file that cannot be read).
         """
+        if not isinstance(intent, KEEP_MESSAGE):
+            self.state.message = self.state.error = None
         try:
             if strict:
                 self._apply_recorded(intent)

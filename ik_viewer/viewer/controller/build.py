@@ -15,7 +15,7 @@ from ik_viewer.formats.inputs import Inputs, LockSpec, load_inputs, start_pose
 from ik_viewer.model.skeleton import Motion, Skeleton
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import OrbitCamera, Viewport
-from ik_viewer.viewer.editing import contacts_to_show, key_window_frames, open_edit
+from ik_viewer.viewer.editing import contacts_to_show, key_window_frames, open_edit, saved_points
 from ik_viewer.viewer.render.scene import chain_bones
 from ik_viewer.viewer.state import PoseFrames, ViewerState, display_scale
 
@@ -144,7 +144,9 @@ def build_state(
         warnings=tuple(warned),
     )
     if edit is not None:
+        state.foot_points = saved_points(edit)
         show_edit(state, edit)
+        state.saved_edit = state.edit
     frame_camera(state, viewport or Viewport(0, 0, 1280, 720), home=True)
     return state
 
@@ -176,7 +178,7 @@ def show_edit(state: ViewerState, edit: MotionEdit) -> None:
     """Make ``edit`` the motion's edits: the motion shown, the reports and the timeline's spans follow."""
     result = edit.run()
     state.edit, state.motion, state.edit_reports = edit, result.motion, result.reports
-    state.contacts = contacts_to_show(state.skeleton, edit, result.reports)
+    state.contacts = contacts_to_show(state.skeleton, edit, result.reports, state.foot_points)
     state.key_window = key_window_frames(edit.fps)
 
 

@@ -6,9 +6,10 @@ from collections.abc import Callable
 from pathlib import Path
 
 from ik_viewer.edit import CleanFeet, CleanupReport, KeyPose, KeyResult, MotionEdit
+from ik_viewer.edit.contacts import resolve_points
 from ik_viewer.errors import IKViewerError, SettingsError
 from ik_viewer.viewer import intents as it
-from ik_viewer.viewer.editing import saved_edits_path
+from ik_viewer.viewer.editing import contacts_to_show, saved_edits_path
 from ik_viewer.viewer.state import ViewerState
 
 from .build import show_edit
@@ -22,7 +23,10 @@ def apply(c: Host, intent: it.Intent) -> bool:
     s = c.state
     match intent:
         case it.CleanFootSkate(blend, root, height, speed):
-            change_edit(s, lambda e: e.add(CleanFeet(blend=blend, root=root, height=height, speed=speed)))
+            points = s.foot_points
+            change_edit(
+                s, lambda e: e.add(CleanFeet(blend=blend, root=root, points=points, height=height, speed=speed))
+            )
             report = s.edit_reports[-1]
             assert isinstance(report, CleanupReport)
             s.message = (
@@ -41,15 +45,33 @@ def apply(c: Host, intent: it.Intent) -> bool:
         case it.ShowOriginal(on):
             s.show_original = on
         case it.SaveEdits():
-            if s.edit is None:
-                raise IKViewerError("no motion is loaded: there are no edits to save")
-            edits_file = saved_edits_path(s.motion_path)
-            s.edit.save(edits_file, Path(s.motion_path or "").name)
-            s.message = f"saved {len(s.edit.ops)} edit(s) to {edits_file.absolute()}"
-            s.error = None
+            save_edits(s)
+        case it.SetFootPoints(bones):
+            set_foot_points(s, bones)
         case _:
             return False
     return True
+
+
+def save_edits(s: ViewerState) -> None:
+    """Write the edits beside the motion (``walk.edits.json``); they are saved from then on."""
+    if s.edit is None:
+        raise IKViewerError("no motion is loaded: there are no edits to save")
+    edits_file = saved_edits_path(s.motion_path)
+    s.edit.save(edits_file, Path(s.motion_path or "").name)
+    s.saved_edit = s.edit
+    s.message = f"saved {len(s.edit.ops)} edit(s) to {edits_file.absolute()}"
+    s.error = None
+
+
+def set_foot_points(s: ViewerState, bones: tuple[str, ...] | None) -> None:
+    """Choose the foot points (bones checked and spelled as the skeleton writes them); the timeline
+    shows their planted spans on the original motion until a cleanup says otherwise."""
+    if s.edit is None:
+        raise IKViewerError("no motion is loaded: foot points are for a motion's cleanup")
+    points = None if bones is None else resolve_points(s.skeleton, bones)
+    s.foot_points = points
+    s.contacts = contacts_to_show(s.skeleton, s.edit, s.edit_reports, points)
 
 
 def change_edit(s: ViewerState, change: Callable[[MotionEdit], MotionEdit]) -> None:

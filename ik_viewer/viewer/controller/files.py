@@ -7,15 +7,16 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
-from ik_viewer.errors import IKViewerError
+from ik_viewer.errors import IKViewerError, SettingsError
 from ik_viewer.formats.amc import load_amc
 from ik_viewer.formats.inputs import Inputs, is_bvh_path, write_motion
 from ik_viewer.model.skeleton import Motion, Pose
 from ik_viewer.viewer import intents as it
-from ik_viewer.viewer.editing import open_edit
+from ik_viewer.viewer.editing import open_edit, saved_points
 from ik_viewer.viewer.recent import remembered, save_recent
 
-from .build import build_state, load_said, show_edit, status_message
+from .build import build_state, default_pole_position, load_said, show_edit, status_message
+from .edits import save_edits
 from .host import Host
 from .playback import show_frame
 from .view import frame_camera, skeleton_in_view
@@ -25,18 +26,20 @@ def apply(c: Host, intent: it.Intent) -> bool:
     """Apply the intent if it is this area's; False if it is not."""
     s = c.state
     match intent:
-        case it.LoadSkeleton(path):
-            load_skeleton(c, path)
-        case it.LoadMotion(path):
-            load_motion(c, path)
-        case it.LoadFiles(paths):
-            load_files(c, paths)
+        case it.LoadSkeleton() | it.LoadMotion() | it.LoadFiles():
+            if s.unsaved:
+                s.unsaved_prompt = intent  # a load cannot be undone: ask first
+            else:
+                load(c, intent)
+        case it.AnswerUnsaved(choice):
+            answer_unsaved(c, choice)
         case it.SavePose(path):
             save(c, path, s.pose, "pose")
         case it.SaveMotion(path):
             if s.motion is None:
                 raise IKViewerError("no motion is loaded: load an AMC (or a BVH file) first")
             save(c, path, s.motion, "motion")
+            s.saved_edit = s.edit  # the edited clip is on disk: nothing is lost on a load or a quit
         case it.Screenshot(path):
             if not path:
                 raise IKViewerError("give a file name for the screenshot")
@@ -50,6 +53,38 @@ def apply(c: Host, intent: it.Intent) -> bool:
         case _:
             return False
     return True
+
+
+def load(c: Host, intent: it.Intent) -> None:
+    """Carry out a load intent, whatever the edits."""
+    match intent:
+        case it.LoadSkeleton(path):
+            load_skeleton(c, path)
+        case it.LoadMotion(path):
+            load_motion(c, path)
+        case it.LoadFiles(paths):
+            load_files(c, paths)
+
+
+def answer_unsaved(c: Host, choice: str) -> None:
+    """The unsaved-edits prompt's answer: save then go on, discard and go on, or cancel.
+
+    A save that fails keeps the prompt open (its error shows); nothing is loaded.
+    """
+    s = c.state
+    if choice not in it.UNSAVED_ANSWERS:
+        raise SettingsError(f"the answer must be one of {', '.join(it.UNSAVED_ANSWERS)}, got {choice!r}")
+    pending = s.unsaved_prompt
+    if pending is None or choice == "cancel":
+        s.unsaved_prompt = None
+        return
+    if choice == "save":
+        save_edits(s)
+    s.unsaved_prompt = None
+    if isinstance(pending, it.Quit):
+        s.quit_requested = True
+    else:
+        load(c, pending)
 
 
 def save(c: Host, path: str, what: Motion | Pose, noun: str) -> None:
@@ -124,11 +159,15 @@ def load_motion(c: Host, path: str) -> None:
         raise IKViewerError(f"{path}: the motion has no frames")
     edit, reopened, warning = open_edit(s.skeleton, motion, path, s.fps)
     s.motion_path = path
+    s.foot_points = saved_points(edit)
     show_edit(s, edit)
+    s.saved_edit = s.edit
     c.forget_history()
     s.playing = False
     s.play_clock = 0.0
     show_frame(s, 0)
+    for bone in s.poles:  # re-placed by the new pose: the old spot may be far off
+        s.poles[bone] = default_pole_position(s, bone)
     if not skeleton_in_view(s, c.viewport):  # a motion elsewhere in the world (nctu_hw3/IK.amc)
         frame_camera(s, c.viewport, home=True)  # the start-up view of these files
     s.error = None

@@ -7,6 +7,7 @@ import numpy as np
 
 from ik_viewer.model.skeleton import Pose
 from ik_viewer.viewer import intents as it
+from ik_viewer.viewer.editing import contacts_to_show
 from ik_viewer.viewer.history import Snapshot
 from ik_viewer.viewer.state import PoseFrames, ViewerState
 
@@ -35,6 +36,7 @@ UNDOABLE = (
     it.SetOrientation,
     it.SetPole,
     it.SetStiffness,
+    it.SetFootPoints,
 )
 """User actions that are one undo step each (outside a drag or a held widget, which are one step as a whole)."""
 
@@ -56,6 +58,7 @@ def snapshot(s: ViewerState) -> Snapshot:
         ),
         poles=tuple((b, (float(p[0]), float(p[1]), float(p[2]))) for b, p in s.poles.items()),
         stiffness=tuple(s.stiffness.items()),
+        foot_points=s.foot_points,
     )
 
 
@@ -76,7 +79,11 @@ def restore(s: ViewerState, snap: Snapshot) -> None:
     s.orientations = {b: np.array(R, dtype=np.float64).reshape(3, 3) for b, R in snap.orientations}
     s.poles = {b: np.array(p, dtype=np.float64) for b, p in snap.poles}
     s.stiffness = dict(snap.stiffness)
+    points_changed = snap.foot_points != s.foot_points
+    s.foot_points = snap.foot_points
     if snap.edit is not s.edit and snap.edit is not None:
         show_edit(s, snap.edit)  # its results are cached: no solve
+    elif points_changed and s.edit is not None:
+        s.contacts = contacts_to_show(s.skeleton, s.edit, s.edit_reports, s.foot_points)
     s.playing = False
     s.needs_solve = False  # the pose is the one that went with this target

@@ -54,7 +54,10 @@ def apply(c: Host, intent: it.Intent) -> bool:
         case it.DismissError():
             s.error = None
         case it.Quit():
-            s.quit_requested = True
+            if s.unsaved:
+                s.unsaved_prompt = intent  # save, discard or cancel first
+            else:
+                s.quit_requested = True
         case it.FrameTimed(ms):
             s.frame_ms.append(float(ms))
         case _:

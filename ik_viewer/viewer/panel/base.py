@@ -8,10 +8,10 @@ from imgui_bundle import imgui
 
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.browse import Listing
+from ik_viewer.viewer.layout import PANEL_WIDTH, Layout, clamp_panel_width
 
 from .probe import Probe
 
-PANEL_WIDTH = 360.0
 ERROR_COLOR = imgui.ImVec4(1.0, 0.42, 0.38, 1.0)
 OK_COLOR = imgui.ImVec4(0.45, 0.9, 0.45, 1.0)
 DIM_COLOR = imgui.ImVec4(0.65, 0.66, 0.7, 1.0)
@@ -40,11 +40,29 @@ class PanelBase:
         self.cleanup = it.CleanFootSkate()  # the cleanup settings being set up
         self._stiffness_edit: dict[str, float] = {}  # stiffness sliders being dragged: bone -> value
         self._default_stiffness: tuple[object, dict[str, float]] = (None, {})
+        self._width: float | None = None  # as drawn last (the user drags its edge); None: the default
+        self.strip_height = 0.0  # the playback strip's and the status bar's heights as last drawn
+        self.status_height = 0.0
+        self._swallow_double = False  # the browser changed folder on this click: its double is not an open
+        self._names_for: tuple[object, dict[str, str]] = (None, {})  # the skeleton and its short names
+        self.plot_point = 0  # the foot point the contact plot shows (its row in the timeline)
 
     @property
     def width(self) -> float:
-        """Panel width in window pixels."""
-        return PANEL_WIDTH * self.scale
+        """Panel width in window pixels (as drawn last; the default before the first frame)."""
+        return PANEL_WIDTH * self.scale if self._width is None else self._width
+
+    def layout(self, has_motion: bool, window_width: float, window_height: float) -> Layout:
+        """Where the panel, the scene, the strip and the status bar go in a window that size (pixels)."""
+        line = 26.0 * self.scale
+        strip = (self.strip_height or 4 * line) if has_motion else 0.0
+        return Layout(
+            window_width,
+            window_height,
+            clamp_panel_width(self.width, window_width, self.scale),
+            min(strip, window_height * 0.4),
+            min(self.status_height or line, window_height * 0.3),
+        )
 
     def _begin_over_scene(
         self, title: str, left: float, height: float, width: float, tall: float | None

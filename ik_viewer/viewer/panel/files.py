@@ -12,12 +12,15 @@ from ik_viewer.viewer.state import ViewerState
 
 from .base import DIM_COLOR, ERROR_COLOR, PanelBase
 
+RECENT_ROWS = 5
+"""Rows of the recent files shown at once (the list scrolls)."""
+
 
 class FilesSection(PanelBase):
     """Files, and the in-window file browser it opens."""
 
     def _files(self, state: ViewerState, out: list[it.Intent]) -> None:
-        if not self._section("Files", "files", False):
+        if not self._section("Files", "files", True):
             return
         bvh = state.skeleton_path.lower().endswith(".bvh")
         for label, path in (("BVH" if bvh else "ASF", state.skeleton_path), ("Motion", state.motion_path)):
@@ -39,12 +42,17 @@ class FilesSection(PanelBase):
             out.append(it.LoadFiles((self.path_text,)))
         if state.recent:
             imgui.text("Recent:")
+            line = imgui.get_text_line_height_with_spacing()
+            shown = min(len(state.recent), RECENT_ROWS)  # a bounded box; the rest scroll
+            imgui.begin_child("##recent", imgui.ImVec2(0, shown * line + 2 * imgui.get_style().window_padding.y))
             for i, (kind, path) in enumerate(state.recent):
                 if imgui.selectable(f"{kind.upper()}  {Path(path).name}##recent{i}", False)[0]:
                     out.append(it.LoadFiles((path,)))
                 self.probe.item(f"files.recent.{i}")
-                if imgui.is_item_hovered():
-                    imgui.set_tooltip(path)
+                if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
+                    imgui.set_tooltip(f"in {Path(path).parent}")
+            imgui.end_child()
+            self.probe.item("files.recent")
 
     def _input_text(self, label: str, text: str, hint: str = "") -> tuple[bool, str]:
         flags = imgui.InputTextFlags_.enter_returns_true
@@ -75,17 +83,23 @@ class FilesSection(PanelBase):
             go = Path(typed)
         footer = imgui.get_frame_height_with_spacing() * (2 if listing.error else 1)
         imgui.begin_child("##browser_list", imgui.ImVec2(0, -footer), imgui.ChildFlags_.borders)
+        left = imgui.MouseButton_.left
+        if imgui.is_mouse_clicked(left) and imgui.get_mouse_clicked_count(left) < 2:
+            self._swallow_double = False  # a new click: its own double-click counts
+        # The second click of a double-click that entered a folder lands on a row of the new
+        # listing: it neither enters another folder nor picks or opens a file there.
+        swallowed = self._swallow_double and imgui.get_mouse_clicked_count(left) >= 2
         for name in listing.folders:
-            if imgui.selectable(f"[folder]  {name}##d", False)[0]:
+            if imgui.selectable(f"[folder]  {name}##d", False)[0] and not swallowed:
                 go = listing.directory / name
             self.probe.item(f"browser.folder.{name}")
         opened: str | None = None
         for name in listing.files:
             clicked, _ = imgui.selectable(f"{name}##f", self._picked == name, imgui.SelectableFlags_.allow_double_click)
-            if clicked:
+            if clicked and not swallowed:
+                if imgui.is_mouse_double_clicked(left) and self._picked == name:
+                    opened = name  # both clicks on this file
                 self._picked = name
-                if imgui.is_mouse_double_clicked(imgui.MouseButton_.left):
-                    opened = name
             self.probe.item(f"browser.file.{name}")
         if not listing.folders and not listing.files and not listing.error:
             imgui.text_colored(DIM_COLOR, "no folders and no .asf, .amc or .bvh files here")
@@ -113,3 +127,4 @@ class FilesSection(PanelBase):
         elif go is not None:
             self._browse = list_directory(go)
             self._picked = None
+            self._swallow_double = True

@@ -1,4 +1,4 @@
-"""The top of the panel: the skeleton's name, fps, Help, Undo and Redo, the status line; the help window."""
+"""The top of the panel: the file name (``*``: unsaved edits), fps, Help, Undo and Redo; the help window."""
 
 from __future__ import annotations
 
@@ -10,15 +10,20 @@ from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.interaction import CONTROLS, plain
 from ik_viewer.viewer.state import ViewerState
 
-from .base import DIM_COLOR, ERROR_COLOR, PanelBase
+from .base import DIM_COLOR, PanelBase
 
 
 class HeaderSection(PanelBase):
-    """The header and the status line, and the list of mouse actions and keys over the scene."""
+    """The header, and the list of mouse actions and keys over the scene."""
 
     def _header(self, state: ViewerState, out: list[it.Intent]) -> None:
-        name = state.skeleton.name or Path(state.skeleton_path).name
-        imgui.text(f"{name}  ({len(state.skeleton.bones)} bones)")
+        name = Path(state.motion_path or state.skeleton_path).name
+        imgui.text(f"{'* ' if state.unsaved else ''}{name}  ({len(state.skeleton.bones)} bones)")
+        self.probe.item("header.title", text=name)
+        if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
+            files = [state.skeleton_path] + ([state.motion_path] if state.motion_path else [])
+            note = "\n* the edits are not saved (Ctrl+S)" if state.unsaved else ""
+            imgui.set_tooltip("\n".join(str(Path(f).absolute()) for f in files) + note)
         imgui.text_colored(DIM_COLOR, f"{state.fps_measured:5.1f} fps")
         imgui.same_line()
         if imgui.small_button("Hide help (F1)" if state.show_help else "Help (F1)"):
@@ -37,30 +42,7 @@ class HeaderSection(PanelBase):
             if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip | imgui.HoveredFlags_.allow_when_disabled):
                 keys = "Ctrl+Z" if key == "undo" else "Ctrl+Shift+Z or Ctrl+Y"
                 imgui.set_tooltip(f"{label} ({keys}): {depth} step(s)")
-        self._status_line(state, out)
         imgui.separator()
-
-    def _status_line(self, state: ViewerState, out: list[it.Intent]) -> None:
-        """The error or the last message, in a box of fixed height: a message never moves the widgets below.
-
-        A text too long for two lines is cut; its tooltip shows it whole.
-        """
-        line = imgui.get_text_line_height_with_spacing()
-        imgui.begin_child("##status", imgui.ImVec2(0, 2 * line))
-        text = state.error or state.message or ""
-        if state.error:
-            if imgui.small_button("Dismiss"):
-                out.append(it.DismissError())
-            imgui.same_line()
-        imgui.push_text_wrap_pos(0.0)
-        imgui.text_colored(ERROR_COLOR if state.error else DIM_COLOR, f"Error: {text}" if state.error else text)
-        imgui.pop_text_wrap_pos()
-        if state.error:
-            self.probe.item("error", text=state.error)
-        if text and imgui.is_window_hovered():
-            imgui.set_tooltip(text)
-        imgui.end_child()
-        self.probe.item("status")
 
     def _help(self, left: float, height: float, out: list[it.Intent]) -> None:
         """The list of mouse actions and keys (:data:`~ik_viewer.viewer.interaction.CONTROLS`) over the scene."""

@@ -5,7 +5,9 @@ from __future__ import annotations
 from imgui_bundle import imgui
 
 from ik_viewer.ik.stiffness import default_stiffness
+from ik_viewer.model.skeleton import Skeleton
 from ik_viewer.viewer import intents as it
+from ik_viewer.viewer.layout import short_names
 from ik_viewer.viewer.state import ViewerState
 
 from .base import PanelBase
@@ -16,6 +18,9 @@ LOCK_BOX = imgui.ImVec4(0.33, 0.35, 0.41, 1.0)
 LOCK_BOX_HOVERED = imgui.ImVec4(0.43, 0.46, 0.54, 1.0)
 LOCK_BOX_BORDER = imgui.ImVec4(0.62, 0.64, 0.70, 1.0)
 LOCK_CHECK = imgui.ImVec4(0.45, 0.65, 1.0, 1.0)
+STIFFNESS_RANGE = (1.0, 1000.0)
+STIFFNESS_DRAG_PX = 300.0
+"""Unscaled pixels of a drag from one end of the stiffness range to the other (logarithmic: 1 to 10 is a third)."""
 
 
 class LocksSection(PanelBase):
@@ -48,9 +53,12 @@ class LocksSection(PanelBase):
             (imgui.Col_.check_mark, LOCK_CHECK),
         ):
             imgui.push_style_color(col, value)
-        imgui.table_setup_column("bone", imgui.TableColumnFlags_.width_stretch)
-        imgui.table_setup_column("dofs", imgui.TableColumnFlags_.width_fixed, 150 * self.scale)
-        imgui.table_setup_column("stiff", imgui.TableColumnFlags_.width_fixed, 46 * self.scale)
+        imgui.table_setup_column("Bone", imgui.TableColumnFlags_.width_stretch)
+        imgui.table_setup_column("Locked DOFs", imgui.TableColumnFlags_.width_fixed, 128 * self.scale)
+        imgui.table_setup_column("Stiffness", imgui.TableColumnFlags_.width_fixed, 58 * self.scale)
+        imgui.table_headers_row()
+        self.probe.item("locks.headers")
+        shown = self._short_names(skel)
 
         def node(i: int) -> None:
             b = skel.bones[i]
@@ -65,8 +73,10 @@ class LocksSection(PanelBase):
                 tflags |= imgui.TreeNodeFlags_.leaf
             if open_path and i in path and children[i]:
                 imgui.set_next_item_open(True, imgui.Cond_.always)
-            opened = imgui.tree_node_ex(f"{b.name}##node{i}", tflags)
-            self.probe.item(f"locks.{b.name}")
+            opened = imgui.tree_node_ex(f"{shown[b.name]}##node{i}", tflags)
+            self.probe.item(f"locks.{b.name}", text=shown[b.name])
+            if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
+                imgui.set_tooltip(b.name)
             imgui.table_set_column_index(1)
             for k, d in enumerate(b.dofs):
                 if k % 3:  # three per line: the root's six take two lines
@@ -89,6 +99,12 @@ class LocksSection(PanelBase):
         imgui.pop_style_var(2)
         imgui.end_table()
 
+    def _short_names(self, skel: Skeleton) -> dict[str, str]:
+        """The bones' names without their shared namespace (``mixamorig:``), once per skeleton."""
+        if self._names_for[0] is not skel:
+            self._names_for = (skel, short_names(b.name for b in skel.bones))
+        return self._names_for[1]
+
     def _stiffness_of(self, state: ViewerState) -> dict[str, float]:
         """Every bone's stiffness as the solver uses it: the user's, else the skeleton's default."""
         key = (id(state.skeleton), state.solver.spine_stiffness)
@@ -97,14 +113,23 @@ class LocksSection(PanelBase):
         return {**self._default_stiffness[1], **state.stiffness}
 
     def _stiffness_field(self, bone: str, value: float, out: list[it.Intent]) -> None:
-        """A bone's stiffness: 1 moves as freely as any bone, more moves less (a drag sets it, log scale)."""
+        """A bone's stiffness: 1 moves as freely as any bone, more moves less.
+
+        A logarithmic drag (:data:`STIFFNESS_DRAG_PX` pixels from 1 to 1000), Ctrl+click or a
+        double-click to type a value.
+        """
         imgui.set_next_item_width(-1)
         shown = self._stiffness_edit.get(bone, value)
         flags = imgui.SliderFlags_.logarithmic | imgui.SliderFlags_.always_clamp
-        changed, v = imgui.slider_float(f"##stiff_{bone}", shown, 1.0, 1000.0, "%.0f", flags)
+        lo, hi = STIFFNESS_RANGE
+        speed = (hi - lo) / (STIFFNESS_DRAG_PX * self.scale)
+        changed, v = imgui.drag_float(f"##stiff_{bone}", shown, speed, lo, hi, "%.0f", flags)
         self.probe.item(f"locks.{bone}.stiffness", text=f"{value:g}")
         if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
-            imgui.set_tooltip(f"Stiffness of {bone}: 1 moves freely, higher moves less (the spine is stiff by default)")
+            imgui.set_tooltip(
+                f"Stiffness of {bone}: 1 moves freely, higher moves less (the spine is stiff by default).\n"
+                "Drag sideways (log scale), or Ctrl+click to type a value"
+            )
         if changed:
             self._stiffness_edit[bone] = round(v, 1)
         if imgui.is_item_deactivated_after_edit() and bone in self._stiffness_edit:

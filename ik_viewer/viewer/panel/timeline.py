@@ -1,4 +1,5 @@
-"""The motion's timeline: planted spans per foot point, the keys, the frame shown; a click goes to a frame."""
+"""The motion's timeline in the playback strip: planted spans per foot point (named at the left),
+the keys, the frame shown; a click goes to a frame."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ from imgui_bundle import imgui
 
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.editing import timeline
+from ik_viewer.viewer.layout import short_names
 from ik_viewer.viewer.state import ViewerState
 
 from .base import PanelBase
@@ -16,10 +18,11 @@ TIMELINE_BG = 0xFF2B2421  # ImU32 colours are 0xAABBGGRR
 SPAN_COLOR = 0xFF5FC26B
 KEY_COLOR = 0xFF3AA0FF
 FRAME_COLOR = 0xFFFFFFFF
+LABEL_COLOR = 0xFFB3A8A6
 
 
 class TimelineSection(PanelBase):
-    """The timeline in the Motion section."""
+    """The timeline in the playback strip."""
 
     def _timeline(self, state: ViewerState, out: list[it.Intent]) -> None:
         """The clip at a glance: a row of planted spans per foot point, the keys as markers, the frame shown.
@@ -28,7 +31,20 @@ class TimelineSection(PanelBase):
         """
         assert state.edit is not None
         tl = timeline(state.edit, state.contacts)
-        row_h = 7.0 * self.scale
+        row_h = 11.0 * self.scale
+        label_size = 10.0 * self.scale
+        names = short_names(p for p, _ in tl.rows)
+        label_w = max([imgui.calc_text_size(n).x for n in names.values()] + [0.0]) * label_size / imgui.get_font_size()
+        label_w += 6.0 * self.scale if names else 0.0
+        start = imgui.get_cursor_screen_pos()
+        dl = imgui.get_window_draw_list()
+        for r, (p, _) in enumerate(tl.rows):
+            dl.add_text(
+                imgui.get_font(), label_size, imgui.ImVec2(start.x, start.y + 1.0 + r * row_h), LABEL_COLOR, names[p]
+            )
+        if label_w:
+            imgui.dummy(imgui.ImVec2(label_w, 1.0))
+            imgui.same_line(0.0, 0.0)
         width = imgui.get_content_region_avail().x
         height = row_h * max(len(tl.rows), 1) + 14.0 * self.scale
         origin = imgui.get_cursor_screen_pos()
@@ -41,7 +57,6 @@ class TimelineSection(PanelBase):
         def x_of(index: float) -> float:
             return origin.x + width * index / n
 
-        dl = imgui.get_window_draw_list()
         dl.add_rect_filled(origin, imgui.ImVec2(origin.x + width, origin.y + height), TIMELINE_BG)
         for r, (_, spans) in enumerate(tl.rows):
             y0 = origin.y + 2.0 + r * row_h
@@ -62,7 +77,7 @@ class TimelineSection(PanelBase):
         xf = x_of(state.frame_index)
         dl.add_line(imgui.ImVec2(xf, origin.y), imgui.ImVec2(xf, origin.y + height), FRAME_COLOR, 2.0)
         if imgui.is_item_hovered():
-            points = ", ".join(p for p, _ in tl.rows) or "no foot points"
+            points = ", ".join(p for p, _ in tl.rows) or "no foot points: pick them under Clean foot skate"
             imgui.set_tooltip(f"planted spans ({points}), keys (triangles); click or drag to go to a frame")
         if imgui.is_item_active():
             mx = imgui.get_io().mouse_pos.x

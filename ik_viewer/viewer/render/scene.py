@@ -23,10 +23,11 @@ BONE: RGBA = (0.80, 0.80, 0.82, 1.0)
 CHAIN: RGBA = (0.96, 0.62, 0.18, 1.0)
 EFFECTOR: RGBA = (0.92, 0.22, 0.28, 1.0)
 LOCKED: RGBA = (0.28, 0.45, 0.98, 1.0)
+PARTLY_LOCKED: RGBA = (0.56, 0.72, 0.98, 1.0)
 JOINT: RGBA = (0.45, 0.46, 0.52, 1.0)
 TARGET: RGBA = (0.10, 0.92, 0.25, 1.0)
 PIN: RGBA = (0.98, 0.85, 0.12, 1.0)
-GHOST: RGBA = (0.62, 0.78, 1.0, 0.35)
+GHOST: RGBA = (0.2, 0.88, 0.92, 0.4)
 PLANTED: RGBA = (0.37, 0.76, 0.42, 1.0)
 POLE: RGBA = (0.78, 0.35, 0.95, 1.0)
 GRID: RGBA = (0.36, 0.37, 0.42, 1.0)
@@ -40,6 +41,8 @@ PIN_RADIUS = 0.028
 PLANTED_RADIUS = 0.03
 POLE_RADIUS = 0.03
 GOAL_AXIS_LENGTH = 0.09
+GHOST_MIN_MOVE = 0.004
+"""A bone's ghost is drawn only where the edit moved one of its ends more than this (metres at 1.75 m)."""
 AXIS_LENGTH = 0.05
 
 GRID_SPACING_M = 0.5
@@ -84,14 +87,15 @@ def chain_bones(skel: Skeleton, end_bone: str, start_bone: str) -> tuple[int, ..
 
 
 def bone_colors(state: ViewerState) -> NDArray[np.float32]:
-    """Colour of each bone, ``(n_bones, 4)``: effector, locked, chain, or plain."""
+    """Colour of each bone, ``(n_bones, 4)``: effector, locked (every DOF), partly locked, chain, or plain."""
     skel = state.skeleton
     colors = np.tile(np.array(BONE, dtype=np.float32), (len(skel.bones), 1))
     for i in chain_bones(skel, state.end_bone, state.start_bone):
         colors[i] = CHAIN
     for name, dofs in state.locked.items():
         if dofs:
-            colors[skel.index(name)] = LOCKED
+            b = skel.bone(name)
+            colors[b.index] = LOCKED if set(b.dofs) <= set(dofs) else PARTLY_LOCKED
     colors[skel.index(state.end_bone)] = EFFECTOR
     return colors
 
@@ -127,8 +131,10 @@ def build_scene(state: ViewerState) -> SceneData:
     if state.show_original and state.edit is not None:
         ghost = bone_frames(skel, state.edit.original.values[state.frame_index])
         g_start, g_end = ghost.start_world[bones] * k, ghost.end_world[bones] * k
-        ghost_caps = np.empty((bones.size, 11), dtype=np.float32)
-        ghost_caps[:, 0:3], ghost_caps[:, 3:6] = g_start, g_end
+        moved = np.maximum(np.linalg.norm(g_start - start[bones], axis=1), np.linalg.norm(g_end - end[bones], axis=1))
+        differs = moved > GHOST_MIN_MOVE * h  # only where the edit changed the pose: the rest would hide it
+        ghost_caps = np.empty((int(differs.sum()), 11), dtype=np.float32)
+        ghost_caps[:, 0:3], ghost_caps[:, 3:6] = g_start[differs], g_end[differs]
         ghost_caps[:, 6] = BONE_RADIUS * h * 1.15
         ghost_caps[:, 7:11] = GHOST
         caps = np.concatenate([caps, ghost_caps])
