@@ -26,6 +26,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from ik_viewer.model.humanoid import find_humanoid
 from ik_viewer.model.skeleton import Skeleton
 
 from .chain import Chain
@@ -33,30 +34,26 @@ from .settings import positive_value
 
 #: The spine and neck bones of the CMU (and VICON) skeletons, by name.
 CMU_SPINE = ("lowerback", "upperback", "thorax", "lowerneck", "upperneck")
-#: The number of leaf bones a bone's subtree must hold to be a spine bone (arms and head branch above it).
-SPINE_MIN_LEAVES = 3
 
 
 def spine_bones(skel: Skeleton) -> tuple[str, ...]:
     """The skeleton's spine bones, stiff by default.
 
     By name when the skeleton has the CMU spine (``lowerback``, ``upperback``,
-    ``thorax``, ``lowerneck``, ``upperneck``); otherwise by place in the
-    hierarchy: every bone other than the root whose subtree holds at least
-    :data:`SPINE_MIN_LEAVES` leaves (the chain from the hips up to where the
-    arms and the neck branch off; a limb holds one or two).
+    ``thorax``, ``lowerneck``, ``upperneck``); otherwise the spine and the neck that
+    :func:`~ik_viewer.model.humanoid.find_humanoid` finds (MotionBuilder, Mixamo with or
+    without a ``prefix:``, Biovision names, else the tree's shape): the bones from the hips
+    up to where the arms and the neck branch off, and the neck. Never the head, the arms or
+    the hands (a Mixamo rig's finger leaves made a count of leaves take those), never a BVH
+    helper bone, only bones with DOFs.
     """
     named = tuple(skel.bones[i].name for i in (skel.find(n) for n in CMU_SPINE) if i is not None)
     if skel.find("lowerback") is not None and skel.find("thorax") is not None:
         return named
-    leaves = [0] * len(skel.bones)
-    for i in reversed(skel.fk_order):  # children before parents
-        b = skel.bones[i]
-        if not skel.children(i):
-            leaves[i] = 1
-        if b.parent >= 0:
-            leaves[b.parent] += leaves[i]
-    return tuple(b.name for b in skel.bones[1:] if leaves[b.index] >= SPINE_MIN_LEAVES and b.dofs)
+    h = find_humanoid(skel)
+    neck = h.bone("neck")
+    found = [*h.spine, *([] if neck is None else [neck])]
+    return tuple(skel.bones[i].name for i in found if skel.bones[i].dofs and not skel.bones[i].helper)
 
 
 def default_stiffness(skel: Skeleton, spine: float) -> dict[str, float]:
@@ -119,10 +116,10 @@ def inverse_stiffness(chain: Chain, spine: float, stiffness: Mapping[str, float]
             ("inverse_stiffness", spine),
             lambda: _columns(chain, _checked(chain.skeleton, default_stiffness(chain.skeleton, spine))),
         )
-    per_bone = {
-        **_checked(chain.skeleton, default_stiffness(chain.skeleton, spine)),
-        **_checked(chain.skeleton, stiffness),
-    }
+    defaults = chain.memo(  # the spine found once per chain, not at every solve of a drag
+        ("default_stiffness", spine), lambda: _checked(chain.skeleton, default_stiffness(chain.skeleton, spine))
+    )
+    per_bone = {**defaults, **_checked(chain.skeleton, stiffness)}
     return _columns(chain, per_bone)
 
 

@@ -18,7 +18,7 @@ Modules:
 
 from .apply import AREAS, Controller
 from .build import (
-    POLE_BONE_NAMES,
+    POLE_ROLES,
     PREFERRED_EFFECTORS,
     PREFERRED_STARTS,
     build_state,
@@ -37,7 +37,7 @@ from .view import frame_camera, skeleton_in_view
 
 __all__ = [
     "AREAS",
-    "POLE_BONE_NAMES",
+    "POLE_ROLES",
     "PREFERRED_EFFECTORS",
     "PREFERRED_STARTS",
     "UNDOABLE",

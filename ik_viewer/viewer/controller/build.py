@@ -12,6 +12,7 @@ from numpy.typing import NDArray
 from ik_viewer import chain_start_bones
 from ik_viewer.edit import MotionEdit
 from ik_viewer.formats.inputs import Inputs, LockSpec, load_inputs, start_pose
+from ik_viewer.model.humanoid import SIDES, find_humanoid
 from ik_viewer.model.skeleton import Motion, Skeleton
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import OrbitCamera, Viewport
@@ -36,42 +37,55 @@ def _named(names: Iterable[str], preferred: str) -> str | None:
 
 
 def default_effector(skel: Skeleton) -> str:
-    """A right hand when the skeleton has CMU, MotionBuilder or Mixamo names, else the deepest leaf joint."""
+    """A right hand: by the CMU, MotionBuilder or Mixamo names of :data:`PREFERRED_EFFECTORS`, else the
+    right hand :func:`~ik_viewer.model.humanoid.find_humanoid` finds (Biovision's ``RightWrist``, or by
+    the tree's shape), else the deepest leaf joint. Never a BVH helper bone."""
     joints = [b for b in skel.bones if not b.helper]
     for preferred in PREFERRED_EFFECTORS:
         found = _named((b.name for b in joints), preferred)
         if found:
             return found
+    hand = find_humanoid(skel).bone("right_hand")
+    if hand is not None:
+        return skel.bones[hand].name
     deepest = max(joints, key=lambda b: (skel.depths[b.index], -b.index))
     return deepest.name
 
 
 def default_start(skel: Skeleton, effector: str) -> str:
-    """``lowerback`` (or a BVH ``Spine``) when it is an ancestor of the effector, else the root's child on the path."""
-    valid = chain_start_bones(skel, effector)
+    """The chain's last movable bone: ``lowerback`` (or a BVH ``Spine``) when it is an ancestor of the
+    effector, else the lowest spine bone :func:`~ik_viewer.model.humanoid.find_humanoid` finds above it
+    (Biovision's ``Chest``), else the root's child on the path; never a BVH helper bone."""
+    valid = [n for n in chain_start_bones(skel, effector) if not skel.bone(n).helper]
     for preferred in PREFERRED_STARTS:
         found = _named(valid, preferred)
         if found:
             return found
+    for i in find_humanoid(skel).spine:
+        if skel.bones[i].name in valid:
+            return skel.bones[i].name
     return valid[-2] if len(valid) >= 2 else valid[-1]
 
 
-POLE_BONE_NAMES = ("radius", "tibia", "forearm", "lowerleg", "shin")
-"""Name parts of the bone whose start is an elbow or a knee (CMU, MotionBuilder, Mixamo)."""
+POLE_ROLES = ("forearm", "shin")
+"""The body parts whose start joint is an elbow or a knee (:func:`~ik_viewer.model.humanoid.find_humanoid`)."""
 
 
 def default_pole_bone(skel: Skeleton, effector: str, start: str) -> str | None:
     """The chain bone whose start joint a pole bends (the forearm for a hand, the shin for a foot), or None.
 
-    By name first (``rradius``, ``LeftForeArm``, ``RightLeg``); otherwise the second
-    bone with a length above the effector, when the chain has a joint to bend.
+    The forearm or shin that :func:`~ik_viewer.model.humanoid.find_humanoid` finds on the chain (CMU's
+    ``rradius``, MotionBuilder's ``RightForeArm`` and ``RightLeg``, Biovision's ``RightElbow``: never
+    the old Biovision ``RightShoulder``, the upper arm there); otherwise the second bone with a length
+    above the effector, when the chain has a joint to bend.
     """
     chain = [skel.bones[i] for i in chain_bones(skel, effector, start)][1:-1]  # neither the effector nor the start
+    roles = find_humanoid(skel)
+    bends = {roles.bone(f"{side}_{part}") for side in SIDES for part in POLE_ROLES}
     for b in chain:
-        low = b.name.lower().rpartition(":")[2]
-        if any(part in low for part in POLE_BONE_NAMES) or low in ("leftleg", "rightleg"):
+        if b.index in bends:
             return b.name
-    long = [b for b in chain if b.length > 0]
+    long = [b for b in chain if b.length > 0 and not b.helper]
     return long[1].name if len(long) > 2 else None
 
 
