@@ -12,8 +12,13 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
+import numpy as np
+from numpy.typing import NDArray
+
 from ik_viewer.edit import CleanFeet, CleanupReport, Contacts, KeyPose, MotionEdit, detect_contacts, edits_path
+from ik_viewer.edit.contacts import GROUND_PERCENTILE, point_positions
 from ik_viewer.errors import IKViewerError
+from ik_viewer.model.humanoid import metres_per_unit_of
 from ik_viewer.model.skeleton import Motion, Skeleton
 
 KEY_WINDOW_S = 0.25
@@ -105,6 +110,39 @@ def saved_points(edit: MotionEdit) -> tuple[str, ...] | None:
 def foot_point_choices(skel: Skeleton) -> tuple[str, ...]:
     """The bones a foot point can be: every joint with a length (a BVH reader's helpers and the root left out)."""
     return tuple(b.name for b in skel.bones[1:] if not b.helper and b.length > 0)
+
+
+@dataclass(frozen=True)
+class ContactSignals:
+    """What the contact detector reads of one foot point over a clip (for the contact plot).
+
+    Attributes:
+        point: The point's bone.
+        height_m: ``(n_frames,)`` metres above the point's own ground level (the
+            :data:`~ik_viewer.edit.contacts.GROUND_PERCENTILE` percentile of its height).
+        speed_mps: ``(n_frames,)`` horizontal speed, metres per second.
+    """
+
+    point: str
+    height_m: NDArray[np.float64]
+    speed_mps: NDArray[np.float64]
+
+
+@lru_cache(maxsize=8)
+def contact_signals(skel: Skeleton, motion: Motion, point: str, fps: float) -> ContactSignals:
+    """The height above ground and the horizontal speed of ``point`` over ``motion`` (``y`` up), as
+    :func:`~ik_viewer.edit.detect_contacts` measures them against its thresholds (``motion``
+    frozen, compared by identity: once per motion shown and point)."""
+    pos = point_positions(skel, motion.values, [point])[:, 0, :] * metres_per_unit_of(skel)  # (F, 3) metres
+    height = pos[:, 1] - np.percentile(pos[:, 1], GROUND_PERCENTILE)
+    if len(motion) > 1:
+        vel = np.gradient(pos[:, [0, 2]], axis=0) * fps
+        speed = np.sqrt((vel * vel).sum(axis=1))
+    else:
+        speed = np.zeros(len(motion))
+    for a in (height, speed):
+        a.flags.writeable = False
+    return ContactSignals(point, height, speed)
 
 
 def timeline(edit: MotionEdit, contacts: Contacts | None) -> Timeline:

@@ -155,6 +155,7 @@ def test_the_timeline_shows_keys_and_a_click_on_a_marker_goes_to_its_frame(gui, 
     h.click("motion.clean_settings")
     assert it.CleanFootSkate() in h.click("motion.clean")
     assert len(c.state.edit.ops) == 2
+    h.click("motion.clean_settings")  # folded again (with the contact plot it is tall): the list in view
     h.frame()
     assert h.rects()["motion.edit.1"]["visible"]
     assert it.RemoveEdit(0) in h.click("motion.edit.0.remove")

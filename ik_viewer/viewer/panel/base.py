@@ -6,9 +6,10 @@ from collections.abc import Callable
 
 from imgui_bundle import imgui
 
+from ik_viewer.model.skeleton import Skeleton
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.browse import Listing
-from ik_viewer.viewer.layout import PANEL_WIDTH, Layout, clamp_panel_width
+from ik_viewer.viewer.layout import PANEL_WIDTH, Layout, clamp_panel_width, short_names
 
 from .probe import Probe
 
@@ -63,6 +64,12 @@ class PanelBase:
             min(strip, window_height * 0.4),
             min(self.status_height or line, window_height * 0.3),
         )
+
+    def _short_names(self, skel: Skeleton) -> dict[str, str]:
+        """The bones' names without their shared namespace (``mixamorig:``), once per skeleton."""
+        if self._names_for[0] is not skel:
+            self._names_for = (skel, short_names(b.name for b in skel.bones))
+        return self._names_for[1]
 
     def _begin_over_scene(
         self, title: str, left: float, height: float, width: float, tall: float | None

@@ -5,9 +5,7 @@ from __future__ import annotations
 from imgui_bundle import imgui
 
 from ik_viewer.ik.stiffness import default_stiffness
-from ik_viewer.model.skeleton import Skeleton
 from ik_viewer.viewer import intents as it
-from ik_viewer.viewer.layout import short_names
 from ik_viewer.viewer.state import ViewerState
 
 from .base import PanelBase
@@ -98,12 +96,6 @@ class LocksSection(PanelBase):
         imgui.pop_style_color(5)
         imgui.pop_style_var(2)
         imgui.end_table()
-
-    def _short_names(self, skel: Skeleton) -> dict[str, str]:
-        """The bones' names without their shared namespace (``mixamorig:``), once per skeleton."""
-        if self._names_for[0] is not skel:
-            self._names_for = (skel, short_names(b.name for b in skel.bones))
-        return self._names_for[1]
 
     def _stiffness_of(self, state: ViewerState) -> dict[str, float]:
         """Every bone's stiffness as the solver uses it: the user's, else the skeleton's default."""
