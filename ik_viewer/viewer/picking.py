@@ -78,16 +78,23 @@ def pick_segment(
     b: ArrayLike,
     radius: ArrayLike,
 ) -> int | None:
-    """Index of the nearest capsule the ray passes through, or ``None``.
+    """Index of the capsule the ray passes through most centrally among the nearest, or ``None``.
 
     Capsules are segments ``a[i]``-``b[i]`` with radius ``radius[i]`` (scalar or (n,)).
+    Of the capsules hit, those whose closest point lies within two of their radii
+    behind the nearest hit's compete, and the one whose axis passes closest to the
+    ray wins (then the nearer): small bones whose capsules overlap at a joint (a
+    hand's, a thumb's, the fingers') go to the one the cursor is on, not the
+    nearest sliver of another.
     """
     dist, t = ray_segments_distance(origin, direction, a, b)
     r = np.broadcast_to(np.asarray(radius, dtype=np.float64), dist.shape)
     hit = np.flatnonzero(dist <= r)
     if hit.size == 0:
         return None
-    return int(hit[np.argmin(t[hit])])
+    first = hit[np.argmin(t[hit])]
+    near = hit[t[hit] <= t[first] + 2.0 * r[first]]
+    return int(near[np.lexsort((t[near], dist[near]))[0]])
 
 
 def ray_plane(origin: ArrayLike, direction: ArrayLike, point: ArrayLike, normal: ArrayLike) -> Vec3 | None:

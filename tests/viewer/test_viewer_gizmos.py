@@ -295,3 +295,39 @@ def test_a_gizmo_drag_that_holds_still_is_one_undo_step(gui, tmp_path, monkeypat
     h.c.apply(it.Undo())
     np.testing.assert_array_equal(h.c.state.target, start_target)
     np.testing.assert_array_equal(h.c.state.pose.values, start_pose)
+
+
+def cube_faces(h: GizmoHarness) -> dict[str, tuple[float, float]]:
+    """Mean screen position of the view cube's red (x), green (y) and blue (z) face vertices,
+    read from the frame's background draw list (where the gizmos draw)."""
+    from imgui_bundle import imgui
+
+    from ik_viewer.viewer.render.partial import VERTEX, _array
+
+    dl = imgui.get_draw_data().cmd_lists[0]  # the background list comes first
+    vtx = _array(dl.vtx_buffer.data_address(), dl.vtx_buffer.size(), VERTEX)
+    col = vtx["col"].astype(np.int64)
+    r, g, b, a = col & 0xFF, (col >> 8) & 0xFF, (col >> 16) & 0xFF, (col >> 24) & 0xFF
+    corner_x = VP.x + VP.width - 140
+    in_cube = (vtx["pos"][:, 0] > corner_x) & (vtx["pos"][:, 1] < 140) & (a > 100)
+    out = {}
+    for name, main, others in (("x", r, (g, b)), ("y", g, (r, b)), ("z", b, (r, g))):
+        mask = in_cube & (main > others[0] + 30) & (main > others[1] + 30)
+        assert mask.sum() >= 3, name
+        out[name] = (float(vtx["pos"][mask, 0].mean()), float(vtx["pos"][mask, 1].mean()))
+    return out
+
+
+@pytest.mark.parametrize("mode", ["none", "move", "rotate"])
+def test_the_view_cube_shows_the_faces_the_camera_sees_whatever_the_gizmo(gui, tmp_path, mode: str) -> None:  # type: ignore[no-untyped-def]
+    # With no gizmo the cube showed its bottom while the camera looked down; the move gizmo mirrored it.
+    h = GizmoHarness(make(), tmp_path / "probe.json")
+    h.c.apply(it.SetGizmo(mode))
+    h.c.apply(it.SetViewAngles(0.45, 0.3))  # from the front right, above: +x right of +z, +y on top
+    h.frame()
+    h.frame()
+    eye = h.c.state.camera.eye - h.c.state.camera.center
+    assert eye[0] > 0 and eye[1] > 0 and eye[2] > 0
+    faces = cube_faces(h)
+    assert faces["y"][1] < faces["z"][1] - 10  # the top face above the front one
+    assert faces["x"][0] > faces["z"][0] + 10  # the +x face right of it

@@ -84,3 +84,34 @@ def test_dragged_target_follows_the_cursor_in_the_view_plane(yaw, pitch, target,
     px1 = cam.project(p1, VP)
     assert px1[0] - px0[0] == pytest.approx(move[0], abs=1e-6)
     assert px1[1] - px0[1] == pytest.approx(move[1], abs=1e-6)
+
+
+def test_a_click_on_a_hand_bone_picks_that_bone_not_the_thumb_beside_it() -> None:
+    # The hand's, the thumb's and the fingers' capsules overlap: the nearest hit along the ray
+    # was often the tiny thumb (or the wrist) while the cursor was on the hand.
+    from ik_viewer import load_amc, load_asf
+    from ik_viewer.resources import default_motion_path, default_skeleton_path
+    from ik_viewer.viewer.controller import build_state
+    from ik_viewer.viewer.interaction import Pointer
+    from ik_viewer.viewer.render.scene import build_scene
+
+    skel = load_asf(default_skeleton_path())
+    s = build_state(skel, "x.asf", load_amc(default_motion_path(), skel), None, viewport=VP)
+    scene = build_scene(s)
+    pointer = Pointer()
+    for bone in ("rhand", "lhand", "rwrist", "rfingers", "rthumb"):
+        row = int(np.flatnonzero(scene.capsule_bones == skel.index(bone))[0])
+        for f in np.linspace(0.15, 0.8, 8):  # (past that the thumb crosses the fingers on screen)
+            on_axis = scene.capsules[row, 0:3] * (1 - f) + scene.capsules[row, 3:6] * f
+            px = s.camera.project(on_axis, VP)
+            origin, direction = s.camera.ray(px[0], px[1], VP)
+            assert pointer._pick_bone(origin, direction, s, scene, VP) == bone, (bone, f)
+
+
+def test_of_overlapping_capsules_the_one_the_ray_passes_closest_to_wins() -> None:
+    o, d = np.zeros(3), np.array([0.0, 0.0, -1.0])
+    a = np.array([[0.05, -1.0, -5.0], [-2.0, 0.0, -5.2]])  # nearer, grazed; farther by 0.2, on its axis
+    b = np.array([[0.05, 1.0, -5.0], [2.0, 0.0, -5.2]])
+    assert pick_segment(o, d, a, b, 0.1) == 1
+    a[1, 2] = b[1, 2] = -6.0  # far behind: the nearer one wins
+    assert pick_segment(o, d, a, b, 0.1) == 0
