@@ -97,3 +97,10 @@ def test_a_new_view_damages_the_whole_scene_but_not_the_panel(controller: Contro
     camera.orbit(30, 0)
     boxes = damage.frame(scene, camera, VP, panel, (1280, 720))
     assert boxes == [(VP.x, VP.y, VP.x + VP.width, VP.y + VP.height)]
+
+
+def test_damaged_rectangles_are_grown_to_whole_pixels() -> None:
+    from ik_viewer.viewer.render.partial import whole_pixels
+
+    assert whole_pixels([(9.0, 553.88, 606.89, 591.0)]) == [(9.0, 553.0, 607.0, 591.0)]
+    assert whole_pixels([(1.2, 2.0, 3.5, 4.0)], 1.5) == [(0.0, 1.0, 5.0, 5.0)]  # a fractional scale: a pixel more

@@ -51,6 +51,10 @@ def test_window_layout_screenshot_resize_and_drop(xserver: str, tmp_path: Path) 
     # On llvmpipe only what changed is redrawn, and that gives the very pixels of a full redraw.
     assert facts["partial_active"] and facts["partial_frames"] >= 3  # of 8 (a new glyph, say, redraws all)
     assert facts["partial_diffs"] == [0] * len(facts["partial_diffs"])
+    # A key added and removed: its timeline marker and its row in the list go without a trace
+    # (imgui's scissor truncated the damaged rectangles: a grey line and an orange pixel stayed).
+    assert facts["key_error"] is None and facts["key_partial_frames"] >= 3
+    assert facts["key_partial_diffs"] == [0] * len(facts["key_partial_diffs"])
 
     # Resizing re-lays out the window, and the scene is drawn into the new one.
     x2, _, w2, h2 = facts["viewport_resized"]

@@ -19,11 +19,16 @@ from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.controller import Controller, build_state
 from ik_viewer.viewer.render.partial import render_within
 from ik_viewer.viewer.render.png import read_png
+from ik_viewer.viewer.render.renderer import gl_viewport_for
 
 
-def partial_frames_match_full_redraws(v: Viewer, frames: Callable[[int], None]) -> dict[str, object]:
-    """Move the target for a few frames; in each, compare the partly redrawn back buffer
-    with the same frame drawn in full (same scene, same imgui draw data)."""
+def partial_frames_match_full_redraws(
+    v: Viewer, frames: Callable[[int], None], steps: list[list[it.Intent]] | None = None
+) -> dict[str, object]:
+    """Apply each step's intents (default: move the target) and draw a frame; in each, compare the
+    partly redrawn back buffer with the same frame drawn in full (same scene, same imgui draw data)."""
+    if steps is None:
+        steps = [[it.SetTarget((-25.0 + 0.7 * k, 20.0 - 0.4 * k, 8.0))] for k in range(8)]
     seen: dict[str, Any] = {"diffs": [], "partial": 0}
     boxes, before_swap = v.partial.boxes, v.partial.before_swap
 
@@ -42,7 +47,9 @@ def partial_frames_match_full_redraws(v: Viewer, frames: Callable[[int], None]) 
             seen["partial"] += 1
             part = grab()
             scene, camera, viewport, draw_data, _ = seen["args"]
-            v.renderer.draw(scene, camera, viewport, screen)
+            fb_w, fb_h = v._fb_size
+            gl_vp = gl_viewport_for(viewport, fb_h, fb_w / max(v._window_size[0], 1))  # as the window draws it
+            v.renderer.draw(scene, camera, viewport, screen, gl_viewport=gl_vp)
             screen.use()
             screen.viewport = (0, 0, *v._fb_size)
             render_within(draw_data, None)
@@ -51,8 +58,8 @@ def partial_frames_match_full_redraws(v: Viewer, frames: Callable[[int], None]) 
 
     v.partial.boxes, v.partial.before_swap = spy_boxes, check  # type: ignore[method-assign]
     try:
-        for k in range(8):
-            v.controller.apply(it.SetTarget((-25.0 + 0.7 * k, 20.0 - 0.4 * k, 8.0)))
+        for step in steps:
+            v.controller.apply_all(step)
             frames(1)
     finally:
         v.partial.boxes, v.partial.before_swap = boxes, before_swap  # type: ignore[method-assign]
@@ -105,6 +112,16 @@ def main(shot: str) -> None:
         st = v.controller.state
         out["dropped_motion_frames"] = len(st.motion) if st.motion is not None else 0
         out["error"] = st.error
+        # A key, then its removal: the timeline's marker and the list's row go, and the partial
+        # redraw leaves nothing of them behind (a grey line and an orange pixel stayed).
+        v.controller.apply(it.SetFrame(120))
+        frames(3)
+        target = tuple(float(x) for x in st.target + (0.0, 2.0, 1.0))
+        keyed = partial_frames_match_full_redraws(
+            v, frames, [[it.SetTarget(target), it.Solve()], [it.KeyCurrentPose()], [], [it.RemoveEdit(0)], [], []]
+        )
+        out["key_partial_frames"], out["key_partial_diffs"] = keyed["partial_frames"], keyed["partial_diffs"]
+        out["key_error"] = v.controller.state.error
         out["median_ms"] = v.median_frame_ms()
         assert np.isfinite(out["median_ms"])  # type: ignore[arg-type]
         _ = load_amc  # the dropped file goes through the same reader

@@ -109,12 +109,29 @@ def _clip_rects(draw_list: imgui.ImDrawList) -> NDArray[np.float32] | None:
     return rects
 
 
+def whole_pixels(boxes: list[Box], scale: float = 1.0) -> list[Box]:
+    """``boxes`` grown to whole window pixels (and one more where ``scale`` pixels of the
+    framebuffer per window pixel is not whole), so that every pixel a box touches is inside it.
+
+    imgui's OpenGL backend scissors with the clip rectangle's corners truncated: a box ending at
+    606.9 redrew up to pixel 605, and pixel 606, which the scene's rectangle did redraw
+    (:func:`gl_rect` rounds outwards), kept the last frame's (a removed key left an orange pixel).
+    """
+    pad = 0.0 if float(scale).is_integer() else 1.0
+    return [
+        (math.floor(x0) - pad, math.floor(y0) - pad, math.ceil(x1) + pad, math.ceil(y1) + pad)
+        for x0, y0, x1, y1 in boxes
+    ]
+
+
 def render_within(draw_data: imgui.ImDrawData, boxes: list[Box] | None) -> None:
-    """Draw imgui's frame (``opengl3_render_draw_data``), only within ``boxes`` (None: everywhere)."""
+    """Draw imgui's frame (``opengl3_render_draw_data``), only within ``boxes`` (None: everywhere),
+    grown to :func:`whole_pixels`."""
     rects = [] if boxes is None else [_clip_rects(draw_list) for draw_list in draw_data.cmd_lists]
     if boxes is None or any(r is None for r in rects):
         imgui.backends.opengl3_render_draw_data(draw_data)
         return
+    boxes = whole_pixels(boxes, float(draw_data.framebuffer_scale.x))
     views = [r for r in rects if r is not None]
     full = [r.copy() for r in views]
     try:
