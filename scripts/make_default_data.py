@@ -2,10 +2,16 @@
 
 The skeleton uses the CMU bone names and hierarchy with this project's own
 proportions (a 1.75 m adult) and joint limits, in CMU-style units
-(``length 0.45``: one unit is 0.0254 / 0.45 m). The walk is a 3 s cycle at
-120 fps built from sinusoids that stay inside the limits. ``humanoid_skate.amc``
-is the same walk with the root moving 10 % too fast (``SKATE_SPEEDUP``), so its
-planted feet slide: the clip to try the foot-skate cleanup on.
+(``length 0.45``: one unit is 0.0254 / 0.45 m). The walk is 3 s at 120 fps,
+one gait cycle (two steps) a second at 1.3 m/s. The root, the spine and the
+arms are sinusoids; the legs plant their feet as a walk does: each foot lands
+flat and stays put on the ground for :data:`STANCE` of the cycle (60 %: both
+feet down around each step), its heel rising about the planted ball and toes
+before toe-off, and swings forward in an arc for the rest; the hip, knee, ankle
+and toe angles are solved by this project's IK for the ankle, the ball and the
+toes' tip (a pole keeps the knee forward). ``humanoid_skate.amc`` is the same joint angles
+with the root moving 10 % too fast (``SKATE_SPEEDUP``), so each planted foot
+slides back about 8 cm a step: the clip to try the foot-skate cleanup on.
 
     python scripts/make_default_data.py [OUTPUT_DIR]
 """
@@ -21,6 +27,15 @@ FPS = 120
 SECONDS = 3.0
 STRIDE_HZ = 1.0  # one full gait cycle (two steps) per second
 SKATE_SPEEDUP = 1.1  # humanoid_skate.amc: the root moves this much too fast
+SPEED_M_S = 1.3  # forward along +z
+STANCE = 0.6  # the share of a gait cycle a foot is planted
+LIFT_M = 0.07  # how high the ankle rises mid-swing
+BOB_M = 0.025  # the pelvis: lowest when both feet are down, highest mid-stance
+REACH = 0.995  # the longest hip-to-ankle distance of a step, as a share of the leg's length
+FOOT_X_M = 0.11  # each foot's path this far to the side of the body's centre line
+PLANT_AHEAD = 0.25  # the share of a stride the foot lands ahead of the hip (it leaves STANCE - this behind)
+HEEL_OFF = 0.4  # the share of a cycle after which the heel of the planted foot rises (the ball stays)
+PITCH_DEG = 30.0  # the foot's pitch at toe-off
 _INF = ("-inf", "inf")
 
 
@@ -176,13 +191,15 @@ def asf_text() -> str:
     return "\n".join(out) + "\n"
 
 
-def _walk_frame(t: float, hip_height: float, speedup: float = 1.0) -> dict[str, list[float]]:
-    """Bone values (degrees, file units) at time t seconds; ``speedup`` scales the root's speed."""
+def _upper_frame(t: float, hip_height: float) -> dict[str, list[float]]:
+    """Bone values (degrees, file units) at time t seconds of everything but the legs
+    (those are solved, :func:`walk`); the legs straight."""
     w = 2 * math.pi * STRIDE_HZ * t
     s, c = math.sin(w), math.cos(w)
-    speed = speedup * 1.3 / M_PER_UNIT  # 1.3 m/s forward along +z
+    speed = SPEED_M_S / M_PER_UNIT
+    bob = -BOB_M / M_PER_UNIT * math.cos(2 * w)  # low at each heel strike (t = 0, 0.5 s, ...)
     f = {
-        "root": [0.0, hip_height + 0.02 / M_PER_UNIT * math.cos(2 * w), speed * t, 2.0, 4.0 * s, 2.0 * c],
+        "root": [0.0, hip_height + bob, speed * t, 2.0, 4.0 * s, 2.0 * c],
         "lowerback": [4.0, -3.0 * s, 1.0 * c],
         "upperback": [2.0, -3.0 * s, 0.0],
         "thorax": [1.0, -2.0 * s, 0.0],
@@ -191,13 +208,12 @@ def _walk_frame(t: float, hip_height: float, speedup: float = 1.0) -> dict[str, 
         "head": [2.0, 1.0 * s, 0.0],
     }
     for side, phase in (("l", 0.0), ("r", math.pi)):
-        sp, cp = math.sin(w + phase), math.cos(w + phase)
-        swing = max(0.0, math.sin(w + phase + 0.6))  # knee bends while the leg swings
+        sp = math.sin(w + phase + math.pi / 2)  # the arm swings with the other side's leg
         mirror = 1.0 if side == "l" else -1.0
-        f[f"{side}femur"] = [-25.0 * sp - 5.0, 0.0, 3.0 * mirror]
-        f[f"{side}tibia"] = [5.0 + 55.0 * swing]
-        f[f"{side}foot"] = [8.0 * cp, 0.0]
-        f[f"{side}toes"] = [-10.0 * max(0.0, -cp)]
+        f[f"{side}femur"] = [0.0, 0.0, 0.0]
+        f[f"{side}tibia"] = [5.0]
+        f[f"{side}foot"] = [0.0, 0.0]
+        f[f"{side}toes"] = [0.0]
         f[f"{side}clavicle"] = [0.0, 0.0]
         f[f"{side}humerus"] = [25.0 * sp, 0.0, -70.0 * mirror]
         f[f"{side}radius"] = [25.0 + 15.0 * max(0.0, sp)]
@@ -208,7 +224,120 @@ def _walk_frame(t: float, hip_height: float, speedup: float = 1.0) -> dict[str, 
     return f
 
 
-def amc_text(hip_height: float, speedup: float = 1.0) -> str:
+def foot_targets(t: float, side_phase: float) -> tuple[float, float, float, float]:
+    """Where a foot is at ``t`` seconds: the ball's forward position and lift (metres), the foot's
+    pitch (radians, heel up) and how far the toes have turned with it (0 flat on the ground, 1 with
+    the foot).
+
+    The foot is put down flat at the start of each of its cycles (``side_phase`` of a cycle late:
+    0 left, 0.5 right), half of :data:`STANCE` of a stride ahead of the hip, and stays there while
+    the hip passes over it; from :data:`HEEL_OFF` of the cycle the heel rises about the planted
+    ball and toes (to :data:`PITCH_DEG` at toe-off), then the foot swings one stride forward
+    (eased) in an arc :data:`LIFT_M` high, levelling out on the way.
+    """
+    stride = SPEED_M_S / STRIDE_HZ
+    u = t * STRIDE_HZ + side_phase
+    k = math.floor(u)
+    frac = u - k
+    plant = (k - side_phase) * stride + PLANT_AHEAD * stride
+    pitch = math.radians(PITCH_DEG)
+    if frac < HEEL_OFF:
+        return plant, 0.0, 0.0, 0.0
+    if frac < STANCE:
+        return plant, 0.0, pitch * (frac - HEEL_OFF) / (STANCE - HEEL_OFF), 0.0
+    s = (frac - STANCE) / (1.0 - STANCE)
+    ease = (1.0 - math.cos(math.pi * s)) / 2.0
+    level = max(0.0, 1.0 - s / 0.7)
+    return plant + stride * ease, LIFT_M * math.sin(math.pi * s), pitch * level * level, min(1.0, 3.0 * s)
+
+
+def _rolled(v, angle: float):  # type: ignore[no-untyped-def]
+    """``v`` turned by ``angle`` about the forward axis (z)."""
+    import numpy as np
+
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([v[0] * c - v[1] * s, v[0] * s + v[1] * c, v[2]])
+
+
+def _pitched(v, angle: float):  # type: ignore[no-untyped-def]
+    """``v`` (file units, the foot's own direction at rest) turned heel up by ``angle`` about the
+    side axis (x)."""
+    import numpy as np
+
+    c, s = math.cos(angle), math.sin(angle)
+    return np.array([v[0], v[1] * c - v[2] * s, v[1] * s + v[2] * c])
+
+
+def standing_height(skeleton) -> float:  # type: ignore[no-untyped-def]
+    """The root's mean height (file units) over the ground ``y = 0``: at each heel strike, the
+    lowest moment, the hip reaches the ankle :data:`PLANT_AHEAD` of a stride ahead at :data:`REACH` of the leg."""
+    import ik_viewer
+
+    rest = ik_viewer.forward_kinematics(skeleton, skeleton.rest_pose())  # bone end points; the root at 0
+    hip = rest[skeleton.index("lhipjoint")]
+    ankle = rest[skeleton.index("ltibia")]
+    leg = skeleton.bone("lfemur").length + skeleton.bone("ltibia").length
+    ankle_up = ankle[1] - rest[:, 1].min()  # above the ground with the foot as at rest, toes down
+    ahead = PLANT_AHEAD * SPEED_M_S / STRIDE_HZ / M_PER_UNIT
+    sideways = FOOT_X_M / M_PER_UNIT - hip[0]
+    drop = math.sqrt((REACH * leg) ** 2 - ahead**2 - sideways**2)
+    return ankle_up + drop - hip[1] + BOB_M / M_PER_UNIT
+
+
+def walk(skeleton, hip_height: float):  # type: ignore[no-untyped-def]
+    """The walk's poses, ``(n_frames, n_dofs)`` radians: :func:`_upper_frame` for the root, the
+    spine and the arms, and each leg's hip, knee, ankle and toes solved for its ankle's, ball's
+    and toe tip's targets (:func:`foot_targets`), warm-started from the frame before."""
+    import numpy as np
+
+    import ik_viewer
+
+    rest = ik_viewer.forward_kinematics(skeleton, skeleton.rest_pose())
+    lift = np.array([0.0, 1.0, 0.0]) / M_PER_UNIT
+    values = np.zeros((int(SECONDS * FPS), skeleton.n_dofs))
+    last: np.ndarray | None = None
+    for i in range(len(values)):
+        t = i / FPS
+        frame = _upper_frame(t, hip_height)
+        row = skeleton.pose_from_dict({b: dict(zip(skeleton.bone(b).dofs, v)) for b, v in frame.items()}).values.copy()
+        for side, sign, phase in (("l", 1.0, 0.0), ("r", -1.0, 0.5)):
+            bones = (f"{side}femur", f"{side}tibia", f"{side}foot", f"{side}toes")
+            leg = np.zeros(skeleton.n_dofs, dtype=bool)
+            for b in bones:
+                leg[skeleton.bone(b).dof_slice] = True
+            if last is not None:
+                row[leg] = last[leg]  # warm start: the last frame's leg
+            z, up, pitch, toes_turn = foot_targets(t, phase)
+            hip, a0, b0, t0 = (rest[skeleton.index(f"{side}{b}")] for b in ("hipjoint", "tibia", "foot", "toes"))
+            # The rest pose's legs splay out; walking, they hang nearly straight down: the foot's
+            # rest shape turned by the difference, so it lands flat.
+            splay = math.atan2(abs(a0[0] - hip[0]), hip[1] - a0[1]) - math.atan2(
+                abs(FOOT_X_M / M_PER_UNIT - abs(hip[0])), hip[1] - a0[1]
+            )
+            heel_ball, ball_tip = _rolled(b0 - a0, -sign * splay), _rolled(t0 - b0, -sign * splay)
+            # The ball: on the foot's path, as high over the ground (y = 0) as puts the toes' tip on it.
+            ball = np.array([sign * FOOT_X_M / M_PER_UNIT, -ball_tip[1], b0[2] + z / M_PER_UNIT])
+            ball = ball + up * lift
+            ankle = ball - _pitched(heel_ball, pitch)
+            tip = ball + _pitched(ball_tip, pitch * toes_turn)
+            r = ik_viewer.solve_ik(
+                skeleton,
+                ik_viewer.Pose(row),
+                {f"{side}tibia": ankle, f"{side}foot": ball, f"{side}toes": tip},
+                poles={f"{side}tibia": ankle + (0.0, hip_height / 2, 0.5 / M_PER_UNIT)},  # the knee points forward
+                start=f"{side}femur",
+                max_iterations=300,
+            )
+            row[leg] = r.pose.values[leg]
+        values[i] = row
+        last = row
+    return values
+
+
+def amc_text(skeleton, values, speedup: float = 1.0) -> str:  # type: ignore[no-untyped-def]
+    """The AMC of ``values`` (``(n_frames, n_dofs)`` radians), the root's forward move scaled by ``speedup``."""
+    import ik_viewer
+
     title = "Walk cycle" if speedup == 1.0 else f"Walk cycle with the root {speedup:g}x too fast (foot skate)"
     out = [
         f"# {title} written by ik-viewer's scripts/make_default_data.py",
@@ -217,10 +346,13 @@ def amc_text(hip_height: float, speedup: float = 1.0) -> str:
         ":DEGREES",
     ]
     order = ["root"] + [b["name"] for b in bones() if b["dofs"]]
-    for n in range(int(SECONDS * FPS)):
-        frame = _walk_frame(n / FPS, hip_height, speedup)
+    tz = skeleton.dof_index("root", "tz")
+    for n in range(len(values)):
+        row = values[n].copy()
+        row[tz] *= speedup
+        frame = skeleton.pose_to_dict(ik_viewer.Pose(row))
         out.append(str(n + 1))
-        out += [name + " " + " ".join(_num(v) for v in frame[name]) for name in order]
+        out += [name + " " + " ".join(_num(v) for v in frame[name].values()) for name in order]
     return "\n".join(out) + "\n"
 
 
@@ -233,10 +365,9 @@ def write(folder: Path) -> None:
     asf = folder / "humanoid.asf"
     asf.write_text(asf_text(), encoding="utf-8")
     skeleton = ik_viewer.load_asf(asf)
-    rest = ik_viewer.forward_kinematics(skeleton, skeleton.rest_pose())
-    hip_height = round(-float(rest[:, 1].min()) + 0.02 / M_PER_UNIT, 4)  # toes 2 cm clear of y = 0
-    (folder / "humanoid_walk.amc").write_text(amc_text(hip_height), encoding="utf-8")
-    (folder / "humanoid_skate.amc").write_text(amc_text(hip_height, SKATE_SPEEDUP), encoding="utf-8")
+    values = walk(skeleton, round(standing_height(skeleton), 4))
+    (folder / "humanoid_walk.amc").write_text(amc_text(skeleton, values), encoding="utf-8")
+    (folder / "humanoid_skate.amc").write_text(amc_text(skeleton, values, SKATE_SPEEDUP), encoding="utf-8")
 
 
 if __name__ == "__main__":

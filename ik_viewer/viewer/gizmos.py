@@ -124,27 +124,35 @@ class Gizmos:
         elif self._using and not using:
             out.append(it.EndDrag())
         self._using = using
-        out += self._view_cube(view, proj, cam.distance, viewport)
+        out += self._view_cube(view, None if state.gizmo in ("move", "rotate") else proj, cam.distance, viewport)
         self._hovered = hover or bool(gizmo.is_view_manipulate_hovered() or gizmo.is_using_view_manipulate())
         return out
 
     def _view_cube(
-        self, view: imguizmo.im_guizmo.Matrix16, proj: imguizmo.im_guizmo.Matrix16, distance: float, viewport: Viewport
+        self,
+        view: imguizmo.im_guizmo.Matrix16,
+        proj: imguizmo.im_guizmo.Matrix16 | None,
+        distance: float,
+        viewport: Viewport,
     ) -> list[it.Intent]:
-        """The view cube, drawn from this frame's view and projection.
+        """The view cube, drawn from this frame's camera.
 
-        ImGuizmo's plain ``ViewManipulate`` reads the camera a ``Manipulate`` call left behind:
-        with no gizmo there was none, and the cube showed its bottom while the camera looked down
-        (and the move gizmo's left it mirrored). The overload given the projection sets it first.
+        ImGuizmo's plain ``ViewManipulate`` reads the camera that this frame's ``Manipulate`` call
+        left behind: with no gizmo there was none, and the cube showed its bottom while the camera
+        looked down. Then ``proj`` is given, and the overload that sets the camera first is used
+        (after a ``Manipulate`` it would replace that gizmo's hover state with its own).
         """
         size = VIEW_CUBE_PX * self.scale
         before = _mat(view)
         pos = imgui.ImVec2(viewport.x + viewport.width - size - 8 * self.scale, viewport.y + 8 * self.scale)
-        identity = _m16(np.eye(4))
-        gizmo.view_manipulate(
-            view, proj, gizmo.OPERATION.translate, gizmo.MODE.world, identity, distance, pos, imgui.ImVec2(size, size),
-            0x30FFFFFF,
-        )  # fmt: skip
+        if proj is None:
+            gizmo.view_manipulate(view, distance, pos, imgui.ImVec2(size, size), 0x30FFFFFF)
+        else:
+            identity = _m16(np.eye(4))
+            gizmo.view_manipulate(
+                view, proj, gizmo.OPERATION.translate, gizmo.MODE.world, identity, distance, pos,
+                imgui.ImVec2(size, size), 0x30FFFFFF,
+            )  # fmt: skip
         after = _mat(view)
         if np.allclose(after[:3, :3], before[:3, :3], atol=1e-7):
             return []

@@ -99,7 +99,8 @@ def test_a_motion_with_no_frames_is_an_error(capsys, tmp_path):
 
 def test_no_planted_span_is_not_an_error(capsys, tmp_path):
     out_amc = tmp_path / "same.amc"
-    code, out, _ = run(capsys, "clean-feet", ASF, SKATE, "--height", "1e-9", "--out", str(out_amc), "--json")
+    # The skating feet slide at 0.13 m/s: slower than 1e-9 m/s, nothing is planted.
+    code, out, _ = run(capsys, "clean-feet", ASF, SKATE, "--speed", "1e-9", "--out", str(out_amc), "--json")
     obj = json.loads(out)
     assert code == 0 and obj["spans"] == 0 and obj["changed_frames"] == 0
     np.testing.assert_allclose(load_amc(out_amc, humanoid()).values, load_amc(SKATE, humanoid()).values, atol=1e-9)

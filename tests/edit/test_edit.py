@@ -67,15 +67,22 @@ def test_falloff_is_one_to_zero_monotone_and_flat_at_both_ends(falloff):
 
 
 def test_contacts_on_the_bundled_clips_alternate_feet():
+    # The bundled walk plants each foot as a walk does, about 60 % of each gait cycle (it was
+    # about 8 frames in 120 before the clip was rebuilt): one step per foot per second of the
+    # 3 s walk, the right foot also down as the clip starts (half a cycle later than the left).
     for path in (default_motion_path(), skate_motion_path()):
         c = detect_contacts(SKEL, load_amc(path, SKEL))
         assert c.points == ("ltibia", "rtibia", "lfoot", "rfoot", "ltoes", "rtoes")
         for p in c.points:
-            assert len(c.spans[p]) == 3  # one step per foot per second of the 3 s walk
-            for a, b in c.spans[p]:
-                assert 0 <= a <= b < c.n_frames and b - a + 1 >= 6
-        left, right = c.spans["ltoes"][0][0], c.spans["rtoes"][0][0]
-        assert abs(left - right) == pytest.approx(60, abs=3)  # half a gait cycle apart
+            spans = c.spans[p]
+            assert len(spans) == (4 if p.startswith("r") else 3)
+            for a, b in spans:
+                assert 0 <= a <= b < c.n_frames
+            whole = [(a, b) for a, b in spans if a > 0 and b < c.n_frames - 1]
+            assert len(whole) >= 2 and all(0.45 * 120 <= b - a + 1 <= 0.65 * 120 for a, b in whole)
+            assert 0.5 < c.planted()[c.points.index(p)].mean() < 0.66
+        left, right = c.spans["ltoes"][1][0], c.spans["rtoes"][1][0]
+        assert right - left == pytest.approx(-60, abs=3)  # half a gait cycle apart
 
 
 @pytest.mark.parametrize(("asf", "amc"), [p for p in ALL_PAIRS if p[0].startswith(("cmu", "charleston", "nctu"))])
@@ -102,7 +109,9 @@ def test_contacts_errors():
         detect_contacts(SKEL, motion, up="w")
     with pytest.raises(IKViewerError, match="no frames"):
         detect_contacts(SKEL, Motion(np.zeros((0, SKEL.n_dofs)), np.zeros(0)))
-    empty = detect_contacts(SKEL, motion, height=1e-9)  # no span: not an error
+    # No span: not an error (the skating feet slide at 0.13 m/s: none is ever this slow; a tiny
+    # height would not do, the planted points rest exactly on their ground level)
+    empty = detect_contacts(SKEL, motion, speed=1e-9)
     assert empty.n_spans == 0
     out, report = clean_foot_skate(SKEL, motion, empty)
     np.testing.assert_array_equal(out.values, motion.values)
@@ -116,8 +125,13 @@ def test_cleanup_cuts_the_slide_of_the_skating_clip():
     out, report = cleaned_skate()
     assert report.slide_before_mm > 1.0
     assert report.slide_after_mm < 0.1 * report.slide_before_mm
-    assert report.max_drift_mm < 5.0
-    assert 0 < report.changed_frames < len(out) and report.seconds > 0
+    # The ankle's spans take in the start of the heel's rise (under the 5 cm height), when its pin
+    # and the ball's cannot both hold exactly: within a centimetre (it was 5 mm on the old clip,
+    # whose feet hardly stayed down).
+    assert report.max_drift_mm < 10.0
+    # A walk always has a foot down: every frame is in a span or its blend, so every frame changes
+    # (the old clip's short spans left most frames alone).
+    assert report.changed_frames == len(out) and report.seconds > 0
     np.testing.assert_array_equal(out.frame_numbers, skate().frame_numbers)
 
 

@@ -166,7 +166,7 @@ def test_the_scene_draws_the_ghost_and_the_planted_points(clip) -> None:  # type
     from ik_viewer.viewer.render.scene import GHOST, GHOST_MIN_MOVE, PLANTED, build_scene, planted_points
 
     c = open_clip(*clip)
-    c.apply(it.CleanFootSkate())
+    c.apply(it.CleanFootSkate(root=False))  # the legs only: the ghost shows them, not the rest
     s = c.state
     frame = next(a for a, _ in s.contacts.spans[s.contacts.points[0]])  # a frame where a point is planted
     c.apply(it.SetFrame(frame + 2))

@@ -21,7 +21,7 @@ imgui = pytest.importorskip("imgui_bundle").imgui
 from ik_viewer.viewer.panel import SOLVER_TIPS, Panel, convergence_axes  # noqa: E402
 
 W, H = 1280, 720
-VP = Viewport(360, 0, W - 360, H)
+VP = Viewport(360, 0, W - 360, H - 180)  # the scene: above the playback strip and the status bar
 
 
 class Harness:

@@ -89,19 +89,19 @@ def test_dragged_target_follows_the_cursor_in_the_view_plane(yaw, pitch, target,
 def test_a_click_on_a_hand_bone_picks_that_bone_not_the_thumb_beside_it() -> None:
     # The hand's, the thumb's and the fingers' capsules overlap: the nearest hit along the ray
     # was often the tiny thumb (or the wrist) while the cursor was on the hand.
-    from ik_viewer import load_amc, load_asf
-    from ik_viewer.resources import default_motion_path, default_skeleton_path
+    from ik_viewer import load_asf
+    from ik_viewer.resources import default_skeleton_path
     from ik_viewer.viewer.controller import build_state
     from ik_viewer.viewer.interaction import Pointer
     from ik_viewer.viewer.render.scene import build_scene
 
     skel = load_asf(default_skeleton_path())
-    s = build_state(skel, "x.asf", load_amc(default_motion_path(), skel), None, viewport=VP)
+    s = build_state(skel, "x.asf", None, None, viewport=VP)  # the rest pose: the hand open, the thumb apart
     scene = build_scene(s)
     pointer = Pointer()
     for bone in ("rhand", "lhand", "rwrist", "rfingers", "rthumb"):
         row = int(np.flatnonzero(scene.capsule_bones == skel.index(bone))[0])
-        for f in np.linspace(0.15, 0.8, 8):  # (past that the thumb crosses the fingers on screen)
+        for f in np.linspace(0.15, 0.85, 8):
             on_axis = scene.capsules[row, 0:3] * (1 - f) + scene.capsules[row, 3:6] * f
             px = s.camera.project(on_axis, VP)
             origin, direction = s.camera.ray(px[0], px[1], VP)
