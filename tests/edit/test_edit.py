@@ -72,7 +72,7 @@ def test_contacts_on_the_bundled_clips_alternate_feet():
     # 3 s walk, the right foot also down as the clip starts (half a cycle later than the left).
     for path in (default_motion_path(), skate_motion_path()):
         c = detect_contacts(SKEL, load_amc(path, SKEL))
-        assert c.points == ("ltibia", "rtibia", "lfoot", "rfoot", "ltoes", "rtoes")
+        assert c.points == ("lfoot", "rfoot", "ltoes", "rtoes")
         for p in c.points:
             spans = c.spans[p]
             assert len(spans) == (4 if p.startswith("r") else 3)
@@ -91,7 +91,7 @@ def test_contacts_on_the_samples(asf, amc):
     motion = load_amc(sample(amc), skel)
     c = detect_contacts(skel, motion)
     planted = c.planted()
-    assert planted.shape == (6, len(motion))
+    assert planted.shape == (4, len(motion))
     for p in c.points:
         spans = c.spans[p]
         assert all(b1 < a2 for (_, b1), (a2, _) in zip(spans, spans[1:]))  # ordered, apart
@@ -287,5 +287,5 @@ def test_the_cleanup_names_stay_where_they_were():
     from ik_viewer.edit.feet import report, solve, targets
 
     assert edit.clean_foot_skate is feet.clean_foot_skate and edit.CleanupReport is report.CleanupReport
-    assert feet.foot_targets is targets.foot_targets and feet.solve_cleanup is solve.solve_cleanup
-    assert feet.Solver is solve.Solver and feet.slide_mm is report.slide_mm
+    assert feet.foot_targets is targets.foot_targets and feet.solve_legs is solve.solve_legs
+    assert feet.slide_mm is report.slide_mm
