@@ -125,13 +125,10 @@ def test_cleanup_cuts_the_slide_of_the_skating_clip():
     out, report = cleaned_skate()
     assert report.slide_before_mm > 1.0
     assert report.slide_after_mm < 0.1 * report.slide_before_mm
-    # The ankle's spans take in the start of the heel's rise (under the 5 cm height), when its pin
-    # and the ball's cannot both hold exactly: within a centimetre (it was 5 mm on the old clip,
-    # whose feet hardly stayed down).
-    assert report.max_drift_mm < 10.0
-    # A walk always has a foot down: every frame is in a span or its blend, so every frame changes
+    assert report.max_drift_mm < 5.0
+    # A walk always has a foot down: nearly every frame is in a span or its blend and changes
     # (the old clip's short spans left most frames alone).
-    assert report.changed_frames == len(out) and report.seconds > 0
+    assert 0.9 * len(out) < report.changed_frames <= len(out) and report.seconds > 0
     np.testing.assert_array_equal(out.frame_numbers, skate().frame_numbers)
 
 

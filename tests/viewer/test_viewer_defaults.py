@@ -52,8 +52,8 @@ def test_a_rig_with_other_names_gets_a_hand_the_lowest_spine_bone_its_elbow_and_
     assert spine_bones(s.skeleton) == tuple(prefix + n for n in spine)
     stiff = default_stiffness(s.skeleton, s.solver.spine_stiffness)
     assert set(stiff) == {prefix + n for n in spine}
-    # The cleanup has foot points (ankles, balls, toe tips) without being told the names.
-    assert s.contacts is not None and len(s.contacts.points) == 6
+    # The cleanup has foot points (the balls and the toe tips) without being told the names.
+    assert s.contacts is not None and len(s.contacts.points) == 4
     assert not any(s.skeleton.bone(p).helper for p in s.contacts.points)
 
 

@@ -214,10 +214,15 @@ def test_the_foot_point_picker_sends_the_points_and_the_contact_plot_is_drawn(gu
     defaults = c.state.contacts.points
     h.click("motion.foot_points.pick")
     frames(h)
-    assert h.rects()["motion.foot_points.ltibia"]["text"] == "on"
-    want = tuple(p for p in defaults if p != "ltibia")
-    assert it.SetFootPoints(want) in h.click("motion.foot_points.ltibia")  # untick the left ankle
+    assert h.rects()["motion.foot_points.lfoot"]["text"] == "on"
+    assert h.rects()["motion.foot_points.ltibia"]["text"] == "off"
+    want = tuple(p for p in defaults if p != "lfoot")
+    assert it.SetFootPoints(want) in h.click("motion.foot_points.lfoot")  # untick the left ball
     assert c.state.foot_points == want and c.state.contacts.points == want
+    h.frame()
+    more = (*want, "ltibia")
+    assert it.SetFootPoints(more) in h.click("motion.foot_points.ltibia")  # tick the left ankle: after them
+    assert c.state.contacts.points == more
 
 
 # -- the layout file ---------------------------------------------------------------------

@@ -149,11 +149,11 @@ def test_on_a_rig_named_by_nobody_the_picker_names_the_foot_points(tmp_path: Pat
     path.write_text(humanoid_bvh(names, "", frames=20))
     skel, motion = load_bvh(path)
     c = Controller(build_state(skel, str(path), motion, str(path), viewport=VP), VP)
-    assert c.state.contacts is not None and "LeftThing2" in c.state.contacts.points  # the ankles, by shape
-    c.apply(it.SetFootPoints(("LeftThing3", "RightThing3")))
-    assert c.state.contacts.points == ("LeftThing3", "RightThing3")
+    assert c.state.contacts is not None and "LeftThing3" in c.state.contacts.points  # the balls, by shape
+    c.apply(it.SetFootPoints(("LeftThing2", "RightThing2")))  # the ankles instead
+    assert c.state.contacts.points == ("LeftThing2", "RightThing2")
     c.apply(it.CleanFootSkate())
-    assert c.state.error is None and c.state.edit.ops[-1].points == ("LeftThing3", "RightThing3")
+    assert c.state.error is None and c.state.edit.ops[-1].points == ("LeftThing2", "RightThing2")
 
 
 # -- the contact plot ------------------------------------------------------------------------
