@@ -61,6 +61,10 @@ KEY_NAMES = {
     glfw.KEY_ESCAPE: "escape",
 }
 CHAR_NAMES = {"?": "?"}  # characters whose key depends on the keyboard layout
+WHEEL_LINES = 3.0
+"""Lines of text a wheel notch scrolls the panel (imgui scrolls 5; desktops scroll 3)."""
+IMGUI_WHEEL_LINES = 5.0
+"""What imgui scrolls for a wheel event of 1: five times the font size."""
 
 
 class Viewer:
@@ -134,7 +138,6 @@ class Viewer:
         # Our callbacks first: imgui's GLFW backend chains to them. Every event owes frames.
         glfw.set_mouse_button_callback(self.window, self._on_button)
         glfw.set_cursor_pos_callback(self.window, self._on_cursor)
-        glfw.set_scroll_callback(self.window, self._on_scroll)
         glfw.set_key_callback(self.window, self._on_key)
         glfw.set_char_callback(self.window, self._on_char)
         glfw.set_window_focus_callback(self.window, lambda *_: self._event())
@@ -166,8 +169,11 @@ class Viewer:
             raise IKViewerError("GLFW returned no window")
         self._addr = addr
         imgui.backends.glfw_init_for_opengl(self._addr, True)
+        # Set after imgui's backend, so it replaces imgui's own: the wheel reaches imgui scaled
+        # to WHEEL_LINES a notch (it has no setting for that), and the scene as it was.
+        glfw.set_scroll_callback(self.window, self._on_scroll)
         imgui.backends.opengl3_init("#version 330 core")
-        self.panel = Panel(self.ui_scale, probe_path)
+        self.panel = Panel(self.ui_scale, probe_path, saved.sections if saved is not None else None)
         self.gizmos = Gizmos(self.ui_scale)
         self.controller.viewport = self.scene_viewport()
         self._last = time.perf_counter()
@@ -224,6 +230,8 @@ class Viewer:
 
     def _on_scroll(self, window: Any, dx: float, dy: float) -> None:
         self._event()
+        scale = WHEEL_LINES / IMGUI_WHEEL_LINES
+        imgui.get_io().add_mouse_wheel_event(float(dx) * scale, float(dy) * scale)
         if self._mouse_free():
             self._pending += self.pointer.scroll(dy, self.controller.state, self._picking_viewport())
 
@@ -314,7 +322,7 @@ class Viewer:
         imgui.render()
         if self.scene_viewport() != viewport:  # the panel's edge was dragged, the status bar grew
             self.redraw.changed()
-        if imgui.get_io().want_save_ini_settings:
+        if imgui.get_io().want_save_ini_settings or self.panel.sections_changed:
             self.save_layout()
         title = window_title(c.state.skeleton_path, c.state.motion_path, c.state.unsaved)
         if title != self._title:
@@ -449,9 +457,12 @@ class Viewer:
         """Write the layout (imgui's settings and the window's size) to :attr:`layout_file`."""
         io = imgui.get_io()
         io.want_save_ini_settings = False
+        self.panel.sections_changed = False
         if self.layout_file is None:
             return
-        problem = write_layout(self.layout_file, imgui.save_ini_settings_to_memory(), self._window_size)
+        problem = write_layout(
+            self.layout_file, imgui.save_ini_settings_to_memory(), self._window_size, self.panel.sections
+        )
         if problem and not self._layout_warned:  # once: it is a convenience, never an error
             print(f"warning: {problem}", file=sys.stderr)
             self._layout_warned = True

@@ -20,6 +20,7 @@ from ik_viewer.edit.contacts import GROUND_PERCENTILE, point_positions
 from ik_viewer.errors import IKViewerError
 from ik_viewer.model.humanoid import metres_per_unit_of
 from ik_viewer.model.skeleton import Motion, Skeleton
+from ik_viewer.resources import data_dir
 
 KEY_WINDOW_S = 0.25
 """Default reach of a key before and after its frame, seconds."""
@@ -161,12 +162,33 @@ def describe(op: CleanFeet | KeyPose) -> str:
     return f"key #{op.frame}: {bones} (window -{op.window[0]}/+{op.window[1]})"
 
 
+def is_bundled(path: str | None) -> bool:
+    """True for a file of the bundled data (read from the package: never written beside)."""
+    if path is None:
+        return False
+    try:
+        return Path(path).resolve().parent == data_dir().resolve()
+    except OSError:
+        return False
+
+
+def can_save_edits(motion_path: str | None) -> bool:
+    """Whether Save edits has a place to write: a motion file of the user's own."""
+    return motion_path is not None and not is_bundled(motion_path)
+
+
 def saved_edits_path(motion_path: str | None) -> Path:
     """Where Save edits writes (beside the motion).
 
     Raises:
-        IKViewerError: No motion file (the bundled data is read from the package).
+        IKViewerError: No motion file, or the bundled one (read from the package: Ctrl+S
+            wrote ``humanoid_walk.edits.json`` into it).
     """
     if motion_path is None:
         raise IKViewerError("no motion file to save the edits beside")
+    if is_bundled(motion_path):
+        raise IKViewerError(
+            "the bundled motion is read from the package: no motion file to save the edits beside "
+            "(Save motion writes the edited clip to a file of your own)"
+        )
     return edits_path(motion_path)

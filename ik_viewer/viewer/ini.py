@@ -1,12 +1,15 @@
 """The window's layout kept between runs: imgui's ini text plus the window's size; GL-free.
 
 The file is ``$XDG_CONFIG_HOME/ik-viewer/imgui.ini`` (beside ``recent.json``).
-It holds imgui's own settings (which sections are open, the panel's width:
-``[Window][ik-viewer]``), and one section of ours that imgui skips when it
-reads the file::
+It holds imgui's own settings (the panel's width: ``[Window][ik-viewer]``),
+and one section of ours that imgui skips when it reads the file: the window's
+size and which of the panel's sections are open (imgui keeps that only while
+it runs)::
 
     [ik-viewer][Window]
     Size=1280,720
+    Open=files,locks,motion
+    Closed=chain,solver
 
 The viewer reads it at start (:func:`read_layout`) and writes it when imgui
 says its settings changed and on exit (:func:`write_layout`), through the one
@@ -16,7 +19,8 @@ layout and a failed write is reported, never raised.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 
 from ik_viewer.errors import IKViewerError
@@ -42,15 +46,18 @@ class SavedLayout:
     Attributes:
         imgui_text: imgui's part, for ``imgui.load_ini_settings_from_memory``.
         size: The window's size, screen coordinates, or None.
+        sections: ``{section key: open}`` of the panel's sections (those not listed: their default).
     """
 
     imgui_text: str = ""
     size: tuple[int, int] | None = None
+    sections: dict[str, bool] = field(default_factory=dict)
 
 
 def parse_layout(text: str) -> SavedLayout:
     """The file's text as imgui's part and our window size (a bad size is left out)."""
     size: tuple[int, int] | None = None
+    sections: dict[str, bool] = {}
     ours = False
     kept: list[str] = []
     for line in text.splitlines():
@@ -63,12 +70,19 @@ def parse_layout(text: str) -> SavedLayout:
             w, _, h = stripped[len("Size=") :].partition(",")
             if w.strip().isdigit() and h.strip().isdigit() and 0 < int(w) <= 32768 and 0 < int(h) <= 32768:
                 size = (int(w), int(h))
-    return SavedLayout("\n".join(kept).strip() + "\n" if kept else "", size)
+        elif stripped.startswith(("Open=", "Closed=")):
+            key, _, names = stripped.partition("=")
+            sections.update(dict.fromkeys((n for n in names.split(",") if n.strip()), key == "Open"))
+    return SavedLayout("\n".join(kept).strip() + "\n" if kept else "", size, sections)
 
 
-def layout_text(imgui_text: str, size: tuple[int, int]) -> str:
-    """The file's text: imgui's settings, then our window size."""
-    return f"{imgui_text.rstrip()}\n\n{OUR_SECTION}\nSize={int(size[0])},{int(size[1])}\n".lstrip()
+def layout_text(imgui_text: str, size: tuple[int, int], sections: Mapping[str, bool] | None = None) -> str:
+    """The file's text: imgui's settings, then our window size and open sections."""
+    out = f"{imgui_text.rstrip()}\n\n{OUR_SECTION}\nSize={int(size[0])},{int(size[1])}\n".lstrip()
+    if sections:
+        out += f"Open={','.join(k for k, v in sections.items() if v)}\n"
+        out += f"Closed={','.join(k for k, v in sections.items() if not v)}\n"
+    return out
 
 
 def read_layout(path: Path) -> SavedLayout:
@@ -81,11 +95,13 @@ def read_layout(path: Path) -> SavedLayout:
         return SavedLayout()
 
 
-def write_layout(path: Path, imgui_text: str, size: tuple[int, int]) -> str | None:
-    """Write the layout; returns what went wrong (for the status bar), or None."""
+def write_layout(
+    path: Path, imgui_text: str, size: tuple[int, int], sections: Mapping[str, bool] | None = None
+) -> str | None:
+    """Write the layout; returns what went wrong (a warning), or None."""
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        write_text_atomic(path, layout_text(imgui_text, size))
+        write_text_atomic(path, layout_text(imgui_text, size, sections))
     except (OSError, IKViewerError) as e:
         return f"could not save the window layout to {path}: {e}"
     return None

@@ -40,6 +40,8 @@ class App:
         self.display = display
         self.probe_path = tmp / "probe.json"
         self.dump_path = tmp / "state.json"
+        for stale in (self.probe_path, self.dump_path):  # an earlier app's, in the same test
+            stale.unlink(missing_ok=True)
         # A config folder of its own: the layout (imgui.ini) and the recent files of one test never reach another.
         self.config = tmp / "config"
         env = {
@@ -469,3 +471,97 @@ def test_bad_view_options_fail_before_a_window_opens(tmp_path: Path) -> None:
             [sys.executable, "-m", "ik_viewer", "view", *args], env=env, capture_output=True, text=True, timeout=60
         )
         assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr
+
+
+def title(a: App) -> str:
+    r = subprocess.run(
+        ["xdotool", "getwindowname", a.window_id()],
+        env={**os.environ, "DISPLAY": a.display},
+        capture_output=True,
+        text=True,
+        timeout=10,
+        check=True,
+    )
+    return r.stdout.strip()
+
+
+def test_after_a_key_the_title_marks_unsaved_edits_and_ctrl_q_asks_first(app, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    # Loading another file or Ctrl+Q after a key pose asked nothing, and nothing marked the edits.
+    asf, amc = tmp_path / "humanoid.asf", tmp_path / "skate.amc"
+    shutil.copy(default_skeleton_path(), asf)
+    shutil.copy(skate_motion_path(), amc)
+    a = app(str(asf), str(amc))
+    a.wait_ready()
+    assert title(a) == "skate.amc (humanoid.asf) - ik-viewer"  # the files' names, not the ASF's :name
+    for section in ("files", "chain", "locks", "solver"):
+        a.click(*a.centre(f"{section}.header"))
+        time.sleep(STEP_S)
+    a.wait_probe(lambda d: d.get("motion.key", {}).get("visible"), "the Key pose button", 10)
+    a.click(*a.centre("motion.key"))
+    a.wait_probe(lambda d: "status.unsaved" in d, "the unsaved mark in the status bar", 30)
+    deadline = time.monotonic() + 10
+    while not title(a).startswith("* ") and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert title(a) == "* skate.amc (humanoid.asf) - ik-viewer"
+    a.xdo("key", "ctrl+q")
+    a.wait_probe(lambda d: d.get("unsaved.cancel", {}).get("visible"), "the save-discard-cancel prompt", 10)
+    a.click(*a.centre("unsaved.cancel"))
+    a.wait_probe(lambda d: "unsaved.cancel" not in d, "the prompt gone", 10)
+    assert a.proc.poll() is None  # Cancel: still open
+    a.xdo("key", "ctrl+q")
+    a.wait_probe(lambda d: d.get("unsaved.save", {}).get("visible"), "the prompt again", 10)
+    a.click(*a.centre("unsaved.save"))  # save, then quit
+    code = a.proc.wait(timeout=20)
+    assert code == 0 and "Traceback" not in a.log.read_text()
+    saved = json.loads(amc.with_name("skate.edits.json").read_text())
+    assert [o["op"] for o in saved["ops"]] == ["key_pose"]
+
+
+def test_the_layout_is_remembered_between_runs(app, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    a = app()
+    first = a.wait_ready()
+    width = first["panel"]["width"]
+    a.click(*a.centre("chain.header"))  # fold Chain
+    a.wait_probe(lambda d: "chain.effector" not in d, "the Chain section folded", 10)
+    y = first["app"]["size"][1] // 3
+    a.drag((width - 2, y), (width + 118, y), steps=6)  # the panel's right edge
+    a.wait_probe(lambda d: d["panel"]["width"] > width + 60, "a wider panel", 10)
+    a.resize(1100, 650)
+    wider = a.probe()["panel"]["width"]
+    a.quit()
+    ini = (a.config / "ik-viewer" / "imgui.ini").read_text()
+    assert "[Window][ik-viewer]" in ini and "[ik-viewer][Window]\nSize=1100,650" in ini
+    b = app()
+    again = b.wait_ready()
+    assert again["app"]["size"] == [1100, 650]
+    assert again["panel"]["width"] == pytest.approx(wider, abs=1)
+    assert "chain.header" in again and "chain.effector" not in again  # still folded
+    assert "files.open" in again  # and Files still open
+    b.quit()
+
+
+def test_the_status_bar_shows_a_message_after_the_panel_is_scrolled_and_the_wheel_scrolls_three_lines(app) -> None:  # type: ignore[no-untyped-def]
+    # Ctrl+S, Save motion and Key pose showed nothing while the panel was scrolled down.
+    a = app()
+    start = a.wait_ready()
+    y0 = start["chain.header"]["rect"][1]
+    line = start["files.path"]["rect"][3] - start["files.path"]["rect"][1]  # a frame: the font plus padding
+    a.xdo("mousemove", "150", "400")
+    time.sleep(STEP_S)
+    a.xdo("click", "5")  # one notch of the wheel, down
+    moved = a.wait_probe(lambda d: d["chain.header"]["rect"][1] < y0, "the panel to scroll")
+    step = y0 - moved["chain.header"]["rect"][1]
+    assert 2.0 * (line - 6) <= step <= 3.5 * (line - 6), (step, line)  # about three lines of text
+    for _ in range(40):
+        a.xdo("click", "5")
+    time.sleep(0.5)
+    assert not a.probe()["files.header"]["visible"]  # scrolled down, far
+    a.xdo("key", "ctrl+s")  # the bundled walk is the package's: no file to save edits beside (an error)
+    got = a.wait_probe(lambda d: "error" in d, "the error in the status bar", 10)
+    h = got["app"]["size"][1]
+    assert got["error"]["visible"] and "no motion file" in got["error"]["text"]
+    x0, y_top, x1, y_bottom = got["status.bar"]["rect"]
+    assert y_bottom == pytest.approx(h) and x0 == 0 and y_top > h - 80
+    ex0, ey0, ex1, ey1 = got["error"]["rect"]
+    assert y_top <= ey0 and ey1 <= y_bottom  # inside the bar, at the bottom of the window
+    a.quit()

@@ -236,6 +236,8 @@ def test_the_layout_file_keeps_imgui_settings_and_the_window_size(tmp_path: Path
     assert write_layout(path, back.imgui_text, (800, 600)) is None
     assert read_layout(path).size == (800, 600)
     assert parse_layout("[ik-viewer][Window]\nSize=0,-3\n").size is None  # a bad size is left out
+    sections = {"files": True, "chain": False, "locks": True}
+    assert parse_layout(layout_text("", (10, 20), sections)).sections == sections
     assert read_layout(tmp_path / "missing.ini").size is None
     blocked = tmp_path / "file"
     blocked.write_text("")

@@ -172,3 +172,16 @@ def test_the_contact_plot_shows_what_the_detector_reads(clip) -> None:  # type: 
         assert np.all(sig.height_m[planted] < 0.05) and np.all(sig.speed_mps[planted] < 0.5)
         under = (sig.height_m < 0.05 * 0.7) & (sig.speed_mps < 0.5 * 0.7)
         assert planted[under].mean() > 0.8
+
+
+def test_the_bundled_motion_never_gets_edits_written_beside_it() -> None:
+    # Ctrl+S on the bundled walk wrote humanoid_walk.edits.json into the package's data folder.
+    from ik_viewer.resources import data_dir
+
+    skel = load_asf(default_skeleton_path())
+    path = str(default_motion_path())
+    c = Controller(build_state(skel, str(default_skeleton_path()), load_amc(path, skel), path, viewport=VP), VP)
+    c.apply(it.KeyCurrentPose())
+    c.apply(it.SaveEdits())
+    assert "bundled motion" in (c.state.error or "") and c.state.unsaved
+    assert not list(data_dir().glob("*.edits.json"))

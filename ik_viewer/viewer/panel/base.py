@@ -24,10 +24,16 @@ class PanelBase:
     Args:
         scale: The monitor's content scale (sizes the panel).
         probe_path: Where to write the UI probe (see :mod:`ik_viewer.viewer.panel`).
+        sections: Which sections are open, ``{key: open}`` (from the last run).
     """
 
-    def __init__(self, scale: float = 1.0, probe_path: str | None = None) -> None:
+    def __init__(
+        self, scale: float = 1.0, probe_path: str | None = None, sections: dict[str, bool] | None = None
+    ) -> None:
         self.scale = scale
+        self.sections: dict[str, bool] = dict(sections or {})  # which sections are open: key -> open
+        self._sections_set: set[str] = set()  # those opened or closed as saved, once
+        self.sections_changed = False  # since the layout was last saved
         self.path_text = ""
         self.save_path = "pose.amc"
         self.motion_save_path = "motion.amc"
@@ -89,9 +95,17 @@ class PanelBase:
         return bool(shown), bool(still_open)
 
     def _section(self, label: str, key: str, default_open: bool) -> bool:
+        """A collapsing section header; whether it is open is kept in :attr:`sections` (and so
+        between runs, :mod:`ik_viewer.viewer.ini`)."""
         flags = imgui.TreeNodeFlags_.default_open if default_open else 0
-        opened = imgui.collapsing_header(label, flags)
+        if key in self.sections and key not in self._sections_set:
+            imgui.set_next_item_open(self.sections[key], imgui.Cond_.always)  # as the last run left it
+            self._sections_set.add(key)
+        opened = bool(imgui.collapsing_header(label, flags))
         self.probe.item(f"{key}.header")
+        if self.sections.get(key) != opened:
+            self.sections[key] = opened
+            self.sections_changed = True
         return opened
 
     def _checkbox(

@@ -6,6 +6,7 @@ from imgui_bundle import imgui
 
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
+from ik_viewer.viewer.editing import can_save_edits
 from ik_viewer.viewer.state import ViewerState
 
 from .base import DIM_COLOR, ERROR_COLOR, PanelBase
@@ -64,7 +65,7 @@ class StatusSection(PanelBase):
         _, still_open = self._begin_over_scene("Unsaved edits##unsaved", left, height, 460, None)
         n = len(state.edit.ops) if state.edit is not None else 0
         imgui.text_wrapped(f"The motion has {n} edit(s) that are not saved. Save them before {doing}?")
-        can_save = state.motion_path is not None
+        can_save = can_save_edits(state.motion_path)
         imgui.begin_disabled(not can_save)
         if imgui.button("Save"):
             out.append(it.AnswerUnsaved("save"))

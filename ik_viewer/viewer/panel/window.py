@@ -42,6 +42,7 @@ class Panel(
     Args:
         scale: The monitor's content scale (sizes the panel).
         probe_path: Where to write the UI probe (see :mod:`ik_viewer.viewer.panel`).
+        sections: Which sections are open, ``{key: open}`` (the last run's, :mod:`ik_viewer.viewer.ini`).
     """
 
     def draw(self, state: ViewerState, width: float, height: float) -> list[it.Intent]:
