@@ -275,6 +275,11 @@ def main() -> int:
     ap.add_argument("--idle-seconds", type=float, default=5.0)
     ap.add_argument("--quick", action="store_true", help="200 timed frames, 1000 soak frames, 20 reloads, 3 s idle")
     ap.add_argument("--frames-only", action="store_true", help="measure the frame times (1.) only")
+    ap.add_argument(
+        "--motion",
+        action="store_true",
+        help="load the skeleton's walk too (the playback strip, the timeline and the Motion section drawn)",
+    )
     args = ap.parse_args()
     if args.quick:
         args.timed_frames, args.soak_frames, args.reloads, args.idle_seconds = 200, 1000, 20, 3.0
@@ -286,8 +291,8 @@ def main() -> int:
         xvfb, os.environ["DISPLAY"] = start_xvfb()
     os.environ.pop("WAYLAND_DISPLAY", None)
 
-    from ik_viewer import load_asf
-    from ik_viewer.resources import default_skeleton_path
+    from ik_viewer import load_amc, load_asf
+    from ik_viewer.resources import default_motion_path, default_skeleton_path
     from ik_viewer.viewer import intents as it
     from ik_viewer.viewer.app import Viewer  # imports imgui before glfw
     from ik_viewer.viewer.camera import Viewport
@@ -298,8 +303,14 @@ def main() -> int:
     skel = load_asf(asf)
     print(f"skeleton: {asf} ({len(skel.bones)} bones, {skel.n_dofs} dofs)")
 
+    motion = None
+    amc = SAMPLES / "cmu_07" / "07_05-walk.amc" if asf == cmu else default_motion_path()
+    if args.motion:
+        motion = load_amc(amc, skel)
+        print(f"motion: {amc} ({len(motion)} frames)")
     vp = Viewport(360, 0, 920, 720)
-    viewer = Viewer(Controller(build_state(skel, str(asf), viewport=vp), vp), (1280, 720), vsync=False)
+    state = build_state(skel, str(asf), motion, None, viewport=vp)
+    viewer = Viewer(Controller(state, vp), (1280, 720), vsync=False)
     c = viewer.controller
     gl = viewer.ctx.info
     print(f"GL: {gl['GL_RENDERER']} | {gl['GL_VERSION']} | window 1280x720, vsync off, panel on")

@@ -243,7 +243,7 @@ CONTROLS: tuple[tuple[str, str], ...] = (
     ("Left-click a bone", "make it the effector"),
     ("Left-drag empty space", "orbit"),
     ("Right- or middle-drag, Shift + left-drag", "pan"),
-    ("Scroll", "zoom"),
+    ("Scroll", "zoom (over the panel: scroll it, three lines a notch)"),
     ("`F` / `Home`", "frame the skeleton / back to the start-up view"),
     ("`R`", "reset the pose (back to the motion frame or rest pose)"),
     ("`Space`", "play / pause the motion"),
@@ -251,7 +251,7 @@ CONTROLS: tuple[tuple[str, str], ...] = (
     ("`Ctrl+Z`", "undo the last action (a whole drag, a panel edit, a lock, a pin, a solve, Reset pose, a frame)"),
     ("`Ctrl+Shift+Z` / `Ctrl+Y`", "redo"),
     ("`Ctrl+S`", "save the motion's edits beside it (`walk.amc` -> `walk.edits.json`; reopened with the motion)"),
-    ("`Ctrl+Q`", "quit"),
+    ("`Ctrl+Q`", "quit (with unsaved edits it asks first: save, discard or cancel; so does the close button)"),
     ("Drop `.asf` / `.amc` / `.bvh` files on the window", "load them"),
 )
 """Every mouse action and key, ``(input, action)`` in Markdown: the help overlay and the README's table."""

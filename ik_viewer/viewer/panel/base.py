@@ -108,6 +108,18 @@ class PanelBase:
             self.sections_changed = True
         return opened
 
+    def _tree(self, label: str, key: str) -> bool:
+        """A tree node inside a section (closed at first), remembered like a section (:meth:`_section`)."""
+        if key in self.sections and key not in self._sections_set:
+            imgui.set_next_item_open(self.sections[key], imgui.Cond_.always)
+            self._sections_set.add(key)
+        opened = bool(imgui.tree_node(label))
+        self.probe.item(key)
+        if self.sections.get(key, False) != opened:
+            self.sections[key] = opened
+            self.sections_changed = True
+        return opened
+
     def _checkbox(
         self, label: str, key: str, on: bool, tip: str, make: Callable[[bool], it.Intent], out: list[it.Intent]
     ) -> None:

@@ -120,8 +120,7 @@ class EditsSection(PanelBase):
             it.ShowOriginal,
             out,
         )
-        opened = imgui.tree_node("Clean foot skate##clean")
-        self.probe.item("motion.clean_settings")
+        opened = self._tree("Clean foot skate##clean", "motion.clean_settings")
         if opened:
             self._foot_points(state, out)
             c = self.cleanup
