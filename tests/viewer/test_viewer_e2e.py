@@ -379,7 +379,7 @@ def test_during_playback_a_drag_from_the_target_grabs_it_and_pauses(app) -> None
 def test_f1_and_question_mark_toggle_the_help_and_escape_hides_it(app) -> None:  # type: ignore[no-untyped-def]
     from ik_viewer.viewer.interaction import CONTROLS
 
-    a = app()
+    a = app("--verbose")  # prints the median frame time on exit
     a.wait_ready()
     for key, shown in [("F1", True), ("question", False), ("question", True), ("Escape", False)]:
         a.xdo("key", key)
@@ -387,6 +387,7 @@ def test_f1_and_question_mark_toggle_the_help_and_escape_hides_it(app) -> None: 
         if shown:
             assert len(data["help"]["rows"]) == len(CONTROLS)
     a.quit()
+    assert "median frame time" in a.log.read_text()
 
 
 def test_a_dof_locked_in_the_panel_does_not_move_when_dragging(app, frame0) -> None:  # type: ignore[no-untyped-def]
@@ -513,6 +514,7 @@ def test_after_a_key_the_title_marks_unsaved_edits_and_ctrl_q_asks_first(app, tm
     a.click(*a.centre("unsaved.save"))  # save, then quit
     code = a.proc.wait(timeout=20)
     assert code == 0 and "Traceback" not in a.log.read_text()
+    assert "median frame time" not in a.log.read_text()  # frame timings only under --verbose
     saved = json.loads(amc.with_name("skate.edits.json").read_text())
     assert [o["op"] for o in saved["ops"]] == ["key_pose"]
 

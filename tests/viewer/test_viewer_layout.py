@@ -242,3 +242,34 @@ def test_the_layout_file_keeps_imgui_settings_and_the_window_size(tmp_path: Path
     blocked = tmp_path / "file"
     blocked.write_text("")
     assert "could not save" in (write_layout(blocked / "imgui.ini", "", (1, 1)) or "")
+
+
+def test_a_namespaced_rig_shows_short_names_with_column_headers(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    # Every Mixamo row read "mixamorig:Sp..." and the stiffness column had no header.
+    from samples import MIXAMO_NAMES, humanoid_bvh
+
+    from ik_viewer.formats.bvh import load_bvh
+
+    path = tmp_path / "mixamo.bvh"
+    path.write_text(humanoid_bvh(MIXAMO_NAMES, "mixamorig:", frames=10))
+    skel, motion = load_bvh(path)
+    c = Controller(build_state(skel, str(path), motion, str(path)))
+    h = Harness(c, tmp_path / "probe.json")
+    frames(h)
+    rects = h.rects()
+    assert "locks.headers" in rects
+    assert rects["locks.mixamorig:Spine"]["text"] == "Spine"
+    assert rects["locks.mixamorig:Hips"]["text"] == "Hips"
+    assert rects["chain.effector"]["text"] == "mixamorig:RightHand"  # the name itself is what is sent
+
+
+def test_the_recent_files_box_is_bounded(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    c = make()
+    c.state.recent = [("asf", str(tmp_path / f"dir{i}" / f"f{i}.asf")) for i in range(10)]
+    h = Harness(c, tmp_path / "probe.json")
+    frames(h)
+    rects = h.rects()
+    x0, y0, x1, y1 = rects["files.recent"]["rect"]
+    row = rects["files.recent.0"]["rect"][3] - rects["files.recent.0"]["rect"][1]
+    assert y1 - y0 < 6.5 * row  # five rows (and padding), the rest scroll
+    assert not rects["files.recent.9"]["visible"]

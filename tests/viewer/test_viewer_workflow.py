@@ -185,3 +185,17 @@ def test_the_bundled_motion_never_gets_edits_written_beside_it() -> None:
     c.apply(it.SaveEdits())
     assert "bundled motion" in (c.state.error or "") and c.state.unsaved
     assert not list(data_dir().glob("*.edits.json"))
+
+
+def test_loading_a_motion_places_the_pole_again_by_the_new_pose(clip) -> None:  # type: ignore[no-untyped-def]
+    # The pole stayed where it was, its line running off screen.
+    from ik_viewer.viewer.controller import default_pole_position
+
+    c = open_clip(*clip)
+    c.apply(it.SetPole("rradius", (100.0, 100.0, 100.0)))  # somewhere the old clip put it
+    c.apply(it.LoadMotion(str(default_motion_path())))
+    s = c.state
+    assert s.error is None and s.motion_path == str(default_motion_path())
+    np.testing.assert_allclose(s.poles["rradius"], default_pole_position(s, "rradius"))
+    elbow = s.frames.start_world[s.skeleton.index("rradius")]
+    assert np.linalg.norm(s.poles["rradius"] - elbow) < 20.0  # by the elbow, not 100 units off

@@ -22,6 +22,7 @@ class ChainSection(PanelBase):
         if not self._section("Chain", "chain", True):
             return
         skel = state.skeleton
+        self._short_names(skel)  # the combos show them
         names = [b.name for b in skel.bones if not b.helper]  # a BVH file's joints, an ASF's bones
         self._name_combo("Effector", "chain.effector", state.end_bone, names, it.SetEffector, out)
         starts = [n for n in chain_start_bones(skel, state.end_bone) if not skel.bone(n).helper]
@@ -60,7 +61,8 @@ class ChainSection(PanelBase):
         bone = poles[0] if poles else default_pole_bone(skel, state.end_bone, state.start_bone)
         imgui.same_line()
         imgui.begin_disabled(bone is None)
-        changed, on = imgui.checkbox(f"Pole ({bone})" if bone else "Pole", bool(poles))
+        short = self._short_names(skel)
+        changed, on = imgui.checkbox(f"Pole ({short.get(bone, bone)})" if bone else "Pole", bool(poles))
         imgui.end_disabled()
         self.probe.item("chain.pole", text="on" if poles else "off")
         if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip | imgui.HoveredFlags_.allow_when_disabled):
@@ -114,12 +116,17 @@ class ChainSection(PanelBase):
         make: Callable[[str], it.Intent],
         out: list[it.Intent],
     ) -> None:
-        if imgui.begin_combo(label, current):
+        shown = self._names_for[1] if self._names_for[1] else {}
+        if imgui.begin_combo(label, shown.get(current, current)):
             for n in names:
-                if imgui.selectable(n, n == current)[0] and n != current:
+                if imgui.selectable(f"{shown.get(n, n)}##{n}", n == current)[0] and n != current:
                     out.append(make(n))
+                if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip) and shown.get(n, n) != n:
+                    imgui.set_tooltip(n)
                 if n == current:
                     imgui.set_item_default_focus()
             imgui.end_combo()
         self.probe.item(key, text=current)
+        if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip) and shown.get(current, current) != current:
+            imgui.set_tooltip(current)
         self.probe.value(f"{key}.names", {"names": names})
