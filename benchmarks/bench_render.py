@@ -26,6 +26,7 @@ What it measures (issue #4, "Speed and resources"):
 
 Run:  python benchmarks/bench_render.py            (about 5 minutes)
       python benchmarks/bench_render.py --frames-only (1. only)
+      ... --motion                                    (the walk loaded: the strip and the timeline drawn)
       python benchmarks/bench_render.py --quick    (fewer frames, for a smoke test)
 
 It starts its own Xvfb unless --display is given. Numbers on a shared 2-core
