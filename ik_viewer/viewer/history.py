@@ -13,12 +13,16 @@ from __future__ import annotations
 
 from collections import deque
 from dataclasses import dataclass
+from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.edit import MotionEdit
 from ik_viewer.formats.inputs import Locks
+
+if TYPE_CHECKING:
+    from .state import RetargetSession
 
 UNDO_LIMIT = 200
 """Steps kept; the oldest are dropped first."""
@@ -41,6 +45,7 @@ class Snapshot:
         poles: ``((bone, (x, y, z)), ...)`` pole targets.
         stiffness: ``((bone, k), ...)`` the user's stiffness.
         foot_points: The cleanup's foot points (None: the skeleton's defaults).
+        retarget: The retarget's map and report (frozen), which a map edit changes with the edit.
     """
 
     pose_values: NDArray[np.float64]
@@ -56,6 +61,7 @@ class Snapshot:
     poles: tuple[tuple[str, tuple[float, float, float]], ...] = ()
     stiffness: tuple[tuple[str, float], ...] = ()
     foot_points: tuple[str, ...] | None = None
+    retarget: RetargetSession | None = None
 
     def same_as(self, other: Snapshot) -> bool:
         """True when both give back exactly the same thing (bit for bit)."""
@@ -69,6 +75,7 @@ class Snapshot:
             and self.foot_points == other.foot_points
             and self.locked == other.locked
             and self.edit is other.edit
+            and self.retarget is other.retarget
         )
 
 

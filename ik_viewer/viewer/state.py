@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.edit import CleanupReport, Contacts, KeyResult, MotionEdit
+from ik_viewer.edit.retarget import BoneMap, RetargetReport
 from ik_viewer.formats.inputs import Locks
 from ik_viewer.ik import IKSettings
 from ik_viewer.model.fk import BoneFrames, bone_frames, rest_height
@@ -78,6 +79,45 @@ class PoseFrames:
         return cls(pose, bone_frames(skeleton, pose.values))
 
 
+NO_BONE = "(none)"
+"""The retarget map table's entry of a target bone that follows no source bone."""
+
+
+@dataclass(frozen=True, eq=False)
+class RetargetSession:
+    """Retarget mode: the source kept beside the target shown (the state's skeleton and motion).
+
+    Attributes:
+        source: The state before the first retarget (its skeleton, motion, edits, chain), given
+            back by Back to source; only the controller reads it.
+        source_skeleton, source_motion: The retarget's source (the motion as shown then, its edits applied).
+        target_path: The target's skeleton file.
+        bone_map: The map the retarget ran with (``(source bone, target bone)`` pairs).
+        report: What that retarget did (scale, feet slide, angles).
+        feet, hands: The retarget's options (``retarget(..., feet=, hands=)``).
+        offset_m: ``(3,)`` where the source is drawn: display metres added to its own metres,
+            sideways of its walk by about a body width, its ground on the target's.
+        source_scale: Metres per source file unit.
+    """
+
+    source: ViewerState
+    source_skeleton: Skeleton
+    source_motion: Motion
+    target_path: str
+    bone_map: BoneMap
+    report: RetargetReport
+    feet: bool
+    hands: bool
+    offset_m: NDArray[np.float64]
+    source_scale: float
+
+    def rows(self, target: Skeleton) -> list[tuple[str, str | None]]:
+        """The map table: ``(target bone, source bone or None)`` for each target bone with DOFs but the
+        root (which follows the source's root), in the skeleton's order."""
+        by_target = {target.find(t): s for s, t in self.bone_map.pairs}
+        return [(b.name, by_target.get(b.index)) for b in target.bones[1:] if b.dofs and not b.helper]
+
+
 GIZMOS = ("none", "move", "rotate")
 """The scene gizmo's modes (see :attr:`ViewerState.gizmo`)."""
 
@@ -135,6 +175,8 @@ class ViewerState:
             (asked when it would drop unsaved edits), or None.
         foot_points: The bones whose end points are the foot points of the cleanup and the
             timeline (None: the skeleton's defaults, :func:`~ik_viewer.edit.contacts.default_points`).
+        retarget: Retarget mode (:class:`RetargetSession`: the source drawn beside, the map), or None.
+            The retargeted motion is unsaved until Save motion writes it.
     """
 
     skeleton: Skeleton
@@ -185,12 +227,16 @@ class ViewerState:
     saved_edit: MotionEdit | None = None
     unsaved_prompt: Intent | None = None
     foot_points: tuple[str, ...] | None = None
+    retarget: RetargetSession | None = None
 
     @property
     def unsaved(self) -> bool:
-        """The edits changed since they were opened or saved (undoing back to that is saved again)."""
+        """The edits changed since they were opened or saved (undoing back to that is saved again);
+        a retargeted motion is unsaved until it is saved."""
         if self.edit is None or self.edit is self.saved_edit:
             return False
+        if self.retarget is not None:
+            return True
         return bool(self.edit.ops) or bool(self.saved_edit is not None and self.saved_edit.ops)
 
     @property

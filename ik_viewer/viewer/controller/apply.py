@@ -16,7 +16,7 @@ from ik_viewer.viewer.history import History, Snapshot
 from ik_viewer.viewer.recent import load_recent
 from ik_viewer.viewer.state import ViewerState
 
-from . import constraints, edits, files, playback, posing, solving, view
+from . import constraints, edits, files, playback, posing, retarget, solving, view
 from .host import Apply
 from .problem import solve_problem
 from .undo import UNDOABLE, restore, snapshot
@@ -29,6 +29,7 @@ AREAS: tuple[Apply, ...] = (
     playback.apply,
     edits.apply,
     files.apply,
+    retarget.apply,
 )
 """Each area's ``apply``; every intent but undo, redo and the gestures is one area's (and only one's)."""
 

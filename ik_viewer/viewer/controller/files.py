@@ -15,6 +15,7 @@ from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.editing import open_edit, saved_points
 from ik_viewer.viewer.recent import remembered, save_recent
 
+from . import retarget
 from .build import build_state, default_pole_position, load_said, show_edit, status_message
 from .edits import save_edits
 from .host import Host
@@ -64,6 +65,8 @@ def load(c: Host, intent: it.Intent) -> None:
             load_motion(c, path)
         case it.LoadFiles(paths):
             load_files(c, paths)
+        case it.RetargetTo() | it.LeaveRetarget():
+            retarget.resume(c, intent)
 
 
 def answer_unsaved(c: Host, choice: str) -> None:
@@ -158,6 +161,7 @@ def load_motion(c: Host, path: str) -> None:
     if len(motion) == 0:
         raise IKViewerError(f"{path}: the motion has no frames")
     edit, reopened, warning = open_edit(s.skeleton, motion, path, s.fps)
+    s.retarget = None  # another motion for the target: retarget mode ends
     s.motion_path = path
     s.foot_points = saved_points(edit)
     show_edit(s, edit)

@@ -37,6 +37,9 @@ UNDOABLE = (
     it.SetPole,
     it.SetStiffness,
     it.SetFootPoints,
+    it.SetRetargetBone,
+    it.SetRetargetOptions,
+    it.LoadBoneMap,
 )
 """User actions that are one undo step each (outside a drag or a held widget, which are one step as a whole)."""
 
@@ -59,6 +62,7 @@ def snapshot(s: ViewerState) -> Snapshot:
         poles=tuple((b, (float(p[0]), float(p[1]), float(p[2]))) for b, p in s.poles.items()),
         stiffness=tuple(s.stiffness.items()),
         foot_points=s.foot_points,
+        retarget=s.retarget,
     )
 
 
@@ -81,6 +85,7 @@ def restore(s: ViewerState, snap: Snapshot) -> None:
     s.stiffness = dict(snap.stiffness)
     points_changed = snap.foot_points != s.foot_points
     s.foot_points = snap.foot_points
+    s.retarget = snap.retarget  # a map edit comes back with its motion (the same skeleton: loads forget history)
     if snap.edit is not s.edit and snap.edit is not None:
         show_edit(s, snap.edit)  # its results are cached: no solve
     elif points_changed and s.edit is not None:

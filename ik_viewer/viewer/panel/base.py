@@ -40,6 +40,9 @@ class PanelBase:
         self.shot_path = "screenshot.png"
         self.probe = Probe(probe_path)
         self._browse: Listing | None = None  # the open file browser's directory, or None when closed
+        self._browse_for = "open"  # what the browser's Open does: "open" (load) or "retarget" (a target)
+        self.map_path = "bonemap.json"  # the retarget's Load map / Save map file
+        self.retarget_save_path = "retargeted.bvh"
         self._picked: str | None = None  # the file selected in it
         self._open_chain_for: str | None = None
         self._target_edit: dict[int, float] = {}  # target fields being typed in: axis -> value

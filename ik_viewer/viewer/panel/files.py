@@ -59,8 +59,10 @@ class FilesSection(PanelBase):
         enter, value = imgui.input_text_with_hint(label, hint, text, flags)
         return bool(enter), value
 
-    def _open_browser(self, state: ViewerState) -> None:
-        """Open the browser in the folder of the newest recent file, else the working directory."""
+    def _open_browser(self, state: ViewerState, purpose: str = "open") -> None:
+        """Open the browser in the folder of the newest recent file, else the working directory;
+        its Open loads the file (``purpose`` "open") or retargets onto it ("retarget")."""
+        self._browse_for = purpose
         start = Path(state.recent[0][1]).parent if state.recent else Path.cwd()
         self._browse = list_directory(start if start.is_dir() else Path.cwd())
         self._picked = None
@@ -70,7 +72,9 @@ class FilesSection(PanelBase):
         listing = self._browse
         assert listing is not None
         imgui.set_next_window_focus()
-        _, still_open = self._begin_over_scene("Open a skeleton or motion##browser", left, height, 560, 460)
+        retargeting = self._browse_for == "retarget"
+        title = "Retarget onto a skeleton (.bvh, .asf)" if retargeting else "Open a skeleton or motion"
+        _, still_open = self._begin_over_scene(f"{title}##browser", left, height, 560, 460)
         go: Path | None = None
         if imgui.button("Up"):
             go = listing.parent
@@ -120,7 +124,8 @@ class FilesSection(PanelBase):
             imgui.text_colored(DIM_COLOR, self._picked)
         imgui.end()
         if opened is not None:
-            out.append(it.LoadFiles((str(listing.directory / opened),)))
+            picked = str(listing.directory / opened)
+            out.append(it.RetargetTo(picked) if self._browse_for == "retarget" else it.LoadFiles((picked,)))
             still_open = False
         if not still_open:
             self._browse = None

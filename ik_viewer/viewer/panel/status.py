@@ -64,7 +64,10 @@ class StatusSection(PanelBase):
         imgui.set_next_window_focus()
         _, still_open = self._begin_over_scene("Unsaved edits##unsaved", left, height, 460, None)
         n = len(state.edit.ops) if state.edit is not None else 0
-        imgui.text_wrapped(f"The motion has {n} edit(s) that are not saved. Save them before {doing}?")
+        if state.retarget is not None:  # no file yet: Output > Save motion writes it
+            imgui.text_wrapped(f"The retargeted motion is not saved (Output > Save motion). Drop it before {doing}?")
+        else:
+            imgui.text_wrapped(f"The motion has {n} edit(s) that are not saved. Save them before {doing}?")
         can_save = can_save_edits(state.motion_path)
         imgui.begin_disabled(not can_save)
         if imgui.button("Save"):

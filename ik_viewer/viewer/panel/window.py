@@ -17,6 +17,7 @@ from .locks import LocksSection
 from .motion import MotionSection
 from .output import OutputSection
 from .pins import PinsSection
+from .retarget import RetargetSection
 from .solver import SolverSection
 from .status import StatusSection
 from .strip import StripSection
@@ -33,6 +34,7 @@ class Panel(
     SolverSection,
     PinsSection,
     MotionSection,
+    RetargetSection,
     OutputSection,
     StripSection,
     StatusSection,
@@ -70,6 +72,7 @@ class Panel(
         self._pins(state, out)
         if state.motion is not None:
             self._motion(state, out)
+        self._retarget(state, out)
         self._output(state, out)
         imgui.end()
         scene = lay.scene

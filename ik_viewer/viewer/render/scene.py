@@ -28,6 +28,7 @@ JOINT: RGBA = (0.45, 0.46, 0.52, 1.0)
 TARGET: RGBA = (0.10, 0.92, 0.25, 1.0)
 PIN: RGBA = (0.98, 0.85, 0.12, 1.0)
 GHOST: RGBA = (0.2, 0.88, 0.92, 0.4)
+SOURCE: RGBA = (0.42, 0.62, 0.95, 1.0)
 PLANTED: RGBA = (0.37, 0.76, 0.42, 1.0)
 POLE: RGBA = (0.78, 0.35, 0.95, 1.0)
 GRID: RGBA = (0.36, 0.37, 0.42, 1.0)
@@ -56,7 +57,8 @@ class SceneData:
     Attributes:
         capsules: ``(n, 11)`` float32 rows ``start xyz, end xyz, radius, rgba``:
             one per bone with a length, in bone order (see ``capsule_bones``),
-            then the translucent ghost of the unedited pose (not pickable).
+            then the translucent ghost of the unedited pose, then the retarget's source
+            beside the target (neither pickable).
         capsule_bones: ``(b,)`` bone index of each of the first ``b`` capsule rows (the pickable ones).
         spheres: ``(m, 8)`` float32 rows ``centre xyz, radius, rgba``: joints,
             then pins, then the planted foot points of the frame (markers on the
@@ -139,6 +141,9 @@ def build_scene(state: ViewerState) -> SceneData:
         ghost_caps[:, 7:11] = GHOST
         caps = np.concatenate([caps, ghost_caps])
 
+    if state.retarget is not None:
+        caps = np.concatenate([caps, source_capsules(state, BONE_RADIUS * h)])
+
     pins = list(state.pins.items())
     planted = planted_points(state)
     poles = [(b, np.asarray(p, dtype=np.float64) * k) for b, p in state.poles.items()]
@@ -199,3 +204,20 @@ def build_scene(state: ViewerState) -> SceneData:
         target_radius=float(TARGET_RADIUS * h),
         poles=tuple(poles),
     )
+
+
+def source_capsules(state: ViewerState, radius: float) -> NDArray[np.float32]:
+    """The retarget's source at the frame shown, beside the target: capsule rows, display metres
+    (its own metres moved by :attr:`~ik_viewer.viewer.state.RetargetSession.offset_m`)."""
+    session = state.retarget
+    assert session is not None
+    skel, motion = session.source_skeleton, session.source_motion
+    fr = bone_frames(skel, motion.values[min(state.frame_index, len(motion) - 1)])
+    start = fr.start_world * session.source_scale + session.offset_m
+    end = fr.end_world * session.source_scale + session.offset_m
+    bones = np.flatnonzero(np.linalg.norm(end - start, axis=1) > 1e-9)
+    caps = np.empty((bones.size, 11), dtype=np.float32)
+    caps[:, 0:3], caps[:, 3:6] = start[bones], end[bones]
+    caps[:, 6] = radius
+    caps[:, 7:11] = SOURCE
+    return caps
