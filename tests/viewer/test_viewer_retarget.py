@@ -144,9 +144,10 @@ def test_a_cleanup_and_a_key_work_on_the_result_and_survive_a_map_edit(tmp_path:
     assert c.state.error is None and len(c.state.edit.ops) == 2 and c.state.edit.original is not retargeted
     c.apply(it.Undo())
     assert c.state.edit.original is retargeted and len(c.state.edit.ops) == 2
-    # Save motion writes the result; it is saved then
+    # Save motion writes the result; it is saved then (Save edits has no motion file to write beside)
     out = tmp_path / "out.bvh"
-    assert c.state.unsaved
+    c.apply(it.SaveEdits())
+    assert "Save motion writes it" in (c.state.error or "") and c.state.unsaved
     c.apply(it.SaveMotion(str(out)))
     assert c.state.error is None and not c.state.unsaved
     skel, motion = load_bvh(out)

@@ -57,6 +57,10 @@ def save_edits(s: ViewerState) -> None:
     """Write the edits beside the motion (``walk.edits.json``); they are saved from then on."""
     if s.edit is None:
         raise IKViewerError("no motion is loaded: there are no edits to save")
+    if s.retarget is not None and s.motion_path is None:
+        raise IKViewerError(
+            "the retargeted motion has no file to save edits beside: Save motion writes it, edits and all"
+        )
     edits_file = saved_edits_path(s.motion_path)
     s.edit.save(edits_file, Path(s.motion_path or "").name)
     s.saved_edit = s.edit
