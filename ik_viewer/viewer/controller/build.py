@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import warnings
 from collections.abc import Iterable, Sequence
+from functools import lru_cache
 
 import numpy as np
 from numpy.typing import NDArray
@@ -80,13 +81,20 @@ def default_pole_bone(skel: Skeleton, effector: str, start: str) -> str | None:
     above the effector, when the chain has a joint to bend.
     """
     chain = [skel.bones[i] for i in chain_bones(skel, effector, start)][1:-1]  # neither the effector nor the start
-    roles = find_humanoid(skel)
-    bends = {roles.bone(f"{side}_{part}") for side in SIDES for part in POLE_ROLES}
+    bends = _bending_bones(skel)
     for b in chain:
         if b.index in bends:
             return b.name
     long = [b for b in chain if b.length > 0 and not b.helper]
     return long[1].name if len(long) > 2 else None
+
+
+@lru_cache(maxsize=4)
+def _bending_bones(skel: Skeleton) -> frozenset[int]:
+    """The forearms and shins of a skeleton (frozen, compared by identity): found once, not at
+    every frame the panel draws the Pole checkbox."""
+    roles = find_humanoid(skel)
+    return frozenset(i for side in SIDES for part in POLE_ROLES if (i := roles.bone(f"{side}_{part}")) is not None)
 
 
 def default_pole_position(state: ViewerState, bone: str) -> NDArray[np.float64]:
