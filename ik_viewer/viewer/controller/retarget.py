@@ -34,6 +34,8 @@ from .build import build_state, load_said, show_edit
 from .host import Host
 from .playback import show_frame
 
+KEPT = ("solver", "solve_continuously", "show_axes", "recent", "loop", "follow", "show_help", "frame_ms")
+"""The settings that go with the window, not the files: kept across a retarget and Back to source."""
 SIDE_BY_SIDE = 0.45
 """The source is drawn this many of the taller figure's heights sideways of the target (about a body width)."""
 
@@ -109,7 +111,7 @@ def retarget_to(c: Host, path: str) -> None:
     bone_map = auto_map(src_skel, target)
     motion, report = retarget(src_skel, src_motion, target, bone_map, feet=feet, hands=hands, fps=source.fps)
     new = build_state(target, path, motion, None, viewport=c.viewport, warnings=said)
-    for name in ("solver", "solve_continuously", "show_axes", "recent", "loop", "follow", "show_help", "frame_ms"):
+    for name in KEPT:
         setattr(new, name, getattr(old, name))
     new.fps = source.fps
     show_edit(new, MotionEdit(target, motion, fps=source.fps))
@@ -141,7 +143,7 @@ def leave(c: Host) -> None:
     s = c.state
     session = _session(s)
     back = session.source
-    for name in ("solver", "solve_continuously", "show_axes", "recent", "loop", "follow", "show_help", "frame_ms"):
+    for name in KEPT:
         setattr(back, name, getattr(s, name))
     back.unsaved_prompt = None
     back.playing = s.playing
