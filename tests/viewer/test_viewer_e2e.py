@@ -23,12 +23,13 @@ import numpy as np
 import pytest
 import xscreen
 from conftest import SCREEN
+from samples import bvh_sample, sample
 
-from ik_viewer import load_amc, load_asf
+from ik_viewer import load_amc, load_asf, load_bvh
 from ik_viewer.model.fk import bone_frames
 from ik_viewer.resources import default_motion_path, default_skeleton_path, skate_motion_path
 from ik_viewer.viewer.render.png import write_png
-from ik_viewer.viewer.render.scene import BACKGROUND, TARGET
+from ik_viewer.viewer.render.scene import BACKGROUND, SOURCE, TARGET
 
 STEP_S = 0.12  # between input events, so the app polls between press and release
 
@@ -567,3 +568,55 @@ def test_the_status_bar_shows_a_message_after_the_panel_is_scrolled_and_the_whee
     ex0, ey0, ex1, ey1 = got["error"]["rect"]
     assert y_top <= ey0 and ey1 <= y_bottom  # inside the bar, at the bottom of the window
     a.quit()
+
+
+def test_retarget_from_the_browser_draws_both_and_saves_the_result(app, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    target = bvh_sample("bvh_example.bvh")
+    a = app(str(sample("cmu_07/07-walk.asf")), str(sample("cmu_07/07_05-walk.amc")))
+    a.wait_ready()
+    folds = (
+        ("chain", "chain.effector"),
+        ("locks", "locks.root"),
+        ("solver", "solver.status"),
+        ("motion", "motion.key"),
+    )
+    for section, inside in folds:
+        a.click(*a.centre(f"{section}.header"))
+        a.wait_probe(lambda d, k=inside: k not in d, f"the {section} section folded", 10)
+    a.click(*a.centre("retarget.header"))
+    a.wait_probe(lambda d: d.get("retarget.open", {}).get("visible"), "the Retarget... button", 10)
+    a.click(*a.centre("retarget.open"))
+    a.wait_probe(lambda d: "browser.path" in d, "the file browser", 10)
+    a.click(*a.centre("browser.path"))
+    a.xdo("key", "ctrl+a")
+    a.xdo("type", "--delay", "5", str(target.parent))
+    a.xdo("key", "Return")
+    a.wait_probe(lambda d: f"browser.file.{target.name}" in d, "the BVH samples in the browser", 10)
+    a.click(*a.centre(f"browser.file.{target.name}"))
+    a.click(*a.centre("browser.open"))
+    probe = a.wait_probe(lambda d: "retarget.map.LeftUpLeg" in d, "the map table", 30)
+    assert probe["retarget.map.LeftUpLeg"]["text"] == "lfemur"
+    x, y, w, h = (int(v) for v in probe["scene.viewport"]["xywh"])
+    colour = np.array(SOURCE[:3]) / max(SOURCE[:3])
+
+    def source_drawn(shot: np.ndarray) -> bool:
+        scene = shot[y : y + h, x : x + w].astype(float)
+        peak = scene.max(axis=2, keepdims=True)
+        like = (np.abs(scene / np.maximum(peak, 1) - colour).max(axis=2) < 0.12) & (peak[..., 0] > 80)
+        return int(like.sum()) > 200  # the blue source figure beside the target
+
+    a.wait_screen(source_drawn, "the source drawn beside the target")
+    a.click(*a.centre("files.header"))  # folded: the table's fields come into view
+    a.wait_probe(lambda d: "files.open" not in d, "the files section folded", 10)
+    a.wait_probe(lambda d: d.get("retarget.save_motion", {}).get("visible"), "Save retargeted motion", 10)
+    a.click(*a.centre("retarget.save_motion"))
+    out = tmp_path / "retargeted.bvh"  # the field's default, in the viewer's working directory
+    deadline = time.monotonic() + 10
+    while not out.exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    a.quit()  # saved: no prompt
+    skel, motion = load_bvh(out)
+    assert [b.name for b in skel.bones] == [b.name for b in load_bvh(target)[0].bones]
+    assert motion is not None and len(motion) == len(
+        load_amc(sample("cmu_07/07_05-walk.amc"), load_asf(sample("cmu_07/07-walk.asf")))
+    )
