@@ -4,19 +4,25 @@ A script, not a test: ``python benchmarks/bench_retarget.py [--tiles N] [--repea
 CMU 11_01 played ``N`` times forwards and backwards in turn (default 5: 2985 frames, no seam), put on
 ``bvh_example.bvh``'s skeleton (the feet pinned, as ``retarget`` does by default) and on the
 MotionBuilder-named CMU BVH skeleton; the cleanup of the source clip is timed in the same run.
+Then the viewer's Retarget... (the intent through the controller: the retarget, the target's state,
+the source kept) and a map row changed in its table, against the bare ``retarget`` call, alternated.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 
 import numpy as np
-from _common import SAMPLES, median_seconds
+from _common import SAMPLES, alternating_medians, median_seconds
 
-from ik_viewer import Motion, load_amc, load_asf, load_bvh
+from ik_viewer import Motion, Skeleton, load_amc, load_asf, load_bvh
 from ik_viewer.edit import clean_foot_skate
 from ik_viewer.edit.retarget import retarget
 from ik_viewer.resources import samples_dir
+from ik_viewer.viewer import intents as it
+from ik_viewer.viewer.camera import Viewport
+from ik_viewer.viewer.controller import Controller, build_state
 
 
 def main() -> None:
@@ -42,6 +48,33 @@ def main() -> None:
             f"  retarget onto {name:20s} {seconds * 1e3:8.1f} ms  ({seconds / cleanup:.2f}x the cleanup; "
             f"without the feet {bare * 1e3:.1f} ms)  target < 2 s: {'met' if seconds < 2.0 else 'MISSED'}"
         )
+    viewer(skel, str(asf), motion, args.repeats)
+
+
+def viewer(skel: Skeleton, asf: str, motion: Motion, repeats: int) -> None:
+    """The viewer's Retarget... and a map row edit, against the core's ``retarget``, in turn."""
+    path = samples_dir("bvh") / "bvh_example.bvh"
+    target = load_bvh(path)[0]
+    vp = Viewport(360, 0, 920, 540)
+    source = build_state(skel, asf, motion, None, viewport=vp)
+    editing = Controller(build_state(skel, asf, motion, None, viewport=vp), vp)
+    editing.apply(it.RetargetTo(str(path)), strict=True)
+    rows = itertools.count()
+
+    def edit_row() -> None:
+        editing.apply(it.SetRetargetBone("Head", None if next(rows) % 2 == 0 else "head"), strict=True)
+
+    core, opened, edited = alternating_medians(
+        [
+            lambda: retarget(skel, motion, target, fps=120.0),
+            lambda: Controller(source, vp).apply(it.RetargetTo(str(path)), strict=True),
+            edit_row,
+        ],
+        repeats,
+    )
+    print(f"viewer, onto bvh_example.bvh (alternated with the bare retarget, {core * 1e3:.1f} ms):")
+    print(f"  Retarget... (the intent, the state)     {opened * 1e3:8.1f} ms  ({opened / core:.2f}x)")
+    print(f"  a map row changed (retarget again)      {edited * 1e3:8.1f} ms  ({edited / core:.2f}x)")
 
 
 if __name__ == "__main__":
