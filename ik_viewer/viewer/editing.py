@@ -12,9 +12,15 @@ from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 
+import numpy as np
+from numpy.typing import NDArray
+
 from ik_viewer.edit import CleanFeet, CleanupReport, Contacts, KeyPose, MotionEdit, detect_contacts, edits_path
+from ik_viewer.edit.contacts import GROUND_PERCENTILE, point_positions
 from ik_viewer.errors import IKViewerError
+from ik_viewer.model.humanoid import metres_per_unit_of
 from ik_viewer.model.skeleton import Motion, Skeleton
+from ik_viewer.resources import data_dir
 
 KEY_WINDOW_S = 0.25
 """Default reach of a key before and after its frame, seconds."""
@@ -71,22 +77,73 @@ def key_window_frames(fps: float) -> int:
     return max(1, round(KEY_WINDOW_S * fps))
 
 
-def contacts_to_show(skel: Skeleton, edit: MotionEdit, reports: tuple[object, ...]) -> Contacts | None:
-    """The planted spans the timeline shows: the last cleanup's, else those detected on the original."""
+def contacts_to_show(
+    skel: Skeleton, edit: MotionEdit, reports: tuple[object, ...], points: tuple[str, ...] | None = None
+) -> Contacts | None:
+    """The planted spans the timeline shows: the last cleanup's when it used ``points`` (None: the
+    defaults), else those of ``points`` detected on the original."""
     for r in reversed(reports):
         if isinstance(r, CleanupReport):
-            return r.contacts
-    return _detected(skel, edit.original, edit.fps)
+            if points is None or r.contacts.points == points:
+                return r.contacts
+            break
+    return _detected(skel, edit.original, edit.fps, points)
 
 
-@lru_cache(maxsize=4)
-def _detected(skel: Skeleton, original: Motion, fps: float) -> Contacts | None:
-    """The spans of the original motion (frozen, compared by identity): once per loaded motion,
-    not again at every key."""
+@lru_cache(maxsize=8)
+def _detected(skel: Skeleton, original: Motion, fps: float, points: tuple[str, ...] | None) -> Contacts | None:
+    """The spans of the original motion (frozen, compared by identity): once per loaded motion
+    and foot points, not again at every key."""
     try:
-        return detect_contacts(skel, original, fps=fps)
+        return detect_contacts(skel, original, points, fps=fps)
     except IKViewerError:  # a skeleton without the default foot points
         return None
+
+
+def saved_points(edit: MotionEdit) -> tuple[str, ...] | None:
+    """The foot points of the edit's last cleanup (how a reopened edit restores the picker), or None."""
+    for op in reversed(edit.ops):
+        if isinstance(op, CleanFeet):
+            return op.points
+    return None
+
+
+def foot_point_choices(skel: Skeleton) -> tuple[str, ...]:
+    """The bones a foot point can be: every joint with a length (a BVH reader's helpers and the root left out)."""
+    return tuple(b.name for b in skel.bones[1:] if not b.helper and b.length > 0)
+
+
+@dataclass(frozen=True)
+class ContactSignals:
+    """What the contact detector reads of one foot point over a clip (for the contact plot).
+
+    Attributes:
+        point: The point's bone.
+        height_m: ``(n_frames,)`` metres above the point's own ground level (the
+            :data:`~ik_viewer.edit.contacts.GROUND_PERCENTILE` percentile of its height).
+        speed_mps: ``(n_frames,)`` horizontal speed, metres per second.
+    """
+
+    point: str
+    height_m: NDArray[np.float64]
+    speed_mps: NDArray[np.float64]
+
+
+@lru_cache(maxsize=8)
+def contact_signals(skel: Skeleton, motion: Motion, point: str, fps: float) -> ContactSignals:
+    """The height above ground and the horizontal speed of ``point`` over ``motion`` (``y`` up), as
+    :func:`~ik_viewer.edit.detect_contacts` measures them against its thresholds (``motion``
+    frozen, compared by identity: once per motion shown and point)."""
+    pos = point_positions(skel, motion.values, [point])[:, 0, :] * metres_per_unit_of(skel)  # (F, 3) metres
+    height = pos[:, 1] - np.percentile(pos[:, 1], GROUND_PERCENTILE)
+    if len(motion) > 1:
+        vel = np.gradient(pos[:, [0, 2]], axis=0) * fps
+        speed = np.sqrt((vel * vel).sum(axis=1))
+    else:
+        speed = np.zeros(len(motion))
+    for a in (height, speed):
+        a.flags.writeable = False
+    return ContactSignals(point, height, speed)
 
 
 def timeline(edit: MotionEdit, contacts: Contacts | None) -> Timeline:
@@ -105,12 +162,33 @@ def describe(op: CleanFeet | KeyPose) -> str:
     return f"key #{op.frame}: {bones} (window -{op.window[0]}/+{op.window[1]})"
 
 
+def is_bundled(path: str | None) -> bool:
+    """True for a file of the bundled data (read from the package: never written beside)."""
+    if path is None:
+        return False
+    try:
+        return Path(path).resolve().parent == data_dir().resolve()
+    except OSError:
+        return False
+
+
+def can_save_edits(motion_path: str | None) -> bool:
+    """Whether Save edits has a place to write: a motion file of the user's own."""
+    return motion_path is not None and not is_bundled(motion_path)
+
+
 def saved_edits_path(motion_path: str | None) -> Path:
     """Where Save edits writes (beside the motion).
 
     Raises:
-        IKViewerError: No motion file (the bundled data is read from the package).
+        IKViewerError: No motion file, or the bundled one (read from the package: Ctrl+S
+            wrote ``humanoid_walk.edits.json`` into it).
     """
     if motion_path is None:
         raise IKViewerError("no motion file to save the edits beside")
+    if is_bundled(motion_path):
+        raise IKViewerError(
+            "the bundled motion is read from the package: no motion file to save the edits beside "
+            "(Save motion writes the edited clip to a file of your own)"
+        )
     return edits_path(motion_path)

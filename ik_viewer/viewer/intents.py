@@ -409,7 +409,72 @@ class DismissError:
 
 @dataclass(frozen=True)
 class Quit:
-    """Close the viewer."""
+    """Close the viewer (asking first when that would drop unsaved edits)."""
+
+
+UNSAVED_ANSWERS = ("save", "discard", "cancel")
+"""The answers to "the edits are unsaved" before a load or a quit."""
+
+
+@dataclass(frozen=True)
+class AnswerUnsaved:
+    """The answer to the unsaved-edits prompt: ``"save"`` the edits, then go on; ``"discard"``
+    them and go on; ``"cancel"`` the load or the quit."""
+
+    choice: str
+
+
+@dataclass(frozen=True)
+class SetFootPoints:
+    """The bones whose end points are the foot points of the cleanup and the timeline
+    (None: the skeleton's defaults)."""
+
+    bones: tuple[str, ...] | None
+
+
+@dataclass(frozen=True)
+class RetargetTo:
+    """Put the motion shown on another character: ``path`` is the target's skeleton (an ASF, or a
+    BVH file, whose own motion is not used). The target and the retargeted motion become the
+    skeleton and motion shown; the source is kept beside them. In retarget mode the source stays
+    the one first retargeted."""
+
+    path: str
+
+
+@dataclass(frozen=True)
+class SetRetargetBone:
+    """Which source bone the ``target`` bone's segment follows (None: none); the retarget runs again."""
+
+    target: str
+    source: str | None
+
+
+@dataclass(frozen=True)
+class SetRetargetOptions:
+    """The retarget's options (as ``ik-viewer retarget``'s ``--no-feet`` and ``--hands``); it runs again."""
+
+    feet: bool = True
+    hands: bool = False
+
+
+@dataclass(frozen=True)
+class LoadBoneMap:
+    """Read a bone map file (``{"map": {source: target}}``) and retarget with it."""
+
+    path: str
+
+
+@dataclass(frozen=True)
+class SaveBoneMap:
+    """Write the retarget's bone map to a JSON file."""
+
+    path: str
+
+
+@dataclass(frozen=True)
+class LeaveRetarget:
+    """Back to the source: the skeleton, motion and edits shown before the retarget."""
 
 
 Intent = (
@@ -472,4 +537,12 @@ Intent = (
     | ShowHelp
     | DismissError
     | Quit
+    | AnswerUnsaved
+    | SetFootPoints
+    | RetargetTo
+    | SetRetargetBone
+    | SetRetargetOptions
+    | LoadBoneMap
+    | SaveBoneMap
+    | LeaveRetarget
 )

@@ -23,12 +23,13 @@ import numpy as np
 import pytest
 import xscreen
 from conftest import SCREEN
+from samples import bvh_sample, sample
 
-from ik_viewer import load_amc, load_asf
+from ik_viewer import load_amc, load_asf, load_bvh
 from ik_viewer.model.fk import bone_frames
 from ik_viewer.resources import default_motion_path, default_skeleton_path, skate_motion_path
 from ik_viewer.viewer.render.png import write_png
-from ik_viewer.viewer.render.scene import BACKGROUND, TARGET
+from ik_viewer.viewer.render.scene import BACKGROUND, SOURCE, TARGET
 
 STEP_S = 0.12  # between input events, so the app polls between press and release
 
@@ -40,7 +41,16 @@ class App:
         self.display = display
         self.probe_path = tmp / "probe.json"
         self.dump_path = tmp / "state.json"
-        env = {**os.environ, "DISPLAY": display, "IK_VIEWER_UI_PROBE": str(self.probe_path)}
+        for stale in (self.probe_path, self.dump_path):  # an earlier app's, in the same test
+            stale.unlink(missing_ok=True)
+        # A config folder of its own: the layout (imgui.ini) and the recent files of one test never reach another.
+        self.config = tmp / "config"
+        env = {
+            **os.environ,
+            "DISPLAY": display,
+            "IK_VIEWER_UI_PROBE": str(self.probe_path),
+            "XDG_CONFIG_HOME": str(self.config),
+        }
         env.pop("WAYLAND_DISPLAY", None)
         cmd = [sys.executable, "-m", "ik_viewer", "view", *args, "--no-vsync", "--dump-state", str(self.dump_path)]
         self.log = tmp / "app.log"
@@ -74,7 +84,7 @@ class App:
 
     def window_id(self) -> str:
         r = subprocess.run(
-            ["xdotool", "search", "--onlyvisible", "--name", "^ik-viewer$"],
+            ["xdotool", "search", "--onlyvisible", "--name", " - ik-viewer$"],
             env={**os.environ, "DISPLAY": self.display},
             capture_output=True,
             text=True,
@@ -308,8 +318,10 @@ def test_after_a_resize_the_scene_fills_the_window_and_the_drawn_target_is_grabb
             centroid, count = target_pixels(shot, x, y)
             if count < 12 or not np.linalg.norm(centroid - (x, y)) < 1.5:
                 return False
-            # ... and the scene reaches every edge of the window right of the panel: no band.
-            edges = [shot[py, w - 3] for py in (2, h // 2, h - 3)]
+            # ... and the scene reaches every edge of its part of the window (right of the panel,
+            # above the strip and the status bar): no band.
+            _, sy, _, sh = a.probe()["scene.viewport"]["xywh"]
+            edges = [shot[py, w - 3] for py in (int(sy) + 2, int(sy + sh / 2), int(sy + sh) - 3)]
             return all(np.abs(c - rgb8(BACKGROUND)).max() <= 2 for c in edges)
 
         # The probe is written before the frame is presented: wait for the screen (a few frames on a slow machine).
@@ -368,7 +380,7 @@ def test_during_playback_a_drag_from_the_target_grabs_it_and_pauses(app) -> None
 def test_f1_and_question_mark_toggle_the_help_and_escape_hides_it(app) -> None:  # type: ignore[no-untyped-def]
     from ik_viewer.viewer.interaction import CONTROLS
 
-    a = app()
+    a = app("--verbose")  # prints the median frame time on exit
     a.wait_ready()
     for key, shown in [("F1", True), ("question", False), ("question", True), ("Escape", False)]:
         a.xdo("key", key)
@@ -376,12 +388,14 @@ def test_f1_and_question_mark_toggle_the_help_and_escape_hides_it(app) -> None: 
         if shown:
             assert len(data["help"]["rows"]) == len(CONTROLS)
     a.quit()
+    assert "median frame time" in a.log.read_text()
 
 
 def test_a_dof_locked_in_the_panel_does_not_move_when_dragging(app, frame0) -> None:  # type: ignore[no-untyped-def]
     skel, pose = frame0
     a = app()
     a.wait_ready()
+    a.click(*a.centre("files.header"))  # folded: the DOF tree comes into view
     a.wait_probe(lambda d: d.get("locks.rhumerus.rx", {}).get("visible"), "the rhumerus rx checkbox")
     # The boxes stand out from the panel (they were dark blue on dark grey).
     x0, y0, x1, y1 = a.probe()["locks.rhumerus.rx"]["rect"]
@@ -417,8 +431,7 @@ def test_a_bad_file_from_the_path_field_shows_its_error_and_the_app_keeps_runnin
     bad.write_text(":version 1.10\n:name broken\n:root\n  order TX TY TZ\n  this is not ASF\n")
     a = app()
     a.wait_ready()
-    a.click(*a.centre("files.header"))
-    a.wait_probe(lambda d: d.get("files.path", {}).get("visible"), "the path field", 10)
+    a.wait_probe(lambda d: d.get("files.path", {}).get("visible"), "the path field (Files starts open)", 10)
     a.click(*a.centre("files.path"))
     a.xdo("type", "--delay", "10", str(bad))
     time.sleep(STEP_S)
@@ -460,3 +473,150 @@ def test_bad_view_options_fail_before_a_window_opens(tmp_path: Path) -> None:
             [sys.executable, "-m", "ik_viewer", "view", *args], env=env, capture_output=True, text=True, timeout=60
         )
         assert r.returncode == 2 and message in r.stderr and "Traceback" not in r.stderr
+
+
+def title(a: App) -> str:
+    r = subprocess.run(
+        ["xdotool", "getwindowname", a.window_id()],
+        env={**os.environ, "DISPLAY": a.display},
+        capture_output=True,
+        text=True,
+        timeout=10,
+        check=True,
+    )
+    return r.stdout.strip()
+
+
+def test_after_a_key_the_title_marks_unsaved_edits_and_ctrl_q_asks_first(app, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    # Loading another file or Ctrl+Q after a key pose asked nothing, and nothing marked the edits.
+    asf, amc = tmp_path / "humanoid.asf", tmp_path / "skate.amc"
+    shutil.copy(default_skeleton_path(), asf)
+    shutil.copy(skate_motion_path(), amc)
+    a = app(str(asf), str(amc))
+    a.wait_ready()
+    assert title(a) == "skate.amc (humanoid.asf) - ik-viewer"  # the files' names, not the ASF's :name
+    for section in ("files", "chain", "locks", "solver"):
+        a.click(*a.centre(f"{section}.header"))
+        time.sleep(STEP_S)
+    a.wait_probe(lambda d: d.get("motion.key", {}).get("visible"), "the Key pose button", 10)
+    a.click(*a.centre("motion.key"))
+    a.wait_probe(lambda d: "status.unsaved" in d, "the unsaved mark in the status bar", 30)
+    deadline = time.monotonic() + 10
+    while not title(a).startswith("* ") and time.monotonic() < deadline:
+        time.sleep(0.1)
+    assert title(a) == "* skate.amc (humanoid.asf) - ik-viewer"
+    a.xdo("key", "ctrl+q")
+    a.wait_probe(lambda d: d.get("unsaved.cancel", {}).get("visible"), "the save-discard-cancel prompt", 10)
+    a.click(*a.centre("unsaved.cancel"))
+    a.wait_probe(lambda d: "unsaved.cancel" not in d, "the prompt gone", 10)
+    assert a.proc.poll() is None  # Cancel: still open
+    a.xdo("key", "ctrl+q")
+    a.wait_probe(lambda d: d.get("unsaved.save", {}).get("visible"), "the prompt again", 10)
+    a.click(*a.centre("unsaved.save"))  # save, then quit
+    code = a.proc.wait(timeout=20)
+    assert code == 0 and "Traceback" not in a.log.read_text()
+    assert "median frame time" not in a.log.read_text()  # frame timings only under --verbose
+    saved = json.loads(amc.with_name("skate.edits.json").read_text())
+    assert [o["op"] for o in saved["ops"]] == ["key_pose"]
+
+
+def test_the_layout_is_remembered_between_runs(app, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    a = app()
+    first = a.wait_ready()
+    width = first["panel"]["width"]
+    a.click(*a.centre("chain.header"))  # fold Chain
+    a.wait_probe(lambda d: "chain.effector" not in d, "the Chain section folded", 10)
+    y = first["app"]["size"][1] // 3
+    a.drag((width - 2, y), (width + 118, y), steps=6)  # the panel's right edge
+    a.wait_probe(lambda d: d["panel"]["width"] > width + 60, "a wider panel", 10)
+    a.resize(1100, 650)
+    wider = a.probe()["panel"]["width"]
+    a.quit()
+    ini = (a.config / "ik-viewer" / "imgui.ini").read_text()
+    assert "[Window][ik-viewer]" in ini and "[ik-viewer][Window]\nSize=1100,650" in ini
+    b = app()
+    again = b.wait_ready()
+    assert again["app"]["size"] == [1100, 650]
+    assert again["panel"]["width"] == pytest.approx(wider, abs=1)
+    assert "chain.header" in again and "chain.effector" not in again  # still folded
+    assert "files.open" in again  # and Files still open
+    b.quit()
+
+
+def test_the_status_bar_shows_a_message_after_the_panel_is_scrolled_and_the_wheel_scrolls_three_lines(app) -> None:  # type: ignore[no-untyped-def]
+    # Ctrl+S, Save motion and Key pose showed nothing while the panel was scrolled down.
+    a = app()
+    start = a.wait_ready()
+    y0 = start["chain.header"]["rect"][1]
+    line = start["files.path"]["rect"][3] - start["files.path"]["rect"][1]  # a frame: the font plus padding
+    a.xdo("mousemove", "150", "400")
+    time.sleep(STEP_S)
+    a.xdo("click", "5")  # one notch of the wheel, down
+    moved = a.wait_probe(lambda d: d["chain.header"]["rect"][1] < y0, "the panel to scroll")
+    step = y0 - moved["chain.header"]["rect"][1]
+    assert 2.0 * (line - 6) <= step <= 3.5 * (line - 6), (step, line)  # about three lines of text
+    for _ in range(40):
+        a.xdo("click", "5")
+    time.sleep(0.5)
+    assert not a.probe()["files.header"]["visible"]  # scrolled down, far
+    a.xdo("key", "ctrl+s")  # the bundled walk is the package's: no file to save edits beside (an error)
+    got = a.wait_probe(lambda d: "error" in d, "the error in the status bar", 10)
+    h = got["app"]["size"][1]
+    assert got["error"]["visible"] and "no motion file" in got["error"]["text"]
+    x0, y_top, x1, y_bottom = got["status.bar"]["rect"]
+    assert y_bottom == pytest.approx(h) and x0 == 0 and y_top > h - 80
+    ex0, ey0, ex1, ey1 = got["error"]["rect"]
+    assert y_top <= ey0 and ey1 <= y_bottom  # inside the bar, at the bottom of the window
+    a.quit()
+
+
+def test_retarget_from_the_browser_draws_both_and_saves_the_result(app, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    target = bvh_sample("bvh_example.bvh")
+    a = app(str(sample("cmu_07/07-walk.asf")), str(sample("cmu_07/07_05-walk.amc")))
+    a.wait_ready()
+    folds = (
+        ("chain", "chain.effector"),
+        ("locks", "locks.root"),
+        ("solver", "solver.status"),
+        ("motion", "motion.key"),
+    )
+    for section, inside in folds:
+        a.click(*a.centre(f"{section}.header"))
+        a.wait_probe(lambda d, k=inside: k not in d, f"the {section} section folded", 10)
+    a.click(*a.centre("retarget.header"))
+    a.wait_probe(lambda d: d.get("retarget.open", {}).get("visible"), "the Retarget... button", 10)
+    a.click(*a.centre("retarget.open"))
+    a.wait_probe(lambda d: "browser.path" in d, "the file browser", 10)
+    a.click(*a.centre("browser.path"))
+    a.xdo("key", "ctrl+a")
+    a.xdo("type", "--delay", "5", str(target.parent))
+    a.xdo("key", "Return")
+    a.wait_probe(lambda d: f"browser.file.{target.name}" in d, "the BVH samples in the browser", 10)
+    a.click(*a.centre(f"browser.file.{target.name}"))
+    a.click(*a.centre("browser.open"))
+    probe = a.wait_probe(lambda d: "retarget.map.LeftUpLeg" in d, "the map table", 30)
+    assert probe["retarget.map.LeftUpLeg"]["text"] == "lfemur"
+    x, y, w, h = (int(v) for v in probe["scene.viewport"]["xywh"])
+    colour = np.array(SOURCE[:3]) / max(SOURCE[:3])
+
+    def source_drawn(shot: np.ndarray) -> bool:
+        scene = shot[y : y + h, x : x + w].astype(float)
+        peak = scene.max(axis=2, keepdims=True)
+        like = (np.abs(scene / np.maximum(peak, 1) - colour).max(axis=2) < 0.12) & (peak[..., 0] > 80)
+        return int(like.sum()) > 200  # the blue source figure beside the target
+
+    a.wait_screen(source_drawn, "the source drawn beside the target")
+    a.click(*a.centre("files.header"))  # folded: the table's fields come into view
+    a.wait_probe(lambda d: "files.open" not in d, "the files section folded", 10)
+    a.wait_probe(lambda d: d.get("retarget.save_motion", {}).get("visible"), "Save retargeted motion", 10)
+    a.click(*a.centre("retarget.save_motion"))
+    out = tmp_path / "retargeted.bvh"  # the field's default, in the viewer's working directory
+    deadline = time.monotonic() + 10
+    while not out.exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    a.quit()  # saved: no prompt
+    skel, motion = load_bvh(out)
+    assert [b.name for b in skel.bones] == [b.name for b in load_bvh(target)[0].bones]
+    assert motion is not None and len(motion) == len(
+        load_amc(sample("cmu_07/07_05-walk.amc"), load_asf(sample("cmu_07/07-walk.asf")))
+    )

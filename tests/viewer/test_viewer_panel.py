@@ -21,7 +21,7 @@ imgui = pytest.importorskip("imgui_bundle").imgui
 from ik_viewer.viewer.panel import SOLVER_TIPS, Panel, convergence_axes  # noqa: E402
 
 W, H = 1280, 720
-VP = Viewport(360, 0, W - 360, H)
+VP = Viewport(360, 0, W - 360, H - 180)  # the scene: above the playback strip and the status bar
 
 
 class Harness:
@@ -38,7 +38,7 @@ class Harness:
         self.t += 1 / 60
         io.delta_time = 1 / 60
         imgui.new_frame()
-        out = self.panel.draw(self.c.state, VP.x, VP.height)
+        out = self.panel.draw(self.c.state, W, H)
         imgui.render()
         self.c.apply_all(out)
         return out
@@ -123,7 +123,7 @@ def test_path_field_loads_and_shows_errors(gui, tmp_path: Path) -> None:  # type
     h = Harness(make(), tmp_path / "probe.json")
     h.frame()
     h.frame()
-    h.click("files.header")
+    assert "files.open" in h.rects()  # the Files section starts open
     assert h.rects()["files.path"]["visible"]
     h.panel.path_text = str(bad)  # typing is imgui's business; the field holds the text
     skel = h.c.state.skeleton

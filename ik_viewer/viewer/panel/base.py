@@ -6,12 +6,13 @@ from collections.abc import Callable
 
 from imgui_bundle import imgui
 
+from ik_viewer.model.skeleton import Skeleton
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.browse import Listing
+from ik_viewer.viewer.layout import PANEL_WIDTH, Layout, clamp_panel_width, short_names
 
 from .probe import Probe
 
-PANEL_WIDTH = 360.0
 ERROR_COLOR = imgui.ImVec4(1.0, 0.42, 0.38, 1.0)
 OK_COLOR = imgui.ImVec4(0.45, 0.9, 0.45, 1.0)
 DIM_COLOR = imgui.ImVec4(0.65, 0.66, 0.7, 1.0)
@@ -23,16 +24,25 @@ class PanelBase:
     Args:
         scale: The monitor's content scale (sizes the panel).
         probe_path: Where to write the UI probe (see :mod:`ik_viewer.viewer.panel`).
+        sections: Which sections are open, ``{key: open}`` (from the last run).
     """
 
-    def __init__(self, scale: float = 1.0, probe_path: str | None = None) -> None:
+    def __init__(
+        self, scale: float = 1.0, probe_path: str | None = None, sections: dict[str, bool] | None = None
+    ) -> None:
         self.scale = scale
+        self.sections: dict[str, bool] = dict(sections or {})  # which sections are open: key -> open
+        self._sections_set: set[str] = set()  # those opened or closed as saved, once
+        self.sections_changed = False  # since the layout was last saved
         self.path_text = ""
         self.save_path = "pose.amc"
         self.motion_save_path = "motion.amc"
         self.shot_path = "screenshot.png"
         self.probe = Probe(probe_path)
         self._browse: Listing | None = None  # the open file browser's directory, or None when closed
+        self._browse_for = "open"  # what the browser's Open does: "open" (load) or "retarget" (a target)
+        self.map_path = "bonemap.json"  # the retarget's Load map / Save map file
+        self.retarget_save_path = "retargeted.bvh"
         self._picked: str | None = None  # the file selected in it
         self._open_chain_for: str | None = None
         self._target_edit: dict[int, float] = {}  # target fields being typed in: axis -> value
@@ -40,11 +50,35 @@ class PanelBase:
         self.cleanup = it.CleanFootSkate()  # the cleanup settings being set up
         self._stiffness_edit: dict[str, float] = {}  # stiffness sliders being dragged: bone -> value
         self._default_stiffness: tuple[object, dict[str, float]] = (None, {})
+        self._width: float | None = None  # as drawn last (the user drags its edge); None: the default
+        self.strip_height = 0.0  # the playback strip's and the status bar's heights as last drawn
+        self.status_height = 0.0
+        self._swallow_double = False  # the browser changed folder on this click: its double is not an open
+        self._names_for: tuple[object, dict[str, str]] = (None, {})  # the skeleton and its short names
+        self.plot_point = 0  # the foot point the contact plot shows (its row in the timeline)
 
     @property
     def width(self) -> float:
-        """Panel width in window pixels."""
-        return PANEL_WIDTH * self.scale
+        """Panel width in window pixels (as drawn last; the default before the first frame)."""
+        return PANEL_WIDTH * self.scale if self._width is None else self._width
+
+    def layout(self, has_motion: bool, window_width: float, window_height: float) -> Layout:
+        """Where the panel, the scene, the strip and the status bar go in a window that size (pixels)."""
+        line = 26.0 * self.scale
+        strip = (self.strip_height or 4 * line) if has_motion else 0.0
+        return Layout(
+            window_width,
+            window_height,
+            clamp_panel_width(self.width, window_width, self.scale),
+            min(strip, window_height * 0.4),
+            min(self.status_height or line, window_height * 0.3),
+        )
+
+    def _short_names(self, skel: Skeleton) -> dict[str, str]:
+        """The bones' names without their shared namespace (``mixamorig:``), once per skeleton."""
+        if self._names_for[0] is not skel:
+            self._names_for = (skel, short_names(b.name for b in skel.bones))
+        return self._names_for[1]
 
     def _begin_over_scene(
         self, title: str, left: float, height: float, width: float, tall: float | None
@@ -64,9 +98,29 @@ class PanelBase:
         return bool(shown), bool(still_open)
 
     def _section(self, label: str, key: str, default_open: bool) -> bool:
+        """A collapsing section header; whether it is open is kept in :attr:`sections` (and so
+        between runs, :mod:`ik_viewer.viewer.ini`)."""
         flags = imgui.TreeNodeFlags_.default_open if default_open else 0
-        opened = imgui.collapsing_header(label, flags)
+        if key in self.sections and key not in self._sections_set:
+            imgui.set_next_item_open(self.sections[key], imgui.Cond_.always)  # as the last run left it
+            self._sections_set.add(key)
+        opened = bool(imgui.collapsing_header(label, flags))
         self.probe.item(f"{key}.header")
+        if self.sections.get(key) != opened:
+            self.sections[key] = opened
+            self.sections_changed = True
+        return opened
+
+    def _tree(self, label: str, key: str) -> bool:
+        """A tree node inside a section (closed at first), remembered like a section (:meth:`_section`)."""
+        if key in self.sections and key not in self._sections_set:
+            imgui.set_next_item_open(self.sections[key], imgui.Cond_.always)
+            self._sections_set.add(key)
+        opened = bool(imgui.tree_node(label))
+        self.probe.item(key)
+        if self.sections.get(key, False) != opened:
+            self.sections[key] = opened
+            self.sections_changed = True
         return opened
 
     def _checkbox(
