@@ -172,19 +172,26 @@ def detect_contacts(
         min_frames = max(2, round(MIN_SPAN_SECONDS * fps))
     if isinstance(min_frames, bool) or not isinstance(min_frames, int) or min_frames < 1:
         raise SettingsError(f"min_frames must be an integer >= 1, got {min_frames}")
-    m = metres_per_unit_of(skel)
-    pos = point_positions(skel, motion.values, names) * m  # (F, k, 3) metres
-    a = UP_AXES.index(up)
-    flat = [i for i in range(3) if i != a]
-    rel = pos[:, :, a] - np.percentile(pos[:, :, a], GROUND_PERCENTILE, axis=0)
-    if len(motion) > 1:
-        vel = np.gradient(pos[:, :, flat], axis=0) * fps
-        horizontal = np.sqrt((vel * vel).sum(axis=2))
-    else:
-        horizontal = np.zeros(rel.shape)
+    rel, horizontal = contact_signals(skel, motion, names, fps, up)
     planted = (rel < height) & (horizontal < speed)
     spans = {p: _spans(planted[:, r], min_frames) for r, p in enumerate(names)}
     return Contacts(names, spans, len(motion), fps, up)
+
+
+def contact_signals(
+    skel: Skeleton, motion: Motion, points: Sequence[str], fps: float, up: str = "y"
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """What :func:`detect_contacts` holds against its thresholds: ``(F, k)`` each point's height
+    above its own ground level (the :data:`GROUND_PERCENTILE` of its height), metres, and ``(F, k)``
+    its horizontal speed (central differences), metres per second."""
+    pos = point_positions(skel, motion.values, points) * metres_per_unit_of(skel)  # (F, k, 3) metres
+    a = UP_AXES.index(up)
+    flat = [i for i in range(3) if i != a]
+    height = pos[:, :, a] - np.percentile(pos[:, :, a], GROUND_PERCENTILE, axis=0)
+    if len(motion) > 1:
+        vel = np.gradient(pos[:, :, flat], axis=0) * fps
+        return height, np.sqrt((vel * vel).sum(axis=2))
+    return height, np.zeros(height.shape)
 
 
 def _runs(mask: NDArray[np.bool_]) -> list[Span]:

@@ -16,9 +16,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.edit import CleanFeet, CleanupReport, Contacts, KeyPose, MotionEdit, detect_contacts, edits_path
-from ik_viewer.edit.contacts import GROUND_PERCENTILE, point_positions
+from ik_viewer.edit.contacts import contact_signals as measured
 from ik_viewer.errors import IKViewerError
-from ik_viewer.model.humanoid import metres_per_unit_of
 from ik_viewer.model.skeleton import Motion, Skeleton
 from ik_viewer.resources import data_dir
 
@@ -131,16 +130,11 @@ class ContactSignals:
 
 @lru_cache(maxsize=8)
 def contact_signals(skel: Skeleton, motion: Motion, point: str, fps: float) -> ContactSignals:
-    """The height above ground and the horizontal speed of ``point`` over ``motion`` (``y`` up), as
-    :func:`~ik_viewer.edit.detect_contacts` measures them against its thresholds (``motion``
-    frozen, compared by identity: once per motion shown and point)."""
-    pos = point_positions(skel, motion.values, [point])[:, 0, :] * metres_per_unit_of(skel)  # (F, 3) metres
-    height = pos[:, 1] - np.percentile(pos[:, 1], GROUND_PERCENTILE)
-    if len(motion) > 1:
-        vel = np.gradient(pos[:, [0, 2]], axis=0) * fps
-        speed = np.sqrt((vel * vel).sum(axis=1))
-    else:
-        speed = np.zeros(len(motion))
+    """The height above ground and the horizontal speed of ``point`` over ``motion`` (``y`` up):
+    :func:`~ik_viewer.edit.contacts.contact_signals`, what :func:`~ik_viewer.edit.detect_contacts`
+    holds against its thresholds (``motion`` frozen, compared by identity: once per motion shown and point)."""
+    heights, speeds = measured(skel, motion, [point], fps)
+    height, speed = heights[:, 0].copy(), speeds[:, 0].copy()
     for a in (height, speed):
         a.flags.writeable = False
     return ContactSignals(point, height, speed)
