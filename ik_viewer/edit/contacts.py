@@ -82,11 +82,15 @@ class Contacts:
 def default_points(skel: Skeleton) -> tuple[str, ...]:
     """The foot points a skeleton has, spelled as it writes them: the ball (the foot's end) and
     the toe tip (the toes' end) of each leg, both balls first; a foot without toes (a Biovision
-    ``LeftAnkle`` and its End Site) gives its end alone. The legs are found by
-    :func:`~ik_viewer.model.humanoid.find_humanoid` (CMU, MotionBuilder, Mixamo and Biovision
-    names, else the tree's shape)."""
+    ``LeftAnkle`` and its End Site) gives its end alone, and a leg that ends at the ankle its shin's
+    end. The legs are found by :func:`~ik_viewer.model.humanoid.find_humanoid` (CMU, MotionBuilder,
+    Mixamo and Biovision names, else the tree's shape)."""
     h = find_humanoid(skel)
-    found = (h.roles.get(f"{side}_{part}") for part in ("foot", "toes") for side in SIDES)
+    ends = {side: [h.roles.get(f"{side}_{part}") for part in ("foot", "toes")] for side in SIDES}
+    for side in SIDES:
+        if ends[side] == [None, None]:
+            ends[side] = [h.roles.get(f"{side}_shin"), None]
+    found = (ends[side][k] for k in range(2) for side in SIDES)
     return tuple(skel.bones[i].name for i in found if i is not None)
 
 
@@ -101,7 +105,7 @@ def resolve_points(skel: Skeleton, points: Sequence[str] | None) -> tuple[str, .
         found = default_points(skel)
         if not found:
             raise IKViewerError(
-                "no legs found by their names (CMU, MotionBuilder, Mixamo, Biovision) or their shape; "
+                "no feet found by their names (CMU, MotionBuilder, Mixamo, Biovision) or the legs' shape; "
                 "name the foot bones (--points, or the viewer's foot-point picker)"
             )
         return found

@@ -115,6 +115,7 @@ def test_end_named_asf_bones_are_shifted_by_their_lengths():
     assert roles["left_thigh"] == "LeftKnee" and roles["left_shin"] == "LeftAnkle"
     assert roles["left_upper_arm"] == "LeftElbow" and roles["left_forearm"] == "LeftWrist"
     assert metres_per_unit_of(skel) == 0.001
+    assert default_points(skel) == ("LeftAnkle", "RightAnkle")  # legs that end at the ankle: the shins' ends
 
 
 def test_a_skeleton_without_legs_is_sized_by_its_height(tmp_path):
