@@ -56,6 +56,10 @@ _KNOWN_PARTS = FOREARM_NAMES | SHIN_NAMES | {
 ARM_END_NAMED = 0.9
 LEG_END_NAMED = 0.6
 
+#: A bone below the shin shorter than this share of it is an ankle stub (a BVH whose ``LeftFoot``
+#: runs a short way down from the ankle and whose ``LeftForeFoot`` is the foot), not the foot.
+ANKLE_STUB = 0.12
+
 LEG_LENGTH_M = 0.86
 """Thigh plus shin of an adult (a 1.75 m person), metres: what a leg is sized against."""
 CMU_METRES_PER_UNIT = 0.0254 / 0.45
@@ -238,7 +242,12 @@ def _leg(roles: dict[str, int], tree: _Tree, side: str, shin: int) -> None:
     thigh = tree.up(shin)
     if thigh is not None:
         roles[f"{side}_thigh"] = thigh
-    _below(roles, tree, shin, ("foot", "toes"), side)
+    bones = tree.skel.bones
+    below = tree.down(shin)
+    if below is not None and bones[below].length < ANKLE_STUB * bones[shin].length and tree.down(below) is not None:
+        _below(roles, tree, below, ("foot", "toes"), side)  # an ankle stub: the foot is the bone after it
+    else:
+        _below(roles, tree, shin, ("foot", "toes"), side)
 
 
 def _spine(tree: _Tree, tops: list[int]) -> tuple[int, ...]:

@@ -69,13 +69,13 @@ def test_cmu_onto_bvh_rigs_keeps_directions_feet_root_and_frames(kind, target_fi
     out, report = retarget(src, sm, tgt)
     assert len(out) == len(sm) and np.array_equal(out.frame_numbers, sm.frame_numbers)
     assert max(role_angles(src, sm, tgt, out, ARMS).values()) <= 3.0
-    if (kind, target_file) != ("run", "bvh_test3.bvh"):  # the one pair over 6 degrees (11.7): see the README
-        assert max(role_angles(src, sm, tgt, out, LEGS).values()) <= 6.0
+    assert max(role_angles(src, sm, tgt, out, LEGS).values()) <= 6.0
     # feet: over the source's planted frames (an independent rule: within 5 cm of the ground and
     # slower than 0.5 m/s), the target's balls and toes slide at most half as much as the source's
     hs, ht = find_humanoid(src), find_humanoid(tgt)
-    s_feet = [src.bones[hs.roles[f"{s}_{p}"]].name for s in ("left", "right") for p in ("foot", "toes")]
-    t_feet = [tgt.bones[ht.roles[f"{s}_{p}"]].name for s in ("left", "right") for p in ("foot", "toes")]
+    parts = [p for p in ("foot", "toes") if f"left_{p}" in ht.roles]  # bvh_test3's feet have no toes
+    s_feet = [src.bones[hs.roles[f"{s}_{p}"]].name for s in ("left", "right") for p in parts]
+    t_feet = [tgt.bones[ht.roles[f"{s}_{p}"]].name for s in ("left", "right") for p in parts]
     fr = bone_frames(src, sm.values)
     pts = fr.end_world[:, [src.index(b) for b in s_feet]] * metres_per_unit_of(src)
     speed = np.linalg.norm(np.gradient(pts[:, :, [0, 2]], axis=0), axis=2) * 120.0
