@@ -125,7 +125,7 @@ def check_needed(source: Skeleton, target: Skeleton, pairs: list[tuple[int, int]
         IKViewerError: A target with no legs, or the unmapped bones with the map lines to add.
     """
     ht = find_humanoid(target)
-    if not any(ht.leg(side)[:2] for side in SIDES if len(ht.leg(side)) >= 2):
+    if not any(len(ht.leg(side)) >= 2 for side in SIDES):  # a thigh and a shin
         raise IKViewerError(
             f"the target {target.path or target.name or 'skeleton'} has no legs (no thigh and shin found by name "
             "or shape); retargeting needs them"
