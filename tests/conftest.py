@@ -9,9 +9,12 @@ green. Without it, skips are allowed and each says why (``-ra``).
 from __future__ import annotations
 
 import os
+import shutil
 from pathlib import Path
 
 import pytest
+
+from ik_viewer.resources import default_skeleton_path, skate_motion_path
 
 NO_SKIPS = os.environ.get("IK_VIEWER_NO_SKIPS") == "1"
 
@@ -27,6 +30,15 @@ def _private_config_dir(tmp_path_factory: pytest.TempPathFactory):
         os.environ.pop("XDG_CONFIG_HOME", None)
     else:
         os.environ["XDG_CONFIG_HOME"] = old
+
+
+@pytest.fixture
+def clip(tmp_path: Path) -> tuple[Path, Path]:
+    """The bundled skeleton and skating walk, copied where edits can be saved beside them."""
+    asf, amc = tmp_path / "humanoid.asf", tmp_path / "skate.amc"
+    shutil.copy(default_skeleton_path(), asf)
+    shutil.copy(skate_motion_path(), amc)
+    return asf, amc
 
 
 def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:

@@ -7,7 +7,6 @@ Every command line error is exactly one ``error: ...`` line and status 2.
 from __future__ import annotations
 
 import json
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -257,14 +256,6 @@ def test_a_good_edits_file_still_loads(tmp_path: Path, skate) -> None:  # type: 
 
     path.write_bytes(b"\xef\xbb\xbf" + path.read_bytes())  # with a byte order mark, as every reader takes
     assert MotionEdit.load(path, *skate).ops == edit.ops
-
-
-@pytest.fixture
-def clip(tmp_path: Path) -> tuple[Path, Path]:
-    asf, amc = tmp_path / "humanoid.asf", tmp_path / "skate.amc"
-    shutil.copy(default_skeleton_path(), asf)
-    shutil.copy(skate_motion_path(), amc)
-    return asf, amc
 
 
 def test_edits_path_is_beside_the_motion(clip) -> None:  # type: ignore[no-untyped-def]

@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import json
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -17,7 +16,7 @@ from samples import bvh_text
 
 from ik_viewer import load_amc, load_asf
 from ik_viewer.errors import IKViewerError
-from ik_viewer.resources import default_skeleton_path, skate_motion_path
+from ik_viewer.resources import default_skeleton_path
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
 from ik_viewer.viewer.controller import Controller, build_state
@@ -41,14 +40,6 @@ ROOT Hips
   }
 }"""
 WITHOUT = "the motion opens without its saved edits"
-
-
-@pytest.fixture
-def clip(tmp_path: Path) -> tuple[Path, Path]:
-    asf, amc = tmp_path / "humanoid.asf", tmp_path / "skate.amc"
-    shutil.copy(default_skeleton_path(), asf)
-    shutil.copy(skate_motion_path(), amc)
-    return asf, amc
 
 
 def saved(amc: Path, *ops: object) -> Path:

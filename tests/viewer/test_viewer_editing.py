@@ -4,31 +4,19 @@ reopening edits, and the timeline in the panel."""
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
-import pytest
 
 from ik_viewer import load_amc, load_asf
 from ik_viewer.edit import edits_path
 from ik_viewer.model.fk import bone_frames
-from ik_viewer.resources import default_skeleton_path, skate_motion_path
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
 from ik_viewer.viewer.controller import Controller, build_state
 from ik_viewer.viewer.interaction import key_intents
 
 VP = Viewport(360, 0, 920, 720)
-
-
-@pytest.fixture
-def clip(tmp_path: Path) -> tuple[Path, Path]:
-    """The bundled skating walk, copied where edits can be saved beside it."""
-    asf, amc = tmp_path / "humanoid.asf", tmp_path / "skate.amc"
-    shutil.copy(default_skeleton_path(), asf)
-    shutil.copy(skate_motion_path(), amc)
-    return asf, amc
 
 
 def open_clip(asf: Path, amc: Path) -> Controller:

@@ -4,7 +4,6 @@ messages that clear on the next action, the foot-point picker, the contact plot'
 from __future__ import annotations
 
 import json
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -23,15 +22,6 @@ from ik_viewer.viewer.interaction import key_intents
 from ik_viewer.viewer.layout import window_title
 
 VP = Viewport(360, 0, 920, 660)
-
-
-@pytest.fixture
-def clip(tmp_path: Path) -> tuple[Path, Path]:
-    """The bundled skating walk, copied where edits can be saved beside it."""
-    asf, amc = tmp_path / "humanoid.asf", tmp_path / "skate.amc"
-    shutil.copy(default_skeleton_path(), asf)
-    shutil.copy(skate_motion_path(), amc)
-    return asf, amc
 
 
 def open_clip(asf: Path, amc: Path) -> Controller:
