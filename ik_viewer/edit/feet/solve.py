@@ -26,7 +26,7 @@ from ik_viewer.edit.falloff import falloff_weights
 from ik_viewer.ik import IKSettings, solve_ik_lanes
 from ik_viewer.model.fk import bone_end_points
 from ik_viewer.model.humanoid import metres_per_unit_of
-from ik_viewer.model.skeleton import Skeleton
+from ik_viewer.model.skeleton import TRANSLATION_DOFS, Skeleton
 
 from .targets import Foot, FootTargets
 
@@ -118,15 +118,19 @@ def root_offsets(
     return out
 
 
+def root_translation_columns(skel: Skeleton) -> list[tuple[int, int]]:
+    """``(world axis, pose column)`` of each translation DOF the root has (its ``tx ty tz`` are world moves)."""
+    root = skel.bones[0]
+    return [(axis, root.dof_start + root.dofs.index(t)) for axis, t in enumerate(TRANSLATION_DOFS) if t in root.dofs]
+
+
 def shift_root(skel: Skeleton, values: NDArray[np.float64], offsets: NDArray[np.float64]) -> NDArray[np.float64]:
     """``values`` with the root's translation moved by ``offsets`` (``(n_frames, 3)``, world,
-    file units; the root's ``tx ty tz`` are world moves), only in the frames where it is not zero."""
+    file units), only in the frames where it is not zero."""
     out = values.copy()
     moved = np.flatnonzero(np.any(offsets != 0.0, axis=1))
-    root = skel.bones[0]
-    for axis, token in enumerate(("tx", "ty", "tz")):
-        if moved.size and token in root.dofs:
-            out[moved, root.dof_start + root.dofs.index(token)] += offsets[moved, axis]
+    for axis, column in root_translation_columns(skel):
+        out[moved, column] += offsets[moved, axis]
     return out
 
 

@@ -23,8 +23,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer.edit.contacts import Contacts, check_fps, check_motion, default_points, detect_contacts
+from ik_viewer.edit.contacts import Contacts, check_fps, check_motion, detect_contacts
 from ik_viewer.edit.feet import clean_foot_skate
+from ik_viewer.edit.feet.solve import root_translation_columns
 from ik_viewer.ik import IKSettings, solve_ik_lanes
 from ik_viewer.model.fk import bone_end_points, bone_frames
 from ik_viewer.model.humanoid import SIDES, find_humanoid, leg_length, metres_per_unit_of
@@ -150,10 +151,8 @@ def retarget(
 
 def _set_root(skel: Skeleton, values: NDArray[np.float64], position: NDArray[np.float64]) -> None:
     """The root's translation DOFs set so that its world position is ``root_position + position``."""
-    root = skel.bones[0]
-    for axis, token in enumerate(("tx", "ty", "tz")):
-        if token in root.dofs:
-            values[:, root.dof_start + root.dofs.index(token)] = position[:, axis]
+    for axis, column in root_translation_columns(skel):
+        values[:, column] = position[:, axis]
 
 
 def _hold_limits(skel: Skeleton, values: NDArray[np.float64]) -> None:
@@ -164,14 +163,14 @@ def _hold_limits(skel: Skeleton, values: NDArray[np.float64]) -> None:
 
 
 def _foot_pairs(source: Skeleton, target: Skeleton) -> tuple[list[str], list[str]]:
-    """The source's foot points (:func:`~ik_viewer.edit.default_points`) and the target's of the same
-    roles, where both have them."""
+    """The balls and toe tips (the ends of the foot and toes bones, as :func:`~ik_viewer.edit.default_points`
+    gives them) of the source and of the target, of the roles both have."""
     hs, ht = find_humanoid(source), find_humanoid(target)
     s_out, t_out = [], []
     for part in ("foot", "toes"):
         for side in SIDES:
             s, t = hs.roles.get(f"{side}_{part}"), ht.roles.get(f"{side}_{part}")
-            if s is not None and t is not None and source.bones[s].name in default_points(source):
+            if s is not None and t is not None:
                 s_out.append(source.bones[s].name)
                 t_out.append(target.bones[t].name)
     return s_out, t_out
