@@ -198,7 +198,13 @@ class _Tree:
         return (self.down(nxt) or nxt) if "twist" in self.read[nxt][1] else nxt
 
     def size(self, i: int) -> int:
-        return 1 + sum(self.size(c) for c in self.skel.children(i))
+        """Bones in the subtree of ``i`` (itself included), counted without recursion (a chain may be
+        thousands deep)."""
+        count, stack = 0, [i]
+        while stack:
+            count += 1
+            stack.extend(self.skel.children(stack.pop()))
+        return count
 
     def named(self, names: frozenset[str], side: str | None) -> int | None:
         """The highest real bone of that side whose part is one of ``names`` (a ``Leg`` below a

@@ -122,3 +122,15 @@ def test_a_skeleton_without_legs_is_sized_by_its_height(tmp_path):
     skel = load_bvh(bvh_sample("full_precision_frame_time.bvh"))[0]
     assert "left_shin" not in find_humanoid(skel).roles
     assert metres_per_unit_of(skel) > 0
+
+
+def test_a_leg_thousands_of_bones_deep_is_read_without_recursion(tmp_path):
+    import re
+
+    from samples import chain_bvh
+
+    text = chain_bvh(3000)
+    first, second = re.findall(r"JOINT (\S+)", text)[:2]
+    text = text.replace(f"JOINT {first}\n", "JOINT LeftUpLeg\n", 1).replace(f"JOINT {second}\n", "JOINT LeftLeg\n", 1)
+    roles, _ = _roles(_load_text(tmp_path, text))
+    assert roles["left_thigh"] == "LeftUpLeg" and roles["left_shin"] == "LeftLeg"
