@@ -1,6 +1,6 @@
 """ik-viewer: inverse kinematics and motion editing for ASF/AMC and BVH motion-capture skeletons.
 
-The public API is here (the README shows it). The package is laid out as its
+The public API is here (``docs/api.md`` shows it). The package is laid out as its
 architecture (docs/ARCHITECTURE.md): ``model`` (skeleton, rotations, FK),
 ``formats`` (ASF, AMC, BVH, loading by extension), ``ik``, ``edit`` (the core:
 numpy and the standard library only), then ``viewer``, then ``cli``.
@@ -9,7 +9,8 @@ numpy and the standard library only), then ``viewer``, then ``cli``.
 from .errors import BoneNameError, ChainError, IKViewerError, ParseError, SettingsError
 from .formats.amc import format_amc, load_amc, write_amc
 from .formats.asf import load_asf
-from .formats.bvh import load_bvh, to_acclaim, to_bvh, write_asf, write_bvh
+from .formats.asf_write import write_asf
+from .formats.bvh import load_bvh, to_acclaim, to_bvh, write_bvh
 from .ik import (
     IKResult,
     IKSettings,
@@ -23,7 +24,8 @@ from .ik import (
     solve_ik_batch,
 )
 from .model.fk import BoneFrames, bone_frames, forward_kinematics
-from .model.skeleton import Bone, Motion, Pose, Skeleton, metres_per_unit
+from .model.humanoid import metres_per_unit
+from .model.skeleton import Bone, Motion, Pose, Skeleton
 
 __version__ = "0.1.0"
 

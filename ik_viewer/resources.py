@@ -41,15 +41,21 @@ def skate_motion_path() -> Path:
 
 
 #: Environment variable naming each folder of real sample files, by kind.
-SAMPLES_ENV = {"asf_amc": "IK_VIEWER_SAMPLES", "bvh": "IK_VIEWER_BVH_SAMPLES"}
+SAMPLES_ENV = {
+    "asf_amc": "IK_VIEWER_SAMPLES",
+    "bvh": "IK_VIEWER_BVH_SAMPLES",
+    "rigs": "IK_VIEWER_RIGS",
+    "characters": "IK_VIEWER_CHARACTERS",
+}
 
 
 def samples_dir(kind: str = "asf_amc") -> Path:
     """The folder of real sample files (CMU and others) that the tests and benchmarks read.
 
-    They are not part of the project: ``$IK_VIEWER_SAMPLES`` (``asf_amc``) or
-    ``$IK_VIEWER_BVH_SAMPLES`` (``bvh``), else ``../shared/<kind>`` next to the
-    source checkout. The folder may not exist.
+    They are not part of the project: ``$IK_VIEWER_SAMPLES`` (``asf_amc``),
+    ``$IK_VIEWER_BVH_SAMPLES`` (``bvh``), ``$IK_VIEWER_RIGS`` (``rigs``: one real BVH per
+    rig family from other studios) or ``$IK_VIEWER_CHARACTERS`` (``characters``: glTF
+    characters), else ``../shared/<kind>`` next to the source checkout. The folder may not exist.
     """
     env = os.environ.get(SAMPLES_ENV[kind])
     return Path(env) if env else _PACKAGE.parent.parent / "shared" / kind

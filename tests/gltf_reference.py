@@ -10,6 +10,7 @@ matrices and the quaternion formula of the specification.
 
 from __future__ import annotations
 
+import base64
 import json
 import struct
 from pathlib import Path
@@ -46,8 +47,15 @@ def read(path: Path) -> Gltf:
             buffers.append(data[at + 8 : at + 8 + bin_length])
         return Gltf(doc, buffers)
     doc = json.loads(data.decode("utf-8"))
-    buffers = [(Path(path).parent / unquote(b["uri"])).read_bytes() for b in doc.get("buffers", [])]
+    buffers = [_uri(Path(path).parent, b["uri"]) for b in doc.get("buffers", [])]
     return Gltf(doc, buffers)
+
+
+def _uri(folder: Path, uri: str) -> bytes:
+    """A buffer's bytes: a ``data:...;base64,`` URI decoded, or the file it names beside the ``.gltf``."""
+    if uri.startswith("data:"):
+        return base64.b64decode(uri.split(",", 1)[1])
+    return (folder / unquote(uri)).read_bytes()
 
 
 def accessor(g: Gltf, index: int) -> np.ndarray:
@@ -94,21 +102,24 @@ def animated(g: Gltf, animation: int = 0) -> dict[tuple[int, str], tuple[np.ndar
     return out
 
 
-def local_matrix(node: dict, overrides: dict[str, np.ndarray]) -> np.ndarray:
-    """A node's local 4x4 matrix, with animated ``translation``/``rotation``/``scale`` in place of its own."""
+def local_matrix(node: dict, overrides: dict[str, np.ndarray], unit: bool = False) -> np.ndarray:
+    """A node's local 4x4 matrix, with animated ``translation``/``rotation``/``scale`` in place of its own;
+    ``unit``: each quaternion divided by its length first (as importers do with float32 keys)."""
     if "matrix" in node:
         return np.array(node["matrix"], dtype=np.float64).reshape(4, 4).T  # column-major
     t = overrides.get("translation", np.array(node.get("translation", [0.0, 0.0, 0.0])))
     r = overrides.get("rotation", np.array(node.get("rotation", [0.0, 0.0, 0.0, 1.0])))
     s = overrides.get("scale", np.array(node.get("scale", [1.0, 1.0, 1.0])))
+    r = np.asarray(r, dtype=np.float64)
     m = np.eye(4)
-    m[:3, :3] = quaternion_matrix(np.asarray(r, dtype=np.float64)) @ np.diag(s)
+    m[:3, :3] = quaternion_matrix(r / np.linalg.norm(r) if unit else r) @ np.diag(s)
     m[:3, 3] = t
     return m
 
 
-def world_matrices(g: Gltf, key: int | None = None, animation: int = 0) -> dict[int, np.ndarray]:
-    """Every node's world 4x4 matrix; with ``key``, the animation's ``key``-th keyed values applied."""
+def world_matrices(g: Gltf, key: int | None = None, animation: int = 0, unit: bool = False) -> dict[int, np.ndarray]:
+    """Every node's world 4x4 matrix; with ``key``, the animation's ``key``-th keyed values applied
+    (``unit``: quaternions of length 1, see :func:`local_matrix`)."""
     channels = animated(g, animation) if key is not None else {}
     nodes = g.doc["nodes"]
     parent = {c: i for i, n in enumerate(nodes) for c in n.get("children", [])}
@@ -117,7 +128,38 @@ def world_matrices(g: Gltf, key: int | None = None, animation: int = 0) -> dict[
     def world(i: int) -> np.ndarray:
         if i not in out:
             over = {p: v[key] for (n, p), (_, v, _) in channels.items() if n == i}
-            m = local_matrix(nodes[i], over)
+            m = local_matrix(nodes[i], over, unit)
+            out[i] = (world(parent[i]) @ m) if i in parent else m
+        return out[i]
+
+    for i in range(len(nodes)):
+        world(i)
+    return out
+
+
+def world_matrices_at(g: Gltf, t: float, animation: int = 0, unit: bool = True) -> dict[int, np.ndarray] | None:
+    """Every node's world 4x4 matrix at time ``t`` (seconds) of the animation, each channel at its key of
+    that time (its first before its first key, its last after its last); None when some channel has no key
+    at ``t`` inside its keys (this reader does not interpolate)."""
+    nodes = g.doc["nodes"]
+    over: dict[int, dict[str, np.ndarray]] = {}
+    for (n, p), (times, values, interp) in animated(g, animation).items():
+        if interp == "CUBICSPLINE":
+            values = values[1::3]
+        hits = np.flatnonzero(np.abs(times - t) <= 1e-6)
+        if hits.size:
+            k = int(hits[0])
+        elif t < times[0] or t > times[-1]:
+            k = 0 if t < times[0] else len(times) - 1
+        else:
+            return None
+        over.setdefault(n, {})[p] = values[k]
+    parent = {c: i for i, n in enumerate(nodes) for c in n.get("children", [])}
+    out: dict[int, np.ndarray] = {}
+
+    def world(i: int) -> np.ndarray:
+        if i not in out:
+            m = local_matrix(nodes[i], over.get(i, {}), unit)
             out[i] = (world(parent[i]) @ m) if i in parent else m
         return out[i]
 

@@ -162,6 +162,25 @@ def bvh_text(hierarchy: str, frames: list[str], frame_time: str = "0.04") -> str
     return f"HIERARCHY\n{body}\nMOTION\nFrames: {len(frames)}\nFrame Time: {frame_time}\n{lines}"
 
 
+#: The CHANNELS of a root that moves and turns, and of a joint that turns, as most inline files here write them.
+ROOT6 = "6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"
+ZXY = "3 Zrotation Xrotation Yrotation"
+
+
+def bvh_chain(*joints: tuple[str, str, str], end: str) -> str:
+    """The ``ROOT`` block of a serial chain, for :func:`bvh_text`: ``(name, OFFSET, CHANNELS)`` per joint from the
+    root down, each the child of the one before, and the End Site's OFFSET ``end``; two spaces a level."""
+    lines = []
+    for depth, (name, offset, channels) in enumerate(joints):
+        pad = "  " * depth
+        lines += [f"{pad}{'JOINT' if depth else 'ROOT'} {name}", f"{pad}{{", f"{pad}  OFFSET {offset}"]
+        lines.append(f"{pad}  CHANNELS {channels}")
+    pad = "  " * len(joints)
+    lines += [f"{pad}End Site", f"{pad}{{", f"{pad}  OFFSET {end}", f"{pad}}}"]
+    lines += ["  " * depth + "}" for depth in reversed(range(len(joints)))]
+    return "\n".join(lines)
+
+
 # ---- humanoid rigs with other naming schemes -----------------------------------
 
 #: ``{role: name}`` of a Mixamo rig (names as Mixamo writes them, before the ``mixamorig:`` prefix).
@@ -328,3 +347,23 @@ def chain_asf(n: int) -> str:
         ]
     out += [":hierarchy", "  begin", "    root b1"] + [f"    b{i} b{i + 1}" for i in range(1, n - 1)] + ["  end"]
     return "\n".join(out) + "\n"
+
+
+RIGS = samples_dir("rigs")
+CHARACTERS = samples_dir("characters")
+
+
+def rig_sample(rel: str) -> Path:
+    """Path of a real BVH from ../shared/rigs (one per rig family of other studios); skips the test when absent."""
+    path = RIGS / rel
+    if not path.exists():
+        pytest.skip(f"real rig files not found at {RIGS} (set IK_VIEWER_RIGS)")
+    return path
+
+
+def character_sample(rel: str) -> Path:
+    """Path of a real glTF character from ../shared/characters; skips the test when absent."""
+    path = CHARACTERS / rel
+    if not path.exists():
+        pytest.skip(f"real glTF characters not found at {CHARACTERS} (set IK_VIEWER_CHARACTERS)")
+    return path

@@ -7,6 +7,7 @@ import subprocess
 import sys
 
 import numpy as np
+import pytest
 from samples import REPO
 
 import ik_viewer
@@ -23,6 +24,7 @@ def test_core_imports_no_gl_or_ui():
     assert out.returncode == 0, out.stdout + out.stderr
 
 
+@pytest.mark.slow
 def test_bundled_data_is_reproduced_by_its_script(tmp_path):
     subprocess.run([sys.executable, str(REPO / "scripts" / "make_default_data.py"), str(tmp_path)], check=True)
     for name in ("humanoid.asf", "humanoid_walk.amc", "humanoid_skate.amc"):
@@ -41,7 +43,7 @@ def test_bundled_humanoid_has_cmu_names_real_height_and_motion_in_limits():
     assert skel.bones[skel.bone("rthumb").parent].name == "rhand"
     assert skel.bones[skel.bone("lclavicle").parent].name == "thorax"
     rest = ik_viewer.forward_kinematics(skel, skel.rest_pose())
-    height_m = np.ptp(rest[:, 1]) * ik_viewer.metres_per_unit(skel, np.ptp(rest[:, 1]))
+    height_m = np.ptp(rest[:, 1]) * ik_viewer.metres_per_unit(skel)
     assert 1.5 < height_m < 1.9
     motion = ik_viewer.load_amc(default_motion_path(), skel)
     assert len(motion) >= 240  # a few seconds at 120 fps

@@ -196,6 +196,20 @@ def test_the_core_imports_only_numpy_and_the_standard_library(modules) -> None: 
     assert core_external_imports(modules) == []
 
 
+def test_only_the_command_modules_read_argparse(modules) -> None:  # type: ignore[no-untyped-def]
+    """The core, the viewer and the batch runner take typed arguments (``cli/batch/`` a ``BatchOptions``), never
+    a namespace: only the parser and the command modules above them import argparse."""
+    readers = {
+        m
+        for m, path in modules.items()
+        for name, _, _ in read_imports(m, path.read_text(encoding="utf-8"), path.name == "__init__.py")
+        if name.split(".")[0] == "argparse"
+    }
+    assert "ik_viewer.cli.common" in readers and "ik_viewer.cli.edit" in readers  # the check sees them
+    below = sorted(m for m in readers if layer(m) != "cli" or m.startswith(f"{PACKAGE}.cli.batch"))
+    assert below == []
+
+
 def test_importing_every_core_module_and_the_cli_loads_no_gl_or_ui(modules) -> None:  # type: ignore[no-untyped-def]
     wanted = [m for m in modules if layer(m) == "core" or layer(m) == "cli" and m != "ik_viewer.__main__"]
     code = (

@@ -14,15 +14,19 @@ status 2 (:func:`~ik_viewer.cli.common.error`).
 from __future__ import annotations
 
 import argparse
+import gc
 import sys
 import warnings
 from collections.abc import Callable, Sequence
 
+from ik_viewer.edit import CleanFeet, KeyPose
 from ik_viewer.errors import IKViewerError
 from ik_viewer.formats.bvh import ORDERS
 from ik_viewer.ik import METHODS, IKSettings
+from ik_viewer.model.skeleton import DEFAULT_FPS as FPS
 
 from . import clean_feet, contacts, convert, edit, fk, render, retarget, solve, view
+from .batch import executors
 from .common import Parser, UsageError, error, lock_argument, parse_size, show_warning
 from .fk import fk_json
 
@@ -30,6 +34,9 @@ __all__ = ["SUBCOMMANDS", "UsageError", "build_parser", "fk_json", "main"]
 
 SUBCOMMANDS = ("view", "fk", "solve", "render", "convert", "contacts", "clean-feet", "retarget", "edit")
 SOLVER_DEFAULTS = IKSettings()  # shown in --help only; the defaults themselves are IKSettings'
+CLEAN = CleanFeet()  # the same for the cleanup's and the contacts' (and KeyPose's for a key)
+
+GC_THRESHOLD = executors.GC_THRESHOLD  # (defined there: the batch workers apply it too)
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -72,10 +79,18 @@ def build_parser() -> argparse.ArgumentParser:
     def lock(p: argparse.ArgumentParser) -> None:
         p.add_argument("--lock", action="append", type=lock_argument, default=[], metavar="BONE:rx,ry")
 
+    def animation(p: argparse.ArgumentParser) -> None:
+        """``--animation``: which of a glTF file's animations is the motion (every command that reads one)."""
+        p.add_argument(
+            "--animation",
+            metavar="NAME|INDEX",
+            help="a glTF file's animation, by name or 0-based index (default: the first)",
+        )
+
     def json_flag(p: argparse.ArgumentParser) -> None:
         p.add_argument("--json", action="store_true", help="print one JSON object")
 
-    def batch_options(p: argparse.ArgumentParser, outputs: str = "the outputs") -> None:
+    def batch_options(p: argparse.ArgumentParser, outputs: str = "the outputs", force: str = "") -> None:
         """The batch runner's options (``cli.batch.run_batch``): many files and folders into ``--out-dir``."""
         g = p.add_argument_group("many files (cli.batch)")
         g.add_argument("--out-dir", metavar="DIR", help=f"folder for {outputs}, mirroring the inputs' folders")
@@ -89,15 +104,15 @@ def build_parser() -> argparse.ArgumentParser:
         g.add_argument(
             "--scheduler", metavar="tcp://HOST:PORT", help="run on this Dask cluster (pip install 'ik-viewer[cluster]')"
         )
-        g.add_argument("--force", action="store_true", help="redo files whose outputs are up to date")
+        g.add_argument("--force", action="store_true", help="redo files whose outputs are up to date" + force)
 
     def detection(p: argparse.ArgumentParser) -> None:
         p.add_argument(
             "--points", metavar="BONE,...", help="foot bones whose end points are tracked (default: balls and toe tips)"
         )
-        p.add_argument("--height", type=float, default=0.05, metavar="M", help="metres above the ground (0.05)")
-        p.add_argument("--speed", type=float, default=0.5, metavar="M/S", help="horizontal speed (0.5)")
-        p.add_argument("--fps", type=float, metavar="F", help="frames per second (default: a BVH's own, else 120)")
+        p.add_argument("--height", type=float, metavar="M", help=f"metres above the ground ({CLEAN.height:g})")
+        p.add_argument("--speed", type=float, metavar="M/S", help=f"horizontal speed ({CLEAN.speed:g})")
+        p.add_argument("--fps", type=float, metavar="F", help=f"frames per second (default: a BVH's own, else {FPS:g})")
 
     p = command("view", view.run, help="open the interactive viewer (the default)")
     files(p)
@@ -111,16 +126,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-vsync", action="store_true", help="do not wait for vertical sync")
     p.add_argument("--dump-state", metavar="FILE", help="write the final state as JSON on exit")
     p.add_argument("--verbose", action="store_true", help="print the median frame time on exit")
+    animation(p)
 
     p = command("fk", fk.run, help="print world joint positions for one frame")
     files(p)
     p.add_argument("--frame", type=int, metavar="N", help="frame number as written in the AMC (BVH: 1..N)")
+    animation(p)
     json_flag(p)
 
     p = command("solve", solve.run, help="solve IK once and print the result")
     files(p, motion=False)
     p.add_argument("--amc", metavar="MOTION.amc", help="start from a frame of this motion")
     p.add_argument("--frame", type=int, metavar="N", help="frame number as written in the AMC (BVH: 1..N)")
+    animation(p)
     per_bone(p, "--target", "XYZ", "effector bone and its target, file units; repeat for several effectors")
     per_bone(
         p,
@@ -172,6 +190,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--frame", type=int, metavar="N", help="frame number as written in the AMC")
     p.add_argument("--target", nargs=3, type=float, metavar=("X", "Y", "Z"))
     p.add_argument("--out", required=True, metavar="FILE.png")
+    animation(p)
     p.add_argument("--size", type=parse_size, default=(1280, 720), metavar="WxH")
 
     p = command(
@@ -194,6 +213,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--fps", type=float, help="BVH or glTF frames per second (default: the BVH's own Frame Time, else 120)"
     )
     p.add_argument("--no-mesh", action="store_true", help="glTF: the skeleton and its animation without the body")
+    animation(p)
     p.add_argument(
         "--order",
         type=str.upper,
@@ -203,7 +223,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--names", choices=("asf", "motionbuilder"), default="asf", help="BVH joint names (default: as written)"
     )
-    batch_options(p, "the converted files")
+    batch_options(p, "the converted files", "; also (one file too) replace a .bin that no .gltf there names")
     p.add_argument(
         "--to",
         choices=("bvh", "asf", "glb", "gltf"),
@@ -215,6 +235,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = command("contacts", contacts.run, help="print the planted spans of each foot point")
     edit_files(p)
     detection(p)
+    animation(p)
     json_flag(p)
 
     p = command("clean-feet", clean_feet.run, help="pin planted feet that slide (foot-skate cleanup)")
@@ -226,12 +247,14 @@ def build_parser() -> argparse.ArgumentParser:
     )
     batch_options(p, "the cleaned motions")
     detection(p)
-    p.add_argument("--blend", type=float, default=0.1, metavar="SECONDS", help="fade around each span (0.1)")
+    p.add_argument("--blend", type=float, metavar="SECONDS", help=f"fade around each span ({CLEAN.blend:g})")
     p.add_argument(
-        "--no-root",
+        "--root",
         action="store_true",
-        help="never move the root (by default it drops only where a pin is out of reach)",
+        help="let the root drop where a held foot is out of the leg's reach (off: the root is never moved)",
     )
+    p.add_argument("--no-root", action="store_true", help="never move the root (the default)")
+    animation(p)
     p.add_argument("--json", action="store_true", help="print one JSON line per motion")
 
     p = command("retarget", retarget.run, help="put a motion on another character's skeleton, feet kept planted")
@@ -249,7 +272,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--save-map", metavar="MAP.json", help="write the map used (the automatic one, or --map's)")
     p.add_argument("--no-feet", action="store_true", help="do not pin the target's feet on the source's contacts")
     p.add_argument("--hands", action="store_true", help="hold the hands on the source's hand paths, scaled")
+    p.add_argument(
+        "--root-motion",
+        choices=("ground", "hips"),
+        help="a target with a ground root above its pelvis: it carries the path and heading (ground, the "
+        "default unless the map maps it), or stays at rest and the pelvis carries all (hips)",
+    )
+    p.add_argument("--limits", action="store_true", help="hold an ASF target's joint limits (counted either way)")
     p.add_argument("--fps", type=float, metavar="F", help="frames per second (default: a BVH's own, else 120)")
+    animation(p)
     batch_options(p, "the retargeted motions")
     json_flag(p)
 
@@ -259,8 +290,11 @@ def build_parser() -> argparse.ArgumentParser:
     per_bone(p, "--target", "XYZ", "file units", required=True)
     p.add_argument("--start", metavar="BONE", help="last movable bone (default: root)")
     lock(p)
-    p.add_argument("--window", nargs=2, type=int, default=[30, 30], metavar=("BEFORE", "AFTER"), help="frames (30 30)")
+    p.add_argument(
+        "--window", nargs=2, type=int, metavar=("BEFORE", "AFTER"), help="frames ({} {})".format(*KeyPose.window)
+    )
     p.add_argument("--out", metavar="OUT.amc|OUT.bvh|OUT.glb", help="AMC, BVH or glTF (.glb, .gltf)")
+    animation(p)
     batch_options(p, "the edited motions")
     json_flag(p)
     return parser
@@ -272,6 +306,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if not argv or (argv[0] not in SUBCOMMANDS and argv[0] not in ("-h", "--help")):
         argv.insert(0, "view")
+    thresholds = gc.get_threshold()
+    gc.set_threshold(GC_THRESHOLD, *thresholds[1:])
     try:
         args = build_parser().parse_args(argv)
         return int(args.func(args))
@@ -284,6 +320,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    finally:
+        gc.set_threshold(*thresholds)
 
 
 if __name__ == "__main__":

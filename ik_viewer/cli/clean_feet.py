@@ -10,25 +10,28 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ik_viewer.edit import clean_foot_skate, detect_contacts
+from ik_viewer.edit import CleanFeet, CleanupReport
+from ik_viewer.edit.session import run_op
 from ik_viewer.errors import IKViewerError
-from ik_viewer.formats.inputs import check_outputs, is_bvh_path, motion_format, write_motion
+from ik_viewer.formats.inputs import check_outputs, holds_skeleton, motion_format, write_motion
 
-from .batch import Batch, Task, refuse_batch_options, run_batch
-from .common import detection_fps, foot_points, motion_inputs, print_json
+from .batch import Batch, Task, run_batch
+from .common import batch_run_options, detection_fps, foot_points, motion_inputs, print_json, refuse_batch_options
 
 
 def clean_file(
     skeleton: str | None, motion_path: str, out: str, points: list[str] | None, settings: dict[str, Any]
 ) -> dict[str, Any]:
     """Clean one motion and write it; the ``clean-feet --json`` object."""
-    inputs, motion = motion_inputs(skeleton, motion_path)
+    inputs, motion = motion_inputs(skeleton, motion_path, settings.get("animation"), settings["fps"])
+    check_outputs([out], inputs.files)  # a .gltf's buffers are inputs too
     motion_format(out, inputs.skeleton)  # a bad output name fails before the cleanup
     fps = detection_fps(settings["fps"], motion)
-    contacts = detect_contacts(
-        inputs.skeleton, motion, points, height=settings["height"], speed=settings["speed"], fps=fps
-    )
-    cleaned, report = clean_foot_skate(inputs.skeleton, motion, contacts, settings["blend"], settings["root"])
+    given = {k: settings[k] for k in ("height", "speed", "blend", "root") if settings.get(k) is not None}
+    op = CleanFeet(points=None if points is None else tuple(points), **given)  # unset: CleanFeet's defaults
+    cleaned, report = run_op(op, inputs.skeleton, motion, fps)
+    assert isinstance(report, CleanupReport)
+    contacts = report.contacts
     write_motion(out, inputs.skeleton, cleaned)
     return {
         "motion": motion_path,
@@ -60,6 +63,12 @@ def _summary(r: dict[str, Any]) -> str:
     )
 
 
+def _root(args: argparse.Namespace) -> bool:
+    if args.root and args.no_root:
+        raise IKViewerError("--root and --no-root cannot both be given")
+    return bool(args.root)
+
+
 def run(args: argparse.Namespace) -> int:
     """Run ``ik-viewer clean-feet``: one motion with ``--out``, or many (files, folders) with ``--out-dir``."""
     settings: dict[str, Any] = {
@@ -68,14 +77,15 @@ def run(args: argparse.Namespace) -> int:
         "speed": args.speed,
         "fps": args.fps,
         "blend": args.blend,
-        "root": not args.no_root,
+        "root": _root(args),
     }
     inputs = [args.skeleton, *args.motions]
     if args.out_dir:
-        return run_batch(args, Batch("clean-feet", clean_task, settings, _summary), inputs)
+        return run_batch(batch_run_options(args), Batch("clean-feet", clean_task, settings, _summary), inputs)
     refuse_batch_options(args)
+    settings["animation"] = args.animation  # one file: which of a glTF file's animations
     motions: list[str] = list(args.motions)
-    if is_bvh_path(args.skeleton):  # a BVH file holds its own skeleton
+    if holds_skeleton(args.skeleton):  # a BVH or glTF file holds its own skeleton
         motions.insert(0, args.skeleton)
     if not motions:
         raise IKViewerError("a motion (AMC) file is needed")
@@ -83,8 +93,9 @@ def run(args: argparse.Namespace) -> int:
         raise IKViewerError("several motions need --out-dir DIR (and no --out)")
     if not args.out:
         raise IKViewerError("--out OUT.amc is needed")
-    skeleton = None if is_bvh_path(args.skeleton) else args.skeleton
-    check_outputs([args.out], [skeleton, motions[0]])
+    skeleton = None if holds_skeleton(args.skeleton) else args.skeleton
+    # An early check of the named files; clean_file checks again with a .gltf input's buffers, and the .bin beside.
+    check_outputs([args.out], [skeleton, motions[0]], replace_bin=True)
     points = settings.pop("points")
     r = clean_file(skeleton, motions[0], args.out, points, settings)
     if args.json:

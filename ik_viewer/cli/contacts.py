@@ -11,14 +11,10 @@ from .common import detection_fps, foot_points, motion_inputs, print_json
 
 def run(args: argparse.Namespace) -> int:
     """Run ``ik-viewer contacts``; returns the exit status."""
-    inputs, motion = motion_inputs(args.skeleton, args.motion)
+    inputs, motion = motion_inputs(args.skeleton, args.motion, args.animation, args.fps)
+    given = {k: getattr(args, k) for k in ("height", "speed") if getattr(args, k) is not None}
     contacts = detect_contacts(
-        inputs.skeleton,
-        motion,
-        foot_points(args.points),
-        height=args.height,
-        speed=args.speed,
-        fps=detection_fps(args.fps, motion),
+        inputs.skeleton, motion, foot_points(args.points), fps=detection_fps(args.fps, motion), **given
     )
     spans = contacts.frame_numbers(motion)
     if args.json:

@@ -19,19 +19,20 @@ from __future__ import annotations
 
 import argparse
 import sys
+from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from ik_viewer.errors import IKViewerError
+from ik_viewer.errors import IKViewerError, shown_path
 from ik_viewer.formats.bvh import frame_time_of, to_acclaim, write_asf
 from ik_viewer.formats.gltf import GLTF_SUFFIXES, output_paths
-from ik_viewer.formats.inputs import check_outputs, load_inputs, write_acclaim, write_motion
+from ik_viewer.formats.inputs import check_outputs, check_sidecars, load_inputs, write_acclaim, write_motion
 from ik_viewer.model.skeleton import Motion, Pose
 
-from .batch import Batch, Task, refuse_batch_options, run_batch
-from .common import print_json
+from .batch import Batch, Task, run_batch
+from .common import batch_run_options, print_json, refuse_batch_options
 
 SETTINGS = ("fps", "order", "names", "no_mesh")
 """The options that shape a conversion's output (the batch manifest records them)."""
@@ -45,9 +46,9 @@ def run(args: argparse.Namespace) -> int:
         to = args.to or "bvh"
         _check_to(args, to)
         settings = {**{k: getattr(args, k) for k in SETTINGS}, "to": to}
-        batch = Batch("convert", convert_task, settings, _summary, outputs=_OUTPUTS[to])
-        return run_batch(args, batch, args.inputs)
-    refuse_batch_options(args)
+        batch = Batch("convert", convert_task, settings, _summary, outputs=_OUTPUTS[to], check_outputs=_check_bins)
+        return run_batch(batch_run_options(args), batch, args.inputs)
+    refuse_batch_options(args, force=True)
     if len(args.inputs) > 2:
         raise IKViewerError("several inputs need --out-dir DIR (and no --out)")
     if not args.out:
@@ -58,7 +59,7 @@ def run(args: argparse.Namespace) -> int:
     written, frames = convert(args)
     if args.json:
         print_json({"input": args.motion or args.input, "frames": frames, "written": [str(p) for p in written]})
-    print("wrote " + ", ".join(str(p.resolve()) for p in written), file=sys.stderr)
+    print("wrote " + ", ".join(shown_path(p.resolve()) for p in written), file=sys.stderr)
     return 0
 
 
@@ -81,11 +82,19 @@ def _check_to(args: argparse.Namespace, to: str) -> None:
         raise IKViewerError("--no-mesh applies to glTF output (--to glb, --to gltf) only")
 
 
+def _check_bins(outputs: Sequence[str], force: bool) -> None:
+    """A batch's ``.gltf`` outputs: no ``.bin`` of another file replaced without ``--force``."""
+    if not force:
+        check_sidecars(outputs, "--force")
+
+
 def convert_task(task: Task) -> dict[str, Any]:
     """One file of a batch: :func:`convert` with the batch's settings; the manifest's report."""
     s = task.settings
     out, amc = task.outputs[0], (task.outputs[1] if s["to"] == "asf" else None)
-    args = argparse.Namespace(**{k: s[k] for k in SETTINGS}, input=task.skeleton or task.motion, out=out, amc=amc)
+    args = argparse.Namespace(
+        **{k: s[k] for k in SETTINGS}, input=task.skeleton or task.motion, out=out, amc=amc, force=True
+    )  # the run checked the .bin files before it started
     args.motion = task.motion if task.skeleton else None
     written, frames = convert(args)
     return {"input": task.motion, "frames": frames, "written": [str(p) for p in written]}
@@ -100,7 +109,8 @@ def convert(args: argparse.Namespace) -> tuple[list[Path], int]:
     and the motion's frames (a pose: 1).
 
     Every option and output name is checked before anything is written: no
-    output may be an input (or the other output), ``--fps`` must give a finite
+    output may be an input (or the other output), nor a ``.bin`` that is not the replaced
+    ``.gltf``'s own (unless ``args.force``), ``--fps`` must give a finite
     ``Frame Time``, and the ASF/AMC pair is written both or neither. A BVH
     input without frames converts to a BVH without frames; to ASF/AMC it is
     refused with ``--amc`` (an AMC needs a frame), and gives the ASF alone without it;
@@ -110,8 +120,10 @@ def convert(args: argparse.Namespace) -> tuple[list[Path], int]:
         raise IKViewerError(f"{args.amc}: --amc expects an .amc file name")
     if args.fps is not None:
         frame_time_of(args.fps)
-    inputs = load_inputs(args.input, args.motion)
-    check_outputs([args.out, args.amc], [inputs.skeleton_path, inputs.motion_path])
+    inputs = load_inputs(args.input, args.motion, animation=getattr(args, "animation", None), fps=args.fps)
+    check_outputs(
+        [args.out, args.amc], inputs.files, replace_bin=args.force, force_flag="--force"
+    )  # a .gltf's buffers are inputs too
     skel = inputs.skeleton
     motion: Motion | Pose
     if inputs.motion is not None:
@@ -140,8 +152,8 @@ def convert(args: argparse.Namespace) -> tuple[list[Path], int]:
         names = None if args.names == "asf" else args.names
         write_motion(out, skel, motion, order=args.order, fps=args.fps, names=names)
     elif suffix == ".asf":
-        if not inputs.is_bvh:
-            raise IKViewerError(f"{args.input}: already ASF/AMC; convert writes ASF/AMC from a BVH file")
+        if not inputs.is_bvh and inputs.gltf is None:
+            raise IKViewerError(f"{args.input}: already ASF/AMC; convert writes ASF/AMC from a BVH or glTF file")
         if args.order or args.fps is not None or args.names != "asf":
             raise IKViewerError("--order, --fps and --names apply to BVH output only")
         asf_skel = to_acclaim(skel)

@@ -9,13 +9,14 @@ from __future__ import annotations
 import argparse
 from typing import Any
 
-from ik_viewer.edit import solve_key
+from ik_viewer.edit import KeyPose, solve_key
 from ik_viewer.errors import IKViewerError
-from ik_viewer.formats.inputs import check_outputs, motion_format, resolve_locks, write_motion
+from ik_viewer.formats.inputs import check_outputs, motion_format, write_motion
+from ik_viewer.formats.start import resolve_locks
 from ik_viewer.model.fk import forward_kinematics
 
-from .batch import Batch, Task, refuse_batch_options, run_batch
-from .common import motion_inputs, parse_targets, print_json
+from .batch import Batch, Task, run_batch
+from .common import batch_run_options, motion_inputs, parse_targets, print_json, refuse_batch_options
 
 SETTINGS = ("frame", "target", "start", "lock", "window")
 """The options that shape an edit's output (the batch manifest records them)."""
@@ -28,7 +29,9 @@ def run(args: argparse.Namespace) -> int:
         parse_targets(args.target)  # a bad coordinate is the command line's error, before any file
         settings = {k: getattr(args, k) for k in SETTINGS}
         settings["lock"] = [[bone, list(dofs)] for bone, dofs in args.lock]
-        return run_batch(args, Batch("edit", edit_task, settings, _summary), [args.skeleton, *args.motions])
+        return run_batch(
+            batch_run_options(args), Batch("edit", edit_task, settings, _summary), [args.skeleton, *args.motions]
+        )
     refuse_batch_options(args)
     if len(args.motions) > 1:
         raise IKViewerError("several motions need --out-dir DIR (and no --out)")
@@ -44,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
 
 
 def _window(args: argparse.Namespace) -> tuple[int, int]:
-    before, after = args.window
+    before, after = KeyPose.window if args.window is None else args.window
     if before < 0 or after < 0:
         raise IKViewerError(f"--window must be two frame counts >= 0, got {before} {after}")
     return before, after
@@ -73,13 +76,13 @@ def _summary(out: dict[str, Any]) -> str:
 
 def key_file(args: argparse.Namespace) -> dict[str, Any]:
     """Key ``args.motion`` (of ``args.skeleton``) and write ``args.out``; the ``edit --json`` object."""
-    inputs, motion = motion_inputs(args.skeleton, args.motion)
+    inputs, motion = motion_inputs(args.skeleton, args.motion, getattr(args, "animation", None))
     skel = inputs.skeleton
     before, after = _window(args)
     index = motion.index_of_frame(args.frame)
     targets = parse_targets(args.target)
     motion_format(args.out, skel)  # a bad output name fails before the solve
-    check_outputs([args.out], [inputs.skeleton_path, inputs.motion_path])
+    check_outputs([args.out], inputs.files)
     key = solve_key(
         skel,
         motion,

@@ -5,6 +5,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ik_viewer.errors import shown_path
+
 from .common import warn, xyz
 
 
@@ -13,9 +15,15 @@ def run(args: argparse.Namespace) -> int:
     from ik_viewer.viewer.render.offscreen import render_png  # GL loads only for this command
 
     warned = render_png(
-        args.skeleton, args.motion, frame=args.frame, target=xyz(args.target), out=args.out, size=args.size
+        args.skeleton,
+        args.motion,
+        frame=args.frame,
+        target=xyz(args.target),
+        out=args.out,
+        size=args.size,
+        animation=args.animation,
     )
     for warning in warned:
         warn(warning)
-    print(f"wrote {args.out} ({args.size[0]}x{args.size[1]})", file=sys.stderr)
+    print(f"wrote {shown_path(args.out)} ({args.size[0]}x{args.size[1]})", file=sys.stderr)
     return 0

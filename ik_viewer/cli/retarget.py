@@ -4,6 +4,7 @@
 
     ik-viewer retarget SOURCE.asf SOURCE.amc | SOURCE.bvh --to TARGET.bvh|TARGET.asf --out OUT.bvh|OUT.amc|OUT.glb
                        [--map MAP.json] [--save-map MAP.json] [--no-feet] [--hands] [--fps F] [--json]
+                       [--root-motion ground|hips] [--limits]
     ik-viewer retarget SOURCES... FOLDERS... --to TARGET --out-dir DIR [--jobs N | --scheduler tcp://...]
 
 The retarget itself is :func:`ik_viewer.edit.retarget.retarget`; this module turns the command line
@@ -18,30 +19,75 @@ import argparse
 from pathlib import Path
 from typing import Any
 
-from ik_viewer.edit.retarget import BoneMap, RetargetReport, auto_map, retarget
+from ik_viewer.edit.retarget import (
+    BoneMap,
+    RetargetReport,
+    auto_map,
+    describe_limits,
+    describe_root_motion,
+    retarget,
+)
 from ik_viewer.errors import IKViewerError
-from ik_viewer.formats.inputs import check_outputs, is_bvh_path, load_inputs, motion_format, write_motion
+from ik_viewer.files import check_writable, written_together
+from ik_viewer.formats.gltf import output_paths
+from ik_viewer.formats.inputs import (
+    check_outputs,
+    holds_skeleton,
+    is_bvh_path,
+    load_inputs,
+    motion_format,
+    write_motion,
+)
 
-from .batch import Batch, Task, refuse_batch_options, run_batch
-from .common import detection_fps, motion_inputs, print_json
+from .batch import Batch, Task, run_batch
+from .common import batch_run_options, detection_fps, motion_inputs, print_json, refuse_batch_options
 
 
 def retarget_file(
     skeleton: str | None, motion_path: str, out: str, settings: dict[str, Any], save_map: str | None = None
 ) -> dict[str, Any]:
-    """Retarget one motion and write it; the ``retarget --json`` object."""
-    inputs, motion = motion_inputs(skeleton, motion_path)
-    target = load_inputs(settings["to"], None).skeleton
+    """Retarget one motion and write it (and the map to ``save_map``: both or neither); the ``retarget --json``
+    object."""
+    inputs, motion = motion_inputs(skeleton, motion_path, settings.get("animation"), settings["fps"])
+    target_inputs = load_inputs(settings["to"], None)
+    target = target_inputs.skeleton
+    check_outputs([out], inputs.files + target_inputs.files)  # a .gltf's buffers are inputs too
     motion_format(out, target)  # a bad output name fails before the work
     bone_map = BoneMap.load(settings["map"]) if settings["map"] else auto_map(inputs.skeleton, target)
     fps = detection_fps(settings["fps"], motion)
     result, report = retarget(
-        inputs.skeleton, motion, target, bone_map, feet=settings["feet"], hands=settings["hands"], fps=fps
+        inputs.skeleton,
+        motion,
+        target,
+        bone_map,
+        feet=settings["feet"],
+        hands=settings["hands"],
+        fps=fps,
+        root_motion=settings.get("root_motion"),
+        limits=bool(settings.get("limits")),
     )
-    write_motion(out, target, result, fps=fps if is_bvh_path(out) else None)
-    if save_map:
-        bone_map.save(save_map)
+    with written_together():
+        write_motion(out, target, result, fps=fps if is_bvh_path(out) else None)
+        if save_map:
+            bone_map.save(save_map)
     return {"motion": motion_path, **report_json(report, out)}
+
+
+def check_shared(target_path: str, map_path: str | None) -> None:
+    """What every file of a batch reads, checked once before the run: the target skeleton, and the map
+    (readable, and naming only bones the target has); a bad one is one error, not one per file.
+
+    Raises:
+        IKViewerError: Naming the file and what is wrong.
+    """
+    target = load_inputs(target_path, None).skeleton
+    if map_path is None:
+        return
+    bone_map = BoneMap.load(map_path)
+    missing = [t for _, t in bone_map.pairs if (i := target.find(t)) is None or target.bones[i].helper]
+    if missing:
+        shown = ", ".join(repr(t) for t in missing[:5]) + (f", ... ({len(missing)} in all)" if len(missing) > 5 else "")
+        raise IKViewerError(f"{map_path}: names target bones that {target_path} does not have: {shown}")
 
 
 def retarget_task(task: Task) -> dict[str, Any]:
@@ -52,7 +98,9 @@ def retarget_task(task: Task) -> dict[str, Any]:
 def _summary(r: dict[str, Any]) -> str:
     return (
         f"{r['out']}: {r['frames']} frames, {len(r['mapped'])} segments mapped, scale {r['scale']:.3f}, "
-        f"feet slide {r['slide_source_mm']:.2f} -> {r['slide_target_mm']:.2f} mm per planted frame"
+        f"feet slide {r['slide_source_mm']:.2f} -> {r['slide_target_mm']:.2f} mm per planted frame; "
+        f"{describe_root_motion(r['root_motion'], r['ground_root'])}; "
+        f"{describe_limits(r['limit_frames'], len(r['limit_breaks']), r['limits_held'])}"
     )
 
 
@@ -64,26 +112,32 @@ def run(args: argparse.Namespace) -> int:
         "feet": not args.no_feet,
         "hands": args.hands,
         "fps": args.fps,
+        "root_motion": args.root_motion,
+        "limits": args.limits,
     }
     if args.out_dir:
         if args.save_map:
             raise IKViewerError("--save-map goes with one motion (--out); a batch uses one map for every file")
+        check_shared(args.to, args.map)
         suffix = ".bvh" if is_bvh_path(args.to) else ".amc"
         reads = tuple(p for p in (settings["to"], settings["map"]) if p)
         batch = Batch(
             "retarget", retarget_task, settings, _summary, outputs=lambda p: (p.with_suffix(suffix),), reads=reads
         )
-        return run_batch(args, batch, list(args.source))
+        return run_batch(batch_run_options(args), batch, list(args.source))
     refuse_batch_options(args)
+    settings["animation"] = args.animation  # one source: which of a glTF file's animations
     if not args.out:
         raise IKViewerError("--out OUT.bvh (one motion) or --out-dir DIR (many) is needed")
     sources: list[str] = list(args.source)
-    if len(sources) == 1 and not is_bvh_path(sources[0]):
+    if len(sources) == 1 and not holds_skeleton(sources[0]):
         raise IKViewerError(f"{sources[0]}: an ASF source needs its AMC motion (SOURCE.asf SOURCE.amc)")
-    if len(sources) > 2 or (len(sources) == 2 and is_bvh_path(sources[0])):
-        raise IKViewerError("one source motion: SOURCE.asf SOURCE.amc, or SOURCE.bvh")
+    if len(sources) > 2 or (len(sources) == 2 and holds_skeleton(sources[0])):
+        raise IKViewerError("one source motion: SOURCE.asf SOURCE.amc, or SOURCE.bvh (or .glb, .gltf, .vrm)")
     skeleton, motion_path = (None, sources[0]) if len(sources) == 1 else (sources[0], sources[1])
-    check_outputs([args.out, args.save_map], [skeleton, motion_path, args.to, args.map])
+    # An early check of the named files; retarget_file checks again with a .gltf input's buffers, and the .bin beside.
+    check_outputs([args.out, args.save_map], [skeleton, motion_path, args.to, args.map], replace_bin=True)
+    check_writable(*output_paths(args.out), args.save_map)  # a missing folder found before the work
     r = retarget_file(skeleton, motion_path, args.out, settings, args.save_map)
     if args.json:
         print_json(r)
@@ -103,5 +157,10 @@ def report_json(report: RetargetReport, out: str) -> dict[str, Any]:
         "angle_p95_deg": report.angle_p95_deg,
         "slide_source_mm": report.slide_source_mm,
         "slide_target_mm": report.slide_target_mm,
+        "root_motion": report.root_motion,
+        "ground_root": report.ground_root,
+        "limit_frames": report.limit_frames,
+        "limit_breaks": report.limit_breaks,
+        "limits_held": report.limits_held,
         "seconds": report.seconds,
     }

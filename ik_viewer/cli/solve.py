@@ -15,8 +15,9 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer.errors import IKViewerError
-from ik_viewer.formats.inputs import check_outputs, load_inputs, motion_format, resolve_locks, start_pose, write_motion
+from ik_viewer.errors import IKViewerError, shown_path
+from ik_viewer.formats.inputs import check_outputs, load_inputs, motion_format, write_motion
+from ik_viewer.formats.start import resolve_locks, start_pose
 from ik_viewer.ik import IKResult, IKSettings, solve_ik
 from ik_viewer.model.rotations import euler_matrix
 from ik_viewer.model.skeleton import Skeleton
@@ -141,7 +142,7 @@ def result_json(
 
 def run(args: argparse.Namespace) -> int:
     """Run ``ik-viewer solve``; returns the exit status."""
-    inputs = load_inputs(args.skeleton, args.amc)
+    inputs = load_inputs(args.skeleton, args.amc, animation=args.animation)
     skel = inputs.skeleton
     pose = start_pose(skel, inputs.motion, args.frame).pose
     targets = parse_targets(args.target or [])
@@ -152,7 +153,7 @@ def run(args: argparse.Namespace) -> int:
         raise IKViewerError("solve needs at least one --target or --orient")
     if args.out:
         motion_format(args.out, skel)  # a bad file name fails before the solve, not after
-        check_outputs([args.out], [inputs.skeleton_path, inputs.motion_path])
+        check_outputs([args.out], inputs.files)
     locked = resolve_locks(skel, args.lock)
     cfg = settings_from_args(args)
     result = solve_ik(
@@ -190,5 +191,5 @@ def run(args: argparse.Namespace) -> int:
     for name, a in result.pole_errors.items():
         print(f"  pole {name}: swivel error {'undefined' if math.isnan(a) else f'{math.degrees(a):.4g} deg'}")
     if args.out:
-        print(f"  wrote {Path(args.out).resolve()}")
+        print(f"  wrote {shown_path(Path(args.out).resolve())}")
     return 0

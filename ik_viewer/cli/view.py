@@ -22,6 +22,7 @@ def run(args: argparse.Namespace) -> int:
         size=args.size,
         vsync=not args.no_vsync,
         dump_state=args.dump_state,
+        animation=args.animation,
     )
     if args.verbose:
         print(f"median frame time {frame_ms:.2f} ms", file=sys.stderr)

@@ -12,7 +12,8 @@ from .contacts import DEFAULT_POINTS, Contacts, default_points, detect_contacts
 from .falloff import FALLOFFS, falloff_weights
 from .feet import CleanupReport, clean_foot_skate
 from .keys import KeyResult, key_pose, solve_key
-from .session import CleanFeet, EditResult, KeyPose, MotionEdit, edits_path
+from .ops import CleanFeet, KeyPose
+from .session import EditResult, MotionEdit, edits_path
 
 __all__ = [
     "DEFAULT_POINTS",

@@ -5,7 +5,7 @@ A *point* is the end point of a bone (the ball is the end of ``lfoot``, the toe 
 A *span* is a run of frames ``(first, last)``, 0-based indices into the motion,
 inclusive at both ends.
 
-The rule, in metres (the skeleton's units through :func:`~ik_viewer.model.humanoid.metres_per_unit_of`):
+The rule, in metres (the skeleton's units through :func:`~ik_viewer.model.humanoid.metres_per_unit`):
 
 * the point's ground level is a low percentile (:data:`GROUND_PERCENTILE`) of its
   own height over the clip, so a clip recorded above or below ``y = 0`` works;
@@ -28,8 +28,10 @@ from numpy.typing import NDArray
 
 from ik_viewer.errors import IKViewerError, SettingsError
 from ik_viewer.model.fk import bone_end_points
-from ik_viewer.model.humanoid import SIDES, find_humanoid, metres_per_unit_of
-from ik_viewer.model.skeleton import Motion, Skeleton
+from ik_viewer.model.humanoid import SIDES, find_humanoid, metres_per_unit
+from ik_viewer.model.skeleton import Motion, Skeleton, check_fps
+
+from .ops import CleanFeet
 
 DEFAULT_POINTS = ("lfoot", "rfoot", "ltoes", "rtoes")
 """CMU names of the ball and toe-tip bones (:func:`default_points` finds them on any rig)."""
@@ -81,15 +83,17 @@ class Contacts:
 
 def default_points(skel: Skeleton) -> tuple[str, ...]:
     """The foot points a skeleton has, spelled as it writes them: the ball (the foot's end) and
-    the toe tip (the toes' end) of each leg, both balls first; a foot without toes (a Biovision
-    ``LeftAnkle`` and its End Site) gives its end alone, and a leg that ends at the ankle its shin's
-    end. The legs are found by :func:`~ik_viewer.model.humanoid.find_humanoid` (CMU, MotionBuilder,
+    the toe tip (the toes' end) of each leg, both balls first; a foot without toes (DAZ's ``lFoot``)
+    gives its end and the ankle (its shin's end), and a leg that ends at the ankle its shin's end.
+    The legs are found by :func:`~ik_viewer.model.humanoid.find_humanoid` (CMU, MotionBuilder,
     Mixamo and Biovision names, else the tree's shape)."""
     h = find_humanoid(skel)
     ends = {side: [h.roles.get(f"{side}_{part}") for part in ("foot", "toes")] for side in SIDES}
     for side in SIDES:
         if ends[side] == [None, None]:
             ends[side] = [h.roles.get(f"{side}_shin"), None]
+        elif ends[side][1] is None:  # no toes: the foot's end and the ankle (the shin's end), held as one
+            ends[side][1] = h.roles.get(f"{side}_shin")
     found = (ends[side][k] for k in range(2) for side in SIDES)
     return tuple(skel.bones[i].name for i in found if i is not None)
 
@@ -117,13 +121,6 @@ def resolve_points(skel: Skeleton, points: Sequence[str] | None) -> tuple[str, .
     return names
 
 
-def check_fps(fps: float) -> float:
-    """``fps`` as a float, checked to be a finite number > 0."""
-    if not (math.isfinite(fps) and fps > 0.0):
-        raise SettingsError(f"fps must be a number > 0, got {fps}")
-    return float(fps)
-
-
 def check_motion(motion: Motion) -> None:
     """A motion to edit must have frames."""
     if len(motion) == 0:
@@ -138,14 +135,15 @@ def point_positions(skel: Skeleton, values: NDArray[np.float64], points: Sequenc
 def detect_contacts(
     skel: Skeleton,
     motion: Motion,
-    points: Sequence[str] | None = None,
-    height: float = 0.05,
-    speed: float = 0.5,
-    fps: float = 120.0,
-    min_frames: int | None = None,
-    up: str = "y",
+    points: Sequence[str] | None = CleanFeet.points,
+    height: float = CleanFeet.height,
+    speed: float = CleanFeet.speed,
+    fps: float | None = None,
+    min_frames: int | None = CleanFeet.min_frames,
+    up: str = CleanFeet.up,
 ) -> Contacts:
-    """The planted spans of each foot point (the rule of the module docstring).
+    """The planted spans of each foot point (the rule of the module docstring); the defaults are
+    :class:`~ik_viewer.edit.CleanFeet`'s.
 
     Args:
         skel: The skeleton.
@@ -154,7 +152,7 @@ def detect_contacts(
             :func:`default_points`.
         height: Metres above the point's own ground level.
         speed: Horizontal speed, metres per second.
-        fps: Frames per second of the motion (an AMC has no rate).
+        fps: Frames per second; None: the motion's own (:attr:`~ik_viewer.model.skeleton.Motion.fps`).
         min_frames: Shortest span and shortest gap kept, frames; default
             :data:`MIN_SPAN_SECONDS` at ``fps`` (at least 2).
         up: The up axis, ``"x"``, ``"y"`` (CMU) or ``"z"``.
@@ -166,7 +164,7 @@ def detect_contacts(
     """
     check_motion(motion)
     names = resolve_points(skel, points)
-    fps = check_fps(fps)
+    fps = motion.fps if fps is None else check_fps(fps)
     for label, v in (("height", height), ("speed", speed)):
         if not (math.isfinite(v) and v > 0.0):
             raise SettingsError(f"{label} must be a number > 0, got {v}")
@@ -188,7 +186,7 @@ def contact_signals(
     """What :func:`detect_contacts` holds against its thresholds: ``(F, k)`` each point's height
     above its own ground level (the :data:`GROUND_PERCENTILE` of its height), metres, and ``(F, k)``
     its horizontal speed (central differences), metres per second."""
-    pos = point_positions(skel, motion.values, points) * metres_per_unit_of(skel)  # (F, k, 3) metres
+    pos = point_positions(skel, motion.values, points) * metres_per_unit(skel)  # (F, k, 3) metres
     a = UP_AXES.index(up)
     flat = [i for i in range(3) if i != a]
     height = pos[:, :, a] - np.percentile(pos[:, :, a], GROUND_PERCENTILE, axis=0)
@@ -198,7 +196,7 @@ def contact_signals(
     return height, np.zeros(height.shape)
 
 
-def _runs(mask: NDArray[np.bool_]) -> list[Span]:
+def runs_of(mask: NDArray[np.bool_]) -> list[Span]:
     """The runs of True in a 1-D mask, as inclusive ``(first, last)``."""
     edges = np.flatnonzero(np.diff(np.concatenate([[False], mask, [False]]).astype(np.int8)))
     return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2])]
@@ -207,7 +205,7 @@ def _runs(mask: NDArray[np.bool_]) -> list[Span]:
 def _spans(planted: NDArray[np.bool_], min_frames: int) -> tuple[Span, ...]:
     """The runs of ``planted``, gaps under ``min_frames`` closed, then spans under ``min_frames`` dropped."""
     merged: list[Span] = []
-    for span in _runs(planted):
+    for span in runs_of(planted):
         if merged and span[0] - merged[-1][1] - 1 < min_frames:
             merged[-1] = (merged[-1][0], span[1])
         else:

@@ -44,14 +44,3 @@ def falloff_weights(distance: ArrayLike, width: float, falloff: str = "smooth") 
     x = np.clip(d / width, 0.0, 1.0)
     ramp = x * x * (3.0 - 2.0 * x) if falloff == "smooth" else x * x * x * (x * (6.0 * x - 15.0) + 10.0)
     return np.where(x >= 1.0, 0.0, 1.0 - ramp)
-
-
-def span_weights(
-    n_frames: int, first: int, last: int, before: float, after: float, falloff: str = "smooth"
-) -> NDArray[np.float64]:
-    """``(n_frames,)``: 1 on frames ``first..last`` (0-based, inclusive), fading to 0
-    over ``before`` frames before it and ``after`` frames after it."""
-    i = np.arange(n_frames, dtype=np.float64)
-    w_before = falloff_weights(np.maximum(first - i, 0.0), before, falloff)
-    w_after = falloff_weights(np.maximum(i - last, 0.0), after, falloff)
-    return np.where(i < first, w_before, np.where(i > last, w_after, 1.0))

@@ -24,6 +24,7 @@ from ik_viewer.model.skeleton import Motion, Skeleton
 
 from .contacts import check_motion
 from .falloff import check_falloff, falloff_weights
+from .ops import KeyPose, check_window
 
 
 @dataclass(frozen=True, eq=False)
@@ -43,18 +44,6 @@ class KeyResult:
     last: int
 
 
-def check_window(window: tuple[int, int]) -> tuple[int, int]:
-    """``(before, after)`` as two integers >= 0 (frames)."""
-    try:
-        before, after = window
-    except (TypeError, ValueError):
-        raise IKViewerError(f"window must be two frame counts (before, after), got {window!r}") from None
-    for v in (before, after):
-        if isinstance(v, bool) or not isinstance(v, (int, np.integer)) or v < 0:
-            raise IKViewerError(f"window must be two whole numbers of frames >= 0, got {window!r}")
-    return int(before), int(after)
-
-
 def wrap_angles(delta: np.ndarray, rotation: np.ndarray) -> np.ndarray:
     """``delta`` with its rotation entries (``rotation`` True) taken the short way, in [−π, π)."""
     return np.where(rotation, (delta + math.pi) % (2.0 * math.pi) - math.pi, delta)
@@ -68,8 +57,8 @@ def solve_key(
     *,
     start: str | None = None,
     locked: Mapping[str, Iterable[str]] | None = None,
-    window: tuple[int, int] = (30, 30),
-    falloff: str = "smooth",
+    window: tuple[int, int] = KeyPose.window,
+    falloff: str = KeyPose.falloff,
     settings: IKSettings | None = None,
 ) -> KeyResult:
     """Pose one frame with IK and fade the change in and out over a window.
@@ -80,9 +69,12 @@ def solve_key(
         frame_index: The keyed frame, a 0-based index (``motion.index_of_frame(n)``
             for the frame numbered ``n`` in the file).
         targets: ``{effector bone: (x, y, z)}``, world, file units (as for :func:`~ik_viewer.solve_ik`).
-        start, locked, settings: As for :func:`~ik_viewer.solve_ik`.
+        start: As for :func:`~ik_viewer.solve_ik`.
+        locked: As for :func:`~ik_viewer.solve_ik`.
+        settings: As for :func:`~ik_viewer.solve_ik`.
         window: ``(before, after)``, frames: the change reaches 0 that many frames
-            before and after the keyed frame (0: only the keyed frame on that side).
+            before and after the keyed frame (0: only the keyed frame on that side); default
+            :class:`~ik_viewer.edit.KeyPose`'s, as is ``falloff``'s.
         falloff: One of :data:`~ik_viewer.edit.falloff.FALLOFFS`.
 
     Returns:

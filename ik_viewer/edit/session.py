@@ -11,13 +11,15 @@ another, so adding a key to a long list solves only that key.
 The edits of ``walk.amc`` are saved beside it as ``walk.edits.json``
 (:func:`edits_path`)::
 
-    {"format": "ik-viewer-edits", "version": 1, "motion": "walk.amc", "fps": 120.0,
+    {"format": "ik-viewer-edits", "version": 1, "motion": "walk.amc", "fps": null,
      "ops": [{"op": "clean_feet", "blend": 0.1, "root": true, "points": null,
               "height": 0.05, "speed": 0.5, "min_frames": null, "up": "y"},
              {"op": "key_pose", "frame": 120, "targets": {"rfingers": [x, y, z]},
               "start": "lowerback", "locked": {"rhumerus": ["rx"]},
               "window": [30, 30], "falloff": "smooth"}]}
 
+``fps`` null (or absent) is the motion's own rate (:attr:`MotionEdit.rate`). The defaults of a missing
+field are :class:`CleanFeet`'s and :class:`KeyPose`'s (:mod:`~ik_viewer.edit.ops`).
 ``frame`` is the frame number as written in the AMC; targets are world
 positions in the file's units; blend is seconds, height metres, speed m/s.
 """
@@ -26,105 +28,46 @@ from __future__ import annotations
 
 import json
 import math
-import reprlib
-from collections.abc import Iterable, Mapping
+from collections.abc import Iterable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
-from numpy.typing import ArrayLike
 
-from ik_viewer.errors import IKViewerError, ParseError
-from ik_viewer.formats._text import PathLike, write_text_atomic
+from ik_viewer.errors import IKViewerError, ParseError, shown_path
+from ik_viewer.files import PathLike, write_text_atomic
 from ik_viewer.model.skeleton import Motion, Skeleton
 
 from .contacts import UP_AXES, check_fps, check_motion, detect_contacts
-from .falloff import check_falloff
 from .feet import CleanupReport, clean_foot_skate
-from .keys import KeyResult, check_window, solve_key
+from .keys import KeyResult, solve_key
+from .ops import CleanFeet, KeyPose, Op, _show
 
 FORMAT = "ik-viewer-edits"
 VERSION = 1
 _CACHE_SIZE = 32
 
-Vec3 = tuple[float, float, float]
 
-
-@dataclass(frozen=True)
-class CleanFeet:
-    """A foot-skate cleanup (:func:`~ik_viewer.edit.clean_foot_skate`), its contacts
-    detected (:func:`~ik_viewer.edit.detect_contacts`) on the motion it is applied to."""
-
-    blend: float = 0.1
-    root: bool = True
-    points: tuple[str, ...] | None = None
-    height: float = 0.05
-    speed: float = 0.5
-    min_frames: int | None = None
-    up: str = "y"
-
-    def run(self, skel: Skeleton, motion: Motion, fps: float) -> tuple[Motion, CleanupReport]:
-        contacts = detect_contacts(skel, motion, self.points, self.height, self.speed, fps, self.min_frames, self.up)
-        return clean_foot_skate(skel, motion, contacts, self.blend, self.root)
-
-
-@dataclass(frozen=True)
-class KeyPose:
-    """A keyed pose edit (:func:`~ik_viewer.edit.key_pose`) at the frame numbered ``frame``.
-
-    Build one with :meth:`make` from the mappings that :func:`~ik_viewer.solve_ik` takes.
-    """
-
-    frame: int
-    targets: tuple[tuple[str, Vec3], ...]
-    start: str | None = None
-    locked: tuple[tuple[str, tuple[str, ...]], ...] = ()
-    window: tuple[int, int] = (30, 30)
-    falloff: str = "smooth"
-
-    @classmethod
-    def make(
-        cls,
-        frame: int,
-        targets: Mapping[str, ArrayLike],
-        *,
-        start: str | None = None,
-        locked: Mapping[str, Iterable[str]] | None = None,
-        window: tuple[int, int] = (30, 30),
-        falloff: str = "smooth",
-    ) -> KeyPose:
-        """A key from ``{bone: (x, y, z)}`` targets and ``{bone: dofs}`` locks (checked when applied)."""
-        tgt = tuple((str(b), _vec3(t, b)) for b, t in targets.items())
-        locks = tuple((str(b), tuple(sorted(d))) for b, d in (locked or {}).items())
-        return cls(int(frame), tgt, start, locks, check_window(window), check_falloff(falloff))
-
-    def run(self, skel: Skeleton, motion: Motion, fps: float) -> tuple[Motion, KeyResult]:
-        result = solve_key(
-            skel,
-            motion,
-            motion.index_of_frame(self.frame),
-            dict(self.targets),
-            start=self.start,
-            locked={b: set(d) for b, d in self.locked} or None,
-            window=self.window,
-            falloff=self.falloff,
-        )
-        return result.motion, result
-
-
-Op = CleanFeet | KeyPose
 Report = CleanupReport | KeyResult
 
 
-def _vec3(value: Any, bone: str) -> Vec3:
-    try:
-        x, y, z = (float(c) for c in value)
-    except (TypeError, ValueError, OverflowError):
-        raise IKViewerError(f"target of {bone!r} must be three numbers, got {_show(value)}") from None
-    if not all(math.isfinite(c) for c in (x, y, z)):
-        raise IKViewerError(f"target of {bone!r} must be finite, got {[x, y, z]}")
-    return x, y, z
+def run_op(op: Op, skel: Skeleton, motion: Motion, fps: float) -> tuple[Motion, Report]:
+    """One operation applied to ``motion`` at ``fps`` frames per second: the edited motion and its report."""
+    if isinstance(op, CleanFeet):
+        contacts = detect_contacts(skel, motion, op.points, op.height, op.speed, fps, op.min_frames, op.up)
+        return clean_foot_skate(skel, motion, contacts, op.blend, op.root)
+    result = solve_key(
+        skel,
+        motion,
+        motion.index_of_frame(op.frame),
+        dict(op.targets),
+        start=op.start,
+        locked={b: set(d) for b, d in op.locked} or None,
+        window=op.window,
+        falloff=op.falloff,
+    )
+    return result.motion, result
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,19 +87,27 @@ class MotionEdit:
         skeleton: The skeleton.
         original: The motion as loaded; never changed.
         ops: The operations (:class:`CleanFeet`, :class:`KeyPose`).
-        fps: Frames per second (an AMC has no rate): the cleanups' speeds and blends.
+        fps: Frames per second of the cleanups' speeds and blends; None (the default): the motion's own
+            (:attr:`~ik_viewer.model.skeleton.Motion.fps`: a BVH's ``Frame Time``, else the default).
+            :attr:`rate` is the one used.
     """
 
     skeleton: Skeleton
     original: Motion
     ops: tuple[Op, ...] = ()
-    fps: float = 120.0
+    fps: float | None = None
     _cache: dict[tuple[Op, ...], tuple[Motion, Report]] = field(default_factory=dict, repr=False)
 
     def __post_init__(self) -> None:
         check_motion(self.original)
-        object.__setattr__(self, "fps", check_fps(self.fps))
+        if self.fps is not None:
+            object.__setattr__(self, "fps", check_fps(self.fps))
         object.__setattr__(self, "ops", tuple(self.ops))
+
+    @property
+    def rate(self) -> float:
+        """The frames per second the operations run at: ``fps``, else the original motion's own."""
+        return self.original.fps if self.fps is None else self.fps
 
     def _with(self, ops: Iterable[Op]) -> MotionEdit:
         return MotionEdit(self.skeleton, self.original, tuple(ops), self.fps, self._cache)
@@ -189,7 +140,7 @@ class MotionEdit:
             key = self.ops[:n]
             hit = self._cache.get(key)
             if hit is None:
-                hit = self.ops[n - 1].run(self.skeleton, motion, self.fps)
+                hit = run_op(self.ops[n - 1], self.skeleton, motion, self.rate)
                 if len(self._cache) >= _CACHE_SIZE:
                     del self._cache[next(iter(self._cache))]
                 self._cache[key] = hit
@@ -209,7 +160,7 @@ class MotionEdit:
             "format": FORMAT,
             "version": VERSION,
             "motion": motion_name,
-            "fps": self.fps,
+            "fps": self.fps,  # null: the motion's own
             "ops": [_op_json(op) for op in self.ops],
         }
 
@@ -235,7 +186,7 @@ class MotionEdit:
         try:
             text = Path(path).read_text(encoding="utf-8-sig")  # a byte order mark is allowed, as everywhere
         except OSError as e:
-            raise IKViewerError(f"cannot read {p}: {e.strerror or e}") from None
+            raise IKViewerError(f"cannot read {shown_path(p)}: {e.strerror or e}") from None
         except UnicodeDecodeError:
             raise ParseError(p, 1, "not UTF-8 text; expected an edits JSON file") from None
         try:
@@ -266,7 +217,7 @@ class MotionEdit:
         if not isinstance(ops, list):
             raise ParseError(path, 1, '"ops" must be a list')
         try:
-            fps = check_fps(_number(obj, "fps", 120.0))
+            fps = None if obj.get("fps") is None else check_fps(_number(obj, "fps"))
         except IKViewerError as e:
             raise ParseError(path, 1, str(e)) from None
         parsed: list[Op] = []
@@ -300,13 +251,6 @@ def _op_json(op: Op) -> dict[str, Any]:
 
 
 _MISSING: Any = object()
-_REPR = reprlib.Repr()
-_REPR.maxlevel, _REPR.maxstring, _REPR.maxother, _REPR.maxlong = 3, 40, 40, 40
-
-
-def _show(value: Any) -> str:
-    """A short repr of a JSON value for a message (deep or long values cut)."""
-    return _REPR.repr(value)
 
 
 def _value(o: dict[str, Any], key: str, default: Any) -> Any:
@@ -375,7 +319,7 @@ def _clean_feet_from_json(o: dict[str, Any], skeleton: Skeleton) -> CleanFeet:
         if not isinstance(points, list) or not all(isinstance(p, str) for p in points):
             raise IKViewerError(f'"points" must be a list of bone names or null, got {_show(points)}')
         points = tuple(_bone(skeleton, "points", p) for p in points)
-    root = o.get("root", True)
+    root = o.get("root", CleanFeet.root)
     if not isinstance(root, bool):
         raise IKViewerError(f'"root" must be true or false, got {_show(root)}')
     min_frames = o.get("min_frames")
@@ -383,13 +327,14 @@ def _clean_feet_from_json(o: dict[str, Any], skeleton: Skeleton) -> CleanFeet:
         min_frames = _whole(o, "min_frames", min_frames)
         if min_frames < 1:
             raise IKViewerError(f'"min_frames" must be >= 1 or null, got {min_frames}')
-    blend, height, speed = _number(o, "blend", 0.1), _number(o, "height", 0.05), _number(o, "speed", 0.5)
+    d = CleanFeet
+    blend, height, speed = _number(o, "blend", d.blend), _number(o, "height", d.height), _number(o, "speed", d.speed)
     if blend < 0:
         raise IKViewerError(f'"blend" must be >= 0 seconds, got {blend}')
     for key, v in (("height", height), ("speed", speed)):
         if v <= 0:
             raise IKViewerError(f'"{key}" must be > 0, got {v}')
-    up = _text(o, "up", "y")
+    up = _text(o, "up", CleanFeet.up)
     if up not in UP_AXES:
         raise IKViewerError(f'"up" must be one of {", ".join(UP_AXES)}, got {_show(up)}')
     return CleanFeet(blend, root, points, height, speed, min_frames, up)
@@ -419,7 +364,7 @@ def _key_pose_from_json(o: dict[str, Any], skeleton: Skeleton, motion: Motion) -
             raise IKViewerError(f"the locked DOFs of {_show(bone)} must be a list of names, got {_show(dofs)}")
         for d in dofs:
             skeleton.dof_index(_bone(skeleton, "locked", bone), d)
-    window = o.get("window", [30, 30])
+    window = o.get("window", list(KeyPose.window))
     if not isinstance(window, list) or len(window) != 2:
         raise IKViewerError(f'"window" must be two frame counts [before, after], got {_show(window)}')
     return KeyPose.make(
@@ -428,5 +373,5 @@ def _key_pose_from_json(o: dict[str, Any], skeleton: Skeleton, motion: Motion) -
         start=start,
         locked=locked,
         window=(_whole(o, "window", window[0]), _whole(o, "window", window[1])),
-        falloff=_text(o, "falloff", "smooth"),
+        falloff=_text(o, "falloff", KeyPose.falloff),
     )

@@ -1,4 +1,4 @@
-"""Line reading shared by the ASF and AMC readers.
+"""Line reading and number parsing shared by the ASF, AMC and BVH readers (private to ``formats``).
 
 Files are read line by line with a bounded line length, so a huge file that
 is not ASF/AMC fails on its first lines without being read into memory.
@@ -9,43 +9,16 @@ from __future__ import annotations
 import io
 import itertools
 import math
-import os
+import re
 from collections.abc import Iterator
 from typing import BinaryIO
 
 from ik_viewer.errors import ParseError
 
-from ._files import PathLike, not_regular, write_text_atomic
-
-__all__ = ["PathLike", "write_text_atomic"]  # re-exported: every writer's one helper is _files'
-
 MAX_LINE_CHARS = 1 << 16
 # Lines of comments and blanks allowed before the first keyword (ASF) or frame (AMC):
 # past that a file is not ASF/AMC, and it fails without being read to the end.
 MAX_PREAMBLE_LINES = 10_000
-
-
-def open_text_source(path: PathLike) -> BinaryIO:
-    """Open a regular file for reading, turning OS errors into a ParseError at line 0.
-
-    Anything else (a FIFO, a device, a folder) is refused before it is read: it
-    could block forever or never end. The file is opened without blocking and
-    checked with ``fstat``, so a FIFO never waits for a writer.
-    """
-    try:
-        fd = os.open(path, os.O_RDONLY | getattr(os, "O_NONBLOCK", 0) | getattr(os, "O_BINARY", 0))
-    except OSError as e:
-        raise ParseError(str(path), 0, f"cannot open file: {e.strerror or e}") from None
-    try:
-        why = not_regular(os.fstat(fd))
-        if why is not None:
-            raise ParseError(str(path), 0, f"cannot read {why}")
-        if hasattr(os, "set_blocking"):
-            os.set_blocking(fd, True)
-        return os.fdopen(fd, "rb")
-    except BaseException:
-        os.close(fd)
-        raise
 
 
 def iter_lines(f: BinaryIO, path: str) -> Iterator[tuple[int, str]]:
@@ -73,15 +46,39 @@ def iter_lines(f: BinaryIO, path: str) -> Iterator[tuple[int, str]]:
             text.detach()  # the caller owns and closes ``f``; the wrapper must not (nor warn that it did not)
 
 
-def parse_float(token: str, path: str, line: int, what: str, allow_inf: bool = False) -> float:
-    """``float(token)`` or a ParseError saying what number was expected.
+ASCII_WHITE = " \t\n\v\f\r\x1c\x1d\x1e\x1f"
+WHITE = re.compile(r"[ \t\n\v\f\r\x1c-\x1f]+")  # ASCII white space: where str.split() splits ASCII text
 
-    NaN is never accepted; infinities only with ``allow_inf`` (joint limits).
+
+def split_tokens(text: str) -> list[str]:
+    """``text`` split at ASCII white space only (:data:`WHITE`), so that a no-break space (or
+    another Unicode space) stays inside its token, as in a BVH, and a number glued to one is refused."""
+    if text.isascii():
+        return text.split()  # the same split, at C speed
+    return [t for t in WHITE.split(text) if t]
+
+
+def strip_ascii(text: str) -> str:
+    """``text`` without the ASCII white space at its ends (a no-break space is kept)."""
+    return text.strip(ASCII_WHITE)
+
+
+def parse_float(token: str, path: str, line: int, what: str, allow_inf: bool = False) -> float:
+    """The value of a decimal ``token`` or a ParseError saying what number was expected.
+
+    A number is ASCII ``[+-]digits[.digits][(e|E)[+-]digits]``, as the BVH frame reader
+    takes them (``bvh._numbers``). ``float()`` takes more, which no writer of our formats
+    means as a number: ``1_000``, other scripts' digits (Arabic-Indic, full-width), and
+    ``nan``. NaN is never accepted; infinities (``inf``, ``-inf``, any case) only with
+    ``allow_inf`` (joint limits).
     """
     try:
         value = float(token)
     except ValueError:
         raise ParseError(path, line, f"expected a number for {what}, got {token!r}") from None
-    if math.isnan(value) or (math.isinf(value) and not allow_inf):
+    # On ASCII text without '_', float() reads the decimals above, and inf, infinity and nan.
+    if not token.isascii() or "_" in token:
+        raise ParseError(path, line, f"expected a number in ASCII decimal digits for {what}, got {token!r}")
+    if not math.isfinite(value) and not (allow_inf and math.isinf(value)):
         raise ParseError(path, line, f"expected a finite number for {what}, got {token!r}")
     return value

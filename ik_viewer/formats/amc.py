@@ -19,10 +19,17 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.errors import ParseError
-from ik_viewer.model.skeleton import Motion, Pose, Skeleton
+from ik_viewer.files import PathLike, open_text_source, write_chunks_atomic
+from ik_viewer.model.skeleton import MAX_MAGNITUDE, Motion, Pose, Skeleton, beyond_magnitude, frame_time_of
 
-from ._files import write_chunks_atomic
-from ._text import MAX_LINE_CHARS, MAX_PREAMBLE_LINES, PathLike, iter_lines, open_text_source, parse_float
+from ._text import (
+    MAX_LINE_CHARS,
+    MAX_PREAMBLE_LINES,
+    iter_lines,
+    parse_float,
+    split_tokens,
+    strip_ascii,
+)
 
 HEAD_BYTES = 1 << 16  # read line by line, as a check, before the rest is read
 BLOCK_BYTES = 1 << 20  # the fast path reads and checks the file in blocks of this size
@@ -51,12 +58,14 @@ def _to_internal(values: NDArray[np.float64], skeleton: Skeleton, scale: float) 
     return values
 
 
-def load_amc(path: PathLike, skeleton: Skeleton) -> Motion:
+def load_amc(path: PathLike, skeleton: Skeleton, fps: float | None = None) -> Motion:
     """Read an AMC motion for a skeleton.
 
     Args:
         path: The ``.amc`` file (a UTF-8 byte order mark is allowed).
         skeleton: The skeleton it animates.
+        fps: Its frame rate (an AMC states none): the motion's ``frame_time`` is ``1/fps``; None: no
+            ``frame_time``, and :attr:`Motion.fps <ik_viewer.model.skeleton.Motion.fps>` is the default.
 
     Returns:
         A :class:`Motion`; rotations converted to radians (``:DEGREES``, or the
@@ -64,7 +73,14 @@ def load_amc(path: PathLike, skeleton: Skeleton) -> Motion:
 
     Raises:
         ParseError: On any malformed input, naming the file and the line.
+        SettingsError: A bad ``fps``.
     """
+    frame_time = None if fps is None else frame_time_of(fps)
+    motion = _load_amc(path, skeleton)
+    return motion if frame_time is None else Motion(motion.values, motion.frame_numbers, frame_time)
+
+
+def _load_amc(path: PathLike, skeleton: Skeleton) -> Motion:
     p = str(path)
     with open_text_source(path) as f:
         head = f.read(HEAD_BYTES)
@@ -114,7 +130,9 @@ def _blocks(f: BinaryIO, head: bytes) -> Iterator[tuple[int, list[str]]]:
 
 def _clean_lines(data: bytes) -> list[str]:
     text = data.decode("utf-8", errors="replace")
-    return [s for s in map(str.strip, text.replace("\r", "\n").split("\n")) if s and s[0] != "#"]
+    # Only ASCII white space is stripped: a no-break space glued to a number stays, and the line reader refuses it.
+    strip = str.strip if data.isascii() else strip_ascii
+    return [s for s in map(strip, text.replace("\r", "\n").split("\n")) if s and s[0] != "#"]
 
 
 def _pull(blocks: Iterator[tuple[int, list[str]]], lines: list[str], done: int) -> tuple[bool, int]:
@@ -234,7 +252,7 @@ def _parse_frames(
         if flat.size != n_frames * (n_values + 1):
             raise _NotFast
         rows = flat.reshape(n_frames, n_values + 1)
-        if not (np.isnan(rows[:, 0]).all() and np.isfinite(rows[:, 1:]).all()):
+        if not (np.isnan(rows[:, 0]).all() and (np.abs(rows[:, 1:]) <= MAX_MAGNITUDE).all()):  # else: said by line
             raise _NotFast
         values[:, b.dof_slice] = rows[:, 1:]
     return values, np.array([int(s) for s in body[::k]], dtype=np.int64)
@@ -255,7 +273,7 @@ def _read_lines(f: BinaryIO, path: str, skeleton: Skeleton, partial: bool = Fals
     last = 0
     for line, text in iter_lines(f, path):
         last = line
-        toks = text.split("#", 1)[0].split()
+        toks = split_tokens(text.split("#", 1)[0])
         if not toks:
             if row is None and line > MAX_PREAMBLE_LINES:
                 raise ParseError(path, line, f"no frame in the first {MAX_PREAMBLE_LINES} lines; not an AMC file")
@@ -297,7 +315,7 @@ def _read_lines(f: BinaryIO, path: str, skeleton: Skeleton, partial: bool = Fals
                 f"bone {b.name!r} has {len(b.dofs)} dofs ({' '.join(b.dofs) or 'none'}) "
                 f"but the line gives {len(vals)} values",
             )
-        row[b.dof_slice] = [parse_float(v, path, line, f"{b.name} {d}") for v, d in zip(vals, b.dofs)]
+        row[b.dof_slice] = [_bounded(v, path, line, f"{b.name} {d}") for v, d in zip(vals, b.dofs)]
     if partial:
         return None
     if not rows:
@@ -312,6 +330,14 @@ def _read_lines(f: BinaryIO, path: str, skeleton: Skeleton, partial: bool = Fals
             raise ParseError(path, line, f"frame {n} has no line for bone(s) {names} (given in the first frame)")
     values = _to_internal(np.array(rows), skeleton, _angle_scale(header, skeleton))
     return Motion(values, np.array(numbers, dtype=np.int64))
+
+
+def _bounded(token: str, path: str, line: int, what: str) -> float:
+    """The finite number ``token`` within ±:data:`MAX_MAGNITUDE`, or a ParseError naming it."""
+    value = parse_float(token, path, line, what)
+    if abs(value) > MAX_MAGNITUDE:
+        raise ParseError(path, line, beyond_magnitude(what, token))
+    return value
 
 
 def format_amc(skeleton: Skeleton, motion: Motion | Pose, first_frame: int = 1) -> str:
@@ -350,7 +376,7 @@ def write_amc(path: PathLike, skeleton: Skeleton, motion: Motion | Pose, first_f
     """Write a motion or a single pose as an AMC file (see :func:`format_amc`), a chunk of frames at a time.
 
     The file is written to a hidden temporary file beside it and then renamed,
-    so a failed write never leaves half a file (see :mod:`ik_viewer.formats._files`).
+    so a failed write never leaves half a file (see :mod:`ik_viewer.files`).
 
     Raises:
         IKViewerError: When the file cannot be written.

@@ -1,6 +1,6 @@
 """Reader for Acclaim skeleton (ASF) files, as real files write them.
 
-See "File-format notes" in the README for the quirks handled: any case, tabs, CRLF,
+See "ASF/AMC" in ``docs/formats.md`` for the quirks handled: any case, tabs, CRLF,
 comments, parentheses and commas as white space, optional ``id``/``dof``/
 ``limits``, limits split over continuation lines, ``inf`` limits, non-unit
 directions, hierarchy lines in any order and several per parent.
@@ -15,10 +15,11 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.errors import ParseError
+from ik_viewer.files import PathLike, open_text_source
 from ik_viewer.model.rotations import AXIS_INDEX, euler_matrix
-from ik_viewer.model.skeleton import DOF_TOKENS, ROTATION_DOFS, Bone, Skeleton
+from ik_viewer.model.skeleton import DOF_TOKENS, MAX_MAGNITUDE, ROTATION_DOFS, Bone, Skeleton, beyond_magnitude
 
-from ._text import MAX_PREAMBLE_LINES, PathLike, iter_lines, open_text_source, parse_float
+from ._text import MAX_PREAMBLE_LINES, iter_lines, parse_float, split_tokens
 
 SECTIONS = (
     ":version",
@@ -35,7 +36,7 @@ _SEPARATORS = str.maketrans({"(": " ", ")": " ", ",": " "})
 
 
 def _tokens(text: str) -> list[str]:
-    return text.split("#", 1)[0].translate(_SEPARATORS).split()
+    return split_tokens(text.split("#", 1)[0].translate(_SEPARATORS))
 
 
 def _axis_order(token: str, path: str, line: int) -> str:
@@ -91,10 +92,16 @@ class _Reader:
     section: str = ""
 
     # --- per-section line handlers -------------------------------------
-    def floats(self, toks: list[str], n: int, line: int, what: str, allow_inf: bool = False) -> tuple[float, ...]:
+    def floats(
+        self, toks: list[str], n: int, line: int, what: str, allow_inf: bool = False, bounded: bool = True
+    ) -> tuple[float, ...]:
         if len(toks) < n:
             raise ParseError(self.path, line, f"expected {n} numbers for {what}, got {len(toks)}")
-        return tuple(parse_float(t, self.path, line, what, allow_inf) for t in toks[:n])
+        values = tuple(parse_float(t, self.path, line, what, allow_inf) for t in toks[:n])
+        for v, t in zip(values, toks):
+            if bounded and MAX_MAGNITUDE < abs(v) < math.inf:  # (joint limits may be infinite: they only compare)
+                raise ParseError(self.path, line, beyond_magnitude(what, t))
+        return values
 
     def units(self, toks: list[str], line: int) -> None:
         key = toks[0].lower()
@@ -109,10 +116,8 @@ class _Reader:
             else:
                 raise ParseError(self.path, line, f"expected 'angle deg' or 'angle rad', got {toks[1]!r}")
         elif key == "length":
-            try:
-                self.length_unit = float(toks[1])
-            except ValueError:
-                self.length_unit = None  # e.g. 'length m': kept raw, scale guessed by the viewer
+            # 'length m' (no number): kept raw, the scale guessed by the viewer
+            self.length_unit = parse_float(toks[1], self.path, line, "length unit") if _is_number(toks[1]) else None
 
     def root(self, toks: list[str], line: int) -> None:
         key, rest = toks[0].lower(), toks[1:]
@@ -161,7 +166,7 @@ class _Reader:
                 raise ParseError(self.path, line, "expected a bone name after 'name'")
             bone.name, bone.name_line = rest[0], line
         elif key == "direction":
-            bone.direction = self.floats(rest, 3, line, "direction")  # type: ignore[assignment]
+            bone.direction = self.floats(rest, 3, line, "direction", bounded=False)  # type: ignore[assignment]
             bone.direction_line = line
         elif key == "length":
             bone.length = self.floats(rest, 1, line, "length")[0]
@@ -344,6 +349,7 @@ def _unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
 
 
 def _is_number(token: str) -> bool:
+    """Whether ``float`` reads ``token`` (meant as a number: :func:`parse_float` then checks it)."""
     try:
         float(token)
     except ValueError:

@@ -1,47 +1,35 @@
-"""What the command line and the viewer start from: the files, the start pose and the DOF locks.
+"""What the command line and the viewer read and write: the input files and the outputs.
 
 Core (numpy and the standard library only). Each rule is written here once and
-used by ``fk``, ``solve``, ``view`` and ``render`` alike:
+used by ``fk``, ``solve``, ``view`` and ``render`` alike (the start pose and the
+DOF locks are :mod:`ik_viewer.formats.start`'s):
 
 * :func:`load_inputs`: the given ASF (and AMC) or BVH file, or the bundled
   humanoid; :func:`write_motion`: a pose or a motion as AMC, BVH or glTF
   (``.glb``, ``.gltf``), chosen by the extension; :func:`write_acclaim`: an ASF and its AMC, both or neither;
-  :func:`check_outputs`: no output overwrites an input or another output.
-* :func:`start_pose`: a frame numbered as written in the AMC, its first frame,
-  or the rest pose.
-* :func:`parse_lock` and :func:`resolve_locks`: ``BONE:rx,ry`` text to a
-  checked ``{bone: frozenset(dofs)}`` that :func:`~ik_viewer.solve_ik` takes as
-  it is.
-
-Lock conventions: a :data:`LockSpec` is what a user writes, ``(bone, dofs)``
-with an empty ``dofs`` meaning every DOF of the bone (``solve_ik``'s own
-convention for ``locked``). :func:`resolve_locks` turns specs into
-:data:`Locks`: canonical bone names, every locked DOF listed explicitly, no
-empty sets, so one DOF of a whole-locked bone can be freed again.
+  :func:`check_outputs`: no output overwrites an input or another output, nor a ``.bin``
+  that is not the replaced ``.gltf``'s own (:func:`check_sidecars`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+import json
+import os
+from collections.abc import Iterable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
+from urllib.parse import unquote
 
-from ik_viewer.errors import ChainError, IKViewerError
+from ik_viewer.errors import IKViewerError, shown_path
+from ik_viewer.files import PathLike, atomic_files, not_regular, same_file
 from ik_viewer.model.skeleton import Motion, Pose, Skeleton
 from ik_viewer.resources import default_motion_path, default_skeleton_path
 
-from ._files import atomic_files, same_file
-from ._text import PathLike
 from .amc import iter_amc, load_amc, write_amc
 from .asf import load_asf
-from .bvh import format_asf, load_bvh, write_bvh
-from .gltf import GLTF_SUFFIXES, output_paths, write_gltf
-
-LockSpec = tuple[str, tuple[str, ...]]
-"""One lock as a user gives it: ``(bone, (dof, ...))``; no DOFs locks every DOF of the bone."""
-
-Locks = dict[str, frozenset[str]]
-"""Resolved locks: ``{bone name as written: locked DOF tokens}``, never an empty set."""
+from .asf_write import format_asf
+from .bvh import load_bvh, write_bvh
+from .gltf import GLTF_SUFFIXES, READ_SUFFIXES, GltfInfo, bin_path, load_gltf, output_paths, write_gltf
 
 
 @dataclass(frozen=True)
@@ -59,6 +47,8 @@ class Inputs:
             edit commands refuse it (:meth:`require_motion`).
         frame_time: Such a file's ``Frame Time`` (seconds, as written), kept for a re-write;
             else ``None`` (a motion has its own).
+        gltf: For a glTF or VRM file, what :func:`~ik_viewer.formats.gltf.load_gltf` read
+            besides (the animation used, its rate, the skins, a VRM humanoid map); else None.
     """
 
     skeleton: Skeleton
@@ -67,6 +57,7 @@ class Inputs:
     motion_path: str | None
     warning: str | None = None
     frame_time: float | None = None
+    gltf: GltfInfo | None = None
 
     def require_motion(self) -> Motion:
         """The motion, for the commands that edit one.
@@ -76,9 +67,17 @@ class Inputs:
         """
         if self.motion is not None:
             return self.motion
+        if self.gltf is not None:
+            raise IKViewerError(f"{self.skeleton_path}: has no animation, and a motion is needed")
         if self.motion_path is not None:
-            raise IKViewerError(f"{self.motion_path}: the motion has no frames (Frames: 0)")
+            raise IKViewerError(f"{shown_path(self.motion_path)}: the motion has no frames (Frames: 0)")
         raise IKViewerError("a motion (AMC) file is needed")
+
+    @property
+    def files(self) -> tuple[str, ...]:
+        """Every file read: the skeleton's, the motion's, and the buffers and images a ``.gltf`` names."""
+        named = [self.skeleton_path, self.motion_path, *(self.gltf.files if self.gltf is not None else ())]
+        return tuple(dict.fromkeys(p for p in named if p is not None))
 
     @property
     def is_bvh(self) -> bool:
@@ -91,22 +90,24 @@ def is_bvh_path(path: PathLike) -> bool:
     return Path(path).suffix.lower() == ".bvh"
 
 
-@dataclass(frozen=True)
-class StartPose:
-    """The pose to start from.
-
-    Attributes:
-        pose: The pose.
-        index: Its 0-based index in the motion, or ``None`` for the rest pose.
-        frame: Its frame number as written in the AMC, or ``None`` for the rest pose.
-    """
-
-    pose: Pose
-    index: int | None
-    frame: int | None
+def is_gltf_path(path: PathLike) -> bool:
+    """True for a ``.glb``, ``.gltf`` or ``.vrm`` file name (any case): a character, and its animations."""
+    return Path(path).suffix.lower() in READ_SUFFIXES
 
 
-def load_inputs(skeleton_path: str | None, motion_path: str | None, *, default_motion: bool = False) -> Inputs:
+def holds_skeleton(path: PathLike) -> bool:
+    """True for a file that holds its skeleton and its motion together (BVH, glTF, VRM)."""
+    return is_bvh_path(path) or is_gltf_path(path)
+
+
+def load_inputs(
+    skeleton_path: str | None,
+    motion_path: str | None,
+    *,
+    default_motion: bool = False,
+    animation: str | int | None = None,
+    fps: float | None = None,
+) -> Inputs:
     """Load the given files, or the bundled skeleton when no skeleton is given.
 
     Args:
@@ -115,6 +116,8 @@ def load_inputs(skeleton_path: str | None, motion_path: str | None, *, default_m
         motion_path: An AMC file for that ASF skeleton, or ``None``.
         default_motion: With no skeleton and no motion given, also load the
             bundled walk (what the viewer opens on).
+        animation: A glTF file's animation, by name or index (None: the first).
+        fps: The rate a glTF animation is sampled at when its keys lie on no one grid.
 
     Returns:
         The :class:`Inputs`. A BVH file with ``Frames: 0`` gives ``motion=None``,
@@ -124,16 +127,29 @@ def load_inputs(skeleton_path: str | None, motion_path: str | None, *, default_m
         ParseError: A malformed file (``FILE:LINE: message``).
         IKViewerError: A file that cannot be read, or a motion file beside a BVH file.
     """
+    if skeleton_path is not None and is_gltf_path(skeleton_path):
+        if motion_path is not None:
+            raise IKViewerError(f"{motion_path}: a glTF file holds its own animations; give {skeleton_path} alone")
+        skel, motion, info = load_gltf(skeleton_path, animation, fps)
+        warning = None if motion is not None else f"{skeleton_path}: has no animation; using the rest pose"
+        return Inputs(skel, motion, skeleton_path, skeleton_path, warning, gltf=info)
+    if animation is not None:
+        raise IKViewerError("--animation applies to a glTF file (.glb, .gltf, .vrm)")
     if skeleton_path is not None and is_bvh_path(skeleton_path):
         if motion_path is not None:
-            raise IKViewerError(f"{motion_path}: a BVH file holds its own motion; give {skeleton_path} alone")
+            raise IKViewerError(
+                f"{shown_path(motion_path)}: a BVH file holds its own motion; give {shown_path(skeleton_path)} alone"
+            )
         bvh_skel, bvh_motion = load_bvh(skeleton_path)
         if len(bvh_motion) == 0:  # a skeleton without motion: FK and IK start from the rest pose
-            warning = f"{skeleton_path}: the motion has no frames (Frames: 0); using the rest pose"
+            warning = f"{shown_path(skeleton_path)}: the motion has no frames (Frames: 0); using the rest pose"
             return Inputs(bvh_skel, None, skeleton_path, skeleton_path, warning, bvh_motion.frame_time)
         return Inputs(bvh_skel, bvh_motion, skeleton_path, skeleton_path)
-    if motion_path is not None and is_bvh_path(motion_path):
-        raise IKViewerError(f"{motion_path}: a BVH file holds its own skeleton; give it alone, without an ASF")
+    if motion_path is not None and holds_skeleton(motion_path):
+        kind = "a BVH" if is_bvh_path(motion_path) else "a glTF"
+        raise IKViewerError(
+            f"{shown_path(motion_path)}: {kind} file holds its own skeleton; give it alone, without an ASF"
+        )
     if skeleton_path is None:
         skeleton_path = str(default_skeleton_path())
         if default_motion and motion_path is None:
@@ -176,7 +192,7 @@ def write_motion(
     kind = motion_format(path, skel)
     if kind in ("glb", "gltf"):
         if order is not None or names is not None:
-            raise IKViewerError(f"{path}: a rotation order and joint names apply to BVH output only")
+            raise IKViewerError(f"{shown_path(path)}: a rotation order and joint names apply to BVH output only")
         write_gltf(path, skel, motion, mesh=mesh, fps=fps)
     elif kind == "bvh":
         if order is None and not is_bvh_path(skel.path):
@@ -200,7 +216,7 @@ def write_acclaim(asf_path: PathLike, amc_path: PathLike, skel: Skeleton, motion
             file that cannot be written (then neither file is changed).
     """
     if isinstance(motion, Motion) and len(motion) == 0:
-        raise IKViewerError(f"{amc_path}: the motion has no frames, and an AMC file needs at least one")
+        raise IKViewerError(f"{shown_path(amc_path)}: the motion has no frames, and an AMC file needs at least one")
     asf_text = format_asf(skel).encode("utf-8")
     with atomic_files(asf_path, amc_path) as (asf, amc):
         asf.write(asf_text)
@@ -208,10 +224,18 @@ def write_acclaim(asf_path: PathLike, amc_path: PathLike, skel: Skeleton, motion
             amc.write(chunk.encode("utf-8"))
 
 
-def check_outputs(outputs: Iterable[PathLike | None], inputs: Iterable[PathLike | None]) -> None:
+def check_outputs(
+    outputs: Iterable[PathLike | None],
+    inputs: Iterable[PathLike | None],
+    *,
+    replace_bin: bool = False,
+    force_flag: str | None = None,
+) -> None:
     """Refuse, before anything is written, an output that is one of the inputs, or two outputs that are one file.
 
-    A ``.gltf`` output counts with the ``.bin`` written beside it. Files are compared
+    A ``.gltf`` output counts with the ``.bin`` written beside it, which must not be a file the
+    user did not name (:func:`check_sidecars`, unless ``replace_bin``; ``force_flag``: the option
+    that says so, named in the error). Files are compared
     with :func:`os.path.samefile` (hard links and symbolic links too), and by their
     resolved paths when the output does not exist yet.
     ``None`` entries (an option not given) are left out.
@@ -220,14 +244,62 @@ def check_outputs(outputs: Iterable[PathLike | None], inputs: Iterable[PathLike 
         IKViewerError: Naming both paths.
     """
     ins = [i for i in inputs if i is not None]
-    outs = [p for o in outputs if o is not None for p in output_paths(o)]  # a .gltf's .bin too
+    named = [o for o in outputs if o is not None]
+    outs = [p for o in named for p in output_paths(o)]  # a .gltf's .bin too
     for k, out in enumerate(outs):
         for i in ins:
             if same_file(out, i):
-                raise IKViewerError(f"{out}: is the input {i}; refusing to overwrite an input (choose another name)")
+                raise IKViewerError(
+                    f"{shown_path(out)}: is the input {shown_path(i)}; "
+                    "refusing to overwrite an input (choose another name)"
+                )
         for other in outs[:k]:
             if same_file(out, other):
-                raise IKViewerError(f"{out}: would be written twice (also as {other}); refusing to lose one of them")
+                raise IKViewerError(
+                    f"{shown_path(out)}: would be written twice (also as {shown_path(other)}); "
+                    "refusing to lose one of them"
+                )
+    if not replace_bin:
+        check_sidecars(named, force_flag)
+
+
+def check_sidecars(outputs: Sequence[PathLike], force_flag: str | None = None) -> None:
+    """Refuse ``.gltf`` outputs whose ``.bin`` is there and is not the buffer of the ``.gltf`` it replaces
+    (no ``.gltf`` there, or one whose ``buffers`` name another file): a file the user never named.
+
+    Raises:
+        IKViewerError: Naming the first such ``.bin`` (and how many more), and ``force_flag`` if given.
+    """
+    unclaimed = [
+        b
+        for o in outputs
+        if Path(o).suffix.lower() == ".gltf" and os.path.lexists(b := bin_path(o)) and not _buffer_of(o, b)
+    ]
+    if unclaimed:
+        more = f" (and {len(unclaimed) - 1} more)" if len(unclaimed) > 1 else ""
+        how = f"{force_flag} replaces it, or choose another name" if force_flag else "remove it or choose another name"
+        raise IKViewerError(
+            f"{shown_path(unclaimed[0])}: is there and is not the buffer of "
+            f"{shown_path(unclaimed[0].with_suffix('.gltf'))}{more}; "
+            f"refusing to replace a file that was not named ({how})"
+        )
+
+
+def _buffer_of(gltf: PathLike, sidecar: Path) -> bool:
+    """True when the ``.gltf`` file there names ``sidecar`` as one of its buffers (so it was written with it)."""
+    try:
+        st = os.stat(gltf)
+        if not_regular(st) is not None:
+            return False
+        with open(gltf, "rb") as f:
+            document = json.loads(f.read())
+    except (OSError, ValueError, RecursionError):
+        return False
+    buffers = document.get("buffers") if isinstance(document, dict) else None
+    if not isinstance(buffers, list):
+        return False
+    uris = {unquote(b["uri"]) for b in buffers if isinstance(b, dict) and isinstance(b.get("uri"), str)}
+    return sidecar.name in uris
 
 
 def motion_format(path: PathLike, skel: Skeleton) -> str:
@@ -238,67 +310,7 @@ def motion_format(path: PathLike, skel: Skeleton) -> str:
     """
     suffix = Path(path).suffix.lower()
     if suffix == ".amc" and is_bvh_path(skel.path):
-        raise IKViewerError(f"{path}: a BVH skeleton is saved as .bvh (`ik-viewer convert` writes ASF/AMC)")
+        raise IKViewerError(f"{shown_path(path)}: a BVH skeleton is saved as .bvh (`ik-viewer convert` writes ASF/AMC)")
     if suffix not in (".amc", ".bvh") + GLTF_SUFFIXES:
-        raise IKViewerError(f"{path}: expected a .amc, .bvh, .glb or .gltf file name")
+        raise IKViewerError(f"{shown_path(path)}: expected a .amc, .bvh, .glb or .gltf file name")
     return suffix[1:]
-
-
-def start_pose(skel: Skeleton, motion: Motion | None, frame: int | None) -> StartPose:
-    """The frame numbered ``frame`` (as written), else the motion's first frame, else the rest pose.
-
-    Raises:
-        IKViewerError: ``frame`` without a motion, or a frame number the motion does not have.
-    """
-    if motion is None:
-        if frame is not None:
-            raise IKViewerError("--frame needs a motion (AMC) file")
-        return StartPose(skel.rest_pose(), None, None)
-    index = 0 if frame is None else motion.index_of_frame(frame)
-    return StartPose(motion[index], index, int(motion.frame_numbers[index]))
-
-
-def parse_lock(text: str) -> LockSpec:
-    """``"BONE:rx,ry"`` -> ``("BONE", ("rx", "ry"))``; ``"BONE"`` alone locks every DOF.
-
-    Only the syntax: names are checked against a skeleton by :func:`resolve_locks`.
-
-    Raises:
-        IKViewerError: No bone name.
-    """
-    bone, _, dofs = text.partition(":")
-    if not bone.strip():
-        raise IKViewerError(f"expected BONE:rx,ry..., got {text!r}")
-    return bone.strip(), tuple(d.strip().lower() for d in dofs.split(",") if d.strip())
-
-
-def resolve_locks(skel: Skeleton, locks: Mapping[str, Iterable[str]] | Iterable[tuple[str, Iterable[str]]]) -> Locks:
-    """Check lock requests against a skeleton and list every locked DOF.
-
-    Args:
-        skel: The skeleton.
-        locks: ``{bone: dofs}`` or ``[(bone, dofs), ...]`` (a bone may repeat:
-            its DOFs add up); empty ``dofs`` locks every DOF of the bone. Bone
-            names and DOF tokens are case-insensitive.
-
-    Returns:
-        ``{bone name as written: frozenset of DOF tokens}``, bones in skeleton
-        order; a valid ``locked`` argument of :func:`~ik_viewer.solve_ik`.
-
-    Raises:
-        BoneNameError: An unknown bone or DOF (the message lists the valid ones).
-        ChainError: A whole bone locked that has no DOFs.
-    """
-    pairs = locks.items() if isinstance(locks, Mapping) else locks
-    chosen: dict[int, set[str]] = {}
-    for bone, dofs in pairs:
-        b = skel.bone(bone)
-        tokens = (dofs,) if isinstance(dofs, str) else tuple(dofs)
-        if not tokens and not b.dofs:
-            raise ChainError(f"cannot lock bone {b.name!r}: it has no DOFs")
-        if tokens:  # as the bone writes them; dof_index raises with the valid tokens
-            named = {b.dofs[skel.dof_index(b.name, t) - b.dof_start] for t in tokens}
-        else:
-            named = set(b.dofs)
-        chosen.setdefault(b.index, set()).update(named)
-    return {skel.bones[i].name: frozenset(d) for i, d in sorted(chosen.items())}

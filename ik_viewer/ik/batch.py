@@ -9,21 +9,24 @@ neighbours).
 
 from __future__ import annotations
 
+import inspect
 import math
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ParamSpec, TypeVar
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ik_viewer.errors import IKViewerError
+from ik_viewer.errors import ChainError, IKViewerError
 from ik_viewer.model.skeleton import Skeleton
 
 from .attempts import Policy, first_run, within_reach
 from .backends import LaneBackend, Limits, NumpyProblem
-from .chain import build_chain
-from .inputs import effector_weights, settings_with
+from .chain import Chain, build_chain
+from .front import from_keywords
+from .goals import Goal, PositionGoal
+from .inputs import effector_weights
 from .loop import ARRAY_OPS
 from .results import make_result
 from .settings import REASONS, IKResult, IKSettings
@@ -45,6 +48,7 @@ class LaneResults:
             order of ``targets``.
         history: Per iteration of the batch, ``(error (L,), moved (L,))``: a
             lane's history is its error where it moved.
+        chain: The chain the lanes were solved on (its ``effectors`` in the order of ``positions``).
     """
 
     values: NDArray[np.float64]
@@ -54,6 +58,7 @@ class LaneResults:
     reason: NDArray[np.int64]
     positions: NDArray[np.float64]
     history: tuple[tuple[NDArray[np.float64], NDArray[np.bool_]], ...] = field(repr=False)
+    chain: Chain = field(repr=False)
 
     @property
     def converged(self) -> NDArray[np.bool_]:
@@ -61,10 +66,34 @@ class LaneResults:
         return self.reason == REASONS.index("converged")
 
 
+def lane_targets(goals: tuple[Goal, ...], L: int) -> tuple[list[str], NDArray[np.float64]]:
+    """The effectors of a batched solve's goals and their targets ``(L, k, 3)``, world, file units
+    (a goal's one point is every lane's).
+
+    Raises:
+        ChainError: Two position goals on one bone.
+        IKViewerError: A goal that is not a :class:`~ik_viewer.ik.goals.PositionGoal`, or per-lane
+            targets for another number of lanes.
+    """
+    names: list[str] = []
+    goal = np.empty((L, len(goals), 3))
+    for r, g in enumerate(goals):
+        if type(g) is not PositionGoal:
+            raise IKViewerError(f"batched solves take position goals only, got {g!r}")
+        if g.bone in names:
+            raise ChainError(f"each bone may have only one PositionGoal; {g.bone!r} has two")
+        names.append(g.bone)
+        lanes = g.lanes
+        if lanes is not None and lanes != L:
+            raise IKViewerError(f"targets of {g.bone!r} must have shape ({L}, 3) or (3,), got ({lanes}, 3)")
+        goal[:, r] = np.array(g.target, dtype=np.float64).reshape(-1, 3)
+    return names, goal
+
+
 def solve_ik_lanes(
     skel: Skeleton,
     poses: ArrayLike,
-    targets: Mapping[str, ArrayLike],
+    targets: Mapping[str, ArrayLike] | Iterable[Goal],
     *,
     start: str | None = None,
     locked: Mapping[str, Iterable[str]] | None = None,
@@ -85,27 +114,32 @@ def solve_ik_lanes(
     Args:
         skel: The skeleton.
         poses: ``(L, n_dofs)`` start poses, radians (for example the frames of a clip).
-        targets: ``{effector bone: (L, 3) or (3,)}``, world, file units.
-        start, locked, weights, stiffness, settings, **overrides: As for :func:`solve_ik`
-            (position targets only: no orientation or pole targets here).
+        targets: The goals, as for :func:`solve_ik`: :class:`~ik_viewer.ik.goals.PositionGoal`
+            objects whose target is ``(L, 3)`` (one point per row) or ``(3,)`` (every row's), or
+            ``{effector bone: (L, 3) or (3,)}``; world, file units. Position goals only.
+        start: As for :func:`solve_ik`.
+        locked: As for :func:`solve_ik`.
+        weights: As for :func:`solve_ik`.
+        stiffness: As for :func:`solve_ik`.
+        settings: As for :func:`solve_ik`.
+        **overrides: As for :func:`solve_ik`.
+
+    Example::
+
+        solve_ik_lanes(skel, frames, [PositionGoal("rhand", points)], settings=IKSettings(method="dls"))
+        solve_ik_lanes(skel, frames, {"rhand": points}, method="dls")  # the same
 
     Raises:
-        IKViewerError: Poses or targets of the wrong shape, or targets that are not finite.
+        IKViewerError: Poses or targets of the wrong shape, targets that are not finite, or a goal
+            that is not a position goal.
     """
-    cfg = settings_with(settings, overrides)
+    goals, cfg = from_keywords(targets, settings=settings, overrides=overrides)
     values = np.array(poses, dtype=np.float64)
     if values.ndim != 2 or values.shape[1] != skel.n_dofs:
         raise IKViewerError(f"poses must have shape (L, {skel.n_dofs}), got {values.shape}")
     L = values.shape[0]
-    chain = build_chain(skel, targets, start, locked, cfg.root_translation)
-    goal = np.empty((L, len(chain.effectors), 3))
-    for r, (name, t) in enumerate(targets.items()):
-        ta = np.broadcast_to(np.asarray(t, dtype=np.float64), (L, 3)) if np.ndim(t) < 2 else np.asarray(t, float)
-        if ta.shape != (L, 3):
-            raise IKViewerError(f"targets of {name!r} must have shape ({L}, 3) or (3,), got {ta.shape}")
-        if not np.all(np.isfinite(ta)):
-            raise IKViewerError(f"targets of {name!r} must be finite")
-        goal[:, r] = ta
+    names, goal = lane_targets(goals, L)
+    chain = build_chain(skel, names, start, locked, cfg.root_translation)
     w = effector_weights(skel, chain, weights)
     n = chain.n_columns
     Q0 = values[:, chain.var_dofs]
@@ -138,41 +172,34 @@ def solve_ik_lanes(
         reason=np.asarray(run.reason, dtype=np.int64),
         positions=np.asarray(run.ev.p).reshape(L, k, 3),
         history=tuple(run.trace),
+        chain=chain,
     )
 
 
-# solve_ik_batch repeats solve_ik_lanes's keyword list on purpose: both are public and typed, and Python 3.10
-# has no typed **kwargs without typing_extensions, which the core does not import.
-def solve_ik_batch(
-    skel: Skeleton,
-    poses: ArrayLike,
-    targets: Mapping[str, ArrayLike],
-    *,
-    start: str | None = None,
-    locked: Mapping[str, Iterable[str]] | None = None,
-    weights: Mapping[str, float] | None = None,
-    stiffness: Mapping[str, float] | None = None,
-    settings: IKSettings | None = None,
-    **overrides: Any,
-) -> list[IKResult]:
+P = ParamSpec("P")
+R = TypeVar("R")
+
+
+def takes_the_arguments_of(f: Callable[P, object]) -> Callable[[Callable[..., R]], Callable[P, R]]:
+    """A decorator: the function takes the arguments of ``f`` (for the type checker too), so that two
+    public functions share one signature, written once."""
+
+    def same(g: Callable[..., R]) -> Callable[P, R]:
+        own = inspect.signature(g).return_annotation
+        g.__signature__ = inspect.signature(f).replace(return_annotation=own)  # type: ignore[attr-defined]
+        return g
+
+    return same
+
+
+@takes_the_arguments_of(solve_ik_lanes)
+def solve_ik_batch(*args: Any, **kwargs: Any) -> list[IKResult]:
     """:func:`solve_ik_lanes` with one :class:`IKResult` per row of ``poses`` (``restarts`` always 0).
 
-    Args:
-        skel, poses, targets, start, locked, weights, stiffness, settings, **overrides: As for
-            :func:`solve_ik_lanes`.
+    Takes the arguments of :func:`solve_ik_lanes` (the same signature), with the same meaning.
     """
-    lanes = solve_ik_lanes(
-        skel,
-        poses,
-        targets,
-        start=start,
-        locked=locked,
-        weights=weights,
-        stiffness=stiffness,
-        settings=settings,
-        **overrides,
-    )
-    chain = build_chain(skel, targets, start, locked, settings_with(settings, overrides).root_translation)
+    lanes = solve_ik_lanes(*args, **kwargs)
+    skel = lanes.chain.skeleton
     results = []
     for i in range(lanes.values.shape[0]):
         history = [float(e[i]) for e, moved in lanes.history if moved[i]]
@@ -180,7 +207,7 @@ def solve_ik_batch(
         results.append(
             make_result(
                 skel,
-                chain,
+                lanes.chain,
                 lanes.values[i],
                 p,
                 float(lanes.error[i]),

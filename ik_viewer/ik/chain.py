@@ -26,7 +26,7 @@ and kept on the chain (:meth:`Chain.memo`):
       several times faster than numpy. The same generated text, compiled
       with numpy's ``cos`` and ``sin``, evaluates many *lanes* at once (every
       name a ``(L,)`` array instead of a float): :meth:`Chain.lane_evaluator`
-      (:mod:`~ik_viewer.ik.kernels.lanes`), the evaluator of batched solves over the frames of a clip.
+      (:mod:`~ik_viewer.ik.kernels.lane`), the evaluator of batched solves over the frames of a clip.
     * :meth:`Chain.serial_plan` (:mod:`~ik_viewer.ik.kernels.serial`) evaluates a single-effector chain with numpy: one
       4x4 homogeneous transform per bone, composed by a work-efficient
       parallel prefix scan (``2 log2 n`` vectorised products), so the cost per
@@ -36,6 +36,7 @@ and kept on the chain (:meth:`Chain.memo`):
 from __future__ import annotations
 
 import math
+import weakref
 from collections.abc import Callable, Hashable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import Any, TypeVar, cast
@@ -46,8 +47,17 @@ from numpy.typing import NDArray
 from ik_viewer.errors import ChainError
 from ik_viewer.model.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Skeleton
 
-from .kernels.codegen import LANE_MATH, Kernel, generate_kernel, generate_prefix, recompile
-from .kernels.lanes import LaneEvaluator
+from .kernels.codegen import (
+    LANE_MATH,
+    Kernel,
+    KernelFn,
+    NormalKernelFn,
+    generate_kernel,
+    generate_normal_kernel,
+    generate_points,
+    generate_prefix,
+)
+from .kernels.lane import LaneEvaluator
 from .kernels.serial import SerialPlan
 from .layout import PLAIN, KernelOutputs, Slot, snap
 
@@ -67,8 +77,12 @@ class Chain:
     (variable ``j < n`` is column ``j``), then the chain's locked or fixed
     values.
 
+    A chain refers to its skeleton weakly (the chain cache of :func:`build_chain` must not keep
+    skeletons alive): it is valid while its skeleton is alive.
+
     Attributes:
-        skeleton: The skeleton.
+        skeleton: The skeleton (a property over a weak reference; :class:`ChainError` once the
+            skeleton is gone).
         effectors: Effector bone indices, ``(k,)``.
         start: Index of the start bone (the last movable bone).
         bones: Indices of the chain's bones, parents before children.
@@ -81,7 +95,7 @@ class Chain:
             translation), ``±inf`` where unlimited.
     """
 
-    skeleton: Skeleton
+    skeleton_ref: Callable[[], Skeleton | None] = field(repr=False)
     effectors: tuple[int, ...]
     start: int
     bones: tuple[int, ...]
@@ -97,6 +111,14 @@ class Chain:
     eff_slots: tuple[int, ...] = field(repr=False)
     _memo: dict[Hashable, object] = field(default_factory=dict, repr=False)
 
+    @property
+    def skeleton(self) -> Skeleton:
+        """The skeleton the chain was built on."""
+        skel = self.skeleton_ref()
+        if skel is None:
+            raise ChainError("the chain's skeleton no longer exists (a chain does not keep its skeleton alive)")
+        return skel
+
     def memo(self, key: Hashable, build: Callable[[], T]) -> T:
         """The value cached on this chain under ``key``, built by ``build()`` on first use.
 
@@ -109,6 +131,13 @@ class Chain:
         except KeyError:
             value = self._memo[key] = build()
             return value
+
+    def var_list(self) -> list[int]:
+        """:attr:`var_dofs` as a list of ints (indexing a list of pose values with it: every solve)."""
+        found = self._memo.get("var_list")
+        if found is None:
+            found = self.memo("var_list", lambda: [int(j) for j in self.var_dofs])
+        return found  # type: ignore[return-value]
 
     @property
     def n_columns(self) -> int:
@@ -124,17 +153,36 @@ class Chain:
         """The evaluator choice: numpy for long serial chains, Python floats otherwise."""
         return self.serial and self.n_columns > NUMPY_MIN_COLUMNS
 
-    def python_kernel(self, outputs: KernelOutputs = PLAIN) -> Kernel:
+    def python_kernel(self, outputs: KernelOutputs = PLAIN) -> KernelFn:
         """The generated evaluator ``kernel(q, base, v, jac)`` (compiled on first use).
 
-        See :func:`~ik_viewer.ik.kernels.codegen.generate_kernel`.
+        See :func:`~ik_viewer.ik.kernels.codegen.generate_kernel`; its source: :meth:`generated`.
         """
+        return self._kernel(outputs)[0].fn
+
+    def generated(self, outputs: KernelOutputs = PLAIN) -> Kernel:
+        """The generated evaluator of :meth:`python_kernel` with its source (a frozen
+        :class:`~ik_viewer.ik.kernels.codegen.Kernel`)."""
         return self._kernel(outputs)[0]
 
     def _kernel(self, outputs: KernelOutputs) -> tuple[Kernel, NDArray[np.int64] | None]:
         key = "python" if outputs.plain else ("python", outputs)
         found = self._memo.get(key)  # the hot path: an evaluation per iteration asks
         return self.memo(key, lambda: generate_kernel(self, outputs)) if found is None else found  # type: ignore[return-value]
+
+    def points_kernel(self, outputs: KernelOutputs) -> Callable[..., tuple[float, ...]]:
+        """FK alone, ``points(q, base, v) -> p`` (compiled on first use; see
+        :func:`~ik_viewer.ik.kernels.codegen.generate_points`)."""
+        return self.memo(("points", outputs), lambda: generate_points(self, outputs)).fn
+
+    def normal_kernel(self, scaled: bool) -> NormalKernelFn:
+        """A serial chain's FK with the normal equations of a step, column scales read when ``scaled``
+        (compiled on first use; see :func:`~ik_viewer.ik.kernels.codegen.generate_normal_kernel`)."""
+        key = ("normal", scaled)
+        found = self._memo.get(key)  # read every solve
+        if found is None:
+            found = self.memo(key, lambda: generate_normal_kernel(self, self.mid_range(), scaled).fn)
+        return found  # type: ignore[return-value]
 
     def n_rows(self, outputs: KernelOutputs = PLAIN) -> int:
         """Rows of the kernel's Jacobian: 3 per effector, point and frame."""
@@ -171,7 +219,8 @@ class Chain:
 
     def _prefix(self) -> Callable[[Any], tuple[Any, ...]]:
         found = self._memo.get("prefix")  # read every solve
-        return self.memo("prefix", lambda: generate_prefix(self)) if found is None else found  # type: ignore[return-value]
+        kernel = self.memo("prefix", lambda: generate_prefix(self)) if found is None else cast(Kernel, found)
+        return kernel.fn
 
     def jacobian_index(self, outputs: KernelOutputs = PLAIN) -> NDArray[np.int64]:
         """Several effectors: flat ``(n_rows, n)`` positions of the kernel's Jacobian values."""
@@ -200,13 +249,19 @@ class Chain:
                 values outside the chain fix each lane's base frame, ``l`` and
                 bone translations).
         """
-        kern = self.memo("lanes", lambda: recompile(self.python_kernel(), LANE_MATH))
+        kern = self.memo("lanes", lambda: self.generated().over(LANE_MATH).fn)
         return LaneEvaluator(self, values, kern)
 
     def lane_base_frames(self, values_T: NDArray[np.float64]) -> tuple[Any, ...]:
         """:meth:`base_frame` of every lane: 12 entries, each a ``(L,)`` array or a
         float shared by every lane, from ``values_T`` ``(n_dofs, L)``."""
-        k = self.memo("lane_prefix", lambda: recompile(self._prefix(), LANE_MATH) if self.prefix else self._prefix())
+
+        def build() -> Callable[[Any], tuple[Any, ...]]:
+            if not self.prefix:
+                return self._prefix()
+            return self.memo("prefix", lambda: generate_prefix(self)).over(LANE_MATH).fn
+
+        k = self.memo("lane_prefix", build)
         return k(values_T)
 
     def serial_plan(self) -> SerialPlan:
@@ -303,26 +358,22 @@ def build_chain(
     return _cached_chain(skel, (eff, s, lock, bool(root_translation)))
 
 
-_CACHE_ATTR = "_ik_chains"
 _CACHE_SIZE = 64
+_ChainKey = tuple[tuple[int, ...], int, frozenset[int], bool]
+_CHAINS: weakref.WeakKeyDictionary[Skeleton, dict[_ChainKey, Chain]] = weakref.WeakKeyDictionary()
+"""Per skeleton, its chains by key: a weak mapping (a chain refers to its skeleton weakly, so an
+entry goes with its skeleton; the frozen skeleton itself is never written to)."""
 
 
-def _cached_chain(skel: Skeleton, key: tuple[tuple[int, ...], int, frozenset[int], bool]) -> Chain:
-    """The chain for ``key``, from a small cache that lives on the skeleton object.
+def _cached_chain(skel: Skeleton, key: _ChainKey) -> Chain:
+    """The chain for ``key``, from a small cache per skeleton (:data:`_CHAINS`).
 
-    Keeping the cache on the skeleton (not in a module-level cache) lets a
-    skeleton and its compiled chains be garbage-collected together once the
-    caller drops the skeleton. At most ``_CACHE_SIZE`` chains per skeleton,
-    oldest evicted first.
+    A skeleton and its compiled chains are garbage-collected together once the caller drops
+    the skeleton. At most ``_CACHE_SIZE`` chains per skeleton, oldest evicted first.
     """
-    cache: dict[tuple[tuple[int, ...], int, frozenset[int], bool], Chain] | None
-    cache = getattr(skel, _CACHE_ATTR, None)
+    cache = _CHAINS.get(skel)
     if cache is None:
-        cache = {}
-        try:
-            object.__setattr__(skel, _CACHE_ATTR, cache)
-        except AttributeError:  # a skeleton without a __dict__: no caching
-            return _build_chain(skel, *key)
+        cache = _CHAINS[skel] = {}
     chain = cache.get(key)
     if chain is None:
         chain = _build_chain(skel, *key)
@@ -381,7 +432,7 @@ def _build_chain(skel: Skeleton, eff: tuple[int, ...], s: int, lock: frozenset[i
     for a in arrays:
         a.flags.writeable = False
     return Chain(
-        skeleton=skel,
+        skeleton_ref=weakref.ref(skel),
         effectors=eff,
         start=s,
         bones=tuple(bones),

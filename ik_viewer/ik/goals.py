@@ -9,7 +9,7 @@ A solve's goals (:func:`~ik_viewer.ik.solve.solve_ik`) are a sequence of:
 Each checks its values on construction (three finite numbers; a rotation matrix)
 and holds them as plain floats, so a goal is hashable and can be kept and reused.
 The keyword arguments of ``solve_ik`` (``targets``, ``orientations``, ``poles``)
-are a front that builds these (:func:`goals_of`).
+are a front that builds these (:func:`~ik_viewer.ik.front.from_keywords`, the one adapter).
 
 :func:`resolve` places the goals on the chain their bones make
 (:class:`ChainGoals`): position targets in the chain's effector order, orientation
@@ -22,7 +22,7 @@ radians.
 from __future__ import annotations
 
 import math
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
 from operator import mul
 from typing import NamedTuple
@@ -36,9 +36,20 @@ from ik_viewer.model.skeleton import Skeleton
 from .chain import Chain
 from .layout import PLAIN, KernelOutputs, Mat9, Vec3
 
+MAX_COORDINATE = 1e150
+"""The largest target coordinate a solve takes, in file units. Beyond it squared distances (the
+solver's error, ~1e300) overflow float64, and no chain in any unit reaches that far."""
+
+
+def far_coordinate(values: ArrayLike) -> float | None:
+    """The first coordinate of ``values`` beyond ±:data:`MAX_COORDINATE`, or None (``values`` finite)."""
+    a = np.abs(np.asarray(values, dtype=np.float64))
+    far = np.flatnonzero(a > MAX_COORDINATE)
+    return float(np.asarray(values, dtype=np.float64).reshape(-1)[far[0]]) if far.size else None
+
 
 def point3(name: str, value: object) -> Vec3:
-    """``value`` as three finite floats, or an :class:`IKViewerError` naming ``name``."""
+    """``value`` as three finite floats within ±:data:`MAX_COORDINATE`, or an :class:`IKViewerError` naming ``name``."""
     try:
         if type(value) is np.ndarray and value.shape == (3,) and value.dtype.kind == "f":
             x, y, z = value.tolist()  # the same floats, without a numpy scalar each (a drag: every frame)
@@ -49,6 +60,8 @@ def point3(name: str, value: object) -> Vec3:
         raise IKViewerError(f"target of {name!r} must be three numbers, got {value!r}") from None
     if not (math.isfinite(x) and math.isfinite(y) and math.isfinite(z)):
         raise IKViewerError(f"target of {name!r} must be finite, got {[x, y, z]}")
+    if max(abs(x), abs(y), abs(z)) > MAX_COORDINATE:
+        raise IKViewerError(f"target of {name!r} must be within ±{MAX_COORDINATE:g} file units, got {[x, y, z]}")
     return x, y, z
 
 
@@ -81,21 +94,70 @@ def rotation9(name: str, value: object) -> Mat9:
 # --------------------------------------------------------------------------- the goals
 
 
+def lane_points(name: str, value: object) -> tuple[Vec3, ...] | None:
+    """``value`` as ``(L, 3)`` finite floats within ±:data:`MAX_COORDINATE` (one point per lane), or None
+    when it is not an ``(L, 3)`` array of numbers.
+
+    Raises:
+        IKViewerError: An ``(L, 3)`` array that is not finite or lies too far, naming ``name``.
+    """
+    try:
+        a = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError):
+        return None
+    if a.ndim != 2 or a.shape[1] != 3:
+        return None
+    if not np.all(np.isfinite(a)):
+        raise IKViewerError(f"targets of {name!r} must be finite")
+    far = far_coordinate(a)
+    if far is not None:
+        raise IKViewerError(f"targets of {name!r} must be within ±{MAX_COORDINATE:g} file units, got {far:g}")
+    return tuple(map(tuple, a.tolist()))
+
+
 @dataclass(frozen=True, init=False)
 class PositionGoal:
-    """The end point of ``bone`` at ``target``.
+    """The end point of ``bone`` at ``target``: one point, or one per lane of a batched solve.
 
     Attributes:
         bone: The effector bone's name.
-        target: ``(x, y, z)``, world, file units (any three finite numbers; held as floats).
+        target: ``(x, y, z)``, world, file units (any three finite numbers; held as floats); for
+            :func:`~ik_viewer.ik.batch.solve_ik_lanes` also ``(L, 3)``, a point per lane (held as
+            ``L`` tuples of floats; :attr:`lanes` is ``L``).
     """
 
     bone: str
-    target: Vec3
+    target: Vec3 | tuple[Vec3, ...]
 
     def __init__(self, bone: str, target: ArrayLike) -> None:
         object.__setattr__(self, "bone", bone)
-        object.__setattr__(self, "target", point3(bone, target))
+        try:
+            object.__setattr__(self, "target", point3(bone, target))
+        except IKViewerError:
+            lanes = lane_points(bone, target)
+            if lanes is None:
+                raise
+            object.__setattr__(self, "target", lanes)
+
+    @property
+    def lanes(self) -> int | None:
+        """The number of per-lane points, or None for one point."""
+        t = self.target
+        return len(t) if not t or type(t[0]) is tuple else None
+
+    @property
+    def point(self) -> Vec3:
+        """The one point of a goal that is not per lane.
+
+        Raises:
+            IKViewerError: A per-lane goal (those go to :func:`~ik_viewer.ik.batch.solve_ik_lanes`).
+        """
+        t = self.target
+        if not t or type(t[0]) is tuple:
+            raise IKViewerError(
+                f"target of {self.bone!r} must be three numbers, got {len(t)} points (per-lane targets: solve_ik_lanes)"
+            )
+        return t  # type: ignore[return-value]
 
 
 @dataclass(frozen=True, init=False)
@@ -150,29 +212,6 @@ class PoleGoal:
 
 Goal = PositionGoal | OrientationGoal | PoleGoal
 """One goal of a solve."""
-
-
-def goals_of(
-    targets: Mapping[str, ArrayLike] | Iterable[Goal],
-    orientations: Mapping[str, ArrayLike] | None = None,
-    poles: Mapping[str, ArrayLike] | None = None,
-) -> tuple[Goal, ...]:
-    """The goals of ``solve_ik``'s arguments: ``targets`` as goals (or ``{bone: (x, y, z)}``), then
-    ``{bone: R}`` orientations and ``{bone: (x, y, z)}`` poles, in that order."""
-    if type(targets) is dict or isinstance(targets, Mapping):
-        out: list[Goal] = [PositionGoal(n, v) for n, v in targets.items()]
-    else:
-        out = list(targets)
-        for g in out:
-            if not isinstance(g, (PositionGoal, OrientationGoal, PoleGoal)):
-                raise IKViewerError(
-                    f"a goal must be a PositionGoal, OrientationGoal or PoleGoal (or targets a mapping), got {g!r}"
-                )
-    if orientations:
-        out += [OrientationGoal(n, R) for n, R in orientations.items()]
-    if poles:
-        out += [PoleGoal(n, c) for n, c in poles.items()]
-    return tuple(out)
 
 
 # --------------------------------------------------------------------------- on a chain
@@ -249,8 +288,8 @@ def resolve(skel: Skeleton, chain: Chain, goals: Sequence[Goal]) -> ChainGoals:
             chain does not move, or with no position target on its bone or below it.
     """
     if len(goals) == 1 and type(goals[0]) is PositionGoal:  # a drag: one goal a frame
-        return ChainGoals([goals[0].target], [], [], PLAIN, (goals[0].bone,))
-    position = [g.target for g in goals if type(g) is PositionGoal]
+        return ChainGoals([goals[0].point], [], [], PLAIN, (goals[0].bone,))
+    position = [g.point for g in goals if type(g) is PositionGoal]
     bones = tuple(g.bone for g in goals if type(g) is PositionGoal)
     if len(position) == len(goals):
         return ChainGoals(position, [], [], PLAIN, bones)

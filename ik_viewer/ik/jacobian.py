@@ -67,7 +67,10 @@ def ik_jacobian(
     Args:
         skel: The skeleton.
         pose: A pose (radians).
-        effectors, start, locked, root_translation: As for :func:`build_chain`.
+        effectors: As for :func:`build_chain`.
+        start: As for :func:`build_chain`.
+        locked: As for :func:`build_chain`.
+        root_translation: As for :func:`build_chain`.
         backend: ``"python"``, ``"numpy"`` or None (automatic), see :func:`chain_jacobian`.
         orientation: Add the angular rows: ∂(world rotation vector of each
             effector's frame ``G_b·C_b``)/∂(pose value), radians per radian.

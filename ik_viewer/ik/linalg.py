@@ -157,7 +157,7 @@ def _pinv_solve(A: Array, b: Array, lanes: NDArray[np.bool_]) -> Array:
     return out
 
 
-def _inverse3(A: Sequence[Sequence[float]]) -> list[list[float]] | None:
+def inverse3(A: Sequence[Sequence[float]]) -> list[list[float]] | None:
     """The inverse of a 3x3 symmetric positive definite ``A`` (upper triangle read), by
     its adjugate; None when ``det A ≤ 1e-12·(trace A)³`` (singular for the solver)."""
     (a00, a01, a02), (_, a11, a12), (_, _, a22) = A
@@ -193,7 +193,7 @@ def solve_normal(rows: list[list[float]], r: list[float], lam2: float) -> list[f
         [0.0, sum(map(mul, jy, jy)) + lam2, sum(map(mul, jy, jz))],
         [0.0, 0.0, sum(map(mul, jz, jz)) + lam2],
     ]
-    inv = _inverse3(A3)
+    inv = inverse3(A3)
     if inv is None:
         return None
     y0, y1, y2 = (sum(map(mul, row, r)) for row in inv)

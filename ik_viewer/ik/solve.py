@@ -4,15 +4,19 @@ The iteration (termination, line search, active set, limit bias, stall rule)
 is written once, in :func:`ik_viewer.ik.loop.iterate`, and runs on one of the
 backends of :mod:`ik_viewer.ik.backends`:
 
-* ``"float"``: one effector with ``dls``, in Python floats (the interactive
-  drag);
-* ``"python"``: numpy linear algebra over the chain's generated evaluator
-  (any method, several effectors);
-* ``"numpy"``: numpy linear algebra over the numpy evaluator (long serial
-  chains);
+* ``"float"``: :class:`~ik_viewer.ik.backends.float.FloatBackend`, one effector with ``dls``,
+  in Python floats (the interactive drag);
+* ``"python"``: :class:`~ik_viewer.ik.backends.array.ArrayBackend` over the chain's generated
+  evaluator (:mod:`ik_viewer.ik.kernels.codegen`; any method, several effectors);
+* ``"numpy"``: :class:`~ik_viewer.ik.backends.array.ArrayBackend` over the numpy evaluator
+  (:class:`~ik_viewer.ik.kernels.serial.SerialPlan`; long serial chains);
 * :func:`~ik_viewer.ik.batch.solve_ik_lanes` / :func:`~ik_viewer.ik.batch.solve_ik_batch`:
-  many problems on one chain at once, numpy lanes (arrays out / one ``IKResult``
-  per problem).
+  :class:`~ik_viewer.ik.backends.lane.LaneBackend`, many problems on one chain at once, numpy
+  lanes (arrays out / one ``IKResult`` per problem).
+
+The backend names (``backend=``) name the evaluator a backend runs over; each backend module is
+named for its class (``backends/float.py``: ``FloatBackend``, ``array.py``: ``ArrayBackend``,
+``lane.py``: ``LaneBackend``).
 
 The error never rises and the solver cannot oscillate: at an unreachable
 target it stretches towards it and stops once progress stalls. A stalled
@@ -35,14 +39,15 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from ik_viewer.errors import SettingsError
-from ik_viewer.model.humanoid import metres_per_unit_of
+from ik_viewer.model.humanoid import metres_per_unit
 from ik_viewer.model.skeleton import Pose, Skeleton
 
 from .attempts import Policy, ProblemBackend, attempts, reseed, within_reach
 from .backends import ArrayBackend, FloatBackend, Limits, NumpyProblem
 from .chain import Chain, build_chain
-from .goals import ChainGoals, Goal, PoleGoal, PositionGoal, effector_names, goals_of, resolve
-from .inputs import effector_weights, replaced, settings_with
+from .front import from_keywords, replaced, settings_with
+from .goals import ChainGoals, Goal, PoleGoal, PositionGoal, effector_names, resolve
+from .inputs import effector_weights
 from .jacobian import pose_values
 from .loop import SCALAR_OPS
 from .poles import POLE_SEED_ITERATIONS, POLE_TRAPPED, elbows_on_planes, limb_size, worst_pole
@@ -137,8 +142,7 @@ def solve_ik(
             orientation that is not a rotation, a goal of another type, or a
             pose of the wrong length.
     """
-    cfg = settings_with(settings, overrides)
-    goals = goals_of(targets, orientations, poles)
+    goals, cfg = from_keywords(targets, orientations, poles, settings, overrides)
     return _solve_goals(skel, pose, goals, stiffness, start, locked, weights, cfg, backend)
 
 
@@ -226,9 +230,9 @@ def backend_kind(chain: Chain, cfg: IKSettings, backend: str | None, goals: Chai
 
 
 def units_per_metre(chain: Chain) -> float:
-    """File length units per metre of the chain's skeleton (:func:`~ik_viewer.model.humanoid.metres_per_unit_of`)."""
+    """File length units per metre of the chain's skeleton (:func:`~ik_viewer.model.humanoid.metres_per_unit`)."""
     skel = chain.skeleton
-    return chain.memo(("units_per_metre",), lambda: 1.0 / metres_per_unit_of(skel))
+    return chain.memo(("units_per_metre",), lambda: 1.0 / metres_per_unit(skel))
 
 
 def _solve(
@@ -244,7 +248,7 @@ def _solve(
     skel = chain.skeleton
     goal = goals.position
     lst = values.tolist()
-    q0 = [lst[j] for j in chain.var_dofs]
+    q0 = [lst[j] for j in chain.var_list()]
     n = chain.n_columns
     base = chain.base_frame(lst)
     within = within_reach(chain, base, q0, goal, cfg)
@@ -276,6 +280,8 @@ def _solve(
                 limits=limits,
                 R_world_target=R_t,
                 w_orientation=w_o,
+                normal=chain.normal_kernel if outputs.plain else None,
+                epsilon=cfg.epsilon,
             )
 
         def to_q(q: list[float]) -> Any:

@@ -77,9 +77,25 @@ def fade(err0: float, reach: float) -> float:
 
 
 def faded_scales(winv: NDArray[np.float64], err0: float, reach: float) -> list[float]:
-    """``1/√k`` per column of one problem with ``k`` :func:`faded` (plain floats: a drag solves one a frame)."""
+    """``1/√k`` per column of one problem with ``k`` :func:`faded` (plain floats: a drag solves one a frame).
+
+    A move within :data:`STIFF_REACH` (a drag step, a met target) gets the full ``k``: those scales
+    are computed once per ``winv`` (a read-only array, cached by identity) and shared, read only."""
     f = fade(err0, reach)
-    return [math.sqrt(1.0 / (1.0 + (1.0 / w - 1.0) * f)) for w in winv.tolist()]
+    if f == 1.0:
+        found = _FULL_SCALES.get(id(winv))
+        if found is not None and found[0] is winv:
+            return found[1]
+    out = [math.sqrt(1.0 / (1.0 + (1.0 / w - 1.0) * f)) for w in winv.tolist()]
+    if f == 1.0 and not winv.flags.writeable:
+        if len(_FULL_SCALES) >= 64:
+            _FULL_SCALES.clear()
+        _FULL_SCALES[id(winv)] = (winv, out)
+    return out
+
+
+#: ``faded_scales`` at the full stiffness, by the identity of the read-only ``1/k`` array (kept with it).
+_FULL_SCALES: dict[int, tuple[NDArray[np.float64], list[float]]] = {}
 
 
 def faded(winv: NDArray[np.float64] | None, err0: Any, reach: float) -> NDArray[np.float64] | None:

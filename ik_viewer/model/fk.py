@@ -13,9 +13,10 @@ Convention (column vectors, radians), from the Acclaim spec:
 from __future__ import annotations
 
 import math
+import weakref
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
-from functools import lru_cache
-from typing import overload
+from typing import Any, overload
 
 import numpy as np
 from numpy.typing import NDArray
@@ -42,12 +43,14 @@ class BoneFrames:
     end_world: NDArray[np.float64]
 
 
-def bone_frames(skeleton: Skeleton, values: NDArray[np.float64]) -> BoneFrames:
+def bone_frames(skeleton: Skeleton, values: NDArray[np.float64], bones: Iterable[int] | None = None) -> BoneFrames:
     """World rotations and positions of every bone.
 
     Args:
         skeleton: The skeleton.
         values: DOF values in the skeleton layout, shape ``(..., n_dofs)``.
+        bones: Only these bones (indices) and their ancestors are computed, over many frames (the
+            others' entries are then not set); None: every bone.
 
     Returns:
         :class:`BoneFrames` with leading shape ``values.shape[:-1]``.
@@ -55,7 +58,8 @@ def bone_frames(skeleton: Skeleton, values: NDArray[np.float64]) -> BoneFrames:
     values = np.asarray(values, dtype=np.float64)
     if values.ndim == 1:  # one pose (the viewer, every frame): 3x3 products, not frame-long vectors
         return _bone_frames_one(skeleton, values)
-    G, pre, start, end = _fk(skeleton, values, rotations=True)
+    only = None if bones is None else frozenset(j for i in bones for j in skeleton.ancestors(i))
+    G, pre, start, end = _fk(skeleton, values, rotations=True, only=only)
     lead = values.shape[:-1]
     n_bones = len(skeleton.bones)
 
@@ -69,7 +73,7 @@ def bone_frames(skeleton: Skeleton, values: NDArray[np.float64]) -> BoneFrames:
 def rest_height(skeleton: Skeleton) -> float:
     """Height of the rest pose, file units: the vertical (y) extent of every bone's start and end.
 
-    What :func:`~ik_viewer.model.skeleton.metres_per_unit` is given to size a skeleton
+    What :func:`~ik_viewer.model.humanoid.metres_per_unit` sizes a skeleton without legs by
     (the viewer's display scale, the solver's and the motion edits' metres).
     """
     rest = bone_frames(skeleton, skeleton.rest_pose().values)
@@ -172,12 +176,20 @@ def _bone_frames_one(skeleton: Skeleton, values: NDArray[np.float64]) -> BoneFra
     )
 
 
-@lru_cache(maxsize=16)
-def _axis_frames(skeleton: Skeleton) -> tuple[tuple[list[float], list[float]], ...]:
-    """Per bone, ``C_b`` as a row-major 9-list and ``C_bᵀ·direction_b`` (a skeleton is frozen)."""
-    return tuple(
-        (b.C_world_axis.reshape(9).tolist(), (b.C_world_axis.T @ b.direction_world).tolist()) for b in skeleton.bones
-    )
+_AxisFrames = tuple[tuple[list[float], list[float]], ...]
+_AXIS_FRAMES: weakref.WeakKeyDictionary[Skeleton, _AxisFrames] = weakref.WeakKeyDictionary()
+
+
+def _axis_frames(skeleton: Skeleton) -> _AxisFrames:
+    """Per bone, ``C_b`` as a row-major 9-list and ``C_bᵀ·direction_b`` (a skeleton is frozen: kept
+    per skeleton in a weak mapping, which goes with it)."""
+    found = _AXIS_FRAMES.get(skeleton)
+    if found is None:
+        found = _AXIS_FRAMES[skeleton] = tuple(
+            (b.C_world_axis.reshape(9).tolist(), (b.C_world_axis.T @ b.direction_world).tolist())
+            for b in skeleton.bones
+        )
+    return found
 
 
 def _mul9(A: list[float], B: list[float]) -> list[float]:
@@ -205,7 +217,12 @@ def _fk(
         raise ValueError(f"expected values of shape (..., {n_dofs}), got {values.shape}")
     V = np.ascontiguousarray(values.reshape(math.prod(values.shape[:-1]), n_dofs).T)  # (n_dofs, n)
     n = V.shape[1]
-    cos, sin = np.cos(V), np.sin(V)
+    if only is None:
+        cos, sin = np.cos(V), np.sin(V)
+    else:  # the sines and cosines of the bones computed only
+        rows = [skeleton.bones[i].dof_start + k for i in only for k in range(len(skeleton.bones[i].dofs))]
+        cos, sin = np.empty_like(V), np.empty_like(V)  # the other rows are never read
+        cos[rows], sin[rows] = np.cos(V[rows]), np.sin(V[rows])
     n_bones = len(skeleton.bones)
     G = np.empty((n_bones, 3, 3, n))
     pre = np.empty((n_bones, 3, 3, n)) if rotations else None
@@ -257,8 +274,48 @@ def forward_kinematics(skeleton: Skeleton, pose: Pose | Motion) -> NDArray[np.fl
         the file's length units. The root's end point is its position.
     """
     values = np.asarray(pose.values, dtype=np.float64)
+    if values.shape == (skeleton.n_dofs,):  # one pose: straight-line Python floats, not 1-long vectors
+        return _end_points_one(skeleton, values)
     end = _fk(skeleton, values, rotations=False)[3]
     return np.moveaxis(end, -1, 0).reshape(values.shape[:-1] + end.shape[:2])
+
+
+_OnePose = tuple[Callable[..., tuple[float, ...]], list[int], tuple[float, ...], NDArray[np.int64]]
+_ONE_POSE: weakref.WeakKeyDictionary[Skeleton, _OnePose] = weakref.WeakKeyDictionary()
+"""Per skeleton, the generated FK of one pose (a weak mapping: it goes with its skeleton)."""
+
+
+def _end_points_one(skeleton: Skeleton, values: NDArray[np.float64]) -> NDArray[np.float64]:
+    """:func:`forward_kinematics` of one pose ``(n_dofs,)``: ``(n_bones, 3)``.
+
+    The FK is the straight-line code the IK generates for a chain (constants folded, zero
+    terms dropped; :mod:`ik_viewer.ik.kernels.codegen`): the chain from the root to every leaf,
+    each bone's end point an output. A numpy call costs about a microsecond, so for one pose
+    this takes a small fraction of the vectorised FK over one frame.
+    """
+    plan = _ONE_POSE.get(skeleton)
+    if plan is None:
+        plan = _ONE_POSE[skeleton] = _one_pose_plan(skeleton)
+    kernel, var_list, base, rows = plan
+    v = values.tolist()
+    p = kernel([v[j] for j in var_list], base, v)
+    return np.array(p).reshape(-1, 3)[rows]
+
+
+def _one_pose_plan(skeleton: Skeleton) -> _OnePose:
+    """The chain of every bone (root translation free) and its FK of every bone's end point:
+    ``(points(q, base, v), chain variables' pose indices, base frame, row of each bone in p)``."""
+    from ik_viewer.ik.chain import build_chain  # the IK's kernels (which import this module) generate it
+    from ik_viewer.ik.layout import KernelOutputs
+
+    leaves = [b.name for b in skeleton.bones if not skeleton.children(b.index)]
+    chain = build_chain(skeleton, leaves, None, root_translation=True)
+    slot_of = {b: k for k, b in enumerate(chain.bones)}
+    others = [b.index for b in skeleton.bones if b.index not in chain.effectors]
+    kernel = chain.points_kernel(KernelOutputs(points=tuple(slot_of[b] for b in others)))
+    rows = np.argsort(np.array([*chain.effectors, *others]))  # bone i's end point is row rows[i] of p
+    base: Any = chain.base_frame(skeleton.rest_pose().values.tolist())  # from the root: no pose value read
+    return kernel, chain.var_list(), base, rows
 
 
 def bone_end_points(skeleton: Skeleton, values: NDArray[np.float64], bones: list[int]) -> NDArray[np.float64]:

@@ -1,6 +1,6 @@
 """Which bone of a skeleton is which part of a human body: names first, then the tree.
 
-A *role* is a body segment: ``"hips"`` (the root), ``"neck"``, ``"head"``, and per side
+A *role* is a body segment: ``"hips"`` (the pelvis), ``"neck"``, ``"head"``, and per side
 (``left``, ``right``) ``f"{side}_{part}"`` for each of :data:`SIDE_PARTS`. A role's bone is the
 model's bone whose segment is that body part (an ASF bone runs from its start to its end; a BVH
 joint's bone from the joint to its next joint), so ``left_thigh`` is CMU's ``lfemur``,
@@ -19,10 +19,13 @@ How the bones are found (:func:`find_humanoid`):
   clavicle) both come out right, by the chain and not the name alone.
 * Without such names, the legs are the two longest chains hanging below the root, on either side
   of it (``+x`` is the left, as in CMU and Mixamo files).
-* The spine is every bone from the root (exclusive) to where the arms and the neck branch off
+* The pelvis is the bone where the legs and the spine meet (their lowest common bone), not always
+  the file's root: a *ground root* above it (Bandai's ``joint_Root``, an engine's ``Reference`` or
+  ``root`` at the floor) is told from it by that shape, and by name where the legs are not found.
+* The spine is every bone from the pelvis (exclusive) to where the arms and the neck branch off
   (inclusive), the neck the first bone after it towards the head.
 
-:func:`metres_per_unit_of` sizes a skeleton by its legs.
+:func:`metres_per_unit` sizes a skeleton by its legs, the one rule of units for the whole package.
 """
 
 from __future__ import annotations
@@ -35,7 +38,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from .fk import bone_frames, rest_height
-from .skeleton import Skeleton, metres_per_unit
+from .skeleton import Skeleton
 
 SIDES = ("left", "right")
 SIDE_PARTS = ("clavicle", "upper_arm", "forearm", "hand", "thigh", "shin", "foot", "toes")
@@ -44,7 +47,8 @@ ROLES = ("hips", "neck", "head", *(f"{s}_{p}" for s in SIDES for p in SIDE_PARTS
 FOREARM_NAMES = frozenset({"radius", "forearm", "lowerarm", "elbow"})
 SHIN_NAMES = frozenset({"tibia", "leg", "lowerleg", "knee", "calf", "shin"})
 HEAD_NAMES = frozenset({"head"})
-NECK_NAMES = frozenset({"neck", "lowerneck", "neck1", "neck0"})
+#: Names of a root above the pelvis that carries a game engine's root motion (read without side).
+GROUND_ROOT_NAMES = frozenset({"root", "jointroot", "reference", "ground", "rootmotion", "armature", "origin"})
 #: Every side part a name may carry after its side (to read a leading ``l``/``r`` as a side only before one of these).
 _KNOWN_PARTS = FOREARM_NAMES | SHIN_NAMES | {
     "clavicle", "collar", "shoulder", "humerus", "arm", "upperarm", "wrist", "hand", "femur", "upleg", "upperleg",
@@ -66,6 +70,10 @@ CMU_METRES_PER_UNIT = 0.0254 / 0.45
 """CMU's unit (``length 0.45``: lengths ÷ 0.45 are inches), also the unit of CMU's BVH conversions."""
 UNIT_CANDIDATES = (1.0, 0.1, 0.01, 0.001, 0.0254, CMU_METRES_PER_UNIT)
 """Metres per unit a rig may be in: m, dm, cm, mm, inches and CMU's."""
+HEIGHT_M = 1.7
+"""The rest height of an adult, metres: what a skeleton without legs is sized against."""
+HEIGHT_UNITS = (1.0, 0.1, 0.01, 0.001, 0.0254)
+"""The units a skeleton without legs may be in (m, dm, cm, mm, inches): CMU's is told by its legs."""
 
 _SEPARATED_SUFFIX = re.compile(r"^(.*?)[_.\s-](left|right|l|r)$", re.IGNORECASE)
 
@@ -105,13 +113,30 @@ class Humanoid:
     """The roles found on one skeleton.
 
     Attributes:
-        roles: ``{role: bone index}`` for each role found (see :data:`ROLES`).
-        spine: Bone indices from the root (exclusive) up to where the arms and the neck branch
+        roles: ``{role: bone index}`` for each role found (see :data:`ROLES`); ``"hips"`` is the pelvis.
+        spine: Bone indices from the pelvis (exclusive) up to where the arms and the neck branch
             off (inclusive), lowest first; no helper bones. Empty when not found.
+        ground: The root when it is a ground root above the pelvis, else None.
     """
 
     roles: Mapping[str, int] = field(default_factory=dict)
     spine: tuple[int, ...] = ()
+    ground: int | None = None
+
+    @property
+    def pelvis(self) -> int:
+        """The pelvis bone (the root unless a ground root is above it)."""
+        return self.roles.get("hips", 0)
+
+    def limbs(self) -> dict[str, bool]:
+        """``{limb: found}`` for the four limbs (an upper and a lower segment each), the spine and the head."""
+        out = {}
+        for side in SIDES:
+            out[f"{side} arm"] = f"{side}_upper_arm" in self.roles and f"{side}_forearm" in self.roles
+            out[f"{side} leg"] = f"{side}_thigh" in self.roles and f"{side}_shin" in self.roles
+        out["spine"] = bool(self.spine)
+        out["head"] = "head" in self.roles
+        return out
 
     def bone(self, role: str) -> int | None:
         """The bone index of a role, or None when the skeleton has none."""
@@ -158,12 +183,36 @@ def find_humanoid(skel: Skeleton) -> Humanoid:
     head = tree.named(HEAD_NAMES, None)
     if head is not None:
         roles["head"] = head
-    spine = _spine(tree, branches + ([head] if head is not None else []))
+    tops = branches + ([head] if head is not None else [])
+    pelvis, ground = _pelvis(tree, roles, tops)
+    roles["hips"] = pelvis
+    spine = _spine(tree, tops, pelvis)
     if spine and head is not None:
         neck = tree.next_towards(spine[-1], head)
         if neck is not None and neck != head:
             roles["neck"] = neck
-    return Humanoid(roles, spine)
+    return Humanoid(roles, spine, ground)
+
+
+def _pelvis(tree: _Tree, roles: dict[str, int], tops: list[int]) -> tuple[int, int | None]:
+    """``(pelvis, ground root or None)``: the lowest bone both thighs and the spine's top hang from; when that
+    is below the root, the root is a ground root. Without legs, a root
+    named as a ground root (:data:`GROUND_ROOT_NAMES`) with one child has the pelvis as that child."""
+    skel = tree.skel
+    legs = [roles[f"{s}_thigh"] for s in SIDES if f"{s}_thigh" in roles]
+    hang = legs + tops[:1] if legs else []
+    if len(hang) >= 2:
+        common = set.intersection(*(set(skel.ancestors(i)) for i in hang))
+        low = max(common, key=lambda i: skel.depths[i])
+        while low and not tree.real[low]:
+            low = skel.bones[low].parent
+        if low:
+            return low, 0
+        return 0, None
+    kids = tree.kids(0)
+    if read_name(skel.bones[0].name)[1] in GROUND_ROOT_NAMES and len(kids) == 1:
+        return kids[0], 0
+    return 0, None
 
 
 class _Tree:
@@ -256,17 +305,19 @@ def _leg(roles: dict[str, int], tree: _Tree, side: str, shin: int) -> None:
         _below(roles, tree, shin, ("foot", "toes"), side)
 
 
-def _spine(tree: _Tree, tops: list[int]) -> tuple[int, ...]:
-    """Root (exclusive) to the lowest bone every one of ``tops`` hangs from, no helpers."""
+def _spine(tree: _Tree, tops: list[int], pelvis: int) -> tuple[int, ...]:
+    """Pelvis (exclusive) to the lowest bone every one of ``tops`` hangs from, no helpers."""
     if len(tops) < 2:
         return ()
     paths = [set(tree.skel.ancestors(t)) for t in tops]
     top = max(set.intersection(*paths), key=lambda i: tree.skel.depths[i])
     out = []
     i: int | None = top if top and tree.real[top] else (tree.up(top) if top else None)
-    while i is not None:
+    while i is not None and i != pelvis:
         out.append(i)
         i = tree.up(i)
+    if pelvis not in tree.skel.ancestors(top):
+        return ()
     return tuple(reversed(out))
 
 
@@ -301,17 +352,21 @@ def leg_length(skel: Skeleton) -> float | None:
     return float(np.mean(legs)) if legs else None
 
 
-def metres_per_unit_of(skel: Skeleton) -> float:
-    """Metres per file unit of a skeleton.
+def metres_per_unit(skel: Skeleton) -> float:
+    """Metres per file unit of a skeleton: the one rule of units (the viewer, the solver, the edits, glTF).
 
-    An ASF with ``length 0.45`` is CMU's. Otherwise the unit of :data:`UNIT_CANDIDATES` that
-    makes the legs (thigh plus shin) nearest :data:`LEG_LENGTH_M`, so a CMU-sized BVH conversion
-    gets CMU's unit and a rig in metres, centimetres or inches its own. A skeleton without legs
-    is sized by its rest height (:func:`~ik_viewer.model.skeleton.metres_per_unit`).
+    An ASF with ``length 0.45`` is CMU's (its lengths ÷ 0.45 are inches). Otherwise the unit of
+    :data:`UNIT_CANDIDATES` that makes the legs (thigh plus shin) nearest :data:`LEG_LENGTH_M`, so a
+    CMU-sized BVH conversion gets CMU's unit and a rig in metres, centimetres or inches its own. A
+    skeleton without legs is sized by its rest height, nearest :data:`HEIGHT_M` in one of
+    :data:`HEIGHT_UNITS` (as the viewer's display scale always was); one of no size is 1.
     """
     if skel.length_unit is not None and abs(skel.length_unit - 0.45) < 1e-9:
         return CMU_METRES_PER_UNIT
     leg = leg_length(skel)
-    if leg is None:
-        return metres_per_unit(skel, rest_height(skel))
-    return min(UNIT_CANDIDATES, key=lambda s: abs(math.log(leg * s / LEG_LENGTH_M)))
+    size, wanted, units = (
+        (leg, LEG_LENGTH_M, UNIT_CANDIDATES) if leg is not None else (rest_height(skel), HEIGHT_M, HEIGHT_UNITS)
+    )
+    if not size > 0:
+        return 1.0
+    return min(units, key=lambda s: abs(math.log(size * s / wanted)))

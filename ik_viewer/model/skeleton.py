@@ -18,11 +18,54 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from ik_viewer.errors import BoneNameError, IKViewerError
+from ik_viewer.errors import BoneNameError, IKViewerError, SettingsError
 
 ROTATION_DOFS = ("rx", "ry", "rz")
 TRANSLATION_DOFS = ("tx", "ty", "tz")
 DOF_TOKENS = ROTATION_DOFS + TRANSLATION_DOFS + ("l",)
+DEFAULT_FPS = 120.0
+
+MAX_MAGNITUDE = 1e12
+"""The largest magnitude a reader accepts for a length, offset, translation, scale or angle (file units, or the
+file's angle unit). FK sums and multiplies such numbers: bounded by 1e12, a skeleton of millions of bones stays
+finite in float64 and its positions within float32's range (3.4e38) for the GPU and glTF; no real capture
+comes near it (the CMU skeleton's bones are under 10 units long)."""
+
+
+def beyond_magnitude(what: str, token: str) -> str:
+    """The message for a number ``token`` (of ``what``) beyond :data:`MAX_MAGNITUDE`, one wording for every reader."""
+    return f"{what} {token} is beyond ±{MAX_MAGNITUDE:g}, the largest magnitude ik-viewer reads (FK must stay finite)"
+
+
+"""Frames per second of a motion whose file gives no rate (an AMC read without one): the one default
+of every reader, writer and edit (:attr:`Motion.fps`)."""
+
+
+def frame_time_of(fps: float) -> float:
+    """The ``Frame Time`` of a rate: ``1/fps``, checked to be a finite number of seconds > 0.
+
+    Raises:
+        SettingsError: ``fps`` is not a number > 0, or so small that ``1/fps``
+            overflows (``1e-320``: a Frame Time of inf).
+    """
+    try:
+        rate = float(fps)
+    except (TypeError, ValueError):
+        raise SettingsError(f"fps must be a number > 0, got {fps!r}") from None
+    frame_time = 1.0 / rate if math.isfinite(rate) and rate > 0 else math.nan
+    if not (math.isfinite(frame_time) and frame_time > 0):
+        raise SettingsError(f"fps must be a number > 0 with a finite frame time 1/fps, got {fps!r}")
+    return frame_time
+
+
+def check_fps(fps: float) -> float:
+    """``fps`` as a float, checked to be a finite number > 0 (with a finite ``1/fps``).
+
+    Raises:
+        SettingsError: Not such a number.
+    """
+    frame_time_of(fps)
+    return float(fps)
 
 
 def _frozen_array(values: ArrayLike, shape: tuple[int, ...] | None = None) -> NDArray[np.float64]:
@@ -103,8 +146,8 @@ class Motion:
         values: ``(n_frames, n_dofs)`` in the skeleton layout.
         frame_numbers: ``(n_frames,)`` frame numbers as written in the AMC
             (BVH: 1 to n_frames in file order).
-        frame_time: Seconds per frame as the file gives it (BVH ``Frame Time``),
-            or None when the file has no rate (AMC).
+        frame_time: Seconds per frame: the file's own (BVH ``Frame Time``), the rate an AMC
+            was read with (``load_amc(..., fps=)``), or None when none was given (an AMC).
     """
 
     values: NDArray[np.float64]
@@ -129,6 +172,12 @@ class Motion:
 
     def __len__(self) -> int:
         return int(self.values.shape[0])
+
+    @property
+    def fps(self) -> float:
+        """Frames per second: ``1 / frame_time``, else :data:`DEFAULT_FPS` (a motion without a rate of its own).
+        Every ``fps=None`` of the edits means this."""
+        return 1.0 / self.frame_time if self.frame_time is not None else DEFAULT_FPS
 
     def __getitem__(self, i: int) -> Pose:
         return Pose(self.values[i])
@@ -280,23 +329,3 @@ class Skeleton:
                 i = self.dof_index(bone, token)
                 out[i] = math.radians(v) if token.lower() in ROTATION_DOFS else float(v)
         return Pose(out)
-
-
-def metres_per_unit(skeleton: Skeleton, rest_height: float) -> float:
-    """A display scale that gives the body its real size in metres.
-
-    CMU files say ``length 0.45`` and their raw lengths ÷ 0.45 are inches, so
-    one unit is 0.0254 / 0.45 m. Other files state units loosely (``length m``
-    over millimetre data), so otherwise the scale is the metric or imperial
-    unit (m, dm, cm, mm, inch) that brings ``rest_height`` nearest to 1.7 m.
-
-    Args:
-        skeleton: The skeleton.
-        rest_height: Height of the rest pose in file units.
-    """
-    if skeleton.length_unit is not None and abs(skeleton.length_unit - 0.45) < 1e-9:
-        return 0.0254 / 0.45
-    if not rest_height > 0:
-        return 1.0
-    candidates = (1.0, 0.1, 0.01, 0.001, 0.0254)
-    return min(candidates, key=lambda s: abs(math.log(rest_height * s / 1.7)))

@@ -15,6 +15,8 @@ from pathlib import Path
 
 OPEN_EXTENSIONS = (".asf", ".amc", ".bvh")
 """What the Open dialog lists: skeletons and motions (any case)."""
+TARGET_EXTENSIONS = (".bvh", ".asf")
+"""What the Retarget... dialog lists: skeletons only."""
 
 
 @dataclass(frozen=True)

@@ -191,10 +191,24 @@ class OrbitCamera:
         return viewport.height / (2.0 * depth * math.tan(math.radians(self.fov_y) / 2.0))
 
     # -- interaction --------------------------------------------------------
-    def orbit(self, dx_px: float, dy_px: float, radians_per_px: float = 0.008) -> None:
-        """Turn around ``center`` by a mouse motion in pixels (drag right turns the scene right)."""
+    def orbit(self, dx_px: float, dy_px: float, radians_per_px: float = 0.008, *, ground: float | None = None) -> None:
+        """Turn around ``center`` by a mouse motion in pixels (drag right turns the scene right).
+
+        With ``ground`` (its height, display units) the turn stops where the eye would go below it
+        (:meth:`lowest_pitch`): the view never looks up through the floor.
+        """
         self.yaw -= dx_px * radians_per_px
-        self.pitch = float(np.clip(self.pitch + dy_px * radians_per_px, MIN_PITCH, MAX_PITCH))
+        low = MIN_PITCH if ground is None else self.lowest_pitch(ground)
+        pitch = self.pitch + dy_px * radians_per_px
+        if pitch < self.pitch:  # going down: stop at the ground (going up is always allowed)
+            pitch = max(pitch, min(low, self.pitch))
+        self.pitch = float(np.clip(pitch, MIN_PITCH, MAX_PITCH))
+
+    def lowest_pitch(self, ground: float) -> float:
+        """The lowest pitch that keeps the eye a little above the ground at height ``ground`` (display units)."""
+        margin = 0.02 * self.distance
+        s = (ground + margin - float(self.center[1])) / max(self.distance, 1e-9)
+        return float(np.clip(math.asin(float(np.clip(s, -1.0, 1.0))), MIN_PITCH, MAX_PITCH))
 
     def look_from(self, yaw: float, pitch: float) -> None:
         """Look at ``center`` from the direction ``yaw``, ``pitch`` (radians; pitch clamped to +-89 degrees)."""
@@ -208,9 +222,21 @@ class OrbitCamera:
         right, up = V[0, :3], V[1, :3]
         self.center = self.center - right * dx_px * scale + up * dy_px * scale
 
-    def zoom(self, steps: float, factor: float = 0.85) -> None:
-        """Move closer (``steps`` > 0, scroll up) or farther away."""
+    def zoom(self, steps: float, factor: float = 0.85, *, toward: ArrayLike | None = None) -> None:
+        """Move closer (``steps`` > 0, scroll up) or farther away; with ``toward`` (a point, display
+        units: the one under the cursor), towards it, so that it stays under the cursor."""
+        before = self.distance
         self.distance = float(np.clip(self.distance * factor**steps, 1e-3, 1e5))
+        if toward is not None:
+            p = np.asarray(toward, dtype=np.float64).reshape(3)
+            # Eye and centre both scale about p: p stays on the same ray, the direction of view is kept.
+            self.center = p + (self.center - p) * (self.distance / before)
+
+    def point_under(self, px: float, py: float, viewport: Viewport) -> Vec3:
+        """The point under a window pixel at the depth of ``center`` (display units)."""
+        origin, direction = self.ray(px, py, viewport)
+        along = float(direction @ self.forward)
+        return origin + direction * (self.distance / max(along, 1e-6))
 
     def frame(self, points: ArrayLike, viewport: Viewport, margin: float = 1.12, *, home: bool = True) -> None:
         """Aim at the centre of ``points`` (``(n, 3)``, display units) and move in until they fit.

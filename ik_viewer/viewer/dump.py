@@ -10,7 +10,7 @@ from typing import Any
 
 import numpy as np
 
-from ik_viewer.formats._files import write_text_atomic
+from ik_viewer.files import write_text_atomic
 
 from .camera import Viewport
 from .controller import goal_error
@@ -63,7 +63,7 @@ def state_json(state: ViewerState, viewport: Viewport, frame_ms: Sequence[float]
 
 
 def write_state(path: str | Path, data: dict[str, Any]) -> None:
-    """Write the JSON atomically (:func:`~ik_viewer.formats._files.write_text_atomic`): a reader never sees half of it.
+    """Write the JSON atomically (:func:`~ik_viewer.files.write_text_atomic`): a reader never sees half of it.
 
     Raises:
         IKViewerError: When the file cannot be written.

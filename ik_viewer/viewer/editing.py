@@ -8,9 +8,12 @@ edited clip; ``state.edit.original`` is the ghost that "show original" draws.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
+import math
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -18,8 +21,11 @@ from numpy.typing import NDArray
 from ik_viewer.edit import CleanFeet, CleanupReport, Contacts, KeyPose, MotionEdit, detect_contacts, edits_path
 from ik_viewer.edit.contacts import contact_signals as measured
 from ik_viewer.errors import IKViewerError
+from ik_viewer.files import write_text_atomic
 from ik_viewer.model.skeleton import Motion, Skeleton
 from ik_viewer.resources import data_dir
+
+from .intents import CLEANUP_RANGES, CleanFootSkate
 
 KEY_WINDOW_S = 0.25
 """Default reach of a key before and after its frame, seconds."""
@@ -33,11 +39,14 @@ class Timeline:
         n_frames: Frames of the motion.
         rows: ``((point, ((first, last), ...)), ...)``: planted spans per foot point.
         keys: ``((frame index, edit index), ...)``: the keyed frames and their place in the edit list.
+        pinned_by: The edit whose cleanup pinned the rows' spans (0-based), or None: the spans a
+            cleanup with the current settings would pin.
     """
 
     n_frames: int
     rows: tuple[tuple[str, tuple[tuple[int, int], ...]], ...]
     keys: tuple[tuple[int, int], ...]
+    pinned_by: int | None = None
 
 
 def open_edit(
@@ -71,30 +80,88 @@ def open_edit(
     return reopened, f"reopened {len(reopened.ops)} edit(s) from {saved.absolute()}", None
 
 
+VIEWER_FIELD = "viewer"
+"""The edits file's field for the viewer's own settings of that file (``{"cleanup": {...}}``);
+:meth:`~ik_viewer.edit.MotionEdit.from_json` reads past it."""
+
+
+def write_edits(path: Path, edit: MotionEdit, motion_name: str, cleanup: CleanFootSkate) -> None:
+    """Save the edits (:meth:`~ik_viewer.edit.MotionEdit.to_json`) with the file's cleanup settings
+    under :data:`VIEWER_FIELD`, atomically."""
+    obj = edit.to_json(motion_name)
+    obj[VIEWER_FIELD] = {
+        "cleanup": {"blend": cleanup.blend, "root": cleanup.root, "height": cleanup.height, "speed": cleanup.speed}
+    }
+    write_text_atomic(path, json.dumps(obj, indent=1) + "\n")
+
+
+def file_cleanup(motion_path: str | None, edit: MotionEdit | None) -> CleanFootSkate:
+    """The cleanup settings of a motion file: those saved in its edits file, else its last cleanup's,
+    else the defaults. A setting that is missing or out of range there is the default; never raises."""
+    default = CleanFootSkate()
+    for op in reversed(edit.ops if edit is not None else ()):
+        if isinstance(op, CleanFeet):
+            default = CleanFootSkate(blend=op.blend, root=op.root, height=op.height, speed=op.speed)
+            break
+    saved: Any = None
+    if motion_path is not None:
+        try:
+            saved = json.loads(edits_path(motion_path).read_text(encoding="utf-8-sig"))
+        except (OSError, ValueError, RecursionError):
+            saved = None
+    settings = saved.get(VIEWER_FIELD, {}).get("cleanup") if isinstance(saved, dict) else None
+    if not isinstance(settings, dict) or not isinstance(saved.get(VIEWER_FIELD), dict):
+        return default
+    values: dict[str, Any] = {}
+    for name, (lo, hi) in CLEANUP_RANGES.items():
+        v = settings.get(name)
+        if isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v) and lo <= v <= hi:
+            values[name] = float(v)
+    if isinstance(settings.get("root"), bool):
+        values["root"] = settings["root"]
+    return replace(default, **values)
+
+
 def key_window_frames(fps: float) -> int:
     """:data:`KEY_WINDOW_S` in frames at ``fps``."""
     return max(1, round(KEY_WINDOW_S * fps))
 
 
 def contacts_to_show(
-    skel: Skeleton, edit: MotionEdit, reports: tuple[object, ...], points: tuple[str, ...] | None = None
+    skel: Skeleton,
+    edit: MotionEdit,
+    reports: tuple[object, ...],
+    points: tuple[str, ...] | None = None,
+    cleanup: CleanFootSkate | None = None,
 ) -> Contacts | None:
-    """The planted spans the timeline shows: the last cleanup's when it used ``points`` (None: the
-    defaults), else those of ``points`` detected on the original."""
+    """The planted spans the timeline shows: those the last cleanup pinned when it used ``points``
+    (None: the defaults), else those a cleanup with the settings ``cleanup`` (None: the defaults)
+    would pin, detected on the original: the rows do not change when the cleanup runs."""
     for r in reversed(reports):
         if isinstance(r, CleanupReport):
             if points is None or r.contacts.points == points:
                 return r.contacts
             break
-    return _detected(skel, edit.original, edit.fps, points)
+    c = cleanup or CleanFootSkate()
+    return _detected(skel, edit.original, edit.rate, points, c.height, c.speed)
+
+
+def pinned_by(reports: tuple[object, ...], contacts: Contacts | None) -> int | None:
+    """The edit (0-based) whose cleanup pinned ``contacts``, or None (spans detected, not pinned yet)."""
+    for k, r in enumerate(reports):
+        if isinstance(r, CleanupReport) and contacts is not None and r.contacts is contacts:
+            return k
+    return None
 
 
 @lru_cache(maxsize=8)
-def _detected(skel: Skeleton, original: Motion, fps: float, points: tuple[str, ...] | None) -> Contacts | None:
-    """The spans of the original motion (frozen, compared by identity): once per loaded motion
-    and foot points, not again at every key."""
+def _detected(
+    skel: Skeleton, original: Motion, fps: float, points: tuple[str, ...] | None, height: float, speed: float
+) -> Contacts | None:
+    """The spans of the original motion (frozen, compared by identity): once per loaded motion,
+    foot points and thresholds, not again at every key."""
     try:
-        return detect_contacts(skel, original, points, fps=fps)
+        return detect_contacts(skel, original, points, height=height, speed=speed, fps=fps)
     except IKViewerError:  # a skeleton without the default foot points
         return None
 
@@ -140,12 +207,12 @@ def contact_signals(skel: Skeleton, motion: Motion, point: str, fps: float) -> C
     return ContactSignals(point, height, speed)
 
 
-def timeline(edit: MotionEdit, contacts: Contacts | None) -> Timeline:
-    """The :class:`Timeline` of an edit."""
+def timeline(edit: MotionEdit, contacts: Contacts | None, reports: tuple[object, ...] = ()) -> Timeline:
+    """The :class:`Timeline` of an edit (``reports``: its operations', to tell pinned spans)."""
     rows = () if contacts is None else tuple((p, tuple(contacts.spans[p])) for p in contacts.points)
     numbers = edit.original.frame_numbers
     keys = tuple((int((numbers == op.frame).argmax()), i) for i, op in enumerate(edit.ops) if isinstance(op, KeyPose))
-    return Timeline(len(edit.original), rows, keys)
+    return Timeline(len(edit.original), rows, keys, pinned_by(reports, contacts))
 
 
 def describe(op: CleanFeet | KeyPose) -> str:

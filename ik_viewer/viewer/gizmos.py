@@ -6,7 +6,8 @@
   axis frame ``G_b·C_b``: turning it poses that bone directly (FK), within its
   free DOFs and its limits (:class:`~ik_viewer.viewer.intents.RotateBone`).
 * Always: a view cube in the scene's top-right corner (ImGuizmo's view
-  manipulator): click a face, an edge or a corner to look from there.
+  manipulator): click a face, an edge or a corner to look from there (at once and
+  exactly: :func:`clicked_view`), or drag it to turn the view.
 
 A gizmo drag is one undo step (``BeginDrag`` at the press, ``EndDrag`` at the
 release), also when it holds still for a while: ImGuizmo's ``is_using()`` is read
@@ -16,6 +17,8 @@ gizmo never also orbits the camera.
 """
 
 from __future__ import annotations
+
+import math
 
 import numpy as np
 from imgui_bundle import imgui, imguizmo
@@ -41,6 +44,43 @@ def _mat(m: imguizmo.im_guizmo.Matrix16) -> NDArray[np.float64]:
     return np.asarray(m.values, dtype=np.float64).reshape(4, 4).T
 
 
+CUBE_DIRECTIONS = tuple(
+    np.array((x, y, z), dtype=np.float64) / np.linalg.norm((x, y, z))
+    for x in (-1, 0, 1)
+    for y in (-1, 0, 1)
+    for z in (-1, 0, 1)
+    if (x, y, z) != (0, 0, 0)
+)
+"""The 26 directions a click on the view cube looks from (6 faces, 12 edges, 8 corners), unit, world."""
+CUBE_STEP = 0.2
+"""ImGuizmo turns the view this share of the way towards the clicked direction each frame (for 40 frames)."""
+
+
+def clicked_view(back_before: NDArray[np.float64], back_after: NDArray[np.float64]) -> tuple[float, float]:
+    """``(yaw, pitch)`` of the face, edge or corner a click on the view cube chose.
+
+    ImGuizmo answers a click by turning the view a fifth of the way towards that direction in
+    each of the next 40 frames it draws; the viewer draws only when something changes, so the
+    turn stopped part way. Its first step (the camera's backward axis ``back_before`` to
+    ``back_after``, world) tells which of the :data:`CUBE_DIRECTIONS` it heads for, and the view
+    goes there at once. From the top or the bottom, the yaw is the nearest quarter turn (the
+    cube's edges stay square on screen) and the pitch the camera's limit.
+    """
+    b0 = np.asarray(back_before, dtype=np.float64)
+    b1 = np.asarray(back_after, dtype=np.float64)
+    b1 = b1 / np.linalg.norm(b1)
+
+    def miss(d: NDArray[np.float64]) -> float:
+        step = (1.0 - CUBE_STEP) * b0 + CUBE_STEP * d
+        return float(np.linalg.norm(step / max(float(np.linalg.norm(step)), 1e-12) - b1))
+
+    d = min(CUBE_DIRECTIONS, key=miss)
+    if abs(d[1]) > 0.999:
+        yaw = math.atan2(b0[0], b0[2])
+        return round(yaw / (math.pi / 2)) * (math.pi / 2), math.copysign(math.pi / 2, d[1])
+    return math.atan2(d[0], d[2]), math.asin(float(d[1]))
+
+
 def _pose_matrix(R: NDArray[np.float64], t: NDArray[np.float64]) -> NDArray[np.float64]:
     M = np.eye(4)
     M[:3, :3], M[:3, 3] = R, t
@@ -58,6 +98,9 @@ class Gizmos:
         self.scale = scale
         self._using = False
         self._hovered = False
+        self._cube_pressed = False  # the left button went down on the view cube and is held
+        self._cube_dragged = False  # the mouse moved while pressed there: a drag, not a click
+        self._cube_clicked = False  # released there without moving: ImGuizmo's turn comes next
 
     @property
     def wants_mouse(self) -> bool:
@@ -154,7 +197,24 @@ class Gizmos:
                 imgui.ImVec2(size, size), 0x30FFFFFF,
             )  # fmt: skip
         after = _mat(view)
+        io = imgui.get_io()
+        left = imgui.MouseButton_.left
+        inside = pos.x <= io.mouse_pos.x < pos.x + size and pos.y <= io.mouse_pos.y < pos.y + size
+        if imgui.is_mouse_clicked(left):
+            self._cube_pressed, self._cube_dragged, self._cube_clicked = inside, False, False
+        if self._cube_pressed and imgui.is_mouse_down(left) and (io.mouse_delta.x or io.mouse_delta.y):
+            self._cube_dragged = True
+        dragging = self._cube_pressed and imgui.is_mouse_down(left)
+        if self._cube_pressed and imgui.is_mouse_released(left):
+            # ImGuizmo starts its turn in the next frame or so, when it sees the release.
+            self._cube_pressed, self._cube_clicked = False, not self._cube_dragged
         if np.allclose(after[:3, :3], before[:3, :3], atol=1e-7):
+            return []
+        if self._cube_clicked:  # the first step of ImGuizmo's turn: go the whole way now
+            self._cube_clicked = False
+            yaw, pitch = clicked_view(before[2, :3], after[2, :3])
+            return [it.SetViewAngles(yaw, pitch)]
+        if not dragging:  # the rest of a turn ImGuizmo still animates: the view is already there
             return []
         yaw, pitch = view_angles(after)
         return [it.SetViewAngles(yaw, pitch)]

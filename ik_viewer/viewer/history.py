@@ -12,14 +12,14 @@ one action (a *gesture*: one snapshot at the press, recorded at the release).
 from __future__ import annotations
 
 from collections import deque
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.edit import MotionEdit
-from ik_viewer.formats.inputs import Locks
+from ik_viewer.formats.start import Locks
 
 if TYPE_CHECKING:
     from .state import RetargetSession
@@ -46,6 +46,8 @@ class Snapshot:
         stiffness: ``((bone, k), ...)`` the user's stiffness.
         foot_points: The cleanup's foot points (None: the skeleton's defaults).
         retarget: The retarget's map and report (frozen), which a map edit changes with the edit.
+        label: What the step did, as the status bar says it after an undo or a redo
+            (``key pose at frame 150``); not part of what is given back.
     """
 
     pose_values: NDArray[np.float64]
@@ -62,6 +64,7 @@ class Snapshot:
     stiffness: tuple[tuple[str, float], ...] = ()
     foot_points: tuple[str, ...] | None = None
     retarget: RetargetSession | None = None
+    label: str = ""
 
     def same_as(self, other: Snapshot) -> bool:
         """True when both give back exactly the same thing (bit for bit)."""
@@ -96,11 +99,12 @@ class History:
         """How many undone steps can be redone."""
         return len(self._redo)
 
-    def record(self, before: Snapshot, after: Snapshot) -> bool:
-        """Keep ``before`` as one step when an action changed the state to ``after``; a new step clears redo."""
+    def record(self, before: Snapshot, after: Snapshot, label: str = "") -> bool:
+        """Keep ``before`` as one step (called ``label``) when an action changed the state to ``after``;
+        a new step clears redo."""
         if before.same_as(after):
             return False
-        self._undo.append(before)
+        self._undo.append(replace(before, label=label))
         self._redo.clear()
         return True
 
@@ -108,15 +112,17 @@ class History:
         """The state before the last step (``now`` goes to redo), or None when there is none."""
         if not self._undo:
             return None
-        self._redo.append(now)
-        return self._undo.pop()
+        snap = self._undo.pop()
+        self._redo.append(replace(now, label=snap.label))
+        return snap
 
     def redo(self, now: Snapshot) -> Snapshot | None:
         """The state the last undo left (``now`` goes back to undo), or None."""
         if not self._redo:
             return None
-        self._undo.append(now)
-        return self._redo.pop()
+        snap = self._redo.pop()
+        self._undo.append(replace(now, label=snap.label))
+        return snap
 
     def clear(self) -> None:
         """Forget every step (a file was loaded)."""

@@ -1,6 +1,6 @@
 """The window's layout kept between runs: imgui's ini text plus the window's size; GL-free.
 
-The file is ``$XDG_CONFIG_HOME/ik-viewer/imgui.ini`` (beside ``recent.json``).
+The file is ``imgui.ini`` in the user's config folder (beside ``recent.json``; :func:`.recent.config_dir`).
 It holds imgui's own settings (the panel's width: ``[Window][ik-viewer]``),
 and one section of ours that imgui skips when it reads the file: the window's
 size and which of the panel's sections are open (imgui keeps that only while
@@ -24,7 +24,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from ik_viewer.errors import IKViewerError
-from ik_viewer.formats._files import write_text_atomic
+from ik_viewer.files import write_text_atomic
 
 from .recent import config_dir
 
@@ -35,7 +35,7 @@ MAX_BYTES = 1 << 20
 
 
 def ini_path() -> Path:
-    """``$XDG_CONFIG_HOME/ik-viewer/imgui.ini``."""
+    """``imgui.ini`` in :func:`.recent.config_dir`."""
     return config_dir() / INI_NAME
 
 

@@ -168,11 +168,13 @@ class Pointer:
         self.mode, self.button, self.plane, self.pressed_bone, self.pole = Mode.NONE, -1, None, None, None
         return out
 
-    def scroll(self, dy: float, state: ViewerState, viewport: Viewport) -> list[it.Intent]:
-        """Wheel turned by ``dy`` notches (positive: away from the user).
+    def scroll(
+        self, dy: float, state: ViewerState, viewport: Viewport, at: tuple[float, float] | None = None
+    ) -> list[it.Intent]:
+        """Wheel turned by ``dy`` notches (positive: away from the user), the cursor at window pixel ``at``.
 
-        Zooms, except while the target is dragged: then it pushes the target
-        away from the camera (or pulls it closer), keeping it under the cursor.
+        Zooms towards the point under the cursor, except while the target is dragged: then it
+        pushes the target away from the camera (or pulls it closer), keeping it under the cursor.
         """
         if not dy:
             return []
@@ -182,7 +184,7 @@ class Pointer:
                 self.plane.point + step * self.plane.normal, self.plane.normal, self.plane.grab_offset
             )
             return self.move(*self.last_px, state, viewport)
-        return [it.Zoom(dy)]
+        return [it.Zoom(dy, at)]
 
     # -- picking --------------------------------------------------------------------
     @staticmethod
@@ -243,8 +245,16 @@ CONTROLS: tuple[tuple[str, str], ...] = (
     ("Left-click a bone", "make it the effector"),
     ("Left-drag empty space", "orbit"),
     ("Right- or middle-drag, Shift + left-drag", "pan"),
-    ("Scroll", "zoom (over the panel: scroll it, three lines a notch)"),
-    ("`F` / `Home`", "frame the skeleton / back to the start-up view"),
+    ("Scroll", "zoom towards the point under the cursor (over the panel: scroll it, three lines a notch)"),
+    ("Orbit down to the floor", "the orbit stops with the eye just above the ground"),
+    (
+        "`F` / `Home`",
+        "frame the skeleton (both figures while retargeting) / the start-up view's direction and distance,"
+        " on the skeleton where it is now",
+    ),
+    ("`Left` / `Right`", "one frame back / on (pauses)"),
+    ("`Shift+Left` / `Shift+Right`", "the first / last frame"),
+    ("`Up` / `Down`", "the next / previous key"),
     ("`R`", "reset the pose (back to the motion frame or rest pose)"),
     ("`Space`", "play / pause the motion"),
     ("`F1` / `?`", "show / hide this list of controls (`Esc` hides it)"),
@@ -253,12 +263,13 @@ CONTROLS: tuple[tuple[str, str], ...] = (
     ("`Ctrl+S`", "save the motion's edits beside it (`walk.amc` -> `walk.edits.json`; reopened with the motion)"),
     ("`Ctrl+Q`", "quit (with unsaved edits it asks first: save, discard or cancel; so does the close button)"),
     ("Drop `.asf` / `.amc` / `.bvh` files on the window", "load them"),
+    ("Pink spheres at the feet", "the foot points planted at this frame (the timeline's pink spans)"),
 )
-"""Every mouse action and key, ``(input, action)`` in Markdown: the help overlay and the README's table."""
+"""Every mouse action and key, ``(input, action)`` in Markdown: the help overlay and the table in ``docs/viewer.md``."""
 
 
 def controls_markdown() -> str:
-    """The README's table of :data:`CONTROLS` (``python -m ik_viewer.viewer.interaction`` prints it)."""
+    """The table in ``docs/viewer.md`` of :data:`CONTROLS` (``python -m ik_viewer.viewer.interaction`` prints it)."""
     rows = ["| Input | Action |", "| --- | --- |", *(f"| {a} | {b} |" for a, b in CONTROLS)]
     return "\n".join(rows) + "\n"
 
@@ -273,7 +284,8 @@ def key_intents(key: str, ctrl: bool, typing: bool, shift: bool = False) -> list
 
     Args:
         key: ``"q"``, ``"z"``, ``"y"``, ``"s"``, ``"space"``, ``"r"``, ``"f"``, ``"home"``, ``"f1"``,
-            ``"?"`` (a typed character), ``"escape"`` or anything else.
+            ``"?"`` (a typed character), ``"escape"``, ``"left"``, ``"right"``, ``"up"``, ``"down"``
+            or anything else.
         ctrl: Control is held.
         typing: imgui wants the keyboard (a text field is active); only Ctrl+Q counts
             then (Ctrl+Z in a text field is the field's own undo).
@@ -295,6 +307,10 @@ def key_intents(key: str, ctrl: bool, typing: bool, shift: bool = False) -> list
         "f1": [it.ToggleHelp()],
         "?": [it.ToggleHelp()],
         "escape": [it.ShowHelp(False)],
+        "left": [it.JumpToEnd(False) if shift else it.StepFrame(-1)],
+        "right": [it.JumpToEnd(True) if shift else it.StepFrame(1)],
+        "up": [it.JumpToKey(True)],
+        "down": [it.JumpToKey(False)],
     }
     return keys.get(key, [])
 

@@ -20,13 +20,13 @@ longer error makes the bar taller in the next frame.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
 from .camera import Viewport
 
-PANEL_WIDTH = 360.0
+PANEL_WIDTH = 400.0
 """The panel's width at the first start, unscaled pixels (then the user's, remembered in imgui's ini file)."""
 PANEL_MIN = 240.0
 """The narrowest panel, unscaled pixels."""
@@ -114,10 +114,3 @@ def window_title(skeleton_path: str, motion_path: str | None, unsaved: bool) -> 
     else:
         files = skel
     return f"{'* ' if unsaved else ''}{files} - ik-viewer"
-
-
-def ellipsize(names: Sequence[str], limit: int) -> str:
-    """``a, b, c`` or ``a, b and 3 more`` (at most ``limit`` named)."""
-    if len(names) <= limit:
-        return ", ".join(names)
-    return f"{', '.join(names[:limit])} and {len(names) - limit} more"

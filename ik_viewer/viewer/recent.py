@@ -1,7 +1,9 @@
 """Recently opened files, kept across sessions in the user's config directory; GL-free.
 
-The list lives in ``$XDG_CONFIG_HOME/ik-viewer/recent.json`` (``~/.config`` when
-``XDG_CONFIG_HOME`` is unset, as the XDG base directory spec says) as
+The list lives in the user's config directory for the OS, as platformdirs gives it
+(``$XDG_CONFIG_HOME/ik-viewer/recent.json`` on Linux, ``~/.config`` when
+``XDG_CONFIG_HOME`` is unset or relative, as the XDG base directory spec says;
+``~/Library/Application Support/ik-viewer`` on macOS; ``%APPDATA%\\ik-viewer`` on Windows) as
 ``{"recent": [[kind, absolute path], ...]}``, newest first. A missing or
 unreadable file is an empty list and a failed write is reported, never raised:
 the list is a convenience and must not stop the viewer.
@@ -10,11 +12,12 @@ the list is a convenience and must not stop the viewer.
 from __future__ import annotations
 
 import json
-import os
 from pathlib import Path
 
+import platformdirs
+
 from ik_viewer.errors import IKViewerError
-from ik_viewer.formats._files import write_text_atomic
+from ik_viewer.files import write_text_atomic
 
 RECENT_MAX = 10
 KINDS = ("asf", "amc", "bvh")
@@ -24,10 +27,10 @@ Recent = list[tuple[str, str]]
 
 
 def config_dir() -> Path:
-    """``$XDG_CONFIG_HOME/ik-viewer``, or ``~/.config/ik-viewer``."""
-    base = os.environ.get("XDG_CONFIG_HOME", "").strip()
-    root = Path(base) if base and Path(base).is_absolute() else Path.home() / ".config"
-    return root / "ik-viewer"
+    """The OS's user config folder for ik-viewer (platformdirs); on Linux a relative
+    ``$XDG_CONFIG_HOME`` is ignored, as the spec says."""
+    path = platformdirs.user_config_path("ik-viewer", appauthor=False, roaming=True)
+    return path if path.is_absolute() else Path.home() / ".config" / "ik-viewer"
 
 
 def recent_path() -> Path:

@@ -17,14 +17,14 @@ from numpy.typing import NDArray
 
 from ik_viewer.edit import CleanupReport, Contacts, KeyResult, MotionEdit
 from ik_viewer.edit.retarget import BoneMap, RetargetReport
-from ik_viewer.formats.inputs import Locks
+from ik_viewer.formats.start import Locks
 from ik_viewer.ik import IKSettings
 from ik_viewer.model.fk import BoneFrames, bone_frames, rest_height
-from ik_viewer.model.humanoid import metres_per_unit_of
-from ik_viewer.model.skeleton import Motion, Pose, Skeleton
+from ik_viewer.model.humanoid import metres_per_unit
+from ik_viewer.model.skeleton import DEFAULT_FPS, Motion, Pose, Skeleton
 
 from .camera import OrbitCamera
-from .intents import Intent
+from .intents import CleanFootSkate, Intent
 
 
 @dataclass(frozen=True)
@@ -98,6 +98,8 @@ class RetargetSession:
         offset_m: ``(3,)`` where the source is drawn: display metres added to its own metres,
             sideways of its walk by about a body width, its ground on the target's.
         source_scale: Metres per source file unit.
+        angles_deg: ``{target bone: p95 segment angle, degrees}`` for every mapped row (the report's,
+            and those it leaves out: a zero-length segment measured along its first child's).
     """
 
     source: ViewerState
@@ -110,6 +112,7 @@ class RetargetSession:
     hands: bool
     offset_m: NDArray[np.float64]
     source_scale: float
+    angles_deg: dict[str, float] = field(default_factory=dict)
 
     def rows(self, target: Skeleton) -> list[tuple[str, str | None]]:
         """The map table: ``(target bone, source bone or None)`` for each target bone with DOFs but the
@@ -177,6 +180,8 @@ class ViewerState:
             timeline (None: the skeleton's defaults, :func:`~ik_viewer.edit.contacts.default_points`).
         retarget: Retarget mode (:class:`RetargetSession`: the source drawn beside, the map), or None.
             The retargeted motion is unsaved until Save motion writes it.
+        cleanup: The settings the next Clean foot skate uses: this file's (saved in its edits
+            file with Save edits, reopened with it), the defaults for a new file.
     """
 
     skeleton: Skeleton
@@ -200,7 +205,7 @@ class ViewerState:
     needs_solve: bool = False
     playing: bool = False
     frame_index: int = 0
-    fps: float = 120.0
+    fps: float = DEFAULT_FPS
     loop: bool = True
     play_clock: float = 0.0
     follow: bool = True
@@ -228,6 +233,7 @@ class ViewerState:
     unsaved_prompt: Intent | None = None
     foot_points: tuple[str, ...] | None = None
     retarget: RetargetSession | None = None
+    cleanup: CleanFootSkate = field(default_factory=CleanFootSkate)
 
     @property
     def unsaved(self) -> bool:
@@ -270,10 +276,10 @@ class ViewerState:
 def display_scale(skeleton: Skeleton, frames: BoneFrames) -> tuple[float, float, float]:
     """``(metres per file unit, ground height in file units, rest height in metres)``.
 
-    The scale is :func:`~ik_viewer.model.humanoid.metres_per_unit_of` (from the legs); the ground
+    The scale is :func:`~ik_viewer.model.humanoid.metres_per_unit` (from the legs); the ground
     lies under the lowest joint of ``frames`` (the first pose shown).
     """
     height = rest_height(skeleton)
     ground = float(min(frames.start_world[:, 1].min(), frames.end_world[:, 1].min()))
-    scale = metres_per_unit_of(skeleton)
+    scale = metres_per_unit(skeleton)
     return scale, ground, max(height * scale, 0.01)

@@ -1,4 +1,4 @@
-"""The batch runner (``cli/batch.py``) on this machine: ``--out-dir`` of ``clean-feet``, ``convert`` and
+"""The batch runner (``cli/batch/``) on this machine: ``--out-dir`` of ``clean-feet``, ``convert`` and
 ``edit`` over files and folders, the manifest, resuming, failures, progress and Ctrl-C."""
 
 from __future__ import annotations
@@ -6,6 +6,7 @@ from __future__ import annotations
 import io
 import json
 import os
+import re
 import shutil
 import signal
 import subprocess
@@ -14,17 +15,13 @@ import time
 from pathlib import Path
 
 import pytest
-from samples import REPO, bvh_sample, sample
+from cli_run import run
+from samples import REPO, bvh_sample, character_sample, sample
 
 from ik_viewer import load_amc, load_asf, load_bvh
-from ik_viewer.cli import batch, main
 from ik_viewer.cli import clean_feet as clean_feet_cli
-
-
-def run(capsys, *argv: str | Path) -> tuple[int, str, str]:
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
+from ik_viewer.cli.batch import executors, progress
+from ik_viewer.formats.gltf import load_gltf
 
 
 def database(root: Path) -> Path:
@@ -162,16 +159,15 @@ def test_the_out_dir_inside_an_input_folder_is_not_walked(capsys, tmp_path):
 # ---- resuming ------------------------------------------------------------------------------------------
 
 
-def test_a_second_run_skips_every_finished_file_without_rewriting_it(capsys, tmp_path):
+def test_a_second_run_skips_every_finished_file_without_rewriting_it(capsys, tmp_path, monkeypatch):
     db, out = database(tmp_path), tmp_path / "out"
-    t0 = time.perf_counter()
     assert run(capsys, "clean-feet", db, "--out-dir", out)[0] == 0
-    first = time.perf_counter() - t0
     before = stamps(out)
-    t0 = time.perf_counter()
+    handed: list[int] = []  # tasks handed to any executor in the second run: none
+    for executor in ("run_here", "run_pool", "run_dask"):
+        monkeypatch.setattr(executors, executor, lambda job, tasks, *a, **k: handed.append(len(tasks)))
     code, stdout, err = run(capsys, "clean-feet", db, "--out-dir", out, "--json")
-    second = time.perf_counter() - t0
-    assert code == 0 and stamps(out) == before and second < first / 2
+    assert code == 0 and stamps(out) == before and handed == []
     lines = [json.loads(line) for line in stdout.splitlines()]
     assert len(lines) == 5 and {line["status"] for line in lines} == {"skipped"}
     assert all(line["report"]["frames"] > 0 for line in lines)  # the report of the run that made it
@@ -262,7 +258,7 @@ def test_edit_keys_every_motion_of_a_folder(capsys, tmp_path):
 
 def test_progress_off_a_terminal_is_a_line_per_tenth_and_on_one_a_bar(monkeypatch):
     stream = io.StringIO()
-    p = batch.Progress("clean-feet", total=20, total_bytes=2000, stream=stream, tty=False)
+    p = progress.Progress("clean-feet", total=20, total_bytes=2000, stream=stream, tty=False)
     for k in range(20):
         p.add("done" if k % 5 else ("skipped" if k == 0 else "error"), frames=100, nbytes=100)
     lines = stream.getvalue().splitlines()
@@ -270,14 +266,32 @@ def test_progress_off_a_terminal_is_a_line_per_tenth_and_on_one_a_bar(monkeypatc
     assert "frames/s" in lines[0] and "left" in lines[0] and lines[-1].startswith("clean-feet: 100% 20/20 files")
     assert "(16 done, 3 failed, 1 skipped)" in lines[-1]
     tty = io.StringIO()
-    monkeypatch.setattr(batch, "_columns", lambda stream: 200)
-    p = batch.Progress("convert", total=4, total_bytes=400, stream=tty, tty=True)
+    monkeypatch.setenv("COLUMNS", "200")  # a terminal 200 wide, as tqdm reads its width off a stream that is none
+    monkeypatch.setenv("LINES", "50")
+    p = progress.Progress("convert", total=4, total_bytes=400, stream=tty, tty=True)
     p.add("done", frames=50, nbytes=100)
     p.say("error: a.amc:3: bad")
     p.close()
     text = tty.getvalue()
     assert text.startswith("\r") and "[#####---------------]" in text and "1 done, 0 failed, 0 skipped" in text
-    assert "\r\x1b[Kerror: a.amc:3: bad\n" in text and "left" in text and text.endswith("\n")
+    # the bar's line blanked (tqdm writes spaces over it), the error on a line of its own, the bar drawn again
+    assert re.search(r"\r +\rerror: a\.amc:3: bad\n\rconvert: \[", text) and "left" in text and text.endswith("\n")
+
+
+def test_a_line_on_stdout_leaves_the_bar_on_stderr_whole(capsys, monkeypatch):
+    """A file's summary (stdout) shares the terminal with the bar (stderr): the bar is blanked for it and drawn
+    again after it, never left with the line glued on."""
+    monkeypatch.setenv("COLUMNS", "200")
+    monkeypatch.setenv("LINES", "50")
+    p = progress.Progress("clean-feet", total=2, total_bytes=200, stream=sys.stderr, tty=True)
+    p.add("done", frames=10, nbytes=100)
+    p.say("a.bvh: 10 frames; wrote b.bvh", sys.stdout)
+    p.add("done", frames=10, nbytes=100)
+    p.close()
+    out, err = capsys.readouterr()
+    assert out == "a.bvh: 10 frames; wrote b.bvh\n"
+    half = r"\rclean-feet: \[#{10}-{10}\]  50% 1/2 files \(1 done, 0 failed, 0 skipped\)[^\r]*"
+    assert re.fullmatch(half + r"\r +\r" + half + r"\rclean-feet: \[#{20}\] 100% 2/2 files[^\r]*\n", err), err
 
 
 def test_ctrl_c_keeps_the_finished_files_and_the_manifest_says_where_it_stopped(capsys, tmp_path, monkeypatch):
@@ -338,7 +352,7 @@ def test_sigint_to_a_pool_run_stops_it_cleanly(tmp_path):
 
 def test_no_scheduler_at_the_address_is_one_error_line(capsys, tmp_path, monkeypatch):
     pytest.importorskip("distributed", reason="pip install -e '.[cluster]'")
-    monkeypatch.setattr(batch, "CONNECT_SECONDS", 1.0)
+    monkeypatch.setattr(executors, "CONNECT_SECONDS", 1.0)
     db = database(tmp_path)
     code, _, err = run(capsys, "clean-feet", db, "--out-dir", tmp_path / "o", "--scheduler", "tcp://127.0.0.1:9")
     errors = [line for line in err.splitlines() if line.startswith("error: ")]
@@ -373,3 +387,15 @@ def test_convert_a_folder_to_gltf_as_one_file_would(capsys, tmp_path):
     assert (tmp_path / "glb/example.glb").read_bytes() == one.read_bytes()
     code, _, err = run(capsys, "convert", db / "bvh", "--out-dir", tmp_path / "x", "--to", "glb", "--order", "XYZ")
     assert code == 2 and "apply to BVH output only" in err and not (tmp_path / "x").exists()
+
+
+def test_a_folder_of_gltf_characters_converts_each_with_its_own_skeleton(capsys, tmp_path):
+    db, out = tmp_path / "chars", tmp_path / "out"
+    db.mkdir()
+    shutil.copy(character_sample("CesiumMan.glb"), db / "CesiumMan.glb")
+    code, _, err = run(capsys, "convert", db, "--out-dir", out)
+    assert code == 0, err
+    skel, motion = load_bvh(out / "CesiumMan.bvh")
+    source = load_gltf(db / "CesiumMan.glb")
+    assert source[1] is not None and len(motion) == len(source[1])
+    assert [b.name for b in skel.bones[1:]] == [b.name for b in source[0].bones[1:]]

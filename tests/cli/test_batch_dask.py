@@ -15,6 +15,8 @@ from pathlib import Path
 import pytest
 from samples import REPO, bvh_sample, sample
 
+pytestmark = pytest.mark.slow  # seconds each: a real scheduler and workers
+
 distributed = pytest.importorskip("distributed", reason="the cluster extra: pip install -e '.[test,cluster]'")
 
 TIMEOUT = 120  # seconds for any one command; a hang fails the test instead of stopping the suite
@@ -105,7 +107,7 @@ def _die_writing(name: str, marker: str) -> None:
     (SIGKILL: no clean-up runs), leaving its temporary file behind as a real crash would."""
     import signal
 
-    from ik_viewer.formats import _files
+    from ik_viewer import files as _files
 
     real_os = os
 

@@ -9,19 +9,13 @@ import shutil
 import numpy as np
 import pytest
 from bvh_reference import parse, positions, size_of
+from cli_run import run
 from independent_fk import end_points
-from samples import BVH_FILES, bvh_sample, sample
+from samples import BVH_FILES, bvh_sample, rig_sample, sample
 
 from ik_viewer import forward_kinematics, load_amc, load_asf
-from ik_viewer.cli import main
 from ik_viewer.formats.asf import load_asf as read_asf
 from ik_viewer.formats.bvh import load_bvh
-
-
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def reference_joints(text: str, frame: int) -> dict[str, tuple[np.ndarray, np.ndarray]]:
@@ -213,3 +207,35 @@ def test_an_acclaim_copy_of_a_bvh_skeleton_saves_as_amc(tmp_path):
     write_motion(tmp_path / "a.amc", asf_skel, motion)
     back = load_amc(tmp_path / "a.amc", read_asf(tmp_path / "a.asf"))
     np.testing.assert_allclose(back.values, motion.values, rtol=0, atol=1e-9)
+
+
+def test_fk_json_ends_at_the_child_where_it_is_on_a_rig_with_position_channels_on_every_joint(capsys):
+    """Bandai's rig: 6 channels on every joint, so a child joint sits off its OFFSET; a joint
+    without an End Site ends where its first child is at that frame (the independent reader's FK)."""
+    path = rig_sample("bn1_walk_normal_001.bvh")
+    text = path.read_text()
+    joints, values, _ = parse(text)
+    frames = sorted({1, len(values) // 2, len(values)})
+    moved = 0.0
+    for frame in frames:
+        code, out, err = run(capsys, "fk", path, "--frame", frame, "--json")
+        assert code == 0, err
+        got = json.loads(out)["bones"]
+        want = reference_joints(text, frame)
+        size = size_of(np.array([s for s, _ in want.values()]))
+        for joint, (start, end) in want.items():
+            np.testing.assert_allclose(got[joint]["start"], start, rtol=0, atol=1e-6 * size, err_msg=joint)
+            np.testing.assert_allclose(got[joint]["end"], end, rtol=0, atol=1e-6 * size, err_msg=joint)
+        # The case that matters is there: children off their OFFSET (the old answer) by a visible amount.
+        p, _ = positions(joints, values[frame - 1])
+        column = np.cumsum([0] + [len(j.channels) for j in joints])
+        for i, j in enumerate(joints):
+            kids = [k for k, c in enumerate(joints) if c.parent == i]
+            if kids and not j.end_sites:
+                at_offset = values[frame - 1].copy()  # the first child's position channels set to its OFFSET
+                for n, ch in enumerate(joints[kids[0]].channels):
+                    if ch.endswith("position"):
+                        at_offset[column[kids[0]] + n] = joints[kids[0]].offset["XYZ".index(ch[0])]
+                q, _ = positions(joints, at_offset)
+                moved = max(moved, float(np.linalg.norm(p[kids[0]] - q[kids[0]])) / size)
+    assert moved > 1e-3  # of the skeleton's size

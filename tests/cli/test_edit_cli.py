@@ -6,19 +6,13 @@ import json
 
 import numpy as np
 import pytest
+from cli_run import run
 from samples import humanoid
 
 from ik_viewer import forward_kinematics, load_amc
-from ik_viewer.cli import main
 from ik_viewer.resources import default_motion_path, default_skeleton_path, skate_motion_path
 
 ASF, SKATE, WALK = str(default_skeleton_path()), str(skate_motion_path()), str(default_motion_path())
-
-
-def run(capsys, *argv: str) -> tuple[int, str, str]:
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def test_contacts_json_uses_frame_numbers_as_written(capsys):

@@ -156,7 +156,7 @@ def test_out_amc_round_trips_exactly(capsys, tmp_path):
 
 
 def test_repeated_locks_merge_and_a_whole_bone_lock_wins():
-    from ik_viewer.formats.inputs import parse_lock, resolve_locks
+    from ik_viewer.formats.start import parse_lock, resolve_locks
 
     skel = load_asf(default_skeleton_path())
     every = {name: set(skel.bone(name).dofs) for name in ("rfemur", "lwrist")}

@@ -13,7 +13,8 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from samples import bvh_text
+from cli_run import fails_once as one_error
+from samples import ROOT6, ZXY, bvh_chain, bvh_text
 
 from ik_viewer import ParseError, load_amc, load_asf
 from ik_viewer.cli import SUBCOMMANDS, fk_json, main
@@ -22,39 +23,13 @@ from ik_viewer.errors import IKViewerError
 from ik_viewer.formats.inputs import load_inputs
 from ik_viewer.resources import default_skeleton_path, skate_motion_path
 
-ARM = """\
-ROOT Hips
-{
-  OFFSET 0 0 0
-  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-  JOINT Arm
-  {
-    OFFSET 0 2 0
-    CHANNELS 3 Zrotation Xrotation Yrotation
-    JOINT Hand
-    {
-      OFFSET 1 0 0
-      CHANNELS 3 Zrotation Xrotation Yrotation
-      End Site
-      {
-        OFFSET 0.5 0 0
-      }
-    }
-  }
-}"""
+ARM = bvh_chain(("Hips", "0 0 0", ROOT6), ("Arm", "0 2 0", ZXY), ("Hand", "1 0 0", ZXY), end="0.5 0 0")
 
 
 def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, list[str]]:
     code = main(list(argv))
     out = capsys.readouterr()
     return code, out.out, out.err.splitlines()
-
-
-def one_error(capsys: pytest.CaptureFixture[str], *argv: str) -> str:
-    """Run the command; it must fail with exactly one ``error:`` line and status 2. The line."""
-    code, _, err = run(capsys, *argv)
-    assert code == 2 and len(err) == 1 and err[0].startswith("error: "), err
-    return err[0]
 
 
 # ---- a BVH file with Frames: 0 ---------------------------------------------------------

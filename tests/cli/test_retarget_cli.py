@@ -6,17 +6,11 @@ import json
 
 import numpy as np
 import pytest
+from cli_run import run
 from samples import bvh_sample, sample
 
 from ik_viewer import load_amc, load_asf, load_bvh
-from ik_viewer.cli import main
 from ik_viewer.edit.retarget import BoneMap, retarget
-
-
-def run(capsys, *argv: str) -> tuple[int, str, str]:
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def walk() -> list[str]:
@@ -114,3 +108,43 @@ def test_many_sources_into_an_out_dir_then_a_rerun_skips_them(capsys, tmp_path):
     assert len(load_bvh(out / "walk.bvh")[1]) == 524
     code, text, _ = run(capsys, *argv)
     assert code == 0 and sorted(json.loads(line)["status"] for line in text.splitlines()) == ["skipped", "skipped"]
+
+
+@pytest.mark.filterwarnings("ignore::ik_viewer.formats.bvh.PositionRuleWarning")
+def test_root_motion_onto_a_ground_root_rig_and_the_summary_says_it(capsys, tmp_path):
+    from samples import rig_sample
+
+    target = rig_sample("bn1_walk_normal_001.bvh")
+    source = str(rig_sample("gan_Joe_Walk-In-Circle.bvh"))
+    out = tmp_path / "out.bvh"
+    code, text, err = run(capsys, "retarget", source, "--to", str(target), "--out", str(out), "--json")
+    assert code == 0, err
+    report = json.loads(text)
+    assert report["root_motion"] == "ground" and report["ground_root"] == "joint_Root"
+    ground = load_bvh(out)[1].values[:, :3]  # joint_Root's rotation DOFs: it turns with the walk in a circle
+    assert np.ptp(ground, axis=0).max() > 0.5
+    code, text, err = run(capsys, "retarget", source, "--to", str(target), "--out", str(out), "--root-motion", "hips")
+    assert code == 0, err
+    assert "root motion on the pelvis (joint_Root at rest)" in text and "no joint limit broken" in text
+    assert np.abs(load_bvh(out)[1].values[:, :6]).max() < 1e-9  # the ground root at rest
+    code, _, err = run(capsys, "retarget", source, "--to", str(target), "--out", str(out), "--root-motion", "up")
+    assert code == 2 and "--root-motion" in err
+
+
+def test_limits_are_counted_and_held_only_with_limits(capsys, tmp_path):
+    out = tmp_path / "out.amc"
+    target = sample("cmu_11/11.asf")
+    argv = ["retarget", *walk(), "--to", str(target), "--out", str(out), "--no-feet"]
+    code, text, err = run(capsys, *argv, "--json")
+    assert code == 0, err
+    free = json.loads(text)
+    assert free["limit_frames"] > 0 and free["limit_breaks"] and not free["limits_held"]
+    skel = load_asf(target)
+    rot = skel.rotation_mask()
+    values = load_amc(out, skel).values[:, rot]
+    assert (values > skel.upper_limits()[rot] + 1e-6).any() or (values < skel.lower_limits()[rot] - 1e-6).any()
+    code, text, err = run(capsys, *argv, "--limits")
+    assert code == 0, err
+    assert f"joint limits broken in {free['limit_frames']} frames by {len(free['limit_breaks'])} bones, held" in text
+    values = load_amc(out, skel).values[:, rot]
+    assert (values <= skel.upper_limits()[rot] + 1e-4).all() and (values >= skel.lower_limits()[rot] - 1e-4).all()

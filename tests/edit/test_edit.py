@@ -286,3 +286,86 @@ def test_the_cleanup_names_stay_where_they_were():
     assert edit.clean_foot_skate is feet.clean_foot_skate and edit.CleanupReport is report.CleanupReport
     assert feet.foot_targets is targets.foot_targets and feet.solve_legs is solve.solve_legs
     assert feet.slide_mm is report.slide_mm
+
+
+# --------------------------------------------------------------------------- frame rate (#29)
+
+
+def test_a_motion_knows_its_rate():
+    from ik_viewer.model.skeleton import DEFAULT_FPS
+
+    motion = skate()
+    assert motion.frame_time is None and motion.fps == DEFAULT_FPS  # an AMC read without a rate
+    at_30 = load_amc(skate_motion_path(), SKEL, fps=30.0)
+    assert at_30.fps == pytest.approx(30.0) and at_30.frame_time == pytest.approx(1 / 30)
+    np.testing.assert_array_equal(at_30.values, motion.values)
+    with pytest.raises(SettingsError, match="fps"):
+        load_amc(skate_motion_path(), SKEL, fps=0.0)
+    # fps=None everywhere is the motion's own: the contacts, the cleanup and MotionEdit
+    assert detect_contacts(SKEL, at_30).fps == pytest.approx(30.0)
+    assert clean_foot_skate(SKEL, at_30)[1].contacts.fps == pytest.approx(30.0)
+    assert MotionEdit(SKEL, at_30).rate == pytest.approx(30.0) and MotionEdit(SKEL, at_30, fps=50.0).rate == 50.0
+
+
+def _resampled(motion: Motion, skel, factor: int) -> Motion:
+    """``motion`` at ``factor`` times its rate: each DOF linearly between the frames (angles unwrapped)."""
+    rot = skel.rotation_mask()
+    values = motion.values.copy()
+    values[:, rot] = np.unwrap(values[:, rot], axis=0)
+    n = len(motion)
+    t = np.arange((n - 1) * factor + 1) / factor
+    out = np.stack([np.interp(t, np.arange(n), values[:, j]) for j in range(values.shape[1])], axis=1)
+    return Motion(out, np.arange(1, len(t) + 1), frame_time=motion.frame_time / factor)
+
+
+def test_contacts_default_to_the_motions_own_rate_on_a_30_fps_clip():
+    from samples import rig_sample
+
+    from ik_viewer import load_bvh
+
+    skel, motion = load_bvh(rig_sample("bn1_walk_normal_001.bvh"))
+    assert motion.fps == pytest.approx(30.0, rel=1e-4)
+    own = detect_contacts(skel, motion)  # no fps given
+    given = detect_contacts(skel, motion, fps=1.0 / motion.frame_time)
+    assert own.spans == given.spans and own.fps == given.fps and own.n_spans > 4
+    assert own.spans != detect_contacts(skel, motion, fps=120.0).spans  # the old default read it 4x too fast
+    fast = _resampled(motion, skel, 4)
+    assert fast.fps == pytest.approx(120.0, rel=1e-4)
+    spans_120 = detect_contacts(skel, fast).spans
+    for point in own.points:
+        slow, quick = own.spans[point], spans_120[point]
+        assert len(slow) == len(quick), (point, slow, quick)
+        for (a, b), (c, d) in zip(slow, quick):
+            assert abs(c / 4 - a) <= 2 and abs(d / 4 - b) <= 2, (point, (a, b), (c / 4, d / 4))
+
+
+def test_the_defaults_live_on_the_op_types():
+    import inspect
+
+    from ik_viewer.edit.ops import CleanFeet as Ops
+
+    contacts = inspect.signature(detect_contacts).parameters
+    cleanup = inspect.signature(clean_foot_skate).parameters
+    keyed = inspect.signature(solve_key).parameters
+    assert CleanFeet is Ops
+    for name in ("height", "speed", "min_frames", "up", "points"):
+        assert contacts[name].default == getattr(CleanFeet, name)
+    assert cleanup["blend"].default == CleanFeet.blend and cleanup["root"].default is CleanFeet.root is False
+    assert keyed["window"].default == KeyPose.window and keyed["falloff"].default == KeyPose.falloff
+    assert contacts["fps"].default is None and cleanup["fps"].default is None
+    # an edits file without a rate (or null) runs at the motion's own
+    at_30 = load_amc(skate_motion_path(), SKEL, fps=30.0)
+    edit = MotionEdit(SKEL, at_30, (CleanFeet(),))
+    back = MotionEdit.from_json(edit.to_json("walk.amc"), SKEL, at_30)
+    assert edit.to_json()["fps"] is None and back.fps is None and back.rate == pytest.approx(30.0)
+    assert back.run().reports[0].contacts.fps == pytest.approx(30.0)
+
+
+def test_cleanup_with_root_moves_only_the_roots_translation_above_the_legs():
+    motion = skate()
+    out, _ = clean_foot_skate(SKEL, motion, root=True)
+    legs = leg_mask(SKEL)
+    root = SKEL.bones[0]
+    translation = np.zeros(SKEL.n_dofs, dtype=bool)
+    translation[[root.dof_start + k for k, d in enumerate(root.dofs) if d.startswith("t")]] = True
+    np.testing.assert_array_equal(out.values[:, ~legs & ~translation], motion.values[:, ~legs & ~translation])

@@ -12,7 +12,7 @@ from ik_viewer import Motion, Skeleton, load_amc, load_asf, load_bvh
 from ik_viewer.edit.retarget import BoneMap, auto_map, retarget
 from ik_viewer.errors import BoneNameError, IKViewerError, ParseError
 from ik_viewer.model.fk import bone_frames
-from ik_viewer.model.humanoid import find_humanoid, metres_per_unit_of
+from ik_viewer.model.humanoid import find_humanoid, metres_per_unit
 
 SOURCES = {
     "walk": ("cmu_07/07-walk.asf", "cmu_07/07_05-walk.amc"),
@@ -55,7 +55,7 @@ def role_angles(src: Skeleton, sm: Motion, tgt: Skeleton, tm: Motion, parts: tup
 def planted_slide_mm(skel: Skeleton, motion: Motion, bones: list[str], planted: np.ndarray) -> float:
     """Horizontal travel per planted frame of the bones' end points (``planted``: ``(F, k)``), mm."""
     fr = bone_frames(skel, motion.values)
-    pts = fr.end_world[:, [skel.index(b) for b in bones]][:, :, [0, 2]] * metres_per_unit_of(skel) * 1000
+    pts = fr.end_world[:, [skel.index(b) for b in bones]][:, :, [0, 2]] * metres_per_unit(skel) * 1000
     step = np.linalg.norm(np.diff(pts, axis=0), axis=2)
     both = planted[1:] & planted[:-1]
     return float(step[both].sum() / max(planted.sum(), 1))
@@ -77,13 +77,13 @@ def test_cmu_onto_bvh_rigs_keeps_directions_feet_root_and_frames(kind, target_fi
     s_feet = [src.bones[hs.roles[f"{s}_{p}"]].name for s in ("left", "right") for p in parts]
     t_feet = [tgt.bones[ht.roles[f"{s}_{p}"]].name for s in ("left", "right") for p in parts]
     fr = bone_frames(src, sm.values)
-    pts = fr.end_world[:, [src.index(b) for b in s_feet]] * metres_per_unit_of(src)
+    pts = fr.end_world[:, [src.index(b) for b in s_feet]] * metres_per_unit(src)
     speed = np.linalg.norm(np.gradient(pts[:, :, [0, 2]], axis=0), axis=2) * 120.0
     planted = (pts[:, :, 1] - np.percentile(pts[:, :, 1], 5, axis=0) < 0.05) & (speed < 0.5)
     assert planted_slide_mm(tgt, out, t_feet, planted) <= 0.5 * planted_slide_mm(src, sm, s_feet, planted)
     # root: the source's path scaled by the legs' ratio, within 10 % of its length
-    root_s = bone_frames(src, sm.values).start_world[:, 0] * metres_per_unit_of(src) * report.scale
-    root_t = bone_frames(tgt, out.values).start_world[:, 0] * metres_per_unit_of(tgt)
+    root_s = bone_frames(src, sm.values).start_world[:, 0] * metres_per_unit(src) * report.scale
+    root_t = bone_frames(tgt, out.values).start_world[:, 0] * metres_per_unit(tgt)
     path = np.linalg.norm(np.diff(root_s[:, [0, 2]], axis=0), axis=1).sum()
     gap = np.linalg.norm((root_t - root_s)[:, [0, 2]] - (root_t - root_s)[0, [0, 2]], axis=1).max()
     assert gap <= 0.1 * max(path, 0.1)
@@ -99,13 +99,21 @@ def test_round_trip_keeps_directions_to_a_degree():
     assert max(angles.values()) <= 1.0, angles
 
 
-def test_an_asf_targets_limits_hold():
+def test_an_asf_targets_limits_hold_with_limits_and_are_counted_either_way():
     a, am = load_bvh(bvh_sample("cmu_12_01_walk.bvh"))
     b = load_asf(sample("cmu_07/07-walk.asf"))
-    out, _ = retarget(a, am, b)
+    out, held = retarget(a, am, b, limits=True)
     rot = b.rotation_mask()
-    assert np.all(out.values[:, rot] >= b.lower_limits()[rot] - 1e-9)
-    assert np.all(out.values[:, rot] <= b.upper_limits()[rot] + 1e-9)
+    lo, hi = b.lower_limits()[rot], b.upper_limits()[rot]
+    assert np.all(out.values[:, rot] >= lo - 1e-9)
+    assert np.all(out.values[:, rot] <= hi + 1e-9)
+    free, report = retarget(a, am, b, feet=False)  # by default the limits are not held, only counted
+    v = free.values[:, rot]
+    beyond = (v < lo - 1e-6) | (v > hi + 1e-6)
+    assert beyond.any()
+    assert report.limit_frames == int(beyond.any(axis=1).sum()) == held.limit_frames
+    assert not report.limits_held and held.limits_held
+    assert set(report.limit_breaks) == set(held.limit_breaks) and report.limit_breaks
 
 
 def test_auto_map_follows_the_chains_of_a_biovision_rig(tmp_path):
@@ -167,6 +175,6 @@ def test_onto_a_mixamo_rig_and_the_hands_held(tmp_path):
     fs, ft = bone_frames(src, sm.values), bone_frames(rig, out.values)
     for side in ("left", "right"):
         s, t = hs.roles[f"{side}_hand"], ht.roles[f"{side}_hand"]
-        want = (fs.end_world[:, s] - fs.start_world[:, 0]) * metres_per_unit_of(src) * report.scale
-        got = (ft.end_world[:, t] - ft.start_world[:, 0]) * metres_per_unit_of(rig)
+        want = (fs.end_world[:, s] - fs.start_world[:, 0]) * metres_per_unit(src) * report.scale
+        got = (ft.end_world[:, t] - ft.start_world[:, 0]) * metres_per_unit(rig)
         assert np.percentile(np.linalg.norm(got - want, axis=1), 95) < 0.01  # metres

@@ -295,7 +295,10 @@ def test_cli_huge_numbers_give_an_error_not_invalid_json(write):
         ),
     )
     out = _cli("fk", str(asf), "--json")
-    assert out.returncode == 2 and out.stdout == "" and "overflow" in out.stderr
+    # The reader refuses the first length beyond ±1e12 (model.skeleton.MAX_MAGNITUDE), at its line.
+    line = next(i for i, s in enumerate(asf.read_text().splitlines(), 1) if "1e308" in s)
+    assert out.returncode == 2 and out.stdout == "" and len(out.stderr.splitlines()) == 1
+    assert out.stderr.startswith(f"error: {asf}:{line}: length 1e308 is beyond ±1e+12")
 
 
 def test_write_amc_failure_is_an_error_and_leaves_nothing(tmp_path, write):
@@ -307,6 +310,7 @@ def test_write_amc_failure_is_an_error_and_leaves_nothing(tmp_path, write):
     assert sorted(p.name for p in tmp_path.iterdir()) == ["a_directory", "mini.asf"]
 
 
+@pytest.mark.slow
 def test_cli_bad_amc_and_bad_frame(write):
     asf = write("mini.asf", MINI_ASF)
     amc = write("bad.amc", FRAME.replace("upper 5 6 7", "upper 5 6"))

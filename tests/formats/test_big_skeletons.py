@@ -9,6 +9,7 @@ times the same files.
 
 from __future__ import annotations
 
+import gc
 import sys
 from collections.abc import Callable
 from pathlib import Path
@@ -26,6 +27,8 @@ from ik_viewer.formats.bvh._hierarchy import unique_name
 from ik_viewer.formats.inputs import load_inputs
 from ik_viewer.model.skeleton import Skeleton
 from ik_viewer.viewer.controller import default_effector
+
+pytestmark = pytest.mark.slow  # seconds each: skeletons of tens of thousands of joints
 
 SMALL, LARGE = 400, 1600  # LARGE is 4 x SMALL
 MAX_RATIO = 4.4  # "a 4x larger skeleton costs at most about 4x"
@@ -132,3 +135,47 @@ def test_fk_of_8000_end_sites_prints_its_joint(tmp_path: Path, capsys: pytest.Ca
     assert '"Hips"' in out.out and out.err == ""
     skel, _ = load_bvh(path)
     assert len(skel.children(0)) == 8000 and skel.bones[-1].name == "Hips_end_8000"
+
+
+def _examined_by_full_collections(fn: Callable[[], object]) -> tuple[int, int]:
+    """``(objects, heap)``: how many of the objects that ``fn()`` made the garbage collector's full
+    (generation 2) collections walked while it ran, summed over them, and the most that were alive.
+
+    A count, not a time: each full collection walks every tracked object. Python starts one
+    whenever the heap has grown by a quarter since the last; when a command builds millions of
+    objects that stay alive, that is a walk of its whole heap again and again."""
+    gc.collect()
+    before = len(gc.get_objects())
+    examined, heap = 0, 0
+
+    def count(phase: str, info: dict[str, int]) -> None:
+        nonlocal examined, heap
+        if phase == "start" and info["generation"] == 2:
+            own = len(gc.get_objects()) - before
+            examined, heap = examined + own, max(heap, own)
+
+    gc.callbacks.append(count)
+    try:
+        fn()
+    finally:
+        gc.callbacks.remove(count)
+    return examined, heap
+
+
+@pytest.mark.parametrize("kind", ["bvh chain", "bvh End Sites"])
+def test_converting_a_4x_larger_skeleton_to_gltf_costs_the_collector_at_most_about_4x(
+    tmp_path: Path, kind: str, capsys: pytest.CaptureFixture[str]
+) -> None:
+    """``convert --no-mesh`` of 4,000 and 16,000 joints (issue #28: 17,500 -> 70,000 took x4.8-5.3):
+    the steps are linear (counted above for the load), and so must be the collector's work: the
+    larger one's full collections may walk its objects 4.4x as often as the smaller's, and once more."""
+    make, name = MAKERS[kind]
+    examined = []
+    for n in (4000, 16_000):
+        path = tmp_path / f"{n}_{name}"
+        path.write_text(make(n))
+        argv = ["convert", str(path), "--out", str(tmp_path / f"{n}.glb"), "--no-mesh"]
+        examined.append(_examined_by_full_collections(lambda argv=argv: main(argv)))
+        assert (tmp_path / f"{n}.glb").exists(), capsys.readouterr().err
+    (small, _), (large, large_heap) = examined
+    assert large <= MAX_RATIO * small + large_heap, examined

@@ -3,29 +3,14 @@
 from __future__ import annotations
 
 import io
-import time
 
 import pytest
-from samples import bvh_text
+from samples import ROOT6, ZXY, bvh_chain, bvh_text
 
 from ik_viewer import ParseError
 from ik_viewer.formats.bvh import _read, load_bvh
 
-GOOD = """\
-ROOT Hips
-{
-  OFFSET 0 0 0
-  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-  JOINT Arm
-  {
-    OFFSET 0 2 0
-    CHANNELS 3 Zrotation Xrotation Yrotation
-    End Site
-    {
-      OFFSET 1 0 0
-    }
-  }
-}"""
+GOOD = bvh_chain(("Hips", "0 0 0", ROOT6), ("Arm", "0 2 0", ZXY), end="1 0 0")
 FRAMES = ["1 2 3 4 5 6 7 8 9", "1 2 3 4 5 6 7 8 9", "1 2 3 4 5 6 7 8 9"]
 # Lines of bvh_text(GOOD, FRAMES): 1 HIERARCHY, 2 ROOT Hips, 6 JOINT Arm, 8 its OFFSET, 9 its CHANNELS,
 # 12 the End Site OFFSET, 15 the last brace, 16 MOTION, 17 Frames, 18 Frame Time, 19-21 the frames.
@@ -193,10 +178,8 @@ def test_a_100_mb_file_that_is_not_bvh_fails_fast(tmp_path, monkeypatch, head):
         return CountingReader(io.FileIO(p, "rb"))
 
     monkeypatch.setattr(_read, "open_text_source", counting_open)
-    t0 = time.perf_counter()
     with pytest.raises(ParseError):
         load_bvh(path)
-    assert time.perf_counter() - t0 < 2.0
     assert CountingReader.total < 1 << 20  # at most a few blocks of 64 KB
 
 

@@ -8,6 +8,7 @@ import warnings
 
 import numpy as np
 import pytest
+from mutate import mutate
 from samples import BVH_FILES, bvh_sample
 
 import ik_viewer
@@ -49,37 +50,6 @@ WORDS = [
 ]
 
 
-def _mutate(data: bytes, rng: random.Random) -> bytes:
-    lines = data.split(b"\n")
-    for _ in range(rng.randint(1, 4)):
-        i = rng.randrange(len(lines))
-        kind = rng.randrange(9)
-        line = lines[i]
-        if kind == 0 and len(lines) > 1:
-            del lines[i]
-        elif kind == 1:
-            lines.insert(i, lines[rng.randrange(len(lines))])
-        elif kind == 2 and line:
-            j = rng.randrange(len(line))
-            lines[i] = line[:j] + bytes([rng.randrange(256)]) + line[j + 1 :]
-        elif kind == 3:
-            toks = line.split()
-            if toks:
-                toks[rng.randrange(len(toks))] = rng.choice(WORDS)
-                lines[i] = b" ".join(toks)
-        elif kind == 4:
-            lines = lines[:i] or [b""]  # truncate
-        elif kind == 5:
-            lines[i] = line.upper() if rng.random() < 0.5 else line.replace(b" ", b"")
-        elif kind == 6:
-            lines[i] = line + b" " + rng.choice(WORDS + [b"1", b"\r"])
-        elif kind == 7:
-            lines[i], lines[-1] = lines[-1], lines[i]
-        else:
-            lines[i] = line.replace(b"{", b"").replace(b"}", b"") if rng.random() < 0.5 else line + b"{"
-    return rng.choice([b"\n", b"\r\n", b"\r"]).join(lines)
-
-
 def _check(path, outcomes):
     try:
         with warnings.catch_warnings():
@@ -111,7 +81,7 @@ def test_mutated_samples_give_only_parse_errors(tmp_path, name):
     outcomes = {"ok": 0, "error": 0}
     for n in range(MUTATIONS):
         p = tmp_path / f"m{n}.bvh"
-        p.write_bytes(_mutate(data, rng))
+        p.write_bytes(mutate(data, rng, WORDS, [*WORDS, b"1", b"\r"], bvh=True))
         _check(p, outcomes)
     assert outcomes["error"] > MUTATIONS // 10  # the mutations really do break files
     assert outcomes["ok"] > 0  # ... and some survive (CR endings, harmless edits)

@@ -8,7 +8,7 @@ import warnings
 import numpy as np
 import pytest
 from bvh_reference import check_against_reference, parse
-from samples import bvh_text
+from samples import ROOT6, ZXY, bvh_chain, bvh_text
 
 import ik_viewer
 from ik_viewer.formats.bvh import MultipleRootsWarning, PositionRuleWarning, format_bvh, load_bvh
@@ -25,26 +25,12 @@ def load_checked(write, text: str, name: str = "t.bvh"):
     return skel, motion
 
 
-ARM = """\
-ROOT Hips
-{
-  OFFSET 1.5 2 -3
-  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-  JOINT Arm
-  {
-    OFFSET 0 2 0
-    CHANNELS 3 Zrotation Xrotation Yrotation
-    JOINT Hand
-    {
-      OFFSET 1 0 0
-      CHANNELS 3 Yrotation Xrotation Zrotation
-      End Site
-      {
-        OFFSET 0.5 0 0
-      }
-    }
-  }
-}"""
+ARM = bvh_chain(
+    ("Hips", "1.5 2 -3", ROOT6),
+    ("Arm", "0 2 0", ZXY),
+    ("Hand", "1 0 0", "3 Yrotation Xrotation Zrotation"),
+    end="0.5 0 0",
+)
 # The root's positions replace its OFFSET (BVH.md): the hips move about their rest position 1.5 2 -3.
 ARM_FRAMES = ["1.6 2.2 -2.7 10 20 30 40 -50 60 -70 80 -90", "2.5 4 0 0 0 0 90 0 0 0 90 0"]
 

@@ -9,20 +9,19 @@ import os
 import stat
 import subprocess
 import sys
-import time
 import tracemalloc
-from concurrent.futures import Future
 from pathlib import Path
 
 import numpy as np
 import pytest
-from samples import bvh_sample, bvh_text, humanoid
+from folders import leftovers, snapshot
+from samples import bvh_sample, humanoid
 
+from ik_viewer import files as _files
 from ik_viewer import load_amc, load_asf
-from ik_viewer.cli import batch as batch_cli
-from ik_viewer.cli import main
 from ik_viewer.errors import IKViewerError, ParseError
-from ik_viewer.formats import _files, amc
+from ik_viewer.files import open_text_source
+from ik_viewer.formats import amc
 from ik_viewer.formats.bvh import _read as bvh_read
 from ik_viewer.formats.bvh import _write as bvh_write
 from ik_viewer.formats.bvh import format_bvh, load_bvh, write_bvh
@@ -37,132 +36,8 @@ ASF, WALK = str(default_skeleton_path()), str(default_motion_path())
 ROOT = Path(__file__).resolve().parents[2]
 
 
-def run(capsys, *argv: str) -> tuple[int, str, str]:
-    code = main(list(argv))
-    out, err = capsys.readouterr()
-    return code, out, err
-
-
-def one_error(err: str) -> str:
-    """The one ``error: ...`` line a failed command prints (no traceback)."""
-    lines = err.strip().splitlines()
-    assert len(lines) == 1 and lines[0].startswith("error: "), err
-    return lines[0]
-
-
-def snapshot(folder: Path) -> dict[str, bytes]:
-    return {p.name: p.read_bytes() for p in sorted(folder.iterdir()) if p.is_file()}
-
-
-def leftovers(folder: Path) -> list[str]:
-    return [p.name for p in folder.iterdir() if ".tmp" in p.name or ".old-" in p.name]
-
-
-@pytest.fixture
-def walk_copy(tmp_path: Path) -> Path:
-    p = tmp_path / "walk.amc"
-    p.write_bytes(Path(WALK).read_bytes())
-    return p
-
-
 def small_bvh() -> str:
     return bvh_sample("bvh_example.bvh").read_text(encoding="utf-8")
-
-
-# --- the same output name, and outputs that are inputs --------------------------------------
-
-
-def test_clean_feet_refuses_two_motions_with_one_output_name_before_writing(capsys, tmp_path):
-    for sub in ("A", "B"):
-        (tmp_path / sub).mkdir()
-        (tmp_path / sub / "walk.amc").write_bytes(Path(WALK).read_bytes())
-    out = tmp_path / "D"
-    code, _, err = run(
-        capsys, "clean-feet", ASF, str(tmp_path / "A/walk.amc"), str(tmp_path / "B/walk.amc"), "--out-dir", str(out)
-    )
-    assert code == 2 and "would both be written to" in one_error(err)
-    assert not out.exists() or not list(out.iterdir())
-
-
-@pytest.mark.parametrize("how", ["same", "hard link", "symlink", "dotted"])
-def test_clean_feet_out_that_is_its_input_is_refused(capsys, walk_copy, how):
-    before = walk_copy.read_bytes()
-    out = {
-        "same": walk_copy,
-        "hard link": walk_copy.with_name("link.amc"),
-        "symlink": walk_copy.with_name("sym.amc"),
-        "dotted": walk_copy.parent / "x" / ".." / "walk.amc",
-    }[how]
-    if how == "hard link":
-        os.link(walk_copy, out)
-    elif how == "symlink":
-        out.symlink_to(walk_copy)
-    code, _, err = run(capsys, "clean-feet", ASF, str(walk_copy), "--out", str(out))
-    assert code == 2 and "is the input" in one_error(err)
-    assert walk_copy.read_bytes() == before
-
-
-def test_clean_feet_out_dir_that_is_the_inputs_folder_is_refused(capsys, walk_copy):
-    other = walk_copy.with_name("other.amc")
-    other.write_bytes(walk_copy.read_bytes())
-    before = snapshot(walk_copy.parent)
-    code, _, err = run(capsys, "clean-feet", ASF, str(walk_copy), str(other), "--out-dir", str(walk_copy.parent))
-    assert code == 2 and "is the input" in one_error(err)
-    assert snapshot(walk_copy.parent) == before
-
-
-def test_convert_out_or_amc_that_is_an_input_is_refused(capsys, tmp_path):
-    src = tmp_path / "in.bvh"
-    src.write_text(small_bvh(), encoding="utf-8")
-    before = src.read_bytes()
-    code, _, err = run(capsys, "convert", str(src), "--out", str(src))
-    assert code == 2 and "is the input" in one_error(err)
-    assert src.read_bytes() == before
-    out = tmp_path / "out.bvh"
-    code, _, err = run(capsys, "convert", str(src), "--out", str(out))
-    assert code == 0 and out.exists()  # another name is fine
-    code, _, err = run(capsys, "convert", str(out), "--out", str(src), "--order", "XYZ")
-    assert code == 0 and load_bvh(src)[0].n_dofs == load_bvh(out)[0].n_dofs
-
-
-def test_convert_refuses_an_amc_that_is_the_bvh_input_pair(capsys, tmp_path):
-    src = tmp_path / "in.bvh"
-    src.write_text(small_bvh(), encoding="utf-8")
-    link = tmp_path / "in.amc"
-    os.link(src, link)
-    before = src.read_bytes()
-    code, _, err = run(capsys, "convert", str(src), "--out", str(tmp_path / "o.asf"), "--amc", str(link))
-    assert code == 2 and "is the input" in one_error(err)
-    assert src.read_bytes() == before and not (tmp_path / "o.asf").exists()
-
-
-def test_solve_and_edit_out_that_is_an_input_are_refused(capsys, walk_copy):
-    before = walk_copy.read_bytes()
-    code, _, err = run(
-        capsys, "solve", ASF, "--amc", str(walk_copy), "--target", "lhand", "0", "10", "0", "--out", str(walk_copy)
-    )
-    assert code == 2 and "is the input" in one_error(err)
-    code, _, err = run(
-        capsys, "edit", ASF, str(walk_copy), "--frame", "1", "--target", "lhand", "0", "10", "0",
-        "--out", str(walk_copy),
-    )  # fmt: skip
-    assert code == 2 and "is the input" in one_error(err)
-    assert walk_copy.read_bytes() == before
-
-
-def test_render_out_that_is_an_input_is_refused(tmp_path):
-    asf_copy = tmp_path / "h.asf"
-    asf_copy.write_bytes(Path(ASF).read_bytes())
-    before = asf_copy.read_bytes()
-    r = subprocess.run(
-        [sys.executable, "-m", "ik_viewer", "render", str(asf_copy), WALK, "--out", str(asf_copy)],
-        capture_output=True,
-        text=True,
-        env={**os.environ, "PYTHONPATH": str(ROOT)},
-        timeout=120,
-    )
-    assert r.returncode == 2 and "is the input" in one_error(r.stderr)
-    assert asf_copy.read_bytes() == before
 
 
 def test_check_outputs_refuses_two_outputs_that_are_one_file(tmp_path):
@@ -280,23 +155,6 @@ def test_a_directory_or_a_fifo_in_place_of_the_target_is_refused(tmp_path):
     assert stat.S_ISFIFO((tmp_path / "f.amc").stat().st_mode) and leftovers(tmp_path) == []
 
 
-def test_convert_pair_with_an_unwritable_amc_leaves_no_asf(capsys, tmp_path):
-    src = tmp_path / "in.bvh"
-    src.write_text(small_bvh(), encoding="utf-8")
-    (tmp_path / "file").write_text("a regular file, not a folder")
-    code, _, err = run(
-        capsys, "convert", str(src), "--out", str(tmp_path / "x.asf"), "--amc", str(tmp_path / "file" / "y.amc")
-    )
-    assert code == 2 and "cannot write" in one_error(err)
-    assert not (tmp_path / "x.asf").exists() and leftovers(tmp_path) == []
-    (tmp_path / "dir.amc").mkdir()  # a folder where the AMC should go
-    code, _, err = run(
-        capsys, "convert", str(src), "--out", str(tmp_path / "x.asf"), "--amc", str(tmp_path / "dir.amc")
-    )
-    assert code == 2 and "not a regular file" in one_error(err)
-    assert not (tmp_path / "x.asf").exists() and leftovers(tmp_path) == []
-
-
 def test_pair_keeps_both_old_files_when_the_second_rename_fails(tmp_path, monkeypatch):
     skel, motion = load_bvh(bvh_sample("bvh_example.bvh"))
     from ik_viewer.formats.bvh import to_acclaim
@@ -327,83 +185,12 @@ def test_pair_keeps_both_old_files_when_the_second_rename_fails(tmp_path, monkey
 # --- inputs that are not regular files -----------------------------------------------------
 
 
-def _cli(*argv: str, timeout: float = 60) -> subprocess.CompletedProcess[str]:
-    return subprocess.run(
-        [sys.executable, "-m", "ik_viewer", *argv],
-        capture_output=True,
-        text=True,
-        env={**os.environ, "PYTHONPATH": str(ROOT)},
-        timeout=timeout,
-    )
-
-
-@pytest.mark.parametrize("kind", ["asf", "amc", "bvh"])
-def test_a_fifo_as_input_is_refused_without_waiting(tmp_path, kind):
-    fifo = tmp_path / f"f.{kind}"
-    os.mkfifo(fifo)
-    argv = {"asf": ["fk", str(fifo)], "amc": ["fk", ASF, str(fifo)], "bvh": ["fk", str(fifo)]}[kind]
-    r = _cli(*argv)
-    assert r.returncode == 2 and "a FIFO, not a regular file" in one_error(r.stderr)
-
-
 def test_a_device_or_a_folder_as_input_is_refused(tmp_path):
     for path in ("/dev/zero", str(tmp_path)):
         with pytest.raises(ParseError, match="not a regular file"):
             load_asf(path)
         with pytest.raises(ParseError, match="not a regular file"):
             load_bvh(path)
-
-
-def test_a_fifo_among_several_motions_fails_alone_in_the_pool(capsys, tmp_path):
-    fifo = tmp_path / "f.amc"
-    os.mkfifo(fifo)
-    out = tmp_path / "out"
-    r = _cli("clean-feet", ASF, str(fifo), WALK, "--out-dir", str(out), "--jobs", "2", timeout=300)
-    errors = [line for line in r.stderr.splitlines() if line.startswith("error: ")]
-    assert r.returncode == 1 and len(errors) == 1 and "a FIFO" in errors[0] and "Traceback" not in r.stderr
-    assert sorted(p.name for p in out.iterdir()) == [Path(WALK).name, "manifest.jsonl"]
-
-
-# --- workers -------------------------------------------------------------------------------
-
-
-def test_jobs_are_capped_at_files_and_cpus(capsys, tmp_path, monkeypatch):
-    asked: list[int] = []
-
-    class Pool:  # runs each file at once, here
-        def __init__(self, max_workers: int, initializer: object = None) -> None:
-            asked.append(max_workers)
-
-        def submit(self, fn, *args):
-            f: Future = Future()
-            f.set_result(fn(*args))
-            return f
-
-        def shutdown(self, wait: bool = True, cancel_futures: bool = False) -> None:
-            return None
-
-    monkeypatch.setattr(batch_cli, "ProcessPoolExecutor", Pool)
-    monkeypatch.setattr(batch_cli.os, "sched_getaffinity", lambda pid: {0, 1, 2}, raising=False)
-    a, b = tmp_path / "a.amc", tmp_path / "b.amc"
-    for p in (a, b):
-        p.write_bytes(Path(WALK).read_bytes())
-    code, _, _ = run(capsys, "clean-feet", ASF, str(a), str(b), "--out-dir", str(tmp_path / "o"), "--jobs", "10000")
-    assert code == 0 and asked == [2]
-    assert batch_cli.worker_count(256, 10) == 3 and batch_cli.worker_count(2, 10) == 2
-
-
-def test_a_pool_that_cannot_start_is_one_error(capsys, tmp_path, monkeypatch):
-    class Pool:
-        def __init__(self, max_workers: int, initializer: object = None) -> None:
-            raise OSError(errno.EAGAIN, "Resource temporarily unavailable")
-
-    monkeypatch.setattr(batch_cli, "ProcessPoolExecutor", Pool)
-    monkeypatch.setattr(batch_cli.os, "sched_getaffinity", lambda pid: {0, 1}, raising=False)
-    a, b = tmp_path / "a.amc", tmp_path / "b.amc"
-    for p in (a, b):
-        p.write_bytes(Path(WALK).read_bytes())
-    code, _, err = run(capsys, "clean-feet", ASF, str(a), str(b), "--out-dir", str(tmp_path / "o"), "--jobs", "2")
-    assert code == 2 and "cannot run 2 worker processes: Resource temporarily unavailable" in one_error(err)
 
 
 # --- byte order marks ----------------------------------------------------------------------
@@ -447,11 +234,25 @@ def _junk_tail_amc(tmp_path: Path, junk_mb: int) -> tuple[Path, int]:
     return p, starts[200] + 1
 
 
-def test_amc_junk_tail_fails_early_in_little_memory(tmp_path):
+def test_amc_junk_tail_fails_early_in_little_memory(tmp_path, monkeypatch):
     path, first_junk = _junk_tail_amc(tmp_path, 40)
     skel = humanoid()
+    read = [0]  # bytes the reader took from the file: it stops near the first junk line, not at the end
+
+    def counting_open(p):
+        f = open_text_source(p)
+        raw_read = f.read
+
+        def counted(n=-1):
+            data = raw_read(n)
+            read[0] += len(data)
+            return data
+
+        f.read = counted
+        return f
+
+    monkeypatch.setattr(amc, "open_text_source", counting_open)
     tracemalloc.start()
-    t0 = time.perf_counter()
     try:
         with pytest.raises(ParseError) as e:
             load_amc(path, skel)
@@ -460,7 +261,7 @@ def test_amc_junk_tail_fails_early_in_little_memory(tmp_path):
         tracemalloc.stop()
     assert e.value.line == first_junk and "unknown bone 'junk'" in e.value.message
     assert peak < 16 << 20, f"peak {peak / 2**20:.1f} MB reading a 40 MB file"
-    assert time.perf_counter() - t0 < 10
+    assert read[0] < 4 << 20, f"read {read[0] / 2**20:.1f} MB of a 40 MB file"
 
 
 def test_bvh_junk_tail_fails_early_in_little_memory(tmp_path):
@@ -501,6 +302,7 @@ def _big_motion(n_frames: int) -> Motion:
     return Motion(values, np.arange(1, n_frames + 1))
 
 
+@pytest.mark.slow
 def test_amc_and_bvh_writers_and_the_amc_reader_hold_no_whole_text(tmp_path):
     skel = humanoid()
     motion = _big_motion(12_000)
@@ -591,47 +393,6 @@ def test_small_blocks_read_the_same_values_and_errors(tmp_path, monkeypatch, new
 # --- --fps and motions without frames ------------------------------------------------------
 
 
-@pytest.mark.parametrize("fps", ["1e-320", "0", "-5", "inf", "nan"])
-def test_convert_refuses_an_fps_without_a_finite_frame_time(capsys, tmp_path, fps):
-    out = tmp_path / "o.bvh"
-    code, _, err = run(capsys, "convert", ASF, WALK, "--out", str(out), "--fps", fps)
-    assert code == 2 and "fps must be a number > 0" in one_error(err)
-    assert not out.exists()
-
-
-def test_contacts_and_clean_feet_check_fps_as_convert_does(capsys, tmp_path):
-    code, _, err = run(capsys, "contacts", ASF, WALK, "--fps", "1e-320")
-    assert code == 2 and "fps must be a number > 0" in one_error(err)
-    out = tmp_path / "c.amc"
-    code, _, err = run(capsys, "clean-feet", ASF, WALK, "--out", str(out), "--fps", "1e-320")
-    assert code == 2 and "fps must be a number > 0" in one_error(err) and not out.exists()
-
-
-def _no_frames_bvh(tmp_path: Path) -> Path:
-    text = bvh_text(
-        "ROOT hips\n{\n OFFSET 0 0 0\n CHANNELS 3 Xposition Yposition Zposition\n End Site\n {\n OFFSET 0 1 0\n }\n}",
-        [],
-    )
-    p = tmp_path / "none.bvh"
-    p.write_text(text)
-    return p
-
-
-def test_convert_of_a_bvh_without_frames(capsys, tmp_path):
-    src = _no_frames_bvh(tmp_path)
-    asf, amc_path = tmp_path / "o.asf", tmp_path / "o.amc"
-    code, _, err = run(capsys, "convert", str(src), "--out", str(asf), "--amc", str(amc_path))
-    assert code == 2 and "has no frames" in one_error(err)
-    assert not asf.exists() and not amc_path.exists()
-    code, _, err = run(capsys, "convert", str(src), "--out", str(asf))
-    assert code == 0 and load_asf(asf).n_dofs == 3
-    out = tmp_path / "o.bvh"
-    code, _, _ = run(capsys, "convert", str(src), "--out", str(out))
-    motion = load_bvh(out)[1]
-    assert code == 0 and len(motion) == 0
-    assert motion.frame_time == 0.04  # the file's own Frame Time, as written
-
-
 def test_write_acclaim_refuses_a_motion_without_frames(tmp_path):
     skel = humanoid()
     with pytest.raises(IKViewerError, match="no frames"):
@@ -640,13 +401,90 @@ def test_write_acclaim_refuses_a_motion_without_frames(tmp_path):
 
 
 def test_files_module_is_the_only_writer():
-    """Every file is written through ik_viewer.formats._files: no other module renames or opens for writing."""
+    """Every file is written through ik_viewer.files: no other module renames or opens for writing."""
     offenders = []
     for p in (ROOT / "ik_viewer").rglob("*.py"):
-        if p.name == "_files.py":
+        if p == ROOT / "ik_viewer" / "files.py":
             continue
         src = p.read_text()
         for needle in ("os.replace(", ".write_text(", ".write_bytes(", "mkstemp(", '"w")', '"wb")'):
             if needle in src:
                 offenders.append(f"{p.relative_to(ROOT)}: {needle}")
     assert offenders == []
+
+
+# --- names up to the longest the folder allows ---------------------------------------------
+
+
+def _long_name(n_bytes: int, ext: str = ".amc", char: str = "a") -> str:
+    """A file name of exactly ``n_bytes`` bytes (UTF-8), ending in ``ext``."""
+    width = len(char.encode())
+    stem = char * ((n_bytes - len(ext)) // width)
+    stem += "b" * (n_bytes - len(ext) - len(stem.encode()))
+    name = stem + ext
+    assert len(name.encode()) == n_bytes
+    return name
+
+
+@pytest.mark.parametrize(
+    "name",
+    [_long_name(241), _long_name(242), _long_name(250), _long_name(255), _long_name(255, char="\u00e9")],
+    ids=["241", "242", "250", "255", "255-two-byte-chars"],
+)
+def test_every_legal_name_can_be_written_with_its_temporary_beside_it(tmp_path, name):
+    assert os.pathconf(tmp_path, "PC_NAME_MAX") == 255
+    seen: list[list[str]] = []
+
+    def chunks():
+        yield "some text\n"
+        seen.append([p.name for p in tmp_path.iterdir()])
+        yield "more\n"
+
+    old_mask = os.umask(0o027)
+    try:
+        _files.write_chunks_atomic(tmp_path / name, chunks())
+    finally:
+        os.umask(old_mask)
+    assert (tmp_path / name).read_text() == "some text\nmore\n"
+    assert stat.S_IMODE((tmp_path / name).stat().st_mode) == 0o640  # the umask, for a long name too
+    (hidden,) = seen[0]
+    assert hidden.startswith(".") and len(hidden.encode()) <= 255
+    assert os.listdir(tmp_path) == [name]
+
+
+def test_a_long_name_keeps_its_mode_and_its_failed_write_leaves_nothing(tmp_path, monkeypatch):
+    target = tmp_path / _long_name(255)
+    target.write_text("old")
+    target.chmod(0o600)
+    _files.write_text_atomic(target, "new")
+    assert target.read_text() == "new" and stat.S_IMODE(target.stat().st_mode) == 0o600
+    seen: list[list[str]] = []
+    _fail_fsync(monkeypatch, seen, tmp_path)
+    with pytest.raises(IKViewerError, match="No space left"):
+        _files.write_text_atomic(target, "newer")
+    assert len(seen[0]) == 2 and target.read_text() == "new" and os.listdir(tmp_path) == [target.name]
+
+
+def test_a_pair_of_long_names_is_written_both_or_neither(tmp_path, monkeypatch):
+    """The old files are kept by hidden links until both are in place: those fit too."""
+    skel, motion = load_bvh(bvh_sample("bvh_example.bvh"))
+    from ik_viewer.formats.bvh import to_acclaim
+
+    acclaim = to_acclaim(skel)
+    asf, amc_path = tmp_path / _long_name(255, ".asf"), tmp_path / _long_name(254, ".amc")
+    asf.write_text("old asf")
+    amc_path.write_text("old amc")
+    write_acclaim(asf, amc_path, acclaim, motion)
+    assert len(load_amc(amc_path, load_asf(asf))) == len(motion)
+    real = os.replace
+
+    def replace(src: str, dst: str) -> None:
+        if str(dst) == str(amc_path) and os.path.basename(src).startswith(_files.SHORT_PREFIX):
+            raise OSError(errno.EIO, "Input/output error")
+        real(src, dst)
+
+    before = snapshot(tmp_path)
+    monkeypatch.setattr(_files.os, "replace", replace)
+    with pytest.raises(IKViewerError, match="Input/output error"):
+        write_acclaim(asf, amc_path, acclaim, Motion(motion.values[:2], motion.frame_numbers[:2]))
+    assert snapshot(tmp_path) == before  # neither, and no hidden file left

@@ -6,6 +6,7 @@ import random
 
 import numpy as np
 import pytest
+from mutate import mutate
 from samples import REAL_PAIRS, sample
 
 import ik_viewer
@@ -16,50 +17,9 @@ pytestmark = pytest.mark.slow
 MUTATIONS = 300
 
 
-def _mutate(data: bytes, rng: random.Random) -> bytes:
-    lines = data.split(b"\n")
-    for _ in range(rng.randint(1, 4)):
-        i = rng.randrange(len(lines))
-        kind = rng.randrange(8)
-        line = lines[i]
-        if kind == 0 and len(lines) > 1:
-            del lines[i]
-        elif kind == 1:
-            lines.insert(i, lines[rng.randrange(len(lines))])
-        elif kind == 2 and line:
-            j = rng.randrange(len(line))
-            lines[i] = line[:j] + bytes([rng.randrange(256)]) + line[j + 1 :]
-        elif kind == 3:
-            toks = line.split()
-            if toks:
-                toks[rng.randrange(len(toks))] = rng.choice(
-                    [
-                        b"nan",
-                        b"inf",
-                        b"-",
-                        b"(",
-                        b"1e999",
-                        b"1e-300",
-                        b"1e300",
-                        b"\xc2\xb2",
-                        b"begin",
-                        b"end",
-                        b":root",
-                        b"root",
-                        b"xyz",
-                        b"",
-                    ]
-                )
-                lines[i] = b" ".join(toks)
-        elif kind == 4:
-            lines = lines[:i] or [b""]  # truncate
-        elif kind == 5:
-            lines[i] = line.upper()
-        elif kind == 6:
-            lines[i] = line + b" " + rng.choice([b"1", b"x", b"(1 2)", b"#", b"\r"])
-        else:
-            lines[i], lines[-1] = lines[-1], lines[i]
-    return b"\n".join(lines)
+WORDS = [b"nan", b"inf", b"-", b"(", b"1e999", b"1e-300", b"1e300", b"\xc2\xb2", b"begin", b"end", b":root", b"root"]
+WORDS += [b"xyz", b""]
+TAILS = [b"1", b"x", b"(1 2)", b"#", b"\r"]
 
 
 @pytest.mark.parametrize("asf,amc", REAL_PAIRS)
@@ -72,10 +32,10 @@ def test_mutated_files_give_only_parse_errors(tmp_path, asf, amc):
     for n in range(MUTATIONS):
         p = tmp_path / f"m{n}"
         if n % 2:
-            p.write_bytes(_mutate(asf_bytes, rng))
+            p.write_bytes(mutate(asf_bytes, rng, WORDS, TAILS, bvh=False))
             load = lambda p=p: ik_viewer.load_asf(p)  # noqa: E731
         else:
-            p.write_bytes(_mutate(amc_bytes, rng))
+            p.write_bytes(mutate(amc_bytes, rng, WORDS, TAILS, bvh=False))
             load = lambda p=p: ik_viewer.load_amc(p, skel)  # noqa: E731
         try:
             result = load()

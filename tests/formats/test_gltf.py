@@ -21,18 +21,19 @@ from pathlib import Path
 import numpy as np
 import pytest
 from bvh_reference import parse, positions
-from gltf_reference import accessor, animated, read, world_matrices, world_positions
+from gltf_reference import Gltf, accessor, animated, read, world_matrices, world_positions
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from independent_fk import end_points
 from samples import MINI_ASF, bvh_sample, bvh_text, random_skeletons, sample
 
 import ik_viewer
+import ik_viewer.cli
 from ik_viewer.errors import IKViewerError, SettingsError
 from ik_viewer.formats.bvh import PositionRuleWarning
 from ik_viewer.formats.gltf import bin_path, gltf_document, rig_nodes, write_gltf
 from ik_viewer.model.fk import bone_frames
-from ik_viewer.model.humanoid import CMU_METRES_PER_UNIT, metres_per_unit_of
+from ik_viewer.model.humanoid import CMU_METRES_PER_UNIT, metres_per_unit
 from ik_viewer.model.skeleton import Motion
 from ik_viewer.resources import default_motion_path, default_skeleton_path
 
@@ -90,7 +91,7 @@ def test_every_node_sits_where_the_independent_fk_puts_it(tmp_path, source, suff
     write_gltf(out, skel, motion)
     g = read(out)
     scale = g.doc["scenes"][0]["extras"]["metres_per_unit"]
-    assert scale == metres_per_unit_of(skel)  # the scale the viewer, the solver and the edits use
+    assert scale == metres_per_unit(skel)  # the scale the viewer, the solver and the edits use
     nodes = g.doc["nodes"]
     parent = {c: i for i, n in enumerate(nodes) for c in n.get("children", [])}
     skin_joints = set(g.doc["skins"][0]["joints"])
@@ -372,3 +373,118 @@ def test_a_gltf_and_its_bin_are_written_both_or_neither(tmp_path):
         write_gltf(out, skel, motion)
     assert out.read_text() == "old"
     assert sorted(p.name for p in tmp_path.iterdir()) == ["w.bin", "w.gltf"]  # no temporary files left
+
+
+NOT_UTF8 = os.fsdecode(b"walk \xff\xfe\\1")  # a file name's bytes that are not UTF-8, and a backslash
+
+
+def test_a_file_name_that_is_not_utf8_is_kept_in_the_json_visibly_and_losslessly(tmp_path):
+    import codecs
+
+    source = tmp_path / f"{NOT_UTF8}.bvh"  # the BVH's skeleton is named after its file
+    source.write_bytes(bvh_sample("bvh_example.bvh").read_bytes())
+    skel, motion = ik_viewer.load_bvh(source)
+    out = tmp_path / f"{NOT_UTF8}.glb"
+    write_gltf(out, skel, motion)
+    g = read(out)  # valid UTF-8 JSON
+    want = "walk \\xff\\xfe\\\\1"
+    assert g.doc["animations"][0]["name"] == want and g.doc["scenes"][0]["name"] == want
+    assert g.doc["skins"][0]["name"] == want
+    assert codecs.escape_decode(want.encode("utf-8"))[0] == os.fsencode(NOT_UTF8)  # reads back to the bytes
+    plain = tmp_path / "plain walk é.glb"
+    write_gltf(plain, skel, motion)
+    assert read(plain).doc["animations"][0]["name"] == "plain walk é"  # Unicode names stay as they are
+
+
+def test_a_gltf_whose_bin_name_is_not_utf8_is_refused_in_one_line(tmp_path, capsys):
+    skel, motion, _ = load("asf", None, None)
+    with pytest.raises(IKViewerError, match="not UTF-8"):
+        write_gltf(tmp_path / f"{NOT_UTF8}.gltf", skel, motion)
+    assert not list(tmp_path.iterdir())
+    code = ik_viewer.cli.main(
+        ["convert", str(default_skeleton_path()), str(default_motion_path()), "--out"]
+        + [str(tmp_path / f"{NOT_UTF8}.gltf")]
+    )
+    err = capsys.readouterr().err.splitlines()
+    assert code == 2 and len(err) == 1 and err[0].startswith("error: ") and "not UTF-8" in err[0]
+    assert not list(tmp_path.iterdir())
+
+
+def _long_walk(n_frames: int) -> tuple[ik_viewer.Skeleton, Motion]:
+    """The 24-joint BVH sample, its frames repeated to ``n_frames``."""
+    skel, motion = ik_viewer.load_bvh(bvh_sample("bvh_example.bvh"))
+    values = np.resize(motion.values, (n_frames, skel.n_dofs))
+    return skel, Motion(values, np.arange(1, n_frames + 1), motion.frame_time)
+
+
+def test_a_long_clip_is_written_within_twice_its_size_in_memory(tmp_path):
+    """The animation goes a block of frames at a time into the arrays the file holds: the writer's
+    peak (tracemalloc, the motion already in memory) is within 2x the output's size."""
+    import tracemalloc
+
+    skel, motion = _long_walk(30_000)
+    out = tmp_path / "long.glb"
+    tracemalloc.start()
+    try:
+        write_gltf(out, skel, motion, mesh=False)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
+    size = out.stat().st_size
+    assert size > 10e6 and peak <= 2 * size, f"peak {peak / 1e6:.1f} MB for a {size / 1e6:.1f} MB file"
+    g = read(out)
+    assert accessor(g, g.doc["animations"][0]["samplers"][0]["input"]).shape[0] == 30_000
+
+
+def test_blocks_of_frames_join_exactly(tmp_path, monkeypatch):
+    """Computed in blocks (quaternions kept on one side across a block's edge) or whole: the same bytes."""
+    from ik_viewer.formats.gltf import _rig
+
+    skel, motion = _long_walk(1000)
+    whole_doc, whole = gltf_document(skel, motion)
+    monkeypatch.setattr(_rig, "BLOCK_BONE_FRAMES", 7 * len(skel.bones))  # blocks of 7 frames
+    doc, pieces = gltf_document(skel, motion)
+    assert doc == whole_doc and b"".join(pieces) == b"".join(whole)
+    g = Gltf(doc, [b"".join(pieces)])
+    for sampler in doc["animations"][0]["samplers"]:
+        q = accessor(g, sampler["output"])
+        if q.shape[1] == 4:  # a rotation: never a sign flip, at the blocks' edges either
+            assert (np.sum(q[1:] * q[:-1], axis=-1) >= 0).all()
+
+
+def test_the_skinned_joint_limit_is_checked_before_any_heavy_work(tmp_path, monkeypatch):
+    from ik_viewer.formats.gltf import _rig, _write
+
+    def heavy(*args, **kwargs):
+        raise AssertionError("heavy work ran before the joint limit was checked")
+
+    for module, name in ((_write.humanoid, "metres_per_unit"), (_write, "build_rig"), (_rig, "bone_frames")):
+        monkeypatch.setattr(module, name, heavy)
+    skel, motion, _ = load("asf", None, None)
+    n_nodes = len(rig_nodes(skel))
+    monkeypatch.setattr(_write, "MAX_SKINNED_JOINTS", n_nodes - 1)
+    with pytest.raises(IKViewerError, match=f"can address {n_nodes - 1} joints and this skeleton has {n_nodes} nodes"):
+        write_gltf(tmp_path / "x.glb", skel, motion)
+    assert not list(tmp_path.iterdir())
+
+
+def test_65537_nodes_with_a_mesh_are_refused_in_one_line_before_the_work(tmp_path, monkeypatch, capsys):
+    from samples import end_sites_bvh
+
+    from ik_viewer.formats.gltf import _write
+
+    source = tmp_path / "sites.bvh"
+    source.write_text(end_sites_bvh(65_536))  # the root and 65,536 End Sites: 65,537 nodes
+
+    def heavy(*args, **kwargs):
+        raise AssertionError("heavy work ran before the joint limit was checked")
+
+    monkeypatch.setattr(_write.humanoid, "metres_per_unit", heavy)
+    monkeypatch.setattr(_write, "build_rig", heavy)
+    code = ik_viewer.cli.main(["convert", str(source), "--out", str(tmp_path / "x.glb")])
+    err = capsys.readouterr().err.splitlines()
+    assert code == 2 and err == [
+        "error: a skinned mesh can address 65536 joints and this skeleton has 65537 nodes; "
+        "write it without the mesh (--no-mesh, mesh=False)"
+    ]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["sites.bvh"]

@@ -6,14 +6,14 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from cli_run import run
 from gltf_reference import animated, read, world_positions
 from samples import bvh_sample, bvh_text, sample
 
 from ik_viewer import load_amc, load_asf
-from ik_viewer.cli import main
 from ik_viewer.formats.bvh import load_bvh
 from ik_viewer.model.fk import bone_frames
-from ik_viewer.model.humanoid import metres_per_unit_of
+from ik_viewer.model.humanoid import metres_per_unit
 from ik_viewer.resources import default_motion_path, default_skeleton_path
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
@@ -22,16 +22,10 @@ from ik_viewer.viewer.controller import Controller, build_state
 ASF, AMC = "cmu_07/07-walk.asf", "cmu_07/07_05-walk.amc"
 
 
-def run(capsys, *argv):
-    code = main([str(a) for a in argv])
-    out = capsys.readouterr()
-    return code, out.out, out.err
-
-
 def assert_joints_follow(path, skel, values) -> None:
     """Every joint node of ``path`` at every key where FK puts the bone's start, in metres."""
     g = read(path)
-    scale = metres_per_unit_of(skel)
+    scale = metres_per_unit(skel)
     fr = bone_frames(skel, values)
     for key in range(values.shape[0]):
         got = world_positions(g, key)

@@ -36,7 +36,7 @@ from test_interop_blender import TO_BLENDER, blender_python
 
 import ik_viewer
 from ik_viewer.formats.gltf import write_gltf
-from ik_viewer.model.humanoid import metres_per_unit_of
+from ik_viewer.model.humanoid import metres_per_unit
 from ik_viewer.resources import default_motion_path, default_skeleton_path
 
 pytestmark = pytest.mark.interop
@@ -79,7 +79,7 @@ class Source:
 
     def __init__(self, key: str, kind: str, skel: ik_viewer.Skeleton, motion: ik_viewer.Motion, path: Path) -> None:
         self.key, self.kind, self.skel, self.motion, self.path = key, kind, skel, motion, path
-        self.scale = metres_per_unit_of(skel)
+        self.scale = metres_per_unit(skel)
 
     def frames(self) -> list[int]:
         """First, last and ten in between (0-based)."""

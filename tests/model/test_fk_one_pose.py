@@ -8,7 +8,7 @@ import pytest
 from independent_fk import end_points
 from samples import ALL_PAIRS, BVH_FILES, asf_text, bvh_sample, sample
 
-from ik_viewer import load_amc, load_asf
+from ik_viewer import Motion, Pose, forward_kinematics, load_amc, load_asf
 from ik_viewer.formats.bvh import load_bvh
 from ik_viewer.model.fk import bone_frames
 
@@ -79,3 +79,80 @@ def test_one_pose_with_bone_translation_and_stretch(write) -> None:  # type: ign
         check_one_pose_against_frames(skel, rng.normal(0.0, 0.8, skel.n_dofs))
     with pytest.raises(ValueError):
         bone_frames(skel, np.zeros(skel.n_dofs + 1))
+
+
+def check_forward_kinematics_of_one_pose(skel, values: np.ndarray) -> None:  # type: ignore[no-untyped-def]
+    """forward_kinematics of a Pose (the generated straight-line FK) equals that of a one-frame
+    Motion (the vectorised FK) and bone_frames' end points."""
+    one = forward_kinematics(skel, Pose(values))
+    frames = forward_kinematics(skel, Motion(values[None], np.arange(1, 2)))[0]
+    size = max(1.0, float(np.abs(frames).max()))
+    assert one.shape == frames.shape == (len(skel.bones), 3)
+    np.testing.assert_allclose(one, frames, rtol=0, atol=1e-12 * size)
+    np.testing.assert_allclose(one, bone_frames(skel, values).end_world, rtol=0, atol=1e-12 * size)
+
+
+@pytest.mark.parametrize(("asf", "amc"), ALL_PAIRS)
+def test_forward_kinematics_of_one_pose_equals_the_frames_fk(asf: str, amc: str) -> None:
+    skel = load_asf(sample(asf))
+    motion = load_amc(sample(amc), skel)
+    rng = np.random.default_rng(7)
+    for f in rng.integers(0, len(motion), 4):
+        check_forward_kinematics_of_one_pose(skel, jitter(skel, motion.values[f], rng))
+
+
+@pytest.mark.parametrize("name", BVH_FILES)
+def test_forward_kinematics_of_one_bvh_pose(name: str) -> None:
+    skel, motion = load_bvh(bvh_sample(name))
+    rng = np.random.default_rng(8)
+    for f in rng.integers(0, len(motion), 2):
+        check_forward_kinematics_of_one_pose(skel, jitter(skel, motion.values[f], rng))
+
+
+def test_forward_kinematics_of_one_pose_with_translation_stretch_and_a_bone_without_dofs(write) -> None:  # type: ignore[no-untyped-def]
+    text = asf_text(
+        """
+        begin
+          name a
+          direction 0 1 0
+          length 2
+          axis 10 20 30 XYZ
+          dof tx ty rz l rx
+        end
+        begin
+          name fixed
+          direction 0 0 1
+          length 0.5
+          axis 5 0 0 XYZ
+        end
+        begin
+          name b
+          direction 1 0 0
+          length 1
+          axis 0 45 0 ZYX
+          dof rx ry rz tz
+        end
+        """,
+        ["root a", "a fixed", "fixed b"],
+    )
+    skel = load_asf(write("t.asf", text))
+    rng = np.random.default_rng(9)
+    for _ in range(20):
+        check_forward_kinematics_of_one_pose(skel, rng.normal(0.0, 0.8, skel.n_dofs))
+
+
+def test_the_one_pose_fk_caches_do_not_keep_skeletons_alive() -> None:
+    import gc
+    import weakref
+
+    from ik_viewer.resources import default_skeleton_path
+
+    refs = []
+    for _ in range(3):
+        s = load_asf(default_skeleton_path())
+        assert forward_kinematics(s, s.rest_pose()).shape == (len(s.bones), 3)
+        assert bone_frames(s, s.rest_pose().values).end_world.shape == (len(s.bones), 3)
+        refs.append(weakref.ref(s))
+    del s
+    gc.collect()
+    assert all(r() is None for r in refs)

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import re
 
+import numpy as np
 import pytest
 from samples import BIOVISION_NAMES, MIXAMO_NAMES, bvh_sample, humanoid_bvh, sample
 
 from ik_viewer import load_asf, load_bvh
 from ik_viewer.edit import default_points
-from ik_viewer.model.humanoid import CMU_METRES_PER_UNIT, find_humanoid, metres_per_unit_of, read_name
+from ik_viewer.model.humanoid import CMU_METRES_PER_UNIT, find_humanoid, metres_per_unit, read_name
 
 
 def _roles(skel):
@@ -50,7 +51,7 @@ def test_cmu_asf_roles_and_spine():
     assert roles["right_forearm"] == "rradius" and roles["right_hand"] == "rwrist"
     assert roles["neck"] == "lowerneck" and roles["head"] == "head"
     assert spine == ["lowerback", "upperback", "thorax"]
-    assert metres_per_unit_of(skel) == CMU_METRES_PER_UNIT
+    assert metres_per_unit(skel) == CMU_METRES_PER_UNIT
 
 
 def test_motionbuilder_cmu_bvh_gets_cmu_units():
@@ -60,7 +61,7 @@ def test_motionbuilder_cmu_bvh_gets_cmu_units():
     assert roles["left_upper_arm"] == "LeftArm" and roles["left_toes"] == "LeftToeBase"
     assert spine == ["LowerBack", "Spine", "Spine1"]
     # The CMU conversion keeps CMU's unit: a rest-height guess alone said 0.1 m (1.77x off).
-    assert metres_per_unit_of(skel) == CMU_METRES_PER_UNIT
+    assert metres_per_unit(skel) == CMU_METRES_PER_UNIT
 
 
 def test_biovision_shoulder_is_the_upper_arm_by_the_chain():
@@ -72,7 +73,7 @@ def test_biovision_shoulder_is_the_upper_arm_by_the_chain():
     assert roles["left_foot"] == "LeftAnkle" and roles["left_toes"] == "LeftToe"
     assert spine == ["Chest", "Chest2", "Chest3", "Chest4"]  # no `_offset` helper bone
     assert all(not skel.bones[i].helper for i in find_humanoid(skel).roles.values())
-    assert metres_per_unit_of(skel) == 0.01
+    assert metres_per_unit(skel) == 0.01
 
 
 @pytest.mark.parametrize("prefix", ["", "mixamorig:", "Character1:"])
@@ -83,7 +84,7 @@ def test_mixamo_rig_in_any_unit(tmp_path, prefix, metres):
     assert roles["left_clavicle"] == f"{prefix}LeftShoulder" and roles["left_upper_arm"] == f"{prefix}LeftArm"
     assert roles["right_shin"] == f"{prefix}RightLeg" and roles["right_toes"] == f"{prefix}RightToeBase"
     assert spine == [f"{prefix}Spine", f"{prefix}Spine1", f"{prefix}Spine2"]
-    assert metres_per_unit_of(skel) == metres
+    assert metres_per_unit(skel) == metres
     assert default_points(skel) == tuple(f"{prefix}{s}{p}" for p in ("Foot", "ToeBase") for s in ("Left", "Right"))
 
 
@@ -105,7 +106,7 @@ def test_nameless_legs_are_found_by_shape(tmp_path):
     assert by_name[skel.bones[h.roles["left_shin"]].name] == "LeftLeg"
     assert by_name[skel.bones[h.roles["right_thigh"]].name] == "RightUpLeg"
     assert by_name[skel.bones[h.roles["left_toes"]].name] == "LeftToeBase"
-    assert metres_per_unit_of(skel) == 0.01
+    assert metres_per_unit(skel) == 0.01
 
 
 def test_end_named_asf_bones_are_shifted_by_their_lengths():
@@ -114,14 +115,14 @@ def test_end_named_asf_bones_are_shifted_by_their_lengths():
     roles, _ = _roles(skel)
     assert roles["left_thigh"] == "LeftKnee" and roles["left_shin"] == "LeftAnkle"
     assert roles["left_upper_arm"] == "LeftElbow" and roles["left_forearm"] == "LeftWrist"
-    assert metres_per_unit_of(skel) == 0.001
+    assert metres_per_unit(skel) == 0.001
     assert default_points(skel) == ("LeftAnkle", "RightAnkle")  # legs that end at the ankle: the shins' ends
 
 
 def test_a_skeleton_without_legs_is_sized_by_its_height(tmp_path):
     skel = load_bvh(bvh_sample("full_precision_frame_time.bvh"))[0]
     assert "left_shin" not in find_humanoid(skel).roles
-    assert metres_per_unit_of(skel) > 0
+    assert metres_per_unit(skel) > 0
 
 
 def test_a_leg_thousands_of_bones_deep_is_read_without_recursion(tmp_path):
@@ -135,3 +136,69 @@ def test_a_leg_thousands_of_bones_deep_is_read_without_recursion(tmp_path):
     roles, _ = _roles(_load_text(tmp_path, text))
     # the chain's bones are all one length, so the file reads as naming each bone by its end joint
     assert roles["left_thigh"] == "LeftLeg" and roles["left_shin"] == "J3" and "left_toes" in roles
+
+
+def test_the_pelvis_is_where_the_legs_and_spine_meet_and_a_root_above_it_is_a_ground_root():
+    from samples import rig_sample
+
+    cases = {
+        "bn1_walk_normal_001.bvh": ("Hips", "joint_Root", ["Spine", "Chest"]),
+        "xia_neutral_01_000.bvh": ("Hips", None, ["LowerBack", "Spine", "Spine1"]),
+        "ci_05_20-daz.bvh": ("hip", None, ["abdomen", "chest"]),
+        "gan_Joe_Walk-In-Circle.bvh": ("mixamorig7:Hips", None, ["mixamorig7:Spine", "mixamorig7:Spine1",
+                                                                 "mixamorig7:Spine2"]),
+    }  # fmt: skip
+    for name, (pelvis, ground, spine) in cases.items():
+        skel = load_bvh(rig_sample(name))[0]
+        h = find_humanoid(skel)
+        assert skel.bones[h.pelvis].name == pelvis and h.roles["hips"] == h.pelvis, name
+        assert (skel.bones[h.ground].name if h.ground is not None else None) == ground, name
+        assert [skel.bones[i].name for i in h.spine] == spine, name
+        assert all(h.limbs().values()), name
+
+
+def test_a_ground_root_is_known_by_name_where_there_are_no_legs(tmp_path):
+    text = """HIERARCHY
+ROOT Reference
+{
+OFFSET 0 0 0
+CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+JOINT Hips
+{
+OFFSET 0 90 0
+CHANNELS 3 Zrotation Xrotation Yrotation
+JOINT Spine
+{
+OFFSET 0 10 0
+CHANNELS 3 Zrotation Xrotation Yrotation
+End Site
+{
+OFFSET 0 10 0
+}
+}
+}
+}
+MOTION
+Frames: 1
+Frame Time: 0.0333333
+0 0 0 0 0 0 0 0 0 0 0 0
+"""
+    skel = _load_text(tmp_path, text)
+    h = find_humanoid(skel)
+    assert skel.bones[h.pelvis].name == "Hips" and h.ground == 0
+    assert h.limbs() == {"left arm": False, "left leg": False, "right arm": False, "right leg": False,
+                         "spine": False, "head": False}  # fmt: skip
+
+
+def test_one_metres_per_unit_for_the_whole_package():
+    import ik_viewer
+    import ik_viewer.model.skeleton as skeleton_module
+
+    assert ik_viewer.metres_per_unit is metres_per_unit
+    assert not hasattr(skeleton_module, "metres_per_unit")  # the rest-height rule is gone
+    skel = load_asf(sample("cmu_07/07-walk.asf"))
+    assert ik_viewer.metres_per_unit(skel) == CMU_METRES_PER_UNIT
+    legless = load_bvh(bvh_sample("full_precision_frame_time.bvh"))[0]
+    rest = ik_viewer.forward_kinematics(legless, legless.rest_pose())
+    height_m = float(np.ptp(rest[:, 1])) * ik_viewer.metres_per_unit(legless)
+    assert 1.7 / 3.2 < height_m < 1.7 * 3.2  # the unit that brings its rest height nearest a body's

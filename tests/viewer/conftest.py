@@ -5,6 +5,9 @@
 * ``xserver``: a private Xvfb display (started here when the binary exists, so
   a plain ``pytest`` runs the end-to-end tests), with xdotool; skipped when no
   X server can be started or reached.
+* Controllers without a window: ``humanoid_walk`` and ``cmu_walk`` (a skeleton and
+  its motion, read once a module), ``ctl`` and ``cmu_ctl`` (a fresh controller on
+  them), ``open_clip`` (a controller on an ASF and AMC pair, such as ``clip``'s).
 
 Markers follow the fixtures: a test that uses ``egl_ctx`` is ``gl``; one that
 uses ``xserver`` (a real window) is ``gl``, ``e2e`` and ``slow``.
@@ -16,15 +19,64 @@ import os
 import shutil
 import subprocess
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import pytest
+from samples import sample
+
+from ik_viewer import load_amc, load_asf
+from ik_viewer.model.skeleton import Motion, Skeleton
+from ik_viewer.resources import default_motion_path, default_skeleton_path
+from ik_viewer.viewer.camera import Viewport
+from ik_viewer.viewer.controller import Controller, build_state
 
 SCREEN = (1920, 1080)
 """Size of the test Xvfb's screen, pixels."""
 PANEL_SCREEN = (1280, 720)
 """Display size of the headless imgui context of ``gui``, pixels."""
+VP = Viewport(360, 0, 920, 720)
+"""The scene's rectangle the controllers of these fixtures are built for."""
+
+
+@pytest.fixture(scope="module")
+def humanoid_walk() -> tuple[Skeleton, Motion]:
+    """The bundled humanoid and its walk."""
+    skel = load_asf(default_skeleton_path())
+    return skel, load_amc(default_motion_path(), skel)
+
+
+@pytest.fixture
+def ctl(humanoid_walk: tuple[Skeleton, Motion]) -> Controller:
+    """A controller on the bundled humanoid and its walk, as the viewer opens it."""
+    skel, motion = humanoid_walk
+    state = build_state(skel, str(default_skeleton_path()), motion, str(default_motion_path()), viewport=VP)
+    return Controller(state, VP)
+
+
+@pytest.fixture(scope="module")
+def cmu_walk() -> tuple[Skeleton, Motion]:
+    """CMU subject 7's skeleton and its walk 07_05 (skipped without the shared samples)."""
+    skel = load_asf(sample("cmu_07/07-walk.asf"))
+    return skel, load_amc(sample("cmu_07/07_05-walk.amc"), skel)
+
+
+@pytest.fixture
+def cmu_ctl(cmu_walk: tuple[Skeleton, Motion]) -> Controller:
+    """A controller on CMU subject 7's walk."""
+    skel, motion = cmu_walk
+    return Controller(build_state(skel, "07-walk.asf", motion, "07_05-walk.amc", viewport=VP), VP)
+
+
+@pytest.fixture
+def open_clip() -> Callable[..., Controller]:
+    """A function: a controller on an ASF file and its AMC motion (``viewport``: the scene's rectangle)."""
+
+    def opened(asf: Path, amc: Path, viewport: Viewport = VP) -> Controller:
+        skel = load_asf(asf)
+        return Controller(build_state(skel, str(asf), load_amc(amc, skel), str(amc), viewport=viewport), viewport)
+
+    return opened
 
 
 @pytest.fixture
@@ -82,7 +134,10 @@ def _display_works(display: str) -> bool:
 
 
 def _free_display() -> int:
-    for n in range(90, 190):
+    # Each pytest-xdist worker searches its own range, so two workers never race for one number.
+    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw")
+    first = 90 + 20 * (int(worker) if worker.isdigit() else 0)
+    for n in range(first, first + 100):
         if not Path(f"/tmp/.X11-unix/X{n}").exists() and not Path(f"/tmp/.X{n}-lock").exists():
             return n
     raise RuntimeError("no free X display number")

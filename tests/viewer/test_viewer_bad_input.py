@@ -12,7 +12,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from samples import bvh_text
+from samples import ROOT6, ZXY, bvh_chain, bvh_text
 
 from ik_viewer import load_amc, load_asf
 from ik_viewer.errors import IKViewerError
@@ -24,21 +24,7 @@ from ik_viewer.viewer.editing import open_edit
 from ik_viewer.viewer.render.png import read_png
 
 VP = Viewport(360, 0, 920, 720)
-STILL = """\
-ROOT Hips
-{
-  OFFSET 0 0 0
-  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-  JOINT Hand
-  {
-    OFFSET 0 2 0
-    CHANNELS 3 Zrotation Xrotation Yrotation
-    End Site
-    {
-      OFFSET 1 0 0
-    }
-  }
-}"""
+STILL = bvh_chain(("Hips", "0 0 0", ROOT6), ("Hand", "0 2 0", ZXY), end="1 0 0")
 WITHOUT = "the motion opens without its saved edits"
 
 

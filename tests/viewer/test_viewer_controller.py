@@ -44,19 +44,6 @@ VP = Viewport(360, 0, 920, 720)
 BAD_ASF = ":version 1.10\n:name bad\n:units\n  length 1\n:root\n  order TX TY TZ RX RY RZ\n  bogus line\n"
 
 
-@pytest.fixture(scope="module")
-def skel_and_motion():  # type: ignore[no-untyped-def]
-    skel = load_asf(default_skeleton_path())
-    return skel, load_amc(default_motion_path(), skel)
-
-
-@pytest.fixture
-def ctl(skel_and_motion) -> Controller:  # type: ignore[no-untyped-def]
-    skel, motion = skel_and_motion
-    state = build_state(skel, str(default_skeleton_path()), motion, str(default_motion_path()), viewport=VP)
-    return Controller(state, VP)
-
-
 def drag_target_by(c: Controller, offset: np.ndarray) -> None:
     c.apply(it.BeginDrag())
     c.apply(it.SetTarget(tuple(c.state.target + offset)))
@@ -94,8 +81,8 @@ def test_default_effector_without_cmu_names_is_the_deepest_leaf() -> None:
     assert default_start(sk, "b") == "a"
 
 
-def test_cli_options_end_start_target_lock(skel_and_motion) -> None:  # type: ignore[no-untyped-def]
-    skel, _ = skel_and_motion
+def test_cli_options_end_start_target_lock(humanoid_walk) -> None:  # type: ignore[no-untyped-def]
+    skel, _ = humanoid_walk
     c = Controller(build_state(skel, "x.asf"))
     options = option_intents(
         end="lhand", start="lclavicle", target=(1, 2, 3), locks=[("lhumerus", ("rx",)), ("lradius", ())]
@@ -118,8 +105,8 @@ def test_cli_options_end_start_target_lock(skel_and_motion) -> None:  # type: ig
         ({"target": (1.0, float("nan"), 3.0)}, "target must be finite"),
     ],
 )
-def test_bad_cli_options_raise_project_errors(skel_and_motion, kwargs, message) -> None:  # type: ignore[no-untyped-def]
-    c = Controller(build_state(skel_and_motion[0], "x.asf"))
+def test_bad_cli_options_raise_project_errors(humanoid_walk, kwargs, message) -> None:  # type: ignore[no-untyped-def]
+    c = Controller(build_state(humanoid_walk[0], "x.asf"))
     with pytest.raises(IKViewerError, match=message):
         c.apply_all(option_intents(**kwargs), strict=True)
     # Without strict, the same intents only show the error.
@@ -327,17 +314,6 @@ def test_pins_hold_their_effectors_while_another_moves(ctl: Controller) -> None:
     assert s.pins == {}
 
 
-@pytest.fixture(scope="module")
-def cmu_walk():  # type: ignore[no-untyped-def]
-    skel = load_asf(sample("cmu_07/07-walk.asf"))
-    return skel, load_amc(sample("cmu_07/07_05-walk.amc"), skel)
-
-
-def cmu_controller(cmu_walk) -> Controller:  # type: ignore[no-untyped-def]
-    skel, motion = cmu_walk
-    return Controller(build_state(skel, "07-walk.asf", motion, "07_05-walk.amc", viewport=VP), VP)
-
-
 def mouse_drag_target(c: Controller, dx: float, dy: float, steps: int = 10) -> None:
     """Press on the drawn target and drag it by (dx, dy) pixels, a solve per step, as the window does."""
     s, p = c.state, Pointer()
@@ -363,11 +339,11 @@ def chain_dofs(s) -> set[int]:  # type: ignore[no-untyped-def]
     }
 
 
-def test_a_pin_outside_the_chain_is_held_and_the_root_stays(cmu_walk) -> None:  # type: ignore[no-untyped-def]
+def test_a_pin_outside_the_chain_is_held_and_the_root_stays(cmu_ctl: Controller) -> None:
     # The user's report: pin the left foot, pick the right forearm (start still
     # lowerback), drag ~200 px. The pin widened the start to the root, whose
     # rotation went from (5.6, -12.3, -0.2) to (286, 178, 123) degrees.
-    c = cmu_controller(cmu_walk)
+    c = cmu_ctl
     s = c.state
     skel = s.skeleton
     c.apply(it.SetPlaying(False))
@@ -388,8 +364,8 @@ def test_a_pin_outside_the_chain_is_held_and_the_root_stays(cmu_walk) -> None:  
     assert np.linalg.norm(s.effector_position - s.target) < 1.0  # and the arm did follow
 
 
-def test_a_pin_the_chain_moves_constrains_that_chain_and_adds_no_dofs(cmu_walk) -> None:  # type: ignore[no-untyped-def]
-    c = cmu_controller(cmu_walk)
+def test_a_pin_the_chain_moves_constrains_that_chain_and_adds_no_dofs(cmu_ctl: Controller) -> None:
+    c = cmu_ctl
     s = c.state
     skel = s.skeleton
     c.apply(it.SetEffector("lhand"))
@@ -410,8 +386,8 @@ def test_a_pin_the_chain_moves_constrains_that_chain_and_adds_no_dofs(cmu_walk) 
     assert np.linalg.norm(s.effector_position - s.target) < 10 * s.solver.epsilon
 
 
-def test_a_chain_from_the_root_moves_the_root_but_not_a_pinned_leg(cmu_walk) -> None:  # type: ignore[no-untyped-def]
-    c = cmu_controller(cmu_walk)
+def test_a_chain_from_the_root_moves_the_root_but_not_a_pinned_leg(cmu_ctl: Controller) -> None:
+    c = cmu_ctl
     s = c.state
     skel = s.skeleton
     c.apply(it.SetEffector("lfoot"))
@@ -429,8 +405,8 @@ def test_a_chain_from_the_root_moves_the_root_but_not_a_pinned_leg(cmu_walk) -> 
         assert np.array_equal(s.pose.values[sl], before[sl]), bone
 
 
-def test_a_pin_below_only_locked_chain_dofs_is_held(cmu_walk) -> None:  # type: ignore[no-untyped-def]
-    c = cmu_controller(cmu_walk)
+def test_a_pin_below_only_locked_chain_dofs_is_held(cmu_ctl: Controller) -> None:
+    c = cmu_ctl
     s = c.state
     c.apply(it.SetEffector("lhand"))
     c.apply(it.AddPin())
@@ -590,7 +566,7 @@ def test_playback_advances_by_fps_and_loops(ctl: Controller) -> None:
     assert "fps" in (s.error or "")
 
 
-def test_loading_a_motion_elsewhere_reframes_the_view(skel_and_motion) -> None:  # type: ignore[no-untyped-def]
+def test_loading_a_motion_elsewhere_reframes_the_view(humanoid_walk) -> None:  # type: ignore[no-untyped-def]
     # nctu_hw3/IK.amc puts the skeleton far from its rest place: it was loaded off-screen.
     skel = load_asf(sample("nctu_hw3/skeleton.asf"))
     c = Controller(build_state(skel, "skeleton.asf", viewport=VP), VP)
@@ -794,15 +770,15 @@ def test_keys() -> None:
     assert key_intents("escape", ctrl=False, typing=False) == [it.ShowHelp(False)]
 
 
-def test_the_help_lists_every_key_and_the_readme_table_is_the_same_list(ctl: Controller) -> None:
+def test_the_help_lists_every_key_and_the_docs_table_is_the_same_list(ctl: Controller) -> None:
     cells = " ".join(f"{a} {b}" for a, b in CONTROLS)
     shown = {"space": "`Space`", "r": "`R`", "f": "`F`", "home": "`Home`", "f1": "`F1`", "?": "`?`"}
     shown |= {"escape": "`Esc`", "q": "`Ctrl+Q`"}
     for key, label in shown.items():
         assert key_intents(key, ctrl=key == "q", typing=False), key  # a key that does something ...
         assert label in cells, key  # ... is listed
-    readme = (Path(__file__).resolve().parents[2] / "README.md").read_text(encoding="utf-8")
-    section = readme[readme.index("### Mouse and keyboard") :]
+    page = (Path(__file__).resolve().parents[2] / "docs" / "viewer.md").read_text(encoding="utf-8")
+    section = page[page.index("## Mouse and keyboard") :]
     table = section[section.index("| Input | Action |") :]
     table = table[: table.index("\n\n") + 1]
     assert table == controls_markdown(), "regenerate it: python -m ik_viewer.viewer.interaction"

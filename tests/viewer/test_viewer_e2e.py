@@ -28,6 +28,7 @@ from samples import bvh_sample, sample
 from ik_viewer import load_amc, load_asf, load_bvh
 from ik_viewer.model.fk import bone_frames
 from ik_viewer.resources import default_motion_path, default_skeleton_path, skate_motion_path
+from ik_viewer.viewer.interaction import TRAIL_S
 from ik_viewer.viewer.render.png import write_png
 from ik_viewer.viewer.render.scene import BACKGROUND, SOURCE, TARGET
 
@@ -240,7 +241,7 @@ def test_key_a_pose_then_save_the_edits_and_the_motion(app, tmp_path: Path) -> N
     a.click(*a.centre("output.header"))
     a.wait_probe(lambda d: d.get("output.save_motion", {}).get("visible"), "the Save motion button", 10)
     a.click(*a.centre("output.save_motion"))
-    out = tmp_path / "motion.amc"  # the field's default, beside the viewer's working directory
+    out = tmp_path / "skate_edited.amc"  # the field's default: the motion's own name, in its folder
     deadline = time.monotonic() + 10
     while not out.exists() and time.monotonic() < deadline:
         time.sleep(0.1)
@@ -310,11 +311,13 @@ def test_after_a_resize_the_scene_fills_the_window_and_the_drawn_target_is_grabb
     a = app("--target", "6", "13", "26")
     a.wait_ready()
     for width, height in [(1500, 950), (800, 500)]:
-        x, y = a.resize(width, height)["scene.target"]["px"]
+        a.resize(width, height)
 
-        def drawn_right(shot: np.ndarray, w: int = width, h: int = height, x: float = x, y: float = y) -> bool:
+        def drawn_right(shot: np.ndarray, w: int = width, h: int = height) -> bool:
             # The target is drawn where the camera maths puts it (the bug moved it by
-            # the change in height, 230 px at 1500x950) ...
+            # the change in height, 230 px at 1500x950) ... as the latest frame says: at a new
+            # width the strip may take a frame to lay itself out again (two lines at 800 px).
+            x, y = a.probe()["scene.target"]["px"]
             centroid, count = target_pixels(shot, x, y)
             if count < 12 or not np.linalg.norm(centroid - (x, y)) < 1.5:
                 return False
@@ -326,6 +329,7 @@ def test_after_a_resize_the_scene_fills_the_window_and_the_drawn_target_is_grabb
 
         # The probe is written before the frame is presented: wait for the screen (a few frames on a slow machine).
         a.wait_screen(drawn_right, f"the scene at {width}x{height}")
+        x, y = a.probe()["scene.target"]["px"]
         # A drag from the drawn target moves it (an orbit would leave it elsewhere).
         end = (x + 60, y - 45)
         a.drag((x, y), end)
@@ -335,22 +339,23 @@ def test_after_a_resize_the_scene_fills_the_window_and_the_drawn_target_is_grabb
     assert got["target_screen"] == pytest.approx(list(end), abs=1.5)
 
 
-def cpu_seconds(pid: int) -> float:
-    """User plus system CPU time of a process (all its threads), seconds."""
-    fields = Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()
-    return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")  # utime, stime: fields 14 and 15
-
-
-@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="reads CPU time from /proc (Linux)")
-def test_an_idle_window_costs_at_most_two_percent_of_a_core(app) -> None:  # type: ignore[no-untyped-def]
+def test_an_idle_window_draws_no_frame(app) -> None:  # type: ignore[no-untyped-def]
     # The loop polled and redrew flat out: about 175 % of a 2-core machine while nothing happened.
+    # Counted in frames, not CPU time: an idle window draws none (the probe counts every frame drawn).
     a = app()
     x, y = a.wait_ready()["scene.target"]["px"]
-    time.sleep(2.0)  # start-up settles: the frames owed after the last event (focus, expose) are drawn
-    t0, cpu0 = time.monotonic(), cpu_seconds(a.proc.pid)
-    time.sleep(5.0)
-    share = (cpu_seconds(a.proc.pid) - cpu0) / (time.monotonic() - t0)
-    assert share <= 0.02, f"idle viewer used {100 * share:.1f} % of a core"
+    drawn = a.probe()["app"]["frames"]
+    for _ in range(100):  # start-up settles: the frames owed after the last event (focus, expose) are drawn
+        time.sleep(0.5)
+        now = a.probe()["app"]["frames"]
+        if now == drawn:
+            break
+        drawn = now
+    else:
+        pytest.fail(f"the window never stopped drawing ({drawn} frames)")
+    time.sleep(3.0)
+    assert a.proc.poll() is None
+    assert a.probe()["app"]["frames"] == drawn, "an idle window drew frames"
     # Waiting, not frozen: it answers at once.
     a.drag((x, y), (x - 50, y + 40), steps=4)
     got = a.quit()
@@ -365,8 +370,21 @@ def test_during_playback_a_drag_from_the_target_grabs_it_and_pauses(app) -> None
     a.xdo("key", "space")
     a.wait_probe(lambda d: d.get("motion.play", {}).get("text") == "Pause", "playback to start")
     time.sleep(0.5)
-    x, y = a.probe()["scene.target"]["px"]  # where it was drawn a moment ago
-    a.drag((x, y), (x + 60, y - 45))
+    for _ in range(5):  # a try that misses counts only if the press came within the trail's window of the look
+        looked = time.monotonic()
+        x, y = a.probe()["scene.target"]["px"]  # where it was drawn a moment ago
+        a.xdo("mousemove", str(round(x)), str(round(y)))
+        a.xdo("mousedown", "1")
+        late = time.monotonic() - looked > TRAIL_S  # a loaded machine: slower than the user the trail allows for
+        time.sleep(STEP_S)
+        for k in range(1, 9):
+            a.xdo("mousemove", str(round(x + 60 * k / 8)), str(round(y - 45 * k / 8)))
+            time.sleep(STEP_S / 2)
+        time.sleep(STEP_S)
+        a.xdo("mouseup", "1")
+        time.sleep(STEP_S)
+        if a.probe().get("motion.play", {}).get("text") == "Play" or not late:
+            break
     paused = a.wait_probe(lambda d: d["motion.play"].get("text") == "Play", "playback to pause")
     time.sleep(0.5)
     assert a.probe()["scene.target"] == paused["scene.target"]  # paused: it stays
@@ -572,7 +590,10 @@ def test_the_status_bar_shows_a_message_after_the_panel_is_scrolled_and_the_whee
 
 def test_retarget_from_the_browser_draws_both_and_saves_the_result(app, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     target = bvh_sample("bvh_example.bvh")
-    a = app(str(sample("cmu_07/07-walk.asf")), str(sample("cmu_07/07_05-walk.amc")))
+    asf, amc = tmp_path / "07-walk.asf", tmp_path / "07_05-walk.amc"  # outputs go beside the source motion
+    shutil.copy(sample("cmu_07/07-walk.asf"), asf)
+    shutil.copy(sample("cmu_07/07_05-walk.amc"), amc)
+    a = app(str(asf), str(amc))
     a.wait_ready()
     folds = (
         ("chain", "chain.effector"),
@@ -587,9 +608,16 @@ def test_retarget_from_the_browser_draws_both_and_saves_the_result(app, tmp_path
     a.wait_probe(lambda d: d.get("retarget.open", {}).get("visible"), "the Retarget... button", 10)
     a.click(*a.centre("retarget.open"))
     a.wait_probe(lambda d: "browser.path" in d, "the file browser", 10)
-    a.click(*a.centre("browser.path"))
-    a.xdo("key", "ctrl+a")
-    a.xdo("type", "--delay", "5", str(target.parent))
+    for _ in range(3):  # on a busy machine the Ctrl+A can reach the field before the click has made it active
+        a.click(*a.centre("browser.path"))
+        time.sleep(STEP_S)
+        a.xdo("key", "ctrl+a")
+        a.xdo("type", "--delay", "5", str(target.parent))
+        deadline = time.monotonic() + 5
+        while a.probe().get("browser.path", {}).get("text") != str(target.parent) and time.monotonic() < deadline:
+            time.sleep(0.1)
+        if a.probe().get("browser.path", {}).get("text") == str(target.parent):
+            break
     a.xdo("key", "Return")
     a.wait_probe(lambda d: f"browser.file.{target.name}" in d, "the BVH samples in the browser", 10)
     a.click(*a.centre(f"browser.file.{target.name}"))
@@ -608,9 +636,16 @@ def test_retarget_from_the_browser_draws_both_and_saves_the_result(app, tmp_path
     a.wait_screen(source_drawn, "the source drawn beside the target")
     a.click(*a.centre("files.header"))  # folded: the table's fields come into view
     a.wait_probe(lambda d: "files.open" not in d, "the files section folded", 10)
+    x_line, y_line = a.centre("retarget.root_motion")  # over the panel, not the map table's own scrolling list:
+    a.xdo("mousemove", str(x_line), str(y_line))  # the wheel scrolls the panel down to the button, as a user would
+    for _ in range(40):
+        if a.probe().get("retarget.save_motion", {}).get("visible"):
+            break
+        a.xdo("click", "5")
+        time.sleep(0.1)
     a.wait_probe(lambda d: d.get("retarget.save_motion", {}).get("visible"), "Save retargeted motion", 10)
     a.click(*a.centre("retarget.save_motion"))
-    out = tmp_path / "retargeted.bvh"  # the field's default, in the viewer's working directory
+    out = tmp_path / "07_05-walk_on_bvh_example.bvh"  # the field's default: named after both, beside the source
     deadline = time.monotonic() + 10
     while not out.exists() and time.monotonic() < deadline:
         time.sleep(0.1)
@@ -620,3 +655,17 @@ def test_retarget_from_the_browser_draws_both_and_saves_the_result(app, tmp_path
     assert motion is not None and len(motion) == len(
         load_amc(sample("cmu_07/07_05-walk.amc"), load_asf(sample("cmu_07/07-walk.asf")))
     )
+
+
+def test_a_click_on_the_view_cubes_front_face_gives_the_front_view(app) -> None:  # type: ignore[no-untyped-def]
+    # The front face gave a raised view with the right face in front: the turn ImGuizmo animates
+    # over 40 frames stopped when the window stopped drawing.
+    a = app()
+    d = a.wait_ready()
+    x, y, w, _ = d["scene.viewport"]["xywh"]
+    assert d["camera"]["yaw"] > 0.3 and d["camera"]["pitch"] > 0.1  # the start-up view: from the front right, above
+    a.click(x + w - 66, 60)  # the front (+z) face, as the cube shows it from there
+    got = a.wait_probe(lambda p: abs(p["camera"]["yaw"]) < 1e-9 and abs(p["camera"]["pitch"]) < 1e-9, "the front view")
+    time.sleep(1.0)  # and it stays there while the window idles
+    assert a.probe()["camera"] == got["camera"]
+    a.quit()

@@ -4,7 +4,6 @@ reopening edits, and the timeline in the panel."""
 from __future__ import annotations
 
 import json
-from pathlib import Path
 
 import numpy as np
 
@@ -19,12 +18,7 @@ from ik_viewer.viewer.interaction import key_intents
 VP = Viewport(360, 0, 920, 720)
 
 
-def open_clip(asf: Path, amc: Path) -> Controller:
-    skel = load_asf(asf)
-    return Controller(build_state(skel, str(asf), load_amc(amc, skel), str(amc), viewport=VP), VP)
-
-
-def test_clean_foot_skate_cuts_the_slide_and_undo_gives_the_original_back(clip) -> None:  # type: ignore[no-untyped-def]
+def test_clean_foot_skate_cuts_the_slide_and_undo_gives_the_original_back(clip, open_clip) -> None:  # type: ignore[no-untyped-def]
     c = open_clip(*clip)
     s = c.state
     original = s.motion.values.copy()
@@ -56,7 +50,7 @@ def key_at(c: Controller, index: int, offset: tuple[float, float, float]) -> np.
     return target
 
 
-def test_a_key_meets_its_target_and_leaves_frames_outside_its_window_alone(clip) -> None:  # type: ignore[no-untyped-def]
+def test_a_key_meets_its_target_and_leaves_frames_outside_its_window_alone(clip, open_clip) -> None:  # type: ignore[no-untyped-def]
     c = open_clip(*clip)
     before = c.state.motion.values.copy()
     c.apply(it.SetKeyWindow(20))
@@ -72,7 +66,7 @@ def test_a_key_meets_its_target_and_leaves_frames_outside_its_window_alone(clip)
     assert "keyed frame #151" in (s.message or "")  # AMC frames are numbered from 1
 
 
-def test_edits_are_saved_beside_the_motion_and_reopened_with_it(clip, tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_edits_are_saved_beside_the_motion_and_reopened_with_it(clip, tmp_path, open_clip) -> None:  # type: ignore[no-untyped-def]
     asf, amc = clip
     c = open_clip(asf, amc)
     c.apply(it.CleanFootSkate())
@@ -94,7 +88,7 @@ def test_edits_are_saved_beside_the_motion_and_reopened_with_it(clip, tmp_path) 
     assert "reopened 2 edit(s)" in (c.state.message or "") and c.state.undo_depth == 0
 
 
-def test_editing_needs_a_motion_and_bad_edits_change_nothing(clip) -> None:  # type: ignore[no-untyped-def]
+def test_editing_needs_a_motion_and_bad_edits_change_nothing(clip, open_clip) -> None:  # type: ignore[no-untyped-def]
     c = Controller(build_state(load_asf(clip[0]), str(clip[0])), VP)
     for intent in (it.CleanFootSkate(), it.KeyCurrentPose(), it.SaveEdits()):
         c.apply(intent)
@@ -113,7 +107,7 @@ def test_ctrl_s_saves_the_edits() -> None:
     assert key_intents("s", ctrl=True, typing=False) == [it.SaveEdits()]
 
 
-def test_the_timeline_shows_keys_and_a_click_on_a_marker_goes_to_its_frame(gui, clip, tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_the_timeline_shows_keys_and_a_click_on_a_marker_goes_to_its_frame(gui, clip, tmp_path, open_clip) -> None:  # type: ignore[no-untyped-def]
     from imgui_bundle import imgui
     from test_viewer_panel import Harness
 
@@ -150,7 +144,7 @@ def test_the_timeline_shows_keys_and_a_click_on_a_marker_goes_to_its_frame(gui, 
     assert len(c.state.edit.ops) == 1
 
 
-def test_the_scene_draws_the_ghost_and_the_planted_points(clip) -> None:  # type: ignore[no-untyped-def]
+def test_the_scene_draws_the_ghost_and_the_planted_points(clip, open_clip) -> None:  # type: ignore[no-untyped-def]
     from ik_viewer.viewer.render.scene import GHOST, GHOST_MIN_MOVE, PLANTED, build_scene, planted_points
 
     c = open_clip(*clip)
@@ -182,3 +176,26 @@ def test_the_scene_draws_the_ghost_and_the_planted_points(clip) -> None:  # type
     assert len(markers) == len(planted)
     np.testing.assert_allclose(markers[:, 1], s.ground_y * s.scale, atol=1e-6)  # on the ground
     np.testing.assert_allclose(scene.spheres[-1, 0:3], s.target * s.scale, atol=1e-5)  # the target stays last
+
+
+def test_the_timeline_shows_the_spans_the_cleanup_uses_and_says_they_are_pinned(clip, open_clip) -> None:  # type: ignore[no-untyped-def]
+    # The rows showed the spans of the default thresholds, then the cleanup's (shorter) ones.
+    from ik_viewer.edit import detect_contacts
+    from ik_viewer.viewer.editing import timeline
+
+    c = open_clip(*clip)
+    s = c.state
+    settings = it.CleanFootSkate(height=0.03, speed=0.3)
+    c.apply(it.SetCleanupSettings(settings))
+    expected = detect_contacts(s.skeleton, s.edit.original, height=0.03, speed=0.3, fps=s.edit.fps)
+    default = detect_contacts(s.skeleton, s.edit.original, fps=s.edit.fps)
+    assert expected.spans != default.spans  # the thresholds matter here
+    before = timeline(s.edit, s.contacts, s.edit_reports)
+    assert dict(before.rows) == {p: tuple(expected.spans[p]) for p in expected.points}
+    assert before.pinned_by is None  # not pinned yet
+    c.apply(settings)  # Clean foot skate with them
+    s = c.state
+    assert s.error is None, s.error
+    after = timeline(s.edit, s.contacts, s.edit_reports)
+    assert after.rows == before.rows  # the same spans: the cleanup pinned what the rows showed
+    assert after.pinned_by == 0  # and they say so

@@ -40,6 +40,18 @@ def test_recent_files_live_in_the_xdg_config_dir(monkeypatch, tmp_path: Path) ->
     assert config_dir() == tmp_path / "home" / ".config" / "ik-viewer"
 
 
+def test_the_config_folder_is_where_each_os_expects_it(monkeypatch, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    # It was ~/.config on macOS and Windows too: now the OS's own folder, as platformdirs knows it.
+    import platformdirs.macos
+
+    monkeypatch.delenv("XDG_CONFIG_HOME")
+    monkeypatch.setenv("HOME", str(tmp_path / "home"))
+    mac = platformdirs.macos.MacOS("ik-viewer", appauthor=False, roaming=True)
+    monkeypatch.setattr(platformdirs, "user_config_path", lambda *a, **k: mac.user_config_path)
+    assert config_dir() == tmp_path / "home" / "Library" / "Application Support" / "ik-viewer"
+    assert recent_path().parent == config_dir()
+
+
 def test_recent_list_round_trips_dedupes_and_is_bounded(tmp_path: Path) -> None:
     store = tmp_path / "sub" / "recent.json"
     assert load_recent(store) == []
@@ -215,3 +227,36 @@ def test_the_status_line_never_moves_the_widgets_below(gui, tmp_path: Path) -> N
         assert h.rects()["files.open"]["rect"] == where, intent
     assert h.c.state.message == f"saved pose to {tmp_path / 'p.amc'}"
     assert os.path.isabs(h.c.state.message.split(" to ", 1)[1])
+
+
+def test_the_retarget_browser_lists_skeletons_only_and_opens_in_the_last_target_folder(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    import shutil
+
+    from test_viewer_layout import frames, skate
+
+    c = skate(tmp_path)
+    targets = tmp_path / "targets"
+    targets.mkdir()
+    (targets / "a.bvh").write_bytes(bvh_sample("bvh_example.bvh").read_bytes())
+    shutil.copy(tmp_path / "skate.amc", targets / "b.amc")
+    shutil.copy(tmp_path / "humanoid.asf", targets / "c.asf")
+    h = Harness(c, tmp_path / "probe.json")
+    frames(h)
+    h.fold("motion.header")
+    h.click("retarget.header")
+    frames(h)
+    h.click("retarget.open")
+    frames(h)
+    assert h.panel._browse is not None and h.panel._browse.directory == tmp_path  # the motion's folder at first
+    h.click("browser.folder.targets")
+    frames(h, 30)  # past the double-click time: the next click is a click of its own
+    rects = h.rects()
+    assert "browser.file.a.bvh" in rects and "browser.file.c.asf" in rects
+    assert "browser.file.b.amc" not in rects  # its title says .bvh, .asf: so does its list
+    h.click("browser.file.a.bvh")
+    assert it.RetargetTo(str(targets / "a.bvh")) in h.click("browser.open")
+    frames(h)
+    assert c.state.retarget is not None and c.state.error is None
+    h.click("retarget.open")  # another target: where the last one came from
+    frames(h)
+    assert h.panel._browse is not None and h.panel._browse.directory == targets

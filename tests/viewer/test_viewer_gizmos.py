@@ -7,15 +7,13 @@ import math
 
 import numpy as np
 import pytest
-from samples import sample
 from test_viewer_panel import VP, H, Harness, W, make
 
-from ik_viewer import load_amc, load_asf
 from ik_viewer.model.fk import bone_frames, dof_axes_world
 from ik_viewer.model.rotations import axis_rotation, rotation_log
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import OrbitCamera, view_angles
-from ik_viewer.viewer.controller import Controller, build_state
+from ik_viewer.viewer.controller import Controller
 
 
 def rodrigues(w: np.ndarray) -> np.ndarray:
@@ -27,14 +25,8 @@ def rodrigues(w: np.ndarray) -> np.ndarray:
     return np.eye(3) + math.sin(a) * K + (1 - math.cos(a)) * K @ K
 
 
-@pytest.fixture(scope="module")
-def cmu():  # type: ignore[no-untyped-def]
-    skel = load_asf(sample("cmu_07/07-walk.asf"))
-    return skel, load_amc(sample("cmu_07/07_05-walk.amc"), skel)
-
-
-def test_dof_axes_are_the_angular_jacobian_by_finite_differences(cmu) -> None:  # type: ignore[no-untyped-def]
-    skel, motion = cmu
+def test_dof_axes_are_the_angular_jacobian_by_finite_differences(cmu_walk) -> None:  # type: ignore[no-untyped-def]
+    skel, motion = cmu_walk
     values = motion.values[40]
     frames = bone_frames(skel, values)
     h = 1e-6
@@ -71,15 +63,15 @@ def test_view_angles_read_an_orbit_camera_back(yaw: float, pitch: float) -> None
     assert got == pytest.approx((yaw, pitch), abs=1e-9)
 
 
-def cmu_controller(cmu) -> Controller:  # type: ignore[no-untyped-def]
-    skel, motion = cmu
-    c = Controller(build_state(skel, "07-walk.asf", motion, "07_05-walk.amc", viewport=VP), VP)
-    c.apply(it.SetEffector("lhumerus"))
-    return c
+@pytest.fixture
+def lhumerus_ctl(cmu_ctl: Controller) -> Controller:
+    """CMU subject 7's walk with the left upper arm as the effector."""
+    cmu_ctl.apply(it.SetEffector("lhumerus"))
+    return cmu_ctl
 
 
-def test_rotate_bone_turns_only_its_free_dofs_within_limits_and_is_one_step(cmu) -> None:  # type: ignore[no-untyped-def]
-    c = cmu_controller(cmu)
+def test_rotate_bone_turns_only_its_free_dofs_within_limits_and_is_one_step(lhumerus_ctl: Controller) -> None:
+    c = lhumerus_ctl
     skel = c.state.skeleton
     b = skel.bone("lhumerus")
     before = c.state.pose.values.copy()
@@ -106,8 +98,8 @@ def test_rotate_bone_turns_only_its_free_dofs_within_limits_and_is_one_step(cmu)
     np.testing.assert_array_equal(c.state.pose.values, before)
 
 
-def test_rotating_a_bone_with_every_dof_locked_is_an_error(cmu) -> None:  # type: ignore[no-untyped-def]
-    c = cmu_controller(cmu)
+def test_rotating_a_bone_with_every_dof_locked_is_an_error(lhumerus_ctl: Controller) -> None:
+    c = lhumerus_ctl
     c.apply(it.AddLocks((("lhumerus", ()),)))
     before = c.state.pose.values.copy()
     c.apply(it.RotateBone("lhumerus", (0.1, 0.0, 0.0)))
@@ -331,3 +323,48 @@ def test_the_view_cube_shows_the_faces_the_camera_sees_whatever_the_gizmo(gui, t
     faces = cube_faces(h)
     assert faces["y"][1] < faces["z"][1] - 10  # the top face above the front one
     assert faces["x"][0] > faces["z"][0] + 10  # the +x face right of it
+
+
+def test_clicked_view_reads_the_direction_from_the_first_step_of_the_turn() -> None:
+    from ik_viewer.viewer.gizmos import CUBE_DIRECTIONS, CUBE_STEP, clicked_view
+
+    b0 = np.array([math.sin(0.44) * math.cos(0.21), math.sin(0.21), math.cos(0.44) * math.cos(0.21)])
+    for d in CUBE_DIRECTIONS:
+        step = (1 - CUBE_STEP) * b0 + CUBE_STEP * d
+        b1 = (step / np.linalg.norm(step)).astype(np.float32)  # ImGuizmo works in float32
+        yaw, pitch = clicked_view(b0, b1)
+        if abs(d[1]) > 0.999:  # from the top or the bottom: a quarter turn of yaw, pitch at the limit
+            assert pitch == pytest.approx(math.copysign(math.pi / 2, d[1]))
+            assert yaw == pytest.approx(0.0)  # b0's yaw (25 degrees) is nearest to 0
+        else:
+            eye = np.array([math.cos(pitch) * math.sin(yaw), math.sin(pitch), math.cos(pitch) * math.cos(yaw)])
+            np.testing.assert_allclose(eye, d, atol=1e-12)
+
+
+@pytest.mark.parametrize(("face", "yaw", "pitch"), [("z", 0.0, 0.0), ("x", 90.0, 0.0), ("y", 0.0, 89.0)])
+def test_a_click_on_a_view_cube_face_gives_that_faces_view_at_once(gui, tmp_path, face, yaw, pitch) -> None:  # type: ignore[no-untyped-def]
+    # The front face gave a raised view with the right face in front: ImGuizmo turns a fifth of the
+    # way per frame drawn, and the window stopped drawing after a few frames.
+    from imgui_bundle import imgui
+
+    h = GizmoHarness(make(), tmp_path / "probe.json")
+    h.frame()
+    h.frame()
+    x, y = cube_faces(h)[face]  # where the face is drawn
+    io = imgui.get_io()
+    io.add_mouse_pos_event(x, y)
+    h.frame()
+    io.add_mouse_button_event(0, True)
+    h.frame()
+    io.add_mouse_button_event(0, False)
+    for _ in range(3):  # what the window draws after a click
+        h.frame()
+    cam = h.c.state.camera
+    assert math.degrees(cam.yaw) == pytest.approx(yaw, abs=1e-9)
+    assert math.degrees(cam.pitch) == pytest.approx(pitch, abs=1e-9)
+    h.c.apply(it.Orbit(60, -20))  # the user turns the view: the rest of ImGuizmo's turn must not pull it back
+    turned = (cam.yaw, cam.pitch)
+    io.add_mouse_pos_event(700, 300)
+    for _ in range(45):
+        h.frame()
+    assert (cam.yaw, cam.pitch) == turned

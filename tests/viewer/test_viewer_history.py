@@ -5,28 +5,14 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from ik_viewer import load_amc, load_asf
 from ik_viewer.resources import default_motion_path, default_skeleton_path
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
-from ik_viewer.viewer.controller import Controller, build_state
+from ik_viewer.viewer.controller import Controller
 from ik_viewer.viewer.history import UNDO_LIMIT
 from ik_viewer.viewer.interaction import key_intents
 
 VP = Viewport(360, 0, 920, 720)
-
-
-@pytest.fixture(scope="module")
-def files():  # type: ignore[no-untyped-def]
-    skel = load_asf(default_skeleton_path())
-    return skel, load_amc(default_motion_path(), skel)
-
-
-@pytest.fixture
-def ctl(files) -> Controller:  # type: ignore[no-untyped-def]
-    skel, motion = files
-    state = build_state(skel, str(default_skeleton_path()), motion, str(default_motion_path()), viewport=VP)
-    return Controller(state, VP)
 
 
 def look(c: Controller) -> tuple:  # type: ignore[type-arg]

@@ -7,6 +7,7 @@ from __future__ import annotations
 import shutil
 from pathlib import Path
 
+import numpy as np
 import pytest
 from test_viewer_panel import H, Harness, W, make
 
@@ -203,8 +204,7 @@ def test_the_foot_point_picker_sends_the_points_and_the_contact_plot_is_drawn(gu
     c = skate(tmp_path)
     h = Harness(c, tmp_path / "probe.json")
     frames(h)
-    for section in ("files.header", "chain.header", "locks.header", "solver.header"):
-        h.click(section)
+    h.fold("solver.header")
     h.click("motion.clean_settings")
     frames(h)
     rects = h.rects()
@@ -273,3 +273,177 @@ def test_the_recent_files_box_is_bounded(gui, tmp_path: Path) -> None:  # type: 
     row = rects["files.recent.0"]["rect"][3] - rects["files.recent.0"]["rect"][1]
     assert y1 - y0 < 6.5 * row  # five rows (and padding), the rest scroll
     assert not rects["files.recent.9"]["visible"]
+
+
+def test_dragging_a_threshold_line_keeps_the_plots_axis_still_with_a_short_tooltip(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    # The y axis rescaled while the height line was dragged (its top follows twice the threshold),
+    # so the line jumped away from the mouse; the tooltip covered the scene.
+    from ik_viewer.viewer.panel.edits import PLOT_TIP
+
+    assert len(PLOT_TIP) <= 60 and "\n" not in PLOT_TIP
+    c = skate(tmp_path)
+    h = Harness(c, tmp_path / "probe.json")
+    frames(h)
+    h.fold("solver.header")
+    h.click("motion.clean_settings")
+    frames(h)
+    x, y = h.rects()["motion.contact_plot.height_line"]["px"]
+    top = h.rects()["motion.contact_plot.data"]["y_max"]
+    io = imgui.get_io()
+    io.add_mouse_pos_event(x, y)
+    frames(h, 2)
+    io.add_mouse_button_event(0, True)
+    h.frame()
+    heights = []
+    for k in range(1, 12):  # up, far enough that twice the threshold passes the old top
+        io.add_mouse_pos_event(x, y - 9 * k)
+        h.frame()
+        data = h.rects()["motion.contact_plot.data"]
+        heights.append(data["height"])
+        assert data["y_max"] == top  # the axes stay put under the mouse
+    assert heights[-1] > 2 * heights[0] and c.state.cleanup.height >= heights[-1]  # the drag set it
+    io.add_mouse_button_event(0, False)
+    frames(h)
+    assert h.rects()["motion.contact_plot.data"]["y_max"][0] > top[0]  # after the release it fits the line again
+
+
+class SizedHarness(Harness):
+    """The panel harness in a window of another size."""
+
+    def __init__(self, controller: Controller, probe: Path, size: tuple[int, int]) -> None:
+        super().__init__(controller, probe)
+        self.size = size
+        imgui.get_io().display_size = imgui.ImVec2(*size)
+
+    def frame(self) -> list[it.Intent]:
+        io = imgui.get_io()
+        io.delta_time = 1 / 60
+        imgui.new_frame()
+        out = self.panel.draw(self.c.state, *self.size)
+        imgui.render()
+        self.c.apply_all(out)
+        return out
+
+
+@pytest.mark.parametrize("size", [(800, 500), (1600, 1000)])
+def test_the_strip_fits_its_text_at_any_width_and_the_handle_covers_none(gui, tmp_path: Path, size) -> None:  # type: ignore[no-untyped-def]
+    # At 800x500 it read "Follow frame 426 (426 120.0 fps"; the slider's handle covered its own text.
+    c = skate(tmp_path)
+    c.apply(it.SetFrame(325))
+    h = SizedHarness(c, tmp_path / "probe.json", size)
+    frames(h, 4)
+    rects = h.rects()
+    strip = rects["strip"]["rect"]
+    keys = ["motion.play", "motion.loop", "motion.follow", "motion.frame.text", "motion.frame", "motion.fps"]
+    boxes = {k: rects[k]["rect"] for k in keys if k in rects}
+    assert {"motion.play", "motion.frame", "motion.fps", "motion.frame.text"} <= set(boxes)
+    for k, (x0, y0, x1, y1) in boxes.items():
+        assert strip[0] <= x0 and x1 <= strip[2] + 0.5 and strip[1] <= y0 and y1 <= strip[3], k  # inside the strip
+    for a in boxes:
+        for b in boxes:
+            if a < b:
+                ax0, ay0, ax1, ay1 = boxes[a]
+                bx0, by0, bx1, by1 = boxes[b]
+                overlap = min(ax1, bx1) - max(ax0, bx0) > 0.5 and min(ay1, by1) - max(ay0, by0) > 0.5
+                assert not overlap, (a, b)
+    follow, label = boxes["motion.follow"], boxes["motion.frame.text"]
+    if min(follow[3], label[3]) > max(
+        follow[1], label[1]
+    ):  # on one line: the frame text stands apart (it read "Follow frame 426")
+        assert label[0] - follow[2] >= 10
+    text = rects["motion.frame.text"]["text"]
+    number = str(int(c.state.motion.frame_numbers[325]))
+    assert number in text  # the frame number is shown beside the slider, never under its handle
+    if size[0] >= 1600:
+        assert text == f"frame {number}  (326 of {len(c.state.motion)})"  # room for all of it
+
+
+def narrow_panel(h: Harness, by: float = 160.0) -> float:
+    """Drag the panel's right edge left by ``by`` pixels (to about its narrowest); its width after."""
+    w0 = h.rects()["panel"]["width"]
+    io = imgui.get_io()
+    io.add_mouse_pos_event(w0 - 1, 300)
+    frames(h, 2)
+    io.add_mouse_button_event(0, True)
+    frames(h, 2)
+    for k in range(1, 7):
+        io.add_mouse_pos_event(w0 - 1 - by * k / 6, 300)
+        h.frame()
+    io.add_mouse_button_event(0, False)
+    frames(h)
+    return float(h.rects()["panel"]["width"])
+
+
+def test_the_cleanup_report_wraps_at_a_narrow_panels_edge(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    c = skate(tmp_path)
+    c.apply(it.CleanFootSkate())
+    h = Harness(c, tmp_path / "probe.json")
+    frames(h)
+    h.fold("solver.header")
+    width = narrow_panel(h)
+    assert width < 260
+    x0, y0, x1, y1 = h.rects()["motion.cleanup_report.0"]["rect"]
+    assert x1 <= width  # wrapped, not cut at the edge
+    assert y1 - y0 > 1.5 * imgui.get_text_line_height()  # on two lines or more
+
+
+@pytest.mark.parametrize("size", [(1280, 720), (800, 500)])
+def test_every_bone_name_shows_whole_and_the_stiffness_header_fits(gui, tmp_path: Path, size) -> None:  # type: ignore[no-untyped-def]
+    # Names were cut at the default panel width (Mixamo's fingers, deep in the tree) and the
+    # "Stiffness" header at any width.
+    from samples import rig_sample
+
+    from ik_viewer.formats.bvh import load_bvh
+
+    path = rig_sample("gan_Joe_Walk-In-Circle.bvh")
+    skel, motion = load_bvh(path)
+    c = Controller(build_state(skel, str(path), motion, str(path)))
+    h = SizedHarness(c, tmp_path / "probe.json", size)
+    frames(h)
+    h.click("files.header")
+    h.click("chain.header")
+    c.apply(it.SetEffector("mixamorig7:RightHandMiddle4"))  # the deepest joint: its path opens
+    frames(h)
+    rects = h.rects()
+    shown = h.panel._short_names(skel)
+    arrow = imgui.get_tree_node_to_label_spacing()
+    pad = imgui.get_style().cell_padding.x
+    checked = 0
+    for b in skel.bones:
+        item = rects.get(f"locks.{b.name}")
+        if item is None or not item["visible"]:
+            continue
+        x0, _, x1, _ = item["rect"]
+        assert x0 + arrow + imgui.calc_text_size(shown[b.name]).x <= x1 + 0.5, b.name  # the whole name in its cell
+        checked += 1
+    assert checked > 10 and "locks.mixamorig7:RightHandMiddle4" in rects
+    sx0, _, sx1, _ = rects["locks.mixamorig7:Hips.stiffness"]["rect"]
+    assert sx1 - sx0 + 2 * pad >= imgui.calc_text_size("Stiffness").x  # the header's cell holds the word
+
+
+def test_the_foot_point_picker_is_an_opaque_tree(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    # It was see-through and a flat list of every bone.
+    from ik_viewer.viewer.render.partial import VERTEX, _array
+
+    c = skate(tmp_path)
+    h = Harness(c, tmp_path / "probe.json")
+    frames(h)
+    h.fold("solver.header")
+    h.click("motion.clean_settings")
+    h.click("motion.foot_points.pick")
+    frames(h)
+    rects = h.rects()
+    # A tree: the legs open down to the points chosen, deeper bones further in; the arms folded.
+    assert rects["motion.foot_points.lfoot"]["visible"] and rects["motion.foot_points.lfemur"]["visible"]
+    assert rects["motion.foot_points.lfoot"]["rect"][0] > rects["motion.foot_points.lfemur"]["rect"][0] + 10
+    assert "motion.foot_points.lhumerus" not in rects
+    # Opaque: the popup's background is drawn with alpha 255.
+    x0, y0, x1, y1 = rects["motion.foot_points.popup"]["rect"]
+    data = imgui.get_draw_data()
+    alphas = []
+    for dl in data.cmd_lists:
+        vtx = _array(dl.vtx_buffer.data_address(), dl.vtx_buffer.size(), VERTEX)
+        corner = (abs(vtx["pos"][:, 0] - x0) < 1.5) & (abs(vtx["pos"][:, 1] - y0) < 1.5)
+        if corner.any():
+            alphas.append(int(((vtx["col"][corner].astype(np.int64) >> 24) & 0xFF).max()))
+    assert alphas and max(alphas) == 255

@@ -24,6 +24,10 @@ W, H = 1280, 720
 VP = Viewport(360, 0, W - 360, H - 180)  # the scene: above the playback strip and the status bar
 
 
+OPEN_AT_START = ("files.header", "chain.header", "locks.header", "solver.header", "motion.header")
+"""The panel's sections open in a fresh layout, top to bottom (their headers' probe keys)."""
+
+
 class Harness:
     """Runs panel frames with scripted mouse input."""
 
@@ -45,6 +49,11 @@ class Harness:
 
     def rects(self) -> dict:  # type: ignore[type-arg]
         return json.loads(self.probe.read_text())
+
+    def fold(self, last: str) -> None:
+        """Fold the sections open at start (:data:`OPEN_AT_START`), from the first to ``last``, a header's key."""
+        for key in OPEN_AT_START[: OPEN_AT_START.index(last) + 1]:
+            self.click(key)
 
     def click(self, name: str) -> list[it.Intent]:
         item = self.rects()[name]

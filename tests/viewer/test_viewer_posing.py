@@ -7,9 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from samples import sample
 
-from ik_viewer import load_amc, load_asf
 from ik_viewer.model.rotations import rotation_log
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
@@ -20,16 +18,10 @@ from ik_viewer.viewer.render.scene import POLE, build_scene
 VP = Viewport(360, 0, 920, 720)
 
 
-@pytest.fixture(scope="module")
-def cmu():  # type: ignore[no-untyped-def]
-    skel = load_asf(sample("cmu_07/07-walk.asf"))
-    return skel, load_amc(sample("cmu_07/07_05-walk.amc"), skel)
-
-
 @pytest.fixture
-def ctl(cmu) -> Controller:  # type: ignore[no-untyped-def]
-    skel, motion = cmu
-    c = Controller(build_state(skel, "07-walk.asf", motion, "07_05-walk.amc", viewport=VP), VP)
+def ctl(cmu_ctl: Controller) -> Controller:
+    """CMU subject 7's walk, the right arm from the clavicle to the hand as the chain."""
+    c = cmu_ctl
     c.apply(it.SetEffector("rhand"))
     c.apply(it.SetStart("rclavicle"))
     return c
@@ -136,8 +128,8 @@ def spine_turn(c: Controller) -> float:
     return float(np.degrees(np.abs(c.state.pose.values[idx] - c.state.base.pose.values[idx]).max()))
 
 
-def test_the_spine_is_stiff_by_default_and_a_stiffness_of_one_frees_it(cmu) -> None:  # type: ignore[no-untyped-def]
-    skel, motion = cmu
+def test_the_spine_is_stiff_by_default_and_a_stiffness_of_one_frees_it(cmu_walk) -> None:  # type: ignore[no-untyped-def]
+    skel, motion = cmu_walk
 
     def raise_hand(stiffness: float | None) -> float:
         c = Controller(build_state(skel, "07-walk.asf", motion, "07_05-walk.amc", viewport=VP), VP)
@@ -160,11 +152,10 @@ def test_bad_stiffness_is_refused(ctl: Controller) -> None:
     assert "stiffness" in (ctl.state.error or "") and ctl.state.stiffness == {}
 
 
-def test_the_panel_toggles_and_the_stiffness_slider(gui, cmu, tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_the_panel_toggles_and_the_stiffness_slider(gui, cmu_ctl, tmp_path) -> None:  # type: ignore[no-untyped-def]
     from test_viewer_panel import Harness
 
-    skel, motion = cmu
-    c = Controller(build_state(skel, "07-walk.asf", motion, "07_05-walk.amc", viewport=VP), VP)
+    c = cmu_ctl
     h = Harness(c, tmp_path / "probe.json")
     h.frame()
     h.frame()

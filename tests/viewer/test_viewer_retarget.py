@@ -9,7 +9,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from samples import bvh_sample, sample
+from samples import BVH_SAMPLES, SAMPLES, bvh_sample, sample
 
 from ik_viewer import load_amc, load_asf, load_bvh
 from ik_viewer.edit.retarget import BoneMap, auto_map, retarget
@@ -20,9 +20,17 @@ from ik_viewer.viewer.camera import Viewport
 from ik_viewer.viewer.controller import Controller, build_state
 from ik_viewer.viewer.render.scene import SOURCE, build_scene
 
+imgui = pytest.importorskip("imgui_bundle").imgui
+
 VP = Viewport(360, 0, 920, 540)
-ASF, AMC = sample("cmu_07/07-walk.asf"), sample("cmu_07/07_05-walk.amc")
-TARGET = bvh_sample("bvh_example.bvh")
+ASF, AMC = SAMPLES / "cmu_07/07-walk.asf", SAMPLES / "cmu_07/07_05-walk.amc"
+TARGET = BVH_SAMPLES / "bvh_example.bvh"
+
+
+@pytest.fixture(autouse=True, scope="module")
+def _needs_the_samples() -> None:
+    """Skip (with the reason) where the shared samples are absent: never at import, which would fail collection."""
+    sample("cmu_07/07-walk.asf"), sample("cmu_07/07_05-walk.amc"), bvh_sample("bvh_example.bvh")
 
 
 def walk() -> Controller:
@@ -225,6 +233,9 @@ def test_the_panel_opens_a_target_from_the_browser_and_shows_the_map(gui, tmp_pa
     h.frame()
     rects = h.rects()
     assert rects["retarget.map.LeftUpLeg"]["text"] == "lfemur" and rects["retarget.map.Spine1"]["text"] == "(none)"
+    # the report's root-motion choice and limit breaks (a BVH target: no limits, its root its pelvis)
+    assert rects["retarget.root_motion"]["text"] == "root motion on the root (the pelvis)"
+    assert rects["retarget.limits"]["text"] == "no joint limit broken"
     assert it.LeaveRetarget() in h.click("retarget.leave")
 
 
@@ -249,3 +260,113 @@ def test_the_source_is_drawn_beside_the_target(egl_ctx) -> None:  # type: ignore
     # the source's columns lie beside the target's, not on them
     overlap = np.intersect1d(extra, target_cols).size
     assert overlap < 0.2 * extra.size, (target_cols.min(), target_cols.max(), extra.min(), extra.max())
+
+
+def test_f_frames_both_figures_while_retargeting() -> None:
+    from ik_viewer.viewer.controller.view import framed_points
+
+    c = walk()
+    c.apply(it.RetargetTo(str(TARGET)))
+    s = c.state
+    source = source_rows(c)[:, 0:3].astype(np.float64)  # where the source is drawn, display units
+    fr = s.frames
+    target = np.concatenate([fr.start_world, fr.end_world]) * s.scale
+    c.apply_all([it.Zoom(6.0), it.Orbit(120.0, 30.0)])  # close in on one of them
+    assert not s.camera.sees(np.concatenate([source, target]), VP)
+    c.apply(it.FrameAll())
+    assert s.camera.sees(source, VP) and s.camera.sees(target, VP)  # both, not only the target
+    pts = framed_points(s)
+    extent = float(np.linalg.norm(pts.max(axis=0) - pts.min(axis=0)))
+    assert s.camera.distance < 4.0 * extent  # and from a distance that shows them, not a speck
+
+
+def joe() -> Controller:
+    """The CMU walk retargeted onto the Mixamo rig with fingers (74 rows, 30 of them fingers)."""
+    from samples import rig_sample
+
+    c = walk()
+    c.apply(it.RetargetTo(str(rig_sample("gan_Joe_Walk-In-Circle.bvh"))))
+    assert c.state.error is None, c.state.error
+    return c
+
+
+def test_the_map_rows_go_by_limb_and_every_mapped_row_has_its_p95() -> None:
+    from ik_viewer.viewer.controller.retarget import map_groups
+
+    c = joe()
+    s = c.state
+    session = s.retarget
+    rows = session.rows(s.skeleton)
+    groups = dict(map_groups(s.skeleton, [b for b, _ in rows]))
+    assert sum(len(b) for b in groups.values()) == len(rows)  # every row in one group
+    p = "mixamorig7:"
+    assert f"{p}LeftHandIndex1" in groups["Left fingers"] and f"{p}RightHandThumb2" in groups["Right fingers"]
+    assert {f"{p}LeftShoulder", f"{p}LeftArm", f"{p}LeftForeArm", f"{p}LeftHand"} <= set(groups["Left arm"])
+    assert {f"{p}RightUpLeg", f"{p}RightLeg", f"{p}RightFoot"} <= set(groups["Right leg"])
+    assert {f"{p}Spine", f"{p}Spine2", f"{p}Head"} <= set(groups["Spine and head"])
+    assert not any("Hand" in b and b[len(p) :] not in ("LeftHand", "RightHand") for b in groups["Left arm"])
+    mapped = [b for b, src in rows if src]
+    missing = [b for b in mapped if b not in session.report.angle_p95_deg]
+    assert missing  # the report leaves the zero-length segments out (Spine2, the hands) ...
+    assert all(b in session.angles_deg for b in mapped)  # ... the table measures them along their child
+    for b in missing:
+        assert 0.0 <= session.angles_deg[b] < 90.0
+
+
+def test_the_map_table_folds_the_fingers_filters_and_searches_its_combos(gui, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from test_viewer_layout import frames
+    from test_viewer_panel import Harness
+
+    c = joe()
+    h = Harness(c, tmp_path / "probe.json")
+    frames(h)
+    h.fold("motion.header")
+    h.click("retarget.header")
+    frames(h)
+    rects = h.rects()
+    p = "mixamorig7:"
+    assert rects["retarget.map.group.Left fingers"]["text"] == "folded"
+    assert rects["retarget.map.group.Left leg"]["text"] == "open"
+    assert f"retarget.map.{p}LeftHandIndex1" not in rects and f"retarget.map.{p}Hips" not in rects
+    # Every mapped row shows a number.
+    for bone, src in c.state.retarget.rows(c.state.skeleton):
+        key = f"retarget.map.{bone}.p95"
+        if src and key in rects:
+            assert rects[key]["text"] != "-", bone
+    io = imgui.get_io()
+    h.click("retarget.map.filter")
+    for ch in "Index1":
+        io.add_input_character(ord(ch))
+        h.frame()
+    frames(h)
+    rects = h.rects()
+    shown = {k for k in rects if k.startswith("retarget.map.mixamorig7:") and not k.endswith(".p95")}
+    assert shown == {f"retarget.map.{p}LeftHandIndex1", f"retarget.map.{p}RightHandIndex1"}  # folded ones too
+    h.click(f"retarget.map.{p}LeftHandIndex1")  # the combo opens with its search field focused
+    frames(h)
+    everything = len([b for b in c.state.retarget.source_skeleton.bones if not b.helper]) + 1
+    assert h.rects()["retarget.map.listed"]["n"] == everything
+    for ch in "lhand":
+        io.add_input_character(ord(ch))
+        h.frame()
+    frames(h)
+    assert h.rects()["retarget.map.listed"]["n"] < 5  # what was typed, and "(none)"
+    out = h.click("retarget.map.choice.lhand")
+    assert it.SetRetargetBone(f"{p}LeftHandIndex1", "lhand") in out
+
+
+def test_the_report_wraps_at_the_panels_edge_and_names_bones_without_their_prefix(gui, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    from test_viewer_layout import frames, narrow_panel
+    from test_viewer_panel import Harness
+
+    c = joe()
+    h = Harness(c, tmp_path / "probe.json")
+    frames(h)
+    h.fold("motion.header")
+    h.click("retarget.header")
+    width = narrow_panel(h)
+    rects = h.rects()
+    for key in ("retarget.report", "retarget.report.worst"):
+        assert rects[key]["rect"][2] <= width, key  # wrapped, not cut
+    worst = rects["retarget.report.worst"]["text"]
+    assert "mixamorig" not in worst and "(" in worst

@@ -24,14 +24,9 @@ from ik_viewer.viewer.layout import window_title
 VP = Viewport(360, 0, 920, 660)
 
 
-def open_clip(asf: Path, amc: Path) -> Controller:
-    skel = load_asf(asf)
-    return Controller(build_state(skel, str(asf), load_amc(amc, skel), str(amc), viewport=VP), VP)
-
-
 # -- unsaved edits ----------------------------------------------------------------------
-def test_a_key_marks_the_edits_unsaved_and_saving_or_undoing_clears_the_mark(clip) -> None:  # type: ignore[no-untyped-def]
-    c = open_clip(*clip)
+def test_a_key_marks_the_edits_unsaved_and_saving_or_undoing_clears_the_mark(clip, open_clip) -> None:  # type: ignore[no-untyped-def]
+    c = open_clip(*clip, viewport=VP)
     assert not c.state.unsaved
     assert (
         window_title(c.state.skeleton_path, c.state.motion_path, c.state.unsaved)
@@ -48,8 +43,8 @@ def test_a_key_marks_the_edits_unsaved_and_saving_or_undoing_clears_the_mark(cli
     assert not c.state.unsaved and edits_path(clip[1]).exists()
 
 
-def test_a_load_or_a_quit_with_unsaved_edits_asks_first(clip, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
-    c = open_clip(*clip)
+def test_a_load_or_a_quit_with_unsaved_edits_asks_first(clip, tmp_path: Path, open_clip) -> None:  # type: ignore[no-untyped-def]
+    c = open_clip(*clip, viewport=VP)
     c.apply(it.KeyCurrentPose())
     edit = c.state.edit
     # A load asks: nothing is loaded yet.
@@ -93,8 +88,8 @@ def test_a_save_that_fails_keeps_the_prompt_and_loads_nothing() -> None:
 
 
 # -- messages -----------------------------------------------------------------------------
-def test_a_message_or_an_error_clears_on_the_next_action_but_not_on_looking_around(clip) -> None:  # type: ignore[no-untyped-def]
-    c = open_clip(*clip)
+def test_a_message_or_an_error_clears_on_the_next_action_but_not_on_looking_around(clip, open_clip) -> None:  # type: ignore[no-untyped-def]
+    c = open_clip(*clip, viewport=VP)
     c.apply(it.Undo())
     assert c.state.message == "nothing to undo"
     c.apply(it.Orbit(5.0, 0.0))  # looking around keeps it
@@ -109,8 +104,8 @@ def test_a_message_or_an_error_clears_on_the_next_action_but_not_on_looking_arou
 
 
 # -- the foot-point picker --------------------------------------------------------------------
-def test_the_picked_foot_points_drive_the_timeline_and_the_cleanup_and_are_undone_and_saved(clip) -> None:  # type: ignore[no-untyped-def]
-    c = open_clip(*clip)
+def test_the_picked_foot_points_drive_the_timeline_and_the_cleanup_and_are_undone_and_saved(clip, open_clip) -> None:  # type: ignore[no-untyped-def]
+    c = open_clip(*clip, viewport=VP)
     defaults = c.state.contacts.points
     c.apply(it.SetFootPoints(("rtoes", "ltoes")))
     s = c.state
@@ -125,7 +120,7 @@ def test_the_picked_foot_points_drive_the_timeline_and_the_cleanup_and_are_undon
     saved = json.loads(edits_path(clip[1]).read_text())
     assert saved["ops"][0]["points"] == ["rtoes", "ltoes"]
     # Reopened with the motion: the picker shows the points the cleanup used.
-    again = open_clip(*clip)
+    again = open_clip(*clip, viewport=VP)
     assert again.state.foot_points == ("rtoes", "ltoes") and again.state.contacts.points == ("rtoes", "ltoes")
     # A bad bone changes nothing.
     again.apply(it.SetFootPoints(("rtoes", "nope")))
@@ -147,8 +142,8 @@ def test_on_a_rig_named_by_nobody_the_picker_names_the_foot_points(tmp_path: Pat
 
 
 # -- the contact plot ------------------------------------------------------------------------
-def test_the_contact_plot_shows_what_the_detector_reads(clip) -> None:  # type: ignore[no-untyped-def]
-    c = open_clip(*clip)
+def test_the_contact_plot_shows_what_the_detector_reads(clip, open_clip) -> None:  # type: ignore[no-untyped-def]
+    c = open_clip(*clip, viewport=VP)
     s = c.state
     fps = s.edit.fps
     contacts = detect_contacts(s.skeleton, s.motion, fps=fps, height=0.05, speed=0.5)
@@ -177,11 +172,11 @@ def test_the_bundled_motion_never_gets_edits_written_beside_it() -> None:
     assert not list(data_dir().glob("*.edits.json"))
 
 
-def test_loading_a_motion_places_the_pole_again_by_the_new_pose(clip) -> None:  # type: ignore[no-untyped-def]
+def test_loading_a_motion_places_the_pole_again_by_the_new_pose(clip, open_clip) -> None:  # type: ignore[no-untyped-def]
     # The pole stayed where it was, its line running off screen.
     from ik_viewer.viewer.controller import default_pole_position
 
-    c = open_clip(*clip)
+    c = open_clip(*clip, viewport=VP)
     c.apply(it.SetPole("rradius", (100.0, 100.0, 100.0)))  # somewhere the old clip put it
     c.apply(it.LoadMotion(str(default_motion_path())))
     s = c.state

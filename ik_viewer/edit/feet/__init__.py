@@ -1,18 +1,25 @@
-"""Foot-skate cleanup: each planted foot point held at one world position per span.
+"""Foot-skate cleanup: each planted foot held as a rigid body, its knee keeping its bend.
 
-For every span of every point (:mod:`ik_viewer.edit.contacts`) there is a *pin*, the median of
-the point's positions over the span; the point's target eases from where the foot is to the pin
-over the span's first and last frames, and the points of one foot move together, rigidly
-(:mod:`~ik_viewer.edit.feet.targets`). Each leg is then solved alone, from its thigh to its
-points, each frame from its own original pose and to convergence, limits inside the solve; the
-root moves only where a pin is out of the leg's reach with its knee bent, by one smooth offset
-per run of planted frames; and the joint change fades in and out over ``blend`` around each run
-(:mod:`~ik_viewer.edit.feet.solve`). The upper body and the root rotation are never changed, and
-every frame further than ``blend`` from a span (and from a root offset) keeps every value bit for bit.
+For each foot (its points: the ball and the toe tip, or the ankle and the foot's end on a rig without
+toes; :mod:`ik_viewer.edit.contacts`) the foot keeps the input's turn in every frame and is moved along
+the ground as a whole, so that the point it stands on stays where it was put down: the ball while it is
+planted (the foot flat, or its heel off), else the toe tip (the toe off); its heading is softly held
+while flat; the move fades in before and out after each step over ``blend``
+(:mod:`~ik_viewer.edit.feet.targets`). Each leg is then solved in closed form, every frame at once: the
+knee turns about its hinge and the hip swings, the leg never longer than the input's own longest and the
+knee keeping most of its bend, the foot's world turn kept (:mod:`~ik_viewer.edit.feet.legs`; a leg the
+rig does not name is solved by IK, :mod:`~ik_viewer.edit.feet.solve`). A held point follows the input's
+glitches (a jump in one frame, :data:`~ik_viewer.edit.feet.targets.GLITCH_M_S`), and where the input's leg pops as
+its foot lifts, the change passes through the pop smoothly (:func:`~ik_viewer.edit.feet.solve.ease_pops`).
+No foot goes lower than the input
+put it. With ``root`` the root may drop where a held foot is out of reach (off by default: the upper body
+and the root are never changed), and every frame further than ``blend`` from a step keeps every value bit
+for bit.
 
-The modules: :mod:`~ik_viewer.edit.feet.targets` (the feet, the pins and the targets),
-:mod:`~ik_viewer.edit.feet.solve` (the legs' solves and the fades) and
-:mod:`~ik_viewer.edit.feet.report` (what a cleanup did); :func:`clean_foot_skate` here runs the three.
+The modules: :mod:`~ik_viewer.edit.feet.targets` (the feet, the holds and the targets),
+:mod:`~ik_viewer.edit.feet.legs` (the closed-form leg), :mod:`~ik_viewer.edit.feet.solve` (the legs'
+solves and the root) and :mod:`~ik_viewer.edit.feet.report` (what a cleanup did); :func:`clean_foot_skate`
+here runs them.
 """
 
 from __future__ import annotations
@@ -22,15 +29,26 @@ import time
 
 import numpy as np
 
-from ik_viewer.edit.contacts import Contacts, check_fps, check_motion, detect_contacts, point_positions
+from ik_viewer.edit.contacts import Contacts, check_motion, detect_contacts, point_positions
+from ik_viewer.edit.ops import CleanFeet
 from ik_viewer.errors import IKViewerError, SettingsError
 from ik_viewer.ik import IKSettings
-from ik_viewer.model.humanoid import metres_per_unit_of
+from ik_viewer.model.humanoid import metres_per_unit
 from ik_viewer.model.skeleton import Motion, Skeleton
 
 from .report import CleanupReport, cleanup_report, slide_mm
-from .solve import ROOT_FADE_SECONDS, ROOT_SLACK_M, cleanup_settings, root_offsets, shift_root, solve_legs
-from .targets import Foot, FootTargets, feet_of, foot_moves, foot_targets
+from .solve import (
+    POP_EASE_SECONDS,
+    ROOT_FADE_SECONDS,
+    ROOT_SLACK_M,
+    cleanup_settings,
+    ease_pops,
+    free_frames,
+    root_offsets,
+    shift_root,
+    solve_legs,
+)
+from .targets import Foot, FootTargets, feet_of, foot_targets, hold_offsets
 
 __all__ = [
     "CleanupReport",
@@ -39,8 +57,10 @@ __all__ = [
     "clean_foot_skate",
     "cleanup_report",
     "cleanup_settings",
+    "ease_pops",
+    "free_frames",
     "feet_of",
-    "foot_moves",
+    "hold_offsets",
     "foot_targets",
     "slide_mm",
     "root_offsets",
@@ -52,10 +72,10 @@ def clean_foot_skate(
     skel: Skeleton,
     motion: Motion,
     contacts: Contacts | None = None,
-    blend: float = 0.1,
-    root: bool = True,
+    blend: float = CleanFeet.blend,
+    root: bool = CleanFeet.root,
     *,
-    fps: float = 120.0,
+    fps: float | None = None,
     settings: IKSettings | None = None,
 ) -> tuple[Motion, CleanupReport]:
     """Pin the planted feet: the cleanup of the module docstring.
@@ -65,9 +85,11 @@ def clean_foot_skate(
         motion: The motion (not changed).
         contacts: The spans to pin; default :func:`detect_contacts` with its defaults at ``fps``.
         blend: Seconds over which the change fades in before and out after each span.
-        root: Let the root translation move where a pin is out of the leg's reach with its knee
-            bent (one smooth offset per run of planted frames); off, the root never moves.
-        fps: Frames per second, when ``contacts`` is None (otherwise ``contacts.fps``).
+        root: Let the root translation drop where a held foot is out of the leg's reach (one smooth
+            offset per run of held frames, the other foot kept at its height); off (the default), the root
+            never moves.
+        fps: Frames per second, when ``contacts`` is None (otherwise ``contacts.fps``); None: the
+            motion's own (:attr:`~ik_viewer.model.skeleton.Motion.fps`).
         settings: Solver settings; default :func:`cleanup_settings`.
 
     Returns:
@@ -82,10 +104,10 @@ def clean_foot_skate(
     if not (math.isfinite(blend) and blend >= 0.0):
         raise SettingsError(f"blend must be a number of seconds >= 0, got {blend}")
     if contacts is None:
-        contacts = detect_contacts(skel, motion, fps=check_fps(fps))
+        contacts = detect_contacts(skel, motion, fps=fps)
     if contacts.n_frames != len(motion):
         raise IKViewerError(f"the contacts are for {contacts.n_frames} frames, the motion has {len(motion)}")
-    metres = metres_per_unit_of(skel)
+    metres = metres_per_unit(skel)
     values0 = motion.values
     before = point_positions(skel, values0, contacts.points)
     feet = feet_of(skel, contacts.points)
@@ -101,6 +123,9 @@ def clean_foot_skate(
             start = shift_root(skel, values0, offsets)
             again = foot_targets(skel, contacts, feet, before, point_positions(skel, start, contacts.points), frames)
             values[moved] = solve_legs(skel, start, contacts.points, feet, again, cfg, moved)[moved]
+    free = free_frames(skel, contacts.points, feet, goal)
+    values = ease_pops(skel, values0, values, free, max(2, round(POP_EASE_SECONDS * contacts.fps)), contacts.fps)
     out = Motion(values, motion.frame_numbers, motion.frame_time)
     changed = np.flatnonzero(np.any(values != values0, axis=1))
-    return out, cleanup_report(skel, contacts, values0, values, changed, before, goal.pins, metres, t0)
+    pins = np.where(goal.holds[:, :, None] >= 0.5, goal.pins, np.nan)
+    return out, cleanup_report(skel, contacts, values0, values, changed, before, pins, metres, t0)

@@ -22,8 +22,8 @@ class CleanupReport:
         slide_before_mm, slide_after_mm: Horizontal travel of the planted points
             between consecutive frames of a span, summed over every point and span,
             per planted frame, millimetres; before and after the cleanup.
-        max_drift_mm: The largest distance of a planted point from its pin after
-            the cleanup, millimetres (0 without spans).
+        max_drift_mm: The largest distance of a point that holds its foot from where it is held,
+            after the cleanup, millimetres (0 without spans).
         changed_frames: Frames in which any value changed.
         max_angle_change_deg: The largest change of one rotation DOF, degrees.
         seconds: Wall time of the cleanup.
@@ -75,15 +75,16 @@ def cleanup_report(
         values0, values: ``(n_frames, n_dofs)`` the poses before and after.
         lanes: The frames that were solved (no other frame changed).
         before: ``(n_frames, k, 3)`` the points' positions before, file units.
-        pins: ``(n_frames, k, 3)`` their pins (:attr:`~ik_viewer.edit.feet.targets.FootTargets.pins`).
+        pins: ``(n_frames, k, 3)`` where each point is held, NaN where it does not hold its foot (the
+            frames where it holds half or more: :attr:`~ik_viewer.edit.feet.targets.FootTargets.holds`).
         metres: Metres per file unit.
         started: :func:`time.perf_counter` when the cleanup started.
     """
     after = before.copy()
     if lanes.size:  # only the solved frames changed
         after[lanes] = point_positions(skel, values[lanes], contacts.points)
-    planted = contacts.planted().T  # (F, k)
-    drift = np.sqrt(((after - pins) ** 2).sum(axis=2))[planted]
+    held = np.isfinite(pins[:, :, 0])
+    drift = np.sqrt(((after - pins) ** 2).sum(axis=2))[held]
     changed = np.any(values != values0, axis=1)
     rot = skel.rotation_mask()
     return CleanupReport(

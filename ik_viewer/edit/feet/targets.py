@@ -1,28 +1,34 @@
-"""The cleanup's targets: each span pinned at one point, the foot brought onto it and off it.
+"""The cleanup's targets: each planted foot moved as one rigid body, onto what it stands on.
 
-For every span of every point (:mod:`ik_viewer.edit.contacts`) there is a *pin*, the one world
-position the point is held at: the median of its positions over the span, or, where another
-point of the same foot is already down, that point's pin plus the two points' median offset
-(:func:`consistent_pins`), so that a foot's pins keep its shape. Each point has a weight, 1 on
-its spans and falling to 0 over ``blend`` around them (:func:`fade_weights`, C²), and its goal
-moves from where the point is to the pin by that weight (:func:`pin_path`): a foot that lands
-moving slows onto its pin over ``blend`` instead of stopping dead on it, and lifts off the same
-way. The points of one foot (points whose bones lie on one path: ball and toe) move together
-(:func:`foot_moves`), and a toe is kept at its bone's length from its ball, so the targets are
-ones a leg can meet exactly (:func:`foot_targets`).
+A foot's points (:mod:`ik_viewer.edit.contacts`: the ball and the toe tip, or the foot's end and the
+ankle on a rig without toes) each have spans. The foot is not bent to meet every point's place. It
+keeps the input's turn in every frame and is moved, as a whole, along the ground by one offset
+(:func:`hold_offsets`), so that the point it stands on stays where it is held (:func:`hold_weights`):
+the ball over every frame it is planted (the foot flat, or the heel off: the foot pivots about the
+ball), else the toe tip (the toe off: it pivots about the tip), the hold passed on over a few frames
+just after the ball's span. A step's first point is held at the middle of the range its positions
+cover (so the foot moves least at either end of the step); a point that takes the hold over, where
+the foot puts it then (it never jumps). While ball and tip are both down the heading is held too
+(:func:`heading_hold`). Between steps the offset is carried on with the slope it had and faded out
+over ``blend`` (C¹), or, where two steps are closer than twice ``blend``, passed from the one to the
+next (cubic Hermite, :func:`fill_between`). The offset is horizontal: every point keeps its input
+height, so no foot goes lower than the input's.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer.edit.contacts import Contacts
+from ik_viewer.edit.contacts import Contacts, runs_of
 from ik_viewer.edit.falloff import falloff_weights
-from ik_viewer.model.humanoid import SIDES, find_humanoid
-from ik_viewer.model.skeleton import Skeleton
+from ik_viewer.model.humanoid import SIDES, find_humanoid, metres_per_unit
+from ik_viewer.model.skeleton import ROTATION_DOFS, Skeleton
+
+from .legs import Leg, rotation_about
 
 
 @dataclass(frozen=True)
@@ -30,17 +36,36 @@ class Foot:
     """The points of one foot and the leg that carries them.
 
     Attributes:
-        columns: The points' columns in ``Contacts.points``.
+        columns: The points' columns in ``Contacts.points``; the one it stands on first (the ball: the
+            end of the foot bone) first.
         start: The leg chain's first bone (the thigh where it is known, else the root's child
-            towards the points): the chain runs from it to the points.
+            towards the points).
         thigh, shin: The leg's thigh and shin bones (indices), or None when the rig has no such
-            leg above the points (the knee is then not made stiffer).
+            leg above the points (the leg is then solved by IK).
+        leg: The bones the closed-form leg solve turns (:class:`~ik_viewer.edit.feet.legs.Leg`), or None.
     """
 
     columns: tuple[int, ...]
     start: str
     thigh: int | None
     shin: int | None
+    leg: Leg | None = None
+
+
+def _foot_bone(skel: Skeleton, shin: int, deepest: int) -> int | None:
+    """The first bone below ``shin`` towards ``deepest`` with a rotation DOF, or None."""
+    path = list(reversed(skel.ancestors(deepest)))
+    below = path[path.index(shin) + 1 :]
+    return next((b for b in below if any(d in ROTATION_DOFS for d in skel.bones[b].dofs)), None)
+
+
+def _only_helpers_between(skel: Skeleton, upper: int, lower: int) -> bool:
+    """True where ``upper`` is an ancestor of ``lower`` with no rotating bone between them."""
+    path = skel.ancestors(lower)
+    if upper not in path:
+        return False
+    between = path[1 : path.index(upper)]
+    return not any(d in ROTATION_DOFS for b in between for d in skel.bones[b].dofs)
 
 
 def feet_of(skel: Skeleton, points: tuple[str, ...]) -> tuple[Foot, ...]:
@@ -60,15 +85,23 @@ def feet_of(skel: Skeleton, points: tuple[str, ...]) -> tuple[Foot, ...]:
         thigh = shin = None
         for side in SIDES:
             t, s = h.roles.get(f"{side}_thigh"), h.roles.get(f"{side}_shin")
-            if t is not None and s is not None and t in above and skel.bones[s].parent == t:
+            if t is not None and s is not None and t in above and s in above and _only_helpers_between(skel, t, s):
                 thigh, shin = t, s
+        leg = None
         if thigh is None:  # the root's child on the way to the points
             deepest = max(above, key=lambda i: skel.depths[i])
             first = [i for i in skel.ancestors(deepest) if skel.bones[i].parent == 0]
             start = first[0] if first else deepest
         else:
+            assert shin is not None
             start = thigh
-        out.append(Foot(cols, skel.bones[start].name, thigh, shin))
+            deepest = max((idx[r] for r in cols), key=lambda i: skel.depths[i])
+            foot = _foot_bone(skel, shin, deepest) if deepest != shin else None
+            toes = _foot_bone(skel, foot, deepest) if foot is not None and deepest != foot else None
+            leg = Leg(thigh, shin, foot, toes)
+            if foot is not None:  # the ball (the foot bone's end) first, then the rest in their order
+                cols = tuple(sorted(cols, key=lambda r: idx[r] != foot))
+        out.append(Foot(cols, skel.bones[start].name, thigh, shin, leg))
     return tuple(out)
 
 
@@ -77,93 +110,168 @@ class FootTargets:
     """The cleanup's targets (see the module docstring).
 
     Attributes:
-        targets: ``(n_frames, k, 3)`` each point's target, file units (where its foot's weights
-            are all 0, where the solve starts).
-        weights: ``(n_frames, k)`` each point's weight: 1 on its spans, fading to 0 around them.
-        pins: ``(n_frames, k, 3)`` the pin of the span a frame belongs to (read where
-            ``weights > 0``), file units.
+        targets: ``(n_frames, k, 3)`` where each point is to be, file units (where its foot's weight
+            is 0, where it was).
+        weights: ``(n_frames, k)`` the weight of each point's foot: 1 on and between its held frames,
+            falling to 0 over ``blend`` after and before; a frame is solved where it is above 0.
+        pins: ``(n_frames, k, 3)`` where each point is held (NaN where it does not hold), file units.
+        offsets: ``(n_frames, n_feet, 3)`` each foot's move (``feet`` order), file units: along the ground,
+            and up by what ``base`` lost of the input's height (a root moved down).
+        holds: ``(n_frames, k)`` how much each point holds its foot (:func:`hold_weights`).
+        turns: ``(n_frames, n_feet)`` each foot's turn about the vertical through its first point, radians
+            (:func:`heading_hold`), before its offset.
+        up: The up axis.
     """
 
     targets: NDArray[np.float64]
     weights: NDArray[np.float64]
     pins: NDArray[np.float64]
+    offsets: NDArray[np.float64]
+    holds: NDArray[np.float64]
+    turns: NDArray[np.float64]
+    up: str = "y"
 
 
-def foot_moves(
-    base: NDArray[np.float64], weights: NDArray[np.float64], goals: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """``(m, g, 3)``: a foot's points (``base``, ``(m, g, 3)``) moved by the weighted mean of the moves
-    that take them to their ``goals`` (weights ``(m, g)``, only their ratios count; a frame needs
-    one above 0): the foot keeps its shape and its turn, and the move passes smoothly from one
-    planted point's to another's as their weights rise and fall."""
-    w = weights / np.maximum(weights.sum(axis=1), 1e-300)[:, None]
-    return base + np.einsum("mg,mgi->mi", w, goals - base)[:, None]
+#: A held point's horizontal speed over one frame, metres per second, beyond which the move is a glitch of
+#: the input (three times the default planted speed): the hold follows it rather than the leg taking it.
+GLITCH_M_S = 1.5
+#: Most frames over which the held point passes from the ball to the toe tip (or back) inside their spans.
+HANDOFF_FRAMES_MAX_S = 0.1
 
 
-def fade_weights(n_frames: int, spans: tuple[tuple[int, int], ...], blend_frames: float) -> NDArray[np.float64]:
-    """``(n_frames,)``: 1 on the spans, falling to 0 over ``blend_frames`` on each side (C²,
-    ``smoother``); in a gap shorter than twice that the larger of the two fades."""
-    w = np.zeros(n_frames)
-    i = np.arange(n_frames, dtype=np.float64)
-    for first, last in spans:
-        distance = np.maximum(np.maximum(first - i, i - last), 0.0)
-        w = np.maximum(w, falloff_weights(distance, blend_frames, "smoother"))
-    return w
+def _slope(o: NDArray[np.float64], frame: int, inward: int, run: tuple[int, int]) -> NDArray[np.float64]:
+    """The offset's slope per frame at the end ``frame`` of ``run`` (``inward``: +1 at its first frame,
+    -1 at its last), the mean over up to 3 frames, signed forwards in time."""
+    first, last = run
+    n = min(3, last - first)
+    if n <= 0:
+        return np.zeros(o.shape[1])
+    other = frame + inward * n
+    return (o[frame] - o[other]) / n * (-inward)
 
 
-def pin_path(n_frames: int, spans: tuple[tuple[int, int], ...], pins: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``(n_frames, 3)``: each span's pin on the span (``pins``: ``(n_spans, 3)``); before the first
-    span and after the last, the nearest pin; in a gap, from one pin to the next (C², ``smoother``)."""
-    out = np.zeros((n_frames, 3))
-    if not spans:
-        return out
-    for (first, last), pin in zip(spans, pins):
-        out[first : last + 1] = pin
-    out[: spans[0][0]] = pins[0]
-    out[spans[-1][1] + 1 :] = pins[-1]
-    for j in range(len(spans) - 1):
-        prev, nxt = spans[j][1], spans[j + 1][0]
-        gap = np.arange(prev + 1, nxt)
-        if gap.size:
-            s = 1.0 - falloff_weights((gap - prev) / (nxt - prev), 1.0, "smoother")
-            out[gap] = (1.0 - s)[:, None] * pins[j] + s[:, None] * pins[j + 1]
-    return out
+def hold_weights(planted: NDArray[np.bool_], handoff_frames: float) -> NDArray[np.float64]:
+    """``(F, g)`` how much each point of a foot holds it in each frame: the first column wherever it is
+    planted, the next where the first is not, and so on. Where the first point's span ends (or begins)
+    while another of the foot is planted, it passes the hold on over ``handoff_frames`` just after its
+    span (or takes it over just before), C²: the first point is held on every frame it is planted."""
+    F, g = planted.shape
+    hold = np.zeros((F, g))
+    free = np.ones(F)  # what the points before have left to hold
+    for c in range(g):
+        w = np.zeros(F)
+        others = np.asarray(planted[:, [k for k in range(g) if k != c]].any(axis=1))
+        for first, last in runs_of(planted[:, c]):
+            w[first : last + 1] = 1.0
+            if c > 0:
+                continue
+            ramp = max(1.0, handoff_frames)
+            after = np.arange(last + 1, min(F, last + math.ceil(ramp)))
+            after = after[: np.argmin(np.r_[others[after], False])] if after.size else after
+            w[after] = np.maximum(w[after], falloff_weights(after - last, ramp, "smoother"))
+            before = np.arange(max(0, first - math.ceil(ramp) + 1), first)[::-1]
+            before = before[: np.argmin(np.r_[others[before], False])] if before.size else before
+            w[before] = np.maximum(w[before], falloff_weights(first - before, ramp, "smoother"))
+        hold[:, c] = w * free
+        free = free * (1.0 - w)
+    return hold
 
 
-def consistent_pins(
-    contacts: Contacts, feet: tuple[Foot, ...], original: NDArray[np.float64], blend_frames: float
-) -> list[NDArray[np.float64]]:
-    """Each point's pins, ``(n_spans, 3)`` per point, in ``contacts.points`` order.
+def hold_offsets(
+    planted: NDArray[np.bool_],
+    positions: NDArray[np.float64],
+    blend_frames: float,
+    handoff_frames: float,
+    jump: float = math.inf,
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """One foot's offset ``(F, 3)``, weight ``(F,)``, pins ``(F, g, 3)`` and holds ``(F, g)`` (the module
+    docstring).
 
-    A span's pin is the median of its point's positions over the span, unless a span of another
-    point of the same foot began earlier and still holds at its start, or ended less than
-    ``blend_frames`` before it (the ball down when the toe lands, or just lifted): then the pin is
-    that span's pin plus the median of the point's original offset from that point over their
-    overlap (or over the frames between them), the one with the longest overlap; so the foot's
-    pins keep its shape and a leg can meet them all at once.
+    The points hold by :func:`hold_weights`. A point that begins to hold while none of the foot does (a
+    step's first) is pinned at the middle of the range of its positions over that run; one that takes the hold over
+    from another is pinned where the foot, held by the other, puts it then, so the foot never jumps.
+
+    Args:
+        planted: ``(F, g)`` where each point of the foot is planted; column 0 is held first.
+        positions: ``(F, g, 3)`` the points where the solve starts, their heights zeroed (the offset is
+            horizontal).
+        blend_frames: Frames over which the offset fades out after a step and in before one.
+        handoff_frames: Frames over which the held point passes to another inside their spans.
+        jump: A point's move in one frame (file units) beyond which it is a glitch of the input: its pin
+            follows that move (:func:`glitch_steps`).
     """
-    out = [np.zeros((len(contacts.spans[p]), 3)) for p in contacts.points]
-    for foot in feet:
-        order = sorted(
-            (a, b, r, j) for r in foot.columns for j, (a, b) in enumerate(contacts.spans[contacts.points[r]])
-        )
-        done: list[tuple[int, int, int, int]] = []
-        for a, b, r, j in order:
-            best = None
-            for _, b2, r2, j2 in done:
-                if r2 == r or a - b2 > blend_frames:
-                    continue
-                overlap = min(b, b2) - a + 1
-                if best is None or overlap > best[0]:
-                    best = (overlap, r2, j2, b2)
-            if best is None:
-                out[r][j] = np.median(original[a : b + 1, r], axis=0)
-            else:
-                overlap, r2, j2, b2 = best
-                frames = slice(a, a + overlap) if overlap > 0 else slice(b2, a + 1)
-                out[r][j] = out[r2][j2] + np.median(original[frames, r] - original[frames, r2], axis=0)
-            done.append((a, b, r, j))
+    F, g = planted.shape
+    hold = hold_weights(planted, handoff_frames)
+    steps = glitch_steps(positions, jump)  # (F, g, 3) each point's glitch moves so far
+    pins = np.full((F, g, 3), np.nan)
+    hold_runs = sorted((a, c, b) for c in range(g) for a, b in runs_of(hold[:, c] > 0.0))
+    for a, c, b in hold_runs:
+        by = [k for k in range(g) if k != c and hold[a, k] > 0.0 and not np.isnan(pins[a, k, 0])]
+        follow = steps[a : b + 1, c] - steps[a, c]  # the glitches within the run, followed
+        if by:
+            w = hold[a, by]
+            pins[a : b + 1, c] = positions[a, c] + (w @ (pins[a, by] - positions[a, by])) / w.sum() + follow
+        else:
+            seg = positions[a : b + 1, c] - follow
+            pins[a : b + 1, c] = 0.5 * (seg.min(axis=0) + seg.max(axis=0)) + follow
+    total = hold.sum(axis=1)
+    inside = total > 0.0
+    o = np.zeros((F, 3))
+    moves = np.where(hold[:, :, None] > 0.0, pins - positions, 0.0)
+    o[inside] = np.einsum("fg,fgi->fi", hold[inside], moves[inside]) / total[inside, None]
+    weight = fill_between(o, inside, blend_frames)
+    return o, weight, pins, hold
+
+
+def glitch_steps(positions: NDArray[np.float64], jump: float) -> NDArray[np.float64]:
+    """``(F, g, 3)``: the sum, up to each frame, of each point's moves in one frame that are longer than
+    ``jump`` (file units): the input's glitches (a marker that jumps centimetres in a frame). A held point
+    follows them, so its leg does not take the jump that the input's own foot takes."""
+    d = np.diff(positions, axis=0)
+    big = np.linalg.norm(d, axis=2) > jump
+    out = np.zeros(positions.shape)
+    out[1:] = np.cumsum(np.where(big[:, :, None], d, 0.0), axis=0)
     return out
+
+
+def fill_between(o: NDArray[np.float64], inside: NDArray[np.bool_], blend_frames: float) -> NDArray[np.float64]:
+    """Fill ``o`` (``(F, d)``, in place) outside the runs of ``inside``: in a gap shorter than twice
+    ``blend_frames``, from the value and slope at one end to those at the other (cubic Hermite); else
+    carried on from each end with its slope and faded to 0 over ``blend_frames`` (C¹). Returns ``(F,)``:
+    1 inside and in the short gaps, the fade in the others, 0 beyond (where ``o`` is 0)."""
+    weight = inside.astype(np.float64)
+    runs = runs_of(inside)
+    width = max(blend_frames, 1e-9)
+    for j, run in enumerate(runs):
+        first, last = run
+        nxt = runs[j + 1] if j + 1 < len(runs) else None
+        if nxt is not None and nxt[0] - last - 1 < 2.0 * blend_frames:  # a short gap: from one step to the next
+            a, b = last, nxt[0]
+            T = float(b - a)
+            t = (np.arange(a + 1, b) - a) / T
+            h00, h10 = 2 * t**3 - 3 * t**2 + 1, t**3 - 2 * t**2 + t
+            h01, h11 = -2 * t**3 + 3 * t**2, t**3 - t**2
+            va, vb = _slope(o, a, -1, run), _slope(o, b, +1, nxt)
+            o[a + 1 : b] = h00[:, None] * o[a] + h10[:, None] * T * va + h01[:, None] * o[b] + h11[:, None] * T * vb
+            weight[a + 1 : b] = 1.0
+            continue
+        # fade out after the step
+        end = min(len(o), last + math.ceil(width))
+        tau = np.arange(last + 1, end) - last
+        fade = falloff_weights(tau, width, "smoother")
+        o[last + 1 : end] = (o[last] + np.outer(tau, _slope(o, last, -1, run))) * fade[:, None]
+        weight[last + 1 : end] = np.maximum(weight[last + 1 : end], fade)
+    for j, run in enumerate(runs):  # fade in before each step that has no short gap before it
+        first, last = run
+        prev = runs[j - 1] if j > 0 else None
+        if prev is not None and first - prev[1] - 1 < 2.0 * blend_frames:
+            continue
+        begin = max(0, first - math.ceil(width) + 1)
+        tau = first - np.arange(begin, first)
+        fade = falloff_weights(tau, width, "smoother")
+        o[begin:first] = (o[first] - np.outer(tau, _slope(o, first, +1, run))) * fade[:, None]
+        weight[begin:first] = np.maximum(weight[begin:first], fade)
+    return weight
 
 
 def foot_targets(
@@ -176,70 +284,74 @@ def foot_targets(
 ) -> FootTargets:
     """The cleanup's targets (the module docstring).
 
-    A point's goal is ``p + w·(pin − p)`` (``p`` where the solve starts, ``w`` its weight, the pin
-    :func:`pin_path`'s). In each frame its foot takes the move ``M``, the weighted mean of its
-    points' moves to their goals (:func:`foot_moves`); a point's target is ``w·goal + (1 − w)·M(p)``,
-    and the whole foot's change is scaled by its largest weight ``W``: ``p + W·(target − p)``. So
-    a foot with no span near keeps its place (``W = 0``: the frame is not solved), a point that
-    lands or lifts while another of its foot holds changes nothing abruptly, and the toe stays at
-    its bone's length from the ball (:func:`_keep_lengths`).
-
     Args:
         skel: The skeleton.
         contacts: The spans.
         feet: :func:`feet_of` the contacts' points.
-        original: ``(n_frames, k, 3)`` the points' original positions, file units (the pins' source).
+        original: ``(n_frames, k, 3)`` the points' original positions, file units.
         base: ``(n_frames, k, 3)`` the points where the solve starts (``original``, or moved with
-            the root's drop), file units.
-        blend_frames: Frames over which a foot is brought onto a pin before its span and off it after.
+            the root), file units: the pins' source.
+        blend_frames: Frames over which a foot's offset fades out after a step and in before one.
     """
     F, k = original.shape[0], len(contacts.points)
-    weights = np.zeros((F, k))
-    pins = np.zeros((F, k, 3))
-    goals = base.copy()
-    span_pins = consistent_pins(contacts, feet, original, blend_frames)
-    for r, p in enumerate(contacts.points):
-        spans = contacts.spans[p]
-        if not spans:
-            continue
-        weights[:, r] = fade_weights(F, spans, blend_frames)
-        path = pin_path(F, spans, span_pins[r])
-        for first, last in spans:
-            pins[first : last + 1, r] = path[first : last + 1]
-        goals[:, r] += weights[:, r, None] * (path - base[:, r])
+    up = "xyz".index(contacts.up)
+    axis = np.eye(3)[up]
+    planted = contacts.planted().T  # (F, k)
     targets = base.copy()
-    for foot in feet:
+    weights = np.zeros((F, k))
+    holds = np.zeros((F, k))
+    pins = np.full((F, k, 3), np.nan)
+    offsets = np.zeros((F, len(feet), 3))
+    turns = np.zeros((F, len(feet)))
+    handoff = HANDOFF_FRAMES_MAX_S * contacts.fps
+    jump = GLITCH_M_S / contacts.fps / metres_per_unit(skel)
+    for n, foot in enumerate(feet):
         cols = list(foot.columns)
-        W = weights[:, cols].max(axis=1)
-        on = W > 0.0
-        if not on.any():
-            continue
-        pts, w, goal = base[on][:, cols], weights[on][:, cols], goals[on][:, cols]
-        own = w[:, :, None]
-        blended = own * goal + (1.0 - own) * foot_moves(pts, w, goal)
-        scaled = pts + W[on][:, None, None] * (blended - pts)
-        targets[np.ix_(on, cols)] = _keep_lengths(skel, [contacts.points[c] for c in cols], scaled, w)
-    return FootTargets(targets, weights, pins)
+        turn, turned = heading_hold(planted[:, cols], base[:, cols], up, blend_frames)
+        centre = base[:, cols[0]]
+        R = rotation_about(np.broadcast_to(axis, (F, 3)), turn)
+        moved = centre[:, None] + np.einsum("fij,fgj->fgi", R, base[:, cols] - centre[:, None])
+        flat = moved.copy()
+        flat[:, :, up] = 0.0
+        o, w, pin, hold = hold_offsets(planted[:, cols], flat, blend_frames, handoff, jump)
+        o[:, up] = original[:, cols[0], up] - base[:, cols[0], up]  # a foot the root moved down kept at its height
+        w = np.where(o[:, up] != 0.0, 1.0, w)
+        offsets[:, n] = o
+        turns[:, n] = turn
+        targets[:, cols] = moved + o[:, None, :]
+        weights[:, cols] = np.maximum(w, turned)[:, None]
+        holds[:, cols] = hold
+        pin[:, :, up] = original[:, cols, up]
+        pins[:, cols] = pin
+    return FootTargets(targets, weights, pins, offsets, holds, turns, contacts.up)
 
 
-def _keep_lengths(
-    skel: Skeleton, names: list[str], targets: NDArray[np.float64], weights: NDArray[np.float64]
-) -> NDArray[np.float64]:
-    """``targets`` (``(m, g, 3)``) of one foot's points with each point whose bone is the child of
-    another point's bone (the toe tip below the ball) kept at its bone's length from it: the one of
-    the two with the smaller weight is moved along the line between them. Targets a leg can meet
-    exactly, so no compromise between them is left to the solver."""
-    out = targets.copy()
-    idx = [skel.index(p) for p in names]
-    for j, bone in enumerate(idx):
-        parent = skel.bones[bone].parent
-        if parent not in idx:
-            continue
-        i = idx.index(parent)
-        length = skel.bones[bone].length
-        d = out[:, j] - out[:, i]
-        unit = d / np.maximum(np.linalg.norm(d, axis=1), 1e-300)[:, None]
-        child_moves = weights[:, j] <= weights[:, i]
-        out[:, j] = np.where(child_moves[:, None], out[:, i] + length * unit, out[:, j])
-        out[:, i] = np.where(child_moves[:, None], out[:, i], out[:, j] - length * unit)
-    return out
+#: The most a planted foot is turned about the vertical to hold its heading, degrees: a foot the input
+#: turns further while planted is pivoting (on its ball, its toe) and is let turn.
+MAX_HEADING_TURN_DEG = 6.0
+
+
+def heading_hold(
+    planted: NDArray[np.bool_], points: NDArray[np.float64], up: int, blend_frames: float
+) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+    """One foot's turn about the vertical (``(F,)``, radians, about its first point) that holds its heading
+    while its first two points are both planted (the foot flat, or its heel off), and its weight ``(F,)``.
+
+    In each run of such frames the heading (of the first point to the second, along the ground) is the
+    one the run began with; the turn, softly held under :data:`MAX_HEADING_TURN_DEG` (``tanh``), is passed between runs
+    and faded out as the offsets are (:func:`fill_between`). A foot whose two points stand one above the
+    other (no length along the ground) is not turned."""
+    F, g = planted.shape
+    turn = np.zeros((F, 1))
+    if g < 2:
+        return turn[:, 0], np.zeros(F)
+    a1, a2 = [i for i in range(3) if i != up][::-1] if up == 1 else [i for i in range(3) if i != up]
+    d = points[:, 1] - points[:, 0]
+    length = np.hypot(d[:, a1], d[:, a2])
+    both = planted[:, 0] & planted[:, 1] & (length > 0.25 * max(float(length.max()), 1e-300))
+    heading = np.unwrap(np.arctan2(d[:, a2], d[:, a1]))
+    limit = math.radians(MAX_HEADING_TURN_DEG)
+    for first, last in runs_of(both):
+        turn[first : last + 1, 0] = limit * np.tanh((heading[first] - heading[first : last + 1]) / limit)
+    weight = fill_between(turn, both, blend_frames)
+    return turn[:, 0], weight

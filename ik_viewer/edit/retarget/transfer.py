@@ -3,17 +3,21 @@
 For a mapped pair, with ``G`` a bone's world rotation and ``0`` its rest (all-zero) pose:
 
 * the rest alignment ``Q`` is the smallest rotation that takes the target segment's rest
-  direction onto the source segment's (arms out, T-pose, A-pose all fall away here);
+  direction onto the source segment's (arms out, T-pose, A-pose all fall away here); for a joint
+  where the body branches (the pelvis: the spine up, the hip line across; the chest: the neck up,
+  the shoulder line across) one direction leaves its turn about it undefined, so ``Q`` takes the
+  target's rest *frame* of the two directions onto the source's (:func:`two_direction_frame`);
 * in each frame the target bone's world rotation is ``ΔR·Q·G_t0``, ``ΔR = G_s·G_s0ᵀ`` the source
   bone's turn from its rest. So the target segment points where the source segment points, and
   its twist follows the source bone's frame.
 
 A target bone left out of the map between two mapped ones of a chain (the target's spine bones
 between its mapped ends) takes a turn spread between theirs by its place on the chain; any other
-unmapped bone keeps its rest pose under its parent. The world rotations are then turned into each
-bone's own DOF values, parents first (:func:`local_values`): exactly, as continuous Euler angles,
-for a bone with three rotation axes; for fewer axes, the angles that bring its segment's direction
-nearest the wanted one. An ASF target's limits are then held.
+unmapped bone keeps its rest pose under its parent. A segment of no length on either side (a toe
+bone that ends where it starts) has no direction to align: it takes its mapped parent's alignment.
+The world rotations are then turned into each bone's own DOF values, parents first
+(:func:`local_values`): exactly, as continuous Euler angles, for a bone with three rotation axes;
+for fewer axes, the angles that bring its segment's direction nearest the wanted one.
 """
 
 from __future__ import annotations
@@ -21,13 +25,16 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer.formats.bvh import euler_angles
-from ik_viewer.model.fk import bone_frames
+from ik_viewer.model.euler import euler_angles
+from ik_viewer.model.fk import BoneFrames, bone_frames
 from ik_viewer.model.rotations import euler_matrix
 from ik_viewer.model.skeleton import ROTATION_DOFS, Skeleton
 
-#: Gauss-Newton steps on a segment's direction for a bone with fewer than three rotation axes.
+#: Gauss-Newton steps on a segment's direction for a bone with two rotation axes.
 DIRECTION_STEPS = 6
+#: A one-axis bone whose segment lies along its axis within this cosine turns about itself (a twist, CMU's
+#: ``lwrist: dof ry``): its angle is its wanted turn's part about the axis, not a direction's.
+HINGE_ALONG = 0.9
 
 
 def smallest_rotation(u: NDArray[np.float64], v: NDArray[np.float64]) -> NDArray[np.float64]:
@@ -81,12 +88,25 @@ def unit(v: NDArray[np.float64]) -> NDArray[np.float64]:
     return v / np.maximum(np.linalg.norm(v, axis=-1, keepdims=True), 1e-300)
 
 
+def two_direction_frame(across: NDArray[np.float64], up: NDArray[np.float64]) -> NDArray[np.float64] | None:
+    """``(3, 3)``: the orthonormal frame whose columns are ``across`` (a line across the body, first),
+    ``up`` made square to it, and their cross product; None when either is zero or they are parallel."""
+    a = across / max(float(np.linalg.norm(across)), 1e-300)
+    u = up - np.dot(up, a) * a
+    n = float(np.linalg.norm(u))
+    if not (np.linalg.norm(across) > 1e-12 and n > 1e-6 * max(float(np.linalg.norm(up)), 1e-300)):
+        return None
+    u = u / n
+    return np.stack([a, u, np.cross(a, u)], axis=1)
+
+
 def target_rotations(
     source: Skeleton,
     source_values: NDArray[np.float64],
     target: Skeleton,
     pairs: list[tuple[int, int]],
     spread: list[tuple[int, int, int, float]],
+    frames_at_rest: dict[int, tuple[NDArray[np.float64], NDArray[np.float64]]] | None = None,
 ) -> dict[int, NDArray[np.float64]]:
     """``{target bone: (F, 3, 3) world rotation}`` of the mapped target bones and the spread ones.
 
@@ -94,6 +114,8 @@ def target_rotations(
         pairs: ``(source bone, target bone)`` indices (:meth:`BoneMap.resolve`).
         spread: ``(target bone, lower mapped target bone, upper mapped target bone, t)``: a turn
             ``t`` of the way from the lower one's to the upper one's.
+        frames_at_rest: ``{target bone: (source rest frame, target rest frame)}`` of the branching joints
+            (:func:`two_direction_frame`), aligned as frames instead of by their segment.
     """
     s0 = bone_frames(source, np.zeros(source.n_dofs))
     t0 = bone_frames(target, np.zeros(target.n_dofs))
@@ -102,13 +124,83 @@ def target_rotations(
     d_t0 = unit(segment_vectors(target, t0.end_world, t0.start_world))
     turn: dict[int, NDArray[np.float64]] = {}
     align: dict[int, NDArray[np.float64]] = {}
-    for si, ti in pairs:
+    onto = {t: s for s, t in pairs}
+    for ti in target.fk_order:  # parents first: a segment of no length takes its mapped parent's alignment
+        if ti not in onto:
+            continue
+        si = onto[ti]
         turn[ti] = frames.G_world_bone[:, si] @ s0.G_world_bone[si].T
-        align[ti] = smallest_rotation(d_t0[ti], d_s0[si])
+        if frames_at_rest and ti in frames_at_rest:
+            F_s0, F_t0 = frames_at_rest[ti]
+            align[ti] = F_s0 @ F_t0.T
+        elif np.linalg.norm(d_t0[ti]) > 0.5 and np.linalg.norm(d_s0[si]) > 0.5:
+            align[ti] = smallest_rotation(d_t0[ti], d_s0[si])
+        else:  # no direction to align (Bandai's toes end where they start): the parent's, or none
+            up = target.bones[ti].parent
+            while up >= 0 and up not in align:
+                up = target.bones[up].parent
+            align[ti] = align[up] if up >= 0 else np.eye(3)
     for ti, lo, hi, t in spread:
         turn[ti] = slerp(turn[lo], turn[hi], t)
         align[ti] = slerp(align[lo][None], align[hi][None], t)[0]
     return {ti: turn[ti] @ align[ti] @ t0.G_world_bone[ti] for ti in turn}
+
+
+def hinge_twists(target: Skeleton, rotations: dict[int, NDArray[np.float64]]) -> None:
+    """A target bone that turns about one axis only (a CMU ASF's elbow, ``lradius: dof rx``, or knee) can
+    point its segment only on one cone about that axis (one plane where the two are square), which its
+    parent's twist sets: the parent (with three axes) is turned about its own segment until that cone holds
+    the wanted direction, the nearer of the
+    two such twists whose bend keeps within the hinge's limits (else the nearer one). A source whose upper
+    arm twists otherwise (Mixamo's, Bandai's) then still bends the target's elbow where its own bends.
+    ``rotations`` (world rotations, parents' and hinges') is updated in place."""
+    rest = bone_frames(target, np.zeros(target.n_dofs))
+    d_rest = segment_vectors(target, rest.end_world, rest.start_world)
+    for i in target.fk_order:
+        b = target.bones[i]
+        axes = [d for d in b.dofs if d in ROTATION_DOFS]
+        p = b.parent
+        if len(axes) != 1 or i not in rotations or p < 0 or p not in rotations or np.linalg.norm(d_rest[i]) <= 0:
+            continue
+        if len([d for d in target.bones[p].dofs if d in ROTATION_DOFS]) != 3 or np.linalg.norm(d_rest[p]) <= 0:
+            continue
+        to_world = rotations[p] @ rest.G_world_bone[p].T  # (F, 3, 3): the parent's turn from its rest
+        a = unit(to_world @ d_rest[p])
+        hinge = to_world @ b.C_world_axis[:, "xyz".index(axes[0][1])]
+        w = unit(rotations[i] @ (rest.G_world_bone[i].T @ d_rest[i]))
+        along = np.einsum("fi,fi->f", hinge, a)[:, None] * a
+        flat = hinge - along
+        A = np.einsum("fi,fi->f", flat, w)
+        B = np.einsum("fi,fi->f", np.cross(a, flat), w)
+        C = np.einsum("fi,fi->f", along, w)
+        # the hinge keeps its segment at one angle to its axis: cos of it, as at rest
+        c0 = float(np.dot(unit(d_rest[i]), b.C_world_axis[:, "xyz".index(axes[0][1])]))
+        r = np.maximum(np.hypot(A, B), 1e-300)
+        base = np.arctan2(B, A)
+        spread = np.arccos(np.clip((c0 - C) / r, -1.0, 1.0))
+        first, second = _wrap(base + spread), _wrap(base - spread)
+        psi = np.where(np.abs(first) <= np.abs(second), first, second)
+        psi[(np.abs(A + C - c0) < 1e-9) | (r < 1e-9)] = 0.0  # already on the cone, or a straight limb
+        rotations[p] = _about(a, psi) @ rotations[p]
+
+
+def _wrap(x: NDArray[np.float64]) -> NDArray[np.float64]:
+    return (x + np.pi) % (2 * np.pi) - np.pi
+
+
+def _about(axis: NDArray[np.float64], angle: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(F, 3, 3)``: turns by ``angle`` about unit ``axis`` (``(F, 3)``)."""
+    K = _skew(axis)
+    a = angle[:, None, None]
+    return np.eye(3) + np.sin(a) * K + (1.0 - np.cos(a)) * (K @ K)
+
+
+def hinge_angle(d0: NDArray[np.float64], w: NDArray[np.float64], axis: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(F,)``: the turn about unit ``axis`` that takes direction ``d0`` nearest ``w`` (their parts square
+    to the axis lined up), right-handed, radians."""
+    along = np.einsum("fi,fi->f", d0, axis)[:, None] * axis
+    a, b = d0 - along, w - np.einsum("fi,fi->f", w, axis)[:, None] * axis
+    return np.arctan2(np.einsum("fi,fi->f", np.cross(a, b), axis), np.einsum("fi,fi->f", a, b))
 
 
 def spread_bones(target: Skeleton, chain: tuple[int, ...], mapped: set[int]) -> list[tuple[int, int, int, float]]:
@@ -136,13 +228,31 @@ def local_values(target: Skeleton, rotations: dict[int, NDArray[np.float64]], n_
         assert parent is not None
         rot = [k for k, d in enumerate(b.dofs) if d in ROTATION_DOFS]
         if i in rotations and rot:
-            M = C.T @ np.swapaxes(parent, -1, -2) @ rotations[i] @ C  # (F, 3, 3): the bone's own turn
-            tokens = [b.dofs[k] for k in rot]
-            angles = _angles(M, tokens, parent, C, rotations[i], d_rest[i], rest.G_world_bone[i])
-            values[:, [b.dof_start + k for k in rot]] = angles
+            values[:, [b.dof_start + k for k in rot]] = bone_angles(target, i, parent, rotations[i], rest, d_rest)
         own = euler_matrix([t[1] for t in b.dofs if t in ROTATION_DOFS], values[:, [b.dof_start + k for k in rot]])
         achieved[i] = parent @ C @ own @ C.T
     return values
+
+
+def bone_angles(
+    target: Skeleton,
+    bone: int,
+    parent: NDArray[np.float64],
+    wanted: NDArray[np.float64],
+    rest: BoneFrames | None = None,
+    d_rest: NDArray[np.float64] | None = None,
+) -> NDArray[np.float64]:
+    """``(F, k)``: one bone's rotation DOF values (its rotation tokens, in order) that give it the world
+    rotation ``wanted`` (``(F, 3, 3)``) under its parent's achieved world rotation ``parent``; ``rest``
+    and ``d_rest`` (its rest frames and segments) when the caller has them."""
+    if rest is None or d_rest is None:
+        rest = bone_frames(target, np.zeros(target.n_dofs))
+        d_rest = segment_vectors(target, rest.end_world, rest.start_world)
+    b = target.bones[bone]
+    C = b.C_world_axis
+    M = C.T @ np.swapaxes(parent, -1, -2) @ wanted @ C  # (F, 3, 3): the bone's own turn
+    tokens = [d for d in b.dofs if d in ROTATION_DOFS]
+    return _angles(M, tokens, parent, C, wanted, d_rest[bone], rest.G_world_bone[bone])
 
 
 def _angles(
@@ -158,10 +268,22 @@ def _angles(
     axes = [t[1] for t in tokens]
     if len(axes) == 3 and len(set(axes)) == 3:  # exact: M = R(t3) R(t2) R(t1)
         return euler_angles(M, "".join(reversed(axes)).upper())[..., ::-1]
+    if len(axes) == 1:  # one axis, in closed form
+        k = "xyz".index(axes[0])
+        local = G_rest.T @ d_rest
+        along = abs(float(np.dot(unit(local), C[:, k]))) if np.linalg.norm(d_rest) > 0 else 1.0
+        if along < HINGE_ALONG:  # a hinge: the turn that brings the segment nearest
+            return hinge_angle(unit(parent @ local), unit(wanted @ local), parent @ C[:, k])[:, None]
+        j, m = (k + 1) % 3, (k + 2) % 3  # a twist about the segment (CMU's wrists): the turn's part about it
+        return np.arctan2(M[:, m, j] - M[:, j, m], M[:, j, j] + M[:, m, m])[:, None]
     # a start: the Euler angles with the missing axes applied last, then dropped (a repeated axis
     # starts at 0), then the angles whose segment direction is nearest the wanted one (Gauss-Newton)
     full = list(dict.fromkeys(axes)) + [a for a in "xyz" if a not in axes]
-    start = euler_angles(M, "".join(reversed(full)).upper())[..., ::-1]
+    start = euler_angles(M, "".join(reversed(full)).upper())[..., ::-1]  # first applied first
+    if len(set(axes)) == 2:  # of the two triples, the one whose dropped (last) angle is nearer 0
+        other = np.stack([start[:, 0] + np.pi, np.pi - start[:, 1], start[:, 2] + np.pi], axis=1)
+        nearer = np.abs(_wrap(other[:, 2])) < np.abs(_wrap(start[:, 2]))
+        start = np.where(nearer[:, None], _wrap(other), start)
     first = [axes.index(a) == k for k, a in enumerate(axes)]
     q = np.stack([start[:, full.index(a)] if f else np.zeros(len(M)) for a, f in zip(axes, first)], axis=1)
     if not np.linalg.norm(d_rest) > 0:

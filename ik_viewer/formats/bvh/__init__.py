@@ -6,14 +6,17 @@
   any rotation order and with CMU or MotionBuilder joint names; :func:`to_bvh`
   is the same conversion in memory.
 * :func:`to_acclaim` and :func:`write_asf` go the other way (the AMC with
-  :func:`ik_viewer.write_amc`).
+  :func:`ik_viewer.write_amc`); the ASF writer lives beside the reader, in
+  :mod:`ik_viewer.formats.asf_write`, and is re-exported here.
 """
 
-from ._euler import ORDERS, euler_angles, matrix_from_angles
+from ik_viewer.formats.asf_write import format_asf, write_asf
+from ik_viewer.model.euler import ORDERS, euler_angles, matrix_from_angles
+
 from ._hierarchy import PositionRuleWarning
-from ._read import MultipleRootsWarning, load_bvh
+from ._read import MultipleRootsWarning, frame_time_line, load_bvh
 from ._write import format_bvh, frame_time_of, to_bvh, write_bvh
-from .acclaim import format_asf, to_acclaim, write_asf
+from .acclaim import to_acclaim
 from .names import MOTIONBUILDER_NAMES
 
 __all__ = [
@@ -24,6 +27,7 @@ __all__ = [
     "euler_angles",
     "format_asf",
     "format_bvh",
+    "frame_time_line",
     "frame_time_of",
     "load_bvh",
     "matrix_from_angles",

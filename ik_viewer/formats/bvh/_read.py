@@ -9,6 +9,7 @@ Every problem is a :class:`~ik_viewer.errors.ParseError` with its line.
 
 from __future__ import annotations
 
+import io
 import math
 import os
 import re
@@ -21,9 +22,10 @@ from typing import BinaryIO
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer.errors import ParseError
-from ik_viewer.formats._text import MAX_PREAMBLE_LINES, PathLike, open_text_source, parse_float
-from ik_viewer.model.skeleton import Motion, Skeleton
+from ik_viewer.errors import ParseError, shown_path
+from ik_viewer.files import PathLike, open_text_source
+from ik_viewer.formats._text import MAX_PREAMBLE_LINES, parse_float, split_tokens
+from ik_viewer.model.skeleton import MAX_MAGNITUDE, Motion, Skeleton, beyond_magnitude
 
 from ._hierarchy import CHANNEL_TOKENS, EndSite, Joint, PositionRuleWarning, Vec3, tree_pose
 from ._numbers import PAD, line_breaks, parse_numbers, token_at
@@ -163,7 +165,7 @@ class _Tokens:
                 return False
             if self.src.line == 1:
                 text = text.lstrip("\ufeff")
-            toks = text.replace("{", " { ").replace("}", " } ").split()
+            toks = split_tokens(text.replace("{", " { ").replace("}", " } "))
             self.blank_run = 0 if toks else self.blank_run + 1
             if self.blank_run > MAX_PREAMBLE_LINES:
                 raise ParseError(
@@ -201,7 +203,10 @@ class _Reader:
             at, t = self.tok.take(f"{n} numbers after {what}")
             if t in ("{", "}") or t.upper() in _KEYWORDS:
                 raise self.error(at, f"expected {n} numbers after {what}, got {t!r}")
-            out.append(parse_float(t, self.path, at, what))
+            value = parse_float(t, self.path, at, what)
+            if abs(value) > MAX_MAGNITUDE:
+                raise self.error(at, beyond_magnitude(what, t))
+            out.append(value)
         return (out[0], out[1], out[2])
 
     def hierarchy(self) -> list[Joint]:
@@ -390,6 +395,10 @@ def _frame_values(path: str, rest: _Rest, first_line: int, n_frames: int, n_valu
             line, token = token_at(b, nums, int(nums.bad[0]))
             kind = "a finite number" if _NUMBER.fullmatch(token) else "a number"
             problems.append((line, f"expected {kind} in frame line, got {token[:40]!r}"))
+        big = np.flatnonzero(np.abs(nums.values) > MAX_MAGNITUDE)  # (NaN, a bad token's value, compares False)
+        if big.size:
+            line, token = token_at(b, nums, int(big[0]))
+            problems.append((line, beyond_magnitude("frame value", token[:40])))
         wrong = np.flatnonzero(filled != n_values)
         if wrong.size:
             k = int(wrong[0])
@@ -411,6 +420,24 @@ def _frame_values(path: str, rest: _Rest, first_line: int, n_frames: int, n_valu
     # Too few lines: name the file's last line (a final line break ends it, it starts none).
     last = line0 - 1 + (0 if last_byte in (10, 13) else 1)
     raise ParseError(path, last, f"'Frames: {n_frames}' but the file has {got} frame lines")
+
+
+def frame_time_line(path: PathLike, frame_time: float) -> int | None:
+    """The line of ``path``'s ``Frame Time``, if it reads as ``frame_time`` (for a message that
+    blames it; the hierarchy is read again, line by line), else None."""
+    try:
+        with open_text_source(path) as f:
+            text = io.TextIOWrapper(f, encoding="utf-8", errors="replace", newline=None)
+            for number, line in enumerate(text, 1):
+                m = _FRAME_TIME.fullmatch(" ".join(split_tokens(line)))
+                if m is not None:
+                    try:
+                        return number if float(m.group(1)) == frame_time else None
+                    except ValueError:
+                        return None
+    except (ParseError, OSError):
+        pass
+    return None
 
 
 def load_bvh(path: PathLike) -> tuple[Skeleton, Motion]:
@@ -451,11 +478,12 @@ def load_bvh(path: PathLike) -> tuple[Skeleton, Motion]:
         values = _frame_values(p, src.rest(PAD), first_line, n_frames, n_values)
     if len(roots) > 1:
         warnings.warn(
-            f"{p}: {len(roots)} ROOTs ({', '.join(r.name for r in roots)}); loaded only the first, {roots[0].name}",
+            f"{shown_path(p)}: {len(roots)} ROOTs ({', '.join(r.name for r in roots)}); "
+            f"loaded only the first, {roots[0].name}",
             MultipleRootsWarning,
             stacklevel=2,
         )
     skel, pose, why = tree_pose(roots[0], values, name=Path(p).stem, path=p)
     if why is not None:
-        warnings.warn(f"{p}: {why}", PositionRuleWarning, stacklevel=2)
+        warnings.warn(f"{shown_path(p)}: {why}", PositionRuleWarning, stacklevel=2)
     return skel, Motion(pose, np.arange(1, n_frames + 1), frame_time=frame_time)

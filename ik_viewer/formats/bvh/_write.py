@@ -38,11 +38,20 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.errors import IKViewerError, SettingsError
-from ik_viewer.formats._files import PathLike, write_chunks_atomic
+from ik_viewer.files import PathLike, write_chunks_atomic
+from ik_viewer.model.euler import check_order, euler_angles
 from ik_viewer.model.rotations import euler_matrix
-from ik_viewer.model.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Bone, Motion, Pose, Skeleton
+from ik_viewer.model.skeleton import (
+    DEFAULT_FPS,
+    ROTATION_DOFS,
+    TRANSLATION_DOFS,
+    Bone,
+    Motion,
+    Pose,
+    Skeleton,
+    frame_time_of,
+)
 
-from ._euler import check_order, euler_angles
 from ._format import format_rows, iter_blocks
 from ._hierarchy import (
     TOKEN_CHANNELS,
@@ -56,7 +65,6 @@ from ._hierarchy import (
 )
 from .names import name_table
 
-DEFAULT_FPS = 120.0
 _EYE = np.eye(3)
 
 
@@ -304,23 +312,6 @@ def to_bvh(
     return out, Motion(pose, np.arange(1, pose.shape[0] + 1), frame_time=frame_time)
 
 
-def frame_time_of(fps: float) -> float:
-    """The ``Frame Time`` of a rate: ``1/fps``, checked to be a finite number of seconds > 0.
-
-    Raises:
-        SettingsError: ``fps`` is not a number > 0, or so small that ``1/fps``
-            overflows (``1e-320``: a Frame Time of inf).
-    """
-    try:
-        rate = float(fps)
-    except (TypeError, ValueError):
-        raise SettingsError(f"fps must be a number > 0, got {fps!r}") from None
-    frame_time = 1.0 / rate if math.isfinite(rate) and rate > 0 else math.nan
-    if not (math.isfinite(frame_time) and frame_time > 0):
-        raise SettingsError(f"fps must be a number > 0 with a finite frame time 1/fps, got {fps!r}")
-    return frame_time
-
-
 def _check_decimals(decimals: int | None) -> None:
     if decimals is not None and not (isinstance(decimals, int) and 0 <= decimals <= 17):
         raise SettingsError(f"decimals must be an integer in 0..17 or None, got {decimals!r}")
@@ -394,21 +385,23 @@ def write_bvh(path: PathLike, skel: Skeleton, motion: Motion | Pose, **options: 
 
     Args:
         path: The ``.bvh`` file (written to a hidden temporary file a block of
-            frames at a time, then renamed; see :mod:`ik_viewer.formats._files`).
+            frames at a time, then renamed; see :mod:`ik_viewer.files`).
         skel: The skeleton.
         motion: A :class:`Motion` or one :class:`Pose` (a one-frame file).
         options: The keyword options below (keyword only; one signature for
             :func:`write_bvh` and :func:`format_bvh`).
-        fps: Frames per second for ``Frame Time``; None: the motion's
+
+    Keyword Args:
+        fps (float | None): Frames per second for ``Frame Time``; None: the motion's
             ``frame_time`` when it has one (a BVH read), else 120.
-        order: Rotation channel order of every joint, ``"ZYX"`` (the default:
+        order (str | None): Rotation channel order of every joint, ``"ZYX"`` (the default:
             ``Zrotation Yrotation Xrotation``, root ``Xposition Yposition
             Zposition Zrotation Yrotation Xrotation``), any of ``XYZ XZY YXZ YZX
             ZXY ZYX``, or None to keep a BVH skeleton's own channels.
-        names: Joint names: None (as written), ``"motionbuilder"`` (CMU names to
+        names (str | Mapping[str, str] | None): Joint names: None (as written), ``"motionbuilder"`` (CMU names to
             the MotionBuilder ones, root to ``Hips``; see :mod:`ik_viewer.formats.bvh.names`)
             or a mapping ``{bone name: joint name}``.
-        decimals: Digits after the point, for every number. None (the
+        decimals (int | None): Digits after the point, for every number. None (the
             default): each channel gets the fewest decimals that keep all its
             values within one unit of the 15th significant digit of its largest
             (FK of the file read back equals FK of ``skel`` to rounding), so a

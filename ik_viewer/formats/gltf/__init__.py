@@ -1,5 +1,10 @@
-"""glTF 2.0 out: a skeleton and its motion for three.js, Unity, Unreal, Godot, the web and Blender.
+"""glTF 2.0: characters in (glTF, VRM), a skeleton and its motion out (three.js, Unity, Unreal, Godot, Blender).
 
+* :func:`load_gltf` reads ``.glb``, ``.gltf`` (its buffers beside it or in data URIs)
+  and ``.vrm``: the skins' joints as bones, one animation as a motion, and a
+  :class:`GltfInfo` (the animations, the rate used, each skin's inverse bind
+  matrices, a VRM humanoid map). The mapping is in ``_read``, the container in
+  ``_source``, the accessors in ``_accessors``.
 * :func:`write_gltf` writes ``.glb`` (one binary file) or ``.gltf`` (JSON with a
   ``.bin`` beside it): one node per joint, a skin, one animation at the clip's
   rate, metres, Y up, and (``mesh=True``) a simple skinned body.
@@ -8,16 +13,26 @@
   body in ``_mesh``, the containers in ``_write``.
 """
 
+from ._primitives import GltfPrimitive
+from ._read import GltfInfo, GltfSkin, load_gltf
 from ._rig import Node, Rig, build_rig, rig_nodes
 from ._write import GLTF_SUFFIXES, bin_path, gltf_document, output_paths, write_gltf
 
+READ_SUFFIXES = (".glb", ".gltf", ".vrm")
+"""The file names :func:`load_gltf` reads (any case): a ``.vrm`` is a ``.glb``."""
+
 __all__ = [
     "GLTF_SUFFIXES",
+    "READ_SUFFIXES",
+    "GltfInfo",
+    "GltfPrimitive",
+    "GltfSkin",
     "Node",
     "Rig",
     "bin_path",
     "build_rig",
     "gltf_document",
+    "load_gltf",
     "output_paths",
     "rig_nodes",
     "write_gltf",

@@ -21,8 +21,11 @@ The mapping, written once:
   moves from its rest offset (``tx ty tz`` DOFs that move, or an ``l`` stretch
   above it).
 * Lengths are metres: file units times ``metres_per_unit`` (by default the
-  skeleton's :func:`~ik_viewer.model.humanoid.metres_per_unit_of`). Axes are the file's
+  skeleton's :func:`~ik_viewer.model.humanoid.metres_per_unit`). Axes are the file's
   (CMU and BVH files are Y up, as glTF is).
+* The animation is computed a block of frames at a time (:data:`BLOCK_BONE_FRAMES`)
+  straight into the float32 arrays the file holds, so the work is linear in the frames
+  and the memory beyond the output's own size stays that of one block.
 """
 
 from __future__ import annotations
@@ -36,6 +39,9 @@ from ik_viewer.model.fk import bone_frames
 from ik_viewer.model.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Bone, Skeleton
 
 _EYE = np.eye(3)
+BLOCK_BONE_FRAMES = 1 << 13
+"""Frames times bones FK'd at a time (the block's ``bone_frames`` arrays: about 1.5 MB)."""
+MIN_BLOCK_FRAMES = 4  # a huge skeleton still gets a few frames per block: FK loops over its bones per block
 
 
 @dataclass(frozen=True)
@@ -66,9 +72,11 @@ class Rig:
         frame_time_s: Seconds per frame.
         times_s: ``(n_frames,)`` key times, frame 0 at 0 s.
         rotated: Nodes with a rotation channel.
-        rotations: ``(len(rotated), n_frames, 4)`` local rotations, unit quaternions ``(x, y, z, w)``.
+        rotations: ``(len(rotated), n_frames, 4)`` float32, as the file holds them: local rotations,
+            unit quaternions ``(x, y, z, w)``.
         moved: Nodes with a translation channel (the root first).
-        translations_m: ``(len(moved), n_frames, 3)`` local translations, metres.
+        translations_m: ``(len(moved), n_frames, 3)`` float32, as the file holds them: local
+            translations, metres (inf where a value is beyond float32's range).
         metres_per_unit: The scale from file units.
     """
 
@@ -78,9 +86,9 @@ class Rig:
     frame_time_s: float
     times_s: NDArray[np.float64]
     rotated: tuple[int, ...]
-    rotations: NDArray[np.float64]
+    rotations: NDArray[np.float32]
     moved: tuple[int, ...]
-    translations_m: NDArray[np.float64]
+    translations_m: NDArray[np.float32]
     metres_per_unit: float
 
 
@@ -147,12 +155,19 @@ def quaternions(R: NDArray[np.float64]) -> NDArray[np.float64]:
     return q / np.linalg.norm(q, axis=-1, keepdims=True)
 
 
-def continuous(q: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``(..., n_frames, 4)`` quaternions with the first ``w ≥ 0`` and each next on its predecessor's side."""
+def continuous(q: NDArray[np.float64], before: NDArray[np.float64] | None = None) -> NDArray[np.float64]:
+    """``(..., n_frames, 4)`` quaternions with the first ``w ≥ 0`` and each next on its predecessor's side.
+
+    ``before``: ``(..., 4)`` the frame before the first (the previous block's last), whose
+    side the first one takes instead.
+    """
     out = np.array(q, dtype=np.float64)
     if out.shape[-2] == 0:
         return out
-    first = np.where(out[..., :1, 3:] < 0, -1.0, 1.0)
+    if before is None:
+        first = np.where(out[..., :1, 3:] < 0, -1.0, 1.0)
+    else:
+        first = np.where(np.sum(out[..., :1, :] * before[..., None, :], axis=-1, keepdims=True) < 0, -1.0, 1.0)
     out[..., :1, :] *= first
     if out.shape[-2] > 1:
         dots = np.sum(out[..., 1:, :] * out[..., :-1, :], axis=-1, keepdims=True)
@@ -180,7 +195,14 @@ def _between(skel: Skeleton, first: int, last: int) -> list[int]:
     return out
 
 
-def build_rig(skel: Skeleton, values: NDArray[np.float64], frame_time: float, metres_per_unit: float) -> Rig:
+def build_rig(
+    skel: Skeleton,
+    values: NDArray[np.float64],
+    frame_time: float,
+    metres_per_unit: float,
+    *,
+    nodes: tuple[Node, ...] | None = None,
+) -> Rig:
     """The nodes and the animation of a motion.
 
     Args:
@@ -188,10 +210,10 @@ def build_rig(skel: Skeleton, values: NDArray[np.float64], frame_time: float, me
         values: ``(n_frames, n_dofs)`` poses in the skeleton layout, at least one frame.
         frame_time: Seconds per frame.
         metres_per_unit: Metres per file unit.
+        nodes: :func:`rig_nodes` of ``skel``, when the caller has them already.
     """
-    nodes = rig_nodes(skel)
+    nodes = rig_nodes(skel) if nodes is None else nodes
     n_frames = values.shape[0]
-    frames = bone_frames(skel, values)
     rest = bone_frames(skel, skel.rest_pose().values)
     where_rest = np.array([rest.end_world[n.bone] if n.is_end else rest.start_world[n.bone] for n in nodes])
     rest_world = where_rest * metres_per_unit
@@ -216,27 +238,13 @@ def build_rig(skel: Skeleton, values: NDArray[np.float64], frame_time: float, me
             _moves(skel, values, i, ("l",)) for i in stretch
         ):
             moved.append(k)
-    G = frames.G_world_bone  # (n_frames, n_bones, 3, 3)
-    rotations = np.zeros((len(rotated), n_frames, 4))
-    if rotated:
-        mine = np.array([nodes[k].bone for k in rotated])
-        parents = np.array([nodes[nodes[k].parent].bone if nodes[k].parent >= 0 else -1 for k in rotated])
-        R = G[:, mine]
-        has_parent = parents >= 0
-        if has_parent.any():
-            Gp = G[:, parents[has_parent]]
-            R[:, has_parent] = np.swapaxes(Gp, -1, -2) @ R[:, has_parent]
-        rotations = continuous(np.moveaxis(quaternions(R), 0, 1))
-    translations = np.zeros((len(moved), n_frames, 3))
-    for row, k in enumerate(moved):
-        n = nodes[k]
-        here = frames.end_world[:, n.bone] if n.is_end else frames.start_world[:, n.bone]
-        if n.parent < 0:
-            translations[row] = here
-        else:
-            top = nodes[n.parent].bone
-            rel = here - frames.start_world[:, top]
-            translations[row] = np.einsum("fji,fj->fi", G[:, top], rel)
+    rotations = np.empty((len(rotated), n_frames, 4), dtype=np.float32)
+    translations = np.empty((len(moved), n_frames, 3), dtype=np.float32)
+    animation = _Animation(skel, nodes, rotated, tuple(moved), metres_per_unit)
+    step = max(MIN_BLOCK_FRAMES, BLOCK_BONE_FRAMES // max(len(skel.bones), 1))
+    last: NDArray[np.float64] | None = None
+    for a in range(0, n_frames, step):
+        last = animation.block(values[a : a + step], rotations[:, a : a + step], translations[:, a : a + step], last)
     return Rig(
         nodes=nodes,
         rest_local_m=rest_local,
@@ -246,6 +254,53 @@ def build_rig(skel: Skeleton, values: NDArray[np.float64], frame_time: float, me
         rotated=rotated,
         rotations=rotations,
         moved=tuple(moved),
-        translations_m=translations * metres_per_unit,
+        translations_m=translations,
         metres_per_unit=metres_per_unit,
     )
+
+
+@dataclass(frozen=True)
+class _Animation:
+    """What a block of frames needs to fill its part of the channels."""
+
+    skel: Skeleton
+    nodes: tuple[Node, ...]
+    rotated: tuple[int, ...]
+    moved: tuple[int, ...]
+    metres_per_unit: float
+
+    def block(
+        self,
+        values: NDArray[np.float64],
+        rotations: NDArray[np.float32],
+        translations: NDArray[np.float32],
+        before: NDArray[np.float64] | None,
+    ) -> NDArray[np.float64] | None:
+        """Fill ``rotations`` ``(len(rotated), m, 4)`` and ``translations`` ``(len(moved), m, 3)`` for the
+        ``m`` frames of ``values``; returns the block's last quaternions (the next block's ``before``)."""
+        nodes = self.nodes
+        frames = bone_frames(self.skel, values)
+        G = frames.G_world_bone  # (m, n_bones, 3, 3)
+        last = None
+        if self.rotated:
+            mine = np.array([nodes[k].bone for k in self.rotated])
+            parents = np.array([nodes[nodes[k].parent].bone if nodes[k].parent >= 0 else -1 for k in self.rotated])
+            R = G[:, mine]
+            has_parent = parents >= 0
+            if has_parent.any():
+                Gp = G[:, parents[has_parent]]
+                R[:, has_parent] = np.swapaxes(Gp, -1, -2) @ R[:, has_parent]
+            q = continuous(np.moveaxis(quaternions(R), 0, 1), before)
+            rotations[...] = q
+            last = q[:, -1]
+        for row, k in enumerate(self.moved):
+            n = nodes[k]
+            here = frames.end_world[:, n.bone] if n.is_end else frames.start_world[:, n.bone]
+            if n.parent < 0:
+                local = here
+            else:
+                top = nodes[n.parent].bone
+                local = np.einsum("fji,fj->fi", G[:, top], here - frames.start_world[:, top])
+            with np.errstate(over="ignore"):  # beyond float32: inf, which the writer refuses
+                translations[row] = local * self.metres_per_unit
+        return last

@@ -7,7 +7,7 @@ arrays and, for ``.glb``, a 12-byte header and two chunk headers.
 
 * ``.glb``: one file, the JSON chunk then the BIN chunk.
 * ``.gltf``: the JSON, and the buffer in ``NAME.bin`` beside it (``buffers[0].uri``),
-  written together through :func:`~ik_viewer.formats._files.atomic_files`: both
+  written together through :func:`~ik_viewer.files.atomic_files`: both
   files or neither.
 """
 
@@ -24,17 +24,18 @@ from urllib.parse import quote
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer.errors import IKViewerError, SettingsError
-from ik_viewer.formats._files import PathLike, atomic_files
-from ik_viewer.formats.bvh import frame_time_of
-from ik_viewer.model.humanoid import metres_per_unit_of
-from ik_viewer.model.skeleton import Motion, Pose, Skeleton
+from ik_viewer.errors import IKViewerError, ParseError, SettingsError, shown_path
+from ik_viewer.files import PathLike, atomic_files
+from ik_viewer.formats.bvh import frame_time_line
+from ik_viewer.model import humanoid
+from ik_viewer.model.skeleton import DEFAULT_FPS, Motion, Pose, Skeleton, frame_time_of
 
 from ._mesh import body
-from ._rig import Rig, build_rig
+from ._rig import Rig, build_rig, rig_nodes
 
 GLTF_SUFFIXES = (".glb", ".gltf")
-DEFAULT_FPS = 120.0
+MAX_SKINNED_JOINTS = 65536
+"""The joints a skin's ``JOINTS_0`` (unsigned shorts) can address; checked before any other work."""
 BODY_COLOUR = (0.72, 0.74, 0.78, 1.0)
 
 _FLOAT, _UBYTE, _USHORT, _UINT = 5126, 5121, 5123, 5125
@@ -58,7 +59,7 @@ class _Buffer:
     """One glTF buffer being laid out: each array its own 4-byte aligned buffer view and accessor."""
 
     def __init__(self) -> None:
-        self.pieces: list[bytes] = []
+        self.pieces: list[bytes | memoryview] = []
         self.length = 0
         self.views: list[dict[str, Any]] = []
         self.accessors: list[dict[str, Any]] = []
@@ -74,7 +75,7 @@ class _Buffer:
                 raise IKViewerError("a position in metres is beyond float32's range; glTF cannot hold it")
         else:
             raw = np.ascontiguousarray(data, dtype=_DTYPES[component])
-        blob = raw.tobytes()
+        blob = memoryview(raw.data).cast("B")  # the array's own bytes: no copy of a long channel
         view: dict[str, Any] = {"buffer": 0, "byteOffset": self.length, "byteLength": len(blob)}
         if target is not None:
             view["target"] = target
@@ -99,6 +100,24 @@ class _Buffer:
         return len(self.accessors) - 1
 
 
+def json_name(name: str) -> str:
+    """``name`` as a glTF name (JSON holds Unicode text only), losslessly: as it is when it is
+    Unicode, else (the bytes of a file name that are not UTF-8, held as surrogates) each byte
+    that is not UTF-8 as ``\\xHH`` and each backslash doubled, which reads back to the bytes."""
+    try:
+        name.encode("utf-8")
+        return name
+    except UnicodeEncodeError:
+        text = name.replace("\\", "\\\\")
+        raw = text.encode("utf-8", "surrogateescape" if _escaped_bytes_only(name) else "backslashreplace")
+        return raw.decode("utf-8", "backslashreplace")
+
+
+def _escaped_bytes_only(name: str) -> bool:
+    """Whether every surrogate in ``name`` is a byte that ``surrogateescape`` held (U+DC80..U+DCFF)."""
+    return all(not 0xD800 <= ord(c) <= 0xDFFF or 0xDC80 <= ord(c) <= 0xDCFF for c in name)
+
+
 def _number(x: Any) -> float | int:
     """A float32 (or integer) array value as the JSON number that reads back to it exactly."""
     return int(x) if isinstance(x, np.integer) else float(x)
@@ -117,7 +136,7 @@ def gltf_document(
     metres_per_unit: float | None = None,
     name: str = "motion",
     bin_uri: str | None = None,
-) -> tuple[dict[str, Any], list[bytes]]:
+) -> tuple[dict[str, Any], list[bytes | memoryview]]:
     """The glTF JSON and its buffer's pieces (concatenated, they are ``buffers[0]``), as written.
 
     Arguments as :func:`write_gltf`; ``name`` is the animation's, ``bin_uri`` the
@@ -137,21 +156,54 @@ def gltf_document(
         frame_time = motion.frame_time
     else:
         frame_time = 1.0 / DEFAULT_FPS
+    _check_key_times(skel, values.shape[0], frame_time, fps)
+    nodes = rig_nodes(skel)  # before any heavy work: a skin's joint limit is known from the nodes alone
+    if mesh and len(nodes) > MAX_SKINNED_JOINTS:
+        raise IKViewerError(
+            f"a skinned mesh can address {MAX_SKINNED_JOINTS} joints and this skeleton has {len(nodes)} nodes; "
+            "write it without the mesh (--no-mesh, mesh=False)"
+        )
     if metres_per_unit is None:
-        scale = metres_per_unit_of(skel)
+        scale = humanoid.metres_per_unit(skel)  # the parameter shadows the function
     else:
         scale = float(metres_per_unit)
     if not (math.isfinite(scale) and scale > 0):
         raise SettingsError(f"metres_per_unit must be a finite number > 0, got {metres_per_unit!r}")
-    rig = build_rig(skel, values, frame_time, scale)
-    if not np.isfinite(rig.translations_m).all() or not np.isfinite(rig.rest_world_m).all():
+    rig = build_rig(skel, values, frame_time, scale, nodes=nodes)
+    if not np.isfinite(rig.rest_world_m).all():
         raise IKViewerError("the skeleton's positions in metres are not finite (too large for glTF)")
     return _document(rig, skel, mesh, name, bin_uri)
 
 
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
+def _check_key_times(skel: Skeleton, n_frames: int, frame_time: float, fps: float | None) -> None:
+    """Refuse a frame time whose last key time is beyond float32's range (glTF's key times are
+    float32), blaming where it came from: ``fps``, or the motion's own (its BVH's ``Frame Time``,
+    with the file and line when the skeleton's file says so).
+
+    Raises:
+        SettingsError: ``fps`` is the cause.
+        ParseError: The BVH file's ``Frame Time`` is (``FILE:LINE``).
+        IKViewerError: The motion's own frame time is, its line unknown.
+    """
+    last = (n_frames - 1) * frame_time
+    if last <= _FLOAT32_MAX:
+        return
+    what = f"puts frame {n_frames} at {last:g} s, beyond float32's range (glTF's key times)"
+    if fps is not None:
+        raise SettingsError(f"fps {fps:g} (a frame time of {frame_time:g} s) {what}")
+    if skel.path:  # a BVH file's skeleton: is its Frame Time this one?
+        line = frame_time_line(skel.path, frame_time)
+        if line is not None:
+            raise ParseError(skel.path, line, f"Frame Time {frame_time:g} s {what}; give another fps")
+    raise IKViewerError(f"the motion's frame time {frame_time:g} s {what}; give another fps")
+
+
 def _document(
     rig: Rig, skel: Skeleton, mesh: bool, name: str, bin_uri: str | None
-) -> tuple[dict[str, Any], list[bytes]]:
+) -> tuple[dict[str, Any], list[bytes | memoryview]]:
     buf = _Buffer()
     n_nodes = len(rig.nodes)
     children: list[list[int]] = [[] for _ in rig.nodes]
@@ -160,7 +212,7 @@ def _document(
             children[n.parent].append(k)
     nodes: list[dict[str, Any]] = []
     for k, n in enumerate(rig.nodes):
-        node: dict[str, Any] = {"name": n.name}
+        node: dict[str, Any] = {"name": json_name(n.name)}
         if rig.rest_local_m[k].any():
             node["translation"] = _vec(rig.rest_local_m[k])
         if children[k]:
@@ -170,7 +222,7 @@ def _document(
     ibm = np.zeros((n_nodes, 4, 4))
     ibm[:, [0, 1, 2, 3], [0, 1, 2, 3]] = 1.0
     ibm[:, 3, :3] = -rig.rest_world_m  # column-major: the 4th column's x, y, z
-    skin = {"name": skel.name or "skeleton", "joints": list(range(n_nodes)), "skeleton": 0}
+    skin = {"name": json_name(skel.name or "skeleton"), "joints": list(range(n_nodes)), "skeleton": 0}
     skin["inverseBindMatrices"] = buf.add(ibm.reshape(n_nodes, 16), _FLOAT, "MAT4")
     # The animation: one sampler per channel, all on the one time accessor.
     if (np.diff(rig.times_s.astype(np.float32)) <= 0).any():
@@ -194,11 +246,6 @@ def _document(
     if mesh:
         shape = body(rig, {k: k for k in range(n_nodes)})
         if shape.indices.size:
-            if n_nodes > 65536:
-                raise IKViewerError(
-                    f"a skinned mesh can address 65536 joints and this skeleton has {n_nodes} nodes; "
-                    "write it without the mesh (--no-mesh, mesh=False)"
-                )
             joints = np.zeros((shape.joints.size, 4), dtype=np.int64)
             joints[:, 0] = shape.joints
             weights = np.zeros((shape.joints.size, 4))
@@ -231,12 +278,12 @@ def _document(
                 }
             ]
     extras = {"metres_per_unit": rig.metres_per_unit, "frame_time_s": rig.frame_time_s}
-    doc["scenes"] = [{"name": skel.name or name, "nodes": scene_nodes, "extras": extras}]
+    doc["scenes"] = [{"name": json_name(skel.name or name), "nodes": scene_nodes, "extras": extras}]
     doc["nodes"] = nodes
     if meshes:
         doc["meshes"] = meshes
     doc["skins"] = [skin]
-    doc["animations"] = [{"name": name, "samplers": samplers, "channels": channels}]
+    doc["animations"] = [{"name": json_name(name), "samplers": samplers, "channels": channels}]
     doc["accessors"] = buf.accessors
     doc["bufferViews"] = buf.views
     buffer: dict[str, Any] = {"byteLength": buf.length}
@@ -250,7 +297,7 @@ def _json_bytes(doc: dict[str, Any]) -> bytes:
     return json.dumps(doc, ensure_ascii=False, separators=(",", ":"), allow_nan=False).encode("utf-8")
 
 
-def _glb(doc: dict[str, Any], pieces: list[bytes]) -> Iterator[bytes]:
+def _glb(doc: dict[str, Any], pieces: list[bytes | memoryview]) -> Iterator[bytes | memoryview]:
     """The ``.glb`` bytes in pieces: the header, the JSON chunk (space padded), the BIN chunk."""
     text = _json_bytes(doc)
     text += b" " * (-len(text) % 4)
@@ -284,7 +331,7 @@ def write_gltf(
         mesh: Add a simple skinned body (a box per bone) so that any viewer shows something.
         fps: Frames per second of the keys; None: the motion's ``frame_time`` (a BVH's), else 120.
         metres_per_unit: Metres per file unit; None: the skeleton's known or guessed
-            scale, :func:`~ik_viewer.model.humanoid.metres_per_unit_of` (what the viewer,
+            scale, :func:`~ik_viewer.model.humanoid.metres_per_unit` (what the viewer,
             the solver and the motion edits use). Recorded in the scene's ``extras``.
 
     Raises:
@@ -296,7 +343,7 @@ def write_gltf(
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix not in GLTF_SUFFIXES:
-        raise IKViewerError(f"{path}: expected a .glb or .gltf file name")
+        raise IKViewerError(f"{shown_path(path)}: expected a .glb or .gltf file name")
     name = p.stem or "motion"
     if suffix == ".glb":
         doc, pieces = gltf_document(skel, motion, mesh=mesh, fps=fps, metres_per_unit=metres_per_unit, name=name)
@@ -305,6 +352,11 @@ def write_gltf(
                 f.write(piece)
         return
     sidecar = bin_path(p)
+    if json_name(sidecar.name) != sidecar.name:
+        raise IKViewerError(
+            f"{shown_path(sidecar)}: a .gltf names its .bin by a URI, and this name is not UTF-8; "
+            "rename the file, or write a .glb"
+        )
     doc, pieces = gltf_document(
         skel, motion, mesh=mesh, fps=fps, metres_per_unit=metres_per_unit, name=name, bin_uri=quote(sidecar.name)
     )

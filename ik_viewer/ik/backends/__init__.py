@@ -18,7 +18,7 @@ the active set, the step scale); every decision stays in the loop.
 from ik_viewer.ik.backends.array import POLE_DAMPING, POLE_MAX_STEP, POLE_MERIT_WEIGHT, ArrayBackend
 from ik_viewer.ik.backends.base import LIMIT_SNAP, PUSH_TOLERANCE, Evaluator, Limits, NumpyProblem
 from ik_viewer.ik.backends.float import FloatBackend
-from ik_viewer.ik.backends.lanes import SUBSET_FRACTION, LaneBackend
+from ik_viewer.ik.backends.lane import SUBSET_FRACTION, LaneBackend
 from ik_viewer.ik.linalg import (
     CHOLESKY_LANES,
     SINGULAR_DAMPING,

@@ -4,21 +4,22 @@ from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
-from operator import add, mul
+from itertools import compress, repeat
+from operator import add, ge, le, mul
 from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.ik.backends.base import LIMIT_SNAP, PUSH_TOLERANCE, one_lane
-from ik_viewer.ik.linalg import solve_normal
+from ik_viewer.ik.linalg import inverse3, solve_normal
 from ik_viewer.ik.loop import SCALAR_OPS, Backend
 from ik_viewer.ik.pose_tasks import orientation_error
 from ik_viewer.ik.stiffness import faded_scales
 
 
 class _FloatEval:
-    __slots__ = ("e", "err", "merit", "p", "q", "rows", "scaled", "sec", "wmax")
+    __slots__ = ("at_limits", "e", "err", "merit", "normal", "p", "q", "rows", "scaled", "sec", "wmax")
 
     def __init__(
         self, q: list[float], p: Sequence[float], rows: list[list[float]], e: list[float], err: float, merit: float
@@ -27,6 +28,9 @@ class _FloatEval:
         self.wmax = err
         self.sec = 0.0
         self.scaled: list[list[float]] | None = None  # the rows times the column scales, once per evaluation
+        self.at_limits: tuple[list[int], list[int]] | None = None  # the columns at their lower, upper limits
+        # From the normal-equations kernel: (A, c, u, the scales they were built with); rows are then J·S.
+        self.normal: tuple[tuple[float, ...], tuple[float, ...], list[float], list[float] | None] | None = None
 
     def scaled_rows(self, sc: list[float]) -> list[list[float]]:
         """The rows times the column scales ``sc`` (``J·S``), computed on the first update that needs them."""
@@ -46,6 +50,12 @@ class FloatBackend:
     ``(JSSJᵀ + λ²I)`` is 3x3 and inverted by its adjugate (6x6 with an
     orientation: numpy, :func:`solve_normal`); a singular one (only possible
     with ``λ = 0``) means no update.
+
+    A position target alone is evaluated by the chain's normal-equations kernel
+    (:meth:`~ik_viewer.ik.chain.Chain.normal_kernel`): one call gives the error,
+    ``J·S``, ``(JS)(JS)ᵀ`` and ``(JS)·u`` (``u`` the scaled pull to mid-range), so an
+    update without dropped DOFs is the 3x3 solve and one pass over the columns; an
+    evaluation within the tolerance stops at the FK (the loop ends there).
     """
 
     ops = SCALAR_OPS
@@ -63,6 +73,8 @@ class FloatBackend:
         R_world_target: Sequence[float] | None = None,
         w_orientation: float = 0.0,
         inverse_stiffness: Sequence[float] | None = None,
+        normal: Callable[[bool], Callable[..., Any]] | None = None,
+        epsilon: float = 0.0,
     ) -> None:
         """``kernel``, ``base``, ``values``: the chain's generated evaluator and its
         inputs (:meth:`~ik_viewer.ik.chain.Chain.python_kernel`, with the
@@ -71,10 +83,18 @@ class FloatBackend:
         None; ``limits``: ``(lower, upper, middle of the range or NaN)`` per
         column, as for :class:`Limits`; ``R_world_target``: the orientation
         target, 9 floats row-major, or None; ``w_orientation``: file units per
-        radian; ``inverse_stiffness``: ``1/stiffness`` per column, or None for 1."""
+        radian; ``inverse_stiffness``: ``1/stiffness`` per column, or None for 1; ``normal``: for a
+        position target alone, ``normal(scaled)`` gives the chain's normal-equations kernel
+        (:meth:`~ik_viewer.ik.chain.Chain.normal_kernel`), which then evaluates (None: ``kernel``);
+        ``epsilon``: the solve's tolerance (an evaluation within it, where the loop stops, computes
+        no Jacobian)."""
+        self.epsilon = epsilon
         self.kernel, self.base, self.values, self.fixed, self.goal = kernel, base, values, fixed, goal
+        self.normal = normal if goal is not None and R_world_target is None else None
         self.limited = limits is not None
         self.lo, self.hi, self.mids = limits or ((), (), ())
+        # A step that ends within LIMIT_SNAP of a limit ends on it (advance; computed there, on first use).
+        self.snap: tuple[list[float], list[float]] | None = None
         self.n_columns = len(self.lo)  # only read by the active set, which needs limits
         self.R_target = None if R_world_target is None else tuple(R_world_target)
         self.w_o = w_orientation
@@ -92,6 +112,8 @@ class FloatBackend:
         self.sc = scales
 
     def evaluate(self, theta: list[float], lanes: bool | None = None) -> _FloatEval:
+        if self.normal is not None:
+            return self._evaluate_normal(theta)
         p, rows = self.kernel(theta + self.fixed, self.base, self.values, True)
         e: list[float] = []
         out: list[list[float]] = []
@@ -109,9 +131,25 @@ class FloatBackend:
             o2 = w * w * (ox * ox + oy * oy + oz * oz)
         return _FloatEval(theta, p, out, e, math.sqrt(max(d2, o2)), d2 + o2)
 
+    def _evaluate_normal(self, theta: list[float], eps: float | None = None) -> _FloatEval:
+        """:meth:`evaluate` by the normal-equations kernel (a position target alone); within the
+        tolerance ``eps`` (default the solve's) the target is met and no Jacobian is computed."""
+        assert self.normal is not None
+        sc = self.sc
+        p, e, d2, err, eqs = self.normal(sc is not None)(
+            theta + self.fixed, self.base, self.values, sc, self.goal, self.epsilon if eps is None else eps
+        )
+        ev = _FloatEval(theta, p, [], list(e), err, d2)
+        if eqs is not None:
+            x, y, z, A, c, u = eqs
+            ev.rows, ev.normal = [x, y, z], (A, c, u, sc)
+        return ev
+
     def update(
         self, ev: _FloatEval, lam: float, gain: float, free: tuple[int, ...] | None, pull: bool = True
     ) -> tuple[list[float] | None, bool]:
+        if self.normal is not None:
+            return self._update_normal(ev, lam, gain, free)
         # In the scaled columns (θ = S·φ): rows J·S, the pull S·gain·(θ_mid − θ), the step S·(…).
         sc = self.sc
         rows = ev.rows if sc is None else ev.scaled if ev.scaled is not None else ev.scaled_rows(sc)
@@ -140,32 +178,106 @@ class FloatBackend:
             d = list(map(add, d, z))
         return d, True
 
+    def _update_normal(
+        self, ev: _FloatEval, lam: float, gain: float, free: tuple[int, ...] | None
+    ) -> tuple[list[float] | None, bool]:
+        """:meth:`update` from the kernel's normal equations: ``A = (JS)(JS)ᵀ``, ``c = (JS)u``, the
+        pull ``z = gain·u`` (scaled columns); the DOFs in ``free`` zeroed in ``J·S`` and ``u``."""
+        sc = self.sc
+        if ev.normal is None:  # the target was met (not asked for by the loop): the equations now
+            fresh = self._evaluate_normal(ev.q, -math.inf)
+            ev.rows, ev.normal = fresh.rows, fresh.normal
+        elif ev.normal[3] is not sc:  # evaluated before the stiffness was set (the attempt's first)
+            self._rescale(ev)
+        assert ev.normal is not None
+        A, c, u, _ = ev.normal
+        jx, jy, jz = ev.rows
+        if free is None:
+            a00, a01, a02, a11, a12, a22 = A
+            c0, c1, c2 = c
+        else:  # the DOFs dropped by the active set: their columns and pull zeroed
+            jx, jy, jz, u = list(jx), list(jy), list(jz), list(u)
+            for j in free:
+                jx[j] = jy[j] = jz[j] = u[j] = 0.0
+            a00, a01, a02 = sum(map(mul, jx, jx)), sum(map(mul, jx, jy)), sum(map(mul, jx, jz))
+            a11, a12, a22 = sum(map(mul, jy, jy)), sum(map(mul, jy, jz)), sum(map(mul, jz, jz))
+            c0, c1, c2 = sum(map(mul, jx, u)), sum(map(mul, jy, u)), sum(map(mul, jz, u))
+        lam2 = lam * lam
+        inv = inverse3(((a00 + lam2, a01, a02), (a01, a11 + lam2, a12), (a02, a12, a22 + lam2)))
+        if inv is None:
+            return None, False
+        r0, r1, r2 = ev.e
+        if gain > 0.0:
+            r0, r1, r2 = r0 - gain * c0, r1 - gain * c1, r2 - gain * c2
+        (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = inv
+        y0 = i00 * r0 + i01 * r1 + i02 * r2
+        y1 = i10 * r0 + i11 * r1 + i12 * r2
+        y2 = i20 * r0 + i21 * r1 + i22 * r2
+        if sc is None:
+            if gain > 0.0:
+                return [x * y0 + v * y1 + w * y2 + gain * m for x, v, w, m in zip(jx, jy, jz, u)], True
+            return [x * y0 + v * y1 + w * y2 for x, v, w in zip(jx, jy, jz)], True
+        if gain > 0.0:
+            return [(x * y0 + v * y1 + w * y2 + gain * m) * s for x, v, w, m, s in zip(jx, jy, jz, u, sc)], True
+        return [(x * y0 + v * y1 + w * y2) * s for x, v, w, s in zip(jx, jy, jz, sc)], True
+
+    def _rescale(self, ev: _FloatEval) -> None:
+        """Bring an evaluation of the normal-equations kernel to the current column scales: from
+        unit scales in Python (the same floats the kernel gives), else by evaluating again."""
+        assert ev.normal is not None
+        sc = self.sc
+        if ev.normal[3] is not None or sc is None:
+            fresh = self._evaluate_normal(ev.q, -math.inf)
+            ev.rows, ev.normal = fresh.rows, fresh.normal
+            return
+        jx, jy, jz = (list(map(mul, row, sc)) for row in ev.rows)
+        u = list(map(mul, ev.normal[2], sc))
+        A = (
+            sum(map(mul, jx, jx)),
+            sum(map(mul, jx, jy)),
+            sum(map(mul, jx, jz)),
+            sum(map(mul, jy, jy)),
+            sum(map(mul, jy, jz)),
+            sum(map(mul, jz, jz)),
+        )
+        ev.rows, ev.normal = (
+            [jx, jy, jz],
+            (A, (sum(map(mul, jx, u)), sum(map(mul, jy, u)), sum(map(mul, jz, u))), u, sc),
+        )
+
     def pushed(
         self, ev: _FloatEval, d: list[float] | None, free: tuple[int, ...] | None
     ) -> tuple[tuple[int, ...] | None, bool]:
         if d is None:
             return free, False
+        at = ev.at_limits
+        if at is None:  # the DOFs at a limit: once per evaluation, however many rounds the active set takes
+            q, cols = ev.q, range(len(ev.q))
+            at = ev.at_limits = (list(compress(cols, map(le, q, self.lo))), list(compress(cols, map(ge, q, self.hi))))
+        at_lo, at_hi = at
+        if not at_lo and not at_hi:
+            return free, False
         tiny = PUSH_TOLERANCE * max(map(abs, d), default=0.0)
-        hit = [
-            j
-            for j, (dj, t, a, b) in enumerate(zip(d, ev.q, self.lo, self.hi, strict=True))
-            if (dj < -tiny and t <= a) or (dj > tiny and t >= b)
-        ]
+        hit = [j for j in at_lo if d[j] < -tiny] + [j for j in at_hi if d[j] > tiny]
         if not hit:
             return free, False
-        return (free or ()) + tuple(hit), True
+        return (free or ()) + tuple(sorted(hit)), True
 
     def max_abs(self, d: list[float] | None) -> float:
         return max(map(abs, d)) if d else 0.0
 
     def advance(self, theta: list[float], d: list[float] | None, scale: float) -> list[float]:
         assert d is not None  # the loop advances only where the update exists
+        cand = list(map(add, theta, map(mul, d, repeat(scale))))  # t + scale·dj
         if self.limited:
+            snap = self.snap
+            if snap is None:
+                snap = self.snap = ([a + LIMIT_SNAP for a in self.lo], [b - LIMIT_SNAP for b in self.hi])
             return [
-                b if c >= b - LIMIT_SNAP else a if c <= a + LIMIT_SNAP else c
-                for c, a, b in zip((t + scale * dj for t, dj in zip(theta, d, strict=True)), self.lo, self.hi)
+                b if c >= bs else a if c <= as_ else c
+                for c, a, as_, b, bs in zip(cand, self.lo, snap[0], self.hi, snap[1])
             ]
-        return [t + scale * dj for t, dj in zip(theta, d, strict=True)]
+        return cand
 
     @staticmethod
     def select(mask: bool, new: _FloatEval, old: _FloatEval) -> _FloatEval:

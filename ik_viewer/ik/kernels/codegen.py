@@ -3,15 +3,17 @@
 :func:`generate_kernel` writes the chain's FK (the per-bone form of
 :mod:`ik_viewer.ik.chain`'s docstring) and its Jacobian columns
 ``a_i × (p − start_b)`` as single-assignment Python over floats, constants
-folded and zero terms dropped; :func:`recompile` runs the same text over
-numpy's ``cos`` and ``sin``, so every name is a ``(L,)`` lane array
-(:class:`~ik_viewer.ik.kernels.lanes.LaneEvaluator`).
+folded and zero terms dropped. Each generator returns a :class:`Kernel`: the
+function with the source it was compiled from; :meth:`Kernel.over`
+runs the same text over numpy's ``cos`` and ``sin``, so every name is a ``(L,)`` lane
+array (:class:`~ik_viewer.ik.kernels.lane.LaneEvaluator`).
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -19,8 +21,29 @@ from numpy.typing import NDArray
 
 from ik_viewer.ik.layout import IDENTITY9, PLAIN, ChainLayout, KernelOutputs, Slot
 
-Kernel = Callable[..., tuple[tuple[Any, ...], Any]]
+KernelFn = Callable[..., tuple[tuple[Any, ...], Any]]
 """``kernel(q, base, v, jac) -> (p, jac_values)``: see :func:`generate_kernel`."""
+
+
+@dataclass(frozen=True)
+class Kernel:
+    """A generated function and the source it was compiled from.
+
+    Attributes:
+        name: The function's name in ``source`` (``"kernel"``, ``"normal"``, ``"points"``, ``"prefix"``).
+        source: The generated Python text, one ``def``.
+        filename: The label its code objects carry (``<ik kernel rhumerus+rhand>``), for tracebacks.
+        fn: The compiled function, over the math functions it was compiled with.
+    """
+
+    name: str
+    source: str = field(repr=False)
+    filename: str
+    fn: Callable[..., Any] = field(repr=False, compare=False)
+
+    def over(self, math_ns: dict[str, object]) -> Kernel:
+        """The same source compiled over other ``cos``, ``sin`` and ``sqrt`` (:data:`LANE_MATH`: numpy's, for lanes)."""
+        return _exec(self.name, self.source, self.filename, math_ns)
 
 
 class _Emitter:
@@ -29,6 +52,7 @@ class _Emitter:
     def __init__(self) -> None:
         self.lines: list[str] = []
         self.count = 0
+        self.jac_lines: list[str] = []  # lines kept aside by _emit_rows, emitted later
 
     def let(self, expr: str) -> str:
         name = f"v{self.count}"
@@ -106,12 +130,13 @@ class _Emitter:
         return T, S, end
 
 
-def generate_prefix(chain: ChainLayout) -> Callable[[Sequence[float]], tuple[float, ...]]:
-    """Generate ``prefix(v) -> (F (9), end (3))`` of the start bone's parent."""
+def generate_prefix(chain: ChainLayout) -> Kernel:
+    """Generate ``prefix(v) -> (F (9), end (3))`` of the start bone's parent (a chain from the root:
+    a constant, the identity and the root position)."""
     root = tuple(float(x) for x in chain.skeleton.root_position)
     if not chain.prefix:
         const = (*IDENTITY9, *root)
-        return lambda v: const
+        return _exec("prefix", f"def prefix(v):\n    return {const!r}\n", "<ik prefix root>", FLOAT_MATH)
     em = _Emitter()
     F = [em.let(repr(x)) for x in IDENTITY9]
     E = [em.let(repr(x)) for x in root]
@@ -122,29 +147,21 @@ def generate_prefix(chain: ChainLayout) -> Callable[[Sequence[float]], tuple[flo
     return _compile("prefix", "v", em, chain)
 
 
-FLOAT_MATH: dict[str, object] = {"cos": math.cos, "sin": math.sin}
-LANE_MATH: dict[str, object] = {"cos": np.cos, "sin": np.sin}
+FLOAT_MATH: dict[str, object] = {"cos": math.cos, "sin": math.sin, "sqrt": math.sqrt}
+LANE_MATH: dict[str, object] = {"cos": np.cos, "sin": np.sin, "sqrt": np.sqrt}
 
 
-def _compile(name: str, args: str, em: _Emitter, chain: ChainLayout) -> Callable[..., Any]:
+def _compile(name: str, args: str, em: _Emitter, chain: ChainLayout) -> Kernel:
     source = f"def {name}({args}):\n" + "\n".join(em.lines) + "\n"
     label = "+".join(chain.skeleton.bones[e].name for e in chain.effectors)
     return _exec(name, source, f"<ik {name} {label}>", FLOAT_MATH)
 
 
-def recompile(fn: Callable[..., Any], math_ns: dict[str, object]) -> Callable[..., Any]:
-    """The same generated function (its source is its ``__doc__``) over other ``cos`` and ``sin``
-    (:data:`LANE_MATH`: numpy's, for lanes)."""
-    assert fn.__doc__ is not None
-    return _exec(fn.__name__, fn.__doc__, fn.__code__.co_filename, math_ns)
-
-
-def _exec(name: str, source: str, filename: str, math_ns: dict[str, object]) -> Callable[..., Any]:
+def _exec(name: str, source: str, filename: str, math_ns: dict[str, object]) -> Kernel:
     namespace = dict(math_ns)
     exec(compile(source, filename, "exec"), namespace)
-    fn = namespace[name]
-    fn.__doc__ = source
-    return fn  # type: ignore[return-value]
+    fn: Callable[..., Any] = namespace[name]  # type: ignore[assignment]
+    return Kernel(name, source, filename, fn)
 
 
 def _slot_moved_by(chain: ChainLayout) -> list[set[int]]:
@@ -155,19 +172,11 @@ def _slot_moved_by(chain: ChainLayout) -> list[set[int]]:
     return out
 
 
-def generate_kernel(chain: ChainLayout, outputs: KernelOutputs = PLAIN) -> tuple[Kernel, NDArray[np.int64] | None]:
-    """Generate ``kernel(q, base, v, jac) -> (p, jac_values)`` for the chain, and its Jacobian index.
-
-    ``q``: chain variable values (a list); ``base``: :meth:`Chain.base_frame`;
-    ``v``: the pose values (a list; read for ``l`` and bone translation DOFs);
-    ``p``: effector end points, 3 floats each, then the end points of
-    ``outputs.points`` (3 each) and the frames of ``outputs.frames`` (9 each);
-    ``jac_values``: None when ``jac`` is false; else for one effector the
-    Jacobian as full lists of ``n`` floats (3 position rows, then 3 per point and
-    3 angular rows per frame), and for several the entries that can be
-    non-zero, at the flat positions of a ``(n_rows, n)`` array: the index
-    returned with the kernel (None for one effector).
-    """
+def _emit_rows(
+    chain: ChainLayout, outputs: KernelOutputs, with_rows: bool = True
+) -> tuple[_Emitter, list[str], list[list[str]]]:
+    """The FK and Jacobian of :func:`generate_kernel` as names: ``(emitter, p, rows)``, ``rows[i][c]`` the
+    expression of entry ``(i, c)`` (``"0.0"`` where it is zero for every pose; no rows without ``with_rows``)."""
     em = _Emitter()
     base9 = [f"b{i}" for i in range(9)]
     em.lines.append(f"    {', '.join(base9)}, bx, by, bz = base")
@@ -196,11 +205,12 @@ def generate_kernel(chain: ChainLayout, outputs: KernelOutputs = PLAIN) -> tuple
     p = [name for s in point_slots for name in ends[s]]
     p += [name for r in outputs.frames for name in frames[chain.eff_slots[r]]]
     em.lines.append(f"    p = ({', '.join(p)},)")
-    em.lines.append("    if not jac:")
-    em.lines.append("        return p, None")
+    if not with_rows:
+        return em, p, []
     rows: list[list[str]] = [["0.0"] * n for _ in range(chain.n_rows(outputs))]
     root_slot = chain.slots[0] if chain.slots[0].is_root else None
     moved_by = _slot_moved_by(chain)
+    mark = len(em.lines)  # the Jacobian's lines from here on: kept aside, emitted after the outputs
     for r, ps in enumerate(point_slots):
         P = ends[ps]
         d_of: dict[int, list[str]] = {}
@@ -219,6 +229,8 @@ def generate_kernel(chain: ChainLayout, outputs: KernelOutputs = PLAIN) -> tuple
             rows[3 * r][col] = f"{ay} * {dz} - {az} * {dy}"
             rows[3 * r + 1][col] = f"{az} * {dx} - {ax} * {dz}"
             rows[3 * r + 2][col] = f"{ax} * {dy} - {ay} * {dx}"
+    em.jac_lines = em.lines[mark:]
+    del em.lines[mark:]
     for f, r in enumerate(outputs.frames):  # angular rows: the rotation axes
         top = 3 * (len(point_slots) + f)
         es = chain.eff_slots[r]
@@ -226,6 +238,27 @@ def generate_kernel(chain: ChainLayout, outputs: KernelOutputs = PLAIN) -> tuple
             if not chain.col_translation[col] and slot_of_col[col] in moved_by[es]:
                 for i in range(3):
                     rows[top + i][col] = axis_of[col][i]
+    return em, p, rows
+
+
+def generate_kernel(chain: ChainLayout, outputs: KernelOutputs = PLAIN) -> tuple[Kernel, NDArray[np.int64] | None]:
+    """Generate ``kernel(q, base, v, jac) -> (p, jac_values)`` for the chain, and its Jacobian index.
+
+    ``q``: chain variable values (a list); ``base``: :meth:`Chain.base_frame`;
+    ``v``: the pose values (a list; read for ``l`` and bone translation DOFs);
+    ``p``: effector end points, 3 floats each, then the end points of
+    ``outputs.points`` (3 each) and the frames of ``outputs.frames`` (9 each);
+    ``jac_values``: None when ``jac`` is false; else for one effector the
+    Jacobian as full lists of ``n`` floats (3 position rows, then 3 per point and
+    3 angular rows per frame), and for several the entries that can be
+    non-zero, at the flat positions of a ``(n_rows, n)`` array: the index
+    returned with the kernel (None for one effector).
+    """
+    em, _, rows = _emit_rows(chain, outputs)
+    n = chain.n_columns
+    em.lines.append("    if not jac:")
+    em.lines.append("        return p, None")
+    em.lines.extend(em.jac_lines)
     em.lines.append("    return p, [")
     index = None
     if chain.serial:  # full rows: the fast path reads them as lists
@@ -237,3 +270,78 @@ def generate_kernel(chain: ChainLayout, outputs: KernelOutputs = PLAIN) -> tuple
         em.lines.extend(f"        {expr}," for _, expr in nz)
     em.lines.append("    ]")
     return _compile("kernel", "q, base, v, jac", em, chain), index
+
+
+NormalKernelFn = Callable[..., tuple[Any, ...]]
+"""``normal(q, base, v, sc, goal, eps) -> (p, e, d2, err, eqs)``: see :func:`generate_normal_kernel`."""
+
+
+def generate_normal_kernel(chain: ChainLayout, mids: Sequence[float], scaled: bool) -> Kernel:
+    """Generate ``normal(q, base, v, sc, goal, eps) -> (p, e, d2, err, eqs)`` for a serial chain: its FK,
+    the error to a position target and the normal equations of a damped least-squares step in the
+    columns scaled by ``sc``, so that a solver iteration takes one call and no per-column Python.
+
+    ``q``, ``base``, ``v``: as for :func:`generate_kernel`; ``sc``: ``n`` column scales
+    ``s_j = 1/√k_j`` (read only with ``scaled``; without, every ``s_j`` is 1); ``goal``: the
+    target ``(x, y, z)``; ``eps``: the tolerance. Returns the end point ``p`` (3 floats), the
+    error ``e = goal − p`` (3 floats), ``d2 = |e|²`` and ``err = √d2``; ``eqs`` is None when
+    ``err < eps`` (the target is met: no Jacobian is computed), else ``(x, y, z, A, c, u)``:
+    ``x``, ``y``, ``z`` the rows of ``J·S`` (lists of ``n``); ``A`` the upper triangle of
+    ``(JS)(JS)ᵀ`` row-major, ``(a00, a01, a02, a11, a12, a22)``, each entry summed over the
+    columns in order (what ``sum(map(mul, row, row'))`` gives); ``u`` the scaled mid-range pull
+    per column, ``s_j(θ_mid,j − θ_j)`` (0 where ``mids[j]`` is NaN: no finite range), so the pull
+    of gain ``g`` is ``z = g·u`` in the scaled columns; ``c = (JS)·u`` (3 floats), so the
+    residual the pull leaves to the task is ``e − g·c``.
+    """
+    if not chain.serial:
+        raise ValueError("the normal-equations kernel takes a serial chain")
+    em, p, rows = _emit_rows(chain, PLAIN)
+    em.lines.append("    gx, gy, gz = goal")
+    em.lines.append(f"    ex = gx - {p[0]}")
+    em.lines.append(f"    ey = gy - {p[1]}")
+    em.lines.append(f"    ez = gz - {p[2]}")
+    em.lines.append("    d2 = ex * ex + ey * ey + ez * ez")
+    em.lines.append("    err = sqrt(d2)")
+    em.lines.append("    if err < eps:")
+    em.lines.append("        return p, (ex, ey, ez), d2, err, None")
+    em.lines.extend(em.jac_lines)
+    n = chain.n_columns
+    if scaled and n:
+        em.lines.append(f"    {', '.join(f's{j}' for j in range(n))}{',' if n == 1 else ''} = sc")
+    cols: list[list[str]] = []
+    for row in rows:
+        out = []
+        for j, expr in enumerate(row):
+            if expr == "0.0":
+                out.append("0.0")
+            elif not scaled:
+                out.append(expr if expr == "1.0" else em.let(expr))
+            else:
+                out.append(f"s{j}" if expr == "1.0" else em.let(f"({expr}) * s{j}"))
+        cols.append(out)
+
+    def total(pairs: list[tuple[str, str]]) -> str:
+        terms = [f"{a} * {b}" for a, b in pairs if a != "0.0" and b != "0.0"]
+        return " + ".join(terms) if terms else "0.0"
+
+    A = [total(list(zip(cols[i], cols[k], strict=True))) for i, k in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2))]
+    u = []
+    for j, m in enumerate(mids):
+        if m != m:
+            u.append("0.0")
+        else:
+            u.append(em.let(f"({m!r} - q[{j}]) * s{j}" if scaled else f"{m!r} - q[{j}]"))
+    c = [total(list(zip(cols[i], u, strict=True))) for i in range(3)]
+    em.lines.append(f"    A = ({', '.join(A)})")
+    em.lines.append(f"    c = ({', '.join(c)})")
+    cols_t = ", ".join(f"[{', '.join(col)}]" for col in cols)
+    em.lines.append(f"    return p, (ex, ey, ez), d2, err, ({cols_t}, A, c, [{', '.join(u)}])")
+    return _compile("normal", "q, base, v, sc, goal, eps", em, chain)
+
+
+def generate_points(chain: ChainLayout, outputs: KernelOutputs) -> Kernel:
+    """Generate ``points(q, base, v) -> p``: the FK of :func:`generate_kernel` alone (no Jacobian), its
+    ``p`` (the effectors' end points, then those of ``outputs.points`` and the frames)."""
+    em, _, _ = _emit_rows(chain, outputs, with_rows=False)
+    em.lines.append("    return p")
+    return _compile("points", "q, base, v", em, chain)

@@ -19,7 +19,7 @@ from ik_viewer.viewer.state import ViewerState
 from . import constraints, edits, files, playback, posing, retarget, solving, view
 from .host import Apply
 from .problem import solve_problem
-from .undo import UNDOABLE, restore, snapshot
+from .undo import UNDOABLE, gesture_label, restore, snapshot, step_label
 
 AREAS: tuple[Apply, ...] = (
     view.apply,  # first: a frame time comes every frame
@@ -70,6 +70,7 @@ class Controller:
         self.recent_file = recent_file
         self.history = History()
         self._gesture: Snapshot | None = None  # the state at the press of a drag or a held widget
+        self._gesture_last: it.Intent | None = None  # the last change within it (names the step)
         if recent_file is not None:
             state.recent = load_recent(recent_file)
         solving.refresh_status(self.state)
@@ -128,17 +129,21 @@ class Controller:
     def _apply_recorded(self, intent: it.Intent) -> None:
         """Apply an intent and keep an undo step when it is a user action that changed something."""
         if isinstance(intent, it.BeginDrag | it.BeginEdit):
-            self._gesture = snapshot(self.state)
+            self._gesture, self._gesture_last = snapshot(self.state), None
         before = snapshot(self.state) if isinstance(intent, UNDOABLE) and self._gesture is None else None
         self._apply(intent)
+        label = step_label(intent, self.state)
+        if self._gesture is not None and isinstance(intent, UNDOABLE):
+            self._gesture_last = intent
         if isinstance(intent, it.EndDrag | it.EndEdit) and self._gesture is not None:
             before, self._gesture = self._gesture, None
+            label = gesture_label(self._gesture_last, self.state)
         if before is not None:
-            self.history.record(before, snapshot(self.state))
+            self.history.record(before, snapshot(self.state), label)
 
     def _undo_or_redo(self, redo: bool) -> None:
         if self._gesture is not None:  # Ctrl+Z in the middle of a drag: the drag so far is a step
-            self.history.record(self._gesture, snapshot(self.state))
+            self.history.record(self._gesture, snapshot(self.state), gesture_label(self._gesture_last, self.state))
             self._gesture = None
         now = snapshot(self.state)
         snap = self.history.redo(now) if redo else self.history.undo(now)
@@ -146,7 +151,7 @@ class Controller:
             self.state.message = "nothing to redo" if redo else "nothing to undo"
             return
         restore(self.state, snap)
-        self.state.message = ("redid" if redo else "undid") + " the last action"
+        self.state.message = f"{'redid' if redo else 'undid'}: {snap.label or 'the last action'}"
 
     def forget_history(self) -> None:
         """A file was loaded: a new history."""

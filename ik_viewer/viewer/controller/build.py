@@ -12,12 +12,13 @@ from numpy.typing import NDArray
 
 from ik_viewer import chain_start_bones
 from ik_viewer.edit import MotionEdit
-from ik_viewer.formats.inputs import Inputs, LockSpec, load_inputs, start_pose
+from ik_viewer.formats.inputs import Inputs, load_inputs
+from ik_viewer.formats.start import LockSpec, start_pose
 from ik_viewer.model.humanoid import SIDES, find_humanoid
-from ik_viewer.model.skeleton import Motion, Skeleton
+from ik_viewer.model.skeleton import DEFAULT_FPS, Motion, Skeleton
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import OrbitCamera, Viewport
-from ik_viewer.viewer.editing import contacts_to_show, key_window_frames, open_edit, saved_points
+from ik_viewer.viewer.editing import contacts_to_show, file_cleanup, key_window_frames, open_edit, saved_points
 from ik_viewer.viewer.render.scene import chain_bones
 from ik_viewer.viewer.state import PoseFrames, ViewerState, display_scale
 
@@ -139,7 +140,7 @@ def build_state(
     """
     edit, reopened = (None, None)
     warned = list(warnings)
-    fps = 1.0 / motion.frame_time if motion is not None and motion.frame_time else 120.0
+    fps = motion.fps if motion is not None else DEFAULT_FPS
     if motion is not None:
         edit, reopened, warning = open_edit(skel, motion, motion_path, fps)
         warned += [warning] if warning else []
@@ -167,6 +168,7 @@ def build_state(
     )
     if edit is not None:
         state.foot_points = saved_points(edit)
+        state.cleanup = file_cleanup(motion_path, edit)
         show_edit(state, edit)
         state.saved_edit = state.edit
     frame_camera(state, viewport or Viewport(0, 0, 1280, 720), home=True)
@@ -174,13 +176,13 @@ def build_state(
 
 
 def load_said(
-    skeleton_path: str | None, motion_path: str | None, *, default_motion: bool = False
+    skeleton_path: str | None, motion_path: str | None, *, default_motion: bool = False, animation: str | None = None
 ) -> tuple[Inputs, list[str]]:
     """:func:`~ik_viewer.formats.inputs.load_inputs`, and what the user is told of it: the readers'
     warnings (a BVH file's position rule, its other ROOTs) and the inputs' own (a BVH without frames)."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", UserWarning)
-        inputs = load_inputs(skeleton_path, motion_path, default_motion=default_motion)
+        inputs = load_inputs(skeleton_path, motion_path, default_motion=default_motion, animation=animation)
     return inputs, [str(w.message) for w in caught] + ([inputs.warning] if inputs.warning else [])
 
 
@@ -200,8 +202,8 @@ def show_edit(state: ViewerState, edit: MotionEdit) -> None:
     """Make ``edit`` the motion's edits: the motion shown, the reports and the timeline's spans follow."""
     result = edit.run()
     state.edit, state.motion, state.edit_reports = edit, result.motion, result.reports
-    state.contacts = contacts_to_show(state.skeleton, edit, result.reports, state.foot_points)
-    state.key_window = key_window_frames(edit.fps)
+    state.contacts = contacts_to_show(state.skeleton, edit, result.reports, state.foot_points, state.cleanup)
+    state.key_window = key_window_frames(edit.rate)
 
 
 def option_intents(

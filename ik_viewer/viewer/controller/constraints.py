@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from ik_viewer.errors import IKViewerError, SettingsError
-from ik_viewer.formats.inputs import resolve_locks
+from ik_viewer.formats.start import resolve_locks
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.state import ViewerState
 

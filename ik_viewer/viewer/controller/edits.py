@@ -9,7 +9,7 @@ from ik_viewer.edit import CleanFeet, CleanupReport, KeyPose, KeyResult, MotionE
 from ik_viewer.edit.contacts import resolve_points
 from ik_viewer.errors import IKViewerError, SettingsError
 from ik_viewer.viewer import intents as it
-from ik_viewer.viewer.editing import contacts_to_show, saved_edits_path
+from ik_viewer.viewer.editing import contacts_to_show, saved_edits_path, write_edits
 from ik_viewer.viewer.state import ViewerState
 
 from .build import show_edit
@@ -33,6 +33,14 @@ def apply(c: Host, intent: it.Intent) -> bool:
                 f"cleaned {report.contacts.n_spans} planted span(s): slide {report.slide_before_mm:.3g} -> "
                 f"{report.slide_after_mm:.3g} mm per planted frame, {report.changed_frames} frames changed"
             )
+        case it.SetCleanupSettings(settings):
+            for name, (lo, hi) in it.CLEANUP_RANGES.items():
+                v = getattr(settings, name)
+                if not (isinstance(v, int | float) and lo <= v <= hi):
+                    raise SettingsError(f"the cleanup's {name} must be in [{lo:g}, {hi:g}], got {v!r}")
+            s.cleanup = settings
+            if s.edit is not None:  # the rows show what a cleanup with these would pin
+                s.contacts = contacts_to_show(s.skeleton, s.edit, s.edit_reports, s.foot_points, settings)
         case it.KeyCurrentPose():
             key_current_pose(s)
         case it.SetKeyWindow(frames):
@@ -54,7 +62,8 @@ def apply(c: Host, intent: it.Intent) -> bool:
 
 
 def save_edits(s: ViewerState) -> None:
-    """Write the edits beside the motion (``walk.edits.json``); they are saved from then on."""
+    """Write the edits beside the motion (``walk.edits.json``), with the file's cleanup settings;
+    they are saved from then on."""
     if s.edit is None:
         raise IKViewerError("no motion is loaded: there are no edits to save")
     if s.retarget is not None and s.motion_path is None:
@@ -62,7 +71,7 @@ def save_edits(s: ViewerState) -> None:
             "the retargeted motion has no file to save edits beside: Save motion writes it, edits and all"
         )
     edits_file = saved_edits_path(s.motion_path)
-    s.edit.save(edits_file, Path(s.motion_path or "").name)
+    write_edits(edits_file, s.edit, Path(s.motion_path or "").name, s.cleanup)
     s.saved_edit = s.edit
     s.message = f"saved {len(s.edit.ops)} edit(s) to {edits_file.absolute()}"
     s.error = None
@@ -75,7 +84,7 @@ def set_foot_points(s: ViewerState, bones: tuple[str, ...] | None) -> None:
         raise IKViewerError("no motion is loaded: foot points are for a motion's cleanup")
     points = None if bones is None else resolve_points(s.skeleton, bones)
     s.foot_points = points
-    s.contacts = contacts_to_show(s.skeleton, s.edit, s.edit_reports, points)
+    s.contacts = contacts_to_show(s.skeleton, s.edit, s.edit_reports, points, s.cleanup)
 
 
 def change_edit(s: ViewerState, change: Callable[[MotionEdit], MotionEdit]) -> None:

@@ -9,10 +9,10 @@ from pathlib import Path
 
 from ik_viewer.errors import IKViewerError, SettingsError
 from ik_viewer.formats.amc import load_amc
-from ik_viewer.formats.inputs import Inputs, is_bvh_path, write_motion
+from ik_viewer.formats.inputs import Inputs, holds_skeleton, is_bvh_path, write_motion
 from ik_viewer.model.skeleton import Motion, Pose
 from ik_viewer.viewer import intents as it
-from ik_viewer.viewer.editing import open_edit, saved_points
+from ik_viewer.viewer.editing import file_cleanup, open_edit, saved_points
 from ik_viewer.viewer.recent import remembered, save_recent
 
 from . import retarget
@@ -20,7 +20,7 @@ from .build import build_state, default_pole_position, load_said, show_edit, sta
 from .edits import save_edits
 from .host import Host
 from .playback import show_frame
-from .view import frame_camera, skeleton_in_view
+from .view import frame_camera, well_framed
 
 
 def apply(c: Host, intent: it.Intent) -> bool:
@@ -32,8 +32,8 @@ def apply(c: Host, intent: it.Intent) -> bool:
                 s.unsaved_prompt = intent  # a load cannot be undone: ask first
             else:
                 load(c, intent)
-        case it.AnswerUnsaved(choice):
-            answer_unsaved(c, choice)
+        case it.AnswerUnsaved(choice, path):
+            answer_unsaved(c, choice, path)
         case it.SavePose(path):
             save(c, path, s.pose, "pose")
         case it.SaveMotion(path):
@@ -69,10 +69,12 @@ def load(c: Host, intent: it.Intent) -> None:
             retarget.resume(c, intent)
 
 
-def answer_unsaved(c: Host, choice: str) -> None:
+def answer_unsaved(c: Host, choice: str, path: str | None = None) -> None:
     """The unsaved-edits prompt's answer: save then go on, discard and go on, or cancel.
 
-    A save that fails keeps the prompt open (its error shows); nothing is loaded.
+    A save writes the edits beside the motion, or with ``path`` the whole motion there (a motion with
+    no file of its own: the bundled one, a retargeted one). A save that fails keeps the prompt open
+    (its error shows); nothing is loaded.
     """
     s = c.state
     if choice not in it.UNSAVED_ANSWERS:
@@ -81,13 +83,21 @@ def answer_unsaved(c: Host, choice: str) -> None:
     if pending is None or choice == "cancel":
         s.unsaved_prompt = None
         return
-    if choice == "save":
+    if choice == "save" and path is not None:
+        if s.motion is None:
+            raise IKViewerError("no motion is loaded: nothing to save")
+        save(c, path, s.motion, "motion")
+        s.saved_edit = s.edit
+    elif choice == "save":
         save_edits(s)
+    said = s.message if choice == "save" else None
     s.unsaved_prompt = None
     if isinstance(pending, it.Quit):
         s.quit_requested = True
     else:
         load(c, pending)
+        if said and c.state.error is None:  # what was saved stays said
+            c.state.message = f"{said}; {c.state.message}" if c.state.message else said
 
 
 def save(c: Host, path: str, what: Motion | Pose, noun: str) -> None:
@@ -102,7 +112,7 @@ def save(c: Host, path: str, what: Motion | Pose, noun: str) -> None:
 
 def remember(c: Host, inputs: Inputs) -> None:
     """Add files loaded outside the panel (the command line's) to the recent files."""
-    if inputs.is_bvh:
+    if inputs.is_bvh or inputs.gltf is not None:  # one file: skeleton and motion
         _remember(c, "bvh", inputs.skeleton_path)
         return
     _remember(c, "asf", inputs.skeleton_path)
@@ -143,7 +153,7 @@ def load_skeleton(c: Host, path: str) -> None:
     new.frame_ms = old.frame_ms
     c.state = new
     c.forget_history()
-    _remember(c, "bvh" if loaded.is_bvh else "asf", path)
+    _remember(c, "bvh" if loaded.is_bvh or loaded.gltf is not None else "asf", path)
 
 
 def load_motion(c: Host, path: str) -> None:
@@ -151,7 +161,7 @@ def load_motion(c: Host, path: str) -> None:
     path = os.path.expanduser(path.strip())
     if not path:
         raise IKViewerError("give the path of an AMC file")
-    if is_bvh_path(path):
+    if holds_skeleton(path):  # a BVH or glTF file brings its own skeleton
         load_skeleton(c, path)
         return
     s = c.state
@@ -164,6 +174,7 @@ def load_motion(c: Host, path: str) -> None:
     s.retarget = None  # another motion for the target: retarget mode ends
     s.motion_path = path
     s.foot_points = saved_points(edit)
+    s.cleanup = file_cleanup(path, edit)  # this file's settings, not the last clip's
     show_edit(s, edit)
     s.saved_edit = s.edit
     c.forget_history()
@@ -172,7 +183,7 @@ def load_motion(c: Host, path: str) -> None:
     show_frame(s, 0)
     for bone in s.poles:  # re-placed by the new pose: the old spot may be far off
         s.poles[bone] = default_pole_position(s, bone)
-    if not skeleton_in_view(s, c.viewport):  # a motion elsewhere in the world (nctu_hw3/IK.amc)
+    if not well_framed(s, c.viewport):  # elsewhere in the world (nctu_hw3/IK.amc), small, or off to a side
         frame_camera(s, c.viewport, home=True)  # the start-up view of these files
     s.error = None
     s.warnings = (warning,) if warning else ()

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from ik_viewer.edit import KeyPose
 from ik_viewer.errors import IKViewerError, SettingsError
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.state import PoseFrames, ViewerState
@@ -21,6 +22,16 @@ def apply(c: Host, intent: it.Intent) -> bool:
             s.playing = (not s.playing) and s.motion is not None
         case it.SetFrame(index):
             show_frame(s, index, follow=True)
+        case it.StepFrame(frames):
+            if _paused_with_motion(s):
+                show_frame(s, s.frame_index + int(frames), follow=True)
+        case it.JumpToEnd(end):
+            if _paused_with_motion(s):
+                assert s.motion is not None
+                show_frame(s, len(s.motion) - 1 if end else 0, follow=True)
+        case it.JumpToKey(forward):
+            if _paused_with_motion(s):
+                jump_to_key(s, forward)
         case it.SetFps(fps):
             if not (0.0 < fps <= 10000.0):
                 raise SettingsError(f"fps must be in (0, 10000], got {fps}")
@@ -32,6 +43,34 @@ def apply(c: Host, intent: it.Intent) -> bool:
         case _:
             return False
     return True
+
+
+def _paused_with_motion(s: ViewerState) -> bool:
+    """The keys that step through a motion pause it; without a motion they say so."""
+    if s.motion is None:
+        s.message = "no motion is loaded: the arrow keys step through a motion's frames and keys"
+        return False
+    s.playing = False
+    return True
+
+
+def key_frames(s: ViewerState) -> list[int]:
+    """The frame indices (0-based) of the motion's keys, in order."""
+    if s.edit is None:
+        return []
+    original = s.edit.original
+    return sorted({original.index_of_frame(op.frame) for op in s.edit.ops if isinstance(op, KeyPose)})
+
+
+def jump_to_key(s: ViewerState, forward: bool) -> None:
+    """To the next key after the frame shown, or the one before it; the message says when there is none."""
+    keys = key_frames(s)
+    ahead = [k for k in keys if k > s.frame_index] if forward else [k for k in keys if k < s.frame_index]
+    if not ahead:
+        where = "after" if forward else "before"
+        s.message = f"no key {where} this frame" if keys else "no keys: Key pose (Motion) adds one"
+        return
+    show_frame(s, ahead[0] if forward else ahead[-1], follow=True)
 
 
 def show_frame(s: ViewerState, index: int, follow: bool = False) -> None:

@@ -7,6 +7,7 @@ from numpy.typing import NDArray
 
 from ik_viewer import chain_start_bones
 from ik_viewer.errors import ChainError, IKViewerError
+from ik_viewer.ik.goals import MAX_COORDINATE, far_coordinate
 from ik_viewer.model.fk import dof_axes_world
 from ik_viewer.model.skeleton import ROTATION_DOFS, Pose, Skeleton
 from ik_viewer.viewer import intents as it
@@ -40,6 +41,8 @@ def apply(c: Host, intent: it.Intent) -> bool:
             p = np.array(position, dtype=np.float64).reshape(3)
             if not np.all(np.isfinite(p)):
                 raise IKViewerError(f"target must be finite, got {p.tolist()}")
+            if far_coordinate(p) is not None:
+                raise IKViewerError(f"target must be within ±{MAX_COORDINATE:g} file units, got {p.tolist()}")
             s.target = p
             s.needs_solve = True
         case it.RotateBone(bone, rotvec):

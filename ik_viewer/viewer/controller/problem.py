@@ -8,7 +8,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer.formats.inputs import Locks
+from ik_viewer.formats.start import Locks
 from ik_viewer.model.rotations import rotation_log
 from ik_viewer.model.skeleton import ROTATION_DOFS, TRANSLATION_DOFS, Skeleton
 from ik_viewer.viewer.render.scene import chain_bones

@@ -22,9 +22,10 @@ from numpy.typing import NDArray
 
 from ik_viewer.edit import MotionEdit
 from ik_viewer.edit.retarget import BoneMap, RetargetReport, auto_map, retarget
+from ik_viewer.edit.retarget.transfer import segment_vectors, unit
 from ik_viewer.errors import BoneNameError, IKViewerError
 from ik_viewer.model.fk import bone_frames
-from ik_viewer.model.humanoid import metres_per_unit_of
+from ik_viewer.model.humanoid import SIDES, find_humanoid, metres_per_unit
 from ik_viewer.model.skeleton import Motion, Skeleton
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
@@ -33,6 +34,7 @@ from ik_viewer.viewer.state import RetargetSession, ViewerState, display_scale
 from .build import build_state, load_said, show_edit
 from .host import Host
 from .playback import show_frame
+from .view import frame_camera
 
 KEPT = ("solver", "solve_continuously", "show_axes", "recent", "loop", "follow", "show_help", "frame_ms")
 """The settings that go with the window, not the files: kept across a retarget and Back to source."""
@@ -126,7 +128,8 @@ def retarget_to(c: Host, path: str) -> None:
         feet=feet,
         hands=hands,
         offset_m=source_offset(src_skel, src_motion, new),
-        source_scale=metres_per_unit_of(src_skel),
+        source_scale=metres_per_unit(src_skel),
+        angles_deg=map_angles(src_skel, src_motion, target, motion, bone_map, report),
     )
     show_frame(new, min(old.frame_index, len(motion) - 1) if old.motion is not None else 0)
     frame_both(new, c.viewport)
@@ -166,10 +169,11 @@ def run_again(c: Host, *, bone_map: BoneMap | None = None, feet: bool | None = N
     motion, report = retarget(
         session.source_skeleton, session.source_motion, s.skeleton, bone_map, feet=feet, hands=hands, fps=s.fps
     )
-    ops, fps = (s.edit.ops, s.edit.fps) if s.edit is not None else ((), s.fps)
+    ops, fps = (s.edit.ops, s.edit.rate) if s.edit is not None else ((), s.fps)
     s.playing = False
     show_edit(s, MotionEdit(s.skeleton, motion, ops, fps))  # raises before anything changes: the state stays
-    s.retarget = replace(session, bone_map=bone_map, report=report, feet=feet, hands=hands)
+    angles = map_angles(session.source_skeleton, session.source_motion, s.skeleton, motion, bone_map, report)
+    s.retarget = replace(session, bone_map=bone_map, report=report, feet=feet, hands=hands, angles_deg=angles)
     show_frame(s, min(s.frame_index, len(motion) - 1))
     s.message = f"retargeted again: {summary(report)}"
 
@@ -199,6 +203,68 @@ def with_row(
     return BoneMap(tuple(pairs))
 
 
+def map_angles(
+    source: Skeleton, source_motion: Motion, target: Skeleton, motion: Motion, bone_map: BoneMap, report: RetargetReport
+) -> dict[str, float]:
+    """The map table's p95 segment angle (degrees) of every mapped target bone: the report's, and for
+    the rows it leaves blank (a segment of zero length: Mixamo's ``Spine2``, a hand with fingers) the
+    same measure along the segment :func:`~ik_viewer.edit.retarget.transfer.segment_vectors` gives it
+    (its first child's). A segment that is still of zero length has none."""
+    out = dict(report.angle_p95_deg)
+    missing = [(s, t) for s, t in bone_map.pairs if t not in out and source.find(s) not in (None, 0)]
+    missing = [(s, t) for s, t in missing if target.find(t) is not None]
+    if not missing:
+        return out
+    fs, ft = bone_frames(source, source_motion.values), bone_frames(target, motion.values)
+    ds = segment_vectors(source, fs.end_world, fs.start_world)
+    dt = segment_vectors(target, ft.end_world, ft.start_world)
+    for s, t in missing:
+        a, b = ds[:, source.index(s)], dt[:, target.index(t)]
+        if np.linalg.norm(a, axis=1).min() <= 1e-12 or np.linalg.norm(b, axis=1).min() <= 1e-12:
+            continue
+        cos = np.clip(np.einsum("fi,fi->f", unit(a), unit(b)), -1.0, 1.0)
+        out[target.bone(t).name] = float(np.degrees(np.percentile(np.arccos(cos), 95)))
+    return out
+
+
+MAP_GROUPS = ("Spine and head", "Left arm", "Left fingers", "Right arm", "Right fingers", "Left leg", "Right leg")
+"""The map table's groups, in order (a bone in none of them: "Other")."""
+FOLDED_GROUPS = ("Left fingers", "Right fingers")
+"""The groups the map table shows folded at first."""
+
+
+def map_groups(target: Skeleton, bones: list[str]) -> list[tuple[str, list[str]]]:
+    """The map table's rows by limb (:data:`MAP_GROUPS`), found by
+    :func:`~ik_viewer.model.humanoid.find_humanoid`: a bone below a hand is a finger, one from the
+    clavicle (or upper arm) to the hand an arm's, one from the thigh down a leg's; the rest the spine
+    and head's. Empty groups are left out; the bones keep their order."""
+    roles = find_humanoid(target)
+    anchors: list[tuple[str, int, bool]] = []  # (group, bone, strictly below it)
+    for side in SIDES:
+        name = side.capitalize()
+        hand = roles.bone(f"{side}_hand")
+        if hand is not None:
+            anchors.append((f"{name} fingers", hand, True))
+        arm = roles.bone(f"{side}_clavicle")
+        arm = arm if arm is not None else roles.bone(f"{side}_upper_arm")
+        if arm is not None:
+            anchors.append((f"{name} arm", arm, False))
+        thigh = roles.bone(f"{side}_thigh")
+        if thigh is not None:
+            anchors.append((f"{name} leg", thigh, False))
+    groups: dict[str, list[str]] = {}
+    for bone in bones:
+        i = target.index(bone)
+        up = set(target.ancestors(i))
+        group = next(
+            (g for g, a, below in anchors if (a in up and a != i) or (not below and a == i)),
+            "Spine and head",
+        )
+        groups.setdefault(group, []).append(bone)
+    order = [*MAP_GROUPS, "Other"]
+    return sorted(groups.items(), key=lambda kv: order.index(kv[0]))
+
+
 def summary(report: RetargetReport) -> str:
     """One line of a retarget's figures."""
     return (
@@ -211,7 +277,7 @@ def source_offset(source: Skeleton, motion: Motion, target: ViewerState) -> NDAr
     """Where the source is drawn (:attr:`RetargetSession.offset_m`): its first root beside the target's,
     to the left of it as the camera looks, by :data:`SIDE_BY_SIDE` of the taller height; its ground on
     the target's."""
-    m = metres_per_unit_of(source)
+    m = metres_per_unit(source)
     first = bone_frames(source, motion.values[0])
     _, ground_units, height_m = display_scale(source, first)
     forward = np.asarray(target.camera.forward, dtype=np.float64)
@@ -225,12 +291,4 @@ def source_offset(source: Skeleton, motion: Motion, target: ViewerState) -> NDAr
 
 def frame_both(s: ViewerState, viewport: Viewport) -> None:
     """Aim the camera at the target, its target point and the source beside it (Home returns there)."""
-    session = s.retarget
-    assert session is not None
-    fr = s.frames
-    src = bone_frames(
-        session.source_skeleton, session.source_motion.values[min(s.frame_index, len(session.source_motion) - 1)]
-    )
-    pts = [np.concatenate([fr.start_world, fr.end_world, s.target[None, :]]) * s.scale]
-    pts += [np.concatenate([src.start_world, src.end_world]) * session.source_scale + session.offset_m]
-    s.camera.frame(np.concatenate(pts), viewport, home=True)
+    frame_camera(s, viewport, home=True)

@@ -2,20 +2,42 @@
 
 from __future__ import annotations
 
+import os
 from collections.abc import Callable
+from pathlib import Path
 
 from imgui_bundle import imgui
 
 from ik_viewer.model.skeleton import Skeleton
 from ik_viewer.viewer import intents as it
-from ik_viewer.viewer.browse import Listing
+from ik_viewer.viewer.browse import Listing, list_directory
 from ik_viewer.viewer.layout import PANEL_WIDTH, Layout, clamp_panel_width, short_names
+from ik_viewer.viewer.outputs import (
+    MAP_EXTENSIONS,
+    MOTION_EXTENSIONS,
+    POSE_EXTENSIONS,
+    SHOT_EXTENSIONS,
+    files_key,
+    output_names,
+)
+from ik_viewer.viewer.state import ViewerState
 
 from .probe import Probe
 
 ERROR_COLOR = imgui.ImVec4(1.0, 0.42, 0.38, 1.0)
 OK_COLOR = imgui.ImVec4(0.45, 0.9, 0.45, 1.0)
 DIM_COLOR = imgui.ImVec4(0.65, 0.66, 0.7, 1.0)
+
+SAVE_AS: dict[str, tuple[str, tuple[str, ...]]] = {
+    "pose": ("Save the pose as", POSE_EXTENSIONS),
+    "motion": ("Save the motion as", MOTION_EXTENSIONS),
+    "retargeted": ("Save the retargeted motion as", MOTION_EXTENSIONS),
+    "unsaved": ("Save the motion as", MOTION_EXTENSIONS),
+    "shot": ("Save a screenshot as", SHOT_EXTENSIONS),
+    "map": ("Save the bone map as", MAP_EXTENSIONS),
+}
+"""The Save-as browser's purposes: its title and the files it lists."""
+CONFIRM_POPUP = "Replace the file?##confirm"
 
 
 class PanelBase:
@@ -35,19 +57,26 @@ class PanelBase:
         self._sections_set: set[str] = set()  # those opened or closed as saved, once
         self.sections_changed = False  # since the layout was last saved
         self.path_text = ""
-        self.save_path = "pose.amc"
-        self.motion_save_path = "motion.amc"
-        self.shot_path = "screenshot.png"
+        # The output fields: the loaded file's own names (outputs.output_names), set again for each file.
+        self.save_path = self.motion_save_path = self.shot_path = self.map_path = self.retarget_save_path = ""
+        self._outputs_for: object = None  # the files the output names are of (outputs.files_key)
         self.probe = Probe(probe_path)
         self._browse: Listing | None = None  # the open file browser's directory, or None when closed
-        self._browse_for = "open"  # what the browser's Open does: "open" (load) or "retarget" (a target)
-        self.map_path = "bonemap.json"  # the retarget's Load map / Save map file
-        self.retarget_save_path = "retargeted.bvh"
+        # What the browser's button does: "open" (load), "retarget" (a target) or a SAVE_AS purpose (write).
+        self._browse_for = "open"
+        self._save_name = ""  # the file name typed or picked in the Save-as browser
+        self._last_target_dir: Path | None = None  # where the last retarget target was picked
+        self._confirm: tuple[str, it.Intent] | None = None  # a save over an existing file, asked first
+        self._locks_height = 0.0  # the DOF table's height as last drawn, when it scrolls sideways
+        self._bone_w_for: tuple[object, float, float] = (None, 0.0, 0.0)  # skeleton, indent, Bone column width
+        self._map_filter = imgui.TextFilter()  # the retarget map table's filter
+        self._combo_filter = imgui.TextFilter()  # the search field of the map combo that is open
         self._picked: str | None = None  # the file selected in it
         self._open_chain_for: str | None = None
         self._target_edit: dict[int, float] = {}  # target fields being typed in: axis -> value
         self.settings_error: str | None = None
-        self.cleanup = it.CleanFootSkate()  # the cleanup settings being set up
+        self._plot_held = False  # a threshold line of the contact plot was held in the last frame
+        self._plot_top: tuple[float, float] | None = None  # the contact plot's y axes' tops as last drawn
         self._stiffness_edit: dict[str, float] = {}  # stiffness sliders being dragged: bone -> value
         self._default_stiffness: tuple[object, dict[str, float]] = (None, {})
         self._width: float | None = None  # as drawn last (the user drags its edge); None: the default
@@ -56,6 +85,60 @@ class PanelBase:
         self._swallow_double = False  # the browser changed folder on this click: its double is not an open
         self._names_for: tuple[object, dict[str, str]] = (None, {})  # the skeleton and its short names
         self.plot_point = 0  # the foot point the contact plot shows (its row in the timeline)
+
+    def _sync_outputs(self, state: ViewerState) -> None:
+        """A new file (or retarget) brings its own output names: a save never lands on the last file's."""
+        key = files_key(state)
+        if key == self._outputs_for:
+            return
+        self._outputs_for = key
+        names = output_names(state)
+        self.save_path, self.motion_save_path, self.shot_path = names.pose, names.motion, names.shot
+        self.map_path, self.retarget_save_path = names.bone_map, names.motion
+        self._browse = None if self._browse_for in SAVE_AS else self._browse  # a Save as of the last file
+
+    def _open_save_browser(self, purpose: str, path: str) -> None:
+        """The file browser in write mode: in ``path``'s folder, with its name suggested."""
+        p = Path(os.path.expanduser(path.strip() or "."))
+        folder = p.parent if p.name else p
+        self._browse_for = purpose
+        self._browse = list_directory(folder if folder.is_dir() else Path.cwd(), SAVE_AS[purpose][1])
+        self._save_name = p.name
+        self._picked = None
+
+    def _save_to(self, path: str, intent: it.Intent, out: list[it.Intent]) -> None:
+        """Send a save, or ask first when ``path`` is a file that exists already."""
+        full = os.path.expanduser(path.strip())
+        if full and os.path.exists(full):
+            self._confirm = (full, intent)
+        else:
+            out.append(intent)
+
+    def _confirm_overwrite(self, out: list[it.Intent]) -> None:
+        """The modal question before a save replaces a file: Replace or Cancel (Esc)."""
+        if self._confirm is None:
+            return
+        path, intent = self._confirm
+        if not imgui.is_popup_open(CONFIRM_POPUP):
+            imgui.open_popup(CONFIRM_POPUP)
+        size = imgui.get_io().display_size
+        imgui.set_next_window_pos(imgui.ImVec2(size.x / 2, size.y / 2), imgui.Cond_.always, imgui.ImVec2(0.5, 0.5))
+        imgui.set_next_window_size(imgui.ImVec2(min(440 * self.scale, size.x - 24), 0))
+        if not imgui.begin_popup_modal(CONFIRM_POPUP, None, imgui.WindowFlags_.always_auto_resize)[0]:
+            return
+        imgui.text_wrapped(f"{Path(path).name} exists in {Path(path).parent}. Replace it?")
+        answer = None
+        if self.probe.record("confirm.replace", imgui.button("Replace")):
+            answer = True
+        imgui.same_line()
+        if self.probe.record("confirm.cancel", imgui.button("Cancel")) or imgui.is_key_pressed(imgui.Key.escape):
+            answer = False
+        if answer is not None:
+            if answer:
+                out.append(intent)
+            self._confirm = None
+            imgui.close_current_popup()
+        imgui.end_popup()
 
     @property
     def width(self) -> float:
@@ -93,6 +176,8 @@ class PanelBase:
             imgui.ImVec2((left + right) / 2, height / 2), imgui.Cond_.always, imgui.ImVec2(0.5, 0.5)
         )
         imgui.set_next_window_size(imgui.ImVec2(w, h))
+        if tall is None:  # as tall as its content, but never taller than the scene (it scrolls then)
+            imgui.set_next_window_size_constraints(imgui.ImVec2(w, 0), imgui.ImVec2(w, max(height - margin, 100)))
         flags = imgui.WindowFlags_.no_collapse | imgui.WindowFlags_.no_move | imgui.WindowFlags_.no_resize
         shown, still_open = imgui.begin(title, True, flags)
         return bool(shown), bool(still_open)
@@ -127,8 +212,7 @@ class PanelBase:
         self, label: str, key: str, on: bool, tip: str, make: Callable[[bool], it.Intent], out: list[it.Intent]
     ) -> None:
         """A checkbox that sends ``make(ticked)`` when clicked, with its tooltip; probed as ``key`` (on or off)."""
-        changed, ticked = imgui.checkbox(label, on)
-        self.probe.item(key, text="on" if on else "off")
+        changed, ticked = self.probe.record(key, imgui.checkbox(label, on), text="on" if on else "off")
         if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
             imgui.set_tooltip(tip)
         if changed:

@@ -35,9 +35,15 @@ class ChainSection(PanelBase):
             ("rotate", "rotate bone", "Rings on the effector bone: turn it directly (FK), within its DOFs and limits"),
         ):
             imgui.same_line()
-            if imgui.radio_button(f"{label}##gizmo", state.gizmo == mode) and state.gizmo != mode:
+            if (
+                self.probe.record(
+                    f"chain.gizmo.{mode}",
+                    imgui.radio_button(f"{label}##gizmo", state.gizmo == mode),
+                    text="on" if state.gizmo == mode else "off",
+                )
+                and state.gizmo != mode
+            ):
                 out.append(it.SetGizmo(mode))
-            self.probe.item(f"chain.gizmo.{mode}", text="on" if state.gizmo == mode else "off")
             if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
                 imgui.set_tooltip(tip)
         self._pose_targets(state, out)
@@ -92,8 +98,9 @@ class ChainSection(PanelBase):
                 imgui.same_line(0, spacing)
             imgui.set_next_item_width(width)
             shown = self._target_edit.get(k, float(state.target[k]))
-            changed, v = imgui.input_double(f"##target_{axis}", shown, 0.0, 0.0, "%.3f", flags)
-            self.probe.item(f"chain.target.{axis}")
+            changed, v = self.probe.record(
+                f"chain.target.{axis}", imgui.input_double(f"##target_{axis}", shown, 0.0, 0.0, "%.3f", flags)
+            )
             if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
                 imgui.set_tooltip(f"Target {axis}, file units: click and type a number, then Enter")
             if changed:

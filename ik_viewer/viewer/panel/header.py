@@ -18,17 +18,17 @@ class HeaderSection(PanelBase):
 
     def _header(self, state: ViewerState, out: list[it.Intent]) -> None:
         name = Path(state.motion_path or state.skeleton_path).name
-        imgui.text(f"{'* ' if state.unsaved else ''}{name}  ({len(state.skeleton.bones)} bones)")
-        self.probe.item("header.title", text=name)
+        self.probe.text(
+            "header.title", f"{'* ' if state.unsaved else ''}{name}  ({len(state.skeleton.bones)} bones)", text=name
+        )
         if imgui.is_item_hovered(imgui.HoveredFlags_.for_tooltip):
             files = [state.skeleton_path] + ([state.motion_path] if state.motion_path else [])
             note = "\n* the edits are not saved (Ctrl+S)" if state.unsaved else ""
             imgui.set_tooltip("\n".join(str(Path(f).absolute()) for f in files) + note)
         imgui.text_colored(DIM_COLOR, f"{state.fps_measured:5.1f} fps")
         imgui.same_line()
-        if imgui.small_button("Hide help (F1)" if state.show_help else "Help (F1)"):
+        if self.probe.record("help.button", imgui.small_button("Hide help (F1)" if state.show_help else "Help (F1)")):
             out.append(it.ToggleHelp())
-        self.probe.item("help.button")
         for label, key, depth, intent in (
             ("Undo", "undo", state.undo_depth, it.Undo()),
             ("Redo", "redo", state.redo_depth, it.Redo()),

@@ -17,9 +17,8 @@ class PinsSection(PanelBase):
     def _pins(self, state: ViewerState, out: list[it.Intent]) -> None:
         if not self._section("Pins", "pins", False):
             return
-        if imgui.button(f"Pin {state.end_bone} here"):
+        if self.probe.record("pins.add", imgui.button(f"Pin {state.end_bone} here")):
             out.append(it.AddPin())
-        self.probe.item("pins.add")
         if state.pins:
             imgui.same_line()
             if imgui.button("Remove all"):

@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import json
-from typing import Any
+from typing import Any, TypeVar
 
 from imgui_bundle import imgui
 
-from ik_viewer.formats._files import write_text_atomic
+from ik_viewer.files import write_text_atomic
+
+T = TypeVar("T")
 
 
 class Probe:
@@ -30,6 +32,22 @@ class Probe:
         if text is not None:
             entry["text"] = text
         self.items[name] = entry
+
+    def record(self, name: str, result: T, text: str | None = None) -> T:
+        """The widget just drawn, recorded under ``name`` (see :meth:`item`); returns its imgui ``result``.
+
+        For example ``if self.probe.record("files.load", imgui.button("Load")):``.
+        """
+        self.item(name, text)
+        return result
+
+    def text(self, name: str, line: str, color: imgui.ImVec4 | None = None, text: str | None = None) -> None:
+        """Draw ``line`` (in ``color``, else the style's) and record it under ``name`` (see :meth:`item`)."""
+        if color is None:
+            imgui.text(line)
+        else:
+            imgui.text_colored(color, line)
+        self.item(name, text)
 
     def value(self, name: str, data: dict[str, Any]) -> None:
         """Record something that is not a widget (for example the target's pixel)."""

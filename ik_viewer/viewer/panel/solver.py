@@ -111,34 +111,30 @@ class SolverSection(PanelBase):
         if changed:
             out += self.edit_solver(cfg, limits=b)
         imgui.same_line()
-        changed, b = imgui.checkbox("Solve continuously", state.solve_continuously)
-        self.probe.item("solver.continuous")
+        changed, b = self.probe.record(
+            "solver.continuous", imgui.checkbox("Solve continuously", state.solve_continuously)
+        )
         self._tip("continuous")
         if changed:
             out.append(it.SetSolveContinuously(b))
         if self.settings_error:
             imgui.push_text_wrap_pos(self.width - 12 * self.scale)
-            imgui.text_colored(ERROR_COLOR, self.settings_error)
-            self.probe.item("solver.error", text=self.settings_error)
+            self.probe.text("solver.error", self.settings_error, ERROR_COLOR, text=self.settings_error)
             imgui.pop_text_wrap_pos()
-        if imgui.button("Step##one_iteration"):
+        if self.probe.record("solver.step", imgui.button("Step##one_iteration")):
             out.append(it.StepSolver())
-        self.probe.item("solver.step")
         self._tip("step_button")
         imgui.same_line()
-        if imgui.button("Solve"):
+        if self.probe.record("solver.solve", imgui.button("Solve")):
             out.append(it.Solve())
-        self.probe.item("solver.solve")
         self._tip("solve")
         imgui.same_line()
-        if imgui.button("Reset pose"):
+        if self.probe.record("solver.reset", imgui.button("Reset pose")):
             out.append(it.ResetPose())
-        self.probe.item("solver.reset")
         self._tip("reset")
         st = state.status
         label, color = ("Stable", OK_COLOR) if st.converged else ("Unstable", ERROR_COLOR)
-        imgui.text_colored(color, label)
-        self.probe.item("solver.status", text=label)
+        self.probe.text("solver.status", label, color, text=label)
         imgui.same_line()
         imgui.text(f"{st.iterations} it   error {st.error:.4g}   ({st.reason})")
         # The error from the start of the current problem (x = 0) after each iteration, log scale, with epsilon.

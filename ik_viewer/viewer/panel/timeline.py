@@ -13,9 +13,11 @@ from ik_viewer.viewer.state import ViewerState
 
 from .base import PanelBase
 
-# The timeline: planted spans in green, keys in orange, the frame shown in white.
+# The timeline: planted spans in pink (as the scene's planted markers), keys in orange, the frame shown in white.
 TIMELINE_BG = 0xFF2B2421  # ImU32 colours are 0xAABBGGRR
-SPAN_COLOR = 0xFF5FC26B
+SPAN_COLOR = 0xFFCC73ED  # scene.PLANTED, the planted markers' pink: spans a cleanup pinned
+DETECTED_COLOR = 0xA0CC73ED  # the same, lighter: spans the cleanup would pin (not run yet)
+PINNED_EDGE = 0xFFFFFFFF
 KEY_COLOR = 0xFF3AA0FF
 FRAME_COLOR = 0xFFFFFFFF
 LABEL_COLOR = 0xFFB3A8A6
@@ -30,7 +32,7 @@ class TimelineSection(PanelBase):
         A click or a drag on it goes to that frame (one undo step); a click on a key's marker goes to the key.
         """
         assert state.edit is not None
-        tl = timeline(state.edit, state.contacts)
+        tl = timeline(state.edit, state.contacts, state.edit_reports)
         row_h = 11.0 * self.scale
         label_size = 10.0 * self.scale
         names = short_names(p for p, _ in tl.rows)
@@ -51,6 +53,10 @@ class TimelineSection(PanelBase):
         imgui.invisible_button("##timeline", imgui.ImVec2(width, height))
         self.probe.item("motion.timeline")
         self.probe.value("motion.timeline.keys", {"frames": [f for f, _ in tl.keys]})
+        self.probe.value(
+            "motion.timeline.rows",
+            {"pinned_by": tl.pinned_by, "spans": {p: [list(s) for s in sp] for p, sp in tl.rows}},
+        )
         self._held_edit(out)
         n = max(tl.n_frames - 1, 1)
 
@@ -61,9 +67,10 @@ class TimelineSection(PanelBase):
         for r, (_, spans) in enumerate(tl.rows):
             y0 = origin.y + 2.0 + r * row_h
             for first, last in spans:
-                dl.add_rect_filled(
-                    imgui.ImVec2(x_of(first), y0), imgui.ImVec2(x_of(last) + 1, y0 + row_h - 2), SPAN_COLOR
-                )
+                a, b = imgui.ImVec2(x_of(first), y0), imgui.ImVec2(x_of(last) + 1, y0 + row_h - 2)
+                dl.add_rect_filled(a, b, SPAN_COLOR if tl.pinned_by is not None else DETECTED_COLOR)
+                if tl.pinned_by is not None:  # pinned by the cleanup: outlined
+                    dl.add_rect(a, b, PINNED_EDGE)
         base = origin.y + height - 6.0 * self.scale
         half = 4.0 * self.scale
         for f, _ in tl.keys:
@@ -78,7 +85,12 @@ class TimelineSection(PanelBase):
         dl.add_line(imgui.ImVec2(xf, origin.y), imgui.ImVec2(xf, origin.y + height), FRAME_COLOR, 2.0)
         if imgui.is_item_hovered():
             points = ", ".join(p for p, _ in tl.rows) or "no foot points: pick them under Clean foot skate"
-            imgui.set_tooltip(f"planted spans ({points}), keys (triangles); click or drag to go to a frame")
+            what = (
+                f"pinned by edit {tl.pinned_by + 1} (Clean foot skate), outlined"
+                if tl.pinned_by is not None
+                else "planted: what Clean foot skate pins with its settings now"
+            )
+            imgui.set_tooltip(f"{points}: {what}; keys (triangles); click or drag to go to a frame")
         if imgui.is_item_active():
             mx = imgui.get_io().mouse_pos.x
             index = round(float(np.clip((mx - origin.x) / max(width, 1.0), 0.0, 1.0)) * n)

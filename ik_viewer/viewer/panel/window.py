@@ -55,6 +55,7 @@ class Panel(
             What the user asked for, in order.
         """
         out: list[it.Intent] = []
+        self._sync_outputs(state)
         lay = self.layout(state.motion is not None, width, height)
         lo, hi = panel_width_limits(width, self.scale)
         imgui.set_next_window_pos(imgui.ImVec2(0, 0))
@@ -85,5 +86,6 @@ class Panel(
             self._browser(scene.x, scene.height, out)
         if state.unsaved_prompt is not None:
             self._unsaved_prompt(state, scene.x, scene.height, out)
+        self._confirm_overwrite(out)
         self.probe.flush()
         return out

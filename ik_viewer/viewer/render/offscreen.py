@@ -7,19 +7,22 @@ module only reads it.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 import moderngl
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer.errors import IKViewerError
-from ik_viewer.formats.inputs import check_outputs, start_pose
+from ik_viewer.errors import IKViewerError, shown_path
+from ik_viewer.formats.inputs import check_outputs
+from ik_viewer.formats.start import start_pose
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import OrbitCamera, Viewport
 from ik_viewer.viewer.controller import Controller, load_said, option_intents, state_from_inputs
 from ik_viewer.viewer.state import ViewerState
 
+from .drawable import check_drawable
 from .png import write_png
 from .renderer import Renderer
 from .scene import SceneData, build_scene
@@ -88,6 +91,7 @@ def state_for_render(
     frame: int | None = None,
     target: tuple[float, float, float] | None = None,
     size: tuple[int, int] = (1280, 720),
+    animation: str | None = None,
 ) -> ViewerState:
     """The state ``ik-viewer render`` draws: the frame, and the chain solved towards ``target``.
 
@@ -96,10 +100,11 @@ def state_for_render(
 
     Raises:
         IKViewerError: A bad file, a frame the motion does not have (or no
-            motion), a non-finite target.
+            motion), a non-finite target, a scene beyond float32's reach (:func:`check_drawable`).
     """
-    inputs, said = load_said(skeleton, motion, default_motion=True)
+    inputs, said = load_said(skeleton, motion, default_motion=True, animation=animation)
     first = start_pose(inputs.skeleton, inputs.motion, frame)
+    check_drawable(inputs, target)
     viewport = Viewport(0, 0, size[0], size[1])
     state = state_from_inputs(inputs, viewport, said)
     controller = Controller(state, viewport)
@@ -119,6 +124,7 @@ def render_png(
     target: tuple[float, float, float] | None = None,
     out: str,
     size: tuple[int, int] = (1280, 720),
+    animation: str | None = None,
 ) -> tuple[str, ...]:
     """Draw the scene without the panel to a PNG through EGL (``ik-viewer render``; needs no display).
 
@@ -129,17 +135,21 @@ def render_png(
         target: Solve the chain towards this point first; world, file units.
         out: The PNG file to write.
         size: Image size in pixels.
+        animation: A glTF file's animation, by name or index (None: the first).
 
     Returns:
         The warnings of opening the files (``state.warnings``: a BVH file without
         frames, saved edits that were not reopened), for the caller to show.
 
     Raises:
-        IKViewerError: A bad file, frame or target; a size larger than the driver
-            draws; no EGL; a PNG that cannot be written.
+        IKViewerError: ``out`` not named ``.png`` (PNG is the one image format written); a bad
+            file, frame or target; a size larger than the driver draws; no EGL; a PNG that cannot
+            be written.
     """
     check_outputs([out], [skeleton, motion])
-    state = state_for_render(skeleton, motion, frame, target, size)
+    if Path(out).suffix.lower() != ".png":
+        raise IKViewerError(f"--out {shown_path(out)}: render writes PNG images only; name the file .png")
+    state = state_for_render(skeleton, motion, frame, target, size, animation)
     ctx = create_egl_context()
     try:
         check_size(size, ctx.info)

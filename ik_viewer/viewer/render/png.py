@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer.formats._files import write_bytes_atomic
+from ik_viewer.files import write_bytes_atomic
 
 
 def _chunk(kind: bytes, data: bytes) -> bytes:
@@ -35,7 +35,7 @@ def encode_png(pixels: NDArray[np.uint8]) -> bytes:
 
 def write_png(path: str | Path, pixels: NDArray[np.uint8]) -> None:
     """Write ``pixels`` (see :func:`encode_png`) to ``path`` atomically: a failed write leaves no
-    truncated PNG (:func:`~ik_viewer.formats._files.write_bytes_atomic`).
+    truncated PNG (:func:`~ik_viewer.files.write_bytes_atomic`).
 
     Raises:
         IKViewerError: When the file cannot be written.

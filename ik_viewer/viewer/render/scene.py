@@ -17,7 +17,7 @@ from ik_viewer.viewer.state import ViewerState
 
 RGBA = tuple[float, float, float, float]
 
-# The palette: one named constant a colour (the `duplicates` tool pairs these lines by their shape alone).
+# The palette: one named constant a colour.
 BACKGROUND: RGBA = (0.13, 0.14, 0.16, 1.0)
 BONE: RGBA = (0.80, 0.80, 0.82, 1.0)
 CHAIN: RGBA = (0.96, 0.62, 0.18, 1.0)
@@ -29,7 +29,7 @@ TARGET: RGBA = (0.10, 0.92, 0.25, 1.0)
 PIN: RGBA = (0.98, 0.85, 0.12, 1.0)
 GHOST: RGBA = (0.2, 0.88, 0.92, 0.4)
 SOURCE: RGBA = (0.42, 0.62, 0.95, 1.0)
-PLANTED: RGBA = (0.37, 0.76, 0.42, 1.0)
+PLANTED: RGBA = (0.93, 0.45, 0.80, 1.0)  # pink: never the target's green (the timeline's spans are pink too)
 POLE: RGBA = (0.78, 0.35, 0.95, 1.0)
 GRID: RGBA = (0.36, 0.37, 0.42, 1.0)
 AXIS_COLORS = ((0.95, 0.25, 0.25), (0.25, 0.9, 0.3), (0.3, 0.45, 1.0))

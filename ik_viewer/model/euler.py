@@ -1,4 +1,4 @@
-"""Euler angles of rotation matrices in BVH channel orders, continuous from frame to frame.
+"""Euler angles of rotation matrices in BVH channel orders, continuous from frame to frame (BVH, ASF axes, glTF in).
 
 Convention, written once: an order such as ``"ZYX"`` lists the axes as a BVH
 file lists its rotation channels, the first outermost, so the angles

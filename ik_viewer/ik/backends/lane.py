@@ -50,7 +50,7 @@ class LaneBackend(NumpyBackendBase):
     solves lane by lane with :class:`ArrayBackend`'s arithmetic.
 
     Built from a :class:`~ik_viewer.ik.backends.base.NumpyProblem` whose ``evaluate``
-    takes lanes (for example :class:`~ik_viewer.ik.kernels.lanes.LaneEvaluator`; the
+    takes lanes (for example :class:`~ik_viewer.ik.kernels.lane.LaneEvaluator`; the
     backend weights its ``J`` in place), ``goal`` ``(L, k, 3)`` and
     ``inverse_stiffness`` ``(n,)`` or ``(L, n)``.
     """
