@@ -608,18 +608,25 @@ def test_retarget_from_the_browser_draws_both_and_saves_the_result(app, tmp_path
     a.wait_probe(lambda d: d.get("retarget.open", {}).get("visible"), "the Retarget... button", 10)
     a.click(*a.centre("retarget.open"))
     a.wait_probe(lambda d: "browser.path" in d, "the file browser", 10)
-    for _ in range(3):  # on a busy machine the Ctrl+A can reach the field before the click has made it active
+    # On a busy machine the Ctrl+A can reach the field before the click has made it active, or a typed key can
+    # be dropped: type the folder until the field holds it, press Return, and try again until its files are listed.
+    for _ in range(5):
         a.click(*a.centre("browser.path"))
         time.sleep(STEP_S)
         a.xdo("key", "ctrl+a")
-        a.xdo("type", "--delay", "5", str(target.parent))
+        a.xdo("type", "--delay", "20", str(target.parent))
         deadline = time.monotonic() + 5
         while a.probe().get("browser.path", {}).get("text") != str(target.parent) and time.monotonic() < deadline:
             time.sleep(0.1)
-        if a.probe().get("browser.path", {}).get("text") == str(target.parent):
+        if a.probe().get("browser.path", {}).get("text") != str(target.parent):
+            continue
+        a.xdo("key", "Return")
+        deadline = time.monotonic() + 10
+        while f"browser.file.{target.name}" not in a.probe() and time.monotonic() < deadline:
+            time.sleep(0.1)
+        if f"browser.file.{target.name}" in a.probe():
             break
-    a.xdo("key", "Return")
-    a.wait_probe(lambda d: f"browser.file.{target.name}" in d, "the BVH samples in the browser", 10)
+    a.wait_probe(lambda d: f"browser.file.{target.name}" in d, "the BVH samples in the browser", 1)
     a.click(*a.centre(f"browser.file.{target.name}"))
     a.click(*a.centre("browser.open"))
     probe = a.wait_probe(lambda d: "retarget.map.LeftUpLeg" in d, "the map table", 30)
