@@ -19,19 +19,11 @@ from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
-from cli_run import one_error
+from cli_run import one_error, run
 from samples import REPO, bvh_sample, sample
-
-from ik_viewer.cli import main
 
 LOCK = ".ik-viewer.lock"  # the lock's name in an out-dir, as the README gives it
 TIMEOUT = 120  # seconds for a command run in a process of its own: a hang fails the test, not the suite
-
-
-def run(capsys, *argv: str | Path) -> tuple[int, str, str]:
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def python(code: str, **popen: object) -> subprocess.Popen[str]:

@@ -6,40 +6,17 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 from pathlib import Path
 
 import pytest
 from cli_run import fails_once as one_error
-from samples import MINI_ASF, bvh_text
+from cli_run import run, run_process
+from samples import MINI_ASF, ROOT6, ZXY, bvh_chain, bvh_text
 
 from ik_viewer.cli import main
 from ik_viewer.cli.common import error, warn
 
-REPO = Path(__file__).resolve().parents[2]
-
-ARM = """\
-ROOT Hips
-{
-  OFFSET 0 0 0
-  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-  JOINT Hand
-  {
-    OFFSET 1 0 0
-    CHANNELS 3 Zrotation Xrotation Yrotation
-    End Site
-    {
-      OFFSET 0.5 0 0
-    }
-  }
-}"""
-
-
-def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, list[str]]:
-    code = main(list(argv))
-    out = capsys.readouterr()
-    return code, out.out, out.err.splitlines()
+ARM = bvh_chain(("Hips", "0 0 0", ROOT6), ("Hand", "1 0 0", ZXY), end="0.5 0 0")
 
 
 # ---- render writes PNG, and only into a .png --------------------------------------------
@@ -92,7 +69,7 @@ def test_a_warning_quotes_the_name_too(capsys, tmp_path: Path) -> None:  # type:
     still.write_text(bvh_text(ARM, []))
     code, _, err = run(capsys, "fk", str(still))
     want = f"warning: {repr(str(still))}: the motion has no frames (Frames: 0); using the rest pose"
-    assert code == 0 and err == [want]
+    assert code == 0 and err.splitlines() == [want]
 
 
 def test_a_name_of_printable_characters_is_shown_as_it_is(capsys, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
@@ -159,16 +136,8 @@ def _hostile_inputs(folder: Path) -> dict[str, list[str]]:
 def test_hostile_numbers_give_one_line_with_warnings_as_errors(tmp_path: Path) -> None:
     """The whole command line in a subprocess with PYTHONWARNINGS=error: a numpy warning anywhere
     would be a traceback; each input is one ``error:`` line and status 2, and nothing is written."""
-    env = {**os.environ, "PYTHONWARNINGS": "error", "PYTHONPATH": str(REPO)}
     for case, argv in _hostile_inputs(tmp_path).items():
-        r = subprocess.run(
-            [sys.executable, "-W", "error", "-m", "ik_viewer", *argv],
-            capture_output=True,
-            text=True,
-            env=env,
-            timeout=120,
-            check=False,
-        )
+        r = run_process(*argv, warnings_as_errors=True)
         lines = r.stderr.splitlines()
         assert r.returncode == 2 and len(lines) == 1 and lines[0].startswith("error: "), (case, r.stderr)
         assert "Warning" not in r.stderr and "overflow" not in r.stderr, case
@@ -238,7 +207,6 @@ def test_huge_numbers_in_files_are_one_parse_error_in_every_command_with_warning
     """A length, offset, translation or angle beyond ±1e12 is refused by the reader, naming the
     number and its line: FK, render, glTF and the cleanup never see it, so no numpy warning
     (a traceback under ``-W error``) and nothing written."""
-    env = {**os.environ, "PYTHONWARNINGS": "error", "PYTHONPATH": str(REPO)}
     files = _huge_files(tmp_path)
     before = sorted(tmp_path.iterdir())
     out = tmp_path / "out"
@@ -251,14 +219,7 @@ def test_huge_numbers_in_files_are_one_parse_error_in_every_command_with_warning
     }
     for case, (inputs, want) in files.items():
         for name, argv in commands.items():
-            r = subprocess.run(
-                [sys.executable, "-W", "error", "-m", "ik_viewer", argv[0], *inputs, *argv[1:]],
-                capture_output=True,
-                text=True,
-                env=env,
-                timeout=120,
-                check=False,
-            )
+            r = run_process(argv[0], *inputs, *argv[1:], warnings_as_errors=True)
             lines = r.stderr.splitlines()
             assert r.returncode == 2 and len(lines) == 1, (case, name, r.stderr)
             assert lines[0].startswith(f"error: {want}") and "beyond ±1e+12" in lines[0], (case, name, lines)

@@ -8,6 +8,7 @@ import math
 
 import numpy as np
 import pytest
+from cli_run import run
 from independent_fk import end_points
 from samples import sample
 
@@ -16,12 +17,6 @@ from ik_viewer.cli import main
 from ik_viewer.resources import default_skeleton_path
 
 DEMO_TARGET = [v / 0.2 for v in (-0.0692501, 3.85358, -1.63441)]
-
-
-def run(capsys, *argv):
-    code = main(["solve", *map(str, argv)])
-    out = capsys.readouterr()
-    return code, out.out, out.err
 
 
 def test_json_format_and_out_amc(capsys, tmp_path):
@@ -36,7 +31,7 @@ def test_json_format_and_out_amc(capsys, tmp_path):
     out_amc = tmp_path / "solved.amc"
     code, out, err = run(
         capsys,
-        asf, "--amc", amc, "--frame", frame,
+        "solve", asf, "--amc", amc, "--frame", frame,
         "--target", "LHAND", *hand,
         "--target", "rfoot", *foot,
         "--lock", "lhumerus:rx", "--lock", "rfemur",
@@ -77,7 +72,7 @@ def test_json_format_and_out_amc(capsys, tmp_path):
 def test_original_demo_from_the_command_line(capsys):
     code, out, _ = run(
         capsys,
-        sample("nctu_hw3/skeleton.asf"), "--amc", sample("nctu_hw3/IK.amc"),
+        "solve", sample("nctu_hw3/skeleton.asf"), "--amc", sample("nctu_hw3/IK.amc"),
         "--target", "rfingers", *DEMO_TARGET, "--start", "lowerback",
         "--method", "pinv", "--step", "0.1", "--epsilon", "0.005", "--max-iterations", "1000",
         "--no-limits", "--json",
@@ -89,11 +84,11 @@ def test_original_demo_from_the_command_line(capsys):
 def test_unconverged_still_exits_zero_and_human_summary(capsys):
     skel = load_asf(default_skeleton_path())
     far = forward_kinematics(skel, skel.rest_pose())[skel.index("lhand")] + (500.0, 0, 0)
-    code, out, _ = run(capsys, "--target", "lhand", *far, "--start", "lclavicle")
+    code, out, _ = run(capsys, "solve", "--target", "lhand", *far, "--start", "lclavicle")
     assert code == 0
     assert out.startswith("did not converge (stalled) after ")
     assert "lhand: target (" in out and "distance" in out
-    code, out, _ = run(capsys, "--target", "lhand", *far, "--start", "lclavicle", "--json")
+    code, out, _ = run(capsys, "solve", "--target", "lhand", *far, "--start", "lclavicle", "--json")
     data = json.loads(out)
     assert data["converged"] is False and data["reason"] == "stalled"
     assert data["error"] > 400
@@ -102,7 +97,7 @@ def test_unconverged_still_exits_zero_and_human_summary(capsys):
 def test_human_summary_when_converged(capsys):
     skel = load_asf(default_skeleton_path())
     t = forward_kinematics(skel, skel.rest_pose())[skel.index("rhand")] + (1.0, -1.0, 1.0)
-    code, out, _ = run(capsys, "--target", "rhand", *t)
+    code, out, _ = run(capsys, "solve", "--target", "rhand", *t)
     assert code == 0 and out.startswith("converged (converged) after ")
     assert "method dls" in out
 
@@ -128,17 +123,17 @@ def test_human_summary_when_converged(capsys):
     ],
 )
 def test_bad_input_exits_2_with_a_message(capsys, extra, message):
-    code, out, err = run(capsys, *extra)
+    code, out, err = run(capsys, "solve", *extra)
     assert code == 2 and out == ""
     assert err.startswith("error: ") and message in err
 
 
 def test_missing_frame_and_bad_output_path(capsys, tmp_path):
     asf, amc = sample("nctu_hw3/skeleton.asf"), sample("nctu_hw3/IK.amc")
-    code, _, err = run(capsys, asf, "--amc", amc, "--frame", "99", "--target", "head", 1, 2, 3)
+    code, _, err = run(capsys, "solve", asf, "--amc", amc, "--frame", "99", "--target", "head", 1, 2, 3)
     assert code == 2 and "no frame 99" in err
     bad = tmp_path / "missing" / "out.amc"
-    code, _, err = run(capsys, asf, "--target", "head", 1, 2, 3, "--out-amc", bad)
+    code, _, err = run(capsys, "solve", asf, "--target", "head", 1, 2, 3, "--out-amc", bad)
     assert code == 2 and err.startswith("error: cannot write")
 
 
@@ -146,7 +141,7 @@ def test_out_amc_round_trips_exactly(capsys, tmp_path):
     out_amc = tmp_path / "o.amc"
     skel = load_asf(default_skeleton_path())
     t = forward_kinematics(skel, skel.rest_pose())[skel.index("lfoot")] + (1.0, 2.0, 1.0)
-    code, out, _ = run(capsys, "--target", "lfoot", *t, "--json", "--out-amc", out_amc)
+    code, out, _ = run(capsys, "solve", "--target", "lfoot", *t, "--json", "--out-amc", out_amc)
     assert code == 0
     data = json.loads(out)
     back = load_amc(out_amc, skel)[0]
@@ -174,9 +169,8 @@ def test_locks_given_twice_hold_in_the_solve(capsys):
     skel = load_asf(default_skeleton_path())
     rest = skel.rest_pose()
     t = forward_kinematics(skel, rest)[skel.index("lhand")] + (3.0, -2.0, 1.0)
-    code, out, _ = run(
-        capsys, "--target", "lhand", *t, "--lock", "lhumerus", "--lock", "LHUMERUS:rx", "--lock", "lradius:rx", "--json"
-    )
+    locks = ["--lock", "lhumerus", "--lock", "LHUMERUS:rx", "--lock", "lradius:rx"]
+    code, out, _ = run(capsys, "solve", "--target", "lhand", *t, *locks, "--json")
     assert code == 0
     pose = json.loads(out)["pose"]
     rest_deg = skel.pose_to_dict(rest)

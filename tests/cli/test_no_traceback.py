@@ -7,29 +7,22 @@ Every command line error is exactly one ``error: ...`` line and status 2.
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 from cli_run import fails_once as one_error
+from cli_run import run, run_process
 from samples import ROOT6, ZXY, bvh_chain, bvh_text
 
 from ik_viewer import ParseError, load_amc, load_asf
-from ik_viewer.cli import SUBCOMMANDS, fk_json, main
+from ik_viewer.cli import SUBCOMMANDS, fk_json
 from ik_viewer.edit import MotionEdit, edits_path
 from ik_viewer.errors import IKViewerError
 from ik_viewer.formats.inputs import load_inputs
 from ik_viewer.resources import default_skeleton_path, skate_motion_path
 
 ARM = bvh_chain(("Hips", "0 0 0", ROOT6), ("Arm", "0 2 0", ZXY), ("Hand", "1 0 0", ZXY), end="0.5 0 0")
-
-
-def run(capsys: pytest.CaptureFixture[str], *argv: str) -> tuple[int, str, list[str]]:
-    code = main(list(argv))
-    out = capsys.readouterr()
-    return code, out.out, out.err.splitlines()
 
 
 # ---- a BVH file with Frames: 0 ---------------------------------------------------------
@@ -63,7 +56,9 @@ def tmp_path_bvh(folder: Path, frames: list[str]) -> Path:
 
 def test_fk_of_a_zero_frame_bvh_is_the_rest_pose_with_a_warning(capsys, zero_frames: Path) -> None:  # type: ignore[no-untyped-def]
     code, out, err = run(capsys, "fk", str(zero_frames), "--json")
-    assert code == 0 and err == [f"warning: {zero_frames}: the motion has no frames (Frames: 0); using the rest pose"]
+    assert code == 0 and err.splitlines() == [
+        f"warning: {zero_frames}: the motion has no frames (Frames: 0); using the rest pose"
+    ]
     skel = load_inputs(str(zero_frames), None).skeleton
     assert json.loads(out) == json.loads(json.dumps(fk_json(skel, skel.rest_pose(), None)))
     assert json.loads(out)["bones"]["Hand"]["end"] == [1.5, 2.0, 0.0]
@@ -72,7 +67,8 @@ def test_fk_of_a_zero_frame_bvh_is_the_rest_pose_with_a_warning(capsys, zero_fra
 
 def test_solve_from_a_zero_frame_bvh_starts_at_the_rest_pose(capsys, zero_frames: Path) -> None:  # type: ignore[no-untyped-def]
     code, out, err = run(capsys, "solve", str(zero_frames), "--target", "Hand", "0", "2.5", "0", "--json")
-    assert code == 0 and len(err) == 1 and err[0].startswith("warning: ") and "Frames: 0" in err[0]
+    lines = err.splitlines()
+    assert code == 0 and len(lines) == 1 and lines[0].startswith("warning: ") and "Frames: 0" in lines[0]
     result = json.loads(out)
     assert result["converged"] and result["iterations"] > 0
     code, text, _ = run(capsys, "solve", str(zero_frames), "--target", "Hand", "0", "2.5", "0")
@@ -127,10 +123,10 @@ def test_argparse_mistakes_are_one_error_line(capsys) -> None:  # type: ignore[n
 
 
 def test_argparse_mistakes_exit_2_without_usage_in_a_real_process() -> None:
-    r = subprocess.run([sys.executable, "-m", "ik_viewer", "fk", "--frame", "1.5"], capture_output=True, text=True)
+    r = run_process("fk", "--frame", "1.5")
     assert r.returncode == 2 and r.stdout == ""
     assert r.stderr.splitlines() == ["error: argument --frame: invalid int value: '1.5' (see ik-viewer fk --help)"]
-    r = subprocess.run([sys.executable, "-m", "ik_viewer", "fk", "--help"], capture_output=True, text=True)
+    r = run_process("fk", "--help")
     assert r.returncode == 0 and r.stdout.startswith("usage: ik-viewer fk")  # help is still help
 
 

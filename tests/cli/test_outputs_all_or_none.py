@@ -10,20 +10,13 @@ import shutil
 from pathlib import Path
 
 import pytest
-from cli_run import one_error
+from cli_run import one_error, run
 from samples import bvh_sample, sample
 
 from ik_viewer import files as _files
 from ik_viewer import load_bvh
-from ik_viewer.cli import main
 from ik_viewer.cli import retarget as retarget_cli
 from ik_viewer.errors import IKViewerError
-
-
-def run(capsys, *argv: str | Path) -> tuple[int, str, str]:
-    code = main([str(a) for a in argv])
-    out, err = capsys.readouterr()
-    return code, out, err
 
 
 def files_in(folder: Path) -> dict[str, bytes]:

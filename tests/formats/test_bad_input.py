@@ -3,12 +3,11 @@
 from __future__ import annotations
 
 import os
-import subprocess
-import sys
 import time
 import tracemalloc
 
 import pytest
+from cli_run import run_process
 from samples import MINI_ASF
 
 import ik_viewer
@@ -263,10 +262,6 @@ def test_amc_bone_line_before_first_frame(write):
     assert e.line == 2 and "frame number" in e.message
 
 
-def _cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "ik_viewer", *args], capture_output=True, text=True)
-
-
 @pytest.mark.parametrize(
     "asf_text",
     [
@@ -279,7 +274,7 @@ def _cli(*args: str) -> subprocess.CompletedProcess[str]:
 )
 def test_cli_prints_one_error_line_and_exits_2(write, asf_text):
     path = write("bad.asf", asf_text)
-    out = _cli("fk", str(path), "--json")
+    out = run_process("fk", str(path), "--json")
     assert out.returncode == 2
     assert out.stdout == ""
     lines = out.stderr.splitlines()
@@ -294,7 +289,7 @@ def test_cli_huge_numbers_give_an_error_not_invalid_json(write):
             "direction 1 0 0\n    length 1\n", "direction 0 1 0\n    length 1e308\n"
         ),
     )
-    out = _cli("fk", str(asf), "--json")
+    out = run_process("fk", str(asf), "--json")
     # The reader refuses the first length beyond ±1e12 (model.skeleton.MAX_MAGNITUDE), at its line.
     line = next(i for i, s in enumerate(asf.read_text().splitlines(), 1) if "1e308" in s)
     assert out.returncode == 2 and out.stdout == "" and len(out.stderr.splitlines()) == 1
@@ -314,10 +309,10 @@ def test_write_amc_failure_is_an_error_and_leaves_nothing(tmp_path, write):
 def test_cli_bad_amc_and_bad_frame(write):
     asf = write("mini.asf", MINI_ASF)
     amc = write("bad.amc", FRAME.replace("upper 5 6 7", "upper 5 6"))
-    out = _cli("fk", str(asf), str(amc), "--json")
+    out = run_process("fk", str(asf), str(amc), "--json")
     assert out.returncode == 2 and out.stderr.strip().startswith(f"error: {amc}:3: ")
     good = write("good.amc", FRAME)
-    out = _cli("fk", str(asf), str(good), "--frame", "7")
+    out = run_process("fk", str(asf), str(good), "--frame", "7")
     assert out.returncode == 2 and out.stderr.count("\n") == 1 and "no frame 7" in out.stderr
 
 
