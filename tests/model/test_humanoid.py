@@ -42,36 +42,43 @@ def test_names_are_read_as_side_and_part(name, expected):
     assert read_name(name) == expected
 
 
+def _check_roles(skel, roles: dict[str, str], spine: list[str]) -> None:  # type: ignore[no-untyped-def]
+    """The skeleton's bones of these ``roles`` are the ones named, and its spine is ``spine`` (root end first)."""
+    got, got_spine = _roles(skel)
+    assert {r: got.get(r) for r in roles} == roles
+    assert got_spine == spine
+
+
 def test_cmu_asf_roles_and_spine():
     skel = load_asf(sample("cmu_07/07-walk.asf"))
-    roles, spine = _roles(skel)
-    assert roles["left_thigh"] == "lfemur" and roles["left_shin"] == "ltibia"
-    assert roles["left_foot"] == "lfoot" and roles["left_toes"] == "ltoes"
-    assert roles["right_clavicle"] == "rclavicle" and roles["right_upper_arm"] == "rhumerus"
-    assert roles["right_forearm"] == "rradius" and roles["right_hand"] == "rwrist"
-    assert roles["neck"] == "lowerneck" and roles["head"] == "head"
-    assert spine == ["lowerback", "upperback", "thorax"]
+    _check_roles(
+        skel,
+        dict(left_thigh="lfemur", left_shin="ltibia", left_foot="lfoot", left_toes="ltoes", right_clavicle="rclavicle",
+             right_upper_arm="rhumerus", right_forearm="rradius", right_hand="rwrist", neck="lowerneck", head="head"),
+        ["lowerback", "upperback", "thorax"],
+    )  # fmt: skip
     assert metres_per_unit(skel) == CMU_METRES_PER_UNIT
 
 
 def test_motionbuilder_cmu_bvh_gets_cmu_units():
     skel = load_bvh(bvh_sample("cmu_12_01_walk.bvh"))[0]
-    roles, spine = _roles(skel)
-    assert roles["left_thigh"] == "LeftUpLeg" and roles["left_clavicle"] == "LeftShoulder"
-    assert roles["left_upper_arm"] == "LeftArm" and roles["left_toes"] == "LeftToeBase"
-    assert spine == ["LowerBack", "Spine", "Spine1"]
+    _check_roles(
+        skel,
+        dict(left_thigh="LeftUpLeg", left_clavicle="LeftShoulder", left_upper_arm="LeftArm", left_toes="LeftToeBase"),
+        ["LowerBack", "Spine", "Spine1"],
+    )
     # The CMU conversion keeps CMU's unit: a rest-height guess alone said 0.1 m (1.77x off).
     assert metres_per_unit(skel) == CMU_METRES_PER_UNIT
 
 
 def test_biovision_shoulder_is_the_upper_arm_by_the_chain():
     skel = load_bvh(bvh_sample("bvh_test2.bvh"))[0]
-    roles, spine = _roles(skel)
-    assert roles["left_clavicle"] == "LeftCollar" and roles["left_upper_arm"] == "LeftShoulder"
-    assert roles["left_forearm"] == "LeftElbow" and roles["left_hand"] == "LeftWrist"
-    assert roles["left_thigh"] == "LeftHip" and roles["left_shin"] == "LeftKnee"
-    assert roles["left_foot"] == "LeftAnkle" and roles["left_toes"] == "LeftToe"
-    assert spine == ["Chest", "Chest2", "Chest3", "Chest4"]  # no `_offset` helper bone
+    _check_roles(
+        skel,
+        dict(left_clavicle="LeftCollar", left_upper_arm="LeftShoulder", left_forearm="LeftElbow", left_hand="LeftWrist",
+             left_thigh="LeftHip", left_shin="LeftKnee", left_foot="LeftAnkle", left_toes="LeftToe"),
+        ["Chest", "Chest2", "Chest3", "Chest4"],  # no `_offset` helper bone
+    )  # fmt: skip
     assert all(not skel.bones[i].helper for i in find_humanoid(skel).roles.values())
     assert metres_per_unit(skel) == 0.01
 
