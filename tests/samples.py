@@ -167,18 +167,37 @@ ROOT6 = "6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"
 ZXY = "3 Zrotation Xrotation Yrotation"
 
 
+#: A joint for :func:`bvh_tree`: ``(name, OFFSET, CHANNELS, below)``, where ``below`` is the joints under it,
+#: or the OFFSET of the End Site that ends its branch.
+BvhJoint = tuple[str, str, str, "str | list[BvhJoint]"]
+
+
+def bvh_tree(root: BvhJoint) -> str:
+    """The ``ROOT`` block of a hierarchy, for :func:`bvh_text`; two spaces a level."""
+
+    def block(joint: BvhJoint, depth: int) -> list[str]:
+        name, offset, channels, below = joint
+        pad = "  " * depth
+        lines = [f"{pad}{'JOINT' if depth else 'ROOT'} {name}", f"{pad}{{", f"{pad}  OFFSET {offset}"]
+        lines.append(f"{pad}  CHANNELS {channels}")
+        if isinstance(below, str):
+            lines += [f"{pad}  End Site", f"{pad}  {{", f"{pad}    OFFSET {below}", f"{pad}  }}"]
+        else:
+            for child in below:
+                lines += block(child, depth + 1)
+        return lines + [f"{pad}}}"]
+
+    return "\n".join(block(root, 0))
+
+
 def bvh_chain(*joints: tuple[str, str, str], end: str) -> str:
     """The ``ROOT`` block of a serial chain, for :func:`bvh_text`: ``(name, OFFSET, CHANNELS)`` per joint from the
-    root down, each the child of the one before, and the End Site's OFFSET ``end``; two spaces a level."""
-    lines = []
-    for depth, (name, offset, channels) in enumerate(joints):
-        pad = "  " * depth
-        lines += [f"{pad}{'JOINT' if depth else 'ROOT'} {name}", f"{pad}{{", f"{pad}  OFFSET {offset}"]
-        lines.append(f"{pad}  CHANNELS {channels}")
-    pad = "  " * len(joints)
-    lines += [f"{pad}End Site", f"{pad}{{", f"{pad}  OFFSET {end}", f"{pad}}}"]
-    lines += ["  " * depth + "}" for depth in reversed(range(len(joints)))]
-    return "\n".join(lines)
+    root down, each the child of the one before, and the End Site's OFFSET ``end`` (:func:`bvh_tree`)."""
+    below: str | list[BvhJoint] = end
+    for name, offset, channels in reversed(joints):
+        below = [(name, offset, channels, below)]
+    assert not isinstance(below, str), "a chain has a joint"
+    return bvh_tree(below[0])
 
 
 # ---- humanoid rigs with other naming schemes -----------------------------------
@@ -300,35 +319,19 @@ def random_skeletons(
 
 def chain_bvh(n: int, frames: int = 2) -> str:
     """A BVH chain of ``n`` joints (``J0`` to ``J{n-1}``, each one unit above its parent), End Site last."""
-    lines = [
-        "HIERARCHY",
-        "ROOT J0",
-        "{",
-        "OFFSET 0 0 0",
-        "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation",
-    ]
+    lines = ["ROOT J0", "{", "OFFSET 0 0 0", f"CHANNELS {ROOT6}"]
     for i in range(1, n):
-        lines += [f"JOINT J{i}", "{", "OFFSET 0 1 0", "CHANNELS 3 Zrotation Xrotation Yrotation"]
+        lines += [f"JOINT J{i}", "{", "OFFSET 0 1 0", f"CHANNELS {ZXY}"]
     lines += ["End Site", "{", "OFFSET 0 1 0", "}"] + ["}"] * n
-    lines += ["MOTION", f"Frames: {frames}", "Frame Time: 0.033333"]
-    lines += [" ".join(["0"] * (6 + 3 * (n - 1)))] * frames
-    return "\n".join(lines) + "\n"
+    return bvh_text("\n".join(lines), [" ".join(["0"] * (6 + 3 * (n - 1)))] * frames, "0.033333")
 
 
 def end_sites_bvh(n: int, frames: int = 2) -> str:
     """A BVH root joint ``Hips`` with ``n`` End Sites at different offsets (helpers ``Hips_end``, ``Hips_end_2``...)."""
-    lines = [
-        "HIERARCHY",
-        "ROOT Hips",
-        "{",
-        "OFFSET 0 0 0",
-        "CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation",
-    ]
+    lines = ["ROOT Hips", "{", "OFFSET 0 0 0", f"CHANNELS {ROOT6}"]
     for i in range(n):
         lines += ["End Site", "{", f"OFFSET {i % 7} 1 {i % 5}", "}"]
-    lines += ["}", "MOTION", f"Frames: {frames}", "Frame Time: 0.033333"]
-    lines += [" ".join(["0"] * 6)] * frames
-    return "\n".join(lines) + "\n"
+    return bvh_text("\n".join(lines + ["}"]), [" ".join(["0"] * 6)] * frames, "0.033333")
 
 
 def chain_asf(n: int) -> str:

@@ -6,11 +6,16 @@ import math
 
 import numpy as np
 import pytest
-from samples import MINI_ASF
+from samples import MINI_ASF, asf_text
 
 import ik_viewer
 
 FRAME = "1\nroot 1 2 3 10 20 30\nupper 5 6 7\nlower 40\n"
+
+
+def chain_links(n: int) -> list[str]:
+    """The hierarchy lines of a chain of bones ``b0`` (under the root) to ``b{n-1}``."""
+    return ["root b0"] + [f"b{i} b{i + 1}" for i in range(n - 1)]
 
 
 def _fk(skel, pose=None):
@@ -41,18 +46,8 @@ def test_bare_cr_line_endings(write, mini):
 
 
 def test_bare_cr_line_endings_in_files_larger_than_a_line_buffer(write, mini):
-    bones = "".join(
-        f"  begin\n    name b{i}\n    direction 0 1 0\n    length 1\n    dof rx\n  end\n" for i in range(2000)
-    )
-    chain = "".join(f"    b{i} b{i + 1}\n" for i in range(1999))
-    text = (
-        MINI_ASF.split(":bonedata")[0]
-        + ":bonedata\n"
-        + bones
-        + ":hierarchy\n  begin\n    root b0\n"
-        + chain
-        + "  end\n"
-    )
+    bones = "".join(f"begin\n  name b{i}\n  direction 0 1 0\n  length 1\n  dof rx\nend\n" for i in range(2000))
+    text = asf_text(bones, chain_links(2000))
     assert len(text) > 1 << 16
     skel = ik_viewer.load_asf(write("cr.asf", text.replace("\n", "\r")))
     assert len(skel.bones) == 2001
@@ -63,17 +58,8 @@ def test_bare_cr_line_endings_in_files_larger_than_a_line_buffer(write, mini):
 
 def test_deep_hierarchy_loads_and_chains_offsets(write):
     n = 3000
-    bones = "".join(f"  begin\n    name b{i}\n    direction 1 0 0\n    length 1\n  end\n" for i in reversed(range(n)))
-    chain = "".join(f"    b{i} b{i + 1}\n" for i in range(n - 1))
-    text = (
-        MINI_ASF.split(":bonedata")[0]
-        + ":bonedata\n"
-        + bones
-        + ":hierarchy\n  begin\n    root b0\n"
-        + chain
-        + "  end\n"
-    )
-    skel = ik_viewer.load_asf(write("deep.asf", text))
+    bones = "".join(f"begin\n  name b{i}\n  direction 1 0 0\n  length 1\nend\n" for i in reversed(range(n)))
+    skel = ik_viewer.load_asf(write("deep.asf", asf_text(bones, chain_links(n))))
     np.testing.assert_allclose(_fk(skel)[skel.index(f"b{n - 1}")], [n, 0, 0])
 
 

@@ -38,108 +38,75 @@ def _amc_error(write, text: str | bytes) -> ParseError:
     return info.value
 
 
-def test_missing_hierarchy(write):
-    text = MINI_ASF.split(":hierarchy")[0]
-    e = _asf_error(write, text)
-    assert "missing :hierarchy" in e.message and e.line == len(text.splitlines())
+#: The line a case's error names: a line number, the first line holding a text, the file's last line (LAST),
+#: or None (not checked).
+LAST = -1
 
 
-def test_unknown_bone_in_hierarchy(write):
-    text = MINI_ASF.replace("upper lower", "upper lower ghost")
-    e = _asf_error(write, text)
-    assert e.line == _line_of(text, "ghost") and "'ghost'" in e.message
+def _expected_line(text: str | bytes, line: int | str) -> int:
+    if isinstance(line, str):
+        assert isinstance(text, str)
+        return _line_of(text, line)
+    return len(text.splitlines()) if line == LAST else line
 
 
-def test_cycle_in_hierarchy(write):
-    text = MINI_ASF.replace("    root upper\n    upper lower\n", "    upper lower\n    lower upper\n")
-    e = _asf_error(write, text)
-    assert "cycle" in e.message and "upper" in e.message and "lower" in e.message
-
-
-def test_bone_missing_from_hierarchy(write):
-    text = MINI_ASF.replace("    upper lower\n", "")
-    e = _asf_error(write, text)
-    assert "'lower' has no parent" in e.message and e.line == _line_of(text, "name lower") - 2
-
-
-def test_two_parents(write):
-    text = MINI_ASF.replace("    upper lower\n", "    upper lower\n    root lower\n")
-    e = _asf_error(write, text)
-    assert "already has parent" in e.message and e.line == _line_of(text, "root lower")
-
-
-def test_zero_direction(write):
-    text = MINI_ASF.replace("direction 1 0 0", "direction 0 0 0")
-    e = _asf_error(write, text)
-    assert e.line == _line_of(text, "direction 0 0 0") and "zero direction" in e.message
-
-
-def test_duplicate_bone_name_in_any_case(write):
-    text = MINI_ASF.replace("name lower", "name UPPER")
-    e = _asf_error(write, text)
-    assert "duplicate bone name 'UPPER'" in e.message
-    assert e.line == _line_of(text, "name UPPER") == 26  # the second 'name' line, not its block's 'begin'
-
-
-def test_duplicate_bone_name_reported_at_its_name_line(write):
-    """Lines between 'begin' and 'name' (id, comments, blank lines) do not move the reported line."""
-    text = MINI_ASF.replace("    id 2\n    name lower\n", "    id 2\n    # the second upper\n\n    name upper\n")
-    e = _asf_error(write, text)
-    assert "duplicate bone name 'upper'" in e.message
-    assert e.line == 28 and text.splitlines()[e.line - 1].strip() == "name upper"
-
-
-def test_bone_named_root_is_a_duplicate_at_its_name_line(write):
-    text = MINI_ASF.replace("name lower", "name Root").replace("upper lower", "upper Root")
-    e = _asf_error(write, text)
-    assert "duplicate bone name 'Root'" in e.message and e.line == 26
-
-
-def test_wrong_limit_count(write):
-    text = MINI_ASF.replace("    limits (0 150)\n", "    limits (0 150) (1 2)\n")
-    e = _asf_error(write, text)
-    assert e.line == _line_of(text, "(0 150) (1 2)") and "1 dofs but 4 limit values" in e.message
-
-
-def test_non_numeric_value_in_asf(write):
-    text = MINI_ASF.replace("length 2", "length two")
-    e = _asf_error(write, text)
-    assert e.line == _line_of(text, "length two") and "expected a number for length, got 'two'" in e.message
-
-
-def test_unknown_dof_token(write):
-    text = MINI_ASF.replace("dof rx ry rz", "dof rx ry rw")
-    assert "unknown dof 'rw'" in _asf_error(write, text).message
-
-
-def test_truncated_begin_block(write):
-    text = MINI_ASF.split("    name lower")[0]
-    e = _asf_error(write, text)
-    assert "has no 'end'" in e.message and e.line == len(text.splitlines())
-
-
-def test_section_inside_bone_block(write):
-    text = MINI_ASF.replace("    limits (0 150)\n  end\n", "    limits (0 150)\n")
-    e = _asf_error(write, text)
-    assert e.line == _line_of(text, ":hierarchy") and "expected 'end'" in e.message
-
-
-def test_empty_asf(write):
-    assert "empty file" in _asf_error(write, "").message
-
-
-def test_only_comments_and_blanks(write):
-    assert "missing :hierarchy" in _asf_error(write, "# nothing\n\n   \n").message
-
-
-def test_binary_garbage(write):
-    e = _asf_error(write, bytes(range(256)) * 4)
-    assert e.line == 1 and "binary data (NUL byte)" in e.message
-
-
-def test_text_that_is_not_asf(write):
-    e = _asf_error(write, "hello world\n:version 1.10\n")
-    assert e.line == 1 and "expected an ASF section keyword" in e.message
+#: ``{case: (the file's text, what the message says, the line it names)}``, each a change to MINI_ASF.
+BAD_ASF: dict[str, tuple[str | bytes, tuple[str, ...], int | str | None]] = {
+    "missing-hierarchy": (MINI_ASF.split(":hierarchy")[0], ("missing :hierarchy",), LAST),
+    "unknown-bone-in-hierarchy": (MINI_ASF.replace("upper lower", "upper lower ghost"), ("'ghost'",), "ghost"),
+    "cycle-in-hierarchy": (
+        MINI_ASF.replace("    root upper\n    upper lower\n", "    upper lower\n    lower upper\n"),
+        ("cycle", "upper", "lower"),
+        None,
+    ),
+    # At the 'begin' of the bone's block.
+    "bone-missing-from-hierarchy": (MINI_ASF.replace("    upper lower\n", ""), ("'lower' has no parent",), 24),
+    "two-parents": (
+        MINI_ASF.replace("    upper lower\n", "    upper lower\n    root lower\n"),
+        ("already has parent",),
+        "root lower",
+    ),
+    "zero-direction": (MINI_ASF.replace("direction 1 0 0", "direction 0 0 0"), ("zero direction",), "direction 0 0 0"),
+    # The second 'name' line (26), not its block's 'begin'.
+    "duplicate-bone-name-in-any-case": (
+        MINI_ASF.replace("name lower", "name UPPER"),
+        ("duplicate bone name 'UPPER'",),
+        "name UPPER",
+    ),
+    # Lines between 'begin' and 'name' (id, comments, blank lines) do not move the reported line: the
+    # second "name upper" is line 28.
+    "duplicate-bone-name-at-its-name-line": (
+        MINI_ASF.replace("    id 2\n    name lower\n", "    id 2\n    # the second upper\n\n    name upper\n"),
+        ("duplicate bone name 'upper'",),
+        28,
+    ),
+    "bone-named-root": (
+        MINI_ASF.replace("name lower", "name Root").replace("upper lower", "upper Root"),
+        ("duplicate bone name 'Root'",),
+        26,
+    ),
+    "wrong-limit-count": (
+        MINI_ASF.replace("    limits (0 150)\n", "    limits (0 150) (1 2)\n"),
+        ("1 dofs but 4 limit values",),
+        "(0 150) (1 2)",
+    ),
+    "non-numeric-value": (
+        MINI_ASF.replace("length 2", "length two"),
+        ("expected a number for length, got 'two'",),
+        "length two",
+    ),
+    "unknown-dof-token": (MINI_ASF.replace("dof rx ry rz", "dof rx ry rw"), ("unknown dof 'rw'",), None),
+    "truncated-begin-block": (MINI_ASF.split("    name lower")[0], ("has no 'end'",), LAST),
+    "section-inside-bone-block": (
+        MINI_ASF.replace("    limits (0 150)\n  end\n", "    limits (0 150)\n"),
+        ("expected 'end'",),
+        ":hierarchy",
+    ),
+    "empty": ("", ("empty file",), None),
+    "only-comments-and-blanks": ("# nothing\n\n   \n", ("missing :hierarchy",), None),
+    "binary-garbage": (bytes(range(256)) * 4, ("binary data (NUL byte)",), 1),
+    "text-that-is-not-asf": ("hello world\n:version 1.10\n", ("expected an ASF section keyword",), 1),
+}
 
 
 def test_missing_file_is_a_parse_error(tmp_path):
@@ -205,61 +172,66 @@ def test_100_mb_of_blank_lines_is_not_an_asf(tmp_path):
     assert info.value.line == 10_001 and "no section keyword" in info.value.message
 
 
-@pytest.mark.parametrize("frame", ["\u00b2", "99999999999999999999"], ids=["superscript-two", "huge"])
-def test_odd_frame_numbers(write, frame):
-    e = _amc_error(write, f":DEGREES\n{frame}\nroot 0 0 0 0 0 0\nupper 0 0 0\nlower 0\n")
-    assert e.line == 2
-
-
 def _mini(tmp_path):
     p = tmp_path / "mini.asf"
     p.write_text(MINI_ASF)
     return p
 
 
-def test_unknown_bone_in_amc(write):
-    text = FRAME + "ghost 1 2 3\n"
-    e = _amc_error(write, text)
-    assert e.line == 5 and "unknown bone 'ghost'" in e.message and "upper" in e.message
+#: A frame of MINI_ASF's skeleton under the frame number ``{}``.
+NUMBERED = ":DEGREES\n{}\nroot 0 0 0 0 0 0\nupper 0 0 0\nlower 0\n"
 
 
-def test_wrong_value_count_in_amc(write):
-    e = _amc_error(write, FRAME.replace("upper 5 6 7", "upper 5 6"))
-    assert e.line == 3 and "3 dofs (rx ry rz) but the line gives 2 values" in e.message
+def _cancelling_frames() -> str:
+    """199 frames: one line with a value too many (frame 5) and a later one with a value too few (frame 9),
+    of the same bone."""
+    frames = [f"{n}\nroot 1 2 3 10 20 30\nupper 5 6 7\nlower 40\n" for n in range(1, 200)]
+    frames[4] = frames[4].replace("upper 5 6 7", "upper 5 6 7 8")
+    frames[8] = frames[8].replace("upper 5 6 7", "upper 5 6")
+    return "".join(frames)
 
 
-def test_non_numeric_value_in_amc(write):
-    e = _amc_error(write, FRAME.replace("lower 40", "lower forty"))
-    assert e.line == 4 and "got 'forty'" in e.message
+#: ``{case: (the AMC's text, what the message says, the line it names)}`` on MINI_ASF's skeleton.
+BAD_AMC: dict[str, tuple[str | bytes, tuple[str, ...], int | str | None]] = {
+    "superscript-two-frame-number": (NUMBERED.format("\u00b2"), (), 2),
+    "huge-frame-number": (NUMBERED.format("99999999999999999999"), (), 2),
+    "unknown-bone": (FRAME + "ghost 1 2 3\n", ("unknown bone 'ghost'", "upper"), 5),
+    "wrong-value-count": (
+        FRAME.replace("upper 5 6 7", "upper 5 6"),
+        ("3 dofs (rx ry rz) but the line gives 2 values",),
+        3,
+    ),
+    "non-numeric-value": (FRAME.replace("lower 40", "lower forty"), ("got 'forty'",), 4),
+    "nan-value": (FRAME.replace("lower 40", "lower nan"), (), 4),
+    "truncated-last-frame": (
+        FRAME + "2\nroot 1 2 3 10 20 30\nupper 5 6 7\n",
+        ("frame 2 has no line for bone(s) lower",),
+        7,
+    ),
+    "duplicate-bone-in-frame": (FRAME + "lower 3\n", ("twice",), 5),
+    "empty": ("", ("empty file",), None),
+    "header-only": (":FULLY-SPECIFIED\n:DEGREES\n", ("no frames",), None),
+    "binary-garbage": (bytes(range(256)) * 4, (), 1),
+    "bone-line-before-the-first-frame": (":DEGREES\nroot 1 2 3 4 5 6\n1\n", ("frame number",), 2),
+    "value-counts-that-cancel-out-across-lines": (
+        _cancelling_frames(),
+        ("gives 4 values",),
+        "upper 5 6 7 8",
+    ),
+}
 
 
-def test_nan_value_in_amc(write):
-    e = _amc_error(write, FRAME.replace("lower 40", "lower nan"))
-    assert e.line == 4
+BAD_FILES = {"asf": (BAD_ASF, _asf_error), "amc": (BAD_AMC, _amc_error)}
 
 
-def test_truncated_last_frame(write):
-    e = _amc_error(write, FRAME + "2\nroot 1 2 3 10 20 30\nupper 5 6 7\n")
-    assert "frame 2 has no line for bone(s) lower" in e.message and e.line == 7
-
-
-def test_duplicate_bone_in_frame(write):
-    e = _amc_error(write, FRAME + "lower 3\n")
-    assert e.line == 5 and "twice" in e.message
-
-
-def test_empty_amc_and_header_only(write):
-    assert "empty file" in _amc_error(write, "").message
-    assert "no frames" in _amc_error(write, ":FULLY-SPECIFIED\n:DEGREES\n").message
-
-
-def test_amc_binary_garbage(write):
-    assert _amc_error(write, bytes(range(256)) * 4).line == 1
-
-
-def test_amc_bone_line_before_first_frame(write):
-    e = _amc_error(write, ":DEGREES\nroot 1 2 3 4 5 6\n1\n")
-    assert e.line == 2 and "frame number" in e.message
+@pytest.mark.parametrize(("kind", "case"), [(kind, case) for kind, (cases, _) in BAD_FILES.items() for case in cases])
+def test_a_bad_file_is_a_parse_error_at_its_line(write, kind: str, case: str) -> None:  # type: ignore[no-untyped-def]
+    cases, error = BAD_FILES[kind]
+    text, says, line = cases[case]
+    e = error(write, text)
+    assert all(s in e.message for s in says), e.message
+    if line is not None:
+        assert e.line == _expected_line(text, line), e
 
 
 @pytest.mark.parametrize(
@@ -314,13 +286,3 @@ def test_cli_bad_amc_and_bad_frame(write):
     good = write("good.amc", FRAME)
     out = run_process("fk", str(asf), str(good), "--frame", "7")
     assert out.returncode == 2 and out.stderr.count("\n") == 1 and "no frame 7" in out.stderr
-
-
-def test_value_counts_that_cancel_out_across_lines_are_still_caught(write):
-    """One line with a value too many and a later one with a value too few (same bone)."""
-    frames = [f"{n}\nroot 1 2 3 10 20 30\nupper 5 6 7\nlower 40\n" for n in range(1, 200)]
-    frames[4] = frames[4].replace("upper 5 6 7", "upper 5 6 7 8")
-    frames[8] = frames[8].replace("upper 5 6 7", "upper 5 6")
-    text = "".join(frames)
-    e = _amc_error(write, text)
-    assert e.line == _line_of(text, "upper 5 6 7 8") and "gives 4 values" in e.message

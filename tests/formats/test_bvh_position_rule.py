@@ -15,7 +15,7 @@ import warnings
 import numpy as np
 import pytest
 from bvh_reference import check_against_reference, parse, positions
-from samples import bvh_text, humanoid
+from samples import ROOT6, ZXY, bvh_text, bvh_tree, humanoid
 
 import ik_viewer
 from ik_viewer.cli import main
@@ -23,30 +23,9 @@ from ik_viewer.formats.bvh import PositionRuleWarning, format_bvh, load_bvh, to_
 from ik_viewer.resources import default_motion_path
 
 # Hips 35 units up at rest; a disconnected Chest with 6 channels, as Blender exports them.
-BLENDER_STYLE = """\
-ROOT Hips
-{
-  OFFSET 0 35 0
-  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-  JOINT Chest
-  {
-    OFFSET 0 10 2
-    CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-    End Site
-    {
-      OFFSET 0 8 0
-    }
-  }
-  JOINT Leg
-  {
-    OFFSET 4 -2 0
-    CHANNELS 3 Zrotation Xrotation Yrotation
-    End Site
-    {
-      OFFSET 0 -30 0
-    }
-  }
-}"""
+BLENDER_STYLE = bvh_tree(
+    ("Hips", "0 35 0", ROOT6, [("Chest", "0 10 2", ROOT6, "0 8 0"), ("Leg", "4 -2 0", ZXY, "0 -30 0")])
+)
 # The hips walk forward and bob about their rest height; the chest stays at its OFFSET.
 HIPS = [(0.0, 35.0, 0.0), (1.5, 34.2, 0.3), (3.0, 35.9, 0.1), (4.5, 34.8, -0.2)]
 ROT = ["10 -5 3", "0 20 -10", "-15 5 0", "30 0 8"]

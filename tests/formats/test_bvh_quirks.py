@@ -113,24 +113,12 @@ def test_any_channel_subset_and_order_on_any_joint(write):
 
 
 def test_positions_listed_after_rotations_on_root_and_joint(write):
-    text = bvh_text(
-        """
-        ROOT r
-        {
-          OFFSET 1 1 1
-          CHANNELS 6 Zrotation Xrotation Yrotation Xposition Yposition Zposition
-          JOINT j
-          {
-            OFFSET 0 3 0
-            CHANNELS 6 Xrotation Yrotation Zrotation Zposition Yposition Xposition
-            End Site
-            {
-              OFFSET 0 0 2
-            }
-          }
-        }""",
-        ["30 40 50 5 6 7 10 20 30 1 2 3"],
+    chain = bvh_chain(
+        ("r", "1 1 1", "6 Zrotation Xrotation Yrotation Xposition Yposition Zposition"),
+        ("j", "0 3 0", "6 Xrotation Yrotation Zrotation Zposition Yposition Xposition"),
+        end="0 0 2",
     )
+    text = bvh_text(chain, ["30 40 50 5 6 7 10 20 30 1 2 3"])
     skel, motion = load_checked(write, text)
     np.testing.assert_allclose(ik_viewer.forward_kinematics(skel, motion[0])[0], [5, 6, 7])  # replacing OFFSET
 

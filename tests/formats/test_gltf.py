@@ -25,7 +25,7 @@ from gltf_reference import Gltf, accessor, animated, read, world_matrices, world
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from independent_fk import end_points
-from samples import MINI_ASF, bvh_sample, bvh_text, random_skeletons, sample
+from samples import MINI_ASF, ROOT6, ZXY, bvh_sample, bvh_text, bvh_tree, random_skeletons, sample
 
 import ik_viewer
 import ik_viewer.cli
@@ -198,31 +198,7 @@ def test_quaternions_are_unit_and_never_flip_sign_between_frames(tmp_path, write
 
 def test_position_channels_below_the_root_become_translation_channels(tmp_path, write):
     text = bvh_text(
-        """
-        ROOT Hips
-        {
-          OFFSET 0 0 0
-          CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-          JOINT Slide
-          {
-            OFFSET 0 5 0
-            CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-            End Site
-            {
-              OFFSET 0 3 0
-            }
-          }
-          JOINT Still
-          {
-            OFFSET 2 0 0
-            CHANNELS 3 Zrotation Xrotation Yrotation
-            End Site
-            {
-              OFFSET 1 0 0
-            }
-          }
-        }
-        """,
+        bvh_tree(("Hips", "0 0 0", ROOT6, [("Slide", "0 5 0", ROOT6, "0 3 0"), ("Still", "2 0 0", ZXY, "1 0 0")])),
         ["0 10 0 0 0 0 0 5 0 0 0 0 10 0 0", "1 10 0 30 0 0 2 6 0 0 45 0 0 0 20", "2 11 0 60 0 0 -1 4 1 0 90 0 0 0 40"],
     )
     path = write("slide.bvh", text)
