@@ -339,6 +339,22 @@ def chain_dofs(s) -> set[int]:  # type: ignore[no-untyped-def]
     }
 
 
+def drag_the_chain(c: Controller, dx: float, dy: float) -> np.ndarray:
+    """Drag the target by ``(dx, dy)`` pixels; some DOF moved, and only the highlighted chain's. The pose before."""
+    before = c.state.pose.values.copy()
+    mouse_drag_target(c, dx, dy)
+    changed = set(np.flatnonzero(c.state.pose.values != before).tolist())
+    assert changed and changed <= chain_dofs(c.state)
+    return before
+
+
+def assert_unmoved(c: Controller, before: np.ndarray, bones: tuple[str, ...]) -> None:
+    """The DOFs of ``bones`` are as in the pose ``before``, to the bit."""
+    for bone in bones:
+        sl = c.state.skeleton.bone(bone).dof_slice
+        assert np.array_equal(c.state.pose.values[sl], before[sl]), bone
+
+
 def test_a_pin_outside_the_chain_is_held_and_the_root_stays(cmu_ctl: Controller) -> None:
     # The user's report: pin the left foot, pick the right forearm (start still
     # lowerback), drag ~200 px. The pin widened the start to the root, whose
@@ -352,12 +368,8 @@ def test_a_pin_outside_the_chain_is_held_and_the_root_stays(cmu_ctl: Controller)
     lfoot = s.effector_position.copy()
     c.apply(it.SetEffector("rradius"))
     assert s.start_bone == "lowerback"
-    before = s.pose.values.copy()
-    mouse_drag_target(c, 200.0, -60.0)
-    changed = set(np.flatnonzero(s.pose.values != before).tolist())
-    assert changed and changed <= chain_dofs(s)  # only the highlighted chain moved
-    root = skel.bones[0].dof_slice
-    assert np.array_equal(s.pose.values[root], before[root])
+    before = drag_the_chain(c, 200.0, -60.0)
+    assert_unmoved(c, before, (skel.bones[0].name,))  # the root stays
     assert np.array_equal(s.frames.end_world[skel.index("lfoot")], lfoot)  # held: nothing that moves it is free
     targets, start = c.solve_targets()
     assert list(targets) == ["rradius"] and start == "lowerback"
@@ -375,34 +387,22 @@ def test_a_pin_the_chain_moves_constrains_that_chain_and_adds_no_dofs(cmu_ctl: C
     assert s.start_bone == "lowerback"
     targets, start = c.solve_targets()
     assert set(targets) == {"rhand", "lhand"} and start == "lowerback"  # the spine moves the left hand too
-    before = s.pose.values.copy()
-    mouse_drag_target(c, 120.0, -80.0)
-    changed = set(np.flatnonzero(s.pose.values != before).tolist())
-    assert changed and changed <= chain_dofs(s)
-    for bone in ("lclavicle", "lhumerus", "lradius", "lwrist", "lhand"):  # the pin's own arm is not the chain's
-        sl = skel.bone(bone).dof_slice
-        assert np.array_equal(s.pose.values[sl], before[sl]), bone
+    before = drag_the_chain(c, 120.0, -80.0)
+    assert_unmoved(c, before, ("lclavicle", "lhumerus", "lradius", "lwrist", "lhand"))  # the pin's arm: not the chain's
     assert np.linalg.norm(s.frames.end_world[skel.index("lhand")] - lhand) < 10 * s.solver.epsilon
     assert np.linalg.norm(s.effector_position - s.target) < 10 * s.solver.epsilon
 
 
 def test_a_chain_from_the_root_moves_the_root_but_not_a_pinned_leg(cmu_ctl: Controller) -> None:
     c = cmu_ctl
-    s = c.state
-    skel = s.skeleton
     c.apply(it.SetEffector("lfoot"))
     c.apply(it.AddPin())
     c.apply(it.SetEffector("rhand"))
     c.apply(it.SetStart("root"))
     targets, start = c.solve_targets()
     assert set(targets) == {"rhand", "lfoot"} and start == "root"
-    before = s.pose.values.copy()
-    mouse_drag_target(c, 80.0, -40.0)
-    changed = set(np.flatnonzero(s.pose.values != before).tolist())
-    assert changed and changed <= chain_dofs(s)
-    for bone in ("lhipjoint", "lfemur", "ltibia", "lfoot"):
-        sl = skel.bone(bone).dof_slice
-        assert np.array_equal(s.pose.values[sl], before[sl]), bone
+    before = drag_the_chain(c, 80.0, -40.0)
+    assert_unmoved(c, before, ("lhipjoint", "lfemur", "ltibia", "lfoot"))
 
 
 def test_a_pin_below_only_locked_chain_dofs_is_held(cmu_ctl: Controller) -> None:

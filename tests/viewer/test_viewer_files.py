@@ -241,10 +241,7 @@ def test_the_retarget_browser_lists_skeletons_only_and_opens_in_the_last_target_
     shutil.copy(tmp_path / "skate.amc", targets / "b.amc")
     shutil.copy(tmp_path / "humanoid.asf", targets / "c.asf")
     h = Harness(c, tmp_path / "probe.json")
-    frames(h)
-    h.fold("motion.header")
-    h.click("retarget.header")
-    frames(h)
+    h.fold_then_open("motion.header", "retarget.header")
     h.click("retarget.open")
     frames(h)
     assert h.panel._browse is not None and h.panel._browse.directory == tmp_path  # the motion's folder at first

@@ -110,19 +110,6 @@ def test_stages_are_selected_by_defines_and_keep_line_numbers() -> None:
         stage_sources("void main() {}")
 
 
-def test_a_compile_error_names_the_file_and_line(egl_ctx, tmp_path: Path, monkeypatch) -> None:  # type: ignore[no-untyped-def]
-    (tmp_path / "broken.glsl").write_text(
-        "#version 330 core\n#if defined VERTEX_SHADER\nvoid main() {\n  gl_Position = oops;\n}\n#endif\n"
-        "#if defined FRAGMENT_SHADER\nout vec4 c;\nvoid main() { c = vec4(1.0); }\n#endif\n"
-    )
-    monkeypatch.setattr("ik_viewer.viewer.render.shaders.shader_dir", lambda: tmp_path)
-    with pytest.raises(ShaderError) as e:
-        load_program(egl_ctx, "broken")
-    assert f"{tmp_path / 'broken.glsl'}:4:" in str(e.value)
-    assert "oops" in str(e.value)
-    _ = egl_ctx.error
-
-
 INCLUDING = (
     "#version 330 core\n"  # 1
     "#if defined VERTEX_SHADER\n"  # 2
@@ -164,23 +151,37 @@ def test_bad_includes_name_the_file_and_line(tmp_path: Path, files: dict[str, st
 
 
 @pytest.mark.parametrize(
-    ("frag", "after", "where"),
+    ("files", "where"),
     [
+        # A program of one file.
+        (
+            {
+                "broken.glsl": "#version 330 core\n#if defined VERTEX_SHADER\nvoid main() {\n  gl_Position = oops;\n}\n"
+                "#endif\n#if defined FRAGMENT_SHADER\nout vec4 c;\nvoid main() { c = vec4(1.0); }\n#endif\n"
+            },
+            "broken.glsl:4:",
+        ),
         # An error in the included file names that file and its own line (not line 9 of the whole).
-        ("out vec4 c;\n\nvoid main() {\n  c = oops;\n}\n", "", "frag.glsl:4:"),
+        ({"main.glsl": INCLUDING, "frag.glsl": "out vec4 c;\n\nvoid main() {\n  c = oops;\n}\n"}, "frag.glsl:4:"),
         # An error after the include names the including file's own line (not line 8 of the whole).
-        ("out vec4 c;\nvoid main() { c = vec4(1.0); }\n", "float f() { return oops; }\n", "main.glsl:7:"),
+        (
+            {
+                "main.glsl": INCLUDING.removesuffix("#endif\n") + "float f() { return oops; }\n#endif\n",
+                "frag.glsl": "out vec4 c;\nvoid main() { c = vec4(1.0); }\n",
+            },
+            "main.glsl:7:",
+        ),
     ],
+    ids=["one-file", "in-an-included-file", "after-an-included-file"],
 )
-def test_a_compile_error_in_or_after_an_included_file_names_the_right_file_and_line(  # type: ignore[no-untyped-def]
-    egl_ctx, tmp_path: Path, monkeypatch, frag: str, after: str, where: str
+def test_a_compile_error_names_the_right_file_and_line(  # type: ignore[no-untyped-def]
+    egl_ctx, tmp_path: Path, monkeypatch, files: dict[str, str], where: str
 ) -> None:
-    main = INCLUDING.removesuffix("#endif\n") + after + "#endif\n"  # AFTER is line 7
-    (tmp_path / "main.glsl").write_text(main)
-    (tmp_path / "frag.glsl").write_text(frag)
+    for name, text in files.items():
+        (tmp_path / name).write_text(text)
     monkeypatch.setattr("ik_viewer.viewer.render.shaders.shader_dir", lambda: tmp_path)
     with pytest.raises(ShaderError) as e:
-        load_program(egl_ctx, "main")
+        load_program(egl_ctx, next(iter(files)).removesuffix(".glsl"))  # the first file is the program
     assert f"{tmp_path / where}" in str(e.value)
     assert "oops" in str(e.value)
     _ = egl_ctx.error

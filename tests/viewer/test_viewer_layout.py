@@ -203,11 +203,7 @@ def test_the_stiffness_drag_is_logarithmic_at_a_sensible_speed(gui, tmp_path: Pa
 def test_the_foot_point_picker_sends_the_points_and_the_contact_plot_is_drawn(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     c = skate(tmp_path)
     h = Harness(c, tmp_path / "probe.json")
-    frames(h)
-    h.fold("solver.header")
-    h.click("motion.clean_settings")
-    frames(h)
-    rects = h.rects()
+    rects = h.fold_then_open("solver.header", "motion.clean_settings")
     assert rects["motion.foot_points"]["text"] == ",".join(c.state.contacts.points)
     assert rects["motion.contact_plot"]["visible"]
     assert rects["motion.contact_plot.data"]["frames"] == len(c.state.motion)
@@ -283,12 +279,9 @@ def test_dragging_a_threshold_line_keeps_the_plots_axis_still_with_a_short_toolt
     assert len(PLOT_TIP) <= 60 and "\n" not in PLOT_TIP
     c = skate(tmp_path)
     h = Harness(c, tmp_path / "probe.json")
-    frames(h)
-    h.fold("solver.header")
-    h.click("motion.clean_settings")
-    frames(h)
-    x, y = h.rects()["motion.contact_plot.height_line"]["px"]
-    top = h.rects()["motion.contact_plot.data"]["y_max"]
+    rects = h.fold_then_open("solver.header", "motion.clean_settings")
+    x, y = rects["motion.contact_plot.height_line"]["px"]
+    top = rects["motion.contact_plot.data"]["y_max"]
     io = imgui.get_io()
     io.add_mouse_pos_event(x, y)
     frames(h, 2)
@@ -427,12 +420,7 @@ def test_the_foot_point_picker_is_an_opaque_tree(gui, tmp_path: Path) -> None:  
 
     c = skate(tmp_path)
     h = Harness(c, tmp_path / "probe.json")
-    frames(h)
-    h.fold("solver.header")
-    h.click("motion.clean_settings")
-    h.click("motion.foot_points.pick")
-    frames(h)
-    rects = h.rects()
+    rects = h.fold_then_open("solver.header", "motion.clean_settings", "motion.foot_points.pick")
     # A tree: the legs open down to the points chosen, deeper bones further in; the arms folded.
     assert rects["motion.foot_points.lfoot"]["visible"] and rects["motion.foot_points.lfemur"]["visible"]
     assert rects["motion.foot_points.lfoot"]["rect"][0] > rects["motion.foot_points.lfemur"]["rect"][0] + 10

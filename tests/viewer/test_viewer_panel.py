@@ -55,6 +55,19 @@ class Harness:
         for key in OPEN_AT_START[: OPEN_AT_START.index(last) + 1]:
             self.click(key)
 
+    def fold_then_open(self, last: str, *keys: str) -> dict:  # type: ignore[type-arg]
+        """Draw a few frames, fold the sections open at start down to ``last`` (:meth:`fold`), click each of
+        ``keys`` in turn (a header, or a button that opens more), and draw a few frames more: the probe's
+        rectangles then."""
+        for _ in range(3):
+            self.frame()
+        self.fold(last)
+        for key in keys:
+            self.click(key)
+        for _ in range(3):
+            self.frame()
+        return self.rects()
+
     def click(self, name: str) -> list[it.Intent]:
         item = self.rects()[name]
         assert item["visible"], f"{name} is scrolled out of view"

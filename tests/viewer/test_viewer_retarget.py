@@ -319,11 +319,7 @@ def test_the_map_table_folds_the_fingers_filters_and_searches_its_combos(gui, tm
 
     c = joe()
     h = Harness(c, tmp_path / "probe.json")
-    frames(h)
-    h.fold("motion.header")
-    h.click("retarget.header")
-    frames(h)
-    rects = h.rects()
+    rects = h.fold_then_open("motion.header", "retarget.header")
     p = "mixamorig7:"
     assert rects["retarget.map.group.Left fingers"]["text"] == "folded"
     assert rects["retarget.map.group.Left leg"]["text"] == "open"
@@ -356,14 +352,12 @@ def test_the_map_table_folds_the_fingers_filters_and_searches_its_combos(gui, tm
 
 
 def test_the_report_wraps_at_the_panels_edge_and_names_bones_without_their_prefix(gui, tmp_path) -> None:  # type: ignore[no-untyped-def]
-    from test_viewer_layout import frames, narrow_panel
+    from test_viewer_layout import narrow_panel
     from test_viewer_panel import Harness
 
     c = joe()
     h = Harness(c, tmp_path / "probe.json")
-    frames(h)
-    h.fold("motion.header")
-    h.click("retarget.header")
+    h.fold_then_open("motion.header", "retarget.header")
     width = narrow_panel(h)
     rects = h.rects()
     for key in ("retarget.report", "retarget.report.worst"):

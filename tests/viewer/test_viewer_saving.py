@@ -84,17 +84,10 @@ def test_the_output_fields_are_each_files_own_names_in_its_folder(gui, tmp_path:
     assert h.panel.shot_path == str(skate.with_name("skate.png"))
 
 
-def open_output(h: Harness) -> None:
-    h.fold("motion.header")
-    h.click("output.header")
-    frames(h)
-
-
 def test_save_as_opens_the_browser_in_the_motions_folder_and_asks_before_replacing(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
     c, walk, _ = two_clips(tmp_path)
     h = Harness(c, tmp_path / "probe.json")
-    frames(h)
-    open_output(h)
+    h.fold_then_open("motion.header", "output.header")
     h.click("output.save_motion.as")
     frames(h)
     rects = h.rects()
@@ -122,10 +115,9 @@ def test_save_as_opens_the_browser_in_the_motions_folder_and_asks_before_replaci
     assert it.SaveMotion(str(walk.with_name("walk_edited.amc"))) in h.click("confirm.replace")
 
 
-def test_the_unsaved_prompt_says_what_it_drops_saves_without_a_file_and_esc_cancels(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
-    from ik_viewer.viewer.panel.status import unsaved_question
-
-    # The bundled walk has no file to keep edits beside: Save was greyed with no reason.
+def asked_before_loading_another(tmp_path: Path) -> tuple[Controller, Harness, Path]:
+    """The panel on the bundled walk, cleaned (an unsaved edit) and then asked to load another skeleton
+    (``other.asf``): the unsaved-edits prompt is up. The controller, its harness and the other file."""
     skel = load_asf(default_skeleton_path())
     motion = load_amc(default_motion_path(), skel)
     c = Controller(build_state(skel, str(default_skeleton_path()), motion, str(default_motion_path()), viewport=VP))
@@ -136,6 +128,14 @@ def test_the_unsaved_prompt_says_what_it_drops_saves_without_a_file_and_esc_canc
     shutil.copy(default_skeleton_path(), other)
     c.apply(it.LoadSkeleton(str(other)))
     assert c.state.unsaved_prompt is not None
+    return c, h, other
+
+
+def test_the_unsaved_prompt_says_what_it_drops_saves_without_a_file_and_esc_cancels(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
+    from ik_viewer.viewer.panel.status import unsaved_question
+
+    # The bundled walk has no file to keep edits beside: Save was greyed with no reason.
+    c, h, other = asked_before_loading_another(tmp_path)
     assert "loading other.asf" in unsaved_question(c.state)
     frames(h)
     imgui.get_io().add_key_event(imgui.Key.escape, True)  # Esc cancels
@@ -173,17 +173,9 @@ def test_back_to_source_says_what_it_drops() -> None:
 
 
 def test_the_prompts_save_as_over_a_file_asks_first_then_goes_on(gui, tmp_path: Path) -> None:  # type: ignore[no-untyped-def]
-    skel = load_asf(default_skeleton_path())
-    motion = load_amc(default_motion_path(), skel)
-    c = Controller(build_state(skel, str(default_skeleton_path()), motion, str(default_motion_path()), viewport=VP))
-    h = Harness(c, tmp_path / "probe.json")
-    frames(h)
-    c.apply(it.CleanFootSkate())
-    other = tmp_path / "other.asf"
-    shutil.copy(default_skeleton_path(), other)
+    c, h, other = asked_before_loading_another(tmp_path)
     there = tmp_path / "mine.amc"
     there.write_text("an older file\n")
-    c.apply(it.LoadSkeleton(str(other)))
     frames(h)
     h.click("unsaved.save")
     frames(h)
