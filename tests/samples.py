@@ -354,6 +354,14 @@ def chain_asf(n: int) -> str:
 
 RIGS = samples_dir("rigs")
 CHARACTERS = samples_dir("characters")
+#: The glTF characters of ../shared/characters the tests read (relative to CHARACTERS).
+CHARACTER_FILES = [
+    "CesiumMan.glb",
+    "Kenney_platformer_character.glb",
+    "SimpleSkin.gltf",
+    "KayKit_Mannequin/manny_med_mod.gltf",
+    "VRoid_AnimeBoy/scene.gltf",
+]
 
 
 def rig_sample(rel: str) -> Path:

@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from gltf_reference import accessor, read, world_matrices, world_matrices_at
-from samples import bvh_sample, character_sample
+from samples import CHARACTER_FILES, bvh_sample, character_sample
 
 import ik_viewer
 from ik_viewer.cli import main
@@ -33,15 +33,6 @@ from ik_viewer.formats.gltf import load_gltf, write_gltf
 from ik_viewer.formats.inputs import load_inputs
 from ik_viewer.model.fk import bone_frames
 from ik_viewer.resources import default_motion_path, default_skeleton_path
-
-CHARACTERS = [
-    "CesiumMan.glb",
-    "Kenney_platformer_character.glb",
-    "SimpleSkin.gltf",
-    "KayKit_Mannequin/manny_med_mod.gltf",
-    "VRoid_AnimeBoy/scene.gltf",
-]
-
 
 # ---- building small files ---------------------------------------------------------------------------------
 
@@ -323,7 +314,7 @@ def test_animation_by_name_or_index_and_errors(tmp_path):
 # ---- real characters and round trips -----------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", CHARACTERS)
+@pytest.mark.parametrize("name", CHARACTER_FILES)
 def test_every_shared_character_opens_and_its_joints_are_where_the_file_puts_them(name):
     path = character_sample(name)
     skel, motion, info = load_gltf(path)
@@ -503,7 +494,7 @@ def test_each_hostile_file_through_the_command_line_is_one_error_line_and_status
 # ---- every character through the command line -------------------------------------------------------------
 
 
-@pytest.mark.parametrize("name", CHARACTERS)
+@pytest.mark.parametrize("name", CHARACTER_FILES)
 def test_every_shared_character_opens_in_fk(name, capsys):
     path = character_sample(name)
     skel, motion, info = load_gltf(path)
@@ -531,7 +522,7 @@ def _render(*args: str) -> subprocess.CompletedProcess[str]:
 def test_every_shared_character_renders_and_an_animation_moves_it(tmp_path):
     from ik_viewer.viewer.render.png import read_png
 
-    for k, name in enumerate(CHARACTERS):
+    for k, name in enumerate(CHARACTER_FILES):
         path = character_sample(name)
         skel, motion, _ = load_gltf(path)
         r = _render(str(path), "--out", str(tmp_path / f"{k}.png"))
@@ -617,7 +608,7 @@ def test_the_exported_body_reads_back_and_skins_to_itself_at_rest(tmp_path):
     np.testing.assert_allclose(skinned, prim.positions, atol=1e-6)
 
 
-@pytest.mark.parametrize("name", CHARACTERS)
+@pytest.mark.parametrize("name", CHARACTER_FILES)
 def test_every_shared_characters_meshes_read(name):
     path = character_sample(name)
     _, _, info = load_gltf(path, meshes=True)

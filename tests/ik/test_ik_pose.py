@@ -8,17 +8,15 @@ defaults were tuned on.
 
 from __future__ import annotations
 
-import contextlib
-import io
 import json
 import math
 
 import numpy as np
 import pytest
+from cli_run import run
 from samples import humanoid, sample
 
 from ik_viewer import IKSettings, Pose, build_chain, load_asf, solve_ik
-from ik_viewer.cli import main
 from ik_viewer.errors import ChainError, IKViewerError
 from ik_viewer.formats.amc import load_amc
 from ik_viewer.ik import solve_ik_batch
@@ -366,13 +364,6 @@ def test_raised_hand_of_a_cmu_run_leaves_the_spine_within_5_degrees():
 # --------------------------------------------------------------------------- done when, held-out CMU skeleton
 
 
-def cli_json(args):
-    buf = io.StringIO()
-    with contextlib.redirect_stdout(buf):
-        assert main(args) == 0
-    return json.loads(buf.getvalue())
-
-
 def held_out():
     asf, amc = sample("cmu_11/11.asf"), sample("cmu_11/11_01.amc")
     skel = load_asf(asf)
@@ -384,42 +375,46 @@ def euler_xyz_deg(R):
     return np.degrees([math.atan2(R[2, 1], R[2, 2]), math.asin(-R[2, 0]), math.atan2(R[1, 0], R[0, 0])])
 
 
-def random_cli_goals(skel, motion, eff, start, seed):
+def solve_json(capsys, *argv):  # type: ignore[no-untyped-def]
+    """The JSON that ``ik-viewer ARGV...`` prints, run in this process; it must succeed."""
+    code, out, err = run(capsys, *argv)
+    assert code == 0, err
+    return json.loads(out)
+
+
+def held_out_arm_goals(seed: int = 0):  # type: ignore[no-untyped-def]
+    """Twenty random reachable poses of the held-out skeleton's right arm (:data:`ARM`) at random frames of
+    its clip: ``(skeleton, goal pose values, rng, argv)`` each, ``argv`` the ``solve`` command line from that
+    frame, up to the goal's flags."""
+    asf, amc, skel, motion = held_out()
+    eff, start = ARM
     rng = np.random.default_rng(seed)
     for _ in range(20):
         frame = int(rng.integers(1, len(motion) + 1))
         goal = random_chain_pose(skel, eff, start, rng, motion.values[frame - 1])
-        yield frame, goal, rng
+        yield skel, goal, rng, ["solve", asf, "--amc", amc, "--frame", frame, "--start", start, "--json"]
 
 
 @pytest.mark.slow
-def test_done_solve_orient_meets_position_and_orientation():
-    asf, amc, skel, motion = held_out()
-    eff, start = ARM
+def test_done_solve_orient_meets_position_and_orientation(capsys):
+    eff = ARM[0]
     met = 0
-    for frame, goal, _ in random_cli_goals(skel, motion, eff, start, 0):
+    for skel, goal, _, argv in held_out_arm_goals():
         t, R = frame_of(skel, goal, eff)
-        out = cli_json(
-            ["solve", str(asf), "--amc", str(amc), "--frame", str(frame), "--start", start, "--json"]
-            + ["--target", eff, *map(str, t), "--orient", eff, *map(str, euler_xyz_deg(R))]
-        )
+        out = solve_json(capsys, *argv, "--target", eff, *t, "--orient", eff, *euler_xyz_deg(R))
         e = out["effectors"][eff]
         met += out["converged"] and e["orientation_error_deg"] < 0.5 and math.dist(e["position"], t) < 1e-3
     assert met >= 19, met
 
 
 @pytest.mark.slow
-def test_done_solve_pole_puts_the_elbow_in_the_plane():
-    asf, amc, skel, motion = held_out()
-    eff, start = ARM
+def test_done_solve_pole_puts_the_elbow_in_the_plane(capsys):
+    eff = ARM[0]
     met = 0
-    for frame, goal, rng in random_cli_goals(skel, motion, eff, start, 0):
+    for skel, goal, rng, argv in held_out_arm_goals():
         t = frame_of(skel, goal, eff)[0]
         c = pole_for(skel, goal, eff, "rradius", rng)
-        out = cli_json(
-            ["solve", str(asf), "--amc", str(amc), "--frame", str(frame), "--start", start, "--json"]
-            + ["--target", eff, *map(str, t), "--pole", "rradius", *map(str, c)]
-        )
+        out = solve_json(capsys, *argv, "--target", eff, *t, "--pole", "rradius", *c)
         values = skel.pose_from_dict(out["pose"]).values
         met += out["converged"] and abs(elbow_swivel_deg(skel, values, t, "rradius", c)) < 2.0
     assert met >= 19, met

@@ -63,20 +63,33 @@ RETARGETS = [
 ]
 
 
-def blender_python() -> str | None:
-    """A Python with ``bpy``, or None."""
+def missing(reason: str) -> None:
+    """Skip with the reason, or fail under ``IK_VIEWER_NO_SKIPS=1`` (CI has every client)."""
+    if os.environ.get("IK_VIEWER_NO_SKIPS") == "1":
+        pytest.fail(f"IK_VIEWER_NO_SKIPS=1: {reason}")
+    pytest.skip(reason)
+
+
+def blender_python() -> str:
+    """A Python with ``bpy``; without one the test is :func:`missing` it, with how to install it."""
     env = os.environ.get("IK_VIEWER_BLENDER_PYTHON")
     if env:
         return env
-    return sys.executable if importlib.util.find_spec("bpy") is not None else None
+    if importlib.util.find_spec("bpy") is None:
+        missing(
+            "Blender's bpy is not installed: pip install bpy==4.5.18 (Python 3.11), "
+            "or set IK_VIEWER_BLENDER_PYTHON to a Python that has it"
+        )
+    return sys.executable
 
 
-def run_blender(python: str, jobs: list[dict], folder: Path) -> list[dict]:
-    """Blender's import (and export) of each job's file, in one subprocess."""
+def run_blender(python: str, jobs: list[dict], folder: Path, client: Path = CLIENT) -> list[dict]:
+    """What Blender's ``client`` script reports of each job (for this module's client: its import, and
+    export, of each job's file), in one subprocess; the jobs and the results pass through ``folder``."""
     jobs_file, out_file = folder / "jobs.json", folder / "out.json"
     jobs_file.write_text(json.dumps(jobs))
     done = subprocess.run(
-        [python, str(CLIENT), str(jobs_file), str(out_file)], capture_output=True, text=True, timeout=900
+        [python, str(client), str(jobs_file), str(out_file)], capture_output=True, text=True, timeout=900
     )
     assert done.returncode == 0, done.stderr[-3000:]
     return json.loads(out_file.read_text())
@@ -112,11 +125,6 @@ def assert_same_heads(
 def blender(tmp_path_factory: pytest.TempPathFactory) -> dict[str, object]:
     """Every file of this module through Blender: the conversions, the samples, and Blender's own exports."""
     python = blender_python()
-    if python is None:
-        pytest.skip(
-            "Blender's bpy is not installed: pip install bpy==4.5.18 (Python 3.11), "
-            "or set IK_VIEWER_BLENDER_PYTHON to a Python that has it"
-        )
     folder = tmp_path_factory.mktemp("blender")
     files: dict[str, Path] = {}
     for k, (asf, amc, names, order) in enumerate(CONVERSIONS):

@@ -32,7 +32,7 @@ import pytest
 from bvh_reference import parse, positions
 from independent_fk import end_points
 from samples import BVH_FILES, REPO, bvh_sample, sample
-from test_interop_blender import TO_BLENDER, blender_python
+from test_interop_blender import TO_BLENDER, blender_python, missing, run_blender
 
 import ik_viewer
 from ik_viewer.formats.gltf import write_gltf
@@ -56,13 +56,6 @@ ACCLAIM = [
     ("tabs/test.asf", "tabs/test.amc"),
     ("nctu_hw3/skeleton.asf", "nctu_hw3/IK.amc"),
 ]
-
-
-def missing(reason: str) -> None:
-    """Skip with the reason, or fail under ``IK_VIEWER_NO_SKIPS=1`` (CI has every client)."""
-    if os.environ.get("IK_VIEWER_NO_SKIPS") == "1":
-        pytest.fail(f"IK_VIEWER_NO_SKIPS=1: {reason}")
-    pytest.skip(reason)
 
 
 def validator_modules() -> Path | None:
@@ -169,24 +162,10 @@ def test_the_khronos_validator_finds_no_error_or_warning_in_any_file(validated):
 def blender(written: dict[str, tuple[Source, Path]], tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
     """Blender's import of every clip with its body as ``.glb``, and without it as ``.gltf``."""
     python = blender_python()
-    if python is None:
-        missing(
-            "Blender's bpy is not installed: pip install bpy==4.5.18 (Python 3.11), "
-            "or set IK_VIEWER_BLENDER_PYTHON to a Python that has it"
-        )
-    assert python is not None
     chosen = {k: v for k, v in written.items() if k.endswith(" .glb") or k.endswith(".gltf no mesh")}
     jobs = [{"gltf": str(p), "fps": 1.0 / _frame_time(src), "frames": src.frames()} for src, p in chosen.values()]
-    folder = tmp_path_factory.mktemp("blender_gltf")
-    (folder / "jobs.json").write_text(json.dumps(jobs))
-    done = subprocess.run(
-        [python, str(BLENDER_CLIENT), str(folder / "jobs.json"), str(folder / "out.json")],
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    assert done.returncode == 0, done.stderr[-3000:]
-    return dict(zip(chosen, json.loads((folder / "out.json").read_text())))
+    results = run_blender(python, jobs, tmp_path_factory.mktemp("blender_gltf"), BLENDER_CLIENT)
+    return dict(zip(chosen, results))
 
 
 def _frame_time(src: Source) -> float:

@@ -17,15 +17,13 @@ from __future__ import annotations
 
 import base64
 import json
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 from gltf_reference import accessor, read, world_matrices_at
-from samples import character_sample
-from test_interop_blender import TO_BLENDER, blender_python
-from test_interop_gltf import missing
+from samples import CHARACTER_FILES, character_sample
+from test_interop_blender import TO_BLENDER, blender_python, run_blender
 
 from ik_viewer.formats.gltf import load_gltf
 from ik_viewer.model.fk import bone_frames
@@ -36,13 +34,6 @@ HERE = Path(__file__).parent
 CLIENT = HERE / "blender_gltf_read_client.py"
 TOLERANCE = 1e-5  # of the character's size
 FPS = 24  # the scene's rate in Blender: any whole rate, since key times are read at sub-frames
-CHARACTERS = [
-    "CesiumMan.glb",
-    "Kenney_platformer_character.glb",
-    "SimpleSkin.gltf",
-    "KayKit_Mannequin/manny_med_mod.gltf",
-    "VRoid_AnimeBoy/scene.gltf",
-]
 
 
 def without_animations(path: Path, folder: Path) -> Path:
@@ -83,15 +74,9 @@ def first_key(path: Path, animation: int) -> float:
 def imported(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, int | None], tuple[dict, list[float]]]:
     """``{(character, animation or None): (Blender's result, the times)}`` of every character."""
     python = blender_python()
-    if python is None:
-        missing(
-            "Blender's bpy is not installed: pip install bpy==4.5.18 (Python 3.11), "
-            "or set IK_VIEWER_BLENDER_PYTHON to a Python that has it"
-        )
-    assert python is not None
     folder = tmp_path_factory.mktemp("blender_gltf_read")
     jobs, keys = [], []
-    for name in CHARACTERS:
+    for name in CHARACTER_FILES:
         path = character_sample(name)
         _, _, info = load_gltf(path)
         rest = without_animations(path, folder) if info.animations else path
@@ -103,19 +88,11 @@ def imported(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, int | 
             track = anim_name or f"Anim_{k}"
             jobs.append({"gltf": str(path), "fps": FPS, "track": track, "times": times})
             keys.append((name, k))
-    (folder / "jobs.json").write_text(json.dumps(jobs))
-    done = subprocess.run(
-        [python, str(CLIENT), str(folder / "jobs.json"), str(folder / "out.json")],
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    assert done.returncode == 0, done.stderr[-3000:]
-    results = json.loads((folder / "out.json").read_text())
+    results = run_blender(python, jobs, folder, CLIENT)
     return {key: (result, job["times"]) for key, result, job in zip(keys, results, jobs)}
 
 
-@pytest.mark.parametrize("name", CHARACTERS)
+@pytest.mark.parametrize("name", CHARACTER_FILES)
 def test_blender_puts_every_joint_where_load_gltf_does_at_rest_and_at_the_keys(imported, name):
     path = character_sample(name)
     runs = {k: v for k, v in imported.items() if k[0] == name}
