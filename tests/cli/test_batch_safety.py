@@ -26,9 +26,10 @@ LOCK = ".ik-viewer.lock"  # the lock's name in an out-dir, as the README gives i
 TIMEOUT = 120  # seconds for a command run in a process of its own: a hang fails the test, not the suite
 
 
-def python(code: str, **popen: object) -> subprocess.Popen[str]:
+def python(code: str, *args: str | Path, **popen: object) -> subprocess.Popen[str]:
+    """``python -c CODE ARGS...`` started with this tree on its path (``popen``: its pipes)."""
     return subprocess.Popen(
-        [sys.executable, "-c", code], text=True, env={**os.environ, "PYTHONPATH": str(REPO)}, **popen
+        [sys.executable, "-c", code, *map(str, args)], text=True, env={**os.environ, "PYTHONPATH": str(REPO)}, **popen
     )  # type: ignore[call-overload]
 
 
@@ -61,13 +62,7 @@ with OutDirLock(Path(sys.argv[1])):
 def test_a_second_run_into_a_locked_out_dir_refuses_naming_the_first(capsys, tmp_path):
     db, out = database(tmp_path), tmp_path / "out"
     out.mkdir()
-    first = subprocess.Popen(
-        [sys.executable, "-c", HOLD_LOCK, str(out)],
-        stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-        text=True,
-        env={**os.environ, "PYTHONPATH": str(REPO)},
-    )
+    first = python(HOLD_LOCK, out, stdin=subprocess.PIPE, stdout=subprocess.PIPE)
     try:
         assert first.stdout is not None and first.stdout.readline() == "held\n"
         code, _, err = run(capsys, "convert", db, "--out-dir", out)
@@ -137,14 +132,7 @@ def test_the_clean_up_of_leftovers_never_removes_a_live_writers_file(capsys, tmp
     db, out = database(tmp_path), tmp_path / "out"
     out.mkdir()
     target = out / "example.bvh"
-    writer = subprocess.Popen(
-        [sys.executable, "-c", WRITE_SLOWLY, str(target)],
-        stdin=subprocess.PIPE,
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env={**os.environ, "PYTHONPATH": str(REPO)},
-    )
+    writer = python(WRITE_SLOWLY, target, stdin=subprocess.PIPE, stdout=subprocess.PIPE, stderr=subprocess.PIPE)
     try:
         assert writer.stdout is not None and writer.stdout.readline() == "writing\n"
         (live,) = [p for p in out.iterdir() if p.name.startswith(".example.bvh.tmp-")]
