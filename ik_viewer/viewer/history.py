@@ -12,6 +12,7 @@ one action (a *gesture*: one snapshot at the press, recorded at the release).
 from __future__ import annotations
 
 from collections import deque
+from collections.abc import MutableSequence
 from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING
 
@@ -110,21 +111,23 @@ class History:
 
     def undo(self, now: Snapshot) -> Snapshot | None:
         """The state before the last step (``now`` goes to redo), or None when there is none."""
-        if not self._undo:
-            return None
-        snap = self._undo.pop()
-        self._redo.append(replace(now, label=snap.label))
-        return snap
+        return _step(self._undo, self._redo, now)
 
     def redo(self, now: Snapshot) -> Snapshot | None:
         """The state the last undo left (``now`` goes back to undo), or None."""
-        if not self._redo:
-            return None
-        snap = self._redo.pop()
-        self._undo.append(replace(now, label=snap.label))
-        return snap
+        return _step(self._redo, self._undo, now)
 
     def clear(self) -> None:
         """Forget every step (a file was loaded)."""
         self._undo.clear()
         self._redo.clear()
+
+
+def _step(back: MutableSequence[Snapshot], forth: MutableSequence[Snapshot], now: Snapshot) -> Snapshot | None:
+    """The last snapshot of ``back``, taken off it, with ``now`` kept on ``forth`` under its label
+    (so that the step back is named as the one it undoes); None when ``back`` is empty."""
+    if not back:
+        return None
+    snap = back.pop()
+    forth.append(replace(now, label=snap.label))
+    return snap

@@ -164,6 +164,24 @@ def test_saving_without_a_motion_or_to_another_extension_is_an_error(tmp_path: P
     assert not list(tmp_path.iterdir())
 
 
+@pytest.mark.parametrize(
+    ("intent", "says"),
+    [
+        (it.LoadSkeleton(""), "give the path of an ASF or BVH file"),
+        (it.LoadMotion("  "), "give the path of an AMC file"),
+        (it.SavePose(" \t"), "give a file name (.amc or .bvh) to save the pose to"),
+        (it.SaveMotion("\n"), "give a file name (.amc or .bvh) to save the motion to"),
+        (it.RetargetTo(" "), "give the path of the target skeleton (.bvh or .asf)"),
+    ],
+    ids=["load-skeleton", "load-motion", "save-pose", "save-motion", "retarget-to"],
+)
+def test_a_blank_path_says_what_to_give_and_changes_nothing(ctl: Controller, intent: it.Intent, says: str) -> None:
+    before = ctl.state
+    ctl.apply(intent)
+    assert ctl.state is before and ctl.state.error == says
+    assert ctl.state.skeleton_path == str(default_skeleton_path()) and ctl.state.retarget is None
+
+
 # -- the file browser ----------------------------------------------------------------------
 def test_listing_filters_by_extension_in_any_case_and_skips_hidden(tmp_path: Path) -> None:
     for name in ("b.ASF", "a.amc", "c.Bvh", "notes.txt", ".hidden.asf"):

@@ -129,6 +129,11 @@ def test_the_map_saves_and_loads_back(expected, tmp_path: Path) -> None:  # type
     (tmp_path / "bad.json").write_text('{"map": [1, 2]}')
     c.apply(it.LoadBoneMap(str(tmp_path / "bad.json")))
     assert "bad.json" in (c.state.error or "") and c.state.retarget.bone_map == expected[1]  # type: ignore[union-attr]
+    c.apply(it.SaveBoneMap("  "))
+    assert c.state.error == "give a file name (.json) to save the bone map to"
+    c.apply(it.LoadBoneMap(""))
+    assert c.state.error == "give the path of a bone map (.json) to load"
+    assert c.state.retarget.bone_map == expected[1]  # type: ignore[union-attr]
 
 
 def test_a_cleanup_and_a_key_work_on_the_result_and_survive_a_map_edit(tmp_path: Path) -> None:

@@ -3,7 +3,6 @@ the recent-files list."""
 
 from __future__ import annotations
 
-import os
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -18,7 +17,7 @@ from ik_viewer.viewer.recent import remembered, save_recent
 from . import retarget
 from .build import build_state, default_pole_position, load_said, show_edit, status_message
 from .edits import save_edits
-from .host import Host
+from .host import Host, typed_path
 from .playback import show_frame
 from .view import frame_camera, well_framed
 
@@ -102,9 +101,7 @@ def answer_unsaved(c: Host, choice: str, path: str | None = None) -> None:
 
 def save(c: Host, path: str, what: Motion | Pose, noun: str) -> None:
     """Write a pose or the motion as AMC or BVH by the extension (``write_motion``)."""
-    path = os.path.expanduser(path.strip())
-    if not path:
-        raise IKViewerError(f"give a file name (.amc or .bvh) to save the {noun} to")
+    path = typed_path(path, f"give a file name (.amc or .bvh) to save the {noun} to")
     write_motion(path, c.state.skeleton, what)
     c.state.message = f"saved {noun} to {Path(path).absolute()}"
     c.state.error = None
@@ -130,9 +127,7 @@ def _remember(c: Host, kind: str, path: str) -> None:
 
 def load_skeleton(c: Host, path: str) -> None:
     """An ASF (the motion goes) or a BVH file (its skeleton and motion)."""
-    path = os.path.expanduser(path.strip())
-    if not path:
-        raise IKViewerError("give the path of an ASF or BVH file")
+    path = typed_path(path, "give the path of an ASF or BVH file")
     loaded, said = load_said(path, None)  # raises ParseError / OSError: the old state stays
     what = f"{len(loaded.skeleton.bones)} bones"
     if loaded.motion is not None:
@@ -158,9 +153,7 @@ def load_skeleton(c: Host, path: str) -> None:
 
 def load_motion(c: Host, path: str) -> None:
     """An AMC for the skeleton shown (a BVH file brings its own skeleton)."""
-    path = os.path.expanduser(path.strip())
-    if not path:
-        raise IKViewerError("give the path of an AMC file")
+    path = typed_path(path, "give the path of an AMC file")
     if holds_skeleton(path):  # a BVH or glTF file brings its own skeleton
         load_skeleton(c, path)
         return

@@ -13,7 +13,6 @@ of before. Keys and cleanups on the result are kept across a map edit, applied t
 
 from __future__ import annotations
 
-import os
 from dataclasses import replace
 from pathlib import Path
 
@@ -32,7 +31,7 @@ from ik_viewer.viewer.camera import Viewport
 from ik_viewer.viewer.state import RetargetSession, ViewerState, display_scale
 
 from .build import build_state, load_said, show_edit
-from .host import Host
+from .host import Host, typed_path
 from .playback import show_frame
 from .view import frame_camera
 
@@ -60,17 +59,13 @@ def apply(c: Host, intent: it.Intent) -> bool:
             run_again(c, feet=bool(feet), hands=bool(hands))
         case it.LoadBoneMap(path):
             _session(s)
-            path = os.path.expanduser(path.strip())
-            if not path:
-                raise IKViewerError("give the path of a bone map (.json) to load")
+            path = typed_path(path, "give the path of a bone map (.json) to load")
             run_again(c, bone_map=BoneMap.load(path))
             s = c.state
             s.message = f"loaded the bone map {Path(path).absolute()}; {s.message}"
         case it.SaveBoneMap(path):
             session = _session(s)
-            path = os.path.expanduser(path.strip())
-            if not path:
-                raise IKViewerError("give a file name (.json) to save the bone map to")
+            path = typed_path(path, "give a file name (.json) to save the bone map to")
             session.bone_map.save(path)
             s.message = f"saved the bone map ({len(session.bone_map.pairs)} bones) to {Path(path).absolute()}"
         case _:
@@ -96,9 +91,7 @@ def _session(s: ViewerState) -> RetargetSession:
 def retarget_to(c: Host, path: str) -> None:
     """Retarget the source (the motion shown, or in retarget mode the first source) onto the skeleton
     in ``path``; a bad file or a retarget that fails leaves the state as it was, with the error."""
-    path = os.path.expanduser(path.strip())
-    if not path:
-        raise IKViewerError("give the path of the target skeleton (.bvh or .asf)")
+    path = typed_path(path, "give the path of the target skeleton (.bvh or .asf)")
     if Path(path).suffix.lower() not in (".bvh", ".asf"):
         raise IKViewerError(f"{path}: the target is a skeleton, a .bvh or .asf file")
     old = c.state
