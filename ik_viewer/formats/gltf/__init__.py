@@ -9,13 +9,28 @@
   ``.bin`` beside it): one node per joint, a skin, one animation at the clip's
   rate, metres, Y up, and (``mesh=True``) a simple skinned body.
 * :func:`gltf_document` is the same document in memory (the JSON and the buffer).
+* :func:`bind_meshes` binds ``info.meshes`` (``load_gltf(..., meshes=True)``) to the skeleton; at a pose,
+  :func:`node_matrices`, :func:`joint_matrices`, :func:`mesh_matrices` and :func:`skin_matrices` /
+  :func:`skin_positions` give what the viewer's vertex shader computes (linear-blend skinning), in
+  ``_skinning``.
 * The mapping of bones to nodes is in :mod:`ik_viewer.formats.gltf._rig`, the
   body in ``_mesh``, the containers in ``_write``.
 """
 
-from ._primitives import GltfPrimitive
+from ._primitives import GltfImage, GltfPrimitive
 from ._read import GltfInfo, GltfSkin, load_gltf
 from ._rig import Node, Rig, build_rig, rig_nodes
+from ._skinning import (
+    MeshBinding,
+    bind_meshes,
+    blend_weights,
+    joint_matrices,
+    mesh_matrices,
+    node_matrices,
+    skin_matrices,
+    skin_positions,
+    vertex_normals,
+)
 from ._write import GLTF_SUFFIXES, bin_path, gltf_document, output_paths, write_gltf
 
 READ_SUFFIXES = (".glb", ".gltf", ".vrm")
@@ -24,8 +39,18 @@ READ_SUFFIXES = (".glb", ".gltf", ".vrm")
 __all__ = [
     "GLTF_SUFFIXES",
     "READ_SUFFIXES",
+    "GltfImage",
     "GltfInfo",
     "GltfPrimitive",
+    "MeshBinding",
+    "bind_meshes",
+    "blend_weights",
+    "joint_matrices",
+    "mesh_matrices",
+    "node_matrices",
+    "skin_matrices",
+    "skin_positions",
+    "vertex_normals",
     "GltfSkin",
     "Node",
     "Rig",

@@ -24,7 +24,7 @@ WIDTHS = {"SCALAR": 1, "VEC2": 2, "VEC3": 3, "VEC4": 4, "MAT2": 4, "MAT3": 9, "M
 _COLUMNS = {"MAT2": 2, "MAT3": 3, "MAT4": 4}
 
 
-def _view(src: Source, index: int, where: str) -> tuple[bytes, int, int, int | None]:
+def buffer_view(src: Source, index: int, where: str) -> tuple[bytes, int, int, int | None]:
     """A buffer view's buffer bytes, its start, its length and its stride (None: packed)."""
     view = src.obj(src.items("bufferViews")[index], pointer("bufferViews", index))
     vw = pointer("bufferViews", index)
@@ -53,7 +53,7 @@ def _elements(
     rows = width // columns
     column_bytes = rows * size if kind not in _COLUMNS else -(-(rows * size) // 4) * 4
     element = column_bytes * columns
-    data, start, length, stride = _view(src, view_index, where)
+    data, start, length, stride = buffer_view(src, view_index, where)
     stride = stride or element
     if stride < element:
         raise src.fail(where, f"byteStride {stride} is less than the element's {element} bytes")

@@ -18,7 +18,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from ._accessors import read_accessor
+from ._accessors import buffer_view, read_accessor
 from ._source import Source, pointer
 
 _TRIANGLES, _STRIP, _FAN = 4, 5, 6
@@ -43,6 +43,9 @@ class GltfPrimitive:
         base_colour: ``(4,)`` linear RGBA ``baseColorFactor``.
         base_colour_texture: The base-colour texture's index, or None.
         node_rest_world: ``(4, 4)`` the node's world matrix at rest (where an unskinned mesh is drawn).
+        alpha_mode: The material's ``alphaMode``: ``"OPAQUE"``, ``"MASK"`` or ``"BLEND"``.
+        alpha_cutoff: Its ``alphaCutoff`` (``MASK``: a fragment below it is not drawn).
+        double_sided: Its ``doubleSided`` (else only the front faces show).
     """
 
     node: int
@@ -59,6 +62,59 @@ class GltfPrimitive:
     base_colour: NDArray[np.float64]
     base_colour_texture: int | None
     node_rest_world: NDArray[np.float64]
+    alpha_mode: str = "OPAQUE"
+    alpha_cutoff: float = 0.5
+    double_sided: bool = False
+
+
+@dataclass(frozen=True, eq=False)
+class GltfImage:
+    """One image of the file, undecoded (:func:`ik_viewer.formats.images.decode_image` decodes it).
+
+    Attributes:
+        name: The image's name, else its URI, else ``image <index>``.
+        mime: Its ``mimeType`` ("" when not given).
+        data: Its bytes (from a buffer view, a data URI or the file beside it).
+    """
+
+    name: str
+    mime: str
+    data: bytes
+
+
+MAX_IMAGE_BYTES = 256 * 1024 * 1024
+"""The largest image file read beside a ``.gltf``."""
+
+
+def read_images(src: Source) -> tuple[tuple[GltfImage, ...], tuple[int | None, ...]]:
+    """Every image's bytes, and each texture's image (its ``source``, or an ``EXT_texture_webp`` source)."""
+    images = []
+    for k, raw in enumerate(src.items("images")):
+        where = pointer("images", k)
+        image = src.obj(raw, where)
+        uri = image.get("uri")
+        label = image.get("name") if isinstance(image.get("name"), str) else uri if isinstance(uri, str) else None
+        if image.get("bufferView") is not None:
+            v = src.index(image["bufferView"], f"{where}/bufferView", "bufferViews")
+            data, start, length, _ = buffer_view(src, v, where)
+            payload = data[start : start + length]
+        elif uri is not None:
+            payload = src.uri_bytes(src.string(uri, f"{where}/uri"), f"{where}/uri", MAX_IMAGE_BYTES)
+        else:
+            raise src.fail(where, "an image with neither uri nor bufferView")
+        mime = image.get("mimeType")
+        images.append(GltfImage(str(label or f"image {k}"), mime if isinstance(mime, str) else "", bytes(payload)))
+    sources: list[int | None] = []
+    for k, raw in enumerate(src.items("textures")):
+        where = pointer("textures", k)
+        texture = src.obj(raw, where)
+        ext = texture.get("extensions")
+        source = texture.get("source")
+        if isinstance(ext, dict) and isinstance(ext.get("EXT_texture_webp"), dict):
+            source = ext["EXT_texture_webp"].get("source", source)
+            where = f"{where}/extensions/EXT_texture_webp"
+        sources.append(None if source is None else src.index(source, f"{where}/source", "images"))
+    return tuple(images), tuple(sources)
 
 
 def _attribute(src: Source, attributes: dict, key: str, where: str, count: int | None, width: int) -> NDArray | None:
@@ -170,9 +226,15 @@ def read_primitives(
             material = None
             colour = np.ones(4)
             texture = None
+            alpha_mode, alpha_cutoff, double_sided = "OPAQUE", 0.5, False
             if prim.get("material") is not None:
                 material = src.index(prim["material"], f"{where}/material", "materials")
                 mat = src.obj(materials[material], pointer("materials", material))
+                alpha_mode = str(mat.get("alphaMode", "OPAQUE"))
+                if alpha_mode not in ("OPAQUE", "MASK", "BLEND"):
+                    raise src.fail(pointer("materials", material, "alphaMode"), f"unknown alphaMode {alpha_mode!r}")
+                alpha_cutoff = src.number(mat.get("alphaCutoff", 0.5), pointer("materials", material, "alphaCutoff"))
+                double_sided = mat.get("doubleSided") is True
                 pbr = mat.get("pbrMetallicRoughness")
                 if isinstance(pbr, dict):
                     mw = pointer("materials", material, "pbrMetallicRoughness")
@@ -197,6 +259,9 @@ def read_primitives(
                     base_colour=colour,
                     base_colour_texture=texture,
                     node_rest_world=rest_world[n].copy(),
+                    alpha_mode=alpha_mode,
+                    alpha_cutoff=alpha_cutoff,
+                    double_sided=double_sided,
                 )
             )
     return tuple(out)

@@ -42,7 +42,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 import numpy as np
@@ -56,7 +56,7 @@ from ik_viewer.model.fk import rest_height
 from ik_viewer.model.skeleton import MAX_MAGNITUDE, Motion, Skeleton, beyond_magnitude
 
 from ._accessors import read_accessor
-from ._primitives import GltfPrimitive, read_primitives
+from ._primitives import GltfImage, GltfPrimitive, read_images, read_primitives
 from ._source import Source, open_gltf, pointer
 
 DEFAULT_FPS = 120.0
@@ -110,6 +110,11 @@ class GltfInfo:
         files: The files beside it that its buffers and images name (inputs too: never to be overwritten).
         meshes: With ``load_gltf(..., meshes=True)``, every triangle primitive of the scene's
             mesh nodes (:class:`~ik_viewer.formats.gltf._primitives.GltfPrimitive`); else empty.
+        images: With ``meshes=True``, every image's bytes (:class:`GltfImage`, undecoded); else empty.
+        textures: With ``meshes=True``, each texture's image (an index into ``images``, or None).
+        node_parents: With ``meshes=True``, each node's parent node (-1 at the top); else empty.
+        node_rest_world: With ``meshes=True``, ``(n_nodes, 4, 4)`` every node's world matrix at rest
+            (what :mod:`~ik_viewer.formats.gltf._skinning` poses the meshes from); else ``(0, 4, 4)``.
     """
 
     path: str
@@ -123,6 +128,10 @@ class GltfInfo:
     vrm: str | None
     meshes: tuple[GltfPrimitive, ...] = ()
     files: tuple[str, ...] = ()
+    images: tuple[GltfImage, ...] = ()
+    textures: tuple[int | None, ...] = ()
+    node_parents: tuple[int, ...] = ()
+    node_rest_world: NDArray[np.float64] = field(default_factory=lambda: np.zeros((0, 4, 4)))
 
     @property
     def animation_name(self) -> str | None:
@@ -731,9 +740,13 @@ def _load(
     )
     humanoid, vrm = _humanoid(src, bone_of_node)
     prims: tuple[GltfPrimitive, ...] = ()
+    images: tuple[GltfImage, ...] = ()
+    textures: tuple[int | None, ...] = ()
+    all_world = np.zeros((0, 4, 4))
     if meshes:
         all_world = _world(tree, tree.local, tree.order)
         prims = read_primitives(src, _scene_nodes(src, tree), [len(js) for _, js, _ in skins], all_world)
+        images, textures = read_images(src)
     anims = src.items("animations")
     info = GltfInfo(
         path=str(path),
@@ -747,6 +760,10 @@ def _load(
         vrm=vrm,
         meshes=prims,
         files=tuple(str(f) for f in src.files),
+        images=images,
+        textures=textures,
+        node_parents=tuple(tree.parent) if meshes else (),
+        node_rest_world=_frozen(all_world),
     )
     if not np.isfinite(pose).all() or not math.isfinite(rest_height(skel)):
         raise src.fail("/nodes", "the joints' positions are not finite numbers")

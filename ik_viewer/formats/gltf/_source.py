@@ -174,13 +174,14 @@ class Source:
                 raise self.fail(where, "a buffer without a uri is the .glb's BIN chunk, and there is none")
             data = self.glb_bin
         else:
-            data = self._uri_bytes(self.string(uri, f"{where}/uri"), f"{where}/uri", length)
+            data = self.uri_bytes(self.string(uri, f"{where}/uri"), f"{where}/uri", length)
         if len(data) < length:
             raise self.fail(where, f"byteLength is {length} but the buffer holds {len(data)} bytes (truncated?)")
         self._buffers[index] = data
         return data
 
-    def _uri_bytes(self, uri: str, where: str, length: int) -> bytes:
+    def uri_bytes(self, uri: str, where: str, length: int) -> bytes:
+        """The bytes a URI names (a data URI, or a file beside this one), at most ``length`` of a file."""
         if uri.startswith("data:"):
             head, comma, payload = uri.partition(",")
             if not comma or not head.endswith(";base64"):
