@@ -52,6 +52,7 @@ uniform vec3 u_eye;
 uniform vec3 u_forward;
 uniform float u_px_per_unit;
 uniform float u_aa;  // 1: analytic anti-aliasing; 0: hard edges
+uniform float u_depth_scale;  // 1; smaller over a character's mesh: the bones' depths squeezed in front of it
 in vec3 v_world;
 flat in vec3 v_start;
 flat in vec3 v_end;
@@ -121,7 +122,7 @@ void main() {
     }
     vec3 n = normalize(p - q);
     vec4 clip = u_view_proj * vec4(p, 1.0);
-    gl_FragDepth = clamp(0.5 * clip.z / clip.w + 0.5, 0.0, 1.0);
+    gl_FragDepth = u_depth_scale * clamp(0.5 * clip.z / clip.w + 0.5, 0.0, 1.0);
     f_color = vec4(headlight(v_color.rgb, n, -rd), v_color.a * coverage);
 }
 #endif

@@ -107,6 +107,7 @@ def load_inputs(
     default_motion: bool = False,
     animation: str | int | None = None,
     fps: float | None = None,
+    meshes: bool = False,
 ) -> Inputs:
     """Load the given files, or the bundled skeleton when no skeleton is given.
 
@@ -118,6 +119,7 @@ def load_inputs(
             bundled walk (what the viewer opens on).
         animation: A glTF file's animation, by name or index (None: the first).
         fps: The rate a glTF animation is sampled at when its keys lie on no one grid.
+        meshes: A glTF file's meshes, images and node tree too (``Inputs.gltf``; what the viewer draws).
 
     Returns:
         The :class:`Inputs`. A BVH file with ``Frames: 0`` gives ``motion=None``,
@@ -130,7 +132,7 @@ def load_inputs(
     if skeleton_path is not None and is_gltf_path(skeleton_path):
         if motion_path is not None:
             raise IKViewerError(f"{motion_path}: a glTF file holds its own animations; give {skeleton_path} alone")
-        skel, motion, info = load_gltf(skeleton_path, animation, fps)
+        skel, motion, info = load_gltf(skeleton_path, animation, fps, meshes=meshes)
         warning = None if motion is not None else f"{skeleton_path}: has no animation; using the rest pose"
         return Inputs(skel, motion, skeleton_path, skeleton_path, warning, gltf=info)
     if animation is not None:

@@ -24,6 +24,7 @@ from ik_viewer.model.humanoid import metres_per_unit
 from ik_viewer.model.skeleton import DEFAULT_FPS, Motion, Pose, Skeleton
 
 from .camera import OrbitCamera
+from .character import Character
 from .intents import CleanFootSkate, Intent
 
 
@@ -153,6 +154,9 @@ class ViewerState:
         follow: The camera follows the root horizontally when the motion frame
             changes (playback, the frame slider), so a walk stays in view.
         show_axes: Draw the local joint axes.
+        character: A glTF character's meshes (:class:`~ik_viewer.viewer.character.Character`), or None.
+        show_mesh: Draw the character's meshes (when there is one), posed as the skeleton is.
+        show_bones: Draw the bones and joints (over the mesh: they stay visible through it).
         show_help: Show the list of mouse actions and keys over the scene.
         error, message: What the panel shows at the top (an error wins).
         warnings: What opening the files warned about (a BVH file without frames, saved
@@ -210,6 +214,9 @@ class ViewerState:
     play_clock: float = 0.0
     follow: bool = True
     show_axes: bool = False
+    character: Character | None = None
+    show_mesh: bool = True
+    show_bones: bool = True
     show_help: bool = False
     error: str | None = None
     message: str | None = None

@@ -18,6 +18,7 @@ from ik_viewer.model.humanoid import SIDES, find_humanoid
 from ik_viewer.model.skeleton import DEFAULT_FPS, Motion, Skeleton
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import OrbitCamera, Viewport
+from ik_viewer.viewer.character import Character, character_of
 from ik_viewer.viewer.editing import contacts_to_show, file_cleanup, key_window_frames, open_edit, saved_points
 from ik_viewer.viewer.render.scene import chain_bones
 from ik_viewer.viewer.state import PoseFrames, ViewerState, display_scale
@@ -127,6 +128,7 @@ def build_state(
     viewport: Viewport | None = None,
     warnings: Sequence[str] = (),
     loaded: str | None = None,
+    character: Character | None = None,
 ) -> ViewerState:
     """A fresh state for a skeleton (and motion), framed for ``viewport``.
 
@@ -136,10 +138,12 @@ def build_state(
     The edits saved beside the motion are reopened (:func:`~ik_viewer.viewer.editing.open_edit`).
     ``warnings`` (loading's: :attr:`~ik_viewer.formats.inputs.Inputs.warning`, the BVH
     reader's) and the edits' go into ``state.warnings`` and the message, before
-    ``loaded`` (what was loaded) and what was reopened.
+    ``loaded`` (what was loaded) and what was reopened. ``character``: a glTF file's meshes
+    (:func:`~ik_viewer.viewer.character.character_of`), drawn posed as the skeleton; what could not
+    be shown of it (a texture) is warned about too.
     """
     edit, reopened = (None, None)
-    warned = list(warnings)
+    warned = list(warnings) + list(character.warnings if character is not None else ())
     fps = motion.fps if motion is not None else DEFAULT_FPS
     if motion is not None:
         edit, reopened, warning = open_edit(skel, motion, motion_path, fps)
@@ -163,6 +167,7 @@ def build_state(
         height_m=height_m,
         camera=OrbitCamera(center=np.zeros(3)),
         fps=fps,
+        character=character,
         message=status_message(warned, "; ".join(m for m in (loaded, reopened) if m)),
         warnings=tuple(warned),
     )
@@ -182,14 +187,22 @@ def load_said(
     warnings (a BVH file's position rule, its other ROOTs) and the inputs' own (a BVH without frames)."""
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", UserWarning)
-        inputs = load_inputs(skeleton_path, motion_path, default_motion=default_motion, animation=animation)
+        inputs = load_inputs(
+            skeleton_path, motion_path, default_motion=default_motion, animation=animation, meshes=True
+        )
     return inputs, [str(w.message) for w in caught] + ([inputs.warning] if inputs.warning else [])
 
 
 def state_from_inputs(inputs: Inputs, viewport: Viewport, said: Sequence[str] = ()) -> ViewerState:
-    """:func:`build_state` for what :func:`load_said` loaded, with what it said."""
+    """:func:`build_state` for what :func:`load_said` loaded (a glTF file's character too), with what it said."""
     return build_state(
-        inputs.skeleton, inputs.skeleton_path, inputs.motion, inputs.motion_path, viewport=viewport, warnings=said
+        inputs.skeleton,
+        inputs.skeleton_path,
+        inputs.motion,
+        inputs.motion_path,
+        viewport=viewport,
+        warnings=said,
+        character=character_of(inputs.skeleton, inputs.gltf),
     )
 
 

@@ -12,6 +12,7 @@ from ik_viewer.formats.amc import load_amc
 from ik_viewer.formats.inputs import Inputs, holds_skeleton, is_bvh_path, write_motion
 from ik_viewer.model.skeleton import Motion, Pose
 from ik_viewer.viewer import intents as it
+from ik_viewer.viewer.character import character_of
 from ik_viewer.viewer.editing import file_cleanup, open_edit, saved_points
 from ik_viewer.viewer.recent import remembered, save_recent
 
@@ -146,9 +147,11 @@ def load_skeleton(c: Host, path: str) -> None:
         viewport=c.viewport,
         warnings=said,
         loaded=f"loaded {Path(path).absolute()}: {what}",
+        character=character_of(loaded.skeleton, loaded.gltf),
     )
     new.solver, new.solve_continuously = old.solver, old.solve_continuously
     new.show_axes, new.recent, new.loop = old.show_axes, old.recent, old.loop
+    new.show_mesh, new.show_bones = old.show_mesh, old.show_bones
     new.follow, new.show_help = old.follow, old.show_help
     new.frame_ms = old.frame_ms
     c.state = new

@@ -36,7 +36,18 @@ from .host import Host
 from .playback import show_frame
 from .view import frame_camera
 
-KEPT = ("solver", "solve_continuously", "show_axes", "recent", "loop", "follow", "show_help", "frame_ms")
+KEPT = (
+    "solver",
+    "solve_continuously",
+    "show_axes",
+    "show_mesh",
+    "show_bones",
+    "recent",
+    "loop",
+    "follow",
+    "show_help",
+    "frame_ms",
+)
 """The settings that go with the window, not the files: kept across a retarget and Back to source."""
 SIDE_BY_SIDE = 0.45
 """The source is drawn this many of the taller figure's heights sideways of the target (about a body width)."""

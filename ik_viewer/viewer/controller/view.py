@@ -9,6 +9,7 @@ from ik_viewer.errors import SettingsError
 from ik_viewer.model.fk import bone_frames
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
+from ik_viewer.viewer.character import pose_character, posed_vertices
 from ik_viewer.viewer.state import GIZMOS, ViewerState
 
 from .host import Host
@@ -21,10 +22,15 @@ def skeleton_in_view(state: ViewerState, viewport: Viewport) -> bool:
 
 
 def framed_points(state: ViewerState) -> NDArray[np.float64]:
-    """What F frames, display units: the skeleton and its target, and in retarget mode the source
-    drawn beside them."""
+    """What F frames, display units: the skeleton and its target, a character's mesh shown (the corners
+    of its posed vertices' box), and in retarget mode the source drawn beside them."""
     fr = state.frames
     pts = [np.concatenate([fr.start_world, fr.end_world, state.target[None, :]]) * state.scale]
+    if state.character is not None and state.show_mesh:
+        pose = pose_character(state.character, fr, state.scale)
+        verts = np.concatenate([posed_vertices(pose, k) for k in range(len(state.character.parts))])
+        lo, hi = verts.min(axis=0), verts.max(axis=0)
+        pts.append(np.array([[(lo, hi)[i >> a & 1][a] for a in range(3)] for i in range(8)]))
     session = state.retarget
     if session is not None:
         n = len(session.source_motion)
@@ -95,6 +101,10 @@ def apply(c: Host, intent: it.Intent) -> bool:
             go_home(s, c.viewport)
         case it.ShowAxes(on):
             s.show_axes = on
+        case it.ShowBones(on):
+            s.show_bones = on
+        case it.ShowMesh(on):
+            s.show_mesh = on
         case it.ToggleHelp():
             s.show_help = not s.show_help
         case it.ShowHelp(on):

@@ -65,7 +65,9 @@ from .view import (
     SetGizmo,
     SetViewAngles,
     ShowAxes,
+    ShowBones,
     ShowHelp,
+    ShowMesh,
     ToggleHelp,
     Zoom,
 )
@@ -125,6 +127,8 @@ Intent = (
     | ScreenshotFailed
     | FrameTimed
     | ShowAxes
+    | ShowBones
+    | ShowMesh
     | Orbit
     | Pan
     | Zoom
@@ -208,6 +212,8 @@ __all__ = [
     "SetTarget",
     "SetViewAngles",
     "ShowAxes",
+    "ShowBones",
+    "ShowMesh",
     "ShowHelp",
     "ShowOriginal",
     "Solve",

@@ -35,6 +35,20 @@ class ShowAxes:
 
 
 @dataclass(frozen=True)
+class ShowBones:
+    """Draw the skeleton's bones and joints (over a character's mesh when it is shown)."""
+
+    on: bool
+
+
+@dataclass(frozen=True)
+class ShowMesh:
+    """Draw a glTF character's skinned meshes (the skeleton posed as always; nothing to draw without one)."""
+
+    on: bool
+
+
+@dataclass(frozen=True)
 class Orbit:
     """Turn the camera by a mouse motion in pixels."""
 

@@ -36,10 +36,14 @@ from numpy.typing import NDArray
 from ik_viewer.viewer.camera import OrbitCamera, Viewport
 
 from .geometry import box_mesh, capsule_mesh, grid_lines, sphere_mesh
+from .meshes import MeshDraw
 from .scene import BACKGROUND, GRID, GRID_HALF_EXTENT_M, GRID_SPACING_M, SceneData
 from .shaders import load_program
 
 AMBIENT = 0.35
+IN_FRONT_DEPTH = 1e-3
+"""Over a character's mesh the bones' depths are scaled by this: in front of the mesh (whose depths are larger
+but for a surface almost at the near plane), and still in their own order."""
 AA_MARGIN_PX = 1.5
 """How far the impostor boxes reach past the silhouette, pixels: room for the anti-aliased fringe."""
 GL_LINE_SMOOTH = 0x0B20
@@ -181,6 +185,7 @@ class Renderer:
         self.lines_buf = _InstanceBuffer(ctx, 6 * 4, rows=256)
         self.lines_vao = self._lines_vao()
         self.draws: list[_Instanced] = []
+        self.meshes: MeshDraw | None = None  # made when a character is first drawn
         if antialias:
             self.impostors = _Instanced(ctx, "impostor", box_mesh(), ("4f", "in_offset_end"), CAPSULE_INSTANCE)
             self.draws = [self.impostors]
@@ -252,6 +257,11 @@ class Renderer:
         self.grid_vao.render(moderngl.LINES)
         framebuffer.depth_mask = True
 
+        if scene.mesh is not None:  # the character, then the bones over it (their depths squeezed in front)
+            if self.meshes is None:
+                self.meshes = MeshDraw(ctx)
+            self.meshes.draw(scene.mesh, framebuffer, mvp_bytes, tuple(float(x) for x in eye), AMBIENT)
+
         for d in self.draws:
             _uniform(d.prog, "u_view_proj").write(mvp_bytes)
             _uniform(d.prog, "u_eye").value = tuple(float(x) for x in eye)
@@ -262,6 +272,7 @@ class Renderer:
             _uniform(prog, "u_px_per_unit").value = gl_vp[3] / (2.0 * math.tan(math.radians(camera.fov_y) / 2.0))
             _uniform(prog, "u_margin_px").value = AA_MARGIN_PX
             _uniform(prog, "u_aa").value = 1.0
+            _uniform(prog, "u_depth_scale").value = 1.0 if scene.mesh is None else IN_FRONT_DEPTH
             opaque, translucent = impostor_rows(scene, eye, forward)
             ctx.enable(moderngl.CULL_FACE)
             ctx.cull_face = "front"  # the boxes' far sides: the camera may be inside a box
@@ -295,6 +306,8 @@ class Renderer:
         """Free every GL object made by this renderer."""
         for d in self.draws:
             d.release()
+        if self.meshes is not None:
+            self.meshes.release()
         for obj in (self.lines_vao, self.grid_vao, self.grid_vbo, self.grid_prog, self.lines_prog):
             obj.release()
         self.lines_buf.release()

@@ -13,6 +13,7 @@ from numpy.typing import NDArray
 
 from ik_viewer.model.fk import bone_frames
 from ik_viewer.model.skeleton import Skeleton
+from ik_viewer.viewer.character import CharacterPose, pose_character
 from ik_viewer.viewer.state import ViewerState
 
 RGBA = tuple[float, float, float, float]
@@ -69,6 +70,10 @@ class SceneData:
         target: The target centre, metres, shape (3,).
         target_radius: Its radius, metres.
         poles: ``((bone, centre (3,)), ...)`` the pole spheres, metres (the mouse drags them).
+        mesh: The character at this pose (:class:`~ik_viewer.viewer.character.CharacterPose`: joint
+            matrices, display metres) when it is shown, else None; the bones' rows are then drawn
+            over it. With the bones hidden (``ViewerState.show_bones``) there are no bone capsules
+            and no joint spheres (``capsule_bones`` is empty).
     """
 
     capsules: NDArray[np.float32]
@@ -79,6 +84,7 @@ class SceneData:
     target: NDArray[np.float64]
     target_radius: float
     poles: tuple[tuple[str, NDArray[np.float64]], ...] = ()
+    mesh: CharacterPose | None = None
 
 
 def chain_bones(skel: Skeleton, end_bone: str, start_bone: str) -> tuple[int, ...]:
@@ -123,7 +129,7 @@ def build_scene(state: ViewerState) -> SceneData:
     colors = bone_colors(state)
 
     lengths = np.linalg.norm(end - start, axis=1)
-    bones = np.flatnonzero(lengths > 1e-9)
+    bones = np.flatnonzero(lengths > 1e-9) if state.show_bones else np.zeros(0, dtype=np.int64)
     caps = np.empty((bones.size, 11), dtype=np.float32)
     caps[:, 0:3] = start[bones]
     caps[:, 3:6] = end[bones]
@@ -147,10 +153,10 @@ def build_scene(state: ViewerState) -> SceneData:
     pins = list(state.pins.items())
     planted = planted_points(state)
     poles = [(b, np.asarray(p, dtype=np.float64) * k) for b, p in state.poles.items()]
-    n_sph = len(skel.bones) + len(pins) + len(planted) + len(poles) + 1
+    n = len(skel.bones) if state.show_bones else 0
+    n_sph = n + len(pins) + len(planted) + len(poles) + 1
     sph = np.empty((n_sph, 8), dtype=np.float32)
-    n = len(skel.bones)
-    sph[:n, 0:3] = end
+    sph[:n, 0:3] = end[:n]
     sph[:n, 3] = JOINT_RADIUS * h
     sph[:n, 4:8] = JOINT
     for j, (_, pos) in enumerate(pins):
@@ -173,10 +179,13 @@ def build_scene(state: ViewerState) -> SceneData:
     sph[-1, 3] = TARGET_RADIUS * h
     sph[-1, 4:8] = TARGET
 
-    if state.show_axes:
+    mesh = None
+    if state.character is not None and state.show_mesh:
+        mesh = pose_character(state.character, fr, k)
+    if state.show_axes and state.show_bones:
         R = fr.G_world_bone @ np.stack([b.C_world_axis for b in skel.bones])  # (n, 3, 3)
         L = AXIS_LENGTH * h
-        lines = np.empty((n * 6, 6), dtype=np.float32)
+        lines = np.empty((len(skel.bones) * 6, 6), dtype=np.float32)
         for a in range(3):
             lines[2 * a :: 6, 0:3] = start
             lines[2 * a + 1 :: 6, 0:3] = start + L * R[:, :, a]
@@ -203,6 +212,7 @@ def build_scene(state: ViewerState) -> SceneData:
         target=target,
         target_radius=float(TARGET_RADIUS * h),
         poles=tuple(poles),
+        mesh=mesh,
     )
 
 

@@ -25,7 +25,7 @@ import moderngl
 from ik_viewer.errors import IKViewerError
 from ik_viewer.resources import shader_dir
 
-PROGRAMS = ("impostor", "capsule", "sphere", "grid", "lines")
+PROGRAMS = ("impostor", "capsule", "sphere", "grid", "lines", "skinned")
 STAGES = {"vertex_shader": "VERTEX_SHADER", "fragment_shader": "FRAGMENT_SHADER"}
 
 Origin = list[tuple[str, int]]

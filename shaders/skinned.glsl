@@ -1,0 +1,78 @@
+// A character's meshes: linear-blend skinning in the vertex stage, base colour x texture, the headlight.
+// Per vertex: position and normal (bind space, or the node's space unskinned), texture coordinates,
+// eight joints (indices into the skin's joints, as floats) and their weights (summing to 1, or all 0).
+// The joint matrices (display metres) are a float texture, one row of four texels (the columns) per joint,
+// written once a frame; u_joint_base is where this primitive's skin starts in it.
+#version 330 core
+
+#if defined VERTEX_SHADER
+uniform mat4 u_view_proj;
+uniform mat4 u_model;  // an unskinned primitive's matrix (a skinned one's, for a vertex without weights)
+uniform bool u_skinned;
+uniform int u_joint_base;
+uniform sampler2D u_joints;
+in vec3 in_position;
+in vec3 in_normal;
+in vec2 in_uv;
+in vec4 in_joints0;
+in vec4 in_joints1;
+in vec4 in_weights0;
+in vec4 in_weights1;
+out vec3 v_world;
+out vec3 v_normal;
+out vec2 v_uv;
+
+mat4 joint(float j) {
+    int row = u_joint_base + int(j + 0.5);
+    return mat4(texelFetch(u_joints, ivec2(0, row), 0), texelFetch(u_joints, ivec2(1, row), 0),
+                texelFetch(u_joints, ivec2(2, row), 0), texelFetch(u_joints, ivec2(3, row), 0));
+}
+
+void main() {
+    mat4 m = u_model;
+    float total = dot(in_weights0, vec4(1.0)) + dot(in_weights1, vec4(1.0));
+    if (u_skinned && total > 0.0) {
+        m = in_weights0.x * joint(in_joints0.x) + in_weights0.y * joint(in_joints0.y)
+          + in_weights0.z * joint(in_joints0.z) + in_weights0.w * joint(in_joints0.w);
+        if (dot(in_weights1, vec4(1.0)) > 0.0) {
+            m += in_weights1.x * joint(in_joints1.x) + in_weights1.y * joint(in_joints1.y)
+               + in_weights1.z * joint(in_joints1.z) + in_weights1.w * joint(in_joints1.w);
+        }
+    }
+    vec4 world = m * vec4(in_position, 1.0);
+    v_world = world.xyz;
+    v_normal = mat3(m) * in_normal;
+    v_uv = in_uv;
+    gl_Position = u_view_proj * world;
+}
+#endif
+
+#if defined FRAGMENT_SHADER
+#include "headlight.glsl"
+uniform vec3 u_eye;
+uniform vec4 u_colour;  // the material's base colour, linear
+uniform bool u_textured;
+uniform sampler2D u_texture;  // the base-colour texture, sRGB
+uniform int u_alpha_mode;  // 0 opaque, 1 mask, 2 blend
+uniform float u_cutoff;
+in vec3 v_world;
+in vec3 v_normal;
+in vec2 v_uv;
+out vec4 f_color;
+
+vec3 to_linear(vec3 c) { return pow(c, vec3(2.2)); }
+vec3 to_srgb(vec3 c) { return pow(max(c, 0.0), vec3(1.0 / 2.2)); }
+
+void main() {
+    vec4 base = u_colour;
+    if (u_textured) {
+        vec4 t = texture(u_texture, v_uv);
+        base *= vec4(to_linear(t.rgb), t.a);
+    }
+    if (u_alpha_mode == 1 && base.a < u_cutoff) discard;
+    float alpha = u_alpha_mode == 2 ? base.a : 1.0;
+    vec3 n = normalize(v_normal);
+    if (!gl_FrontFacing) n = -n;  // a double-sided material's back faces
+    f_color = vec4(to_srgb(headlight(base.rgb, n, normalize(u_eye - v_world))), alpha);
+}
+#endif
