@@ -90,6 +90,12 @@ def build_parser() -> argparse.ArgumentParser:
     def json_flag(p: argparse.ArgumentParser) -> None:
         p.add_argument("--json", action="store_true", help="print one JSON object")
 
+    def bones_only(p: argparse.ArgumentParser) -> None:
+        """``--bones-only``: a glTF character drawn as its skeleton, without its mesh (``view``, ``render``)."""
+        p.add_argument(
+            "--bones-only", action="store_true", help="a glTF character's skeleton only, without its skinned mesh"
+        )
+
     def batch_options(p: argparse.ArgumentParser, outputs: str = "the outputs", force: str = "") -> None:
         """The batch runner's options (``cli.batch.run_batch``): many files and folders into ``--out-dir``."""
         g = p.add_argument_group("many files (cli.batch)")
@@ -127,6 +133,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--dump-state", metavar="FILE", help="write the final state as JSON on exit")
     p.add_argument("--verbose", action="store_true", help="print the median frame time on exit")
     animation(p)
+    bones_only(p)
 
     p = command("fk", fk.run, help="print world joint positions for one frame")
     files(p)
@@ -192,6 +199,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", required=True, metavar="FILE.png")
     animation(p)
     p.add_argument("--size", type=parse_size, default=(1280, 720), metavar="WxH")
+    bones_only(p)
 
     p = command(
         "convert",

@@ -22,6 +22,7 @@ def run(args: argparse.Namespace) -> int:
         out=args.out,
         size=args.size,
         animation=args.animation,
+        mesh=not args.bones_only,
     )
     for warning in warned:
         warn(warning)

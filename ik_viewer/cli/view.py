@@ -23,6 +23,7 @@ def run(args: argparse.Namespace) -> int:
         vsync=not args.no_vsync,
         dump_state=args.dump_state,
         animation=args.animation,
+        mesh=not args.bones_only,
     )
     if args.verbose:
         print(f"median frame time {frame_ms:.2f} ms", file=sys.stderr)

@@ -257,6 +257,7 @@ def run_view(
     vsync: bool = True,
     dump_state: str | None = None,
     animation: str | None = None,
+    mesh: bool = True,
 ) -> float:
     """Open the viewer and run it until the window closes (``ik-viewer`` and ``ik-viewer view``).
 
@@ -272,6 +273,7 @@ def run_view(
         dump_state: Write the final state as JSON there on exit (refused before the window opens
             when it names an input, or its folder is missing or read-only).
         animation: A glTF file's animation, by name or index (None: the first).
+        mesh: Draw a glTF character's skinned meshes (False: the bones only; the panel's Show mesh).
 
     The layout (open sections, the panel's width, the window's size) is kept in
     ``imgui.ini`` in the user's config folder (:mod:`ik_viewer.viewer.ini`).
@@ -297,7 +299,7 @@ def run_view(
     if skeleton is not None:  # files the user named are remembered as if opened in the panel
         controller.remember(inputs)
     # Bad options fail here, before a window opens; a target is solved towards in the first frame.
-    controller.apply_all(option_intents(end=end, start=start, locks=locks, target=target), strict=True)
+    controller.apply_all(option_intents(end=end, start=start, locks=locks, target=target, mesh=mesh), strict=True)
     viewer = Viewer(
         controller,
         size,

@@ -22,7 +22,7 @@ from numpy.typing import NDArray
 
 from . import intents as it
 from .camera import Viewport
-from .picking import DragPlane, pick_segment, ray_sphere
+from .picking import DragPlane, pick_mesh_bone, pick_segment, ray_sphere
 from .render.scene import SceneData
 from .state import ViewerState
 
@@ -218,10 +218,11 @@ class Pointer:
     def _pick_bone(
         self, origin: Vec3, direction: Vec3, state: ViewerState, scene: SceneData, viewport: Viewport
     ) -> str | None:
-        """Name of the bone under the ray, or ``None``."""
+        """Name of the bone under the ray (its capsule; else on a character's mesh, the bone that weighs
+        most there), or ``None``."""
         n = len(scene.capsule_bones)  # the bones' rows; a ghost after them is not pickable
         if not n:
-            return None
+            return self._pick_mesh(origin, direction, state, scene)
         a = scene.capsules[:n, 0:3].astype(np.float64)
         b = scene.capsules[:n, 3:6].astype(np.float64)
         mid = (a + b) / 2
@@ -229,8 +230,15 @@ class Pointer:
         radius = np.maximum(scene.capsules[:n, 6] * 1.5, slack)
         row = pick_segment(origin, direction, a, b, radius)
         if row is None:
-            return None
+            return self._pick_mesh(origin, direction, state, scene)
         return state.skeleton.bones[int(scene.capsule_bones[row])].name
+
+    @staticmethod
+    def _pick_mesh(origin: Vec3, direction: Vec3, state: ViewerState, scene: SceneData) -> str | None:
+        if scene.mesh is None:
+            return None
+        hit = pick_mesh_bone(origin, direction, scene.mesh)
+        return None if hit is None else state.skeleton.bones[hit[0]].name
 
 
 CONTROLS: tuple[tuple[str, str], ...] = (
@@ -243,6 +251,7 @@ CONTROLS: tuple[tuple[str, str], ...] = (
     ("Left-drag the purple sphere", "move the pole target (the elbow or knee bends towards it)"),
     ("Scroll while dragging the target", "move it away from / towards the camera"),
     ("Left-click a bone", "make it the effector"),
+    ("Left-click a character's mesh", "make the bone that weighs most there the effector"),
     ("Left-drag empty space", "orbit"),
     ("Right- or middle-drag, Shift + left-drag", "pan"),
     ("Scroll", "zoom towards the point under the cursor (over the panel: scroll it, three lines a notch)"),

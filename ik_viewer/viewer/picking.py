@@ -1,6 +1,8 @@
 """Ray picking and the target's drag plane, numpy only (no GL).
 
-All inputs are display units; rays come from :meth:`OrbitCamera.ray`.
+All inputs are display units; rays come from :meth:`OrbitCamera.ray`. A character's mesh is
+picked on its triangles as posed (skinned on the CPU as the vertex shader skins them), and a
+click on it picks the bone that weighs most at the point hit (:func:`pick_mesh_bone`).
 """
 
 from __future__ import annotations
@@ -9,6 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
+
+from .character import CharacterPose, posed_vertices
 
 Vec3 = NDArray[np.float64]
 
@@ -95,6 +99,68 @@ def pick_segment(
     first = hit[np.argmin(t[hit])]
     near = hit[t[hit] <= t[first] + 2.0 * r[first]]
     return int(near[np.lexsort((t[near], dist[near]))[0]])
+
+
+def ray_triangles(
+    origin: ArrayLike, direction: ArrayLike, a: NDArray[np.float64], b: NDArray[np.float64], c: NDArray[np.float64]
+) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
+    """Where a ray meets each of many triangles (Möller–Trumbore), both faces.
+
+    Args:
+        origin, direction: The ray, shape (3,) each (``direction`` unit length).
+        a, b, c: The triangles' corners, ``(n, 3)`` each.
+
+    Returns:
+        ``(t, u, v)``, shape (n,) each: the distance along the ray (``inf`` for a miss or a hit behind
+        the origin) and the hit's barycentric coordinates (the point is ``(1-u-v)·a + u·b + v·c``).
+    """
+    o = np.asarray(origin, dtype=np.float64)
+    d = np.asarray(direction, dtype=np.float64)
+    e1, e2 = b - a, c - a
+    p = np.cross(d, e2)
+    det = np.einsum("ij,ij->i", e1, p)
+    ok = np.abs(det) > 1e-14
+    inv = np.divide(1.0, det, out=np.zeros_like(det), where=ok)
+    s = o - a
+    u = np.einsum("ij,ij->i", s, p) * inv
+    q = np.cross(s, e1)
+    v = (q @ d) * inv
+    t = np.einsum("ij,ij->i", e2, q) * inv
+    hit = ok & (u >= 0.0) & (v >= 0.0) & (u + v <= 1.0) & (t > 0.0)
+    return np.where(hit, t, np.inf), u, v
+
+
+def pick_mesh_bone(origin: ArrayLike, direction: ArrayLike, pose: CharacterPose) -> tuple[int, float] | None:
+    """The bone that weighs most where the ray first meets the character's posed mesh, and the distance.
+
+    The weights at the point are its triangle's vertices' weights blended by its barycentric
+    coordinates, summed per joint; a part without a skin gives the bone it follows. None when the ray
+    misses the mesh (or hits a part that follows no bone).
+    """
+    character = pose.character
+    best: tuple[float, int, int, float, float] | None = None  # t, part, triangle, u, v
+    for k, part in enumerate(character.parts):
+        tri = part.primitive.triangles
+        if not len(tri):
+            continue
+        x = posed_vertices(pose, k)
+        t, u, v = ray_triangles(origin, direction, x[tri[:, 0]], x[tri[:, 1]], x[tri[:, 2]])
+        i = int(np.argmin(t))
+        if np.isfinite(t[i]) and (best is None or t[i] < best[0]):
+            best = (float(t[i]), k, i, float(u[i]), float(v[i]))
+    if best is None:
+        return None
+    t_hit, k, i, bu, bv = best
+    prim = character.parts[k].primitive
+    binding = character.binding
+    if prim.skin is None or prim.joints is None or prim.weights is None:
+        row = int(binding.follows[k])
+        return (int(binding.bones[row]), t_hit) if row >= 0 else None
+    corners = prim.triangles[i]
+    blend = np.array([1.0 - bu - bv, bu, bv])
+    per_joint = np.zeros(len(binding.skins[prim.skin]))
+    np.add.at(per_joint, prim.joints[corners].ravel(), (prim.weights[corners] * blend[:, None]).ravel())
+    return int(binding.bones[binding.skins[prim.skin][int(np.argmax(per_joint))]]), t_hit
 
 
 def ray_plane(origin: ArrayLike, direction: ArrayLike, point: ArrayLike, normal: ArrayLike) -> Vec3 | None:

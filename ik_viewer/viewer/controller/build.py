@@ -226,6 +226,7 @@ def option_intents(
     start: str | None = None,
     locks: Sequence[LockSpec] = (),
     target: tuple[float, float, float] | None = None,
+    mesh: bool = True,
 ) -> list[it.Intent]:
     """The intents for start-up options (``view`` and ``render``), the same ones the panel sends.
 
@@ -239,8 +240,9 @@ def option_intents(
         start: Start bone (an ancestor of the effector).
         locks: DOFs to lock; no DOFs locks the whole bone.
         target: The effector's target, world, file units.
+        mesh: Draw a glTF character's mesh (False: the bones only, ``--bones-only``).
     """
-    out: list[it.Intent] = []
+    out: list[it.Intent] = [] if mesh else [it.ShowMesh(False)]
     if frame_index is not None:
         out.append(it.SetFrame(frame_index))
     if end is not None:

@@ -1,5 +1,5 @@
 """The Output section: save the pose or the motion (a field with the whole path, Save, Save as...),
-a screenshot, joint axes, framing, fps."""
+a screenshot, joint axes, a character's mesh and bones shown or hidden, framing, fps."""
 
 from __future__ import annotations
 
@@ -37,6 +37,13 @@ class OutputSection(PanelBase):
         changed, b = imgui.checkbox("Joint axes", state.show_axes)
         if changed:
             out.append(it.ShowAxes(b))
+        if state.character is not None:  # a glTF character: its mesh, the bones over it, either hidden
+            imgui.same_line()
+            if self.probe.record("output.show_mesh", imgui.checkbox("Show mesh", state.show_mesh)[0]):
+                out.append(it.ShowMesh(not state.show_mesh))
+            imgui.same_line()
+            if self.probe.record("output.show_bones", imgui.checkbox("Show bones", state.show_bones)[0]):
+                out.append(it.ShowBones(not state.show_bones))
         imgui.same_line()
         if imgui.button("Frame (F)"):
             out.append(it.FrameAll())

@@ -10,7 +10,8 @@ A change is found by comparing what is drawn, not by guessing from the state:
 * the scene: the instance rows (:class:`SceneData` capsules, spheres, lines)
   against last frame's, row by row; a changed row damages its old and its new
   screen rectangle. A different camera, viewport, grid or number of rows damages
-  the whole scene.
+  the whole scene. A character's mesh is compared by its matrices: when they
+  changed, the rectangles of its bounding spheres then and now are damaged.
 * the panel: imgui's triangles (:class:`Triangles`, keyed by their vertices,
   clip rectangle and texture) against last frame's. The triangles both frames
   share must come in the same order, so every pixel outside the damage sees the
@@ -126,11 +127,33 @@ def instance_boxes(scene: SceneData, camera: OrbitCamera, viewport: Viewport) ->
     return np.stack([x0, y0, x1, y1], axis=1)
 
 
+def mesh_box(scene: SceneData, camera: OrbitCamera, viewport: Viewport) -> Box | None:
+    """The screen rectangle of the character's posed bounding spheres (every vertex is inside one:
+    :mod:`~ik_viewer.viewer.character`), or None when one is behind the eye."""
+    assert scene.mesh is not None
+    sph = scene.mesh.spheres
+    if not len(sph):
+        return (0.0, 0.0, 0.0, 0.0)
+    p = camera.project(sph[:, :3], viewport)
+    depth = (sph[:, :3] - camera.eye) @ camera.forward - sph[:, 3]
+    if not np.all(np.isfinite(p)) or np.any(depth <= camera.near):
+        return None
+    r_px = sph[:, 3] * camera.pixels_per_unit(1.0, viewport) / depth + MARGIN_PX
+    return (
+        float((p[:, 0] - r_px).min()),
+        float((p[:, 1] - r_px).min()),
+        float((p[:, 0] + r_px).max()),
+        float((p[:, 1] + r_px).max()),
+    )
+
+
 @dataclass(frozen=True)
 class _SceneFrame:
     rows: NDArray[np.float32]
     boxes: NDArray[np.float64]
     view: tuple[object, ...]
+    mesh: bytes = b""  # the character's matrices at this pose (empty: none drawn)
+    mesh_box: Box = (0.0, 0.0, 0.0, 0.0)
 
 
 def _scene_frame(scene: SceneData, camera: OrbitCamera, viewport: Viewport) -> _SceneFrame | None:
@@ -143,7 +166,13 @@ def _scene_frame(scene: SceneData, camera: OrbitCamera, viewport: Viewport) -> _
     rows[len(caps) : len(caps) + len(sph), :8] = sph
     rows[len(caps) + len(sph) :, :12] = lines.reshape(-1, 12)
     view = (camera.view_projection(viewport).tobytes(), viewport, scene.ground_y, len(caps), len(sph), len(lines))
-    return _SceneFrame(rows, boxes, view)
+    if scene.mesh is None:
+        return _SceneFrame(rows, boxes, view)
+    box = mesh_box(scene, camera, viewport)
+    if box is None:
+        return None
+    key = scene.mesh.joints.tobytes() + scene.mesh.meshes.tobytes()
+    return _SceneFrame(rows, boxes, view + (id(scene.mesh.character),), key, box)
 
 
 def scene_damage(prev: _SceneFrame | None, cur: _SceneFrame | None) -> list[Box] | None:
@@ -151,7 +180,10 @@ def scene_damage(prev: _SceneFrame | None, cur: _SceneFrame | None) -> list[Box]
     if prev is None or cur is None or prev.view != cur.view:
         return None
     changed = np.any(prev.rows != cur.rows, axis=1)
-    return [tuple(b) for b in np.concatenate([prev.boxes[changed], cur.boxes[changed]]).tolist()]
+    out = [tuple(b) for b in np.concatenate([prev.boxes[changed], cur.boxes[changed]]).tolist()]
+    if prev.mesh != cur.mesh:  # the character moved: where it was and where it is
+        out += [prev.mesh_box, cur.mesh_box]
+    return out
 
 
 def _components(mask: NDArray[np.bool_]) -> NDArray[np.int64]:

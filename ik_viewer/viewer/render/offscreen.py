@@ -92,6 +92,7 @@ def state_for_render(
     target: tuple[float, float, float] | None = None,
     size: tuple[int, int] = (1280, 720),
     animation: str | None = None,
+    mesh: bool = True,
 ) -> ViewerState:
     """The state ``ik-viewer render`` draws: the frame, and the chain solved towards ``target``.
 
@@ -108,7 +109,7 @@ def state_for_render(
     viewport = Viewport(0, 0, size[0], size[1])
     state = state_from_inputs(inputs, viewport, said)
     controller = Controller(state, viewport)
-    intents = option_intents(frame_index=first.index, target=target)
+    intents = option_intents(frame_index=first.index, target=target, mesh=mesh)
     if target is not None:
         intents.append(it.Solve())
     intents.append(it.FrameAll())
@@ -125,6 +126,7 @@ def render_png(
     out: str,
     size: tuple[int, int] = (1280, 720),
     animation: str | None = None,
+    mesh: bool = True,
 ) -> tuple[str, ...]:
     """Draw the scene without the panel to a PNG through EGL (``ik-viewer render``; needs no display).
 
@@ -136,6 +138,7 @@ def render_png(
         out: The PNG file to write.
         size: Image size in pixels.
         animation: A glTF file's animation, by name or index (None: the first).
+        mesh: Draw a glTF character's skinned meshes, the bones over them (False: the bones only).
 
     Returns:
         The warnings of opening the files (``state.warnings``: a BVH file without
@@ -149,7 +152,7 @@ def render_png(
     check_outputs([out], [skeleton, motion])
     if Path(out).suffix.lower() != ".png":
         raise IKViewerError(f"--out {shown_path(out)}: render writes PNG images only; name the file .png")
-    state = state_for_render(skeleton, motion, frame, target, size, animation)
+    state = state_for_render(skeleton, motion, frame, target, size, animation, mesh)
     ctx = create_egl_context()
     try:
         check_size(size, ctx.info)

@@ -260,7 +260,7 @@ class Renderer:
         if scene.mesh is not None:  # the character, then the bones over it (their depths squeezed in front)
             if self.meshes is None:
                 self.meshes = MeshDraw(ctx)
-            self.meshes.draw(scene.mesh, framebuffer, mvp_bytes, tuple(float(x) for x in eye), AMBIENT)
+            self.meshes.draw(scene.mesh, framebuffer, mvp_bytes, (float(eye[0]), float(eye[1]), float(eye[2])), AMBIENT)
 
         for d in self.draws:
             _uniform(d.prog, "u_view_proj").write(mvp_bytes)
