@@ -1,4 +1,4 @@
-"""A minimal PNG writer and reader for 8-bit RGB(A) images (zlib only, no Pillow)."""
+"""A minimal PNG writer for 8-bit RGB(A) images (zlib only, no Pillow), and the reader of what it writes."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.files import write_bytes_atomic
+from ik_viewer.formats.images import ImageError, decode_png
 
 
 def _chunk(kind: bytes, data: bytes) -> bytes:
@@ -44,47 +45,13 @@ def write_png(path: str | Path, pixels: NDArray[np.uint8]) -> None:
 
 
 def read_png(path: str | Path) -> NDArray[np.uint8]:
-    """Read an 8-bit RGB or RGBA, non-interlaced PNG (as written by :func:`write_png`)."""
+    """Read an 8-bit RGB or RGBA PNG (as written by :func:`write_png`): ``(h, w, 3)`` or ``(h, w, 4)``.
+
+    Decoded by :func:`ik_viewer.formats.images.decode_png` (which reads every PNG a texture uses).
+    """
     data = Path(path).read_bytes()
-    if data[:8] != b"\x89PNG\r\n\x1a\n":
-        raise ValueError(f"{path}: not a PNG file")
-    pos, idat = 8, b""
-    w = h = c = 0
-    while pos < len(data):
-        (n,) = struct.unpack(">I", data[pos : pos + 4])
-        kind, body = data[pos + 4 : pos + 8], data[pos + 8 : pos + 8 + n]
-        pos += 12 + n
-        if kind == b"IHDR":
-            w, h, depth, ctype, _, _, interlace = struct.unpack(">IIBBBBB", body)
-            if depth != 8 or ctype not in (2, 6) or interlace:
-                raise ValueError(f"{path}: only 8-bit RGB/RGBA non-interlaced PNGs are supported")
-            c = 3 if ctype == 2 else 4
-        elif kind == b"IDAT":
-            idat += body
-    raw = np.frombuffer(zlib.decompress(idat), dtype=np.uint8).reshape(h, 1 + w * c)
-    out = np.zeros((h, w * c), dtype=np.int32)
-    prev = np.zeros(w * c, dtype=np.int32)
-    for y in range(h):
-        f, line = raw[y, 0], raw[y, 1:].astype(np.int32)
-        cur = np.zeros(w * c, dtype=np.int32)
-        if f == 0:
-            cur = line
-        elif f == 2:
-            cur = (line + prev) & 0xFF
-        else:  # filters 1, 3, 4 depend on the left neighbour
-            for x in range(w * c):
-                a = cur[x - c] if x >= c else 0
-                b = prev[x]
-                cc = prev[x - c] if x >= c else 0
-                if f == 1:
-                    pred = a
-                elif f == 3:
-                    pred = (a + b) // 2
-                else:
-                    p = a + b - cc
-                    pa, pb, pc = abs(p - a), abs(p - b), abs(p - cc)
-                    pred = a if pa <= pb and pa <= pc else (b if pb <= pc else cc)
-                cur[x] = (line[x] + pred) & 0xFF
-        out[y] = cur
-        prev = cur
-    return out.reshape(h, w, c).astype(np.uint8)
+    try:
+        pixels = decode_png(data, str(path))
+    except ImageError as e:
+        raise ValueError(str(e)) from None
+    return pixels[..., :3].copy() if data[25:26] == b"\x02" else pixels  # IHDR's colour type 2: RGB
