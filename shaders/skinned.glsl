@@ -1,16 +1,17 @@
 // A character's meshes: linear-blend skinning in the vertex stage, base colour x texture, the headlight.
 // Per vertex: position and normal (bind space, or the node's space unskinned), texture coordinates,
 // eight joints (indices into the skin's joints, as floats) and their weights (summing to 1, or all 0).
-// The joint matrices (display metres) are a float texture, one row of four texels (the columns) per joint,
-// written once a frame; u_joint_base is where this primitive's skin starts in it.
+// The joint matrices (display metres) are one uniform buffer, written once a frame; each primitive's draw binds
+// the range of its skin's joints to the block (at most MAX_JOINTS, a uniform block's guaranteed 16 KB).
 #version 330 core
 
 #if defined VERTEX_SHADER
 uniform mat4 u_view_proj;
 uniform mat4 u_model;  // an unskinned primitive's matrix (a skinned one's, for a vertex without weights)
 uniform bool u_skinned;
-uniform int u_joint_base;
-uniform sampler2D u_joints;
+layout(std140) uniform Joints {
+    mat4 u_joint[256];  // MAX_JOINTS of ik_viewer/viewer/character.py
+};
 in vec3 in_position;
 in vec3 in_normal;
 in vec2 in_uv;
@@ -23,9 +24,7 @@ out vec3 v_normal;
 out vec2 v_uv;
 
 mat4 joint(float j) {
-    int row = u_joint_base + int(j + 0.5);
-    return mat4(texelFetch(u_joints, ivec2(0, row), 0), texelFetch(u_joints, ivec2(1, row), 0),
-                texelFetch(u_joints, ivec2(2, row), 0), texelFetch(u_joints, ivec2(3, row), 0));
+    return u_joint[int(j + 0.5)];
 }
 
 void main() {

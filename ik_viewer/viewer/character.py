@@ -39,6 +39,9 @@ from ik_viewer.model.skeleton import Skeleton
 MAX_INFLUENCES = 8
 """Joints per vertex the vertex shader blends (``JOINTS_0`` and ``JOINTS_1``); a vertex with more keeps its
 heaviest eight, their weights divided by their sum."""
+MAX_JOINTS = 256
+"""The most joints a skin may have to be skinned in the vertex shader (its matrices fill a uniform block, 16 KB);
+a primitive of a larger skin is drawn at rest, with a warning."""
 VERTEX_FLOATS = 8 + 2 * MAX_INFLUENCES
 """Floats per vertex row: position 3, normal 3, texture coordinates 2, joints, weights."""
 
@@ -184,6 +187,10 @@ def character_of(skeleton: Skeleton, info: GltfInfo | None) -> Character | None:
         uv = prim.texcoords if prim.texcoords is not None else np.zeros((prim.positions.shape[0], 2))
         rows = np.concatenate([prim.positions, normals, uv, joints, weights], axis=1).astype(np.float32)
         base = int(skin_base[prim.skin]) if prim.skin is not None else -1
+        if prim.skin is not None and len(binding.skins[prim.skin]) > MAX_JOINTS:
+            warned.append(f"{info.path}: skin {prim.skin} has {len(binding.skins[prim.skin])} joints, more than "
+                          f"the {MAX_JOINTS} the viewer skins; mesh {prim.mesh} is drawn at rest")  # fmt: skip
+            base = -1
         parts.append(
             MeshPart(
                 primitive=prim,

@@ -3,8 +3,9 @@
 Each part (a glTF primitive) is a vertex and an index buffer, made once per
 :class:`~ik_viewer.viewer.character.Character`, with its base-colour texture (mipmapped,
 repeating). Each frame the joint matrices of :class:`~ik_viewer.viewer.character.CharacterPose`
-go into one float texture (a row of four texels per joint), written once; the vertex shader
-blends them. Opaque and masked parts are drawn first, then the blended ones (without writing
+go into one uniform buffer, written once (each skin's start aligned as the driver requires);
+each part's draw binds its skin's range to the shader's ``Joints`` block, and the vertex
+shader blends them. Opaque and masked parts are drawn first, then the blended ones (without writing
 depth). A single-sided material's back faces are culled.
 """
 
@@ -15,7 +16,7 @@ from typing import cast
 import moderngl
 import numpy as np
 
-from ik_viewer.viewer.character import Character, CharacterPose, MeshPart
+from ik_viewer.viewer.character import MAX_JOINTS, Character, CharacterPose, MeshPart
 
 from .shaders import load_program
 
@@ -23,7 +24,8 @@ VERTEX_FORMAT = ("3f 3f 2f 4f 4f 4f 4f", "in_position", "in_normal", "in_uv", "i
                  "in_weights0", "in_weights1")  # fmt: skip
 """The rows of :attr:`~ik_viewer.viewer.character.MeshPart.vertices`."""
 ALPHA_MODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
-JOINT_UNIT, TEXTURE_UNIT = 0, 1
+JOINT_BLOCK, TEXTURE_UNIT = 0, 1
+MAT4_BYTES = 64
 
 
 class MeshDraw:
@@ -35,7 +37,9 @@ class MeshDraw:
         self.character: Character | None = None
         self._parts: list[tuple[MeshPart, moderngl.VertexArray, moderngl.Buffer, moderngl.Buffer]] = []
         self._textures: list[moderngl.Texture] = []
-        self._joints: moderngl.Texture | None = None
+        self._joints: moderngl.Buffer | None = None
+        self._rows: np.ndarray = np.zeros(0, dtype=np.int64)  # the buffer's row of each of pose.joints
+        self._skin_offsets: list[int] = []  # each skin's first byte in the buffer
         self._white = ctx.texture((1, 1), 4, b"\xff\xff\xff\xff")
 
     def _uniform(self, name: str) -> moderngl.Uniform:
@@ -56,8 +60,18 @@ class MeshDraw:
             tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
             tex.repeat_x = tex.repeat_y = True
             self._textures.append(tex)
-        self._joints = ctx.texture((4, max(character.joint_count, 1)), 4, dtype="f4")
-        self._joints.filter = (moderngl.NEAREST, moderngl.NEAREST)
+        align = max(int(ctx.info.get("GL_UNIFORM_BUFFER_OFFSET_ALIGNMENT") or 256), MAT4_BYTES)
+        step = -(-align // MAT4_BYTES)  # rows
+        rows: list[int] = []
+        offsets: list[int] = []
+        at = 0
+        for skin in character.binding.skins:
+            offsets.append(at * MAT4_BYTES)
+            rows.extend(range(at, at + len(skin)))
+            at += -(-max(len(skin), 1) // step) * step
+        self._rows = np.array(rows, dtype=np.int64)
+        self._skin_offsets = offsets
+        self._joints = ctx.buffer(reserve=max(at, 1) * MAT4_BYTES + MAX_JOINTS * MAT4_BYTES, dynamic=True)
         self.character = character
 
     def draw(
@@ -74,12 +88,13 @@ class MeshDraw:
         assert self._joints is not None
         ctx = self.ctx
         if len(pose.joints):
-            self._joints.write(np.ascontiguousarray(np.swapaxes(pose.joints, 1, 2), dtype=np.float32).tobytes())
-        self._joints.use(JOINT_UNIT)
+            rows = np.zeros((int(self._rows.max()) + 1, 4, 4), dtype=np.float32)
+            rows[self._rows] = np.swapaxes(pose.joints, 1, 2)  # std140 mat4: its columns, one after another
+            self._joints.write(rows.tobytes())
+        cast(moderngl.UniformBlock, self.prog["Joints"]).binding = JOINT_BLOCK
         self._uniform("u_view_proj").write(mvp_bytes)
         self._uniform("u_eye").value = eye
         self._uniform("u_ambient").value = ambient
-        self._uniform("u_joints").value = JOINT_UNIT
         self._uniform("u_texture").value = TEXTURE_UNIT
         fb = framebuffer
         for blended in (False, True):
@@ -95,8 +110,10 @@ class MeshDraw:
                     ctx.cull_face = "back"
                 (self._textures[part.texture] if part.texture >= 0 else self._white).use(TEXTURE_UNIT)
                 self._uniform("u_model").write(np.ascontiguousarray(pose.meshes[k].T, dtype=np.float32).tobytes())
-                self._uniform("u_skinned").value = part.joint_base >= 0
-                self._uniform("u_joint_base").value = max(part.joint_base, 0)
+                skinned = part.joint_base >= 0 and part.primitive.skin is not None
+                self._uniform("u_skinned").value = skinned
+                offset = self._skin_offsets[part.primitive.skin] if skinned and part.primitive.skin is not None else 0
+                self._joints.bind_to_uniform_block(JOINT_BLOCK, offset=offset, size=MAX_JOINTS * MAT4_BYTES)
                 self._uniform("u_textured").value = part.texture >= 0
                 self._uniform("u_colour").value = tuple(float(x) for x in part.colour)
                 self._uniform("u_alpha_mode").value = ALPHA_MODES[part.alpha_mode]
