@@ -1,12 +1,12 @@
-"""Decoding images to RGBA pixels (core: numpy and the standard library; Pillow only for JPEG and WebP).
+"""Decoding PNG images to RGBA pixels (core: numpy and the standard library only).
 
 * :func:`decode_png` decodes every PNG a character's textures use: 8- and 16-bit grey, grey with
   alpha, RGB, RGBA and 8-bit palette images (with ``tRNS``), not interlaced, with ``zlib`` and
   numpy. PNG's row filters that read the pixel to the left (Sub, Average, Paeth) are undone on
   the image's anti-diagonals (every pixel of one diagonal depends only on the two before it), a
   numpy step per diagonal: ``width + height`` steps, not one per pixel.
-* :func:`decode_image` takes any image's bytes: a PNG as above; a JPEG or WebP through Pillow
-  (imported only then; without it the error says ``pip install pillow``).
+* :func:`image_kind` tells a PNG, a JPEG and a WebP apart by their bytes (the viewer decodes the
+  last two through Pillow, which the core does not import: ``viewer.character.decode_texture``).
 
 Bounded: at most :data:`MAX_PIXELS` pixels, and the compressed stream is never inflated past
 what the header's size needs (a zlib bomb stops there).
@@ -41,36 +41,6 @@ def image_kind(data: bytes) -> str:
     if data[:4] == b"RIFF" and data[8:12] == b"WEBP":
         return "webp"
     return ""
-
-
-def decode_image(data: bytes, name: str = "image") -> NDArray[np.uint8]:
-    """``(h, w, 4)`` RGBA pixels of a PNG, JPEG or WebP image, first row at the top.
-
-    Raises:
-        ImageError: Not an image of those kinds, malformed, too large, or a JPEG or WebP without Pillow.
-    """
-    kind = image_kind(data)
-    if kind == "png":
-        return decode_png(data, name)
-    if kind in ("jpeg", "webp"):
-        return _pillow(data, name, kind)
-    raise ImageError(f"{name}: not a PNG, JPEG or WebP image")
-
-
-def _pillow(data: bytes, name: str, kind: str) -> NDArray[np.uint8]:
-    try:
-        import io
-
-        from PIL import Image  # optional: only JPEG and WebP need it
-    except ImportError:
-        raise ImageError(f"{name}: a {kind.upper()} image needs Pillow: pip install pillow") from None
-    try:
-        with Image.open(io.BytesIO(data)) as im:
-            if im.width * im.height > MAX_PIXELS:
-                raise ImageError(f"{name}: {im.width} x {im.height} pixels, more than {MAX_PIXELS}")
-            return np.asarray(im.convert("RGBA"), dtype=np.uint8).copy()
-    except (OSError, ValueError, Image.DecompressionBombError) as e:
-        raise ImageError(f"{name}: cannot decode the {kind.upper()} image: {e}") from None
 
 
 def _chunks(data: bytes, name: str) -> dict[bytes, list[bytes]]:

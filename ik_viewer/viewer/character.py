@@ -1,7 +1,8 @@
 """A glTF character's meshes as the viewer draws and picks them: GL-free, numpy only.
 
 :func:`character_of` turns what ``load_gltf(..., meshes=True)`` read into a :class:`Character`
-once per file: each primitive's vertex rows for the GPU (position, normal, texture coordinates,
+once per file (textures: :func:`decode_texture`; PNG by the core, JPEG and WebP by Pillow when installed):
+each primitive's vertex rows for the GPU (position, normal, texture coordinates,
 up to :data:`MAX_INFLUENCES` joints and weights), its material, the decoded base-colour
 textures, and the binding to the skeleton (:func:`~ik_viewer.formats.gltf.bind_meshes`).
 :func:`pose_character` gives, for a pose, what the vertex shader needs (every skin's joint
@@ -32,7 +33,7 @@ from ik_viewer.formats.gltf import (
     skin_positions,
     vertex_normals,
 )
-from ik_viewer.formats.images import decode_image
+from ik_viewer.formats.images import ImageError, decode_png, image_kind
 from ik_viewer.model.fk import BoneFrames
 from ik_viewer.model.skeleton import Skeleton
 
@@ -128,6 +129,31 @@ class CharacterPose:
         return np.concatenate([self.joints, self.meshes])
 
 
+def decode_texture(data: bytes, name: str) -> NDArray[np.uint8]:
+    """``(h, w, 4)`` RGBA pixels of a texture's image: a PNG by the core's decoder; a JPEG or WebP through
+    Pillow, imported only then (the core imports numpy alone).
+
+    Raises:
+        ImageError: Not a PNG, JPEG or WebP; malformed; or a JPEG or WebP without Pillow installed.
+    """
+    kind = image_kind(data)
+    if kind == "png":
+        return decode_png(data, name)
+    if kind not in ("jpeg", "webp"):
+        raise ImageError(f"{name}: not a PNG, JPEG or WebP image")
+    try:
+        import io
+
+        from PIL import Image  # optional: only JPEG and WebP textures need it
+    except ImportError:
+        raise ImageError(f"{name}: a {kind.upper()} image needs Pillow: pip install pillow") from None
+    try:
+        with Image.open(io.BytesIO(data)) as im:
+            return np.asarray(im.convert("RGBA"), dtype=np.uint8).copy()
+    except (OSError, ValueError, Image.DecompressionBombError) as e:
+        raise ImageError(f"{name}: cannot decode the {kind.upper()} image: {e}") from None
+
+
 def _influences(prim: GltfPrimitive) -> tuple[NDArray[np.float64], NDArray[np.float64], bool]:
     """``(n, MAX_INFLUENCES)`` joints and weights (weights summing to 1), and whether some were dropped."""
     n = prim.positions.shape[0]
@@ -173,7 +199,7 @@ def character_of(skeleton: Skeleton, info: GltfInfo | None) -> Character | None:
             image = info.textures[prim.base_colour_texture] if prim.base_colour_texture < len(info.textures) else None
             if image is not None and image not in images:
                 try:
-                    textures.append(decode_image(info.images[image].data, info.images[image].name))
+                    textures.append(decode_texture(info.images[image].data, info.images[image].name))
                     images[image] = len(textures) - 1
                 except IKViewerError as e:
                     warned.append(f"{info.path}: {e}; its base colour is used instead")

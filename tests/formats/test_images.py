@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 from samples import character_sample
 
-from ik_viewer.formats.images import ImageError, decode_image, decode_png
+from ik_viewer.formats.images import ImageError, decode_png
+from ik_viewer.viewer.character import decode_texture
 
 
 def _chunk(kind: bytes, data: bytes) -> bytes:
@@ -74,7 +75,7 @@ def test_bad_images_are_one_clear_error():
         (good.replace(b"IHDR", b"IHDX"), "no IHDR"),
     ]:
         with pytest.raises(ImageError, match=words):
-            decode_image(bad, "x.png")
+            decode_texture(bad, "x.png")
 
 
 def test_a_characters_texture_decodes():
