@@ -165,9 +165,8 @@ def test_the_khronos_validator_finds_no_error_or_warning_in_any_file(validated):
         assert info["drawCallCount"] == (0 if "no mesh" in key else 1), (key, info)
 
 
-@pytest.fixture(scope="module")
-def blender(written: dict[str, tuple[Source, Path]], tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
-    """Blender's import of every clip with its body as ``.glb``, and without it as ``.gltf``."""
+def require_blender() -> str:
+    """A Python with Blender's ``bpy``; else the test skips (fails under ``IK_VIEWER_NO_SKIPS=1``) with the install."""
     python = blender_python()
     if python is None:
         missing(
@@ -175,18 +174,29 @@ def blender(written: dict[str, tuple[Source, Path]], tmp_path_factory: pytest.Te
             "or set IK_VIEWER_BLENDER_PYTHON to a Python that has it"
         )
     assert python is not None
-    chosen = {k: v for k, v in written.items() if k.endswith(" .glb") or k.endswith(".gltf no mesh")}
-    jobs = [{"gltf": str(p), "fps": 1.0 / _frame_time(src), "frames": src.frames()} for src, p in chosen.values()]
-    folder = tmp_path_factory.mktemp("blender_gltf")
+    return python
+
+
+def run_client(python: str, client: Path, jobs: list[dict], folder: Path) -> list:
+    """Run a Blender client script on ``jobs`` (``client JOBS.json OUT.json``) in its own process; its results."""
     (folder / "jobs.json").write_text(json.dumps(jobs))
     done = subprocess.run(
-        [python, str(BLENDER_CLIENT), str(folder / "jobs.json"), str(folder / "out.json")],
+        [python, str(client), str(folder / "jobs.json"), str(folder / "out.json")],
         capture_output=True,
         text=True,
         timeout=900,
     )
     assert done.returncode == 0, done.stderr[-3000:]
-    return dict(zip(chosen, json.loads((folder / "out.json").read_text())))
+    return json.loads((folder / "out.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def blender(written: dict[str, tuple[Source, Path]], tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
+    """Blender's import of every clip with its body as ``.glb``, and without it as ``.gltf``."""
+    python = require_blender()
+    chosen = {k: v for k, v in written.items() if k.endswith(" .glb") or k.endswith(".gltf no mesh")}
+    jobs = [{"gltf": str(p), "fps": 1.0 / _frame_time(src), "frames": src.frames()} for src, p in chosen.values()]
+    return dict(zip(chosen, run_client(python, BLENDER_CLIENT, jobs, tmp_path_factory.mktemp("blender_gltf"))))
 
 
 def _frame_time(src: Source) -> float:

@@ -17,15 +17,14 @@ from __future__ import annotations
 
 import base64
 import json
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 from gltf_reference import accessor, read, world_matrices_at
 from samples import character_sample
-from test_interop_blender import TO_BLENDER, blender_python
-from test_interop_gltf import missing
+from test_interop_blender import TO_BLENDER
+from test_interop_gltf import require_blender, run_client
 
 from ik_viewer.formats.gltf import load_gltf
 from ik_viewer.model.fk import bone_frames
@@ -82,13 +81,7 @@ def first_key(path: Path, animation: int) -> float:
 @pytest.fixture(scope="module")
 def imported(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, int | None], tuple[dict, list[float]]]:
     """``{(character, animation or None): (Blender's result, the times)}`` of every character."""
-    python = blender_python()
-    if python is None:
-        missing(
-            "Blender's bpy is not installed: pip install bpy==4.5.18 (Python 3.11), "
-            "or set IK_VIEWER_BLENDER_PYTHON to a Python that has it"
-        )
-    assert python is not None
+    python = require_blender()
     folder = tmp_path_factory.mktemp("blender_gltf_read")
     jobs, keys = [], []
     for name in CHARACTERS:
@@ -103,15 +96,7 @@ def imported(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, int | 
             track = anim_name or f"Anim_{k}"
             jobs.append({"gltf": str(path), "fps": FPS, "track": track, "times": times})
             keys.append((name, k))
-    (folder / "jobs.json").write_text(json.dumps(jobs))
-    done = subprocess.run(
-        [python, str(CLIENT), str(folder / "jobs.json"), str(folder / "out.json")],
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    assert done.returncode == 0, done.stderr[-3000:]
-    results = json.loads((folder / "out.json").read_text())
+    results = run_client(python, CLIENT, jobs, folder)
     return {key: (result, job["times"]) for key, result, job in zip(keys, results, jobs)}
 
 

@@ -17,15 +17,14 @@ from __future__ import annotations
 import base64
 import json
 import math
-import subprocess
 from pathlib import Path
 
 import numpy as np
 import pytest
 from gltf_reference import read
 from samples import character_sample
-from test_interop_blender import TO_BLENDER, blender_python
-from test_interop_gltf import missing
+from test_interop_blender import TO_BLENDER
+from test_interop_gltf import require_blender, run_client
 from test_interop_gltf_read import first_key, key_times
 
 from ik_viewer.formats.gltf import (
@@ -142,13 +141,7 @@ def ours_at(path: Path, times: list[float]) -> np.ndarray:
 @pytest.fixture(scope="module")
 def evaluated(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[np.ndarray, np.ndarray, dict]]:
     """``{character: (ours (t, n, 3), Blender's matched (t, n, 3), Blender's counts)}``."""
-    python = blender_python()
-    if python is None:
-        missing(
-            "Blender's bpy is not installed: pip install bpy==4.5.18 (Python 3.11), "
-            "or set IK_VIEWER_BLENDER_PYTHON to a Python that has it"
-        )
-    assert python is not None
+    python = require_blender()
     folder = tmp_path_factory.mktemp("blender_skin")
     jobs, ours = [], {}
     for name in ANIMATED + POSED_HERE:
@@ -170,15 +163,7 @@ def evaluated(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[np.nd
             {"gltf": str(path), "fps": FPS, "track": track, "times": times,
              "ours": str(folder / f"{stem}_ours.npy"), "out": str(folder / f"{stem}_blender.npy")}
         )  # fmt: skip
-    (folder / "jobs.json").write_text(json.dumps(jobs))
-    done = subprocess.run(
-        [python, str(CLIENT), str(folder / "jobs.json"), str(folder / "out.json")],
-        capture_output=True,
-        text=True,
-        timeout=900,
-    )
-    assert done.returncode == 0, done.stderr[-3000:]
-    results = json.loads((folder / "out.json").read_text())
+    results = run_client(python, CLIENT, jobs, folder)
     return {
         name: (ours[name], np.load(job["out"]), result)
         for name, job, result in zip(ANIMATED + POSED_HERE, jobs, results)
