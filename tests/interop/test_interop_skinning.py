@@ -23,8 +23,7 @@ import numpy as np
 import pytest
 from gltf_reference import read
 from samples import character_sample
-from test_interop_blender import TO_BLENDER
-from test_interop_blender import blender_python, run_blender
+from test_interop_blender import TO_BLENDER, blender_python, run_blender
 from test_interop_gltf_read import first_key, key_times
 
 from ik_viewer.formats.gltf import (

@@ -773,10 +773,13 @@ def test_keys() -> None:
 def test_the_help_lists_every_key_and_the_docs_table_is_the_same_list(ctl: Controller) -> None:
     cells = " ".join(f"{a} {b}" for a, b in CONTROLS)
     shown = {"space": "`Space`", "r": "`R`", "f": "`F`", "home": "`Home`", "f1": "`F1`", "?": "`?`"}
-    shown |= {"escape": "`Esc`", "q": "`Ctrl+Q`"}
+    shown |= {"escape": "`Esc`", "q": "`Ctrl+Q`", "left": "`Left`", "right": "`Right`", "up": "`Up`", "down": "`Down`"}
     for key, label in shown.items():
         assert key_intents(key, ctrl=key == "q", typing=False), key  # a key that does something ...
         assert label in cells, key  # ... is listed
+    for key, label in {"left": "`Shift+Left`", "right": "`Shift+Right`"}.items():  # the Blender and MotionBuilder jumps
+        assert key_intents(key, ctrl=False, typing=False, shift=True) != key_intents(key, ctrl=False, typing=False)
+        assert label in cells, key
     page = (Path(__file__).resolve().parents[2] / "docs" / "viewer.md").read_text(encoding="utf-8")
     section = page[page.index("## Mouse and keyboard") :]
     table = section[section.index("| Input | Action |") :]
