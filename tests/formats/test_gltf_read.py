@@ -16,6 +16,7 @@ import base64
 import json
 import math
 import os
+import shutil
 import struct
 import subprocess
 import sys
@@ -645,6 +646,10 @@ def test_a_character_with_any_value_changed_loads_or_is_one_error_never_a_crash_
     import warnings
 
     g = read(character_sample(name))
+    for image in g.doc.get("images", []):  # an image file beside the character goes beside the changed copies
+        if "uri" in image and not image["uri"].startswith("data:"):
+            (tmp_path / image["uri"]).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy(character_sample(name).parent / image["uri"], tmp_path / image["uri"])
     paths = [p for p in _paths(g.doc) if p]
     rng = random.Random(26)
     outcomes = {"read": 0, "error": 0}
