@@ -9,8 +9,11 @@ MotionBuilder's and Mixamo's ``LeftUpLeg`` and Biovision's ``LeftHip``.
 How the bones are found (:func:`find_humanoid`):
 
 * A name is read as ``[prefix:]`` + a side (``Left``/``Right``, ``l``/``r`` before a known part, or
-  ``_l``/``.L``/``_left`` after it) + a part, case and separators aside. BVH helper bones
-  (``Bone.helper``) are never a role.
+  ``_l``/``.L``/``_left`` after it) + a part, case and separators aside; a side or centre word
+  between separators before a known part reads so too (VRoid's ``J_Bip_L_UpperLeg``, ``J_Bip_C_Head``,
+  3ds Max's ``Bip01_L_Thigh``). Where nearly every bone's name ends in ``_N`` with no number twice
+  (an exporter's node index, as Sketchfab's ``J_Bip_L_UpperLeg_105``), the number is dropped first.
+  BVH helper bones (``Bone.helper``) are never a role.
 * Each limb is found from its middle: the forearm (``radius``, ``ForeArm``, ``LowerArm``, ``Elbow``)
   and the shin (``tibia``, ``Leg``, ``LowerLeg``, ``Knee``, ``Calf``, ``Shin``) by name; the bone
   above it is the upper arm or thigh, the one above that the clavicle (unless it is where the
@@ -18,7 +21,10 @@ How the bones are found (:func:`find_humanoid`):
   Biovision ``LeftShoulder`` (the upper arm there) and a MotionBuilder ``LeftShoulder`` (the
   clavicle) both come out right, by the chain and not the name alone.
 * Without such names, the legs are the two longest chains hanging below the root, on either side
-  of it (``+x`` is the left, as in CMU and Mixamo files).
+  of it (``+x`` is the left, as in CMU and Mixamo files); the arms the chains to the leaves reaching
+  farthest out on either side, branching off the trunk well above the hips (the upper arm and the
+  forearm their two longest bones in a row; Khronos's CesiumMan), and the head the highest leaf above
+  where they branch.
 * The pelvis is the bone where the legs and the spine meet (their lowest common bone), not always
   the file's root: a *ground root* above it (Bandai's ``joint_Root``, an engine's ``Reference`` or
   ``root`` at the floor) is told from it by that shape, and by name where the legs are not found.
@@ -59,6 +65,8 @@ _KNOWN_PARTS = FOREARM_NAMES | SHIN_NAMES | {
 #: taken to be named by the joints they end at (:func:`_start_named`).
 ARM_END_NAMED = 0.9
 LEG_END_NAMED = 0.6
+#: ... and (legs) the bone below points within this angle of the named one at rest.
+LEG_END_NAMED_DEG = 35.0
 
 #: A bone below the shin shorter than this share of it is an ankle stub (a BVH whose ``LeftFoot``
 #: runs a short way down from the ankle and whose ``LeftForeFoot`` is the foot), not the foot.
@@ -76,6 +84,15 @@ HEIGHT_UNITS = (1.0, 0.1, 0.01, 0.001, 0.0254)
 """The units a skeleton without legs may be in (m, dm, cm, mm, inches): CMU's is told by its legs."""
 
 _SEPARATED_SUFFIX = re.compile(r"^(.*?)[_.\s-](left|right|l|r)$", re.IGNORECASE)
+_SEPARATORS = re.compile(r"[_.\s-]+")
+_SIDE_WORDS = {"l": "left", "left": "left", "r": "right", "right": "right"}
+_CENTRE_WORDS = frozenset({"c", "m", "center", "centre", "mid", "middle"})
+_INDEX_SUFFIX = re.compile(r"^(.+?)_(\d+)$")
+#: The share of a skeleton's bone names that must end in distinct ``_N`` for the numbers to be read as an
+#: exporter's node indices and dropped (:func:`_index_suffixes`).
+INDEX_SUFFIX_SHARE = 0.9
+#: Arms found by shape branch off the trunk at least this share of the legs' length above the hips.
+ARM_BRANCH_HEIGHT = 0.4
 
 
 def read_name(name: str) -> tuple[str | None, str]:
@@ -93,6 +110,13 @@ def _split_side(base: str) -> tuple[str | None, str]:
     m = _SEPARATED_SUFFIX.match(base)
     if m and m.group(1):
         return ("left" if m.group(2).lower().startswith("l") else "right"), _squash(m.group(1))
+    words = [w for w in _SEPARATORS.split(base) if w]
+    for k, word in enumerate(words[:-1]):
+        rest = _squash("".join(words[k + 1 :]))
+        if word.lower() in _SIDE_WORDS and rest in _KNOWN_PARTS:
+            return _SIDE_WORDS[word.lower()], rest
+        if word.lower() in _CENTRE_WORDS and rest in _KNOWN_PARTS | HEAD_NAMES:
+            return None, rest
     flat = _squash(base)
     for side in SIDES:
         if flat.startswith(side) and len(flat) > len(side):
@@ -163,24 +187,20 @@ def find_humanoid(skel: Skeleton) -> Humanoid:
     for side in SIDES:
         forearm = tree.named(FOREARM_NAMES, side)
         if forearm is not None:
-            forearm = _start_named(tree, forearm, ARM_END_NAMED)
-            roles[f"{side}_forearm"] = forearm
-            upper = tree.up(forearm)
-            if upper is not None:
-                roles[f"{side}_upper_arm"] = upper
-                clavicle = tree.up(upper)
-                if clavicle is not None and len(tree.kids(clavicle)) == 1:
-                    roles[f"{side}_clavicle"] = clavicle
-                    clavicle = tree.up(clavicle)
-                branches.append(0 if clavicle is None else clavicle)
-            _below(roles, tree, forearm, ("hand",), side)
+            _arm(roles, branches, tree, side, _start_named(tree, forearm, ARM_END_NAMED))
         shin = tree.named(SHIN_NAMES, side)
         if shin is not None:
-            _leg(roles, tree, side, _start_named(tree, shin, LEG_END_NAMED))
+            _leg(roles, tree, side, _start_named(tree, shin, LEG_END_NAMED, LEG_END_NAMED_DEG))
     if not any(f"{s}_shin" in roles for s in SIDES):
         for side, shin in _legs_by_shape(tree).items():
             _leg(roles, tree, side, shin)
     head = tree.named(HEAD_NAMES, None)
+    if not any(f"{s}_forearm" in roles for s in SIDES):
+        arms = _arms_by_shape(tree, roles)
+        for side, forearm in arms.items():
+            _arm(roles, branches, tree, side, forearm)
+        if head is None and arms:
+            head = _head_by_shape(tree, roles)
     if head is not None:
         roles["head"] = head
     tops = branches + ([head] if head is not None else [])
@@ -192,6 +212,84 @@ def find_humanoid(skel: Skeleton) -> Humanoid:
         if neck is not None and neck != head:
             roles["neck"] = neck
     return Humanoid(roles, spine, ground)
+
+
+def _arm(roles: dict[str, int], branches: list[int], tree: _Tree, side: str, forearm: int) -> None:
+    """An arm's roles from its forearm up (the upper arm, a clavicle with one child) and down (the hand);
+    where it branches off the trunk goes to ``branches``."""
+    roles[f"{side}_forearm"] = forearm
+    upper = tree.up(forearm)
+    if upper is not None:
+        roles[f"{side}_upper_arm"] = upper
+        clavicle = tree.up(upper)
+        if clavicle is not None and len(tree.kids(clavicle)) == 1:
+            roles[f"{side}_clavicle"] = clavicle
+            clavicle = tree.up(clavicle)
+        branches.append(0 if clavicle is None else clavicle)
+    _below(roles, tree, forearm, ("hand",), side)
+
+
+def _arms_by_shape(tree: _Tree, roles: dict[str, int]) -> dict[str, int]:
+    """Without arm names, on a skeleton whose two legs are found: ``{side: forearm}`` of the chains to the
+    leaves reaching farthest out on either side of the hips at rest (``+x`` the left), outside the legs;
+    each chain is the bones below where the two sides' chains (or a leg) meet, and it must branch off at
+    least :data:`ARM_BRANCH_HEIGHT` of the legs' length above the hips (a crab's claws do not). The upper
+    arm and the forearm are the chain's two longest bones in a row."""
+    skel = tree.skel
+    thighs = [roles[f"{s}_thigh"] for s in SIDES if f"{s}_thigh" in roles]
+    shins = [roles[f"{s}_shin"] for s in SIDES if f"{s}_shin" in roles]
+    if len(thighs) < 2 or len(shins) < 2:
+        return {}
+    rest = bone_frames(skel, skel.rest_pose().values)
+    legs = {j for t in thighs for j in tree.subtree(t)}
+    hips = rest.start_world[thighs].mean(axis=0)
+    leg = float(np.mean([skel.bones[i].length for i in thighs + shins])) * 2.0
+    leaves = [i for i in range(1, len(skel.bones)) if tree.real[i] and not tree.kids(i) and i not in legs]
+    tips: dict[str, int] = {}
+    for side, sign in (("left", 1.0), ("right", -1.0)):
+        mine = [i for i in leaves if sign * (rest.end_world[i, 0] - hips[0]) > 0]
+        if mine:
+            tips[side] = max(mine, key=lambda i: (sign * (rest.end_world[i, 0] - hips[0]), -i))
+    if len(tips) < 2:
+        return {}
+    trunk = set(skel.ancestors(tips["left"])) & set(skel.ancestors(tips["right"]))
+    trunk |= {j for t in thighs for j in skel.ancestors(t)}
+    out: dict[str, int] = {}
+    for side, tip in tips.items():
+        chain = [j for j in reversed(skel.ancestors(tip)) if tree.real[j] and j not in trunk]  # the top first
+        if len(chain) < 2 or not rest.start_world[chain[0], 1] - hips[1] >= ARM_BRANCH_HEIGHT * leg > 0:
+            return {}
+        k = max(
+            range(len(chain) - 1), key=lambda k: (skel.bones[chain[k]].length + skel.bones[chain[k + 1]].length, -k)
+        )
+        out[side] = chain[k + 1]
+    return out
+
+
+def _head_by_shape(tree: _Tree, roles: dict[str, int]) -> int | None:
+    """The highest leaf at rest outside the limbs, above where the arms branch off (None without one)."""
+    skel = tree.skel
+    limbs = {
+        j for s in SIDES for p in ("thigh", "upper_arm") if f"{s}_{p}" in roles for j in tree.subtree(roles[f"{s}_{p}"])
+    }
+    rest = bone_frames(skel, skel.rest_pose().values)
+    shoulders = min(rest.start_world[roles[f"{s}_upper_arm"], 1] for s in SIDES if f"{s}_upper_arm" in roles)
+    leaves = [
+        i
+        for i in range(1, len(skel.bones))
+        if tree.real[i] and not tree.kids(i) and i not in limbs and rest.end_world[i, 1] > shoulders
+    ]
+    return max(leaves, key=lambda i: (rest.end_world[i, 1], -i)) if leaves else None
+
+
+def _index_suffixes(names: list[str], real: list[bool]) -> list[str]:
+    """The names without a trailing ``_N`` where at least :data:`INDEX_SUFFIX_SHARE` of the real bones'
+    names end in one and no number comes twice (an exporter's node indices), else as they are."""
+    found = [_INDEX_SUFFIX.match(n) for n, r in zip(names, real) if r]
+    numbered = [m.group(2) for m in found if m]
+    if not numbered or len(numbered) < INDEX_SUFFIX_SHARE * len(found) or len(set(numbered)) < len(numbered):
+        return names
+    return [m.group(1) if (m := _INDEX_SUFFIX.match(n)) else n for n in names]
 
 
 def _pelvis(tree: _Tree, roles: dict[str, int], tops: list[int]) -> tuple[int, int | None]:
@@ -210,7 +308,7 @@ def _pelvis(tree: _Tree, roles: dict[str, int], tops: list[int]) -> tuple[int, i
             return low, 0
         return 0, None
     kids = tree.kids(0)
-    if read_name(skel.bones[0].name)[1] in GROUND_ROOT_NAMES and len(kids) == 1:
+    if tree.read[0][1] in GROUND_ROOT_NAMES and len(kids) == 1:
         return kids[0], 0
     return 0, None
 
@@ -221,7 +319,7 @@ class _Tree:
     def __init__(self, skel: Skeleton) -> None:
         self.skel = skel
         self.real = [not b.helper for b in skel.bones]
-        self.read = [read_name(b.name) for b in skel.bones]
+        self.read = [read_name(name) for name in _index_suffixes([b.name for b in skel.bones], self.real)]
 
     def up(self, i: int) -> int | None:
         """The nearest real bone above ``i`` other than the root, or None."""
@@ -245,6 +343,15 @@ class _Tree:
             return None
         nxt = max(below, key=lambda c: (self.size(c), -c))
         return (self.down(nxt) or nxt) if "twist" in self.read[nxt][1] else nxt
+
+    def subtree(self, i: int) -> list[int]:
+        """``i`` and every bone below it (helpers too), without recursion."""
+        out, stack = [], [i]
+        while stack:
+            j = stack.pop()
+            out.append(j)
+            stack.extend(self.skel.children(j))
+        return out
 
     def size(self, i: int) -> int:
         """Bones in the subtree of ``i`` (itself included), counted without recursion (a chain may be
@@ -270,16 +377,22 @@ class _Tree:
         return below[0] if below else None
 
 
-def _start_named(tree: _Tree, middle: int, ratio: float) -> int:
+def _start_named(tree: _Tree, middle: int, ratio: float, within_deg: float | None = None) -> int:
     """The limb's middle bone (forearm, shin) found by name, or the one below it when the file names
     each bone by the joint it ends at (an ASF whose ``LeftKnee`` runs from the hip to the knee): then
     the bone below is nearly as long as it (``ratio`` of its length or more), where a hand or a foot is
-    much shorter than the forearm or shin above it."""
+    much shorter than the forearm or shin above it, and (``within_deg``: a leg) points the same way at
+    rest within that angle, as a thigh and a shin do and a shin and a foot do not (a stylised
+    mannequin's foot is as long as its shin)."""
     nxt = tree.down(middle)
     bones = tree.skel.bones
-    if nxt is not None and bones[nxt].length >= ratio * bones[middle].length > 0:
-        return nxt
-    return middle
+    if nxt is None or not bones[nxt].length >= ratio * bones[middle].length > 0:
+        return middle
+    if within_deg is not None:
+        cos = float(np.dot(bones[nxt].direction_world, bones[middle].direction_world))
+        if cos < math.cos(math.radians(within_deg)):
+            return middle
+    return nxt
 
 
 def _below(roles: dict[str, int], tree: _Tree, start: int, parts: tuple[str, ...], side: str) -> None:

@@ -36,6 +36,10 @@ def _load_text(tmp_path, text, name="rig.bvh"):
         ("Head", (None, "head")),
         ("root", (None, "root")),
         ("lowerback", (None, "lowerback")),
+        ("J_Bip_L_UpperLeg", ("left", "upperleg")),  # VRoid: a side word between separators
+        ("J_Bip_C_Head", (None, "head")),
+        ("Bip01_R_Thigh", ("right", "thigh")),  # 3ds Max biped
+        ("J_Sec_L_Bust1", (None, "jseclbust1")),  # a side word before no known part: not a limb
     ],
 )
 def test_names_are_read_as_side_and_part(name, expected):
@@ -107,6 +111,42 @@ def test_nameless_legs_are_found_by_shape(tmp_path):
     assert by_name[skel.bones[h.roles["right_thigh"]].name] == "RightUpLeg"
     assert by_name[skel.bones[h.roles["left_toes"]].name] == "LeftToeBase"
     assert metres_per_unit(skel) == 0.01
+    # and the arms and the head by shape: the chains reaching farthest out, the upper arm and forearm
+    # their two longest bones in a row, the head the highest leaf above them
+    named = {r: by_name[skel.bones[i].name] for r, i in h.roles.items()}
+    assert named["left_upper_arm"] == "LeftArm" and named["left_forearm"] == "LeftForeArm"
+    assert named["right_clavicle"] == "RightShoulder" and named["right_hand"] == "RightHand"
+    assert named["head"] == "Head" and named["neck"] == "Neck"
+    assert [by_name[skel.bones[i].name] for i in h.spine] == ["Spine", "Spine1", "Spine2"]
+
+
+VROID_NAMES = {
+    "hips": "J_Bip_C_Hips", "spine": "J_Bip_C_Spine", "spine1": "J_Bip_C_Chest", "spine2": "J_Bip_C_UpperChest",
+    "neck": "J_Bip_C_Neck", "head": "J_Bip_C_Head", "clavicle": "J_Bip_{S}_Shoulder", "upper_arm": "J_Bip_{S}_UpperArm",
+    "forearm": "J_Bip_{S}_LowerArm", "hand": "J_Bip_{S}_Hand", "finger": "J_Bip_{S}_Index1",
+    "thigh": "J_Bip_{S}_UpperLeg", "shin": "J_Bip_{S}_LowerLeg", "foot": "J_Bip_{S}_Foot", "toes": "J_Bip_{S}_ToeBase",
+}  # fmt: skip
+
+
+def test_exporter_node_indices_after_the_names_are_dropped(tmp_path):
+    # Sketchfab's exporter ends every name in its node's index (J_Bip_L_UpperLeg_105): read without it.
+    text = humanoid_bvh(VROID_NAMES)
+    taken: dict[str, int] = {}
+    numbered = re.sub(
+        r"(JOINT|ROOT) (\S+)", lambda m: f"{m.group(1)} {m.group(2)}_{taken.setdefault(m.group(2), len(taken))}", text
+    )
+    roles, spine = _roles(_load_text(tmp_path, numbered))
+    assert roles["left_shin"] == f"J_Bip_Left_LowerLeg_{taken['J_Bip_Left_LowerLeg']}"
+    assert roles["right_forearm"] == f"J_Bip_Right_LowerArm_{taken['J_Bip_Right_LowerArm']}"
+    assert roles["head"] == f"J_Bip_C_Head_{taken['J_Bip_C_Head']}"
+    assert len(spine) == 3
+
+
+def test_a_mannequin_whose_feet_are_as_long_as_its_shins(tmp_path):
+    # A foot as long as the shin is not an end-named leg's shin: it points forward, not down the shin.
+    text = humanoid_bvh(MIXAMO_NAMES).replace("OFFSET 0 -6 13", "OFFSET 0 -6 40")
+    roles, _ = _roles(_load_text(tmp_path, text))
+    assert roles["left_shin"] == "LeftLeg" and roles["left_foot"] == "LeftFoot"
 
 
 def test_end_named_asf_bones_are_shifted_by_their_lengths():
