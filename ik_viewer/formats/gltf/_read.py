@@ -417,7 +417,7 @@ def _bounded(src: Source, values: Any, where: str) -> NDArray[np.float64]:
 
 
 def _frame_times(
-    src: Source, channels: list[_Channel], fps: float | None, n_values_per_frame: int, where: str
+    src: Source, channels: list[_Channel], fps: float | None, n_values_per_frame: int, where: str, animation: int = 0
 ) -> tuple[NDArray[np.float64], float, str]:
     """The times to sample at, seconds per frame, and how the rate was chosen."""
     keyed = [c.times for c in channels if c.times.size > 1]
@@ -435,7 +435,7 @@ def _frame_times(
             step = (end - start) / n_steps
             k = (union - start) / step
             if np.abs(k - np.round(k)).max() * step <= _GRID * step + tol:
-                recorded = _recorded_frame_time(src)
+                recorded = _recorded_frame_time(src, animation)
                 whole = round(1.0 / step)  # float32 times of k/30 s give 29.9999997 fps: it is 30
                 if recorded and abs(recorded - step) <= _GRID * step:
                     frame_time = recorded
@@ -452,11 +452,15 @@ def _frame_times(
     return start + np.arange(n) / rate, 1.0 / rate, "fps" if fps else "default"
 
 
-def _recorded_frame_time(src: Source) -> float | None:
-    """``scenes[0].extras.frame_time_s`` (what ik-viewer's writer records), if it is a number > 0."""
+def _recorded_frame_time(src: Source, animation: int) -> float | None:
+    """The ``frame_time_s`` ik-viewer's writers record (a number > 0): in the animation's ``extras``
+    (a motion written into a character's file), else in ``scenes[0].extras`` (a file of its own)."""
+    places = [src.items("animations")[animation]]
     scenes = src.doc.get("scenes")
-    if isinstance(scenes, list) and scenes and isinstance(scenes[0], dict):
-        extras = scenes[0].get("extras")
+    if isinstance(scenes, list) and scenes:
+        places.append(scenes[0])
+    for place in places:
+        extras = place.get("extras") if isinstance(place, dict) else None
         if isinstance(extras, dict):
             ft = extras.get("frame_time_s")
             if isinstance(ft, (int, float)) and not isinstance(ft, bool) and math.isfinite(ft) and ft > 0:
@@ -603,22 +607,41 @@ def load_gltf(
             raise src.fail("/nodes", "the nodes' transforms are not finite numbers") from None
 
 
-def _load(
-    src: Source, path: PathLike, animation: int | str | None, fps: float | None, meshes: bool
-) -> tuple[Skeleton, Motion | None, GltfInfo]:
-    tree = _tree(src)
+@dataclass(frozen=True)
+class _Bones:
+    """Which nodes are bones: the bone nodes (parents first), each one's parent bone node (-1: the root),
+    whether a ``root`` bone at the origin is added above several tops (its name), and the bones' names."""
+
+    skins: list[tuple[str, list[int], NDArray[np.float64]]]
+    nodes: list[int]
+    above: dict[int, int]
+    root_name: str  # "" when none is added
+    names: dict[int, str]
+
+
+def _bones(src: Source, tree: _Tree) -> _Bones:
     skins = _skins(src)
     joints = {j for _, js, _ in skins for j in js} if skins else set(_scene_nodes(src, tree))
     if not joints:
         raise src.fail("/nodes", "the file has no skin and no nodes in its scene: no skeleton to read")
     nodes, above, add_root = _bone_nodes(tree, joints)
-    chosen = _choose(src, animation)
-    channels = _channels(src, chosen, tree) if chosen is not None else []
-
-    # Names: the nodes' (made unique), and the joints' rest world matrices.
     taken: dict[str, int] = {}
     names = {i: unique_name(tree.names[i] or f"Node_{i}", taken) for i in nodes}
     root_name = unique_name("root", taken) if add_root else ""  # the nodes keep their names
+    return _Bones(skins, nodes, above, root_name, names)
+
+
+def _load(
+    src: Source, path: PathLike, animation: int | str | None, fps: float | None, meshes: bool
+) -> tuple[Skeleton, Motion | None, GltfInfo]:
+    tree = _tree(src)
+    table = _bones(src, tree)
+    skins, nodes, above, names, root_name = table.skins, table.nodes, table.above, table.names, table.root_name
+    add_root = bool(root_name)
+    chosen = _choose(src, animation)
+    channels = _channels(src, chosen, tree) if chosen is not None else []
+
+    # The joints' rest world matrices.
     needed: set[int] = set()
     for i in nodes:
         p = i
@@ -644,7 +667,7 @@ def _load(
     # The motion's frames: world matrices of the needed nodes at each time, in chunks.
     if chosen is not None:
         n_dofs_guess = 6 * B + 3
-        times, frame_time, rate = _frame_times(src, channels, fps, n_dofs_guess, pointer("animations", chosen))
+        times, frame_time, rate = _frame_times(src, channels, fps, n_dofs_guess, pointer("animations", chosen), chosen)
     else:
         times, frame_time, rate = np.zeros(1), None, None
     F = len(times)

@@ -16,7 +16,7 @@ from __future__ import annotations
 import json
 import math
 import struct
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 from urllib.parse import quote
@@ -56,13 +56,38 @@ def output_paths(path: PathLike) -> list[Path]:
 
 
 class _Buffer:
-    """One glTF buffer being laid out: each array its own 4-byte aligned buffer view and accessor."""
+    """One glTF buffer being laid out: each array its own 4-byte aligned buffer view and accessor.
 
-    def __init__(self) -> None:
+    ``first_view``, ``first_accessor``: how many buffer views and accessors the document has before
+    these (a character's own, when a motion is added to its file); the indices returned count them.
+    """
+
+    def __init__(self, first_view: int = 0, first_accessor: int = 0) -> None:
         self.pieces: list[bytes | memoryview] = []
         self.length = 0
         self.views: list[dict[str, Any]] = []
         self.accessors: list[dict[str, Any]] = []
+        self.first_view = first_view
+        self.first_accessor = first_accessor
+
+    def raw(self, blob: bytes | memoryview) -> int:
+        """Append ``blob`` (padded to 4 bytes) with no view of its own; its byte offset."""
+        at = self.length
+        self.pieces.append(blob)
+        self.length += len(blob)
+        pad = -self.length % 4
+        if pad:
+            self.pieces.append(b"\0" * pad)
+            self.length += pad
+        return at
+
+    def view(self, blob: bytes | memoryview, target: int | None = None) -> int:
+        """Append ``blob`` as a buffer view of its own; the view's index."""
+        view: dict[str, Any] = {"buffer": 0, "byteOffset": self.raw(blob), "byteLength": len(blob)}
+        if target is not None:
+            view["target"] = target
+        self.views.append(view)
+        return self.first_view + len(self.views) - 1
 
     def add(
         self, data: NDArray[Any], component: int, kind: str, target: int | None = None, bounds: bool = False
@@ -76,18 +101,8 @@ class _Buffer:
         else:
             raw = np.ascontiguousarray(data, dtype=_DTYPES[component])
         blob = memoryview(raw.data).cast("B")  # the array's own bytes: no copy of a long channel
-        view: dict[str, Any] = {"buffer": 0, "byteOffset": self.length, "byteLength": len(blob)}
-        if target is not None:
-            view["target"] = target
-        self.views.append(view)
-        self.pieces.append(blob)
-        self.length += len(blob)
-        pad = -self.length % 4
-        if pad:
-            self.pieces.append(b"\0" * pad)
-            self.length += pad
         accessor: dict[str, Any] = {
-            "bufferView": len(self.views) - 1,
+            "bufferView": self.view(blob, target),
             "componentType": component,
             "count": int(raw.shape[0]),
             "type": kind,
@@ -97,7 +112,7 @@ class _Buffer:
             accessor["min"] = [_number(x) for x in flat.min(axis=0)]
             accessor["max"] = [_number(x) for x in flat.max(axis=0)]
         self.accessors.append(accessor)
-        return len(self.accessors) - 1
+        return self.first_accessor + len(self.accessors) - 1
 
 
 def json_name(name: str) -> str:
@@ -225,11 +240,7 @@ def _document(
     skin = {"name": json_name(skel.name or "skeleton"), "joints": list(range(n_nodes)), "skeleton": 0}
     skin["inverseBindMatrices"] = buf.add(ibm.reshape(n_nodes, 16), _FLOAT, "MAT4")
     # The animation: one sampler per channel, all on the one time accessor.
-    if (np.diff(rig.times_s.astype(np.float32)) <= 0).any():
-        raise IKViewerError(
-            f"{len(rig.times_s)} frames at {1.0 / rig.frame_time_s:.6g} fps do not have distinct float32 key times"
-        )
-    times = buf.add(rig.times_s, _FLOAT, "SCALAR", bounds=True)
+    times = key_times(buf, rig.times_s, rig.frame_time_s)
     samplers: list[dict[str, Any]] = []
     channels: list[dict[str, Any]] = []
     for path, kind, nodes_of, data in (
@@ -293,6 +304,15 @@ def _document(
     return doc, buf.pieces
 
 
+def key_times(buf: _Buffer, times_s: NDArray[np.float64], frame_time_s: float) -> int:
+    """The accessor of an animation's key times (float32, with their bounds), refused unless distinct."""
+    if (np.diff(times_s.astype(np.float32)) <= 0).any():
+        raise IKViewerError(
+            f"{len(times_s)} frames at {1.0 / frame_time_s:.6g} fps do not have distinct float32 key times"
+        )
+    return buf.add(times_s, _FLOAT, "SCALAR", bounds=True)
+
+
 def _json_bytes(doc: dict[str, Any]) -> bytes:
     return json.dumps(doc, ensure_ascii=False, separators=(",", ":"), allow_nan=False).encode("utf-8")
 
@@ -340,13 +360,34 @@ def write_gltf(
             nothing is left behind).
         SettingsError: A bad ``fps`` or ``metres_per_unit``.
     """
+    name = Path(path).stem or "motion"
+    write_document(
+        path,
+        lambda bin_uri: gltf_document(
+            skel, motion, mesh=mesh, fps=fps, metres_per_unit=metres_per_unit, name=name, bin_uri=bin_uri
+        ),
+    )
+
+
+Document = tuple[dict[str, Any], list[bytes | memoryview]]
+"""A glTF document as written: its JSON and the pieces of its one buffer."""
+
+
+def write_document(path: PathLike, build: Callable[[str | None], Document]) -> None:
+    """Write the document ``build(bin_uri)`` makes as ``.glb`` (``bin_uri`` None: the buffer is the BIN chunk)
+    or as ``.gltf`` and its :func:`bin_path` ``.bin`` (``bin_uri`` the ``.bin``'s URI), the two together
+    through :func:`~ik_viewer.files.atomic_files`: both or neither.
+
+    Raises:
+        IKViewerError: Another extension, a ``.bin`` name that a URI cannot hold, or a file that cannot be
+            written (then nothing is left behind).
+    """
     p = Path(path)
     suffix = p.suffix.lower()
     if suffix not in GLTF_SUFFIXES:
         raise IKViewerError(f"{shown_path(path)}: expected a .glb or .gltf file name")
-    name = p.stem or "motion"
     if suffix == ".glb":
-        doc, pieces = gltf_document(skel, motion, mesh=mesh, fps=fps, metres_per_unit=metres_per_unit, name=name)
+        doc, pieces = build(None)
         with atomic_files(p) as (f,):
             for piece in _glb(doc, pieces):
                 f.write(piece)
@@ -357,9 +398,7 @@ def write_gltf(
             f"{shown_path(sidecar)}: a .gltf names its .bin by a URI, and this name is not UTF-8; "
             "rename the file, or write a .glb"
         )
-    doc, pieces = gltf_document(
-        skel, motion, mesh=mesh, fps=fps, metres_per_unit=metres_per_unit, name=name, bin_uri=quote(sidecar.name)
-    )
+    doc, pieces = build(quote(sidecar.name))
     with atomic_files(p, sidecar) as (f, b):
         f.write(_json_bytes(doc))
         for piece in pieces:
