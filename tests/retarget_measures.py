@@ -404,3 +404,63 @@ def measure(src: Points, tgt: Points, fps: float) -> Scores:
 
 def family_of(path: Path | str) -> Rig:
     return RIGS[FAMILY[Path(path).name]]
+
+
+#: glTF characters (of ../shared/characters): each generic point's node name, written from the files by
+#: hand (``l_``/``r_`` sides spelled out: CesiumMan's arms are ``..._L__4_`` and ``..._R``). Metres.
+CHARACTERS: dict[str, dict[str, str]] = {
+    "CesiumMan.glb": {
+        "pelvis": "Skeleton_torso_joint_1", "neck": "Skeleton_neck_joint_1",
+        "l_hip": "leg_joint_L_1", "l_knee": "leg_joint_L_2", "l_ankle": "leg_joint_L_3", "l_tip": "leg_joint_L_5",
+        "r_hip": "leg_joint_R_1", "r_knee": "leg_joint_R_2", "r_ankle": "leg_joint_R_3", "r_tip": "leg_joint_R_5",
+        "l_shoulder": "Skeleton_arm_joint_L__4_", "l_elbow": "Skeleton_arm_joint_L__3_",
+        "l_wrist": "Skeleton_arm_joint_L__2_",
+        "r_shoulder": "Skeleton_arm_joint_R", "r_elbow": "Skeleton_arm_joint_R__2_",
+        "r_wrist": "Skeleton_arm_joint_R__3_",
+    },
+    "KayKit_Mannequin/manny_med_mod.gltf": {
+        "pelvis": "hips", "neck": "head",
+        **{f"{p}_{k}": f"{v}.{p}" for p in "lr" for k, v in (
+            ("hip", "upperleg"), ("knee", "lowerleg"), ("ankle", "foot"), ("tip", "toes"),
+            ("shoulder", "upperarm"), ("elbow", "lowerarm"), ("wrist", "wrist"))},
+    },
+    "VRoid_AnimeBoy/scene.gltf": {
+        "pelvis": "J_Bip_C_Hips_110", "neck": "J_Bip_C_Neck_60",
+        "l_hip": "J_Bip_L_UpperLeg_105", "l_knee": "J_Bip_L_LowerLeg_104", "l_ankle": "J_Bip_L_Foot_103",
+        "l_tip": "J_Bip_L_ToeBase_102", "r_hip": "J_Bip_R_UpperLeg_109", "r_knee": "J_Bip_R_LowerLeg_108",
+        "r_ankle": "J_Bip_R_Foot_107", "r_tip": "J_Bip_R_ToeBase_106",
+        "l_shoulder": "J_Bip_L_UpperArm_78", "l_elbow": "J_Bip_L_LowerArm_77", "l_wrist": "J_Bip_L_Hand_76",
+        "r_shoulder": "J_Bip_R_UpperArm_97", "r_elbow": "J_Bip_R_LowerArm_96", "r_wrist": "J_Bip_R_Hand_95",
+    },
+}  # fmt: skip
+
+
+def points_from_gltf(table: dict[str, str], path: Path, animation: int) -> Points:
+    """The generic points of a glTF animation (one key a frame, every channel keyed alike or held by one
+    key) by :mod:`gltf_reference`'s node composition, metres."""
+    from gltf_reference import animated, local_matrix, read
+
+    g = read(path)
+    nodes = g.doc["nodes"]
+    index = {n.get("name"): i for i, n in enumerate(nodes)}
+    parent = {c: i for i, n in enumerate(nodes) for c in n.get("children", [])}
+    channels = animated(g, animation)
+    frames = max(len(v) for (_, v, _) in channels.values())
+
+    def world(i: int, key: int | None, memo: dict[int, np.ndarray]) -> np.ndarray:
+        if i not in memo:
+            over = {}
+            if key is not None:
+                over = {p: v[min(key, len(v) - 1)] for (n, p), (_, v, _) in channels.items() if n == i}
+            m = local_matrix(nodes[i], over, unit=True)
+            memo[i] = world(parent[i], key, memo) @ m if i in parent else m
+        return memo[i]
+
+    at = {k: np.zeros((frames, 3)) for k in table}
+    for f in range(frames):
+        memo: dict[int, np.ndarray] = {}
+        for k, name in table.items():
+            at[k][f] = world(index[name], f, memo)[:3, 3]
+    memo = {}
+    rest = {k: world(index[name], None, memo)[:3, 3] for k, name in table.items()}
+    return Points(at, _clearance(rest))

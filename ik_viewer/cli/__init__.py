@@ -213,6 +213,12 @@ def build_parser() -> argparse.ArgumentParser:
         "--fps", type=float, help="BVH or glTF frames per second (default: the BVH's own Frame Time, else 120)"
     )
     p.add_argument("--no-mesh", action="store_true", help="glTF: the skeleton and its animation without the body")
+    p.add_argument(
+        "--into",
+        metavar="CHARACTER.glb",
+        help="glTF output: the character's own file (meshes, materials, skins kept) with the motion added as an "
+        "animation; the motion's skeleton names the character's joints (a BVH converted from it)",
+    )
     animation(p)
     p.add_argument(
         "--order",
@@ -264,9 +270,22 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="SOURCE",
         help="SOURCE.asf SOURCE.amc, or SOURCE.bvh; with --out-dir, files and folders",
     )
-    p.add_argument("--to", required=True, metavar="TARGET.bvh|TARGET.asf", help="the character's skeleton")
     p.add_argument(
-        "--out", metavar="OUT.bvh|OUT.amc|OUT.glb", help="the target's motion, one source (AMC for an ASF target)"
+        "--to",
+        required=True,
+        metavar="TARGET.bvh|TARGET.asf|CHARACTER.glb",
+        help="the character's skeleton, or its glTF/VRM file",
+    )
+    p.add_argument(
+        "--out",
+        metavar="OUT.bvh|OUT.amc|OUT.glb",
+        help="the target's motion, one source (AMC for an ASF target; a glTF character's own file with the "
+        "motion added, for .glb/.gltf)",
+    )
+    p.add_argument(
+        "--replace-animations",
+        action="store_true",
+        help="a glTF character written as .glb/.gltf: drop its own animations (default: kept)",
     )
     p.add_argument("--map", metavar="MAP.json", help='bone map {"map": {"<source bone>": "<target bone>"}}')
     p.add_argument("--save-map", metavar="MAP.json", help="write the map used (the automatic one, or --map's)")

@@ -7,6 +7,7 @@
     ik-viewer convert IN.bvh --out OUT.asf --amc OUT.amc
     ik-viewer convert IN.asf IN.amc --out OUT.glb|OUT.gltf [--fps F] [--no-mesh]
     ik-viewer convert IN.bvh --out OUT.glb|OUT.gltf [--no-mesh]
+    ik-viewer convert IN.bvh --into CHARACTER.glb --out OUT.glb|OUT.gltf   # into the character's own file
     ik-viewer convert FILES_OR_FOLDERS... --out-dir DIR [--to bvh|asf|glb|gltf] [--jobs N | --scheduler tcp://HOST:PORT]
 
 The conversions themselves are :mod:`ik_viewer.formats.bvh`'s and
@@ -27,7 +28,7 @@ import numpy as np
 
 from ik_viewer.errors import IKViewerError, shown_path
 from ik_viewer.formats.bvh import frame_time_of, to_acclaim, write_asf
-from ik_viewer.formats.gltf import GLTF_SUFFIXES, output_paths
+from ik_viewer.formats.gltf import GLTF_SUFFIXES, output_paths, write_into
 from ik_viewer.formats.inputs import check_outputs, check_sidecars, load_inputs, write_acclaim, write_motion
 from ik_viewer.model.skeleton import Motion, Pose
 
@@ -40,6 +41,8 @@ SETTINGS = ("fps", "order", "names", "no_mesh")
 
 def run(args: argparse.Namespace) -> int:
     """Run ``ik-viewer convert``: one file with ``--out``, or many (files, folders) with ``--out-dir``."""
+    if args.into and args.out_dir:
+        raise IKViewerError("--into goes with one file (--out); not with --out-dir")
     if args.out_dir:
         if args.amc:
             raise IKViewerError("--amc is for one file; with --out-dir --to asf, each .amc is named after its input")
@@ -121,8 +124,10 @@ def convert(args: argparse.Namespace) -> tuple[list[Path], int]:
     if args.fps is not None:
         frame_time_of(args.fps)
     inputs = load_inputs(args.input, args.motion, animation=getattr(args, "animation", None), fps=args.fps)
+    into = getattr(args, "into", None)
+    character = load_inputs(into, None).files if into else ()
     check_outputs(
-        [args.out, args.amc], inputs.files, replace_bin=args.force, force_flag="--force"
+        [args.out, args.amc], inputs.files + character, replace_bin=args.force, force_flag="--force"
     )  # a .gltf's buffers are inputs too
     skel = inputs.skeleton
     motion: Motion | Pose
@@ -135,9 +140,20 @@ def convert(args: argparse.Namespace) -> tuple[list[Path], int]:
     out = Path(args.out)
     suffix = out.suffix.lower()
     written: list[Path] = [out]
-    if args.no_mesh and suffix not in GLTF_SUFFIXES:
-        raise IKViewerError("--no-mesh applies to glTF output (.glb, .gltf) only")
-    if suffix in GLTF_SUFFIXES:
+    if args.no_mesh and (suffix not in GLTF_SUFFIXES or into):
+        raise IKViewerError("--no-mesh applies to glTF output (.glb, .gltf) of our own body only, not with --into")
+    if into:
+        if suffix not in GLTF_SUFFIXES or args.amc or args.order or args.names != "asf":
+            raise IKViewerError("--into writes the character's own glTF file: --out OUT.glb or OUT.gltf, alone")
+        if not isinstance(motion, Motion):
+            motion = Motion(motion.values[None], np.ones(1, dtype=np.int64))
+        if len(motion) == 0:
+            raise IKViewerError(f"{args.input}: has no frames, and a glTF animation needs at least one")
+        if args.fps is not None:
+            motion = Motion(motion.values, motion.frame_numbers, frame_time_of(args.fps))
+        write_into(out, into, skel, motion, name=Path(args.motion or args.input).stem)
+        written = output_paths(out)
+    elif suffix in GLTF_SUFFIXES:
         if args.amc:
             raise IKViewerError("--amc goes with --out OUT.asf; a glTF file holds its own motion")
         if args.order or args.names != "asf":

@@ -5,12 +5,17 @@
     ik-viewer retarget SOURCE.asf SOURCE.amc | SOURCE.bvh --to TARGET.bvh|TARGET.asf --out OUT.bvh|OUT.amc|OUT.glb
                        [--map MAP.json] [--save-map MAP.json] [--no-feet] [--hands] [--fps F] [--json]
                        [--root-motion ground|hips] [--limits]
+    ik-viewer retarget SOURCE.bvh --to CHARACTER.glb|.gltf|.vrm --out OUT.glb|OUT.gltf [--replace-animations]
     ik-viewer retarget SOURCES... FOLDERS... --to TARGET --out-dir DIR [--jobs N | --scheduler tcp://...]
 
 The retarget itself is :func:`ik_viewer.edit.retarget.retarget`; this module turns the command line
 into that call, one file with ``--out`` (every input and output checked before anything is
 written), or many through the batch runner (:mod:`~ik_viewer.cli.batch`) with ``--out-dir``: each
-output is named after its source, ``.bvh`` for a BVH target and ``.amc`` for an ASF one.
+output is named after its source, ``.bvh`` for a BVH target, ``.amc`` for an ASF one and ``.glb``
+for a glTF character. Onto a character (``--to`` a glTF or VRM file) a ``.glb``/``.gltf`` output is
+the character's own file with the motion added as an animation named after the source
+(:func:`~ik_viewer.formats.gltf.write_into`), and its feet stand on the floor by its mesh
+(:func:`~ik_viewer.formats.gltf.sole_heights`).
 """
 
 from __future__ import annotations
@@ -27,20 +32,21 @@ from ik_viewer.edit.retarget import (
     describe_root_motion,
     retarget,
 )
-from ik_viewer.errors import IKViewerError
+from ik_viewer.errors import IKViewerError, ParseError
 from ik_viewer.files import check_writable, written_together
-from ik_viewer.formats.gltf import output_paths
+from ik_viewer.formats.gltf import GLTF_SUFFIXES, output_paths, sole_heights, write_into
 from ik_viewer.formats.inputs import (
     check_outputs,
     holds_skeleton,
     is_bvh_path,
+    is_gltf_path,
     load_inputs,
     motion_format,
     write_motion,
 )
 
 from .batch import Batch, Task, run_batch
-from .common import batch_run_options, detection_fps, motion_inputs, print_json, refuse_batch_options
+from .common import batch_run_options, detection_fps, motion_inputs, print_json, refuse_batch_options, warn
 
 
 def retarget_file(
@@ -55,6 +61,12 @@ def retarget_file(
     motion_format(out, target)  # a bad output name fails before the work
     bone_map = BoneMap.load(settings["map"]) if settings["map"] else auto_map(inputs.skeleton, target)
     fps = detection_fps(settings["fps"], motion)
+    soles = None
+    if is_gltf_path(settings["to"]):  # a character: its feet stand on the floor by its mesh
+        try:
+            soles = sole_heights(settings["to"], target) or None
+        except ParseError as e:
+            warn(f"{e}; the feet stand by their joints")
     result, report = retarget(
         inputs.skeleton,
         motion,
@@ -65,12 +77,30 @@ def retarget_file(
         fps=fps,
         root_motion=settings.get("root_motion"),
         limits=bool(settings.get("limits")),
+        target_soles=soles,
     )
+    into = is_gltf_path(settings["to"]) and Path(out).suffix.lower() in GLTF_SUFFIXES
+    if settings.get("replace_animations") and not into:
+        raise IKViewerError("--replace-animations applies to a glTF character (--to) written as .glb or .gltf")
+    animation = None
     with written_together():
-        write_motion(out, target, result, fps=fps if is_bvh_path(out) else None)
+        if into:  # the character's own file, the motion added as an animation named after the source
+            name = Path(motion_path).stem
+            written = write_into(
+                out,
+                settings["to"],
+                target,
+                result,
+                name=name,
+                replace_animations=bool(settings.get("replace_animations")),
+            )
+            animation = written.animation
+        else:
+            write_motion(out, target, result, fps=fps if is_bvh_path(out) else None)
         if save_map:
             bone_map.save(save_map)
-    return {"motion": motion_path, **report_json(report, out)}
+    extra = {"animation": animation} if into else {}
+    return {"motion": motion_path, **report_json(report, out), **extra}
 
 
 def check_shared(target_path: str, map_path: str | None) -> None:
@@ -114,12 +144,13 @@ def run(args: argparse.Namespace) -> int:
         "fps": args.fps,
         "root_motion": args.root_motion,
         "limits": args.limits,
+        "replace_animations": args.replace_animations,
     }
     if args.out_dir:
         if args.save_map:
             raise IKViewerError("--save-map goes with one motion (--out); a batch uses one map for every file")
         check_shared(args.to, args.map)
-        suffix = ".bvh" if is_bvh_path(args.to) else ".amc"
+        suffix = ".bvh" if is_bvh_path(args.to) else ".glb" if is_gltf_path(args.to) else ".amc"
         reads = tuple(p for p in (settings["to"], settings["map"]) if p)
         batch = Batch(
             "retarget", retarget_task, settings, _summary, outputs=lambda p: (p.with_suffix(suffix),), reads=reads

@@ -15,7 +15,8 @@
    root onto a ground root, as :func:`auto_map` maps two rigs that both have one);
 4. the height: the target's planted soles where the source's stand. A rig's sole is its lowest foot
    point, each point less its height above the foot's lowest in the rig's own rest pose where that
-   pose stands; the source's floor is where its planted soles are;
+   pose stands (a character with a mesh: above its foot's lowest vertex at rest, ``target_soles``,
+   so the mesh stands on the floor); the source's floor is where its planted soles are;
 5. the target's joint limits (an ASF's) counted, and held only with ``limits=True`` (CMU's own
    clips break their subjects' limits, so holding them by default would bend every CMU retarget);
 6. with ``feet``, the source's planted spans (:func:`~ik_viewer.edit.detect_contacts` on the
@@ -27,6 +28,7 @@
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -158,6 +160,7 @@ def retarget(
     fps: float | None = None,
     root_motion: str | None = None,
     limits: bool = False,
+    target_soles: Mapping[str, float] | None = None,
 ) -> tuple[Motion, RetargetReport]:
     """The source motion on the target skeleton (the module docstring's steps).
 
@@ -174,6 +177,10 @@ def retarget(
             pelvis without translation channels cannot, and the ground root carries the path then), or
             None: ``"ground"`` unless the map maps it (then it follows its source bone).
         limits: Hold the target's joint limits (an ASF's); they are counted in the report either way.
+        target_soles: ``{"left": y, "right": y}``: the height of each target foot's sole at rest, file
+            units (a character's lowest foot vertex, :func:`~ik_viewer.formats.gltf.sole_heights`); its
+            foot points' heights above it take the place of their heights above the lowest of them.
+            A foot left out, or a rest pose that does not stand, uses its points alone.
 
     Returns:
         The target's motion (every source frame, numbered as the source's) and a :class:`RetargetReport`.
@@ -191,6 +198,10 @@ def retarget(
     rate = check_fps(
         fps if fps is not None else (1.0 / source_motion.frame_time if source_motion.frame_time else 120.0)
     )
+    if target_soles is not None and not (
+        set(target_soles) <= set(SIDES) and all(np.isfinite(float(v)) for v in target_soles.values())
+    ):
+        raise SettingsError(f"target_soles must map left and right to finite heights, got {dict(target_soles)!r}")
     check_humanoids(source_skel, target_skel)
     bone_map = bone_map if bone_map is not None else auto_map(source_skel, target_skel)
     pairs = bone_map.resolve(source_skel, target_skel)
@@ -241,13 +252,13 @@ def retarget(
     contacts = detect_contacts(source_skel, source_motion, s_points, fps=rate)
     planted = _planted_frames(contacts, F)
     s_sole = _sole(source_skel, source_motion.values, hs) * m_s
-    t_sole = _sole(target_skel, values, ht) * m_t
+    t_sole = _sole(target_skel, values, ht, target_soles) * m_t
     lift = (_floor(s_sole, planted) - _floor(t_sole, planted)) / m_t
     pelvis[:, 1] += lift
     if ground is not None:
         ground[:, 1] += lift
     _place(target_skel, values, ht, mode, pelvis, ground)
-    if _toes_over_floor(target_skel, values, ht, s_sole / m_t, TOE_SLACK_M / m_t) and limits:
+    if _toes_over_floor(target_skel, values, ht, s_sole / m_t, TOE_SLACK_M / m_t, target_soles) and limits:
         _hold_limits(target_skel, values)
     motion = Motion(values, source_motion.frame_numbers, source_motion.frame_time)
 
@@ -584,25 +595,30 @@ def _foot_pairs(source: Skeleton, target: Skeleton, hs: Humanoid, ht: Humanoid) 
     return s_out, t_out
 
 
-def _foot_points(skel: Skeleton, h: Humanoid, side: str) -> tuple[list[int], NDArray[np.float64]]:
+def _foot_points(
+    skel: Skeleton, h: Humanoid, side: str, soles: Mapping[str, float] | None = None
+) -> tuple[list[int], NDArray[np.float64]]:
     """A foot's points (bones whose ends they are: the shin's, the ankle; the foot's and every bone's below
-    it) and each one's height above the lowest of them in the rest pose where that pose stands
-    (:data:`STANDING_DEG`), else 0, file units."""
+    it) and each one's height above the lowest of them (or above the foot's sole in ``soles``: a mesh's)
+    in the rest pose where that pose stands (:data:`STANDING_DEG`), else 0, file units."""
     rest = bone_frames(skel, np.zeros(skel.n_dofs))
     foot = h.roles.get(f"{side}_foot")
     bones = [h.roles[f"{side}_shin"]] + ([] if foot is None else _subtree(skel, foot))
     shin = rest.end_world[bones[0]] - rest.start_world[bones[0]]
     y0 = rest.end_world[bones, 1]
     stands = -shin[1] >= np.cos(np.radians(STANDING_DEG)) * np.linalg.norm(shin)
-    return bones, (y0 - y0.min()) if stands else np.zeros(len(bones))
+    floor = soles[side] if soles is not None and side in soles else y0.min()
+    return bones, (y0 - floor) if stands else np.zeros(len(bones))
 
 
-def _sole(skel: Skeleton, values: NDArray[np.float64], h: Humanoid) -> NDArray[np.float64]:
+def _sole(
+    skel: Skeleton, values: NDArray[np.float64], h: Humanoid, soles: Mapping[str, float] | None = None
+) -> NDArray[np.float64]:
     """``(F, 2)`` each foot's sole height, file units: the lowest of its points (:func:`_foot_points`: the
     ankle and the ends of the foot's bones, End Sites too), each less its height at rest."""
     out = []
     for side in SIDES:
-        bones, clearance = _foot_points(skel, h, side)
+        bones, clearance = _foot_points(skel, h, side, soles)
         out.append((bone_end_points(skel, values, bones)[:, :, 1] - clearance).min(axis=1))
     return np.stack(out, axis=1)
 
@@ -613,6 +629,7 @@ def _toes_over_floor(
     h: Humanoid,
     wanted: NDArray[np.float64],
     slack: float,
+    soles: Mapping[str, float] | None = None,
 ) -> bool:
     """Where a target's toes would go lower than the source's sole (``wanted``: ``(F, 2)`` file units) by more
     than ``slack`` (a source without toes pitching its whole foot about its tip, onto a target with long
@@ -625,7 +642,7 @@ def _toes_over_floor(
         toe = h.roles.get(f"{side}_toes")
         if toe is None:
             continue
-        bones, clearance = _foot_points(skel, h, side)
+        bones, clearance = _foot_points(skel, h, side, soles)
         mine = [r for r, b in enumerate(bones) if b in set(_subtree(skel, toe))]
         ends = fr.end_world[:, [bones[r] for r in mine]]  # (F, k, 3)
         low = np.argmin(ends[:, :, 1] - clearance[mine], axis=1)

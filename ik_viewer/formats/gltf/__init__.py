@@ -9,13 +9,18 @@
   ``.bin`` beside it): one node per joint, a skin, one animation at the clip's
   rate, metres, Y up, and (``mesh=True``) a simple skinned body.
 * :func:`gltf_document` is the same document in memory (the JSON and the buffer).
+* :func:`write_into` writes a motion into a character's own file: the file kept whole, one
+  animation added (``_into``); :func:`sole_heights` finds its feet's lowest vertices at rest
+  (``_soles``), where a retarget stands them on the floor.
 * The mapping of bones to nodes is in :mod:`ik_viewer.formats.gltf._rig`, the
   body in ``_mesh``, the containers in ``_write``.
 """
 
+from ._into import Written, write_into
 from ._primitives import GltfPrimitive
 from ._read import GltfInfo, GltfSkin, load_gltf
 from ._rig import Node, Rig, build_rig, rig_nodes
+from ._soles import sole_heights
 from ._write import GLTF_SUFFIXES, bin_path, gltf_document, output_paths, write_gltf
 
 READ_SUFFIXES = (".glb", ".gltf", ".vrm")
@@ -35,5 +40,8 @@ __all__ = [
     "load_gltf",
     "output_paths",
     "rig_nodes",
+    "sole_heights",
     "write_gltf",
+    "write_into",
+    "Written",
 ]
