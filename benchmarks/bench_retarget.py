@@ -6,19 +6,25 @@ CMU 11_01 played ``N`` times forwards and backwards in turn (default 5: 2985 fra
 MotionBuilder-named CMU BVH skeleton; the cleanup of the source clip is timed in the same run.
 Then the viewer's Retarget... (the intent through the controller: the retarget, the target's state,
 the source kept) and a map row changed in its table, against the bare ``retarget`` call, alternated.
+Last, onto a glTF character (the VRoid one of ``../shared/characters``: 22k vertices, 13 textures): the
+retarget with its feet by the mesh, and the write of the character's own ``.glb`` with the walk
+(``write_into``) beside the BVH write of the retarget onto ``bvh_example.bvh``, alternated.
 """
 
 from __future__ import annotations
 
 import argparse
 import itertools
+import tempfile
+from pathlib import Path
 
 import numpy as np
 from _common import SAMPLES, alternating_medians, median_seconds
 
-from ik_viewer import Motion, Skeleton, load_amc, load_asf, load_bvh
+from ik_viewer import Motion, Skeleton, load_amc, load_asf, load_bvh, write_bvh
 from ik_viewer.edit import clean_foot_skate
 from ik_viewer.edit.retarget import retarget
+from ik_viewer.formats.gltf import load_gltf, sole_heights, write_into
 from ik_viewer.resources import samples_dir
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
@@ -49,6 +55,40 @@ def main() -> None:
             f"without the feet {bare * 1e3:.1f} ms)  target < 2 s: {'met' if seconds < 2.0 else 'MISSED'}"
         )
     viewer(skel, str(asf), motion, args.repeats)
+    character(skel, motion, args.repeats)
+
+
+def character(skel: Skeleton, motion: Motion, repeats: int) -> None:
+    """Onto a glTF character: the retarget, and its file written (``write_into``) beside a BVH write."""
+    path = samples_dir("characters") / "VRoid_AnimeBoy" / "scene.gltf"
+    if not path.exists():
+        print(f"  (no {path}: the character benchmark is left out)")
+        return
+    target, _, info = load_gltf(path, meshes=True)
+    vertices = sum(len(p.positions) for p in info.meshes)
+    soles = sole_heights(path, target)
+    seconds = median_seconds(lambda: retarget(skel, motion, target, fps=120.0, target_soles=soles), repeats)
+    result, _ = retarget(skel, motion, target, fps=120.0, target_soles=soles)
+    bvh_target = load_bvh(samples_dir("bvh") / "bvh_example.bvh")[0]
+    bvh_result, _ = retarget(skel, motion, bvh_target, fps=120.0)
+    with tempfile.TemporaryDirectory() as folder:
+        out = Path(folder)
+        glb, bvh = alternating_medians(
+            [
+                lambda: write_into(out / "walk.glb", path, target, result, name="walk"),
+                lambda: write_bvh(out / "walk.bvh", bvh_target, bvh_result),
+            ],
+            repeats,
+        )
+        size = (out / "walk.glb").stat().st_size
+    print(
+        f"onto a glTF character: {path.name} of {path.parent.name}, {vertices} vertices, {len(info.bone_nodes)} joints"
+    )
+    print(f"  retarget (feet by the mesh):             {seconds * 1e3:8.1f} ms")
+    print(
+        f"  write the character's .glb with the walk: {glb * 1e3:7.1f} ms ({size / 1e6:.1f} MB)  "
+        f"beside the BVH write onto bvh_example.bvh: {bvh * 1e3:.1f} ms ({glb / bvh:.2f}x)"
+    )
 
 
 def viewer(skel: Skeleton, asf: str, motion: Motion, repeats: int) -> None:

@@ -43,11 +43,13 @@ from ik_viewer.files import PathLike, same_file
 from ik_viewer.model.fk import bone_frames
 from ik_viewer.model.skeleton import DEFAULT_FPS, Motion, Skeleton
 
-from ._read import STILL, _bones, _rotation_part, _Tree, _tree, _trs, _world
-from ._rig import BLOCK_BONE_FRAMES, MIN_BLOCK_FRAMES, continuous, quaternions
+from ._read import STILL, _bones, _rotation_part, _Tree, _tree, _trs, _world, quaternion_matrices
+from ._rig import MIN_BLOCK_FRAMES, continuous, quaternions
 from ._source import Source, open_gltf, pointer
 from ._write import _FLOAT, Document, _Buffer, _check_key_times, json_name, key_times, output_paths, write_document
 
+#: Frames times bones composed at a time (a block's ``(frames, joints, 4, 4)`` arrays: a few MB).
+BLOCK_FRAMES_BONES = 1 << 16
 #: A joint's local transform must be a translation, a rotation and its rest scale to this share of its size.
 SHEAR_TOLERANCE = 1e-6
 _MIME = (
@@ -288,7 +290,8 @@ def _channels(plan: _Plan, skel: Skeleton, values: NDArray[np.float64]) -> _Chan
     rest_t = np.array([plan.rest_trs[n][0] for n in joints])
     rotations = np.empty((len(joints), F, 4), dtype=np.float32)
     translations = np.empty((len(joints), F, 3))
-    step = max(MIN_BLOCK_FRAMES, BLOCK_BONE_FRAMES // max(len(skel.bones), 1))
+    step = max(MIN_BLOCK_FRAMES, BLOCK_FRAMES_BONES // max(len(skel.bones), 1))
+    parent_of = [tree.parent[n] for n in joints]
     before: NDArray[np.float64] | None = None
     for a in range(0, F, step):
         fr = bone_frames(skel, values[a : a + step], bones)
@@ -298,24 +301,25 @@ def _channels(plan: _Plan, skel: Skeleton, values: NDArray[np.float64]) -> _Chan
         W[..., :3, 3] = fr.start_world[:, bones]
         W[..., 3, 3] = 1.0
         world: dict[int, NDArray[np.float64]] = {}
-        local = np.empty_like(W)
-        for n in plan.order:
+        for n in plan.order:  # the nodes between and above the joints keep their rest transforms
             p = tree.parent[n]
             if n in row:
                 world[n] = W[:, row[n]]
-                local[:, row[n]] = world[n] if p < 0 else _affine_inverse(world[p]) @ world[n]
             else:
                 world[n] = np.broadcast_to(tree.local[n], (m, 4, 4)) if p < 0 else world[p] @ tree.local[n]
+        eye = np.broadcast_to(np.eye(4), (m, 4, 4))
+        above = np.stack([world[p] if p >= 0 else eye for p in parent_of], axis=1)  # (m, J, 4, 4)
+        local = _affine_inverse(above) @ W
         linear = local[..., :3, :3] / safe[None, :, None, :]  # the rotation times the rest scale, over it
-        R = _rotation_part(linear)
-        sheared = np.abs(R - linear).max(axis=(0, 2, 3))
+        q = quaternions(linear)  # a rotation's to rounding (normalised); a shear shows in what it gives back
+        sheared = np.abs(quaternion_matrices(q) - linear).max(axis=(0, 2, 3))
         if (sheared > SHEAR_TOLERANCE).any():
             n = joints[int(np.argmax(sheared))]
             raise IKViewerError(
                 f"joint node {n} ({tree.names[n] or 'unnamed'}): turned under its parent's uneven scale it "
                 "shears, and glTF's translation, rotation and scale cannot hold that"
             )
-        q = continuous(np.moveaxis(quaternions(R), 0, 1), before)
+        q = continuous(np.moveaxis(q, 0, 1), before)
         rotations[:, a : a + m] = q
         before = q[:, -1]
         translations[:, a : a + m] = np.moveaxis(local[..., :3, 3], 0, 1)
