@@ -241,7 +241,7 @@ def _arms_by_shape(tree: _Tree, roles: dict[str, int]) -> dict[str, int]:
     if len(thighs) < 2 or len(shins) < 2:
         return {}
     rest = bone_frames(skel, skel.rest_pose().values)
-    legs = {j for t in thighs for j in tree.subtree(t)}
+    legs = {j for t in thighs for j in skel.subtree(t)}
     hips = rest.start_world[thighs].mean(axis=0)
     leg = float(np.mean([skel.bones[i].length for i in thighs + shins])) * 2.0
     leaves = [i for i in range(1, len(skel.bones)) if tree.real[i] and not tree.kids(i) and i not in legs]
@@ -270,7 +270,7 @@ def _head_by_shape(tree: _Tree, roles: dict[str, int]) -> int | None:
     """The highest leaf at rest outside the limbs, above where the arms branch off (None without one)."""
     skel = tree.skel
     limbs = {
-        j for s in SIDES for p in ("thigh", "upper_arm") if f"{s}_{p}" in roles for j in tree.subtree(roles[f"{s}_{p}"])
+        j for s in SIDES for p in ("thigh", "upper_arm") if f"{s}_{p}" in roles for j in skel.subtree(roles[f"{s}_{p}"])
     }
     rest = bone_frames(skel, skel.rest_pose().values)
     shoulders = min(rest.start_world[roles[f"{s}_upper_arm"], 1] for s in SIDES if f"{s}_upper_arm" in roles)
@@ -343,15 +343,6 @@ class _Tree:
             return None
         nxt = max(below, key=lambda c: (self.size(c), -c))
         return (self.down(nxt) or nxt) if "twist" in self.read[nxt][1] else nxt
-
-    def subtree(self, i: int) -> list[int]:
-        """``i`` and every bone below it (helpers too), without recursion."""
-        out, stack = [], [i]
-        while stack:
-            j = stack.pop()
-            out.append(j)
-            stack.extend(self.skel.children(j))
-        return out
 
     def size(self, i: int) -> int:
         """Bones in the subtree of ``i`` (itself included), counted without recursion (a chain may be

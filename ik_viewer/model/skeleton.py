@@ -286,6 +286,15 @@ class Skeleton:
             out.append(self.bones[out[-1]].parent)
         return tuple(out)
 
+    def subtree(self, index: int) -> list[int]:
+        """The bone itself and every bone below it (without recursion: a chain may be thousands deep)."""
+        out, stack = [], [index]
+        while stack:
+            i = stack.pop()
+            out.append(i)
+            stack.extend(self._children[i])
+        return out
+
     def dof_index(self, bone: str, token: str) -> int:
         """Index in a pose vector of one DOF of one bone."""
         b = self.bone(bone)

@@ -14,7 +14,7 @@ from __future__ import annotations
 
 import bpy
 from blender_client import main
-from blender_gltf_read_client import _positions, _use
+from blender_gltf_read_client import _positions, _use, imported
 
 
 def _skinned() -> list:
@@ -35,11 +35,7 @@ def _lowest(objects: list) -> float:
 
 
 def run(job: dict) -> dict:
-    bpy.ops.wm.read_factory_settings(use_empty=True)
-    scene = bpy.context.scene
-    scene.render.fps = int(job["fps"])
-    scene.render.fps_base = 1.0
-    bpy.ops.import_scene.gltf(filepath=job["gltf"])
+    scene = imported(job)
     skinned = _skinned()
     out: dict = {
         "meshes": len(bpy.data.meshes),

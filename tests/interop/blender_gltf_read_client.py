@@ -48,12 +48,18 @@ def _use(track_name: str) -> None:
             data.action_slot = chosen.action_slot
 
 
-def run(job: dict) -> dict:
+def imported(job: dict):
+    """An empty scene at the job's whole ``fps`` (``fps_base`` 1) with ``job["gltf"]`` imported; the scene."""
     bpy.ops.wm.read_factory_settings(use_empty=True)
     scene = bpy.context.scene
     scene.render.fps = int(job["fps"])
     scene.render.fps_base = 1.0
     bpy.ops.import_scene.gltf(filepath=job["gltf"])
+    return scene
+
+
+def run(job: dict) -> dict:
+    scene = imported(job)
     tracks: list[str] = []
     for ob in bpy.data.objects:
         if ob.animation_data is not None:

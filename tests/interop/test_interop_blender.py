@@ -71,12 +71,12 @@ def blender_python() -> str | None:
     return sys.executable if importlib.util.find_spec("bpy") is not None else None
 
 
-def run_blender(python: str, jobs: list[dict], folder: Path) -> list[dict]:
-    """Blender's import (and export) of each job's file, in one subprocess."""
+def run_blender(python: str, jobs: list[dict], folder: Path, client: Path = CLIENT, timeout: int = 900) -> list[dict]:
+    """Blender's import (and export) of each job's file, in one subprocess of ``client``."""
     jobs_file, out_file = folder / "jobs.json", folder / "out.json"
     jobs_file.write_text(json.dumps(jobs))
     done = subprocess.run(
-        [python, str(CLIENT), str(jobs_file), str(out_file)], capture_output=True, text=True, timeout=900
+        [python, str(client), str(jobs_file), str(out_file)], capture_output=True, text=True, timeout=timeout
     )
     assert done.returncode == 0, done.stderr[-3000:]
     return json.loads(out_file.read_text())

@@ -65,6 +65,18 @@ def missing(reason: str) -> None:
     pytest.skip(reason)
 
 
+def need_blender() -> str:
+    """A Python with ``bpy`` (skips, or fails under ``IK_VIEWER_NO_SKIPS=1``, without one)."""
+    python = blender_python()
+    if python is None:
+        missing(
+            "Blender's bpy is not installed: pip install bpy==4.5.18 (Python 3.11), "
+            "or set IK_VIEWER_BLENDER_PYTHON to a Python that has it"
+        )
+    assert python is not None
+    return python
+
+
 def validator_modules() -> Path | None:
     """The ``node_modules`` folder that holds ``gltf-validator``, or None."""
     env = os.environ.get("IK_VIEWER_GLTF_VALIDATOR")
@@ -135,8 +147,8 @@ def written(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[Source,
     return files
 
 
-@pytest.fixture(scope="module")
-def validated(written: dict[str, tuple[Source, Path]], tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
+def validate(paths: list[Path], folder: Path) -> dict[str, dict]:
+    """``{path: its report}`` of the Khronos validator on each file, in one Node run (skips without it)."""
     modules, node = validator_modules(), shutil.which("node")
     if node is None or modules is None:
         missing(
@@ -145,13 +157,17 @@ def validated(written: dict[str, tuple[Source, Path]], tmp_path_factory: pytest.
             "or set IK_VIEWER_GLTF_VALIDATOR to a node_modules folder that holds it"
         )
     assert node is not None and modules is not None
-    out = tmp_path_factory.mktemp("validator") / "reports.json"
-    paths = [str(p) for _, p in written.values()]
+    out = folder / "reports.json"
     done = subprocess.run(
-        [node, str(VALIDATOR_JS), str(modules), str(out), *paths], capture_output=True, text=True, timeout=600
+        [node, str(VALIDATOR_JS), str(modules), str(out), *map(str, paths)], capture_output=True, text=True, timeout=600
     )
     assert done.returncode == 0, done.stderr[-3000:]
-    reports = json.loads(out.read_text())
+    return json.loads(out.read_text())
+
+
+@pytest.fixture(scope="module")
+def validated(written: dict[str, tuple[Source, Path]], tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
+    reports = validate([p for _, p in written.values()], tmp_path_factory.mktemp("validator"))
     return {key: reports[str(p)] for key, (_, p) in written.items()}
 
 
@@ -168,13 +184,7 @@ def test_the_khronos_validator_finds_no_error_or_warning_in_any_file(validated):
 @pytest.fixture(scope="module")
 def blender(written: dict[str, tuple[Source, Path]], tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
     """Blender's import of every clip with its body as ``.glb``, and without it as ``.gltf``."""
-    python = blender_python()
-    if python is None:
-        missing(
-            "Blender's bpy is not installed: pip install bpy==4.5.18 (Python 3.11), "
-            "or set IK_VIEWER_BLENDER_PYTHON to a Python that has it"
-        )
-    assert python is not None
+    python = need_blender()
     chosen = {k: v for k, v in written.items() if k.endswith(" .glb") or k.endswith(".gltf no mesh")}
     jobs = [{"gltf": str(p), "fps": 1.0 / _frame_time(src), "frames": src.frames()} for src, p in chosen.values()]
     folder = tmp_path_factory.mktemp("blender_gltf")

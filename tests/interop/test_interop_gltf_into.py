@@ -16,8 +16,6 @@ A CMU walk (subject 11, 597 frames) goes onto each humanoid character of ``../sh
 from __future__ import annotations
 
 import json
-import shutil
-import subprocess
 from pathlib import Path
 
 import numpy as np
@@ -25,8 +23,8 @@ import pytest
 from cli_run import run
 from retarget_measures import RIGS, planted, points_from_asf, sole
 from samples import character_sample, sample
-from test_interop_blender import TO_BLENDER, blender_python
-from test_interop_gltf import VALIDATOR_JS, VALIDATOR_VERSION, missing, validator_modules
+from test_interop_blender import TO_BLENDER, run_blender
+from test_interop_gltf import need_blender, validate
 
 import ik_viewer
 import ik_viewer.cli
@@ -71,23 +69,6 @@ def written(tmp_path_factory: pytest.TempPathFactory) -> dict[str, Path]:
     return out
 
 
-def _validate(paths: list[Path], folder: Path) -> dict[str, dict]:
-    modules, node = validator_modules(), shutil.which("node")
-    if node is None or modules is None:
-        missing(
-            "the Khronos glTF validator is not installed: "
-            f"npm install --prefix .gltf-validator gltf-validator@{VALIDATOR_VERSION} (Node 20), "
-            "or set IK_VIEWER_GLTF_VALIDATOR to a node_modules folder that holds it"
-        )
-    assert node is not None and modules is not None
-    out = folder / "reports.json"
-    done = subprocess.run(
-        [node, str(VALIDATOR_JS), str(modules), str(out), *map(str, paths)], capture_output=True, text=True, timeout=600
-    )
-    assert done.returncode == 0, done.stderr[-3000:]
-    return json.loads(out.read_text())
-
-
 def _codes(report: dict) -> set[str]:
     return {m.split()[1] for m in report["messages"]}
 
@@ -95,7 +76,7 @@ def _codes(report: dict) -> set[str]:
 def test_the_validator_finds_no_error_the_character_did_not_have(written, tmp_path):
     names = list(written)
     inputs = [character_sample(n) for n in names]
-    reports = _validate(inputs + [written[n] for n in names], tmp_path)
+    reports = validate(inputs + [written[n] for n in names], tmp_path)
     for name, src in zip(names, inputs):
         before, after = reports[str(src)], reports[str(written[name])]
         assert after["numErrors"] <= before["numErrors"] and (before["numErrors"] or not after["numErrors"]), (
@@ -109,13 +90,7 @@ def test_the_validator_finds_no_error_the_character_did_not_have(written, tmp_pa
 @pytest.fixture(scope="module")
 def blender(written, tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[dict, dict, list[int]]]:
     """``{character: (Blender on the character, Blender on the written file, the frames sampled)}``."""
-    python = blender_python()
-    if python is None:
-        missing(
-            "Blender's bpy is not installed: pip install bpy==4.5.18 (Python 3.11), "
-            "or set IK_VIEWER_BLENDER_PYTHON to a Python that has it"
-        )
-    assert python is not None
+    python = need_blender()
     src_skel = ik_viewer.load_asf(sample(ASF))
     src_points = points_from_asf(RIGS["cmu_asf"], src_skel, ik_viewer.load_amc(sample(AMC), src_skel).values)
     masks = planted(src_points, FPS)
@@ -126,16 +101,7 @@ def blender(written, tmp_path_factory: pytest.TempPathFactory) -> dict[str, tupl
         jobs.append({"gltf": str(character_sample(name)), "fps": FPS, "track": None, "frames": []})
         jobs.append({"gltf": str(written[name]), "fps": FPS, "track": "11_01", "frames": frames})
         keys.append(name)
-    folder = tmp_path_factory.mktemp("blender_into")
-    (folder / "jobs.json").write_text(json.dumps(jobs))
-    done = subprocess.run(
-        [python, str(CLIENT), str(folder / "jobs.json"), str(folder / "out.json")],
-        capture_output=True,
-        text=True,
-        timeout=1800,
-    )
-    assert done.returncode == 0, done.stderr[-3000:]
-    results = json.loads((folder / "out.json").read_text())
+    results = run_blender(python, jobs, tmp_path_factory.mktemp("blender_into"), CLIENT, timeout=1800)
     return {name: (results[2 * k], results[2 * k + 1], frames) for k, name in enumerate(keys)}
 
 

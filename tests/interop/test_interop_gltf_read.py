@@ -24,8 +24,8 @@ import numpy as np
 import pytest
 from gltf_reference import accessor, read, world_matrices_at
 from samples import character_sample
-from test_interop_blender import TO_BLENDER, blender_python
-from test_interop_gltf import missing
+from test_interop_blender import TO_BLENDER
+from test_interop_gltf import need_blender
 
 from ik_viewer.formats.gltf import load_gltf
 from ik_viewer.model.fk import bone_frames
@@ -82,13 +82,7 @@ def first_key(path: Path, animation: int) -> float:
 @pytest.fixture(scope="module")
 def imported(tmp_path_factory: pytest.TempPathFactory) -> dict[tuple[str, int | None], tuple[dict, list[float]]]:
     """``{(character, animation or None): (Blender's result, the times)}`` of every character."""
-    python = blender_python()
-    if python is None:
-        missing(
-            "Blender's bpy is not installed: pip install bpy==4.5.18 (Python 3.11), "
-            "or set IK_VIEWER_BLENDER_PYTHON to a Python that has it"
-        )
-    assert python is not None
+    python = need_blender()
     folder = tmp_path_factory.mktemp("blender_gltf_read")
     jobs, keys = [], []
     for name in CHARACTERS:

@@ -381,9 +381,7 @@ def _level_toes(
         return
     up = np.array([0.0, 1.0, 0.0])
     for toe in toes:
-        tip = max(
-            _subtree(target, toe), key=lambda b: float(np.linalg.norm(fr.end_world[0, b] - fr.start_world[0, toe]))
-        )
+        tip = max(target.subtree(toe), key=lambda b: float(np.linalg.norm(fr.end_world[0, b] - fr.start_world[0, toe])))
         v = fr.end_world[:, tip] - fr.start_world[:, toe]
         length = np.maximum(np.linalg.norm(v, axis=1), 1e-300)
         down = v[:, 1] < 0.0
@@ -603,7 +601,7 @@ def _foot_points(
     in the rest pose where that pose stands (:data:`STANDING_DEG`), else 0, file units."""
     rest = bone_frames(skel, np.zeros(skel.n_dofs))
     foot = h.roles.get(f"{side}_foot")
-    bones = [h.roles[f"{side}_shin"]] + ([] if foot is None else _subtree(skel, foot))
+    bones = [h.roles[f"{side}_shin"]] + ([] if foot is None else skel.subtree(foot))
     shin = rest.end_world[bones[0]] - rest.start_world[bones[0]]
     y0 = rest.end_world[bones, 1]
     stands = -shin[1] >= np.cos(np.radians(STANDING_DEG)) * np.linalg.norm(shin)
@@ -643,7 +641,7 @@ def _toes_over_floor(
         if toe is None:
             continue
         bones, clearance = _foot_points(skel, h, side, soles)
-        mine = [r for r, b in enumerate(bones) if b in set(_subtree(skel, toe))]
+        mine = [r for r, b in enumerate(bones) if b in set(skel.subtree(toe))]
         ends = fr.end_world[:, [bones[r] for r in mine]]  # (F, k, 3)
         low = np.argmin(ends[:, :, 1] - clearance[mine], axis=1)
         frames = np.arange(len(values))
@@ -673,16 +671,6 @@ def _axis_angle(axis: NDArray[np.float64], angle: NDArray[np.float64]) -> NDArra
     K[:, 1, 0], K[:, 2, 0], K[:, 2, 1] = axis[:, 2], -axis[:, 1], axis[:, 0]
     a = angle[:, None, None]
     return np.eye(3) + np.sin(a) * K + (1.0 - np.cos(a)) * (K @ K)
-
-
-def _subtree(skel: Skeleton, bone: int) -> list[int]:
-    """``bone`` and every bone below it."""
-    out, stack = [], [bone]
-    while stack:
-        i = stack.pop()
-        out.append(i)
-        stack.extend(skel.children(i))
-    return out
 
 
 def _planted_frames(contacts: Contacts, n_frames: int) -> NDArray[np.bool_]:

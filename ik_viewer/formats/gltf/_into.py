@@ -43,10 +43,20 @@ from ik_viewer.files import PathLike, same_file
 from ik_viewer.model.fk import bone_frames
 from ik_viewer.model.skeleton import DEFAULT_FPS, Motion, Skeleton
 
-from ._read import STILL, _bones, _rotation_part, _Tree, _tree, _trs, _world, quaternion_matrices
+from ._read import STILL, _bones, _rotation_part, _Tree, _tree, _trs, _world, closed_upwards, quaternion_matrices
 from ._rig import MIN_BLOCK_FRAMES, continuous, quaternions
 from ._source import Source, open_gltf, pointer
-from ._write import _FLOAT, Document, _Buffer, _check_key_times, json_name, key_times, output_paths, write_document
+from ._write import (
+    _FLOAT,
+    Document,
+    _Buffer,
+    _check_key_times,
+    json_name,
+    key_times,
+    motion_values,
+    output_paths,
+    write_document,
+)
 
 #: Frames times bones composed at a time (a block's ``(frames, joints, 4, 4)`` arrays: a few MB).
 BLOCK_FRAMES_BONES = 1 << 16
@@ -121,13 +131,7 @@ def write_into(
                 raise IKViewerError(
                     f"{shown_path(given)}: is {shown_path(f)}, a file of the character; refusing to overwrite it"
                 )
-    values = np.asarray(motion.values, dtype=np.float64)
-    if values.ndim != 2 or values.shape[1] != skel.n_dofs:
-        raise IKViewerError(f"the motion has {values.shape[-1]} values per frame; the skeleton has {skel.n_dofs} dofs")
-    if values.shape[0] == 0:
-        raise IKViewerError("the motion has no frames, and a glTF animation needs at least one")
-    if not np.isfinite(values).all():
-        raise IKViewerError("the motion has a value that is not finite (inf or nan); glTF cannot hold it")
+    values = motion_values(skel, motion)
     frame_time = motion.frame_time or 1.0 / DEFAULT_FPS
     _check_key_times(skel, values.shape[0], frame_time, None)
     with np.errstate(all="ignore"):
@@ -213,13 +217,7 @@ def _plan(src: Source, skel: Skeleton) -> _Plan:
             f"the character's joints {shown}; a motion goes into a character's file on its own skeleton "
             "(retarget it onto the character first)"
         )
-    needed: set[int] = set()
-    for n in table.nodes:
-        p = n
-        while p >= 0 and p not in needed:
-            needed.add(p)
-            p = tree.parent[p]
-    order = [i for i in tree.order if i in needed]
+    order = closed_upwards(tree, table.nodes)
     rest_world = _world(tree, tree.local, order)
     nodes_json = copy.deepcopy(src.items("nodes"))
     rest_trs = {}

@@ -241,6 +241,17 @@ def _tree(src: Source) -> _Tree:
     return _Tree(parent, children, order, trs, local, names)
 
 
+def closed_upwards(tree: _Tree, nodes: list[int]) -> list[int]:
+    """``nodes`` and every node above them, parents first."""
+    needed: set[int] = set()
+    for i in nodes:
+        p = i
+        while p >= 0 and p not in needed:
+            needed.add(p)
+            p = tree.parent[p]
+    return [i for i in tree.order if i in needed]
+
+
 def _world(tree: _Tree, local: NDArray[np.float64], only: list[int]) -> NDArray[np.float64]:
     """``(..., n, 4, 4)`` world matrices of the nodes in ``only`` (parents first, closed upwards)."""
     out = np.empty_like(local)
@@ -642,13 +653,8 @@ def _load(
     channels = _channels(src, chosen, tree) if chosen is not None else []
 
     # The joints' rest world matrices.
-    needed: set[int] = set()
-    for i in nodes:
-        p = i
-        while p >= 0 and p not in needed:
-            needed.add(p)
-            p = tree.parent[p]
-    order = [i for i in tree.order if i in needed]
+    order = closed_upwards(tree, nodes)
+    needed = set(order)
     rest_world = _world(tree, tree.local, order)
     if not np.isfinite(rest_world[order]).all():
         raise src.fail("/nodes", "the nodes' rest transforms are not finite numbers (too large?)")

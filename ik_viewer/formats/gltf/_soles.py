@@ -47,7 +47,7 @@ def sole_heights(path: PathLike, skel: Skeleton) -> dict[str, float]:
         foot = h.roles.get(f"{side}_foot")
         if foot is None:
             continue
-        feet = {node_of[skel.bones[i].name] for i in _subtree(skel, foot) if skel.bones[i].name in node_of}
+        feet = {node_of[skel.bones[i].name] for i in skel.subtree(foot) if skel.bones[i].name in node_of}
         low = math.inf
         for pr in prims:
             if pr.skin is None or pr.joints is None or pr.weights is None:
@@ -76,12 +76,3 @@ def sole_heights(path: PathLike, skel: Skeleton) -> dict[str, float]:
 
 def _placed(M: NDArray[np.float64], positions: NDArray[np.float64]) -> NDArray[np.float64]:
     return positions @ M[:3, :3].T + M[:3, 3]
-
-
-def _subtree(skel: Skeleton, bone: int) -> list[int]:
-    out, stack = [], [bone]
-    while stack:
-        i = stack.pop()
-        out.append(i)
-        stack.extend(skel.children(i))
-    return out

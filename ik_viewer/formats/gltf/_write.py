@@ -157,14 +157,7 @@ def gltf_document(
     Arguments as :func:`write_gltf`; ``name`` is the animation's, ``bin_uri`` the
     buffer's ``uri`` (None: a ``.glb``'s buffer, which has none).
     """
-    values = np.asarray(motion.values, dtype=np.float64)
-    values = values[None, :] if isinstance(motion, Pose) else values
-    if values.ndim != 2 or values.shape[1] != skel.n_dofs:
-        raise IKViewerError(f"the motion has {values.shape[-1]} values per frame; the skeleton has {skel.n_dofs} dofs")
-    if values.shape[0] == 0:
-        raise IKViewerError("the motion has no frames, and a glTF animation needs at least one")
-    if not np.isfinite(values).all():
-        raise IKViewerError("the motion has a value that is not finite (inf or nan); glTF cannot hold it")
+    values = motion_values(skel, motion)
     if fps is not None:
         frame_time = frame_time_of(fps)
     elif isinstance(motion, Motion) and motion.frame_time:
@@ -188,6 +181,24 @@ def gltf_document(
     if not np.isfinite(rig.rest_world_m).all():
         raise IKViewerError("the skeleton's positions in metres are not finite (too large for glTF)")
     return _document(rig, skel, mesh, name, bin_uri)
+
+
+def motion_values(skel: Skeleton, motion: Motion | Pose) -> NDArray[np.float64]:
+    """``(frames, n_dofs)`` the values a glTF animation is made of, checked: the skeleton's width, at least one
+    frame, every value finite.
+
+    Raises:
+        IKViewerError: Naming what is wrong.
+    """
+    values = np.asarray(motion.values, dtype=np.float64)
+    values = values[None, :] if isinstance(motion, Pose) else values
+    if values.ndim != 2 or values.shape[1] != skel.n_dofs:
+        raise IKViewerError(f"the motion has {values.shape[-1]} values per frame; the skeleton has {skel.n_dofs} dofs")
+    if values.shape[0] == 0:
+        raise IKViewerError("the motion has no frames, and a glTF animation needs at least one")
+    if not np.isfinite(values).all():
+        raise IKViewerError("the motion has a value that is not finite (inf or nan); glTF cannot hold it")
+    return values
 
 
 _FLOAT32_MAX = float(np.finfo(np.float32).max)
