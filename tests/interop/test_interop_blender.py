@@ -83,13 +83,13 @@ def blender_python() -> str:
     return sys.executable
 
 
-def run_blender(python: str, jobs: list[dict], folder: Path, client: Path = CLIENT) -> list[dict]:
+def run_blender(python: str, jobs: list[dict], folder: Path, client: Path = CLIENT, timeout: int = 900) -> list[dict]:
     """What Blender's ``client`` script reports of each job (for this module's client: its import, and
     export, of each job's file), in one subprocess; the jobs and the results pass through ``folder``."""
     jobs_file, out_file = folder / "jobs.json", folder / "out.json"
     jobs_file.write_text(json.dumps(jobs))
     done = subprocess.run(
-        [python, str(client), str(jobs_file), str(out_file)], capture_output=True, text=True, timeout=900
+        [python, str(client), str(jobs_file), str(out_file)], capture_output=True, text=True, timeout=timeout
     )
     assert done.returncode == 0, done.stderr[-3000:]
     return json.loads(out_file.read_text())

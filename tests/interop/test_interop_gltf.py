@@ -128,8 +128,8 @@ def written(tmp_path_factory: pytest.TempPathFactory) -> dict[str, tuple[Source,
     return files
 
 
-@pytest.fixture(scope="module")
-def validated(written: dict[str, tuple[Source, Path]], tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
+def validate(paths: list[Path], folder: Path) -> dict[str, dict]:
+    """``{path: its report}`` of the Khronos validator on each file, in one Node run (skips without it)."""
     modules, node = validator_modules(), shutil.which("node")
     if node is None or modules is None:
         missing(
@@ -138,13 +138,17 @@ def validated(written: dict[str, tuple[Source, Path]], tmp_path_factory: pytest.
             "or set IK_VIEWER_GLTF_VALIDATOR to a node_modules folder that holds it"
         )
     assert node is not None and modules is not None
-    out = tmp_path_factory.mktemp("validator") / "reports.json"
-    paths = [str(p) for _, p in written.values()]
+    out = folder / "reports.json"
     done = subprocess.run(
-        [node, str(VALIDATOR_JS), str(modules), str(out), *paths], capture_output=True, text=True, timeout=600
+        [node, str(VALIDATOR_JS), str(modules), str(out), *map(str, paths)], capture_output=True, text=True, timeout=600
     )
     assert done.returncode == 0, done.stderr[-3000:]
-    reports = json.loads(out.read_text())
+    return json.loads(out.read_text())
+
+
+@pytest.fixture(scope="module")
+def validated(written: dict[str, tuple[Source, Path]], tmp_path_factory: pytest.TempPathFactory) -> dict[str, dict]:
+    reports = validate([p for _, p in written.values()], tmp_path_factory.mktemp("validator"))
     return {key: reports[str(p)] for key, (_, p) in written.items()}
 
 

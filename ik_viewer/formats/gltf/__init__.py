@@ -13,10 +13,14 @@
   :func:`node_matrices`, :func:`joint_matrices`, :func:`mesh_matrices` and :func:`skin_matrices` /
   :func:`skin_positions` give what the viewer's vertex shader computes (linear-blend skinning), in
   ``_skinning``.
+* :func:`write_into` writes a motion into a character's own file: the file kept whole, one
+  animation added (``_into``); :func:`sole_heights` finds its feet's lowest vertices at rest
+  (``_soles``), where a retarget stands them on the floor.
 * The mapping of bones to nodes is in :mod:`ik_viewer.formats.gltf._rig`, the
   body in ``_mesh``, the containers in ``_write``.
 """
 
+from ._into import Written, write_into
 from ._primitives import GltfImage, GltfPrimitive
 from ._read import GltfInfo, GltfSkin, load_gltf
 from ._rig import Node, Rig, build_rig, rig_nodes
@@ -31,6 +35,7 @@ from ._skinning import (
     skin_positions,
     vertex_normals,
 )
+from ._soles import sole_heights
 from ._write import GLTF_SUFFIXES, bin_path, gltf_document, output_paths, write_gltf
 
 READ_SUFFIXES = (".glb", ".gltf", ".vrm")
@@ -60,5 +65,8 @@ __all__ = [
     "load_gltf",
     "output_paths",
     "rig_nodes",
+    "sole_heights",
     "write_gltf",
+    "write_into",
+    "Written",
 ]
