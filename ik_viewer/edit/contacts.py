@@ -176,7 +176,7 @@ def detect_contacts(
         raise SettingsError(f"min_frames must be an integer >= 1, got {min_frames}")
     rel, horizontal = contact_signals(skel, motion, names, fps, up)
     planted = (rel < height) & (horizontal < speed)
-    spans = {p: _spans(planted[:, r], min_frames) for r, p in enumerate(names)}
+    spans = {p: planted_spans(planted[:, r], min_frames) for r, p in enumerate(names)}
     return Contacts(names, spans, len(motion), fps, up)
 
 
@@ -202,7 +202,7 @@ def runs_of(mask: NDArray[np.bool_]) -> list[Span]:
     return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2])]
 
 
-def _spans(planted: NDArray[np.bool_], min_frames: int) -> tuple[Span, ...]:
+def planted_spans(planted: NDArray[np.bool_], min_frames: int) -> tuple[Span, ...]:
     """The runs of ``planted``, gaps under ``min_frames`` closed, then spans under ``min_frames`` dropped."""
     merged: list[Span] = []
     for span in runs_of(planted):

@@ -41,6 +41,7 @@ from .solve import (
     POP_EASE_SECONDS,
     ROOT_FADE_SECONDS,
     ROOT_SLACK_M,
+    carried_goal,
     cleanup_settings,
     ease_pops,
     free_frames,
@@ -75,6 +76,7 @@ def clean_foot_skate(
     blend: float = CleanFeet.blend,
     root: bool = CleanFeet.root,
     *,
+    carry: bool = False,
     fps: float | None = None,
     settings: IKSettings | None = None,
 ) -> tuple[Motion, CleanupReport]:
@@ -88,6 +90,10 @@ def clean_foot_skate(
         root: Let the root translation drop where a held foot is out of the leg's reach (one smooth
             offset per run of held frames, the other foot kept at its height); off (the default), the root
             never moves.
+        carry: Carry the root along the ground with the held feet (:func:`~ik_viewer.edit.feet.solve.carry_offsets`):
+            a held leg keeps the input's shape and the body moves over the held foot instead (the retarget's
+            choice: a source's slide is taken out of its legs' pose and its path, not bent into the knees); off
+            (the default), the root never moves along the ground.
         fps: Frames per second, when ``contacts`` is None (otherwise ``contacts.fps``); None: the
             motion's own (:attr:`~ik_viewer.model.skeleton.Motion.fps`).
         settings: Solver settings; default :func:`cleanup_settings`.
@@ -112,17 +118,21 @@ def clean_foot_skate(
     before = point_positions(skel, values0, contacts.points)
     feet = feet_of(skel, contacts.points)
     frames = blend * contacts.fps
-    goal = foot_targets(skel, contacts, feet, before, before, frames)
+    goal = foot_targets(skel, contacts, feet, before, before, frames, carry)
     cfg = settings if settings is not None else cleanup_settings(skel, metres)
-    values = solve_legs(skel, values0, contacts.points, feet, goal, cfg)
+    start = values0
+    if goal.carry is not None:  # the root moved along the ground over the held feet first, the legs solved from there
+        start = shift_root(skel, values0, goal.carry)
+        goal = carried_goal(goal, goal.carry)
+    values = solve_legs(skel, start, contacts.points, feet, goal, cfg)
     if root:
         fade = ROOT_FADE_SECONDS * contacts.fps
         offsets = root_offsets(skel, values, contacts.points, feet, goal, fade, ROOT_SLACK_M / metres, contacts.up)
         moved = np.any(offsets != 0.0, axis=1)
         if moved.any():  # those frames again, the feet brought onto their pins from where the root now puts them
-            start = shift_root(skel, values0, offsets)
-            again = foot_targets(skel, contacts, feet, before, point_positions(skel, start, contacts.points), frames)
-            values[moved] = solve_legs(skel, start, contacts.points, feet, again, cfg, moved)[moved]
+            dropped = shift_root(skel, start, offsets)
+            again = carried_goal(goal, offsets)
+            values[moved] = solve_legs(skel, dropped, contacts.points, feet, again, cfg, moved)[moved]
     free = free_frames(skel, contacts.points, feet, goal)
     values = ease_pops(skel, values0, values, free, max(2, round(POP_EASE_SECONDS * contacts.fps)), contacts.fps)
     out = Motion(values, motion.frame_numbers, motion.frame_time)

@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 from numpy.typing import NDArray
@@ -118,6 +119,15 @@ def root_offsets(
     out = np.zeros((F, 3))
     out[:, "xyz".index(up)] = -drop
     return out
+
+
+def carried_goal(goal: FootTargets, shift: NDArray[np.float64]) -> FootTargets:
+    """``goal`` for a solve that starts from poses whose root moved by ``shift`` (``(n_frames, 3)`` world, file
+    units): the same targets and pins, each foot's offset less the move; where the move has a part along the up
+    axis (a root dropped, :func:`root_offsets`) every foot is solved, so that it keeps its height."""
+    down = shift[:, "xyz".index(goal.up)] != 0.0
+    weights = np.where(down[:, None], 1.0, goal.weights)
+    return replace(goal, offsets=goal.offsets - shift[:, None, :], weights=weights)
 
 
 def root_translation_columns(skel: Skeleton) -> list[tuple[int, int]]:

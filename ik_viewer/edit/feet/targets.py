@@ -121,6 +121,8 @@ class FootTargets:
         turns: ``(n_frames, n_feet)`` each foot's turn about the vertical through its first point, radians
             (:func:`heading_hold`), before its offset.
         up: The up axis.
+        carry: ``(n_frames, 3)`` the root's move along the ground that carries the body over the held feet
+            (:func:`carry_path`), file units, or None (the root stays).
     """
 
     targets: NDArray[np.float64]
@@ -130,6 +132,7 @@ class FootTargets:
     holds: NDArray[np.float64]
     turns: NDArray[np.float64]
     up: str = "y"
+    carry: NDArray[np.float64] | None = None
 
 
 #: A held point's horizontal speed over one frame, metres per second, beyond which the move is a glitch of
@@ -183,13 +186,16 @@ def hold_offsets(
     blend_frames: float,
     handoff_frames: float,
     jump: float = math.inf,
+    carry: NDArray[np.float64] | None = None,
+    pins: NDArray[np.float64] | None = None,
 ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
     """One foot's offset ``(F, 3)``, weight ``(F,)``, pins ``(F, g, 3)`` and holds ``(F, g)`` (the module
     docstring).
 
     The points hold by :func:`hold_weights`. A point that begins to hold while none of the foot does (a
     step's first) is pinned at the middle of the range of its positions over that run; one that takes the hold over
-    from another is pinned where the foot, held by the other, puts it then, so the foot never jumps.
+    from another is pinned where the foot, held by the other, puts it then, so the foot never jumps
+    (:func:`_pin_run`).
 
     Args:
         planted: ``(F, g)`` where each point of the foot is planted; column 0 is held first.
@@ -199,28 +205,29 @@ def hold_offsets(
         handoff_frames: Frames over which the held point passes to another inside their spans.
         jump: A point's move in one frame (file units) beyond which it is a glitch of the input: its pin
             follows that move (:func:`glitch_steps`).
+        carry: ``(F, 3)`` the root's move along the ground (:func:`carry_path`), or None. With it, the offset
+            is filled between steps from where the carry takes the foot (a foot with no weight goes with the root),
+            and the offset returned is from the input's place.
+        pins: ``(F, g, 3)`` the pins, where they are already known (:func:`carry_path`), or None.
     """
     F, g = planted.shape
     hold = hold_weights(planted, handoff_frames)
-    steps = glitch_steps(positions, jump)  # (F, g, 3) each point's glitch moves so far
-    pins = np.full((F, g, 3), np.nan)
-    hold_runs = sorted((a, c, b) for c in range(g) for a, b in runs_of(hold[:, c] > 0.0))
-    for a, c, b in hold_runs:
-        by = [k for k in range(g) if k != c and hold[a, k] > 0.0 and not np.isnan(pins[a, k, 0])]
-        follow = steps[a : b + 1, c] - steps[a, c]  # the glitches within the run, followed
-        if by:
-            w = hold[a, by]
-            pins[a : b + 1, c] = positions[a, c] + (w @ (pins[a, by] - positions[a, by])) / w.sum() + follow
-        else:
-            seg = positions[a : b + 1, c] - follow
-            pins[a : b + 1, c] = 0.5 * (seg.min(axis=0) + seg.max(axis=0)) + follow
+    if pins is None:
+        steps = glitch_steps(positions, jump)  # (F, g, 3) each point's glitch moves so far
+        pins = np.full((F, g, 3), np.nan)
+        for a, c, b in sorted((a, c, b) for c in range(g) for a, b in runs_of(hold[:, c] > 0.0)):
+            _pin_run(pins, hold, positions, steps, a, c, b, None)
     total = hold.sum(axis=1)
     inside = total > 0.0
     o = np.zeros((F, 3))
     moves = np.where(hold[:, :, None] > 0.0, pins - positions, 0.0)
     o[inside] = np.einsum("fg,fgi->fi", hold[inside], moves[inside]) / total[inside, None]
+    if carry is None:
+        weight = fill_between(o, inside, blend_frames)
+        return o, weight, pins, hold
+    o[inside] -= carry[inside]  # the offset from where the carry takes the foot: faded to it (to 0) between steps
     weight = fill_between(o, inside, blend_frames)
-    return o, weight, pins, hold
+    return o + carry, weight, pins, hold
 
 
 def glitch_steps(positions: NDArray[np.float64], jump: float) -> NDArray[np.float64]:
@@ -232,6 +239,104 @@ def glitch_steps(positions: NDArray[np.float64], jump: float) -> NDArray[np.floa
     out = np.zeros(positions.shape)
     out[1:] = np.cumsum(np.where(big[:, :, None], d, 0.0), axis=0)
     return out
+
+
+def _pin_run(
+    pins: NDArray[np.float64],
+    hold: NDArray[np.float64],
+    positions: NDArray[np.float64],
+    steps: NDArray[np.float64],
+    a: int,
+    c: int,
+    b: int,
+    start: NDArray[np.float64] | None,
+) -> None:
+    """Set ``pins[a : b + 1, c]`` (in place; one foot's ``(F, g, 3)``) for point ``c``'s run of hold from frame
+    ``a`` to ``b``: where the foot puts it then, held by its other points that hold it at ``a`` and are pinned;
+    else (a step's first point) at the middle of the range of its positions over the run, or, given ``start``
+    (``(3,)``, the carry at ``a``), where it is at ``a`` moved by that. The glitches within the run
+    (``steps``: :func:`glitch_steps`) are followed."""
+    g = hold.shape[1]
+    by = [k for k in range(g) if k != c and hold[a, k] > 0.0 and not np.isnan(pins[a, k, 0])]
+    follow = steps[a : b + 1, c] - steps[a, c]
+    if by:
+        w = hold[a, by]
+        pins[a : b + 1, c] = positions[a, c] + (w @ (pins[a, by] - positions[a, by])) / w.sum() + follow
+    elif start is not None:
+        pins[a : b + 1, c] = positions[a, c] + start + follow
+    else:
+        seg = positions[a : b + 1, c] - follow
+        pins[a : b + 1, c] = 0.5 * (seg.min(axis=0) + seg.max(axis=0)) + follow
+
+
+#: Seconds over which a held foot's share of the carry (:func:`carry_path`) rises after its hold begins and
+#: falls before it ends.
+CARRY_RAMP_SECONDS = 0.1
+
+
+def carry_path(
+    holds: list[NDArray[np.float64]], positions: list[NDArray[np.float64]], ramp_frames: float, jump: float
+) -> tuple[NDArray[np.float64], list[NDArray[np.float64]]]:
+    """The root's move along the ground that carries the body over its held feet, ``(F, 3)``, and each foot's
+    pins (``(F, g, 3)``, :func:`hold_offsets`' ``pins``), so that a foot held alone stands still with its leg
+    in the input's shape.
+
+    The carry is the mean of the held feet's offsets (each foot's: its points' pins less their positions,
+    weighted by how much each holds it; the feet weighted by their holds, each ramped in over ``ramp_frames``
+    after its hold begins and out before it ends, C²), and where no foot holds it keeps its last value (0
+    before the first hold). A step's first point is pinned where it is in the step's first frame, moved by
+    the carry then, so a foot put down takes the body's carry on and never makes it jump; the steps are
+    pinned in time order (:func:`_pin_run`).
+
+    Args:
+        holds: Per foot, ``(F, g)`` how much each of its points holds it (:func:`hold_weights`).
+        positions: Per foot, ``(F, g, 3)`` its points, their heights zeroed.
+        ramp_frames: Frames over which a foot's share rises and falls at the ends of its hold.
+        jump: A point's move in one frame beyond which it is a glitch of the input (file units): its pin
+            follows it (:func:`glitch_steps`).
+    """
+    F = holds[0].shape[0] if holds else 0
+    steps = [glitch_steps(pos, jump) for pos in positions]
+    pins = [np.full(pos.shape, np.nan) for pos in positions]
+    shares = []
+    for hold in holds:
+        total = hold.sum(axis=1)
+        share = np.zeros(F)
+        for first, last in runs_of(total > 0.0):
+            f = np.arange(first, last + 1)
+            edge = np.minimum(f - first, last - f) + 1.0  # 1 at either end of the hold
+            share[first : last + 1] = total[first : last + 1] * (1.0 - falloff_weights(edge, ramp_frames, "smoother"))
+        shares.append(share)
+
+    def carry_at(frames: NDArray[np.int64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
+        """The carry at ``frames`` from the pins known so far, and the weight behind it (0: none holds)."""
+        total, weight = np.zeros((len(frames), 3)), np.zeros(len(frames))
+        for hold, pos, pin, share in zip(holds, positions, pins, shares):
+            h = np.where(np.isnan(pin[frames, :, 0]), 0.0, hold[frames])
+            held = h.sum(axis=1)
+            ok = held > 0.0
+            move = np.einsum("fg,fgi->fi", h, np.nan_to_num(pin[frames] - pos[frames])) / np.maximum(held, 1e-300)[:, None]
+            total[ok] += share[frames][ok, None] * move[ok]
+            weight[ok] += share[frames][ok]
+        return total / np.maximum(weight, 1e-300)[:, None], weight
+
+    def last_carry(frame: int) -> NDArray[np.float64]:
+        """The carry at ``frame``, or at the last frame before it where some foot holds (0 before any)."""
+        for f in range(frame, -1, -1):
+            value, weight = carry_at(np.array([f]))
+            if weight[0] > 0.0:
+                return value[0]
+        return np.zeros(3)
+
+    starts = sorted((a, n, c, b) for n, hold in enumerate(holds) for c in range(hold.shape[1])
+                    for a, b in runs_of(hold[:, c] > 0.0))  # fmt: skip
+    for a, n, c, b in starts:
+        _pin_run(pins[n], holds[n], positions[n], steps[n], a, c, b, last_carry(a))
+    value, weight = carry_at(np.arange(F))
+    held = weight > 0.0
+    last = np.maximum.accumulate(np.where(held, np.arange(F), -1))  # the carry kept where none holds
+    carry = np.where((last >= 0)[:, None], value[np.maximum(last, 0)], 0.0)
+    return carry, pins
 
 
 def fill_between(o: NDArray[np.float64], inside: NDArray[np.bool_], blend_frames: float) -> NDArray[np.float64]:
@@ -281,6 +386,7 @@ def foot_targets(
     original: NDArray[np.float64],
     base: NDArray[np.float64],
     blend_frames: float,
+    carry: bool = False,
 ) -> FootTargets:
     """The cleanup's targets (the module docstring).
 
@@ -292,6 +398,8 @@ def foot_targets(
         base: ``(n_frames, k, 3)`` the points where the solve starts (``original``, or moved with
             the root), file units: the pins' source.
         blend_frames: Frames over which a foot's offset fades out after a step and in before one.
+        carry: Carry the root along the ground over the held feet (:func:`carry_path`, in
+            :attr:`FootTargets.carry`), each step pinned where it begins, moved by the carry then.
     """
     F, k = original.shape[0], len(contacts.points)
     up = "xyz".index(contacts.up)
@@ -305,7 +413,8 @@ def foot_targets(
     turns = np.zeros((F, len(feet)))
     handoff = HANDOFF_FRAMES_MAX_S * contacts.fps
     jump = GLITCH_M_S / contacts.fps / metres_per_unit(skel)
-    for n, foot in enumerate(feet):
+    turned_feet = []
+    for foot in feet:
         cols = list(foot.columns)
         turn, turned = heading_hold(planted[:, cols], base[:, cols], up, blend_frames)
         centre = base[:, cols[0]]
@@ -313,7 +422,16 @@ def foot_targets(
         moved = centre[:, None] + np.einsum("fij,fgj->fgi", R, base[:, cols] - centre[:, None])
         flat = moved.copy()
         flat[:, :, up] = 0.0
-        o, w, pin, hold = hold_offsets(planted[:, cols], flat, blend_frames, handoff, jump)
+        turned_feet.append((turn, turned, moved, flat))
+    path, carried = None, None
+    if carry:
+        holds_of = [hold_weights(planted[:, list(foot.columns)], handoff) for foot in feet]
+        path, carried = carry_path(holds_of, [t[3] for t in turned_feet], CARRY_RAMP_SECONDS * contacts.fps, jump)
+    for n, foot in enumerate(feet):
+        cols = list(foot.columns)
+        turn, turned, moved, flat = turned_feet[n]
+        given = None if carried is None else carried[n]
+        o, w, pin, hold = hold_offsets(planted[:, cols], flat, blend_frames, handoff, jump, path, given)
         o[:, up] = original[:, cols[0], up] - base[:, cols[0], up]  # a foot the root moved down kept at its height
         w = np.where(o[:, up] != 0.0, 1.0, w)
         offsets[:, n] = o
@@ -323,7 +441,7 @@ def foot_targets(
         holds[:, cols] = hold
         pin[:, :, up] = original[:, cols, up]
         pins[:, cols] = pin
-    return FootTargets(targets, weights, pins, offsets, holds, turns, contacts.up)
+    return FootTargets(targets, weights, pins, offsets, holds, turns, contacts.up, path)
 
 
 #: The most a planted foot is turned about the vertical to hold its heading, degrees: a foot the input

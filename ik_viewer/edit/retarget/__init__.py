@@ -32,7 +32,16 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
-from ik_viewer.edit.contacts import Contacts, check_fps, check_motion, detect_contacts
+from ik_viewer.edit.contacts import (
+    MIN_SPAN_SECONDS,
+    Contacts,
+    check_fps,
+    check_motion,
+    contact_signals,
+    detect_contacts,
+    planted_spans,
+)
+from ik_viewer.edit.ops import CleanFeet
 from ik_viewer.edit.feet import clean_foot_skate
 from ik_viewer.errors import SettingsError
 from ik_viewer.ik import IKSettings, solve_ik_lanes
@@ -252,9 +261,8 @@ def retarget(
     motion = Motion(values, source_motion.frame_numbers, source_motion.frame_time)
 
     if feet and contacts.n_spans:
-        pins = {t: contacts.spans[s] for s, t in zip(s_points, t_points)}
-        on_target = Contacts(tuple(pins), pins, F, rate, contacts.up)
-        motion = clean_foot_skate(target_skel, motion, on_target)[0]
+        on_target = _target_contacts(target_skel, motion, contacts, s_points, t_points, scale)
+        motion = clean_foot_skate(target_skel, motion, on_target, carry=True)[0]
     if hands:
         motion = _hold_hands(source_skel, source_motion, target_skel, motion, scale, m_s, m_t)
 
@@ -666,6 +674,31 @@ def _subtree(skel: Skeleton, bone: int) -> list[int]:
         out.append(i)
         stack.extend(skel.children(i))
     return out
+
+
+def _target_contacts(
+    target: Skeleton,
+    motion: Motion,
+    contacts: Contacts,
+    s_points: list[str],
+    t_points: list[str],
+    scale: float,
+    speed: float = CleanFeet.speed,
+) -> Contacts:
+    """The source's planted spans on the target's points (``t_points[i]`` takes ``s_points[i]``'s), each cut
+    where the target's own point moves faster than ``speed`` (m/s, scaled by the legs' ratio) along the ground
+    in the transferred motion: a target whose foot rolls about its toe tip while the source's ball is still
+    planted stands on its toe tip then, not on a ball that moves (spans then under the detector's shortest
+    dropped)."""
+    _, moving = contact_signals(target, motion, t_points, contacts.fps, contacts.up)
+    min_frames = max(2, round(MIN_SPAN_SECONDS * contacts.fps))
+    pins = {}
+    for r, (s, t) in enumerate(zip(s_points, t_points)):
+        planted = np.zeros(contacts.n_frames, dtype=bool)
+        for a, b in contacts.spans[s]:
+            planted[a : b + 1] = True
+        pins[t] = planted_spans(planted & (moving[:, r] < speed * scale), min_frames)
+    return Contacts(tuple(pins), pins, contacts.n_frames, contacts.fps, contacts.up)
 
 
 def _planted_frames(contacts: Contacts, n_frames: int) -> NDArray[np.bool_]:
