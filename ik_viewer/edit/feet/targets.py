@@ -254,24 +254,31 @@ def _pin_run(
     """Set ``pins[a : b + 1, c]`` (in place; one foot's ``(F, g, 3)``) for point ``c``'s run of hold from frame
     ``a`` to ``b``: where the foot puts it then, held by its other points that hold it at ``a`` and are pinned;
     else (a step's first point) at the middle of the range of its positions over the run, or, given ``start``
-    (``(3,)``, the carry at ``a``), where it is at ``a`` moved by that. The glitches within the run
-    (``steps``: :func:`glitch_steps`) are followed."""
+    (``(3,)``, the carry at ``a``), where it is at ``a`` moved by that, :data:`CARRY_PAYBACK` of the way to that
+    middle. The glitches within the run (``steps``: :func:`glitch_steps`) are followed."""
     g = hold.shape[1]
     by = [k for k in range(g) if k != c and hold[a, k] > 0.0 and not np.isnan(pins[a, k, 0])]
     follow = steps[a : b + 1, c] - steps[a, c]
     if by:
         w = hold[a, by]
         pins[a : b + 1, c] = positions[a, c] + (w @ (pins[a, by] - positions[a, by])) / w.sum() + follow
-    elif start is not None:
-        pins[a : b + 1, c] = positions[a, c] + start + follow
     else:
         seg = positions[a : b + 1, c] - follow
-        pins[a : b + 1, c] = 0.5 * (seg.min(axis=0) + seg.max(axis=0)) + follow
+        middle = 0.5 * (seg.min(axis=0) + seg.max(axis=0))
+        if start is None:
+            pins[a : b + 1, c] = middle + follow
+        else:  # the carry taken on, less the share paid back towards the step's own middle
+            chained = positions[a, c] + start
+            pins[a : b + 1, c] = chained + CARRY_PAYBACK * (middle - chained) + follow
 
 
 #: Seconds over which a held foot's share of the carry (:func:`carry_path`) rises after its hold begins and
 #: falls before it ends.
 CARRY_RAMP_SECONDS = 0.1
+#: The share of the carry a step pays back: its first point is pinned this much of the way from where the carry
+#: puts it to the middle of its own range (0: the carry runs on, summing the input's slides into the path; 1: each
+#: step on its own, the carry jumping between the feet's offsets in double support).
+CARRY_PAYBACK = 0.3
 
 
 def carry_path(
@@ -416,7 +423,10 @@ def foot_targets(
     turned_feet = []
     for foot in feet:
         cols = list(foot.columns)
-        turn, turned = heading_hold(planted[:, cols], base[:, cols], up, blend_frames)
+        if carry:  # the foot keeps the input's turn: a turn held about its first point would bend the leg
+            turn, turned = np.zeros(F), np.zeros(F)
+        else:
+            turn, turned = heading_hold(planted[:, cols], base[:, cols], up, blend_frames)
         centre = base[:, cols[0]]
         R = rotation_about(np.broadcast_to(axis, (F, 3)), turn)
         moved = centre[:, None] + np.einsum("fij,fgj->fgi", R, base[:, cols] - centre[:, None])

@@ -40,6 +40,7 @@ from ik_viewer.edit.contacts import (
     contact_signals,
     detect_contacts,
     planted_spans,
+    runs_of,
 )
 from ik_viewer.edit.ops import CleanFeet
 from ik_viewer.edit.feet import clean_foot_skate
@@ -261,7 +262,8 @@ def retarget(
     motion = Motion(values, source_motion.frame_numbers, source_motion.frame_time)
 
     if feet and contacts.n_spans:
-        on_target = _target_contacts(target_skel, motion, contacts, s_points, t_points, scale)
+        ankles = {target_skel.bones[ht.roles[f"{side}_shin"]].name for side in SIDES}
+        on_target = _target_contacts(target_skel, motion, contacts, s_points, t_points, scale, ankles)
         motion = clean_foot_skate(target_skel, motion, on_target, carry=True)[0]
     if hands:
         motion = _hold_hands(source_skel, source_motion, target_skel, motion, scale, m_s, m_t)
@@ -574,7 +576,8 @@ def _hold_limits(skel: Skeleton, values: NDArray[np.float64]) -> None:
 def _foot_pairs(source: Skeleton, target: Skeleton, hs: Humanoid, ht: Humanoid) -> tuple[list[str], list[str]]:
     """The points pinned (bone names whose ends they are) of the source and of the target, one pair a line:
     the balls and toe tips (foot and toes ends) where both have toes; the target's toe tips on the source's
-    feet's ends where only the target has toes (a foot without toes ends at its tip); else the feet's ends."""
+    feet's ends where only the target has toes (a foot without toes ends at its tip); where the target has no
+    toes, the feet's ends and the ankles (the shins' ends), so that its foot is held at both ends."""
     s_out, t_out = [], []
     for side in SIDES:
         s_toes, t_toes = hs.roles.get(f"{side}_toes"), ht.roles.get(f"{side}_toes")
@@ -583,7 +586,7 @@ def _foot_pairs(source: Skeleton, target: Skeleton, hs: Humanoid, ht: Humanoid) 
         elif t_toes is not None:  # the source's foot ends at its toe tip: the target's toe tip takes it
             parts = [("foot", "toes")]
         else:
-            parts = [("foot", "foot")]
+            parts = [("foot", "foot"), ("shin", "shin")]
         for sp, tp in parts:
             s, t = hs.roles.get(f"{side}_{sp}"), ht.roles.get(f"{side}_{tp}")
             if s is not None and t is not None:
@@ -683,21 +686,34 @@ def _target_contacts(
     s_points: list[str],
     t_points: list[str],
     scale: float,
+    ankles: set[str],
     speed: float = CleanFeet.speed,
 ) -> Contacts:
     """The source's planted spans on the target's points (``t_points[i]`` takes ``s_points[i]``'s), each cut
     where the target's own point moves faster than ``speed`` (m/s, scaled by the legs' ratio) along the ground
     in the transferred motion: a target whose foot rolls about its toe tip while the source's ball is still
     planted stands on its toe tip then, not on a ball that moves (spans then under the detector's shortest
-    dropped)."""
+    dropped). An ankle (of ``ankles``: a foot without toes is held at its end and its ankle) holds only from the
+    heel strike until its foot's end comes down, never after (the foot rolls off its end)."""
     _, moving = contact_signals(target, motion, t_points, contacts.fps, contacts.up)
     min_frames = max(2, round(MIN_SPAN_SECONDS * contacts.fps))
-    pins = {}
-    for r, (s, t) in enumerate(zip(s_points, t_points)):
-        planted = np.zeros(contacts.n_frames, dtype=bool)
+    planted = np.zeros((contacts.n_frames, len(t_points)), dtype=bool)
+    for r, s in enumerate(s_points):
         for a, b in contacts.spans[s]:
-            planted[a : b + 1] = True
-        pins[t] = planted_spans(planted & (moving[:, r] < speed * scale), min_frames)
+            planted[a : b + 1, r] = True
+    planted &= moving < speed * scale
+    for r, t in enumerate(t_points):  # an ankle holds from the heel strike until its foot's end comes down
+        if t not in ankles:
+            continue
+        below = [k for k, u in enumerate(t_points) if target.index(t) in target.ancestors(target.index(u))]
+        if not below:
+            continue
+        tip = below[0]
+        for a, b in runs_of(planted[:, r] | planted[:, tip]):
+            down = np.flatnonzero(planted[a : b + 1, tip])
+            if down.size:
+                planted[a + down[0] : b + 1, r] = False
+    pins = {t: planted_spans(planted[:, r], min_frames) for r, t in enumerate(t_points)}
     return Contacts(tuple(pins), pins, contacts.n_frames, contacts.fps, contacts.up)
 
 
