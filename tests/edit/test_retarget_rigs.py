@@ -305,3 +305,71 @@ def test_a_ground_root_over_a_pelvis_without_translations_carries_the_whole_path
         sc = measure(ps, pt, 1.0 / (sm.frame_time or 0.0166667))
         assert sc.path_gap_m <= max(0.1 * sc.path_m, 0.05) and sc.path_m > 1.0, sc
         assert sc.arms <= 3.0 and sc.legs <= 6.0 and sc.pelvis_line <= 8.0, sc
+
+
+@pytest.mark.parametrize(("s_family", "t_family"), PAIRS)
+def test_with_the_feet_the_legs_still_follow_the_source(tmp_path, s_family, t_family):
+    # issue 25: pinning the feet bent the legs 6-19 degrees p95 off the source's (a source whose planted
+    # foot slides, held still with the hips where the source's are, bends the knee); the body is carried
+    # over the held foot instead, so a leg held alone keeps its shape
+    src, sm = load(s_family)
+    tgt = load_bvh(path_of(t_family))[0]
+    out, _ = retarget(src, sm, tgt)
+    sc, _, _ = measured(tmp_path, src, sm, tgt, out, s_family, t_family)
+    assert sc.legs <= 6.0, sc
+    assert sc.slide_target_mm <= 0.5 * sc.slide_source_mm, sc
+
+
+@pytest.mark.parametrize("s_family", ["xia", "mixamo", "bandai"])
+def test_a_target_without_toes_holds_its_ankle_too(tmp_path, s_family):
+    # issue 25: onto DAZ (no toe joint) only the foot's end was pinned, so the ankle slid as the source's
+    from retarget_measures import planted
+
+    src, sm = load(s_family)
+    tgt = load_bvh(path_of("daz"))[0]
+    out, _ = retarget(src, sm, tgt)
+    _, ps, pt = measured(tmp_path, src, sm, tgt, out, s_family, "daz")
+    assert sm.frame_time
+    masks = planted(ps, 1.0 / sm.frame_time)
+
+    def ankle_slide_mm(points) -> float:
+        travel, count = 0.0, 0
+        for side, m in masks.items():
+            heel = points[f"{side}_ankle"]
+            low = heel[:, 1] - np.percentile(heel[:, 1], 5) < 0.03  # the heel down
+            step = np.linalg.norm(np.diff(heel[:, [0, 2]], axis=0), axis=1)
+            both = (m & low)[1:] & (m & low)[:-1]
+            travel += float(step[both].sum())
+            count += int((m & low).sum())
+        return 1000.0 * travel / max(count, 1)
+
+    assert ankle_slide_mm(pt) <= 0.5 * ankle_slide_mm(ps)
+
+
+def test_the_cleanups_carry_keeps_a_leg_held_alone_in_its_shape():
+    from ik_viewer.edit import clean_foot_skate, detect_contacts
+    from ik_viewer.edit.contacts import default_points
+
+    skel, motion = load("cmu12")
+    assert motion.frame_time
+    contacts = detect_contacts(skel, motion, default_points(skel), fps=1.0 / motion.frame_time)
+    out, _ = clean_foot_skate(skel, motion, contacts, carry=True)
+    fr0, fr1 = bone_frames(skel, motion.values), bone_frames(skel, out.values)
+    planted = contacts.planted()  # (points, F): LeftFoot, RightFoot, LeftToeBase, RightToeBase
+    for side, (ball, toe) in (("Left", (0, 2)), ("Right", (1, 3))):
+        other = (1, 3) if side == "Left" else (0, 2)
+        alone = (planted[ball] & planted[toe]) & ~(planted[other[0]] | planted[other[1]])
+        alone[1:-1] &= alone[:-2] & alone[2:]  # inside such a run
+        hip, ankle = skel.index(f"{side}UpLeg"), skel.index(f"{side}Foot")
+        leg0 = fr0.start_world[:, ankle] - fr0.start_world[:, hip]
+        leg1 = fr1.start_world[:, ankle] - fr1.start_world[:, hip]
+        assert alone.sum() > 20
+        np.testing.assert_allclose(leg1[alone], leg0[alone], atol=1e-6 * float(np.linalg.norm(leg0, axis=1).max()))
+        both = alone[1:] & alone[:-1]
+        for fr, most in ((fr1, 1e-6), (fr0, None)):  # the ball stands still where the input's slid
+            ball = fr.end_world[:, skel.index(f"{side}Foot")][:, [0, 2]]
+            step = np.linalg.norm(np.diff(ball, axis=0), axis=1)[both].max()
+            if most is not None:
+                assert step <= most * float(np.linalg.norm(leg0, axis=1).max())
+            else:
+                assert step > 1e-3 * float(np.linalg.norm(leg0, axis=1).max())

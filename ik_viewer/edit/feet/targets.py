@@ -279,10 +279,16 @@ CARRY_RAMP_SECONDS = 0.1
 #: puts it to the middle of its own range (0: the carry runs on, summing the input's slides into the path; 1: each
 #: step on its own, the carry jumping between the feet's offsets in double support).
 CARRY_PAYBACK = 0.3
+#: The longest carry, metres: the body stays this near the input's path (the held legs take the rest).
+CARRY_MAX_M = 0.04
 
 
 def carry_path(
-    holds: list[NDArray[np.float64]], positions: list[NDArray[np.float64]], ramp_frames: float, jump: float
+    holds: list[NDArray[np.float64]],
+    positions: list[NDArray[np.float64]],
+    ramp_frames: float,
+    jump: float,
+    most: float = math.inf,
 ) -> tuple[NDArray[np.float64], list[NDArray[np.float64]]]:
     """The root's move along the ground that carries the body over its held feet, ``(F, 3)``, and each foot's
     pins (``(F, g, 3)``, :func:`hold_offsets`' ``pins``), so that a foot held alone stands still with its leg
@@ -301,6 +307,8 @@ def carry_path(
         ramp_frames: Frames over which a foot's share rises and falls at the ends of its hold.
         jump: A point's move in one frame beyond which it is a glitch of the input (file units): its pin
             follows it (:func:`glitch_steps`).
+        most: The longest carry (file units): the body stays that near the input's path, the held legs taking
+            the rest of a foot's offset.
     """
     F = holds[0].shape[0] if holds else 0
     steps = [glitch_steps(pos, jump) for pos in positions]
@@ -325,7 +333,7 @@ def carry_path(
             move = np.einsum("fg,fgi->fi", h, np.nan_to_num(pin[frames] - pos[frames])) / np.maximum(held, 1e-300)[:, None]
             total[ok] += share[frames][ok, None] * move[ok]
             weight[ok] += share[frames][ok]
-        return total / np.maximum(weight, 1e-300)[:, None], weight
+        return _at_most(total / np.maximum(weight, 1e-300)[:, None], most), weight
 
     def last_carry(frame: int) -> NDArray[np.float64]:
         """The carry at ``frame``, or at the last frame before it where some foot holds (0 before any)."""
@@ -344,6 +352,12 @@ def carry_path(
     last = np.maximum.accumulate(np.where(held, np.arange(F), -1))  # the carry kept where none holds
     carry = np.where((last >= 0)[:, None], value[np.maximum(last, 0)], 0.0)
     return carry, pins
+
+
+def _at_most(v: NDArray[np.float64], most: float) -> NDArray[np.float64]:
+    """``(n, 3)`` vectors each shortened to at most ``most`` long."""
+    length = np.linalg.norm(v, axis=1, keepdims=True)
+    return v * np.minimum(1.0, most / np.maximum(length, 1e-300))
 
 
 def fill_between(o: NDArray[np.float64], inside: NDArray[np.bool_], blend_frames: float) -> NDArray[np.float64]:
@@ -436,7 +450,9 @@ def foot_targets(
     path, carried = None, None
     if carry:
         holds_of = [hold_weights(planted[:, list(foot.columns)], handoff) for foot in feet]
-        path, carried = carry_path(holds_of, [t[3] for t in turned_feet], CARRY_RAMP_SECONDS * contacts.fps, jump)
+        flats = [t[3] for t in turned_feet]
+        most = CARRY_MAX_M / metres_per_unit(skel)
+        path, carried = carry_path(holds_of, flats, CARRY_RAMP_SECONDS * contacts.fps, jump, most)
     for n, foot in enumerate(feet):
         cols = list(foot.columns)
         turn, turned, moved, flat = turned_feet[n]
