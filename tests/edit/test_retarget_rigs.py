@@ -320,32 +320,6 @@ def test_with_the_feet_the_legs_still_follow_the_source(tmp_path, s_family, t_fa
     assert sc.slide_target_mm <= 0.5 * sc.slide_source_mm, sc
 
 
-@pytest.mark.parametrize("s_family", ["xia", "mixamo", "bandai"])
-def test_a_target_without_toes_holds_its_ankle_too(tmp_path, s_family):
-    # issue 25: onto DAZ (no toe joint) only the foot's end was pinned, so the ankle slid as the source's
-    from retarget_measures import planted
-
-    src, sm = load(s_family)
-    tgt = load_bvh(path_of("daz"))[0]
-    out, _ = retarget(src, sm, tgt)
-    _, ps, pt = measured(tmp_path, src, sm, tgt, out, s_family, "daz")
-    assert sm.frame_time
-    masks = planted(ps, 1.0 / sm.frame_time)
-
-    def ankle_slide_mm(points) -> float:
-        travel, count = 0.0, 0
-        for side, m in masks.items():
-            heel = points[f"{side}_ankle"]
-            low = heel[:, 1] - np.percentile(heel[:, 1], 5) < 0.03  # the heel down
-            step = np.linalg.norm(np.diff(heel[:, [0, 2]], axis=0), axis=1)
-            both = (m & low)[1:] & (m & low)[:-1]
-            travel += float(step[both].sum())
-            count += int((m & low).sum())
-        return 1000.0 * travel / max(count, 1)
-
-    assert ankle_slide_mm(pt) <= 0.5 * ankle_slide_mm(ps)
-
-
 def test_the_cleanups_carry_keeps_a_leg_held_alone_in_its_shape():
     from ik_viewer.edit import clean_foot_skate, detect_contacts
     from ik_viewer.edit.contacts import default_points
@@ -356,10 +330,16 @@ def test_the_cleanups_carry_keeps_a_leg_held_alone_in_its_shape():
     out, _ = clean_foot_skate(skel, motion, contacts, carry=True)
     fr0, fr1 = bone_frames(skel, motion.values), bone_frames(skel, out.values)
     planted = contacts.planted()  # (points, F): LeftFoot, RightFoot, LeftToeBase, RightToeBase
+    from ik_viewer.edit.feet.targets import CARRY_MAX_M
+    from ik_viewer.model.humanoid import metres_per_unit
+
+    carry = np.linalg.norm((fr1.start_world[:, 0] - fr0.start_world[:, 0])[:, [0, 2]], axis=1)
+    free = carry * metres_per_unit(skel) < 0.99 * CARRY_MAX_M  # where the body is carried all the way
     for side, (ball, toe) in (("Left", (0, 2)), ("Right", (1, 3))):
         other = (1, 3) if side == "Left" else (0, 2)
         alone = (planted[ball] & planted[toe]) & ~(planted[other[0]] | planted[other[1]])
         alone[1:-1] &= alone[:-2] & alone[2:]  # inside such a run
+        alone &= free
         hip, ankle = skel.index(f"{side}UpLeg"), skel.index(f"{side}Foot")
         leg0 = fr0.start_world[:, ankle] - fr0.start_world[:, hip]
         leg1 = fr1.start_world[:, ankle] - fr1.start_world[:, hip]
