@@ -215,8 +215,8 @@ def hold_offsets(
     if pins is None:
         steps = glitch_steps(positions, jump)  # (F, g, 3) each point's glitch moves so far
         pins = np.full((F, g, 3), np.nan)
-        for a, c, b in sorted((a, c, b) for c in range(g) for a, b in runs_of(hold[:, c] > 0.0)):
-            _pin_run(pins, hold, positions, steps, a, c, b, None)
+        for a, col, b in sorted((a, k, b) for k in range(g) for a, b in runs_of(hold[:, k] > 0.0)):
+            _pin_run(pins, hold, positions, steps, a, col, b, None)
     total = hold.sum(axis=1)
     inside = total > 0.0
     o = np.zeros((F, 3))
@@ -330,7 +330,8 @@ def carry_path(
             h = np.where(np.isnan(pin[frames, :, 0]), 0.0, hold[frames])
             held = h.sum(axis=1)
             ok = held > 0.0
-            move = np.einsum("fg,fgi->fi", h, np.nan_to_num(pin[frames] - pos[frames])) / np.maximum(held, 1e-300)[:, None]
+            move = np.einsum("fg,fgi->fi", h, np.nan_to_num(pin[frames] - pos[frames]))
+            move /= np.maximum(held, 1e-300)[:, None]
             total[ok] += share[frames][ok, None] * move[ok]
             weight[ok] += share[frames][ok]
         return _at_most(total / np.maximum(weight, 1e-300)[:, None], most), weight
@@ -349,8 +350,8 @@ def carry_path(
         _pin_run(pins[n], holds[n], positions[n], steps[n], a, c, b, last_carry(a))
     value, weight = carry_at(np.arange(F))
     held = weight > 0.0
-    last = np.maximum.accumulate(np.where(held, np.arange(F), -1))  # the carry kept where none holds
-    carry = np.where((last >= 0)[:, None], value[np.maximum(last, 0)], 0.0)
+    latest = np.maximum.accumulate(np.where(held, np.arange(F), -1))  # the carry kept where none holds
+    carry = np.where((latest >= 0)[:, None], value[np.maximum(latest, 0)], 0.0)
     return carry, pins
 
 

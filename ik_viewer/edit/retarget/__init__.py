@@ -42,8 +42,8 @@ from ik_viewer.edit.contacts import (
     planted_spans,
     runs_of,
 )
-from ik_viewer.edit.ops import CleanFeet
 from ik_viewer.edit.feet import clean_foot_skate
+from ik_viewer.edit.ops import CleanFeet
 from ik_viewer.errors import SettingsError
 from ik_viewer.ik import IKSettings, solve_ik_lanes
 from ik_viewer.model.fk import BoneFrames, bone_end_points, bone_frames
@@ -264,7 +264,16 @@ def retarget(
     if feet and contacts.n_spans:
         ankles = {target_skel.bones[ht.roles[f"{side}_shin"]].name for side in SIDES}
         on_target = _target_contacts(target_skel, motion, contacts, s_points, t_points, scale, ankles)
-        motion = clean_foot_skate(target_skel, motion, on_target, carry=True)[0]
+        cleaned = clean_foot_skate(target_skel, motion, on_target, carry=True)[0]
+        if mode == "hips" and ht.ground is not None:  # the carry goes on the pelvis: the ground root stays at rest
+            moved = cleaned.values.copy()
+            shift = np.zeros((F, 3))
+            for axis, column in _translation_columns(target_skel, 0):
+                shift[:, axis] = moved[:, column] - values[:, column]
+                moved[:, column] = values[:, column]
+            _place(target_skel, moved, ht, mode, pelvis + shift, None)
+            cleaned = Motion(moved, cleaned.frame_numbers, cleaned.frame_time)
+        motion = cleaned
     if hands:
         motion = _hold_hands(source_skel, source_motion, target_skel, motion, scale, m_s, m_t)
 
