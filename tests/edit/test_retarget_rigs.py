@@ -91,6 +91,9 @@ def test_planted_feet_stand_on_the_sources_floor_and_slide_less(tmp_path, s_fami
     assert abs(sc.sole_target_m - sc.sole_source_m) <= 0.02, sc  # each rig's sole from its own rest feet
     assert sc.slide_target_mm <= 0.5 * sc.slide_source_mm, sc
     assert sc.arms <= 3.0 and sc.spine <= 8.0 and sc.pelvis_line <= 8.0 and sc.shoulder_line <= 8.0, sc
+    # issue 25: pinning the feet bent the legs 6-19 degrees p95 off the source's (a planted foot that slides in
+    # the source, held still with the hips where the source's are, bends the knee); the body is carried instead
+    assert sc.legs <= 6.0, sc
     assert sc.path_gap_m <= max(0.1 * sc.path_m, 0.05), sc
     assert sc.frames_target == sc.frames_source
 
@@ -305,19 +308,6 @@ def test_a_ground_root_over_a_pelvis_without_translations_carries_the_whole_path
         sc = measure(ps, pt, 1.0 / (sm.frame_time or 0.0166667))
         assert sc.path_gap_m <= max(0.1 * sc.path_m, 0.05) and sc.path_m > 1.0, sc
         assert sc.arms <= 3.0 and sc.legs <= 6.0 and sc.pelvis_line <= 8.0, sc
-
-
-@pytest.mark.parametrize(("s_family", "t_family"), PAIRS)
-def test_with_the_feet_the_legs_still_follow_the_source(tmp_path, s_family, t_family):
-    # issue 25: pinning the feet bent the legs 6-19 degrees p95 off the source's (a source whose planted
-    # foot slides, held still with the hips where the source's are, bends the knee); the body is carried
-    # over the held foot instead, so a leg held alone keeps its shape
-    src, sm = load(s_family)
-    tgt = load_bvh(path_of(t_family))[0]
-    out, _ = retarget(src, sm, tgt)
-    sc, _, _ = measured(tmp_path, src, sm, tgt, out, s_family, t_family)
-    assert sc.legs <= 6.0, sc
-    assert sc.slide_target_mm <= 0.5 * sc.slide_source_mm, sc
 
 
 def test_the_cleanups_carry_keeps_a_leg_held_alone_in_its_shape():

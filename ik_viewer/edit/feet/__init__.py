@@ -90,7 +90,7 @@ def clean_foot_skate(
         root: Let the root translation drop where a held foot is out of the leg's reach (one smooth
             offset per run of held frames, the other foot kept at its height); off (the default), the root
             never moves.
-        carry: Carry the root along the ground with the held feet (:func:`~ik_viewer.edit.feet.solve.carry_offsets`):
+        carry: Carry the root along the ground with the held feet (:func:`~ik_viewer.edit.feet.targets.carry_path`):
             a held leg keeps the input's shape and the body moves over the held foot instead (the retarget's
             choice: a source's slide is taken out of its legs' pose and its path, not bent into the knees); off
             (the default), the root never moves along the ground.

@@ -12,7 +12,9 @@ the foot puts it then (it never jumps). While ball and tip are both down the hea
 (:func:`heading_hold`). Between steps the offset is carried on with the slope it had and faded out
 over ``blend`` (C¹), or, where two steps are closer than twice ``blend``, passed from the one to the
 next (cubic Hermite, :func:`fill_between`). The offset is horizontal: every point keeps its input
-height, so no foot goes lower than the input's.
+height, so no foot goes lower than the input's. With ``carry`` (:func:`carry_path`, the retarget's choice) the
+root moves along the ground with the held feet instead, each step pinned where the carry puts it, and the foot
+keeps the input's heading.
 """
 
 from __future__ import annotations

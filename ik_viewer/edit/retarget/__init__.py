@@ -19,8 +19,10 @@
 5. the target's joint limits (an ASF's) counted, and held only with ``limits=True`` (CMU's own
    clips break their subjects' limits, so holding them by default would bend every CMU retarget);
 6. with ``feet``, the source's planted spans (:func:`~ik_viewer.edit.detect_contacts` on the
-   source) pinned by :func:`~ik_viewer.edit.clean_foot_skate` on the target's balls and toe tips
-   (the feet's ends where either has no toes), so the change of size adds no slide;
+   source), cut where the target's own point moves faster than the detector's speed, pinned by
+   :func:`~ik_viewer.edit.clean_foot_skate` on the target's balls and toe tips (a target without toes:
+   its feet's ends and ankles), the body carried over the held feet (``carry``) so that a leg held
+   alone keeps the source's shape, and the change of size adds no slide;
    with ``hands``, the hands solved onto the source's hand paths, scaled about the root.
 """
 
