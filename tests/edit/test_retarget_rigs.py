@@ -91,6 +91,9 @@ def test_planted_feet_stand_on_the_sources_floor_and_slide_less(tmp_path, s_fami
     assert abs(sc.sole_target_m - sc.sole_source_m) <= 0.02, sc  # each rig's sole from its own rest feet
     assert sc.slide_target_mm <= 0.5 * sc.slide_source_mm, sc
     assert sc.arms <= 3.0 and sc.spine <= 8.0 and sc.pelvis_line <= 8.0 and sc.shoulder_line <= 8.0, sc
+    # issue 25: pinning the feet bent the legs 6-19 degrees p95 off the source's (a planted foot that slides in
+    # the source, held still with the hips where the source's are, bends the knee); the body is carried instead
+    assert sc.legs <= 6.0, sc
     assert sc.path_gap_m <= max(0.1 * sc.path_m, 0.05), sc
     assert sc.frames_target == sc.frames_source
 
@@ -305,3 +308,38 @@ def test_a_ground_root_over_a_pelvis_without_translations_carries_the_whole_path
         sc = measure(ps, pt, 1.0 / (sm.frame_time or 0.0166667))
         assert sc.path_gap_m <= max(0.1 * sc.path_m, 0.05) and sc.path_m > 1.0, sc
         assert sc.arms <= 3.0 and sc.legs <= 6.0 and sc.pelvis_line <= 8.0, sc
+
+
+def test_the_cleanups_carry_keeps_a_leg_held_alone_in_its_shape():
+    from ik_viewer.edit import clean_foot_skate, detect_contacts
+    from ik_viewer.edit.contacts import default_points
+
+    skel, motion = load("cmu12")
+    assert motion.frame_time
+    contacts = detect_contacts(skel, motion, default_points(skel), fps=1.0 / motion.frame_time)
+    out, _ = clean_foot_skate(skel, motion, contacts, carry=True)
+    fr0, fr1 = bone_frames(skel, motion.values), bone_frames(skel, out.values)
+    planted = contacts.planted()  # (points, F): LeftFoot, RightFoot, LeftToeBase, RightToeBase
+    from ik_viewer.edit.feet.targets import CARRY_MAX_M
+    from ik_viewer.model.humanoid import metres_per_unit
+
+    carry = np.linalg.norm((fr1.start_world[:, 0] - fr0.start_world[:, 0])[:, [0, 2]], axis=1)
+    free = carry * metres_per_unit(skel) < 0.99 * CARRY_MAX_M  # where the body is carried all the way
+    for side, (ball, toe) in (("Left", (0, 2)), ("Right", (1, 3))):
+        other = (1, 3) if side == "Left" else (0, 2)
+        alone = (planted[ball] & planted[toe]) & ~(planted[other[0]] | planted[other[1]])
+        alone[1:-1] &= alone[:-2] & alone[2:]  # inside such a run
+        alone &= free
+        hip, ankle = skel.index(f"{side}UpLeg"), skel.index(f"{side}Foot")
+        leg0 = fr0.start_world[:, ankle] - fr0.start_world[:, hip]
+        leg1 = fr1.start_world[:, ankle] - fr1.start_world[:, hip]
+        assert alone.sum() > 20
+        np.testing.assert_allclose(leg1[alone], leg0[alone], atol=1e-6 * float(np.linalg.norm(leg0, axis=1).max()))
+        both = alone[1:] & alone[:-1]
+        for fr, most in ((fr1, 1e-6), (fr0, None)):  # the ball stands still where the input's slid
+            ball = fr.end_world[:, skel.index(f"{side}Foot")][:, [0, 2]]
+            step = np.linalg.norm(np.diff(ball, axis=0), axis=1)[both].max()
+            if most is not None:
+                assert step <= most * float(np.linalg.norm(leg0, axis=1).max())
+            else:
+                assert step > 1e-3 * float(np.linalg.norm(leg0, axis=1).max())
