@@ -16,11 +16,6 @@ import ik_viewer
 from ik_viewer.formats.gltf import load_gltf
 
 ASF, AMC = "cmu_11/11.asf", "cmu_11/11_01.amc"
-KAYKIT_LEGS = pytest.mark.xfail(
-    strict=True,
-    reason="not met: with the feet pinned the cleanup bends KayKit's knees 8.0 degrees p95 (its feet are as long "
-    "as its shins); 0.0 with --no-feet",
-)
 
 
 @pytest.mark.slow
@@ -29,7 +24,7 @@ KAYKIT_LEGS = pytest.mark.xfail(
     [
         ("CesiumMan.glb", True),
         ("VRoid_AnimeBoy/scene.gltf", True),
-        pytest.param("KayKit_Mannequin/manny_med_mod.gltf", True, marks=KAYKIT_LEGS),
+        ("KayKit_Mannequin/manny_med_mod.gltf", True),
         ("KayKit_Mannequin/manny_med_mod.gltf", False),
     ],
 )
@@ -46,3 +41,4 @@ def test_a_cmu_walk_onto_each_humanoid_character(capsys, tmp_path, name, feet):
     assert scores.frames_target == scores.frames_source == 597
     assert scores.arms <= 3.0 and scores.pelvis_line <= 8.0, scores
     assert scores.legs <= 6.0, scores
+    print(f"{name} feet={feet}: arms {scores.arms:.1f}, legs {scores.legs:.1f}, pelvis {scores.pelvis_line:.1f}")
