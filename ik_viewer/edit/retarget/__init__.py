@@ -32,6 +32,7 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
@@ -242,8 +243,9 @@ def retarget(
     t_frames = bone_frames(target_skel, pose(rotations))  # the transfer's pose, before the trunk is turned
     # (the turns below leave each other's points where they are: the clavicles move with the chest, the
     # toes are not above the spine)
-    _spine_line(s_frames.start_world, t_frames.start_world, rotations, hs, ht)
-    _shoulders(s_frames.start_world, t_frames.start_world, rotations, hs, ht)
+    trunk = _Trunk(s_frames.start_world, t_frames.start_world, hs, ht)
+    _spine_line(trunk, rotations)
+    _shoulders(trunk, rotations)
     _level_toes(target_skel, t_frames, rotations, ht, mapped)
     if mode == "ground" and ht.ground is not None:
         rotations[ht.ground] = _heading(target_skel, ht, rotations[ht.pelvis])
@@ -308,13 +310,17 @@ def retarget(
     return motion, report
 
 
-def _spine_line(
-    source_starts: NDArray[np.float64],
-    target_starts: NDArray[np.float64],
-    rotations: dict[int, NDArray[np.float64]],
-    hs: Humanoid,
-    ht: Humanoid,
-) -> None:
+class _Trunk(NamedTuple):
+    """What the trunk's alignments read: ``(F, n_bones, 3)`` the bones' starts, the source's and the target's
+    (in the transfer's pose), and each rig's humanoid roles."""
+
+    source_starts: NDArray[np.float64]
+    target_starts: NDArray[np.float64]
+    hs: Humanoid
+    ht: Humanoid
+
+
+def _spine_line(trunk: _Trunk, rotations: dict[int, NDArray[np.float64]]) -> None:
     """The target's spine below its chest turned so that its trunk line, from the pelvis to the neck's
     base, points as the source's (``source_starts``, ``target_starts``: ``(F, n_bones, 3)`` the bones' starts,
     the target's in the transfer's pose): spines of other shapes (DAZ's hip bone reaching a fifth of the
@@ -324,6 +330,7 @@ def _spine_line(
     is ``p + D·c + n`` (pelvis to that start, that start to the chest's, the chest's to the neck's: ``n``
     turns with ``D`` too where the chest follows no source bone); ``D`` is found in
     :data:`SPINE_STEPS` smallest turns of that line onto the source's."""
+    source_starts, target_starts, hs, ht = trunk
     s_neck, t_neck = hs.roles.get("neck"), ht.roles.get("neck")
     lower = [b for b in ht.spine[:-1] if b in rotations]
     if s_neck is None or t_neck is None or not hs.spine or not lower:
@@ -344,13 +351,7 @@ def _spine_line(
         rotations[b] = D @ rotations[b]
 
 
-def _shoulders(
-    source_starts: NDArray[np.float64],
-    target_starts: NDArray[np.float64],
-    rotations: dict[int, NDArray[np.float64]],
-    hs: Humanoid,
-    ht: Humanoid,
-) -> None:
+def _shoulders(trunk: _Trunk, rotations: dict[int, NDArray[np.float64]]) -> None:
     """The target's clavicles turned so that each shoulder (its upper arm's start) lies where the source's
     does as seen from the chest's centre (the midpoint of the clavicles' starts): a Bandai clavicle starts
     5 cm out and is 5 cm long, a CMU one starts at the centre and is 17 cm long, so turning them alike
@@ -358,6 +359,7 @@ def _shoulders(
     length ``L``, reaches the source's direction ``u`` at ``λu`` with ``|λu − o| = L``; the turn is at most
     :data:`CLAVICLE_TURN_DEG`. ``target_starts``: the bones' starts in the transfer's pose (a turn of the
     spine below the chest moves the chest's points together, so their differences hold)."""
+    source_starts, target_starts, hs, ht = trunk
     chest = ht.spine[-1] if ht.spine else None
     roles = ("left_clavicle", "right_clavicle", "left_upper_arm", "right_upper_arm")
     if chest is None or chest not in rotations or not all(r in hs.roles and r in ht.roles for r in roles):
