@@ -86,9 +86,10 @@ STANDING_DEG = 30.0
 #: Passes that turn the target's lower spine onto the source's trunk line (each leaves the share of the
 #: error that the pelvis's and the chest's own parts of the line carry).
 SPINE_STEPS = 4
-#: The most a clavicle is turned off its source's direction to put the shoulder where the source's is, degrees
-#: (the clavicles are the arms' first segments: they keep within the arms' 3 degrees).
-CLAVICLE_TURN_DEG = 2.5
+#: The most a clavicle is turned off its source's direction to line the shoulders up as the source's, degrees
+#: (the turns the shared rigs need are under 16 degrees; a line turned further is a girdle the rest alignment
+#: did not match, left as the transfer gives it).
+CLAVICLE_TURN_DEG = 30.0
 #: How far (metres) a target's toes may go below the source's sole before they are bent up onto it.
 TOE_SLACK_M = 0.005
 #: A rotation value beyond its limit by more than this (radians) breaks it.
@@ -352,31 +353,39 @@ def _spine_line(trunk: _Trunk, rotations: dict[int, NDArray[np.float64]]) -> Non
 
 
 def _shoulders(trunk: _Trunk, rotations: dict[int, NDArray[np.float64]]) -> None:
-    """The target's clavicles turned so that each shoulder (its upper arm's start) lies where the source's
-    does as seen from the chest's centre (the midpoint of the clavicles' starts): a Bandai clavicle starts
-    5 cm out and is 5 cm long, a CMU one starts at the centre and is 17 cm long, so turning them alike
-    would tilt the shoulder line differently in a shrug. A clavicle starting ``o`` from the centre, of
-    length ``L``, reaches the source's direction ``u`` at ``λu`` with ``|λu − o| = L``; the turn is at most
-    :data:`CLAVICLE_TURN_DEG`. ``target_starts``: the bones' starts in the transfer's pose (a turn of the
-    spine below the chest moves the chest's points together, so their differences hold)."""
+    """The target's clavicles turned so that its shoulder line (from the left upper arm's start to the right
+    one's) points as the source's: a Bandai clavicle starts 5 cm out and is 5 cm long, a CMU one starts at
+    the centre and is 17 cm long, so the transfer, turning them alike, tilts the CMU rig's line about twice
+    as much in a shrug (Bandai's dance onto CMU-type rigs was 9.4-12.5 degrees off). The girdle turn is
+    the smallest rotation of the target's line onto the source's, about the chest's centre (the midpoint of
+    the clavicles' starts); each shoulder goes where that turn puts it as seen from the centre, so the
+    correction is the line's alone, split between the two sides, and a rig keeps its own shoulders' height
+    and depth (turning each shoulder onto its source's direction from the centre carried the rigs'
+    proportions: a constant 19 degrees on a Bandai clavicle under a CMU ASF). A clavicle starting ``o``
+    from the centre, of length ``L``, reaches the direction ``u`` at ``λu`` with ``|λu − o| = L``; the turn
+    is at most :data:`CLAVICLE_TURN_DEG`. ``target_starts``: the bones' starts in the transfer's pose (a
+    turn of the spine below the chest moves the chest's points together, so their differences hold)."""
     source_starts, target_starts, hs, ht = trunk
     chest = ht.spine[-1] if ht.spine else None
     roles = ("left_clavicle", "right_clavicle", "left_upper_arm", "right_upper_arm")
     if chest is None or chest not in rotations or not all(r in hs.roles and r in ht.roles for r in roles):
         return
-    now_starts = target_starts
-    s_centre = 0.5 * (source_starts[:, hs.roles["left_clavicle"]] + source_starts[:, hs.roles["right_clavicle"]])
-    t_centre = 0.5 * (now_starts[:, ht.roles["left_clavicle"]] + now_starts[:, ht.roles["right_clavicle"]])
+
+    def line(starts: NDArray[np.float64], h: Humanoid) -> NDArray[np.float64]:
+        return starts[:, h.roles["right_upper_arm"]] - starts[:, h.roles["left_upper_arm"]]
+
+    t_centre = 0.5 * (target_starts[:, ht.roles["left_clavicle"]] + target_starts[:, ht.roles["right_clavicle"]])
+    girdle = smallest_rotation(unit(line(target_starts, ht)), unit(line(source_starts, hs)))  # (F, 3, 3)
     for side in SIDES:
         clavicle, arm = ht.roles[f"{side}_clavicle"], ht.roles[f"{side}_upper_arm"]
         if clavicle not in rotations:
             continue
-        u = unit(source_starts[:, hs.roles[f"{side}_upper_arm"]] - s_centre)
-        seg = now_starts[:, arm] - now_starts[:, clavicle]
+        u = unit(np.einsum("fij,fj->fi", girdle, target_starts[:, arm] - t_centre))
+        seg = target_starts[:, arm] - target_starts[:, clavicle]
         length = np.linalg.norm(seg, axis=1)
         if not length.min() > 0:
             continue
-        o = now_starts[:, clavicle] - t_centre  # (F, 3)
+        o = target_starts[:, clavicle] - t_centre  # (F, 3)
         uo = np.einsum("fi,fi->f", u, o)
         lam = uo + np.sqrt(np.maximum(uo * uo - np.einsum("fi,fi->f", o, o) + length * length, 0.0))
         want = unit(lam[:, None] * u - o)
