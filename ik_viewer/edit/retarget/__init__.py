@@ -92,6 +92,10 @@ SPINE_STEPS = 4
 CLAVICLE_TURN_DEG = 30.0
 #: How far (metres) a target's toes may go below the source's sole before they are bent up onto it.
 TOE_SLACK_M = 0.005
+#: The lift that puts the planted soles on the floor frame by frame is smoothed over this window, seconds.
+LIFT_SMOOTH_S = 0.1
+#: A planted sole may sink this far below the source's (metres) before the target is lifted off the floors' median.
+LIFT_SLACK_M = 0.005
 #: A rotation value beyond its limit by more than this (radians) breaks it.
 LIMIT_SLACK = 1e-6
 
@@ -268,7 +272,7 @@ def retarget(
     planted = _planted_frames(contacts, F)
     s_sole = _sole(source_skel, source_motion.values, hs) * m_s
     t_sole = _sole(target_skel, values, ht, target_soles) * m_t
-    lift = (_floor(s_sole, planted) - _floor(t_sole, planted)) / m_t
+    lift = _lift(s_sole, t_sole, planted, rate) / m_t
     pelvis[:, 1] += lift
     if ground is not None:
         ground[:, 1] += lift
@@ -752,6 +756,39 @@ def _planted_frames(contacts: Contacts, n_frames: int) -> NDArray[np.bool_]:
         for a, b in contacts.spans[p]:
             out[a : b + 1, 0 if k < half else 1] = True
     return out
+
+
+def _lift(
+    s_sole: NDArray[np.float64], t_sole: NDArray[np.float64], planted: NDArray[np.bool_], fps: float
+) -> NDArray[np.float64]:
+    """``(F,)``: how far to raise the target (metres) so that its planted soles stand where the source's do
+    (``s_sole``, ``t_sole``: ``(F, 2)`` metres; ``planted``: ``(F, 2)``, the source's planted feet).
+
+    The floors' difference (:func:`_floor`: the medians over the planted frames) sets it, but the pelvis's
+    path is scaled by the legs' ratio, which holds a straight leg's height: a bent knee lowers a rig with
+    a longer shin for its thigh further (CMU's thigh is 0.74 of its shin, Bandai's 0.95: Bandai's dance
+    sank CMU feet 3-4 cm in its squats). So where a planted sole would sink more than :data:`LIFT_SLACK_M`
+    below the source's, the target is raised by the rest: the gap on each frame is the larger of the
+    planted feet's (neither sinks), where none is planted but the source's lower sole is within
+    :attr:`CleanFeet.height` of its floor that foot's, run linearly between such frames and smoothed over
+    :data:`LIFT_SMOOTH_S`. It only raises, and only past the slack: the pelvis moving under a held foot
+    bends its knee (a lift that followed every frame's gap bent CMU 12_01's legs onto CMU 94_01 7 degrees)."""
+    n = len(s_sole)
+    lower = np.argmin(s_sole, axis=1)
+    frames = np.arange(n)
+    near = s_sole[frames, lower] - _floor(s_sole, planted) < CleanFeet.height  # standing, slow or not
+    have = planted.any(axis=1) | near
+    if not have.any():
+        return np.full(n, _floor(s_sole, planted) - _floor(t_sole, planted))
+    gap = np.where(planted, s_sole - t_sole, -np.inf).max(axis=1)
+    gap = np.where(planted.any(axis=1), gap, (s_sole - t_sole)[frames, lower])
+    lift = np.interp(np.arange(n), np.flatnonzero(have), gap[have])
+    half = max(int(round(0.5 * LIFT_SMOOTH_S * fps)), 0)
+    if half and n > 1:
+        padded = np.concatenate([np.full(half, lift[0]), lift, np.full(half, lift[-1])])
+        lift = np.convolve(padded, np.full(2 * half + 1, 1.0 / (2 * half + 1)), mode="valid")
+    base = _floor(s_sole, planted) - _floor(t_sole, planted)
+    return base + np.maximum(lift - base - LIFT_SLACK_M, 0.0)
 
 
 def _floor(sole: NDArray[np.float64], planted: NDArray[np.bool_]) -> float:
