@@ -16,7 +16,8 @@
 4. the height: the target's planted soles where the source's stand. A rig's sole is its lowest foot
    point, each point less its height above the foot's lowest in the rig's own rest pose where that
    pose stands (a character with a mesh: above its foot's lowest vertex at rest, ``target_soles``,
-   so the mesh stands on the floor); the source's floor is where its planted soles are;
+   so the mesh stands on the floor); the source's floor is where its planted soles are, and a target whose
+   planted soles would sink below the source's (a bent knee on legs of other proportions) is raised there;
 5. the target's joint limits (an ASF's) counted, and held only with ``limits=True`` (CMU's own
    clips break their subjects' limits, so holding them by default would bend every CMU retarget);
 6. with ``feet``, the source's planted spans (:func:`~ik_viewer.edit.detect_contacts` on the
@@ -774,12 +775,13 @@ def _lift(
     :data:`LIFT_SMOOTH_S`. It only raises, and only past the slack: the pelvis moving under a held foot
     bends its knee (a lift that followed every frame's gap bent CMU 12_01's legs onto CMU 94_01 7 degrees)."""
     n = len(s_sole)
+    base = _floor(s_sole, planted) - _floor(t_sole, planted)
     lower = np.argmin(s_sole, axis=1)
     frames = np.arange(n)
     near = s_sole[frames, lower] - _floor(s_sole, planted) < CleanFeet.height  # standing, slow or not
     have = planted.any(axis=1) | near
     if not have.any():
-        return np.full(n, _floor(s_sole, planted) - _floor(t_sole, planted))
+        return np.full(n, base)
     gap = np.where(planted, s_sole - t_sole, -np.inf).max(axis=1)
     gap = np.where(planted.any(axis=1), gap, (s_sole - t_sole)[frames, lower])
     lift = np.interp(np.arange(n), np.flatnonzero(have), gap[have])
@@ -787,7 +789,6 @@ def _lift(
     if half and n > 1:
         padded = np.concatenate([np.full(half, lift[0]), lift, np.full(half, lift[-1])])
         lift = np.convolve(padded, np.full(2 * half + 1, 1.0 / (2 * half + 1)), mode="valid")
-    base = _floor(s_sole, planted) - _floor(t_sole, planted)
     return base + np.maximum(lift - base - LIFT_SLACK_M, 0.0)
 
 
