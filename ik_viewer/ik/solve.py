@@ -291,7 +291,7 @@ def _solve(
         evaluate: Callable[[NDArray[np.float64]], tuple[NDArray[np.float64], NDArray[np.float64]]]
         if kind == "numpy":
             plan = chain.serial_plan()
-            consts = plan.constants(lst)
+            consts = plan.constants(lst, base)
 
             def evaluate(q: NDArray[np.float64]) -> tuple[NDArray[np.float64], NDArray[np.float64]]:
                 p, J = plan.evaluate(q, consts)

@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.errors import IKViewerError
-from ik_viewer.ik.layout import ChainLayout, Vec3
+from ik_viewer.ik.layout import ChainLayout
 
 _SCAN_DIRECT = 48
 
@@ -95,27 +95,35 @@ class SerialPlan:
         self.root_t_axes = np.array([a for a, v in enumerate(root.t_vars) if v >= 0] if root else [], dtype=np.int64)
         self.trans_axes = np.array([root.t_vars.index(int(c)) for c in self.trans_cols] if root else [], dtype=np.int64)
         self.eye = np.broadcast_to(np.eye(3), (B, 3, 3, 3))
+        # What constants() reads of the pose values: an index of -1 reads the 0.0 appended to them.
+        self.t_index = np.array([sl.t_dofs for sl in chain.slots], dtype=np.int64).reshape(B, 3)
+        self.l_index = np.array([sl.l_dof for sl in chain.slots], dtype=np.int64)
+        self.lengths = np.array([sl.length for sl in chain.slots], dtype=np.float64)
+        self.v_axes = np.array([sl.v_axis for sl in chain.slots], dtype=np.float64).reshape(B, 3)
+        self.placed = np.array([not sl.is_root for sl in chain.slots])  # the root's start offset is in the base
 
     def constants(
-        self, values: Sequence[float]
+        self, values: Sequence[float], base_frame: Sequence[float] | None = None
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """Per-solve ``(H, base, v_eff)``: nodes with their start offsets, the base
-        transform (the start bone's parent), the effector's end offset."""
-        chain = self.chain
-        B = len(chain.slots)
+        transform (the start bone's parent; ``base_frame``: :meth:`~ik_viewer.ik.chain.Chain.base_frame`
+        of ``values`` when the caller has it), the effector's end offset. Every bone at once:
+        ``u_b = v_parent + K_b t_b``, ``v_b = v_axis,b·(length_b + l_b)``."""
+        B = len(self.chain.slots)
+        vals = np.append(np.asarray(values, dtype=np.float64), 0.0)
+        t = vals[self.t_index]
+        v = self.v_axes * (self.lengths + vals[self.l_index])[:, None]
+        K = self.K
+        u = K[:, :, 0] * t[:, 0, None] + K[:, :, 1] * t[:, 1, None] + K[:, :, 2] * t[:, 2, None]
+        u[1:] += v[:-1]
         H = np.zeros((B, 4, 4))
         H[:, 3, 3] = 1.0
-        prev_v: Vec3 = (0.0, 0.0, 0.0)
-        for b, slot in enumerate(chain.slots):
-            t, v = slot.offsets(values)
-            if not slot.is_root:
-                H[b, :3, 3] = np.array(prev_v) + self.K[b] @ np.array(t)
-            prev_v = v
-        f = chain.base_frame(values)
+        H[:, :3, 3] = u * self.placed[:, None]
+        f = self.chain.base_frame(values) if base_frame is None else base_frame
         base = np.eye(4)
         base[:3, :3] = np.array(f[:9]).reshape(3, 3)
         base[:3, 3] = f[9:]
-        return H, base, np.array([*prev_v, 1.0])
+        return H, base, np.array([*v[-1], 1.0])
 
     def evaluate(
         self,
