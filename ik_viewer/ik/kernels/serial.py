@@ -89,6 +89,10 @@ class SerialPlan:
         self.col_slot = np.array(col_slot, dtype=np.int64)
         self.col_axis = np.array(col_axis, dtype=np.int64)
         self.col_index = np.array(col_index, dtype=np.int64)
+        # Per token slot: (bones, axes, positions among the rotation columns) of its columns.
+        self.by_slot = tuple(
+            (self.col_bone[at], self.col_axis[at], at) for at in (np.flatnonzero(self.col_slot == k) for k in range(3))
+        )
         self.trans_cols = np.flatnonzero(chain.col_translation)
         root = chain.slots[0] if chain.slots[0].is_root else None
         self.root_t_vars = np.array([v for v in root.t_vars if v >= 0] if root else [], dtype=np.int64)
@@ -148,8 +152,13 @@ class SerialPlan:
             return p, None
         F_parent = np.concatenate([base[None, :3, :3], W[:-1, :3, :3]])
         P = F_parent @ self.K  # (B, 3, 3): each bone's pre-rotation frame
-        frames = np.stack([P @ R21, P @ R2, P])  # axis frame of token slot 0, 1, 2
-        a = frames[self.col_slot, self.col_bone, :, self.col_axis]  # (n_rot, 3)
+        # A token's rotation keeps its own axis, so its world axis is a column: of the bone's
+        # frame P R2 R1 R0 (slot 0), of P R2 (slot 1: P times R2's column), of P (slot 2).
+        a = np.empty((self.col_bone.size, 3))
+        (b0, x0, i0), (b1, x1, i1), (b2, x2, i2) = self.by_slot
+        a[i0] = W[b0, :3, x0]
+        a[i1] = (P[b1] * R2[b1, :, x1][:, None, :]).sum(axis=2)
+        a[i2] = P[b2, :, x2]
         d = p - W[self.col_bone, :3, 3]
         J = np.zeros((3, self.chain.n_columns))
         J[0, self.col_index] = a[:, 1] * d[:, 2] - a[:, 2] * d[:, 1]
