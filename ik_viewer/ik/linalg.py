@@ -157,10 +157,12 @@ def _pinv_solve(A: Array, b: Array, lanes: NDArray[np.bool_]) -> Array:
     return out
 
 
-def inverse3(A: Sequence[Sequence[float]]) -> list[list[float]] | None:
-    """The inverse of a 3x3 symmetric positive definite ``A`` (upper triangle read), by
-    its adjugate; None when ``det A ≤ 1e-12·(trace A)³`` (singular for the solver)."""
-    (a00, a01, a02), (_, a11, a12), (_, _, a22) = A
+def solve3(
+    a00: float, a01: float, a02: float, a11: float, a12: float, a22: float, r0: float, r1: float, r2: float
+) -> tuple[float, float, float] | None:
+    """``A⁻¹r`` for the 3x3 symmetric positive definite ``A`` of upper triangle ``a00 … a22``, by the
+    adjugate (``A⁻¹ = adj(A)/det A``, its rows times ``r``); None when ``det A ≤ 1e-12·(trace A)³``
+    (singular for the solver)."""
     c00 = a11 * a22 - a12 * a12
     c01 = a02 * a12 - a01 * a22
     c02 = a01 * a12 - a02 * a11
@@ -170,7 +172,11 @@ def inverse3(A: Sequence[Sequence[float]]) -> list[list[float]] | None:
     c11 = a00 * a22 - a02 * a02
     c12 = a01 * a02 - a00 * a12
     c22 = a00 * a11 - a01 * a01
-    return [[c00 / det, c01 / det, c02 / det], [c01 / det, c11 / det, c12 / det], [c02 / det, c12 / det, c22 / det]]
+    return (
+        c00 / det * r0 + c01 / det * r1 + c02 / det * r2,
+        c01 / det * r0 + c11 / det * r1 + c12 / det * r2,
+        c02 / det * r0 + c12 / det * r1 + c22 / det * r2,
+    )
 
 
 def solve_normal(rows: list[list[float]], r: list[float], lam2: float) -> list[float] | None:
@@ -188,15 +194,18 @@ def solve_normal(rows: list[list[float]], r: list[float], lam2: float) -> list[f
             return None
         return (np.linalg.solve(A, np.array(r)) @ J).tolist()
     jx, jy, jz = rows
-    A3 = [
-        [sum(map(mul, jx, jx)) + lam2, sum(map(mul, jx, jy)), sum(map(mul, jx, jz))],
-        [0.0, sum(map(mul, jy, jy)) + lam2, sum(map(mul, jy, jz))],
-        [0.0, 0.0, sum(map(mul, jz, jz)) + lam2],
-    ]
-    inv = inverse3(A3)
-    if inv is None:
+    y = solve3(
+        sum(map(mul, jx, jx)) + lam2,
+        sum(map(mul, jx, jy)),
+        sum(map(mul, jx, jz)),
+        sum(map(mul, jy, jy)) + lam2,
+        sum(map(mul, jy, jz)),
+        sum(map(mul, jz, jz)) + lam2,
+        *r,
+    )
+    if y is None:
         return None
-    y0, y1, y2 = (sum(map(mul, row, r)) for row in inv)
+    y0, y1, y2 = y
     return [x * y0 + v * y1 + w * y2 for x, v, w in zip(jx, jy, jz, strict=True)]
 
 

@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.ik.backends.base import LIMIT_SNAP, PUSH_TOLERANCE, one_lane
-from ik_viewer.ik.linalg import inverse3, solve_normal
+from ik_viewer.ik.linalg import solve3, solve_normal
 from ik_viewer.ik.loop import SCALAR_OPS, Backend
 from ik_viewer.ik.pose_tasks import orientation_error
 from ik_viewer.ik.stiffness import faded_scales
@@ -203,16 +203,13 @@ class FloatBackend:
             a11, a12, a22 = sum(map(mul, jy, jy)), sum(map(mul, jy, jz)), sum(map(mul, jz, jz))
             c0, c1, c2 = sum(map(mul, jx, u)), sum(map(mul, jy, u)), sum(map(mul, jz, u))
         lam2 = lam * lam
-        inv = inverse3(((a00 + lam2, a01, a02), (a01, a11 + lam2, a12), (a02, a12, a22 + lam2)))
-        if inv is None:
-            return None, False
         r0, r1, r2 = ev.e
         if gain > 0.0:
             r0, r1, r2 = r0 - gain * c0, r1 - gain * c1, r2 - gain * c2
-        (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = inv
-        y0 = i00 * r0 + i01 * r1 + i02 * r2
-        y1 = i10 * r0 + i11 * r1 + i12 * r2
-        y2 = i20 * r0 + i21 * r1 + i22 * r2
+        y = solve3(a00 + lam2, a01, a02, a11 + lam2, a12, a22 + lam2, r0, r1, r2)
+        if y is None:
+            return None, False
+        y0, y1, y2 = y
         if sc is None:
             if gain > 0.0:
                 return [x * y0 + v * y1 + w * y2 + gain * m for x, v, w, m in zip(jx, jy, jz, u)], True
@@ -268,16 +265,15 @@ class FloatBackend:
 
     def advance(self, theta: list[float], d: list[float] | None, scale: float) -> list[float]:
         assert d is not None  # the loop advances only where the update exists
-        cand = list(map(add, theta, map(mul, d, repeat(scale))))  # t + scale·dj
-        if self.limited:
+        if self.limited:  # t + scale·dj, stopped at a limit it ends within LIMIT_SNAP of or beyond
             snap = self.snap
             if snap is None:
                 snap = self.snap = ([a + LIMIT_SNAP for a in self.lo], [b - LIMIT_SNAP for b in self.hi])
             return [
-                b if c >= bs else a if c <= as_ else c
-                for c, a, as_, b, bs in zip(cand, self.lo, snap[0], self.hi, snap[1])
+                b if (c := t + x * scale) >= bs else a if c <= as_ else c
+                for t, x, a, as_, b, bs in zip(theta, d, self.lo, snap[0], self.hi, snap[1])
             ]
-        return cand
+        return list(map(add, theta, map(mul, d, repeat(scale))))
 
     @staticmethod
     def select(mask: bool, new: _FloatEval, old: _FloatEval) -> _FloatEval:
