@@ -255,7 +255,9 @@ def _solve(
     mids = chain.mid_range()
     lo = hi = None
     if cfg.limits:  # a DOF that starts outside its limits may stay there, not go further
-        lo, hi = list(map(min, chain.lower, q0)), list(map(max, chain.upper, q0))
+        # (min(a, t) and max(b, t) as expressions: the same floats, without a call per column)
+        lo = [t if t < a else a for a, t in zip(chain.lower, q0)]
+        hi = [t if t > b else b for b, t in zip(chain.upper, q0)]
     w_eff = [1.0] * len(chain.effectors) if w is None else w.tolist()
     sqrt_sum_w = math.sqrt(sum(w_eff[: len(goal)]) + sum(w_eff[f.row] for f in goals.frames))
     biased = lo is not None and cfg.limit_bias > 0.0 and chain.any_mid_range
