@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.ik.backends.base import LIMIT_SNAP, PUSH_TOLERANCE, one_lane
+from ik_viewer.ik.kernels.codegen import generate_step
 from ik_viewer.ik.linalg import solve3, solve_normal
 from ik_viewer.ik.loop import SCALAR_OPS, Backend
 from ik_viewer.ik.pose_tasks import orientation_error
@@ -99,6 +100,8 @@ class FloatBackend:
         self.R_target = None if R_world_target is None else tuple(R_world_target)
         self.w_o = w_orientation
         self.stiffen(None if inverse_stiffness is None else [math.sqrt(w) for w in inverse_stiffness])
+        # The update's step from the normal equations, unrolled, per (scaled, pulled) (on first use).
+        self.steps: dict[tuple[bool, bool], Callable[..., list[float]]] | None = None
 
     def with_stiffness(self, err0: float, reach: float, inverse_stiffness: NDArray[np.float64]) -> FloatBackend:
         """This backend with the stiffness ``1/k`` per column faded by the start error
@@ -210,13 +213,11 @@ class FloatBackend:
         if y is None:
             return None, False
         y0, y1, y2 = y
-        if sc is None:
-            if gain > 0.0:
-                return [x * y0 + v * y1 + w * y2 + gain * m for x, v, w, m in zip(jx, jy, jz, u)], True
-            return [x * y0 + v * y1 + w * y2 for x, v, w in zip(jx, jy, jz)], True
-        if gain > 0.0:
-            return [(x * y0 + v * y1 + w * y2 + gain * m) * s for x, v, w, m, s in zip(jx, jy, jz, u, sc)], True
-        return [(x * y0 + v * y1 + w * y2) * s for x, v, w, s in zip(jx, jy, jz, sc)], True
+        steps = self.steps
+        if steps is None:
+            n = len(jx)
+            steps = self.steps = {(a, b): generate_step(n, a, b).fn for a in (False, True) for b in (False, True)}
+        return steps[sc is not None, gain > 0.0](jx, jy, jz, u, sc, y0, y1, y2, gain), True
 
     def _rescale(self, ev: _FloatEval) -> None:
         """Bring an evaluation of the normal-equations kernel to the current column scales: from

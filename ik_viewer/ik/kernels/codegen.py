@@ -14,6 +14,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
+from functools import lru_cache
 from typing import Any
 
 import numpy as np
@@ -337,6 +338,27 @@ def generate_normal_kernel(chain: ChainLayout, mids: Sequence[float], scaled: bo
     cols_t = ", ".join(f"[{', '.join(col)}]" for col in cols)
     em.lines.append(f"    return p, (ex, ey, ez), d2, err, ({cols_t}, A, c, [{', '.join(u)}])")
     return _compile("normal", "q, base, v, sc, goal, eps", em, chain)
+
+
+@lru_cache(maxsize=32)
+def generate_step(n: int, scaled: bool, pulled: bool) -> Kernel:
+    """Generate ``step(x, y, z, u, sc, y0, y1, y2, g) -> d``, the update of a damped least-squares step
+    from the normal equations of :func:`generate_normal_kernel` (``n`` columns), unrolled:
+    ``d_j = (x_j·y0 + y_j·y1 + z_j·y2 + g·u_j)·s_j``, the pull term only when ``pulled``, the scale
+    ``s_j`` (``sc``) only when ``scaled`` (``x``, ``y``, ``z``, ``u``: lists of ``n``; ``y0 y1 y2``:
+    ``(JSSJᵀ + λ²I)⁻¹`` times the residual). The same floats as the loop over the columns it replaces,
+    without its per-column tuple."""
+    lines = []
+    for arg, local, used in (("x", "a", True), ("y", "b", True), ("z", "c", True), ("u", "m", pulled), ("sc", "s", scaled)):
+        if used and n:
+            lines.append(f"    {', '.join(f'{local}{j}' for j in range(n))}{',' if n == 1 else ''} = {arg}")
+    terms = []
+    for j in range(n):
+        t = f"a{j} * y0 + b{j} * y1 + c{j} * y2" + (f" + g * m{j}" if pulled else "")
+        terms.append(f"({t}) * s{j}" if scaled else t)
+    lines.append(f"    return [{', '.join(terms)}]")
+    source = "def step(x, y, z, u, sc, y0, y1, y2, g):\n" + "\n".join(lines) + "\n"
+    return _exec("step", source, f"<ik step {n}>", {})
 
 
 def generate_points(chain: ChainLayout, outputs: KernelOutputs) -> Kernel:
