@@ -102,6 +102,7 @@ class FloatBackend:
         self.stiffen(None if inverse_stiffness is None else [math.sqrt(w) for w in inverse_stiffness])
         # The update's step from the normal equations, unrolled, per (scaled, pulled) (on first use).
         self.steps: dict[tuple[bool, bool], Callable[..., list[float]]] | None = None
+        self.largest: tuple[list[float] | None, float] = (None, 0.0)  # an update and its largest |d_j|
 
     def with_stiffness(self, err0: float, reach: float, inverse_stiffness: NDArray[np.float64]) -> FloatBackend:
         """This backend with the stiffness ``1/k`` per column faded by the start error
@@ -140,7 +141,12 @@ class FloatBackend:
         assert self.normal is not None
         sc = self.sc
         p, e, d2, err, eqs = self.normal(sc is not None)(
-            theta + self.fixed, self.base, self.values, sc, self.goal, self.epsilon if eps is None else eps
+            theta + self.fixed if self.fixed else theta,
+            self.base,
+            self.values,
+            sc,
+            self.goal,
+            self.epsilon if eps is None else eps,
         )
         ev = _FloatEval(theta, p, [], list(e), err, d2)
         if eqs is not None:
@@ -255,13 +261,17 @@ class FloatBackend:
         at_lo, at_hi = at
         if not at_lo and not at_hi:
             return free, False
-        tiny = PUSH_TOLERANCE * max(map(abs, d), default=0.0)
+        largest = max(map(abs, d), default=0.0)
+        self.largest = (d, largest)  # max_abs(d) of the same update: read, not computed again
+        tiny = PUSH_TOLERANCE * largest
         hit = [j for j in at_lo if d[j] < -tiny] + [j for j in at_hi if d[j] > tiny]
         if not hit:
             return free, False
         return (free or ()) + tuple(sorted(hit)), True
 
     def max_abs(self, d: list[float] | None) -> float:
+        if d is self.largest[0]:
+            return self.largest[1]
         return max(map(abs, d)) if d else 0.0
 
     def advance(self, theta: list[float], d: list[float] | None, scale: float) -> list[float]:

@@ -349,7 +349,13 @@ def generate_step(n: int, scaled: bool, pulled: bool) -> Kernel:
     ``(JSSJᵀ + λ²I)⁻¹`` times the residual). The same floats as the loop over the columns it replaces,
     without its per-column tuple."""
     lines = []
-    for arg, local, used in (("x", "a", True), ("y", "b", True), ("z", "c", True), ("u", "m", pulled), ("sc", "s", scaled)):
+    for arg, local, used in (
+        ("x", "a", True),
+        ("y", "b", True),
+        ("z", "c", True),
+        ("u", "m", pulled),
+        ("sc", "s", scaled),
+    ):
         if used and n:
             lines.append(f"    {', '.join(f'{local}{j}' for j in range(n))}{',' if n == 1 else ''} = {arg}")
     terms = []
