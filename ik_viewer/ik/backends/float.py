@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.ik.backends.base import LIMIT_SNAP, PUSH_TOLERANCE, one_lane
-from ik_viewer.ik.kernels.codegen import generate_step
+from ik_viewer.ik.kernels.codegen import generate_normal_sums, generate_step
 from ik_viewer.ik.linalg import solve3, solve_normal
 from ik_viewer.ik.loop import SCALAR_OPS, Backend
 from ik_viewer.ik.pose_tasks import orientation_error
@@ -208,9 +208,7 @@ class FloatBackend:
             jx, jy, jz, u = list(jx), list(jy), list(jz), list(u)
             for j in free:
                 jx[j] = jy[j] = jz[j] = u[j] = 0.0
-            a00, a01, a02 = sum(map(mul, jx, jx)), sum(map(mul, jx, jy)), sum(map(mul, jx, jz))
-            a11, a12, a22 = sum(map(mul, jy, jy)), sum(map(mul, jy, jz)), sum(map(mul, jz, jz))
-            c0, c1, c2 = sum(map(mul, jx, u)), sum(map(mul, jy, u)), sum(map(mul, jz, u))
+            (a00, a01, a02, a11, a12, a22), (c0, c1, c2) = generate_normal_sums(len(jx)).fn(jx, jy, jz, u)
         lam2 = lam * lam
         r0, r1, r2 = ev.e
         if gain > 0.0:

@@ -367,6 +367,24 @@ def generate_step(n: int, scaled: bool, pulled: bool) -> Kernel:
     return _exec("step", source, f"<ik step {n}>", {})
 
 
+@lru_cache(maxsize=32)
+def generate_normal_sums(n: int) -> Kernel:
+    """Generate ``sums(x, y, z, u) -> (A, c)``, the normal equations of rows ``x``, ``y``, ``z`` (lists of
+    ``n``) and pull ``u`` as :func:`generate_normal_kernel` gives them (``A`` the upper triangle of the
+    rows' products, ``c`` the rows times ``u``), unrolled: each entry ``0 + p_0 + p_1 + …`` in column order,
+    the floats of ``sum(map(mul, row, row'))``. For rows with columns zeroed (the active set's)."""
+    lines = [f"    {', '.join(f'{k}{j}' for j in range(n))}{',' if n == 1 else ''} = {k}" for k in "xyzu" if n]
+
+    def total(a: str, b: str) -> str:
+        return " + ".join(["0", *(f"{a}{j} * {b}{j}" for j in range(n))])
+
+    A = ", ".join(total(a, b) for a, b in (("x", "x"), ("x", "y"), ("x", "z"), ("y", "y"), ("y", "z"), ("z", "z")))
+    c = ", ".join(total(a, "u") for a in "xyz")
+    lines.append(f"    return ({A}), ({c})")
+    source = "def sums(x, y, z, u):\n" + "\n".join(lines) + "\n"
+    return _exec("sums", source, f"<ik normal sums {n}>", {})
+
+
 def generate_points(chain: ChainLayout, outputs: KernelOutputs) -> Kernel:
     """Generate ``points(q, base, v) -> p``: the FK of :func:`generate_kernel` alone (no Jacobian), its
     ``p`` (the effectors' end points, then those of ``outputs.points`` and the frames)."""
