@@ -8,7 +8,6 @@ leading ``(L,)`` axis.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 from operator import mul
 
 import numpy as np

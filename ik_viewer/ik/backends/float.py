@@ -234,18 +234,8 @@ class FloatBackend:
             return
         jx, jy, jz = (list(map(mul, row, sc)) for row in ev.rows)
         u = list(map(mul, ev.normal[2], sc))
-        A = (
-            sum(map(mul, jx, jx)),
-            sum(map(mul, jx, jy)),
-            sum(map(mul, jx, jz)),
-            sum(map(mul, jy, jy)),
-            sum(map(mul, jy, jz)),
-            sum(map(mul, jz, jz)),
-        )
-        ev.rows, ev.normal = (
-            [jx, jy, jz],
-            (A, (sum(map(mul, jx, u)), sum(map(mul, jy, u)), sum(map(mul, jz, u))), u, sc),
-        )
+        A, c = generate_normal_sums(len(jx)).fn(jx, jy, jz, u)
+        ev.rows, ev.normal = [jx, jy, jz], (A, c, u, sc)
 
     def pushed(
         self, ev: _FloatEval, d: list[float] | None, free: tuple[int, ...] | None
