@@ -57,9 +57,11 @@ class SerialPlan:
     matrix), so ``M_b = R_2 R_1 R_0`` for all bones at once. Node ``b`` is
     ``[[K_b M_b, u_b], [0, 1]]`` with the bone's start offset
     ``u_b = v_parent + K_b t_b``; the prefix products ``W_b`` hold ``F_b`` and
-    the start point of bone ``b``. The token axes come from the pre-rotation
+    the start point of bone ``b``. The token axes are those of the pre-rotation
     frame ``P = F_parent K_b``: ``P e`` for the last token, ``P R_2 e`` and
-    ``P R_2 R_1 e`` for the earlier ones.
+    ``P R_2 R_1 e`` for the earlier ones; a rotation keeps its own axis, so the
+    first token's is a column of ``F_b = P R_2 R_1 R_0`` (the scan's), the last
+    token's a column of ``P``, the middle one's ``P`` times a column of ``R_2``.
     """
 
     def __init__(self, chain: ChainLayout) -> None:
