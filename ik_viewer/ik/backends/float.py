@@ -114,6 +114,8 @@ class FloatBackend:
         """Set the column scales ``1/√stiffness`` (None: all 1) before a solve (evaluations do not
         depend on them: one taken before stays valid)."""
         self.sc = scales
+        # The normal-equations kernel that reads these scales (looked up once, not per evaluation).
+        self.normal_fn = None if self.normal is None else self.normal(scales is not None)
 
     def evaluate(self, theta: list[float], lanes: bool | None = None) -> _FloatEval:
         if self.normal is not None:
@@ -138,9 +140,9 @@ class FloatBackend:
     def _evaluate_normal(self, theta: list[float], eps: float | None = None) -> _FloatEval:
         """:meth:`evaluate` by the normal-equations kernel (a position target alone); within the
         tolerance ``eps`` (default the solve's) the target is met and no Jacobian is computed."""
-        assert self.normal is not None
+        assert self.normal_fn is not None
         sc = self.sc
-        p, e, d2, err, eqs = self.normal(sc is not None)(
+        p, e, d2, err, eqs = self.normal_fn(
             theta + self.fixed if self.fixed else theta,
             self.base,
             self.values,
