@@ -51,3 +51,28 @@ def test_normal_kernel_equals_numpy_normal_equations(effector, start, root_trans
         np.testing.assert_allclose(u, u_ref, rtol=0, atol=1e-14)
         np.testing.assert_allclose(c, JS @ u_ref, rtol=0, atol=1e-12 * size * max(1.0, float(np.abs(u_ref).sum())))
         assert all(v == 0.0 for v, m in zip(u, mids, strict=True) if math.isnan(m))  # no range: no pull
+
+
+@pytest.mark.parametrize("n", [1, 2, 19])
+def test_generated_step_and_sums_are_the_loops_floats(n) -> None:
+    """The float backend's unrolled step and active-set sums give, bit for bit, the floats of the
+    loops over the columns they replace (columns zeroed as the active set zeroes them)."""
+    from operator import mul
+
+    from ik_viewer.ik.kernels.codegen import generate_normal_sums, generate_step
+
+    rng = np.random.default_rng(n)
+    x, y, z, u, sc = (rng.normal(0.0, 3.0, n).tolist() for _ in range(5))
+    for j in range(0, n, 3):  # dropped columns
+        x[j] = y[j] = z[j] = u[j] = 0.0
+    y0, y1, y2, g = rng.normal(0.0, 1.0, 4).tolist()
+    A, c = generate_normal_sums(n).fn(x, y, z, u)
+    rows = (x, y, z)
+    assert A == tuple(sum(map(mul, rows[i], rows[k])) for i, k in ((0, 0), (0, 1), (0, 2), (1, 1), (1, 2), (2, 2)))
+    assert c == tuple(sum(map(mul, row, u)) for row in rows)
+    plain = [a * y0 + b * y1 + w * y2 for a, b, w in zip(x, y, z, strict=True)]
+    pulled = [a * y0 + b * y1 + w * y2 + g * m for a, b, w, m in zip(x, y, z, u, strict=True)]
+    for scaled in (False, True):
+        for pull, want in ((False, plain), (True, pulled)):
+            got = generate_step(n, scaled, pull).fn(x, y, z, u, sc if scaled else None, y0, y1, y2, g)
+            assert got == ([d * s for d, s in zip(want, sc, strict=True)] if scaled else want)
