@@ -1,9 +1,14 @@
 // A character's meshes: linear-blend skinning in the vertex stage, base colour x texture, the headlight.
 // Per vertex: position and normal (bind space, or the node's space unskinned), texture coordinates,
-// eight joints (indices into the skin's joints, as floats) and their weights (summing to 1, or all 0).
+// INFLUENCES joints (indices into the skin's joints, as floats) and their weights (summing to 1, or all 0):
+// 4 (JOINTS_0) or 8 (JOINTS_1 too), one program each, chosen per primitive (the shader runs every line
+// of a branch on llvmpipe, taken or not, so a second set of zero weights would cost as much as a used one).
 // The joint matrices (display metres) are one uniform buffer, written once a frame; each primitive's draw binds
 // the range of its skin's joints to the block (at most MAX_JOINTS, a uniform block's guaranteed 16 KB).
 #version 330 core
+#ifndef INFLUENCES
+#define INFLUENCES 8
+#endif
 
 #if defined VERTEX_SHADER
 uniform mat4 u_view_proj;
@@ -16,9 +21,11 @@ in vec3 in_position;
 in vec3 in_normal;
 in vec2 in_uv;
 in vec4 in_joints0;
-in vec4 in_joints1;
 in vec4 in_weights0;
+#if INFLUENCES > 4
+in vec4 in_joints1;
 in vec4 in_weights1;
+#endif
 out vec3 v_world;
 out vec3 v_normal;
 out vec2 v_uv;
@@ -29,14 +36,17 @@ mat4 joint(float j) {
 
 void main() {
     mat4 m = u_model;
-    float total = dot(in_weights0, vec4(1.0)) + dot(in_weights1, vec4(1.0));
+    float total = dot(in_weights0, vec4(1.0));
+#if INFLUENCES > 4
+    total += dot(in_weights1, vec4(1.0));
+#endif
     if (u_skinned && total > 0.0) {
         m = in_weights0.x * joint(in_joints0.x) + in_weights0.y * joint(in_joints0.y)
           + in_weights0.z * joint(in_joints0.z) + in_weights0.w * joint(in_joints0.w);
-        if (dot(in_weights1, vec4(1.0)) > 0.0) {
-            m += in_weights1.x * joint(in_joints1.x) + in_weights1.y * joint(in_joints1.y)
-               + in_weights1.z * joint(in_joints1.z) + in_weights1.w * joint(in_joints1.w);
-        }
+#if INFLUENCES > 4
+        m += in_weights1.x * joint(in_joints1.x) + in_weights1.y * joint(in_joints1.y)
+           + in_weights1.z * joint(in_joints1.z) + in_weights1.w * joint(in_joints1.w);
+#endif
     }
     vec4 world = m * vec4(in_position, 1.0);
     v_world = world.xyz;

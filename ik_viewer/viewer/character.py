@@ -59,6 +59,8 @@ class MeshPart:
         colour: ``(4,)`` the material's base colour (linear RGBA).
         texture: An index into :attr:`Character.textures`, or -1.
         alpha_mode, alpha_cutoff, double_sided: The material's.
+        influences: The joints per vertex its draw blends: 4, or :data:`MAX_INFLUENCES` when a vertex
+            weighs on a fifth (``JOINTS_1`` with a weight; its columns are zeros otherwise).
     """
 
     primitive: GltfPrimitive
@@ -70,6 +72,7 @@ class MeshPart:
     alpha_mode: str
     alpha_cutoff: float
     double_sided: bool
+    influences: int = MAX_INFLUENCES
 
 
 @dataclass(frozen=True, eq=False)
@@ -228,6 +231,7 @@ def character_of(skeleton: Skeleton, info: GltfInfo | None) -> Character | None:
                 alpha_mode=prim.alpha_mode,
                 alpha_cutoff=prim.alpha_cutoff,
                 double_sided=prim.double_sided,
+                influences=MAX_INFLUENCES if weights[:, 4:].any() else 4,
             )
         )
         used = np.unique(prim.triangles)

@@ -16,13 +16,15 @@ from typing import cast
 import moderngl
 import numpy as np
 
-from ik_viewer.viewer.character import MAX_JOINTS, Character, CharacterPose, MeshPart
+from ik_viewer.viewer.character import MAX_INFLUENCES, MAX_JOINTS, Character, CharacterPose, MeshPart
 
 from .shaders import load_program
 
 VERTEX_FORMAT = ("3f 3f 2f 4f 4f 4f 4f", "in_position", "in_normal", "in_uv", "in_joints0", "in_joints1",
                  "in_weights0", "in_weights1")  # fmt: skip
 """The rows of :attr:`~ik_viewer.viewer.character.MeshPart.vertices`."""
+VERTEX_FORMAT_4 = ("3f 3f 2f 4f 16x 4f 16x", "in_position", "in_normal", "in_uv", "in_joints0", "in_weights0")
+"""The same rows read by the program of 4 influences (the zero columns of ``JOINTS_1`` skipped)."""
 ALPHA_MODES = {"OPAQUE": 0, "MASK": 1, "BLEND": 2}
 JOINT_BLOCK, TEXTURE_UNIT = 0, 1
 MAT4_BYTES = 64
@@ -33,7 +35,8 @@ class MeshDraw:
 
     def __init__(self, ctx: moderngl.Context) -> None:
         self.ctx = ctx
-        self.prog = load_program(ctx, "skinned")
+        self.progs = {n: load_program(ctx, "skinned", {"INFLUENCES": n}) for n in (4, MAX_INFLUENCES)}
+        """The program of each number of influences (a part's :attr:`~ik_viewer.viewer.character.MeshPart.influences`)."""
         self.character: Character | None = None
         self._parts: list[tuple[MeshPart, moderngl.VertexArray, moderngl.Buffer, moderngl.Buffer]] = []
         self._textures: list[moderngl.Texture] = []
@@ -42,8 +45,9 @@ class MeshDraw:
         self._skin_offsets: list[int] = []  # each skin's first byte in the buffer
         self._white = ctx.texture((1, 1), 4, b"\xff\xff\xff\xff")
 
-    def _uniform(self, name: str) -> moderngl.Uniform:
-        return cast(moderngl.Uniform, self.prog[name])
+    @staticmethod
+    def _uniform(prog: moderngl.Program, name: str) -> moderngl.Uniform:
+        return cast(moderngl.Uniform, prog[name])
 
     def _upload(self, character: Character) -> None:
         self._free()
@@ -51,7 +55,9 @@ class MeshDraw:
         for part in character.parts:
             vbo = ctx.buffer(np.ascontiguousarray(part.vertices).tobytes())
             ibo = ctx.buffer(np.ascontiguousarray(part.triangles).tobytes())
-            vao = ctx.vertex_array(self.prog, [(vbo, *VERTEX_FORMAT)], index_buffer=ibo, index_element_size=4)
+            fmt = VERTEX_FORMAT if part.influences > 4 else VERTEX_FORMAT_4
+            prog = self.progs[MAX_INFLUENCES if part.influences > 4 else 4]
+            vao = ctx.vertex_array(prog, [(vbo, *fmt)], index_buffer=ibo, index_element_size=4)
             self._parts.append((part, vao, vbo, ibo))
         for image in character.textures:
             h, w = image.shape[:2]
@@ -91,11 +97,12 @@ class MeshDraw:
             rows = np.zeros((int(self._rows.max()) + 1, 4, 4), dtype=np.float32)
             rows[self._rows] = np.swapaxes(pose.joints, 1, 2)  # std140 mat4: its columns, one after another
             self._joints.write(rows.tobytes())
-        cast(moderngl.UniformBlock, self.prog["Joints"]).binding = JOINT_BLOCK
-        self._uniform("u_view_proj").write(mvp_bytes)
-        self._uniform("u_eye").value = eye
-        self._uniform("u_ambient").value = ambient
-        self._uniform("u_texture").value = TEXTURE_UNIT
+        for prog in self.progs.values():  # the same for every part
+            cast(moderngl.UniformBlock, prog["Joints"]).binding = JOINT_BLOCK
+            self._uniform(prog, "u_view_proj").write(mvp_bytes)
+            self._uniform(prog, "u_eye").value = eye
+            self._uniform(prog, "u_ambient").value = ambient
+            self._uniform(prog, "u_texture").value = TEXTURE_UNIT
         fb = framebuffer
         for blended in (False, True):
             if blended:
@@ -109,15 +116,16 @@ class MeshDraw:
                     ctx.enable(moderngl.CULL_FACE)
                     ctx.cull_face = "back"
                 (self._textures[part.texture] if part.texture >= 0 else self._white).use(TEXTURE_UNIT)
-                self._uniform("u_model").write(np.ascontiguousarray(pose.meshes[k].T, dtype=np.float32).tobytes())
+                prog = vao.program
+                self._uniform(prog, "u_model").write(np.ascontiguousarray(pose.meshes[k].T, dtype=np.float32).tobytes())
                 skinned = part.joint_base >= 0 and part.primitive.skin is not None
-                self._uniform("u_skinned").value = skinned
+                self._uniform(prog, "u_skinned").value = skinned
                 offset = self._skin_offsets[part.primitive.skin] if skinned and part.primitive.skin is not None else 0
                 self._joints.bind_to_uniform_block(JOINT_BLOCK, offset=offset, size=MAX_JOINTS * MAT4_BYTES)
-                self._uniform("u_textured").value = part.texture >= 0
-                self._uniform("u_colour").value = tuple(float(x) for x in part.colour)
-                self._uniform("u_alpha_mode").value = ALPHA_MODES[part.alpha_mode]
-                self._uniform("u_cutoff").value = float(part.alpha_cutoff)
+                self._uniform(prog, "u_textured").value = part.texture >= 0
+                self._uniform(prog, "u_colour").value = tuple(float(x) for x in part.colour)
+                self._uniform(prog, "u_alpha_mode").value = ALPHA_MODES[part.alpha_mode]
+                self._uniform(prog, "u_cutoff").value = float(part.alpha_cutoff)
                 vao.render(moderngl.TRIANGLES)
             if blended:
                 fb.depth_mask = True
@@ -137,4 +145,5 @@ class MeshDraw:
         """Free every GL object made here."""
         self._free()
         self._white.release()
-        self.prog.release()
+        for prog in self.progs.values():
+            prog.release()

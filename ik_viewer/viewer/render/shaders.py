@@ -18,6 +18,7 @@ SOURCE`` per file would not do: Mesa reports every error in source 0.)
 from __future__ import annotations
 
 import re
+from collections.abc import Mapping
 from pathlib import Path
 
 import moderngl
@@ -103,11 +104,14 @@ def _location(origin: Origin | None, line: int, path: str) -> str:
     return f"{file}:{n}"
 
 
-def stage_sources(source: str, path: str = "<shader>", origin: Origin | None = None) -> dict[str, str]:
+def stage_sources(
+    source: str, path: str = "<shader>", origin: Origin | None = None, defines: Mapping[str, int] | None = None
+) -> dict[str, str]:
     """Split one program file into ``{"vertex_shader": ..., "fragment_shader": ...}``.
 
     Stages whose define the file never tests are left out. ``origin`` (from
     :func:`expand_includes`) places error messages when ``source`` is expanded.
+    ``defines`` are added to every stage (``#define NAME VALUE``, after the stage's own).
     """
     m = _VERSION.search(source)
     if m is None:
@@ -115,11 +119,12 @@ def stage_sources(source: str, path: str = "<shader>", origin: Origin | None = N
     version = m.group(0).strip()
     version_line = source.count("\n", 0, m.start()) + 1
     body = source[: m.start()] + source[m.end() :]  # keep the line count
+    extra = "".join(f"#define {name} {value}\n" for name, value in (defines or {}).items())
     out = {}
     for stage, define in STAGES.items():
         if f"defined {define}" not in source and f"defined({define})" not in source:
             continue
-        out[stage] = f"{version}\n#define {define}\n#line 1\n{body}"
+        out[stage] = f"{version}\n#define {define}\n{extra}#line 1\n{body}"
     if "vertex_shader" not in out:
         raise ShaderError(f"{_location(origin, version_line, path)}: no '#if defined VERTEX_SHADER' stage")
     return out
@@ -136,8 +141,8 @@ def _name_lines(log: str, path: str, origin: Origin | None = None) -> str:
     return _LINE_REF.sub(name, log).strip()
 
 
-def load_program(ctx: moderngl.Context, name: str) -> moderngl.Program:
-    """Compile and link ``shaders/NAME.glsl``, with its ``#include`` files.
+def load_program(ctx: moderngl.Context, name: str, defines: Mapping[str, int] | None = None) -> moderngl.Program:
+    """Compile and link ``shaders/NAME.glsl``, with its ``#include`` files (and ``defines``, see :func:`stage_sources`).
 
     Raises:
         ShaderError: The file is missing, or a compile or link error, with the
@@ -146,7 +151,7 @@ def load_program(ctx: moderngl.Context, name: str) -> moderngl.Program:
     """
     path = shader_path(name)
     source, origin = expand_includes(_read(path, ""), path)
-    stages = stage_sources(source, str(path), origin)
+    stages = stage_sources(source, str(path), origin, defines)
     try:
         return ctx.program(vertex_shader=stages["vertex_shader"], fragment_shader=stages.get("fragment_shader"))
     except moderngl.Error as e:
