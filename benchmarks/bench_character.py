@@ -10,7 +10,13 @@ other processes falls on all alike:
 * ``character``: the mesh (skinned in the vertex shader) and the bones over it;
 * ``stick``: the same state with the mesh hidden (``ShowMesh(False)``): the bones alone;
 * ``bare``: a plain program drawing the same triangles, unskinned and unlit, after a clear: the floor
-  of putting that many triangles on the screen.
+  of putting that many triangles on the screen;
+* ``clear``: the clear alone (in ``bare`` too).
+
+Besides the ratios it prints the floor of the character / stick figure ratio while every triangle is drawn each
+frame: ``(stick + bare - clear) / stick`` (the bones, plus the triangles at no cost but llvmpipe's own per
+triangle). Each variant's median CPU time of the process (every llvmpipe thread) is printed beside the
+wall-clock median: on a loaded machine it moves less.
 
 Run:  python benchmarks/bench_character.py [CHARACTER] [--frames N]
       (default: the VRoid character of ../shared/characters, 22k vertices, 13 textures)
@@ -73,9 +79,12 @@ def main() -> None:
         ibo = ctx.buffer(np.ascontiguousarray(part.triangles).tobytes())
         bare.append(ctx.vertex_array(prog, [(vbo, "3f 84x", "in_position")], index_buffer=ibo, index_element_size=4))
 
-    def frame(k: int, variant: str) -> float:
-        t0 = time.perf_counter()
-        if variant == "bare":
+    def frame(k: int, variant: str) -> tuple[float, float]:
+        t0, c0 = time.perf_counter(), time.process_time()
+        if variant == "clear":
+            fbo.use()
+            fbo.clear(0.1, 0.1, 0.1, 1.0)
+        elif variant == "bare":
             fbo.use()
             fbo.clear(0.1, 0.1, 0.1, 1.0)
             ctx.enable(moderngl.DEPTH_TEST)
@@ -88,26 +97,33 @@ def main() -> None:
             c.tick(1 / 60)
             renderer.draw(build_scene(c.state), c.state.camera, vp, fbo)
         ctx.finish()
-        return (time.perf_counter() - t0) * 1000
+        return (time.perf_counter() - t0) * 1000, (time.process_time() - c0) * 1000
 
-    times: dict[str, list[float]] = {"character": [], "stick": [], "bare": []}
+    variants = ("character", "stick", "bare", "clear")
+    times: dict[str, list[float]] = {v: [] for v in variants}
+    cpu: dict[str, list[float]] = {v: [] for v in variants}
     c.apply(it.BeginDrag())
     for block in range(5):
-        for variant in ("character", "stick", "bare"):
+        for variant in variants:
             c.apply(it.ShowMesh(variant != "stick"))
             for k in range(args.frames):
-                ms = frame(block * args.frames + k, variant)
+                ms, cpu_ms = frame(block * args.frames + k, variant)
                 if k >= 3:  # the first frames of a block upload (a texture, buffers)
                     times[variant].append(ms)
+                    cpu[variant].append(cpu_ms)
     c.apply(it.EndDrag())
     med = {v: statistics.median(t) for v, t in times.items()}
+    med_cpu = {v: statistics.median(t) for v, t in cpu.items()}
     print(f"{Path(args.character).name}: {ch.vertex_count} vertices, {ch.triangle_count} triangles, "
           f"{len(ch.textures)} textures, {len(c.state.skeleton.bones)} bones; {SIZE[0]}x{SIZE[1]}, "
           f"{ctx.info['GL_RENDERER']}")  # fmt: skip
     for v in times:
-        print(f"  {v:9s} median {med[v]:7.2f} ms over {len(times[v])} frames")
-    print(f"  character / stick figure: {med['character'] / med['stick']:.2f}x")
-    print(f"  character / bare triangles: {med['character'] / med['bare']:.2f}x")
+        print(f"  {v:9s} median {med[v]:7.2f} ms (CPU {med_cpu[v]:7.2f} ms) over {len(times[v])} frames")
+    for m, what in ((med, "wall"), (med_cpu, "CPU")):
+        floor = (m["stick"] + m["bare"] - m["clear"]) / m["stick"]
+        print(f"  {what}: character / stick figure {m['character'] / m['stick']:.2f}x, "
+              f"character / bare triangles {m['character'] / m['bare']:.2f}x, "
+              f"floor drawing every triangle {floor:.2f}x")  # fmt: skip
     renderer.release()
 
 
