@@ -16,9 +16,10 @@ import pytest
 from cli_run import run
 from samples import character_sample
 
+from ik_viewer.formats.gltf import load_gltf
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
-from ik_viewer.viewer.character import posed_vertices
+from ik_viewer.viewer.character import character_of, posed_vertices
 from ik_viewer.viewer.controller import Controller
 from ik_viewer.viewer.interaction import LEFT, Pointer
 from ik_viewer.viewer.picking import pick_mesh_bone
@@ -134,6 +135,48 @@ def test_the_texture_colours_are_drawn(egl_ctx, cesium):
     state.character = plain
     untextured = render_state(egl_ctx, state, SIZE)
     assert green(textured) > 1000 and green(textured) > 5 * green(untextured)  # (the green target is in both)
+
+
+def test_a_fifth_influence_is_drawn_by_the_program_of_eight(egl_ctx, cesium):
+    # CesiumMan's vertices weigh on at most four joints: its parts are drawn by the program of four. The same
+    # skinning written with each first weight halved into a fifth slot (the same joint) is drawn by the
+    # program of eight, and must give the same image; read by the program of four (its second set left
+    # out, the weights summing to a half) the mesh is drawn elsewhere: the check sees the second set.
+    state = state_for_render(str(cesium), None, size=SIZE)
+    character = state.character
+    assert character is not None and {p.influences for p in character.parts} == {4}
+    four = render_state(egl_ctx, state, SIZE)
+
+    def halved(part, influences: int):  # type: ignore[no-untyped-def]
+        v = part.vertices.copy()
+        v[:, 12] = v[:, 8]  # joints1.x = joints0.x
+        v[:, 16] /= 2  # weights0.x
+        v[:, 20] = v[:, 16]  # weights1.x
+        return replace(part, vertices=v, influences=influences)
+
+    drawn_apart = {}
+    for n in (8, 4):
+        state.character = replace(character, parts=tuple(halved(p, n) for p in character.parts))
+        drawn_apart[n] = (render_state(egl_ctx, state, SIZE) != four).any(axis=2).sum()
+    assert drawn_apart[8] <= 0.001 * SIZE[0] * SIZE[1], drawn_apart
+    assert drawn_apart[4] > 1000, drawn_apart
+
+
+def test_a_part_is_drawn_by_eight_influences_only_where_a_vertex_weighs_on_a_fifth(cesium):
+    skeleton, _, info = load_gltf(cesium, meshes=True)
+    prim = info.meshes[0]
+    assert prim.joints is not None and prim.weights is not None and prim.joints.shape[1] == 4
+    zeros = np.zeros_like(prim.weights)
+    padded = replace(prim, joints=np.hstack([prim.joints, prim.joints]), weights=np.hstack([prim.weights, zeros]))
+    fifth = zeros.copy()
+    fifth[7, 0] = 0.25  # one vertex weighs on a fifth joint
+    five = replace(padded, weights=np.hstack([prim.weights, fifth]))
+    counts = []
+    for meshes in ((prim,), (padded,), (five,)):
+        character = character_of(skeleton, replace(info, meshes=meshes))
+        assert character is not None
+        counts.append(character.parts[0].influences)
+    assert counts == [4, 4, 8]  # JOINTS_1 all zero weights: four
 
 
 def test_the_mesh_follows_a_drag_and_a_frame(egl_ctx, cesium, monkeypatch):

@@ -36,7 +36,7 @@ class MeshDraw:
     def __init__(self, ctx: moderngl.Context) -> None:
         self.ctx = ctx
         self.progs = {n: load_program(ctx, "skinned", {"INFLUENCES": n}) for n in (4, MAX_INFLUENCES)}
-        """The program of each number of influences (a part's :attr:`~ik_viewer.viewer.character.MeshPart.influences`)."""
+        """The program of each number of influences (:attr:`~ik_viewer.viewer.character.MeshPart.influences`)."""
         self.character: Character | None = None
         self._parts: list[tuple[MeshPart, moderngl.VertexArray, moderngl.Buffer, moderngl.Buffer]] = []
         self._textures: list[moderngl.Texture] = []
