@@ -60,8 +60,8 @@ void main() {
 #include "headlight.glsl"
 uniform vec3 u_eye;
 uniform vec4 u_colour;  // the material's base colour, linear
-uniform bool u_textured;
-uniform sampler2D u_texture;  // the base-colour texture, sRGB
+uniform vec3 u_colour_srgb;  // its rgb ^ (1 / 2.2)
+uniform sampler2D u_texture;  // the base-colour texture, sRGB (a white texel when the material has none)
 uniform int u_alpha_mode;  // 0 opaque, 1 mask, 2 blend
 uniform float u_cutoff;
 in vec3 v_world;
@@ -69,19 +69,16 @@ in vec3 v_normal;
 in vec2 v_uv;
 out vec4 f_color;
 
-vec3 to_linear(vec3 c) { return pow(c, vec3(2.2)); }
-vec3 to_srgb(vec3 c) { return pow(max(c, 0.0), vec3(1.0 / 2.2)); }
-
+// The colour is the texel made linear (^2.2), times the base colour, lit by the headlight (a factor), made
+// sRGB again (^(1/2.2)): (c t^2.2 light)^(1/2.2) = t c^(1/2.2) light^(1/2.2), one power a pixel instead of six.
 void main() {
-    vec4 base = u_colour;
-    if (u_textured) {
-        vec4 t = texture(u_texture, v_uv);
-        base *= vec4(to_linear(t.rgb), t.a);
-    }
-    if (u_alpha_mode == 1 && base.a < u_cutoff) discard;
-    float alpha = u_alpha_mode == 2 ? base.a : 1.0;
+    vec4 t = texture(u_texture, v_uv);
+    float a = u_colour.a * t.a;
+    if (u_alpha_mode == 1 && a < u_cutoff) discard;
+    float alpha = u_alpha_mode == 2 ? a : 1.0;
     vec3 n = normalize(v_normal);
     if (!gl_FrontFacing) n = -n;  // a double-sided material's back faces
-    f_color = vec4(to_srgb(headlight(base.rgb, n, normalize(u_eye - v_world))), alpha);
+    float light = headlight(vec3(1.0), n, normalize(u_eye - v_world)).r;
+    f_color = vec4(t.rgb * u_colour_srgb * pow(light, 1.0 / 2.2), alpha);
 }
 #endif

@@ -122,8 +122,8 @@ class MeshDraw:
                 self._uniform(prog, "u_skinned").value = skinned
                 offset = self._skin_offsets[part.primitive.skin] if skinned and part.primitive.skin is not None else 0
                 self._joints.bind_to_uniform_block(JOINT_BLOCK, offset=offset, size=MAX_JOINTS * MAT4_BYTES)
-                self._uniform(prog, "u_textured").value = part.texture >= 0
                 self._uniform(prog, "u_colour").value = tuple(float(x) for x in part.colour)
+                self._uniform(prog, "u_colour_srgb").value = tuple(float(x) ** (1 / 2.2) for x in part.colour[:3])
                 self._uniform(prog, "u_alpha_mode").value = ALPHA_MODES[part.alpha_mode]
                 self._uniform(prog, "u_cutoff").value = float(part.alpha_cutoff)
                 vao.render(moderngl.TRIANGLES)
