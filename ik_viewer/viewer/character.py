@@ -20,19 +20,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.errors import IKViewerError
-from ik_viewer.formats.gltf import (
-    GltfInfo,
-    GltfPrimitive,
-    MeshBinding,
-    bind_meshes,
-    blend_weights,
-    joint_matrices,
-    mesh_matrices,
-    node_matrices,
-    skin_matrices,
-    skin_positions,
-    vertex_normals,
-)
+from ik_viewer.formats import gltf
+from ik_viewer.formats.gltf import GltfInfo, GltfPrimitive, MeshBinding
 from ik_viewer.formats.images import ImageError, decode_png, image_kind
 from ik_viewer.model.fk import BoneFrames
 from ik_viewer.model.skeleton import Skeleton
@@ -162,7 +151,7 @@ def _influences(prim: GltfPrimitive) -> tuple[NDArray[np.float64], NDArray[np.fl
     n = prim.positions.shape[0]
     joints = np.zeros((n, MAX_INFLUENCES))
     weights = np.zeros((n, MAX_INFLUENCES))
-    w = blend_weights(prim)
+    w = gltf.blend_weights(prim)
     if w is None or prim.joints is None:
         return joints, weights, False
     dropped = False
@@ -189,7 +178,7 @@ def character_of(skeleton: Skeleton, info: GltfInfo | None) -> Character | None:
     """The character of a glTF file read with ``meshes=True``; None without meshes (or not a glTF file)."""
     if info is None or not info.meshes:
         return None
-    binding = bind_meshes(skeleton, info)
+    binding = gltf.bind_meshes(skeleton, info)
     warned: list[str] = []
     images: dict[int, int] = {}
     textures: list[NDArray[np.uint8]] = []
@@ -212,7 +201,7 @@ def character_of(skeleton: Skeleton, info: GltfInfo | None) -> Character | None:
         if dropped:
             warned.append(f"{info.path}: mesh {prim.mesh} has vertices of more than {MAX_INFLUENCES} joints; "
                           "the heaviest are drawn")  # fmt: skip
-        normals = prim.normals if prim.normals is not None else vertex_normals(prim.positions, prim.triangles)
+        normals = prim.normals if prim.normals is not None else gltf.vertex_normals(prim.positions, prim.triangles)
         uv = prim.texcoords if prim.texcoords is not None else np.zeros((prim.positions.shape[0], 2))
         rows = np.concatenate([prim.positions, normals, uv, joints, weights], axis=1).astype(np.float32)
         base = int(skin_base[prim.skin]) if prim.skin is not None else -1
@@ -239,7 +228,7 @@ def character_of(skeleton: Skeleton, info: GltfInfo | None) -> Character | None:
             centre, radius = _sphere(prim.positions[used]) if used.size else (np.zeros(3), 0.0)
             spheres.append([int(skin_base[-1]) + k, *centre, radius])
             continue
-        w = blend_weights(prim)
+        w = gltf.blend_weights(prim)
         assert w is not None
         for j in np.unique(prim.joints[used][w[used] > 0]):
             near = used[(prim.joints[used] == j).any(axis=1)]
@@ -258,10 +247,10 @@ def character_of(skeleton: Skeleton, info: GltfInfo | None) -> Character | None:
 
 def pose_character(character: Character, frames: BoneFrames, scale: float) -> CharacterPose:
     """The joint and part matrices of one pose (``frames``: file units), and its bounding spheres, display metres."""
-    nodes = node_matrices(character.binding, frames)
+    nodes = gltf.node_matrices(character.binding, frames)
     to_display = np.diag([scale, scale, scale, 1.0])
-    joints = to_display @ np.concatenate([*joint_matrices(character.binding, nodes), np.zeros((0, 4, 4))])
-    meshes = to_display @ mesh_matrices(character.binding, nodes)
+    joints = to_display @ np.concatenate([*gltf.joint_matrices(character.binding, nodes), np.zeros((0, 4, 4))])
+    meshes = to_display @ gltf.mesh_matrices(character.binding, nodes)
     M = np.concatenate([joints, meshes])[character.spheres[:, 0].astype(np.int64)]
     centres = np.einsum("nij,nj->ni", M[:, :3, :3], character.spheres[:, 1:4]) + M[:, :3, 3]
     stretch = np.linalg.norm(M[:, :3, :3], axis=1).max(axis=1)  # the longest column: at least the largest scale
@@ -277,4 +266,4 @@ def posed_vertices(pose: CharacterPose, part: int) -> NDArray[np.float64]:
     joints = None
     if p.joint_base >= 0 and prim.skin is not None:
         joints = pose.joints[p.joint_base : p.joint_base + len(character.binding.skins[prim.skin])]
-    return skin_positions(prim, skin_matrices(prim, joints, pose.meshes[part]))
+    return gltf.skin_positions(prim, gltf.skin_matrices(prim, joints, pose.meshes[part]))
