@@ -14,8 +14,8 @@
   :func:`skin_positions` give what the viewer's vertex shader computes (linear-blend skinning), in
   ``_skinning``.
 * :func:`write_into` writes a motion into a character's own file: the file kept whole, one
-  animation added (``_into``); :func:`sole_heights` finds its feet's lowest vertices at rest
-  (``_soles``), where a retarget stands them on the floor.
+  animation added (``_into``); :func:`sole_heights` finds its feet's lowest vertices at rest and
+  :func:`feet_lowest` at every frame (``_soles``), where a retarget stands them on the floor.
 * The mapping of bones to nodes is in :mod:`ik_viewer.formats.gltf._rig`, the
   body in ``_mesh``, the containers in ``_write``.
 """
@@ -35,7 +35,7 @@ from ._skinning import (
     skin_positions,
     vertex_normals,
 )
-from ._soles import sole_heights
+from ._soles import FeetMesh, feet_lowest, feet_mesh, sole_heights
 from ._write import GLTF_SUFFIXES, bin_path, gltf_document, output_paths, write_gltf
 
 READ_SUFFIXES = (".glb", ".gltf", ".vrm")
@@ -44,6 +44,7 @@ READ_SUFFIXES = (".glb", ".gltf", ".vrm")
 __all__ = [
     "GLTF_SUFFIXES",
     "READ_SUFFIXES",
+    "FeetMesh",
     "GltfImage",
     "GltfInfo",
     "GltfPrimitive",
@@ -61,6 +62,8 @@ __all__ = [
     "Rig",
     "bin_path",
     "build_rig",
+    "feet_lowest",
+    "feet_mesh",
     "gltf_document",
     "load_gltf",
     "output_paths",

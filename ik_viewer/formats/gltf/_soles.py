@@ -1,25 +1,121 @@
-"""Where a glTF character's feet end below: the lowest vertex of each foot at rest (core: numpy only).
+"""Where a glTF character's feet end below: the lowest vertex of each foot, at rest or at every frame (core: numpy).
 
-:func:`sole_heights` places the character's vertices at rest by the one skinning of
-:mod:`~ik_viewer.formats.gltf._skinning` (the bind pose need not be the rest pose). A foot's
-vertices are those whose heaviest joint is the foot (:func:`~ik_viewer.model.humanoid.find_humanoid`'s
-``left_foot``, ``right_foot``) or a bone below it, and those of a mesh that follows such a bone (a
-shoe). The retarget stands these soles on the floor (``retarget(..., target_soles=...)``).
+A foot's vertices are those whose heaviest joint is the foot (:func:`~ik_viewer.model.humanoid.find_humanoid`'s
+``left_foot``, ``right_foot``) or a bone below it, and those of a mesh that follows such a bone (a shoe).
+:func:`feet_mesh` cuts them out of the character's primitives once; :func:`feet_lowest` places only
+them, by the one skinning of :mod:`~ik_viewer.formats.gltf._skinning` (the bind pose need not be the
+rest pose), at each frame of a motion. :func:`sole_heights` is that at rest: the retarget stands these
+soles on the floor (``retarget(..., target_soles=...)``), and stands the lowest foot vertex of each
+planted frame on it (``retarget(..., target_lowest=...)``).
 """
 
 from __future__ import annotations
 
-import math
+import dataclasses
+from dataclasses import dataclass
 
 import numpy as np
+from numpy.typing import NDArray
 
 from ik_viewer.files import PathLike
 from ik_viewer.model.fk import bone_frames
 from ik_viewer.model.humanoid import SIDES, find_humanoid
 from ik_viewer.model.skeleton import Skeleton
 
+from ._primitives import GltfPrimitive
 from ._read import load_gltf
-from ._skinning import bind_meshes, joint_matrices, mesh_matrices, node_matrices, skin_matrices, skin_positions
+from ._skinning import (
+    MeshBinding,
+    bind_meshes,
+    joint_matrices,
+    mesh_matrices,
+    node_matrices,
+    skin_matrices,
+    skin_positions,
+)
+
+
+@dataclass(frozen=True, eq=False)
+class FeetMesh:
+    """A character's foot vertices, cut out of its primitives by :func:`feet_mesh`.
+
+    Attributes:
+        skeleton: The character's skeleton (as :func:`~ik_viewer.formats.gltf.load_gltf` reads it).
+        binding: Its meshes' :class:`~ik_viewer.formats.gltf.MeshBinding`.
+        feet: ``{side: ((primitive index, the primitive cut to that foot's vertices), ...)}``, for the feet
+            that have vertices.
+    """
+
+    skeleton: Skeleton
+    binding: MeshBinding
+    feet: dict[str, tuple[tuple[int, GltfPrimitive], ...]]
+
+
+def feet_mesh(path: PathLike, skel: Skeleton) -> FeetMesh:
+    """The foot vertices of the character in ``path`` (the module docstring says which).
+
+    Args:
+        path: The character's glTF or VRM file.
+        skel: Its skeleton as :func:`~ik_viewer.formats.gltf.load_gltf` reads it (which bone is a foot).
+
+    Raises:
+        ParseError: A malformed file, or a mesh it cannot decode (Draco).
+    """
+    _, _, info = load_gltf(path, meshes=True)
+    binding = bind_meshes(skel, info)
+    h = find_humanoid(skel)
+    feet: dict[str, tuple[tuple[int, GltfPrimitive], ...]] = {}
+    for side in SIDES:
+        foot = h.roles.get(f"{side}_foot")
+        if foot is None:
+            continue
+        mine_bones = np.isin(binding.bones, skel.subtree(foot))  # per row of the binding: a bone of this foot
+        parts = []
+        for k, pr in enumerate(info.meshes):
+            if pr.skin is None or pr.joints is None or pr.weights is None:
+                mine = np.full(len(pr.positions), binding.follows[k] >= 0 and bool(mine_bones[binding.follows[k]]))
+            else:
+                heaviest = pr.joints[np.arange(len(pr.joints)), np.argmax(pr.weights, axis=1)]
+                mine = mine_bones[binding.skins[pr.skin][heaviest]]
+            if mine.any():
+                parts.append((k, _cut(pr, mine)))
+        if parts:
+            feet[side] = tuple(parts)
+    return FeetMesh(skel, binding, feet)
+
+
+def _cut(prim: GltfPrimitive, keep: NDArray[np.bool_]) -> GltfPrimitive:
+    """The primitive's vertices in ``keep`` alone (what skinning reads; no triangles)."""
+    return dataclasses.replace(
+        prim,
+        positions=prim.positions[keep],
+        normals=None,
+        texcoords=None,
+        joints=None if prim.joints is None else prim.joints[keep],
+        weights=None if prim.weights is None else prim.weights[keep],
+        triangles=np.zeros((0, 3), dtype=np.int64),
+    )
+
+
+def feet_lowest(feet: FeetMesh, values: NDArray[np.float64]) -> dict[str, NDArray[np.float64]]:
+    """``{side: (F,)}`` each foot's lowest vertex height (``y``, file units) at each pose of ``values``.
+
+    Args:
+        feet: The character's :func:`feet_mesh`.
+        values: ``(F, n_dofs)`` poses of its skeleton (a motion's values, radians and file units).
+    """
+    values = np.atleast_2d(np.asarray(values, dtype=np.float64))
+    nodes = node_matrices(feet.binding, bone_frames(feet.skeleton, values))  # (F, k, 4, 4)
+    joints, meshes = joint_matrices(feet.binding, nodes), mesh_matrices(feet.binding, nodes)
+    out = {}
+    for side, parts in feet.feet.items():
+        low = np.full(len(values), np.inf)
+        for k, pr in parts:
+            for f in range(len(values)):
+                M = skin_matrices(pr, None if pr.skin is None else joints[pr.skin][f], meshes[f, k])
+                low[f] = min(low[f], float(skin_positions(pr, M)[:, 1].min()))
+        out[side] = low
+    return out
 
 
 def sole_heights(path: PathLike, skel: Skeleton) -> dict[str, float]:
@@ -32,30 +128,5 @@ def sole_heights(path: PathLike, skel: Skeleton) -> dict[str, float]:
     Raises:
         ParseError: A malformed file, or a mesh it cannot decode (Draco).
     """
-    _, _, info = load_gltf(path, meshes=True)
-    binding = bind_meshes(skel, info)
-    nodes = node_matrices(binding, bone_frames(skel, skel.rest_pose().values))
-    joints, meshes = joint_matrices(binding, nodes), mesh_matrices(binding, nodes)
-    placed = [
-        skin_positions(pr, skin_matrices(pr, None if pr.skin is None else joints[pr.skin], meshes[k]))
-        for k, pr in enumerate(info.meshes)
-    ]
-    h = find_humanoid(skel)
-    out: dict[str, float] = {}
-    for side in SIDES:
-        foot = h.roles.get(f"{side}_foot")
-        if foot is None:
-            continue
-        feet = np.isin(binding.bones, skel.subtree(foot))  # per row of the binding: a bone of this foot
-        low = math.inf
-        for k, pr in enumerate(info.meshes):
-            if pr.skin is None or pr.joints is None or pr.weights is None:
-                mine = np.full(len(pr.positions), binding.follows[k] >= 0 and bool(feet[binding.follows[k]]))
-            else:
-                heaviest = pr.joints[np.arange(len(pr.joints)), np.argmax(pr.weights, axis=1)]
-                mine = feet[binding.skins[pr.skin][heaviest]]
-            if mine.any():
-                low = min(low, float(placed[k][mine, 1].min()))
-        if math.isfinite(low):
-            out[side] = low
-    return out
+    low = feet_lowest(feet_mesh(path, skel), skel.rest_pose().values)
+    return {side: float(v[0]) for side, v in low.items()}
