@@ -14,15 +14,21 @@ written), or many through the batch runner (:mod:`~ik_viewer.cli.batch`) with ``
 output is named after its source, ``.bvh`` for a BVH target, ``.amc`` for an ASF one and ``.glb``
 for a glTF character. Onto a character (``--to`` a glTF or VRM file) a ``.glb``/``.gltf`` output is
 the character's own file with the motion added as an animation named after the source
-(:func:`~ik_viewer.formats.gltf.write_into`), and its feet stand on the floor by its mesh
-(:func:`~ik_viewer.formats.gltf.sole_heights`).
+(:func:`~ik_viewer.formats.gltf.write_into`), and its feet stand on the floor by its mesh: the soles at
+rest (:func:`~ik_viewer.formats.gltf.sole_heights`), and the feet's lowest vertex at each planted frame
+(:func:`~ik_viewer.formats.gltf.feet_lowest`).
 """
 
 from __future__ import annotations
 
 import argparse
+from collections.abc import Callable
+from functools import partial
 from pathlib import Path
 from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
 
 from ik_viewer.edit.retarget import (
     BoneMap,
@@ -34,7 +40,7 @@ from ik_viewer.edit.retarget import (
 )
 from ik_viewer.errors import IKViewerError, ParseError
 from ik_viewer.files import check_writable, written_together
-from ik_viewer.formats.gltf import GLTF_SUFFIXES, output_paths, sole_heights, write_into
+from ik_viewer.formats.gltf import GLTF_SUFFIXES, FeetMesh, feet_lowest, feet_mesh, output_paths, rest_soles, write_into
 from ik_viewer.formats.inputs import (
     check_outputs,
     holds_skeleton,
@@ -61,12 +67,16 @@ def retarget_file(
     motion_format(out, target)  # a bad output name fails before the work
     bone_map = BoneMap.load(settings["map"]) if settings["map"] else auto_map(inputs.skeleton, target)
     fps = detection_fps(settings["fps"], motion)
-    soles = None
+    soles: dict[str, float] | None = None
+    lowest: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None
     if is_gltf_path(settings["to"]):  # a character: its feet stand on the floor by its mesh
         try:
-            soles = sole_heights(settings["to"], target) or None
+            feet = feet_mesh(settings["to"], target)
         except ParseError as e:
             warn(f"{e}; the feet stand by their joints")
+        else:
+            if feet.feet:
+                soles, lowest = rest_soles(feet), partial(_feet_lowest, feet)
     result, report = retarget(
         inputs.skeleton,
         motion,
@@ -78,6 +88,7 @@ def retarget_file(
         root_motion=settings.get("root_motion"),
         limits=bool(settings.get("limits")),
         target_soles=soles,
+        target_lowest=lowest,
     )
     into = is_gltf_path(settings["to"]) and Path(out).suffix.lower() in GLTF_SUFFIXES
     if settings.get("replace_animations") and not into:
@@ -101,6 +112,11 @@ def retarget_file(
             bone_map.save(save_map)
     extra = {"animation": animation} if into else {}
     return {"motion": motion_path, **report_json(report, out), **extra}
+
+
+def _feet_lowest(feet: FeetMesh, values: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(F,)`` the lowest vertex of either foot of a character at each pose (``retarget``'s ``target_lowest``)."""
+    return np.min(list(feet_lowest(feet, values).values()), axis=0)
 
 
 def check_shared(target_path: str, map_path: str | None) -> None:

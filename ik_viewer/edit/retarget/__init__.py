@@ -17,6 +17,9 @@
    point, each point less its height above the foot's lowest in the rig's own rest pose where that
    pose stands (a character with a mesh: above its foot's lowest vertex at rest, ``target_soles``,
    so the mesh stands on the floor); the source's floor is where its planted soles are;
+   with ``target_lowest`` (a character's mesh), after the feet, the whole body lifted rigidly on the
+   source's planted frames so that the feet's lowest vertex stands on that floor
+   (:func:`~ik_viewer.edit.floor.floor_lift`, eased in and out);
 5. the target's joint limits (an ASF's) counted, and held only with ``limits=True`` (CMU's own
    clips break their subjects' limits, so holding them by default would bend every CMU retarget);
 6. with ``feet``, the source's planted spans (:func:`~ik_viewer.edit.detect_contacts` on the
@@ -30,7 +33,7 @@
 from __future__ import annotations
 
 import time
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
@@ -48,6 +51,7 @@ from ik_viewer.edit.contacts import (
     runs_of,
 )
 from ik_viewer.edit.feet import clean_foot_skate
+from ik_viewer.edit.floor import floor_lift
 from ik_viewer.edit.ops import CleanFeet
 from ik_viewer.errors import SettingsError
 from ik_viewer.ik import IKSettings, solve_ik_lanes
@@ -174,6 +178,7 @@ def retarget(
     root_motion: str | None = None,
     limits: bool = False,
     target_soles: Mapping[str, float] | None = None,
+    target_lowest: Callable[[NDArray[np.float64]], NDArray[np.float64]] | None = None,
 ) -> tuple[Motion, RetargetReport]:
     """The source motion on the target skeleton (the module docstring's steps).
 
@@ -194,6 +199,10 @@ def retarget(
             units (a character's lowest foot vertex, :func:`~ik_viewer.formats.gltf.sole_heights`); its
             foot points' heights above it take the place of their heights above the lowest of them.
             A foot left out, or a rest pose that does not stand, uses its points alone.
+        target_lowest: ``(F, n_dofs)`` target poses to ``(F,)`` the height of the lowest point of its feet
+            at each (file units; a character's lowest foot vertex,
+            :func:`~ik_viewer.formats.gltf.feet_lowest`): the body is lifted to stand it on the floor
+            on the source's planted frames (:func:`~ik_viewer.edit.floor.floor_lift`).
 
     Returns:
         The target's motion (every source frame, numbered as the source's) and a :class:`RetargetReport`.
@@ -289,6 +298,9 @@ def retarget(
             _place(target_skel, moved, ht, mode, pelvis + shift, None)
             cleaned = Motion(moved, cleaned.frame_numbers, cleaned.frame_time)
         motion = cleaned
+    if target_lowest is not None:
+        up = floor_lift(target_lowest(motion.values), planted.any(axis=1), _floor(s_sole, planted) / m_t, rate)
+        motion = Motion(_lifted(target_skel, motion.values, ht, mode, up), motion.frame_numbers, motion.frame_time)
     if hands:
         motion = _hold_hands(source_skel, source_motion, target_skel, motion, scale, m_s, m_t)
 
@@ -550,6 +562,19 @@ def _place(
         for axis, column in root_cols:
             values[:, column] += gap[:, axis]
     return mode
+
+
+def _lifted(
+    skel: Skeleton, values: NDArray[np.float64], h: Humanoid, mode: str, lift: NDArray[np.float64]
+) -> NDArray[np.float64]:
+    """``values`` with the whole body raised by ``lift`` (``(F,)`` file units): the pelvis (and a mapped ground
+    root) placed that much higher by :func:`_place`, every rotation kept."""
+    out = values.copy()
+    starts = bone_frames(skel, values).start_world
+    up = np.outer(lift, [0.0, 1.0, 0.0])
+    ground = starts[:, h.ground] + up if mode == "mapped" and h.ground is not None else None
+    _place(skel, out, h, mode, starts[:, h.pelvis] + up, ground)
+    return out
 
 
 def _follow_translations(

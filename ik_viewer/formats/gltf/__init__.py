@@ -35,7 +35,7 @@ from ._skinning import (
     skin_positions,
     vertex_normals,
 )
-from ._soles import FeetMesh, feet_lowest, feet_mesh, sole_heights
+from ._soles import FeetMesh, feet_lowest, feet_mesh, rest_soles, sole_heights
 from ._write import GLTF_SUFFIXES, bin_path, gltf_document, output_paths, write_gltf
 
 READ_SUFFIXES = (".glb", ".gltf", ".vrm")
@@ -67,6 +67,7 @@ __all__ = [
     "gltf_document",
     "load_gltf",
     "output_paths",
+    "rest_soles",
     "rig_nodes",
     "sole_heights",
     "write_gltf",

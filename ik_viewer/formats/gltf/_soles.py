@@ -128,5 +128,10 @@ def sole_heights(path: PathLike, skel: Skeleton) -> dict[str, float]:
     Raises:
         ParseError: A malformed file, or a mesh it cannot decode (Draco).
     """
-    low = feet_lowest(feet_mesh(path, skel), skel.rest_pose().values)
+    return rest_soles(feet_mesh(path, skel))
+
+
+def rest_soles(feet: FeetMesh) -> dict[str, float]:
+    """:func:`sole_heights` of a character's :func:`feet_mesh` read already."""
+    low = feet_lowest(feet, feet.skeleton.rest_pose().values)
     return {side: float(v[0]) for side, v in low.items()}
