@@ -12,13 +12,14 @@ import numpy as np
 import pytest
 from cli_run import fails_once, run
 from folders import leftovers, snapshot
-from gltf_reference import accessor, read, world_matrices_at
+from gltf_reference import accessor, read, world_matrices, world_matrices_at
 from samples import character_sample, rig_sample, sample
 
 import ik_viewer
 from ik_viewer.edit.retarget import retarget
 from ik_viewer.errors import IKViewerError
-from ik_viewer.formats.gltf import load_gltf, sole_heights, write_into
+from ik_viewer.formats.gltf import feet_lowest, feet_mesh, load_gltf, rest_soles, sole_heights, write_into
+from ik_viewer.model.humanoid import find_humanoid
 from ik_viewer.model.fk import bone_frames
 from ik_viewer.model.skeleton import Motion
 
@@ -189,6 +190,42 @@ def test_the_soles_are_the_lowest_vertices_of_each_foot_at_rest():
     assert all(abs(v) < 0.001 for v in got.values())  # it stands on y = 0
     fk = bone_frames(skel, skel.rest_pose().values)
     assert fk.end_world[skel.index("foot.l"), 1] > got["left"] + 0.02  # 2.6 cm above: the joints are not the sole
+
+
+def test_each_foots_lowest_vertex_at_each_frame_is_the_skinned_meshs():
+    # CesiumMan's own walk, skinned here by the reference reader (each vertex: its weights over the joints'
+    # world matrices at the frame's key times their inverse bind matrices); a foot's vertices are those whose
+    # heaviest joint is the foot's joint or one below it
+    path = character_sample("CesiumMan.glb")
+    skel, motion, info = load_gltf(path)
+    feet = feet_mesh(path, skel)
+    frames = np.arange(0, len(motion), 7)
+    got = feet_lowest(feet, motion.values[frames])
+    g = read(path)
+    skin = g.doc["skins"][0]
+    ibm = accessor(g, skin["inverseBindMatrices"]).reshape(-1, 4, 4).transpose(0, 2, 1)  # column-major
+    names = [g.doc["nodes"][j]["name"] for j in skin["joints"]]
+    h = find_humanoid(skel)
+    for side in ("left", "right"):
+        below = {skel.bones[b].name for b in skel.subtree(h.roles[f"{side}_foot"])}
+        want = np.full(len(frames), np.inf)
+        for mesh in g.doc["meshes"]:
+            for prim in mesh["primitives"]:
+                pos = accessor(g, prim["attributes"]["POSITION"])
+                pos = np.c_[pos, np.ones(len(pos))]
+                joints = accessor(g, prim["attributes"]["JOINTS_0"]).astype(int)
+                weights = accessor(g, prim["attributes"]["WEIGHTS_0"])
+                heaviest = joints[np.arange(len(joints)), np.argmax(weights, axis=1)]
+                mine = np.isin([names[j] for j in heaviest], list(below))
+                for k, f in enumerate(frames):
+                    W = world_matrices(g, key=int(f))  # frame f is the f-th key (CesiumMan keys at 24 fps)
+                    J = np.array([W[j] for j in skin["joints"]]) @ ibm
+                    v = np.einsum("nk,nkij,nj->ni", weights[mine], J[joints[mine]], pos[mine])
+                    want[k] = min(want[k], float((v[:, 1] / weights[mine].sum(axis=1)).min()))
+        assert np.isfinite(want).all()
+        assert got[side] == pytest.approx(want, abs=1e-5), side
+    assert float(np.ptp(got["left"])) > 0.05  # the walk lifts the foot: the heights move
+    assert rest_soles(feet) == sole_heights(path, skel)
 
 
 # ---- the command line -----------------------------------------------------------------------------------------

@@ -122,11 +122,6 @@ def test_blender_imports_the_characters_file_whole_with_the_walk_where_fk_puts_i
     assert worst <= TOLERANCE * size, f"{name}: a joint is {worst:.3g} from ik-viewer's FK (size {size:.3g})"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="not met yet: the sole is one height per foot at rest, and a pitched foot's heel or toes go past it "
-    "(measured: CesiumMan -3.2..+1.8 cm, KayKit -4.0..-0.5, VRoid -0.8..+6.0 off the floor on planted frames)",
-)
 @pytest.mark.parametrize("name", list(HUMANOIDS))
 def test_the_meshs_lowest_vertex_stands_on_the_floor_where_the_source_has_a_foot_planted(blender, name):
     _, after, frames = blender[name]

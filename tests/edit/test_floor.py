@@ -1,0 +1,63 @@
+"""The floor lift (``edit/floor.py``): the body's lowest point stood on the floor on planted frames, eased in
+and out, with no jump in its acceleration; measured here on made-up ``(F,)`` signals."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from ik_viewer.edit.floor import EASE_S, SMOOTH_S, floor_lift
+from ik_viewer.errors import SettingsError
+
+FPS = 120.0
+
+
+def _mask(F: int, *runs: tuple[int, int]) -> np.ndarray:
+    m = np.zeros(F, dtype=bool)
+    for a, b in runs:
+        m[a : b + 1] = True
+    return m
+
+
+def test_on_planted_frames_the_lowest_point_comes_to_the_floor():
+    F = 600
+    t = np.arange(F) / FPS
+    lowest = 0.03 + 0.02 * np.sin(2.0 * np.pi * 0.8 * t)  # a slow roll, 1..5 cm above a floor at 0
+    planted = _mask(F, (100, 220), (260, 400))
+    lift = floor_lift(lowest, planted, 0.0, FPS)
+    inner = _mask(F, (100 + 10, 220 - 10), (260 + 10, 400 - 10))
+    assert np.abs((lowest + lift)[inner]).max() < 0.002  # within 2 mm of the floor (the smoothing's cost)
+    # far from the planted frames (past the fade and the Gaussian's reach) the lift is exactly 0
+    reach = int(np.ceil(EASE_S * FPS + 3 * SMOOTH_S * FPS))
+    assert np.all(lift[: 100 - reach] == 0.0) and np.all(lift[400 + reach + 1 :] == 0.0)
+    # the 40-frame gap between the spans (1/3 s < twice the fade) is bridged: no dip back towards 0
+    gap = lift[221:260]
+    assert gap.min() >= min(lift[215], lift[265]) - 1e-3
+
+
+def test_a_step_in_the_lowest_point_makes_no_pop():
+    # the lowest point jumps 3 cm from one frame to the next (the heel's vertex gives way to the toes'), and the
+    # lift starts at full height at the first planted frame: the lift's acceleration has no jump
+    F = 400
+    lowest = np.where(np.arange(F) < 200, 0.03, 0.0)
+    planted = _mask(F, (100, 300))
+    lift = floor_lift(lowest, planted, 0.0, FPS)
+    acc = np.diff(lift, 2) * FPS**2  # m/s²
+    jerk_per_frame = np.abs(np.diff(acc)).max()
+    raw = np.where(planted, -lowest, 0.0)
+    raw_jerk = np.abs(np.diff(np.diff(raw, 2) * FPS**2)).max()
+    assert jerk_per_frame < 0.05 * raw_jerk  # 20 times smaller than the raw correction's
+    assert np.abs(np.diff(lift)).max() < 0.03 / 7  # the 3 cm spread over more than 7 frames
+    # it eases in before the span over EASE_S and reaches the full lift inside it
+    ease = int(EASE_S * FPS)
+    assert lift[100 - ease - 10] == 0.0 and lift[100 + 10] == pytest.approx(-0.03, abs=1e-4)
+
+
+def test_nothing_planted_is_no_lift_and_bad_input_is_refused():
+    assert np.all(floor_lift(np.ones(50), np.zeros(50, dtype=bool), 0.0, FPS) == 0.0)
+    with pytest.raises(SettingsError, match="alike"):
+        floor_lift(np.ones(50), np.zeros(49, dtype=bool), 0.0, FPS)
+    with pytest.raises(SettingsError, match="finite"):
+        floor_lift(np.full(50, np.nan), np.ones(50, dtype=bool), 0.0, FPS)
+    with pytest.raises(SettingsError, match="fps"):
+        floor_lift(np.ones(50), np.ones(50, dtype=bool), 0.0, 0.0)
