@@ -16,7 +16,7 @@ for a glTF character. Onto a character (``--to`` a glTF or VRM file) a ``.glb``/
 the character's own file with the motion added as an animation named after the source
 (:func:`~ik_viewer.formats.gltf.write_into`), and its feet stand on the floor by its mesh: the soles at
 rest (:func:`~ik_viewer.formats.gltf.sole_heights`), and the feet's lowest vertex at each planted frame
-(:func:`~ik_viewer.formats.gltf.feet_lowest`).
+(:func:`~ik_viewer.formats.gltf.lowest_foot_vertex`).
 """
 
 from __future__ import annotations
@@ -40,7 +40,7 @@ from ik_viewer.edit.retarget import (
 )
 from ik_viewer.errors import IKViewerError, ParseError
 from ik_viewer.files import check_writable, written_together
-from ik_viewer.formats.gltf import GLTF_SUFFIXES, FeetMesh, feet_lowest, feet_mesh, output_paths, rest_soles, write_into
+from ik_viewer.formats.gltf import GLTF_SUFFIXES, feet_mesh, lowest_foot_vertex, output_paths, rest_soles, write_into
 from ik_viewer.formats.inputs import (
     check_outputs,
     holds_skeleton,
@@ -76,7 +76,7 @@ def retarget_file(
             warn(f"{e}; the feet stand by their joints")
         else:
             if feet.feet:
-                soles, lowest = rest_soles(feet), partial(_feet_lowest, feet)
+                soles, lowest = rest_soles(feet), partial(lowest_foot_vertex, feet)
     result, report = retarget(
         inputs.skeleton,
         motion,
@@ -112,11 +112,6 @@ def retarget_file(
             bone_map.save(save_map)
     extra = {"animation": animation} if into else {}
     return {"motion": motion_path, **report_json(report, out), **extra}
-
-
-def _feet_lowest(feet: FeetMesh, values: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``(F,)`` the lowest vertex of either foot of a character at each pose (``retarget``'s ``target_lowest``)."""
-    return np.min(list(feet_lowest(feet, values).values()), axis=0)
 
 
 def check_shared(target_path: str, map_path: str | None) -> None:

@@ -5,9 +5,15 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from retarget_measures import RIGS, planted, points_from_asf
+from samples import bvh_sample, sample
 
+from ik_viewer import load_amc, load_asf, load_bvh
 from ik_viewer.edit.floor import EASE_S, SMOOTH_S, floor_lift
+from ik_viewer.edit.retarget import retarget
 from ik_viewer.errors import SettingsError
+from ik_viewer.model.fk import bone_frames
+from ik_viewer.model.humanoid import find_humanoid, metres_per_unit
 
 FPS = 120.0
 
@@ -61,3 +67,30 @@ def test_nothing_planted_is_no_lift_and_bad_input_is_refused():
         floor_lift(np.full(50, np.nan), np.ones(50, dtype=bool), 0.0, FPS)
     with pytest.raises(SettingsError, match="fps"):
         floor_lift(np.ones(50), np.ones(50, dtype=bool), 0.0, 0.0)
+
+
+def test_retarget_with_a_lowest_point_moves_the_body_rigidly_onto_the_floor():
+    # a CMU walk onto the CMU BVH rig, its made-up "mesh" a point under the lower ankle that sinks and rises by
+    # 3 cm every 0.8 s (a sole that rolls): on the source's planted frames (the independent detector) that
+    # point comes to one height, every joint moved by one vertical lift
+    src = load_asf(sample("cmu_07/07-walk.asf"))
+    motion = load_amc(sample("cmu_07/07_05-walk.amc"), src)
+    target, _ = load_bvh(bvh_sample("cmu_12_01_walk.bvh"))
+    h = find_humanoid(target)
+    ankles = [h.roles[f"{side}_foot"] for side in ("left", "right")]
+    m = metres_per_unit(target)
+
+    def lowest(values: np.ndarray) -> np.ndarray:
+        roll = 0.015 * (1.0 - np.cos(2.0 * np.pi * np.arange(len(values)) / (0.8 * FPS)))
+        return bone_frames(target, values).start_world[:, ankles, 1].min(axis=1) - roll / m
+
+    plain, _ = retarget(src, motion, target)
+    lifted, _ = retarget(src, motion, target, target_lowest=lowest)
+    a, b = bone_frames(target, plain.values).start_world, bone_frames(target, lifted.values).start_world
+    move = b - a
+    assert np.abs(move - move[:, :1]).max() < 1e-9 and np.abs(move[:, :, [0, 2]]).max() < 1e-9  # rigid, vertical
+    points = points_from_asf(RIGS["cmu_asf"], src, motion.values)
+    masks = planted(points, FPS)
+    either = masks["l"] | masks["r"]
+    after, before = lowest(lifted.values)[either] * m, lowest(plain.values)[either] * m
+    assert np.ptp(after) < 0.005 and np.ptp(before) > 0.02  # metres: on one floor within 5 mm, where it was not

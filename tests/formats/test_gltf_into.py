@@ -13,14 +13,23 @@ import pytest
 from cli_run import fails_once, run
 from folders import leftovers, snapshot
 from gltf_reference import accessor, read, world_matrices, world_matrices_at
+from retarget_measures import RIGS, planted, points_from_asf, sole
 from samples import character_sample, rig_sample, sample
 
 import ik_viewer
 from ik_viewer.edit.retarget import retarget
 from ik_viewer.errors import IKViewerError
-from ik_viewer.formats.gltf import feet_lowest, feet_mesh, load_gltf, rest_soles, sole_heights, write_into
-from ik_viewer.model.humanoid import find_humanoid
+from ik_viewer.formats.gltf import (
+    feet_lowest,
+    feet_mesh,
+    load_gltf,
+    lowest_foot_vertex,
+    rest_soles,
+    sole_heights,
+    write_into,
+)
 from ik_viewer.model.fk import bone_frames
+from ik_viewer.model.humanoid import find_humanoid
 from ik_viewer.model.skeleton import Motion
 
 ASF, AMC = "cmu_07/07-walk.asf", "cmu_07/07_05-walk.amc"
@@ -243,15 +252,23 @@ def test_retarget_onto_a_character_writes_its_file_with_the_walk(capsys, tmp_pat
     assert code == 0
     said = json.loads(stdout)["animation"]
     assert said["name"] == "07_05-walk" and said["fps"] == pytest.approx(120.0) and said["frames"] == 60
-    # the walk's feet stand by the mesh: the joints higher than by the joints alone, by the gap under
-    # CesiumMan's toe joints (2.1 cm above its mesh's sole)
+    # the walk's feet stand by the mesh: on the source's planted frames (the independent detector of
+    # retarget_measures) the lowest foot vertex is on the source's floor within 2 cm, where by the joints alone
+    # (CesiumMan's toe joints 2.1 cm above its mesh's sole) and by the soles at rest alone (a pitched foot's heel
+    # and toes below them) it goes more than 3 cm into it
     skel, walk, _ = load_gltf(out, animation="07_05-walk")
     src = ik_viewer.load_asf(sample(ASF))
-    by_joints, _ = retarget(src, ik_viewer.load_amc(sample(AMC), src), skel)
-    hips = skel.index("Skeleton_torso_joint_1")
-    y_mesh = bone_frames(skel, walk.values).start_world[:, hips, 1]
-    y_joint = bone_frames(skel, by_joints.values).start_world[:, hips, 1]
-    assert float(np.median(y_mesh - y_joint)) == pytest.approx(0.0212, abs=0.002)
+    src_motion = ik_viewer.load_amc(sample(AMC), src)
+    points = points_from_asf(RIGS["cmu_asf"], src, src_motion.values)
+    masks = planted(points, 120.0)
+    either = masks["l"] | masks["r"]
+    floor = float(np.median(np.concatenate([sole(points, p)[masks[p]] for p in "lr"])))
+    feet = feet_mesh(path, skel)
+    by_mesh = lowest_foot_vertex(feet, walk.values)[either] - floor
+    assert np.abs(by_mesh).max() < 0.02, by_mesh
+    by_joints = lowest_foot_vertex(feet, retarget(src, src_motion, skel)[0].values)[either] - floor
+    at_rest = retarget(src, src_motion, skel, target_soles=rest_soles(feet))[0].values
+    assert by_joints.min() < -0.03 and (lowest_foot_vertex(feet, at_rest)[either] - floor).min() < -0.03
     code, _, err = run(capsys, "retarget", sample(ASF), sample(AMC), "--to", path, "--out", tmp_path / "r.glb",
                        "--replace-animations")  # fmt: skip
     assert code == 0 and [a["name"] for a in read(tmp_path / "r.glb").doc["animations"]] == ["07_05-walk"]

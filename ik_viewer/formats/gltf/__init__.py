@@ -35,7 +35,7 @@ from ._skinning import (
     skin_positions,
     vertex_normals,
 )
-from ._soles import FeetMesh, feet_lowest, feet_mesh, rest_soles, sole_heights
+from ._soles import FeetMesh, feet_lowest, feet_mesh, lowest_foot_vertex, rest_soles, sole_heights
 from ._write import GLTF_SUFFIXES, bin_path, gltf_document, output_paths, write_gltf
 
 READ_SUFFIXES = (".glb", ".gltf", ".vrm")
@@ -66,6 +66,7 @@ __all__ = [
     "feet_mesh",
     "gltf_document",
     "load_gltf",
+    "lowest_foot_vertex",
     "output_paths",
     "rest_soles",
     "rig_nodes",

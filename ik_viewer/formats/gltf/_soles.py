@@ -6,7 +6,7 @@ A foot's vertices are those whose heaviest joint is the foot (:func:`~ik_viewer.
 them, by the one skinning of :mod:`~ik_viewer.formats.gltf._skinning` (the bind pose need not be the
 rest pose), at each frame of a motion. :func:`sole_heights` is that at rest: the retarget stands these
 soles on the floor (``retarget(..., target_soles=...)``), and stands the lowest foot vertex of each
-planted frame on it (``retarget(..., target_lowest=...)``).
+planted frame on it (``retarget(..., target_lowest=...)``, :func:`lowest_foot_vertex`).
 """
 
 from __future__ import annotations
@@ -116,6 +116,11 @@ def feet_lowest(feet: FeetMesh, values: NDArray[np.float64]) -> dict[str, NDArra
                 low[f] = min(low[f], float(skin_positions(pr, M)[:, 1].min()))
         out[side] = low
     return out
+
+
+def lowest_foot_vertex(feet: FeetMesh, values: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(F,)`` the lowest vertex of either foot at each pose of ``values`` (``retarget``'s ``target_lowest``)."""
+    return np.min(list(feet_lowest(feet, values).values()), axis=0)
 
 
 def sole_heights(path: PathLike, skel: Skeleton) -> dict[str, float]:
