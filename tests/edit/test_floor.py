@@ -33,8 +33,9 @@ def test_on_planted_frames_the_lowest_point_comes_to_the_floor():
     lift = floor_lift(lowest, planted, 0.0, FPS)
     inner = _mask(F, (100 + 10, 220 - 10), (260 + 10, 400 - 10))
     assert np.abs((lowest + lift)[inner]).max() < 0.002  # within 2 mm of the floor (the smoothing's cost)
-    # far from the planted frames (past the fade and the Gaussian's reach) the lift is exactly 0
-    reach = int(np.ceil(EASE_S * FPS + 3 * SMOOTH_S * FPS))
+    # far from the planted frames (past the fade and the Gaussian's reach, and the frames just after the last
+    # span that the fading lift would put under the floor, held on it) the lift is exactly 0
+    reach = int(np.ceil(EASE_S * FPS + 3 * SMOOTH_S * FPS)) + 20
     assert np.all(lift[: 100 - reach] == 0.0) and np.all(lift[400 + reach + 1 :] == 0.0)
     # the 40-frame gap between the spans (1/3 s < twice the fade) is bridged: no dip back towards 0
     gap = lift[221:260]
@@ -53,10 +54,29 @@ def test_a_step_in_the_lowest_point_makes_no_pop():
     raw = np.where(planted, -lowest, 0.0)
     raw_jerk = np.abs(np.diff(np.diff(raw, 2) * FPS**2)).max()
     assert jerk_per_frame < 0.05 * raw_jerk  # 20 times smaller than the raw correction's
-    assert np.abs(np.diff(lift)).max() < 0.03 / 7  # the 3 cm spread over more than 7 frames
+    # the 3 cm spread over more than 4 frames, all before the step (after it the lowest point would go under)
+    assert np.abs(np.diff(lift)).max() < 0.03 / 4 and (lowest + lift).min() > -2e-3
     # it eases in before the span over EASE_S and reaches the full lift inside it
     ease = int(EASE_S * FPS)
     assert lift[100 - ease - 10] == 0.0 and lift[100 + 10] == pytest.approx(-0.03, abs=1e-4)
+
+
+def test_the_lift_puts_nothing_into_the_floor():
+    # planted with the lowest point 3 cm above the floor (the lift lowers the body), and just after the span the
+    # other foot swings 1 cm above the floor: lowered with the span's lift as it fades, it would go 2 cm into
+    # the floor; those frames are held on it instead
+    F = 300
+    lowest = np.full(F, 0.10)
+    lowest[100:200] = 0.03
+    lowest[200:230] = 0.01
+    planted = _mask(F, (100, 199))
+    slack = 0.003
+    lift = floor_lift(lowest, planted, 0.0, FPS, slack=slack)
+    assert (lowest + lift).min() > -slack - 0.002  # (the Gaussian's rounding of the held frames' edges)
+    assert np.abs((lowest + lift)[110:190]).max() < 1e-3  # the planted frames still on the floor
+    unguarded = floor_lift(lowest, planted, 0.0, FPS, slack=np.inf)
+    assert (lowest + unguarded).min() < -0.015  # what the guard prevents
+    assert np.abs(np.diff(lift, 3)).max() * FPS**3 < np.abs(np.diff(np.where(planted, -lowest, 0.0), 3)).max() * FPS**3
 
 
 def test_nothing_planted_is_no_lift_and_bad_input_is_refused():

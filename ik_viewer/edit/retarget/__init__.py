@@ -51,7 +51,7 @@ from ik_viewer.edit.contacts import (
     runs_of,
 )
 from ik_viewer.edit.feet import clean_foot_skate
-from ik_viewer.edit.floor import floor_lift
+from ik_viewer.edit.floor import SLACK_M, floor_lift
 from ik_viewer.edit.ops import CleanFeet
 from ik_viewer.errors import SettingsError
 from ik_viewer.ik import IKSettings, solve_ik_lanes
@@ -299,7 +299,8 @@ def retarget(
             cleaned = Motion(moved, cleaned.frame_numbers, cleaned.frame_time)
         motion = cleaned
     if target_lowest is not None:
-        up = floor_lift(target_lowest(motion.values), planted.any(axis=1), _floor(s_sole, planted) / m_t, rate)
+        floor = _floor(s_sole, planted) / m_t
+        up = floor_lift(target_lowest(motion.values), planted.any(axis=1), floor, rate, slack=SLACK_M / m_t)
         motion = Motion(_lifted(target_skel, motion.values, ht, mode, up), motion.frame_numbers, motion.frame_time)
     if hands:
         motion = _hold_hands(source_skel, source_motion, target_skel, motion, scale, m_s, m_t)
