@@ -7,7 +7,8 @@ MotionBuilder-named CMU BVH skeleton; the cleanup of the source clip is timed in
 Then the viewer's Retarget... (the intent through the controller: the retarget, the target's state,
 the source kept) and a map row changed in its table, against the bare ``retarget`` call, alternated.
 Last, onto a glTF character (the VRoid one of ``../shared/characters``: 22k vertices, 13 textures): the
-retarget with its feet by the mesh, and the write of the character's own ``.glb`` with the walk
+retarget with its feet by the mesh (the soles at rest alone, and with the floor lift by the
+lowest foot vertex of every frame, alternated), and the write of the character's own ``.glb`` with the walk
 (``write_into``) beside the BVH write of the retarget onto ``bvh_example.bvh``, alternated.
 """
 
@@ -16,6 +17,7 @@ from __future__ import annotations
 import argparse
 import itertools
 import tempfile
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -24,7 +26,7 @@ from _common import SAMPLES, alternating_medians, median_seconds
 from ik_viewer import Motion, Skeleton, load_amc, load_asf, load_bvh, write_bvh
 from ik_viewer.edit import clean_foot_skate
 from ik_viewer.edit.retarget import retarget
-from ik_viewer.formats.gltf import load_gltf, sole_heights, write_into
+from ik_viewer.formats.gltf import feet_mesh, load_gltf, lowest_foot_vertex, rest_soles, write_into
 from ik_viewer.resources import samples_dir
 from ik_viewer.viewer import intents as it
 from ik_viewer.viewer.camera import Viewport
@@ -66,9 +68,16 @@ def character(skel: Skeleton, motion: Motion, repeats: int) -> None:
         return
     target, _, info = load_gltf(path, meshes=True)
     vertices = sum(len(p.positions) for p in info.meshes)
-    soles = sole_heights(path, target)
-    seconds = median_seconds(lambda: retarget(skel, motion, target, fps=120.0, target_soles=soles), repeats)
-    result, _ = retarget(skel, motion, target, fps=120.0, target_soles=soles)
+    feet = feet_mesh(path, target)
+    soles, lowest = rest_soles(feet), partial(lowest_foot_vertex, feet)
+    at_rest, seconds = alternating_medians(
+        [
+            lambda: retarget(skel, motion, target, fps=120.0, target_soles=soles),
+            lambda: retarget(skel, motion, target, fps=120.0, target_soles=soles, target_lowest=lowest),
+        ],
+        repeats,
+    )
+    result, _ = retarget(skel, motion, target, fps=120.0, target_soles=soles, target_lowest=lowest)
     bvh_target = load_bvh(samples_dir("bvh") / "bvh_example.bvh")[0]
     bvh_result, _ = retarget(skel, motion, bvh_target, fps=120.0)
     with tempfile.TemporaryDirectory() as folder:
@@ -84,7 +93,10 @@ def character(skel: Skeleton, motion: Motion, repeats: int) -> None:
     print(
         f"onto a glTF character: {path.name} of {path.parent.name}, {vertices} vertices, {len(info.bone_nodes)} joints"
     )
-    print(f"  retarget (feet by the mesh):             {seconds * 1e3:8.1f} ms")
+    print(
+        f"  retarget (feet by the mesh):             {seconds * 1e3:8.1f} ms  "
+        f"(the soles at rest alone, no floor lift: {at_rest * 1e3:.1f} ms, {seconds / at_rest:.2f}x)"
+    )
     print(
         f"  write the character's .glb with the walk: {glb * 1e3:7.1f} ms ({size / 1e6:.1f} MB)  "
         f"beside the BVH write onto bvh_example.bvh: {bvh * 1e3:.1f} ms ({glb / bvh:.2f}x)"

@@ -140,27 +140,29 @@ def blend_weights(prim: GltfPrimitive) -> NDArray[np.float64] | None:
 def skin_matrices(
     prim: GltfPrimitive, joints: NDArray[np.float64] | None, mesh: NDArray[np.float64]
 ) -> NDArray[np.float64]:
-    """``(n, 4, 4)`` each vertex's blended matrix (``mesh`` for all of an unskinned primitive or an unweighted vertex).
+    """``(..., n, 4, 4)`` each vertex's blended matrix (``mesh`` for all of an unskinned primitive or an unweighted
+    vertex), at one pose or many (the leading shape ``...`` of ``joints`` and ``mesh``).
 
     Args:
         prim: The primitive.
-        joints: ``(n_joints, 4, 4)`` its skin's :func:`joint_matrices` (None for an unskinned primitive).
-        mesh: ``(4, 4)`` its :func:`mesh_matrices` row.
+        joints: ``(..., n_joints, 4, 4)`` its skin's :func:`joint_matrices` (None for an unskinned primitive).
+        mesh: ``(..., 4, 4)`` its :func:`mesh_matrices` row.
     """
     n = prim.positions.shape[0]
     w = blend_weights(prim)
     if joints is None or w is None or prim.joints is None:
-        return np.broadcast_to(mesh, (n, 4, 4))
-    M = np.einsum("nk,nkij->nij", w, joints[prim.joints])
+        return np.broadcast_to(mesh[..., None, :, :], mesh.shape[:-2] + (n, 4, 4))
+    G = joints[..., prim.joints, :, :]  # (..., n, k, 4, 4): each vertex's joints
+    M = (w[:, None, :] @ G.reshape(G.shape[:-2] + (16,))).reshape(G.shape[:-3] + (4, 4))  # Σ_k w_k J_k
     empty = w.sum(axis=1) == 0
     if empty.any():
-        M[empty] = mesh
+        M[..., empty, :, :] = mesh[..., None, :, :]
     return M
 
 
 def skin_positions(prim: GltfPrimitive, matrices: NDArray[np.float64]) -> NDArray[np.float64]:
-    """``(n, 3)`` world positions of the primitive's vertices under :func:`skin_matrices`."""
-    return np.einsum("nij,nj->ni", matrices[:, :3, :3], prim.positions) + matrices[:, :3, 3]
+    """``(..., n, 3)`` world positions of the primitive's vertices under :func:`skin_matrices`."""
+    return (matrices[..., :3, :3] @ prim.positions[:, :, None])[..., 0] + matrices[..., :3, 3]
 
 
 def vertex_normals(positions: NDArray[np.float64], triangles: NDArray[np.int64]) -> NDArray[np.float64]:

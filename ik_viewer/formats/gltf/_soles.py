@@ -34,6 +34,9 @@ from ._skinning import (
     skin_positions,
 )
 
+CHUNK_FLOATS = 1 << 22
+"""Floats of blended joint matrices :func:`feet_lowest` holds at a time (32 MB): frames go in blocks of that."""
+
 
 @dataclass(frozen=True, eq=False)
 class FeetMesh:
@@ -111,9 +114,12 @@ def feet_lowest(feet: FeetMesh, values: NDArray[np.float64]) -> dict[str, NDArra
     for side, parts in feet.feet.items():
         low = np.full(len(values), np.inf)
         for k, pr in parts:
-            for f in range(len(values)):
-                M = skin_matrices(pr, None if pr.skin is None else joints[pr.skin][f], meshes[f, k])
-                low[f] = min(low[f], float(skin_positions(pr, M)[:, 1].min()))
+            per_frame = 16 * pr.positions.shape[0] * (1 if pr.joints is None else pr.joints.shape[1])
+            step = max(1, CHUNK_FLOATS // per_frame)
+            for a in range(0, len(values), step):  # a block of frames at a time (bounded memory)
+                J = None if pr.skin is None else joints[pr.skin][a : a + step]
+                placed = skin_positions(pr, skin_matrices(pr, J, meshes[a : a + step, k]))
+                low[a : a + step] = np.minimum(low[a : a + step], placed[..., 1].min(axis=-1))
         out[side] = low
     return out
 
