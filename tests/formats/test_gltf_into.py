@@ -12,14 +12,24 @@ import numpy as np
 import pytest
 from cli_run import fails_once, run
 from folders import leftovers, snapshot
-from gltf_reference import accessor, read, world_matrices_at
+from gltf_reference import accessor, read, world_matrices, world_matrices_at
+from retarget_measures import RIGS, planted, points_from_asf, sole
 from samples import character_sample, rig_sample, sample
 
 import ik_viewer
 from ik_viewer.edit.retarget import retarget
 from ik_viewer.errors import IKViewerError
-from ik_viewer.formats.gltf import load_gltf, sole_heights, write_into
+from ik_viewer.formats.gltf import (
+    feet_lowest,
+    feet_mesh,
+    load_gltf,
+    lowest_foot_vertex,
+    rest_soles,
+    sole_heights,
+    write_into,
+)
 from ik_viewer.model.fk import bone_frames
+from ik_viewer.model.humanoid import find_humanoid
 from ik_viewer.model.skeleton import Motion
 
 ASF, AMC = "cmu_07/07-walk.asf", "cmu_07/07_05-walk.amc"
@@ -191,6 +201,42 @@ def test_the_soles_are_the_lowest_vertices_of_each_foot_at_rest():
     assert fk.end_world[skel.index("foot.l"), 1] > got["left"] + 0.02  # 2.6 cm above: the joints are not the sole
 
 
+def test_each_foots_lowest_vertex_at_each_frame_is_the_skinned_meshs():
+    # CesiumMan's own walk, skinned here by the reference reader (each vertex: its weights over the joints'
+    # world matrices at the frame's key times their inverse bind matrices); a foot's vertices are those whose
+    # heaviest joint is the foot's joint or one below it
+    path = character_sample("CesiumMan.glb")
+    skel, motion, info = load_gltf(path)
+    feet = feet_mesh(path, skel)
+    frames = np.arange(0, len(motion), 7)
+    got = feet_lowest(feet, motion.values[frames])
+    g = read(path)
+    skin = g.doc["skins"][0]
+    ibm = accessor(g, skin["inverseBindMatrices"]).reshape(-1, 4, 4).transpose(0, 2, 1)  # column-major
+    names = [g.doc["nodes"][j]["name"] for j in skin["joints"]]
+    h = find_humanoid(skel)
+    for side in ("left", "right"):
+        below = {skel.bones[b].name for b in skel.subtree(h.roles[f"{side}_foot"])}
+        want = np.full(len(frames), np.inf)
+        for mesh in g.doc["meshes"]:
+            for prim in mesh["primitives"]:
+                pos = accessor(g, prim["attributes"]["POSITION"])
+                pos = np.c_[pos, np.ones(len(pos))]
+                joints = accessor(g, prim["attributes"]["JOINTS_0"]).astype(int)
+                weights = accessor(g, prim["attributes"]["WEIGHTS_0"])
+                heaviest = joints[np.arange(len(joints)), np.argmax(weights, axis=1)]
+                mine = np.isin([names[j] for j in heaviest], list(below))
+                for k, f in enumerate(frames):
+                    W = world_matrices(g, key=int(f))  # frame f is the f-th key (CesiumMan keys at 24 fps)
+                    J = np.array([W[j] for j in skin["joints"]]) @ ibm
+                    v = np.einsum("nk,nkij,nj->ni", weights[mine], J[joints[mine]], pos[mine])
+                    want[k] = min(want[k], float((v[:, 1] / weights[mine].sum(axis=1)).min()))
+        assert np.isfinite(want).all()
+        assert got[side] == pytest.approx(want, abs=1e-5), side
+    assert float(np.ptp(got["left"])) > 0.05  # the walk lifts the foot: the heights move
+    assert rest_soles(feet) == sole_heights(path, skel)
+
+
 # ---- the command line -----------------------------------------------------------------------------------------
 
 
@@ -206,15 +252,23 @@ def test_retarget_onto_a_character_writes_its_file_with_the_walk(capsys, tmp_pat
     assert code == 0
     said = json.loads(stdout)["animation"]
     assert said["name"] == "07_05-walk" and said["fps"] == pytest.approx(120.0) and said["frames"] == 60
-    # the walk's feet stand by the mesh: the joints higher than by the joints alone, by the gap under
-    # CesiumMan's toe joints (2.1 cm above its mesh's sole)
+    # the walk's feet stand by the mesh: on the source's planted frames (the independent detector of
+    # retarget_measures) the lowest foot vertex is on the source's floor within 2 cm, where by the joints alone
+    # (CesiumMan's toe joints 2.1 cm above its mesh's sole) and by the soles at rest alone (a pitched foot's heel
+    # and toes below them) it goes more than 3 cm into it
     skel, walk, _ = load_gltf(out, animation="07_05-walk")
     src = ik_viewer.load_asf(sample(ASF))
-    by_joints, _ = retarget(src, ik_viewer.load_amc(sample(AMC), src), skel)
-    hips = skel.index("Skeleton_torso_joint_1")
-    y_mesh = bone_frames(skel, walk.values).start_world[:, hips, 1]
-    y_joint = bone_frames(skel, by_joints.values).start_world[:, hips, 1]
-    assert float(np.median(y_mesh - y_joint)) == pytest.approx(0.0212, abs=0.002)
+    src_motion = ik_viewer.load_amc(sample(AMC), src)
+    points = points_from_asf(RIGS["cmu_asf"], src, src_motion.values)
+    masks = planted(points, 120.0)
+    either = masks["l"] | masks["r"]
+    floor = float(np.median(np.concatenate([sole(points, p)[masks[p]] for p in "lr"])))
+    feet = feet_mesh(path, skel)
+    by_mesh = lowest_foot_vertex(feet, walk.values)[either] - floor
+    assert np.abs(by_mesh).max() < 0.02, by_mesh
+    by_joints = lowest_foot_vertex(feet, retarget(src, src_motion, skel)[0].values)[either] - floor
+    at_rest = retarget(src, src_motion, skel, target_soles=rest_soles(feet))[0].values
+    assert by_joints.min() < -0.03 and (lowest_foot_vertex(feet, at_rest)[either] - floor).min() < -0.03
     code, _, err = run(capsys, "retarget", sample(ASF), sample(AMC), "--to", path, "--out", tmp_path / "r.glb",
                        "--replace-animations")  # fmt: skip
     assert code == 0 and [a["name"] for a in read(tmp_path / "r.glb").doc["animations"]] == ["07_05-walk"]

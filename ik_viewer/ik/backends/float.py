@@ -12,7 +12,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.ik.backends.base import LIMIT_SNAP, PUSH_TOLERANCE, one_lane
-from ik_viewer.ik.linalg import inverse3, solve_normal
+from ik_viewer.ik.kernels.codegen import generate_normal_sums, generate_step
+from ik_viewer.ik.linalg import solve3, solve_normal
 from ik_viewer.ik.loop import SCALAR_OPS, Backend
 from ik_viewer.ik.pose_tasks import orientation_error
 from ik_viewer.ik.stiffness import faded_scales
@@ -99,6 +100,9 @@ class FloatBackend:
         self.R_target = None if R_world_target is None else tuple(R_world_target)
         self.w_o = w_orientation
         self.stiffen(None if inverse_stiffness is None else [math.sqrt(w) for w in inverse_stiffness])
+        # The update's step from the normal equations, unrolled, per (scaled, pulled) (on first use).
+        self.steps: dict[tuple[bool, bool], Callable[..., list[float]]] | None = None
+        self.largest: tuple[list[float] | None, float] = (None, 0.0)  # an update and its largest |d_j|
 
     def with_stiffness(self, err0: float, reach: float, inverse_stiffness: NDArray[np.float64]) -> FloatBackend:
         """This backend with the stiffness ``1/k`` per column faded by the start error
@@ -110,6 +114,8 @@ class FloatBackend:
         """Set the column scales ``1/√stiffness`` (None: all 1) before a solve (evaluations do not
         depend on them: one taken before stays valid)."""
         self.sc = scales
+        # The normal-equations kernel that reads these scales (looked up once, not per evaluation).
+        self.normal_fn = None if self.normal is None else self.normal(scales is not None)
 
     def evaluate(self, theta: list[float], lanes: bool | None = None) -> _FloatEval:
         if self.normal is not None:
@@ -134,10 +140,15 @@ class FloatBackend:
     def _evaluate_normal(self, theta: list[float], eps: float | None = None) -> _FloatEval:
         """:meth:`evaluate` by the normal-equations kernel (a position target alone); within the
         tolerance ``eps`` (default the solve's) the target is met and no Jacobian is computed."""
-        assert self.normal is not None
+        assert self.normal_fn is not None
         sc = self.sc
-        p, e, d2, err, eqs = self.normal(sc is not None)(
-            theta + self.fixed, self.base, self.values, sc, self.goal, self.epsilon if eps is None else eps
+        p, e, d2, err, eqs = self.normal_fn(
+            theta + self.fixed if self.fixed else theta,
+            self.base,
+            self.values,
+            sc,
+            self.goal,
+            self.epsilon if eps is None else eps,
         )
         ev = _FloatEval(theta, p, [], list(e), err, d2)
         if eqs is not None:
@@ -199,27 +210,20 @@ class FloatBackend:
             jx, jy, jz, u = list(jx), list(jy), list(jz), list(u)
             for j in free:
                 jx[j] = jy[j] = jz[j] = u[j] = 0.0
-            a00, a01, a02 = sum(map(mul, jx, jx)), sum(map(mul, jx, jy)), sum(map(mul, jx, jz))
-            a11, a12, a22 = sum(map(mul, jy, jy)), sum(map(mul, jy, jz)), sum(map(mul, jz, jz))
-            c0, c1, c2 = sum(map(mul, jx, u)), sum(map(mul, jy, u)), sum(map(mul, jz, u))
+            (a00, a01, a02, a11, a12, a22), (c0, c1, c2) = generate_normal_sums(len(jx)).fn(jx, jy, jz, u)
         lam2 = lam * lam
-        inv = inverse3(((a00 + lam2, a01, a02), (a01, a11 + lam2, a12), (a02, a12, a22 + lam2)))
-        if inv is None:
-            return None, False
         r0, r1, r2 = ev.e
         if gain > 0.0:
             r0, r1, r2 = r0 - gain * c0, r1 - gain * c1, r2 - gain * c2
-        (i00, i01, i02), (i10, i11, i12), (i20, i21, i22) = inv
-        y0 = i00 * r0 + i01 * r1 + i02 * r2
-        y1 = i10 * r0 + i11 * r1 + i12 * r2
-        y2 = i20 * r0 + i21 * r1 + i22 * r2
-        if sc is None:
-            if gain > 0.0:
-                return [x * y0 + v * y1 + w * y2 + gain * m for x, v, w, m in zip(jx, jy, jz, u)], True
-            return [x * y0 + v * y1 + w * y2 for x, v, w in zip(jx, jy, jz)], True
-        if gain > 0.0:
-            return [(x * y0 + v * y1 + w * y2 + gain * m) * s for x, v, w, m, s in zip(jx, jy, jz, u, sc)], True
-        return [(x * y0 + v * y1 + w * y2) * s for x, v, w, s in zip(jx, jy, jz, sc)], True
+        y = solve3(a00 + lam2, a01, a02, a11 + lam2, a12, a22 + lam2, r0, r1, r2)
+        if y is None:
+            return None, False
+        y0, y1, y2 = y
+        steps = self.steps
+        if steps is None:
+            n = len(jx)
+            steps = self.steps = {(a, b): generate_step(n, a, b).fn for a in (False, True) for b in (False, True)}
+        return steps[sc is not None, gain > 0.0](jx, jy, jz, u, sc, y0, y1, y2, gain), True
 
     def _rescale(self, ev: _FloatEval) -> None:
         """Bring an evaluation of the normal-equations kernel to the current column scales: from
@@ -232,18 +236,8 @@ class FloatBackend:
             return
         jx, jy, jz = (list(map(mul, row, sc)) for row in ev.rows)
         u = list(map(mul, ev.normal[2], sc))
-        A = (
-            sum(map(mul, jx, jx)),
-            sum(map(mul, jx, jy)),
-            sum(map(mul, jx, jz)),
-            sum(map(mul, jy, jy)),
-            sum(map(mul, jy, jz)),
-            sum(map(mul, jz, jz)),
-        )
-        ev.rows, ev.normal = (
-            [jx, jy, jz],
-            (A, (sum(map(mul, jx, u)), sum(map(mul, jy, u)), sum(map(mul, jz, u))), u, sc),
-        )
+        A, c = generate_normal_sums(len(jx)).fn(jx, jy, jz, u)
+        ev.rows, ev.normal = [jx, jy, jz], (A, c, u, sc)
 
     def pushed(
         self, ev: _FloatEval, d: list[float] | None, free: tuple[int, ...] | None
@@ -257,27 +251,30 @@ class FloatBackend:
         at_lo, at_hi = at
         if not at_lo and not at_hi:
             return free, False
-        tiny = PUSH_TOLERANCE * max(map(abs, d), default=0.0)
+        largest = max(map(abs, d), default=0.0)
+        self.largest = (d, largest)  # max_abs(d) of the same update: read, not computed again
+        tiny = PUSH_TOLERANCE * largest
         hit = [j for j in at_lo if d[j] < -tiny] + [j for j in at_hi if d[j] > tiny]
         if not hit:
             return free, False
         return (free or ()) + tuple(sorted(hit)), True
 
     def max_abs(self, d: list[float] | None) -> float:
+        if d is self.largest[0]:
+            return self.largest[1]
         return max(map(abs, d)) if d else 0.0
 
     def advance(self, theta: list[float], d: list[float] | None, scale: float) -> list[float]:
         assert d is not None  # the loop advances only where the update exists
-        cand = list(map(add, theta, map(mul, d, repeat(scale))))  # t + scale·dj
-        if self.limited:
+        if self.limited:  # t + scale·dj, stopped at a limit it ends within LIMIT_SNAP of or beyond
             snap = self.snap
             if snap is None:
                 snap = self.snap = ([a + LIMIT_SNAP for a in self.lo], [b - LIMIT_SNAP for b in self.hi])
             return [
-                b if c >= bs else a if c <= as_ else c
-                for c, a, as_, b, bs in zip(cand, self.lo, snap[0], self.hi, snap[1])
+                b if (c := t + x * scale) >= bs else a if c <= as_ else c
+                for t, x, a, as_, b, bs in zip(theta, d, self.lo, snap[0], self.hi, snap[1])
             ]
-        return cand
+        return list(map(add, theta, map(mul, d, repeat(scale))))
 
     @staticmethod
     def select(mask: bool, new: _FloatEval, old: _FloatEval) -> _FloatEval:

@@ -8,7 +8,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ik_viewer.errors import IKViewerError
-from ik_viewer.ik.layout import ChainLayout, Vec3
+from ik_viewer.ik.layout import ChainLayout
 
 _SCAN_DIRECT = 48
 
@@ -57,9 +57,11 @@ class SerialPlan:
     matrix), so ``M_b = R_2 R_1 R_0`` for all bones at once. Node ``b`` is
     ``[[K_b M_b, u_b], [0, 1]]`` with the bone's start offset
     ``u_b = v_parent + K_b t_b``; the prefix products ``W_b`` hold ``F_b`` and
-    the start point of bone ``b``. The token axes come from the pre-rotation
+    the start point of bone ``b``. The token axes are those of the pre-rotation
     frame ``P = F_parent K_b``: ``P e`` for the last token, ``P R_2 e`` and
-    ``P R_2 R_1 e`` for the earlier ones.
+    ``P R_2 R_1 e`` for the earlier ones; a rotation keeps its own axis, so the
+    first token's is a column of ``F_b = P R_2 R_1 R_0`` (the scan's), the last
+    token's a column of ``P``, the middle one's ``P`` times a column of ``R_2``.
     """
 
     def __init__(self, chain: ChainLayout) -> None:
@@ -89,33 +91,45 @@ class SerialPlan:
         self.col_slot = np.array(col_slot, dtype=np.int64)
         self.col_axis = np.array(col_axis, dtype=np.int64)
         self.col_index = np.array(col_index, dtype=np.int64)
+        # Per token slot: (bones, axes, positions among the rotation columns) of its columns.
+        self.by_slot = tuple(
+            (self.col_bone[at], self.col_axis[at], at) for at in (np.flatnonzero(self.col_slot == k) for k in range(3))
+        )
         self.trans_cols = np.flatnonzero(chain.col_translation)
         root = chain.slots[0] if chain.slots[0].is_root else None
         self.root_t_vars = np.array([v for v in root.t_vars if v >= 0] if root else [], dtype=np.int64)
         self.root_t_axes = np.array([a for a, v in enumerate(root.t_vars) if v >= 0] if root else [], dtype=np.int64)
         self.trans_axes = np.array([root.t_vars.index(int(c)) for c in self.trans_cols] if root else [], dtype=np.int64)
         self.eye = np.broadcast_to(np.eye(3), (B, 3, 3, 3))
+        # What constants() reads of the pose values: an index of -1 reads the 0.0 appended to them.
+        self.t_index = np.array([sl.t_dofs for sl in chain.slots], dtype=np.int64).reshape(B, 3)
+        self.l_index = np.array([sl.l_dof for sl in chain.slots], dtype=np.int64)
+        self.lengths = np.array([sl.length for sl in chain.slots], dtype=np.float64)
+        self.v_axes = np.array([sl.v_axis for sl in chain.slots], dtype=np.float64).reshape(B, 3)
+        self.placed = np.array([not sl.is_root for sl in chain.slots])  # the root's start offset is in the base
 
     def constants(
-        self, values: Sequence[float]
+        self, values: Sequence[float], base_frame: Sequence[float] | None = None
     ) -> tuple[NDArray[np.float64], NDArray[np.float64], NDArray[np.float64]]:
         """Per-solve ``(H, base, v_eff)``: nodes with their start offsets, the base
-        transform (the start bone's parent), the effector's end offset."""
-        chain = self.chain
-        B = len(chain.slots)
+        transform (the start bone's parent; ``base_frame``: :meth:`~ik_viewer.ik.chain.Chain.base_frame`
+        of ``values`` when the caller has it), the effector's end offset. Every bone at once:
+        ``u_b = v_parent + K_b t_b``, ``v_b = v_axis,b·(length_b + l_b)``."""
+        B = len(self.chain.slots)
+        vals = np.append(np.asarray(values, dtype=np.float64), 0.0)
+        t = vals[self.t_index]
+        v = self.v_axes * (self.lengths + vals[self.l_index])[:, None]
+        K = self.K
+        u = K[:, :, 0] * t[:, 0, None] + K[:, :, 1] * t[:, 1, None] + K[:, :, 2] * t[:, 2, None]
+        u[1:] += v[:-1]
         H = np.zeros((B, 4, 4))
         H[:, 3, 3] = 1.0
-        prev_v: Vec3 = (0.0, 0.0, 0.0)
-        for b, slot in enumerate(chain.slots):
-            t, v = slot.offsets(values)
-            if not slot.is_root:
-                H[b, :3, 3] = np.array(prev_v) + self.K[b] @ np.array(t)
-            prev_v = v
-        f = chain.base_frame(values)
+        H[:, :3, 3] = u * self.placed[:, None]
+        f = self.chain.base_frame(values) if base_frame is None else base_frame
         base = np.eye(4)
         base[:3, :3] = np.array(f[:9]).reshape(3, 3)
         base[:3, 3] = f[9:]
-        return H, base, np.array([*prev_v, 1.0])
+        return H, base, np.array([*v[-1], 1.0])
 
     def evaluate(
         self,
@@ -140,8 +154,13 @@ class SerialPlan:
             return p, None
         F_parent = np.concatenate([base[None, :3, :3], W[:-1, :3, :3]])
         P = F_parent @ self.K  # (B, 3, 3): each bone's pre-rotation frame
-        frames = np.stack([P @ R21, P @ R2, P])  # axis frame of token slot 0, 1, 2
-        a = frames[self.col_slot, self.col_bone, :, self.col_axis]  # (n_rot, 3)
+        # A token's rotation keeps its own axis, so its world axis is a column: of the bone's
+        # frame P R2 R1 R0 (slot 0), of P R2 (slot 1: P times R2's column), of P (slot 2).
+        a = np.empty((self.col_bone.size, 3))
+        (b0, x0, i0), (b1, x1, i1), (b2, x2, i2) = self.by_slot
+        a[i0] = W[b0, :3, x0]
+        a[i1] = (P[b1] * R2[b1, :, x1][:, None, :]).sum(axis=2)
+        a[i2] = P[b2, :, x2]
         d = p - W[self.col_bone, :3, 3]
         J = np.zeros((3, self.chain.n_columns))
         J[0, self.col_index] = a[:, 1] * d[:, 2] - a[:, 2] * d[:, 1]
