@@ -26,6 +26,7 @@ FILES = {
     "ci94": ("rigs", "ci_94_01.bvh"),
     "daz": ("rigs", "ci_05_20-daz.bvh"),
     "cmu12": ("bvh", "cmu_12_01_walk.bvh"),
+    "bandance": ("rigs", "bn1_dance-short_normal_001.bvh"),
 }
 #: Frames of each source used (the long clips are cut to keep the suite quick; every one of them is kept).
 FRAMES = 240
@@ -96,6 +97,22 @@ def test_planted_feet_stand_on_the_sources_floor_and_slide_less(tmp_path, s_fami
     assert sc.legs <= 6.0, sc
     assert sc.path_gap_m <= max(0.1 * sc.path_m, 0.05), sc
     assert sc.frames_target == sc.frames_source
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("t_family", ["ci94", "cmu12"])
+def test_a_dance_onto_cmu_rigs_keeps_its_shoulder_line_and_its_planted_soles_over_the_floor(tmp_path, t_family):
+    # issue 25: Bandai's 5 cm clavicles shrugging turned CMU's 17 cm ones alike, the shoulder line 10 degrees off
+    # p95; and CMU's shin, long for its thigh, sank its planted soles 3.8 cm in the dance's squats (600 frames:
+    # the first 240 have neither)
+    src, sm = load("bandance", 600)
+    tgt = load_bvh(path_of(t_family))[0]
+    out, _ = retarget(src, sm, tgt)
+    sc, _, _ = measured(tmp_path, src, sm, tgt, out, "bandance", t_family)
+    assert sc.shoulder_line <= 8.0 and sc.arms <= 3.0, sc
+    assert sc.sink_m >= min(sc.source_sink_m, 0.0) - 0.02, sc  # no planted sole below the source's lowest
+    assert sc.below_source_m >= -0.02, sc
+    assert abs(sc.sole_target_m - sc.sole_source_m) <= 0.02 and sc.legs <= 6.0, sc
 
 
 def test_no_segment_starts_away_from_its_parents_end_and_the_thighs_start_at_the_hips(tmp_path):
