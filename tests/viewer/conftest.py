@@ -16,6 +16,7 @@ uses ``xserver`` (a real window) is ``gl``, ``e2e`` and ``slow``.
 from __future__ import annotations
 
 import os
+import select
 import shutil
 import subprocess
 import time
@@ -133,14 +134,38 @@ def _display_works(display: str) -> bool:
     return r.returncode == 0
 
 
-def _free_display() -> int:
-    # Each pytest-xdist worker searches its own range, so two workers never race for one number.
-    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0").removeprefix("gw")
-    first = 90 + 20 * (int(worker) if worker.isdigit() else 0)
-    for n in range(first, first + 100):
-        if not Path(f"/tmp/.X11-unix/X{n}").exists() and not Path(f"/tmp/.X{n}-lock").exists():
-            return n
-    raise RuntimeError("no free X display number")
+def _start_xvfb() -> tuple[subprocess.Popen[bytes], str | None]:
+    """An Xvfb of our own, and its DISPLAY (None if it did not come up). Xvfb picks a free display number
+    itself and writes it to a pipe (``-displayfd``): choosing one here and starting Xvfb on it raced with
+    other test runs, and a worker whose server lost the race could find the other run's display working
+    and share it (one run's keys then went to the other's window)."""
+    read_end, write_end = os.pipe()
+    proc = subprocess.Popen(
+        # Larger than the 1280x720 window, so that a test can make it bigger and still see all of it.
+        ["Xvfb", "-displayfd", str(write_end), "-screen", "0", f"{SCREEN[0]}x{SCREEN[1]}x24", "-nolisten", "tcp"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+        pass_fds=(write_end,),
+    )
+    os.close(write_end)
+    text = b""
+    deadline = time.monotonic() + 10
+    with os.fdopen(read_end, "rb", buffering=0) as pipe:
+        while b"\n" not in text and time.monotonic() < deadline and proc.poll() is None:
+            ready, _, _ = select.select([pipe], [], [], 0.1)
+            if ready:
+                chunk = pipe.read(64)
+                if not chunk:
+                    break
+                text += chunk
+    if not text.strip().isdigit():
+        return proc, None
+    display = f":{int(text)}"
+    while time.monotonic() < deadline and proc.poll() is None:
+        if _display_works(display):
+            return proc, display
+        time.sleep(0.1)
+    return proc, None
 
 
 @pytest.fixture(scope="session")
@@ -151,19 +176,7 @@ def xserver() -> Iterator[str]:
     proc = None
     display = None
     if shutil.which("Xvfb"):
-        n = _free_display()
-        proc = subprocess.Popen(
-            # Larger than the 1280x720 window, so that a test can make it bigger and still see all of it.
-            ["Xvfb", f":{n}", "-screen", "0", f"{SCREEN[0]}x{SCREEN[1]}x24", "-nolisten", "tcp"],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-        deadline = time.monotonic() + 10
-        while time.monotonic() < deadline and proc.poll() is None:
-            if _display_works(f":{n}"):
-                display = f":{n}"
-                break
-            time.sleep(0.1)
+        proc, display = _start_xvfb()
     if display is None and os.environ.get("DISPLAY") and _display_works(os.environ["DISPLAY"]):
         display = os.environ["DISPLAY"]
     if display is None:
