@@ -110,5 +110,12 @@ def _gaussian(x: NDArray[np.float64], sigma: float) -> NDArray[np.float64]:
         return x
     r = int(np.ceil(3.0 * sigma))
     k = np.exp(-0.5 * (np.arange(-r, r + 1) / sigma) ** 2)
+    return held_convolution(x, k / k.sum())
+
+
+def held_convolution(x: NDArray[np.float64], kernel: NDArray[np.float64]) -> NDArray[np.float64]:
+    """``(F,)`` ``x`` convolved with an odd-length, normalised ``kernel``, its first and last values held beyond
+    its ends (a smoothing that neither pulls the ends towards zero nor shortens the signal)."""
+    r = len(kernel) // 2
     padded = np.concatenate([np.full(r, x[0]), x, np.full(r, x[-1])])
-    return np.convolve(padded, k / k.sum(), mode="valid")
+    return np.convolve(padded, kernel, mode="valid")

@@ -52,7 +52,7 @@ from ik_viewer.edit.contacts import (
     runs_of,
 )
 from ik_viewer.edit.feet import clean_foot_skate
-from ik_viewer.edit.floor import SLACK_M, floor_lift
+from ik_viewer.edit.floor import SLACK_M, floor_lift, held_convolution
 from ik_viewer.edit.ops import CleanFeet
 from ik_viewer.errors import SettingsError
 from ik_viewer.ik import IKSettings, solve_ik_lanes
@@ -813,8 +813,7 @@ def _lift(
     lift = np.interp(np.arange(n), np.flatnonzero(have), gap[have])
     half = max(int(round(0.5 * LIFT_SMOOTH_S * fps)), 0)
     if half and n > 1:
-        padded = np.concatenate([np.full(half, lift[0]), lift, np.full(half, lift[-1])])
-        lift = np.convolve(padded, np.full(2 * half + 1, 1.0 / (2 * half + 1)), mode="valid")
+        lift = held_convolution(lift, np.full(2 * half + 1, 1.0 / (2 * half + 1)))
     return base + np.maximum(lift - base - LIFT_SLACK_M, 0.0)
 
 
